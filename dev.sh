@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The two quick-start commands, and a few helpers. Each one installs what is missing and builds first.
+#   ./dev.sh demo    render the demo scene from the demo projector (the main job)
+#   ./dev.sh test    run the whole test suite (what CI runs)
+#   ./dev.sh build   only install and build
+#   ./dev.sh bench   run the benchmarks
+# Environment: BUILD_DIR (default build/release), CI=true turns warnings into errors.
+set -euo pipefail
+cd "$(dirname "$0")"
+cmd=${1:-demo}
+shift || true
+
+./setup.sh
+build_dir=${BUILD_DIR:-build/release}
+werror=OFF
+[[ ${CI:-} == true ]] && werror=ON
+if [[ ! -f $build_dir/CMakeCache.txt ]]; then
+  cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release -DSAR_WERROR=$werror >/dev/null
+else
+  cmake "$build_dir" -DSAR_WERROR=$werror >/dev/null
+fi
+cmake --build "$build_dir" -j"$(nproc)"
+
+case $cmd in
+  build) ;;
+  demo)
+    mkdir -p out
+    "$build_dir/apps/sar/sar" render content/demo/scene.yaml \
+      --calibration content/demo/projector.yml --out out/demo_projector.png "$@"
+    ;;
+  test)
+    ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "$@"
+    ;;
+  bench)
+    "$build_dir/tests/render_bench" "$@"
+    ;;
+  *)
+    echo "usage: ./dev.sh demo|test|build|bench" >&2
+    exit 2
+    ;;
+esac

@@ -1,0 +1,19 @@
+#pragma once
+// File helpers shared by every module that reads or writes files.
+
+#include <string>
+#include <string_view>
+
+namespace sar {
+
+/// `relative` resolved against the folder holding `file` (absolute paths are returned as is).
+std::string ResolveBeside(const std::string& file, const std::string& relative);
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename, so a
+/// reader never sees half a file. Creates missing parent folders. Throws InputError on failure.
+void WriteFileAtomically(const std::string& path, std::string_view bytes);
+
+/// Reads a whole file; an InputError naming the file if it cannot be read.
+std::string ReadFile(const std::string& path);
+
+}  // namespace sar

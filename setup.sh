@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs every Debian package this project needs. Idempotent: it installs only what is missing
+# and says nothing when everything is already there. Needs root (or sudo) only when it installs.
+set -euo pipefail
+
+packages=(
+  # toolchain
+  cmake ninja-build g++ pkg-config python3 git
+  # rendering: EGL (headless default), OSMesa (fallback), GLFW (window / projector output)
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libosmesa6 libosmesa6-dev libglfw3-dev
+  # maths, files, command line
+  libeigen3-dev libglm-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
+  # assets: glTF, other mesh formats, images
+  libtinygltf-dev libassimp-dev libstb-dev
+  # vision (calibration, validation, tests against cv::projectPoints)
+  libopencv-dev libopencv-contrib-dev
+  # tests and benchmarks; assimp's test models are real files written by other tools
+  libgtest-dev libgmock-dev libbenchmark-dev assimp-testmodels
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+((${#missing[@]} == 0)) && exit 0
+
+echo "setup: installing ${#missing[@]} missing package(s): ${missing[*]}"
+sudo=()
+[[ $(id -u) -eq 0 ]] || sudo=(sudo)
+export DEBIAN_FRONTEND=noninteractive
+"${sudo[@]}" apt-get update -qq
+"${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "setup: done"
