@@ -1,0 +1,136 @@
+#include "sar/assets/mesh.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "sar/core/error.h"
+#include "sar/core/paths.h"
+#include "test_support.h"
+
+namespace sar {
+namespace {
+
+using test::AssimpModel;
+
+// Real files written by other tools (COLLADA2GLTF, 3ds Max, Blender, ...), from Debian's
+// assimp-testmodels.
+struct RealFile {
+  const char* path;
+  size_t min_triangles;
+};
+
+class RealFiles : public ::testing::TestWithParam<RealFile> {};
+
+TEST_P(RealFiles, LoadWithFiniteGeometryAndUnitNormals) {
+  const Mesh mesh = LoadMesh(AssimpModel(GetParam().path));
+  EXPECT_GE(mesh.TriangleCount(), GetParam().min_triangles);
+  EXPECT_FALSE(mesh.Bounds().isEmpty());
+  for (const auto& p : mesh.primitives) {
+    ASSERT_EQ(p.normals.size(), p.positions.size());
+    for (const auto& n : p.normals) ASSERT_NEAR(n.norm(), 1.0f, 1e-4f);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Formats, RealFiles,
+    ::testing::Values(RealFile{"glTF2/BoxTextured-glTF/BoxTextured.gltf", 12},
+                      RealFile{"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", 12},
+                      RealFile{"glTF2/BoxTextured-glTF-Embedded/BoxTextured.gltf", 12},
+                      RealFile{"glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb", 1000},
+                      RealFile{"OBJ/box.obj", 12}, RealFile{"OBJ/WusonOBJ.obj", 1000},
+                      RealFile{"PLY/cube_binary.ply", 12}, RealFile{"PLY/Wuson.ply", 1000},
+                      RealFile{"STL/Spider_binary.stl", 1000}, RealFile{"STL/Spider_ascii.stl", 1000},
+                      RealFile{"Collada/duck.dae", 1000}, RealFile{"FBX/box.fbx", 12},
+                      RealFile{"FBX/spider.fbx", 1000}));
+
+TEST(Mesh, GltfTextureMaterialAndNodeTransform) {
+  const Mesh mesh = LoadMesh(AssimpModel("glTF2/BoxTextured-glTF/BoxTextured.gltf"));
+  ASSERT_EQ(mesh.textures.size(), 1u);
+  EXPECT_EQ(mesh.textures[0].width, 211);  // CesiumLogoFlat.png
+  ASSERT_EQ(mesh.primitives.size(), 1u);
+  EXPECT_EQ(mesh.primitives[0].uvs.size(), mesh.primitives[0].positions.size());
+  ASSERT_GE(mesh.primitives[0].material, 0);
+  EXPECT_EQ(mesh.materials[mesh.primitives[0].material].texture, 0);
+  // The box is a unit cube under a node that rotates it (y up -> z up); extents stay 1.
+  const Eigen::Vector3f size = mesh.Bounds().sizes();
+  EXPECT_NEAR(size.x(), 1.0f, 1e-5f);
+  EXPECT_NEAR(size.y(), 1.0f, 1e-5f);
+  EXPECT_NEAR(size.z(), 1.0f, 1e-5f);
+}
+
+TEST(Mesh, BrokenFilesFromTheCorpusGiveErrorsNotCrashes) {
+  for (const char* bad : {"glTF2/MissingBin/BoxTextured.gltf", "glTF2/IndexOutOfRange/IndexOutOfRange.gltf",
+                          "glTF2/IndexOutOfRange/AllIndicesOutOfRange.gltf", "glTF2/RecursiveNodes/RecursiveNodes.gltf",
+                          "glTF2/wrongTypes/badArray.gltf",
+                          "glTF2/BoxWithInfinites-glTF-Binary/BoxWithInfinites.glb"}) {
+    try {
+      LoadMesh(AssimpModel(bad));
+      ADD_FAILURE() << bad << " loaded without an error";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Mesh, TruncatedAndGarbageFilesGiveClearErrors) {
+  const std::string dir = test::OutputDir() + "/truncated";
+  std::filesystem::create_directories(dir);
+  for (const char* src : {"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", "glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb",
+                          "PLY/cube_binary.ply", "PLY/Wuson.ply", "STL/Spider_binary.stl", "FBX/spider.fbx", "OBJ/box.obj",
+                          "Collada/duck.dae"}) {
+    const std::string bytes = ReadFile(AssimpModel(src));
+    const std::string name = std::filesystem::path(src).filename().string();
+    for (double frac : {0.0, 0.05, 0.5}) {
+      const std::string out = dir + "/" + std::to_string(static_cast<int>(frac * 100)) + "_" + name;
+      std::ofstream(out, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() * frac));
+      try {
+        const Mesh m = LoadMesh(out);
+        // A text format cut at a line boundary can still be a valid, smaller mesh; it must then
+        // be a proper one.
+        EXPECT_GT(m.TriangleCount(), 0u) << out;
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find(out), std::string::npos) << e.what();
+      }
+    }
+  }
+  const std::string garbage = dir + "/garbage.glb";
+  std::ofstream(garbage, std::ios::binary) << "glTF\x02\0\0\0garbage that is not a glb";
+  EXPECT_THROW(LoadMesh(garbage), InputError);
+  EXPECT_THROW(LoadMesh(dir + "/no_such_file.obj"), InputError);
+}
+
+TEST(Mesh, GlbRoundTripAndFeatureEdges) {
+  // A unit cube with split (flat) vertices: 24 vertices, 12 triangles, 12 feature edges.
+  Mesh cube;
+  MeshPrimitive p;
+  const Eigen::Vector3f n[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  for (const auto& normal : n) {
+    Eigen::Vector3f u = normal.cross(std::abs(normal.x()) > 0.5f ? Eigen::Vector3f::UnitY() : Eigen::Vector3f::UnitX());
+    Eigen::Vector3f v = normal.cross(u);
+    const uint32_t base = static_cast<uint32_t>(p.positions.size());
+    for (auto [a, b] : {std::pair{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}) {
+      p.positions.push_back(0.5f * (normal + a * u + b * v));
+      p.normals.push_back(normal);
+      p.colors.emplace_back(0.2f, 0.8f, 0.3f, 1.0f);
+    }
+    p.indices.insert(p.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+  }
+  p.material = 0;
+  cube.primitives.push_back(p);
+  cube.materials.push_back({"green", Eigen::Vector4f(0.1f, 0.9f, 0.2f, 1.0f), -1});
+  EXPECT_EQ(FeatureEdges(cube).size(), 24u);  // 12 edges, two points each
+
+  const std::string path = test::OutputDir() + "/cube.glb";
+  SaveGlb(path, cube);
+  const Mesh back = LoadMesh(path);
+  ASSERT_EQ(back.primitives.size(), 1u);
+  EXPECT_EQ(back.primitives[0].positions, cube.primitives[0].positions);
+  EXPECT_EQ(back.primitives[0].indices, cube.primitives[0].indices);
+  EXPECT_EQ(back.primitives[0].colors.size(), 24u);
+  EXPECT_NEAR(back.materials.at(0).base_color.y(), 0.9f, 1e-6f);
+}
+
+}  // namespace
+}  // namespace sar

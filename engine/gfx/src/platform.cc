@@ -1,0 +1,89 @@
+#include "sar/gfx/platform.h"
+
+#include <sstream>
+
+#include "gl_api.h"
+#include "gl_load.h"
+#include "platform_impl.h"
+#include "sar/core/error.h"
+
+namespace sar::gfx {
+namespace {
+// The GL table is global; it is reloaded when a context of another platform becomes current
+// (EGL's entry points are glvnd dispatch stubs, OSMesa's and GLX's are not interchangeable).
+const void* g_table_owner = nullptr;
+}  // namespace
+
+PlatformKind ParsePlatformKind(const std::string& name, const std::string& where) {
+  if (name == "auto") return PlatformKind::kAuto;
+  if (name == "egl") return PlatformKind::kEgl;
+  if (name == "osmesa") return PlatformKind::kOsMesa;
+  if (name == "window") return PlatformKind::kWindow;
+  throw InputError({"", 0, 0, where}, "unknown platform '" + name + "' (choose auto, egl, osmesa or window)");
+}
+
+const char* PlatformKindName(PlatformKind kind) {
+  switch (kind) {
+    case PlatformKind::kAuto: return "auto";
+    case PlatformKind::kEgl: return "egl";
+    case PlatformKind::kOsMesa: return "osmesa";
+    case PlatformKind::kWindow: return "window";
+  }
+  return "?";
+}
+
+void Platform::MakeCurrent() {
+  MakeCurrentImpl();
+  if (g_table_owner != this) {
+    const auto missing = internal::LoadGlFunctions(ProcLoader());
+    // A core 4.5 context must have every core entry point.
+    if (!missing.empty()) {
+      throw InputError({"", 0, 0, ""}, std::string("the ") + PlatformKindName(kind_) +
+                                           " OpenGL context lacks " + std::to_string(missing.size()) +
+                                           " core 4.5 functions, e.g. " + missing.front());
+    }
+    g_table_owner = this;
+  }
+}
+
+void Platform::InitGl() {
+  MakeCurrent();
+  GLint major = 0, minor = 0;
+  gl::GetIntegerv(GL_MAJOR_VERSION, &major);
+  gl::GetIntegerv(GL_MINOR_VERSION, &minor);
+  if (major * 10 + minor < 45) {
+    throw InputError({"", 0, 0, ""}, "OpenGL 4.5 is needed, the " + std::string(PlatformKindName(kind_)) +
+                                         " platform gives " + std::to_string(major) + "." + std::to_string(minor));
+  }
+}
+
+std::string Platform::Describe() const {
+  const_cast<Platform*>(this)->MakeCurrent();
+  std::ostringstream os;
+  os << PlatformKindName(kind_) << ": OpenGL " << reinterpret_cast<const char*>(gl::GetString(GL_VERSION))
+     << ", " << reinterpret_cast<const char*>(gl::GetString(GL_RENDERER));
+  return os.str();
+}
+
+void Platform::FramebufferSize(int* width, int* height) const { *width = *height = 0; }
+
+std::unique_ptr<Platform> CreatePlatform(const PlatformOptions& options) {
+  switch (options.kind) {
+    case PlatformKind::kEgl: return internal::CreateEglPlatform();
+    case PlatformKind::kOsMesa: return internal::CreateOsMesaPlatform();
+    case PlatformKind::kWindow: return internal::CreateWindowPlatform(options);
+    case PlatformKind::kAuto: break;
+  }
+  try {
+    return internal::CreateEglPlatform();
+  } catch (const InputError& egl_error) {
+    try {
+      return internal::CreateOsMesaPlatform();
+    } catch (const InputError& osmesa_error) {
+      throw InputError({}, std::string("no headless OpenGL 4.5 platform: ") + egl_error.what() + "; " +
+                               osmesa_error.what() + ". Run ./setup.sh to install Mesa's EGL and OSMesa.");
+    }
+  }
+}
+
+}  // namespace sar::gfx

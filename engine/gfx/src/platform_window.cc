@@ -1,0 +1,79 @@
+// GLFW: a window, or fullscreen on a chosen monitor (the real projector output).
+#define GLFW_INCLUDE_NONE
+#include <GLFW/glfw3.h>
+
+#include <string>
+
+#include "platform_impl.h"
+#include "sar/core/error.h"
+
+namespace sar::gfx::internal {
+namespace {
+
+std::string g_last_glfw_error;
+
+class WindowPlatform final : public Platform {
+ public:
+  explicit WindowPlatform(const PlatformOptions& o) : Platform(PlatformKind::kWindow) {
+    glfwSetErrorCallback([](int, const char* msg) { g_last_glfw_error = msg; });
+    if (!glfwInit()) {
+      throw InputError({"", 0, 0, "--platform"},
+                       "no display for a window (" + g_last_glfw_error +
+                           "); run headless with --platform egl, or set DISPLAY");
+    }
+    GLFWmonitor* monitor = nullptr;
+    int w = o.window_width, h = o.window_height;
+    if (o.monitor >= 0) {
+      int count = 0;
+      GLFWmonitor** monitors = glfwGetMonitors(&count);
+      if (o.monitor >= count) {
+        glfwTerminate();
+        throw InputError({"", 0, 0, "--monitor"}, "monitor " + std::to_string(o.monitor) + " does not exist (" +
+                                                      std::to_string(count) + " connected)");
+      }
+      monitor = monitors[o.monitor];
+      const GLFWvidmode* mode = glfwGetVideoMode(monitor);
+      w = mode->width;
+      h = mode->height;
+    }
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
+    glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
+    glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
+    glfwWindowHint(GLFW_VISIBLE, o.visible ? GLFW_TRUE : GLFW_FALSE);
+    glfwWindowHint(GLFW_SAMPLES, 0);  // multisampling happens in offscreen targets
+    window_ = glfwCreateWindow(w, h, o.title.c_str(), monitor, nullptr);
+    if (!window_) {
+      glfwTerminate();
+      throw InputError({"", 0, 0, "--platform"}, "cannot open an OpenGL 4.5 window: " + g_last_glfw_error);
+    }
+    InitGl();
+    glfwSwapInterval(1);
+  }
+  ~WindowPlatform() override {
+    glfwDestroyWindow(window_);
+    glfwTerminate();
+  }
+  bool HasWindow() const override { return true; }
+  void FramebufferSize(int* w, int* h) const override { glfwGetFramebufferSize(window_, w, h); }
+  void SwapBuffers() override { glfwSwapBuffers(window_); }
+  void PollEvents() override { glfwPollEvents(); }
+  bool ShouldClose() const override { return glfwWindowShouldClose(window_); }
+
+ protected:
+  void MakeCurrentImpl() override { glfwMakeContextCurrent(window_); }
+  GetProc ProcLoader() const override {
+    return [](const char* name) { return reinterpret_cast<void*>(glfwGetProcAddress(name)); };
+  }
+
+ private:
+  GLFWwindow* window_ = nullptr;
+};
+
+}  // namespace
+
+std::unique_ptr<Platform> CreateWindowPlatform(const PlatformOptions& options) {
+  return std::make_unique<WindowPlatform>(options);
+}
+
+}  // namespace sar::gfx::internal
