@@ -1,1 +1,1 @@
-# filled in below
+add_subdirectory(sar)

@@ -1,1 +1,1 @@
-# filled in below
+# Cross-module tests, golden images and benchmarks.

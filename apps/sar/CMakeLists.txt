@@ -1,0 +1,9 @@
+add_executable(sar main.cc cmd_render.cc)
+target_link_libraries(sar PRIVATE sar::scene sar::camera CLI11::CLI11)
+target_compile_options(sar PRIVATE ${SAR_WARNINGS})
+target_compile_definitions(sar PRIVATE SAR_VERSION="${PROJECT_VERSION}")
+
+# Makes the demo content (meshes and the demo projector calibration) in content/demo/.
+add_executable(make_demo_content make_demo_content.cc)
+target_link_libraries(make_demo_content PRIVATE sar::camera sar::assets CLI11::CLI11)
+target_compile_options(make_demo_content PRIVATE ${SAR_WARNINGS})

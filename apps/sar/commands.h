@@ -1,0 +1,18 @@
+#pragma once
+// Sub-commands of `sar`. Each adds itself to the app and runs when parsed; Run() returns the
+// exit status and lets sar::InputError escape (main prints it and exits 1).
+
+#include <CLI/CLI.hpp>
+
+namespace sar::app {
+
+class Command {
+ public:
+  virtual ~Command() = default;
+  virtual int Run() = 0;
+  CLI::App* cli = nullptr;
+};
+
+std::unique_ptr<Command> AddRenderCommand(CLI::App& app);
+
+}  // namespace sar::app

@@ -1,0 +1,31 @@
+// sar: the spatial augmented reality projector runtime's command-line program.
+#include <iostream>
+#include <memory>
+#include <vector>
+
+#include "commands.h"
+#include "sar/core/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "sar: spatial augmented reality for assembly teaching. A projector, a camera and a depth sensor over a\n"
+      "workbench: calibrate them, render projector images that land on the real parts, teach lessons.\n"
+      "Every command runs headless; see docs/ and `sar <command> --help`."};
+  app.set_version_flag("--version", std::string("sar ") + SAR_VERSION);
+  app.require_subcommand(1);
+  std::vector<std::unique_ptr<sar::app::Command>> commands;
+  commands.push_back(sar::app::AddRenderCommand(app));
+  CLI11_PARSE(app, argc, argv);
+  try {
+    for (auto& c : commands) {
+      if (c->cli->parsed()) return c->Run();
+    }
+  } catch (const sar::InputError& e) {
+    std::cerr << "sar: error: " << e.what() << "\n";
+    return 1;
+  } catch (const sar::CheckError& e) {
+    std::cerr << "sar: internal error (a bug; please report it with this message): " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}

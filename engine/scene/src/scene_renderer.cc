@@ -1,0 +1,95 @@
+#include "sar/scene/scene_renderer.h"
+
+#include <Eigen/Geometry>
+
+#include "sar/core/error.h"
+
+namespace sar {
+
+void SceneRendererOptions::Check() const {
+  SAR_CHECK_MSG(samples >= 1, "samples " << samples);
+  SAR_CHECK_MSG(canvas_supersample >= 1.0 && canvas_supersample <= 4.0, "canvas_supersample " << canvas_supersample);
+}
+
+namespace {
+
+bool SameIntrinsics(const PinholeCamera& a, const PinholeCamera& b) {
+  const Distortion &da = a.distortion, &db = b.distortion;
+  return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy && a.skew == b.skew &&
+         a.cx == b.cx && a.cy == b.cy && da.k1 == db.k1 && da.k2 == db.k2 && da.p1 == db.p1 && da.p2 == db.p2 &&
+         da.k3 == db.k3;
+}
+
+}  // namespace
+
+struct SceneRenderer::Impl {
+  gfx::Platform& platform;
+  SceneRendererOptions options;
+  gfx::Renderer renderer;
+  std::map<const Mesh*, std::unique_ptr<gfx::GpuMesh>> gpu_meshes;
+  std::vector<std::shared_ptr<const Mesh>> kept_alive;  // so a cached pointer is never reused
+  // Targets and the distortion remap, rebuilt only when the intrinsics change.
+  PinholeCamera target_intrinsics;
+  std::unique_ptr<gfx::RenderTarget> canvas, output;
+  DistortionRemap remap;
+
+  Impl(gfx::Platform& p, const SceneRendererOptions& o) : platform(p), options(o) {}
+
+  const gfx::GpuMesh& Gpu(const std::shared_ptr<const Mesh>& mesh) {
+    auto& slot = gpu_meshes[mesh.get()];
+    if (!slot) {
+      slot = std::make_unique<gfx::GpuMesh>(*mesh);
+      kept_alive.push_back(mesh);
+    }
+    return *slot;
+  }
+
+  void Prepare(const PinholeCamera& k) {
+    if (output && SameIntrinsics(k, target_intrinsics)) return;
+    target_intrinsics = k;
+    if (k.distortion.IsZero()) {
+      canvas.reset();
+      output = std::make_unique<gfx::RenderTarget>(k.width, k.height, options.samples);
+    } else {
+      remap = BuildDistortionRemap(k, options.canvas_supersample);
+      canvas = std::make_unique<gfx::RenderTarget>(remap.canvas.width, remap.canvas.height, options.samples);
+      output = std::make_unique<gfx::RenderTarget>(k.width, k.height, 1);
+    }
+  }
+
+  void DrawObjects(const Scene& scene, const PinholeCamera& k, const View& view) {
+    renderer.SetCamera(GlViewMatrix(view.camera_from_workbench), GlProjectionMatrix(k, view.clip));
+    for (const SceneObject& o : scene.objects) {
+      if (!o.visible || !o.mesh) continue;
+      Eigen::Matrix4d m = o.workbench_from_object.Matrix();
+      m.topLeftCorner<3, 3>() *= o.scale;
+      renderer.Draw(Gpu(o.mesh), m, o.style);
+    }
+  }
+};
+
+SceneRenderer::SceneRenderer(gfx::Platform& platform, SceneRendererOptions options)
+    : impl_((options.Check(), platform.MakeCurrent(), std::make_unique<Impl>(platform, options))) {}
+
+SceneRenderer::~SceneRenderer() = default;
+
+gfx::RenderTarget& SceneRenderer::Draw(const Scene& scene, const View& view) {
+  Impl& r = *impl_;
+  view.intrinsics.Check();
+  r.platform.MakeCurrent();
+  r.Prepare(view.intrinsics);
+  if (!r.canvas) {
+    r.output->BeginDraw(scene.background);
+    r.DrawObjects(scene, view.intrinsics, view);
+    r.output->Resolve();
+  } else {
+    r.canvas->BeginDraw(scene.background);
+    r.DrawObjects(scene, r.remap.canvas, view);
+    r.renderer.Remap(*r.canvas, r.remap.map, *r.output);
+  }
+  return *r.output;
+}
+
+Image SceneRenderer::Render(const Scene& scene, const View& view) { return Draw(scene, view).Read(); }
+
+}  // namespace sar
