@@ -1,1 +1,22 @@
 # Cross-module tests, golden images and benchmarks.
+sar_add_test(NAME render/geometry_test SRCS render_geometry_test.cc
+  LINK_LIBS sar::scene opencv_core opencv_calib3d LABELS gl)
+sar_add_test(NAME render/golden_test SRCS golden_test.cc LINK_LIBS sar::scene LABELS gl)
+
+# The sar program as a user runs it.
+add_test(NAME apps/sar_render_demo
+  COMMAND sar render ${PROJECT_SOURCE_DIR}/content/demo/scene.yaml
+          --calibration ${PROJECT_SOURCE_DIR}/content/demo/projector.yml
+          --out ${PROJECT_BINARY_DIR}/test_output/demo_projector.png)
+set_tests_properties(apps/sar_render_demo PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "wrote .*demo_projector.png")
+add_test(NAME apps/sar_render_bad_scene
+  COMMAND sar render ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_scene.yaml
+          --calibration ${PROJECT_SOURCE_DIR}/content/demo/projector.yml --out ${PROJECT_BINARY_DIR}/test_output/bad.png)
+set_tests_properties(apps/sar_render_bad_scene PROPERTIES WILL_FAIL FALSE
+  PASS_REGULAR_EXPRESSION "bad_scene.yaml:6:5: key 'objects\\[0\\].shadng': unknown key \\(did you mean 'shading'\\?\\)")
+add_test(NAME apps/sar_help COMMAND sar render --help)
+set_tests_properties(apps/sar_help PROPERTIES PASS_REGULAR_EXPRESSION "--calibration")
+
+add_executable(render_bench render_bench.cc)
+target_link_libraries(render_bench PRIVATE sar::scene benchmark::benchmark)
+target_compile_options(render_bench PRIVATE ${SAR_WARNINGS})

@@ -65,6 +65,11 @@ std::string Platform::Describe() const {
   return os.str();
 }
 
+void Platform::Finish() {
+  MakeCurrent();
+  gl::Finish();
+}
+
 void Platform::FramebufferSize(int* width, int* height) const { *width = *height = 0; }
 
 std::unique_ptr<Platform> CreatePlatform(const PlatformOptions& options) {

@@ -36,6 +36,8 @@ class Platform {
   PlatformKind kind() const { return kind_; }
   /// e.g. "egl: OpenGL 4.5 (Core Profile) Mesa 22.3.6, llvmpipe (LLVM 15.0.6, 256 bits)"
   std::string Describe() const;
+  /// Waits until every command sent so far has finished (for timing).
+  void Finish();
 
   // Window platform only; headless platforms return false / do nothing.
   virtual bool HasWindow() const { return false; }
