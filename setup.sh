@@ -14,6 +14,8 @@ packages=(
   libtinygltf-dev libassimp-dev libstb-dev
   # vision (calibration, validation, tests against cv::projectPoints)
   libopencv-dev libopencv-contrib-dev
+  # sensors: OpenNI2 (Asus Xtion, Kinect v1)
+  libopenni2-dev
   # tests and benchmarks; assimp's test models are real files written by other tools
   libgtest-dev libgmock-dev libbenchmark-dev assimp-testmodels
 )

@@ -1,7 +1,7 @@
-add_executable(sar main.cc cmd_render.cc)
-target_link_libraries(sar PRIVATE sar::scene sar::camera CLI11::CLI11)
+add_executable(sar main.cc cmd_render.cc cmd_sim.cc)
+target_link_libraries(sar PRIVATE sar::scene sar::camera sar::sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
 target_compile_options(sar PRIVATE ${SAR_WARNINGS})
-target_compile_definitions(sar PRIVATE SAR_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(sar PRIVATE SAR_VERSION="${PROJECT_VERSION}" SAR_CONTENT_DIR="${PROJECT_SOURCE_DIR}/content")
 
 # Makes the demo content (meshes and the demo projector calibration) in content/demo/.
 add_executable(make_demo_content make_demo_content.cc)

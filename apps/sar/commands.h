@@ -14,5 +14,6 @@ class Command {
 };
 
 std::unique_ptr<Command> AddRenderCommand(CLI::App& app);
+std::unique_ptr<Command> AddSimCommand(CLI::App& app);
 
 }  // namespace sar::app

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   std::vector<std::unique_ptr<sar::app::Command>> commands;
   commands.push_back(sar::app::AddRenderCommand(app));
+  commands.push_back(sar::app::AddSimCommand(app));
   CLI11_PARSE(app, argc, argv);
   try {
     for (auto& c : commands) {

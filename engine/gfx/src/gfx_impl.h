@@ -11,6 +11,7 @@ namespace sar::gfx {
 
 struct RenderTarget::Impl {
   int width = 0, height = 0, samples = 1;
+  PixelFormat format = PixelFormat::kRgba8;
   GLuint msaa_fbo = 0, msaa_color = 0, msaa_depth = 0;  // samples > 1 only
   GLuint fbo = 0, color_texture = 0, depth = 0;         // single-sample (resolve target)
   GLuint draw_fbo() const { return samples > 1 ? msaa_fbo : fbo; }

@@ -6,7 +6,7 @@
 
 namespace sar::gfx {
 
-RenderTarget::RenderTarget(int width, int height, int samples) : impl_(std::make_unique<Impl>()) {
+RenderTarget::RenderTarget(int width, int height, int samples, PixelFormat format) : impl_(std::make_unique<Impl>()) {
   SAR_CHECK_MSG(width > 0 && height > 0, "render target size " << width << "x" << height);
   GLint max_size = 0, max_samples = 1;
   gl::GetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_size);
@@ -17,9 +17,11 @@ RenderTarget::RenderTarget(int width, int height, int samples) : impl_(std::make
   t.width = width;
   t.height = height;
   t.samples = std::clamp(samples, 1, std::max(1, max_samples));
+  t.format = format;
+  const GLenum internal_format = format == PixelFormat::kRgba32F ? GL_RGBA32F : GL_RGBA8;
 
   gl::CreateTextures(GL_TEXTURE_2D, 1, &t.color_texture);
-  gl::TextureStorage2D(t.color_texture, 1, GL_RGBA8, width, height);
+  gl::TextureStorage2D(t.color_texture, 1, internal_format, width, height);
   gl::TextureParameteri(t.color_texture, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
   gl::TextureParameteri(t.color_texture, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   gl::TextureParameteri(t.color_texture, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_BORDER);
@@ -35,7 +37,7 @@ RenderTarget::RenderTarget(int width, int height, int samples) : impl_(std::make
 
   if (t.samples > 1) {
     gl::CreateRenderbuffers(1, &t.msaa_color);
-    gl::NamedRenderbufferStorageMultisample(t.msaa_color, t.samples, GL_RGBA8, width, height);
+    gl::NamedRenderbufferStorageMultisample(t.msaa_color, t.samples, internal_format, width, height);
     gl::CreateRenderbuffers(1, &t.msaa_depth);
     gl::NamedRenderbufferStorageMultisample(t.msaa_depth, t.samples, GL_DEPTH_COMPONENT24, width, height);
     gl::CreateFramebuffers(1, &t.msaa_fbo);
@@ -93,6 +95,22 @@ Image RenderTarget::Read() {
     std::copy_n(&bottom_up.rgba[static_cast<size_t>(t.height - 1 - y) * row], row, &img.rgba[y * row]);
   }
   return img;
+}
+
+std::vector<float> RenderTarget::ReadFloats() {
+  Resolve();
+  const Impl& t = *impl_;
+  SAR_CHECK_MSG(t.format == PixelFormat::kRgba32F, "ReadFloats needs a kRgba32F target");
+  const size_t row = static_cast<size_t>(t.width) * 4;
+  std::vector<float> bottom_up(row * t.height), out(row * t.height);
+  gl::BindFramebuffer(GL_READ_FRAMEBUFFER, t.fbo);
+  gl::PixelStorei(GL_PACK_ALIGNMENT, 4);
+  gl::ReadPixels(0, 0, t.width, t.height, GL_RGBA, GL_FLOAT, bottom_up.data());
+  internal::CheckGl("RenderTarget::ReadFloats");
+  for (int y = 0; y < t.height; ++y) {
+    std::copy_n(&bottom_up[static_cast<size_t>(t.height - 1 - y) * row], row, &out[y * row]);
+  }
+  return out;
 }
 
 void RenderTarget::BlitToWindow(int width, int height) {

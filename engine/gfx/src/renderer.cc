@@ -25,6 +25,9 @@ struct Renderer::Impl {
     mesh.Set("u_eye_from_object", Eigen::Matrix4f(eye_from_object.cast<float>()));
     const Eigen::Matrix3d n = eye_from_object.topLeftCorner<3, 3>().inverse().transpose();
     mesh.Set("u_normal_eye_from_object", Eigen::Matrix3f(n.cast<float>()));
+    mesh.Set("u_workbench_from_object", Eigen::Matrix4f(workbench_from_object.cast<float>()));
+    const Eigen::Matrix3d nw = workbench_from_object.topLeftCorner<3, 3>().inverse().transpose();
+    mesh.Set("u_normal_workbench_from_object", Eigen::Matrix3f(nw.cast<float>()));
   }
 
   void SetFlatColor(const Eigen::Vector4f& color) const {
@@ -32,6 +35,7 @@ struct Renderer::Impl {
     mesh.Set("u_lit", 0);
     mesh.Set("u_use_vertex_color", 0);
     mesh.Set("u_use_texture", 0);
+    mesh.Set("u_output", 0);
   }
 };
 
@@ -60,11 +64,18 @@ void Renderer::Draw(const GpuMesh& gpu, const Eigen::Matrix4d& workbench_from_ob
   const GpuMesh::Impl& m = gpu.impl();
   r.mesh.Use();
   r.SetTransforms(workbench_from_object);
+  r.mesh.Set("u_output", static_cast<int>(style.output));
+  // Geometry buffers hold exact values: no blending.
+  const bool blend = style.output == Output::kColor;
   gl::Enable(GL_DEPTH_TEST);
   gl::DepthFunc(GL_LEQUAL);
   gl::Disable(GL_CULL_FACE);
-  gl::Enable(GL_BLEND);
-  gl::BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  if (blend) {
+    gl::Enable(GL_BLEND);
+    gl::BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  } else {
+    gl::Disable(GL_BLEND);
+  }
 
   auto draw_parts = [&](bool shaded) {
     for (const auto& p : m.parts) {

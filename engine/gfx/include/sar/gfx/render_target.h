@@ -6,15 +6,21 @@
 
 #include <Eigen/Core>
 #include <memory>
+#include <vector>
 
 #include "sar/assets/image.h"
 
 namespace sar::gfx {
 
+enum class PixelFormat {
+  kRgba8,   ///< colour images
+  kRgba32F, ///< geometry buffers (positions, normals), read with ReadFloats
+};
+
 class RenderTarget {
  public:
   /// `samples` is clamped to what the driver offers (llvmpipe: 4); 1 means no multisampling.
-  RenderTarget(int width, int height, int samples = 4);
+  RenderTarget(int width, int height, int samples = 4, PixelFormat format = PixelFormat::kRgba8);
   ~RenderTarget();
   RenderTarget(RenderTarget&&) noexcept;
   RenderTarget& operator=(RenderTarget&&) noexcept;
@@ -29,6 +35,8 @@ class RenderTarget {
   void Resolve();
   /// Resolves and reads back, top row first. Waits for the GPU.
   Image Read();
+  /// kRgba32F targets: resolves and reads 4 floats per pixel, top row first.
+  std::vector<float> ReadFloats();
   /// Resolves and copies to the window's default framebuffer, scaled to `width` x `height`.
   void BlitToWindow(int width, int height);
 

@@ -18,8 +18,16 @@ enum class Shading {
   kOutline,    ///< silhouette and feature edges only, hidden lines removed
 };
 
+/// What a draw writes into the target.
+enum class Output {
+  kColor,              ///< the shaded colour (RGBA8 or RGBA32F targets)
+  kWorkbenchPosition,  ///< xyz in the workbench frame, metres, w = 1 (RGBA32F target, 1 sample)
+  kWorkbenchNormal,    ///< unit normal in the workbench frame, w = 1 (RGBA32F target, 1 sample)
+};
+
 struct DrawStyle {
   Shading shading = Shading::kUnlit;
+  Output output = Output::kColor;
   Eigen::Vector4f color = Eigen::Vector4f::Ones();  ///< multiplies the material colour
   bool use_vertex_colors = true;
   bool use_textures = true;

@@ -1,0 +1,68 @@
+# The simulated workbench: the embedded default rig (`--rig sim`). Reference: docs/rig.md.
+# Workbench frame: metres, z up, origin on the table; device poses use OpenCV axes.
+version: 1
+seed: 1
+
+projector:
+  driver: sim
+  calibration: ../demo/projector.yml   # intrinsics, distortion and pose
+  brightness: 1.0     # irradiance of a white pixel at 1 m (ambient is in the same units)
+  gamma: 2.2
+
+camera:               # a colour camera rigidly mounted beside the projector
+  driver: sim
+  width: 1280
+  height: 1024
+  fx: 1400.0
+  fy: 1400.0
+  cx: 639.5
+  cy: 511.5
+  distortion: [-0.05, 0.02, 0.0, 0.0, 0.0]
+  look_at: {eye: [0.15, -0.40, 1.00], target: [0.0, 0.18, 0.0], up: [0, 1, 0]}
+  exposure: 2.0
+  gain: 1.0
+  gamma: 2.2
+  shot_noise: 0.01
+  read_noise: 0.003
+  blur_px: 0.6
+
+depth:                # a Kinect v1 / Xtion class sensor
+  driver: sim
+  width: 640
+  height: 480
+  fx: 580.0
+  fy: 580.0
+  cx: 319.5
+  cy: 239.5
+  look_at: {eye: [-0.10, -0.25, 1.05], target: [0.0, 0.18, 0.0], up: [0, 1, 0]}
+  range_m: [0.4, 4.0]
+  fps: 30
+  axial_noise: {a_m: 0.0012, b: 0.0019, z0_m: 0.4}   # sigma(z) = a + b (z - z0)^2 (Nguyen et al. 2012)
+  baseline_m: 0.075
+  disparity_step_px: 0.125
+  lateral_noise_px: 0.5
+  max_incidence_deg: 78
+  edge_gap_m: 0.02
+
+scene:
+  ambient: 0.15
+  bench: {size_m: [1.2, 0.8], albedo: [0.55, 0.55, 0.52]}
+  chessboard:
+    inner_corners: [9, 6]
+    square_m: 0.03
+    border_squares: 1
+    workbench_from_board: {translation: [-0.42, 0.12, 0.0], rotation_deg: [0, 0, 0]}
+  parts:
+    - name: housing
+      mesh: ../demo/gearbox_housing.glb
+      albedo: [0.62, 0.64, 0.68]
+      # where content/demo/scene.yaml expects it, so the projected outline lands on it
+      workbench_from_object: {translation: [0.0, 0.20, 0.0], rotation_deg: [0, 0, 20]}
+  hand:
+    finger_radius_m: 0.009
+    finger_length_m: 0.09
+    keyframes:
+      - {t_s: 0.0, fingertip: [0.30, -0.10, 0.25]}
+      - {t_s: 1.0, fingertip: [0.10, 0.05, 0.06]}
+      - {t_s: 2.0, fingertip: [0.10, 0.05, 0.01]}
+      - {t_s: 3.0, fingertip: [0.30, -0.10, 0.25]}

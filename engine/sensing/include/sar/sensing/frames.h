@@ -1,0 +1,83 @@
+#pragma once
+// Sensor frames with timestamps, as every source (simulator, replay, live device) delivers them.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sar/assets/image.h"
+#include "sar/camera/pinhole.h"
+
+namespace sar {
+
+/// A depth image like OpenNI's PIXEL_FORMAT_DEPTH_1_MM: z along the optical axis in millimetres,
+/// 0 where the sensor has no reading.
+struct DepthFrame {
+  uint64_t index = 0;
+  double timestamp_s = 0;
+  PinholeCamera intrinsics;  ///< the sensor's, pixels
+  int width = 0, height = 0;
+  std::vector<uint16_t> depth_mm;
+
+  uint16_t at(int x, int y) const { return depth_mm[static_cast<size_t>(y) * width + x]; }
+};
+
+struct ColorFrame {
+  uint64_t index = 0;
+  double timestamp_s = 0;
+  PinholeCamera intrinsics;
+  Image image;
+};
+
+/// An organised point cloud in the sensor frame (OpenCV axes, metres); NaN where no reading.
+struct PointCloud {
+  double timestamp_s = 0;
+  int width = 0, height = 0;
+  std::vector<Eigen::Vector3f> points;
+};
+
+/// Unprojects every valid depth pixel through the intrinsics (distortion removed).
+PointCloud ToPointCloud(const DepthFrame& frame);
+
+/// One interface for every sensor source. Next*() returns the next frame, or nothing when the
+/// source has none now (a live device that stopped) or has ended (a replay).
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  virtual std::string Describe() const = 0;
+  virtual bool HasDepth() const = 0;
+  virtual bool HasColor() const = 0;
+  virtual std::optional<DepthFrame> NextDepth() = 0;
+  virtual std::optional<ColorFrame> NextColor() = 0;
+};
+
+/// Records frames to a folder: depth/NNNNNN.png (16-bit, millimetres), color/NNNNNN.png and
+/// recording.yml (intrinsics and timestamps; OpenCV FileStorage), written atomically on Close().
+class Recorder {
+ public:
+  explicit Recorder(std::string folder);
+  ~Recorder();  ///< closes
+  void Write(const DepthFrame& frame);
+  void Write(const ColorFrame& frame);
+  void Close();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Replays a recording bit-exact, in recorded order. InputError naming the file on anything
+/// missing or inconsistent.
+std::unique_ptr<FrameSource> OpenReplay(const std::string& folder);
+
+/// A live Asus Xtion / Kinect v1 through OpenNI2 ("" = the first device). Without one, an
+/// InputError: "no OpenNI2 device found ...".
+std::unique_ptr<FrameSource> OpenOpenNi2(const std::string& uri);
+
+/// A live colour camera through OpenCV's VideoCapture. Without one, an InputError.
+std::unique_ptr<FrameSource> OpenVideoCapture(int index, const PinholeCamera& intrinsics);
+
+}  // namespace sar

@@ -1,0 +1,92 @@
+// Live depth from an Asus Xtion / Kinect v1 through OpenNI2 (Debian's libopenni2).
+#include <OpenNI.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+
+#include "sar/core/error.h"
+#include "sar/sensing/frames.h"
+
+namespace sar {
+namespace {
+
+[[noreturn]] void Fail(const std::string& what) {
+  throw InputError({"", 0, 0, "depth.driver"}, what);
+}
+
+class OpenNi2Source final : public FrameSource {
+ public:
+  explicit OpenNi2Source(const std::string& uri) {
+    if (openni::OpenNI::initialize() != openni::STATUS_OK) {
+      Fail(std::string("OpenNI2 did not start: ") + openni::OpenNI::getExtendedError());
+    }
+    openni::Array<openni::DeviceInfo> devices;
+    openni::OpenNI::enumerateDevices(&devices);
+    if (devices.getSize() == 0) {
+      openni::OpenNI::shutdown();
+      Fail("no OpenNI2 device found: plug in the Xtion/Kinect (USB 2, powered), check `lsusb`, "
+           "or use depth.driver: sim or replay in the rig file");
+    }
+    if (device_.open(uri.empty() ? openni::ANY_DEVICE : uri.c_str()) != openni::STATUS_OK) {
+      openni::OpenNI::shutdown();
+      Fail("cannot open OpenNI2 device '" + uri + "': " + openni::OpenNI::getExtendedError());
+    }
+    if (stream_.create(device_, openni::SENSOR_DEPTH) != openni::STATUS_OK || stream_.start() != openni::STATUS_OK) {
+      Fail(std::string("cannot start the depth stream: ") + openni::OpenNI::getExtendedError());
+    }
+    const openni::VideoMode mode = stream_.getVideoMode();
+    // OpenNI gives fields of view; a pinhole with the principal point at the centre.
+    intrinsics_.width = mode.getResolutionX();
+    intrinsics_.height = mode.getResolutionY();
+    intrinsics_.fx = intrinsics_.width / (2 * std::tan(stream_.getHorizontalFieldOfView() / 2));
+    intrinsics_.fy = intrinsics_.height / (2 * std::tan(stream_.getVerticalFieldOfView() / 2));
+    intrinsics_.cx = (intrinsics_.width - 1) / 2.0;
+    intrinsics_.cy = (intrinsics_.height - 1) / 2.0;
+    description_ = std::string("OpenNI2 ") + device_.getDeviceInfo().getName();
+  }
+  ~OpenNi2Source() override {
+    stream_.stop();
+    stream_.destroy();
+    device_.close();
+    openni::OpenNI::shutdown();
+  }
+  std::string Describe() const override { return description_; }
+  bool HasDepth() const override { return true; }
+  bool HasColor() const override { return false; }
+  std::optional<ColorFrame> NextColor() override { return std::nullopt; }
+
+  std::optional<DepthFrame> NextDepth() override {
+    openni::VideoStream* streams[] = {&stream_};
+    int ready = -1;
+    // Wait at most two frame periods: a sensor that stops delivering frames must not block.
+    if (openni::OpenNI::waitForAnyStream(streams, 1, &ready, 66) != openni::STATUS_OK) return std::nullopt;
+    openni::VideoFrameRef ref;
+    if (stream_.readFrame(&ref) != openni::STATUS_OK || !ref.isValid()) return std::nullopt;
+    DepthFrame f;
+    f.index = static_cast<uint64_t>(ref.getFrameIndex());
+    f.timestamp_s = ref.getTimestamp() * 1e-6;
+    f.intrinsics = intrinsics_;
+    f.width = ref.getWidth();
+    f.height = ref.getHeight();
+    f.depth_mm.resize(static_cast<size_t>(f.width) * f.height);
+    const auto* src = static_cast<const uint8_t*>(ref.getData());
+    for (int y = 0; y < f.height; ++y) {
+      std::memcpy(&f.depth_mm[static_cast<size_t>(y) * f.width], src + static_cast<size_t>(y) * ref.getStrideInBytes(),
+                  static_cast<size_t>(f.width) * 2);
+    }
+    return f;
+  }
+
+ private:
+  openni::Device device_;
+  openni::VideoStream stream_;
+  PinholeCamera intrinsics_;
+  std::string description_;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> OpenOpenNi2(const std::string& uri) { return std::make_unique<OpenNi2Source>(uri); }
+
+}  // namespace sar

@@ -1,0 +1,186 @@
+// Recording and replay: 16-bit PNG depth, 8-bit PNG colour, and an OpenCV FileStorage index.
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <cstring>
+#include <deque>
+#include <filesystem>
+
+#include "sar/core/error.h"
+#include "sar/core/paths.h"
+#include "sar/sensing/frames.h"
+
+namespace sar {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string FrameName(uint64_t index) {
+  char buf[32];
+  snprintf(buf, sizeof buf, "%06llu.png", static_cast<unsigned long long>(index));
+  return buf;
+}
+
+void WriteIntrinsics(cv::FileStorage& fs, const std::string& name, const PinholeCamera& k) {
+  fs << name << "{" << "width" << k.width << "height" << k.height << "fx" << k.fx << "fy" << k.fy << "skew" << k.skew
+     << "cx" << k.cx << "cy" << k.cy << "distortion" << "[" << k.distortion.k1 << k.distortion.k2 << k.distortion.p1
+     << k.distortion.p2 << k.distortion.k3 << "]" << "}";
+}
+
+PinholeCamera ReadIntrinsics(const cv::FileNode& n, const std::string& file, const std::string& key) {
+  if (n.empty()) throw InputError({file, 0, 0, key}, "required key is missing");
+  PinholeCamera k;
+  k.width = static_cast<int>(n["width"]);
+  k.height = static_cast<int>(n["height"]);
+  k.fx = static_cast<double>(n["fx"]);
+  k.fy = static_cast<double>(n["fy"]);
+  k.skew = static_cast<double>(n["skew"]);
+  k.cx = static_cast<double>(n["cx"]);
+  k.cy = static_cast<double>(n["cy"]);
+  const cv::FileNode d = n["distortion"];
+  if (d.size() == 5) k.distortion = {d[0], d[1], d[2], d[3], d[4]};
+  const std::string problem = k.Problem();
+  if (!problem.empty()) throw InputError({file, 0, 0, key}, problem);
+  return k;
+}
+
+struct Entry {
+  bool depth = true;
+  uint64_t index = 0;
+  double t = 0;
+  std::string file;
+};
+
+}  // namespace
+
+struct Recorder::Impl {
+  std::string folder;
+  std::vector<Entry> entries;
+  std::optional<PinholeCamera> depth_k, color_k;
+  bool closed = false;
+};
+
+Recorder::Recorder(std::string folder) : impl_(std::make_unique<Impl>()) {
+  impl_->folder = std::move(folder);
+  std::error_code ec;
+  fs::create_directories(impl_->folder + "/depth", ec);
+  fs::create_directories(impl_->folder + "/color", ec);
+  if (ec) throw InputError({impl_->folder, 0, 0, ""}, "cannot create the recording folder: " + ec.message());
+}
+
+Recorder::~Recorder() {
+  try {
+    Close();
+  } catch (...) {  // a destructor must not throw; Close() reports errors when called directly
+  }
+}
+
+void Recorder::Write(const DepthFrame& f) {
+  cv::Mat m(f.height, f.width, CV_16UC1, const_cast<uint16_t*>(f.depth_mm.data()));
+  const std::string rel = "depth/" + FrameName(f.index);
+  std::vector<uchar> png;
+  cv::imencode(".png", m, png);
+  WriteFileAtomically(impl_->folder + "/" + rel, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  impl_->depth_k = f.intrinsics;
+  impl_->entries.push_back({true, f.index, f.timestamp_s, rel});
+}
+
+void Recorder::Write(const ColorFrame& f) {
+  const std::string rel = "color/" + FrameName(f.index);
+  SavePng(impl_->folder + "/" + rel, f.image);
+  impl_->color_k = f.intrinsics;
+  impl_->entries.push_back({false, f.index, f.timestamp_s, rel});
+}
+
+void Recorder::Close() {
+  if (impl_->closed) return;
+  impl_->closed = true;
+  cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
+  fs << "version" << 1;
+  if (impl_->depth_k) WriteIntrinsics(fs, "depth_intrinsics", *impl_->depth_k);
+  if (impl_->color_k) WriteIntrinsics(fs, "color_intrinsics", *impl_->color_k);
+  fs << "frames" << "[";
+  for (const Entry& e : impl_->entries) {
+    // Timestamps as text with 17 digits, so a replay gives back the same double.
+    char t[40];
+    snprintf(t, sizeof t, "%.17g", e.t);
+    fs << "{" << "kind" << (e.depth ? "depth" : "color") << "index" << static_cast<int>(e.index) << "t" << std::string(t)
+       << "file" << e.file << "}";
+  }
+  fs << "]";
+  WriteFileAtomically(impl_->folder + "/recording.yml", fs.releaseAndGetString());
+}
+
+namespace {
+
+class ReplaySource final : public FrameSource {
+ public:
+  explicit ReplaySource(std::string folder) : folder_(std::move(folder)) {
+    const std::string index = folder_ + "/recording.yml";
+    cv::FileStorage fs;
+    try {
+      if (!fs.open(index, cv::FileStorage::READ)) throw InputError({index, 0, 0, ""}, "no recording here (recording.yml missing)");
+    } catch (const cv::Exception& e) {
+      throw InputError({index, 0, 0, ""}, "not a readable recording index: " + e.msg);
+    }
+    if (static_cast<int>(fs["version"]) != 1) throw InputError({index, 0, 0, "version"}, "unsupported version");
+    if (!fs["depth_intrinsics"].empty()) depth_k_ = ReadIntrinsics(fs["depth_intrinsics"], index, "depth_intrinsics");
+    if (!fs["color_intrinsics"].empty()) color_k_ = ReadIntrinsics(fs["color_intrinsics"], index, "color_intrinsics");
+    for (const auto& n : fs["frames"]) {
+      Entry e;
+      e.depth = static_cast<std::string>(n["kind"]) == "depth";
+      e.index = static_cast<uint64_t>(static_cast<int>(n["index"]));
+      e.t = std::stod(static_cast<std::string>(n["t"]));
+      e.file = static_cast<std::string>(n["file"]);
+      (e.depth ? depth_ : color_).push_back(e);
+    }
+    if (depth_.empty() && color_.empty()) throw InputError({index, 0, 0, "frames"}, "the recording has no frames");
+  }
+  std::string Describe() const override { return "replay of " + folder_; }
+  bool HasDepth() const override { return !depth_.empty(); }
+  bool HasColor() const override { return !color_.empty(); }
+
+  std::optional<DepthFrame> NextDepth() override {
+    if (depth_.empty()) return std::nullopt;
+    const Entry e = depth_.front();
+    depth_.pop_front();
+    const std::string path = folder_ + "/" + e.file;
+    const cv::Mat m = cv::imread(path, cv::IMREAD_UNCHANGED);
+    if (m.empty() || m.type() != CV_16UC1) throw InputError({path, 0, 0, ""}, "missing or not a 16-bit depth PNG");
+    if (!depth_k_ || m.cols != depth_k_->width || m.rows != depth_k_->height) {
+      throw InputError({path, 0, 0, ""}, "depth image size does not match the recorded intrinsics");
+    }
+    DepthFrame f;
+    f.index = e.index;
+    f.timestamp_s = e.t;
+    f.intrinsics = *depth_k_;
+    f.width = m.cols;
+    f.height = m.rows;
+    f.depth_mm.resize(m.total());
+    std::memcpy(f.depth_mm.data(), m.ptr<uint16_t>(), m.total() * 2);
+    return f;
+  }
+
+  std::optional<ColorFrame> NextColor() override {
+    if (color_.empty()) return std::nullopt;
+    const Entry e = color_.front();
+    color_.pop_front();
+    ColorFrame f;
+    f.index = e.index;
+    f.timestamp_s = e.t;
+    f.image = LoadImage(folder_ + "/" + e.file);
+    if (color_k_) f.intrinsics = *color_k_;
+    return f;
+  }
+
+ private:
+  std::string folder_;
+  std::optional<PinholeCamera> depth_k_, color_k_;
+  std::deque<Entry> depth_, color_;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> OpenReplay(const std::string& folder) { return std::make_unique<ReplaySource>(folder); }
+
+}  // namespace sar

@@ -1,0 +1,59 @@
+#pragma once
+// The simulated workbench: renders what the camera sees while the projector shows an image, and
+// what the depth sensor measures, with the noise of real devices and with ground truth.
+//
+// How: the GPU renders geometry buffers (workbench position, normal, albedo per pixel) from the
+// camera, the projector (the shadow map) and the depth sensor; the light transport and the noise
+// are computed on the CPU with the same camera model the rest of the project uses, so the
+// ground truth (which projector pixel lights which camera pixel) is exact by construction.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sar/gfx/platform.h"
+#include "sar/scene/scene.h"
+#include "sar/sensing/frames.h"
+#include "sar/sim/rig.h"
+
+namespace sar {
+
+struct CameraShot {
+  ColorFrame frame;
+  /// Ground truth: for each camera pixel, the projector pixel (u, v) whose light it sees, or NaN
+  /// where no projector light reaches it (shadow, off the projector image, facing away).
+  std::vector<float> projector_uv;
+  /// Ground truth: 1 where the camera sees a surface of the scene (bench, board, part, hand).
+  std::vector<uint8_t> surface;
+};
+
+class Simulator {
+ public:
+  /// Loads the rig's meshes; needs the platform for rendering (any headless one will do).
+  Simulator(Rig rig, gfx::Platform& platform);
+  ~Simulator();
+
+  const Rig& rig() const;
+  /// Moves a part (by name) or the chessboard; ground truth for tests and scripted sessions.
+  void SetPartPose(const std::string& name, const Pose& workbench_from_object);
+  Pose PartPose(const std::string& name) const;
+  void SetChessboardPose(const Pose& workbench_from_board);
+
+  /// The camera's view at time t while the projector shows `projector_image` (projector size,
+  /// RGBA; empty: the projector is off). Deterministic for (rig seed, frame_index).
+  CameraShot RenderCamera(const Image& projector_image, double t_s, uint64_t frame_index);
+  /// The depth sensor's frame at time t (millimetres, 0 = no reading).
+  DepthFrame RenderDepth(double t_s, uint64_t frame_index);
+  /// The scene as drawn at time t (bench, board, parts, hand) for overlays.
+  Scene SceneAt(double t_s) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// A FrameSource over the simulator: depth at the sensor's rate (time = index / fps) and camera
+/// frames with the projector dark. For sessions, tools and tests that want the common interface.
+std::unique_ptr<FrameSource> MakeSimSource(Simulator& sim);
+
+}  // namespace sar

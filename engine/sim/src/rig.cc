@@ -1,0 +1,227 @@
+#include "sar/sim/rig.h"
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "sar/camera/calibration_file.h"
+#include "sar/camera/gl_projection.h"
+#include "sar/core/paths.h"
+#include "sar/core/yaml.h"
+
+#ifndef SAR_CONTENT_DIR
+#define SAR_CONTENT_DIR "content"
+#endif
+
+namespace sar {
+
+bool SimScene::FingertipAt(double t, Eigen::Vector3d* tip) const {
+  if (hand.empty()) return false;
+  if (t <= hand.front().t_s) {
+    *tip = hand.front().fingertip;
+    return true;
+  }
+  for (size_t i = 1; i < hand.size(); ++i) {
+    if (t <= hand[i].t_s) {
+      const double a = (t - hand[i - 1].t_s) / std::max(1e-9, hand[i].t_s - hand[i - 1].t_s);
+      *tip = (1 - a) * hand[i - 1].fingertip + a * hand[i].fingertip;
+      return true;
+    }
+  }
+  *tip = hand.back().fingertip;
+  return true;
+}
+
+std::string DefaultRigPath() {
+  const char* dir = std::getenv("SAR_CONTENT_DIR");
+  return std::string(dir ? dir : SAR_CONTENT_DIR) + "/sim/rig.yaml";
+}
+
+namespace {
+
+Eigen::Vector3d Albedo(const YamlNode& n) {
+  const Eigen::Vector3d a = n.AsVector3();
+  if (a.minCoeff() < 0 || a.maxCoeff() > 1) n.Fail("albedo values must lie between 0 and 1");
+  return a;
+}
+
+Pose DevicePose(const YamlNode& d) {
+  if (d.Has("look_at") && d.Has("workbench_from_device")) d["look_at"].Fail("give look_at or workbench_from_device, not both");
+  if (auto l = d.Find("look_at")) {
+    l->CheckKeys({"eye", "target", "up"});
+    const Eigen::Vector3d eye = (*l)["eye"].AsVector3(), target = (*l)["target"].AsVector3();
+    const Eigen::Vector3d up = l->Has("up") ? (*l)["up"].AsVector3() : Eigen::Vector3d::UnitY();
+    if ((target - eye).norm() < 1e-6) l->Fail("eye and target coincide");
+    if ((target - eye).normalized().cross(up.normalized()).norm() < 1e-3) l->Fail("up is parallel to the viewing direction");
+    return LookAt(eye, target, up);
+  }
+  return ParsePose(d["workbench_from_device"]);
+}
+
+// Intrinsics and pose, inline or from a calibration file (`calibration: file.yml`, `device: name`).
+void ReadOptics(const YamlNode& d, const std::string& rig_path, const std::string& default_device, PinholeCamera* k,
+                Pose* pose) {
+  if (auto c = d.Find("calibration")) {
+    const std::string name = d.Get<std::string>("device", default_device);
+    try {
+      const DeviceCalibration cal = LoadDeviceCalibration(ResolveBeside(rig_path, c->AsString()), name);
+      *k = cal.intrinsics;
+      *pose = cal.workbench_from_device;
+    } catch (const InputError& e) {
+      c->Fail(std::string("cannot use this calibration: ") + e.what());
+    }
+    if (d.Has("look_at") || d.Has("workbench_from_device")) *pose = DevicePose(d);  // an override
+    return;
+  }
+  k->width = d["width"].AsInt();
+  k->height = d["height"].AsInt();
+  k->fx = d["fx"].AsDouble();
+  k->fy = d["fy"].AsDouble();
+  k->cx = d["cx"].AsDouble();
+  k->cy = d["cy"].AsDouble();
+  k->skew = d.Get<double>("skew", 0.0);
+  if (auto dist = d.Find("distortion")) {
+    const auto v = dist->AsDoubles(5);
+    k->distortion = {v[0], v[1], v[2], v[3], v[4]};
+  }
+  const std::string problem = k->Problem();
+  if (!problem.empty()) d.Fail(problem);
+  *pose = DevicePose(d);
+}
+
+double Positive(const YamlNode& n, const std::string& key, double fallback) {
+  auto v = n.Find(key);
+  if (!v) return fallback;
+  const double x = v->AsDouble();
+  if (!(x > 0)) v->Fail("must be positive");
+  return x;
+}
+
+double NonNegative(const YamlNode& n, const std::string& key, double fallback) {
+  auto v = n.Find(key);
+  if (!v) return fallback;
+  const double x = v->AsDouble();
+  if (x < 0) v->Fail("must not be negative");
+  return x;
+}
+
+}  // namespace
+
+Rig LoadRig(const std::string& path_in) {
+  const std::string path = path_in == "sim" ? DefaultRigPath() : path_in;
+  const YamlNode root = YamlNode::LoadFile(path);
+  root.CheckKeys({"version", "seed", "projector", "camera", "depth", "scene"});
+  root.CheckVersion(Rig::kVersion);
+  Rig rig;
+  rig.source = path;
+  rig.seed = static_cast<uint64_t>(root.Get<int>("seed", 1));
+
+  const YamlNode p = root["projector"];
+  p.CheckKeys({"driver", "monitor", "calibration", "device", "width", "height", "fx", "fy", "cx", "cy", "skew",
+               "distortion", "look_at", "workbench_from_device", "brightness", "gamma"});
+  rig.projector.driver = p.Get<std::string>("driver", "sim");
+  if (rig.projector.driver != "sim" && rig.projector.driver != "window") p["driver"].Fail("projector driver must be sim or window");
+  rig.projector.monitor = p.Get<int>("monitor", -1);
+  ReadOptics(p, path, "projector", &rig.projector.intrinsics, &rig.projector.workbench_from_device);
+  rig.projector.brightness = Positive(p, "brightness", 1.0);
+  rig.projector.gamma = Positive(p, "gamma", 2.2);
+
+  const YamlNode c = root["camera"];
+  c.CheckKeys({"driver", "index", "calibration", "device", "width", "height", "fx", "fy", "cx", "cy", "skew",
+               "distortion", "look_at", "workbench_from_device", "exposure", "gain", "gamma", "shot_noise",
+               "read_noise", "blur_px"});
+  rig.camera.driver = c.Get<std::string>("driver", "sim");
+  if (rig.camera.driver != "sim" && rig.camera.driver != "opencv") c["driver"].Fail("camera driver must be sim or opencv");
+  rig.camera.index = c.Get<int>("index", 0);
+  ReadOptics(c, path, "camera", &rig.camera.intrinsics, &rig.camera.workbench_from_device);
+  rig.camera.exposure = Positive(c, "exposure", 1.0);
+  rig.camera.gain = Positive(c, "gain", 1.0);
+  rig.camera.gamma = Positive(c, "gamma", 2.2);
+  rig.camera.shot_noise = NonNegative(c, "shot_noise", 0.01);
+  rig.camera.read_noise = NonNegative(c, "read_noise", 0.003);
+  rig.camera.blur_px = NonNegative(c, "blur_px", 0.5);
+
+  const YamlNode d = root["depth"];
+  d.CheckKeys({"driver", "uri", "calibration", "device", "width", "height", "fx", "fy", "cx", "cy", "skew",
+               "distortion", "look_at", "workbench_from_device", "range_m", "fps", "axial_noise", "baseline_m",
+               "disparity_step_px", "lateral_noise_px", "max_incidence_deg", "edge_gap_m"});
+  rig.depth.driver = d.Get<std::string>("driver", "sim");
+  if (rig.depth.driver != "sim" && rig.depth.driver != "openni2" && rig.depth.driver != "replay") {
+    d["driver"].Fail("depth driver must be sim, openni2 or replay");
+  }
+  rig.depth.uri = d.Get<std::string>("uri", "");
+  if (rig.depth.driver == "replay") rig.depth.uri = ResolveBeside(path, rig.depth.uri);
+  ReadOptics(d, path, "sensor", &rig.depth.intrinsics, &rig.depth.workbench_from_device);
+  if (auto r = d.Find("range_m")) {
+    const auto v = r->AsDoubles(2);
+    if (!(v[0] > 0 && v[1] > v[0])) r->Fail("range must be [near, far] with 0 < near < far");
+    rig.depth.min_range_m = v[0];
+    rig.depth.max_range_m = v[1];
+  }
+  rig.depth.fps = Positive(d, "fps", 30.0);
+  if (auto a = d.Find("axial_noise")) {
+    a->CheckKeys({"a_m", "b", "z0_m"});
+    rig.depth.axial_a_m = NonNegative(*a, "a_m", rig.depth.axial_a_m);
+    rig.depth.axial_b = NonNegative(*a, "b", rig.depth.axial_b);
+    rig.depth.axial_z0_m = NonNegative(*a, "z0_m", rig.depth.axial_z0_m);
+  }
+  rig.depth.baseline_m = Positive(d, "baseline_m", rig.depth.baseline_m);
+  rig.depth.disparity_step_px = NonNegative(d, "disparity_step_px", rig.depth.disparity_step_px);
+  rig.depth.lateral_noise_px = NonNegative(d, "lateral_noise_px", rig.depth.lateral_noise_px);
+  rig.depth.max_incidence_deg = Positive(d, "max_incidence_deg", rig.depth.max_incidence_deg);
+  rig.depth.edge_gap_m = Positive(d, "edge_gap_m", rig.depth.edge_gap_m);
+
+  if (auto s = root.Find("scene")) {
+    s->CheckKeys({"ambient", "bench", "chessboard", "parts", "hand"});
+    rig.scene.ambient = NonNegative(*s, "ambient", rig.scene.ambient);
+    if (auto b = s->Find("bench")) {
+      b->CheckKeys({"size_m", "albedo"});
+      if (auto sz = b->Find("size_m")) {
+        const auto v = sz->AsDoubles(2);
+        if (!(v[0] > 0 && v[1] > 0)) sz->Fail("bench size must be positive");
+        rig.scene.bench_size_m = {v[0], v[1]};
+      }
+      if (auto a = b->Find("albedo")) rig.scene.bench_albedo = Albedo(*a);
+    }
+    if (auto cb = s->Find("chessboard")) {
+      cb->CheckKeys({"inner_corners", "square_m", "border_squares", "workbench_from_board"});
+      rig.scene.has_chessboard = true;
+      Chessboard& board = rig.scene.chessboard;
+      if (auto ic = cb->Find("inner_corners")) {
+        const auto v = ic->AsDoubles(2);
+        board.inner_cols = static_cast<int>(v[0]);
+        board.inner_rows = static_cast<int>(v[1]);
+        if (board.inner_cols < 2 || board.inner_rows < 2) ic->Fail("need at least 2 x 2 inner corners");
+      }
+      board.square_m = Positive(*cb, "square_m", board.square_m);
+      board.border_squares = cb->Get<int>("border_squares", board.border_squares);
+      if (auto pose = cb->Find("workbench_from_board")) board.workbench_from_board = ParsePose(*pose);
+    }
+    if (auto parts = s->Find("parts")) {
+      for (const YamlNode& pn : parts->Items()) {
+        pn.CheckKeys({"name", "mesh", "scale", "albedo", "workbench_from_object"});
+        SimPart part;
+        part.name = pn.Get<std::string>("name", "part " + std::to_string(rig.scene.parts.size()));
+        part.mesh = ResolveBeside(path, pn["mesh"].AsString());
+        if (!std::filesystem::exists(part.mesh)) pn["mesh"].Fail("mesh file not found: " + part.mesh);
+        part.scale = Positive(pn, "scale", 1.0);
+        if (auto a = pn.Find("albedo")) part.albedo = Albedo(*a);
+        if (auto pose = pn.Find("workbench_from_object")) part.workbench_from_object = ParsePose(*pose);
+        rig.scene.parts.push_back(part);
+      }
+    }
+    if (auto h = s->Find("hand")) {
+      h->CheckKeys({"finger_radius_m", "finger_length_m", "keyframes"});
+      rig.scene.finger_radius_m = Positive(*h, "finger_radius_m", rig.scene.finger_radius_m);
+      rig.scene.finger_length_m = Positive(*h, "finger_length_m", rig.scene.finger_length_m);
+      for (const YamlNode& k : (*h)["keyframes"].Items()) {
+        k.CheckKeys({"t_s", "fingertip"});
+        HandKeyframe kf{k["t_s"].AsDouble(), k["fingertip"].AsVector3()};
+        if (!rig.scene.hand.empty() && kf.t_s < rig.scene.hand.back().t_s) k["t_s"].Fail("keyframes must be in time order");
+        rig.scene.hand.push_back(kf);
+      }
+    }
+  }
+  return rig;
+}
+
+}  // namespace sar

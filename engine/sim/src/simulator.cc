@@ -1,0 +1,454 @@
+#include "sar/sim/simulator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <random>
+
+#include "sar/assets/primitives.h"
+#include "sar/camera/gl_projection.h"
+#include "sar/core/error.h"
+#include "sar/gfx/render_target.h"
+#include "sar/gfx/renderer.h"
+
+namespace sar {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Per-pixel geometry of a view: workbench position and normal, albedo; w = 1 where valid.
+struct GBuffer {
+  int width = 0, height = 0;
+  std::vector<float> position, normal, albedo;  // 4 floats per pixel
+  bool Valid(int x, int y) const { return position[(static_cast<size_t>(y) * width + x) * 4 + 3] > 0.5f; }
+};
+
+struct Sample {
+  bool valid = false;
+  Eigen::Vector3d p, n, albedo;
+};
+
+// The printed board: a texture of squares (64 px each) with a white margin.
+Mesh ChessboardMesh(const Chessboard& b) {
+  const int sq_x = b.inner_cols + 1 + 2 * b.border_squares, sq_y = b.inner_rows + 1 + 2 * b.border_squares;
+  const int px = 64;
+  Image tex(sq_x * px, sq_y * px);
+  for (int y = 0; y < tex.height; ++y) {
+    for (int x = 0; x < tex.width; ++x) {
+      const int i = x / px - b.border_squares, j = y / px - b.border_squares;
+      const bool in_board = i >= 0 && j >= 0 && i <= b.inner_cols && j <= b.inner_rows;
+      const uint8_t v = in_board && (i + j) % 2 == 0 ? 13 : 217;  // albedo 0.05 and 0.85
+      uint8_t* p = tex.at(x, y);
+      p[0] = p[1] = p[2] = v;
+      p[3] = 255;
+    }
+  }
+  // Board frame: origin at the first inner corner, x along the columns, y along the rows, z up.
+  const float s = static_cast<float>(b.square_m);
+  const float x0 = -s * (1 + b.border_squares), x1 = s * (b.inner_cols + b.border_squares);
+  const float y0 = -s * (1 + b.border_squares), y1 = s * (b.inner_rows + b.border_squares);
+  MeshPrimitive q;
+  q.positions = {{x0, y0, 0}, {x1, y0, 0}, {x1, y1, 0}, {x0, y1, 0}};
+  q.normals.assign(4, Eigen::Vector3f::UnitZ());
+  q.uvs = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};  // texture row 0 at the first row of squares (y0)
+  q.indices = {0, 1, 2, 0, 2, 3};
+  Mesh m = MakeMesh({q});
+  m.textures.push_back(std::move(tex));
+  m.materials[0].texture = 0;
+  return m;
+}
+
+// A finger: a capsule-ish cylinder with a round tip at the origin, pointing along -z.
+Mesh FingerMesh(double radius, double length) {
+  const float r = static_cast<float>(radius), l = static_cast<float>(length);
+  MeshPrimitive tip = Transformed(MakeUvSphere(r, 12, 16), Eigen::Affine3f(Eigen::Translation3f(0, 0, r)));
+  MeshPrimitive body = Transformed(MakeCylinder(r, l, 16), Eigen::Affine3f(Eigen::Translation3f(0, 0, r + l / 2)));
+  return MakeMesh({tip, body});
+}
+
+float GaussianKernelSum(std::vector<float>& k, double sigma) {
+  const int r = std::max(1, static_cast<int>(std::ceil(3 * sigma)));
+  k.assign(2 * r + 1, 0);
+  float sum = 0;
+  for (int i = -r; i <= r; ++i) sum += k[i + r] = static_cast<float>(std::exp(-0.5 * i * i / (sigma * sigma)));
+  for (auto& v : k) v /= sum;
+  return sum;
+}
+
+// Separable Gaussian blur of a 3-channel float image, clamped at the borders.
+void Blur(std::vector<float>& img, int w, int h, double sigma) {
+  if (sigma <= 0.05) return;
+  std::vector<float> k;
+  GaussianKernelSum(k, sigma);
+  const int r = static_cast<int>(k.size() / 2);
+  std::vector<float> tmp(img.size());
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        float s = 0;
+        for (int i = -r; i <= r; ++i) s += k[i + r] * img[(static_cast<size_t>(y) * w + std::clamp(x + i, 0, w - 1)) * 3 + c];
+        tmp[(static_cast<size_t>(y) * w + x) * 3 + c] = s;
+      }
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        float s = 0;
+        for (int i = -r; i <= r; ++i) s += k[i + r] * tmp[(static_cast<size_t>(std::clamp(y + i, 0, h - 1)) * w + x) * 3 + c];
+        img[(static_cast<size_t>(y) * w + x) * 3 + c] = s;
+      }
+}
+
+}  // namespace
+
+struct Simulator::Impl {
+  Rig rig;
+  gfx::Platform& platform;
+  gfx::Renderer renderer;
+  std::map<const Mesh*, std::unique_ptr<gfx::GpuMesh>> gpu;
+  std::shared_ptr<const Mesh> bench, board, finger;
+  std::vector<std::shared_ptr<const Mesh>> part_meshes;
+  // Per view: the remap from output pixels to a distortion-free canvas, and the canvas target.
+  struct ViewCache {
+    DistortionRemap remap;
+    std::unique_ptr<gfx::RenderTarget> target;
+  };
+  ViewCache camera_view, projector_view, depth_view;
+
+  Impl(Rig r, gfx::Platform& p) : rig(std::move(r)), platform((p.MakeCurrent(), p)) {
+    const SimScene& s = rig.scene;
+    bench = std::make_shared<const Mesh>(MakeMesh({MakeQuad(static_cast<float>(s.bench_size_m.x()),
+                                                            static_cast<float>(s.bench_size_m.y()))}));
+    if (s.has_chessboard) board = std::make_shared<const Mesh>(ChessboardMesh(s.chessboard));
+    if (!s.hand.empty()) finger = std::make_shared<const Mesh>(FingerMesh(s.finger_radius_m, s.finger_length_m));
+    for (const SimPart& part : s.parts) {
+      try {
+        part_meshes.push_back(std::make_shared<const Mesh>(LoadMesh(part.mesh)));
+      } catch (const InputError& e) {
+        throw InputError({rig.source, 0, 0, "scene.parts." + part.name + ".mesh"}, e.what());
+      }
+    }
+    Prepare(camera_view, rig.camera.intrinsics);
+    Prepare(projector_view, rig.projector.intrinsics);
+    Prepare(depth_view, rig.depth.intrinsics);
+  }
+
+  void Prepare(ViewCache& v, const PinholeCamera& k) {
+    v.remap = BuildDistortionRemap(k, 1.0);
+    v.target = std::make_unique<gfx::RenderTarget>(v.remap.canvas.width, v.remap.canvas.height, 1,
+                                                   gfx::PixelFormat::kRgba32F);
+  }
+
+  Scene SceneAt(double t) const {
+    Scene scene;
+    auto add = [&](const std::shared_ptr<const Mesh>& mesh, const Pose& pose, const Eigen::Vector3d& albedo,
+                   double scale, const std::string& name) {
+      SceneObject o;
+      o.name = name;
+      o.mesh = mesh;
+      o.workbench_from_object = pose;
+      o.scale = scale;
+      o.style.color = {static_cast<float>(albedo.x()), static_cast<float>(albedo.y()), static_cast<float>(albedo.z()), 1};
+      o.style.use_vertex_colors = false;
+      scene.objects.push_back(o);
+    };
+    add(bench, Pose::Identity(), rig.scene.bench_albedo, 1.0, "bench");
+    if (board) {
+      // Printed on paper 0.3 mm thick: it lies just above whatever it rests on.
+      const Pose lift({Eigen::Quaterniond::Identity()}, Eigen::Vector3d(0, 0, 0.0003));
+      add(board, rig.scene.chessboard.workbench_from_board * lift, {1, 1, 1}, 1.0, "chessboard");
+    }
+    for (size_t i = 0; i < rig.scene.parts.size(); ++i) {
+      const SimPart& p = rig.scene.parts[i];
+      add(part_meshes[i], p.workbench_from_object, p.albedo, p.scale, p.name);
+    }
+    Eigen::Vector3d tip;
+    if (finger && rig.scene.FingertipAt(t, &tip)) {
+      // The finger comes down from above and from the operator's side (-y).
+      const Eigen::Vector3d up = Eigen::Vector3d(0, -0.35, 1).normalized();
+      const Pose pose(Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), up), tip);
+      add(finger, pose, {0.75, 0.58, 0.48}, 1.0, "finger");
+    }
+    return scene;
+  }
+
+  const gfx::GpuMesh& Gpu(const Mesh* m) {
+    auto& slot = gpu[m];
+    if (!slot) slot = std::make_unique<gfx::GpuMesh>(*m);
+    return *slot;
+  }
+
+  GBuffer Render(const Scene& scene, ViewCache& v, const Pose& workbench_from_device, bool with_albedo) {
+    platform.MakeCurrent();
+    GBuffer g;
+    g.width = v.remap.canvas.width;
+    g.height = v.remap.canvas.height;
+    renderer.SetCamera(GlViewMatrix(workbench_from_device.Inverse()), GlProjectionMatrix(v.remap.canvas, {0.05, 10.0}));
+    auto pass = [&](gfx::Output out) {
+      v.target->BeginDraw({0, 0, 0, 0});
+      for (const SceneObject& o : scene.objects) {
+        gfx::DrawStyle style = o.style;
+        style.output = out;
+        Eigen::Matrix4d m = o.workbench_from_object.Matrix();
+        m.topLeftCorner<3, 3>() *= o.scale;
+        renderer.Draw(Gpu(o.mesh.get()), m, style);
+      }
+      return v.target->ReadFloats();
+    };
+    g.position = pass(gfx::Output::kWorkbenchPosition);
+    g.normal = pass(gfx::Output::kWorkbenchNormal);
+    if (with_albedo) g.albedo = pass(gfx::Output::kColor);
+    return g;
+  }
+
+  // The G-buffer at output pixel i: bilinear where the four canvas pixels are valid and on one
+  // surface (within 5 mm), else the nearest.
+  static Sample At(const GBuffer& g, const DistortionRemap& remap, size_t i) {
+    Sample s;
+    const float cu = remap.map[2 * i], cv = remap.map[2 * i + 1];
+    if (cu < -1e8f) return s;
+    const int x0 = static_cast<int>(std::floor(cu)), y0 = static_cast<int>(std::floor(cv));
+    const float fx = cu - x0, fy = cv - y0;
+    auto vec = [&](const std::vector<float>& buf, int x, int y) -> Eigen::Vector3d {
+      const float* p = &buf[(static_cast<size_t>(y) * g.width + x) * 4];
+      return Eigen::Vector3d(p[0], p[1], p[2]);
+    };
+    const bool inside = x0 >= 0 && y0 >= 0 && x0 + 1 < g.width && y0 + 1 < g.height;
+    if (inside && g.Valid(x0, y0) && g.Valid(x0 + 1, y0) && g.Valid(x0, y0 + 1) && g.Valid(x0 + 1, y0 + 1)) {
+      const Eigen::Vector3d p00 = vec(g.position, x0, y0), p10 = vec(g.position, x0 + 1, y0);
+      const Eigen::Vector3d p01 = vec(g.position, x0, y0 + 1), p11 = vec(g.position, x0 + 1, y0 + 1);
+      const double spread = std::max({(p00 - p11).norm(), (p10 - p01).norm()});
+      if (spread < 0.005) {
+        // The return type must be a vector, not Eigen's expression of temporaries (dangling).
+        auto lerp = [&](const std::vector<float>& buf) -> Eigen::Vector3d {
+          return (1 - fy) * ((1 - fx) * vec(buf, x0, y0) + fx * vec(buf, x0 + 1, y0)) +
+                 fy * ((1 - fx) * vec(buf, x0, y0 + 1) + fx * vec(buf, x0 + 1, y0 + 1));
+        };
+        s.valid = true;
+        s.p = lerp(g.position);
+        s.n = lerp(g.normal).normalized();
+        if (!g.albedo.empty()) s.albedo = lerp(g.albedo);
+        return s;
+      }
+    }
+    const int xn = static_cast<int>(std::lround(cu)), yn = static_cast<int>(std::lround(cv));
+    if (xn < 0 || yn < 0 || xn >= g.width || yn >= g.height || !g.Valid(xn, yn)) return s;
+    s.valid = true;
+    s.p = vec(g.position, xn, yn);
+    s.n = vec(g.normal, xn, yn).normalized();
+    if (!g.albedo.empty()) s.albedo = vec(g.albedo, xn, yn);
+    return s;
+  }
+};
+
+Simulator::Simulator(Rig rig, gfx::Platform& platform) : impl_(std::make_unique<Impl>(std::move(rig), platform)) {}
+Simulator::~Simulator() = default;
+const Rig& Simulator::rig() const { return impl_->rig; }
+Scene Simulator::SceneAt(double t) const { return impl_->SceneAt(t); }
+
+void Simulator::SetPartPose(const std::string& name, const Pose& pose) {
+  for (auto& p : impl_->rig.scene.parts) {
+    if (p.name == name) {
+      p.workbench_from_object = pose;
+      return;
+    }
+  }
+  SAR_CHECK_MSG(false, "no part named " << name);
+}
+
+Pose Simulator::PartPose(const std::string& name) const {
+  for (const auto& p : impl_->rig.scene.parts)
+    if (p.name == name) return p.workbench_from_object;
+  SAR_CHECK_MSG(false, "no part named " << name);
+  return {};
+}
+
+void Simulator::SetChessboardPose(const Pose& pose) {
+  SAR_CHECK_MSG(impl_->board, "the rig has no chessboard");
+  impl_->rig.scene.chessboard.workbench_from_board = pose;
+}
+
+CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint64_t frame_index) {
+  Impl& s = *impl_;
+  const CameraDevice& cam = s.rig.camera;
+  const ProjectorDevice& proj = s.rig.projector;
+  const PinholeCamera& pk = proj.intrinsics;
+  const bool projector_on = !projector_image.empty();
+  SAR_CHECK_MSG(!projector_on || (projector_image.width == pk.width && projector_image.height == pk.height),
+                "projector image is " << projector_image.width << "x" << projector_image.height << ", the projector "
+                                      << pk.width << "x" << pk.height);
+  const Scene scene = s.SceneAt(t);
+  const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device, true);
+  GBuffer shadow;
+  if (projector_on) shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, false);
+  const Pose projector_from_workbench = proj.workbench_from_device.Inverse();
+  const Eigen::Vector3d projector_centre = proj.workbench_from_device.translation();
+
+  // Projector pixel values to linear light, once.
+  std::vector<float> lut(256);
+  for (int i = 0; i < 256; ++i) lut[i] = static_cast<float>(std::pow(i / 255.0, proj.gamma));
+  auto projector_light = [&](const Eigen::Vector2d& px) {  // bilinear, linear light
+    const double x = std::clamp(px.x(), 0.0, pk.width - 1.0), y = std::clamp(px.y(), 0.0, pk.height - 1.0);
+    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+    const int x1 = std::min(x0 + 1, pk.width - 1), y1 = std::min(y0 + 1, pk.height - 1);
+    const double fx = x - x0, fy = y - y0;
+    Eigen::Vector3d out;
+    for (int c = 0; c < 3; ++c) {
+      out[c] = (1 - fy) * ((1 - fx) * lut[projector_image.at(x0, y0)[c]] + fx * lut[projector_image.at(x1, y0)[c]]) +
+               fy * ((1 - fx) * lut[projector_image.at(x0, y1)[c]] + fx * lut[projector_image.at(x1, y1)[c]]);
+    }
+    return out;
+  };
+  auto shadowed = [&](const Eigen::Vector3d& q) {  // q: point in the projector frame
+    const Eigen::Vector2d c = s.projector_view.remap.canvas.PixelFromNormalized(q.head<2>() / q.z());
+    const int x = static_cast<int>(std::lround(c.x())), y = static_cast<int>(std::lround(c.y()));
+    if (x < 0 || y < 0 || x >= shadow.width || y >= shadow.height || !shadow.Valid(x, y)) return false;
+    const float* p = &shadow.position[(static_cast<size_t>(y) * shadow.width + x) * 4];
+    const double z_first = (projector_from_workbench * Eigen::Vector3d(p[0], p[1], p[2])).z();
+    return q.z() > z_first + 0.002 + 0.002 * q.z();
+  };
+
+  const int w = cam.intrinsics.width, h = cam.intrinsics.height;
+  CameraShot shot;
+  shot.projector_uv.assign(static_cast<size_t>(w) * h * 2, kNaN);
+  shot.surface.assign(static_cast<size_t>(w) * h, 0);
+  std::vector<float> linear(static_cast<size_t>(w) * h * 3, 0.0f);
+  const double scale = cam.exposure * cam.gain;
+  for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) {
+    const Sample smp = Impl::At(g, s.camera_view.remap, i);
+    if (!smp.valid) continue;
+    shot.surface[i] = 1;
+    Eigen::Vector3d irradiance = Eigen::Vector3d::Constant(s.rig.scene.ambient);
+    if (projector_on) {
+      const Eigen::Vector3d q = projector_from_workbench * smp.p;
+      const Eigen::Vector3d to_projector = projector_centre - smp.p;
+      const double d2 = to_projector.squaredNorm();
+      const double cos_incidence = smp.n.dot(to_projector) / std::sqrt(d2);
+      if (q.z() > 0.01 && cos_incidence > 0) {
+        const Eigen::Vector2d px = pk.Project(q);
+        if (pk.InImage(px) && !shadowed(q)) {
+          irradiance += proj.brightness * cos_incidence / d2 * projector_light(px);
+          shot.projector_uv[2 * i] = static_cast<float>(px.x());
+          shot.projector_uv[2 * i + 1] = static_cast<float>(px.y());
+        }
+      }
+    }
+    for (int c = 0; c < 3; ++c) linear[i * 3 + c] = static_cast<float>(scale * smp.albedo[c] * irradiance[c]);
+  }
+  Blur(linear, w, h, cam.blur_px);
+
+  std::mt19937_64 rng(s.rig.seed * 0x9E3779B97F4A7C15ull + frame_index * 2 + 1);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  shot.frame.index = frame_index;
+  shot.frame.timestamp_s = t;
+  shot.frame.intrinsics = cam.intrinsics;
+  shot.frame.image = Image(w, h);
+  const float inv_gamma = static_cast<float>(1.0 / cam.gamma);
+  for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      float v = std::clamp(linear[i * 3 + c], 0.0f, 1.0f);
+      v += static_cast<float>(cam.shot_noise) * std::sqrt(v) * normal(rng) + static_cast<float>(cam.read_noise) * normal(rng);
+      v = std::clamp(v, 0.0f, 1.0f);
+      shot.frame.image.rgba[i * 4 + c] = static_cast<uint8_t>(std::lround(255.0f * std::pow(v, inv_gamma)));
+    }
+    shot.frame.image.rgba[i * 4 + 3] = 255;
+  }
+  return shot;
+}
+
+DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
+  Impl& s = *impl_;
+  const DepthDevice& dev = s.rig.depth;
+  const PinholeCamera& k = dev.intrinsics;
+  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, dev.workbench_from_device, false);
+  const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
+  const Eigen::Vector3d centre = dev.workbench_from_device.translation();
+  const int w = k.width, h = k.height;
+  const double cos_max = std::cos(dev.max_incidence_deg * M_PI / 180.0);
+
+  // True depth (0: nothing, or a surface seen too obliquely).
+  std::vector<double> z(static_cast<size_t>(w) * h, 0.0);
+  for (size_t i = 0; i < z.size(); ++i) {
+    const Sample smp = Impl::At(g, s.depth_view.remap, i);
+    if (!smp.valid) continue;
+    const Eigen::Vector3d view = (centre - smp.p).normalized();
+    if (std::abs(smp.n.dot(view)) < cos_max) continue;
+    z[i] = (sensor_from_workbench * smp.p).z();
+  }
+  // Depth discontinuities: the projector-camera pair of a structured-light sensor loses them.
+  std::vector<uint8_t> edge(z.size(), 0);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const double zc = z[static_cast<size_t>(y) * w + x];
+      if (zc <= 0) continue;
+      const double gap = dev.edge_gap_m * zc * zc;
+      for (auto [dx, dy] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+        const double zn = z[static_cast<size_t>(ny) * w + nx];
+        if (zn <= 0 || std::abs(zn - zc) > gap) edge[static_cast<size_t>(y) * w + x] = 1;
+      }
+    }
+  }
+  std::mt19937_64 rng(s.rig.seed * 0xD1B54A32D192ED03ull + frame_index * 2 + 1);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  DepthFrame f;
+  f.index = frame_index;
+  f.timestamp_s = t;
+  f.intrinsics = k;
+  f.width = w;
+  f.height = h;
+  f.depth_mm.assign(z.size(), 0);
+  const double fb = k.fx * dev.baseline_m;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      // Lateral noise: the reading comes from a slightly displaced pixel.
+      const int sx = std::clamp(static_cast<int>(std::lround(x + dev.lateral_noise_px * normal(rng))), 0, w - 1);
+      const int sy = std::clamp(static_cast<int>(std::lround(y + dev.lateral_noise_px * normal(rng))), 0, h - 1);
+      const size_t si = static_cast<size_t>(sy) * w + sx;
+      const double zt = z[si];
+      const double noise = normal(rng);
+      if (zt <= 0 || edge[si]) continue;
+      // Axial noise, sized so that with the disparity quantisation the total is sigma(z).
+      const double sigma = dev.AxialSigma(zt);
+      const double q = dev.disparity_step_px > 0 ? zt * zt * dev.disparity_step_px / fb : 0.0;
+      const double pre = std::sqrt(std::max(sigma * sigma - q * q / 12.0, 0.0));
+      double zn = zt + pre * noise;
+      if (dev.disparity_step_px > 0 && zn > 0) {
+        const double d = std::round(fb / zn / dev.disparity_step_px) * dev.disparity_step_px;
+        zn = d > 0 ? fb / d : 0;
+      }
+      if (zn < dev.min_range_m || zn > dev.max_range_m) continue;
+      f.depth_mm[static_cast<size_t>(y) * w + x] = static_cast<uint16_t>(std::lround(zn * 1000.0));
+    }
+  }
+  return f;
+}
+
+namespace {
+
+class SimSource final : public FrameSource {
+ public:
+  explicit SimSource(Simulator& sim) : sim_(sim) {}
+  std::string Describe() const override { return "simulated rig (" + sim_.rig().source + ")"; }
+  bool HasDepth() const override { return true; }
+  bool HasColor() const override { return true; }
+  std::optional<DepthFrame> NextDepth() override {
+    const uint64_t i = depth_index_++;
+    return sim_.RenderDepth(static_cast<double>(i) / sim_.rig().depth.fps, i);
+  }
+  std::optional<ColorFrame> NextColor() override {
+    const uint64_t i = color_index_++;
+    return sim_.RenderCamera({}, static_cast<double>(i) / sim_.rig().depth.fps, i).frame;
+  }
+
+ private:
+  Simulator& sim_;
+  uint64_t depth_index_ = 0, color_index_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> MakeSimSource(Simulator& sim) { return std::make_unique<SimSource>(sim); }
+
+}  // namespace sar
