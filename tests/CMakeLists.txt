@@ -20,3 +20,10 @@ set_tests_properties(apps/sar_help PROPERTIES PASS_REGULAR_EXPRESSION "--calibra
 add_executable(render_bench render_bench.cc)
 target_link_libraries(render_bench PRIVATE sar::scene benchmark::benchmark)
 target_compile_options(render_bench PRIVATE ${SAR_WARNINGS})
+
+add_test(NAME apps/sar_sim COMMAND sar sim --rig sim --out ${PROJECT_BINARY_DIR}/test_output/sim)
+set_tests_properties(apps/sar_sim PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "camera 1280x1024 in [0-9]+ ms \\([1-9][0-9]* % of pixels lit by the projector\\), depth 640x480")
+add_test(NAME apps/sar_sim_bad_rig COMMAND sar sim --rig ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_rig.yaml)
+set_tests_properties(apps/sar_sim_bad_rig PROPERTIES
+  PASS_REGULAR_EXPRESSION "bad_rig.yaml:5:3: key 'depth.drivr': unknown key \\(did you mean 'driver'\\?\\)")

@@ -4,17 +4,17 @@ namespace sar {
 
 std::string SourceLocation::ToString() const {
   std::ostringstream os;
-  os << (file.empty() ? "<input>" : file);
-  if (line > 0) {
+  os << file;
+  if (!file.empty() && line > 0) {
     os << ':' << line;
     if (column > 0) os << ':' << column;
   }
-  if (!key.empty()) os << ": key '" << key << "'";
+  if (!key.empty()) os << (file.empty() ? "" : ": ") << "key '" << key << "'";
   return os.str();
 }
 
 InputError::InputError(SourceLocation where, const std::string& message)
-    : std::runtime_error(where.ToString() + ": " + message),
+    : std::runtime_error(where.ToString().empty() ? message : where.ToString() + ": " + message),
       where_(std::move(where)),
       message_(message) {}
 

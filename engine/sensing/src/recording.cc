@@ -81,6 +81,7 @@ void Recorder::Write(const DepthFrame& f) {
   std::vector<uchar> png;
   cv::imencode(".png", m, png);
   WriteFileAtomically(impl_->folder + "/" + rel, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  SAR_CHECK_MSG(f.intrinsics.width == f.width && f.intrinsics.height == f.height, "depth frame without matching intrinsics");
   impl_->depth_k = f.intrinsics;
   impl_->entries.push_back({true, f.index, f.timestamp_s, rel});
 }
@@ -88,7 +89,7 @@ void Recorder::Write(const DepthFrame& f) {
 void Recorder::Write(const ColorFrame& f) {
   const std::string rel = "color/" + FrameName(f.index);
   SavePng(impl_->folder + "/" + rel, f.image);
-  impl_->color_k = f.intrinsics;
+  if (f.intrinsics.width > 0) impl_->color_k = f.intrinsics;  // a camera without calibration has none
   impl_->entries.push_back({false, f.index, f.timestamp_s, rel});
 }
 

@@ -1,0 +1,104 @@
+#include "sar/sensing/frames.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "sar/core/error.h"
+#include "test_support.h"
+
+namespace sar {
+namespace {
+
+PinholeCamera Kinect() {
+  PinholeCamera k;
+  k.width = 64, k.height = 48, k.fx = k.fy = 58, k.cx = 31.5, k.cy = 23.5;
+  return k;
+}
+
+TEST(Sensing, PointCloudUnprojectsDepth) {
+  DepthFrame f;
+  f.intrinsics = Kinect();
+  f.width = 64, f.height = 48;
+  f.depth_mm.assign(64 * 48, 0);
+  f.depth_mm[10 * 64 + 20] = 1250;
+  const PointCloud c = ToPointCloud(f);
+  ASSERT_EQ(c.points.size(), 64u * 48u);
+  const Eigen::Vector3f p = c.points[10 * 64 + 20];
+  EXPECT_NEAR(p.z(), 1.25f, 1e-6f);
+  EXPECT_NEAR(p.x(), (20 - 31.5f) / 58 * 1.25f, 1e-6f);
+  EXPECT_NEAR(p.y(), (10 - 23.5f) / 58 * 1.25f, 1e-6f);
+  EXPECT_TRUE(std::isnan(c.points[0].x())) << "no reading -> NaN";
+}
+
+TEST(Sensing, RandomFramesReplayBitExact) {
+  const std::string folder = test::OutputDir() + "/random_recording";
+  std::filesystem::remove_all(folder);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> u16(0, 65535), u8(0, 255);
+  DepthFrame d;
+  d.intrinsics = Kinect();
+  d.width = 64, d.height = 48;
+  d.timestamp_s = 1.0 / 3.0;  // not representable in a few digits
+  for (int i = 0; i < 64 * 48; ++i) d.depth_mm.push_back(static_cast<uint16_t>(u16(rng)));
+  ColorFrame c;
+  c.image = Image(32, 16);
+  for (auto& b : c.image.rgba) b = static_cast<uint8_t>(u8(rng));
+  {
+    Recorder r(folder);
+    r.Write(d);
+    r.Write(c);
+  }
+  auto replay = OpenReplay(folder);
+  EXPECT_TRUE(replay->HasDepth());
+  const auto rd = replay->NextDepth();
+  ASSERT_TRUE(rd);
+  EXPECT_EQ(rd->depth_mm, d.depth_mm);
+  EXPECT_EQ(rd->timestamp_s, d.timestamp_s);
+  EXPECT_EQ(replay->NextColor()->image.rgba, c.image.rgba);
+}
+
+TEST(Sensing, ReplayOfAMissingOrDamagedRecordingIsAClearError) {
+  EXPECT_THROW(OpenReplay(test::OutputDir() + "/no_recording_here"), InputError);
+  const std::string folder = test::OutputDir() + "/damaged_recording";
+  std::filesystem::remove_all(folder);
+  {
+    Recorder r(folder);
+    DepthFrame d;
+    d.intrinsics = Kinect();
+    d.width = 64, d.height = 48;
+    d.depth_mm.assign(64 * 48, 1000);
+    r.Write(d);
+  }
+  std::ofstream(folder + "/depth/000000.png") << "truncated";
+  auto replay = OpenReplay(folder);
+  try {
+    replay->NextDepth();
+    FAIL() << "a damaged frame replayed";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("000000.png"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Sensing, LiveDriversWithoutHardwareSayWhatIsMissing) {
+  // This machine has no depth sensor and no camera: both drivers must say so, not crash.
+  try {
+    OpenOpenNi2("");
+    GTEST_SKIP() << "an OpenNI2 device is connected";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("OpenNI2"), std::string::npos) << e.what();
+    std::cout << "[ message  ] " << e.what() << "\n";
+  }
+  try {
+    OpenVideoCapture(57, {});
+    FAIL() << "camera 57 opened";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no camera at index 57"), std::string::npos) << e.what();
+    std::cout << "[ message  ] " << e.what() << "\n";
+  }
+}
+
+}  // namespace
+}  // namespace sar

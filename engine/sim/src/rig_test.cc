@@ -1,0 +1,84 @@
+#include "sar/sim/rig.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "sar/core/error.h"
+#include "test_support.h"
+
+namespace sar {
+namespace {
+
+TEST(Rig, DefaultRigLoads) {
+  const Rig rig = LoadRig("sim");
+  EXPECT_EQ(rig.projector.intrinsics.width, 1280);
+  EXPECT_NEAR(rig.projector.intrinsics.cy, 786.2, 1e-9);  // from content/demo/projector.yml
+  EXPECT_EQ(rig.camera.intrinsics.width, 1280);
+  EXPECT_EQ(rig.depth.intrinsics.width, 640);
+  EXPECT_TRUE(rig.scene.has_chessboard);
+  EXPECT_EQ(rig.scene.chessboard.inner_cols, 9);
+  ASSERT_EQ(rig.scene.parts.size(), 1u);
+  EXPECT_NEAR(rig.depth.AxialSigma(1.0), 0.0012 + 0.0019 * 0.36, 1e-12);
+  // look_at: the camera's optical axis passes through its target.
+  const Eigen::Vector3d axis = rig.camera.workbench_from_device.RotationMatrix().col(2);
+  const Eigen::Vector3d to_target = Eigen::Vector3d(0, 0.18, 0) - rig.camera.workbench_from_device.translation();
+  EXPECT_NEAR(axis.dot(to_target.normalized()), 1.0, 1e-12);
+}
+
+TEST(Rig, FingertipInterpolates) {
+  SimScene s;
+  s.hand = {{0.0, {0, 0, 0.2}}, {2.0, {0.2, 0, 0}}};
+  Eigen::Vector3d tip;
+  ASSERT_TRUE(s.FingertipAt(1.0, &tip));
+  EXPECT_NEAR(tip.x(), 0.1, 1e-12);
+  ASSERT_TRUE(s.FingertipAt(5.0, &tip));
+  EXPECT_NEAR(tip.x(), 0.2, 1e-12);
+  s.hand.clear();
+  EXPECT_FALSE(s.FingertipAt(1.0, &tip));
+}
+
+std::string WriteRig(const std::string& name, const std::string& body) {
+  const std::string path = test::OutputDir() + "/" + name;
+  std::ofstream(path) << body;
+  return path;
+}
+
+const char* kDevices = R"(
+projector: {width: 1024, height: 768, fx: 1400, fy: 1400, cx: 512, cy: 760, look_at: {eye: [0, -0.4, 1], target: [0, 0, 0]}}
+camera: {width: 640, height: 480, fx: 700, fy: 700, cx: 320, cy: 240, look_at: {eye: [0.1, -0.4, 1], target: [0, 0, 0]}}
+depth: {width: 640, height: 480, fx: 580, fy: 580, cx: 319.5, cy: 239.5, look_at: {eye: [0, -0.2, 1], target: [0, 0, 0]}}
+)";
+
+InputError Expect(const std::string& path) {
+  try {
+    LoadRig(path);
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no error for " << path;
+  return InputError({}, "");
+}
+
+TEST(Rig, ErrorsNameFileLineAndKey) {
+  EXPECT_NO_THROW(LoadRig(WriteRig("r0.yaml", std::string("version: 1\n") + kDevices)));
+  auto e = Expect(WriteRig("r1.yaml", std::string("version: 1\n") + kDevices + "scene: {ambiant: 0.2}\n"));
+  EXPECT_EQ(e.where().key, "scene.ambiant");
+  EXPECT_NE(std::string(e.what()).find("did you mean 'ambient'"), std::string::npos);
+  e = Expect(WriteRig("r2.yaml", std::string("version: 1\n") + kDevices +
+                                     "scene:\n  parts:\n    - {name: p, mesh: missing.glb}\n"));
+  EXPECT_EQ(e.where().key, "scene.parts[0].mesh");
+  EXPECT_EQ(e.where().line, 8);
+  e = Expect(WriteRig("r3.yaml", "version: 1\nprojector: {driver: laser}\n"));
+  EXPECT_EQ(e.where().key, "projector.driver");
+  e = Expect(WriteRig("r4.yaml", "version: 1\nprojector: {calibration: nowhere.yml}\n"));
+  EXPECT_NE(std::string(e.what()).find("nowhere.yml"), std::string::npos);
+  e = Expect(WriteRig("r5.yaml", std::string("version: 1\n") + kDevices + "scene: {hand: {keyframes: [{t_s: 2, fingertip: [0,0,0]}, {t_s: 1, fingertip: [0,0,0]}]}}\n"));
+  EXPECT_NE(std::string(e.what()).find("time order"), std::string::npos);
+  e = Expect(WriteRig("r6.yaml", "version: 1\nprojector: {width: 10, height: 10, fx: -1, fy: 1, cx: 0, cy: 0, look_at: {eye: [0,0,1], target: [0,0,0]}}\n"));
+  EXPECT_EQ(e.where().key, "projector");
+  EXPECT_NE(std::string(e.what()).find("focal"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace sar

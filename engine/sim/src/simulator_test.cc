@@ -1,0 +1,235 @@
+// The simulated rig against its own ground truth (issue #3).
+#include "sar/sim/simulator.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "sar/assets/primitives.h"
+#include "sar/camera/gl_projection.h"
+#include "test_support.h"
+
+namespace sar {
+namespace {
+
+// The default rig's devices over an empty bench (3 x 3 m, so it fills every view).
+Rig EmptyBenchRig() {
+  Rig rig = LoadRig("sim");
+  rig.scene.parts.clear();
+  rig.scene.hand.clear();
+  rig.scene.has_chessboard = false;
+  rig.scene.bench_size_m = {3.0, 3.0};
+  return rig;
+}
+
+class SimulatorTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { platform_ = gfx::CreatePlatform().release(); }
+  static void TearDownTestSuite() { delete platform_; }
+  static gfx::Platform* platform_;
+};
+gfx::Platform* SimulatorTest::platform_ = nullptr;
+
+TEST_F(SimulatorTest, DepthOfAPlaneMatchesTheNoiseModelAtTwoDistances) {
+  for (double z : {0.8, 1.6}) {
+    Rig rig = EmptyBenchRig();
+    rig.depth.workbench_from_device = LookAt({0, 0, z}, {0, 0, 0}, {0, 1, 0});  // straight down
+    Simulator sim(rig, *platform_);
+    double sum = 0, sum2 = 0;
+    size_t n = 0;
+    for (uint64_t frame = 0; frame < 3; ++frame) {
+      const DepthFrame f = sim.RenderDepth(0.0, frame);
+      for (uint16_t d : f.depth_mm) {
+        if (d == 0) continue;
+        sum += d * 0.001, sum2 += d * 0.001 * d * 0.001, ++n;
+      }
+    }
+    const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
+    const double sigma = rig.depth.AxialSigma(z);
+    std::cout << "[ figures  ] plane at " << z << " m: mean " << mean * 1000 << " mm, sd " << sd * 1000
+              << " mm (model sigma " << sigma * 1000 << " mm), " << n / 3 << " valid pixels per frame\n";
+    EXPECT_GT(n / 3, 0.95 * 640 * 480);
+    EXPECT_NEAR(mean, z, 0.001);
+    EXPECT_NEAR(sd, sigma, 0.2 * sigma);
+  }
+}
+
+TEST_F(SimulatorTest, ProjectedSpotsLandWhereGeometrySaysWithin0p5Px) {
+  Rig rig = EmptyBenchRig();
+  rig.scene.ambient = 0.0;
+  rig.camera.shot_noise = rig.camera.read_noise = 0.0;
+  Simulator sim(rig, *platform_);
+  const PinholeCamera& pk = rig.projector.intrinsics;
+  const PinholeCamera& ck = rig.camera.intrinsics;
+  Image projector(pk.width, pk.height);
+  for (size_t i = 3; i < projector.rgba.size(); i += 4) projector.rgba[i] = 255;
+  std::vector<Eigen::Vector2i> spots;
+  for (int v = 120; v < pk.height - 60; v += 130)
+    for (int u = 100; u < pk.width - 60; u += 160) spots.emplace_back(u, v);
+  for (const auto& s : spots)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        uint8_t* p = projector.at(s.x() + dx, s.y() + dy);
+        p[0] = p[1] = p[2] = 255;
+      }
+  const CameraShot shot = sim.RenderCamera(projector, 0.0, 0);
+  const Pose camera_from_workbench = rig.camera.workbench_from_device.Inverse();
+  double worst = 0, sum2 = 0;
+  int measured = 0;
+  for (const auto& s : spots) {
+    // Analytic: the projector ray through the spot's centre, on the bench, into the camera.
+    const Eigen::Vector3d ray = rig.projector.workbench_from_device.RotationMatrix() * *pk.Unproject(s.cast<double>());
+    const Eigen::Vector3d o = rig.projector.workbench_from_device.translation();
+    const Eigen::Vector3d on_bench = o + ray * (-o.z() / ray.z());
+    const Eigen::Vector2d expected = ck.Project(camera_from_workbench * on_bench);
+    if (!ck.InImage(expected)) continue;
+    double sw = 0, su = 0, sv = 0;
+    for (int y = static_cast<int>(expected.y()) - 12; y <= static_cast<int>(expected.y()) + 12; ++y)
+      for (int x = static_cast<int>(expected.x()) - 12; x <= static_cast<int>(expected.x()) + 12; ++x) {
+        if (x < 0 || y < 0 || x >= ck.width || y >= ck.height) continue;
+        // Back to linear light before weighting (the camera encodes with gamma).
+        const double w = std::pow(shot.frame.image.at(x, y)[0] / 255.0, rig.camera.gamma);
+        sw += w, su += w * x, sv += w * y;
+      }
+    ASSERT_GT(sw, 0.5) << "no spot near " << expected.transpose();
+    const double err = (Eigen::Vector2d(su / sw, sv / sw) - expected).norm();
+    worst = std::max(worst, err);
+    sum2 += err * err;
+    ++measured;
+  }
+  std::cout << "[ figures  ] " << measured << " projector spots: camera position vs geometry RMS "
+            << std::sqrt(sum2 / measured) << " px, max " << worst << " px\n";
+  EXPECT_GE(measured, 20);
+  EXPECT_LT(worst, 0.5);
+}
+
+TEST_F(SimulatorTest, GroundTruthMapIsTheAnalyticProjection) {
+  Rig rig = EmptyBenchRig();
+  Simulator sim(rig, *platform_);
+  Image white(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
+  std::fill(white.rgba.begin(), white.rgba.end(), 255);
+  const CameraShot shot = sim.RenderCamera(white, 0.0, 0);
+  const PinholeCamera& ck = rig.camera.intrinsics;
+  const Pose projector_from_workbench = rig.projector.workbench_from_device.Inverse();
+  double worst = 0;
+  int checked = 0;
+  for (int y = 10; y < ck.height; y += 37) {
+    for (int x = 10; x < ck.width; x += 41) {
+      const size_t i = static_cast<size_t>(y) * ck.width + x;
+      if (std::isnan(shot.projector_uv[2 * i])) continue;
+      // The camera ray of pixel (x, y) on the bench, into the projector.
+      const Eigen::Vector3d ray = rig.camera.workbench_from_device.RotationMatrix() * *ck.Unproject({x, y});
+      const Eigen::Vector3d o = rig.camera.workbench_from_device.translation();
+      const Eigen::Vector2d uv = rig.projector.intrinsics.Project(projector_from_workbench * (o + ray * (-o.z() / ray.z())));
+      worst = std::max(worst, (uv - Eigen::Vector2d(shot.projector_uv[2 * i], shot.projector_uv[2 * i + 1])).norm());
+      ++checked;
+    }
+  }
+  std::cout << "[ figures  ] ground-truth map vs analytic, " << checked << " pixels: max " << worst << " px\n";
+  EXPECT_GT(checked, 300);
+  EXPECT_LT(worst, 0.05);
+}
+
+// True when the segment a->b passes through the axis-aligned box [lo, hi].
+bool SegmentHitsBox(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  double t0 = 0, t1 = 1;
+  const Eigen::Vector3d d = b - a;
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d[k]) < 1e-12) {
+      if (a[k] < lo[k] || a[k] > hi[k]) return false;
+      continue;
+    }
+    double ta = (lo[k] - a[k]) / d[k], tb = (hi[k] - a[k]) / d[k];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
+TEST_F(SimulatorTest, APartCastsItsShadowWhereGeometrySays) {
+  // A 100 x 100 x 200 mm block on the bench at (0, 0.2); the projector shows white. The camera
+  // looks from the side here, so that it sees the shadow (beside the projector, it would not).
+  const std::string cube = test::OutputDir() + "/shadow_cube.glb";
+  SaveGlb(cube, MakeMesh({Transformed(MakeBox({0.1f, 0.1f, 0.2f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.1f)))}));
+  Rig rig = EmptyBenchRig();
+  rig.camera.workbench_from_device = LookAt({0.7, 0.45, 0.9}, {0, 0.3, 0}, {0, 0, 1});
+  rig.scene.parts.push_back({"cube", cube, 1.0, {0.6, 0.6, 0.6}, Pose::FromEulerXyz(0, 0, 0, {0, 0.2, 0})});
+  Simulator sim(rig, *platform_);
+  Image white(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
+  std::fill(white.rgba.begin(), white.rgba.end(), 255);
+  const CameraShot shot = sim.RenderCamera(white, 0.0, 0);
+  const Eigen::Vector3d lo(-0.05, 0.15, 0), hi(0.05, 0.25, 0.2);
+  const Eigen::Vector3d proj = rig.projector.workbench_from_device.translation();
+  const Eigen::Vector3d cam = rig.camera.workbench_from_device.translation();
+  const Pose camera_from_workbench = rig.camera.workbench_from_device.Inverse();
+  int agree = 0, total = 0, shadowed = 0;
+  for (double y = 0.0; y < 0.6; y += 0.004) {
+    for (double x = -0.2; x < 0.2; x += 0.004) {
+      const Eigen::Vector3d b(x, y, 0);
+      if (b.x() > lo.x() - 0.003 && b.x() < hi.x() + 0.003 && b.y() > lo.y() - 0.003 && b.y() < hi.y() + 0.003) continue;
+      // Certain points only: the same verdict 3 mm around.
+      bool certain = true;
+      const bool in_shadow = SegmentHitsBox(b, proj, lo, hi);
+      for (auto [dx, dy] : {std::pair{0.003, 0.0}, {-0.003, 0.0}, {0.0, 0.003}, {0.0, -0.003}}) {
+        certain &= SegmentHitsBox(b + Eigen::Vector3d(dx, dy, 0), proj, lo, hi) == in_shadow;
+      }
+      if (!certain || SegmentHitsBox(b, cam, lo, hi)) continue;  // unsure, or the camera cannot see it
+      const Eigen::Vector2d px = rig.camera.intrinsics.Project(camera_from_workbench * b);
+      if (!rig.camera.intrinsics.InImage(px)) continue;
+      const size_t i = static_cast<size_t>(std::lround(px.y())) * rig.camera.intrinsics.width + std::lround(px.x());
+      const bool sim_lit = !std::isnan(shot.projector_uv[2 * i]);
+      if (!sim_lit && !rig.projector.intrinsics.InImage(rig.projector.intrinsics.Project(rig.projector.workbench_from_device.Inverse() * b))) continue;
+      ++total;
+      shadowed += in_shadow;
+      agree += sim_lit != in_shadow;
+    }
+  }
+  std::cout << "[ figures  ] shadow: " << agree << " of " << total << " bench points agree with geometry ("
+            << shadowed << " in shadow)\n";
+  EXPECT_GT(shadowed, 100);
+  EXPECT_GE(agree, total * 0.99);
+}
+
+TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
+  Rig rig = LoadRig("sim");
+  Simulator sim(rig, *platform_);
+  const Image off;
+  const CameraShot a = sim.RenderCamera(off, 0.5, 7), b = sim.RenderCamera(off, 0.5, 7), c = sim.RenderCamera(off, 0.5, 8);
+  EXPECT_EQ(a.frame.image.rgba, b.frame.image.rgba);
+  EXPECT_NE(a.frame.image.rgba, c.frame.image.rgba) << "another frame has other noise";
+  const std::string folder = test::OutputDir() + "/recording";
+  std::filesystem::remove_all(folder);
+  std::vector<DepthFrame> depth;
+  std::vector<ColorFrame> color;
+  {
+    Recorder rec(folder);
+    auto source = MakeSimSource(sim);
+    for (int i = 0; i < 4; ++i) {
+      depth.push_back(*source->NextDepth());
+      rec.Write(depth.back());
+    }
+    color.push_back(*source->NextColor());
+    rec.Write(color.back());
+  }
+  auto replay = OpenReplay(folder);
+  for (const DepthFrame& d : depth) {
+    const auto r = replay->NextDepth();
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->depth_mm, d.depth_mm);
+    EXPECT_EQ(r->index, d.index);
+    EXPECT_EQ(r->timestamp_s, d.timestamp_s);
+    EXPECT_EQ(r->intrinsics.fx, d.intrinsics.fx);
+  }
+  EXPECT_FALSE(replay->NextDepth()) << "the replay ends";
+  const auto rc = replay->NextColor();
+  ASSERT_TRUE(rc);
+  EXPECT_EQ(rc->image.rgba, color[0].image.rgba);
+  // The scripted finger moves: frames at other times differ where it is.
+  EXPECT_NE(depth[0].depth_mm, sim.RenderDepth(1.5, 0).depth_mm);
+}
+
+}  // namespace
+}  // namespace sar
