@@ -13,7 +13,7 @@ uniform float u_ambient;         // lit only: share of light that does not depen
 uniform bool u_use_vertex_color;
 uniform bool u_use_texture;
 uniform sampler2D u_texture;
-uniform int u_output;            // 0 colour, 1 workbench position, 2 workbench normal (Output)
+uniform int u_output;            // 0 colour, 1 workbench position, 2 workbench normal as 0.5 + 0.5 n
 
 out vec4 frag_color;
 
@@ -25,7 +25,7 @@ void main() {
   if (u_output == 2) {
     vec3 n = normalize(v_normal_workbench);
     // The side the viewer sees: flip normals of back faces towards the viewer.
-    frag_color = vec4(gl_FrontFacing ? n : -n, 1.0);
+    frag_color = vec4(0.5 + 0.5 * (gl_FrontFacing ? n : -n), 1.0);
     return;
   }
   vec4 c = u_color;

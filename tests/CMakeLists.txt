@@ -27,3 +27,7 @@ set_tests_properties(apps/sar_sim PROPERTIES LABELS "gl"
 add_test(NAME apps/sar_sim_bad_rig COMMAND sar sim --rig ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_rig.yaml)
 set_tests_properties(apps/sar_sim_bad_rig PROPERTIES
   PASS_REGULAR_EXPRESSION "bad_rig.yaml:5:3: key 'depth.drivr': unknown key \\(did you mean 'driver'\\?\\)")
+
+add_executable(sim_bench sim_bench.cc)
+target_link_libraries(sim_bench PRIVATE sar::sim benchmark::benchmark)
+target_compile_options(sim_bench PRIVATE ${SAR_WARNINGS})

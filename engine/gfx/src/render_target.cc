@@ -113,6 +113,21 @@ std::vector<float> RenderTarget::ReadFloats() {
   return out;
 }
 
+std::vector<float> RenderTarget::ReadDepth() {
+  const Impl& t = *impl_;
+  SAR_CHECK_MSG(t.samples == 1, "ReadDepth needs a single-sample target");
+  const size_t row = static_cast<size_t>(t.width);
+  std::vector<float> bottom_up(row * t.height), out(row * t.height);
+  gl::BindFramebuffer(GL_READ_FRAMEBUFFER, t.fbo);
+  gl::PixelStorei(GL_PACK_ALIGNMENT, 4);
+  gl::ReadPixels(0, 0, t.width, t.height, GL_DEPTH_COMPONENT, GL_FLOAT, bottom_up.data());
+  internal::CheckGl("RenderTarget::ReadDepth");
+  for (int y = 0; y < t.height; ++y) {
+    std::copy_n(&bottom_up[static_cast<size_t>(t.height - 1 - y) * row], row, &out[y * row]);
+  }
+  return out;
+}
+
 void RenderTarget::BlitToWindow(int width, int height) {
   Resolve();
   gl::BlitNamedFramebuffer(impl_->fbo, 0, 0, 0, impl_->width, impl_->height, 0, 0, width, height,

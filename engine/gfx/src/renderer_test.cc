@@ -118,3 +118,37 @@ TEST_F(RendererTest, RemapWithIdentityMapCopiesTheImage) {
 
 }  // namespace
 }  // namespace sar::gfx
+
+namespace sar::gfx {
+namespace {
+
+TEST_F(RendererTest, GeometryOutputsAndDepthReadBack) {
+  // The cube seen from (2, 1.5, 3): its nearest corner (0.5, 0.5, 0.5) faces the camera.
+  RenderTarget positions(200, 200, 1, PixelFormat::kRgba32F), normals(200, 200, 1);
+  GpuMesh mesh(Cube());
+  DrawStyle style;
+  style.output = Output::kWorkbenchPosition;
+  positions.BeginDraw({0, 0, 0, 0});
+  renderer_->Draw(mesh, Eigen::Matrix4d::Identity(), style);
+  const std::vector<float> p = positions.ReadFloats();
+  const std::vector<float> depth = positions.ReadDepth();
+  style.output = Output::kWorkbenchNormal;
+  normals.BeginDraw({0, 0, 0, 0});
+  renderer_->Draw(mesh, Eigen::Matrix4d::Identity(), style);
+  const Image n = normals.Read();
+  const size_t c = (100 * 200 + 100);
+  // Every drawn position lies on the cube's surface (one coordinate at +-0.5).
+  const Eigen::Vector3f pc(p[c * 4], p[c * 4 + 1], p[c * 4 + 2]);
+  EXPECT_NEAR(pc.cwiseAbs().maxCoeff(), 0.5f, 1e-4f);
+  EXPECT_EQ(p[c * 4 + 3], 1.0f);
+  EXPECT_EQ(p[3], 0.0f) << "background stays empty";
+  EXPECT_LT(depth[c], 1.0f);
+  EXPECT_EQ(depth[0], 1.0f);
+  // The normal there is the axis of the face that coordinate belongs to, encoded 0.5 + 0.5 n.
+  int axis = 0;
+  pc.cwiseAbs().maxCoeff(&axis);
+  EXPECT_NEAR(n.at(100, 100)[axis], pc[axis] > 0 ? 255 : 0, 1);
+}
+
+}  // namespace
+}  // namespace sar::gfx

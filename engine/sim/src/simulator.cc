@@ -17,10 +17,14 @@ namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-// Per-pixel geometry of a view: workbench position and normal, albedo; w = 1 where valid.
+// Per-pixel geometry of a view. Positions are rebuilt from the depth buffer along each canvas
+// pixel's exact ray (24-bit depth: about 1 um at 1 m); normals and albedo are 8-bit, which is
+// plenty for shading (0.5 degree) and reflectance. Reading back 12 bytes per pixel instead of
+// 36 as floats is what makes this fast on llvmpipe.
 struct GBuffer {
   int width = 0, height = 0;
-  std::vector<float> position, normal, albedo;  // 4 floats per pixel
+  std::vector<float> position;  // 4 floats per pixel, workbench frame; w = 1 where valid
+  Image normal, albedo;
   bool Valid(int x, int y) const { return position[(static_cast<size_t>(y) * width + x) * 4 + 3] > 0.5f; }
 };
 
@@ -99,6 +103,31 @@ void Blur(std::vector<float>& img, int w, int h, double sigma) {
       }
 }
 
+// Standard normal samples for sensor noise: a fixed table of 2^16 values drawn once with a fixed
+// seed, indexed by a per-frame xorshift generator. Deterministic for (seed, frame), and about
+// 20x faster than std::normal_distribution, which dominated the camera synthesis time.
+class GaussianNoise {
+ public:
+  explicit GaussianNoise(uint64_t seed) : state_(seed * 0x9E3779B97F4A7C15ull | 1) {}
+  float operator()() {
+    state_ ^= state_ >> 12, state_ ^= state_ << 25, state_ ^= state_ >> 27;
+    return Table()[(state_ * 0x2545F4914F6CDD1Dull) >> 48];
+  }
+
+ private:
+  static const std::vector<float>& Table() {
+    static const std::vector<float> table = [] {
+      std::mt19937_64 rng(20121013);
+      std::normal_distribution<float> n(0.0f, 1.0f);
+      std::vector<float> t(1 << 16);
+      for (float& v : t) v = n(rng);
+      return t;
+    }();
+    return table;
+  }
+  uint64_t state_;
+};
+
 }  // namespace
 
 struct Simulator::Impl {
@@ -113,6 +142,7 @@ struct Simulator::Impl {
     DistortionRemap remap;
     std::unique_ptr<gfx::RenderTarget> target;
   };
+  static constexpr ClipRange kClip{0.05, 10.0};
   ViewCache camera_view, projector_view, depth_view;
 
   Impl(Rig r, gfx::Platform& p) : rig(std::move(r)), platform((p.MakeCurrent(), p)) {
@@ -135,8 +165,7 @@ struct Simulator::Impl {
 
   void Prepare(ViewCache& v, const PinholeCamera& k) {
     v.remap = BuildDistortionRemap(k, 1.0);
-    v.target = std::make_unique<gfx::RenderTarget>(v.remap.canvas.width, v.remap.canvas.height, 1,
-                                                   gfx::PixelFormat::kRgba32F);
+    v.target = std::make_unique<gfx::RenderTarget>(v.remap.canvas.width, v.remap.canvas.height, 1);
   }
 
   Scene SceneAt(double t) const {
@@ -178,14 +207,15 @@ struct Simulator::Impl {
     return *slot;
   }
 
-  GBuffer Render(const Scene& scene, ViewCache& v, const Pose& workbench_from_device, bool with_albedo) {
+  enum Passes { kPositions = 1, kNormals = 2, kAlbedo = 4 };  // positions always come with any pass
+  GBuffer Render(const Scene& scene, ViewCache& v, const Pose& workbench_from_device, int passes) {
     platform.MakeCurrent();
     GBuffer g;
     g.width = v.remap.canvas.width;
     g.height = v.remap.canvas.height;
-    renderer.SetCamera(GlViewMatrix(workbench_from_device.Inverse()), GlProjectionMatrix(v.remap.canvas, {0.05, 10.0}));
-    auto pass = [&](gfx::Output out) {
-      v.target->BeginDraw({0, 0, 0, 0});
+    renderer.SetCamera(GlViewMatrix(workbench_from_device.Inverse()), GlProjectionMatrix(v.remap.canvas, kClip));
+    auto draw = [&](gfx::RenderTarget& target, gfx::Output out) {
+      target.BeginDraw({0, 0, 0, 0});
       for (const SceneObject& o : scene.objects) {
         gfx::DrawStyle style = o.style;
         style.output = out;
@@ -193,11 +223,30 @@ struct Simulator::Impl {
         m.topLeftCorner<3, 3>() *= o.scale;
         renderer.Draw(Gpu(o.mesh.get()), m, style);
       }
-      return v.target->ReadFloats();
     };
-    g.position = pass(gfx::Output::kWorkbenchPosition);
-    g.normal = pass(gfx::Output::kWorkbenchNormal);
-    if (with_albedo) g.albedo = pass(gfx::Output::kColor);
+    draw(*v.target, gfx::Output::kColor);
+    if (passes & kAlbedo) g.albedo = v.target->Read();
+    const std::vector<float> depth = v.target->ReadDepth();
+    g.position.assign(depth.size() * 4, 0.0f);
+    const double n = kClip.near_m, f = kClip.far_m;
+    const Eigen::Matrix3d r = workbench_from_device.RotationMatrix();
+    const Eigen::Vector3d t = workbench_from_device.translation();
+    for (int y = 0; y < g.height; ++y) {
+      for (int x = 0; x < g.width; ++x) {
+        const size_t i = static_cast<size_t>(y) * g.width + x;
+        if (depth[i] >= 1.0f) continue;
+        const double z = 2 * f * n / (f + n - (2.0 * depth[i] - 1) * (f - n));
+        const Eigen::Vector2d ray = v.remap.canvas.NormalizedFromPixel({x, y});
+        const Eigen::Vector3d p = r * Eigen::Vector3d(ray.x() * z, ray.y() * z, z) + t;
+        float* out = &g.position[i * 4];
+        out[0] = static_cast<float>(p.x()), out[1] = static_cast<float>(p.y()), out[2] = static_cast<float>(p.z());
+        out[3] = 1.0f;
+      }
+    }
+    if (passes & kNormals) {
+      draw(*v.target, gfx::Output::kWorkbenchNormal);
+      g.normal = v.target->Read();
+    }
     return g;
   }
 
@@ -213,6 +262,14 @@ struct Simulator::Impl {
       const float* p = &buf[(static_cast<size_t>(y) * g.width + x) * 4];
       return Eigen::Vector3d(p[0], p[1], p[2]);
     };
+    auto albedo = [&](int x, int y) -> Eigen::Vector3d {
+      const uint8_t* a = g.albedo.at(x, y);
+      return Eigen::Vector3d(a[0], a[1], a[2]) / 255.0;
+    };
+    auto normal = [&](int x, int y) -> Eigen::Vector3d {
+      const uint8_t* a = g.normal.at(x, y);
+      return Eigen::Vector3d(a[0], a[1], a[2]) / 127.5 - Eigen::Vector3d::Ones();
+    };
     const bool inside = x0 >= 0 && y0 >= 0 && x0 + 1 < g.width && y0 + 1 < g.height;
     if (inside && g.Valid(x0, y0) && g.Valid(x0 + 1, y0) && g.Valid(x0, y0 + 1) && g.Valid(x0 + 1, y0 + 1)) {
       const Eigen::Vector3d p00 = vec(g.position, x0, y0), p10 = vec(g.position, x0 + 1, y0);
@@ -220,14 +277,14 @@ struct Simulator::Impl {
       const double spread = std::max({(p00 - p11).norm(), (p10 - p01).norm()});
       if (spread < 0.005) {
         // The return type must be a vector, not Eigen's expression of temporaries (dangling).
-        auto lerp = [&](const std::vector<float>& buf) -> Eigen::Vector3d {
-          return (1 - fy) * ((1 - fx) * vec(buf, x0, y0) + fx * vec(buf, x0 + 1, y0)) +
-                 fy * ((1 - fx) * vec(buf, x0, y0 + 1) + fx * vec(buf, x0 + 1, y0 + 1));
+        auto lerp = [&](auto&& at) -> Eigen::Vector3d {
+          return (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
+                 fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
         };
         s.valid = true;
-        s.p = lerp(g.position);
-        s.n = lerp(g.normal).normalized();
-        if (!g.albedo.empty()) s.albedo = lerp(g.albedo);
+        s.p = lerp([&](int x, int y) { return vec(g.position, x, y); });
+        if (!g.normal.empty()) s.n = lerp(normal).normalized();
+        if (!g.albedo.empty()) s.albedo = lerp([&](int x, int y) { return albedo(x, y); });
         return s;
       }
     }
@@ -235,8 +292,8 @@ struct Simulator::Impl {
     if (xn < 0 || yn < 0 || xn >= g.width || yn >= g.height || !g.Valid(xn, yn)) return s;
     s.valid = true;
     s.p = vec(g.position, xn, yn);
-    s.n = vec(g.normal, xn, yn).normalized();
-    if (!g.albedo.empty()) s.albedo = vec(g.albedo, xn, yn);
+    if (!g.normal.empty()) s.n = normal(xn, yn).normalized();
+    if (!g.albedo.empty()) s.albedo = albedo(xn, yn);
     return s;
   }
 };
@@ -278,9 +335,10 @@ CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint6
                 "projector image is " << projector_image.width << "x" << projector_image.height << ", the projector "
                                       << pk.width << "x" << pk.height);
   const Scene scene = s.SceneAt(t);
-  const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device, true);
-  GBuffer shadow;
-  if (projector_on) shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, false);
+  const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device,
+                             Impl::kPositions | Impl::kNormals | Impl::kAlbedo);
+  GBuffer shadow;  // positions seen from the projector: the shadow map
+  if (projector_on) shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, Impl::kPositions);
   const Pose projector_from_workbench = proj.workbench_from_device.Inverse();
   const Eigen::Vector3d projector_centre = proj.workbench_from_device.translation();
 
@@ -337,19 +395,26 @@ CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint6
   }
   Blur(linear, w, h, cam.blur_px);
 
-  std::mt19937_64 rng(s.rig.seed * 0x9E3779B97F4A7C15ull + frame_index * 2 + 1);
-  std::normal_distribution<float> normal(0.0f, 1.0f);
+  GaussianNoise normal(s.rig.seed * 0x9E3779B97F4A7C15ull + frame_index * 2 + 1);
+  // Gamma encoding through a table of 4096 linear steps (far finer than the 256 output levels).
+  constexpr int kLevels = 4096;
+  std::vector<uint8_t> encode(kLevels + 1);
+  for (int i = 0; i <= kLevels; ++i) {
+    encode[i] = static_cast<uint8_t>(std::lround(255.0 * std::pow(static_cast<double>(i) / kLevels, 1.0 / cam.gamma)));
+  }
+  const float shot2 = static_cast<float>(cam.shot_noise * cam.shot_noise);
+  const float read2 = static_cast<float>(cam.read_noise * cam.read_noise);
   shot.frame.index = frame_index;
   shot.frame.timestamp_s = t;
   shot.frame.intrinsics = cam.intrinsics;
   shot.frame.image = Image(w, h);
-  const float inv_gamma = static_cast<float>(1.0 / cam.gamma);
   for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) {
     for (int c = 0; c < 3; ++c) {
       float v = std::clamp(linear[i * 3 + c], 0.0f, 1.0f);
-      v += static_cast<float>(cam.shot_noise) * std::sqrt(v) * normal(rng) + static_cast<float>(cam.read_noise) * normal(rng);
+      // Shot noise (variance proportional to the signal) and read noise, as one Gaussian.
+      v += std::sqrt(shot2 * v + read2) * normal();
       v = std::clamp(v, 0.0f, 1.0f);
-      shot.frame.image.rgba[i * 4 + c] = static_cast<uint8_t>(std::lround(255.0f * std::pow(v, inv_gamma)));
+      shot.frame.image.rgba[i * 4 + c] = encode[static_cast<int>(v * kLevels + 0.5f)];
     }
     shot.frame.image.rgba[i * 4 + 3] = 255;
   }
@@ -360,7 +425,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
   Impl& s = *impl_;
   const DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
-  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, dev.workbench_from_device, false);
+  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, dev.workbench_from_device, Impl::kPositions | Impl::kNormals);
   const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
   const Eigen::Vector3d centre = dev.workbench_from_device.translation();
   const int w = k.width, h = k.height;
@@ -390,8 +455,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
       }
     }
   }
-  std::mt19937_64 rng(s.rig.seed * 0xD1B54A32D192ED03ull + frame_index * 2 + 1);
-  std::normal_distribution<double> normal(0.0, 1.0);
+  GaussianNoise normal(s.rig.seed * 0xD1B54A32D192ED03ull + frame_index * 2 + 1);
   DepthFrame f;
   f.index = frame_index;
   f.timestamp_s = t;
@@ -403,11 +467,11 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
       // Lateral noise: the reading comes from a slightly displaced pixel.
-      const int sx = std::clamp(static_cast<int>(std::lround(x + dev.lateral_noise_px * normal(rng))), 0, w - 1);
-      const int sy = std::clamp(static_cast<int>(std::lround(y + dev.lateral_noise_px * normal(rng))), 0, h - 1);
+      const int sx = std::clamp(static_cast<int>(std::lround(x + dev.lateral_noise_px * normal())), 0, w - 1);
+      const int sy = std::clamp(static_cast<int>(std::lround(y + dev.lateral_noise_px * normal())), 0, h - 1);
       const size_t si = static_cast<size_t>(sy) * w + sx;
       const double zt = z[si];
-      const double noise = normal(rng);
+      const double noise = normal();
       if (zt <= 0 || edge[si]) continue;
       // Axial noise, sized so that with the disparity quantisation the total is sigma(z).
       const double sigma = dev.AxialSigma(zt);

@@ -37,6 +37,9 @@ class RenderTarget {
   Image Read();
   /// kRgba32F targets: resolves and reads 4 floats per pixel, top row first.
   std::vector<float> ReadFloats();
+  /// Single-sample targets: the depth buffer, window depth 0..1 (1 = nothing drawn), top row
+  /// first. Eye depth: z = 2 f n / (f + n - (2 d - 1)(f - n)) for the clip range (n, f) used.
+  std::vector<float> ReadDepth();
   /// Resolves and copies to the window's default framebuffer, scaled to `width` x `height`.
   void BlitToWindow(int width, int height);
 

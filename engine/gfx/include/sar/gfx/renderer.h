@@ -22,7 +22,7 @@ enum class Shading {
 enum class Output {
   kColor,              ///< the shaded colour (RGBA8 or RGBA32F targets)
   kWorkbenchPosition,  ///< xyz in the workbench frame, metres, w = 1 (RGBA32F target, 1 sample)
-  kWorkbenchNormal,    ///< unit normal in the workbench frame, w = 1 (RGBA32F target, 1 sample)
+  kWorkbenchNormal,    ///< unit normal n in the workbench frame as 0.5 + 0.5 n, w = 1 (RGBA8 is enough)
 };
 
 struct DrawStyle {

@@ -1,0 +1,45 @@
+// Simulated-rig benchmark (issue #3): one 1280x1024 camera image (projector showing a full image,
+// shadows, noise) and one 640x480 depth frame, headless. Run: build/release/tests/sim_bench
+#include <benchmark/benchmark.h>
+
+#include <iostream>
+
+#include "sar/sim/simulator.h"
+
+namespace sar {
+namespace {
+
+struct Fixture {
+  std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
+  Rig rig = LoadRig("sim");
+  Simulator sim{rig, *platform};
+  Image projector{rig.projector.intrinsics.width, rig.projector.intrinsics.height};
+  Fixture() {
+    for (int y = 0; y < projector.height; ++y)
+      for (int x = 0; x < projector.width; ++x) {
+        uint8_t* p = projector.at(x, y);
+        p[0] = p[1] = p[2] = ((x / 32 + y / 32) % 2) ? 255 : 40;
+        p[3] = 255;
+      }
+  }
+};
+
+void CameraImage(benchmark::State& state) {
+  Fixture f;
+  uint64_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(f.sim.RenderCamera(f.projector, 1.0, i++));
+}
+
+void DepthFrame(benchmark::State& state) {
+  Fixture f;
+  uint64_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(f.sim.RenderDepth(1.0, i++));
+}
+
+BENCHMARK(CameraImage)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(DepthFrame)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace sar
+
+BENCHMARK_MAIN();
