@@ -1,4 +1,5 @@
 #include "sar/assets/mesh.h"
+#include "sar/assets/primitives.h"
 
 #include <gtest/gtest.h>
 
@@ -103,23 +104,8 @@ TEST(Mesh, TruncatedAndGarbageFilesGiveClearErrors) {
 
 TEST(Mesh, GlbRoundTripAndFeatureEdges) {
   // A unit cube with split (flat) vertices: 24 vertices, 12 triangles, 12 feature edges.
-  Mesh cube;
-  MeshPrimitive p;
-  const Eigen::Vector3f n[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-  for (const auto& normal : n) {
-    Eigen::Vector3f u = normal.cross(std::abs(normal.x()) > 0.5f ? Eigen::Vector3f::UnitY() : Eigen::Vector3f::UnitX());
-    Eigen::Vector3f v = normal.cross(u);
-    const uint32_t base = static_cast<uint32_t>(p.positions.size());
-    for (auto [a, b] : {std::pair{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}) {
-      p.positions.push_back(0.5f * (normal + a * u + b * v));
-      p.normals.push_back(normal);
-      p.colors.emplace_back(0.2f, 0.8f, 0.3f, 1.0f);
-    }
-    p.indices.insert(p.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
-  }
-  p.material = 0;
-  cube.primitives.push_back(p);
-  cube.materials.push_back({"green", Eigen::Vector4f(0.1f, 0.9f, 0.2f, 1.0f), -1});
+  Mesh cube = MakeMesh({Colored(MakeBox({1, 1, 1}), Eigen::Vector4f(0.2f, 0.8f, 0.3f, 1.0f))},
+                       Eigen::Vector4f(0.1f, 0.9f, 0.2f, 1.0f), "green");
   EXPECT_EQ(FeatureEdges(cube).size(), 24u);  // 12 edges, two points each
 
   const std::string path = test::OutputDir() + "/cube.glb";

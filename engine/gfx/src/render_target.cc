@@ -80,52 +80,44 @@ void RenderTarget::Resolve() {
   }
 }
 
-Image RenderTarget::Read() {
-  Resolve();
-  const Impl& t = *impl_;
-  Image bottom_up(t.width, t.height);
+namespace {
+
+// Reads the single-sample framebuffer, `channels` values of T per pixel, and flips the rows: GL
+// rows run bottom-up, images here are top row first.
+template <class T>
+std::vector<T> ReadRows(const RenderTarget::Impl& t, GLenum format, GLenum type, int channels) {
+  const size_t row = static_cast<size_t>(t.width) * channels;
+  std::vector<T> bottom_up(row * t.height), out(row * t.height);
   gl::BindFramebuffer(GL_READ_FRAMEBUFFER, t.fbo);
   gl::PixelStorei(GL_PACK_ALIGNMENT, 1);
-  gl::ReadPixels(0, 0, t.width, t.height, GL_RGBA, GL_UNSIGNED_BYTE, bottom_up.rgba.data());
-  internal::CheckGl("RenderTarget::Read");
-  // GL rows run bottom-up; images here are top row first.
-  Image img(t.width, t.height);
-  const size_t row = static_cast<size_t>(t.width) * 4;
+  gl::ReadPixels(0, 0, t.width, t.height, format, type, bottom_up.data());
+  internal::CheckGl("RenderTarget read-back");
   for (int y = 0; y < t.height; ++y) {
-    std::copy_n(&bottom_up.rgba[static_cast<size_t>(t.height - 1 - y) * row], row, &img.rgba[y * row]);
+    std::copy_n(&bottom_up[static_cast<size_t>(t.height - 1 - y) * row], row, &out[y * row]);
   }
+  return out;
+}
+
+}  // namespace
+
+Image RenderTarget::Read() {
+  Resolve();
+  Image img;
+  img.width = impl_->width;
+  img.height = impl_->height;
+  img.rgba = ReadRows<uint8_t>(*impl_, GL_RGBA, GL_UNSIGNED_BYTE, 4);
   return img;
 }
 
 std::vector<float> RenderTarget::ReadFloats() {
+  SAR_CHECK_MSG(impl_->format == PixelFormat::kRgba32F, "ReadFloats needs a kRgba32F target");
   Resolve();
-  const Impl& t = *impl_;
-  SAR_CHECK_MSG(t.format == PixelFormat::kRgba32F, "ReadFloats needs a kRgba32F target");
-  const size_t row = static_cast<size_t>(t.width) * 4;
-  std::vector<float> bottom_up(row * t.height), out(row * t.height);
-  gl::BindFramebuffer(GL_READ_FRAMEBUFFER, t.fbo);
-  gl::PixelStorei(GL_PACK_ALIGNMENT, 4);
-  gl::ReadPixels(0, 0, t.width, t.height, GL_RGBA, GL_FLOAT, bottom_up.data());
-  internal::CheckGl("RenderTarget::ReadFloats");
-  for (int y = 0; y < t.height; ++y) {
-    std::copy_n(&bottom_up[static_cast<size_t>(t.height - 1 - y) * row], row, &out[y * row]);
-  }
-  return out;
+  return ReadRows<float>(*impl_, GL_RGBA, GL_FLOAT, 4);
 }
 
 std::vector<float> RenderTarget::ReadDepth() {
-  const Impl& t = *impl_;
-  SAR_CHECK_MSG(t.samples == 1, "ReadDepth needs a single-sample target");
-  const size_t row = static_cast<size_t>(t.width);
-  std::vector<float> bottom_up(row * t.height), out(row * t.height);
-  gl::BindFramebuffer(GL_READ_FRAMEBUFFER, t.fbo);
-  gl::PixelStorei(GL_PACK_ALIGNMENT, 4);
-  gl::ReadPixels(0, 0, t.width, t.height, GL_DEPTH_COMPONENT, GL_FLOAT, bottom_up.data());
-  internal::CheckGl("RenderTarget::ReadDepth");
-  for (int y = 0; y < t.height; ++y) {
-    std::copy_n(&bottom_up[static_cast<size_t>(t.height - 1 - y) * row], row, &out[y * row]);
-  }
-  return out;
+  SAR_CHECK_MSG(impl_->samples == 1, "ReadDepth needs a single-sample target");
+  return ReadRows<float>(*impl_, GL_DEPTH_COMPONENT, GL_FLOAT, 1);
 }
 
 void RenderTarget::BlitToWindow(int width, int height) {

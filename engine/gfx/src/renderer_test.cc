@@ -4,27 +4,14 @@
 
 #include <Eigen/Geometry>
 
+#include "sar/assets/primitives.h"
 #include "sar/gfx/platform.h"
 
 namespace sar::gfx {
 namespace {
 
 // A cube of side 1 at the origin, flat-shaded (split vertices), white.
-Mesh Cube() {
-  Mesh m;
-  MeshPrimitive p;
-  const Eigen::Vector3f n[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-  for (const auto& normal : n) {
-    const Eigen::Vector3f u = normal.cross(std::abs(normal.x()) > 0.5f ? Eigen::Vector3f::UnitY() : Eigen::Vector3f::UnitX());
-    const Eigen::Vector3f v = normal.cross(u);
-    const uint32_t base = static_cast<uint32_t>(p.positions.size());
-    for (auto [a, b] : {std::pair{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}) p.positions.push_back(0.5f * (normal + a * u + b * v));
-    p.indices.insert(p.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
-  }
-  FinishPrimitive(p, "cube");
-  m.primitives.push_back(p);
-  return m;
-}
+Mesh Cube() { return MakeMesh({MakeBox({1, 1, 1})}); }
 
 class RendererTest : public ::testing::Test {
  protected:
