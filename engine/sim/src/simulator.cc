@@ -325,38 +325,28 @@ void Simulator::SetChessboardPose(const Pose& pose) {
   impl_->rig.scene.chessboard.workbench_from_board = pose;
 }
 
-CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint64_t frame_index) {
+// Light transport of one scene state, seen by the camera: what does not depend on the image the
+// projector shows. Computed once for a sequence of projector images (gray-code capture).
+struct Simulator::Transport {
+  int width = 0, height = 0;
+  std::vector<float> albedo;        // 3 per pixel
+  std::vector<float> projector_uv;  // 2 per pixel, NaN where no projector light arrives
+  std::vector<float> gain;          // brightness x cos(incidence) / distance^2
+  std::vector<uint8_t> surface;
+};
+
+Simulator::Transport Simulator::PrepareTransport(double t) {
   Impl& s = *impl_;
   const CameraDevice& cam = s.rig.camera;
   const ProjectorDevice& proj = s.rig.projector;
   const PinholeCamera& pk = proj.intrinsics;
-  const bool projector_on = !projector_image.empty();
-  SAR_CHECK_MSG(!projector_on || (projector_image.width == pk.width && projector_image.height == pk.height),
-                "projector image is " << projector_image.width << "x" << projector_image.height << ", the projector "
-                                      << pk.width << "x" << pk.height);
   const Scene scene = s.SceneAt(t);
   const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device,
                              Impl::kPositions | Impl::kNormals | Impl::kAlbedo);
-  GBuffer shadow;  // positions seen from the projector: the shadow map
-  if (projector_on) shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, Impl::kPositions);
+  // Positions seen from the projector: the shadow map.
+  const GBuffer shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, Impl::kPositions);
   const Pose projector_from_workbench = proj.workbench_from_device.Inverse();
   const Eigen::Vector3d projector_centre = proj.workbench_from_device.translation();
-
-  // Projector pixel values to linear light, once.
-  std::vector<float> lut(256);
-  for (int i = 0; i < 256; ++i) lut[i] = static_cast<float>(std::pow(i / 255.0, proj.gamma));
-  auto projector_light = [&](const Eigen::Vector2d& px) {  // bilinear, linear light
-    const double x = std::clamp(px.x(), 0.0, pk.width - 1.0), y = std::clamp(px.y(), 0.0, pk.height - 1.0);
-    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-    const int x1 = std::min(x0 + 1, pk.width - 1), y1 = std::min(y0 + 1, pk.height - 1);
-    const double fx = x - x0, fy = y - y0;
-    Eigen::Vector3d out;
-    for (int c = 0; c < 3; ++c) {
-      out[c] = (1 - fy) * ((1 - fx) * lut[projector_image.at(x0, y0)[c]] + fx * lut[projector_image.at(x1, y0)[c]]) +
-               fy * ((1 - fx) * lut[projector_image.at(x0, y1)[c]] + fx * lut[projector_image.at(x1, y1)[c]]);
-    }
-    return out;
-  };
   auto shadowed = [&](const Eigen::Vector3d& q) {  // q: point in the projector frame
     const Eigen::Vector2d c = s.projector_view.remap.canvas.PixelFromNormalized(q.head<2>() / q.z());
     const int x = static_cast<int>(std::lround(c.x())), y = static_cast<int>(std::lround(c.y()));
@@ -365,33 +355,67 @@ CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint6
     const double z_first = (projector_from_workbench * Eigen::Vector3d(p[0], p[1], p[2])).z();
     return q.z() > z_first + 0.002 + 0.002 * q.z();
   };
-
-  const int w = cam.intrinsics.width, h = cam.intrinsics.height;
-  CameraShot shot;
-  shot.projector_uv.assign(static_cast<size_t>(w) * h * 2, kNaN);
-  shot.surface.assign(static_cast<size_t>(w) * h, 0);
-  std::vector<float> linear(static_cast<size_t>(w) * h * 3, 0.0f);
-  const double scale = cam.exposure * cam.gain;
-  for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) {
+  Transport tr;
+  tr.width = cam.intrinsics.width;
+  tr.height = cam.intrinsics.height;
+  const size_t n = static_cast<size_t>(tr.width) * tr.height;
+  tr.albedo.assign(n * 3, 0.0f);
+  tr.projector_uv.assign(n * 2, kNaN);
+  tr.gain.assign(n, 0.0f);
+  tr.surface.assign(n, 0);
+  for (size_t i = 0; i < n; ++i) {
     const Sample smp = Impl::At(g, s.camera_view.remap, i);
     if (!smp.valid) continue;
-    shot.surface[i] = 1;
-    Eigen::Vector3d irradiance = Eigen::Vector3d::Constant(s.rig.scene.ambient);
-    if (projector_on) {
-      const Eigen::Vector3d q = projector_from_workbench * smp.p;
-      const Eigen::Vector3d to_projector = projector_centre - smp.p;
-      const double d2 = to_projector.squaredNorm();
-      const double cos_incidence = smp.n.dot(to_projector) / std::sqrt(d2);
-      if (q.z() > 0.01 && cos_incidence > 0) {
-        const Eigen::Vector2d px = pk.Project(q);
-        if (pk.InImage(px) && !shadowed(q)) {
-          irradiance += proj.brightness * cos_incidence / d2 * projector_light(px);
-          shot.projector_uv[2 * i] = static_cast<float>(px.x());
-          shot.projector_uv[2 * i + 1] = static_cast<float>(px.y());
-        }
+    tr.surface[i] = 1;
+    for (int c = 0; c < 3; ++c) tr.albedo[i * 3 + c] = static_cast<float>(smp.albedo[c]);
+    const Eigen::Vector3d q = projector_from_workbench * smp.p;
+    const Eigen::Vector3d to_projector = projector_centre - smp.p;
+    const double d2 = to_projector.squaredNorm();
+    const double cos_incidence = smp.n.dot(to_projector) / std::sqrt(d2);
+    if (q.z() <= 0.01 || cos_incidence <= 0) continue;
+    const Eigen::Vector2d px = pk.Project(q);
+    if (!pk.InImage(px) || shadowed(q)) continue;
+    tr.gain[i] = static_cast<float>(proj.brightness * cos_incidence / d2);
+    tr.projector_uv[2 * i] = static_cast<float>(px.x());
+    tr.projector_uv[2 * i + 1] = static_cast<float>(px.y());
+  }
+  return tr;
+}
+
+CameraShot Simulator::Shade(const Transport& tr, const Image& projector_image, double t, uint64_t frame_index) const {
+  const Impl& s = *impl_;
+  const CameraDevice& cam = s.rig.camera;
+  const ProjectorDevice& proj = s.rig.projector;
+  const PinholeCamera& pk = proj.intrinsics;
+  const bool projector_on = !projector_image.empty();
+  SAR_CHECK_MSG(!projector_on || (projector_image.width == pk.width && projector_image.height == pk.height),
+                "projector image is " << projector_image.width << "x" << projector_image.height << ", the projector "
+                                      << pk.width << "x" << pk.height);
+  // Projector pixel values to linear light, once.
+  float lut[256];
+  for (int i = 0; i < 256; ++i) lut[i] = static_cast<float>(std::pow(i / 255.0, proj.gamma));
+  const int w = tr.width, h = tr.height;
+  const size_t n = static_cast<size_t>(w) * h;
+  std::vector<float> linear(n * 3, 0.0f);
+  const float scale = static_cast<float>(cam.exposure * cam.gain), ambient = static_cast<float>(s.rig.scene.ambient);
+  for (size_t i = 0; i < n; ++i) {
+    if (!tr.surface[i]) continue;
+    float e[3] = {ambient, ambient, ambient};
+    if (projector_on && tr.gain[i] > 0) {
+      // Bilinear in the projector image, in linear light.
+      const float u = std::clamp(tr.projector_uv[2 * i], 0.0f, pk.width - 1.0f);
+      const float v = std::clamp(tr.projector_uv[2 * i + 1], 0.0f, pk.height - 1.0f);
+      const int x0 = static_cast<int>(u), y0 = static_cast<int>(v);
+      const int x1 = std::min(x0 + 1, pk.width - 1), y1 = std::min(y0 + 1, pk.height - 1);
+      const float fx = u - x0, fy = v - y0;
+      const uint8_t *a = projector_image.at(x0, y0), *b = projector_image.at(x1, y0);
+      const uint8_t *c = projector_image.at(x0, y1), *d = projector_image.at(x1, y1);
+      for (int k = 0; k < 3; ++k) {
+        const float l = (1 - fy) * ((1 - fx) * lut[a[k]] + fx * lut[b[k]]) + fy * ((1 - fx) * lut[c[k]] + fx * lut[d[k]]);
+        e[k] += tr.gain[i] * l;
       }
     }
-    for (int c = 0; c < 3; ++c) linear[i * 3 + c] = static_cast<float>(scale * smp.albedo[c] * irradiance[c]);
+    for (int k = 0; k < 3; ++k) linear[i * 3 + k] = scale * tr.albedo[i * 3 + k] * e[k];
   }
   Blur(linear, w, h, cam.blur_px);
 
@@ -404,11 +428,12 @@ CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint6
   }
   const float shot2 = static_cast<float>(cam.shot_noise * cam.shot_noise);
   const float read2 = static_cast<float>(cam.read_noise * cam.read_noise);
+  CameraShot shot;
   shot.frame.index = frame_index;
   shot.frame.timestamp_s = t;
   shot.frame.intrinsics = cam.intrinsics;
   shot.frame.image = Image(w, h);
-  for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) {
+  for (size_t i = 0; i < n; ++i) {
     for (int c = 0; c < 3; ++c) {
       float v = std::clamp(linear[i * 3 + c], 0.0f, 1.0f);
       // Shot noise (variance proportional to the signal) and read noise, as one Gaussian.
@@ -418,7 +443,25 @@ CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint6
     }
     shot.frame.image.rgba[i * 4 + 3] = 255;
   }
+  shot.surface = tr.surface;
+  if (projector_on) shot.projector_uv = tr.projector_uv;
+  else shot.projector_uv.assign(n * 2, kNaN);
   return shot;
+}
+
+CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint64_t frame_index) {
+  return Shade(PrepareTransport(t), projector_image, t, frame_index);
+}
+
+std::vector<Image> Simulator::RenderCameraSequence(const std::vector<Image>& projector_images, double t,
+                                                   uint64_t first_frame_index) {
+  const Transport tr = PrepareTransport(t);
+  std::vector<Image> out;
+  out.reserve(projector_images.size());
+  for (size_t i = 0; i < projector_images.size(); ++i) {
+    out.push_back(Shade(tr, projector_images[i], t, first_frame_index + i).frame.image);
+  }
+  return out;
 }
 
 DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {

@@ -42,12 +42,20 @@ class Simulator {
   /// The camera's view at time t while the projector shows `projector_image` (projector size,
   /// RGBA; empty: the projector is off). Deterministic for (rig seed, frame_index).
   CameraShot RenderCamera(const Image& projector_image, double t_s, uint64_t frame_index);
+  /// The camera's images of one scene state under several projector images (a gray-code
+  /// capture): geometry, shadows and light transport are computed once. Frame i gets the noise
+  /// of frame index first_frame_index + i.
+  std::vector<Image> RenderCameraSequence(const std::vector<Image>& projector_images, double t_s,
+                                          uint64_t first_frame_index);
   /// The depth sensor's frame at time t (millimetres, 0 = no reading).
   DepthFrame RenderDepth(double t_s, uint64_t frame_index);
   /// The scene as drawn at time t (bench, board, parts, hand) for overlays.
   Scene SceneAt(double t_s) const;
 
  private:
+  struct Transport;
+  Transport PrepareTransport(double t_s);
+  CameraShot Shade(const Transport& transport, const Image& projector_image, double t_s, uint64_t frame_index) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -1,0 +1,61 @@
+#pragma once
+// Projector-camera calibration from gray-code captures of a chessboard (Moreno and Taubin 2012):
+// camera intrinsics from the board corners; each corner's projector coordinates from a local
+// homography fitted to the decoded pixels around it; projector intrinsics like a camera's; then
+// the projector's pose relative to the camera, refining both devices jointly (cv::stereoCalibrate).
+// The first pose, with the board lying on the bench, defines the workbench frame: origin at the
+// board's first inner corner, x along its columns, z up.
+
+#include <string>
+#include <vector>
+
+#include "sar/calib/graycode.h"
+#include "sar/camera/calibration_file.h"
+
+namespace sar {
+
+struct BoardSpec {
+  int inner_cols = 9, inner_rows = 6;  ///< inner corners
+  double square_m = 0.03;
+  void Check() const;
+};
+
+struct ProjectorCalibrationOptions {
+  BoardSpec board;
+  int homography_half_window_px = 24;  ///< decoded camera pixels within this of a corner fit its homography
+  int min_window_points = 120;         ///< fewer decoded pixels: the corner is skipped
+  double ransac_threshold_px = 1.0;    ///< projector pixels
+  bool estimate_k3 = false;            ///< the fifth distortion coefficient (usually not needed)
+  double outlier_factor = 3.0;         ///< a view whose RMS exceeds this x the median is named an outlier
+  void Check() const;
+};
+
+/// One board pose: the camera image under the all-white pattern and the decoded maps.
+struct BoardView {
+  std::string name;  ///< e.g. the capture folder
+  Image white;
+  DecodedMaps decoded;
+};
+
+struct ViewReport {
+  std::string name;
+  int corners = 0;           ///< corners used for the projector (of inner_cols x inner_rows)
+  double camera_rms_px = 0, projector_rms_px = 0;
+  bool outlier = false;
+};
+
+struct ProjectorCalibration {
+  DeviceCalibration camera, projector;  ///< poses in the workbench frame (the first board pose)
+  Pose projector_from_camera;
+  double camera_rms_px = 0, projector_rms_px = 0, stereo_rms_px = 0;
+  std::vector<ViewReport> views;
+  /// A few lines for people: errors, outliers, and what to do about them.
+  std::string Report() const;
+};
+
+/// Calibrates. Throws InputError (with what to do) for too few poses, a board not found, or too
+/// few decoded corners. `projector_width/height` are the projector's resolution.
+ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views, int projector_width,
+                                              int projector_height, const ProjectorCalibrationOptions& options = {});
+
+}  // namespace sar

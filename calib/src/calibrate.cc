@@ -1,0 +1,203 @@
+#include "sar/calib/calibrate.h"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <sstream>
+
+#include "sar/core/error.h"
+
+namespace sar {
+
+void BoardSpec::Check() const {
+  SAR_CHECK_MSG(inner_cols >= 2 && inner_rows >= 2 && square_m > 0, "board " << inner_cols << "x" << inner_rows);
+}
+
+void ProjectorCalibrationOptions::Check() const {
+  board.Check();
+  SAR_CHECK(homography_half_window_px >= 3 && min_window_points >= 8 && ransac_threshold_px > 0 && outlier_factor > 1);
+}
+
+namespace {
+
+cv::Mat Grey(const Image& img) {
+  cv::Mat rgba(img.height, img.width, CV_8UC4, const_cast<uint8_t*>(img.rgba.data())), grey;
+  cv::cvtColor(rgba, grey, cv::COLOR_RGBA2GRAY);
+  return grey;
+}
+
+PinholeCamera FromCv(const cv::Mat& k, const cv::Mat& d, int w, int h) {
+  Eigen::Matrix3d ke;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) ke(i, j) = k.at<double>(i, j);
+  const Distortion dd{d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3), d.total() > 4 ? d.at<double>(4) : 0};
+  return PinholeCamera::FromK(w, h, ke, dd);
+}
+
+Pose PoseFromRt(const cv::Mat& rvec, const cv::Mat& tvec) {
+  cv::Mat r;
+  cv::Rodrigues(rvec, r);
+  Eigen::Matrix3d re;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) re(i, j) = r.at<double>(i, j);
+  return {re, Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2))};
+}
+
+double Rms(const std::vector<cv::Point3f>& obj, const std::vector<cv::Point2f>& img, const cv::Mat& rvec,
+           const cv::Mat& tvec, const cv::Mat& k, const cv::Mat& d) {
+  std::vector<cv::Point2f> proj;
+  cv::projectPoints(obj, rvec, tvec, k, d, proj);
+  double s = 0;
+  for (size_t i = 0; i < img.size(); ++i) s += std::pow(cv::norm(proj[i] - img[i]), 2);
+  return std::sqrt(s / std::max<size_t>(1, img.size()));
+}
+
+}  // namespace
+
+ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views, int pw, int ph,
+                                              const ProjectorCalibrationOptions& o) {
+  o.Check();
+  if (views.size() < 3) {
+    throw InputError({}, "calibration needs at least 3 board poses (5 or more recommended), got " +
+                             std::to_string(views.size()) + ": capture more, tilting the board differently each time");
+  }
+  const cv::Size board(o.board.inner_cols, o.board.inner_rows);
+  std::vector<cv::Point3f> board_points;
+  for (int r = 0; r < o.board.inner_rows; ++r)
+    for (int c = 0; c < o.board.inner_cols; ++c)
+      board_points.emplace_back(static_cast<float>(c * o.board.square_m), static_cast<float>(r * o.board.square_m), 0.0f);
+
+  const int cw = views[0].white.width, ch = views[0].white.height;
+  std::vector<std::vector<cv::Point3f>> obj_cam, obj_both;
+  std::vector<std::vector<cv::Point2f>> cam_pts, cam_both, proj_both;
+  std::vector<ViewReport> reports;
+  for (const BoardView& v : views) {
+    if (v.white.width != cw || v.white.height != ch || v.decoded.width != cw || v.decoded.height != ch) {
+      throw InputError({v.name, 0, 0, ""}, "images of this pose are not the size of the first pose's");
+    }
+    std::vector<cv::Point2f> corners;
+    const cv::Mat grey = Grey(v.white);
+    if (!cv::findChessboardCornersSB(grey, board, corners, cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
+      throw InputError({v.name, 0, 0, ""}, "chessboard (" + std::to_string(o.board.inner_cols) + "x" +
+                                               std::to_string(o.board.inner_rows) +
+                                               " inner corners) not found in the white image: is all of it in view and lit?");
+    }
+    obj_cam.push_back(board_points);
+    cam_pts.push_back(corners);
+    // Projector coordinates of each corner: a homography from camera to projector pixels, fitted
+    // to the decoded pixels around the corner (locally the board is flat and the lenses linear).
+    ViewReport rep;
+    rep.name = v.name;
+    std::vector<cv::Point3f> ob;
+    std::vector<cv::Point2f> cb, pb;
+    const int r = o.homography_half_window_px;
+    for (size_t k = 0; k < corners.size(); ++k) {
+      std::vector<cv::Point2f> src, dst;
+      const int x0 = static_cast<int>(std::lround(corners[k].x)), y0 = static_cast<int>(std::lround(corners[k].y));
+      for (int y = std::max(0, y0 - r); y <= std::min(ch - 1, y0 + r); ++y) {
+        for (int x = std::max(0, x0 - r); x <= std::min(cw - 1, x0 + r); ++x) {
+          const size_t i = static_cast<size_t>(y) * cw + x;
+          if (v.decoded.column[i] < 0 || v.decoded.row[i] < 0) continue;
+          src.emplace_back(static_cast<float>(x), static_cast<float>(y));
+          dst.emplace_back(static_cast<float>(v.decoded.column[i]), static_cast<float>(v.decoded.row[i]));
+        }
+      }
+      if (static_cast<int>(src.size()) < o.min_window_points) continue;
+      const cv::Mat hm = cv::findHomography(src, dst, cv::RANSAC, o.ransac_threshold_px);
+      if (hm.empty()) continue;
+      std::vector<cv::Point2f> in{corners[k]}, out;
+      cv::perspectiveTransform(in, out, hm);
+      ob.push_back(board_points[k]);
+      cb.push_back(corners[k]);
+      pb.push_back(out[0]);
+    }
+    rep.corners = static_cast<int>(pb.size());
+    if (rep.corners < static_cast<int>(board_points.size()) / 2) {
+      throw InputError({v.name, 0, 0, ""}, "only " + std::to_string(rep.corners) + " of " +
+                                               std::to_string(board_points.size()) +
+                                               " corners were decoded in the projector: is the board lit by the projector, "
+                                               "not in shadow, the exposure right?");
+    }
+    obj_both.push_back(ob);
+    cam_both.push_back(cb);
+    proj_both.push_back(pb);
+    reports.push_back(rep);
+  }
+
+  ProjectorCalibration out;
+  const int flags = o.estimate_k3 ? 0 : cv::CALIB_FIX_K3;
+  cv::Mat kc, dc, kp, dp;
+  std::vector<cv::Mat> rc, tc, rp, tp;
+  out.camera_rms_px = cv::calibrateCamera(obj_cam, cam_pts, cv::Size(cw, ch), kc, dc, rc, tc, flags);
+  out.projector_rms_px = cv::calibrateCamera(obj_both, proj_both, cv::Size(pw, ph), kp, dp, rp, tp, flags);
+  // Joint refinement of both devices with the rigid camera-projector link: on its own, the
+  // projector's principal point (far from the centre of the data) is weakly determined; the link
+  // to the camera, whose principal point is well determined, pins it down.
+  cv::Mat r, t, e, f;
+  out.stereo_rms_px = cv::stereoCalibrate(
+      obj_both, cam_both, proj_both, kc, dc, kp, dp, cv::Size(cw, ch), r, t, e, f, cv::CALIB_USE_INTRINSIC_GUESS | flags,
+      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-10));
+  // Per-view poses for the refined intrinsics.
+  for (size_t i = 0; i < obj_both.size(); ++i) {
+    cv::solvePnP(obj_cam[i], cam_pts[i], kc, dc, rc[i], tc[i], true);
+    cv::solvePnP(obj_both[i], proj_both[i], kp, dp, rp[i], tp[i], true);
+  }
+  for (size_t i = 0; i < reports.size(); ++i) {
+    reports[i].camera_rms_px = Rms(obj_cam[i], cam_pts[i], rc[i], tc[i], kc, dc);
+    reports[i].projector_rms_px = Rms(obj_both[i], proj_both[i], rp[i], tp[i], kp, dp);
+  }
+  std::vector<double> errs;
+  for (const auto& rep : reports) errs.push_back(std::max(rep.camera_rms_px, rep.projector_rms_px));
+  std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
+  const double median = errs[errs.size() / 2];
+  for (auto& rep : reports) {
+    rep.outlier = std::max(rep.camera_rms_px, rep.projector_rms_px) > o.outlier_factor * std::max(median, 0.05);
+  }
+  out.views = reports;
+
+  Eigen::Matrix3d re;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) re(i, j) = r.at<double>(i, j);
+  out.projector_from_camera = Pose(re, Eigen::Vector3d(t.at<double>(0), t.at<double>(1), t.at<double>(2)));
+  // The workbench frame: the board of the first pose, lying on the bench, origin at its first
+  // inner corner, x along its columns, z up. OpenCV's board frame has z pointing away from the
+  // camera (into the bench); turn it half a turn about x so that z points up.
+  Pose camera_from_board = PoseFromRt(rc[0], tc[0]);
+  if (camera_from_board.RotationMatrix().col(2).dot(camera_from_board.translation()) > 0) {
+    camera_from_board = camera_from_board * Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())),
+                                                 Eigen::Vector3d::Zero());
+  }
+  out.camera.name = "camera";
+  out.camera.intrinsics = FromCv(kc, dc, cw, ch);
+  out.camera.workbench_from_device = camera_from_board.Inverse();
+  out.camera.rms_reprojection_error_px = out.camera_rms_px;
+  out.projector.name = "projector";
+  out.projector.intrinsics = FromCv(kp, dp, pw, ph);
+  out.projector.workbench_from_device = out.camera.workbench_from_device * out.projector_from_camera.Inverse();
+  out.projector.rms_reprojection_error_px = out.projector_rms_px;
+  return out;
+}
+
+std::string ProjectorCalibration::Report() const {
+  std::ostringstream os;
+  os.setf(std::ios::fixed);
+  os.precision(3);
+  os << "camera RMS " << camera_rms_px << " px, projector RMS " << projector_rms_px << " px, stereo RMS " << stereo_rms_px
+     << " px\n";
+  const PinholeCamera& p = projector.intrinsics;
+  os.precision(2);
+  os << "projector fx " << p.fx << " fy " << p.fy << " cx " << p.cx << " cy " << p.cy << "; baseline to camera "
+     << projector_from_camera.translation().norm() * 1000 << " mm\n";
+  for (const auto& v : views) {
+    os.precision(3);
+    os << "  " << v.name << ": " << v.corners << " corners, camera " << v.camera_rms_px << " px, projector "
+       << v.projector_rms_px << " px" << (v.outlier ? "  <- outlier: recapture or drop this pose" : "") << "\n";
+  }
+  if (projector_rms_px > 0.5) os << "projector error is high: check focus, exposure and that the board is flat\n";
+  return os.str();
+}
+
+}  // namespace sar

@@ -1,0 +1,165 @@
+// Gray-code calibration on the simulated rig with noise, against the rig's truth (issue #4).
+#include "sar/calib/calibrate.h"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "sar/sim/simulator.h"
+#include "test_support.h"
+
+namespace sar {
+namespace {
+
+// The board's centre at `centre` (workbench, metres), tilted by rx, ry, rz degrees.
+Pose BoardPose(const Chessboard& b, const Eigen::Vector3d& centre, double rx, double ry, double rz) {
+  const Eigen::Vector3d c_board((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
+  const double d = M_PI / 180;
+  return Pose::FromEulerXyz(rx * d, ry * d, rz * d, centre) * Pose({Eigen::Quaterniond::Identity()}, -c_board);
+}
+
+class CalibrationTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    platform_ = gfx::CreatePlatform().release();
+    Rig rig = LoadRig("sim");
+    rig.scene.parts.clear();
+    rig.scene.hand.clear();
+    rig.camera.exposure = 1.0;  // fixed for calibration, white below saturation
+    rig_ = new Rig(rig);
+    sim_ = new Simulator(rig, *platform_);
+    patterns_ = GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
+    const Chessboard& b = rig.scene.chessboard;
+    // The first pose lies on the bench (it defines the workbench frame); the others are tilted.
+    // Tilts up to 40 degrees, towards the devices (which hang at -y: positive rx), and several
+    // heights: with small tilts, focal length, principal point and board distance trade off
+    // against each other and the projector's cy drifts.
+    const Pose poses[] = {BoardPose(b, {0.0, 0.25, 0.0}, 0, 0, 0),
+                          BoardPose(b, {-0.12, 0.22, 0.12}, 38, 0, 0),
+                          BoardPose(b, {0.12, 0.24, 0.14}, 30, 25, 0),
+                          BoardPose(b, {0.0, 0.30, 0.14}, 10, -40, 0),
+                          BoardPose(b, {-0.08, 0.18, 0.14}, 20, 35, 15),
+                          BoardPose(b, {0.10, 0.32, 0.12}, 40, 0, -20),
+                          BoardPose(b, {0.0, 0.22, 0.25}, 10, -15, 30),
+                          BoardPose(b, {-0.05, 0.28, 0.18}, 25, -30, -10)};
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<Image> all = patterns_.All();
+    for (size_t i = 0; i < std::size(poses); ++i) {
+      sim_->SetChessboardPose(poses[i]);
+      board_poses_.push_back(poses[i]);
+      std::vector<Image> captures = sim_->RenderCameraSequence(all, 0.0, 1000 * i);
+      if (i == 0) truth_ = sim_->RenderCamera(all[0], 0.0, 0);  // ground truth of the bench pose
+      BoardView v;
+      v.name = "pose_" + std::to_string(i);
+      v.white = captures[0];
+      v.decoded = DecodeGrayCode(patterns_, captures);
+      // For people to look at: the board under white light and the decoded columns.
+      SavePng(test::OutputDir() + "/calib_" + v.name + "_white.png", v.white);
+      SavePng(test::OutputDir() + "/calib_" + v.name + "_columns.png", v.decoded.ColumnPicture(patterns_.width));
+      views_.push_back(std::move(v));
+    }
+    std::cout << "[ figures  ] captured and decoded " << std::size(poses) << " poses x " << patterns_.Count()
+              << " patterns in "
+              << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n";
+  }
+  static void TearDownTestSuite() {
+    delete sim_;
+    delete rig_;
+    delete platform_;
+  }
+
+  static gfx::Platform* platform_;
+  static Rig* rig_;
+  static Simulator* sim_;
+  static GrayCodePatterns patterns_;
+  static std::vector<BoardView> views_;
+  static std::vector<Pose> board_poses_;
+  static CameraShot truth_;
+};
+gfx::Platform* CalibrationTest::platform_ = nullptr;
+Rig* CalibrationTest::rig_ = nullptr;
+Simulator* CalibrationTest::sim_ = nullptr;
+GrayCodePatterns CalibrationTest::patterns_;
+std::vector<BoardView> CalibrationTest::views_;
+std::vector<Pose> CalibrationTest::board_poses_;
+CameraShot CalibrationTest::truth_;
+
+TEST_F(CalibrationTest, DecodesLitPixelsToTheTrueProjectorPixel) {
+  const DecodedMaps& m = views_[0].decoded;
+  size_t lit = 0, right = 0, decoded = 0;
+  for (size_t i = 0; i < m.column.size(); ++i) {
+    const float u = truth_.projector_uv[2 * i], v = truth_.projector_uv[2 * i + 1];
+    if (std::isnan(u)) continue;
+    ++lit;
+    if (m.column[i] < 0) continue;
+    ++decoded;
+    right += std::abs(m.column[i] - u) <= 1.0 && std::abs(m.row[i] - v) <= 1.0;
+  }
+  std::cout << "[ figures  ] decoding: " << 100.0 * right / lit << " % of " << lit
+            << " lit camera pixels decoded to the true projector pixel (within 1 px); " << 100.0 * decoded / lit
+            << " % decoded\n";
+  EXPECT_GT(lit, 200000u);
+  EXPECT_GE(static_cast<double>(right) / lit, 0.99);
+}
+
+TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {
+  const auto t0 = std::chrono::steady_clock::now();
+  ProjectorCalibrationOptions o;
+  o.board = {rig_->scene.chessboard.inner_cols, rig_->scene.chessboard.inner_rows, rig_->scene.chessboard.square_m};
+  const ProjectorCalibration c = CalibrateProjectorCamera(views_, patterns_.width, patterns_.height, o);
+  std::cout << "[ figures  ] calibration of " << views_.size() << " poses in "
+            << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n"
+            << c.Report();
+  const PinholeCamera& p = c.projector.intrinsics;
+  const PinholeCamera& pt = rig_->projector.intrinsics;
+  std::cout << "[ figures  ] projector fx " << 100 * (p.fx / pt.fx - 1) << " %, fy " << 100 * (p.fy / pt.fy - 1)
+            << " %, cx " << p.cx - pt.cx << " px, cy " << p.cy - pt.cy << " px\n";
+  EXPECT_NEAR(p.fx / pt.fx, 1.0, 0.003);
+  EXPECT_NEAR(p.fy / pt.fy, 1.0, 0.003);
+  EXPECT_NEAR(p.cx, pt.cx, 2.0);
+  EXPECT_NEAR(p.cy, pt.cy, 2.0);
+  const PinholeCamera& k = c.camera.intrinsics;
+  const PinholeCamera& kt = rig_->camera.intrinsics;
+  EXPECT_NEAR(k.fx / kt.fx, 1.0, 0.003);
+  EXPECT_NEAR(k.cx, kt.cx, 2.0);
+  EXPECT_NEAR(k.cy, kt.cy, 2.0);
+  // Camera-projector extrinsics.
+  const Pose truth = rig_->projector.workbench_from_device.Inverse() * rig_->camera.workbench_from_device;
+  const double dt = TranslationError(c.projector_from_camera, truth) * 1000;
+  const double dr = RotationErrorRad(c.projector_from_camera, truth) * 180 / M_PI;
+  std::cout << "[ figures  ] camera-projector translation error " << dt << " mm, rotation error " << dr << " deg\n";
+  EXPECT_LT(dt, 1.0);
+  EXPECT_LT(dr, 0.1);
+  EXPECT_LE(c.projector_rms_px, 0.3);
+  EXPECT_LE(c.stereo_rms_px, 0.3);
+  // The workbench frame is the first board's, z up: the bench normal and the projector's height
+  // above the bench (which do not depend on which corner the detector calls first).
+  const Eigen::Vector3d up_in_camera_est = c.camera.workbench_from_device.Inverse().RotationMatrix().col(2);
+  const Eigen::Vector3d up_in_camera_true = rig_->camera.workbench_from_device.RotationMatrix().transpose().col(2);
+  const double normal_deg = std::acos(std::clamp(up_in_camera_est.dot(up_in_camera_true), -1.0, 1.0)) * 180 / M_PI;
+  const double height_mm = (c.projector.workbench_from_device.translation().z() -
+                            (rig_->projector.workbench_from_device.translation().z() - 0.0003)) * 1000;
+  std::cout << "[ figures  ] workbench frame: normal error " << normal_deg << " deg, projector height error "
+            << height_mm << " mm\n";
+  EXPECT_LT(normal_deg, 0.1);
+  // 0.2 % of the 1 m height: the scale of a single board view is known to about 0.1 %.
+  EXPECT_LT(std::abs(height_mm), 2.0);
+}
+
+TEST_F(CalibrationTest, TooFewPosesOrNoBoardAreClearErrors) {
+  std::vector<BoardView> two(views_.begin(), views_.begin() + 2);
+  EXPECT_THROW(CalibrateProjectorCamera(two, patterns_.width, patterns_.height), InputError);
+  std::vector<BoardView> no_board(views_.begin(), views_.begin() + 3);
+  no_board[1].white = Image(no_board[1].white.width, no_board[1].white.height);  // black: no board
+  try {
+    CalibrateProjectorCamera(no_board, patterns_.width, patterns_.height);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pose_1"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not found"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace sar
