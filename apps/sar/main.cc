@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   std::vector<std::unique_ptr<sar::app::Command>> commands;
   commands.push_back(sar::app::AddRenderCommand(app));
   commands.push_back(sar::app::AddSimCommand(app));
+  commands.push_back(sar::app::AddCalibrateCommand(app));
   CLI11_PARSE(app, argc, argv);
   try {
     for (auto& c : commands) {

@@ -12,13 +12,6 @@
 namespace sar {
 namespace {
 
-// The board's centre at `centre` (workbench, metres), tilted by rx, ry, rz degrees.
-Pose BoardPose(const Chessboard& b, const Eigen::Vector3d& centre, double rx, double ry, double rz) {
-  const Eigen::Vector3d c_board((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
-  const double d = M_PI / 180;
-  return Pose::FromEulerXyz(rx * d, ry * d, rz * d, centre) * Pose({Eigen::Quaterniond::Identity()}, -c_board);
-}
-
 class CalibrationTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -30,19 +23,7 @@ class CalibrationTest : public ::testing::Test {
     rig_ = new Rig(rig);
     sim_ = new Simulator(rig, *platform_);
     patterns_ = GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
-    const Chessboard& b = rig.scene.chessboard;
-    // The first pose lies on the bench (it defines the workbench frame); the others are tilted.
-    // Tilts up to 40 degrees, towards the devices (which hang at -y: positive rx), and several
-    // heights: with small tilts, focal length, principal point and board distance trade off
-    // against each other and the projector's cy drifts.
-    const Pose poses[] = {BoardPose(b, {0.0, 0.25, 0.0}, 0, 0, 0),
-                          BoardPose(b, {-0.12, 0.22, 0.12}, 38, 0, 0),
-                          BoardPose(b, {0.12, 0.24, 0.14}, 30, 25, 0),
-                          BoardPose(b, {0.0, 0.30, 0.14}, 10, -40, 0),
-                          BoardPose(b, {-0.08, 0.18, 0.14}, 20, 35, 15),
-                          BoardPose(b, {0.10, 0.32, 0.12}, 40, 0, -20),
-                          BoardPose(b, {0.0, 0.22, 0.25}, 10, -15, 30),
-                          BoardPose(b, {-0.05, 0.28, 0.18}, 25, -30, -10)};
+    const std::vector<Pose> poses = CalibrationBoardPoses(rig.scene.chessboard);
     const auto t0 = std::chrono::steady_clock::now();
     const std::vector<Image> all = patterns_.All();
     for (size_t i = 0; i < std::size(poses); ++i) {
@@ -101,6 +82,21 @@ TEST_F(CalibrationTest, DecodesLitPixelsToTheTrueProjectorPixel) {
             << " % decoded\n";
   EXPECT_GT(lit, 200000u);
   EXPECT_GE(static_cast<double>(right) / lit, 0.99);
+  // Where the camera sees no surface at all, noise must not decode to anything. (Next to a
+  // surface, the camera's defocus blur brings real projector light: 2 px are left out.)
+  size_t void_pixels = 0, void_decoded = 0;
+  for (int y = 2; y < m.height - 2; ++y) {
+    for (int x = 2; x < m.width - 2; ++x) {
+      bool near_surface = false;
+      for (int dy = -2; dy <= 2 && !near_surface; ++dy)
+        for (int dx = -2; dx <= 2 && !near_surface; ++dx) near_surface = truth_.surface[(y + dy) * m.width + x + dx];
+      if (near_surface) continue;
+      ++void_pixels;
+      void_decoded += m.column[y * m.width + x] >= 0;
+    }
+  }
+  std::cout << "[ figures  ] " << void_decoded << " of " << void_pixels << " pixels without a surface decoded\n";
+  EXPECT_LT(void_decoded, void_pixels / 1000);
 }
 
 TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {

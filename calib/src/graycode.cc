@@ -48,7 +48,7 @@ std::vector<Image> GrayCodePatterns::All() const {
 }
 
 void DecodeOptions::Check() const {
-  SAR_CHECK(min_contrast >= 0 && min_direct >= 0 && high_frequency_bits >= 1);
+  SAR_CHECK(min_contrast >= 0 && min_direct >= 0 && weak_bit_ratio >= 0 && weak_bit_ratio < 1 && high_frequency_bits >= 1);
   SAR_CHECK(projector_black >= 0 && projector_black < 1);
 }
 
@@ -137,11 +137,16 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns, const std::vector<I
     for (int axis = 0; axis < 2 && ok; ++axis) {
       const int bits = axis == 0 ? patterns.column_bits : patterns.row_bits;
       const int first = axis == 0 ? 0 : patterns.column_bits;
-      int gray = 0;
+      int gray = 0, weak = 0;
+      const double weak_below = options.weak_bit_ratio * (white - black);
       for (int k = 0; k < bits && ok; ++k) {
         const int p = value(2 + 2 * static_cast<size_t>(first + k), i) - black;
         const int q = value(3 + 2 * static_cast<size_t>(first + k), i) - black;
         int bit;
+        if (k < bits - hf && std::abs(p - q) < weak_below && ++weak > 1) {
+          ok = false;
+          break;
+        }
         if (ld > lg) bit = p > q;
         else if (p <= ld && q >= lg) bit = 0;
         else if (p >= lg && q <= ld) bit = 1;

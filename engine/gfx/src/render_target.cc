@@ -120,6 +120,23 @@ std::vector<float> RenderTarget::ReadDepth() {
   return ReadRows<float>(*impl_, GL_DEPTH_COMPONENT, GL_FLOAT, 1);
 }
 
+void RenderTarget::Upload(const Image& image) {
+  const Impl& t = *impl_;
+  SAR_CHECK_MSG(image.width == t.width && image.height == t.height && t.format == PixelFormat::kRgba8,
+                "upload of " << image.width << "x" << image.height << " into " << t.width << "x" << t.height);
+  // GL rows run bottom-up.
+  const size_t row = static_cast<size_t>(t.width) * 4;
+  std::vector<uint8_t> bottom_up(image.rgba.size());
+  for (int y = 0; y < t.height; ++y) std::copy_n(&image.rgba[y * row], row, &bottom_up[(t.height - 1 - y) * row]);
+  gl::PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  gl::TextureSubImage2D(t.color_texture, 0, 0, 0, t.width, t.height, GL_RGBA, GL_UNSIGNED_BYTE, bottom_up.data());
+  if (t.samples > 1) {  // keep the multisampled buffer in step, so a later Resolve keeps the image
+    gl::BlitNamedFramebuffer(t.fbo, t.msaa_fbo, 0, 0, t.width, t.height, 0, 0, t.width, t.height,
+                             GL_COLOR_BUFFER_BIT, GL_NEAREST);
+  }
+  internal::CheckGl("RenderTarget::Upload");
+}
+
 void RenderTarget::BlitToWindow(int width, int height) {
   Resolve();
   gl::BlitNamedFramebuffer(impl_->fbo, 0, 0, 0, impl_->width, impl_->height, 0, 0, width, height,

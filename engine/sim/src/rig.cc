@@ -31,6 +31,22 @@ bool SimScene::FingertipAt(double t, Eigen::Vector3d* tip) const {
   return true;
 }
 
+std::vector<Pose> CalibrationBoardPoses(const Chessboard& b, const Eigen::Vector3d& c) {
+  // With small tilts, focal length, principal point and board distance trade off against each
+  // other (the projector's cy drifted by 90 px with tilts of 25 degrees at one height).
+  const double tilts[][6] = {{0, 0, 0, 0, 0, 0},       {-0.12, -0.03, 0.12, 38, 0, 0}, {0.12, -0.01, 0.14, 30, 25, 0},
+                             {0.0, 0.05, 0.14, 10, -40, 0}, {-0.08, -0.07, 0.14, 20, 35, 15}, {0.10, 0.07, 0.12, 40, 0, -20},
+                             {0.0, -0.03, 0.25, 10, -15, 30}, {-0.05, 0.03, 0.18, 25, -30, -10}};
+  const Eigen::Vector3d c_board((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
+  std::vector<Pose> poses;
+  for (const auto& t : tilts) {
+    const double d = M_PI / 180;
+    poses.push_back(Pose::FromEulerXyz(t[3] * d, t[4] * d, t[5] * d, c + Eigen::Vector3d(t[0], t[1], t[2])) *
+                    Pose({Eigen::Quaterniond::Identity()}, -c_board));
+  }
+  return poses;
+}
+
 std::string DefaultRigPath() {
   const char* dir = std::getenv("SAR_CONTENT_DIR");
   return std::string(dir ? dir : SAR_CONTENT_DIR) + "/sim/rig.yaml";

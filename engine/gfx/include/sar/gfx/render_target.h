@@ -40,6 +40,9 @@ class RenderTarget {
   /// Single-sample targets: the depth buffer, window depth 0..1 (1 = nothing drawn), top row
   /// first. Eye depth: z = 2 f n / (f + n - (2 d - 1)(f - n)) for the clip range (n, f) used.
   std::vector<float> ReadDepth();
+  /// Replaces the (resolved) contents with an image of the target's size, top row first: for
+  /// showing a finished picture, e.g. a calibration pattern, with BlitToWindow.
+  void Upload(const Image& image);
   /// Resolves and copies to the window's default framebuffer, scaled to `width` x `height`.
   void BlitToWindow(int width, int height);
 

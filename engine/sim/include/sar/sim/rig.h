@@ -95,6 +95,11 @@ struct Rig {
   SimScene scene;
 };
 
+/// Board poses (workbench_from_board) that constrain a projector-camera calibration of the rig
+/// well: the first lies flat on the bench at `centre` (it defines the workbench frame), the
+/// others are tilted up to 40 degrees towards the devices (at -y) at heights up to 0.25 m.
+std::vector<Pose> CalibrationBoardPoses(const Chessboard& board, const Eigen::Vector3d& centre = {0.0, 0.25, 0.0});
+
 /// Reads a rig file. `path` "sim" means the embedded default rig (content/sim/rig.yaml).
 /// Every problem is an InputError naming the file, line and key.
 Rig LoadRig(const std::string& path);

@@ -1,0 +1,155 @@
+// sar calibrate capture | run: gray-code projector-camera calibration (docs/calibration.md).
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include "commands.h"
+#include "sar/calib/capture_io.h"
+#include "sar/core/error.h"
+#include "sar/gfx/platform.h"
+#include "sar/gfx/render_target.h"
+#include "sar/sensing/frames.h"
+#include "sar/sim/simulator.h"
+
+namespace sar::app {
+namespace {
+
+void Progress(const std::string& what, size_t done, size_t total) {
+  const int width = 30;
+  const int filled = static_cast<int>(width * done / std::max<size_t>(1, total));
+  std::cout << "\r" << what << " [" << std::string(filled, '#') << std::string(width - filled, ' ') << "] " << done
+            << "/" << total << std::flush;
+  if (done == total) std::cout << "\n";
+}
+
+class CalibrateCommand final : public Command {
+ public:
+  explicit CalibrateCommand(CLI::App& app) {
+    cli = app.add_subcommand("calibrate", "Calibrate the projector and camera with gray-code patterns");
+    cli->require_subcommand(1);
+    capture_ = cli->add_subcommand("capture", "Show the patterns for each board pose and save the camera images");
+    capture_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
+    capture_->add_option("-o,--out", folder_, "Capture folder (one sub-folder per pose)")->capture_default_str();
+    capture_->add_option("--poses", poses_, "Number of board poses (5 or more; the simulated rig has 8)")
+        ->capture_default_str();
+    capture_->add_option("--settle-ms", settle_ms_, "Real rig: wait after showing a pattern, ms")->capture_default_str();
+    capture_->footer("On the simulated rig the board is moved through poses that constrain the calibration well.\n"
+                     "On a real rig the patterns go fullscreen to the projector's monitor and you are asked to place\n"
+                     "the board before each pose. Then: sar calibrate run FOLDER");
+    run_ = cli->add_subcommand("run", "Decode a capture folder and calibrate; write the calibration file");
+    run_->add_option("folder", folder_, "Capture folder")->required();
+    run_->add_option("-o,--out", out_, "Calibration file to write (default FOLDER/calibration.yml)");
+  }
+
+  int Run() override { return capture_->parsed() ? Capture() : Calibrate(); }
+
+ private:
+  int Capture() {
+    const Rig rig = LoadRig(rig_);
+    if (!rig.scene.has_chessboard && rig.camera.driver == "sim") {
+      throw InputError({rig.source, 0, 0, "scene.chessboard"}, "the simulated rig needs a chessboard to calibrate with");
+    }
+    const PinholeCamera& pk = rig.projector.intrinsics;
+    const GrayCodePatterns patterns = GrayCodePatterns::For(pk.width, pk.height);
+    const std::vector<Image> all = patterns.All();
+    CaptureInfo info;
+    info.projector_width = pk.width;
+    info.projector_height = pk.height;
+    info.board = {rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
+    std::filesystem::create_directories(folder_);
+    std::cout << patterns.Count() << " patterns (" << patterns.column_bits << " column bits, " << patterns.row_bits
+              << " row bits) for a " << pk.width << "x" << pk.height << " projector\n";
+    if (rig.camera.driver == "sim") {
+      auto platform = gfx::CreatePlatform();
+      Rig clean = rig;
+      clean.scene.parts.clear();  // nothing on the bench but the board
+      clean.scene.hand.clear();
+      Simulator sim(clean, *platform);
+      const std::vector<Pose> poses = CalibrationBoardPoses(clean.scene.chessboard);
+      const size_t n = std::min<size_t>(poses_, poses.size());
+      for (size_t i = 0; i < n; ++i) {
+        sim.SetChessboardPose(poses[i]);
+        const std::string name = PoseName(i);
+        SavePoseCapture(folder_, name, sim.RenderCameraSequence(all, 0.0, 1000 * i));
+        info.poses.push_back(name);
+        Progress("capturing", i + 1, n);
+      }
+    } else {
+      CaptureReal(rig, all, &info);
+    }
+    SaveCaptureInfo(folder_, info);
+    std::cout << "wrote " << info.poses.size() << " poses to " << folder_ << "; next: sar calibrate run " << folder_
+              << "\n";
+    return 0;
+  }
+
+  void CaptureReal(const Rig& rig, const std::vector<Image>& all, CaptureInfo* info) {
+    auto camera = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
+    gfx::PlatformOptions po;
+    po.kind = gfx::PlatformKind::kWindow;
+    po.monitor = rig.projector.monitor;
+    po.title = "sar calibrate";
+    auto platform = gfx::CreatePlatform(po);
+    gfx::RenderTarget frame(rig.projector.intrinsics.width, rig.projector.intrinsics.height, 1);
+    int fw = 0, fh = 0;
+    platform->FramebufferSize(&fw, &fh);
+    for (int i = 0; i < poses_; ++i) {
+      std::cout << "place the board for pose " << i + 1 << " of " << poses_
+                << " (flat on the bench for the first; tilted differently each time), then press Enter: " << std::flush;
+      std::string line;
+      if (!std::getline(std::cin, line) || line == "q") break;
+      std::vector<Image> images;
+      for (size_t k = 0; k < all.size(); ++k) {
+        frame.Upload(all[k]);
+        frame.BlitToWindow(fw, fh);
+        platform->SwapBuffers();
+        platform->PollEvents();
+        std::this_thread::sleep_for(std::chrono::milliseconds(settle_ms_));
+        camera->NextColor();  // a frame exposed while the pattern changed
+        auto shot = camera->NextColor();
+        if (!shot) throw InputError({"", 0, 0, "camera"}, "the camera stopped delivering frames");
+        images.push_back(shot->image);
+        Progress("pose " + std::to_string(i + 1), k + 1, all.size());
+      }
+      const std::string name = PoseName(static_cast<size_t>(i));
+      SavePoseCapture(folder_, name, images);
+      info->poses.push_back(name);
+    }
+  }
+
+  int Calibrate() {
+    const CaptureInfo info = LoadCaptureInfo(folder_);
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<BoardView> views = LoadAndDecode(folder_, info);
+    for (const BoardView& v : views) {
+      SavePng(folder_ + "/" + v.name + "/decoded_columns.png", v.decoded.ColumnPicture(info.projector_width));
+      SavePng(folder_ + "/" + v.name + "/decoded_rows.png", v.decoded.RowPicture(info.projector_height));
+    }
+    ProjectorCalibrationOptions o;
+    o.board = info.board;
+    const ProjectorCalibration c = CalibrateProjectorCamera(views, info.projector_width, info.projector_height, o);
+    const std::string out = out_.empty() ? folder_ + "/calibration.yml" : out_;
+    SaveCalibrationFile(out, {{c.camera, c.projector}});
+    std::cout << c.Report() << "decoded and calibrated " << views.size() << " poses in "
+              << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\nwrote " << out
+              << " (decoded maps: " << folder_ << "/pose_*/decoded_*.png)\n";
+    return 0;
+  }
+
+  static std::string PoseName(size_t i) {
+    char name[16];
+    snprintf(name, sizeof name, "pose_%02zu", i);
+    return name;
+  }
+
+  CLI::App *capture_ = nullptr, *run_ = nullptr;
+  std::string rig_ = "sim", folder_ = "out/calibration", out_;
+  int poses_ = 8, settle_ms_ = 200;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> AddCalibrateCommand(CLI::App& app) { return std::make_unique<CalibrateCommand>(app); }
+
+}  // namespace sar::app
