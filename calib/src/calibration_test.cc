@@ -1,5 +1,6 @@
 // Gray-code calibration on the simulated rig with noise, against the rig's truth (issue #4).
 #include "sar/calib/calibrate.h"
+#include "sar/calib/validate.h"
 
 #include <gtest/gtest.h>
 
@@ -141,6 +142,34 @@ TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {
   EXPECT_LT(normal_deg, 0.1);
   // 0.2 % of the 1 m height: the scale of a single board view is known to about 0.1 %.
   EXPECT_LT(std::abs(height_mm), 2.0);
+}
+
+TEST_F(CalibrationTest, ValidationLandsProjectedSquaresOnThePrintedCornersWithin1mm) {
+  ProjectorCalibrationOptions o;
+  o.board = {rig_->scene.chessboard.inner_cols, rig_->scene.chessboard.inner_rows, rig_->scene.chessboard.square_m};
+  const ProjectorCalibration c = CalibrateProjectorCamera(views_, patterns_.width, patterns_.height, o);
+  // The board raised to about 0.8 m from the devices, tilted a little, in a new place.
+  const Chessboard& b = rig_->scene.chessboard;
+  const Eigen::Vector3d c_board((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
+  sim_->SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
+                          Pose({Eigen::Quaterniond::Identity()}, -c_board));
+  uint64_t frame = 50000;
+  const ValidationReport v = ValidateCalibration(c.camera, c.projector, o.board, *platform_, [&](const Image& shown) {
+    return sim_->RenderCamera(shown, 0.0, frame++).frame.image;
+  });
+  SavePng(test::OutputDir() + "/validation_heat_map.png", v.heat_map);
+  std::cout << "[ figures  ] validation at " << v.board_distance_m << " m: RMS " << v.rms_mm << " mm, max " << v.max_mm
+            << " mm over " << v.offsets_mm.size() << " corners\n";
+  EXPECT_NEAR(v.board_distance_m, 0.8, 0.15);
+  EXPECT_LE(v.rms_mm, 1.0);
+  // The measurement can fail: a projector principal point 5 px off moves the squares by mm.
+  DeviceCalibration off = c.projector;
+  off.intrinsics.cy += 5;
+  const ValidationReport bad = ValidateCalibration(c.camera, off, o.board, *platform_, [&](const Image& shown) {
+    return sim_->RenderCamera(shown, 0.0, frame++).frame.image;
+  });
+  std::cout << "[ figures  ] with cy 5 px off: RMS " << bad.rms_mm << " mm\n";
+  EXPECT_GT(bad.rms_mm, 1.0);
 }
 
 TEST_F(CalibrationTest, TooFewPosesOrNoBoardAreClearErrors) {
