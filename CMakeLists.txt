@@ -28,7 +28,7 @@ endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core calib3d imgproc imgcodecs videoio)
+find_package(OpenCV 4 REQUIRED COMPONENTS core calib3d imgproc imgcodecs videoio structured_light)
 find_package(TinyGLTF REQUIRED)
 find_package(assimp REQUIRED)
 find_package(glfw3 3.3 REQUIRED)

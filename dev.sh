@@ -34,6 +34,7 @@ case $cmd in
   bench)
     "$build_dir/tests/render_bench" "$@"
     "$build_dir/tests/sim_bench" "$@"
+    "$build_dir/tests/calib_bench" "$@"
     ;;
   *)
     echo "usage: ./dev.sh demo|test|build|bench" >&2

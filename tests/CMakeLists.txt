@@ -31,3 +31,11 @@ set_tests_properties(apps/sar_sim_bad_rig PROPERTIES
 add_executable(sim_bench sim_bench.cc)
 target_link_libraries(sim_bench PRIVATE sar::sim benchmark::benchmark)
 target_compile_options(sim_bench PRIVATE ${SAR_WARNINGS})
+
+add_test(NAME apps/sar_calibrate_no_capture COMMAND sar calibrate run ${PROJECT_BINARY_DIR}/test_output/no_capture_here)
+set_tests_properties(apps/sar_calibrate_no_capture PROPERTIES
+  PASS_REGULAR_EXPRESSION "no_capture_here/capture.yml: no capture here \\(capture.yml missing\\): run `sar calibrate capture` first")
+
+add_executable(calib_bench calib_bench.cc)
+target_link_libraries(calib_bench PRIVATE sar::calib sar::sim benchmark::benchmark opencv_core opencv_structured_light)
+target_compile_options(calib_bench PRIVATE ${SAR_WARNINGS})

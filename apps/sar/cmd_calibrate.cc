@@ -6,6 +6,7 @@
 
 #include "commands.h"
 #include "sar/calib/capture_io.h"
+#include "sar/calib/validate.h"
 #include "sar/core/error.h"
 #include "sar/gfx/platform.h"
 #include "sar/gfx/render_target.h"
@@ -40,9 +41,19 @@ class CalibrateCommand final : public Command {
     run_ = cli->add_subcommand("run", "Decode a capture folder and calibrate; write the calibration file");
     run_->add_option("folder", folder_, "Capture folder")->required();
     run_->add_option("-o,--out", out_, "Calibration file to write (default FOLDER/calibration.yml)");
+    validate_ = cli->add_subcommand("validate", "Project squares onto the board's corners and measure how far off they land");
+    validate_->add_option("calibration", calibration_, "Calibration file (camera and projector)")->required();
+    validate_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
+    validate_->add_option("-o,--out", folder_, "Folder for the heat map and the projected image")->capture_default_str();
+    validate_->footer("Place the board about 0.8 m from the projector, anywhere in its image. On the simulated rig it is\n"
+                      "placed 0.35 m above the bench, tilted. Good calibrations read well under 1 mm RMS.");
   }
 
-  int Run() override { return capture_->parsed() ? Capture() : Calibrate(); }
+  int Run() override {
+    if (capture_->parsed()) return Capture();
+    if (validate_->parsed()) return Validate();
+    return Calibrate();
+  }
 
  private:
   int Capture() {
@@ -137,14 +148,61 @@ class CalibrateCommand final : public Command {
     return 0;
   }
 
+  int Validate() {
+    const DeviceCalibration camera = LoadDeviceCalibration(calibration_, "camera");
+    const DeviceCalibration projector = LoadDeviceCalibration(calibration_, "projector");
+    Rig rig = LoadRig(rig_);
+    const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
+    ValidationReport v;
+    if (rig.camera.driver == "sim") {
+      auto platform = gfx::CreatePlatform();
+      rig.scene.parts.clear();
+      rig.scene.hand.clear();
+      Simulator sim(rig, *platform);
+      const Chessboard& b = rig.scene.chessboard;
+      const Eigen::Vector3d centre((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
+      sim.SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
+                            Pose({Eigen::Quaterniond::Identity()}, -centre));
+      uint64_t frame = 0;
+      v = ValidateCalibration(camera, projector, board, *platform,
+                              [&](const Image& shown) { return sim.RenderCamera(shown, 0.0, frame++).frame.image; });
+    } else {
+      auto source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
+      gfx::PlatformOptions po;
+      po.kind = gfx::PlatformKind::kWindow;
+      po.monitor = rig.projector.monitor;
+      auto platform = gfx::CreatePlatform(po);
+      gfx::RenderTarget frame(projector.intrinsics.width, projector.intrinsics.height, 1);
+      int fw = 0, fh = 0;
+      platform->FramebufferSize(&fw, &fh);
+      v = ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
+        frame.Upload(shown);
+        frame.BlitToWindow(fw, fh);
+        platform->SwapBuffers();
+        std::this_thread::sleep_for(std::chrono::milliseconds(settle_ms_));
+        source->NextColor();
+        auto shot = source->NextColor();
+        if (!shot) throw InputError({"", 0, 0, "camera"}, "the camera stopped delivering frames");
+        return shot->image;
+      });
+    }
+    std::filesystem::create_directories(folder_);
+    SavePng(folder_ + "/validation_heat_map.png", v.heat_map);
+    SavePng(folder_ + "/validation_projected.png", v.projected);
+    std::cout << "validation at " << v.board_distance_m << " m: projected squares land " << v.rms_mm << " mm RMS, "
+              << v.max_mm << " mm at worst from the printed corners (" << v.offsets_mm.size() << " corners)\nwrote "
+              << folder_ << "/validation_heat_map.png (green 0 mm .. red 2 mm)\n";
+    return 0;
+  }
+
   static std::string PoseName(size_t i) {
     char name[16];
     snprintf(name, sizeof name, "pose_%02zu", i);
     return name;
   }
 
-  CLI::App *capture_ = nullptr, *run_ = nullptr;
-  std::string rig_ = "sim", folder_ = "out/calibration", out_;
+  CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr;
+  std::string rig_ = "sim", folder_ = "out/calibration", out_, calibration_;
   int poses_ = 8, settle_ms_ = 200;
 };
 
