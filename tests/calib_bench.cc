@@ -25,7 +25,7 @@ struct Capture {
 };
 
 Capture& Shared() {
-  static Capture c = [] {
+  static Capture shared = [] {
     Capture c;
     auto platform = gfx::CreatePlatform();
     Rig rig = LoadRig("sim");
@@ -46,7 +46,7 @@ Capture& Shared() {
     }
     return c;
   }();
-  return c;
+  return shared;
 }
 
 // OpenCV's projector-camera decoding: its shadow mask, then getProjPixel for every pixel.

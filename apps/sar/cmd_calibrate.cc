@@ -8,6 +8,7 @@
 #include "sar/calib/capture_io.h"
 #include "sar/calib/validate.h"
 #include "sar/core/error.h"
+#include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
 #include "sar/gfx/render_target.h"
 #include "sar/sensing/frames.h"
@@ -195,11 +196,7 @@ class CalibrateCommand final : public Command {
     return 0;
   }
 
-  static std::string PoseName(size_t i) {
-    char name[16];
-    snprintf(name, sizeof name, "pose_%02zu", i);
-    return name;
-  }
+  static std::string PoseName(size_t i) { return "pose_" + ZeroPadded(i, 2); }
 
   CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr;
   std::string rig_ = "sim", folder_ = "out/calibration", out_, calibration_;

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "sar/core/error.h"
+#include "sar/core/paths.h"
 
 namespace sar {
 
@@ -57,6 +58,25 @@ double Rms(const std::vector<cv::Point3f>& obj, const std::vector<cv::Point2f>& 
 
 }  // namespace
 
+bool FindBoardCorners(const Image& image, const BoardSpec& board, std::vector<Eigen::Vector2d>* out) {
+  const cv::Mat grey = Grey(image);
+  std::vector<cv::Point2f> c;
+  if (!cv::findChessboardCornersSB(grey, cv::Size(board.inner_cols, board.inner_rows), c,
+                                   cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
+    return false;
+  }
+  // OpenCV may start at either end (a half turn): make the first inner square black.
+  const int n = board.inner_cols;
+  auto square = [&](int i) {  // mean grey of the square right-below corner i, sampled at its centre
+    const cv::Point2f m = (c[i] + c[i + 1] + c[i + n] + c[i + n + 1]) * 0.25f;
+    return grey.at<uchar>(std::clamp(static_cast<int>(m.y), 0, grey.rows - 1), std::clamp(static_cast<int>(m.x), 0, grey.cols - 1));
+  };
+  if (square(0) > square(1)) std::reverse(c.begin(), c.end());
+  out->clear();
+  for (const auto& p : c) out->emplace_back(p.x, p.y);
+  return true;
+}
+
 ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views, int pw, int ph,
                                               const ProjectorCalibrationOptions& o) {
   o.Check();
@@ -64,7 +84,6 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
     throw InputError({}, "calibration needs at least 3 board poses (5 or more recommended), got " +
                              std::to_string(views.size()) + ": capture more, tilting the board differently each time");
   }
-  const cv::Size board(o.board.inner_cols, o.board.inner_rows);
   std::vector<cv::Point3f> board_points;
   for (int r = 0; r < o.board.inner_rows; ++r)
     for (int c = 0; c < o.board.inner_cols; ++c)
@@ -78,13 +97,14 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
     if (v.white.width != cw || v.white.height != ch || v.decoded.width != cw || v.decoded.height != ch) {
       throw InputError({v.name, 0, 0, ""}, "images of this pose are not the size of the first pose's");
     }
-    std::vector<cv::Point2f> corners;
-    const cv::Mat grey = Grey(v.white);
-    if (!cv::findChessboardCornersSB(grey, board, corners, cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
+    std::vector<Eigen::Vector2d> found;
+    if (!FindBoardCorners(v.white, o.board, &found)) {
       throw InputError({v.name, 0, 0, ""}, "chessboard (" + std::to_string(o.board.inner_cols) + "x" +
                                                std::to_string(o.board.inner_rows) +
                                                " inner corners) not found in the white image: is all of it in view and lit?");
     }
+    std::vector<cv::Point2f> corners;
+    for (const auto& p : found) corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
     obj_cam.push_back(board_points);
     cam_pts.push_back(corners);
     // Projector coordinates of each corner: a homography from camera to projector pixels, fitted
@@ -162,14 +182,16 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) re(i, j) = r.at<double>(i, j);
   out.projector_from_camera = Pose(re, Eigen::Vector3d(t.at<double>(0), t.at<double>(1), t.at<double>(2)));
-  // The workbench frame: the board of the first pose, lying on the bench, origin at its first
-  // inner corner, x along its columns, z up. OpenCV's board frame has z pointing away from the
-  // camera (into the bench); turn it half a turn about x so that z points up.
-  Pose camera_from_board = PoseFromRt(rc[0], tc[0]);
-  if (camera_from_board.RotationMatrix().col(2).dot(camera_from_board.translation()) > 0) {
-    camera_from_board = camera_from_board * Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())),
-                                                 Eigen::Vector3d::Zero());
-  }
+  // The workbench frame: the board of the first pose, lying on the bench. OpenCV's board frame
+  // (canonical corners, FindBoardCorners) has z pointing into the board; half a turn about x
+  // sets z up, and the origin moves to the corner from which every inner corner lies at x >= 0,
+  // y >= 0. On a board of odd x even inner corners that corner is unique: the square next to it,
+  // inside the grid, is black.
+  const double last_row_y = (o.board.inner_rows - 1) * o.board.square_m;
+  const Pose camera_from_board =
+      PoseFromRt(rc[0], tc[0]) * Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())),
+                                      Eigen::Vector3d::Zero()) *
+      Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, -last_row_y, 0));
   out.camera.name = "camera";
   out.camera.intrinsics = FromCv(kc, dc, cw, ch);
   out.camera.workbench_from_device = camera_from_board.Inverse();

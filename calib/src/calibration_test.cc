@@ -130,8 +130,22 @@ TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {
   EXPECT_LT(dr, 0.1);
   EXPECT_LE(c.projector_rms_px, 0.3);
   EXPECT_LE(c.stereo_rms_px, 0.3);
-  // The workbench frame is the first board's, z up: the bench normal and the projector's height
-  // above the bench (which do not depend on which corner the detector calls first).
+  // The workbench frame is the first board's (canonical corners: the same frame as the
+  // simulator's board frame, which lies 0.3 mm above the bench).
+  const Pose board_from_workbench = (board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003})).Inverse();
+  const Pose camera_true = board_from_workbench * rig_->camera.workbench_from_device;
+  const Pose projector_true = board_from_workbench * rig_->projector.workbench_from_device;
+  const double cam_t = TranslationError(c.camera.workbench_from_device, camera_true) * 1000;
+  const double cam_r = RotationErrorRad(c.camera.workbench_from_device, camera_true) * 180 / M_PI;
+  const double proj_t = TranslationError(c.projector.workbench_from_device, projector_true) * 1000;
+  const double proj_r = RotationErrorRad(c.projector.workbench_from_device, projector_true) * 180 / M_PI;
+  std::cout << "[ figures  ] in the workbench frame: camera " << cam_t << " mm, " << cam_r << " deg; projector "
+            << proj_t << " mm, " << proj_r << " deg\n";
+  // One board view fixes the frame, so its scale (~0.1 %) shows at 1 m: 2 mm, 0.15 degrees.
+  EXPECT_LT(cam_t, 2.0);
+  EXPECT_LT(cam_r, 0.15);
+  EXPECT_LT(proj_t, 2.0);
+  EXPECT_LT(proj_r, 0.15);
   const Eigen::Vector3d up_in_camera_est = c.camera.workbench_from_device.Inverse().RotationMatrix().col(2);
   const Eigen::Vector3d up_in_camera_true = rig_->camera.workbench_from_device.RotationMatrix().transpose().col(2);
   const double normal_deg = std::acos(std::clamp(up_in_camera_est.dot(up_in_camera_true), -1.0, 1.0)) * 180 / M_PI;

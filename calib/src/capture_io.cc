@@ -13,9 +13,7 @@ namespace sar {
 namespace {
 
 std::string PatternFile(const std::string& folder, const std::string& pose, size_t i) {
-  char name[32];
-  snprintf(name, sizeof name, "pattern_%02zu.png", i);
-  return folder + "/" + pose + "/" + name;
+  return folder + "/" + pose + "/pattern_" + ZeroPadded(i, 2) + ".png";
 }
 
 }  // namespace

@@ -12,12 +12,6 @@
 namespace sar {
 namespace {
 
-cv::Mat Grey(const Image& img) {
-  cv::Mat rgba(img.height, img.width, CV_8UC4, const_cast<uint8_t*>(img.rgba.data())), grey;
-  cv::cvtColor(rgba, grey, cv::COLOR_RGBA2GRAY);
-  return grey;
-}
-
 cv::Matx33d K(const PinholeCamera& k) { return {k.fx, k.skew, k.cx, 0, k.fy, k.cy, 0, 0, 1}; }
 cv::Vec<double, 5> D(const PinholeCamera& k) {
   return {k.distortion.k1, k.distortion.k2, k.distortion.p1, k.distortion.p2, k.distortion.k3};
@@ -49,11 +43,12 @@ ValidationReport ValidateCalibration(const DeviceCalibration& camera, const Devi
     std::fill(w.rgba.begin(), w.rgba.end(), 255);
     return w;
   }());
-  std::vector<cv::Point2f> corners;
-  if (!cv::findChessboardCornersSB(Grey(lit_white), cv::Size(board.inner_cols, board.inner_rows), corners,
-                                   cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
+  std::vector<Eigen::Vector2d> found;
+  if (!FindBoardCorners(lit_white, board, &found)) {
     throw InputError({}, "validation: chessboard not found in the camera image; put the whole board in view, lit");
   }
+  std::vector<cv::Point2f> corners;
+  for (const auto& p : found) corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
   std::vector<cv::Point3f> obj;
   for (int r = 0; r < board.inner_rows; ++r)
     for (int c = 0; c < board.inner_cols; ++c)

@@ -41,6 +41,12 @@ void WriteFileAtomically(const std::string& path, std::string_view bytes) {
   }
 }
 
+std::string ZeroPadded(uint64_t value, int digits) {
+  std::string s = std::to_string(value);
+  if (static_cast<int>(s.size()) < digits) s.insert(0, static_cast<size_t>(digits) - s.size(), '0');
+  return s;
+}
+
 std::string ReadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError({path, 0, 0, ""}, "cannot open file (does it exist, is it readable?)");

@@ -15,11 +15,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string FrameName(uint64_t index) {
-  char buf[32];
-  snprintf(buf, sizeof buf, "%06llu.png", static_cast<unsigned long long>(index));
-  return buf;
-}
+std::string FrameName(uint64_t index) { return ZeroPadded(index, 6) + ".png"; }
 
 void WriteIntrinsics(cv::FileStorage& fs, const std::string& name, const PinholeCamera& k) {
   fs << name << "{" << "width" << k.width << "height" << k.height << "fx" << k.fx << "fy" << k.fy << "skew" << k.skew

@@ -3,8 +3,9 @@
 // camera intrinsics from the board corners; each corner's projector coordinates from a local
 // homography fitted to the decoded pixels around it; projector intrinsics like a camera's; then
 // the projector's pose relative to the camera, refining both devices jointly (cv::stereoCalibrate).
-// The first pose, with the board lying on the bench, defines the workbench frame: origin at the
-// board's first inner corner, x along its columns, z up.
+// The first pose, with the board lying on the bench, defines the workbench frame: z up, origin at
+// the corner of the inner-corner grid from which the grid lies at x >= 0, y >= 0 (x along the rows
+// of `inner_cols` corners) and whose neighbouring square inside the grid is black.
 
 #include <string>
 #include <vector>
@@ -19,6 +20,12 @@ struct BoardSpec {
   double square_m = 0.03;
   void Check() const;
 };
+
+/// Finds the board's inner corners in a grey or colour image, in a canonical order: row by row,
+/// starting at the corner whose square towards the next corner of both directions is black, so
+/// the board frame (x along the columns, y along the rows, z = x cross y: up, out of the print)
+/// is the same whichever way the board is seen. False if the board is not found.
+bool FindBoardCorners(const Image& image, const BoardSpec& board, std::vector<Eigen::Vector2d>* corners);
 
 struct ProjectorCalibrationOptions {
   BoardSpec board;

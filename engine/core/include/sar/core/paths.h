@@ -1,6 +1,7 @@
 #pragma once
 // File helpers shared by every module that reads or writes files.
 
+#include <cstdint>
 #include <string>
 #include <string_view>
 
@@ -15,5 +16,8 @@ void WriteFileAtomically(const std::string& path, std::string_view bytes);
 
 /// Reads a whole file; an InputError naming the file if it cannot be read.
 std::string ReadFile(const std::string& path);
+
+/// `value` in decimal with leading zeros to at least `digits` digits (file names: pose_03).
+std::string ZeroPadded(uint64_t value, int digits);
 
 }  // namespace sar
