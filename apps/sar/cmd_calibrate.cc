@@ -6,6 +6,7 @@
 
 #include "commands.h"
 #include "sar/calib/capture_io.h"
+#include "sar/calib/register_depth.h"
 #include "sar/calib/validate.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
@@ -46,6 +47,12 @@ class CalibrateCommand final : public Command {
     validate_->add_option("calibration", calibration_, "Calibration file (camera and projector)")->required();
     validate_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
     validate_->add_option("-o,--out", folder_, "Folder for the heat map and the projected image")->capture_default_str();
+    depth_ = cli->add_subcommand("depth", "Register the depth sensor to the workbench; add it to the calibration file");
+    depth_->add_option("calibration", calibration_, "Calibration file to add the sensor to")->required();
+    depth_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
+    depth_->footer("Leave the board flat on the bench where the first calibration pose had it (it defines the\n"
+                   "workbench frame). Then point the rig file's depth device at the file:\n"
+                   "  depth: {calibration: calibration.yml, device: sensor, ...}");
     validate_->footer("Place the board about 0.8 m from the projector, anywhere in its image. On the simulated rig it is\n"
                       "placed 0.35 m above the bench, tilted. Good calibrations read well under 1 mm RMS.");
   }
@@ -53,6 +60,7 @@ class CalibrateCommand final : public Command {
   int Run() override {
     if (capture_->parsed()) return Capture();
     if (validate_->parsed()) return Validate();
+    if (depth_->parsed()) return RegisterDepth();
     return Calibrate();
   }
 
@@ -196,9 +204,39 @@ class CalibrateCommand final : public Command {
     return 0;
   }
 
+  int RegisterDepth() {
+    CalibrationFile file = LoadCalibrationFile(calibration_);
+    Rig rig = LoadRig(rig_);
+    if (rig.depth.driver != "sim") {
+      throw InputError({rig.source, 0, 0, "depth.driver"},
+                       "registering a live sensor needs its IR stream, which the OpenNI2 driver does not read yet; "
+                       "calibrate on the simulated rig or give the sensor's pose in the rig file");
+    }
+    auto platform = gfx::CreatePlatform();
+    rig.scene.parts.clear();
+    rig.scene.hand.clear();
+    Simulator sim(rig, *platform);
+    sim.SetChessboardPose(CalibrationBoardPoses(rig.scene.chessboard)[0]);  // where the first pose had it
+    const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
+    const DepthRegistration reg = RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), board);
+    DeviceCalibration sensor;
+    sensor.name = "sensor";
+    sensor.intrinsics = rig.depth.intrinsics;
+    sensor.workbench_from_device = reg.workbench_from_sensor;
+    std::erase_if(file.devices, [](const DeviceCalibration& d) { return d.name == "sensor"; });
+    file.devices.push_back(sensor);
+    SaveCalibrationFile(calibration_, file);
+    const Eigen::Vector3d p = reg.workbench_from_sensor.translation();
+    std::cout << "depth sensor at (" << p.x() << ", " << p.y() << ", " << p.z() << ") m in the workbench frame; depth plane "
+              << (reg.Consistent() ? "agrees" : "DISAGREES") << " with the IR pose (" << reg.plane_angle_deg << " deg, "
+              << reg.plane_offset_mm << " mm; " << reg.plane_points << " readings, noise " << reg.plane_rms_mm
+              << " mm RMS)\nadded device 'sensor' to " << calibration_ << "\n";
+    return 0;
+  }
+
   static std::string PoseName(size_t i) { return "pose_" + ZeroPadded(i, 2); }
 
-  CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr;
+  CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr, *depth_ = nullptr;
   std::string rig_ = "sim", folder_ = "out/calibration", out_, calibration_;
   int poses_ = 8, settle_ms_ = 200;
 };

@@ -1,5 +1,6 @@
 // Gray-code calibration on the simulated rig with noise, against the rig's truth (issue #4).
 #include "sar/calib/calibrate.h"
+#include "sar/calib/register_depth.h"
 #include "sar/calib/validate.h"
 
 #include <gtest/gtest.h>
@@ -184,6 +185,30 @@ TEST_F(CalibrationTest, ValidationLandsProjectedSquaresOnThePrintedCornersWithin
   });
   std::cout << "[ figures  ] with cy 5 px off: RMS " << bad.rms_mm << " mm\n";
   EXPECT_GT(bad.rms_mm, 1.0);
+}
+
+TEST_F(CalibrationTest, DepthSensorRegistersToTheWorkbench) {
+  sim_->SetChessboardPose(board_poses_[0]);  // the workbench pose: flat on the bench
+  const Image ir = sim_->RenderDepthInfrared(0.0, 0);
+  const DepthFrame depth = sim_->RenderDepth(0.0, 0);
+  const BoardSpec board{rig_->scene.chessboard.inner_cols, rig_->scene.chessboard.inner_rows,
+                        rig_->scene.chessboard.square_m};
+  const DepthRegistration reg = RegisterDepthSensor(ir, depth, board);
+  const Pose board_from_workbench = (board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003})).Inverse();
+  const Pose truth = board_from_workbench * rig_->depth.workbench_from_device;
+  auto report = [&](const char* what, const Pose& p) {
+    const double t = TranslationError(p, truth) * 1000, r = RotationErrorRad(p, truth) * 180 / M_PI;
+    const double dz = (p.translation().z() - truth.translation().z()) * 1000;
+    std::cout << "[ figures  ] depth sensor, " << what << ": " << t << " mm (height " << dz << " mm), " << r << " deg\n";
+    return std::pair{t, r};
+  };
+  const auto [t, r] = report("from the IR corners", reg.workbench_from_sensor);
+  std::cout << "[ figures  ] depth plane check: " << reg.plane_points << " readings, " << reg.plane_rms_mm
+            << " mm RMS, " << reg.plane_angle_deg << " deg and " << reg.plane_offset_mm << " mm from the IR pose\n";
+  EXPECT_LT(t, 3.0);
+  EXPECT_LT(r, 0.3);
+  EXPECT_GT(reg.plane_points, 5000);
+  EXPECT_TRUE(reg.Consistent());
 }
 
 TEST_F(CalibrationTest, TooFewPosesOrNoBoardAreClearErrors) {

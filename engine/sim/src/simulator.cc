@@ -464,6 +464,24 @@ std::vector<Image> Simulator::RenderCameraSequence(const std::vector<Image>& pro
   return out;
 }
 
+Image Simulator::RenderDepthInfrared(double t, uint64_t frame_index) {
+  Impl& s = *impl_;
+  const PinholeCamera& k = s.rig.depth.intrinsics;
+  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, s.rig.depth.workbench_from_device, Impl::kPositions | Impl::kAlbedo);
+  GaussianNoise normal(s.rig.seed * 0xA24BAED4963EE407ull + frame_index * 2 + 1);
+  Image ir(k.width, k.height);
+  for (size_t i = 0; i < static_cast<size_t>(k.width) * k.height; ++i) {
+    const Sample smp = Impl::At(g, s.depth_view.remap, i);
+    // IR reflectance taken as the visible albedo's mean; a flood light, a linear 8-bit camera.
+    const double v = smp.valid ? 0.85 * smp.albedo.mean() : 0.0;
+    const double noisy = std::clamp(v + 0.01 * normal(), 0.0, 1.0);
+    uint8_t* p = &ir.rgba[i * 4];
+    p[0] = p[1] = p[2] = static_cast<uint8_t>(std::lround(255 * noisy));
+    p[3] = 255;
+  }
+  return ir;
+}
+
 DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
   Impl& s = *impl_;
   const DepthDevice& dev = s.rig.depth;

@@ -47,6 +47,9 @@ class Simulator {
   /// of frame index first_frame_index + i.
   std::vector<Image> RenderCameraSequence(const std::vector<Image>& projector_images, double t_s,
                                           uint64_t first_frame_index);
+  /// The depth sensor's infrared image at time t with its pattern projector covered (an IR flood
+  /// light instead): what a sensor's IR camera sees of a printed board, for registration.
+  Image RenderDepthInfrared(double t_s, uint64_t frame_index);
   /// The depth sensor's frame at time t (millimetres, 0 = no reading).
   DepthFrame RenderDepth(double t_s, uint64_t frame_index);
   /// The scene as drawn at time t (bench, board, parts, hand) for overlays.
