@@ -18,6 +18,8 @@ packages=(
   libopenni2-dev
   # tests and benchmarks; assimp's test models are real files written by other tools
   libgtest-dev libgmock-dev libbenchmark-dev assimp-testmodels
+  # real photographs of a chessboard (OpenCV's left01..14.jpg) for the camera-calibration test
+  opencv-doc
 )
 
 missing=()

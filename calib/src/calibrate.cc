@@ -61,9 +61,15 @@ double Rms(const std::vector<cv::Point3f>& obj, const std::vector<cv::Point2f>& 
 bool FindBoardCorners(const Image& image, const BoardSpec& board, std::vector<Eigen::Vector2d>* out) {
   const cv::Mat grey = Grey(image);
   std::vector<cv::Point2f> c;
-  if (!cv::findChessboardCornersSB(grey, cv::Size(board.inner_cols, board.inner_rows), c,
-                                   cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
-    return false;
+  const cv::Size size(board.inner_cols, board.inner_rows);
+  if (!cv::findChessboardCornersSB(grey, size, c, cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
+    // The classic detector finds some boards the sector-based one misses (seen on OpenCV's own
+    // sample photographs); its corners are refined to sub-pixel here.
+    if (!cv::findChessboardCorners(grey, size, c, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+      return false;
+    }
+    cv::cornerSubPix(grey, c, cv::Size(11, 11), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 50, 0.001));
   }
   // OpenCV may start at either end (a half turn): make the first inner square black.
   const int n = board.inner_cols;
@@ -75,6 +81,35 @@ bool FindBoardCorners(const Image& image, const BoardSpec& board, std::vector<Ei
   out->clear();
   for (const auto& p : c) out->emplace_back(p.x, p.y);
   return true;
+}
+
+CameraCalibrationResult CalibrateCamera(const std::vector<Image>& images, const BoardSpec& board) {
+  board.Check();
+  if (images.size() < 3) throw InputError({}, "camera calibration needs at least 3 views of the board");
+  std::vector<cv::Point3f> board_points;
+  for (int r = 0; r < board.inner_rows; ++r)
+    for (int c = 0; c < board.inner_cols; ++c)
+      board_points.emplace_back(static_cast<float>(c * board.square_m), static_cast<float>(r * board.square_m), 0.0f);
+  std::vector<std::vector<cv::Point3f>> obj;
+  std::vector<std::vector<cv::Point2f>> img;
+  for (size_t i = 0; i < images.size(); ++i) {
+    std::vector<Eigen::Vector2d> found;
+    if (!FindBoardCorners(images[i], board, &found)) {
+      throw InputError({"image " + std::to_string(i), 0, 0, ""}, "chessboard not found");
+    }
+    std::vector<cv::Point2f> pts;
+    for (const auto& p : found) pts.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    obj.push_back(board_points);
+    img.push_back(pts);
+  }
+  cv::Mat k, d, per_view;
+  std::vector<cv::Mat> rv, tv;
+  const cv::Size size(images[0].width, images[0].height);
+  CameraCalibrationResult out;
+  out.rms_px = cv::calibrateCamera(obj, img, size, k, d, rv, tv, cv::noArray(), cv::noArray(), per_view, cv::CALIB_FIX_K3);
+  out.intrinsics = FromCv(k, d, size.width, size.height);
+  for (int i = 0; i < per_view.rows; ++i) out.view_rms_px.push_back(per_view.at<double>(i));
+  return out;
 }
 
 ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views, int pw, int ph,

@@ -1,4 +1,9 @@
+#include "sar/calib/calibrate.h"
+#include "sar/calib/capture_io.h"
+#include "test_support.h"
 #include "sar/calib/graycode.h"
+
+#include <filesystem>
 
 #include <gtest/gtest.h>
 
@@ -6,6 +11,57 @@
 
 namespace sar {
 namespace {
+
+TEST(CameraCalibration, RealPhotographsOfAChessboard) {
+  // OpenCV's sample photographs (a real camera, 640x480, 9x6 inner corners), from Debian's
+  // opencv-doc. Its left_intrinsics.yml (fixed aspect ratio, k3 free) has fx = fy = 535.9,
+  // cx = 342.3, cy = 235.6, RMS 0.39 px; the tutorial's free fit gives fx = 536.1, fy = 536.0.
+  std::vector<Image> photos;
+  for (int i : {1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14}) {  // left10 is missing from the set
+    const std::string path = "/usr/share/doc/opencv-doc/examples/data/left" + std::string(i < 10 ? "0" : "") +
+                             std::to_string(i) + ".jpg";
+    ASSERT_TRUE(std::filesystem::exists(path)) << path << " missing: run ./setup.sh (package opencv-doc)";
+    photos.push_back(LoadImage(path));
+  }
+  const CameraCalibrationResult c = CalibrateCamera(photos, {9, 6, 0.025});
+  std::cout << "[ figures  ] real photographs: RMS " << c.rms_px << " px, fx " << c.intrinsics.fx << " fy "
+            << c.intrinsics.fy << " cx " << c.intrinsics.cx << " cy " << c.intrinsics.cy << "\n";
+  EXPECT_LT(c.rms_px, 0.5);
+  EXPECT_NEAR(c.intrinsics.fx, 536.1, 536.1 * 0.02);
+  EXPECT_NEAR(c.intrinsics.fy, 536.0, 536.0 * 0.02);
+  EXPECT_NEAR(c.intrinsics.cx, 342.4, 8.0);
+  EXPECT_NEAR(c.intrinsics.cy, 235.5, 8.0);
+}
+
+TEST(CaptureOnDisk, MissingOrWrongSizedImagesNameTheFile) {
+  const std::string folder = test::OutputDir() + "/capture_errors";
+  std::filesystem::remove_all(folder);
+  const GrayCodePatterns g = GrayCodePatterns::For(64, 32);
+  std::vector<Image> captures = g.All();
+  for (Image& c : captures)
+    for (size_t i = 0; i < c.rgba.size(); i += 4) c.rgba[i] = static_cast<uint8_t>(20 + c.rgba[i] * 0.8);
+  SavePoseCapture(folder, "pose_00", captures);
+  CaptureInfo info{64, 32, {9, 6, 0.03}, {"pose_00"}};
+  SaveCaptureInfo(folder, info);
+  const CaptureInfo back = LoadCaptureInfo(folder);
+  ASSERT_EQ(back.poses.size(), 1u);
+  EXPECT_EQ(LoadAndDecode(folder, back)[0].decoded.DecodedCount(), 64u * 32u);  // the round trip decodes
+  std::filesystem::remove(folder + "/pose_00/pattern_07.png");
+  try {
+    LoadAndDecode(folder, back);
+    FAIL() << "a missing image went unnoticed";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pattern_07.png"), std::string::npos) << e.what();
+  }
+  SavePoseCapture(folder, "pose_00", captures);
+  SavePng(folder + "/pose_00/pattern_09.png", Image(30, 30));
+  try {
+    LoadAndDecode(folder, back);
+    FAIL() << "a wrong-sized image went unnoticed";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pattern_09.png: image is 30x30"), std::string::npos) << e.what();
+  }
+}
 
 TEST(GrayCode, PatternCounts) {
   EXPECT_EQ(GrayCodePatterns::For(1024, 768).Count(), 42u);  // the seed system's 42

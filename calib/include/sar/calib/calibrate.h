@@ -60,6 +60,16 @@ struct ProjectorCalibration {
   std::string Report() const;
 };
 
+struct CameraCalibrationResult {
+  PinholeCamera intrinsics;
+  double rms_px = 0;
+  std::vector<double> view_rms_px;
+};
+
+/// A camera alone from photographs of the board (at least 3; 10 or more tilted views advised).
+/// Throws InputError naming the image where the board is not found.
+CameraCalibrationResult CalibrateCamera(const std::vector<Image>& images, const BoardSpec& board);
+
 /// Calibrates. Throws InputError (with what to do) for too few poses, a board not found, or too
 /// few decoded corners. `projector_width/height` are the projector's resolution.
 ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views, int projector_width,
