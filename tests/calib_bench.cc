@@ -28,9 +28,7 @@ Capture& Shared() {
   static Capture shared = [] {
     Capture c;
     auto platform = gfx::CreatePlatform();
-    Rig rig = LoadRig("sim");
-    rig.scene.parts.clear();
-    rig.scene.hand.clear();
+    Rig rig = WithOnlyTheBoard(LoadRig("sim"));
     rig.camera.exposure = 1.0;
     Simulator sim(rig, *platform);
     sim.SetChessboardPose(CalibrationBoardPoses(rig.scene.chessboard)[0]);
@@ -125,9 +123,7 @@ void CompareAndTimeCalibration() {
 
   // Full calibration of 5 poses (decoding included, capture not).
   auto platform = gfx::CreatePlatform();
-  Rig rig = LoadRig("sim");
-  rig.scene.parts.clear();
-  rig.scene.hand.clear();
+  Rig rig = WithOnlyTheBoard(LoadRig("sim"));
   rig.camera.exposure = 1.0;
   Simulator sim(rig, *platform);
   const std::vector<Pose> poses = CalibrationBoardPoses(rig.scene.chessboard);

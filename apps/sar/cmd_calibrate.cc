@@ -82,9 +82,7 @@ class CalibrateCommand final : public Command {
               << " row bits) for a " << pk.width << "x" << pk.height << " projector\n";
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
-      Rig clean = rig;
-      clean.scene.parts.clear();  // nothing on the bench but the board
-      clean.scene.hand.clear();
+      const Rig clean = WithOnlyTheBoard(rig);
       Simulator sim(clean, *platform);
       const std::vector<Pose> poses = CalibrationBoardPoses(clean.scene.chessboard);
       const size_t n = std::min<size_t>(poses_, poses.size());
@@ -160,13 +158,11 @@ class CalibrateCommand final : public Command {
   int Validate() {
     const DeviceCalibration camera = LoadDeviceCalibration(calibration_, "camera");
     const DeviceCalibration projector = LoadDeviceCalibration(calibration_, "projector");
-    Rig rig = LoadRig(rig_);
+    const Rig rig = WithOnlyTheBoard(LoadRig(rig_));
     const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
     ValidationReport v;
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
-      rig.scene.parts.clear();
-      rig.scene.hand.clear();
       Simulator sim(rig, *platform);
       const Chessboard& b = rig.scene.chessboard;
       const Eigen::Vector3d centre((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
@@ -206,15 +202,13 @@ class CalibrateCommand final : public Command {
 
   int RegisterDepth() {
     CalibrationFile file = LoadCalibrationFile(calibration_);
-    Rig rig = LoadRig(rig_);
+    const Rig rig = WithOnlyTheBoard(LoadRig(rig_));
     if (rig.depth.driver != "sim") {
       throw InputError({rig.source, 0, 0, "depth.driver"},
                        "registering a live sensor needs its IR stream, which the OpenNI2 driver does not read yet; "
                        "calibrate on the simulated rig or give the sensor's pose in the rig file");
     }
     auto platform = gfx::CreatePlatform();
-    rig.scene.parts.clear();
-    rig.scene.hand.clear();
     Simulator sim(rig, *platform);
     sim.SetChessboardPose(CalibrationBoardPoses(rig.scene.chessboard)[0]);  // where the first pose had it
     const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};

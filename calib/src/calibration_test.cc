@@ -18,9 +18,7 @@ class CalibrationTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     platform_ = gfx::CreatePlatform().release();
-    Rig rig = LoadRig("sim");
-    rig.scene.parts.clear();
-    rig.scene.hand.clear();
+    Rig rig = WithOnlyTheBoard(LoadRig("sim"));
     rig.camera.exposure = 1.0;  // fixed for calibration, white below saturation
     rig_ = new Rig(rig);
     sim_ = new Simulator(rig, *platform_);

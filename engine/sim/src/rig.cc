@@ -47,6 +47,12 @@ std::vector<Pose> CalibrationBoardPoses(const Chessboard& b, const Eigen::Vector
   return poses;
 }
 
+Rig WithOnlyTheBoard(Rig rig) {
+  rig.scene.parts.clear();
+  rig.scene.hand.clear();
+  return rig;
+}
+
 std::string DefaultRigPath() {
   const char* dir = std::getenv("SAR_CONTENT_DIR");
   return std::string(dir ? dir : SAR_CONTENT_DIR) + "/sim/rig.yaml";

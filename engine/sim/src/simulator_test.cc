@@ -15,9 +15,7 @@ namespace {
 
 // The default rig's devices over an empty bench (3 x 3 m, so it fills every view).
 Rig EmptyBenchRig() {
-  Rig rig = LoadRig("sim");
-  rig.scene.parts.clear();
-  rig.scene.hand.clear();
+  Rig rig = WithOnlyTheBoard(LoadRig("sim"));
   rig.scene.has_chessboard = false;
   rig.scene.bench_size_m = {3.0, 3.0};
   return rig;

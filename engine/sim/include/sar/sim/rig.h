@@ -100,6 +100,9 @@ struct Rig {
 /// others are tilted up to 40 degrees towards the devices (at -y) at heights up to 0.25 m.
 std::vector<Pose> CalibrationBoardPoses(const Chessboard& board, const Eigen::Vector3d& centre = {0.0, 0.25, 0.0});
 
+/// The rig with nothing on the bench but the chessboard (no parts, no hand): for calibration.
+Rig WithOnlyTheBoard(Rig rig);
+
 /// Reads a rig file. `path` "sim" means the embedded default rig (content/sim/rig.yaml).
 /// Every problem is an InputError naming the file, line and key.
 Rig LoadRig(const std::string& path);
