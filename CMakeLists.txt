@@ -68,9 +68,12 @@ function(sar_add_test)
   target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS} sar_test_main)
   target_compile_options(${target} PRIVATE ${SAR_WARNINGS})
   add_test(NAME ${ARG_NAME} COMMAND ${target})
-  set_tests_properties(${ARG_NAME} PROPERTIES
-    ENVIRONMENT "SAR_SOURCE_DIR=${PROJECT_SOURCE_DIR};SAR_TEST_OUTPUT_DIR=${PROJECT_BINARY_DIR}/test_output"
-    LABELS "${ARG_NAME};${ARG_LABELS}")
+  set(env "SAR_SOURCE_DIR=${PROJECT_SOURCE_DIR};SAR_TEST_OUTPUT_DIR=${PROJECT_BINARY_DIR}/test_output")
+  if(SAR_SANITIZE)
+    # Leaks inside Mesa and OpenNI2 are not ours: tests/lsan.supp names them.
+    list(APPEND env "LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
+  endif()
+  set_tests_properties(${ARG_NAME} PROPERTIES ENVIRONMENT "${env}" LABELS "${ARG_NAME};${ARG_LABELS}")
 endfunction()
 
 if(SAR_BUILD_TESTS)

@@ -7,3 +7,7 @@ sar_add_library(NAME sensing
 set_source_files_properties(src/openni2_source.cc PROPERTIES COMPILE_OPTIONS "-Wno-pedantic;-Wno-shadow;-Wno-unused-parameter")
 
 sar_add_test(NAME sensing/sensing_test SRCS src/sensing_test.cc LINK_LIBS sar::sensing)
+if(SAR_SANITIZE)
+  # OpenNI2's drivers are unloaded before the leak check; the slow unwinder reaches libOpenNI2.
+  set_property(TEST sensing/sensing_test APPEND PROPERTY ENVIRONMENT "ASAN_OPTIONS=fast_unwind_on_malloc=0")
+endif()

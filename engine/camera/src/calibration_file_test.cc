@@ -50,7 +50,8 @@ TEST(CalibrationFile, RoundTrip) {
   const CalibrationFile back = LoadCalibrationFile(path);
   ASSERT_EQ(back.devices.size(), 2u);
   const DeviceCalibration& p = *back.Find("projector");
-  const DeviceCalibration& e = Example().devices[0];
+  const CalibrationFile example = Example();  // a reference into a temporary would dangle (ASan)
+  const DeviceCalibration& e = example.devices[0];
   EXPECT_EQ(p.intrinsics.width, 1280);
   EXPECT_DOUBLE_EQ(p.intrinsics.skew, 0.75);
   EXPECT_DOUBLE_EQ(p.intrinsics.cy, 795.4);
