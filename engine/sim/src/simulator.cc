@@ -71,20 +71,19 @@ Mesh FingerMesh(double radius, double length) {
   return MakeMesh({tip, body});
 }
 
-float GaussianKernelSum(std::vector<float>& k, double sigma) {
+void GaussianKernel(std::vector<float>& k, double sigma) {
   const int r = std::max(1, static_cast<int>(std::ceil(3 * sigma)));
   k.assign(2 * r + 1, 0);
   float sum = 0;
   for (int i = -r; i <= r; ++i) sum += k[i + r] = static_cast<float>(std::exp(-0.5 * i * i / (sigma * sigma)));
   for (auto& v : k) v /= sum;
-  return sum;
 }
 
 // Separable Gaussian blur of a 3-channel float image, clamped at the borders.
 void Blur(std::vector<float>& img, int w, int h, double sigma) {
   if (sigma <= 0.05) return;
   std::vector<float> k;
-  GaussianKernelSum(k, sigma);
+  GaussianKernel(k, sigma);
   const int r = static_cast<int>(k.size() / 2);
   std::vector<float> tmp(img.size());
   for (int y = 0; y < h; ++y)
@@ -207,7 +206,7 @@ struct Simulator::Impl {
     return *slot;
   }
 
-  enum Passes { kPositions = 1, kNormals = 2, kAlbedo = 4 };  // positions always come with any pass
+  enum Passes { kPositionsOnly = 0, kNormals = 1, kAlbedo = 2 };  // positions always come
   GBuffer Render(const Scene& scene, ViewCache& v, const Pose& workbench_from_device, int passes) {
     platform.MakeCurrent();
     GBuffer g;
@@ -342,9 +341,9 @@ Simulator::Transport Simulator::PrepareTransport(double t) {
   const PinholeCamera& pk = proj.intrinsics;
   const Scene scene = s.SceneAt(t);
   const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device,
-                             Impl::kPositions | Impl::kNormals | Impl::kAlbedo);
+                             Impl::kNormals | Impl::kAlbedo);
   // Positions seen from the projector: the shadow map.
-  const GBuffer shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, Impl::kPositions);
+  const GBuffer shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, Impl::kPositionsOnly);
   const Pose projector_from_workbench = proj.workbench_from_device.Inverse();
   const Eigen::Vector3d projector_centre = proj.workbench_from_device.translation();
   auto shadowed = [&](const Eigen::Vector3d& q) {  // q: point in the projector frame
@@ -467,7 +466,7 @@ std::vector<Image> Simulator::RenderCameraSequence(const std::vector<Image>& pro
 Image Simulator::RenderDepthInfrared(double t, uint64_t frame_index) {
   Impl& s = *impl_;
   const PinholeCamera& k = s.rig.depth.intrinsics;
-  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, s.rig.depth.workbench_from_device, Impl::kPositions | Impl::kAlbedo);
+  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, s.rig.depth.workbench_from_device, Impl::kAlbedo);
   GaussianNoise normal(s.rig.seed * 0xA24BAED4963EE407ull + frame_index * 2 + 1);
   Image ir(k.width, k.height);
   for (size_t i = 0; i < static_cast<size_t>(k.width) * k.height; ++i) {
@@ -486,7 +485,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
   Impl& s = *impl_;
   const DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
-  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, dev.workbench_from_device, Impl::kPositions | Impl::kNormals);
+  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, dev.workbench_from_device, Impl::kNormals);
   const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
   const Eigen::Vector3d centre = dev.workbench_from_device.translation();
   const int w = k.width, h = k.height;
