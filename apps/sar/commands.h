@@ -16,5 +16,6 @@ class Command {
 std::unique_ptr<Command> AddRenderCommand(CLI::App& app);
 std::unique_ptr<Command> AddSimCommand(CLI::App& app);
 std::unique_ptr<Command> AddCalibrateCommand(CLI::App& app);
+std::unique_ptr<Command> AddAuthorCommand(CLI::App& app);
 
 }  // namespace sar::app

@@ -46,7 +46,8 @@ depth:                # a Kinect v1 / Xtion class sensor
 
 scene:
   ambient: 0.15
-  bench: {size_m: [1.2, 0.8], albedo: [0.55, 0.55, 0.52]}
+  # 1.2 m wide, 0.8 m deep; its front edge (the operator's side) at y = -0.1
+  bench: {size_m: [1.2, 0.8], centre_m: [0.0, 0.3], albedo: [0.55, 0.55, 0.52]}
   chessboard:
     inner_corners: [9, 6]
     square_m: 0.03

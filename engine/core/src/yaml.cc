@@ -87,6 +87,13 @@ std::vector<YamlNode> YamlNode::Items() const {
   return items;
 }
 
+std::vector<std::string> YamlNode::Keys() const {
+  if (!node_.IsMap()) Fail("expected a map (key: value pairs)");
+  std::vector<std::string> keys;
+  for (const auto& kv : node_) keys.push_back(kv.first.as<std::string>());
+  return keys;
+}
+
 void YamlNode::CheckKeys(std::initializer_list<const char*> allowed) const {
   if (!node_.IsMap()) Fail("expected a map (key: value pairs)");
   for (const auto& kv : node_) {

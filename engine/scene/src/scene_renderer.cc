@@ -26,8 +26,20 @@ struct SceneRenderer::Impl {
   gfx::Platform& platform;
   SceneRendererOptions options;
   gfx::Renderer renderer;
-  std::map<const Mesh*, std::unique_ptr<gfx::GpuMesh>> gpu_meshes;
-  std::vector<std::shared_ptr<const Mesh>> kept_alive;  // so a cached pointer is never reused
+  // GPU copies, each with its mesh kept alive so a cached pointer is never reused while cached.
+  // A mesh that nobody else holds any more (a video frame's panel, a button's old state) is
+  // released after the next draw, so per-frame meshes do not pile up on the GPU.
+  struct Cached {
+    std::shared_ptr<const Mesh> mesh;
+    std::unique_ptr<gfx::GpuMesh> gpu;
+  };
+  std::map<const Mesh*, Cached> gpu_meshes;
+
+  void ReleaseUnused() {
+    for (auto it = gpu_meshes.begin(); it != gpu_meshes.end();) {
+      it = it->second.mesh.use_count() == 1 ? gpu_meshes.erase(it) : std::next(it);
+    }
+  }
   // Targets and the distortion remap, rebuilt only when the intrinsics change.
   PinholeCamera target_intrinsics;
   std::unique_ptr<gfx::RenderTarget> canvas, output;
@@ -36,12 +48,12 @@ struct SceneRenderer::Impl {
   Impl(gfx::Platform& p, const SceneRendererOptions& o) : platform(p), options(o) {}
 
   const gfx::GpuMesh& Gpu(const std::shared_ptr<const Mesh>& mesh) {
-    auto& slot = gpu_meshes[mesh.get()];
-    if (!slot) {
-      slot = std::make_unique<gfx::GpuMesh>(*mesh);
-      kept_alive.push_back(mesh);
+    Cached& slot = gpu_meshes[mesh.get()];
+    if (!slot.gpu) {
+      slot.gpu = std::make_unique<gfx::GpuMesh>(*mesh);
+      slot.mesh = mesh;
     }
-    return *slot;
+    return *slot.gpu;
   }
 
   void Prepare(const PinholeCamera& k) {
@@ -87,8 +99,11 @@ gfx::RenderTarget& SceneRenderer::Draw(const Scene& scene, const View& view) {
     r.DrawObjects(scene, r.remap.canvas, view);
     r.renderer.Remap(*r.canvas, r.remap.map, *r.output);
   }
+  r.ReleaseUnused();
   return *r.output;
 }
+
+size_t SceneRenderer::cached_meshes() const { return impl_->gpu_meshes.size(); }
 
 Image SceneRenderer::Render(const Scene& scene, const View& view) { return Draw(scene, view).Read(); }
 

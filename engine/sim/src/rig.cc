@@ -196,7 +196,11 @@ Rig LoadRig(const std::string& path_in) {
     s->CheckKeys({"ambient", "bench", "chessboard", "parts", "hand"});
     rig.scene.ambient = NonNegative(*s, "ambient", rig.scene.ambient);
     if (auto b = s->Find("bench")) {
-      b->CheckKeys({"size_m", "albedo"});
+      b->CheckKeys({"size_m", "centre_m", "albedo"});
+      if (auto centre = b->Find("centre_m")) {
+        const auto v = centre->AsDoubles(2);
+        rig.scene.bench_centre_m = {v[0], v[1]};
+      }
       if (auto sz = b->Find("size_m")) {
         const auto v = sz->AsDoubles(2);
         if (!(v[0] > 0 && v[1] > 0)) sz->Fail("bench size must be positive");

@@ -180,7 +180,8 @@ struct Simulator::Impl {
       o.style.use_vertex_colors = false;
       scene.objects.push_back(o);
     };
-    add(bench, Pose::Identity(), rig.scene.bench_albedo, 1.0, "bench");
+    const Eigen::Vector2d& c = rig.scene.bench_centre_m;
+    add(bench, Pose(Eigen::Quaterniond::Identity(), {c.x(), c.y(), 0.0}), rig.scene.bench_albedo, 1.0, "bench");
     if (board) {
       // Printed on paper 0.3 mm thick: it lies just above whatever it rests on.
       const Pose lift({Eigen::Quaterniond::Identity()}, Eigen::Vector3d(0, 0, 0.0003));

@@ -38,6 +38,8 @@ class YamlNode {
   std::optional<YamlNode> Find(const std::string& key) const;
   /// Elements of a sequence (an error if this is not one).
   std::vector<YamlNode> Items() const;
+  /// Keys of a map in file order (an error if this is not one).
+  std::vector<std::string> Keys() const;
   /// An error naming the first key that is not in `allowed` (and the closest allowed one).
   void CheckKeys(std::initializer_list<const char*> allowed) const;
   /// Requires `version` to be present and equal to `supported`.

@@ -37,6 +37,8 @@ class SceneRenderer {
   gfx::RenderTarget& Draw(const Scene& scene, const View& view);
   /// Draws and reads back, top row first.
   Image Render(const Scene& scene, const View& view);
+  /// Meshes with a GPU copy. A mesh is released once only this renderer holds it.
+  size_t cached_meshes() const;
 
  private:
   struct Impl;

@@ -74,6 +74,7 @@ struct HandKeyframe {
 struct SimScene {
   double ambient = 0.15;               ///< ambient irradiance (projector brightness units)
   Eigen::Vector2d bench_size_m = {1.2, 0.8};
+  Eigen::Vector2d bench_centre_m = {0.0, 0.0};  ///< centre of the bench top (x, y) in the workbench frame
   Eigen::Vector3d bench_albedo = {0.55, 0.55, 0.52};
   bool has_chessboard = false;
   Chessboard chessboard;

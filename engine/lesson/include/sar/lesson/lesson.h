@@ -1,0 +1,160 @@
+#pragma once
+// Assembly lessons (lesson.yaml, reference in docs/lessons.md): what the operator sees on the bench
+// at each step. A lesson is read in full and checked before it reaches the bench; every problem
+// names the file, line, column and key.
+//
+// Frames: panels, buttons, models and highlights are placed in the workbench frame (metres, z up,
+// origin on the table) or relative to a part of the lesson (`relative_to`), whose pose comes from
+// the tracker when there is one and otherwise from where the lesson says it stands.
+
+#include <Eigen/Core>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sar/core/error.h"
+#include "sar/core/pose.h"
+
+namespace sar::lesson {
+
+struct Problem {
+  enum class Severity { kError, kWarning };
+  Severity severity = Severity::kError;
+  SourceLocation where;
+  std::string message;
+  std::string ToString() const;  ///< "file:line:col: key 'k': error: message"
+};
+
+enum class PanelKind { kText, kImage, kVideo, kCounter, kStatus };
+enum class ButtonAction { kFirst, kPrevious, kNext, kLast, kPlayPause, kSeek, kJump };
+const char* ToString(PanelKind kind);
+const char* ToString(ButtonAction action);
+
+/// A rectangle lying on the bench (or on any plane: `workbench_from_panel`), its x axis along the
+/// panel's width and y along its height, text reading along +x with its top at +y.
+struct Placement {
+  Pose workbench_from_panel;  ///< the panel's centre
+  Eigen::Vector2d size_mm = {100, 60};
+  SourceLocation where;
+};
+
+struct Panel {
+  std::string name;
+  PanelKind kind = PanelKind::kText;
+  Placement placement;
+  double text_mm = 6.0;   ///< height of body text (the em size), millimetres
+  double title_mm = 9.0;  ///< height of the title line, millimetres
+  Eigen::Vector3f color = {1, 1, 1};
+  Eigen::Vector3f background = {0, 0, 0};  ///< black: no light (the bench shows through)
+};
+
+struct Button {
+  std::string name;
+  ButtonAction action = ButtonAction::kNext;
+  Placement placement;
+  std::string label;  ///< drawn on the button; default from the action
+  Eigen::Vector3f color = {0.2f, 0.6f, 1.0f};
+};
+
+/// Where a part stands when nothing tracks it; steps place content relative to it.
+struct Part {
+  std::string name;
+  std::string mesh;  ///< resolved path
+  double scale = 1.0;
+  Pose workbench_from_part;
+  SourceLocation where;
+};
+
+/// A mesh drawn on the bench: a model to place, or an outline to check against.
+struct Model {
+  std::string mesh;         ///< resolved path
+  std::string relative_to;  ///< a part name, or "" for the workbench frame
+  Pose parent_from_model;
+  double scale = 1.0;
+  std::string shading = "outline";  ///< unlit | lit | wireframe | outline
+  Eigen::Vector3f color = {0.1f, 1.0f, 0.2f};
+  double blink_hz = 0;      ///< 0: steady
+  SourceLocation where;
+};
+
+struct Highlight {
+  enum class Kind { kBox, kArrow } kind = Kind::kBox;
+  std::string relative_to;
+  Pose parent_from_highlight;         ///< box: its centre; arrow: unused
+  Eigen::Vector3d size_mm = {40, 40, 40};  ///< box edges
+  Eigen::Vector3d from = {0, 0, 0}, to = {0, 0, 0};  ///< arrow, metres in the parent frame
+  Eigen::Vector3f color = {1.0f, 0.8f, 0.1f};
+  double blink_hz = 0;
+  SourceLocation where;
+};
+
+struct VideoClip {
+  std::string file;  ///< resolved path
+  double in_s = 0, out_s = -1;  ///< -1: to the end
+  bool loop = true;
+  bool autoplay = true;
+  SourceLocation where;
+};
+
+struct Confirmation {
+  enum class Kind { kButton, kTimer } kind = Kind::kButton;
+  std::string button = "next";  ///< kButton: the button (name) that ends the step
+  double timer_s = 0;           ///< kTimer: the step ends by itself after this long
+  SourceLocation where;
+};
+
+struct Step {
+  std::string id;
+  std::string title;
+  std::string text;
+  struct ImageRef {
+    std::string path;  ///< resolved
+    SourceLocation where;
+  };
+  std::vector<ImageRef> images;  ///< shown side by side in the image panel
+  std::optional<VideoClip> video;
+  std::vector<Model> models;
+  std::vector<Highlight> highlights;
+  std::vector<std::string> buttons;  ///< names of layout buttons shown at this step
+  Confirmation confirm;
+  std::string next;                  ///< step id the confirmation leads to ("" = the following step)
+  std::map<std::string, std::string> jumps;  ///< button name -> step id
+  SourceLocation where;
+};
+
+struct Lesson {
+  static constexpr int kVersion = 1;
+  std::string source;  ///< the lesson file
+  std::string folder;  ///< its folder: every asset must be inside it
+  std::string title, product, author, version, language = "en";
+  std::string font, title_font;  ///< resolved; default: DejaVu Sans (regular, bold)
+  std::vector<Panel> panels;
+  std::vector<Button> buttons;
+  std::vector<Part> parts;
+  std::vector<Step> steps;
+
+  int StepIndex(const std::string& id) const;  ///< -1 when there is none
+  const Panel* FindPanel(PanelKind kind) const;
+  const Button* FindButton(const std::string& name) const;
+  const Part* FindPart(const std::string& name) const;
+};
+
+/// Reads and checks the structure of a lesson (keys, types, references between its parts, asset
+/// paths inside the lesson folder). Problems are appended; the lesson is usable only when none of
+/// them is an error. Never throws for bad input.
+Lesson LoadLesson(const std::string& path, std::vector<Problem>* problems);
+
+/// Reads a lesson and throws the first error as an InputError (for programs that run it).
+Lesson LoadLessonOrThrow(const std::string& path);
+
+/// Checks an asset path written in a lesson: relative, no "..", inside `folder` after resolving
+/// symbolic links, and an existing regular file. Returns the resolved path or an error message.
+std::optional<std::string> ResolveAsset(const std::string& folder, const std::string& relative,
+                                        std::string* error);
+
+bool HasErrors(const std::vector<Problem>& problems);
+/// Problems as a JSON array of {file, line, column, key, severity, message}.
+std::string ProblemsToJson(const std::vector<Problem>& problems);
+
+}  // namespace sar::lesson

@@ -1,0 +1,490 @@
+#include "sar/lesson/lesson.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "sar/core/yaml.h"
+#include "sar/text/text.h"
+
+namespace fs = std::filesystem;
+
+namespace sar::lesson {
+
+std::string Problem::ToString() const {
+  const std::string w = where.ToString();
+  return (w.empty() ? "" : w + ": ") + (severity == Severity::kError ? "error: " : "warning: ") + message;
+}
+
+const char* ToString(PanelKind k) {
+  switch (k) {
+    case PanelKind::kText: return "text";
+    case PanelKind::kImage: return "image";
+    case PanelKind::kVideo: return "video";
+    case PanelKind::kCounter: return "counter";
+    case PanelKind::kStatus: return "status";
+  }
+  return "?";
+}
+
+const char* ToString(ButtonAction a) {
+  switch (a) {
+    case ButtonAction::kFirst: return "first";
+    case ButtonAction::kPrevious: return "previous";
+    case ButtonAction::kNext: return "next";
+    case ButtonAction::kLast: return "last";
+    case ButtonAction::kPlayPause: return "play_pause";
+    case ButtonAction::kSeek: return "seek";
+    case ButtonAction::kJump: return "jump";
+  }
+  return "?";
+}
+
+int Lesson::StepIndex(const std::string& id) const {
+  for (size_t i = 0; i < steps.size(); ++i) {
+    if (steps[i].id == id) return static_cast<int>(i);
+  }
+  return -1;
+}
+const Panel* Lesson::FindPanel(PanelKind kind) const {
+  for (const Panel& p : panels) {
+    if (p.kind == kind) return &p;
+  }
+  return nullptr;
+}
+const Button* Lesson::FindButton(const std::string& name) const {
+  for (const Button& b : buttons) {
+    if (b.name == name) return &b;
+  }
+  return nullptr;
+}
+const Part* Lesson::FindPart(const std::string& name) const {
+  for (const Part& p : parts) {
+    if (p.name == name) return &p;
+  }
+  return nullptr;
+}
+
+bool HasErrors(const std::vector<Problem>& problems) {
+  return std::any_of(problems.begin(), problems.end(),
+                     [](const Problem& p) { return p.severity == Problem::Severity::kError; });
+}
+
+std::string ProblemsToJson(const std::vector<Problem>& problems) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const Problem& p : problems) {
+    out.push_back({{"file", p.where.file},
+                   {"line", p.where.line},
+                   {"column", p.where.column},
+                   {"key", p.where.key},
+                   {"severity", p.severity == Problem::Severity::kError ? "error" : "warning"},
+                   {"message", p.message}});
+  }
+  return out.dump(2);
+}
+
+std::optional<std::string> ResolveAsset(const std::string& folder, const std::string& relative, std::string* error) {
+  auto fail = [&](const std::string& m) -> std::optional<std::string> {
+    *error = m;
+    return std::nullopt;
+  };
+  if (relative.empty()) return fail("the path is empty");
+  const fs::path rel(relative);
+  if (rel.is_absolute() || relative[0] == '~') {
+    return fail("'" + relative + "' is absolute: asset paths are relative to the lesson file's folder");
+  }
+  for (const fs::path& part : rel) {
+    if (part == "..") return fail("'" + relative + "' leaves the lesson folder ('..' is not allowed)");
+  }
+  std::error_code ec;
+  const fs::path root = fs::canonical(folder.empty() ? "." : folder, ec);
+  const fs::path full = fs::path(folder.empty() ? "." : folder) / rel;
+  if (!fs::exists(full, ec)) return fail("'" + relative + "' not found (looked for " + full.string() + ")");
+  const fs::path real = fs::canonical(full, ec);
+  if (ec) return fail("'" + relative + "' cannot be resolved: " + ec.message());
+  // A symbolic link may point out of the folder: compare the real paths.
+  const auto mismatch = std::mismatch(root.begin(), root.end(), real.begin(), real.end());
+  if (mismatch.first != root.end()) {
+    return fail("'" + relative + "' is a link to " + real.string() + ", outside the lesson folder");
+  }
+  if (!fs::is_regular_file(real, ec)) return fail("'" + relative + "' is not a file");
+  return full.lexically_normal().string();
+}
+
+namespace {
+
+using Severity = Problem::Severity;
+
+// Collects problems while parsing; a bad item is reported and parsing goes on with the next.
+struct Parser {
+  Lesson& lesson;
+  std::vector<Problem>& problems;
+
+  void Error(const SourceLocation& w, const std::string& m) { problems.push_back({Severity::kError, w, m}); }
+  void Warn(const SourceLocation& w, const std::string& m) { problems.push_back({Severity::kWarning, w, m}); }
+
+  // Runs `f`, turning an InputError into a problem. Returns whether it succeeded.
+  bool Guard(const std::function<void()>& f) {
+    try {
+      f();
+      return true;
+    } catch (const InputError& e) {
+      Error(e.where(), e.message());
+      return false;
+    }
+  }
+
+  std::string Asset(const YamlNode& n) {
+    std::string error;
+    const std::string rel = n.AsString();
+    auto resolved = ResolveAsset(lesson.folder, rel, &error);
+    if (!resolved) n.Fail(error);
+    return *resolved;
+  }
+
+  static Eigen::Vector3f Color(const YamlNode& n) {
+    const std::vector<double> v = n.AsDoubles(3);
+    for (double c : v) {
+      if (!(c >= 0 && c <= 1)) n.Fail("colour components are 0..1, got " + std::to_string(c));
+    }
+    return Eigen::Vector3d(v[0], v[1], v[2]).cast<float>();
+  }
+
+  static double Positive(const YamlNode& n, double max) {
+    const double v = n.AsDouble();
+    if (!(v > 0 && v <= max)) {
+      std::ostringstream os;
+      os << "must be > 0 and <= " << max << ", got " << v;
+      n.Fail(os.str());
+    }
+    return v;
+  }
+
+  static double BlinkHz(const YamlNode& n) {
+    auto b = n.Find("blink_hz");
+    if (!b) return 0;
+    const double v = b->AsDouble();
+    if (!(v >= 0 && v <= 5)) b->Fail("blink_hz is 0 (steady) to 5 Hz (faster flicker can trigger seizures)");
+    return v;
+  }
+
+  // centre: [x, y] or [x, y, z] on the bench with rotation_deg about z, or a full pose.
+  static Placement ParsePlacement(const YamlNode& n) {
+    Placement p;
+    p.where = n.Location();
+    if (n.Has("pose") && (n.Has("centre") || n.Has("rotation_deg"))) {
+      n["pose"].Fail("give either pose or centre (+ rotation_deg), not both");
+    }
+    if (auto pose = n.Find("pose")) {
+      p.workbench_from_panel = ParsePose(*pose);
+    } else {
+      const YamlNode c = n["centre"];
+      const size_t count = c.IsSequence() ? c.Items().size() : 0;
+      if (count != 2 && count != 3) c.Fail("expected [x, y] or [x, y, z] in metres (workbench frame)");
+      const std::vector<double> v = c.AsDoubles(count);
+      const double rz = n.Get<double>("rotation_deg", 0.0) * M_PI / 180.0;
+      p.workbench_from_panel = Pose::FromEulerXyz(0, 0, rz, {v[0], v[1], count == 3 ? v[2] : 0.0});
+    }
+    const YamlNode s = n["size_mm"];
+    const std::vector<double> v = s.AsDoubles(2);
+    if (!(v[0] >= 5 && v[1] >= 5 && v[0] <= 2000 && v[1] <= 2000)) s.Fail("sizes are 5 to 2000 mm");
+    p.size_mm = {v[0], v[1]};
+    return p;
+  }
+
+  void ParseMeta(const YamlNode& m) {
+    m.CheckKeys({"title", "product", "author", "revision", "language"});
+    lesson.title = m["title"].AsString();
+    lesson.product = m.Get<std::string>("product", "");
+    lesson.author = m.Get<std::string>("author", "");
+    lesson.version = m.Get<std::string>("revision", "");
+    lesson.language = m.Get<std::string>("language", "en");
+    if (!std::regex_match(lesson.language, std::regex("[a-z]{2,3}(-[A-Za-z0-9]{2,8})*"))) {
+      m["language"].Fail("expected a language tag such as en, de or pt-BR, got '" + lesson.language + "'");
+    }
+  }
+
+  void ParseLayout(const YamlNode& layout) {
+    layout.CheckKeys({"panels", "buttons"});
+    std::set<std::string> names;
+    if (auto panels = layout.Find("panels")) {
+      for (const YamlNode& n : panels->Items()) {
+        Guard([&] {
+          n.CheckKeys({"name", "kind", "centre", "rotation_deg", "pose", "size_mm", "text_mm", "title_mm", "color",
+                       "background"});
+          Panel p;
+          const std::string kind = n["kind"].AsString();
+          static const std::map<std::string, PanelKind> kKinds = {{"text", PanelKind::kText},
+                                                                  {"image", PanelKind::kImage},
+                                                                  {"video", PanelKind::kVideo},
+                                                                  {"counter", PanelKind::kCounter},
+                                                                  {"status", PanelKind::kStatus}};
+          auto k = kKinds.find(kind);
+          if (k == kKinds.end()) n["kind"].Fail("unknown panel kind '" + kind + "' (text, image, video, counter, status)");
+          p.kind = k->second;
+          p.name = n.Get<std::string>("name", kind);
+          if (!names.insert(p.name).second) n["name"].Fail("a second panel named '" + p.name + "'");
+          if (lesson.FindPanel(p.kind)) n["kind"].Fail(std::string("a second '") + kind + "' panel: one of each kind");
+          p.placement = ParsePlacement(n);
+          if (auto t = n.Find("text_mm")) p.text_mm = Positive(*t, 200);
+          if (auto t = n.Find("title_mm")) p.title_mm = Positive(*t, 200);
+          if (auto c = n.Find("color")) p.color = Color(*c);
+          if (auto c = n.Find("background")) p.background = Color(*c);
+          lesson.panels.push_back(p);
+        });
+      }
+    }
+    if (auto buttons = layout.Find("buttons")) {
+      for (const YamlNode& n : buttons->Items()) {
+        Guard([&] {
+          n.CheckKeys({"name", "action", "centre", "rotation_deg", "pose", "size_mm", "label", "color"});
+          Button b;
+          const std::string action = n["action"].AsString();
+          static const std::map<std::string, ButtonAction> kActions = {
+              {"first", ButtonAction::kFirst},         {"previous", ButtonAction::kPrevious},
+              {"next", ButtonAction::kNext},           {"last", ButtonAction::kLast},
+              {"play_pause", ButtonAction::kPlayPause}, {"seek", ButtonAction::kSeek},
+              {"jump", ButtonAction::kJump}};
+          auto a = kActions.find(action);
+          if (a == kActions.end()) {
+            n["action"].Fail("unknown action '" + action + "' (first, previous, next, last, play_pause, seek, jump)");
+          }
+          b.action = a->second;
+          b.name = n.Get<std::string>("name", action);
+          if (!std::regex_match(b.name, std::regex("[A-Za-z0-9_-]+"))) n["name"].Fail("names are letters, digits, _ and -");
+          if (lesson.FindButton(b.name)) n["name"].Fail("a second button named '" + b.name + "'");
+          b.placement = ParsePlacement(n);
+          static const std::map<ButtonAction, std::string> kLabels = {
+              {ButtonAction::kFirst, "|<"}, {ButtonAction::kPrevious, "<"}, {ButtonAction::kNext, ">"},
+              {ButtonAction::kLast, ">|"},  {ButtonAction::kPlayPause, "play"}, {ButtonAction::kSeek, ""},
+              {ButtonAction::kJump, b.name}};
+          b.label = n.Get<std::string>("label", kLabels.at(b.action));
+          if (auto c = n.Find("color")) b.color = Color(*c);
+          lesson.buttons.push_back(b);
+        });
+      }
+    }
+  }
+
+  void ParseParts(const YamlNode& parts) {
+    for (const YamlNode& n : parts.Items()) {
+      Guard([&] {
+        n.CheckKeys({"name", "mesh", "scale", "workbench_from_part"});
+        Part p;
+        p.where = n.Location();
+        p.name = n["name"].AsString();
+        if (lesson.FindPart(p.name)) n["name"].Fail("a second part named '" + p.name + "'");
+        p.mesh = Asset(n["mesh"]);
+        if (auto s = n.Find("scale")) p.scale = Positive(*s, 100);
+        if (auto pose = n.Find("workbench_from_part")) p.workbench_from_part = ParsePose(*pose);
+        lesson.parts.push_back(p);
+      });
+    }
+  }
+
+  std::string RelativeTo(const YamlNode& n) {
+    auto r = n.Find("relative_to");
+    if (!r) return "";
+    const std::string name = r->AsString();
+    if (!lesson.FindPart(name)) r->Fail("no part named '" + name + "' in the lesson's parts");
+    return name;
+  }
+
+  Model ParseModel(const YamlNode& n) {
+    n.CheckKeys({"mesh", "relative_to", "pose", "scale", "shading", "color", "blink_hz"});
+    Model m;
+    m.where = n.Location();
+    m.mesh = Asset(n["mesh"]);
+    m.relative_to = RelativeTo(n);
+    if (auto p = n.Find("pose")) m.parent_from_model = ParsePose(*p);
+    if (auto s = n.Find("scale")) m.scale = Positive(*s, 100);
+    if (auto s = n.Find("shading")) {
+      m.shading = s->AsString();
+      if (m.shading != "unlit" && m.shading != "lit" && m.shading != "wireframe" && m.shading != "outline") {
+        s->Fail("unknown shading '" + m.shading + "' (unlit, lit, wireframe, outline)");
+      }
+    }
+    if (auto c = n.Find("color")) m.color = Color(*c);
+    m.blink_hz = BlinkHz(n);
+    return m;
+  }
+
+  Highlight ParseHighlight(const YamlNode& n) {
+    Highlight h;
+    h.where = n.Location();
+    const std::string kind = n["kind"].AsString();
+    if (kind == "box") {
+      n.CheckKeys({"kind", "relative_to", "pose", "size_mm", "color", "blink_hz"});
+      h.kind = Highlight::Kind::kBox;
+      if (auto p = n.Find("pose")) h.parent_from_highlight = ParsePose(*p);
+      const YamlNode s = n["size_mm"];
+      const auto v = s.AsDoubles(3);
+      if (!(v[0] > 0 && v[1] > 0 && v[2] >= 0)) s.Fail("box sizes must be positive (height may be 0: a flat frame)");
+      h.size_mm = {v[0], v[1], v[2]};
+    } else if (kind == "arrow") {
+      n.CheckKeys({"kind", "relative_to", "from", "to", "color", "blink_hz"});
+      h.kind = Highlight::Kind::kArrow;
+      h.from = n["from"].AsVector3();
+      h.to = n["to"].AsVector3();
+      if ((h.to - h.from).norm() < 0.005) n["to"].Fail("an arrow must be at least 5 mm long");
+    } else {
+      n["kind"].Fail("unknown highlight kind '" + kind + "' (box, arrow; an outline is a model with shading: outline)");
+    }
+    h.relative_to = RelativeTo(n);
+    if (auto c = n.Find("color")) h.color = Color(*c);
+    h.blink_hz = BlinkHz(n);
+    return h;
+  }
+
+  void ParseStep(const YamlNode& n, std::set<std::string>* ids) {
+    n.CheckKeys({"id", "title", "text", "images", "video", "models", "highlights", "buttons", "confirm", "next",
+                 "jumps"});
+    Step s;
+    s.where = n.Location();
+    s.id = n["id"].AsString();
+    if (!std::regex_match(s.id, std::regex("[A-Za-z0-9_-]+"))) n["id"].Fail("step ids are letters, digits, _ and -");
+    if (!ids->insert(s.id).second) n["id"].Fail("a second step with id '" + s.id + "'");
+    s.title = n["title"].AsString();
+    s.text = n.Get<std::string>("text", "");
+    if (auto images = n.Find("images")) {
+      if (!lesson.FindPanel(PanelKind::kImage)) images->Fail("the step has images but the layout has no image panel");
+      for (const YamlNode& i : images->Items()) s.images.push_back({Asset(i), i.Location()});
+    }
+    if (auto v = n.Find("video")) {
+      if (!lesson.FindPanel(PanelKind::kVideo)) v->Fail("the step has a video but the layout has no video panel");
+      VideoClip clip;
+      clip.where = v->Location();
+      if (!v->IsMap()) v->Fail("expected {file: ..., in_s: ..., out_s: ..., loop: ..., autoplay: ...}");
+      v->CheckKeys({"file", "in_s", "out_s", "loop", "autoplay"});
+      clip.file = Asset((*v)["file"]);
+      clip.in_s = v->Get<double>("in_s", 0.0);
+      clip.out_s = v->Get<double>("out_s", -1.0);
+      if (clip.in_s < 0) (*v)["in_s"].Fail("in_s must be >= 0");
+      if (clip.out_s >= 0 && clip.out_s <= clip.in_s) (*v)["out_s"].Fail("out_s must be after in_s");
+      clip.loop = v->Get<bool>("loop", true);
+      clip.autoplay = v->Get<bool>("autoplay", true);
+      s.video = clip;
+    }
+    if (auto models = n.Find("models")) {
+      for (const YamlNode& m : models->Items()) Guard([&] { s.models.push_back(ParseModel(m)); });
+    }
+    if (auto hs = n.Find("highlights")) {
+      for (const YamlNode& h : hs->Items()) Guard([&] { s.highlights.push_back(ParseHighlight(h)); });
+    }
+    if (auto listed = n.Find("buttons")) {
+      for (const YamlNode& name : listed->Items()) {
+        const std::string bn = name.AsString();
+        if (!lesson.FindButton(bn)) name.Fail("no button named '" + bn + "' in layout.buttons");
+        s.buttons.push_back(bn);
+      }
+    } else {
+      // Default: navigation, and the video controls when there is a video.
+      for (const Button& b : lesson.buttons) {
+        const bool video_control = b.action == ButtonAction::kPlayPause || b.action == ButtonAction::kSeek;
+        if (b.action == ButtonAction::kJump || (video_control && !s.video)) continue;
+        s.buttons.push_back(b.name);
+      }
+    }
+    if (auto c = n.Find("confirm")) {
+      c->CheckKeys({"button", "timer_s"});
+      s.confirm.where = c->Location();
+      if (c->Has("button") == c->Has("timer_s")) c->Fail("give exactly one of button or timer_s");
+      if (auto t = c->Find("timer_s")) {
+        s.confirm.kind = Confirmation::Kind::kTimer;
+        s.confirm.timer_s = Positive(*t, 3600);
+      } else {
+        s.confirm.button = (*c)["button"].AsString();
+        if (!lesson.FindButton(s.confirm.button)) {
+          (*c)["button"].Fail("no button named '" + s.confirm.button + "' in layout.buttons");
+        }
+        if (std::find(s.buttons.begin(), s.buttons.end(), s.confirm.button) == s.buttons.end()) {
+          (*c)["button"].Fail("the button '" + s.confirm.button + "' that confirms the step is not among its buttons");
+        }
+      }
+    } else {
+      s.confirm.where = s.where;
+      if (std::find(s.buttons.begin(), s.buttons.end(), "next") == s.buttons.end()) {
+        n.Fail("the step has no 'next' button: give it one or say how it ends with confirm: {button: ...} or "
+               "{timer_s: ...}");
+      }
+    }
+    s.next = n.Get<std::string>("next", "");
+    if (auto j = n.Find("jumps")) {
+      for (const std::string& button : j->Keys()) {
+        const Button* b = lesson.FindButton(button);
+        if (!b) (*j)[button].Fail("no button named '" + button + "' in layout.buttons");
+        if (b->action != ButtonAction::kJump) {
+          (*j)[button].Fail("the button '" + button + "' has action " + ToString(b->action) + ", not jump");
+        }
+        s.jumps[button] = (*j)[button].AsString();
+        if (std::find(s.buttons.begin(), s.buttons.end(), button) == s.buttons.end()) s.buttons.push_back(button);
+      }
+    }
+    lesson.steps.push_back(s);
+  }
+};
+
+}  // namespace
+
+Lesson LoadLesson(const std::string& path, std::vector<Problem>* problems) {
+  Lesson lesson;
+  lesson.source = path;
+  lesson.folder = fs::path(path).parent_path().string();
+  if (lesson.folder.empty()) lesson.folder = ".";
+  Parser p{lesson, *problems};
+  p.Guard([&] {
+    const YamlNode root = YamlNode::LoadFile(path);
+    if (!root.IsMap()) root.Fail("a lesson is a map with version, meta, layout, parts and steps");
+    root.CheckKeys({"version", "meta", "fonts", "layout", "parts", "steps"});
+    root.CheckVersion(Lesson::kVersion);
+    p.Guard([&] { p.ParseMeta(root["meta"]); });
+    p.Guard([&] {
+      lesson.font = text::DefaultFontPath(false);
+      lesson.title_font = text::DefaultFontPath(true);
+      if (auto f = root.Find("fonts")) {
+        f->CheckKeys({"text", "title"});
+        if (auto t = f->Find("text")) lesson.font = p.Asset(*t);
+        if (auto t = f->Find("title")) lesson.title_font = p.Asset(*t);
+      }
+    });
+    p.Guard([&] { p.ParseLayout(root["layout"]); });
+    if (auto parts = root.Find("parts")) p.Guard([&] { p.ParseParts(*parts); });
+    const YamlNode steps = root["steps"];
+    const auto items = steps.Items();
+    if (items.empty()) steps.Fail("a lesson needs at least one step");
+    std::set<std::string> ids;
+    std::vector<size_t> parsed;  // item index of each step that parsed
+    for (size_t i = 0; i < items.size(); ++i) {
+      if (p.Guard([&] { p.ParseStep(items[i], &ids); })) parsed.push_back(i);
+    }
+    // References between steps, now that every id is known.
+    for (size_t i = 0; i < lesson.steps.size(); ++i) {
+      const YamlNode& n = items[parsed[i]];
+      p.Guard([&] {
+        const Step& s = lesson.steps[i];
+        if (!s.next.empty() && lesson.StepIndex(s.next) < 0) n["next"].Fail("no step with id '" + s.next + "'");
+        for (const auto& [button, target] : s.jumps) {
+          if (lesson.StepIndex(target) < 0) n["jumps"][button].Fail("no step with id '" + target + "'");
+        }
+      });
+    }
+  });
+  return lesson;
+}
+
+Lesson LoadLessonOrThrow(const std::string& path) {
+  std::vector<Problem> problems;
+  Lesson lesson = LoadLesson(path, &problems);
+  for (const Problem& p : problems) {
+    if (p.severity == Severity::kError) throw InputError(p.where, p.message);
+  }
+  return lesson;
+}
+
+}  // namespace sar::lesson

@@ -1,0 +1,5 @@
+#include <gtest/gtest.h>
+
+#include "sar/lesson/lesson.h"
+
+TEST(Lesson, Placeholder) { SUCCEED(); }
