@@ -39,3 +39,15 @@ set_tests_properties(apps/sar_calibrate_no_capture PROPERTIES
 add_executable(calib_bench calib_bench.cc)
 target_link_libraries(calib_bench PRIVATE sar::calib sar::sim benchmark::benchmark opencv_core opencv_structured_light)
 target_compile_options(calib_bench PRIVATE ${SAR_WARNINGS})
+
+# The lesson parser's fuzz checks: replayed over the corpus and seeded mutations in every test
+# run; the libFuzzer target itself is built by the fuzz preset (SAR_FUZZ=ON, clang).
+sar_add_test(NAME lesson/fuzz_replay SRCS fuzz/lesson_fuzz_replay.cc LINK_LIBS sar::lesson)
+target_compile_definitions(lesson_fuzz_replay PRIVATE SAR_FUZZ_LESSON_DIR="${PROJECT_SOURCE_DIR}/tests/data/lessons/bad")
+if(SAR_FUZZ)
+  add_executable(lesson_fuzz fuzz/lesson_fuzz.cc)
+  target_link_libraries(lesson_fuzz PRIVATE sar::lesson)
+  target_compile_options(lesson_fuzz PRIVATE -fsanitize=fuzzer)
+  target_link_options(lesson_fuzz PRIVATE -fsanitize=fuzzer)
+  target_compile_definitions(lesson_fuzz PRIVATE SAR_FUZZ_LESSON_DIR="${PROJECT_SOURCE_DIR}/tests/data/lessons/bad")
+endif()

@@ -87,17 +87,23 @@ std::vector<YamlNode> YamlNode::Items() const {
   return items;
 }
 
+std::string YamlNode::KeyOf(const YAML::Node& key) const {
+  // `{[a, b]: 1}` and `? {a: 1}` are valid YAML with keys that are not text.
+  if (!key.IsScalar()) YamlNode(file_, key, key_path_).Fail("a key must be a plain word, not a list or a map");
+  return key.Scalar();
+}
+
 std::vector<std::string> YamlNode::Keys() const {
   if (!node_.IsMap()) Fail("expected a map (key: value pairs)");
   std::vector<std::string> keys;
-  for (const auto& kv : node_) keys.push_back(kv.first.as<std::string>());
+  for (const auto& kv : node_) keys.push_back(KeyOf(kv.first));
   return keys;
 }
 
 void YamlNode::CheckKeys(std::initializer_list<const char*> allowed) const {
   if (!node_.IsMap()) Fail("expected a map (key: value pairs)");
   for (const auto& kv : node_) {
-    const std::string key = kv.first.as<std::string>();
+    const std::string key = KeyOf(kv.first);
     if (std::any_of(allowed.begin(), allowed.end(), [&](const char* a) { return key == a; })) {
       continue;
     }

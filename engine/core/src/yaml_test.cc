@@ -52,6 +52,16 @@ TEST(Yaml, VersionChecked) {
   ExpectInputError([] { YamlNode::Parse("title: x\n", "v.yaml").CheckVersion(1); });
 }
 
+// Found by the lesson fuzzer: YAML allows lists and maps as keys; they are input errors here,
+// not yaml-cpp exceptions escaping.
+TEST(Yaml, KeysThatAreNotWordsAreInputErrors) {
+  const YamlNode n = YamlNode::Parse("{[a, b]: 1, c: 2}\n", "k.yaml");
+  const auto e = ExpectInputError([&] { n.CheckKeys({"c"}); });
+  EXPECT_NE(e.message().find("plain word"), std::string::npos);
+  ExpectInputError([&] { n.Keys(); });
+  EXPECT_EQ(YamlNode::Parse("x: 1\ny: 2\n", "k.yaml").Keys(), (std::vector<std::string>{"x", "y"}));
+}
+
 TEST(Yaml, PoseParsing) {
   const YamlNode n = YamlNode::Parse("translation: [0.1, 0.2, 0.3]\nrotation_deg: [0, 0, 90]\n", "p.yaml");
   const Pose p = ParsePose(n);

@@ -3,13 +3,14 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <functional>
-#include <regex>
 #include <set>
 #include <sstream>
 
+#include "sar/core/paths.h"
 #include "sar/core/yaml.h"
 #include "sar/text/text.h"
 
@@ -121,10 +122,33 @@ namespace {
 
 using Severity = Problem::Severity;
 
+// Names of steps and buttons: [A-Za-z0-9_-]+ (no std::regex: it recurses per character, and a
+// long enough name overflows the stack).
+bool IsName(const std::string& s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+  });
+}
+
+// A BCP 47-ish language tag: 2-3 lowercase letters, then -subtags of 2-8 letters or digits.
+bool IsLanguageTag(const std::string& s) {
+  size_t i = 0;
+  while (i < s.size() && s[i] >= 'a' && s[i] <= 'z') ++i;
+  if (i < 2 || i > 3) return false;
+  while (i < s.size()) {
+    if (s[i++] != '-') return false;
+    size_t n = 0;
+    while (i < s.size() && std::isalnum(static_cast<unsigned char>(s[i]))) ++i, ++n;
+    if (n < 2 || n > 8) return false;
+  }
+  return true;
+}
+
 // Collects problems while parsing; a bad item is reported and parsing goes on with the next.
 struct Parser {
   Lesson& lesson;
   std::vector<Problem>& problems;
+  std::set<std::string> all_ids = {};  // ids of every step, also of those that failed to parse
 
   void Error(const SourceLocation& w, const std::string& m) { problems.push_back({Severity::kError, w, m}); }
   void Warn(const SourceLocation& w, const std::string& m) { problems.push_back({Severity::kWarning, w, m}); }
@@ -205,7 +229,7 @@ struct Parser {
     lesson.author = m.Get<std::string>("author", "");
     lesson.version = m.Get<std::string>("revision", "");
     lesson.language = m.Get<std::string>("language", "en");
-    if (!std::regex_match(lesson.language, std::regex("[a-z]{2,3}(-[A-Za-z0-9]{2,8})*"))) {
+    if (!IsLanguageTag(lesson.language)) {
       m["language"].Fail("expected a language tag such as en, de or pt-BR, got '" + lesson.language + "'");
     }
   }
@@ -257,7 +281,7 @@ struct Parser {
           }
           b.action = a->second;
           b.name = n.Get<std::string>("name", action);
-          if (!std::regex_match(b.name, std::regex("[A-Za-z0-9_-]+"))) n["name"].Fail("names are letters, digits, _ and -");
+          if (!IsName(b.name)) n["name"].Fail("names are letters, digits, _ and -");
           if (lesson.FindButton(b.name)) n["name"].Fail("a second button named '" + b.name + "'");
           b.placement = ParsePlacement(n);
           static const std::map<ButtonAction, std::string> kLabels = {
@@ -348,8 +372,9 @@ struct Parser {
     Step s;
     s.where = n.Location();
     s.id = n["id"].AsString();
-    if (!std::regex_match(s.id, std::regex("[A-Za-z0-9_-]+"))) n["id"].Fail("step ids are letters, digits, _ and -");
+    if (!IsName(s.id)) n["id"].Fail("step ids are letters, digits, _ and -");
     if (!ids->insert(s.id).second) n["id"].Fail("a second step with id '" + s.id + "'");
+    all_ids.insert(s.id);
     s.title = n["title"].AsString();
     s.text = n.Get<std::string>("text", "");
     if (auto images = n.Find("images")) {
@@ -433,13 +458,26 @@ struct Parser {
 }  // namespace
 
 Lesson LoadLesson(const std::string& path, std::vector<Problem>* problems) {
+  std::string text;
+  try {
+    text = ReadFile(path);
+  } catch (const InputError& e) {
+    problems->push_back({Severity::kError, e.where(), e.message()});
+    Lesson lesson;
+    lesson.source = path;
+    return lesson;
+  }
+  return ParseLesson(text, path, problems);
+}
+
+Lesson ParseLesson(const std::string& text, const std::string& path, std::vector<Problem>* problems) {
   Lesson lesson;
   lesson.source = path;
   lesson.folder = fs::path(path).parent_path().string();
   if (lesson.folder.empty()) lesson.folder = ".";
   Parser p{lesson, *problems};
   p.Guard([&] {
-    const YamlNode root = YamlNode::LoadFile(path);
+    const YamlNode root = YamlNode::Parse(text, path);
     if (!root.IsMap()) root.Fail("a lesson is a map with version, meta, layout, parts and steps");
     root.CheckKeys({"version", "meta", "fonts", "layout", "parts", "steps"});
     root.CheckVersion(Lesson::kVersion);
@@ -468,9 +506,10 @@ Lesson LoadLesson(const std::string& path, std::vector<Problem>* problems) {
       const YamlNode& n = items[parsed[i]];
       p.Guard([&] {
         const Step& s = lesson.steps[i];
-        if (!s.next.empty() && lesson.StepIndex(s.next) < 0) n["next"].Fail("no step with id '" + s.next + "'");
+        // A step that failed to parse is reported already; jumps to it are not errors of their own.
+        if (!s.next.empty() && !p.all_ids.count(s.next)) n["next"].Fail("no step with id '" + s.next + "'");
         for (const auto& [button, target] : s.jumps) {
-          if (lesson.StepIndex(target) < 0) n["jumps"][button].Fail("no step with id '" + target + "'");
+          if (!p.all_ids.count(target)) n["jumps"][button].Fail("no step with id '" + target + "'");
         }
       });
     }

@@ -1,5 +1,242 @@
 #include <gtest/gtest.h>
 
-#include "sar/lesson/lesson.h"
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
 
-TEST(Lesson, Placeholder) { SUCCEED(); }
+#include "golden.h"
+#include "sar/assets/image.h"
+#include "sar/core/paths.h"
+#include "sar/gfx/platform.h"
+#include "sar/lesson/compose.h"
+#include "sar/lesson/lesson.h"
+#include "sar/scene/scene_renderer.h"
+#include "sar/sim/rig.h"
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+
+namespace sar::lesson {
+namespace {
+
+View SimProjector() {
+  const Rig rig = LoadRig("sim");
+  return {rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
+}
+
+std::string Demo() { return test::SourceDir() + "/content/demo/lesson.yaml"; }
+
+TEST(Lesson, DemoLessonIsCleanOnTheSimulatedRig) {
+  std::vector<Problem> problems;
+  const Lesson l = LoadLesson(Demo(), &problems);
+  const View projector = SimProjector();
+  CheckLesson(l, &projector, &problems);
+  for (const Problem& p : problems) ADD_FAILURE() << p.ToString();
+  ASSERT_GE(l.steps.size(), 5u);
+  // At least 4 part meshes, text on every step, images and video clips, and a final inspection
+  // step that shows the product's outline.
+  std::set<std::string> meshes;
+  int videos = 0, images = 0;
+  for (const Step& s : l.steps) {
+    EXPECT_FALSE(s.text.empty()) << s.id;
+    for (const Model& m : s.models) meshes.insert(m.mesh);
+    videos += s.video.has_value();
+    images += !s.images.empty();
+  }
+  EXPECT_GE(meshes.size(), 4u);
+  EXPECT_GE(videos, 3);
+  EXPECT_GE(images, 4);
+  const Step& last = l.steps.back();
+  ASSERT_FALSE(last.models.empty());
+  EXPECT_EQ(last.models[0].shading, "outline");
+  EXPECT_EQ(last.models[0].relative_to, "housing");
+  EXPECT_EQ(last.jumps.at("redo_bolts"), "bolts");
+}
+
+// Every file in tests/data/lessons/bad names the problem it must produce:
+//   # expect: line=N key=K message=M    (line 0: not checked)
+TEST(Lesson, BrokenLessonCorpusReportsEachProblemWhereItIs) {
+  const std::string dir = test::SourceDir() + "/tests/data/lessons/bad";
+  const View projector = SimProjector();
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() != ".yaml") continue;
+    ++files;
+    const std::string path = entry.path().string();
+    std::ifstream in(path);
+    std::string header, expect;
+    std::getline(in, header);
+    std::getline(in, expect);
+    std::smatch m;
+    ASSERT_TRUE(std::regex_match(expect, m, std::regex("# expect: line=(\\d+) key=(\\S*) message=(.*)"))) << path;
+    const int line = std::stoi(m[1]);
+    const std::string key = m[2], message = m[3];
+
+    std::vector<Problem> problems;
+    const Lesson l = LoadLesson(path, &problems);
+    if (!HasErrors(problems)) CheckLesson(l, &projector, &problems);
+    ASSERT_TRUE(HasErrors(problems)) << path << ": no error reported";
+    bool found = false;
+    for (const Problem& p : problems) {
+      found = found || (p.severity == Problem::Severity::kError && p.where.file == path &&
+                        (line == 0 || p.where.line == line) && p.where.key.find(key) != std::string::npos &&
+                        p.message.find(message) != std::string::npos);
+    }
+    std::string all;
+    for (const Problem& p : problems) all += "\n  " + p.ToString();
+    EXPECT_TRUE(found) << entry.path().filename() << ": expected line " << line << ", key '" << key << "', message '"
+                       << message << "'; got:" << all;
+  }
+  EXPECT_GE(files, 30);
+}
+
+TEST(Lesson, ProblemsAsJsonNameFileLineColumnAndKey) {
+  std::vector<Problem> problems;
+  LoadLesson(test::SourceDir() + "/tests/data/lessons/bad/24_misspelt_step_key.yaml", &problems);
+  const std::string json = ProblemsToJson(problems);
+  EXPECT_NE(json.find("\"line\": 19"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"column\": 5"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"key\": \"steps[0].txt\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"severity\": \"error\""), std::string::npos) << json;
+}
+
+TEST(Lesson, AssetPathsStayInsideTheLessonFolder) {
+  const std::string root = test::OutputDir() + "/asset_paths";
+  fs::remove_all(root);
+  fs::create_directories(root + "/lesson/images");
+  fs::create_directories(root + "/outside");
+  std::ofstream(root + "/lesson/images/a.png") << "x";
+  std::ofstream(root + "/outside/secret.png") << "x";
+  fs::create_symlink("../../outside/secret.png", root + "/lesson/images/link.png");
+  fs::create_symlink("a.png", root + "/lesson/images/inside_link.png");
+  const std::string folder = root + "/lesson";
+  std::string error;
+  EXPECT_TRUE(ResolveAsset(folder, "images/a.png", &error)) << error;
+  EXPECT_TRUE(ResolveAsset(folder, "images/inside_link.png", &error)) << error;
+  EXPECT_FALSE(ResolveAsset(folder, "images/link.png", &error));
+  EXPECT_NE(error.find("outside the lesson folder"), std::string::npos) << error;
+  EXPECT_FALSE(ResolveAsset(folder, "../outside/secret.png", &error));
+  EXPECT_FALSE(ResolveAsset(folder, "images/../images/a.png", &error));  // no '..' at all
+  EXPECT_FALSE(ResolveAsset(folder, fs::absolute(root + "/lesson/images/a.png").string(), &error));
+  EXPECT_NE(error.find("absolute"), std::string::npos);
+  EXPECT_FALSE(ResolveAsset(folder, "images", &error));
+  EXPECT_FALSE(ResolveAsset(folder, "", &error));
+}
+
+TEST(Lesson, LoadLessonOrThrowThrowsTheFirstError) {
+  try {
+    LoadLessonOrThrow(test::SourceDir() + "/tests/data/lessons/bad/31_next_unknown_step.yaml");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no step with id 'three'"), std::string::npos) << e.what();
+  }
+}
+
+// A lesson written here: one text panel with non-ASCII text, seen straight from above by a
+// camera with a known resolution, so the golden image shows the text itself.
+std::string WriteTextLesson() {
+  const std::string dir = test::OutputDir() + "/text_lesson";
+  fs::create_directories(dir);
+  std::ofstream(dir + "/lesson.yaml") << R"(version: 1
+meta: {title: Text, language: de}
+layout:
+  panels:
+    - {kind: text, centre: [0, 0], size_mm: [200, 100], text_mm: 9, title_mm: 12, color: [1, 1, 0.8]}
+    - {kind: counter, centre: [0, 0.075], size_mm: [200, 20], text_mm: 10}
+  buttons:
+    - {name: next, action: next, centre: [0.08, -0.062], size_mm: [30, 24]}
+steps:
+  - id: one
+    title: "Zahnräder prüfen – Шестерни – Γρανάζια"
+    text: |
+      Ölstand prüfen: 0,5 l ± 5 %. Schrauben M5 × 12 mit 4,5 N·m anziehen.
+
+      Проверьте зубья шестерни. Ελέγξτε τα δόντια. Ça tourne ?
+)";
+  return dir + "/lesson.yaml";
+}
+
+View TopDown(int width, int height, double px_per_mm) {
+  View v;
+  v.intrinsics.width = width;
+  v.intrinsics.height = height;
+  v.intrinsics.fx = v.intrinsics.fy = px_per_mm * 1000.0;  // at 1 m
+  v.intrinsics.cx = width / 2.0 - 0.5;
+  v.intrinsics.cy = height / 2.0 - 0.5;
+  v.camera_from_workbench = LookAt({0, 0, 1.0}, {0, 0, 0}, {0, 1, 0}).Inverse();
+  v.clip = {0.1, 3.0};
+  return v;
+}
+
+TEST(LessonGolden, TextPanelWithNonAsciiText) {
+  const Lesson l = LoadLessonOrThrow(WriteTextLesson());
+  const View view = TopDown(480, 360, 2.2);
+  LessonComposer composer(l, view);
+  const LessonComposer::TextReport r = composer.CheckText(0);
+  EXPECT_EQ(r.lines_cut, 0);
+  EXPECT_TRUE(r.missing_glyphs.empty());
+  EXPECT_NEAR(r.body_em_px, 9 * 2.2, 0.5);
+  auto platform = gfx::CreatePlatform();
+  SceneRenderer renderer(*platform);
+  StepState state;
+  state.button_progress["next"] = 0.5;
+  const Image img = renderer.Render(composer.Compose(state), view);
+  EXPECT_TRUE(test::MatchesGolden(img, "lesson_text_panel"));
+}
+
+TEST(LessonGolden, DemoStepPreviewFromTheSimProjector) {
+  const Lesson l = LoadLessonOrThrow(Demo());
+  const View view = SimProjector();
+  LessonComposer composer(l, view);
+  auto platform = gfx::CreatePlatform();
+  SceneRenderer renderer(*platform);
+  StepState state;
+  state.step = 1;  // bearing: text, image, video frame, arrow, blinking model (visible at t = 0)
+  state.video_s = 3.0;
+  state.video_fraction = 0.5;
+  state.video_playing = true;
+  const Image img = renderer.Render(composer.Compose(state), view);
+  EXPECT_TRUE(test::MatchesGolden(img, "lesson_demo_step2"));
+}
+
+TEST(LessonComposer, PanelsAreRasterisedAtTheProjectorsResolution) {
+  const Lesson l = LoadLessonOrThrow(Demo());
+  const View view = SimProjector();
+  LessonComposer composer(l, view);
+  // The demo projector is about 1.1 m from the bench and 1520 px across ~1 m: about 1.3 px/mm.
+  const double d = composer.PixelsPerMm(l.panels[1].placement);
+  EXPECT_GT(d, 1.0);
+  EXPECT_LT(d, 1.8);
+  // Nearer the projector, more pixels per millimetre.
+  Placement near = l.panels[1].placement, far = near;
+  near.workbench_from_panel = Pose(Eigen::Quaterniond::Identity(), {0, 0.02, 0});
+  far.workbench_from_panel = Pose(Eigen::Quaterniond::Identity(), {0, 0.7, 0});
+  EXPECT_GT(composer.PixelsPerMm(near), composer.PixelsPerMm(far));
+}
+
+TEST(LessonComposer, ContentOnALostPartIsHidden) {
+  const Lesson l = LoadLessonOrThrow(Demo());
+  LessonComposer composer(l, SimProjector());
+  StepState s;
+  s.step = static_cast<int>(l.steps.size()) - 1;  // inspection: the outline on the housing
+  auto count_models = [](const Scene& scene) {
+    int n = 0;
+    for (const SceneObject& o : scene.objects) n += o.name.rfind("model/", 0) == 0;
+    return n;
+  };
+  EXPECT_EQ(count_models(composer.Compose(s)), 1);
+  s.parts_lost.insert("housing");
+  EXPECT_EQ(count_models(composer.Compose(s)), 0);
+  // A tracked pose moves it.
+  s.parts_lost.clear();
+  s.part_poses["housing"] = Pose(Eigen::Quaterniond::Identity(), {0.1, 0.3, 0});
+  for (const SceneObject& o : composer.Compose(s).objects) {
+    if (o.name == "model/0") {
+      EXPECT_NEAR(o.workbench_from_object.translation().x(), 0.1, 1e-12);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace sar::lesson

@@ -63,6 +63,8 @@ class YamlNode {
     return Eigen::Map<const Eigen::Matrix<double, N, 1>>(v.data());
   }
 
+  std::string KeyOf(const YAML::Node& key) const;
+
   std::shared_ptr<const std::string> file_;
   YAML::Node node_;
   std::string key_path_;

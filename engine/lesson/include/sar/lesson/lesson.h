@@ -145,6 +145,10 @@ struct Lesson {
 /// them is an error. Never throws for bad input.
 Lesson LoadLesson(const std::string& path, std::vector<Problem>* problems);
 
+/// The same for a lesson held in memory; `path` names it in messages and its folder is where
+/// assets are looked for.
+Lesson ParseLesson(const std::string& text, const std::string& path, std::vector<Problem>* problems);
+
 /// Reads a lesson and throws the first error as an InputError (for programs that run it).
 Lesson LoadLessonOrThrow(const std::string& path);
 
