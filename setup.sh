@@ -14,6 +14,10 @@ packages=(
   libtinygltf-dev libassimp-dev libstb-dev
   # vision (calibration, validation, tests against cv::projectPoints)
   libopencv-dev libopencv-contrib-dev
+  # lesson text (FreeType, the DejaVu fonts), the lesson schema check (Debian's python3 modules)
+  libfreetype-dev fonts-dejavu-core python3-jsonschema python3-yaml
+  # fuzzing the lesson parser (the fuzz preset: clang's libFuzzer)
+  clang libclang-rt-dev
   # sensors: OpenNI2 (Asus Xtion, Kinect v1)
   libopenni2-dev
   # tests and benchmarks; assimp's test models are real files written by other tools

@@ -51,3 +51,26 @@ if(SAR_FUZZ)
   target_link_options(lesson_fuzz PRIVATE -fsanitize=fuzzer)
   target_compile_definitions(lesson_fuzz PRIVATE SAR_FUZZ_LESSON_DIR="${PROJECT_SOURCE_DIR}/tests/data/lessons/bad")
 endif()
+
+# sar author, as a lesson's author runs it.
+add_test(NAME apps/sar_author_check_demo COMMAND sar author check ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml --rig sim)
+set_tests_properties(apps/sar_author_check_demo PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "lesson.yaml: ok \\(6 steps, 0 problem")
+add_test(NAME apps/sar_author_check_bad
+  COMMAND sar author check ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml)
+set_tests_properties(apps/sar_author_check_bad PROPERTIES
+  PASS_REGULAR_EXPRESSION "24_misspelt_step_key.yaml:19:5: key 'steps\\[0\\].txt': error: unknown key \\(did you mean 'text'\\?\\).*FAILED")
+add_test(NAME apps/sar_author_check_bad_exit_code
+  COMMAND sar author check ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml --json)
+set_tests_properties(apps/sar_author_check_bad_exit_code PROPERTIES WILL_FAIL TRUE)
+add_test(NAME apps/sar_author_preview
+  COMMAND sar author preview ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/preview)
+set_tests_properties(apps/sar_author_preview PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "step_06_inspection.png.*contact_sheet.png")
+add_test(NAME apps/sar_author_watch
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/author_watch_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/watch)
+set_tests_properties(apps/sar_author_watch PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: only the changed step")
+# The JSON Schema editors use agrees with the demo lesson and rejects a broken one.
+add_test(NAME lesson/schema_demo COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_schema.py
+  ${PROJECT_SOURCE_DIR}/docs/lesson.schema.json ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml)
+add_test(NAME lesson/schema_rejects_bad COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_schema.py
+  ${PROJECT_SOURCE_DIR}/docs/lesson.schema.json ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml)
+set_tests_properties(lesson/schema_rejects_bad PROPERTIES PASS_REGULAR_EXPRESSION "'txt' was unexpected")

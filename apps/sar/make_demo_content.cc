@@ -127,7 +127,7 @@ sar::SceneObject Lit(std::shared_ptr<const sar::Mesh> mesh, const Eigen::Vector3
 }
 
 // Part pictures for the lesson's image panel, and the assembly animation for its video panel:
-// 8 s at 10 fps, 2 s per part descending into place (bearing, shaft, cover, bolts).
+// 10 s at 10 fps, 2 s per part descending into place (housing, bearing, shaft, cover, bolts).
 void RenderLessonMedia(const std::string& out, const std::vector<std::pair<std::string, sar::Mesh>>& parts) {
   auto platform = sar::gfx::CreatePlatform();
   sar::SceneRenderer renderer(*platform);
@@ -151,16 +151,15 @@ void RenderLessonMedia(const std::string& out, const std::vector<std::pair<std::
   if (!writer.isOpened()) throw std::runtime_error("cannot write " + out + "/video/assembly.avi");
   writer.set(cv::VIDEOWRITER_PROP_QUALITY, 70);
   const sar::View view = ProductView(width, height, {0.02, 0.0, 0.06}, 0.42);
-  for (int f = 0; f < 8 * fps; ++f) {
+  for (int f = 0; f < 10 * fps; ++f) {
     const double t = static_cast<double>(f) / fps;
-    const int stage = static_cast<int>(t / 2.0);  // part 1 + stage is moving
+    const int stage = static_cast<int>(t / 2.0);  // part `stage` is moving into place
     const double s = std::min(1.0, std::fmod(t, 2.0) / 1.5);  // 1.5 s of motion, then rest
     const double ease = s * s * (3 - 2 * s);
     sar::Scene scene;
     scene.background = background;
-    scene.objects.push_back(Lit(meshes[0]));
-    for (int i = 1; i < static_cast<int>(meshes.size()) && i <= stage + 1; ++i) {
-      const double lift = i == stage + 1 ? 0.12 * (1 - ease) : 0.0;
+    for (int i = 0; i < static_cast<int>(meshes.size()) && i <= stage; ++i) {
+      const double lift = i == stage ? 0.12 * (1 - ease) : 0.0;
       scene.objects.push_back(Lit(meshes[i], {0, 0, lift}));
     }
     const sar::Image img = renderer.Render(scene, view);

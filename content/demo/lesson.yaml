@@ -1,4 +1,5 @@
 # The demo lesson: final assembly of the GB-20 gearbox on the simulated rig's bench.
+# yaml-language-server: $schema=../../docs/lesson.schema.json
 # Reference: docs/lessons.md. Check it with `sar author check content/demo/lesson.yaml --rig sim`,
 # preview it with `sar author preview content/demo/lesson.yaml --rig sim --out out/preview`.
 # Workbench frame: metres, z up, origin on the table; the operator stands at -y, so text reads
@@ -84,6 +85,7 @@ steps:
 
       Torque 4.5 N·m ± 0.3. Mark each bolt when done.
     images: [images/bolts.png]
+    video: {file: video/assembly.avi, in_s: 8.0, out_s: 10.0}
     highlights:
       - {kind: box, relative_to: housing, pose: {translation: [0.02, 0.0, 0.117]}, size_mm: [86, 86, 10], color: [1.0, 0.8, 0.1], blink_hz: 1}
 
