@@ -62,6 +62,7 @@ scene:
   hand:
     finger_radius_m: 0.009
     finger_length_m: 0.09
+    finger_tilt_deg: 45   # from vertical, towards the operator (-y)
     keyframes:
       - {t_s: 0.0, fingertip: [0.30, -0.10, 0.25]}
       - {t_s: 1.0, fingertip: [0.10, 0.05, 0.06]}

@@ -236,7 +236,9 @@ Rig LoadRig(const std::string& path_in) {
       }
     }
     if (auto h = s->Find("hand")) {
-      h->CheckKeys({"finger_radius_m", "finger_length_m", "keyframes"});
+      h->CheckKeys({"finger_radius_m", "finger_length_m", "finger_tilt_deg", "keyframes"});
+      rig.scene.finger_tilt_deg = h->Get<double>("finger_tilt_deg", rig.scene.finger_tilt_deg);
+      if (!(rig.scene.finger_tilt_deg >= 0 && rig.scene.finger_tilt_deg <= 80)) (*h)["finger_tilt_deg"].Fail("0 to 80 degrees");
       rig.scene.finger_radius_m = Positive(*h, "finger_radius_m", rig.scene.finger_radius_m);
       rig.scene.finger_length_m = Positive(*h, "finger_length_m", rig.scene.finger_length_m);
       for (const YamlNode& k : (*h)["keyframes"].Items()) {

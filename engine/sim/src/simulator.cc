@@ -5,6 +5,7 @@
 #include <limits>
 #include <map>
 #include <random>
+#include <sstream>
 
 #include "sar/assets/primitives.h"
 #include "sar/camera/gl_projection.h"
@@ -135,6 +136,10 @@ struct Simulator::Impl {
   gfx::Renderer renderer;
   std::map<const Mesh*, std::unique_ptr<gfx::GpuMesh>> gpu;
   std::shared_ptr<const Mesh> bench, board, finger;
+  // The depth sensor's true depth for the last scene state (RenderDepth reuses it while nothing moves).
+  std::string depth_key;
+  std::vector<double> depth_z;
+  std::vector<uint8_t> depth_edge;
   std::vector<std::shared_ptr<const Mesh>> part_meshes;
   // Per view: the remap from output pixels to a distortion-free canvas, and the canvas target.
   struct ViewCache {
@@ -149,7 +154,7 @@ struct Simulator::Impl {
     bench = std::make_shared<const Mesh>(MakeMesh({MakeQuad(static_cast<float>(s.bench_size_m.x()),
                                                             static_cast<float>(s.bench_size_m.y()))}));
     if (s.has_chessboard) board = std::make_shared<const Mesh>(ChessboardMesh(s.chessboard));
-    if (!s.hand.empty()) finger = std::make_shared<const Mesh>(FingerMesh(s.finger_radius_m, s.finger_length_m));
+    finger = std::make_shared<const Mesh>(FingerMesh(s.finger_radius_m, s.finger_length_m));
     for (const SimPart& part : s.parts) {
       try {
         part_meshes.push_back(std::make_shared<const Mesh>(LoadMesh(part.mesh)));
@@ -194,7 +199,8 @@ struct Simulator::Impl {
     Eigen::Vector3d tip;
     if (finger && rig.scene.FingertipAt(t, &tip)) {
       // The finger comes down from above and from the operator's side (-y).
-      const Eigen::Vector3d up = Eigen::Vector3d(0, -0.35, 1).normalized();
+      const double tilt = rig.scene.finger_tilt_deg * M_PI / 180.0;
+      const Eigen::Vector3d up(0, -std::sin(tilt), std::cos(tilt));
       const Pose pose(Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), up), tip);
       add(finger, pose, {0.75, 0.58, 0.48}, 1.0, "finger");
     }
@@ -482,40 +488,34 @@ Image Simulator::RenderDepthInfrared(double t, uint64_t frame_index) {
   return ir;
 }
 
-DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
+namespace {
+
+// What a scene's geometry depends on: a scene that has not moved need not be rendered again.
+std::string GeometryKey(const Scene& scene) {
+  std::ostringstream os;
+  for (const SceneObject& o : scene.objects) {
+    os << o.name << ':' << o.visible << ':' << o.scale << ':' << o.workbench_from_object.Matrix().format(Eigen::IOFormat(17)) << ';';
+  }
+  return os.str();
+}
+
+}  // namespace
+
+void Simulator::SetHand(std::vector<HandKeyframe> keyframes) { impl_->rig.scene.hand = std::move(keyframes); }
+
+DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRect* only) {
   Impl& s = *impl_;
   const DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
-  const GBuffer g = s.Render(s.SceneAt(t), s.depth_view, dev.workbench_from_device, Impl::kNormals);
-  const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
-  const Eigen::Vector3d centre = dev.workbench_from_device.translation();
   const int w = k.width, h = k.height;
-  const double cos_max = std::cos(dev.max_incidence_deg * M_PI / 180.0);
-
-  // True depth (0: nothing, or a surface seen too obliquely).
-  std::vector<double> z(static_cast<size_t>(w) * h, 0.0);
-  for (size_t i = 0; i < z.size(); ++i) {
-    const Sample smp = Impl::At(g, s.depth_view.remap, i);
-    if (!smp.valid) continue;
-    const Eigen::Vector3d view = (centre - smp.p).normalized();
-    if (std::abs(smp.n.dot(view)) < cos_max) continue;
-    z[i] = (sensor_from_workbench * smp.p).z();
+  const Scene scene = s.SceneAt(t);
+  const std::string key = GeometryKey(scene);
+  if (key != s.depth_key) {
+    s.depth_key = key;
+    DepthTruth(scene, &s.depth_z, &s.depth_edge);
   }
-  // Depth discontinuities: the projector-camera pair of a structured-light sensor loses them.
-  std::vector<uint8_t> edge(z.size(), 0);
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
-      const double zc = z[static_cast<size_t>(y) * w + x];
-      if (zc <= 0) continue;
-      const double gap = dev.edge_gap_m * zc * zc;
-      for (auto [dx, dy] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
-        const int nx = x + dx, ny = y + dy;
-        if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
-        const double zn = z[static_cast<size_t>(ny) * w + nx];
-        if (zn <= 0 || std::abs(zn - zc) > gap) edge[static_cast<size_t>(y) * w + x] = 1;
-      }
-    }
-  }
+  const std::vector<double>& z = s.depth_z;
+  const std::vector<uint8_t>& edge = s.depth_edge;
   GaussianNoise normal(s.rig.seed * 0xD1B54A32D192ED03ull + frame_index * 2 + 1);
   DepthFrame f;
   f.index = frame_index;
@@ -525,8 +525,10 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
   f.height = h;
   f.depth_mm.assign(z.size(), 0);
   const double fb = k.fx * dev.baseline_m;
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
+  const int x0 = only ? std::clamp(only->x0, 0, w) : 0, x1 = only ? std::clamp(only->x1, 0, w) : w;
+  const int y0 = only ? std::clamp(only->y0, 0, h) : 0, y1 = only ? std::clamp(only->y1, 0, h) : h;
+  for (int y = y0; y < y1; ++y) {
+    for (int x = x0; x < x1; ++x) {
       // Lateral noise: the reading comes from a slightly displaced pixel.
       const int sx = std::clamp(static_cast<int>(std::lround(x + dev.lateral_noise_px * normal())), 0, w - 1);
       const int sy = std::clamp(static_cast<int>(std::lround(y + dev.lateral_noise_px * normal())), 0, h - 1);
@@ -548,6 +550,44 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index) {
     }
   }
   return f;
+}
+
+void Simulator::DepthTruth(const Scene& scene, std::vector<double>* z_out, std::vector<uint8_t>* edge_out) {
+  Impl& s = *impl_;
+  const DepthDevice& dev = s.rig.depth;
+  const PinholeCamera& k = dev.intrinsics;
+  const GBuffer g = s.Render(scene, s.depth_view, dev.workbench_from_device, Impl::kNormals);
+  const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
+  const Eigen::Vector3d centre = dev.workbench_from_device.translation();
+  const int w = k.width, h = k.height;
+  const double cos_max = std::cos(dev.max_incidence_deg * M_PI / 180.0);
+
+  // True depth (0: nothing, or a surface seen too obliquely).
+  std::vector<double>& z = *z_out;
+  z.assign(static_cast<size_t>(w) * h, 0.0);
+  for (size_t i = 0; i < z.size(); ++i) {
+    const Sample smp = Impl::At(g, s.depth_view.remap, i);
+    if (!smp.valid) continue;
+    const Eigen::Vector3d view = (centre - smp.p).normalized();
+    if (std::abs(smp.n.dot(view)) < cos_max) continue;
+    z[i] = (sensor_from_workbench * smp.p).z();
+  }
+  // Depth discontinuities: the projector-camera pair of a structured-light sensor loses them.
+  std::vector<uint8_t>& edge = *edge_out;
+  edge.assign(z.size(), 0);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const double zc = z[static_cast<size_t>(y) * w + x];
+      if (zc <= 0) continue;
+      const double gap = dev.edge_gap_m * zc * zc;
+      for (auto [dx, dy] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+        const double zn = z[static_cast<size_t>(ny) * w + nx];
+        if (zn <= 0 || std::abs(zn - zc) > gap) edge[static_cast<size_t>(y) * w + x] = 1;
+      }
+    }
+  }
 }
 
 namespace {

@@ -80,6 +80,7 @@ struct SimScene {
   Chessboard chessboard;
   std::vector<SimPart> parts;
   double finger_radius_m = 0.009, finger_length_m = 0.09;
+  double finger_tilt_deg = 45;         ///< from vertical, towards the operator (-y): a pointing finger
   std::vector<HandKeyframe> hand;      ///< empty: no hand in view
 
   /// The fingertip at time t (linear between keyframes, held before the first and after the last).

@@ -27,6 +27,11 @@ struct CameraShot {
   std::vector<uint8_t> surface;
 };
 
+/// Pixels [x0, x1) x [y0, y1).
+struct PixelRect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
 class Simulator {
  public:
   /// Loads the rig's meshes; needs the platform for rendering (any headless one will do).
@@ -50,14 +55,19 @@ class Simulator {
   /// The depth sensor's infrared image at time t with its pattern projector covered (an IR flood
   /// light instead): what a sensor's IR camera sees of a printed board, for registration.
   Image RenderDepthInfrared(double t_s, uint64_t frame_index);
-  /// The depth sensor's frame at time t (millimetres, 0 = no reading).
-  DepthFrame RenderDepth(double t_s, uint64_t frame_index);
+  /// The depth sensor's frame at time t (millimetres, 0 = no reading). With `only`, the noise is
+  /// drawn for those pixels alone and the rest read 0 (tests that look at a few buttons over
+  /// simulated minutes). While the scene does not move, its geometry is not rendered again.
+  DepthFrame RenderDepth(double t_s, uint64_t frame_index, const PixelRect* only = nullptr);
+  /// Replaces the scripted fingertip path (an empty list: no hand in view).
+  void SetHand(std::vector<HandKeyframe> keyframes);
   /// The scene as drawn at time t (bench, board, parts, hand) for overlays.
   Scene SceneAt(double t_s) const;
 
  private:
   struct Transport;
   Transport PrepareTransport(double t_s);
+  void DepthTruth(const Scene& scene, std::vector<double>* z, std::vector<uint8_t>* edge);
   CameraShot Shade(const Transport& transport, const Image& projector_image, double t_s, uint64_t frame_index) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -1,0 +1,139 @@
+#pragma once
+// Touches on projected buttons, read from the depth sensor (docs/teaching.md, "Touch").
+//
+// A region is a box standing on the bench over a projected button or strip: its footprint is the
+// button, its height a band above the bench (min_height_m .. max_height_m) where a fingertip is
+// and the bench's own noise is not. Each frame, the depth pixels that can see into a region are
+// back-projected to the workbench frame; a pixel counts when its point lies inside the box and in
+// front of the bench as learnt by a per-pixel background model (mean and spread of the empty
+// bench over a few frames), so sensor noise alone does not add up to a touch.
+//
+// Per region a state machine turns counts into events:
+//   idle -> entering (>= min_points) -> dwelling (held still for dwell_s) -> fired (one event)
+//        -> waiting for release (< release_points for release_s) -> idle.
+// Dropping below release_points while entering or dwelling cancels; a centroid moving faster
+// than max_speed_m_s (a hand passing over) restarts the dwell. A strip reports the fraction along
+// its long side where the finger is, first when the dwell completes and then whenever it moves.
+
+#include <Eigen/Core>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sar/camera/pinhole.h"
+#include "sar/core/pose.h"
+#include "sar/sensing/frames.h"
+
+namespace sar {
+class YamlNode;
+}
+
+namespace sar::touch {
+
+struct TouchOptions {
+  // The seed used 20 points; on the simulated Kinect-class sensor 1.05 m above the bench a
+  // fingertip on a 15 mm button gives 6 to 40 points (median 19) and sensor noise 0 in ten
+  // minutes (touch/touch_test), so 5 keeps small buttons working with a wide margin.
+  int min_points = 5;             ///< points in a region for a touch
+  int release_points = 2;         ///< fewer than this: the finger has left (hysteresis)
+  double dwell_s = 0.25;          ///< held this long before a button fires
+  double dwell_play_pause_s = 0.5;///< the play/pause button's dwell (the seed's)
+  double release_s = 0.1;         ///< absent this long before a fired region can fire again
+  double min_height_m = 0.006;    ///< the box starts this far above the bench (above its noise)
+  double margin_m = 0.003;        ///< the box's footprint: the button grown by this on every side
+  double max_height_m = 0.04;     ///< and ends here: a hand higher up (or an arm reaching past) is not touching
+  double max_speed_m_s = 0.15;    ///< a centroid moving faster restarts the dwell
+  int background_frames = 20;     ///< frames of the empty bench for the background model
+  double background_sigmas = 4.0; ///< a point counts if nearer than the background by this many sigmas
+  double background_min_m = 0.006;///< and by at least this much
+  double seek_step = 0.01;        ///< a strip reports a new fraction when it moves by this much
+
+  void Check() const;
+};
+
+/// Reads options from a YAML map (keys as the fields above); unknown keys are errors.
+TouchOptions LoadTouchOptions(const YamlNode& node);
+
+struct Region {
+  enum class Kind { kButton, kStrip } kind = Kind::kButton;
+  std::string name;
+  Pose workbench_from_region;           ///< centre of the footprint on the bench, z up
+  Eigen::Vector2d size_m = {0.03, 0.03};///< footprint (x, y); a strip's axis is its longer side
+  double dwell_s = -1;                  ///< < 0: the options' dwell
+};
+
+enum class RegionState { kIdle, kEntering, kDwelling, kFired, kWaitingRelease };
+const char* ToString(RegionState state);
+
+struct TouchEvent {
+  enum class Kind { kPress, kSeek } kind = Kind::kPress;
+  std::string region;
+  double time_s = 0;
+  double fraction = 0;  ///< strips: 0 at the start of the axis (-x or -y end), 1 at the other
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  ///< workbench frame
+};
+
+struct RegionReport {
+  RegionState state = RegionState::kIdle;
+  int points = 0;
+  double progress = 0;                ///< dwell 0..1 (for the projected feedback)
+  std::optional<Eigen::Vector3d> centroid;
+  std::optional<double> fraction;     ///< strips, while touched
+};
+
+class TouchDetector {
+ public:
+  TouchDetector(const PinholeCamera& depth_intrinsics, const Pose& workbench_from_depth, TouchOptions options = {});
+
+  /// Replaces the regions; a region keeps its state if one of the same name stays.
+  void SetRegions(std::vector<Region> regions);
+  const std::vector<Region>& regions() const { return regions_; }
+  /// Feeds a frame of the empty bench; true once background_frames have been seen.
+  bool LearnBackground(const DepthFrame& frame);
+  bool background_ready() const { return background_count_ >= options_.background_frames; }
+  /// Runs the state machines on one frame (its timestamp is the time). Events in region order.
+  std::vector<TouchEvent> Process(const DepthFrame& frame);
+  /// Every region back to idle, and waiting for release if touched (e.g. after a step change, so
+  /// a finger still on a button that appears does not press it).
+  void Reset();
+  const std::map<std::string, RegionReport>& reports() const { return reports_; }
+  /// The depth pixels any region can see: the rest of a frame is never read.
+  struct Bounds {
+    int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  };
+  Bounds CandidateBounds() const;
+  const TouchOptions& options() const { return options_; }
+
+ private:
+  struct Candidates {
+    std::vector<uint32_t> pixels;
+    Bounds bounds;
+  };
+  struct Machine {
+    RegionState state = RegionState::kIdle;
+    double since_s = 0;       ///< entering/dwelling: dwell start; waiting: when points dropped
+    bool below = false;       ///< waiting: points are below release_points
+    Eigen::Vector3d last_centroid = Eigen::Vector3d::Zero();
+    double last_time_s = 0;
+    double last_fraction = -1;
+  };
+  Candidates FindCandidates(const Region& r) const;
+  void BuildNearestBackground();
+
+  PinholeCamera k_;
+  Pose workbench_from_depth_;
+  TouchOptions options_;
+  std::vector<Region> regions_;
+  std::vector<Candidates> candidates_;
+  std::map<std::string, Machine> machines_;
+  std::map<std::string, RegionReport> reports_;
+  std::vector<Eigen::Vector3f> rays_;  ///< per pixel: the ray in the sensor frame with z = 1
+  // Background: per pixel, Welford mean and M2 of the depth (metres) over valid readings.
+  std::vector<double> bg_mean_, bg_m2_;
+  std::vector<int> bg_n_;
+  int background_count_ = 0;
+  std::vector<float> near_, near_sigma_;  ///< nearest background in a 5 x 5 neighbourhood, its spread
+};
+
+}  // namespace sar::touch

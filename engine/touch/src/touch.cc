@@ -1,0 +1,292 @@
+#include "sar/touch/touch.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "sar/core/error.h"
+#include "sar/core/yaml.h"
+
+namespace sar::touch {
+
+void TouchOptions::Check() const {
+  SAR_CHECK_MSG(min_points >= 1 && release_points >= 0 && release_points <= min_points,
+                "min_points " << min_points << ", release_points " << release_points);
+  SAR_CHECK_MSG(dwell_s >= 0 && dwell_play_pause_s >= 0 && release_s >= 0, "dwell/release times must be >= 0");
+  SAR_CHECK_MSG(min_height_m >= 0 && max_height_m > min_height_m, "heights " << min_height_m << ".." << max_height_m);
+  SAR_CHECK_MSG(max_speed_m_s > 0, "max_speed_m_s " << max_speed_m_s);
+  SAR_CHECK_MSG(margin_m >= 0 && margin_m < 0.05, "margin_m " << margin_m);
+  SAR_CHECK_MSG(background_frames >= 0 && background_sigmas >= 0 && background_min_m >= 0, "background options");
+  SAR_CHECK_MSG(seek_step > 0 && seek_step < 1, "seek_step " << seek_step);
+}
+
+TouchOptions LoadTouchOptions(const YamlNode& n) {
+  n.CheckKeys({"min_points", "release_points", "dwell_s", "dwell_play_pause_s", "release_s", "min_height_m",
+               "max_height_m", "margin_m", "max_speed_m_s", "background_frames", "background_sigmas", "background_min_m",
+               "seek_step"});
+  TouchOptions o;
+  o.min_points = n.Get<int>("min_points", o.min_points);
+  o.release_points = n.Get<int>("release_points", std::min(o.release_points, o.min_points));
+  o.dwell_s = n.Get<double>("dwell_s", o.dwell_s);
+  o.dwell_play_pause_s = n.Get<double>("dwell_play_pause_s", o.dwell_play_pause_s);
+  o.release_s = n.Get<double>("release_s", o.release_s);
+  o.min_height_m = n.Get<double>("min_height_m", o.min_height_m);
+  o.max_height_m = n.Get<double>("max_height_m", o.max_height_m);
+  o.max_speed_m_s = n.Get<double>("max_speed_m_s", o.max_speed_m_s);
+  o.margin_m = n.Get<double>("margin_m", o.margin_m);
+  o.background_frames = n.Get<int>("background_frames", o.background_frames);
+  o.background_sigmas = n.Get<double>("background_sigmas", o.background_sigmas);
+  o.background_min_m = n.Get<double>("background_min_m", o.background_min_m);
+  o.seek_step = n.Get<double>("seek_step", o.seek_step);
+  // Turn a broken precondition into an input error that names the file.
+  try {
+    o.Check();
+  } catch (const CheckError& e) {
+    n.Fail(std::string("inconsistent touch options: ") + e.what());
+  }
+  return o;
+}
+
+const char* ToString(RegionState s) {
+  switch (s) {
+    case RegionState::kIdle: return "idle";
+    case RegionState::kEntering: return "entering";
+    case RegionState::kDwelling: return "dwelling";
+    case RegionState::kFired: return "fired";
+    case RegionState::kWaitingRelease: return "waiting_release";
+  }
+  return "?";
+}
+
+TouchDetector::TouchDetector(const PinholeCamera& k, const Pose& workbench_from_depth, TouchOptions options)
+    : k_(k), workbench_from_depth_(workbench_from_depth), options_(options) {
+  options_.Check();
+  k_.Check();
+  const size_t n = static_cast<size_t>(k_.width) * k_.height;
+  rays_.resize(n);
+  for (int y = 0; y < k_.height; ++y) {
+    for (int x = 0; x < k_.width; ++x) {
+      const auto u = k_.Undistort(k_.NormalizedFromPixel({x, y}));
+      rays_[static_cast<size_t>(y) * k_.width + x] =
+          u ? Eigen::Vector3f(static_cast<float>(u->x()), static_cast<float>(u->y()), 1.0f) : Eigen::Vector3f::Zero();
+    }
+  }
+  bg_mean_.assign(n, 0.0);
+  bg_m2_.assign(n, 0.0);
+  bg_n_.assign(n, 0);
+}
+
+TouchDetector::Candidates TouchDetector::FindCandidates(const Region& r) const {
+  // Project the box's corners; every pixel in their bounding rectangle may see into it.
+  const Pose depth_from_region = workbench_from_depth_.Inverse() * r.workbench_from_region;
+  double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
+  for (double sx : {-0.5, 0.5}) {
+    for (double sy : {-0.5, 0.5}) {
+      for (double z : {options_.min_height_m, options_.max_height_m}) {
+        const Eigen::Vector3d p = depth_from_region * Eigen::Vector3d(sx * r.size_m.x() + 2 * sx * options_.margin_m,
+                                                                      sy * r.size_m.y() + 2 * sy * options_.margin_m, z);
+        if (p.z() <= 0.05) continue;
+        const Eigen::Vector2d px = k_.Project(p);
+        x0 = std::min(x0, px.x()), y0 = std::min(y0, px.y());
+        x1 = std::max(x1, px.x()), y1 = std::max(y1, px.y());
+      }
+    }
+  }
+  Candidates c;
+  c.bounds = {std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, k_.width), std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, k_.height),
+              std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, k_.width), std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, k_.height)};
+  for (int y = c.bounds.y0; y < c.bounds.y1; ++y) {
+    for (int x = c.bounds.x0; x < c.bounds.x1; ++x) c.pixels.push_back(static_cast<uint32_t>(y * k_.width + x));
+  }
+  return c;
+}
+
+void TouchDetector::SetRegions(std::vector<Region> regions) {
+  regions_ = std::move(regions);
+  candidates_.clear();
+  std::map<std::string, Machine> kept;
+  std::map<std::string, RegionReport> reports;
+  for (const Region& r : regions_) {
+    SAR_CHECK_MSG(r.size_m.x() > 0 && r.size_m.y() > 0, "region " << r.name << " has no area");
+    candidates_.push_back(FindCandidates(r));
+    auto it = machines_.find(r.name);
+    kept[r.name] = it != machines_.end() ? it->second : Machine{};
+    reports[r.name] = reports_.count(r.name) ? reports_[r.name] : RegionReport{};
+  }
+  machines_ = std::move(kept);
+  reports_ = std::move(reports);
+}
+
+TouchDetector::Bounds TouchDetector::CandidateBounds() const {
+  Bounds b{k_.width, k_.height, 0, 0};
+  for (const Candidates& c : candidates_) {
+    b.x0 = std::min(b.x0, c.bounds.x0), b.y0 = std::min(b.y0, c.bounds.y0);
+    b.x1 = std::max(b.x1, c.bounds.x1), b.y1 = std::max(b.y1, c.bounds.y1);
+  }
+  if (candidates_.empty()) b = {0, 0, 0, 0};
+  return b;
+}
+
+bool TouchDetector::LearnBackground(const DepthFrame& f) {
+  SAR_CHECK_MSG(f.width == k_.width && f.height == k_.height, "frame " << f.width << "x" << f.height);
+  for (size_t i = 0; i < f.depth_mm.size(); ++i) {
+    if (f.depth_mm[i] == 0) continue;
+    const double z = f.depth_mm[i] / 1000.0;
+    const double d = z - bg_mean_[i];
+    bg_mean_[i] += d / ++bg_n_[i];
+    bg_m2_[i] += d * (z - bg_mean_[i]);
+  }
+  ++background_count_;
+  if (background_ready()) BuildNearestBackground();
+  return background_ready();
+}
+
+void TouchDetector::BuildNearestBackground() {
+  // A depth reading may come from a neighbouring pixel (lateral noise): at the edge of a part, a
+  // bench pixel now and then reads the part's top. So a point must be nearer than every
+  // background surface in a 5 x 5 neighbourhood, with the largest spread there.
+  const int w = k_.width, h = k_.height, r = 2;
+  near_.assign(bg_mean_.size(), 0.0f);
+  near_sigma_.assign(bg_mean_.size(), 0.0f);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      double nearest = 1e9, spread = 0;
+      for (int dy = -r; dy <= r; ++dy) {
+        for (int dx = -r; dx <= r; ++dx) {
+          const int nx = x + dx, ny = y + dy;
+          if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+          const size_t j = static_cast<size_t>(ny) * w + nx;
+          if (bg_n_[j] < 2) continue;
+          nearest = std::min(nearest, bg_mean_[j]);
+          spread = std::max(spread, std::sqrt(bg_m2_[j] / (bg_n_[j] - 1)));
+        }
+      }
+      const size_t i = static_cast<size_t>(y) * w + x;
+      near_[i] = nearest < 1e8 ? static_cast<float>(nearest) : 0.0f;  // 0: no background known
+      near_sigma_[i] = static_cast<float>(spread);
+    }
+  }
+}
+
+void TouchDetector::Reset() {
+  for (auto& [name, m] : machines_) {
+    const bool touched = reports_[name].points >= options_.release_points && reports_[name].points > 0;
+    m = Machine{};
+    if (touched) {
+      m.state = RegionState::kWaitingRelease;
+      m.below = false;
+    }
+  }
+}
+
+std::vector<TouchEvent> TouchDetector::Process(const DepthFrame& f) {
+  SAR_CHECK_MSG(f.width == k_.width && f.height == k_.height, "frame " << f.width << "x" << f.height);
+  const double t = f.timestamp_s;
+  const bool bg = background_ready();
+  const Eigen::Matrix3d r = workbench_from_depth_.RotationMatrix();
+  const Eigen::Vector3d o = workbench_from_depth_.translation();
+  std::vector<TouchEvent> events;
+  for (size_t ri = 0; ri < regions_.size(); ++ri) {
+    const Region& region = regions_[ri];
+    const Pose region_from_workbench = region.workbench_from_region.Inverse();
+    const Eigen::Matrix3d rr = region_from_workbench.RotationMatrix() * r;
+    const Eigen::Vector3d rt = region_from_workbench * o;
+    const double hx = region.size_m.x() / 2 + options_.margin_m, hy = region.size_m.y() / 2 + options_.margin_m;
+    int count = 0;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (uint32_t i : candidates_[ri].pixels) {
+      const uint16_t mm = f.depth_mm[i];
+      if (mm == 0) continue;
+      const double z = mm / 1000.0;
+      if (bg && near_[i] > 0 &&
+          z > near_[i] - std::max(options_.background_sigmas * near_sigma_[i], options_.background_min_m)) {
+        continue;
+      }
+      const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
+      if (std::abs(p.x()) > hx || std::abs(p.y()) > hy || p.z() < options_.min_height_m || p.z() > options_.max_height_m) continue;
+      ++count;
+      sum += p;
+    }
+    RegionReport& rep = reports_[region.name];
+    Machine& m = machines_[region.name];
+    rep.points = count;
+    rep.centroid.reset();
+    rep.fraction.reset();
+    double fraction = -1;
+    Eigen::Vector3d centroid_wb = Eigen::Vector3d::Zero();
+    if (count > 0) {
+      const Eigen::Vector3d c = sum / count;
+      centroid_wb = region.workbench_from_region * c;
+      rep.centroid = centroid_wb;
+      if (region.kind == Region::Kind::kStrip) {
+        const bool along_x = region.size_m.x() >= region.size_m.y();
+        fraction = std::clamp(along_x ? c.x() / region.size_m.x() + 0.5 : c.y() / region.size_m.y() + 0.5, 0.0, 1.0);
+        rep.fraction = fraction;
+      }
+    }
+    const bool present = count >= options_.min_points;
+    const bool absent = count < options_.release_points || count == 0;
+    const double dwell = region.dwell_s >= 0 ? region.dwell_s : options_.dwell_s;
+    auto fire = [&](TouchEvent::Kind kind) {
+      TouchEvent e;
+      e.kind = kind;
+      e.region = region.name;
+      e.time_s = t;
+      e.fraction = fraction < 0 ? 0 : fraction;
+      e.centroid = centroid_wb;
+      events.push_back(e);
+    };
+    switch (m.state) {
+      case RegionState::kIdle:
+        if (present) {
+          m.state = RegionState::kEntering;
+          m.since_s = t;
+        }
+        break;
+      case RegionState::kEntering:
+      case RegionState::kDwelling: {
+        if (absent) {
+          m.state = RegionState::kIdle;
+          break;
+        }
+        const double dt = t - m.last_time_s;
+        if (dt > 0 && (centroid_wb - m.last_centroid).norm() / dt > options_.max_speed_m_s) m.since_s = t;  // moving
+        m.state = RegionState::kDwelling;
+        if (t - m.since_s >= dwell) {
+          m.state = region.kind == Region::Kind::kStrip ? RegionState::kFired : RegionState::kWaitingRelease;
+          fire(region.kind == Region::Kind::kStrip ? TouchEvent::Kind::kSeek : TouchEvent::Kind::kPress);
+          m.last_fraction = fraction;
+          m.below = false;
+        }
+        break;
+      }
+      case RegionState::kFired:  // strips: dragging
+        if (absent) {
+          m.state = RegionState::kWaitingRelease;
+          m.below = true;
+          m.since_s = t;
+        } else if (present && fraction >= 0 && std::abs(fraction - m.last_fraction) >= options_.seek_step) {
+          fire(TouchEvent::Kind::kSeek);
+          m.last_fraction = fraction;
+        }
+        break;
+      case RegionState::kWaitingRelease:
+        if (!absent) {
+          m.below = false;
+        } else if (!m.below) {
+          m.below = true;
+          m.since_s = t;
+        }
+        if (m.below && t - m.since_s >= options_.release_s) m.state = RegionState::kIdle;
+        break;
+    }
+    if (count > 0) m.last_centroid = centroid_wb;
+    m.last_time_s = t;
+    rep.state = m.state;
+    rep.progress = (m.state == RegionState::kEntering || m.state == RegionState::kDwelling) && dwell > 0
+                       ? std::clamp((t - m.since_s) / dwell, 0.0, 1.0)
+                       : (m.state == RegionState::kFired || m.state == RegionState::kWaitingRelease ? 1.0 : 0.0);
+  }
+  return events;
+}
+
+}  // namespace sar::touch

@@ -1,0 +1,194 @@
+// Touch detection on the simulated rig's depth sensor (Kinect noise model, docs/rig.md): noise
+// and a passing hand give no events, short presses none, a held press exactly one, and 15 mm
+// buttons are found in at least 99 % of presses.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "sar/core/error.h"
+#include "sar/core/yaml.h"
+#include "sar/gfx/platform.h"
+#include "sar/sim/simulator.h"
+#include "sar/touch/touch.h"
+
+namespace sar::touch {
+namespace {
+
+constexpr double kFps = 30.0;
+const Eigen::Vector3d kAway(0.5, -0.3, 0.4);  // the fingertip out of view
+
+struct Bench {
+  std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
+  Rig rig = [] {
+    Rig r = LoadRig("sim");
+    r.scene.hand.clear();
+    return r;
+  }();
+  Simulator sim{rig, *platform};
+  uint64_t frame = 0;
+
+  TouchDetector Detector(const std::vector<Region>& regions, TouchOptions options = {}) {
+    TouchDetector d(rig.depth.intrinsics, rig.depth.workbench_from_device, options);
+    sim.SetHand({});
+    while (!d.LearnBackground(sim.RenderDepth(0.0, frame++))) {
+    }
+    d.SetRegions(regions);
+    return d;
+  }
+  // Runs frames from t0 to t1 (seconds) and returns the events.
+  std::vector<TouchEvent> Run(TouchDetector& d, double t0, double t1) {
+    std::vector<TouchEvent> events;
+    const TouchDetector::Bounds b = d.CandidateBounds();
+    const PixelRect only{b.x0, b.y0, b.x1, b.y1};
+    for (double t = t0; t < t1 - 1e-9; t += 1.0 / kFps) {
+      for (const TouchEvent& e : d.Process(sim.RenderDepth(t, frame++, &only))) events.push_back(e);
+    }
+    return events;
+  }
+};
+
+Region Button(const std::string& name, double x, double y, double size_mm = 15) {
+  Region r;
+  r.name = name;
+  r.workbench_from_region = Pose(Eigen::Quaterniond::Identity(), {x, y, 0});
+  r.size_m = {size_mm / 1000, size_mm / 1000};
+  return r;
+}
+
+// A press: the fingertip lands on (x, y) at t_down (just above the bench) and leaves at t_up.
+std::vector<HandKeyframe> Press(double x, double y, double t_down, double t_up) {
+  const Eigen::Vector3d tip(x, y, 0.002);
+  return {{t_down - 0.001, kAway}, {t_down, tip}, {t_up, tip}, {t_up + 0.001, kAway}};
+}
+
+std::vector<Region> Row() {
+  std::vector<Region> r;
+  for (int i = 0; i < 5; ++i) {
+    std::string name = "b";  // (not "b" + to_string: GCC 12 warns falsely, -Wrestrict)
+    name += std::to_string(i);
+    r.push_back(Button(name, -0.16 + 0.08 * i, 0.0));
+  }
+  Region strip;
+  strip.kind = Region::Kind::kStrip;
+  strip.name = "seek";
+  strip.workbench_from_region = Pose(Eigen::Quaterniond::Identity(), {0.0, 0.10, 0});
+  strip.size_m = {0.24, 0.026};
+  r.push_back(strip);
+  return r;
+}
+
+TEST(Touch, TenSimulatedMinutesOfSensorNoiseGiveNoEvents) {
+  Bench bench;
+  TouchDetector d = bench.Detector(Row());
+  int max_points = 0, frames = 0;
+  const TouchDetector::Bounds b = d.CandidateBounds();
+  const PixelRect only{b.x0, b.y0, b.x1, b.y1};
+  size_t events = 0;
+  for (int i = 0; i < static_cast<int>(10 * 60 * kFps); ++i, ++frames) {
+    events += d.Process(bench.sim.RenderDepth(i / kFps, bench.frame++, &only)).size();
+    for (const auto& [name, r] : d.reports()) max_points = std::max(max_points, r.points);
+  }
+  std::cout << "[ figures  ] " << frames << " frames of noise: " << events << " events, at most " << max_points
+            << " points in a region (min_points " << d.options().min_points << ")\n";
+  EXPECT_EQ(events, 0u);
+  EXPECT_LT(max_points, d.options().release_points);
+}
+
+TEST(Touch, AHandPassingOverTheButtonsWithoutStoppingGivesNoEvents) {
+  Bench bench;
+  TouchDetector d = bench.Detector(Row());
+  // Back and forth along the row at button height, 0.3 m/s, for 12 s (about 9 passes over 5 buttons).
+  std::vector<HandKeyframe> path;
+  for (int pass = 0; pass <= 9; ++pass) {
+    const double x = pass % 2 == 0 ? -0.22 : 0.22;
+    path.push_back({pass * 0.44 / 0.3, {x, 0.0, 0.01}});
+  }
+  bench.sim.SetHand(path);
+  const auto events = bench.Run(d, 0.0, 12.0);
+  for (const TouchEvent& e : events) ADD_FAILURE() << "event on " << e.region << " at " << e.time_s << " s";
+}
+
+TEST(Touch, PressesShorterThanTheDwellGiveNoEvents) {
+  Bench bench;
+  TouchDetector d = bench.Detector(Row());
+  std::vector<HandKeyframe> path;
+  for (int i = 0; i < 10; ++i) {
+    for (const HandKeyframe& k : Press(-0.16 + 0.08 * (i % 5), 0.0, 1.0 + i, 1.0 + i + 0.15)) path.push_back(k);
+  }
+  bench.sim.SetHand(path);
+  EXPECT_TRUE(bench.Run(d, 0.0, 11.5).empty());
+}
+
+TEST(Touch, AHeldPressFiresOnceAndAgainAfterLifting) {
+  Bench bench;
+  TouchDetector d = bench.Detector(Row());
+  std::vector<HandKeyframe> path = Press(0.0, 0.0, 0.5, 2.5);  // b2, held 2 s
+  for (const HandKeyframe& k : Press(0.0, 0.0, 3.0, 4.0)) path.push_back(k);
+  bench.sim.SetHand(path);
+  auto first = bench.Run(d, 0.0, 2.0);
+  std::cout << "[ figures  ] held press: " << d.reports().at("b2").points << " points in the region\n";
+  for (const TouchEvent& e : bench.Run(d, 2.0, 2.8)) first.push_back(e);
+  ASSERT_EQ(first.size(), 1u);
+  EXPECT_EQ(first[0].region, "b2");
+  EXPECT_NEAR(first[0].time_s, 0.5 + d.options().dwell_s, 2.0 / kFps);
+  EXPECT_NEAR(first[0].centroid.x(), 0.0, 0.008);
+  const auto second = bench.Run(d, 2.8, 4.5);
+  ASSERT_EQ(second.size(), 1u);
+  EXPECT_EQ(second[0].region, "b2");
+}
+
+TEST(Touch, TheSeekStripMapsTheFingerWithin2PercentOfItsLength) {
+  Bench bench;
+  TouchDetector d = bench.Detector(Row());
+  for (double f : {0.1, 0.3, 0.5, 0.7, 0.9}) {
+    bench.sim.SetHand(Press(-0.12 + 0.24 * f, 0.10, 10 * f + 0.2, 10 * f + 1.2));
+    const auto events = bench.Run(d, 10 * f, 10 * f + 1.6);
+    ASSERT_FALSE(events.empty()) << f;
+    EXPECT_EQ(events[0].kind, TouchEvent::Kind::kSeek);
+    for (const TouchEvent& e : events) EXPECT_NEAR(e.fraction, f, 0.02) << f;
+  }
+}
+
+TEST(Touch, FifteenMillimetreButtonsAreFoundInAtLeast99PercentOfPresses) {
+  Bench bench;
+  TouchDetector d = bench.Detector({});
+  std::mt19937 rng(15);
+  std::uniform_real_distribution<double> ux(-0.25, 0.25), uy(0.0, 0.30);
+  int found = 0, extra = 0;
+  const int presses = 200;
+  std::vector<int> held;  // points in the region while the finger is down
+  double t = 0;
+  for (int i = 0; i < presses; ++i) {
+    double x = ux(rng), y = uy(rng);
+    // Not on the gearbox housing that stands on the bench at (0, 0.2).
+    while (std::hypot(x, y - 0.2) < 0.11) x = ux(rng), y = uy(rng);
+    d.SetRegions({Button("b", x, y, 15)});
+    bench.sim.SetHand(Press(x, y, t + 0.1, t + 0.7));
+    auto events = bench.Run(d, t, t + 0.5);
+    held.push_back(d.reports().at("b").points);
+    for (const TouchEvent& e : bench.Run(d, t + 0.5, t + 1.0)) events.push_back(e);
+    found += !events.empty();
+    extra += events.size() > 1;
+    t += 1.0;
+  }
+  std::sort(held.begin(), held.end());
+  std::cout << "[ figures  ] points while pressed: min " << held.front() << ", 1st percentile " << held[presses / 100]
+            << ", median " << held[presses / 2] << "\n";
+  std::cout << "[ figures  ] 15 mm buttons: " << found << " of " << presses << " presses detected, " << extra
+            << " with more than one event\n";
+  EXPECT_GE(found, presses * 99 / 100);
+  EXPECT_EQ(extra, 0);
+}
+
+TEST(TouchOptions, LoadedFromYamlAndChecked) {
+  const TouchOptions o = LoadTouchOptions(YamlNode::Parse("min_points: 30\ndwell_s: 0.4\n", "t.yaml"));
+  EXPECT_EQ(o.min_points, 30);
+  EXPECT_DOUBLE_EQ(o.dwell_s, 0.4);
+  EXPECT_THROW(LoadTouchOptions(YamlNode::Parse("min_pionts: 3\n", "t.yaml")), InputError);
+  EXPECT_THROW(LoadTouchOptions(YamlNode::Parse("min_height_m: 0.2\n", "t.yaml")), InputError);
+}
+
+}  // namespace
+}  // namespace sar::touch
