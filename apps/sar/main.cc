@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   commands.push_back(sar::app::AddSimCommand(app));
   commands.push_back(sar::app::AddCalibrateCommand(app));
   commands.push_back(sar::app::AddAuthorCommand(app));
+  commands.push_back(sar::app::AddTeachCommand(app));
   CLI11_PARSE(app, argc, argv);
   try {
     for (auto& c : commands) {

@@ -1,5 +1,6 @@
 #include "sar/gfx/platform.h"
 
+#include <atomic>
 #include <sstream>
 
 #include "gl_api.h"
@@ -9,9 +10,11 @@
 
 namespace sar::gfx {
 namespace {
-// The GL table is global; it is reloaded when a context of another platform becomes current
-// (EGL's entry points are glvnd dispatch stubs, OSMesa's and GLX's are not interchangeable).
-const void* g_table_owner = nullptr;
+// The GL table is global; it is reloaded when a context of another kind of platform becomes
+// current (EGL's entry points are glvnd dispatch stubs, OSMesa's and GLX's are not
+// interchangeable). Contexts of one kind share entry points, so two EGL contexts on two threads
+// (a session's renderer and its simulated sensor) use one table without reloading it.
+std::atomic<int> g_table_kind{-1};
 }  // namespace
 
 PlatformKind ParsePlatformKind(const std::string& name, const std::string& where) {
@@ -34,7 +37,7 @@ const char* PlatformKindName(PlatformKind kind) {
 
 void Platform::MakeCurrent() {
   MakeCurrentImpl();
-  if (g_table_owner != this) {
+  if (g_table_kind.load() != static_cast<int>(kind_)) {
     const auto missing = internal::LoadGlFunctions(ProcLoader());
     // A core 4.5 context must have every core entry point.
     if (!missing.empty()) {
@@ -42,7 +45,7 @@ void Platform::MakeCurrent() {
                                            " OpenGL context lacks " + std::to_string(missing.size()) +
                                            " core 4.5 functions, e.g. " + missing.front());
     }
-    g_table_owner = this;
+    g_table_kind.store(static_cast<int>(kind_));
   }
 }
 

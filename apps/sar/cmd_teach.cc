@@ -1,0 +1,107 @@
+// sar teach: run a lesson at the bench (docs/teaching.md). On the simulated rig a scripted
+// operator presses the buttons, and the projector frames and a camera view are written to files.
+#include <filesystem>
+#include <iostream>
+
+#include "commands.h"
+#include "sar/core/error.h"
+#include "sar/lesson/compose.h"
+#include "sar/lesson/lesson.h"
+#include "sar/session/runtime.h"
+#include "sar/session/scripted_operator.h"
+#include "sar/sim/rig.h"
+
+namespace sar::app {
+namespace {
+
+class TeachCommand final : public Command {
+ public:
+  explicit TeachCommand(CLI::App& app) {
+    cli = app.add_subcommand("teach", "Run an assembly lesson at the bench: projected steps, touch buttons, session log");
+    cli->footer(
+        "On the simulated rig (--rig sim) a scripted operator follows the lesson; the run is headless and\n"
+        "writes OUT/projector.avi, OUT/camera.avi (the bench as a person there sees it), a PNG pair per step and\n"
+        "OUT/session.jsonl. Run it again with the same log and it resumes where it stopped (--fresh: start over).\n"
+        "Example: sar teach content/demo/lesson.yaml --rig sim");
+    cli->add_option("lesson", lesson_path_, "Lesson file (lesson.yaml)")->required();
+    cli->add_option("--rig", rig_, "Rig file, or 'sim' for the simulated rig")->capture_default_str();
+    cli->add_option("-o,--out", out_, "Folder for the headless output and the log")->capture_default_str();
+    cli->add_option("--log", log_path_, "Session log (default OUT/session.jsonl)");
+    cli->add_flag("--fresh", fresh_, "Start at the first step even if the log shows an unfinished session");
+    cli->add_option("--clock", clock_, "sim: time is the sensor's frame time (reproducible); real: the wall clock")
+        ->check(CLI::IsMember({"auto", "sim", "real"}))
+        ->capture_default_str();
+    cli->add_option("--render-fps", render_fps_, "Projector frames per second")->capture_default_str();
+    cli->add_option("--camera-fps", camera_fps_, "Simulated camera views per second (0: none)")->capture_default_str();
+    cli->add_flag("--window", window_, "Show the projector image fullscreen on the rig's projector monitor");
+    cli->add_flag("--no-operator", no_operator_, "Simulated rig: no scripted operator (nobody touches anything)");
+    cli->add_option("--max-s", max_s_, "Stop after this many seconds of session time")->capture_default_str();
+  }
+
+  int Run() override {
+    std::vector<lesson::Problem> problems;
+    const lesson::Lesson lesson = lesson::LoadLesson(lesson_path_, &problems);
+    const Rig rig = LoadRig(rig_);
+    const View projector{rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
+    if (!lesson::HasErrors(problems)) lesson::CheckLesson(lesson, &projector, &problems);
+    for (const auto& p : problems) std::cerr << p.ToString() << "\n";
+    if (lesson::HasErrors(problems)) {
+      std::cerr << "sar teach: the lesson has errors; fix them first (sar author check " << lesson_path_ << ")\n";
+      return 1;
+    }
+
+    session::SessionLog log(log_path_.empty() ? out_ + "/session.jsonl" : log_path_);
+    int start = 0;
+    if (!fresh_) {
+      const int resume = session::ResumeStep(lesson, log.previous());
+      if (resume >= 0) {
+        start = resume;
+        std::cout << "sar teach: resuming at step " << start + 1 << " (" << lesson.steps[start].id << ") from "
+                  << log.path() << (log.repaired() ? " (its torn last line was cut off)" : "") << "\n";
+      }
+    }
+
+    session::RuntimeOptions o;
+    const bool sim = rig.depth.driver == "sim";
+    o.simulated_clock = clock_ == "auto" ? sim && !window_ : clock_ == "sim";
+    if (o.simulated_clock && !sim) throw InputError({rig.source, 0, 0, "depth.driver"}, "--clock sim needs the simulated sensor");
+    o.render_fps = render_fps_;
+    o.camera_fps = camera_fps_;
+    o.out_dir = window_ ? "" : out_;
+    o.window = window_;
+    o.max_s = max_s_;
+    if (sim) {
+      if (!no_operator_) {
+        const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch);
+        o.operator_hand = plan.hand;
+        o.max_s = std::min(max_s_, plan.end_s + 5.0);
+      }
+    } else {
+      const DepthDevice dev = rig.depth;
+      o.make_source = [dev]() -> std::unique_ptr<FrameSource> {
+        return dev.driver == "replay" ? OpenReplay(dev.uri) : OpenOpenNi2(dev.uri);
+      };
+    }
+    std::cout << "sar teach: " << lesson.title << " (" << lesson.steps.size() << " steps) on " << rig.source
+              << (o.simulated_clock ? ", simulated clock" : ", wall clock")
+              << (o.operator_hand.empty() ? "" : ", scripted operator") << "\n";
+    std::cout.flush();
+    const session::RuntimeReport report = session::RunSession(lesson, rig, log, start, o);
+    if (!o.out_dir.empty()) {
+      std::cout << "sar teach: wrote " << out_ << "/projector.avi (" << report.projector_frames << " frames)"
+                << (report.camera_frames ? ", " + out_ + "/camera.avi (" + std::to_string(report.camera_frames) + " frames)" : "")
+                << ", step PNGs and " << log.path() << "\n";
+    }
+    return report.finished ? 0 : 3;
+  }
+
+  std::string lesson_path_, rig_ = "sim", out_ = "out/teach", log_path_, clock_ = "auto";
+  double render_fps_ = 10, camera_fps_ = 1, max_s_ = 900;
+  bool fresh_ = false, window_ = false, no_operator_ = false;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> AddTeachCommand(CLI::App& app) { return std::make_unique<TeachCommand>(app); }
+
+}  // namespace sar::app

@@ -1,0 +1,35 @@
+#pragma once
+// The virtual operator of a simulated session: a fingertip path that follows a lesson the way a
+// person would (read, press the step's button, try the video controls once, take each jump once),
+// and the log events that path must produce. `sar teach --rig sim` and the session tests use it.
+
+#include <string>
+#include <vector>
+
+#include "sar/lesson/lesson.h"
+#include "sar/sim/rig.h"
+#include "sar/touch/touch.h"
+
+namespace sar::session {
+
+struct OperatorPlan {
+  std::vector<HandKeyframe> hand;      ///< for Simulator::SetHand
+  std::vector<std::string> expected;   ///< "step_entered:ID", "button:NAME", "video:ACTION", "step_left:ID", "session_end"
+  double end_s = 0;                    ///< when the last press is done
+};
+
+struct OperatorOptions {
+  double start_s = 1.5;      ///< first move (after the background has been learnt)
+  double read_s = 0.8;       ///< looking at a step before acting
+  double approach_s = 0.35;  ///< from away to above a button
+  double descend_s = 0.15;   ///< from above the button onto it
+  double hold_extra_s = 0.35;///< held this much longer than the dwell
+  bool try_video = true;     ///< pause, seek to 25 %, play at the first step with a video
+  bool take_jumps = true;    ///< press each step's jump buttons once (first visit)
+};
+
+/// Plans the operator from `start_step` to the end of the lesson.
+OperatorPlan PlanOperator(const lesson::Lesson& lesson, int start_step, const touch::TouchOptions& touch,
+                          const OperatorOptions& options = {});
+
+}  // namespace sar::session

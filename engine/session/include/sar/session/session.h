@@ -1,0 +1,126 @@
+#pragma once
+// The teaching session (docs/teaching.md): which step the operator is at, what the buttons do,
+// the video's play state, and the append-only session log it resumes from after a crash.
+//
+// Threads: TeachingSession is driven by one thread (the one that processes sensor frames) and
+// read by another (the renderer, through Snapshot); every public member takes the lock.
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sar/lesson/compose.h"
+#include "sar/lesson/lesson.h"
+#include "sar/media/video.h"
+#include "sar/touch/touch.h"
+
+namespace sar::session {
+
+/// One event of the session log: a JSON object with at least "event" and "t" (session time, s).
+struct LogEvent {
+  std::string event;
+  double t = 0;
+  std::string json;  ///< the whole line
+};
+
+/// An append-only JSON-lines file, one event per line, written with O_APPEND and flushed to the
+/// disk (fdatasync) after each line, so a crash loses at most the event being written. A torn last
+/// line (a kill in the middle of a write) is cut off when the file is opened again.
+class SessionLog {
+ public:
+  /// Opens (creating) the file and reads the events already in it. InputError if it cannot.
+  explicit SessionLog(const std::string& path);
+  ~SessionLog();
+  SessionLog(const SessionLog&) = delete;
+  SessionLog& operator=(const SessionLog&) = delete;
+
+  const std::string& path() const { return path_; }
+  /// The events read when opening (in order), and whether a torn line was cut off.
+  const std::vector<LogEvent>& previous() const { return previous_; }
+  bool repaired() const { return repaired_; }
+  /// Appends {"event": event, "t": t, ...fields}; `fields_json` is a JSON object (or "{}").
+  void Append(const std::string& event, double t, const std::string& fields_json = "{}");
+  /// Every event since the last fresh session_start (including those read when opening).
+  std::vector<LogEvent> CurrentSession() const;
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  std::vector<LogEvent> previous_, appended_;
+  bool repaired_ = false;
+  mutable std::mutex mutex_;
+};
+
+/// Where to resume from a log: the step last entered in a session that did not end, or -1.
+int ResumeStep(const lesson::Lesson& lesson, const std::vector<LogEvent>& events);
+
+struct StepTime {
+  std::string id;
+  int visits = 0;
+  double total_s = 0;
+};
+/// Time spent per step (in lesson order) from a session's step_left events.
+std::vector<StepTime> CycleTimes(const lesson::Lesson& lesson, const std::vector<LogEvent>& events);
+
+struct SessionOptions {
+  touch::TouchOptions touch;
+  double sensor_timeout_s = 0.5;  ///< no depth frame for this long: "sensor lost"
+  void Check() const { touch.Check(); SAR_CHECK(sensor_timeout_s > 0); }
+};
+
+class TeachingSession {
+ public:
+  /// Starts (or resumes) at `start_step`; writes session_start and step_entered to the log.
+  TeachingSession(const lesson::Lesson& lesson, SessionLog* log, SessionOptions options, int start_step, double now,
+                  const std::string& description);
+
+  /// Touch regions for the buttons of the current step (re-read after every step change).
+  std::vector<touch::Region> Regions() const;
+  /// Bumped whenever the step changes (the touch regions must be replaced).
+  int step_generation() const;
+  /// Button presses and seeks from the touch detector, with its per-region feedback.
+  void OnTouch(const std::vector<touch::TouchEvent>& events, const std::map<std::string, touch::RegionReport>& reports,
+               double now);
+  /// A depth frame arrived at `now` (the sensor is alive).
+  void OnDepthFrame(double now);
+  /// The background model is being learnt: the status line asks to keep hands off.
+  void SetLearning(bool learning);
+  /// Timers: step timers, the sensor timeout, the video reaching its out point.
+  void Tick(double now);
+  /// What the projector shows now.
+  lesson::StepState Snapshot(double now) const;
+
+  int step() const;
+  bool finished() const;
+  /// Steps entered so far, in order (ids).
+  std::vector<std::string> visited() const;
+
+ private:
+  void Enter(int step, double now, const std::string& how);
+  void Leave(double now, const std::string& how);
+  void Press(const std::string& button, double now);
+  void Finish(double now);
+  static std::string Fields(std::initializer_list<std::pair<const char*, std::string>> quoted,
+                            std::initializer_list<std::pair<const char*, double>> numbers = {});
+
+  const lesson::Lesson& lesson_;
+  SessionLog* log_;
+  SessionOptions options_;
+  mutable std::mutex mutex_;
+  int step_ = 0;
+  int generation_ = 0;
+  double entered_at_ = 0;
+  bool finished_ = false;
+  bool learning_ = false;
+  std::optional<double> last_depth_s_;
+  bool sensor_lost_ = false;
+  std::optional<media::Playback> video_;
+  double video_duration_s_ = 0;
+  std::map<std::string, double> progress_, fired_at_, seek_finger_;
+  std::vector<std::string> visited_;
+};
+
+}  // namespace sar::session

@@ -1,0 +1,104 @@
+#include "sar/session/scripted_operator.h"
+
+#include <set>
+
+#include "sar/core/error.h"
+
+namespace sar::session {
+
+using lesson::ButtonAction;
+
+OperatorPlan PlanOperator(const lesson::Lesson& lesson, int start_step, const touch::TouchOptions& touch,
+                          const OperatorOptions& o) {
+  OperatorPlan plan;
+  const Eigen::Vector3d away(0.35, -0.25, 0.30);
+  double t = o.start_s;
+  plan.hand.push_back({0.0, away});
+  plan.hand.push_back({t, away});
+  auto touch_at = [&](const Eigen::Vector2d& xy, double hold) {
+    const Eigen::Vector3d above(xy.x(), xy.y(), 0.08), on(xy.x(), xy.y(), 0.003);
+    plan.hand.push_back({t += o.approach_s, above});
+    plan.hand.push_back({t += o.descend_s, on});
+    plan.hand.push_back({t += hold, on});
+    plan.hand.push_back({t += o.descend_s, above});
+    plan.hand.push_back({t += o.approach_s, away});
+    t += 0.1;
+  };
+  auto dwell = [&](const lesson::Button& b) {
+    return b.action == ButtonAction::kPlayPause ? touch.dwell_play_pause_s : touch.dwell_s;
+  };
+  auto press = [&](const std::string& name) {
+    const lesson::Button* b = lesson.FindButton(name);
+    SAR_CHECK_MSG(b, "no button " << name);
+    touch_at(b->placement.workbench_from_panel.translation().head<2>(), dwell(*b) + o.hold_extra_s);
+    plan.expected.push_back("button:" + name);
+  };
+  auto shown = [&](const lesson::Step& s, ButtonAction action) -> const lesson::Button* {
+    for (const std::string& n : s.buttons) {
+      const lesson::Button* b = lesson.FindButton(n);
+      if (b && b->action == action) return b;
+    }
+    return nullptr;
+  };
+
+  bool tried_video = !o.try_video;
+  std::set<std::string> jumped;
+  int step = start_step;
+  plan.expected.push_back("step_entered:" + lesson.steps[step].id);
+  for (int guard = 0; guard < 4 * static_cast<int>(lesson.steps.size()) + 4; ++guard) {
+    const lesson::Step& s = lesson.steps[step];
+    t += o.read_s;
+    const lesson::Button* play = shown(s, ButtonAction::kPlayPause);
+    const lesson::Button* seek = shown(s, ButtonAction::kSeek);
+    if (!tried_video && s.video && play && seek) {
+      tried_video = true;
+      const bool autoplay = s.video->autoplay;
+      press(play->name);
+      plan.expected.push_back(autoplay ? "video:pause" : "video:play");
+      // Seek: onto the strip at 25 % of its length, held past the dwell.
+      const Pose& p = seek->placement.workbench_from_panel;
+      const bool along_x = seek->placement.size_mm.x() >= seek->placement.size_mm.y();
+      const Eigen::Vector3d offset = along_x ? Eigen::Vector3d(-0.25 * seek->placement.size_mm.x() / 1000, 0, 0)
+                                             : Eigen::Vector3d(0, -0.25 * seek->placement.size_mm.y() / 1000, 0);
+      touch_at((p * offset).head<2>(), touch.dwell_s + 0.3);
+      plan.expected.push_back("video:seek");
+      press(play->name);
+      plan.expected.push_back(autoplay ? "video:play" : "video:pause");
+    }
+    // A jump, once.
+    std::string jump_button;
+    if (o.take_jumps) {
+      for (const auto& [button, target] : s.jumps) {
+        if (!jumped.count(s.id + "/" + button)) {
+          jump_button = button;
+          jumped.insert(s.id + "/" + button);
+          break;
+        }
+      }
+    }
+    int target;
+    std::string how;
+    if (!jump_button.empty()) {
+      press(jump_button);
+      target = lesson.StepIndex(s.jumps.at(jump_button));
+    } else if (s.confirm.kind == lesson::Confirmation::Kind::kTimer) {
+      t += s.confirm.timer_s;
+      target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
+    } else {
+      press(s.confirm.button);
+      target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
+    }
+    plan.expected.push_back("step_left:" + s.id);
+    if (target >= static_cast<int>(lesson.steps.size())) {
+      plan.expected.push_back("session_end");
+      break;
+    }
+    step = target;
+    plan.expected.push_back("step_entered:" + lesson.steps[step].id);
+  }
+  plan.end_s = t;
+  plan.hand.push_back({t + 1.0, away});
+  return plan;
+}
+
+}  // namespace sar::session

@@ -1,0 +1,236 @@
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+#include "sar/core/error.h"
+#include "sar/session/session.h"
+
+namespace sar::session {
+
+using lesson::ButtonAction;
+
+std::string TeachingSession::Fields(std::initializer_list<std::pair<const char*, std::string>> quoted,
+                                    std::initializer_list<std::pair<const char*, double>> numbers) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& [k, v] : quoted) j[k] = v;
+  for (const auto& [k, v] : numbers) {
+    if (v == std::floor(v) && std::abs(v) < 1e9) {
+      j[k] = static_cast<int64_t>(v);  // counts and indices stay integers
+    } else {
+      j[k] = std::round(v * 1000.0) / 1000.0;
+    }
+  }
+  return j.dump();
+}
+
+TeachingSession::TeachingSession(const lesson::Lesson& lesson, SessionLog* log, SessionOptions options,
+                                 int start_step, double now, const std::string& description)
+    : lesson_(lesson), log_(log), options_(options) {
+  options_.Check();
+  SAR_CHECK(!lesson_.steps.empty());
+  const bool resumed = start_step > 0;
+  start_step = std::clamp(start_step, 0, static_cast<int>(lesson_.steps.size()) - 1);
+  nlohmann::json start = {{"lesson", lesson_.source}, {"title", lesson_.title}, {"run", description}, {"resumed", resumed}};
+  if (resumed) start["resumed_at"] = lesson_.steps[start_step].id;
+  if (log_ && log_->repaired()) start["log_repaired"] = true;
+  std::lock_guard lock(mutex_);
+  if (log_) log_->Append("session_start", now, start.dump());
+  Enter(start_step, now, resumed ? "resume" : "start");
+}
+
+void TeachingSession::Enter(int step, double now, const std::string& how) {
+  step_ = step;
+  ++generation_;
+  entered_at_ = now;
+  progress_.clear();
+  seek_finger_.clear();
+  visited_.push_back(lesson_.steps[step].id);
+  const lesson::Step& s = lesson_.steps[step];
+  video_.reset();
+  if (s.video) {
+    try {
+      video_duration_s_ = media::ProbeVideo(s.video->file).duration_s;
+      video_.emplace(video_duration_s_, s.video->in_s, s.video->out_s, s.video->loop);
+      if (s.video->autoplay) video_->Play(now);
+    } catch (const InputError& e) {
+      // A video that went missing since the check: the step goes on without it.
+      if (log_) log_->Append("error", now, Fields({{"message", e.what()}}));
+    }
+  }
+  if (log_) log_->Append("step_entered", now, Fields({{"step", s.id}, {"how", how}}, {{"index", step}}));
+}
+
+void TeachingSession::Leave(double now, const std::string& how) {
+  if (log_) {
+    log_->Append("step_left", now, Fields({{"step", lesson_.steps[step_].id}, {"how", how}}, {{"duration_s", now - entered_at_}}));
+  }
+}
+
+void TeachingSession::Finish(double now) {
+  finished_ = true;
+  if (log_) log_->Append("session_end", now, Fields({}));
+}
+
+void TeachingSession::Press(const std::string& name, double now) {
+  const lesson::Step& s = lesson_.steps[step_];
+  const lesson::Button* b = lesson_.FindButton(name);
+  if (!b) return;
+  fired_at_[name] = now;
+  if (log_) log_->Append("button", now, Fields({{"button", name}, {"step", s.id}}));
+  const int last = static_cast<int>(lesson_.steps.size()) - 1;
+  auto go = [&](int target, const std::string& how) {
+    Leave(now, how);
+    Enter(target, now, how);
+  };
+  if (auto j = s.jumps.find(name); j != s.jumps.end()) {
+    go(lesson_.StepIndex(j->second), "jump");
+    return;
+  }
+  const bool confirms = s.confirm.kind == lesson::Confirmation::Kind::kButton && s.confirm.button == name;
+  if (confirms || b->action == ButtonAction::kNext) {
+    const int target = !s.next.empty() ? lesson_.StepIndex(s.next) : step_ + 1;
+    if (target > last) {
+      Leave(now, confirms ? "confirm" : "next");
+      Finish(now);
+    } else {
+      go(target, confirms ? "confirm" : "next");
+    }
+    return;
+  }
+  switch (b->action) {
+    case ButtonAction::kFirst: go(0, "first"); break;
+    case ButtonAction::kPrevious: if (step_ > 0) go(step_ - 1, "previous"); break;
+    case ButtonAction::kLast: go(last, "last"); break;
+    case ButtonAction::kPlayPause:
+      if (video_) {
+        video_->TogglePlay(now);
+        if (log_) {
+          log_->Append("video", now, Fields({{"action", video_->playing(now) ? "play" : "pause"}}, {{"media_s", video_->MediaTime(now)}}));
+        }
+      }
+      break;
+    default: break;
+  }
+}
+
+std::vector<touch::Region> TeachingSession::Regions() const {
+  std::lock_guard lock(mutex_);
+  std::vector<touch::Region> regions;
+  if (finished_) return regions;
+  for (const std::string& name : lesson_.steps[step_].buttons) {
+    const lesson::Button* b = lesson_.FindButton(name);
+    if (!b) continue;
+    touch::Region r;
+    r.name = name;
+    r.kind = b->action == ButtonAction::kSeek ? touch::Region::Kind::kStrip : touch::Region::Kind::kButton;
+    r.workbench_from_region = b->placement.workbench_from_panel;
+    r.size_m = b->placement.size_mm / 1000.0;
+    if (b->action == ButtonAction::kPlayPause) r.dwell_s = options_.touch.dwell_play_pause_s;
+    regions.push_back(r);
+  }
+  return regions;
+}
+
+int TeachingSession::step_generation() const {
+  std::lock_guard lock(mutex_);
+  return generation_;
+}
+
+void TeachingSession::OnTouch(const std::vector<touch::TouchEvent>& events,
+                              const std::map<std::string, touch::RegionReport>& reports, double now) {
+  std::lock_guard lock(mutex_);
+  if (finished_) return;
+  progress_.clear();
+  seek_finger_.clear();
+  for (const auto& [name, r] : reports) {
+    if (r.state == touch::RegionState::kEntering || r.state == touch::RegionState::kDwelling) progress_[name] = r.progress;
+    if (r.fraction) seek_finger_[name] = *r.fraction;
+  }
+  const int generation = generation_;
+  for (const touch::TouchEvent& e : events) {
+    if (generation_ != generation || finished_) break;  // the step changed: later events were for the old buttons
+    if (e.kind == touch::TouchEvent::Kind::kSeek) {
+      if (!video_) continue;
+      video_->SeekFraction(e.fraction, now);
+      if (log_) {
+        log_->Append("video", now, Fields({{"action", "seek"}, {"button", e.region}}, {{"fraction", e.fraction}, {"media_s", video_->MediaTime(now)}}));
+      }
+    } else {
+      Press(e.region, now);
+    }
+  }
+}
+
+void TeachingSession::OnDepthFrame(double now) {
+  std::lock_guard lock(mutex_);
+  if (sensor_lost_ && log_) log_->Append("sensor", now, Fields({{"state", "back"}}, {{"gap_s", now - *last_depth_s_}}));
+  sensor_lost_ = false;
+  last_depth_s_ = now;
+}
+
+void TeachingSession::SetLearning(bool learning) {
+  std::lock_guard lock(mutex_);
+  learning_ = learning;
+}
+
+void TeachingSession::Tick(double now) {
+  std::lock_guard lock(mutex_);
+  if (finished_) return;
+  if (last_depth_s_ && !sensor_lost_ && now - *last_depth_s_ > options_.sensor_timeout_s) {
+    sensor_lost_ = true;
+    if (log_) log_->Append("sensor", now, Fields({{"state", "lost"}}));
+  }
+  const lesson::Step& s = lesson_.steps[step_];
+  if (s.confirm.kind == lesson::Confirmation::Kind::kTimer && now - entered_at_ >= s.confirm.timer_s) {
+    const int target = !s.next.empty() ? lesson_.StepIndex(s.next) : step_ + 1;
+    Leave(now, "timer");
+    if (target >= static_cast<int>(lesson_.steps.size())) {
+      Finish(now);
+    } else {
+      Enter(target, now, "timer");
+    }
+  }
+}
+
+lesson::StepState TeachingSession::Snapshot(double now) const {
+  std::lock_guard lock(mutex_);
+  lesson::StepState st;
+  st.step = step_;
+  st.now_s = now;
+  st.button_progress = progress_;
+  st.button_fired_s = fired_at_;
+  st.seek_finger = seek_finger_;
+  if (video_) {
+    st.video_s = video_->MediaTime(now);
+    st.video_fraction = video_->Fraction(now);
+    st.video_playing = video_->playing(now);
+  }
+  if (sensor_lost_ && last_depth_s_) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "depth sensor: no frames for %.1f s - buttons are off", now - *last_depth_s_);
+    st.status = buf;
+  } else if (!last_depth_s_ && now > options_.sensor_timeout_s) {
+    st.status = "depth sensor: waiting for the first frame - buttons are off";
+  } else if (learning_) {
+    st.status = "learning the bench: keep hands off the buttons";
+  } else if (finished_) {
+    st.status = "lesson complete";
+  }
+  return st;
+}
+
+int TeachingSession::step() const {
+  std::lock_guard lock(mutex_);
+  return step_;
+}
+bool TeachingSession::finished() const {
+  std::lock_guard lock(mutex_);
+  return finished_;
+}
+std::vector<std::string> TeachingSession::visited() const {
+  std::lock_guard lock(mutex_);
+  return visited_;
+}
+
+}  // namespace sar::session

@@ -1,0 +1,204 @@
+// The teaching session: its log, its rules, and whole sessions on the simulated rig with the
+// scripted operator (every step in order, every jump, exactly the expected log), and with a
+// depth sensor that stops delivering frames for a while.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "sar/core/paths.h"
+#include "sar/session/runtime.h"
+#include "sar/session/scripted_operator.h"
+#include "sar/session/session.h"
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+
+namespace sar::session {
+namespace {
+
+lesson::Lesson Demo() { return lesson::LoadLessonOrThrow(test::SourceDir() + "/content/demo/lesson.yaml"); }
+
+std::string FreshLog(const std::string& name) {
+  const std::string p = test::OutputDir() + "/" + name;
+  fs::remove(p);
+  return p;
+}
+
+// The log as "event:detail" strings, in the form OperatorPlan::expected uses.
+std::vector<std::string> Sequence(const std::vector<LogEvent>& events) {
+  std::vector<std::string> out;
+  for (const LogEvent& e : events) {
+    const nlohmann::json j = nlohmann::json::parse(e.json);
+    if (e.event == "step_entered" || e.event == "step_left") out.push_back(e.event + ":" + j.value("step", ""));
+    if (e.event == "button") out.push_back("button:" + j.value("button", ""));
+    if (e.event == "video") out.push_back("video:" + j.value("action", ""));
+    if (e.event == "session_end") out.push_back("session_end");
+  }
+  return out;
+}
+
+TEST(SessionLog, AppendsWholeLinesAndCutsATornLastLine) {
+  const std::string path = FreshLog("log_torn.jsonl");
+  {
+    SessionLog log(path);
+    log.Append("session_start", 0, R"({"resumed": false})");
+    log.Append("step_entered", 0.5, R"({"step": "a"})");
+  }
+  { std::ofstream(path, std::ios::app) << R"({"event":"butt)"; }  // killed in the middle of a write
+  SessionLog log(path);
+  EXPECT_TRUE(log.repaired());
+  ASSERT_EQ(log.previous().size(), 2u);
+  EXPECT_EQ(log.previous()[1].event, "step_entered");
+  log.Append("button", 1.0, R"({"button": "next"})");
+  // Every line of the file parses.
+  std::ifstream in(path);
+  std::string line;
+  int lines = 0;
+  while (std::getline(in, line)) {
+    EXPECT_NO_THROW(nlohmann::json::parse(line)) << line;
+    ++lines;
+  }
+  EXPECT_EQ(lines, 3);
+}
+
+TEST(SessionLog, AGarbledLineInTheMiddleIsAnInputError) {
+  const std::string path = FreshLog("log_garbled.jsonl");
+  { std::ofstream(path) << "{\"event\":\"session_start\",\"t\":0}\nnot json\n{\"event\":\"x\",\"t\":1}\n"; }
+  try {
+    SessionLog log(path);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().line, 2);
+  }
+}
+
+TEST(TeachingSession, ButtonsNavigateJumpAndControlTheVideo) {
+  const lesson::Lesson l = Demo();
+  SessionLog log(FreshLog("rules.jsonl"));
+  TeachingSession s(l, &log, {}, 0, 0.0, "test");
+  auto press = [&](const std::string& b, double t) {
+    touch::TouchEvent e;
+    e.region = b;
+    e.time_s = t;
+    s.OnTouch({e}, {}, t);
+  };
+  EXPECT_EQ(s.step(), 0);
+  EXPECT_TRUE(s.Snapshot(0.5).video_playing);  // autoplay
+  press("play_pause", 1.0);
+  EXPECT_FALSE(s.Snapshot(1.5).video_playing);
+  touch::TouchEvent seek;
+  seek.kind = touch::TouchEvent::Kind::kSeek;
+  seek.region = "seek";
+  seek.fraction = 0.5;
+  s.OnTouch({seek}, {}, 2.0);
+  EXPECT_NEAR(s.Snapshot(2.0).video_s, 1.0, 1e-9);  // the housing step's clip is 0..2 s
+  press("next", 3.0);
+  EXPECT_EQ(s.step(), 1);
+  press("previous", 4.0);
+  EXPECT_EQ(s.step(), 0);
+  press("redo_bolts", 4.5);  // not shown at this step: no jump (the session goes by the step's jumps)
+  for (double t = 5; s.step() < 5; t += 1) press("next", t);
+  press("redo_bolts", 20.0);
+  EXPECT_EQ(l.steps[s.step()].id, "bolts");
+  press("next", 21.0);
+  press("next", 22.0);
+  EXPECT_TRUE(s.finished());
+  EXPECT_EQ(ResumeStep(l, log.CurrentSession()), -1);  // finished: nothing to resume
+  const auto times = CycleTimes(l, log.CurrentSession());
+  EXPECT_EQ(times[4].visits, 2);
+  EXPECT_NEAR(times[0].total_s, 3.0 + 1.0, 1e-9);  // 0..3, then back at 4..5
+}
+
+TEST(TeachingSession, ASensorThatStopsIsReportedAndRecovered) {
+  const lesson::Lesson l = Demo();
+  SessionLog log(FreshLog("sensor.jsonl"));
+  TeachingSession s(l, &log, {}, 0, 0.0, "test");
+  for (double t = 0; t < 1.0; t += 0.1) s.OnDepthFrame(t), s.Tick(t);
+  EXPECT_TRUE(s.Snapshot(1.0).status.empty());
+  s.Tick(2.0);
+  EXPECT_NE(s.Snapshot(2.0).status.find("no frames for"), std::string::npos) << s.Snapshot(2.0).status;
+  s.OnDepthFrame(2.5);
+  EXPECT_TRUE(s.Snapshot(2.5).status.empty());
+  const auto seq = log.CurrentSession();
+  int lost = 0, back = 0;
+  for (const auto& e : seq) {
+    lost += e.event == "sensor" && e.json.find("\"lost\"") != std::string::npos;
+    back += e.event == "sensor" && e.json.find("\"back\"") != std::string::npos;
+  }
+  EXPECT_EQ(lost, 1);
+  EXPECT_EQ(back, 1);
+}
+
+TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyThePlan) {
+  const lesson::Lesson l = Demo();
+  const Rig rig = LoadRig("sim");
+  SessionLog log(FreshLog("e2e.jsonl"));
+  RuntimeOptions o;
+  o.render_fps = 2;
+  o.camera_fps = 0;
+  o.progress = false;
+  const OperatorPlan plan = PlanOperator(l, 0, o.session.touch);
+  o.operator_hand = plan.hand;
+  o.max_s = plan.end_s + 5;
+  const RuntimeReport r = RunSession(l, rig, log, 0, o);
+  EXPECT_TRUE(r.finished);
+  const std::vector<std::string> expected_visits = {"housing", "bearing", "shaft", "cover", "bolts", "inspection", "bolts", "inspection"};
+  EXPECT_EQ(r.visited, expected_visits);
+  EXPECT_EQ(Sequence(log.CurrentSession()), plan.expected);
+  std::cout << "[ figures  ] " << r.Summary(l) << "\n";
+}
+
+// A source that stops delivering between two times (a cable pulled and plugged in again).
+class StallingSource final : public FrameSource {
+ public:
+  StallingSource(std::unique_ptr<FrameSource> inner, double from_s, double to_s)
+      : inner_(std::move(inner)), from_(from_s), to_(to_s), start_(std::chrono::steady_clock::now()) {}
+  std::string Describe() const override { return "stalling " + inner_->Describe(); }
+  bool HasDepth() const override { return true; }
+  bool HasColor() const override { return false; }
+  std::optional<DepthFrame> NextDepth() override {
+    const double now = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    if (now >= from_ && now < to_) std::this_thread::sleep_for(std::chrono::duration<double>(to_ - now));
+    return inner_->NextDepth();
+  }
+  std::optional<ColorFrame> NextColor() override { return std::nullopt; }
+
+ private:
+  std::unique_ptr<FrameSource> inner_;
+  double from_, to_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
+  const lesson::Lesson l = Demo();
+  Rig rig = LoadRig("sim");
+  rig.depth.fps = 10;  // the simulated sensor paced in real time on a loaded 2-core machine
+  SessionLog log(FreshLog("stall.jsonl"));
+  RuntimeOptions o;
+  o.simulated_clock = false;
+  o.render_fps = 8;
+  o.camera_fps = 0;
+  o.progress = false;
+  o.max_s = 6.0;
+  o.make_source = [rig] { return std::make_unique<StallingSource>(MakeSimDepthSource(rig, {}, true), 2.0, 4.0); };
+  const RuntimeReport r = RunSession(l, rig, log, 0, o);
+  EXPECT_FALSE(r.finished);
+  // Frames kept coming at the render rate through the stall (allowing for a slow machine).
+  EXPECT_GE(r.projector_frames, static_cast<int>(0.6 * 6.0 * o.render_fps)) << r.projector_frames;
+  EXPECT_EQ(r.sensor_gaps, 1);
+  bool shown = false;
+  for (const std::string& s : r.statuses) shown = shown || s.rfind("depth sensor: no frames for", 0) == 0;
+  EXPECT_TRUE(shown);
+  int back = 0;
+  for (const auto& e : log.CurrentSession()) back += e.event == "sensor" && e.json.find("\"back\"") != std::string::npos;
+  EXPECT_EQ(back, 1);
+  std::cout << "[ figures  ] wall clock, sensor stalled 2 s: " << r.projector_frames << " projector frames in 6 s; "
+            << r.Summary(l) << "\n";
+}
+
+}  // namespace
+}  // namespace sar::session
