@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The two quick-start commands, and a few helpers. Each one installs what is missing and builds first.
-#   ./dev.sh demo    render the demo scene from the demo projector (the main job)
+#   ./dev.sh demo    the main job: the demo lesson's teaching session on the simulated rig
 #   ./dev.sh test    run the whole test suite (what CI runs)
 #   ./dev.sh build   only install and build
 #   ./dev.sh bench   run the benchmarks
@@ -24,9 +24,10 @@ cmake --build "$build_dir" -j"$(nproc)"
 case $cmd in
   build) ;;
   demo)
-    mkdir -p out
-    "$build_dir/apps/sar/sar" render content/demo/scene.yaml \
-      --calibration content/demo/projector.yml --out out/demo_projector.png "$@"
+    # A fresh session each time (the log of the last run is kept beside it).
+    mkdir -p out/teach
+    [[ -f out/teach/session.jsonl ]] && mv out/teach/session.jsonl out/teach/session.previous.jsonl
+    "$build_dir/apps/sar/sar" teach content/demo/lesson.yaml --rig sim --out out/teach "$@"
     ;;
   test)
     ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "$@"

@@ -74,3 +74,17 @@ add_test(NAME lesson/schema_demo COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE
 add_test(NAME lesson/schema_rejects_bad COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_schema.py
   ${PROJECT_SOURCE_DIR}/docs/lesson.schema.json ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml)
 set_tests_properties(lesson/schema_rejects_bad PROPERTIES PASS_REGULAR_EXPRESSION "'txt' was unexpected")
+
+# sar teach, the main job, as the README runs it (lower frame rates to keep the suite quick).
+add_test(NAME apps/sar_teach_demo
+  COMMAND sar teach ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/teach
+          --render-fps 4 --camera-fps 0.5 --fresh)
+set_tests_properties(apps/sar_teach_demo PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "step 6/6  inspection.*lesson complete after.*05  bolts .*\\(2 visits\\).*wrote .*projector.avi")
+add_test(NAME apps/sar_teach_resume
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/teach_resume_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/resume)
+set_tests_properties(apps/sar_teach_resume PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: resumed")
+add_test(NAME apps/sar_teach_bad_lesson
+  COMMAND sar teach ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/30_jump_to_unknown_step.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/teach_bad)
+set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
+  PASS_REGULAR_EXPRESSION "30_jump_to_unknown_step.yaml:[0-9]+:[0-9]+: key 'steps\\[1\\].jumps.restart': error: no step with id 'zero'.*fix them first")

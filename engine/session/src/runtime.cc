@@ -98,8 +98,15 @@ class SimDepthSource final : public FrameSource {
   bool HasDepth() const override { return true; }
   bool HasColor() const override { return false; }
   std::optional<DepthFrame> NextDepth() override {
+    if (pace_) {
+      // A real sensor does not wait for us: when rendering a frame takes longer than a frame
+      // period, the frames in between are gone.
+      const double elapsed = Seconds(start_, Clock::now());
+      index_ = std::max<uint64_t>(index_, static_cast<uint64_t>(elapsed * fps_));
+      const double due = static_cast<double>(index_) / fps_;
+      std::this_thread::sleep_until(start_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(due)));
+    }
     const double t = static_cast<double>(index_) / fps_;
-    if (pace_) std::this_thread::sleep_until(start_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t)));
     platform_->MakeCurrent();
     return sim_.RenderDepth(t, index_++);
   }
