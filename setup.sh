@@ -18,6 +18,8 @@ packages=(
   libfreetype-dev fonts-dejavu-core python3-jsonschema python3-yaml
   # fuzzing the lesson parser (the fuzz preset: clang's libFuzzer)
   clang libclang-rt-dev
+  # part tracking and scanning: stock PCL from Debian
+  libpcl-dev
   # sensors: OpenNI2 (Asus Xtion, Kinect v1)
   libopenni2-dev
   # tests and benchmarks; assimp's test models are real files written by other tools

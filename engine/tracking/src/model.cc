@@ -1,0 +1,232 @@
+#include <pcl/features/fpfh_omp.h>
+#include <pcl/point_types.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <sstream>
+#include <unordered_map>
+
+#include "internal.h"
+#include "sar/core/error.h"
+#include "sar/core/paths.h"
+
+namespace sar::tracking {
+
+void ModelOptions::Check() const {
+  SAR_CHECK_MSG(points >= 100 && points <= 200000, "points " << points);
+  SAR_CHECK_MSG(keypoint_voxel_m > 0 && feature_radius_m > 0 && grid_voxel_m > 0 && grid_margin_m > 0, "model radii");
+}
+
+std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, double voxel) {
+  struct Cell {
+    int index = -1;
+    float d2 = 1e30f;
+  };
+  std::unordered_map<int64_t, Cell> cells;
+  cells.reserve(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3f g = points[i] / static_cast<float>(voxel);
+    const Eigen::Vector3f f(std::floor(g.x()), std::floor(g.y()), std::floor(g.z()));
+    const int64_t key = ((static_cast<int64_t>(f.x()) + (1 << 20)) << 42) ^ ((static_cast<int64_t>(f.y()) + (1 << 20)) << 21) ^
+                        (static_cast<int64_t>(f.z()) + (1 << 20));
+    const float d2 = (g - f - Eigen::Vector3f::Constant(0.5f)).squaredNorm();
+    Cell& c = cells[key];
+    if (d2 < c.d2) c = {static_cast<int>(i), d2};
+  }
+  std::vector<int> out;
+  out.reserve(cells.size());
+  for (const auto& [k, c] : cells) out.push_back(c.index);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
+                                 const std::vector<int>& at, double radius) {
+  pcl::PointCloud<pcl::PointNormal>::Ptr cloud(new pcl::PointCloud<pcl::PointNormal>);
+  cloud->resize(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    auto& p = (*cloud)[i];
+    p.x = points[i].x(), p.y = points[i].y(), p.z = points[i].z();
+    p.normal_x = normals[i].x(), p.normal_y = normals[i].y(), p.normal_z = normals[i].z();
+  }
+  pcl::PointCloud<pcl::PointNormal>::Ptr keys(new pcl::PointCloud<pcl::PointNormal>);
+  for (int i : at) keys->push_back((*cloud)[i]);
+  pcl::FPFHEstimationOMP<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> fpfh;
+  fpfh.setNumberOfThreads(2);
+  fpfh.setInputCloud(keys);
+  fpfh.setSearchSurface(cloud);
+  fpfh.setInputNormals(cloud);
+  fpfh.setRadiusSearch(radius);
+  pcl::PointCloud<pcl::FPFHSignature33> out;
+  fpfh.compute(out);
+  std::vector<Feature> features(out.size());
+  for (size_t i = 0; i < out.size(); ++i) {
+    std::copy(out[i].histogram, out[i].histogram + 33, features[i].begin());
+    for (float& v : features[i]) {
+      if (!std::isfinite(v)) v = 0;
+    }
+  }
+  return features;
+}
+
+namespace {
+
+uint64_t Fnv(uint64_t h, const void* data, size_t n) {
+  const auto* b = static_cast<const uint8_t*>(data);
+  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  return h;
+}
+
+uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
+  uint64_t h = 1469598103934665603ull;
+  for (const MeshPrimitive& p : mesh.primitives) {
+    h = Fnv(h, p.positions.data(), p.positions.size() * sizeof(Eigen::Vector3f));
+    h = Fnv(h, p.indices.data(), p.indices.size() * sizeof(uint32_t));
+  }
+  const double params[] = {scale, static_cast<double>(o.points), o.keypoint_voxel_m, o.feature_radius_m, o.grid_voxel_m,
+                           o.grid_margin_m, static_cast<double>(o.seed), 2.0 /* format */};
+  return Fnv(h, params, sizeof params);
+}
+
+template <class T>
+void WriteVec(std::ostream& os, const std::vector<T>& v) {
+  const uint64_t n = v.size();
+  os.write(reinterpret_cast<const char*>(&n), sizeof n);
+  os.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
+}
+template <class T>
+bool ReadVec(std::istream& is, std::vector<T>* v) {
+  uint64_t n = 0;
+  if (!is.read(reinterpret_cast<char*>(&n), sizeof n) || n > (1ull << 28)) return false;
+  v->resize(n);
+  return static_cast<bool>(is.read(reinterpret_cast<char*>(v->data()), static_cast<std::streamsize>(n * sizeof(T))));
+}
+
+// Nearest-site propagation over the grid: cells holding a site start with it, then a forward and a
+// backward sweep pass each cell's best site to its neighbours (exact up to rare ties at ~a voxel).
+void FillGrid(PartModel::Impl& m, double margin) {
+  Eigen::AlignedBox3f box(m.points.front(), m.points.front());
+  for (const auto& p : m.points) box.extend(p);
+  m.bounds = box;
+  m.origin = box.min() - Eigen::Vector3f::Constant(static_cast<float>(margin));
+  const Eigen::Vector3f size = box.sizes() + Eigen::Vector3f::Constant(static_cast<float>(2 * margin));
+  m.dims = (size / m.voxel).array().ceil().cast<int>().max(1);
+  const int nx = m.dims.x(), ny = m.dims.y(), nz = m.dims.z();
+  m.grid.assign(static_cast<size_t>(nx) * ny * nz, -1);
+  std::vector<float> d2(m.grid.size(), 1e30f);
+  auto centre = [&](int x, int y, int z) -> Eigen::Vector3f { return m.origin + m.voxel * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f); };
+  auto idx = [&](int x, int y, int z) { return (static_cast<size_t>(z) * ny + y) * nx + x; };
+  for (size_t i = 0; i < m.points.size(); ++i) {
+    const Eigen::Vector3i g = ((m.points[i] - m.origin) / m.voxel).cast<int>();
+    const size_t c = idx(g.x(), g.y(), g.z());
+    const float d = (centre(g.x(), g.y(), g.z()) - m.points[i]).squaredNorm();
+    if (d < d2[c]) d2[c] = d, m.grid[c] = static_cast<int>(i);
+  }
+  const float reach2 = static_cast<float>(margin * margin);
+  for (int pass = 0; pass < 2; ++pass) {
+    const int s = pass == 0 ? 1 : -1;
+    for (int zi = 0; zi < nz; ++zi) {
+      const int z = pass == 0 ? zi : nz - 1 - zi;
+      for (int yi = 0; yi < ny; ++yi) {
+        const int y = pass == 0 ? yi : ny - 1 - yi;
+        for (int xi = 0; xi < nx; ++xi) {
+          const int x = pass == 0 ? xi : nx - 1 - xi;
+          const size_t c = idx(x, y, z);
+          const Eigen::Vector3f cc = centre(x, y, z);
+          // The 13 neighbours already visited in this sweep direction.
+          for (int dz = -1; dz <= 0; ++dz) {
+            for (int dy = -1; dy <= 1; ++dy) {
+              for (int dx = -1; dx <= 1; ++dx) {
+                if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0))) continue;
+                const int ax = x + s * dx, ay = y + s * dy, az = z + s * dz;
+                if (ax < 0 || ay < 0 || az < 0 || ax >= nx || ay >= ny || az >= nz) continue;
+                const int site = m.grid[idx(ax, ay, az)];
+                if (site < 0) continue;
+                const float d = (cc - m.points[site]).squaredNorm();
+                if (d < d2[c]) d2[c] = d, m.grid[c] = site;
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+  for (size_t c = 0; c < m.grid.size(); ++c) {
+    if (d2[c] > reach2) m.grid[c] = -1;
+  }
+}
+
+}  // namespace
+
+PartModel::PartModel() : impl_(std::make_unique<Impl>()) {}
+PartModel::~PartModel() = default;
+const std::vector<Eigen::Vector3f>& PartModel::points() const { return impl_->points; }
+const std::vector<Eigen::Vector3f>& PartModel::normals() const { return impl_->normals; }
+size_t PartModel::keypoint_count() const { return impl_->keypoints.size(); }
+Eigen::AlignedBox3f PartModel::bounds() const { return impl_->bounds; }
+bool PartModel::loaded_from_cache() const { return impl_->from_cache; }
+int PartModel::Nearest(const Eigen::Vector3f& p) const { return impl_->Nearest(p); }
+
+std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double scale, const ModelOptions& o,
+                                                    const std::string& cache_dir) {
+  o.Check();
+  std::shared_ptr<PartModel> model(new PartModel());
+  Impl& m = *model->impl_;
+  m.voxel = static_cast<float>(o.grid_voxel_m);
+  m.keypoint_voxel = o.keypoint_voxel_m;
+  m.feature_radius = o.feature_radius_m;
+  const uint64_t key = ContentKey(mesh, scale, o);
+  std::ostringstream name;
+  name << std::hex << key << ".partmodel";
+  const std::string cache_path = cache_dir.empty() ? "" : cache_dir + "/" + name.str();
+  if (!cache_path.empty() && std::filesystem::exists(cache_path)) {
+    std::ifstream in(cache_path, std::ios::binary);
+    bool ok = ReadVec(in, &m.points) && ReadVec(in, &m.normals) && ReadVec(in, &m.keypoints) && ReadVec(in, &m.features);
+    if (ok && m.keypoints.size() == m.features.size() && !m.points.empty()) {
+      FillGrid(m, o.grid_margin_m);
+      m.from_cache = true;
+      return model;
+    }
+    m.points.clear(), m.normals.clear(), m.keypoints.clear(), m.features.clear();  // torn cache: rebuild
+  }
+
+  // Area-weighted samples of the triangles, with the face normals.
+  std::vector<Eigen::Vector3f> a, b, c;
+  for (const MeshPrimitive& p : mesh.primitives) {
+    for (size_t i = 0; i + 2 < p.indices.size(); i += 3) {
+      a.push_back(p.positions[p.indices[i]] * static_cast<float>(scale));
+      b.push_back(p.positions[p.indices[i + 1]] * static_cast<float>(scale));
+      c.push_back(p.positions[p.indices[i + 2]] * static_cast<float>(scale));
+    }
+  }
+  std::vector<double> area(a.size());
+  for (size_t i = 0; i < a.size(); ++i) area[i] = 0.5 * (b[i] - a[i]).cross(c[i] - a[i]).norm();
+  const double total = std::accumulate(area.begin(), area.end(), 0.0);
+  if (a.empty() || !(total > 0)) throw InputError({mesh.source, 0, 0, ""}, "the mesh has no faces to track");
+  std::mt19937_64 rng(o.seed);
+  std::discrete_distribution<size_t> pick(area.begin(), area.end());
+  std::uniform_real_distribution<float> u(0, 1);
+  for (int k = 0; k < o.points; ++k) {
+    const size_t t = pick(rng);
+    float r1 = std::sqrt(u(rng)), r2 = u(rng);
+    m.points.push_back((1 - r1) * a[t] + r1 * (1 - r2) * b[t] + r1 * r2 * c[t]);
+    m.normals.push_back((b[t] - a[t]).cross(c[t] - a[t]).normalized());
+  }
+  m.keypoints = VoxelSubsample(m.points, o.keypoint_voxel_m);
+  m.features = ComputeFpfh(m.points, m.normals, m.keypoints, o.feature_radius_m);
+  FillGrid(m, o.grid_margin_m);
+  if (!cache_path.empty()) {
+    std::ostringstream os;
+    WriteVec(os, m.points);
+    WriteVec(os, m.normals);
+    WriteVec(os, m.keypoints);
+    WriteVec(os, m.features);
+    WriteFileAtomically(cache_path, os.str());
+  }
+  return model;
+}
+
+}  // namespace sar::tracking

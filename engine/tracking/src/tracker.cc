@@ -1,0 +1,174 @@
+#include <chrono>
+
+#include "internal.h"
+#include "sar/core/error.h"
+#include "sar/core/yaml.h"
+
+namespace sar::tracking {
+
+TrackerOptions::TrackerOptions() {
+  refine.max_distance_m = 0.01;   // after RANSAC the pose is close
+  refine.max_iterations = 30;
+  track.max_distance_m = 0.07;    // the seed's tracking ICP: 0.07 m, <= 300 iterations
+  track.max_iterations = 300;
+  recover.max_distance_m = 0.2;   // the seed's recovery: point-to-plane, 0.2 m, <= 400 iterations
+  recover.max_iterations = 400;   //   (correspondences reach as far as the model's grid: grid_margin_m)
+}
+
+void TrackerOptions::Check() const {
+  model.Check();
+  preprocess.Check();
+  align.Check();
+  refine.Check();
+  track.Check();
+  recover.Check();
+  SAR_CHECK_MSG(track_min_inlier_fraction > 0 && track_min_inlier_fraction <= 1, "track_min_inlier_fraction");
+  SAR_CHECK_MSG(min_points >= 10, "min_points " << min_points);
+}
+
+namespace {
+void LoadIcp(const YamlNode& n, IcpOptions* o) {
+  n.CheckKeys({"point_to_plane", "max_distance_m", "max_iterations", "converged_m", "inlier_distance_m"});
+  o->point_to_plane = n.Get<bool>("point_to_plane", o->point_to_plane);
+  o->max_distance_m = n.Get<double>("max_distance_m", o->max_distance_m);
+  o->max_iterations = n.Get<int>("max_iterations", o->max_iterations);
+  o->converged_m = n.Get<double>("converged_m", o->converged_m);
+  o->inlier_distance_m = n.Get<double>("inlier_distance_m", o->inlier_distance_m);
+}
+}  // namespace
+
+TrackerOptions LoadTrackerOptions(const YamlNode& n) {
+  n.CheckKeys({"model", "preprocess", "align", "refine", "track", "recover", "track_min_inlier_fraction", "min_points"});
+  TrackerOptions o;
+  if (auto m = n.Find("model")) {
+    m->CheckKeys({"points", "keypoint_voxel_m", "feature_radius_m", "grid_voxel_m", "grid_margin_m"});
+    o.model.points = m->Get<int>("points", o.model.points);
+    o.model.keypoint_voxel_m = m->Get<double>("keypoint_voxel_m", o.model.keypoint_voxel_m);
+    o.model.feature_radius_m = m->Get<double>("feature_radius_m", o.model.feature_radius_m);
+    o.model.grid_voxel_m = m->Get<double>("grid_voxel_m", o.model.grid_voxel_m);
+    o.model.grid_margin_m = m->Get<double>("grid_margin_m", o.model.grid_margin_m);
+  }
+  if (auto p = n.Find("preprocess")) {
+    p->CheckKeys({"region_min", "region_max", "target_points", "normal_radius_m"});
+    if (p->Has("region_min")) o.preprocess.region.min() = (*p)["region_min"].AsVector3();
+    if (p->Has("region_max")) o.preprocess.region.max() = (*p)["region_max"].AsVector3();
+    o.preprocess.target_points = p->Get<int>("target_points", o.preprocess.target_points);
+    o.preprocess.normal_radius_m = p->Get<double>("normal_radius_m", o.preprocess.normal_radius_m);
+  }
+  if (auto a = n.Find("align")) {
+    a->CheckKeys({"max_iterations", "correspondences_per_point", "edge_similarity", "inlier_distance_m",
+                  "min_inlier_fraction", "max_rmse_m", "score_points", "early_stop_fraction"});
+    o.align.max_iterations = a->Get<int>("max_iterations", o.align.max_iterations);
+    o.align.correspondences_per_point = a->Get<int>("correspondences_per_point", o.align.correspondences_per_point);
+    o.align.edge_similarity = a->Get<double>("edge_similarity", o.align.edge_similarity);
+    o.align.inlier_distance_m = a->Get<double>("inlier_distance_m", o.align.inlier_distance_m);
+    o.align.min_inlier_fraction = a->Get<double>("min_inlier_fraction", o.align.min_inlier_fraction);
+    o.align.max_rmse_m = a->Get<double>("max_rmse_m", o.align.max_rmse_m);
+    o.align.score_points = a->Get<int>("score_points", o.align.score_points);
+    o.align.early_stop_fraction = a->Get<double>("early_stop_fraction", o.align.early_stop_fraction);
+  }
+  if (auto r = n.Find("refine")) LoadIcp(*r, &o.refine);
+  if (auto r = n.Find("track")) LoadIcp(*r, &o.track);
+  if (auto r = n.Find("recover")) LoadIcp(*r, &o.recover);
+  o.track_min_inlier_fraction = n.Get<double>("track_min_inlier_fraction", o.track_min_inlier_fraction);
+  o.min_points = n.Get<int>("min_points", o.min_points);
+  try {
+    o.Check();
+  } catch (const CheckError& e) {
+    n.Fail(std::string("inconsistent tracker options: ") + e.what());
+  }
+  return o;
+}
+
+const char* ToString(TrackState s) {
+  switch (s) {
+    case TrackState::kSearching: return "searching";
+    case TrackState::kTracking: return "tracking";
+    case TrackState::kRecovering: return "recovering";
+    case TrackState::kLost: return "lost";
+  }
+  return "?";
+}
+
+PartTracker::PartTracker(std::shared_ptr<const PartModel> model, const PinholeCamera& k, const Pose& workbench_from_depth,
+                         TrackerOptions options)
+    : model_(std::move(model)),
+      options_((options.Check(), options)),
+      pre_(k, workbench_from_depth, options_.preprocess),
+      viewpoint_(workbench_from_depth.translation().cast<float>()) {
+  SAR_CHECK(model_);
+}
+
+PoseEstimate PartTracker::Update(const DepthFrame& frame) {
+  const auto t0 = std::chrono::steady_clock::now();
+  PoseEstimate e;
+  e.timestamp_s = frame.timestamp_s;
+  SceneCloud scene = pre_.Run(frame);
+  auto finish = [&](PoseEstimate est) {
+    est.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    last_ = est;
+    return est;
+  };
+  if (static_cast<int>(scene.points.size()) < options_.min_points) {
+    e.state = TrackState::kLost;
+    e.reason = scene.valid_in_region == 0 ? "no depth readings in the region" : "too few points in the region (" +
+                                                                                  std::to_string(scene.points.size()) + ")";
+    return finish(e);
+  }
+  // Tracking from the last good pose; then a wider recovery.
+  if (last_.valid && (last_.state == TrackState::kTracking || last_.state == TrackState::kRecovering ||
+                      last_.state == TrackState::kSearching)) {
+    AlignOptions accept = options_.align;
+    accept.min_inlier_fraction = options_.track_min_inlier_fraction;
+    // A fit far from the last pose is not the part moving between two frames: it is ICP pulled
+    // onto something else (a hand over the part). Rejected, never published.
+    const Eigen::Vector3d centre = model_->bounds().center().cast<double>();
+    auto plausible = [&](const AlignReport& a) {
+      const double jump = (a.workbench_from_part * centre - last_.workbench_from_part * centre).norm();
+      const double turn = Eigen::AngleAxisd(a.workbench_from_part.RotationMatrix().transpose() *
+                                            last_.workbench_from_part.RotationMatrix()).angle() * 180 / M_PI;
+      return jump <= options_.max_jump_m && turn <= options_.max_jump_deg;
+    };
+    AlignReport r = RefineIcp(*model_, scene, last_.workbench_from_part, options_.track, accept);
+    if (r.success && plausible(r)) {
+      e.state = TrackState::kTracking;
+      e.valid = true;
+      e.workbench_from_part = r.workbench_from_part;
+      e.confidence = r.inlier_fraction;
+      e.rmse_m = r.rmse_m;
+      return finish(e);
+    }
+    IcpOptions wide = options_.recover;
+    AlignReport rr = RefineIcp(*model_, scene, last_.workbench_from_part, wide, accept);
+    if (rr.success && !plausible(rr)) {
+      rr.success = false;
+      rr.reason = "the fit jumped further than a part moves in a frame";
+    }
+    if (rr.success) {
+      e.state = TrackState::kRecovering;
+      e.valid = true;
+      e.workbench_from_part = rr.workbench_from_part;
+      e.confidence = rr.inlier_fraction;
+      e.rmse_m = rr.rmse_m;
+      return finish(e);
+    }
+    // Lost: say so (no pose), and search again from the next frame on.
+    e.state = TrackState::kLost;
+    e.reason = "tracking lost: " + rr.reason;
+    return finish(e);
+  }
+  EstimateNormals(&scene, options_.preprocess.normal_radius_m, viewpoint_);
+  AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine);
+  e.state = TrackState::kSearching;
+  if (r.success) {
+    e.valid = true;
+    e.workbench_from_part = r.workbench_from_part;
+    e.confidence = r.inlier_fraction;
+    e.rmse_m = r.rmse_m;
+  } else {
+    e.reason = "not found: " + r.reason;
+  }
+  return finish(e);
+}
+
+}  // namespace sar::tracking
