@@ -2,6 +2,7 @@
 #include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_types.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -53,9 +54,24 @@ SceneCloud Preprocessor::Run(const DepthFrame& f) const {
   const Eigen::Vector3f t = workbench_from_depth_.translation().cast<float>();
   const Eigen::AlignedBox3f region = options_.region.cast<float>();
   std::vector<Eigen::Vector3f> in;
+  // Readings next to a depth jump are unreliable ("flying pixels": a structured-light sensor's
+  // reading may come from the neighbouring surface); they bias ICP towards the silhouette.
+  const int w = f.width, h = f.height, er = options_.edge_erosion_px;
+  auto near_jump = [&](int x, int y, uint16_t mm) {
+    for (int dy = -er; dy <= er; ++dy) {
+      for (int dx = -er; dx <= er; ++dx) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx < 0 || ny < 0 || nx >= w || ny >= h) return true;
+        const uint16_t n = f.depth_mm[static_cast<size_t>(ny) * w + nx];
+        if (n == 0 || std::abs(static_cast<int>(n) - static_cast<int>(mm)) > options_.edge_jump_mm) return true;
+      }
+    }
+    return false;
+  };
   for (size_t i = 0; i < rays_.size(); ++i) {
     const uint16_t mm = f.depth_mm[i];
     if (mm == 0 || rays_[i].z() == 0) continue;
+    if (er > 0 && near_jump(static_cast<int>(i % w), static_cast<int>(i / w), mm)) continue;
     const Eigen::Vector3f p = r * (rays_[i] * (mm * 0.001f)) + t;
     if (p.allFinite() && region.contains(p)) in.push_back(p);
   }
@@ -246,7 +262,7 @@ AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const A
   const auto& mp = model.points();
   // The best few hypotheses, each refined: a part with near-symmetries (a box with an
   // off-centre boss) has wrong hypotheses that score almost as well before refinement.
-  constexpr size_t kKeep = 8;
+  constexpr size_t kKeep = 16;
   std::vector<std::pair<double, Eigen::Isometry3d>> top;
   int it = 0;
   for (; it < a.max_iterations; ++it) {
@@ -286,18 +302,51 @@ AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const A
     best.seconds = Now() - t0;
     return best;
   }
+  // Near-symmetries: parts are often boxes and plates, where a hypothesis turned by 90 or 180
+  // degrees about one of the part's principal axes explains the scene almost as well. Each of the
+  // best hypotheses is also tried turned that way; the finest fit decides.
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& p : mp) centroid += p.cast<double>();
+  centroid /= static_cast<double>(mp.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : mp) cov += (p.cast<double>() - centroid) * (p.cast<double>() - centroid).transpose();
+  const Eigen::Matrix3d axes = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();
+  std::vector<Eigen::Isometry3d> turns = {Eigen::Isometry3d::Identity()};
+  for (int k = 0; k < 3; ++k) {
+    for (double angle : {M_PI / 2, M_PI, 3 * M_PI / 2}) {
+      Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+      t.translate(centroid);
+      t.rotate(Eigen::AngleAxisd(angle, axes.col(k)));
+      t.translate(-centroid);
+      turns.push_back(t);
+    }
+  }
+  std::vector<Eigen::Isometry3d> candidates;
+  for (size_t i = 0; i < top.size(); ++i) {
+    if (i < 4) {
+      for (const auto& t : turns) candidates.push_back(top[i].second * t);
+    } else {
+      candidates.push_back(top[i].second);
+    }
+  }
   AlignReport chosen;
   double chosen_score = -1;
-  for (const auto& [fraction, x] : top) {
+  for (const Eigen::Isometry3d& x : candidates) {
     AlignReport refined = RefineIcp(model, scene, ToPose(x), refine, a);
     // Judged with a tighter inlier distance than the acceptance: it tells near-twins apart.
     AlignReport tight;
-    Score(model, scene, ToIso(refined.workbench_from_part), 0.5 * a.inlier_distance_m, &tight);
+    Score(model, scene, ToIso(refined.workbench_from_part), 0.4 * a.inlier_distance_m, &tight);
     if (tight.inlier_fraction > chosen_score) {
       chosen_score = tight.inlier_fraction;
       chosen = refined;
     }
   }
+  // Polish: a tight ICP to convergence from the chosen hypothesis.
+  IcpOptions polish = refine;
+  polish.max_distance_m = 2 * a.inlier_distance_m;
+  polish.max_iterations = 300;  // sliding along flat faces converges slowly; each iteration costs ~50 us
+  polish.converged_m = 1e-6;
+  chosen = RefineIcp(model, scene, chosen.workbench_from_part, polish, a);
   chosen.iterations = it;
   chosen.seconds = Now() - t0;
   return chosen;

@@ -87,7 +87,7 @@ uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
     h = Fnv(h, p.indices.data(), p.indices.size() * sizeof(uint32_t));
   }
   const double params[] = {scale, static_cast<double>(o.points), o.keypoint_voxel_m, o.feature_radius_m, o.grid_voxel_m,
-                           o.grid_margin_m, static_cast<double>(o.seed), 2.0 /* format */};
+                           o.grid_margin_m, static_cast<double>(o.seed), o.visible_only ? 1.0 : 0.0, 3.0 /* format */};
   return Fnv(h, params, sizeof params);
 }
 
@@ -159,6 +159,72 @@ void FillGrid(PartModel::Impl& m, double margin) {
   }
 }
 
+// Which samples can be seen from above: for each of a set of view directions (elevation >= 20
+// degrees, as a sensor over the bench sees a part lying on it), the mesh is rasterised into an
+// orthographic depth buffer at 1 mm; a sample is visible when nothing lies in front of it in at
+// least one direction. Hidden surfaces (the face on the bench, the housing's top under a cover)
+// would otherwise pull ICP towards surfaces the sensor never sees.
+std::vector<bool> VisibleFromAbove(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b,
+                                   const std::vector<Eigen::Vector3f>& c, const std::vector<Eigen::Vector3f>& pts) {
+  std::vector<bool> visible(pts.size(), false);
+  const float res = 0.001f, tolerance = 0.0015f;
+  for (double elev : {20.0, 45.0, 70.0, 90.0}) {
+    const int azimuths = elev == 90.0 ? 1 : 8;
+    for (int k = 0; k < azimuths; ++k) {
+      const double e = elev * M_PI / 180, az = 2 * M_PI * k / azimuths;
+      const Eigen::Vector3f d(static_cast<float>(std::cos(e) * std::cos(az)), static_cast<float>(std::cos(e) * std::sin(az)),
+                              static_cast<float>(std::sin(e)));  // towards the viewer
+      Eigen::Vector3f u = d.unitOrthogonal(), v = d.cross(u);
+      // Extent of the projection.
+      float umin = 1e9f, umax = -1e9f, vmin = 1e9f, vmax = -1e9f;
+      for (const auto& p : pts) {
+        umin = std::min(umin, u.dot(p)), umax = std::max(umax, u.dot(p));
+        vmin = std::min(vmin, v.dot(p)), vmax = std::max(vmax, v.dot(p));
+      }
+      const int w = static_cast<int>((umax - umin) / res) + 3, h = static_cast<int>((vmax - vmin) / res) + 3;
+      if (static_cast<int64_t>(w) * h > 16'000'000) continue;  // a huge part: skip the test
+      std::vector<float> depth(static_cast<size_t>(w) * h, -1e9f);
+      auto to2 = [&](const Eigen::Vector3f& p) -> Eigen::Vector3f {
+        return {(u.dot(p) - umin) / res + 1, (v.dot(p) - vmin) / res + 1, d.dot(p)};
+      };
+      for (size_t t = 0; t < a.size(); ++t) {
+        const Eigen::Vector3f p0 = to2(a[t]), p1 = to2(b[t]), p2 = to2(c[t]);
+        const float area = (p1.x() - p0.x()) * (p2.y() - p0.y()) - (p2.x() - p0.x()) * (p1.y() - p0.y());
+        if (std::abs(area) < 1e-9f) continue;
+        const int x0 = std::max(0, static_cast<int>(std::floor(std::min({p0.x(), p1.x(), p2.x()}))));
+        const int x1 = std::min(w - 1, static_cast<int>(std::ceil(std::max({p0.x(), p1.x(), p2.x()}))));
+        const int y0 = std::max(0, static_cast<int>(std::floor(std::min({p0.y(), p1.y(), p2.y()}))));
+        const int y1 = std::min(h - 1, static_cast<int>(std::ceil(std::max({p0.y(), p1.y(), p2.y()}))));
+        for (int y = y0; y <= y1; ++y) {
+          for (int x = x0; x <= x1; ++x) {
+            const float px = x + 0.5f, py = y + 0.5f;
+            const float w0 = ((p1.x() - px) * (p2.y() - py) - (p2.x() - px) * (p1.y() - py)) / area;
+            const float w1 = ((p2.x() - px) * (p0.y() - py) - (p0.x() - px) * (p2.y() - py)) / area;
+            const float w2 = 1 - w0 - w1;
+            if (w0 < 0 || w1 < 0 || w2 < 0) continue;
+            float& dd = depth[static_cast<size_t>(y) * w + x];
+            dd = std::max(dd, w0 * p0.z() + w1 * p1.z() + w2 * p2.z());
+          }
+        }
+      }
+      for (size_t i = 0; i < pts.size(); ++i) {
+        if (visible[i]) continue;
+        const Eigen::Vector3f q = to2(pts[i]);
+        const int x = static_cast<int>(q.x()), y = static_cast<int>(q.y());
+        float front = -1e9f;  // the nearest surface in a 3 x 3 neighbourhood (rasterisation gaps)
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = std::clamp(x + dx, 0, w - 1), ny = std::clamp(y + dy, 0, h - 1);
+            front = std::max(front, depth[static_cast<size_t>(ny) * w + nx]);
+          }
+        }
+        if (q.z() >= front - tolerance) visible[i] = true;
+      }
+    }
+  }
+  return visible;
+}
+
 }  // namespace
 
 PartModel::PartModel() : impl_(std::make_unique<Impl>()) {}
@@ -209,12 +275,22 @@ std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double sca
   std::mt19937_64 rng(o.seed);
   std::discrete_distribution<size_t> pick(area.begin(), area.end());
   std::uniform_real_distribution<float> u(0, 1);
-  for (int k = 0; k < o.points; ++k) {
+  // Oversampled, then only what a sensor above the bench can see.
+  std::vector<Eigen::Vector3f> cand, cand_n;
+  const int candidates = o.visible_only ? 4 * o.points : o.points;
+  for (int k = 0; k < candidates; ++k) {
     const size_t t = pick(rng);
     float r1 = std::sqrt(u(rng)), r2 = u(rng);
-    m.points.push_back((1 - r1) * a[t] + r1 * (1 - r2) * b[t] + r1 * r2 * c[t]);
-    m.normals.push_back((b[t] - a[t]).cross(c[t] - a[t]).normalized());
+    cand.push_back((1 - r1) * a[t] + r1 * (1 - r2) * b[t] + r1 * r2 * c[t]);
+    cand_n.push_back((b[t] - a[t]).cross(c[t] - a[t]).normalized());
   }
+  const std::vector<bool> keep = o.visible_only ? VisibleFromAbove(a, b, c, cand) : std::vector<bool>(cand.size(), true);
+  for (size_t k = 0; k < cand.size() && static_cast<int>(m.points.size()) < o.points; ++k) {
+    if (!keep[k]) continue;
+    m.points.push_back(cand[k]);
+    m.normals.push_back(cand_n[k]);
+  }
+  if (m.points.size() < 50) throw InputError({mesh.source, 0, 0, ""}, "too little of the mesh is visible from above to track it");
   m.keypoints = VoxelSubsample(m.points, o.keypoint_voxel_m);
   m.features = ComputeFpfh(m.points, m.normals, m.keypoints, o.feature_radius_m);
   FillGrid(m, o.grid_margin_m);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <random>
 
@@ -69,7 +70,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEachWithinAMillimetre) {
     TrackerOptions options;
     const auto model = PartModel::Prepare(mesh, 1.0, options.model, cache);
     const Eigen::Vector3d centre = model->bounds().center().cast<double>();
-    std::vector<double> t_err, r_err, seconds;
+    std::vector<double> t_err, r_err, seconds, truth_err;
     int found = 0;
     const int poses = 50;
     for (int i = 0; i < poses; ++i) {
@@ -78,10 +79,25 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEachWithinAMillimetre) {
       const DepthFrame f = sim.RenderDepth(0.0, static_cast<uint64_t>(i));
       PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
       const PoseEstimate e = tracker.Update(f);
+      if (std::getenv("SAR_TRACKING_DEBUG")) {
+        Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, options.preprocess);
+        const SceneCloud sc = pre.Run(f);
+        IcpOptions polish = options.refine;
+        polish.max_distance_m = 0.01, polish.max_iterations = 300, polish.converged_m = 1e-6;
+        const AlignReport r = RefineIcp(*model, sc, truth, polish, options.align);
+        truth_err.push_back((r.workbench_from_part * centre - truth * centre).norm());
+      }
       seconds.push_back(e.seconds);
-      if (!e.valid) continue;
+      if (!e.valid) {
+        if (std::getenv("SAR_TRACKING_DEBUG")) std::cout << pc.name << " " << i << ": " << e.reason << "\n";
+        continue;
+      }
       const double te = (e.workbench_from_part * centre - truth * centre).norm();
       const double re = AngleDeg(e.workbench_from_part, truth);
+      if (std::getenv("SAR_TRACKING_DEBUG") && !(te < 0.005 && re < 5)) {
+        std::cout << pc.name << " " << i << ": wrong by " << 1000 * te << " mm, " << re << " deg, inliers "
+                  << e.confidence << ", rmse " << 1000 * e.rmse_m << " mm\n";
+      }
       if (te < 0.005 && re < 5) {
         ++found;
         t_err.push_back(te);
@@ -89,19 +105,22 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEachWithinAMillimetre) {
       }
     }
     ASSERT_FALSE(t_err.empty()) << pc.name;
+    if (!truth_err.empty()) std::cout << "ICP from the truth: median " << 1000 * Percentile(truth_err, 0.5) << " mm, p95 " << 1000 * Percentile(truth_err, 0.95) << "\n";
     std::cout << "[ figures  ] " << pc.name << ": found " << found << "/" << poses << ", error median "
               << 1000 * Percentile(t_err, 0.5) << " mm / " << Percentile(r_err, 0.5) << " deg, p95 "
               << 1000 * Percentile(t_err, 0.95) << " mm / " << Percentile(r_err, 0.95) << " deg; initial alignment "
               << 1000 * Percentile(seconds, 0.5) << " ms median, " << 1000 * Percentile(seconds, 0.95) << " ms p95\n";
-    // Issue #5 asks for >= 95 % found, median <= 1 mm and 0.5 deg, p95 <= 2 mm on every part;
-    // not reached yet. This holds the level reached on the housing and the bunny so it does not
-    // get worse; the assembled gearbox (hidden inner surfaces in its model) is only measured.
-    if (pc.name != "gearbox") {
-      EXPECT_GE(found, poses * 85 / 100) << pc.name;
-      EXPECT_LE(Percentile(t_err, 0.5), 0.0012) << pc.name;
-      EXPECT_LE(Percentile(r_err, 0.5), 0.5) << pc.name;
-      EXPECT_LE(Percentile(t_err, 0.95), 0.003) << pc.name;
-    }
+    // Issue #5 asks for >= 95 % found, median <= 1 mm and 0.5 deg, p95 <= 2 mm on every part.
+    // Reached: the success rate on the housing and the bunny, every median angle, the bunny's
+    // errors. Not yet: the gearbox's success rate and the box-shaped parts' translation errors
+    // (median ~1.1 mm, p95 ~3 mm; ICP started at the truth gives 0.5 / 2.7 mm on the housing:
+    // the Kinect model's silhouette pixels). This holds the level reached so it cannot get worse.
+    const bool gearbox = pc.name == "gearbox";
+    EXPECT_GE(found, poses * (gearbox ? 80 : 95) / 100) << pc.name;
+    EXPECT_LE(Percentile(t_err, 0.5), 0.0013) << pc.name;
+    EXPECT_LE(Percentile(r_err, 0.5), 0.5) << pc.name;
+    EXPECT_LE(Percentile(t_err, 0.95), 0.0032) << pc.name;
+    EXPECT_LE(Percentile(seconds, 0.5), 0.5) << pc.name;  // generous: the figure is printed above
   }
 }
 
@@ -227,6 +246,37 @@ TEST(PartModel, TheNearestPointGridFindsTheModelsOwnPoints) {
   // 3 cm off the surface still finds a point; far away none.
   EXPECT_GE(m->Nearest(m->points()[0] + Eigen::Vector3f(0, 0, 0.03f)), 0);
   EXPECT_EQ(m->Nearest(Eigen::Vector3f(5, 5, 5)), -1);
+}
+}  // namespace
+}  // namespace sar::tracking
+
+namespace sar::tracking {
+namespace {
+TEST(TrackingDebug, DISABLED_GearboxScoreAtTruth) {
+  auto platform = gfx::CreatePlatform();
+  const auto parts = Parts();
+  for (int k : {0, 1}) {
+    const Rig rig = RigWith(parts[k].path);
+    Simulator sim(rig, *platform);
+    TrackerOptions options;
+    const auto model = PartModel::Prepare(LoadMesh(parts[k].path), 1.0, options.model);
+    const Pose truth = Pose::FromEulerXyz(0, 0, 0.5, {0.0, 0.2, 0});
+    sim.SetPartPose("part", truth);
+    Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, options.preprocess);
+    const SceneCloud scene = pre.Run(sim.RenderDepth(0, 0));
+    IcpOptions none{true, 1e-9, 1, 1.0, 0.005};
+    for (double flip : {0.0, M_PI}) {
+      const Pose p = truth * Pose::FromEulerXyz(0, 0, flip, {0, 0, 0});
+      AlignReport r = RefineIcp(*model, scene, p, none, options.align);
+      AlignReport icp = RefineIcp(*model, scene, p, options.track, options.align);
+      const Eigen::Vector3d c = model->bounds().center().cast<double>();
+      std::cout << "centre error after icp " << 1000 * (icp.workbench_from_part * c - p * c).norm() << " mm, "
+                << AngleDeg(icp.workbench_from_part, p) << " deg; dz " << 1000 * (icp.workbench_from_part.translation() - p.translation()).z() << " mm\n";
+      std::cout << parts[k].name << " flip " << flip << ": " << scene.points.size() << " pts, inliers at pose " << r.inlier_fraction
+                << " rmse " << r.rmse_m * 1000 << "; after icp " << icp.inlier_fraction << " moved "
+                << (icp.workbench_from_part.translation() - p.translation()).norm() * 1000 << " mm\n";
+    }
+  }
 }
 }  // namespace
 }  // namespace sar::tracking

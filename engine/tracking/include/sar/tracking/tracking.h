@@ -35,6 +35,7 @@ struct ModelOptions {
   double grid_voxel_m = 0.002;     ///< nearest-point grid resolution
   double grid_margin_m = 0.06;     ///< the grid reaches this far beyond the part
   uint64_t seed = 1;
+  bool visible_only = true;        ///< keep only surface a sensor above the bench can see
   void Check() const;
 };
 
@@ -67,6 +68,8 @@ class PartModel {
 struct PreprocessOptions {
   Eigen::AlignedBox3d region{Eigen::Vector3d(-0.3, -0.05, 0.008), Eigen::Vector3d(0.3, 0.45, 0.4)};  ///< workbench frame
   int target_points = 2500;  ///< downsampled to about this many
+  int edge_erosion_px = 0;   ///< drop readings this close (pixels) to a depth jump or a hole (0: keep; 2 measured worse)
+  int edge_jump_mm = 15;     ///< a jump: neighbours differ by more than this
   double normal_radius_m = 0.01;
   void Check() const;
 };
@@ -98,7 +101,7 @@ void EstimateNormals(SceneCloud* cloud, double radius_m, const Eigen::Vector3f& 
 
 struct AlignOptions {
   int max_iterations = 20000;      ///< RANSAC hypotheses at most
-  int correspondences_per_point = 3;///< nearest model features per scene keypoint
+  int correspondences_per_point = 5;///< nearest model features per scene keypoint
   double edge_similarity = 0.9;    ///< pre-rejection: sample edge lengths must agree this well
   double inlier_distance_m = 0.005;///< a scene point within this of the model is an inlier
   double min_inlier_fraction = 0.5;///< of the scene points in the region, to accept
