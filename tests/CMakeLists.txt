@@ -88,3 +88,8 @@ add_test(NAME apps/sar_teach_bad_lesson
   COMMAND sar teach ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/30_jump_to_unknown_step.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/teach_bad)
 set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
   PASS_REGULAR_EXPRESSION "30_jump_to_unknown_step.yaml:[0-9]+:[0-9]+: key 'steps\\[1\\].jumps.restart': error: no step with id 'zero'.*fix them first")
+
+add_executable(tracking_bench tracking_bench.cc)
+target_link_libraries(tracking_bench PRIVATE sar::tracking sar::sim)
+target_compile_options(tracking_bench PRIVATE ${SAR_WARNINGS})
+target_compile_definitions(tracking_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -73,15 +73,18 @@ AlignReport AlignPclStock(const PartModel& model, const SceneCloud& scene, const
     r.seconds = Now() - t0;
     return r;
   }
+  // ICP scene -> model: every scene point has a model point, not the other way round (the
+  // model has sides the sensor does not see).
   pcl::IterativeClosestPoint<pcl::PointNormal, pcl::PointNormal> icp;
-  icp.setInputSource(source);
-  icp.setInputTarget(target);
+  icp.setInputSource(target);
+  icp.setInputTarget(source);
   icp.setMaxCorrespondenceDistance(0.01);
   icp.setMaximumIterations(50);
   icp.setTransformationEpsilon(1e-8);
   icp.setEuclideanFitnessEpsilon(1e-8);
-  icp.align(aligned, align.getFinalTransformation());
-  ScoreAndAccept(model, scene, icp.getFinalTransformation(), accept, &r);
+  const Eigen::Matrix4f guess = align.getFinalTransformation().inverse();
+  icp.align(aligned, guess);
+  ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
   r.iterations = 50000;
   r.seconds = Now() - t0;
   return r;
@@ -91,17 +94,18 @@ AlignReport RefinePclIcp(const PartModel& model, const SceneCloud& scene, const 
                          const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;
-  auto source = Cloud(model.points(), model.normals());
-  auto target = Cloud(scene.points, {});
+  // Scene -> model, as ours (the other direction fails: the model has sides the sensor does not see).
+  auto model_cloud = Cloud(model.points(), model.normals());
+  auto scene_cloud = Cloud(scene.points, {});
   pcl::IterativeClosestPoint<pcl::PointNormal, pcl::PointNormal> icp;
-  icp.setInputSource(source);
-  icp.setInputTarget(target);
+  icp.setInputSource(scene_cloud);
+  icp.setInputTarget(model_cloud);
   icp.setMaxCorrespondenceDistance(o.max_distance_m);
   icp.setMaximumIterations(o.max_iterations);
   icp.setTransformationEpsilon(1e-10);
   pcl::PointCloud<pcl::PointNormal> aligned;
-  icp.align(aligned, initial.Matrix().cast<float>());
-  ScoreAndAccept(model, scene, icp.getFinalTransformation(), accept, &r);
+  icp.align(aligned, initial.Inverse().Matrix().cast<float>());
+  ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
   r.iterations = o.max_iterations;
   r.seconds = Now() - t0;
   return r;

@@ -57,7 +57,7 @@ double Percentile(std::vector<double> v, double q) {
   return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
 }
 
-TEST(Tracking, FindsThreePartsIn50RandomPosesEachWithinAMillimetre) {
+TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
   auto platform = gfx::CreatePlatform();
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI);

@@ -1,0 +1,114 @@
+// Side by side on the same simulated frames (Kinect noise): this project's part search and
+// tracking update vs PCL's stock pipeline (SampleConsensusPrerejective + IterativeClosestPoint
+// with the PCL alignment tutorial's settings; the seed's tracking ICP settings). Prints success,
+// errors, times and the ratios. Usage: tracking_bench [poses per part, default 12]
+#include <algorithm>
+#include <cstdio>
+#include <random>
+#include <string>
+
+#include "sar/assets/mesh.h"
+#include "sar/gfx/platform.h"
+#include "sar/sim/simulator.h"
+#include "sar/tracking/tracking.h"
+
+using namespace sar;
+using namespace sar::tracking;
+
+namespace {
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+double AngleDeg(const Pose& a, const Pose& b) {
+  return Eigen::AngleAxisd(a.RotationMatrix().transpose() * b.RotationMatrix()).angle() * 180 / M_PI;
+}
+
+struct Tally {
+  int ok = 0, n = 0;
+  std::vector<double> mm, deg, ms;
+  void Add(bool valid, const Pose& est, const Pose& truth, const Eigen::Vector3d& c, double seconds) {
+    ++n;
+    ms.push_back(1000 * seconds);
+    if (!valid) return;
+    const double e = (est * c - truth * c).norm(), r = AngleDeg(est, truth);
+    if (e < 0.005 && r < 5) ++ok, mm.push_back(1000 * e), deg.push_back(r);
+  }
+  void Print(const char* what) const {
+    std::printf("  %-34s %3d/%-3d found   error %5.2f mm %5.2f deg (median)   %8.2f ms (median)\n", what, ok, n,
+                Median(mm), Median(deg), Median(ms));
+  }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int poses = argc > 1 ? std::max(1, std::atoi(argv[1])) : 12;
+  const std::string src = SAR_SOURCE_DIR;
+  struct Part {
+    std::string name, path;
+    Pose upright;
+  };
+  const std::string bunny = "/usr/share/doc/opencv-doc/examples/viz/data/bunny.ply";
+  const double bunny_min = LoadMesh(bunny).Bounds().min().y();
+  const std::vector<Part> parts = {
+      {"housing", src + "/content/demo/gearbox_housing.glb", Pose()},
+      {"gearbox", src + "/content/demo/parts/gearbox_assembled.glb", Pose()},
+      {"bunny", bunny, Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
+  auto platform = gfx::CreatePlatform();
+  Tally ours_all, stock_all, ours_track_all, stock_track_all;
+  std::printf("tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench\n", poses);
+  for (const Part& part : parts) {
+    Rig rig = LoadRig("sim");
+    rig.scene.hand.clear();
+    rig.scene.parts = {SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
+    Simulator sim(rig, *platform);
+    TrackerOptions o;
+    const auto model = PartModel::Prepare(LoadMesh(part.path), 1.0, o.model);
+    const Eigen::Vector3d c = model->bounds().center().cast<double>();
+    Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
+    Tally ours, stock, ours_track, stock_track;
+    for (int i = 0; i < poses; ++i) {
+      const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
+      sim.SetPartPose("part", truth);
+      SceneCloud scene = pre.Run(sim.RenderDepth(0.0, static_cast<uint64_t>(i)));
+      EstimateNormals(&scene, o.preprocess.normal_radius_m, rig.depth.workbench_from_device.translation().cast<float>());
+      const AlignReport a = AlignGlobal(*model, scene, o.align, o.refine);
+      ours.Add(a.success, a.workbench_from_part, truth, c, a.seconds);
+      const AlignReport b = AlignPclStock(*model, scene, o.align);
+      stock.Add(b.success, b.workbench_from_part, truth, c, b.seconds);
+      // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
+      const Pose last = Pose::FromEulerXyz(0, 0, small(rng) * 2 * M_PI / 180, {0.003 * small(rng), 0.003 * small(rng), 0}) * truth;
+      const AlignReport t1 = RefineIcp(*model, scene, last, o.track, o.align);
+      ours_track.Add(t1.success, t1.workbench_from_part, truth, c, t1.seconds);
+      const AlignReport t2 = RefinePclIcp(*model, scene, last, o.track, o.align);
+      stock_track.Add(t2.success, t2.workbench_from_part, truth, c, t2.seconds);
+    }
+    std::printf("%s (%zu scene points median-ish, model %zu points, %zu keypoints)\n", part.name.c_str(),
+                static_cast<size_t>(o.preprocess.target_points), model->points().size(), model->keypoint_count());
+    ours.Print("initial alignment, this project");
+    stock.Print("initial alignment, PCL stock");
+    ours_track.Print("tracking update, this project");
+    stock_track.Print("tracking update, PCL ICP (0.07 m)");
+    const std::pair<Tally*, const Tally*> sums[] = {
+        {&ours_all, &ours}, {&stock_all, &stock}, {&ours_track_all, &ours_track}, {&stock_track_all, &stock_track}};
+    for (const auto& [all, one] : sums) {
+      all->ok += one->ok, all->n += one->n;
+      all->mm.insert(all->mm.end(), one->mm.begin(), one->mm.end());
+      all->deg.insert(all->deg.end(), one->deg.begin(), one->deg.end());
+      all->ms.insert(all->ms.end(), one->ms.begin(), one->ms.end());
+    }
+  }
+  std::printf("all parts\n");
+  ours_all.Print("initial alignment, this project");
+  stock_all.Print("initial alignment, PCL stock");
+  ours_track_all.Print("tracking update, this project");
+  stock_track_all.Print("tracking update, PCL ICP (0.07 m)");
+  std::printf("ratios (PCL stock / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
+              Median(stock_all.ms) / Median(ours_all.ms), Median(stock_track_all.ms) / Median(ours_track_all.ms));
+  return 0;
+}
