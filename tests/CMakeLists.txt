@@ -93,3 +93,10 @@ add_executable(tracking_bench tracking_bench.cc)
 target_link_libraries(tracking_bench PRIVATE sar::tracking sar::sim)
 target_compile_options(tracking_bench PRIVATE ${SAR_WARNINGS})
 target_compile_definitions(tracking_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# sar track: the seed's scenario on the simulated rig; at the last frame the moved part is tracked
+# within a few millimetres of the truth.
+add_test(NAME apps/sar_track_move COMMAND sar track --rig sim --move --frames 45
+  --cache ${PROJECT_BINARY_DIR}/test_output/model_cache --out ${PROJECT_BINARY_DIR}/test_output/track)
+set_tests_properties(apps/sar_track_move PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "   44 [ .0-9]+s  housing    tracking .*\\(truth: [0-4]\\.[0-9] mm off\\)")

@@ -18,5 +18,6 @@ std::unique_ptr<Command> AddSimCommand(CLI::App& app);
 std::unique_ptr<Command> AddCalibrateCommand(CLI::App& app);
 std::unique_ptr<Command> AddAuthorCommand(CLI::App& app);
 std::unique_ptr<Command> AddTeachCommand(CLI::App& app);
+std::unique_ptr<Command> AddTrackCommand(CLI::App& app);
 
 }  // namespace sar::app

@@ -1,4 +1,6 @@
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 
 #include "internal.h"
 #include "sar/core/error.h"
@@ -11,6 +13,7 @@ TrackerOptions::TrackerOptions() {
   refine.max_iterations = 30;
   track.max_distance_m = 0.07;    // the seed's tracking ICP: 0.07 m, <= 300 iterations
   track.max_iterations = 300;
+  track.converged_m = 5e-5;       // noise keeps finer updates going without improving the pose
   recover.max_distance_m = 0.2;   // the seed's recovery: point-to-plane, 0.2 m, <= 400 iterations
   recover.max_iterations = 400;   //   (correspondences reach as far as the model's grid: grid_margin_m)
 }
@@ -104,7 +107,25 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   PoseEstimate e;
   e.timestamp_s = frame.timestamp_s;
   SceneCloud scene = pre_.Run(frame);
+  // Physical plausibility: a part on the bench has its lowest point on the bench.
+  auto supported = [&](PoseEstimate& est) {
+    if (!est.valid || !options_.rests_on_support) return;
+    float lowest = 1e9f;
+    const Eigen::Matrix3f r = est.workbench_from_part.RotationMatrix().cast<float>();
+    const Eigen::Vector3f t = est.workbench_from_part.translation().cast<float>();
+    for (const auto& p : model_->points()) lowest = std::min(lowest, (r * p + t).z());
+    const double off = lowest - options_.support_z_m;
+    if (std::abs(off) > options_.support_tolerance_m) {
+      est.valid = false;
+      est.state = est.state == TrackState::kSearching ? TrackState::kSearching : TrackState::kLost;
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "a fit %s the bench by %.0f mm (something else has the part's shape)",
+                    off > 0 ? "floating above" : "sunk into", 1000 * std::abs(off));
+      est.reason = buf;
+    }
+  };
   auto finish = [&](PoseEstimate est) {
+    supported(est);
     est.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     last_ = est;
     return est;

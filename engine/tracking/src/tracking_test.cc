@@ -125,9 +125,13 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
 }
 
 // The seed's scenario: tracked, occluded by the hand, moved and turned 90 degrees, found again.
-TEST(Tracking, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
+// The seed's scenario on the housing (a flat hand over it looks much like its top face: found by
+// `sar track --move`) and on the bunny.
+class Occlusion : public ::testing::TestWithParam<int> {};
+
+TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   auto platform = gfx::CreatePlatform();
-  const PartCase pc = Parts()[2];  // the bunny
+  const PartCase pc = Parts()[GetParam()];
   Rig rig = RigWith(pc.path);
   SimPart hand;  // a flat hand, 10 x 9 cm, hovering 6 cm over the part
   hand.name = "hand";
@@ -174,6 +178,8 @@ TEST(Tracking, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   EXPECT_LT((e.workbench_from_part * centre - truth * centre).norm(), 0.002);
   EXPECT_LT(AngleDeg(e.workbench_from_part, truth), 1.0);
 }
+
+INSTANTIATE_TEST_SUITE_P(Parts, Occlusion, ::testing::Values(0, 2));
 
 TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   auto platform = gfx::CreatePlatform();

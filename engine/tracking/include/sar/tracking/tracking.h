@@ -155,6 +155,9 @@ struct TrackerOptions {
   int min_points = 150;              ///< fewer scene points in the region: nothing to find
   double max_jump_m = 0.02;          ///< tracking/recovery may move the part this far per frame
   double max_jump_deg = 15;          ///<   and turn it this much; more is a wrong fit (a hand), not motion
+  bool rests_on_support = true;      ///< the part lies on the bench (or a fixture): a pose floating
+  double support_z_m = 0.0;          ///<   above that height or sunk into it is a wrong fit (a hand
+  double support_tolerance_m = 0.01; ///<   over the part looks like its top face)
   TrackerOptions();
   void Check() const;
 };
