@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
       const AlignReport t2 = RefinePclIcp(*model, scene, last, o.track, o.align);
       stock_track.Add(t2.success, t2.workbench_from_part, truth, c, t2.seconds);
     }
-    std::printf("%s (%zu scene points median-ish, model %zu points, %zu keypoints)\n", part.name.c_str(),
+    std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints)\n", part.name.c_str(),
                 static_cast<size_t>(o.preprocess.target_points), model->points().size(), model->keypoint_count());
     ours.Print("initial alignment, this project");
     stock.Print("initial alignment, PCL stock");
