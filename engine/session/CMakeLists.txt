@@ -1,6 +1,6 @@
 sar_add_library(NAME session
   SRCS src/session_log.cc src/session.cc src/scripted_operator.cc src/runtime.cc
   PUBLIC_LINK_LIBS sar::lesson sar::touch sar::media sar::sim
-  PRIVATE_LINK_LIBS nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_videoio Threads::Threads)
+  PRIVATE_LINK_LIBS sar::tracking nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_videoio Threads::Threads)
 
 sar_add_test(NAME session/session_test SRCS src/session_test.cc LINK_LIBS sar::session nlohmann_json::nlohmann_json LABELS gl)

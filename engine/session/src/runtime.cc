@@ -20,6 +20,7 @@
 #include "sar/lesson/compose.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
+#include "sar/tracking/tracking.h"
 
 namespace sar::session {
 namespace {
@@ -162,7 +163,9 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
   }
   os << "  total         " << total << " s\n";
   os.precision(2);
-  os << "touch " << touch_ms.median << " ms per depth frame (p95 " << touch_ms.p95 << "), render " << render_ms.median
+  os << "touch " << touch_ms.median << " ms per depth frame (p95 " << touch_ms.p95 << ")";
+  if (tracking_ms.count) os << ", part tracking " << tracking_ms.median << " ms (p95 " << tracking_ms.p95 << ")";
+  os << ", render " << render_ms.median
      << " ms per projector frame (p95 " << render_ms.p95 << ")";
   if (simulated_clock) {
     os << "; latency: frames are queued on the simulated clock, measure it with --clock real";
@@ -210,6 +213,27 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
                           std::string(o.simulated_clock ? "simulated clock" : "wall clock") + ", rig " + rig.source);
   touch::TouchDetector detector(rig.depth.intrinsics, rig.depth.workbench_from_device, o.session.touch);
 
+  // A tracker per lesson part, looking in a box around where the lesson says the part stands.
+  struct Tracked {
+    std::string name;
+    std::unique_ptr<tracking::PartTracker> tracker;
+  };
+  std::vector<Tracked> trackers;
+  if (o.track_parts) {
+    if (!o.model_cache_dir.empty()) std::filesystem::create_directories(o.model_cache_dir);
+    for (const lesson::Part& p : lesson.parts) {
+      tracking::TrackerOptions to;
+      const auto model = tracking::PartModel::Prepare(LoadMesh(p.mesh), p.scale, to.model, o.model_cache_dir);
+      const Eigen::Vector3d c = p.workbench_from_part.translation();
+      const double reach = 0.5 * model->bounds().sizes().cast<double>().norm() + 0.08;
+      to.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - reach, c.y() - reach, c.z() + 0.008),
+                                                 Eigen::Vector3d(c.x() + reach, c.y() + reach, c.z() + 0.35));
+      to.support_z_m = c.z();
+      trackers.push_back({p.name, std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics,
+                                                                           rig.depth.workbench_from_device, to)});
+    }
+  }
+
   // Sensor thread.
   Queue<Arrived> frames(o.simulated_clock ? 4 : 2);
   std::thread sensor([&] {
@@ -230,7 +254,7 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
 
   // Processing thread.
   Queue<Snap> snaps(o.simulated_clock ? 8 : 1);
-  std::vector<double> touch_ms;
+  std::vector<double> touch_ms, tracking_ms;
   int sensor_gaps = 0;
   double session_end_t = 0;
   std::thread processing([&] {
@@ -248,11 +272,13 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
       if (!got && frames.closed() && o.simulated_clock) break;
       const double now = o.simulated_clock ? (got ? a.frame.timestamp_s : next_render) : wall();
       if (got) {
+        DepthFrame f = std::move(a.frame);
+        f.timestamp_s = now;
         const auto t0 = Clock::now();
         newest_arrival = a.arrival;
         session.OnDepthFrame(now);
         if (learning) {
-          if (detector.LearnBackground(a.frame)) {
+          if (detector.LearnBackground(f)) {
             learning = false;
             session.SetLearning(false);
           }
@@ -262,12 +288,16 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
             detector.SetRegions(session.Regions());
             detector.Reset();  // a finger still on the button just pressed must lift first
           }
-          DepthFrame f = std::move(a.frame);
-          f.timestamp_s = now;
           const auto events = detector.Process(f);
           session.OnTouch(events, detector.reports(), now);
         }
-        touch_ms.push_back(1000.0 * Seconds(t0, Clock::now()));
+        const auto t1 = Clock::now();
+        touch_ms.push_back(1000.0 * Seconds(t0, t1));
+        for (Tracked& t : trackers) {
+          const tracking::PoseEstimate e = t.tracker->Update(f);
+          session.OnTracking(t.name, e.valid, e.workbench_from_part, tracking::ToString(e.state), e.reason, now);
+        }
+        if (!trackers.empty()) tracking_ms.push_back(1000.0 * Seconds(t1, Clock::now()));
       }
       const bool was_lost = session.Snapshot(now).status.rfind("depth sensor: no frames", 0) == 0;
       session.Tick(now);
@@ -377,6 +407,7 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
   report.session_s = session_end_t;
   report.visited = session.visited();
   report.touch_ms = Summarise(touch_ms);
+  report.tracking_ms = Summarise(tracking_ms);
   report.render_ms = Summarise(render_ms);
   report.latency_ms = Summarise(latency_ms);
   report.sensor_gaps = sensor_gaps;

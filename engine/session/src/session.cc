@@ -162,6 +162,25 @@ void TeachingSession::OnTouch(const std::vector<touch::TouchEvent>& events,
   }
 }
 
+void TeachingSession::OnTracking(const std::string& part, bool valid, const Pose& workbench_from_part,
+                                 const std::string& state, const std::string& reason, double now) {
+  std::lock_guard lock(mutex_);
+  tracking_ = true;
+  const bool was_valid = tracked_.count(part) > 0;
+  const std::string was_state = was_valid ? "tracking" : (untracked_.count(part) ? untracked_[part] : "");
+  if (valid) {
+    tracked_[part] = workbench_from_part;
+    untracked_.erase(part);
+  } else {
+    tracked_.erase(part);
+    untracked_[part] = state;
+  }
+  // Log changes between having a pose and not (not every frame's state).
+  if (log_ && (valid != was_valid || was_state.empty())) {
+    log_->Append("tracking", now, Fields({{"part", part}, {"state", valid ? "found" : "lost"}, {"reason", valid ? "" : reason}}));
+  }
+}
+
 void TeachingSession::OnDepthFrame(double now) {
   std::lock_guard lock(mutex_);
   if (sensor_lost_ && log_) log_->Append("sensor", now, Fields({{"state", "back"}}, {{"gap_s", now - *last_depth_s_}}));
@@ -206,6 +225,12 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
     st.video_fraction = video_->Fraction(now);
     st.video_playing = video_->playing(now);
   }
+  st.part_poses = tracked_;
+  if (tracking_) {
+    for (const lesson::Part& p : lesson_.parts) {
+      if (!tracked_.count(p.name)) st.parts_lost.insert(p.name);
+    }
+  }
   if (sensor_lost_ && last_depth_s_) {
     char buf[96];
     std::snprintf(buf, sizeof buf, "depth sensor: no frames for %.1f s - buttons are off", now - *last_depth_s_);
@@ -216,6 +241,8 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
     st.status = "learning the bench: keep hands off the buttons";
   } else if (finished_) {
     st.status = "lesson complete";
+  } else if (!st.parts_lost.empty()) {
+    st.status = "looking for the " + *st.parts_lost.begin() + " - its outline is hidden until it is found";
   }
   return st;
 }

@@ -149,7 +149,50 @@ TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyTh
   const std::vector<std::string> expected_visits = {"housing", "bearing", "shaft", "cover", "bolts", "inspection", "bolts", "inspection"};
   EXPECT_EQ(r.visited, expected_visits);
   EXPECT_EQ(Sequence(log.CurrentSession()), plan.expected);
+  // The housing was found by the tracker at the start and never lost.
+  int found = 0, lost = 0;
+  for (const auto& e : log.CurrentSession()) {
+    found += e.event == "tracking" && e.json.find("\"found\"") != std::string::npos;
+    lost += e.event == "tracking" && e.json.find("\"lost\"") != std::string::npos;
+  }
+  EXPECT_EQ(found, 1);
+  EXPECT_EQ(lost, 0);
   std::cout << "[ figures  ] " << r.Summary(l) << "\n";
+}
+
+// No housing on the bench: the tracker says so, the outline relative to it is hidden, and the
+// status line tells the operator.
+TEST(Runtime, AnAbsentPartIsReportedAndItsContentHidden) {
+  const lesson::Lesson l = Demo();
+  Rig rig = LoadRig("sim");
+  rig.scene.parts.clear();
+  rig.scene.hand.clear();
+  SessionLog log(FreshLog("absent.jsonl"));
+  RuntimeOptions o;
+  o.render_fps = 2;
+  o.camera_fps = 0;
+  o.progress = false;
+  o.max_s = 1.5;
+  const RuntimeReport r = RunSession(l, rig, log, 5, o);  // the inspection step
+  bool said = false;
+  for (const std::string& s : r.statuses) said = said || s.find("looking for the housing") != std::string::npos;
+  EXPECT_TRUE(said);
+  int lost = 0;
+  for (const auto& e : log.CurrentSession()) lost += e.event == "tracking" && e.json.find("\"lost\"") != std::string::npos;
+  EXPECT_EQ(lost, 1);
+}
+
+TEST(TeachingSession, ContentOfALostPartIsHidden) {
+  const lesson::Lesson l = Demo();
+  TeachingSession s(l, nullptr, {}, 5, 0.0, "test");
+  EXPECT_TRUE(s.Snapshot(0).parts_lost.empty());  // no tracker: the fixture pose is used
+  s.OnTracking("housing", false, Pose(), "searching", "not found", 0.1);
+  EXPECT_EQ(s.Snapshot(0.1).parts_lost.count("housing"), 1u);
+  const Pose moved(Eigen::Quaterniond::Identity(), {0.05, 0.25, 0});
+  s.OnTracking("housing", true, moved, "tracking", "", 0.2);
+  const lesson::StepState st = s.Snapshot(0.2);
+  EXPECT_TRUE(st.parts_lost.empty());
+  EXPECT_NEAR(st.part_poses.at("housing").translation().x(), 0.05, 1e-12);
 }
 
 // A source that stops delivering between two times (a cable pulled and plugged in again).

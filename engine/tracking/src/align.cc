@@ -166,8 +166,12 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
         Eigen::Matrix<double, 6, 1> j;
         j << qd.cross(nd), nd;
         const double r = nd.dot(d.cast<double>());
-        h += j * j.transpose();
-        g += j * r;
+        // Geman-McClure weights: readings far off the surface (a neighbour's depth at an edge)
+        // pull less than those on it.
+        const double sr = r / o.robust_scale_m;
+        const double wgt = o.robust_scale_m > 0 ? 1.0 / ((1 + sr * sr) * (1 + sr * sr)) : 1.0;
+        h += wgt * j * j.transpose();
+        g += wgt * j * r;
       } else {
         src.push_back(q.cast<double>());
         dst.push_back(mp[n].cast<double>());

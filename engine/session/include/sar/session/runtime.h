@@ -35,6 +35,8 @@ struct RuntimeOptions {
   /// there). Default: from the rig (sim: the simulator with `operator_hand`; replay; openni2).
   std::function<std::unique_ptr<FrameSource>()> make_source;
   std::vector<HandKeyframe> operator_hand;  ///< the scripted operator's fingertip (simulated rig)
+  bool track_parts = true;       ///< track the lesson's parts with the depth sensor (their content follows them)
+  std::string model_cache_dir = "out/model_cache";  ///< prepared part models
 };
 
 struct Stats {
@@ -48,6 +50,7 @@ struct RuntimeReport {
   int projector_frames = 0, camera_frames = 0;
   std::vector<std::string> visited;
   Stats touch_ms;          ///< touch detection + session update per depth frame
+  Stats tracking_ms;       ///< part tracking per depth frame (all parts)
   Stats render_ms;         ///< compose + render (+ read back) per projector frame
   Stats latency_ms;        ///< depth frame arrival -> the projector frame that reflects it is done
   int sensor_gaps = 0;     ///< times the sensor was reported lost

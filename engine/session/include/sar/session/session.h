@@ -84,6 +84,10 @@ class TeachingSession {
   /// Button presses and seeks from the touch detector, with its per-region feedback.
   void OnTouch(const std::vector<touch::TouchEvent>& events, const std::map<std::string, touch::RegionReport>& reports,
                double now);
+  /// The tracker's latest word on a lesson part: its pose when valid; otherwise content placed
+  /// relative to the part is hidden and the status line says why.
+  void OnTracking(const std::string& part, bool valid, const Pose& workbench_from_part, const std::string& state,
+                  const std::string& reason, double now);
   /// A depth frame arrived at `now` (the sensor is alive).
   void OnDepthFrame(double now);
   /// The background model is being learnt: the status line asks to keep hands off.
@@ -120,6 +124,9 @@ class TeachingSession {
   std::optional<media::Playback> video_;
   double video_duration_s_ = 0;
   std::map<std::string, double> progress_, fired_at_, seek_finger_;
+  std::map<std::string, Pose> tracked_;          ///< parts with a valid pose
+  std::map<std::string, std::string> untracked_; ///< parts without one: the tracker's state
+  bool tracking_ = false;                        ///< a tracker reports on the parts
   std::vector<std::string> visited_;
 };
 

@@ -118,6 +118,7 @@ struct IcpOptions {
   int max_iterations = 300;
   double converged_m = 1e-5;       ///< stop when an update moves points less than this
   double inlier_distance_m = 0.005;
+  double robust_scale_m = 0;       ///< Geman-McClure scale of point-to-plane residuals (0: least squares; 3 mm measured worse)
   void Check() const;
 };
 
