@@ -137,8 +137,16 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     return finish(e);
   }
   // Tracking from the last good pose; then a wider recovery.
-  if (last_.valid && (last_.state == TrackState::kTracking || last_.state == TrackState::kRecovering ||
-                      last_.state == TrackState::kSearching)) {
+  // A valid alignment becomes the published estimate.
+  auto take = [&](const AlignReport& r, TrackState state) {
+    e.state = state;
+    e.valid = true;
+    e.workbench_from_part = r.workbench_from_part;
+    e.confidence = r.inlier_fraction;
+    e.rmse_m = r.rmse_m;
+    return finish(e);
+  };
+  if (last_.valid) {
     AlignOptions accept = options_.align;
     accept.min_inlier_fraction = options_.track_min_inlier_fraction;
     // A fit far from the last pose is not the part moving between two frames: it is ICP pulled
@@ -150,45 +158,20 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
                                             last_.workbench_from_part.RotationMatrix()).angle() * 180 / M_PI;
       return jump <= options_.max_jump_m && turn <= options_.max_jump_deg;
     };
-    AlignReport r = RefineIcp(*model_, scene, last_.workbench_from_part, options_.track, accept);
-    if (r.success && plausible(r)) {
-      e.state = TrackState::kTracking;
-      e.valid = true;
-      e.workbench_from_part = r.workbench_from_part;
-      e.confidence = r.inlier_fraction;
-      e.rmse_m = r.rmse_m;
-      return finish(e);
-    }
-    IcpOptions wide = options_.recover;
-    AlignReport rr = RefineIcp(*model_, scene, last_.workbench_from_part, wide, accept);
-    if (rr.success && !plausible(rr)) {
-      rr.success = false;
-      rr.reason = "the fit jumped further than a part moves in a frame";
-    }
-    if (rr.success) {
-      e.state = TrackState::kRecovering;
-      e.valid = true;
-      e.workbench_from_part = rr.workbench_from_part;
-      e.confidence = rr.inlier_fraction;
-      e.rmse_m = rr.rmse_m;
-      return finish(e);
-    }
+    const AlignReport r = RefineIcp(*model_, scene, last_.workbench_from_part, options_.track, accept);
+    if (r.success && plausible(r)) return take(r, TrackState::kTracking);
+    AlignReport rr = RefineIcp(*model_, scene, last_.workbench_from_part, options_.recover, accept);
+    if (rr.success && plausible(rr)) return take(rr, TrackState::kRecovering);
     // Lost: say so (no pose), and search again from the next frame on.
     e.state = TrackState::kLost;
-    e.reason = "tracking lost: " + rr.reason;
+    e.reason = "tracking lost: " + (rr.success ? std::string("the fit jumped further than a part moves in a frame") : rr.reason);
     return finish(e);
   }
   EstimateNormals(&scene, options_.preprocess.normal_radius_m, viewpoint_);
-  AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine);
+  const AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine);
+  if (r.success) return take(r, TrackState::kSearching);
   e.state = TrackState::kSearching;
-  if (r.success) {
-    e.valid = true;
-    e.workbench_from_part = r.workbench_from_part;
-    e.confidence = r.inlier_fraction;
-    e.rmse_m = r.rmse_m;
-  } else {
-    e.reason = "not found: " + r.reason;
-  }
+  e.reason = "not found: " + r.reason;
   return finish(e);
 }
 
