@@ -11,6 +11,7 @@
 #include <deque>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -252,6 +253,33 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
     frames.Close();
   });
 
+  // Tracking thread (wall clock only): the newest frame, when it is free.
+  std::mutex track_mutex;
+  std::condition_variable track_wake;
+  std::optional<DepthFrame> track_frame;
+  std::vector<double> tracking_thread_ms;
+  std::thread tracking_thread;
+  if (!o.simulated_clock && !trackers.empty()) {
+    tracking_thread = std::thread([&] {
+      while (true) {
+        DepthFrame f;
+        {
+          std::unique_lock lock(track_mutex);
+          track_wake.wait(lock, [&] { return stop || track_frame.has_value(); });
+          if (stop) break;
+          f = std::move(*track_frame);
+          track_frame.reset();
+        }
+        const auto t0 = Clock::now();
+        for (Tracked& t : trackers) {
+          const tracking::PoseEstimate e = t.tracker->Update(f);
+          session.OnTracking(t.name, e.valid, e.workbench_from_part, tracking::ToString(e.state), e.reason, wall());
+        }
+        tracking_thread_ms.push_back(1000.0 * Seconds(t0, Clock::now()));
+      }
+    });
+  }
+
   // Processing thread.
   Queue<Snap> snaps(o.simulated_clock ? 8 : 1);
   std::vector<double> touch_ms, tracking_ms;
@@ -293,11 +321,22 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
         }
         const auto t1 = Clock::now();
         touch_ms.push_back(1000.0 * Seconds(t0, t1));
-        for (Tracked& t : trackers) {
-          const tracking::PoseEstimate e = t.tracker->Update(f);
-          session.OnTracking(t.name, e.valid, e.workbench_from_part, tracking::ToString(e.state), e.reason, now);
+        if (!trackers.empty()) {
+          if (o.simulated_clock) {
+            // In step with the frames: the same result on any machine.
+            for (Tracked& t : trackers) {
+              const tracking::PoseEstimate e = t.tracker->Update(f);
+              session.OnTracking(t.name, e.valid, e.workbench_from_part, tracking::ToString(e.state), e.reason, now);
+            }
+            tracking_ms.push_back(1000.0 * Seconds(t1, Clock::now()));
+          } else {
+            // The tracking thread takes the newest frame when it is free (a search takes ~0.2 s;
+            // touches must not wait for it).
+            std::lock_guard lock(track_mutex);
+            track_frame = f;
+            track_wake.notify_one();
+          }
         }
-        if (!trackers.empty()) tracking_ms.push_back(1000.0 * Seconds(t1, Clock::now()));
       }
       const bool was_lost = session.Snapshot(now).status.rfind("depth sensor: no frames", 0) == 0;
       session.Tick(now);
@@ -396,6 +435,12 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
   snaps.Close();
   processing.join();
   sensor.join();
+  {
+    std::lock_guard lock(track_mutex);
+    track_wake.notify_all();
+  }
+  if (tracking_thread.joinable()) tracking_thread.join();
+  if (!o.simulated_clock) tracking_ms = tracking_thread_ms;
   {
     std::lock_guard lock(error_mutex);
     if (!sensor_error.empty() && !session.finished()) {
