@@ -22,10 +22,6 @@ namespace fs = std::filesystem;
 namespace sar::app {
 namespace {
 
-View ProjectorView(const Rig& rig) {
-  return {rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
-}
-
 // Everything a step's preview depends on, with the modification times of its files: a step is
 // re-rendered in --watch mode when this changes.
 std::string StepSignature(const lesson::Lesson& l, const lesson::Step& s) {

@@ -9,7 +9,7 @@
 #include "sar/lesson/lesson.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
-#include "sar/sim/rig.h"
+#include "sar/sim/simulator.h"
 
 namespace sar::app {
 namespace {
@@ -42,7 +42,7 @@ class TeachCommand final : public Command {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson lesson = lesson::LoadLesson(lesson_path_, &problems);
     const Rig rig = LoadRig(rig_);
-    const View projector{rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
+    const View projector = ProjectorView(rig);
     if (!lesson::HasErrors(problems)) lesson::CheckLesson(lesson, &projector, &problems);
     for (const auto& p : problems) std::cerr << p.ToString() << "\n";
     if (lesson::HasErrors(problems)) {

@@ -71,7 +71,7 @@ class TrackCommand final : public Command {
       t.tracker = std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
     }
     std::unique_ptr<SceneRenderer> renderer;
-    const View view{rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
+    const View view = ProjectorView(rig);
     if (!out_.empty()) {
       std::filesystem::create_directories(out_);
       renderer = std::make_unique<SceneRenderer>(*platform);

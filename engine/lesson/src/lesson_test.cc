@@ -12,7 +12,7 @@
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
 #include "sar/scene/scene_renderer.h"
-#include "sar/sim/rig.h"
+#include "sar/sim/simulator.h"
 #include "test_support.h"
 
 namespace fs = std::filesystem;
@@ -20,10 +20,7 @@ namespace fs = std::filesystem;
 namespace sar::lesson {
 namespace {
 
-View SimProjector() {
-  const Rig rig = LoadRig("sim");
-  return {rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
-}
+View SimProjector() { return ProjectorView(LoadRig("sim")); }
 
 std::string Demo() { return test::SourceDir() + "/content/demo/lesson.yaml"; }
 

@@ -190,7 +190,7 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
   auto platform = gfx::CreatePlatform(
       {o.window ? gfx::PlatformKind::kWindow : gfx::PlatformKind::kAuto, rig.projector.intrinsics.width,
        rig.projector.intrinsics.height, o.window ? rig.projector.monitor : -1, "sar teach: " + lesson.title, true});
-  const View view{rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
+  const View view = ProjectorView(rig);
   lesson::ComposerOptions co;
   co.wait_for_video = o.simulated_clock;
   lesson::LessonComposer composer(lesson, view, co);
@@ -338,9 +338,9 @@ RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLo
           }
         }
       }
-      const bool was_lost = session.Snapshot(now).status.rfind("depth sensor: no frames", 0) == 0;
+      const bool was_lost = session.sensor_lost();
       session.Tick(now);
-      if (!was_lost && session.Snapshot(now).status.rfind("depth sensor: no frames", 0) == 0) ++sensor_gaps;
+      if (!was_lost && session.sensor_lost()) ++sensor_gaps;
       const bool done = session.finished() || now >= o.max_s;
       if (o.simulated_clock) {
         while (now >= next_render || done) {

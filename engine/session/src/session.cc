@@ -251,6 +251,10 @@ int TeachingSession::step() const {
   std::lock_guard lock(mutex_);
   return step_;
 }
+bool TeachingSession::sensor_lost() const {
+  std::lock_guard lock(mutex_);
+  return sensor_lost_;
+}
 bool TeachingSession::finished() const {
   std::lock_guard lock(mutex_);
   return finished_;

@@ -590,6 +590,10 @@ void Simulator::DepthTruth(const Scene& scene, std::vector<double>* z_out, std::
   }
 }
 
+View ProjectorView(const Rig& rig) {
+  return {rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
+}
+
 namespace {
 
 class SimSource final : public FrameSource {

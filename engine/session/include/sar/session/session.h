@@ -99,6 +99,7 @@ class TeachingSession {
 
   int step() const;
   bool finished() const;
+  bool sensor_lost() const;  ///< no depth frame for longer than sensor_timeout_s
   /// Steps entered so far, in order (ids).
   std::vector<std::string> visited() const;
 

@@ -13,6 +13,7 @@
 
 #include "sar/gfx/platform.h"
 #include "sar/scene/scene.h"
+#include "sar/scene/scene_renderer.h"
 #include "sar/sensing/frames.h"
 #include "sar/sim/rig.h"
 
@@ -72,6 +73,10 @@ class Simulator {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// The rig's projector as the renderer sees it (clip 0.05 .. 5 m): what lessons, previews,
+/// sessions and outlines are drawn from.
+View ProjectorView(const Rig& rig);
 
 /// A FrameSource over the simulator: depth at the sensor's rate (time = index / fps) and camera
 /// frames with the projector dark. For sessions, tools and tests that want the common interface.
