@@ -10,6 +10,7 @@
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
+#include "sar/core/yaml.h"
 #include "sar/gfx/platform.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
@@ -33,12 +34,14 @@ class TrackCommand final : public Command {
     cli->add_option("-o,--out", out_, "Write the projector's outline image every --every frames here");
     cli->add_option("--every", every_, "With --out: one image per this many frames")->capture_default_str();
     cli->add_option("--cache", cache_, "Folder for prepared part models")->capture_default_str();
+    cli->add_option("--options", options_file_, "Tracker options (YAML, keys as in docs/tracking.md)");
   }
 
   int Run() override {
     const Rig rig = LoadRig(rig_);
     auto platform = gfx::CreatePlatform();
-    tracking::TrackerOptions options;
+    const tracking::TrackerOptions options =
+        options_file_.empty() ? tracking::TrackerOptions() : tracking::LoadTrackerOptions(YamlNode::LoadFile(options_file_));
     std::filesystem::create_directories(cache_);
     struct Tracked {
       std::string name;
@@ -140,7 +143,7 @@ class TrackCommand final : public Command {
     if (i == 35) sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), {2, 2, 1}));
   }
 
-  std::string rig_ = "sim", mesh_, out_, cache_ = "out/model_cache";
+  std::string rig_ = "sim", mesh_, out_, cache_ = "out/model_cache", options_file_;
   int frames_ = 50, every_ = 5;
   bool move_ = false;
 };

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 
 #include "internal.h"
 #include "sar/core/error.h"
@@ -23,6 +24,8 @@ void AlignOptions::Check() const {
 }
 void IcpOptions::Check() const {
   SAR_CHECK_MSG(max_distance_m > 0 && max_iterations > 0 && converged_m > 0 && inlier_distance_m > 0, "icp options");
+  SAR_CHECK_MSG(symmetric_weight >= 0 && symmetric_points >= 0 && symmetric_distance_m > 0 && max_incidence_deg > 0 && max_incidence_deg <= 90,
+                "icp symmetric term options");
 }
 
 Eigen::Isometry3d Rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst) {
@@ -75,6 +78,7 @@ SceneCloud Preprocessor::Run(const DepthFrame& f) const {
     const Eigen::Vector3f p = r * (rays_[i] * (mm * 0.001f)) + t;
     if (p.allFinite() && region.contains(p)) in.push_back(p);
   }
+  s.viewpoint = t;
   s.valid_in_region = static_cast<int>(in.size());
   if (in.empty()) return s;
   // Voxel size for about target_points: start from the area the points cover, adjust twice.
@@ -141,12 +145,91 @@ void Accept(const AlignOptions& a, AlignReport* r) {
   }
 }
 
+Eigen::Matrix3d SkewSymmetric(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// Scene points bucketed in cubes of `cell`: the nearest scene point within `cell` of a query is
+// in the 27 cubes around it.
+class SceneGrid {
+ public:
+  SceneGrid(const std::vector<Eigen::Vector3f>& points, float cell) : points_(points), cell_(cell) {
+    Eigen::AlignedBox3f box;
+    for (const auto& p : points) box.extend(p);
+    origin_ = box.min() - Eigen::Vector3f::Constant(cell);
+    dims_ = ((box.sizes() + Eigen::Vector3f::Constant(2 * cell)) / cell).array().ceil().cast<int>().max(1);
+    start_.assign(static_cast<size_t>(dims_.prod()) + 1, 0);
+    std::vector<int> cell_of(points.size());
+    for (size_t i = 0; i < points.size(); ++i) ++start_[(cell_of[i] = Cell(points[i])) + 1];
+    for (size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
+    index_.resize(points.size());
+    std::vector<int> fill(start_.begin(), start_.end() - 1);
+    for (size_t i = 0; i < points.size(); ++i) index_[fill[cell_of[i]]++] = static_cast<int>(i);
+  }
+  /// Nearest point within `cell` of q (workbench frame), or -1.
+  int Nearest(const Eigen::Vector3f& q) const {
+    const Eigen::Vector3f g = (q - origin_) / cell_;
+    const int cx = static_cast<int>(std::floor(g.x())), cy = static_cast<int>(std::floor(g.y())), cz = static_cast<int>(std::floor(g.z()));
+    int best = -1;
+    float best_d2 = cell_ * cell_;
+    for (int z = std::max(cz - 1, 0); z <= std::min(cz + 1, dims_.z() - 1); ++z) {
+      for (int y = std::max(cy - 1, 0); y <= std::min(cy + 1, dims_.y() - 1); ++y) {
+        for (int x = std::max(cx - 1, 0); x <= std::min(cx + 1, dims_.x() - 1); ++x) {
+          const int c = (z * dims_.y() + y) * dims_.x() + x;
+          for (int k = start_[c]; k < start_[c + 1]; ++k) {
+            const float d2 = (points_[index_[k]] - q).squaredNorm();
+            if (d2 < best_d2) best_d2 = d2, best = index_[k];
+          }
+        }
+      }
+    }
+    return best;
+  }
+
+ private:
+  int Cell(const Eigen::Vector3f& p) const {
+    const Eigen::Vector3i c = ((p - origin_) / cell_).array().floor().cast<int>().max(0).min(dims_.array() - 1);
+    return (c.z() * dims_.y() + c.y()) * dims_.x() + c.x();
+  }
+  const std::vector<Eigen::Vector3f>& points_;
+  float cell_;
+  Eigen::Vector3f origin_;
+  Eigen::Vector3i dims_;
+  std::vector<int> start_, index_;
+};
+
+// Fraction of the model points facing the sensor that have a scene point within `grid`'s cell:
+// a fit that explains the scene but leaves part of the model unseen is a wrong twin.
+double Coverage(const PartModel& model, const SceneGrid& grid, const Eigen::Isometry3d& workbench_from_part,
+                const Eigen::Vector3f& viewpoint, float cos_seen) {
+  const auto& mp = model.points();
+  const auto& mn = model.normals();
+  const Eigen::Isometry3f wb_from_part = workbench_from_part.cast<float>();
+  const Eigen::Vector3f eye = wb_from_part.inverse() * viewpoint;
+  int seen = 0, covered = 0;
+  for (size_t i = 0; i < mp.size(); ++i) {
+    const Eigen::Vector3f to_eye = eye - mp[i];
+    if (mn[i].dot(to_eye) < cos_seen * to_eye.norm()) continue;
+    ++seen;
+    if (grid.Nearest(wb_from_part * mp[i]) >= 0) ++covered;
+  }
+  return seen ? static_cast<double>(covered) / seen : 0;
+}
+
 Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Isometry3d workbench_from_part,
                       const IcpOptions& o, int* iterations) {
   const auto& mp = model.points();
   const auto& mn = model.normals();
-  const float dmax2 = static_cast<float>(o.max_distance_m * o.max_distance_m);
   Eigen::Isometry3d part_from_wb = workbench_from_part.inverse();
+  const float dmax2 = static_cast<float>(o.max_distance_m * o.max_distance_m);
+  const bool symmetric = o.point_to_plane && o.symmetric_weight > 0 && scene.viewpoint.allFinite();
+  std::unique_ptr<SceneGrid> scene_grid;
+  if (symmetric) scene_grid = std::make_unique<SceneGrid>(scene.points, static_cast<float>(o.symmetric_distance_m));
+  const float cos_seen = static_cast<float>(std::cos(o.max_incidence_deg * M_PI / 180));
+  std::vector<std::array<int, 2>> sym_pairs;  // model point, scene point
+  double moved_since_pairing = 1e9;
   int it = 0;
   for (; it < o.max_iterations; ++it) {
     const Eigen::Isometry3f x = part_from_wb.cast<float>();
@@ -154,6 +237,47 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
     Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
     std::vector<Eigen::Vector3d> src, dst;
     int used = 0;
+    Eigen::Matrix<double, 6, 6> hs = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> gs = Eigen::Matrix<double, 6, 1>::Zero();
+    int pairs = 0;
+    if (symmetric) {
+      // Model points facing the sensor, each to its nearest scene point. The residual is the
+      // scene point (in the part frame, moving with the update) minus the model point.
+      // The pairs are found again only after the pose has moved 50 um: late iterations move
+      // microns and would find the same pairs.
+      if (moved_since_pairing > 5e-5) {
+        moved_since_pairing = 0;
+        sym_pairs.clear();
+        const Eigen::Isometry3f wb_from_part = x.inverse();
+        const Eigen::Vector3f eye = x * scene.viewpoint;  // the sensor in the part frame
+        // The model's points are in random order: a stride is a random subset.
+        const size_t stride = o.symmetric_points > 0 ? std::max<size_t>(1, mp.size() / o.symmetric_points) : 1;
+        for (size_t i = 0; i < mp.size(); i += stride) {
+          const Eigen::Vector3f to_eye = eye - mp[i];
+          if (mn[i].dot(to_eye) < cos_seen * to_eye.norm()) continue;
+          const int n = scene_grid->Nearest(wb_from_part * mp[i]);
+          if (n >= 0) sym_pairs.push_back({static_cast<int>(i), n});
+        }
+      }
+      // J = [-[q]x, I] per pair, so J'J = [|q|^2 I - q q', [q]x; -[q]x, I] and J'e = [q x e; e]:
+      // sums of q, q q', |q|^2, q x e and e are all that is needed.
+      Eigen::Matrix3d qqt = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d sum_q = Eigen::Vector3d::Zero(), sum_qxe = Eigen::Vector3d::Zero(), sum_e = Eigen::Vector3d::Zero();
+      double sum_q2 = 0;
+      for (const auto& [i, n] : sym_pairs) {
+        const Eigen::Vector3d q = (x * scene.points[n]).cast<double>();
+        const Eigen::Vector3d e = q - mp[i].cast<double>();
+        qqt.selfadjointView<Eigen::Upper>().rankUpdate(q);
+        sum_q += q, sum_q2 += q.squaredNorm(), sum_qxe += q.cross(e), sum_e += e;
+      }
+      pairs = static_cast<int>(sym_pairs.size());
+      qqt = qqt.selfadjointView<Eigen::Upper>();
+      hs.topLeftCorner<3, 3>() = sum_q2 * Eigen::Matrix3d::Identity() - qqt;
+      hs.topRightCorner<3, 3>() = SkewSymmetric(sum_q);
+      hs.bottomLeftCorner<3, 3>() = -SkewSymmetric(sum_q);
+      hs.bottomRightCorner<3, 3>() = pairs * Eigen::Matrix3d::Identity();
+      gs << sum_qxe, sum_e;
+    }
     for (const auto& s : scene.points) {
       const Eigen::Vector3f q = x * s;
       const int n = model.Nearest(q);
@@ -170,7 +294,7 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
         // pull less than those on it.
         const double sr = r / o.robust_scale_m;
         const double wgt = o.robust_scale_m > 0 ? 1.0 / ((1 + sr * sr) * (1 + sr * sr)) : 1.0;
-        h += wgt * j * j.transpose();
+        h.selfadjointView<Eigen::Upper>().rankUpdate(j, wgt);
         g += wgt * j * r;
       } else {
         src.push_back(q.cast<double>());
@@ -178,6 +302,13 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
       }
     }
     if (used < 6) break;
+    h = h.selfadjointView<Eigen::Upper>();
+    if (pairs > 0) {
+      // Each term counts as much as the other in total, times the weight.
+      const double wgt = o.symmetric_weight * used / pairs;
+      h += wgt * hs;
+      g += wgt * gs;
+    }
     Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
     if (o.point_to_plane) {
       const Eigen::Matrix<double, 6, 1> delta = -(h + 1e-9 * Eigen::Matrix<double, 6, 6>::Identity()).ldlt().solve(g);
@@ -192,6 +323,7 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
     // Converged when the update moves a point at the part's size less than converged_m.
     const double extent = model.bounds().sizes().norm();
     const double move = update.translation().norm() + Eigen::AngleAxisd(update.linear()).angle() * extent;
+    moved_since_pairing += move;
     if (move < o.converged_m) {
       ++it;
       break;
@@ -241,7 +373,8 @@ AlignReport RefineIcp(const PartModel& model, const SceneCloud& scene, const Pos
   return r;
 }
 
-AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const AlignOptions& a, const IcpOptions& refine) {
+AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const AlignOptions& a, const IcpOptions& refine,
+                        const std::function<bool(const Pose&)>& admissible) {
   const double t0 = Now();
   AlignReport best;
   if (scene.points.size() < 30 || scene.normals.size() != scene.points.size()) {
@@ -325,32 +458,112 @@ AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const A
       turns.push_back(t);
     }
   }
+  // A hypothesis that matched one symmetric element of the part (a square cover on an oblong
+  // housing) is right about that element and wrong about the rest: it is also turned about the
+  // centre of what it explains (its inliers, in the part frame).
+  auto turned_about = [&](const Eigen::Isometry3d& x, const Eigen::Vector3d& pivot) {
+    std::vector<Eigen::Isometry3d> out;
+    for (int k = 0; k < 3; ++k) {
+      for (double angle : {M_PI / 2, M_PI, 3 * M_PI / 2}) {
+        Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+        t.translate(pivot);
+        t.rotate(Eigen::AngleAxisd(angle, axes.col(k)));
+        t.translate(-pivot);
+        out.push_back(x * t);
+      }
+    }
+    return out;
+  };
+  auto inlier_centre = [&](const Eigen::Isometry3d& x) {
+    const Eigen::Isometry3f part_from_wb = x.inverse().cast<float>();
+    const float d2max = static_cast<float>(a.inlier_distance_m * a.inlier_distance_m);
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (const auto& p : sub.points) {
+      const Eigen::Vector3f q = part_from_wb * p;
+      const int m = model.Nearest(q);
+      if (m >= 0 && (q - mp[m]).squaredNorm() <= d2max) c += q.cast<double>(), ++n;
+    }
+    return n > 0 ? Eigen::Vector3d(c / n) : centroid;
+  };
   std::vector<Eigen::Isometry3d> candidates;
   for (size_t i = 0; i < top.size(); ++i) {
     if (i < 4) {
       for (const auto& t : turns) candidates.push_back(top[i].second * t);
+      for (const auto& x : turned_about(top[i].second, inlier_centre(top[i].second))) candidates.push_back(x);
     } else {
       candidates.push_back(top[i].second);
     }
   }
-  AlignReport chosen;
-  double chosen_score = -1;
-  for (const Eigen::Isometry3d& x : candidates) {
-    AlignReport refined = RefineIcp(model, scene, ToPose(x), refine, a);
-    // Judged with a tighter inlier distance than the acceptance: it tells near-twins apart.
-    AlignReport tight;
-    Score(model, scene, ToIso(refined.workbench_from_part), 0.4 * a.inlier_distance_m, &tight);
-    if (tight.inlier_fraction > chosen_score) {
-      chosen_score = tight.inlier_fraction;
-      chosen = refined;
+  // Each candidate refined on a subset of the scene (coarse, cheap) and ranked; the best few
+  // distinct ones settled on the whole scene and ranked again (a turned hypothesis needs more
+  // iterations to slide home); the winner polished to convergence.
+  const SceneGrid grid(scene.points, static_cast<float>(a.inlier_distance_m));
+  const float cos_seen = static_cast<float>(std::cos(refine.max_incidence_deg * M_PI / 180));
+  // The rank of a fit: the fraction of the scene it explains times the fraction of the part's
+  // visible surface the scene covers. A twin (the cover matched, the housing turned) explains
+  // most of the scene but leaves part of the model uncovered. Without a viewpoint: a tight
+  // inlier distance (it tells near-twins apart, less well).
+  auto Rank = [&](const SceneCloud& sc, const Pose& pose) {
+    AlignReport r;
+    if (!scene.viewpoint.allFinite()) {
+      Score(model, sc, ToIso(pose), 0.4 * a.inlier_distance_m, &r);
+      return r.inlier_fraction;
     }
+    Score(model, sc, ToIso(pose), a.inlier_distance_m, &r);
+    return r.inlier_fraction * Coverage(model, grid, ToIso(pose), scene.viewpoint, cos_seen);
+  };
+  SceneCloud coarse_scene;
+  coarse_scene.viewpoint = scene.viewpoint;
+  coarse_scene.points = scene.points;
+  std::shuffle(coarse_scene.points.begin(), coarse_scene.points.end(), rng);
+  coarse_scene.points.resize(std::min<size_t>(coarse_scene.points.size(), 800));
+  IcpOptions coarse = refine;   // the symmetric term only in the polish: from a rough start it
+  coarse.symmetric_weight = 0;  //   pulls the model's boundary onto the wrong scene points
+  std::vector<std::pair<double, Pose>> ranked;
+  for (const Eigen::Isometry3d& x : candidates) {
+    const AlignReport refined = RefineIcp(model, coarse_scene, ToPose(x), coarse, a);
+    if (admissible && !admissible(refined.workbench_from_part)) continue;
+    ranked.emplace_back(Rank(coarse_scene, refined.workbench_from_part), refined.workbench_from_part);
   }
-  // Polish: a tight ICP to convergence from the chosen hypothesis.
+  std::sort(ranked.begin(), ranked.end(), [](const auto& p, const auto& q) { return p.first > q.first; });
   IcpOptions polish = refine;
   polish.max_distance_m = 2 * a.inlier_distance_m;
   polish.max_iterations = 300;  // sliding along flat faces converges slowly; each iteration costs ~50 us
   polish.converged_m = 1e-6;
-  chosen = RefineIcp(model, scene, chosen.workbench_from_part, polish, a);
+  IcpOptions settle = polish;   // for ranking the best few: without the (costlier) symmetric term
+  settle.symmetric_weight = 0;
+  settle.max_iterations = 100;
+  AlignReport chosen;
+  chosen.reason = "no admissible pose (every fit breaks the support rule)";
+  double chosen_score = -1;
+  std::vector<Pose> polished;
+  for (const auto& entry : ranked) {
+    const Pose& pose = entry.second;
+    if (polished.size() >= 6) break;
+    // Distinct ones only.
+    if (std::any_of(polished.begin(), polished.end(), [&](const Pose& q) {
+          return (q.translation() - pose.translation()).norm() < 0.005 &&
+                 Eigen::AngleAxisd(q.RotationMatrix().transpose() * pose.RotationMatrix()).angle() < 0.05;
+        })) {
+      continue;
+    }
+    polished.push_back(pose);
+    AlignReport r = RefineIcp(model, scene, pose, settle, a);
+    if (admissible && !admissible(r.workbench_from_part)) continue;
+    const double rank = Rank(scene, r.workbench_from_part);
+    if (rank > chosen_score) {
+      chosen_score = rank;
+      chosen = r;
+    }
+  }
+  if (chosen_score >= 0) {  // polish: to convergence, with the symmetric term
+    chosen = RefineIcp(model, scene, chosen.workbench_from_part, polish, a);
+    if (admissible && !admissible(chosen.workbench_from_part)) {
+      chosen.success = false;
+      chosen.reason = "no admissible pose (the polished fit breaks the support rule)";
+    }
+  }
   chosen.iterations = it;
   chosen.seconds = Now() - t0;
   return chosen;

@@ -13,7 +13,9 @@ TrackerOptions::TrackerOptions() {
   refine.max_iterations = 30;
   track.max_distance_m = 0.07;    // the seed's tracking ICP: 0.07 m, <= 300 iterations
   track.max_iterations = 300;
-  track.converged_m = 5e-5;       // noise keeps finer updates going without improving the pose
+  track.converged_m = 1e-4;       // noise keeps finer updates going; the next frame goes on from here
+  track.symmetric_points = 1000;  // frame to frame: a cheaper symmetric term (the next frame goes on)
+  recover.symmetric_points = 1000;
   recover.max_distance_m = 0.2;   // the seed's recovery: point-to-plane, 0.2 m, <= 400 iterations
   recover.max_iterations = 400;   //   (correspondences reach as far as the model's grid: grid_margin_m)
 }
@@ -27,11 +29,18 @@ void TrackerOptions::Check() const {
   recover.Check();
   SAR_CHECK_MSG(track_min_inlier_fraction > 0 && track_min_inlier_fraction <= 1, "track_min_inlier_fraction");
   SAR_CHECK_MSG(min_points >= 10, "min_points " << min_points);
+  SAR_CHECK_MSG(max_jump_m > 0 && max_jump_deg > 0 && support_tolerance_m > 0, "max_jump_m / max_jump_deg / support_tolerance_m");
 }
 
 namespace {
 void LoadIcp(const YamlNode& n, IcpOptions* o) {
-  n.CheckKeys({"point_to_plane", "max_distance_m", "max_iterations", "converged_m", "inlier_distance_m"});
+  n.CheckKeys({"point_to_plane", "max_distance_m", "max_iterations", "converged_m", "inlier_distance_m", "symmetric_weight",
+               "symmetric_distance_m", "symmetric_points", "max_incidence_deg", "robust_scale_m"});
+  o->symmetric_points = n.Get<int>("symmetric_points", o->symmetric_points);
+  o->robust_scale_m = n.Get<double>("robust_scale_m", o->robust_scale_m);
+  o->symmetric_weight = n.Get<double>("symmetric_weight", o->symmetric_weight);
+  o->symmetric_distance_m = n.Get<double>("symmetric_distance_m", o->symmetric_distance_m);
+  o->max_incidence_deg = n.Get<double>("max_incidence_deg", o->max_incidence_deg);
   o->point_to_plane = n.Get<bool>("point_to_plane", o->point_to_plane);
   o->max_distance_m = n.Get<double>("max_distance_m", o->max_distance_m);
   o->max_iterations = n.Get<int>("max_iterations", o->max_iterations);
@@ -41,10 +50,12 @@ void LoadIcp(const YamlNode& n, IcpOptions* o) {
 }  // namespace
 
 TrackerOptions LoadTrackerOptions(const YamlNode& n) {
-  n.CheckKeys({"model", "preprocess", "align", "refine", "track", "recover", "track_min_inlier_fraction", "min_points"});
+  n.CheckKeys({"model", "preprocess", "align", "refine", "track", "recover", "track_min_inlier_fraction", "min_points",
+               "max_jump_m", "max_jump_deg", "rests_on_support", "support_z_m", "support_tolerance_m"});
   TrackerOptions o;
   if (auto m = n.Find("model")) {
-    m->CheckKeys({"points", "keypoint_voxel_m", "feature_radius_m", "grid_voxel_m", "grid_margin_m"});
+    m->CheckKeys({"points", "keypoint_voxel_m", "feature_radius_m", "grid_voxel_m", "grid_margin_m", "visible_only"});
+    o.model.visible_only = m->Get<bool>("visible_only", o.model.visible_only);
     o.model.points = m->Get<int>("points", o.model.points);
     o.model.keypoint_voxel_m = m->Get<double>("keypoint_voxel_m", o.model.keypoint_voxel_m);
     o.model.feature_radius_m = m->Get<double>("feature_radius_m", o.model.feature_radius_m);
@@ -52,7 +63,9 @@ TrackerOptions LoadTrackerOptions(const YamlNode& n) {
     o.model.grid_margin_m = m->Get<double>("grid_margin_m", o.model.grid_margin_m);
   }
   if (auto p = n.Find("preprocess")) {
-    p->CheckKeys({"region_min", "region_max", "target_points", "normal_radius_m"});
+    p->CheckKeys({"region_min", "region_max", "target_points", "normal_radius_m", "edge_erosion_px", "edge_jump_mm"});
+    o.preprocess.edge_erosion_px = p->Get<int>("edge_erosion_px", o.preprocess.edge_erosion_px);
+    o.preprocess.edge_jump_mm = p->Get<int>("edge_jump_mm", o.preprocess.edge_jump_mm);
     if (p->Has("region_min")) o.preprocess.region.min() = (*p)["region_min"].AsVector3();
     if (p->Has("region_max")) o.preprocess.region.max() = (*p)["region_max"].AsVector3();
     o.preprocess.target_points = p->Get<int>("target_points", o.preprocess.target_points);
@@ -75,6 +88,11 @@ TrackerOptions LoadTrackerOptions(const YamlNode& n) {
   if (auto r = n.Find("recover")) LoadIcp(*r, &o.recover);
   o.track_min_inlier_fraction = n.Get<double>("track_min_inlier_fraction", o.track_min_inlier_fraction);
   o.min_points = n.Get<int>("min_points", o.min_points);
+  o.max_jump_m = n.Get<double>("max_jump_m", o.max_jump_m);
+  o.max_jump_deg = n.Get<double>("max_jump_deg", o.max_jump_deg);
+  o.rests_on_support = n.Get<bool>("rests_on_support", o.rests_on_support);
+  o.support_z_m = n.Get<double>("support_z_m", o.support_z_m);
+  o.support_tolerance_m = n.Get<double>("support_tolerance_m", o.support_tolerance_m);
   try {
     o.Check();
   } catch (const CheckError& e) {
@@ -108,13 +126,16 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   e.timestamp_s = frame.timestamp_s;
   SceneCloud scene = pre_.Run(frame);
   // Physical plausibility: a part on the bench has its lowest point on the bench.
+  auto support_offset = [&](const Pose& pose) {
+    float lowest = 1e9f;
+    const Eigen::Matrix3f r = pose.RotationMatrix().cast<float>();
+    const Eigen::Vector3f t = pose.translation().cast<float>();
+    for (const auto& p : model_->points()) lowest = std::min(lowest, (r * p + t).z());
+    return lowest - options_.support_z_m;
+  };
   auto supported = [&](PoseEstimate& est) {
     if (!est.valid || !options_.rests_on_support) return;
-    float lowest = 1e9f;
-    const Eigen::Matrix3f r = est.workbench_from_part.RotationMatrix().cast<float>();
-    const Eigen::Vector3f t = est.workbench_from_part.translation().cast<float>();
-    for (const auto& p : model_->points()) lowest = std::min(lowest, (r * p + t).z());
-    const double off = lowest - options_.support_z_m;
+    const double off = support_offset(est.workbench_from_part);
     if (std::abs(off) > options_.support_tolerance_m) {
       est.valid = false;
       est.state = est.state == TrackState::kSearching ? TrackState::kSearching : TrackState::kLost;
@@ -168,7 +189,11 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     return finish(e);
   }
   EstimateNormals(&scene, options_.preprocess.normal_radius_m, viewpoint_);
-  const AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine);
+  std::function<bool(const Pose&)> admissible;
+  if (options_.rests_on_support) {
+    admissible = [&](const Pose& p) { return std::abs(support_offset(p)) <= options_.support_tolerance_m; };
+  }
+  const AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine, admissible);
   if (r.success) return take(r, TrackState::kSearching);
   e.state = TrackState::kSearching;
   e.reason = "not found: " + r.reason;

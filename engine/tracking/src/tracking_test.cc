@@ -9,6 +9,7 @@
 
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
+#include "sar/core/yaml.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
 #include "sar/tracking/tracking.h"
@@ -110,16 +111,11 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
               << 1000 * Percentile(t_err, 0.5) << " mm / " << Percentile(r_err, 0.5) << " deg, p95 "
               << 1000 * Percentile(t_err, 0.95) << " mm / " << Percentile(r_err, 0.95) << " deg; initial alignment "
               << 1000 * Percentile(seconds, 0.5) << " ms median, " << 1000 * Percentile(seconds, 0.95) << " ms p95\n";
-    // Issue #5 asks for >= 95 % found, median <= 1 mm and 0.5 deg, p95 <= 2 mm on every part.
-    // Reached: the success rate on the housing and the bunny, every median angle, the bunny's
-    // errors. Not yet: the gearbox's success rate and the box-shaped parts' translation errors
-    // (median ~1.1 mm, p95 ~3 mm; ICP started at the truth gives 0.5 / 2.7 mm on the housing:
-    // the Kinect model's silhouette pixels). This holds the level reached so it cannot get worse.
-    const bool gearbox = pc.name == "gearbox";
-    EXPECT_GE(found, poses * (gearbox ? 80 : 95) / 100) << pc.name;
-    EXPECT_LE(Percentile(t_err, 0.5), 0.0013) << pc.name;
+    // Issue #5's targets, on every part: >= 95 % found, median <= 1 mm and 0.5 deg, p95 <= 2 mm.
+    EXPECT_GE(found, poses * 95 / 100) << pc.name;
+    EXPECT_LE(Percentile(t_err, 0.5), 0.001) << pc.name;
     EXPECT_LE(Percentile(r_err, 0.5), 0.5) << pc.name;
-    EXPECT_LE(Percentile(t_err, 0.95), 0.0032) << pc.name;
+    EXPECT_LE(Percentile(t_err, 0.95), 0.002) << pc.name;
     EXPECT_LE(Percentile(seconds, 0.5), 0.5) << pc.name;  // generous: the figure is printed above
   }
 }
@@ -215,6 +211,28 @@ TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   Mesh none;
   none.source = "empty.ply";
   EXPECT_THROW(PartModel::Prepare(none, 1.0, options.model), InputError);
+}
+
+TEST(TrackerOptions, LoadFromYamlWithTheFileLineAndKeyOfAMistake) {
+  const TrackerOptions o = LoadTrackerOptions(YamlNode::Parse(
+      "preprocess: {region_min: [-0.1, 0.0, 0.01], region_max: [0.1, 0.2, 0.3], target_points: 2000}\n"
+      "track: {max_distance_m: 0.05, symmetric_weight: 0.5}\n"
+      "support_z_m: 0.02\n",
+      "tracker.yaml"));
+  EXPECT_EQ(o.preprocess.target_points, 2000);
+  EXPECT_DOUBLE_EQ(o.preprocess.region.min().z(), 0.01);
+  EXPECT_DOUBLE_EQ(o.track.max_distance_m, 0.05);
+  EXPECT_DOUBLE_EQ(o.track.symmetric_weight, 0.5);
+  EXPECT_DOUBLE_EQ(o.support_z_m, 0.02);
+  EXPECT_EQ(o.recover.max_iterations, TrackerOptions().recover.max_iterations);  // untouched: the default
+  try {
+    LoadTrackerOptions(YamlNode::Parse("track:\n  max_distanse_m: 0.05\n", "tracker.yaml"));
+    ADD_FAILURE() << "a misspelt key was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("tracker.yaml:2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("max_distanse_m"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(LoadTrackerOptions(YamlNode::Parse("align: {min_inlier_fraction: 1.5}\n", "tracker.yaml")), InputError);
 }
 
 TEST(Tracking, ModelsAreCachedByContent) {

@@ -13,6 +13,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -80,6 +81,7 @@ struct SceneCloud {
   std::vector<Eigen::Vector3f> points;
   std::vector<Eigen::Vector3f> normals;  ///< empty until EstimateNormals
   int valid_in_region = 0;               ///< points in the region before downsampling
+  Eigen::Vector3f viewpoint = Eigen::Vector3f::Constant(NAN);  ///< the sensor's origin (workbench frame)
 };
 
 /// Precomputed rays of a depth sensor; turns frames into scene clouds.
@@ -119,6 +121,16 @@ struct IcpOptions {
   double converged_m = 1e-5;       ///< stop when an update moves points less than this
   double inlier_distance_m = 0.005;
   double robust_scale_m = 0;       ///< Geman-McClure scale of point-to-plane residuals (0: least squares; 3 mm measured worse)
+  /// Model-to-scene term (point-to-point, from the model points the sensor can see to the
+  /// nearest scene point within `symmetric_distance_m`), weighted against the scene-to-model
+  /// term by this (0: off). Seen from above, a box's sides give no readings and its silhouette
+  /// readings are missing, so the scene-to-model term alone lets the model slide sideways
+  /// within the top face; the model's boundary pulled into the scene centres it.
+  double symmetric_weight = 0.3;
+  double symmetric_distance_m = 0.006;
+  int symmetric_points = 0;        ///< model points in that term at most (0: all; a third measured
+                                   ///<   0.55 instead of 0.34 mm median on the housing's search)
+  double max_incidence_deg = 75;   ///< model points seen more obliquely than this are not "seen"
   void Check() const;
 };
 
@@ -133,8 +145,9 @@ struct AlignReport {
 };
 
 /// Finds the part in the scene without a prior (FPFH + RANSAC + ICP). Needs scene normals.
+/// `admissible` (optional) vetoes physically impossible poses before one is chosen.
 AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const AlignOptions& align,
-                        const IcpOptions& refine);
+                        const IcpOptions& refine, const std::function<bool(const Pose&)>& admissible = {});
 /// ICP from an initial pose.
 AlignReport RefineIcp(const PartModel& model, const SceneCloud& scene, const Pose& initial, const IcpOptions& icp,
                       const AlignOptions& accept);
@@ -149,7 +162,7 @@ struct TrackerOptions {
   ModelOptions model;
   PreprocessOptions preprocess;
   AlignOptions align;
-  IcpOptions refine;                 ///< after RANSAC
+  IcpOptions refine;                 ///< after RANSAC (its symmetric term: in the final polish only)
   IcpOptions track;                  ///< frame to frame
   IcpOptions recover;                ///< when tracking fails: wider
   double track_min_inlier_fraction = 0.4;  ///< tracking continues above this (occlusion allowed)
