@@ -100,3 +100,7 @@ add_test(NAME apps/sar_track_move COMMAND sar track --rig sim --move --frames 45
   --cache ${PROJECT_BINARY_DIR}/test_output/model_cache --out ${PROJECT_BINARY_DIR}/test_output/track)
 set_tests_properties(apps/sar_track_move PROPERTIES LABELS "gl"
   PASS_REGULAR_EXPRESSION "   44 [ .0-9]+s  housing    tracking .*\\(truth: [0-4]\\.[0-9] mm off\\)")
+# sar track on a replay of the same scenario: the same states and poses frame by frame
+add_test(NAME apps/sar_track_replay
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/track_replay_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/track_replay)
+set_tests_properties(apps/sar_track_replay PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: replay matches")

@@ -14,6 +14,7 @@
 #include "sar/gfx/platform.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
+#include "sar/sensing/frames.h"
 #include "sar/tracking/tracking.h"
 
 namespace sar::app {
@@ -35,6 +36,7 @@ class TrackCommand final : public Command {
     cli->add_option("--every", every_, "With --out: one image per this many frames")->capture_default_str();
     cli->add_option("--cache", cache_, "Folder for prepared part models")->capture_default_str();
     cli->add_option("--options", options_file_, "Tracker options (YAML, keys as in docs/tracking.md)");
+    cli->add_option("--record", record_, "Also record the depth frames here (a replay rig's uri: docs/rig.md)");
   }
 
   int Run() override {
@@ -80,6 +82,8 @@ class TrackCommand final : public Command {
       renderer = std::make_unique<SceneRenderer>(*platform);
     }
     const Pose start = sim && !parts.empty() ? sim->PartPose(parts[0].name) : Pose();
+    std::unique_ptr<Recorder> recorder;
+    if (!record_.empty()) recorder = std::make_unique<Recorder>(record_);
     int valid_frames = 0;
     for (int i = 0; i < frames_; ++i) {
       const double t = i / rig.depth.fps;
@@ -91,6 +95,7 @@ class TrackCommand final : public Command {
         frame = replay->NextDepth();
         if (!frame) break;
       }
+      if (recorder) recorder->Write(*frame);
       Scene overlay;
       for (Tracked& p : parts) {
         const tracking::PoseEstimate e = p.tracker->Update(*frame);
@@ -123,6 +128,7 @@ class TrackCommand final : public Command {
         SavePng(out_ + "/track_" + ZeroPadded(static_cast<uint64_t>(i), 4) + ".png", renderer->Render(overlay, view));
       }
     }
+    if (recorder) recorder->Close();
     std::cout << "sar track: " << valid_frames << " of " << frames_ * parts.size() << " part-frames with a pose"
               << (out_.empty() ? "" : "; outline images in " + out_) << "\n";
     return 0;
@@ -143,7 +149,7 @@ class TrackCommand final : public Command {
     if (i == 35) sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), {2, 2, 1}));
   }
 
-  std::string rig_ = "sim", mesh_, out_, cache_ = "out/model_cache", options_file_;
+  std::string rig_ = "sim", mesh_, out_, cache_ = "out/model_cache", options_file_, record_;
   int frames_ = 50, every_ = 5;
   bool move_ = false;
 };
