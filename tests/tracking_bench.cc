@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
       {"gearbox", src + "/content/demo/parts/gearbox_assembled.glb", Pose()},
       {"bunny", bunny, Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
   auto platform = gfx::CreatePlatform();
-  Tally ours_all, stock_all, ours_track_all, stock_track_all;
+  Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all;
   std::printf("tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench\n", poses);
   for (const Part& part : parts) {
     Rig rig = LoadRig("sim");
@@ -67,11 +67,14 @@ int main(int argc, char** argv) {
     Simulator sim(rig, *platform);
     TrackerOptions o;
     const auto model = PartModel::Prepare(LoadMesh(part.path), 1.0, o.model);
+    TrackerOptions o_voxel = o;  // the other keypoints (ISS is the default), measured on the same frames
+    o_voxel.model.iss_keypoints = false;
+    const auto model_voxel = PartModel::Prepare(LoadMesh(part.path), 1.0, o_voxel.model);
     const Eigen::Vector3d c = model->bounds().center().cast<double>();
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
-    Tally ours, stock, ours_track, stock_track;
+    Tally ours, stock, ours_track, stock_track, iss;
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
@@ -79,6 +82,8 @@ int main(int argc, char** argv) {
       EstimateNormals(&scene, o.preprocess.normal_radius_m, rig.depth.workbench_from_device.translation().cast<float>());
       const AlignReport a = AlignGlobal(*model, scene, o.align, o.refine);
       ours.Add(a.success, a.workbench_from_part, truth, c, a.seconds);
+      const AlignReport ai = AlignGlobal(*model_voxel, scene, o.align, o.refine);
+      iss.Add(ai.success, ai.workbench_from_part, truth, c, ai.seconds);
       const AlignReport b = AlignPclStock(*model, scene, o.align);
       stock.Add(b.success, b.workbench_from_part, truth, c, b.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
@@ -91,11 +96,12 @@ int main(int argc, char** argv) {
     std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints)\n", part.name.c_str(),
                 static_cast<size_t>(o.preprocess.target_points), model->points().size(), model->keypoint_count());
     ours.Print("initial alignment, this project");
+    iss.Print("  the same, one keypoint per voxel");
     stock.Print("initial alignment, PCL stock");
     ours_track.Print("tracking update, this project");
     stock_track.Print("tracking update, PCL ICP (0.07 m)");
     const std::pair<Tally*, const Tally*> sums[] = {
-        {&ours_all, &ours}, {&stock_all, &stock}, {&ours_track_all, &ours_track}, {&stock_track_all, &stock_track}};
+        {&ours_all, &ours}, {&iss_all, &iss}, {&stock_all, &stock}, {&ours_track_all, &ours_track}, {&stock_track_all, &stock_track}};
     for (const auto& [all, one] : sums) {
       all->ok += one->ok, all->n += one->n;
       all->mm.insert(all->mm.end(), one->mm.begin(), one->mm.end());
@@ -105,6 +111,7 @@ int main(int argc, char** argv) {
   }
   std::printf("all parts\n");
   ours_all.Print("initial alignment, this project");
+  iss_all.Print("  the same, one keypoint per voxel");
   stock_all.Print("initial alignment, PCL stock");
   ours_track_all.Print("tracking update, this project");
   stock_track_all.Print("tracking update, PCL ICP (0.07 m)");

@@ -381,7 +381,7 @@ AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const A
     best.reason = scene.points.empty() ? "no scene points in the region" : "too few scene points (or no normals)";
     return best;
   }
-  const std::vector<int> keys = VoxelSubsample(scene.points, model.impl().keypoint_voxel);
+  const std::vector<int> keys = Keypoints(scene.points, model.impl().keypoint_voxel, model.impl().iss);
   const std::vector<Feature> features = ComputeFpfh(scene.points, scene.normals, keys, model.impl().feature_radius);
   const auto matches = Matches(model, features, keys, a.correspondences_per_point);
   if (matches.size() < 3) {

@@ -22,6 +22,7 @@ struct PartModel::Impl {
   Eigen::AlignedBox3f bounds;
   bool from_cache = false;
   double keypoint_voxel = 0.006, feature_radius = 0.025;  ///< the scene's features use the same
+  bool iss = false;                                        ///<   keypoints and radii
 
   int Nearest(const Eigen::Vector3f& p) const {
     const Eigen::Vector3f g = (p - origin) / voxel;
@@ -36,6 +37,8 @@ std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points, con
                                  const std::vector<int>& at, double radius);
 /// One index per occupied voxel (the point nearest the voxel's centre).
 std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, double voxel);
+/// Keypoints of a cloud: one per voxel, or ISS (intrinsic shape signatures, PCL).
+std::vector<int> Keypoints(const std::vector<Eigen::Vector3f>& points, double voxel, bool iss);
 /// Rigid transform (least squares, Umeyama without scale) mapping src onto dst.
 Eigen::Isometry3d Rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst);
 

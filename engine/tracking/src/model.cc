@@ -1,4 +1,6 @@
 #include <pcl/features/fpfh_omp.h>
+#include <pcl/keypoints/iss_3d.h>
+#include <pcl/search/kdtree.h>
 #include <pcl/point_types.h>
 
 #include <algorithm>
@@ -39,6 +41,27 @@ std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, doub
   std::vector<int> out;
   out.reserve(cells.size());
   for (const auto& [k, c] : cells) out.push_back(c.index);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<int> Keypoints(const std::vector<Eigen::Vector3f>& points, double voxel, bool iss) {
+  if (!iss) return VoxelSubsample(points, voxel);
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  for (const auto& p : points) cloud->push_back({p.x(), p.y(), p.z()});
+  pcl::ISSKeypoint3D<pcl::PointXYZ, pcl::PointXYZ> detector;
+  detector.setSearchMethod(pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
+  detector.setSalientRadius(2.5 * voxel);
+  detector.setNonMaxRadius(voxel);
+  detector.setThreshold21(0.975);
+  detector.setThreshold32(0.975);
+  detector.setMinNeighbors(5);
+  detector.setNumberOfThreads(2);
+  detector.setInputCloud(cloud);
+  pcl::PointCloud<pcl::PointXYZ> keys;
+  detector.compute(keys);
+  const pcl::PointIndicesConstPtr idx = detector.getKeypointsIndices();
+  std::vector<int> out(idx->indices.begin(), idx->indices.end());
   std::sort(out.begin(), out.end());
   return out;
 }
@@ -87,7 +110,8 @@ uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
     h = Fnv(h, p.indices.data(), p.indices.size() * sizeof(uint32_t));
   }
   const double params[] = {scale, static_cast<double>(o.points), o.keypoint_voxel_m, o.feature_radius_m, o.grid_voxel_m,
-                           o.grid_margin_m, static_cast<double>(o.seed), o.visible_only ? 1.0 : 0.0, 3.0 /* format */};
+                           o.grid_margin_m, static_cast<double>(o.seed), o.visible_only ? 1.0 : 0.0, o.iss_keypoints ? 1.0 : 0.0,
+                           3.0 /* format */};
   return Fnv(h, params, sizeof params);
 }
 
@@ -244,6 +268,7 @@ std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double sca
   m.voxel = static_cast<float>(o.grid_voxel_m);
   m.keypoint_voxel = o.keypoint_voxel_m;
   m.feature_radius = o.feature_radius_m;
+  m.iss = o.iss_keypoints;
   const uint64_t key = ContentKey(mesh, scale, o);
   std::ostringstream name;
   name << std::hex << key << ".partmodel";
@@ -291,7 +316,7 @@ std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double sca
     m.normals.push_back(cand_n[k]);
   }
   if (m.points.size() < 50) throw InputError({mesh.source, 0, 0, ""}, "too little of the mesh is visible from above to track it");
-  m.keypoints = VoxelSubsample(m.points, o.keypoint_voxel_m);
+  m.keypoints = Keypoints(m.points, o.keypoint_voxel_m, o.iss_keypoints);
   m.features = ComputeFpfh(m.points, m.normals, m.keypoints, o.feature_radius_m);
   FillGrid(m, o.grid_margin_m);
   if (!cache_path.empty()) {

@@ -54,7 +54,9 @@ TrackerOptions LoadTrackerOptions(const YamlNode& n) {
                "max_jump_m", "max_jump_deg", "rests_on_support", "support_z_m", "support_tolerance_m"});
   TrackerOptions o;
   if (auto m = n.Find("model")) {
-    m->CheckKeys({"points", "keypoint_voxel_m", "feature_radius_m", "grid_voxel_m", "grid_margin_m", "visible_only"});
+    m->CheckKeys({"points", "keypoint_voxel_m", "iss_keypoints", "feature_radius_m", "grid_voxel_m", "grid_margin_m",
+                  "visible_only"});
+    o.model.iss_keypoints = m->Get<bool>("iss_keypoints", o.model.iss_keypoints);
     o.model.visible_only = m->Get<bool>("visible_only", o.model.visible_only);
     o.model.points = m->Get<int>("points", o.model.points);
     o.model.keypoint_voxel_m = m->Get<double>("keypoint_voxel_m", o.model.keypoint_voxel_m);

@@ -32,6 +32,7 @@ namespace sar::tracking {
 struct ModelOptions {
   int points = 3000;               ///< points sampled from the mesh surface
   double keypoint_voxel_m = 0.006; ///< keypoints: one per voxel of this size
+  bool iss_keypoints = true;       ///< ISS (PCL: salient radius 2.5 voxels, non-maxima 1 voxel); false: one per voxel
   double feature_radius_m = 0.025; ///< FPFH support radius
   double grid_voxel_m = 0.002;     ///< nearest-point grid resolution
   double grid_margin_m = 0.06;     ///< the grid reaches this far beyond the part
