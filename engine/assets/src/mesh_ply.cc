@@ -3,6 +3,8 @@
 // Every read is bounds-checked; element counts are checked against the file size before any
 // allocation.
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <bit>
 #include <charconv>
 #include <cstring>
@@ -236,3 +238,46 @@ Mesh LoadPly(const std::string& path) {
 }
 
 }  // namespace sar::internal
+
+namespace sar {
+
+void SavePly(const std::string& path, const Mesh& mesh) {
+  std::vector<Eigen::Vector3f> pos, nrm;
+  std::vector<std::array<uint8_t, 4>> rgba;
+  std::vector<uint32_t> idx;
+  bool any_color = false;
+  for (const MeshPrimitive& p : mesh.primitives) {
+    const uint32_t base = static_cast<uint32_t>(pos.size());
+    any_color = any_color || !p.colors.empty();
+    for (size_t i = 0; i < p.positions.size(); ++i) {
+      pos.push_back(p.positions[i]);
+      nrm.push_back(i < p.normals.size() ? p.normals[i] : Eigen::Vector3f::Zero());
+      const Eigen::Vector4f c = i < p.colors.size() ? p.colors[i] : Eigen::Vector4f::Ones();
+      std::array<uint8_t, 4> b;
+      for (int k = 0; k < 4; ++k) b[k] = static_cast<uint8_t>(std::lround(std::clamp(c[k], 0.0f, 1.0f) * 255));
+      rgba.push_back(b);
+    }
+    for (uint32_t i : p.indices) idx.push_back(base + i);
+  }
+  std::ostringstream os;
+  os << "ply\nformat binary_little_endian 1.0\ncomment sar\nelement vertex " << pos.size()
+     << "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\n";
+  if (any_color) os << "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n";
+  os << "element face " << idx.size() / 3 << "\nproperty list uchar uint vertex_indices\nend_header\n";
+  static_assert(std::endian::native == std::endian::little, "the PLY writer writes the machine's byte order");
+  std::string data = os.str();
+  auto put = [&](const void* p, size_t n) { data.append(static_cast<const char*>(p), n); };
+  for (size_t i = 0; i < pos.size(); ++i) {
+    put(pos[i].data(), 12);
+    put(nrm[i].data(), 12);
+    if (any_color) put(rgba[i].data(), 4);
+  }
+  for (size_t i = 0; i + 2 < idx.size(); i += 3) {
+    const uint8_t three = 3;
+    put(&three, 1);
+    put(&idx[i], 12);
+  }
+  WriteFileAtomically(path, data);
+}
+
+}  // namespace sar

@@ -48,6 +48,8 @@ Mesh LoadMesh(const std::string& path);
 /// Writes a binary glTF 2.0 (.glb) with positions, normals, vertex colours and materials.
 void SaveGlb(const std::string& path, const Mesh& mesh);
 
+/// Writes a binary PLY with positions, normals, vertex colours (RGBA, 8 bits) and triangles.
+void SavePly(const std::string& path, const Mesh& mesh);
 /// Flat-shaded normals (one per vertex, from the triangle each vertex belongs to) where a
 /// primitive has none; checks indices and finiteness. Throws InputError naming `source`.
 void FinishPrimitive(MeshPrimitive& primitive, const std::string& source);

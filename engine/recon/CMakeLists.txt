@@ -1,0 +1,11 @@
+# Part models from scans and their outlines (issue #8). Stock PCL from Debian, in the sources only.
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features)
+sar_add_library(NAME recon
+  SRCS src/outline.cc
+  PUBLIC_LINK_LIBS sar::core sar::assets
+  PRIVATE_LINK_LIBS ${PCL_LIBRARIES})
+target_include_directories(sar_recon SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(sar_recon PRIVATE ${PCL_DEFINITIONS})
+target_compile_options(sar_recon PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
+
+sar_add_test(NAME recon/outline_test SRCS src/outline_test.cc LINK_LIBS sar::recon)

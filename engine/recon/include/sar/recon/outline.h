@@ -1,0 +1,42 @@
+#pragma once
+// The inspection outline of a part (docs/scanning.md): per-vertex principal curvatures and mean
+// curvature of a mesh, its high-curvature regions bright green and the rest very dark blue (what
+// the seed made by hand with MeshLab's curvature filter and GIMP), and its sharp feature edges as
+// lines for projection. PCL stays in the sources.
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "sar/assets/mesh.h"
+
+namespace sar::recon {
+
+struct OutlineOptions {
+  double radius_m = 0.004;            ///< neighbourhood of the curvature estimate
+  double threshold = 0.08;            ///< max principal curvature (PCA of the neighbours' normals, 0..1) above which a vertex is "edge"
+  double max_edge_m = 0.0015;         ///< the mesh is subdivided until no edge is longer (the estimate needs vertices)
+  float crease_deg = 30.0f;           ///< edge-line mode: faces meeting at more than this make a sharp edge
+  Eigen::Vector4f edge_color{0.1f, 1.0f, 0.1f, 1.0f};     ///< bright green
+  Eigen::Vector4f face_color{0.02f, 0.03f, 0.16f, 1.0f};  ///< very dark blue
+  void Check() const;
+};
+
+/// Per-vertex curvature of a welded, subdivided copy of a mesh.
+struct CurvatureMesh {
+  MeshPrimitive mesh;                   ///< welded and subdivided; colours filled by ColorByCurvature
+  std::vector<float> k1, k2;            ///< principal curvatures (k1 >= k2), PCL's estimate
+  std::vector<float> mean;              ///< (k1 + k2) / 2
+  std::vector<bool> edge;               ///< k1 above the threshold
+};
+
+/// Welds the mesh's vertices by position (all primitives, one frame), subdivides it until no edge
+/// is longer than `max_edge_m`, and gives area-weighted vertex normals.
+MeshPrimitive WeldAndSubdivide(const Mesh& mesh, double max_edge_m);
+
+/// Curvatures and the edge / face classification, with the colours as vertex colours.
+CurvatureMesh ComputeOutline(const Mesh& mesh, const OutlineOptions& options);
+
+/// The coloured mesh as a Mesh (one primitive), ready for SaveGlb / SavePly.
+Mesh ToMesh(const CurvatureMesh& outline, const std::string& name);
+
+}  // namespace sar::recon

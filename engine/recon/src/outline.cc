@@ -1,0 +1,145 @@
+#include "sar/recon/outline.h"
+
+#include <pcl/features/principal_curvatures.h>
+#include <pcl/point_types.h>
+#include <pcl/search/kdtree.h>
+
+#include <array>
+#include <cmath>
+#include <map>
+#include <unordered_map>
+
+#include "sar/core/error.h"
+
+namespace sar::recon {
+
+void OutlineOptions::Check() const {
+  SAR_CHECK_MSG(radius_m > 0 && threshold > 0 && max_edge_m > 0 && crease_deg > 0, "outline options");
+}
+
+namespace {
+
+// Position -> welded index, at 1 um.
+struct Welder {
+  std::map<std::array<int64_t, 3>, uint32_t> index;
+  std::vector<Eigen::Vector3f> positions;
+  uint32_t Add(const Eigen::Vector3f& p) {
+    const std::array<int64_t, 3> key = {std::llround(p.x() * 1e6), std::llround(p.y() * 1e6), std::llround(p.z() * 1e6)};
+    auto [it, inserted] = index.try_emplace(key, static_cast<uint32_t>(positions.size()));
+    if (inserted) positions.push_back(p);
+    return it->second;
+  }
+};
+
+}  // namespace
+
+MeshPrimitive WeldAndSubdivide(const Mesh& mesh, double max_edge_m) {
+  Welder w;
+  std::vector<uint32_t> tris;
+  for (const MeshPrimitive& p : mesh.primitives) {
+    for (size_t i = 0; i + 2 < p.indices.size(); i += 3) {
+      const uint32_t a = w.Add(p.positions[p.indices[i]]), b = w.Add(p.positions[p.indices[i + 1]]),
+                     c = w.Add(p.positions[p.indices[i + 2]]);
+      if (a != b && b != c && a != c) tris.insert(tris.end(), {a, b, c});
+    }
+  }
+  if (tris.empty()) throw InputError({mesh.source, 0, 0, ""}, "the mesh has no faces");
+  std::vector<Eigen::Vector3f>& pos = w.positions;
+  // Split every edge longer than max_edge at its midpoint (shared between the two faces), 1 to 4
+  // on faces with three long edges, repeatedly; faces with one or two long edges are split into
+  // 2 or 3 so no T-junctions remain.
+  const float max2 = static_cast<float>(max_edge_m * max_edge_m);
+  for (int round = 0; round < 16; ++round) {
+    std::map<std::pair<uint32_t, uint32_t>, uint32_t> mid;
+    auto midpoint = [&](uint32_t a, uint32_t b) -> int64_t {
+      if ((pos[a] - pos[b]).squaredNorm() <= max2) return -1;
+      const auto key = std::minmax(a, b);
+      auto [it, inserted] = mid.try_emplace({key.first, key.second}, static_cast<uint32_t>(pos.size()));
+      if (inserted) pos.push_back(0.5f * (pos[a] + pos[b]));
+      return it->second;
+    };
+    std::vector<uint32_t> out;
+    bool split = false;
+    for (size_t i = 0; i < tris.size(); i += 3) {
+      const uint32_t v[3] = {tris[i], tris[i + 1], tris[i + 2]};
+      const int64_t m[3] = {midpoint(v[0], v[1]), midpoint(v[1], v[2]), midpoint(v[2], v[0])};
+      const int n = (m[0] >= 0) + (m[1] >= 0) + (m[2] >= 0);
+      if (n == 0) {
+        out.insert(out.end(), v, v + 3);
+        continue;
+      }
+      split = true;
+      if (n == 3) {
+        const uint32_t a = static_cast<uint32_t>(m[0]), b = static_cast<uint32_t>(m[1]), c = static_cast<uint32_t>(m[2]);
+        out.insert(out.end(), {v[0], a, c, a, v[1], b, c, b, v[2], a, b, c});
+        continue;
+      }
+      // One or two long edges: fan from the first split edge's midpoint.
+      int k = 0;
+      while (m[k] < 0) ++k;
+      const uint32_t mk = static_cast<uint32_t>(m[k]);
+      const uint32_t a = v[k], b = v[(k + 1) % 3], c = v[(k + 2) % 3];
+      const int64_t m_bc = m[(k + 1) % 3], m_ca = m[(k + 2) % 3];
+      if (m_bc >= 0) {
+        out.insert(out.end(), {a, mk, c, mk, b, static_cast<uint32_t>(m_bc), mk, static_cast<uint32_t>(m_bc), c});
+      } else if (m_ca >= 0) {
+        out.insert(out.end(), {mk, b, c, a, mk, static_cast<uint32_t>(m_ca), mk, c, static_cast<uint32_t>(m_ca)});
+      } else {
+        out.insert(out.end(), {a, mk, c, mk, b, c});
+      }
+    }
+    tris.swap(out);
+    if (!split) break;
+  }
+  MeshPrimitive prim;
+  prim.positions = pos;
+  prim.indices = tris;
+  prim.normals.assign(pos.size(), Eigen::Vector3f::Zero());
+  for (size_t i = 0; i < tris.size(); i += 3) {
+    const Eigen::Vector3f n = (pos[tris[i + 1]] - pos[tris[i]]).cross(pos[tris[i + 2]] - pos[tris[i]]);  // area-weighted
+    for (int k = 0; k < 3; ++k) prim.normals[tris[i + k]] += n;
+  }
+  for (auto& n : prim.normals) n = n.norm() > 0 ? n.normalized() : Eigen::Vector3f::UnitZ();
+  return prim;
+}
+
+CurvatureMesh ComputeOutline(const Mesh& mesh, const OutlineOptions& o) {
+  o.Check();
+  CurvatureMesh out;
+  out.mesh = WeldAndSubdivide(mesh, o.max_edge_m);
+  const auto& pos = out.mesh.positions;
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  pcl::PointCloud<pcl::Normal>::Ptr normals(new pcl::PointCloud<pcl::Normal>);
+  for (size_t i = 0; i < pos.size(); ++i) {
+    cloud->push_back({pos[i].x(), pos[i].y(), pos[i].z()});
+    const Eigen::Vector3f& n = out.mesh.normals[i];
+    normals->push_back(pcl::Normal(n.x(), n.y(), n.z()));
+  }
+  // Principal curvatures: PCA of the neighbours' normals projected on the tangent plane.
+  pcl::PrincipalCurvaturesEstimation<pcl::PointXYZ, pcl::Normal, pcl::PrincipalCurvatures> pce;
+  pce.setInputCloud(cloud);
+  pce.setInputNormals(normals);
+  pce.setSearchMethod(pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
+  pce.setRadiusSearch(o.radius_m);
+  pcl::PointCloud<pcl::PrincipalCurvatures> pcs;
+  pce.compute(pcs);
+  const size_t n = pos.size();
+  out.k1.resize(n), out.k2.resize(n), out.mean.resize(n), out.edge.resize(n);
+  out.mesh.colors.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const float a = std::isfinite(pcs[i].pc1) ? pcs[i].pc1 : 0.0f, b = std::isfinite(pcs[i].pc2) ? pcs[i].pc2 : 0.0f;
+    out.k1[i] = std::max(a, b), out.k2[i] = std::min(a, b), out.mean[i] = 0.5f * (a + b);
+    out.edge[i] = out.k1[i] > o.threshold;
+    out.mesh.colors[i] = out.edge[i] ? o.edge_color : o.face_color;
+  }
+  return out;
+}
+
+Mesh ToMesh(const CurvatureMesh& outline, const std::string& name) {
+  Mesh m;
+  m.source = name;
+  m.primitives.push_back(outline.mesh);
+  return m;
+}
+
+}  // namespace sar::recon
