@@ -104,3 +104,9 @@ set_tests_properties(apps/sar_track_move PROPERTIES LABELS "gl"
 add_test(NAME apps/sar_track_replay
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/track_replay_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/track_replay)
 set_tests_properties(apps/sar_track_replay PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: replay matches")
+
+# sar outline on the demo housing: the coloured mesh and the pictures are written
+add_test(NAME apps/sar_outline COMMAND sar outline ${PROJECT_SOURCE_DIR}/content/demo/gearbox_housing.glb
+  --out ${PROJECT_BINARY_DIR}/test_output/outline)
+set_tests_properties(apps/sar_outline PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "green .*wrote .*outline.glb, outline.ply, outline.png, edges.png")

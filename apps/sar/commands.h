@@ -19,5 +19,6 @@ std::unique_ptr<Command> AddCalibrateCommand(CLI::App& app);
 std::unique_ptr<Command> AddAuthorCommand(CLI::App& app);
 std::unique_ptr<Command> AddTeachCommand(CLI::App& app);
 std::unique_ptr<Command> AddTrackCommand(CLI::App& app);
+std::unique_ptr<Command> AddOutlineCommand(CLI::App& app);
 
 }  // namespace sar::app

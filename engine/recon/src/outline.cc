@@ -14,7 +14,7 @@
 namespace sar::recon {
 
 void OutlineOptions::Check() const {
-  SAR_CHECK_MSG(radius_m > 0 && threshold > 0 && max_edge_m > 0 && crease_deg > 0, "outline options");
+  SAR_CHECK_MSG(radius_m > 0 && threshold > 0 && max_edge_m > 0, "outline options");
 }
 
 namespace {

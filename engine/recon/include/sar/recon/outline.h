@@ -15,7 +15,6 @@ struct OutlineOptions {
   double radius_m = 0.004;            ///< neighbourhood of the curvature estimate
   double threshold = 0.08;            ///< max principal curvature (PCA of the neighbours' normals, 0..1) above which a vertex is "edge"
   double max_edge_m = 0.0015;         ///< the mesh is subdivided until no edge is longer (the estimate needs vertices)
-  float crease_deg = 30.0f;           ///< edge-line mode: faces meeting at more than this make a sharp edge
   Eigen::Vector4f edge_color{0.1f, 1.0f, 0.1f, 1.0f};     ///< bright green
   Eigen::Vector4f face_color{0.02f, 0.03f, 0.16f, 1.0f};  ///< very dark blue
   void Check() const;

@@ -1,0 +1,94 @@
+// sar outline: the inspection outline of a part's mesh (docs/scanning.md): high-curvature regions
+// bright green, the rest very dark blue, as vertex colours in GLB and PLY, with pictures of it
+// and of its sharp feature edges (the edge-line mode, as projected).
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "commands.h"
+#include "sar/assets/image.h"
+#include "sar/camera/gl_projection.h"
+#include "sar/core/error.h"
+#include "sar/gfx/platform.h"
+#include "sar/recon/outline.h"
+#include "sar/scene/scene_renderer.h"
+
+namespace sar::app {
+namespace {
+
+class OutlineCommand final : public Command {
+ public:
+  explicit OutlineCommand(CLI::App& app) {
+    cli = app.add_subcommand("outline", "Make the inspection outline of a part's mesh (curvature colours, edge lines)");
+    cli->footer(
+        "Writes OUT/outline.glb and OUT/outline.ply (vertex colours: green where the surface bends more than\n"
+        "--threshold, very dark blue elsewhere), OUT/outline.png (the coloured mesh) and OUT/edges.png (its sharp\n"
+        "feature edges as lines, as the projector draws them).\n"
+        "Example: sar outline content/demo/gearbox_housing.glb --out out/outline");
+    cli->add_option("mesh", mesh_, "The part's mesh (glTF, PLY, OBJ, STL, ...)")->required();
+    cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
+    cli->add_option("--scale", scale_, "Mesh units -> metres (0.001 for millimetres)")->capture_default_str();
+    cli->add_option("--radius", o_.radius_m, "Curvature neighbourhood, metres")->capture_default_str();
+    cli->add_option("--threshold", o_.threshold, "Max principal curvature (0..1) above which a vertex is green")->capture_default_str();
+    cli->add_option("--max-edge", o_.max_edge_m, "Subdivide until no edge is longer, metres")->capture_default_str();
+  }
+
+  int Run() override {
+    Mesh mesh = LoadMesh(mesh_);
+    if (scale_ != 1.0) {
+      for (MeshPrimitive& p : mesh.primitives) {
+        for (auto& v : p.positions) v *= static_cast<float>(scale_);
+      }
+    }
+    const recon::CurvatureMesh out = recon::ComputeOutline(mesh, o_);
+    const Mesh coloured = recon::ToMesh(out, mesh_ + " (outline)");
+    std::filesystem::create_directories(out_);
+    SaveGlb(out_ + "/outline.glb", coloured);
+    SavePly(out_ + "/outline.ply", coloured);
+    const size_t green = static_cast<size_t>(std::count(out.edge.begin(), out.edge.end(), true));
+    std::printf("sar outline: %zu vertices, %zu triangles; %zu (%.0f %%) green (max curvature > %.3f within %.1f mm)\n",
+                out.mesh.positions.size(), out.mesh.indices.size() / 3, green, 100.0 * green / out.mesh.positions.size(),
+                o_.threshold, 1000 * o_.radius_m);
+    // Pictures: from the front and above, the part filling the frame.
+    auto platform = gfx::CreatePlatform();
+    SceneRenderer renderer(*platform);
+    const Eigen::AlignedBox3f b = coloured.Bounds();
+    View view;
+    view.intrinsics.width = 960, view.intrinsics.height = 720;
+    view.intrinsics.fx = view.intrinsics.fy = 1.6 * 960;
+    view.intrinsics.cx = 479.5, view.intrinsics.cy = 359.5;
+    const Eigen::Vector3d centre = b.center().cast<double>();
+    const double distance = 1.1 * b.sizes().norm() * 1.6 + 0.05;
+    const Eigen::Vector3d eye = centre + distance * Eigen::Vector3d(0.55, -0.75, 0.62).normalized();
+    view.camera_from_workbench = LookAt(eye, centre, {0, 0, 1}).Inverse();
+    view.clip = {0.01, 10.0};
+    Scene scene;
+    SceneObject obj;
+    obj.name = "outline";
+    obj.mesh = std::make_shared<const Mesh>(coloured);
+    obj.style.shading = gfx::Shading::kUnlit;
+    scene.objects.push_back(obj);
+    SavePng(out_ + "/outline.png", renderer.Render(scene, view));
+    SceneObject edges;
+    edges.name = "edges";
+    edges.mesh = std::make_shared<const Mesh>(mesh);
+    edges.style.shading = gfx::Shading::kOutline;
+    edges.style.color = {0.1f, 1.0f, 0.1f, 1.0f};
+    scene.objects = {edges};
+    SavePng(out_ + "/edges.png", renderer.Render(scene, view));
+    std::printf("sar outline: wrote %s/outline.glb, outline.ply, outline.png, edges.png\n", out_.c_str());
+    return 0;
+  }
+
+ private:
+  std::string mesh_, out_ = "out/outline";
+  double scale_ = 1.0;
+  recon::OutlineOptions o_;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> AddOutlineCommand(CLI::App& app) { return std::make_unique<OutlineCommand>(app); }
+
+}  // namespace sar::app
