@@ -109,4 +109,4 @@ set_tests_properties(apps/sar_track_replay PROPERTIES LABELS "gl" PASS_REGULAR_E
 add_test(NAME apps/sar_outline COMMAND sar outline ${PROJECT_SOURCE_DIR}/content/demo/gearbox_housing.glb
   --out ${PROJECT_BINARY_DIR}/test_output/outline)
 set_tests_properties(apps/sar_outline PROPERTIES LABELS "gl"
-  PASS_REGULAR_EXPRESSION "green .*wrote .*outline.glb, outline.ply, outline.png, edges.png")
+  PASS_REGULAR_EXPRESSION "green .*feature edges.*wrote .*outline.glb, outline.ply, outline.png, edges.png, edges.ply")

@@ -5,11 +5,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <sstream>
 
 #include "commands.h"
 #include "sar/assets/image.h"
 #include "sar/camera/gl_projection.h"
 #include "sar/core/error.h"
+#include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
 #include "sar/scene/scene_renderer.h"
@@ -24,7 +26,7 @@ class OutlineCommand final : public Command {
     cli->footer(
         "Writes OUT/outline.glb and OUT/outline.ply (vertex colours: green where the surface bends more than\n"
         "--threshold, very dark blue elsewhere), OUT/outline.png (the coloured mesh) and OUT/edges.png (its sharp\n"
-        "feature edges as lines, as the projector draws them).\n"
+        "feature edges as lines, as the projector draws them) and OUT/edges.ply (those lines: vertex and edge elements).\n"
         "Example: sar outline content/demo/gearbox_housing.glb --out out/outline");
     cli->add_option("mesh", mesh_, "The part's mesh (glTF, PLY, OBJ, STL, ...)")->required();
     cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
@@ -46,6 +48,19 @@ class OutlineCommand final : public Command {
     std::filesystem::create_directories(out_);
     SaveGlb(out_ + "/outline.glb", coloured);
     SavePly(out_ + "/outline.ply", coloured);
+    // The edge-line mode as a file: sharp feature edges as line segments (PLY vertex + edge
+    // elements, metres), for a projector overlay or another tool.
+    const std::vector<Eigen::Vector3f> lines = FeatureEdges(mesh);
+    {
+      std::ostringstream os;
+      os << "ply\nformat ascii 1.0\ncomment sar outline: feature edges of " << mesh_ << "\nelement vertex " << lines.size()
+         << "\nproperty float x\nproperty float y\nproperty float z\nelement edge " << lines.size() / 2
+         << "\nproperty int vertex1\nproperty int vertex2\nend_header\n";
+      os.precision(9);
+      for (const auto& v : lines) os << v.x() << " " << v.y() << " " << v.z() << "\n";
+      for (size_t i = 0; i + 1 < lines.size(); i += 2) os << i << " " << i + 1 << "\n";
+      WriteFileAtomically(out_ + "/edges.ply", os.str());
+    }
     const size_t green = static_cast<size_t>(std::count(out.edge.begin(), out.edge.end(), true));
     std::printf("sar outline: %zu vertices, %zu triangles; %zu (%.0f %%) green (max curvature > %.3f within %.1f mm)\n",
                 out.mesh.positions.size(), out.mesh.indices.size() / 3, green, 100.0 * green / out.mesh.positions.size(),
@@ -77,7 +92,8 @@ class OutlineCommand final : public Command {
     edges.style.color = {0.1f, 1.0f, 0.1f, 1.0f};
     scene.objects = {edges};
     SavePng(out_ + "/edges.png", renderer.Render(scene, view));
-    std::printf("sar outline: wrote %s/outline.glb, outline.ply, outline.png, edges.png\n", out_.c_str());
+    std::printf("sar outline: %zu feature edges\n", lines.size() / 2);
+    std::printf("sar outline: wrote %s/outline.glb, outline.ply, outline.png, edges.png, edges.ply\n", out_.c_str());
     return 0;
   }
 
