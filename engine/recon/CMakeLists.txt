@@ -9,3 +9,6 @@ target_compile_definitions(sar_recon PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(sar_recon PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
 
 sar_add_test(NAME recon/outline_test SRCS src/outline_test.cc LINK_LIBS sar::recon)
+target_sources(sar_recon PRIVATE src/fusion.cc)
+target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE opencv_core opencv_rgbd)
+sar_add_test(NAME recon/scan_test SRCS src/scan_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)

@@ -3,6 +3,10 @@
 #include <pcl/features/principal_curvatures.h>
 #include <pcl/point_types.h>
 #include <pcl/search/kdtree.h>
+#include <pcl/kdtree/kdtree_flann.h>
+
+#include <numeric>
+#include <random>
 
 #include <array>
 #include <cmath>
@@ -131,6 +135,50 @@ CurvatureMesh ComputeOutline(const Mesh& mesh, const OutlineOptions& o) {
     out.k1[i] = std::max(a, b), out.k2[i] = std::min(a, b), out.mean[i] = 0.5f * (a + b);
     out.edge[i] = out.k1[i] > o.threshold;
     out.mesh.colors[i] = out.edge[i] ? o.edge_color : o.face_color;
+  }
+  return out;
+}
+
+void SampleSurface(const Mesh& mesh, double spacing, std::vector<Eigen::Vector3f>* points,
+                   std::vector<Eigen::Vector3f>* normals, uint64_t seed) {
+  std::vector<std::array<Eigen::Vector3f, 3>> tris;
+  std::vector<double> area;
+  for (const MeshPrimitive& p : mesh.primitives) {
+    for (size_t i = 0; i + 2 < p.indices.size(); i += 3) {
+      tris.push_back({p.positions[p.indices[i]], p.positions[p.indices[i + 1]], p.positions[p.indices[i + 2]]});
+      area.push_back(0.5 * (tris.back()[1] - tris.back()[0]).cross(tris.back()[2] - tris.back()[0]).norm());
+    }
+  }
+  const double total = std::accumulate(area.begin(), area.end(), 0.0);
+  if (tris.empty() || !(total > 0)) throw InputError({mesh.source, 0, 0, ""}, "the mesh has no faces");
+  const size_t n = static_cast<size_t>(std::ceil(total / (spacing * spacing)));
+  std::mt19937_64 rng(seed);
+  std::discrete_distribution<size_t> pick(area.begin(), area.end());
+  std::uniform_real_distribution<float> u(0, 1);
+  points->clear(), normals->clear();
+  for (size_t k = 0; k < n; ++k) {
+    const auto& t = tris[pick(rng)];
+    const float r1 = std::sqrt(u(rng)), r2 = u(rng);
+    points->push_back((1 - r1) * t[0] + r1 * (1 - r2) * t[1] + r1 * r2 * t[2]);
+    normals->push_back((t[1] - t[0]).cross(t[2] - t[0]).normalized());
+  }
+}
+
+std::vector<double> DistancesToMesh(const std::vector<Eigen::Vector3f>& points, const Mesh& mesh, double spacing) {
+  std::vector<Eigen::Vector3f> sp, sn;
+  SampleSurface(mesh, spacing, &sp, &sn);
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  for (const auto& p : sp) cloud->push_back({p.x(), p.y(), p.z()});
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(cloud);
+  std::vector<double> out(points.size());
+  std::vector<int> idx(1);
+  std::vector<float> d2(1);
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3f& p = points[i];
+    tree.nearestKSearch(pcl::PointXYZ(p.x(), p.y(), p.z()), 1, idx, d2);
+    const double d = std::sqrt(d2[0]);
+    out[i] = d <= spacing ? std::abs(sn[idx[0]].dot(p - sp[idx[0]])) : d;
   }
   return out;
 }

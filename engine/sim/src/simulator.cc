@@ -326,6 +326,11 @@ Pose Simulator::PartPose(const std::string& name) const {
   return {};
 }
 
+void Simulator::SetDepthSensorPose(const Pose& workbench_from_depth) {
+  impl_->rig.depth.workbench_from_device = workbench_from_depth;
+  impl_->depth_key.clear();  // the cached true depth was seen from elsewhere
+}
+
 void Simulator::SetChessboardPose(const Pose& pose) {
   SAR_CHECK_MSG(impl_->board, "the rig has no chessboard");
   impl_->rig.scene.chessboard.workbench_from_board = pose;

@@ -38,4 +38,13 @@ CurvatureMesh ComputeOutline(const Mesh& mesh, const OutlineOptions& options);
 /// The coloured mesh as a Mesh (one primitive), ready for SaveGlb / SavePly.
 Mesh ToMesh(const CurvatureMesh& outline, const std::string& name);
 
+/// Distance from each point to a mesh's surface: to the nearest of dense area-weighted samples
+/// of it (`spacing` apart), along that sample's normal when it is within `spacing` (so the
+/// sampling does not add to the distance). For reconstruction accuracy against a true mesh.
+std::vector<double> DistancesToMesh(const std::vector<Eigen::Vector3f>& points, const Mesh& mesh, double spacing = 0.0005);
+
+/// Area-weighted samples of a mesh's surface with their face normals.
+void SampleSurface(const Mesh& mesh, double spacing, std::vector<Eigen::Vector3f>* points,
+                   std::vector<Eigen::Vector3f>* normals, uint64_t seed = 1);
+
 }  // namespace sar::recon

@@ -44,6 +44,8 @@ class Simulator {
   void SetPartPose(const std::string& name, const Pose& workbench_from_object);
   Pose PartPose(const std::string& name) const;
   void SetChessboardPose(const Pose& workbench_from_board);
+  /// Moves the depth sensor (a hand-held scan): the next RenderDepth sees from here.
+  void SetDepthSensorPose(const Pose& workbench_from_depth);
 
   /// The camera's view at time t while the projector shows `projector_image` (projector size,
   /// RGBA; empty: the projector is off). Deterministic for (rig seed, frame_index).
