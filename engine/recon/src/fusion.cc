@@ -23,11 +23,25 @@ struct TsdfFusion::Impl {
   cv::Ptr<cv::kinfu::Volume> volume;
   std::vector<Eigen::Vector3f> rays;
   std::vector<Pose> poses;  ///< of the fused frames
+  cv::kinfu::Intr intr;
 };
+
+namespace {
+cv::Matx44f ToCv(const Pose& p) {
+  cv::Matx44f m;
+  const Eigen::Matrix4d x = p.Matrix();
+  for (int a = 0; a < 4; ++a) {
+    for (int b = 0; b < 4; ++b) m(a, b) = static_cast<float>(x(a, b));
+  }
+  return m;
+}
+}  // namespace
 
 TsdfFusion::TsdfFusion(const PinholeCamera& k, FusionOptions o) : impl_(std::make_unique<Impl>()) {
   o.Check();
   impl_->k = k, impl_->o = o;
+  impl_->intr = cv::kinfu::Intr(static_cast<float>(k.fx), static_cast<float>(k.fy), static_cast<float>(k.cx),
+                                static_cast<float>(k.cy));
   // A hash of 16^3-voxel units: only the units near a surface exist.
   impl_->volume = cv::kinfu::makeVolume(cv::kinfu::VolumeType::HASHTSDF, static_cast<float>(o.voxel_m), cv::Matx44f::eye(),
                                         0.25f, static_cast<float>(o.truncation_m), o.max_weight,
@@ -65,15 +79,8 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
     depth.at<float>(static_cast<int>(i / f.width), static_cast<int>(i % f.width)) = mm;
     ++kept;
   }
-  cv::Matx44f pose;
-  const Eigen::Matrix4d x = object_from_depth.Matrix();
-  for (int a = 0; a < 4; ++a) {
-    for (int b = 0; b < 4; ++b) pose(a, b) = static_cast<float>(x(a, b));
-  }
-  const cv::kinfu::Intr intr(static_cast<float>(m.k.fx), static_cast<float>(m.k.fy), static_cast<float>(m.k.cx),
-                             static_cast<float>(m.k.cy));
-  m.volume->integrate(depth, 1000.0f, pose, intr, frames_);
-  impl_->poses.push_back(object_from_depth);
+  m.volume->integrate(depth, 1000.0f, ToCv(object_from_depth), m.intr, frames_);
+  m.poses.push_back(object_from_depth);
   ++frames_;
   seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return kept;
@@ -81,15 +88,8 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
 
 SurfacePoints TsdfFusion::Raycast(const Pose& object_from_depth) const {
   const Impl& m = *impl_;
-  cv::Matx44f pose;
-  const Eigen::Matrix4d x = object_from_depth.Matrix();
-  for (int a = 0; a < 4; ++a) {
-    for (int b = 0; b < 4; ++b) pose(a, b) = static_cast<float>(x(a, b));
-  }
-  const cv::kinfu::Intr intr(static_cast<float>(m.k.fx), static_cast<float>(m.k.fy), static_cast<float>(m.k.cx),
-                             static_cast<float>(m.k.cy));
   cv::Mat points, normals;
-  m.volume->raycast(pose, intr, cv::Size(m.k.width, m.k.height), points, normals);
+  m.volume->raycast(ToCv(object_from_depth), m.intr, cv::Size(m.k.width, m.k.height), points, normals);
   SurfacePoints s;
   for (int y = 0; y < points.rows; ++y) {
     for (int xx = 0; xx < points.cols; ++xx) {
