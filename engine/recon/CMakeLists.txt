@@ -1,5 +1,5 @@
 # Part models from scans and their outlines (issue #8). Stock PCL from Debian, in the sources only.
-find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features)
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features sample_consensus segmentation surface)
 sar_add_library(NAME recon
   SRCS src/outline.cc
   PUBLIC_LINK_LIBS sar::core sar::assets
@@ -9,6 +9,7 @@ target_compile_definitions(sar_recon PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(sar_recon PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
 
 sar_add_test(NAME recon/outline_test SRCS src/outline_test.cc LINK_LIBS sar::recon)
-target_sources(sar_recon PRIVATE src/fusion.cc)
-target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE opencv_core opencv_rgbd)
+target_sources(sar_recon PRIVATE src/fusion.cc src/scanner.cc)
+target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE sar::tracking opencv_core opencv_rgbd)
 sar_add_test(NAME recon/scan_test SRCS src/scan_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)
+sar_add_test(NAME recon/scanner_test SRCS src/scanner_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)

@@ -1,5 +1,5 @@
 sar_add_library(NAME sim
-  SRCS src/rig.cc src/simulator.cc
+  SRCS src/rig.cc src/simulator.cc src/scan_path.cc
   PUBLIC_LINK_LIBS sar::core sar::camera sar::scene sar::sensing)
 target_compile_definitions(sar_sim PRIVATE SAR_CONTENT_DIR="${PROJECT_SOURCE_DIR}/content")
 

@@ -331,6 +331,10 @@ void Simulator::SetDepthSensorPose(const Pose& workbench_from_depth) {
   impl_->depth_key.clear();  // the cached true depth was seen from elsewhere
 }
 
+void Simulator::SetCameraPose(const Pose& workbench_from_camera) {
+  impl_->rig.camera.workbench_from_device = workbench_from_camera;
+}
+
 void Simulator::SetChessboardPose(const Pose& pose) {
   SAR_CHECK_MSG(impl_->board, "the rig has no chessboard");
   impl_->rig.scene.chessboard.workbench_from_board = pose;

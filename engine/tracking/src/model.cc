@@ -45,6 +45,10 @@ std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, doub
   return out;
 }
 
+std::vector<int> VoxelSubsampleIndices(const std::vector<Eigen::Vector3f>& points, double voxel_m) {
+  return VoxelSubsample(points, voxel_m);
+}
+
 std::vector<int> Keypoints(const std::vector<Eigen::Vector3f>& points, double voxel, bool iss) {
   if (!iss) return VoxelSubsample(points, voxel);
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
@@ -259,6 +263,28 @@ size_t PartModel::keypoint_count() const { return impl_->keypoints.size(); }
 Eigen::AlignedBox3f PartModel::bounds() const { return impl_->bounds; }
 bool PartModel::loaded_from_cache() const { return impl_->from_cache; }
 int PartModel::Nearest(const Eigen::Vector3f& p) const { return impl_->Nearest(p); }
+
+std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector3f> points,
+                                                       std::vector<Eigen::Vector3f> normals, const ModelOptions& o,
+                                                       bool features) {
+  o.Check();
+  SAR_CHECK_MSG(points.size() == normals.size(), "points and normals differ in number");
+  if (points.size() < 50) throw InputError({"", 0, 0, ""}, "too few surface points to register against (" + std::to_string(points.size()) + ")");
+  std::shared_ptr<PartModel> model(new PartModel());
+  Impl& m = *model->impl_;
+  m.voxel = static_cast<float>(o.grid_voxel_m);
+  m.keypoint_voxel = o.keypoint_voxel_m;
+  m.feature_radius = o.feature_radius_m;
+  m.iss = o.iss_keypoints;
+  m.points = std::move(points);
+  m.normals = std::move(normals);
+  if (features) {
+    m.keypoints = Keypoints(m.points, o.keypoint_voxel_m, o.iss_keypoints);
+    m.features = ComputeFpfh(m.points, m.normals, m.keypoints, o.feature_radius_m);
+  }
+  FillGrid(m, o.grid_margin_m);
+  return model;
+}
 
 std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double scale, const ModelOptions& o,
                                                     const std::string& cache_dir) {

@@ -46,6 +46,8 @@ class Simulator {
   void SetChessboardPose(const Pose& workbench_from_board);
   /// Moves the depth sensor (a hand-held scan): the next RenderDepth sees from here.
   void SetDepthSensorPose(const Pose& workbench_from_depth);
+  /// Moves the colour camera (an RGB-D sensor's colour camera moves with its depth sensor).
+  void SetCameraPose(const Pose& workbench_from_camera);
 
   /// The camera's view at time t while the projector shows `projector_image` (projector size,
   /// RGBA; empty: the projector is off). Deterministic for (rig seed, frame_index).

@@ -49,6 +49,11 @@ class PartModel {
   /// InputError when the mesh has no faces.
   static std::shared_ptr<const PartModel> Prepare(const Mesh& mesh, double scale, const ModelOptions& options,
                                                   const std::string& cache_dir = "");
+  /// The model of a measured surface (a scan so far, part frame, metres, with normals): no
+  /// sampling; FPFH at keypoints only with `features` (for AlignGlobal; RefineIcp needs none).
+  /// InputError with fewer than 50 points.
+  static std::shared_ptr<const PartModel> FromPoints(std::vector<Eigen::Vector3f> points, std::vector<Eigen::Vector3f> normals,
+                                                     const ModelOptions& options, bool features);
   ~PartModel();
 
   const std::vector<Eigen::Vector3f>& points() const;   ///< part frame, metres
@@ -98,6 +103,9 @@ class Preprocessor {
   PreprocessOptions options_;
   std::vector<Eigen::Vector3f> rays_;
 };
+
+/// One point per voxel of `voxel_m` (the one nearest the voxel's centre), as indices in order.
+std::vector<int> VoxelSubsampleIndices(const std::vector<Eigen::Vector3f>& points, double voxel_m);
 
 /// Normals of a scene cloud, oriented towards `viewpoint` (the sensor, workbench frame).
 void EstimateNormals(SceneCloud* cloud, double radius_m, const Eigen::Vector3f& viewpoint);

@@ -1,0 +1,122 @@
+#pragma once
+// Scanning a part into a mesh (docs/scanning.md): depth (+ colour) frames of a part turned on a
+// turntable or seen by a hand-held sensor are segmented (the bench plane by RANSAC, the scan
+// region, the part's Euclidean cluster, optionally an empty-scene scan subtracted), registered
+// frame to model (ICP against the surface scanned so far, FPFH + RANSAC when that fails), refined
+// by a pose graph over keyframes (so a full turn closes), fused into a TSDF and meshed (Poisson,
+// watertight, with vertex colours). PCL and OpenCV stay in the sources.
+#include <Eigen/Core>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sar/assets/mesh.h"
+#include "sar/camera/pinhole.h"
+#include "sar/core/pose.h"
+#include "sar/recon/fusion.h"
+#include "sar/sensing/frames.h"
+
+namespace sar::recon {
+
+struct ScanOptions {
+  FusionOptions fusion;                ///< its region is the scan region (object frame: z up from the bench)
+  double plane_distance_m = 0.006;     ///< RANSAC: readings this close to the bench plane are the bench
+  double cluster_tolerance_m = 0.008;  ///< Euclidean clustering: neighbours closer than this are one cluster
+  int min_cluster_points = 200;        ///< smaller clusters are noise (subsampled points, every 2nd pixel)
+  double background_tolerance_m = 0.012;  ///< a reading this close to the empty scene's is background
+  int registration_points = 2500;      ///< each frame's cloud for ICP is downsampled to about this many
+  double min_inlier_fraction = 0.55;   ///< a frame registers when this much of it lies within 5 mm of the model
+  double max_rmse_m = 0.003;           ///<   with at most this RMS error
+  double max_step_deg = 25, max_step_m = 0.05;  ///< ICP may move the sensor this far from the prediction
+  int max_lost_frames = 4;             ///< this many frames in a row that do not register: tracking lost, the scan stops
+  int min_frames = 8;                  ///< fewer registered frames: nothing to mesh
+  double keyframe_deg = 12, keyframe_m = 0.1;  ///< a new keyframe after the sensor has moved this far
+  double model_voxel_m = 0.002;        ///< the registration model (scanned surface) is kept one point per voxel
+  double loop_max_deg = 40;            ///< keyframes whose views differ less than this are registered to each other
+  double min_coverage_deg = 300;       ///< views around the part spanning less: the scan is incomplete
+  int poisson_depth = 8;               ///< octree depth of the Poisson reconstruction
+  bool fill_base = true;               ///< the part stands on the bench: close its base on the bench plane
+  void Check() const;
+};
+
+/// How one frame went.
+struct ScanFrame {
+  uint64_t index = 0;
+  bool registered = false;
+  bool keyframe = false;
+  std::string method;       ///< "first", "icp", "fpfh" (the fallback), or empty
+  double inlier_fraction = 0, rmse_m = 0;
+  int part_points = 0;      ///< readings kept as the part
+  Pose object_from_depth;   ///< the sensor in the object frame (refined after Finish)
+  std::string reason;       ///< why not registered
+};
+
+struct ScanResult {
+  bool complete = false;
+  std::string reason;                 ///< why not complete
+  std::vector<ScanFrame> frames;      ///< every frame given, with the refined poses
+  SurfacePoints surface;              ///< fused surface (object frame)
+  Mesh mesh;                          ///< Poisson mesh, vertex colours when colour was given
+  bool watertight = false;            ///< every edge of the mesh shared by exactly two faces
+  int keyframes = 0, loop_edges = 0, fallbacks = 0;
+  double coverage_deg = 0;            ///< of the views around the object's vertical axis
+  double loop_residual_before_m = 0;  ///< loop-closure edges' disagreement with the chained poses (mean point displacement)
+  double loop_residual_after_m = 0;   ///<   and after the pose graph
+  double register_s = 0, graph_s = 0, integrate_s = 0, surface_s = 0, mesh_s = 0, color_s = 0;
+};
+
+/// The colour camera of an RGB-D sensor, fixed to its depth sensor.
+struct ColorCamera {
+  PinholeCamera intrinsics;
+  Pose depth_from_camera;
+};
+
+class Scanner {
+ public:
+  Scanner(const PinholeCamera& depth_intrinsics, ScanOptions options);
+  ~Scanner();
+  /// Frames of the empty scene from where the sensor stands (a turntable scan): readings that
+  /// match them are background. Call before the first Add.
+  void AddBackground(const DepthFrame& empty_scene);
+  void SetColorCamera(const ColorCamera& camera);
+  /// Segments and registers one frame. The first frame fixes the object frame (origin on the bench
+  /// below the part, z up) and must see the part: InputError "no part in view" otherwise. After
+  /// tracking is lost (lost() true) frames are refused.
+  const ScanFrame& Add(const DepthFrame& depth, const ColorFrame* color = nullptr);
+  bool lost() const;
+  const std::vector<ScanFrame>& frames() const;
+  /// Pose graph, fusion, meshing, colours. InputError with fewer than min_frames registered frames.
+  /// A scan that stopped (tracking lost) or whose views leave part of the way round unseen is
+  /// returned with complete == false and the reason.
+  ScanResult Finish();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Poisson reconstruction (PCL) of oriented surface points; with `base_z`, points on the plane
+/// z = base_z under the part's footprint close its base first. Vertex normals included.
+MeshPrimitive PoissonMesh(const SurfacePoints& surface, int depth, std::optional<float> base_z);
+
+/// Closes holes bounded by at most `max_edges` edges with a fan of triangles; the number closed.
+int CloseSmallHoles(MeshPrimitive* mesh, int max_edges);
+
+/// Edges of a triangle mesh (by vertex index) not shared by exactly two faces: 0 for a watertight mesh.
+size_t OpenEdges(const MeshPrimitive& mesh);
+
+/// A relative-pose graph over poses (world_from_node), node 0 held fixed: Gauss-Newton on SE(3)
+/// with edges i_from_j = node_i^-1 node_j, each with a weight. An edge's error is measured where
+/// it matters: the displacement of `anchor` (a point of node j's frame, e.g. the part's centre)
+/// and the rotation times `lever_m`.
+struct PoseEdge {
+  int i = 0, j = 0;
+  Pose i_from_j;
+  double weight = 1;
+  Eigen::Vector3d anchor = Eigen::Vector3d::Zero();
+  double lever_m = 0.05;
+};
+std::vector<Pose> OptimizePoseGraph(std::vector<Pose> nodes, const std::vector<PoseEdge>& edges, int iterations = 20);
+
+}  // namespace sar::recon

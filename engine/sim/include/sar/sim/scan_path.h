@@ -1,0 +1,45 @@
+#pragma once
+// Simulated scans of a part (docs/scanning.md): the part turned on a turntable in front of a
+// fixed RGB-D sensor, or a hand-held RGB-D sensor moved once round the part. Each capture carries
+// its ground truth.
+#include <Eigen/Core>
+#include <string>
+
+#include "sar/core/pose.h"
+#include "sar/sensing/frames.h"
+#include "sar/sim/simulator.h"
+
+namespace sar {
+
+enum class ScanPathKind { kTurntable, kHandHeld };
+/// "turntable" / "handheld"; InputError naming the value otherwise.
+ScanPathKind ParseScanPathKind(const std::string& name);
+
+struct ScanPath {
+  ScanPathKind kind = ScanPathKind::kTurntable;
+  std::string part;                         ///< the rig's part to scan (by name)
+  int frames = 48;                          ///< captures per full turn; capture `frames` is the first again
+  double distance_m = 0.55;                 ///< sensor to the part's centre
+  double elevation_deg = 40;                ///< above the bench
+  Eigen::Vector3d centre{0.0, 0.25, 0.0};   ///< the turntable's centre on the bench (workbench frame)
+  double aim_height_m = 0.03;               ///< the sensor looks at the centre raised by this
+  Pose depth_from_camera{Eigen::Quaterniond::Identity(), {0.025, 0, 0}};  ///< the colour camera beside the depth camera
+  void Check() const;
+};
+
+struct ScanCapture {
+  DepthFrame depth;
+  ColorFrame color;              ///< empty image when colour is off
+  Pose workbench_from_depth;     ///< truth
+  Pose workbench_from_part;      ///< truth
+};
+
+/// Places the part and the sensor for capture k (0 .. frames, and on: it goes round again) and
+/// renders the frames. The turntable turns the part about the vertical through `centre`; the hand
+/// moves the sensor round it, bobbing in height and distance and aiming a little off centre.
+ScanCapture CaptureScan(Simulator& sim, const ScanPath& path, int k, bool color);
+
+/// Moves the part out of view and renders the empty scene from the turntable sensor.
+DepthFrame CaptureEmptyScene(Simulator& sim, const ScanPath& path, int k);
+
+}  // namespace sar
