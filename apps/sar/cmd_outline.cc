@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "commands.h"
+#include "mesh_picture.h"
 #include "sar/assets/image.h"
 #include "sar/camera/gl_projection.h"
 #include "sar/core/error.h"
@@ -68,30 +69,9 @@ class OutlineCommand final : public Command {
     // Pictures: from the front and above, the part filling the frame.
     auto platform = gfx::CreatePlatform();
     SceneRenderer renderer(*platform);
-    const Eigen::AlignedBox3f b = coloured.Bounds();
-    View view;
-    view.intrinsics.width = 960, view.intrinsics.height = 720;
-    view.intrinsics.fx = view.intrinsics.fy = 1.6 * 960;
-    view.intrinsics.cx = 479.5, view.intrinsics.cy = 359.5;
-    const Eigen::Vector3d centre = b.center().cast<double>();
-    const double distance = 1.1 * b.sizes().norm() * 1.6 + 0.05;
-    const Eigen::Vector3d eye = centre + distance * Eigen::Vector3d(0.55, -0.75, 0.62).normalized();
-    view.camera_from_workbench = LookAt(eye, centre, {0, 0, 1}).Inverse();
-    view.clip = {0.01, 10.0};
-    Scene scene;
-    SceneObject obj;
-    obj.name = "outline";
-    obj.mesh = std::make_shared<const Mesh>(coloured);
-    obj.style.shading = gfx::Shading::kUnlit;
-    scene.objects.push_back(obj);
-    SavePng(out_ + "/outline.png", renderer.Render(scene, view));
-    SceneObject edges;
-    edges.name = "edges";
-    edges.mesh = std::make_shared<const Mesh>(mesh);
-    edges.style.shading = gfx::Shading::kOutline;
-    edges.style.color = {0.1f, 1.0f, 0.1f, 1.0f};
-    scene.objects = {edges};
-    SavePng(out_ + "/edges.png", renderer.Render(scene, view));
+    const View view = PictureView(coloured.Bounds());
+    SaveMeshPicture(renderer, coloured, gfx::Shading::kUnlit, Eigen::Vector4f::Ones(), view, out_ + "/outline.png");
+    SaveMeshPicture(renderer, mesh, gfx::Shading::kOutline, {0.1f, 1.0f, 0.1f, 1.0f}, view, out_ + "/edges.png");
     std::printf("sar outline: %zu feature edges\n", lines.size() / 2);
     std::printf("sar outline: wrote %s/outline.glb, outline.ply, outline.png, edges.png, edges.ply\n", out_.c_str());
     return 0;

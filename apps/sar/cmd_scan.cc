@@ -1,0 +1,252 @@
+// sar scan: a part's mesh from depth (+ colour) frames (docs/scanning.md): the part turned on a
+// turntable or a hand-held sensor moved round it, on the simulated rig, from a recording, or
+// live; segmented, registered, closed by a pose graph, fused and meshed; with its outline.
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "commands.h"
+#include "mesh_picture.h"
+#include "sar/core/error.h"
+#include "sar/core/paths.h"
+#include "sar/core/yaml.h"
+#include "sar/gfx/platform.h"
+#include "sar/recon/outline.h"
+#include "sar/recon/scanner.h"
+#include "sar/sensing/frames.h"
+#include "sar/sim/scan_path.h"
+
+namespace sar::app {
+namespace {
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
+}
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0 : s / static_cast<double>(v.size());
+}
+
+// Where the colour camera sits on the depth sensor, kept beside a recording (the recording itself
+// holds only intrinsics and timestamps).
+void SaveColorOffset(const std::string& folder, const Pose& depth_from_camera) {
+  std::ostringstream os;
+  os.precision(9);
+  const auto& t = depth_from_camera.translation();
+  const auto& q = depth_from_camera.rotation();
+  os << "# sar scan: the colour camera in the depth sensor's frame (depth_from_camera)\n"
+     << "translation: [" << t.x() << ", " << t.y() << ", " << t.z() << "]\n"
+     << "rotation_xyzw: [" << q.x() << ", " << q.y() << ", " << q.z() << ", " << q.w() << "]\n";
+  WriteFileAtomically(folder + "/color_offset.yaml", os.str());
+}
+
+std::optional<Pose> LoadColorOffset(const std::string& folder) {
+  const std::string path = folder + "/color_offset.yaml";
+  if (!std::filesystem::exists(path)) return std::nullopt;
+  const YamlNode root = YamlNode::LoadFile(path);
+  const std::vector<double> t = root["translation"].AsDoubles(3);
+  const std::vector<double> q = root["rotation_xyzw"].AsDoubles(4);
+  return Pose(Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized(), {t[0], t[1], t[2]});
+}
+
+class ScanCommand final : public Command {
+ public:
+  explicit ScanCommand(CLI::App& app) {
+    cli = app.add_subcommand("scan", "Scan a part into a mesh (turntable or hand-held depth sensor) and make its outline");
+    cli->footer(
+        "On the simulated rig (--rig sim) --part stands on a turntable in front of a fixed RGB-D sensor, or a\n"
+        "hand-held sensor is moved once round it (--trajectory handheld); the result is compared with the true mesh.\n"
+        "A rig whose depth driver is 'replay' scans a recording (sar scan --record DIR writes one), 'openni2' a live sensor.\n"
+        "Writes OUT/scan.glb and scan.ply (watertight Poisson mesh, vertex colours), surface.ply (fused points),\n"
+        "outline.glb (its curvature outline), scan.png and report.yaml. A scan that lost tracking or left a side\n"
+        "unseen is written as scan.partial.* and exits 3.\n"
+        "Example: sar scan --rig sim --part content/demo/gearbox_housing.glb --out out/scan");
+    cli->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
+    cli->add_option("--part", part_, "Simulated rig: the part to scan (mesh, metres)")->capture_default_str();
+    cli->add_option("--trajectory", trajectory_, "Simulated rig: turntable | handheld")->capture_default_str();
+    cli->add_option("--frames", frames_, "Simulated rig: frames per full turn (the scan ends on the first view again)")
+        ->capture_default_str();
+    cli->add_option("--background", background_, "Turntable: frames of the empty scene taken first (0: none)")
+        ->capture_default_str();
+    cli->add_option("--take-away", take_away_, "Simulated rig: the part is lifted away at this frame (tracking is lost)");
+    cli->add_option("--max-frames", max_frames_, "Replay or live: stop after this many frames")->capture_default_str();
+    cli->add_option("--record", record_, "Also record the frames here (a replay rig's uri)");
+    cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
+    cli->add_option("--poisson-depth", options_.poisson_depth, "Octree depth of the Poisson mesh")->capture_default_str();
+    cli->add_option("--voxel", options_.fusion.voxel_m, "TSDF voxel, metres")->capture_default_str();
+    cli->add_flag("--no-color", no_color_, "Do not use the colour camera");
+    cli->add_flag("-v,--verbose", verbose_, "A line per frame");
+  }
+
+  int Run() override {
+    const Rig rig = LoadRig(rig_);
+    auto platform = gfx::CreatePlatform();
+    recon::Scanner scanner(rig.depth.intrinsics, options_);
+    std::unique_ptr<Recorder> recorder;
+    if (!record_.empty()) recorder = std::make_unique<Recorder>(record_);
+    std::unique_ptr<Simulator> sim;
+    std::unique_ptr<FrameSource> source;
+    ScanPath path;
+    std::optional<Mesh> truth;
+    Pose truth_part_from_depth0;
+    int total = 0;
+    Pose depth_from_camera = rig.depth.workbench_from_device.Inverse() * rig.camera.workbench_from_device;
+    if (rig.depth.driver == "sim") {
+      path.kind = ParseScanPathKind(trajectory_);
+      path.part = "scanned part";
+      path.frames = frames_;
+      Rig r = rig;
+      r.scene.hand.clear();
+      r.scene.parts.clear();
+      SimPart part;
+      part.name = path.part;
+      part.mesh = part_;
+      part.albedo = {0.7, 0.45, 0.2};
+      r.scene.parts.push_back(part);
+      truth = LoadMesh(part_);
+      sim = std::make_unique<Simulator>(r, *platform);
+      total = path.frames + 1;
+      depth_from_camera = path.depth_from_camera;
+      if (path.kind == ScanPathKind::kTurntable) {
+        for (int k = 0; k < background_; ++k) scanner.AddBackground(CaptureEmptyScene(*sim, path, k));
+      }
+    } else {
+      source = rig.depth.driver == "replay" ? OpenReplay(rig.depth.uri) : OpenOpenNi2(rig.depth.uri);
+      if (rig.depth.driver == "replay") {
+        if (auto offset = LoadColorOffset(rig.depth.uri)) depth_from_camera = *offset;
+      }
+      total = max_frames_;
+    }
+    if (!no_color_) scanner.SetColorCamera({rig.camera.intrinsics, depth_from_camera});
+    if (recorder) SaveColorOffset(record_, depth_from_camera);
+    std::printf("sar scan: %s, %s\n", sim ? ("simulated " + trajectory_ + " scan of " + part_).c_str() : source->Describe().c_str(),
+                sim ? (std::to_string(total) + " frames").c_str() : "until the recording ends");
+    const bool tty = isatty(STDOUT_FILENO) != 0;
+    int registered = 0;
+    for (int k = 0; k < total; ++k) {
+      std::optional<DepthFrame> depth;
+      std::optional<ColorFrame> color;
+      if (sim) {
+        if (take_away_ >= 0 && k == take_away_) sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
+        const bool want_color = !no_color_ && k % 4 == 0;
+        ScanCapture c = CaptureScan(*sim, path, k, want_color);
+        if (k == 0) truth_part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
+        if (take_away_ >= 0 && k >= take_away_) {
+          sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
+          c.depth = sim->RenderDepth(k / 30.0, static_cast<uint64_t>(k));
+          c.depth.index = static_cast<uint64_t>(k);
+        }
+        depth = std::move(c.depth);
+        if (want_color) color = std::move(c.color);
+      } else {
+        depth = source->NextDepth();
+        if (!depth) break;
+        if (source->HasColor()) color = source->NextColor();
+      }
+      if (recorder) {
+        recorder->Write(*depth);
+        if (color) recorder->Write(*color);
+      }
+      const recon::ScanFrame& f = scanner.Add(*depth, color ? &*color : nullptr);
+      registered += f.registered;
+      if (verbose_ || !f.registered || k % 10 == 0 || k + 1 == total) {
+        char line[300];
+        if (f.registered) {
+          std::snprintf(line, sizeof line, "frame %d/%d: %s, %d part readings, %.0f %% within 5 mm, rms %.2f mm%s", k + 1, total,
+                        f.method.c_str(), f.part_points, 100 * f.inlier_fraction, 1000 * f.rmse_m, f.keyframe ? ", keyframe" : "");
+        } else {
+          std::snprintf(line, sizeof line, "frame %d/%d: NOT registered: %s", k + 1, total, f.reason.c_str());
+        }
+        std::printf("%s%s%s", tty ? "\r\033[K" : "", line, tty && f.registered && !verbose_ ? "" : "\n");
+        std::fflush(stdout);
+      }
+      if (scanner.lost()) {
+        std::printf("\nsar scan: tracking lost: the scan stops at frame %d\n", k + 1);
+        break;
+      }
+    }
+    if (tty) std::printf("\n");
+    if (recorder) recorder->Close();
+    std::printf("sar scan: %d of %zu frames registered; fusing and meshing...\n", registered, scanner.frames().size());
+    const recon::ScanResult r = scanner.Finish();
+    std::filesystem::create_directories(out_);
+    const std::string stem = out_ + (r.complete ? "/scan" : "/scan.partial");
+    Mesh mesh = r.mesh;
+    mesh.source = stem + ".glb";
+    SaveGlb(stem + ".glb", mesh);
+    SavePly(stem + ".ply", mesh);
+    {
+      Mesh points;
+      MeshPrimitive p;
+      p.positions = r.surface.points;
+      p.normals = r.surface.normals;
+      points.primitives.push_back(std::move(p));
+      SavePly(out_ + (r.complete ? "/surface.ply" : "/surface.partial.ply"), points);
+    }
+    const recon::CurvatureMesh outline = recon::ComputeOutline(mesh, recon::OutlineOptions());
+    SaveGlb(out_ + (r.complete ? "/outline.glb" : "/outline.partial.glb"), recon::ToMesh(outline, "scan outline"));
+    SceneRenderer renderer(*platform);
+    SaveMeshPicture(renderer, mesh, gfx::Shading::kLit, Eigen::Vector4f::Ones(), PictureView(mesh.Bounds()),
+                    stem + ".png");
+    std::printf("sar scan: %zu surface points; mesh %zu vertices, %zu triangles, %s\n", r.surface.points.size(),
+                mesh.VertexCount(), mesh.TriangleCount(), r.watertight ? "watertight" : "NOT watertight");
+    std::printf("sar scan: %d keyframes, %d loop edges, %d feature-search fallbacks; loop residual %.2f -> %.2f mm; views cover %.0f deg\n",
+                r.keyframes, r.loop_edges, r.fallbacks, 1000 * r.loop_residual_before_m, 1000 * r.loop_residual_after_m,
+                r.coverage_deg);
+    const size_t n = std::max<size_t>(1, scanner.frames().size());
+    std::printf("sar scan: times: registration %.1f ms/frame, pose graph %.2f s, TSDF integration %.1f ms/frame, surface %.2f s, "
+                "Poisson %.2f s, colour %.2f s\n",
+                1000 * r.register_s / n, r.graph_s, 1000 * r.integrate_s / n, r.surface_s, r.mesh_s, r.color_s);
+    std::ostringstream report;
+    report.precision(6);
+    report << "# sar scan report\ncomplete: " << (r.complete ? "true" : "false") << "\n";
+    if (!r.complete) report << "reason: \"" << r.reason << "\"\n";
+    report << "frames: " << scanner.frames().size() << "\nregistered: " << registered << "\nkeyframes: " << r.keyframes
+           << "\nloop_edges: " << r.loop_edges << "\nfallbacks: " << r.fallbacks << "\ncoverage_deg: " << r.coverage_deg
+           << "\nloop_residual_before_m: " << r.loop_residual_before_m << "\nloop_residual_after_m: " << r.loop_residual_after_m
+           << "\nwatertight: " << (r.watertight ? "true" : "false") << "\nvertices: " << mesh.VertexCount()
+           << "\ntriangles: " << mesh.TriangleCount() << "\n";
+    if (truth && r.complete) {
+      // The simulated rig knows the truth: the mesh against it, both ways (the first frame's true
+      // pose puts the scan in the part's frame).
+      const Pose part_from_object = truth_part_from_depth0 * r.frames.front().object_from_depth.Inverse();
+      Mesh placed = mesh;
+      for (auto& p : placed.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();
+      std::vector<Eigen::Vector3f> rs, rn;
+      recon::SampleSurface(placed, 0.001, &rs, &rn);
+      const std::vector<double> d = recon::DistancesToMesh(rs, *truth);
+      std::printf("sar scan: against the true mesh (simulated rig): mesh to truth mean %.2f mm, p95 %.2f mm\n", 1000 * Mean(d),
+                  1000 * Percentile(d, 0.95));
+      report << "truth_mean_m: " << Mean(d) << "\ntruth_p95_m: " << Percentile(d, 0.95) << "\n";
+    }
+    WriteFileAtomically(out_ + "/report.yaml", report.str());
+    if (!r.complete) {
+      std::printf("sar scan: INCOMPLETE: %s\nsar scan: wrote %s.glb, .ply, .png (partial) and report.yaml\n", r.reason.c_str(),
+                  stem.c_str());
+      return 3;
+    }
+    std::printf("sar scan: wrote %s/scan.glb, scan.ply, scan.png, surface.ply, outline.glb, report.yaml\n", out_.c_str());
+    return 0;
+  }
+
+ private:
+  std::string rig_ = "sim", part_ = SAR_CONTENT_DIR "/demo/gearbox_housing.glb", trajectory_ = "turntable", record_, out_ = "out/scan";
+  int frames_ = 120, background_ = 3, take_away_ = -1, max_frames_ = 100000;
+  bool no_color_ = false, verbose_ = false;
+  recon::ScanOptions options_;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> AddScanCommand(CLI::App& app) { return std::make_unique<ScanCommand>(app); }
+
+}  // namespace sar::app
