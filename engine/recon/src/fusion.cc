@@ -86,10 +86,15 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
   return kept;
 }
 
-SurfacePoints TsdfFusion::Raycast(const Pose& object_from_depth) const {
+SurfacePoints TsdfFusion::Raycast(const Pose& object_from_depth) const { return RaycastScaled(object_from_depth, 1.0); }
+
+SurfacePoints TsdfFusion::RaycastScaled(const Pose& object_from_depth, double scale) const {
   const Impl& m = *impl_;
   cv::Mat points, normals;
-  m.volume->raycast(ToCv(object_from_depth), m.intr, cv::Size(m.k.width, m.k.height), points, normals);
+  const cv::kinfu::Intr scaled(static_cast<float>(m.k.fx * scale), static_cast<float>(m.k.fy * scale),
+                               static_cast<float>((m.k.cx + 0.5) * scale - 0.5), static_cast<float>((m.k.cy + 0.5) * scale - 0.5));
+  m.volume->raycast(ToCv(object_from_depth), scaled,
+                    cv::Size(static_cast<int>(m.k.width * scale), static_cast<int>(m.k.height * scale)), points, normals);
   SurfacePoints s;
   for (int y = 0; y < points.rows; ++y) {
     for (int xx = 0; xx < points.cols; ++xx) {
@@ -110,11 +115,12 @@ SurfacePoints TsdfFusion::Surface() const {
   // (median) of the true mesh).
   std::unordered_map<int64_t, std::pair<Eigen::Vector3f, Eigen::Vector3f>> cells;
   const float inv = static_cast<float>(1.0 / impl_->o.voxel_m);
-  // At most 12 of them, evenly spread (a raycast costs ~0.6 s on 2 cores).
-  const size_t step = std::max<size_t>(1, (impl_->poses.size() + 11) / 12);
+  // At most 16 of them, evenly spread, at half resolution (a full-resolution raycast costs ~0.6 s
+  // on 2 cores; at 0.5 m half-resolution rays are still 1.8 mm apart, about a voxel).
+  const size_t step = std::max<size_t>(1, (impl_->poses.size() + 15) / 16);
   for (size_t k = 0; k < impl_->poses.size(); k += step) {
     const Pose& pose = impl_->poses[k];
-    const SurfacePoints r = Raycast(pose);
+    const SurfacePoints r = RaycastScaled(pose, 0.5);
     for (size_t i = 0; i < r.points.size(); ++i) {
       const Eigen::Vector3f w = (pose * r.points[i].cast<double>()).cast<float>();
       const Eigen::Vector3f n = (pose.RotationMatrix() * r.normals[i].cast<double>()).cast<float>();

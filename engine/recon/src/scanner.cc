@@ -109,7 +109,7 @@ struct Scanner::Impl {
   std::vector<ScanFrame> frames;
   std::vector<std::vector<uint16_t>> part_depth;  ///< per frame: the part's readings (0 elsewhere)
   std::vector<Image> colors;                      ///< per frame (empty when none)
-  std::map<size_t, KeyCloud> key_clouds;          ///< frame -> its cloud, for keyframes
+  std::map<size_t, KeyCloud> key_clouds;          ///< frame -> its registration cloud, for keyframes
   std::vector<Eigen::Vector3f> model_points, model_normals;  ///< object frame
   struct Cell {
     Eigen::Vector3f sum = Eigen::Vector3f::Zero(), normal = Eigen::Vector3f::Zero();
@@ -386,15 +386,15 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
       }
       tracking::AlignOptions global = accept;
       const tracking::AlignReport g = tracking::AlignGlobal(*m.model_with_features, scene, global, icp);
-      if (g.success && plausible(g.workbench_from_part.Inverse())) {
+      // A global search needs no prediction: its fit to the model is its test.
+      if (g.success) {
         rep = g;
         sf.method = "fpfh";
-      } else if (g.success) {
-        rep.success = false;
-        rep.reason = "the feature search put the sensor implausibly far from where it was";
       } else if (rep.success) {
         rep.success = false;
-        rep.reason = "ICP moved the sensor implausibly far";
+        rep.reason = "ICP moved the sensor implausibly far, and the feature search found no fit (" + g.reason + ")";
+      } else {
+        rep.reason = "ICP: " + rep.reason + "; feature search: " + g.reason;
       }
     }
     sf.inlier_fraction = rep.inlier_fraction;
@@ -679,7 +679,8 @@ ScanResult Scanner::Finish() {
       scene.viewpoint = Eigen::Vector3f::Zero();
       scene.valid_in_region = static_cast<int>(cb.points.size());
       const Pose b_from_a_chain = nodes[b].Inverse() * nodes[a];
-      const tracking::AlignReport rep = tracking::RefineIcp(*model_a, scene, b_from_a_chain, ScanIcp(), accept);
+      tracking::AlignReport rep = tracking::RefineIcp(*model_a, scene, b_from_a_chain, ScanIcp(0.015), accept);
+      rep = tracking::RefineIcp(*model_a, scene, rep.workbench_from_part, ScanIcp(), accept);
       if (!rep.success) continue;
       const Pose a_from_b = rep.workbench_from_part.Inverse();
       if ((b_from_a_chain * a_from_b).translation().norm() > 0.02) continue;  // a wrong fit, not drift

@@ -146,5 +146,154 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesAndMeshesWatertight) {
   SaveGlb(test::OutputDir() + "/scan_turntable.glb", r.mesh);
 }
 
+// A 60-frame turn (6 degrees a frame) of the simulated turntable, without colour, frame by frame.
+struct ShortScan {
+  std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
+  Simulator sim{ScanRig(true), *platform};
+  ScanPath path;
+  Scanner scanner{sim.rig().depth.intrinsics, ScanOptions()};
+  ShortScan(ScanPathKind kind = ScanPathKind::kTurntable) {
+    path.part = "part";
+    path.kind = kind;
+    path.frames = 60;
+  }
+  ScanCapture Capture(int k) { return CaptureScan(sim, path, k, false); }
+  void RemovePart() { sim.SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10})); }
+};
+
+TEST(Scanner, AHandHeldScanOfTheHousingClosesWithoutKnownPoses) {
+  ShortScan s(ScanPathKind::kHandHeld);
+  std::vector<Pose> part_from_depth;
+  for (int k = 0; k <= s.path.frames; ++k) {
+    const ScanCapture c = s.Capture(k);
+    part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
+    EXPECT_TRUE(s.scanner.Add(c.depth).registered) << "frame " << k;
+  }
+  const ScanResult r = s.scanner.Finish();
+  EXPECT_TRUE(r.complete) << r.reason;
+  const Eigen::AlignedBox3f box = LoadMesh(HousingPath()).Bounds();
+  const Pose part_from_object = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
+  double worst = 0;
+  for (size_t k = 0; k < r.frames.size(); ++k) {
+    worst = std::max(worst, CornerError(part_from_object * r.frames[k].object_from_depth, part_from_depth[k], box));
+  }
+  const double loop = CornerError(r.frames.front().object_from_depth, r.frames.back().object_from_depth, box);
+  Mesh recon = r.mesh;
+  for (auto& p : recon.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();
+  std::vector<Eigen::Vector3f> rs, rn;
+  SampleSurface(recon, 0.001, &rs, &rn);
+  const std::vector<double> d = DistancesToMesh(rs, LoadMesh(HousingPath()));
+  std::printf("[ figures  ] hand-held: loop residual %.2f -> %.2f mm, loop error %.2f mm, worst frame %.2f mm; mesh to truth "
+              "mean %.2f p95 %.2f mm\n",
+              1000 * r.loop_residual_before_m, 1000 * r.loop_residual_after_m, 1000 * loop, 1000 * worst, 1000 * Mean(d),
+              1000 * Percentile(d, 0.95));
+  EXPECT_LE(loop, 0.001);
+  EXPECT_LE(worst, 0.004);  // the box corners lie outside the part: a stricter measure than the surface's
+  EXPECT_LE(Mean(d), 0.001);
+  EXPECT_LE(Percentile(d, 0.95), 0.003);
+  EXPECT_TRUE(r.watertight);
+}
+
+TEST(Scanner, ALargeJumpIsFoundByTheFeatureSearch) {
+  ShortScan s;
+  s.path.frames = 120;  // 3 degrees a frame, then a jump of 30
+  std::vector<Pose> part_from_depth;
+  for (int k : {0, 1, 2, 3, 4, 5, 15, 16}) {
+    const ScanCapture c = s.Capture(k);
+    part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
+    const ScanFrame& f = s.scanner.Add(c.depth);
+    ASSERT_TRUE(f.registered) << "frame " << k << ": " << f.reason;
+    if (k == 15) {
+      EXPECT_EQ(f.method, "fpfh");
+      const Pose part_from_object = part_from_depth[0] * s.scanner.frames()[0].object_from_depth.Inverse();
+      const double err = CornerError(part_from_object * f.object_from_depth, part_from_depth.back(), LoadMesh(HousingPath()).Bounds());
+      std::printf("[ figures  ] after a 30-degree jump: %s, %.2f mm off\n", f.method.c_str(), 1000 * err);
+      EXPECT_LE(err, 0.005);
+    }
+    if (k == 16) {  // and tracking goes on from there
+      EXPECT_EQ(f.method, "icp");
+      const Pose part_from_object = part_from_depth[0] * s.scanner.frames()[0].object_from_depth.Inverse();
+      const double err = CornerError(part_from_object * f.object_from_depth, part_from_depth.back(), LoadMesh(HousingPath()).Bounds());
+      std::printf("[ figures  ] the frame after: %s, %.2f mm off\n", f.method.c_str(), 1000 * err);
+      EXPECT_LE(err, 0.003);
+    }
+  }
+}
+
+TEST(Scanner, NoPartInViewIsAClearError) {
+  ShortScan s;
+  s.Capture(0);  // the sensor in its place
+  s.RemovePart();
+  const DepthFrame empty = s.sim.RenderDepth(0, 0);
+  try {
+    s.scanner.Add(empty);
+    FAIL() << "an empty scene was taken for a part";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no part in view"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Scanner, TooFewFramesIsAClearError) {
+  ShortScan s;
+  for (int k = 0; k < 4; ++k) ASSERT_TRUE(s.scanner.Add(s.Capture(k).depth).registered);
+  try {
+    s.scanner.Finish();
+    FAIL() << "four frames made a model";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("too few frames: 4 of 4 registered"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Scanner, TrackingLostStopsTheScanAndMarksItIncomplete) {
+  ShortScan s;
+  int k = 0;
+  for (; k < 20; ++k) ASSERT_TRUE(s.scanner.Add(s.Capture(k).depth).registered) << "frame " << k;
+  // The part is lifted off the turntable: nothing more registers, and after four frames the scan stops.
+  for (; !s.scanner.lost() && k < 40; ++k) {
+    s.Capture(k);  // the turntable turns on
+    s.RemovePart();
+    EXPECT_FALSE(s.scanner.Add(s.sim.RenderDepth(k / 30.0, static_cast<uint64_t>(k))).registered);
+  }
+  EXPECT_EQ(k, 24);
+  const ScanResult r = s.scanner.Finish();
+  EXPECT_FALSE(r.complete);
+  EXPECT_NE(r.reason.find("tracking lost at frame 23"), std::string::npos) << r.reason;
+  EXPECT_LT(r.coverage_deg, 150);
+  EXPECT_FALSE(r.mesh.primitives.empty());  // the part seen so far is still meshed, marked incomplete
+}
+
+TEST(Scanner, PoseGraphSpreadsALoopErrorOverTheChain) {
+  // Five nodes on a square loop; the chain's last edge is off by 5 mm, a loop edge says the truth.
+  std::vector<Pose> truth, chained;
+  for (int i = 0; i < 5; ++i) {
+    const double a = M_PI / 2 * i;
+    truth.push_back(Pose(Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ())), {0.3 * std::cos(a), 0.3 * std::sin(a), 0}));
+  }
+  std::vector<PoseEdge> edges;
+  for (int i = 0; i + 1 < 5; ++i) {
+    Pose z = truth[i].Inverse() * truth[i + 1];
+    if (i == 3) z = z * Pose(Eigen::Quaterniond::Identity(), {0.005, 0, 0});
+    edges.push_back({i, i + 1, z, 1.0});
+  }
+  chained.push_back(truth[0]);
+  for (const PoseEdge& e : edges) chained.push_back(chained.back() * e.i_from_j);
+  edges.push_back({0, 4, truth[0].Inverse() * truth[4], 10.0});
+  const std::vector<Pose> x = OptimizePoseGraph(chained, edges);
+  EXPECT_NEAR((chained[4].translation() - truth[4].translation()).norm(), 0.005, 1e-9);
+  EXPECT_LT((x[4].translation() - truth[4].translation()).norm(), 0.001);
+  EXPECT_LT((x[0].translation() - truth[0].translation()).norm(), 1e-12);  // held fixed
+}
+
+TEST(Scanner, HolesOfAFewEdgesAreClosed) {
+  // A tetrahedron with one face missing: one hole of three edges.
+  MeshPrimitive m;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  m.indices = {0, 2, 1, 0, 1, 3, 1, 2, 3};
+  EXPECT_EQ(OpenEdges(m), 3u);
+  EXPECT_EQ(CloseSmallHoles(&m, 12), 1);
+  EXPECT_EQ(OpenEdges(m), 0u);
+  EXPECT_EQ(m.indices.size(), 12u);
+}
+
 }  // namespace
 }  // namespace sar::recon

@@ -40,6 +40,8 @@ class TsdfFusion {
   SurfacePoints Surface() const;
   /// The fused surface as seen from a sensor pose (points and normals in the sensor's frame).
   SurfacePoints Raycast(const Pose& object_from_depth) const;
+  /// The same with the sensor's image scaled by `scale` (0.5: half the rays each way).
+  SurfacePoints RaycastScaled(const Pose& object_from_depth, double scale) const;
   int frames() const { return frames_; }
   double integrate_seconds() const { return seconds_; }  ///< summed over the frames
 
