@@ -24,15 +24,37 @@ packages=(
   libopenni2-dev
   # tests and benchmarks; assimp's test models are real files written by other tools
   libgtest-dev libgmock-dev libbenchmark-dev assimp-testmodels
+  # the Khronos glTF validator (an npm package, below) runs on node; Open3D is the scan benchmark's peer
+  nodejs python3-open3d
   # real photographs of a chessboard (OpenCV's left01..14.jpg) for the camera-calibration test
   opencv-doc
 )
+
+# The Khronos glTF validator from the npm registry, into a cache folder (tests/gltf_validate.js).
+install_gltf_validator() {
+  local dir=${SAR_NPM_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/sar/npm}
+  [[ -f $dir/node_modules/gltf-validator/package.json ]] && return 0
+  if ! command -v npm >/dev/null; then
+    # Debian ships npm apart from nodejs (other builds of nodejs bring their own).
+    local sudo=()
+    [[ $(id -u) -eq 0 ]] || sudo=(sudo)
+    DEBIAN_FRONTEND=noninteractive "${sudo[@]}" apt-get install -y -qq --no-install-recommends npm >/dev/null 2>&1 || true
+  fi
+  command -v npm >/dev/null || { echo "setup: warning: no npm: the glTF validator's test will be skipped"; return 0; }
+  echo "setup: installing the Khronos glTF validator (npm gltf-validator) into $dir"
+  mkdir -p "$dir"
+  npm install --prefix "$dir" --no-audit --no-fund --silent gltf-validator@2.0.0-dev.3.10 >/dev/null 2>&1 ||
+    echo "setup: warning: the glTF validator could not be installed; its test will be skipped"
+}
 
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
 done
-((${#missing[@]} == 0)) && exit 0
+if ((${#missing[@]} == 0)); then
+  install_gltf_validator
+  exit 0
+fi
 
 echo "setup: installing ${#missing[@]} missing package(s): ${missing[*]}"
 sudo=()
@@ -40,4 +62,5 @@ sudo=()
 export DEBIAN_FRONTEND=noninteractive
 "${sudo[@]}" apt-get update -qq
 "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+install_gltf_validator
 echo "setup: done"

@@ -110,3 +110,18 @@ add_test(NAME apps/sar_outline COMMAND sar outline ${PROJECT_SOURCE_DIR}/content
   --out ${PROJECT_BINARY_DIR}/test_output/outline)
 set_tests_properties(apps/sar_outline PROPERTIES LABELS "gl"
   PASS_REGULAR_EXPRESSION "green .*feature edges.*wrote .*outline.glb, outline.ply, outline.png, edges.png, edges.ply")
+
+# sar scan on the simulated rig: a turntable scan, its replay, a lost scan (partial, exit 3), an empty one
+add_test(NAME apps/sar_scan
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scan_cli_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/scan_cli)
+set_tests_properties(apps/sar_scan PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: sar scan" FIXTURES_SETUP scan_glb)
+set_tests_properties(apps/sar_outline PROPERTIES FIXTURES_SETUP outline_glb)
+# The Khronos glTF validator (npm gltf-validator, installed by setup.sh) on the GLBs those write:
+# no errors, no warnings. Skipped (exit 2) where the validator could not be installed.
+find_program(NODE_EXECUTABLE node)
+if(NODE_EXECUTABLE)
+  add_test(NAME apps/gltf_validator COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/gltf_validate.js --strict
+    ${PROJECT_BINARY_DIR}/test_output/scan_cli/full/scan.glb ${PROJECT_BINARY_DIR}/test_output/scan_cli/full/outline.glb
+    ${PROJECT_BINARY_DIR}/test_output/outline/outline.glb)
+  set_tests_properties(apps/gltf_validator PROPERTIES FIXTURES_REQUIRED "scan_glb;outline_glb" SKIP_RETURN_CODE 2)
+endif()
