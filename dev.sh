@@ -37,6 +37,7 @@ case $cmd in
     "$build_dir/tests/sim_bench" "$@"
     "$build_dir/tests/calib_bench" "$@"
     "$build_dir/tests/tracking_bench"
+    "$build_dir/tests/scan_bench"
     ;;
   *)
     echo "usage: ./dev.sh demo|test|build|bench" >&2
