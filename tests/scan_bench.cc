@@ -1,6 +1,6 @@
 // TSDF integration and meshing side by side with a peer (issue #8): this project's (OpenCV
-// kinfu's voxel-hashed TSDF on the CPU, the surface raycast from the fused poses, PCL Poisson)
-// and Open3D's (Debian's python3-open3d: ScalableTSDFVolume, its marching cubes, its Poisson) on
+// voxel-hashed TSDF on the CPU, marching tetrahedra, PCL Poisson) and Open3D's (Debian's
+// python3-open3d: ScalableTSDFVolume, its marching cubes, its Poisson) on
 // the same 640 x 480 depth frames of a simulated turntable scan, with the same poses, voxel and
 // truncation. Prints times, ratios and each mesh's distance to the true mesh.
 // Usage: scan_bench [frames per turn, default 60] [work folder, default out/scan_bench]
@@ -107,11 +107,14 @@ int main(int argc, char** argv) {
   recon::TsdfFusion fusion(k, options);
   for (size_t i = 0; i < depth.size(); ++i) fusion.Integrate(depth[i], object_from_depth[i]);
   auto t0 = std::chrono::steady_clock::now();
-  const recon::SurfacePoints surface = fusion.Surface();
-  const double surface_s = Seconds(t0);
+  Mesh ours_mc;
+  ours_mc.primitives.push_back(fusion.ExtractMesh());
+  const double mc_s = Seconds(t0);
+  // The Poisson input, the same for both: one point per voxel and the base on the bench.
+  const recon::SurfacePoints surface = recon::WithBase(fusion.SurfaceOf(ours_mc.primitives[0]), 0.0f);
   t0 = std::chrono::steady_clock::now();
   Mesh ours;
-  ours.primitives.push_back(recon::PoissonMesh(surface, 8, 0.0f));
+  ours.primitives.push_back(recon::PoissonMesh(surface, 8, std::nullopt));
   const double poisson_s = Seconds(t0);
   {
     Mesh points;
@@ -139,7 +142,7 @@ int main(int argc, char** argv) {
   const double o3d_integrate = std::stod(o3d["integrate_s"]), o3d_mc = std::stod(o3d["marching_cubes_s"]),
                o3d_poisson = std::stod(o3d["poisson_s"]);
   const Mesh truth = LoadMesh(mesh_path);
-  const Accuracy a_ours = ToTruth(ours, truth);
+  const Accuracy a_ours = ToTruth(ours, truth), a_ours_mc = ToTruth(ours_mc, truth);
   const Accuracy a_mc = ToTruth(LoadMesh(work + "/open3d_mc.ply"), truth);
   const Accuracy a_o3d_poisson = ToTruth(LoadMesh(work + "/open3d_poisson.ply"), truth);
 
@@ -148,18 +151,18 @@ int main(int argc, char** argv) {
               "truncation %.1f mm; Open3D %s; %u threads\n",
               frames, k.width, k.height, 1000 * options.voxel_m, 1000 * options.truncation_m, o3d["open3d_version"].c_str(),
               std::max(1u, std::thread::hardware_concurrency()));
-  std::printf("  %-46s %10s %10s %8s\n", "", "ours", "Open3D", "ratio");
-  std::printf("  %-46s %8.2f ms %8.2f ms %7.1fx\n", "TSDF integration per frame", 1000 * fusion.integrate_seconds() / n,
+  std::printf("  %-44s %11s %11s %8s\n", "", "ours", "Open3D", "speed-up");
+  std::printf("  %-44s %8.2f ms %8.2f ms %7.1fx\n", "TSDF integration per frame", 1000 * fusion.integrate_seconds() / n,
               1000 * o3d_integrate / n, o3d_integrate / fusion.integrate_seconds());
-  std::printf("  %-46s %8.2f s  %8.2f s  %7.1fx\n", "surface: ours raycast + Poisson, O3D marching cubes", surface_s + poisson_s,
-              o3d_mc, o3d_mc / (surface_s + poisson_s));
-  std::printf("  %-46s %8.2f s  %8.2f s  %7.1fx\n", "Poisson (depth 8) on the same points", poisson_s, o3d_poisson,
+  std::printf("  %-44s %8.3f s  %8.3f s  %7.1fx\n", "surface extraction (ours: tetrahedra, O3D: cubes)", mc_s, o3d_mc, o3d_mc / mc_s);
+  std::printf("  %-44s %8.2f s  %8.2f s  %7.1fx\n", "Poisson, depth 8, the same oriented points", poisson_s, o3d_poisson,
               o3d_poisson / poisson_s);
-  std::printf("  %-46s %5.2f/%4.2f %5.2f/%4.2f mm (mean/p95)\n", "mesh to truth: ours Poisson, O3D marching cubes", 1000 * a_ours.mean,
-              1000 * a_ours.p95, 1000 * a_mc.mean, 1000 * a_mc.p95);
-  std::printf("  %-46s %5.2f/%4.2f %5.2f/%4.2f mm (mean/p95)\n", "mesh to truth: Poisson, PCL vs Open3D", 1000 * a_ours.mean,
+  std::printf("  %-44s %11zu %11s\n", "  extracted triangles", ours_mc.TriangleCount(), o3d["marching_cubes_triangles"].c_str());
+  std::printf("  %-44s %5.2f / %4.2f %5.2f / %4.2f mm (mean / p95)\n", "extracted surface to the true mesh", 1000 * a_ours_mc.mean,
+              1000 * a_ours_mc.p95, 1000 * a_mc.mean, 1000 * a_mc.p95);
+  std::printf("  %-44s %5.2f / %4.2f %5.2f / %4.2f mm (mean / p95)\n", "Poisson mesh to the true mesh", 1000 * a_ours.mean,
               1000 * a_ours.p95, 1000 * a_o3d_poisson.mean, 1000 * a_o3d_poisson.p95);
-  std::printf("  %-46s %10s %10s\n", "watertight", recon::OpenEdges(ours.primitives[0]) == 0 ? "yes" : "no",
+  std::printf("  %-44s %11s %11s\n", "Poisson mesh watertight", recon::OpenEdges(ours.primitives[0]) == 0 ? "yes" : "no",
               o3d["poisson_watertight"] == "1" ? "yes" : "no");
   return 0;
 }

@@ -10,7 +10,7 @@ fail() { echo "FAIL: $*"; exit 1; }
 # 1. A turntable scan, 60 frames a turn, recorded.
 "$sar" scan --rig sim --frames 60 --out "$work/full" --record "$work/recording" >"$work/full.txt" 2>&1 ||
   { cat "$work/full.txt"; fail "the turntable scan exited $?"; }
-for f in scan.glb scan.ply scan.png surface.ply outline.glb report.yaml; do
+for f in scan.glb scan.ply scan.png tsdf.ply outline.glb report.yaml; do
   [[ -s $work/full/$f ]] || fail "no $f"
 done
 grep -q '^complete: true' "$work/full/report.yaml" || fail "the full scan is not complete"

@@ -66,7 +66,8 @@ class ScanCommand final : public Command {
         "On the simulated rig (--rig sim) --part stands on a turntable in front of a fixed RGB-D sensor, or a\n"
         "hand-held sensor is moved once round it (--trajectory handheld); the result is compared with the true mesh.\n"
         "A rig whose depth driver is 'replay' scans a recording (sar scan --record DIR writes one), 'openni2' a live sensor.\n"
-        "Writes OUT/scan.glb and scan.ply (watertight Poisson mesh, vertex colours), surface.ply (fused points),\n"
+        "Writes OUT/scan.glb and scan.ply (watertight Poisson mesh, vertex colours), tsdf.ply (the fused TSDF's\n"
+        "marching-tetrahedra surface, open where unseen),\n"
         "outline.glb (its curvature outline), scan.png and report.yaml. A scan that lost tracking or left a side\n"
         "unseen is written as scan.partial.* and exits 3.\n"
         "Example: sar scan --rig sim --part content/demo/gearbox_housing.glb --out out/scan");
@@ -184,26 +185,20 @@ class ScanCommand final : public Command {
     mesh.source = stem + ".glb";
     SaveGlb(stem + ".glb", mesh);
     SavePly(stem + ".ply", mesh);
-    {
-      Mesh points;
-      MeshPrimitive p;
-      p.positions = r.surface.points;
-      p.normals = r.surface.normals;
-      points.primitives.push_back(std::move(p));
-      SavePly(out_ + (r.complete ? "/surface.ply" : "/surface.partial.ply"), points);
-    }
+    SavePly(out_ + (r.complete ? "/tsdf.ply" : "/tsdf.partial.ply"), r.tsdf_mesh);
     const recon::CurvatureMesh outline = recon::ComputeOutline(mesh, recon::OutlineOptions());
     SaveGlb(out_ + (r.complete ? "/outline.glb" : "/outline.partial.glb"), recon::ToMesh(outline, "scan outline"));
     SceneRenderer renderer(*platform);
     SaveMeshPicture(renderer, mesh, gfx::Shading::kLit, Eigen::Vector4f::Ones(), PictureView(mesh.Bounds()),
                     stem + ".png");
-    std::printf("sar scan: %zu surface points; mesh %zu vertices, %zu triangles, %s\n", r.surface.points.size(),
-                mesh.VertexCount(), mesh.TriangleCount(), r.watertight ? "watertight" : "NOT watertight");
+    std::printf("sar scan: TSDF surface %zu triangles (%zu points for Poisson); Poisson mesh %zu vertices, %zu triangles, %s\n",
+                r.tsdf_mesh.TriangleCount(), r.surface.points.size(), mesh.VertexCount(), mesh.TriangleCount(),
+                r.watertight ? "watertight" : "NOT watertight");
     std::printf("sar scan: %d keyframes, %d loop edges, %d feature-search fallbacks; loop residual %.2f -> %.2f mm; views cover %.0f deg\n",
                 r.keyframes, r.loop_edges, r.fallbacks, 1000 * r.loop_residual_before_m, 1000 * r.loop_residual_after_m,
                 r.coverage_deg);
     const size_t n = std::max<size_t>(1, scanner.frames().size());
-    std::printf("sar scan: times: registration %.1f ms/frame, pose graph %.2f s, TSDF integration %.1f ms/frame, surface %.2f s, "
+    std::printf("sar scan: times: registration %.1f ms/frame, pose graph %.2f s, TSDF integration %.1f ms/frame, marching tetrahedra %.2f s, "
                 "Poisson %.2f s, colour %.2f s\n",
                 1000 * r.register_s / n, r.graph_s, 1000 * r.integrate_s / n, r.surface_s, r.mesh_s, r.color_s);
     std::ostringstream report;
@@ -234,7 +229,7 @@ class ScanCommand final : public Command {
                   stem.c_str());
       return 3;
     }
-    std::printf("sar scan: wrote %s/scan.glb, scan.ply, scan.png, surface.ply, outline.glb, report.yaml\n", out_.c_str());
+    std::printf("sar scan: wrote %s/scan.glb, scan.ply, scan.png, tsdf.ply, outline.glb, report.yaml\n", out_.c_str());
     return 0;
   }
 

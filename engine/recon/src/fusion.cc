@@ -1,12 +1,14 @@
 #include "sar/recon/fusion.h"
 
 #include <opencv2/core.hpp>
-#include <opencv2/rgbd/volume.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "sar/core/error.h"
 
@@ -17,35 +19,48 @@ void FusionOptions::Check() const {
                 "fusion options");
 }
 
+namespace {
+
+constexpr int kB = 8;                 // voxels per block edge
+constexpr int kVoxels = kB * kB * kB;
+
+struct Block {
+  std::array<float, kVoxels> sdf;     // truncated signed distance / truncation, -1 .. 1 (positive: free space)
+  std::array<float, kVoxels> weight;  // 0: never seen
+  Block() { sdf.fill(1.0f), weight.fill(0.0f); }
+};
+
+int64_t BlockKey(int x, int y, int z) {
+  return ((static_cast<int64_t>(x) + (1 << 20)) << 42) | ((static_cast<int64_t>(y) + (1 << 20)) << 21) |
+         (static_cast<int64_t>(z) + (1 << 20));
+}
+Eigen::Vector3i FromBlockKey(int64_t k) {
+  return {static_cast<int>((k >> 42) & ((1 << 21) - 1)) - (1 << 20), static_cast<int>((k >> 21) & ((1 << 21) - 1)) - (1 << 20),
+          static_cast<int>(k & ((1 << 21) - 1)) - (1 << 20)};
+}
+int FloorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+}  // namespace
+
 struct TsdfFusion::Impl {
   PinholeCamera k;
   FusionOptions o;
-  cv::Ptr<cv::kinfu::Volume> volume;
-  std::vector<Eigen::Vector3f> rays;
-  std::vector<Pose> poses;  ///< of the fused frames
-  cv::kinfu::Intr intr;
-};
+  std::vector<Eigen::Vector3f> rays;  // z = 1 per pixel (0 where the lens has none)
+  std::unordered_map<int64_t, std::unique_ptr<Block>> blocks;
 
-namespace {
-cv::Matx44f ToCv(const Pose& p) {
-  cv::Matx44f m;
-  const Eigen::Matrix4d x = p.Matrix();
-  for (int a = 0; a < 4; ++a) {
-    for (int b = 0; b < 4; ++b) m(a, b) = static_cast<float>(x(a, b));
+  // A voxel's value by global voxel index; nullptr outside allocated blocks.
+  const Block* BlockAt(const Eigen::Vector3i& v, int* local) const {
+    const int bx = FloorDiv(v.x(), kB), by = FloorDiv(v.y(), kB), bz = FloorDiv(v.z(), kB);
+    const auto it = blocks.find(BlockKey(bx, by, bz));
+    if (it == blocks.end()) return nullptr;
+    *local = ((v.z() - bz * kB) * kB + (v.y() - by * kB)) * kB + (v.x() - bx * kB);
+    return it->second.get();
   }
-  return m;
-}
-}  // namespace
+};
 
 TsdfFusion::TsdfFusion(const PinholeCamera& k, FusionOptions o) : impl_(std::make_unique<Impl>()) {
   o.Check();
   impl_->k = k, impl_->o = o;
-  impl_->intr = cv::kinfu::Intr(static_cast<float>(k.fx), static_cast<float>(k.fy), static_cast<float>(k.cx),
-                                static_cast<float>(k.cy));
-  // A hash of 16^3-voxel units: only the units near a surface exist.
-  impl_->volume = cv::kinfu::makeVolume(cv::kinfu::VolumeType::HASHTSDF, static_cast<float>(o.voxel_m), cv::Matx44f::eye(),
-                                        0.25f, static_cast<float>(o.truncation_m), o.max_weight,
-                                        static_cast<float>(o.max_depth_m), cv::Vec3i(16, 16, 16));
   impl_->rays.resize(static_cast<size_t>(k.width) * k.height, Eigen::Vector3f::Zero());
   for (int y = 0; y < k.height; ++y) {
     for (int x = 0; x < k.width; ++x) {
@@ -57,6 +72,7 @@ TsdfFusion::TsdfFusion(const PinholeCamera& k, FusionOptions o) : impl_(std::mak
 }
 
 TsdfFusion::~TsdfFusion() = default;
+size_t TsdfFusion::blocks() const { return impl_->blocks.size(); }
 
 int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
   Impl& m = *impl_;
@@ -65,76 +81,213 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
                                          std::to_string(f.height) + ")");
   }
   const auto t0 = std::chrono::steady_clock::now();
-  // Segmentation: keep the readings inside the scan region (above the support, around the part).
   const Eigen::Matrix3f r = object_from_depth.RotationMatrix().cast<float>();
   const Eigen::Vector3f t = object_from_depth.translation().cast<float>();
   const Eigen::AlignedBox3f region = m.o.region.cast<float>();
-  cv::Mat depth(f.height, f.width, CV_32F, cv::Scalar(0));
+  const float voxel = static_cast<float>(m.o.voxel_m), trunc = static_cast<float>(m.o.truncation_m);
+  const float block_m = voxel * kB;
+  const float max_mm = static_cast<float>(m.o.max_depth_m * 1000);
+  // 1. The frame cropped to the region (depth in metres, 0: none), and the blocks within the
+  //    truncation band of its readings (every second pixel: blocks are 12 mm, pixels ~1 mm).
+  std::vector<float> depth(m.rays.size(), 0.0f);
+  std::unordered_set<int64_t> touched;
   int kept = 0;
   for (size_t i = 0; i < m.rays.size(); ++i) {
     const uint16_t mm = f.depth_mm[i];
-    if (mm == 0 || m.rays[i].z() == 0) continue;
-    const Eigen::Vector3f p = r * (m.rays[i] * (mm * 0.001f)) + t;
+    if (mm == 0 || mm > max_mm || m.rays[i].z() == 0) continue;
+    const float z = mm * 0.001f;
+    const Eigen::Vector3f p = r * (m.rays[i] * z) + t;
     if (!region.contains(p)) continue;
-    depth.at<float>(static_cast<int>(i / f.width), static_cast<int>(i % f.width)) = mm;
+    depth[i] = z;
     ++kept;
+    const int x = static_cast<int>(i % f.width), y = static_cast<int>(i / f.width);
+    if ((x | y) & 1) continue;
+    const Eigen::Vector3f dir = r * m.rays[i].normalized();
+    for (float s = -trunc; s <= trunc + 1e-6f; s += trunc) {
+      const Eigen::Vector3f q = (p + s * dir) / block_m;
+      touched.insert(BlockKey(static_cast<int>(std::floor(q.x())), static_cast<int>(std::floor(q.y())),
+                              static_cast<int>(std::floor(q.z()))));
+    }
   }
-  m.volume->integrate(depth, 1000.0f, ToCv(object_from_depth), m.intr, frames_);
-  m.poses.push_back(object_from_depth);
+  std::vector<Block*> work;
+  work.reserve(touched.size());
+  std::vector<Eigen::Vector3i> origin;
+  for (int64_t key : touched) {
+    auto& b = m.blocks[key];
+    if (!b) b = std::make_unique<Block>();
+    work.push_back(b.get());
+    origin.push_back(FromBlockKey(key) * kB);
+  }
+  // 2. Each voxel of those blocks: projected into the frame, its signed distance along the axis
+  //    to the reading there, truncated, averaged into the running mean (KinectFusion).
+  const Pose depth_from_object = object_from_depth.Inverse();
+  const Eigen::Matrix3f dr = depth_from_object.RotationMatrix().cast<float>();
+  const Eigen::Vector3f dt = depth_from_object.translation().cast<float>();
+  const bool ideal = m.k.distortion.IsZero() && m.k.skew == 0;
+  const float fx = static_cast<float>(m.k.fx), fy = static_cast<float>(m.k.fy), cx = static_cast<float>(m.k.cx),
+              cy = static_cast<float>(m.k.cy);
+  const float max_w = static_cast<float>(m.o.max_weight);
+  const int w = f.width, h = f.height;
+  cv::parallel_for_(cv::Range(0, static_cast<int>(work.size())), [&](const cv::Range& range) {
+    for (int bi = range.start; bi < range.end; ++bi) {
+      Block& b = *work[bi];
+      const Eigen::Vector3i o = origin[bi];
+      for (int z = 0; z < kB; ++z) {
+        for (int y = 0; y < kB; ++y) {
+          for (int x = 0; x < kB; ++x) {
+            const Eigen::Vector3f v = voxel * Eigen::Vector3f(o.x() + x + 0.5f, o.y() + y + 0.5f, o.z() + z + 0.5f);
+            const Eigen::Vector3f p = dr * v + dt;
+            if (p.z() <= 0) continue;
+            int u, vv;
+            if (ideal) {
+              u = static_cast<int>(std::lround(fx * p.x() / p.z() + cx));
+              vv = static_cast<int>(std::lround(fy * p.y() / p.z() + cy));
+            } else {
+              const Eigen::Vector2d px = m.k.Project(p.cast<double>());
+              u = static_cast<int>(std::lround(px.x())), vv = static_cast<int>(std::lround(px.y()));
+            }
+            if (u < 0 || vv < 0 || u >= w || vv >= h) continue;
+            const float d = depth[static_cast<size_t>(vv) * w + u];
+            if (d == 0) continue;
+            const float sdf = d - p.z();
+            if (sdf < -trunc) continue;  // behind the surface: unknown
+            const float value = std::min(1.0f, sdf / trunc);
+            const int i = (z * kB + y) * kB + x;
+            const float wo = b.weight[i];
+            b.sdf[i] = (b.sdf[i] * wo + value) / (wo + 1);
+            b.weight[i] = std::min(max_w, wo + 1);
+          }
+        }
+      }
+    }
+  });
   ++frames_;
   seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return kept;
 }
 
-SurfacePoints TsdfFusion::Raycast(const Pose& object_from_depth) const { return RaycastScaled(object_from_depth, 1.0); }
-
-SurfacePoints TsdfFusion::RaycastScaled(const Pose& object_from_depth, double scale) const {
+MeshPrimitive TsdfFusion::ExtractMesh() const {
   const Impl& m = *impl_;
-  cv::Mat points, normals;
-  const cv::kinfu::Intr scaled(static_cast<float>(m.k.fx * scale), static_cast<float>(m.k.fy * scale),
-                               static_cast<float>((m.k.cx + 0.5) * scale - 0.5), static_cast<float>((m.k.cy + 0.5) * scale - 0.5));
-  m.volume->raycast(ToCv(object_from_depth), scaled,
-                    cv::Size(static_cast<int>(m.k.width * scale), static_cast<int>(m.k.height * scale)), points, normals);
-  SurfacePoints s;
-  for (int y = 0; y < points.rows; ++y) {
-    for (int xx = 0; xx < points.cols; ++xx) {
-      const cv::Vec4f p = points.at<cv::Vec4f>(y, xx), n = normals.at<cv::Vec4f>(y, xx);
-      const Eigen::Vector3f pe(p[0], p[1], p[2]), ne(n[0], n[1], n[2]);
-      if (!pe.allFinite() || !ne.allFinite() || pe.isZero()) continue;
-      s.points.push_back(pe);
-      s.normals.push_back(ne.normalized());
+  const float voxel = static_cast<float>(m.o.voxel_m);
+  // Cube corners (voxel centres) and the six tetrahedra around the diagonal 0-6: neighbouring
+  // cubes split their shared face along the same diagonal, so the surface has no cracks.
+  static const int corner[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
+  static const int tets[6][4] = {{0, 5, 1, 6}, {0, 1, 2, 6}, {0, 2, 3, 6}, {0, 3, 7, 6}, {0, 7, 4, 6}, {0, 4, 5, 6}};
+  struct EdgeHash {
+    size_t operator()(const std::pair<int64_t, int64_t>& e) const { return std::hash<int64_t>()(e.first * 1000003 ^ e.second); }
+  };
+  std::unordered_map<std::pair<int64_t, int64_t>, uint32_t, EdgeHash> edge_vertex;
+  MeshPrimitive mesh;
+  auto voxel_id = [](const Eigen::Vector3i& v) { return BlockKey(v.x(), v.y(), v.z()); };
+  for (const auto& [key, block] : m.blocks) {
+    const Eigen::Vector3i o = FromBlockKey(key) * kB;
+    for (int z = 0; z < kB; ++z) {
+      for (int y = 0; y < kB; ++y) {
+        for (int x = 0; x < kB; ++x) {
+          std::array<float, 8> f;
+          std::array<Eigen::Vector3i, 8> g;
+          bool ok = true, any_in = false, any_out = false;
+          for (int c = 0; c < 8 && ok; ++c) {
+            g[c] = o + Eigen::Vector3i(x + corner[c][0], y + corner[c][1], z + corner[c][2]);
+            int local = 0;
+            const Block* b = (x + corner[c][0] < kB && y + corner[c][1] < kB && z + corner[c][2] < kB)
+                                 ? block.get()
+                                 : m.BlockAt(g[c], &local);
+            if (b == block.get()) local = ((z + corner[c][2]) * kB + (y + corner[c][1])) * kB + (x + corner[c][0]);
+            if (!b || b->weight[local] == 0) {
+              ok = false;
+              break;
+            }
+            f[c] = b->sdf[local];
+            (f[c] < 0 ? any_in : any_out) = true;
+          }
+          if (!ok || !any_in || !any_out) continue;
+          auto position = [&](int c) -> Eigen::Vector3f { return voxel * (g[c].cast<float>() + Eigen::Vector3f::Constant(0.5f)); };
+          auto vertex = [&](int a, int b) -> uint32_t {
+            int64_t ka = voxel_id(g[a]), kb = voxel_id(g[b]);
+            if (ka > kb) std::swap(ka, kb), std::swap(a, b);
+            const auto [it, fresh] = edge_vertex.try_emplace({ka, kb}, static_cast<uint32_t>(mesh.positions.size()));
+            if (fresh) {
+              const float s = f[a] / (f[a] - f[b]);
+              mesh.positions.push_back(position(a) + s * (position(b) - position(a)));
+            }
+            return it->second;
+          };
+          auto emit = [&](uint32_t i0, uint32_t i1, uint32_t i2, const Eigen::Vector3f& out) {
+            const Eigen::Vector3f n = (mesh.positions[i1] - mesh.positions[i0]).cross(mesh.positions[i2] - mesh.positions[i0]);
+            if (n.dot(out) < 0) std::swap(i1, i2);
+            mesh.indices.insert(mesh.indices.end(), {i0, i1, i2});
+          };
+          for (const auto& t : tets) {
+            std::array<int, 4> in, out;
+            int ni = 0, no = 0;
+            for (int c : t) (f[c] < 0 ? in[ni++] : out[no++]) = c;
+            if (ni == 0 || no == 0) continue;
+            Eigen::Vector3f cin = Eigen::Vector3f::Zero(), cout = Eigen::Vector3f::Zero();
+            for (int i = 0; i < ni; ++i) cin += position(in[i]) / static_cast<float>(ni);
+            for (int i = 0; i < no; ++i) cout += position(out[i]) / static_cast<float>(no);
+            const Eigen::Vector3f outward = cout - cin;  // towards free space
+            if (ni == 1) {
+              emit(vertex(in[0], out[0]), vertex(in[0], out[1]), vertex(in[0], out[2]), outward);
+            } else if (no == 1) {
+              emit(vertex(in[0], out[0]), vertex(in[1], out[0]), vertex(in[2], out[0]), outward);
+            } else {  // two and two: a quad through the four crossing edges, in cyclic order
+              const uint32_t ac = vertex(in[0], out[0]), ad = vertex(in[0], out[1]), bd = vertex(in[1], out[1]),
+                             bc = vertex(in[1], out[0]);
+              emit(ac, ad, bd, outward);
+              emit(ac, bd, bc, outward);
+            }
+          }
+        }
+      }
     }
   }
-  return s;
+  // Drop degenerate triangles (two vertices on one edge crossing), then area-weighted normals.
+  std::vector<uint32_t> kept;
+  kept.reserve(mesh.indices.size());
+  for (size_t i = 0; i + 2 < mesh.indices.size(); i += 3) {
+    const uint32_t a = mesh.indices[i], b = mesh.indices[i + 1], c = mesh.indices[i + 2];
+    if (a == b || b == c || a == c) continue;
+    kept.insert(kept.end(), {a, b, c});
+  }
+  mesh.indices.swap(kept);
+  mesh.normals.assign(mesh.positions.size(), Eigen::Vector3f::Zero());
+  for (size_t i = 0; i + 2 < mesh.indices.size(); i += 3) {
+    const Eigen::Vector3f& a = mesh.positions[mesh.indices[i]];
+    const Eigen::Vector3f n = (mesh.positions[mesh.indices[i + 1]] - a).cross(mesh.positions[mesh.indices[i + 2]] - a);
+    for (int k = 0; k < 3; ++k) mesh.normals[mesh.indices[i + k]] += n;
+  }
+  for (auto& n : mesh.normals) n = n.norm() > 0 ? Eigen::Vector3f(n.normalized()) : Eigen::Vector3f::UnitZ();
+  return mesh;
 }
 
-SurfacePoints TsdfFusion::Surface() const {
-  // The surface as raycast from every pose a frame was fused from, merged one point per voxel
-  // (the volume's own fetchPointsNormals gives a surface inflated by about the truncation
-  // distance: measured 6 mm on every side of the housing, while its raycasts lie within 0.8 mm
-  // (median) of the true mesh).
-  std::unordered_map<int64_t, std::pair<Eigen::Vector3f, Eigen::Vector3f>> cells;
+SurfacePoints TsdfFusion::Surface() const { return SurfaceOf(ExtractMesh()); }
+
+SurfacePoints TsdfFusion::SurfaceOf(const MeshPrimitive& mesh) const {
+  // One point per voxel: the mean of the mesh's vertices in it (about three cross each voxel).
   const float inv = static_cast<float>(1.0 / impl_->o.voxel_m);
-  // At most 16 of them, evenly spread, at half resolution (a full-resolution raycast costs ~0.6 s
-  // on 2 cores; at 0.5 m half-resolution rays are still 1.8 mm apart, about a voxel).
-  const size_t step = std::max<size_t>(1, (impl_->poses.size() + 15) / 16);
-  for (size_t k = 0; k < impl_->poses.size(); k += step) {
-    const Pose& pose = impl_->poses[k];
-    const SurfacePoints r = RaycastScaled(pose, 0.5);
-    for (size_t i = 0; i < r.points.size(); ++i) {
-      const Eigen::Vector3f w = (pose * r.points[i].cast<double>()).cast<float>();
-      const Eigen::Vector3f n = (pose.RotationMatrix() * r.normals[i].cast<double>()).cast<float>();
-      const Eigen::Vector3f g = w * inv;
-      const int64_t key = ((static_cast<int64_t>(std::floor(g.x())) + (1 << 20)) << 42) |
-                          ((static_cast<int64_t>(std::floor(g.y())) + (1 << 20)) << 21) |
-                          (static_cast<int64_t>(std::floor(g.z())) + (1 << 20));
-      cells.try_emplace(key, w, n);
-    }
+  struct Cell {
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero(), normal = Eigen::Vector3f::Zero();
+    int n = 0;
+  };
+  std::unordered_map<int64_t, Cell> cells;
+  std::vector<int64_t> order;  // first-seen order: deterministic output
+  for (size_t i = 0; i < mesh.positions.size(); ++i) {
+    const Eigen::Vector3f g = mesh.positions[i] * inv;
+    const int64_t key = BlockKey(static_cast<int>(std::floor(g.x())), static_cast<int>(std::floor(g.y())),
+                                 static_cast<int>(std::floor(g.z())));
+    auto [it, fresh] = cells.try_emplace(key);
+    if (fresh) order.push_back(key);
+    it->second.sum += mesh.positions[i];
+    it->second.normal += mesh.normals[i];
+    ++it->second.n;
   }
   SurfacePoints s;
-  for (const auto& [key, pn] : cells) {
-    s.points.push_back(pn.first);
-    s.normals.push_back(pn.second);
+  for (int64_t key : order) {
+    const Cell& c = cells[key];
+    if (c.normal.norm() < 1e-6f) continue;
+    s.points.push_back(c.sum / static_cast<float>(c.n));
+    s.normals.push_back(c.normal.normalized());
   }
   return s;
 }

@@ -529,16 +529,9 @@ int CloseSmallHoles(MeshPrimitive* mesh, int max_edges) {
   return closed;
 }
 
-MeshPrimitive PoissonMesh(const SurfacePoints& s, int depth, std::optional<float> base_z) {
-  if (s.points.size() < 100) throw InputError({"", 0, 0, ""}, "too few surface points to mesh (" + std::to_string(s.points.size()) + ")");
-  pcl::PointCloud<pcl::PointNormal>::Ptr cloud(new pcl::PointCloud<pcl::PointNormal>);
-  for (size_t i = 0; i < s.points.size(); ++i) {
-    pcl::PointNormal p;
-    p.x = s.points[i].x(), p.y = s.points[i].y(), p.z = s.points[i].z();
-    p.normal_x = s.normals[i].x(), p.normal_y = s.normals[i].y(), p.normal_z = s.normals[i].z();
-    cloud->push_back(p);
-  }
-  if (base_z) {
+SurfacePoints WithBase(const SurfacePoints& s, float base_z) {
+  SurfacePoints out = s;
+  {
     // The footprint: the part's shadow on the bench from above (cells of 2 mm), gaps closed,
     // holes filled; a point with a downward normal in each cell.
     const float cell = 0.002f;
@@ -553,7 +546,7 @@ MeshPrimitive PoissonMesh(const SurfacePoints& s, int depth, std::optional<float
         occ[static_cast<size_t>(y) * w + x] = 1;
       }
       auto morph = [&](bool dilate) {
-        std::vector<uint8_t> out(occ.size(), 0);
+        std::vector<uint8_t> next(occ.size(), 0);
         for (int y = 1; y + 1 < h; ++y) {
           for (int x = 1; x + 1 < w; ++x) {
             bool any = false, all = true;
@@ -563,10 +556,10 @@ MeshPrimitive PoissonMesh(const SurfacePoints& s, int depth, std::optional<float
                 any |= v, all &= v;
               }
             }
-            out[static_cast<size_t>(y) * w + x] = dilate ? any : all;
+            next[static_cast<size_t>(y) * w + x] = dilate ? any : all;
           }
         }
-        occ.swap(out);
+        occ.swap(next);
       };
       morph(true), morph(true), morph(false), morph(false);
       // Holes: cells not reached from the border.
@@ -589,13 +582,26 @@ MeshPrimitive PoissonMesh(const SurfacePoints& s, int depth, std::optional<float
       for (int y = 0; y < h; ++y) {
         for (int x = 0; x < w; ++x) {
           if (outside[static_cast<size_t>(y) * w + x]) continue;
-          pcl::PointNormal p;
-          p.x = lo.x() + (x - pad + 0.5f) * cell, p.y = lo.y() + (y - pad + 0.5f) * cell, p.z = *base_z;
-          p.normal_x = 0, p.normal_y = 0, p.normal_z = -1;
-          cloud->push_back(p);
+          out.points.emplace_back(lo.x() + (x - pad + 0.5f) * cell, lo.y() + (y - pad + 0.5f) * cell, base_z);
+          out.normals.emplace_back(0.0f, 0.0f, -1.0f);
         }
       }
     }
+  }
+  return out;
+}
+
+MeshPrimitive PoissonMesh(const SurfacePoints& surface, int depth, std::optional<float> base_z) {
+  if (surface.points.size() < 100) {
+    throw InputError({"", 0, 0, ""}, "too few surface points to mesh (" + std::to_string(surface.points.size()) + ")");
+  }
+  const SurfacePoints s = base_z ? WithBase(surface, *base_z) : surface;
+  pcl::PointCloud<pcl::PointNormal>::Ptr cloud(new pcl::PointCloud<pcl::PointNormal>);
+  for (size_t i = 0; i < s.points.size(); ++i) {
+    pcl::PointNormal p;
+    p.x = s.points[i].x(), p.y = s.points[i].y(), p.z = s.points[i].z();
+    p.normal_x = s.normals[i].x(), p.normal_y = s.normals[i].y(), p.normal_z = s.normals[i].z();
+    cloud->push_back(p);
   }
   pcl::Poisson<pcl::PointNormal> poisson;
   poisson.setDepth(depth);
@@ -728,8 +734,10 @@ ScanResult Scanner::Finish() {
   }
   res.integrate_s = fusion.integrate_seconds();
   t0 = std::chrono::steady_clock::now();
-  res.surface = fusion.Surface();
+  res.tsdf_mesh.source = "scan (TSDF)";
+  res.tsdf_mesh.primitives.push_back(fusion.ExtractMesh());
   res.surface_s = Seconds(t0);
+  res.surface = fusion.SurfaceOf(res.tsdf_mesh.primitives[0]);
 
   // 3. The mesh.
   t0 = std::chrono::steady_clock::now();
@@ -773,11 +781,33 @@ ScanResult Scanner::Finish() {
         sum[v] += facing * Eigen::Vector4d(rgba[0] / 255.0, rgba[1] / 255.0, rgba[2] / 255.0, 1.0);
       }
     }
+    // Unseen vertices (the base, the band the bench crop removed) take their seen neighbours'
+    // colour, spreading over the mesh a ring at a time; what stays unreached is grey.
+    std::vector<Eigen::Vector4d> mean(sum.size(), Eigen::Vector4d::Zero());
+    for (size_t v = 0; v < sum.size(); ++v) {
+      if (sum[v].w() > 0) mean[v] = Eigen::Vector4d((sum[v].head<3>() / sum[v].w()).homogeneous());
+    }
+    for (int ring = 0; ring < 40; ++ring) {
+      std::vector<Eigen::Vector4d> grow(sum.size(), Eigen::Vector4d::Zero());
+      for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
+        for (int a = 0; a < 3; ++a) {
+          const uint32_t va = prim.indices[t + a];
+          if (mean[va].w() > 0) continue;
+          for (int b = 1; b < 3; ++b) {
+            const uint32_t vb = prim.indices[t + (a + b) % 3];
+            if (mean[vb].w() > 0) grow[va] += mean[vb];
+          }
+        }
+      }
+      bool any = false;
+      for (size_t v = 0; v < sum.size(); ++v) {
+        if (grow[v].w() > 0) mean[v] = grow[v] / grow[v].w(), any = true;
+      }
+      if (!any) break;
+    }
     prim.colors.resize(prim.positions.size());
     for (size_t v = 0; v < sum.size(); ++v) {
-      // Unseen vertices (the base) grey.
-      prim.colors[v] = sum[v].w() > 0 ? Eigen::Vector4f((sum[v].head<3>() / sum[v].w()).cast<float>().homogeneous())
-                                      : Eigen::Vector4f(0.5f, 0.5f, 0.5f, 1.0f);
+      prim.colors[v] = mean[v].w() > 0 ? Eigen::Vector4f(mean[v].cast<float>()) : Eigen::Vector4f(0.5f, 0.5f, 0.5f, 1.0f);
     }
   }
   res.color_s = Seconds(t0);

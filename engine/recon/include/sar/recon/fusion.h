@@ -1,12 +1,15 @@
 #pragma once
-// Fusing depth frames of a part into one surface (docs/scanning.md): a voxel-hashed TSDF on the
-// CPU (OpenCV contrib's kinfu HashTSDF volume), each frame segmented first (the bench and what
-// lies outside the scan region are removed). OpenCV stays in the sources.
+// Fusing depth frames of a part into one surface (docs/scanning.md): a voxel-hashed truncated
+// signed distance field on the CPU (KinectFusion's running average; blocks of 8^3 voxels exist
+// only near the surface seen), each frame cropped to the scan region first, and its zero level
+// extracted by marching tetrahedra (cubes split into six tetrahedra along one diagonal: a crack-
+// free surface with shared vertices, no case tables). OpenCV stays in the sources.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <memory>
 #include <vector>
 
+#include "sar/assets/mesh.h"
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
 #include "sar/sensing/frames.h"
@@ -32,17 +35,18 @@ class TsdfFusion {
  public:
   TsdfFusion(const PinholeCamera& depth_intrinsics, FusionOptions options);
   ~TsdfFusion();
-  /// Segments the frame (region) and fuses it seen from `object_from_depth`. Returns the
+  /// Crops the frame to the scan region and fuses it seen from `object_from_depth`. Returns the
   /// readings kept.
   int Integrate(const DepthFrame& frame, const Pose& object_from_depth);
-  /// The fused surface's points with normals (object frame): raycast from the fused frames' poses,
-  /// one per voxel.
+  /// The zero level of the fused field as a triangle mesh (object frame; vertex normals point out
+  /// of the part). Open where the surface was not seen.
+  MeshPrimitive ExtractMesh() const;
+  /// The mesh's vertices with their normals, one point per voxel: oriented points for Poisson.
   SurfacePoints Surface() const;
-  /// The fused surface as seen from a sensor pose (points and normals in the sensor's frame).
-  SurfacePoints Raycast(const Pose& object_from_depth) const;
-  /// The same with the sensor's image scaled by `scale` (0.5: half the rays each way).
-  SurfacePoints RaycastScaled(const Pose& object_from_depth, double scale) const;
+  /// The same from a mesh ExtractMesh gave.
+  SurfacePoints SurfaceOf(const MeshPrimitive& mesh) const;
   int frames() const { return frames_; }
+  size_t blocks() const;                                 ///< allocated 8^3-voxel blocks
   double integrate_seconds() const { return seconds_; }  ///< summed over the frames
 
  private:

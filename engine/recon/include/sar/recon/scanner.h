@@ -56,14 +56,15 @@ struct ScanResult {
   bool complete = false;
   std::string reason;                 ///< why not complete
   std::vector<ScanFrame> frames;      ///< every frame given, with the refined poses
-  SurfacePoints surface;              ///< fused surface (object frame)
+  SurfacePoints surface;              ///< fused surface (object frame), one point per voxel
+  Mesh tsdf_mesh;                     ///< the fused field's zero level (marching tetrahedra): open where unseen
   Mesh mesh;                          ///< Poisson mesh, vertex colours when colour was given
   bool watertight = false;            ///< every edge of the mesh shared by exactly two faces
   int keyframes = 0, loop_edges = 0, fallbacks = 0;
   double coverage_deg = 0;            ///< of the views around the object's vertical axis
   double loop_residual_before_m = 0;  ///< loop-closure edges' disagreement with the chained poses (mean point displacement)
   double loop_residual_after_m = 0;   ///<   and after the pose graph
-  double register_s = 0, graph_s = 0, integrate_s = 0, surface_s = 0, mesh_s = 0, color_s = 0;
+  double register_s = 0, graph_s = 0, integrate_s = 0, surface_s = 0, mesh_s = 0, color_s = 0;  ///< surface_s: marching tetrahedra
 };
 
 /// The colour camera of an RGB-D sensor, fixed to its depth sensor.
@@ -95,6 +96,11 @@ class Scanner {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// The surface with points on the plane z = base_z under the part's footprint (its shadow from
+/// above, 2 mm cells, gaps closed, holes filled), normals down: the base a part standing on the
+/// bench hides.
+SurfacePoints WithBase(const SurfacePoints& surface, float base_z);
 
 /// Poisson reconstruction (PCL) of oriented surface points; with `base_z`, points on the plane
 /// z = base_z under the part's footprint close its base first. Vertex normals included.
