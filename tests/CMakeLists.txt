@@ -109,7 +109,7 @@ set_tests_properties(apps/sar_track_replay PROPERTIES LABELS "gl" PASS_REGULAR_E
 add_test(NAME apps/sar_outline COMMAND sar outline ${PROJECT_SOURCE_DIR}/content/demo/gearbox_housing.glb
   --out ${PROJECT_BINARY_DIR}/test_output/outline)
 set_tests_properties(apps/sar_outline PROPERTIES LABELS "gl"
-  PASS_REGULAR_EXPRESSION "green .*feature edges.*wrote .*outline.glb, outline.ply, outline.png, edges.png, edges.ply")
+  PASS_REGULAR_EXPRESSION "green .*feature edges.*wrote .*outline.glb, outline_texture.glb, outline.ply, outline.png, outline_texture.png, edges.png, edges.ply")
 
 # sar scan on the simulated rig: a turntable scan, its replay, a lost scan (partial, exit 3), an empty one
 add_test(NAME apps/sar_scan
@@ -122,7 +122,7 @@ find_program(NODE_EXECUTABLE node)
 if(NODE_EXECUTABLE)
   add_test(NAME apps/gltf_validator COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/gltf_validate.js --strict
     ${PROJECT_BINARY_DIR}/test_output/scan_cli/full/scan.glb ${PROJECT_BINARY_DIR}/test_output/scan_cli/full/outline.glb
-    ${PROJECT_BINARY_DIR}/test_output/outline/outline.glb)
+    ${PROJECT_BINARY_DIR}/test_output/outline/outline.glb ${PROJECT_BINARY_DIR}/test_output/outline/outline_texture.glb)
   set_tests_properties(apps/gltf_validator PROPERTIES FIXTURES_REQUIRED "scan_glb;outline_glb" SKIP_RETURN_CODE 2)
 endif()
 

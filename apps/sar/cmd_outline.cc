@@ -26,8 +26,9 @@ class OutlineCommand final : public Command {
     cli = app.add_subcommand("outline", "Make the inspection outline of a part's mesh (curvature colours, edge lines)");
     cli->footer(
         "Writes OUT/outline.glb and OUT/outline.ply (vertex colours: green where the surface bends more than\n"
-        "--threshold, very dark blue elsewhere), OUT/outline.png (the coloured mesh) and OUT/edges.png (its sharp\n"
-        "feature edges as lines, as the projector draws them) and OUT/edges.ply (those lines: vertex and edge elements).\n"
+        "--threshold, very dark blue elsewhere), OUT/outline_texture.glb (the same as a curvature-ramp texture),\n"
+        "OUT/outline.png and outline_texture.png (pictures of both), OUT/edges.png (its sharp feature edges as lines, as the projector\n"
+        "draws them) and OUT/edges.ply (those lines: vertex and edge elements).\n"
         "Example: sar outline content/demo/gearbox_housing.glb --out out/outline");
     cli->add_option("mesh", mesh_, "The part's mesh (glTF, PLY, OBJ, STL, ...)")->required();
     cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
@@ -48,6 +49,8 @@ class OutlineCommand final : public Command {
     const Mesh coloured = recon::ToMesh(out, mesh_ + " (outline)");
     std::filesystem::create_directories(out_);
     SaveGlb(out_ + "/outline.glb", coloured);
+    const Mesh textured = recon::ToTexturedMesh(out, o_, mesh_ + " (outline, texture)");
+    SaveGlb(out_ + "/outline_texture.glb", textured);
     SavePly(out_ + "/outline.ply", coloured);
     // The edge-line mode as a file: sharp feature edges as line segments (PLY vertex + edge
     // elements, metres), for a projector overlay or another tool.
@@ -71,9 +74,10 @@ class OutlineCommand final : public Command {
     SceneRenderer renderer(*platform);
     const View view = PictureView(coloured.Bounds());
     SaveMeshPicture(renderer, coloured, gfx::Shading::kUnlit, Eigen::Vector4f::Ones(), view, out_ + "/outline.png");
+    SaveMeshPicture(renderer, textured, gfx::Shading::kUnlit, Eigen::Vector4f::Ones(), view, out_ + "/outline_texture.png");
     SaveMeshPicture(renderer, mesh, gfx::Shading::kOutline, {0.1f, 1.0f, 0.1f, 1.0f}, view, out_ + "/edges.png");
     std::printf("sar outline: %zu feature edges\n", lines.size() / 2);
-    std::printf("sar outline: wrote %s/outline.glb, outline.ply, outline.png, edges.png, edges.ply\n", out_.c_str());
+    std::printf("sar outline: wrote %s/outline.glb, outline_texture.glb, outline.ply, outline.png, outline_texture.png, edges.png, edges.ply\n", out_.c_str());
     return 0;
   }
 

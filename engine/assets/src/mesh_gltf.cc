@@ -291,12 +291,35 @@ void SaveGlb(const std::string& path, const Mesh& mesh) {
     model.accessors.push_back(a);
     return static_cast<int>(model.accessors.size() - 1);
   };
+  // Textures as embedded PNG images (one sampler: linear, clamped, no mipmaps).
+  for (const Image& image : mesh.textures) {
+    const std::string png = EncodePng(image);
+    tinygltf::Image img;
+    img.mimeType = "image/png";
+    img.bufferView = add_view(png.data(), png.size(), 0);
+    model.images.push_back(img);
+    tinygltf::Texture tex;
+    tex.source = static_cast<int>(model.images.size() - 1);
+    tex.sampler = 0;
+    model.textures.push_back(tex);
+  }
+  if (!mesh.textures.empty()) {
+    tinygltf::Sampler sampler;
+    sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+    sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+    sampler.wrapS = TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE;
+    sampler.wrapT = TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE;
+    model.samplers.push_back(sampler);
+  }
   for (const MeshMaterial& m : mesh.materials) {
     tinygltf::Material mat;
     mat.name = m.name;
     mat.pbrMetallicRoughness.baseColorFactor = {m.base_color[0], m.base_color[1], m.base_color[2], m.base_color[3]};
     mat.pbrMetallicRoughness.metallicFactor = 0.0;
     mat.pbrMetallicRoughness.roughnessFactor = 1.0;
+    if (m.texture >= 0 && m.texture < static_cast<int>(mesh.textures.size())) {
+      mat.pbrMetallicRoughness.baseColorTexture.index = m.texture;
+    }
     model.materials.push_back(mat);
   }
   tinygltf::Mesh gmesh;
@@ -317,6 +340,10 @@ void SaveGlb(const std::string& path, const Mesh& mesh) {
     if (p.colors.size() == p.positions.size()) {
       prim.attributes["COLOR_0"] = add_accessor(add_view(p.colors.data(), p.colors.size() * 16, TINYGLTF_TARGET_ARRAY_BUFFER),
                                                 TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, p.colors.size());
+    }
+    if (p.uvs.size() == p.positions.size()) {
+      prim.attributes["TEXCOORD_0"] = add_accessor(add_view(p.uvs.data(), p.uvs.size() * 8, TINYGLTF_TARGET_ARRAY_BUFFER),
+                                                   TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, p.uvs.size());
     }
     prim.indices = add_accessor(add_view(p.indices.data(), p.indices.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
                                 TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, p.indices.size());

@@ -183,6 +183,36 @@ std::vector<double> DistancesToMesh(const std::vector<Eigen::Vector3f>& points, 
   return out;
 }
 
+Mesh ToTexturedMesh(const CurvatureMesh& outline, const OutlineOptions& o, const std::string& name) {
+  Mesh m;
+  m.source = name;
+  MeshPrimitive p = outline.mesh;
+  p.colors.clear();
+  p.uvs.resize(p.positions.size());
+  const int width = 64;
+  for (size_t i = 0; i < p.positions.size(); ++i) {
+    // From the first texel's centre to the last's: no sample reaches across the border (where a
+    // repeating sampler would blend in the other end of the ramp).
+    const float t = std::clamp(static_cast<float>(outline.k1[i] / (2 * o.threshold)), 0.0f, 1.0f);
+    p.uvs[i] = Eigen::Vector2f((0.5f + (width - 1) * t) / width, 0.5f);
+  }
+  Image ramp(width, 4);
+  for (int y = 0; y < ramp.height; ++y) {
+    for (int x = 0; x < ramp.width; ++x) {
+      const Eigen::Vector4f& c = x < ramp.width / 2 ? o.face_color : o.edge_color;
+      for (int k = 0; k < 4; ++k) ramp.at(x, y)[k] = static_cast<uint8_t>(std::lround(255 * std::clamp(c[k], 0.0f, 1.0f)));
+    }
+  }
+  m.textures.push_back(std::move(ramp));
+  MeshMaterial mat;
+  mat.name = "curvature ramp";
+  mat.texture = 0;
+  m.materials.push_back(mat);
+  p.material = 0;
+  m.primitives.push_back(std::move(p));
+  return m;
+}
+
 Mesh ToMesh(const CurvatureMesh& outline, const std::string& name) {
   Mesh m;
   m.source = name;

@@ -103,6 +103,30 @@ TEST(Outline, WritesGlbAndPlyThatReadBackWithTheirColours) {
   }
 }
 
+TEST(Outline, AsATextureEveryVertexSamplesItsClassColour) {
+  OutlineOptions o;
+  o.max_edge_m = 0.004;
+  const CurvatureMesh out = ComputeOutline(MakeMesh({MakeBox(2 * kHalf)}), o);
+  const std::string path = ::testing::TempDir() + "/outline_texture.glb";
+  SaveGlb(path, ToTexturedMesh(out, o, "box outline"));
+  const Mesh back = LoadMesh(path);
+  ASSERT_EQ(back.textures.size(), 1u);
+  ASSERT_EQ(back.primitives.size(), 1u);
+  const MeshPrimitive& p = back.primitives[0];
+  ASSERT_EQ(p.uvs.size(), out.mesh.positions.size());
+  ASSERT_GE(p.material, 0);
+  EXPECT_EQ(back.materials[p.material].texture, 0);
+  const Image& ramp = back.textures[0];
+  int wrong = 0;
+  for (size_t i = 0; i < p.uvs.size(); ++i) {
+    // The texel under the vertex (nearest), as a viewer samples it.
+    const int x = std::clamp(static_cast<int>(p.uvs[i].x() * ramp.width), 0, ramp.width - 1);
+    const bool green = ramp.at(x, ramp.height / 2)[1] > 200;
+    wrong += green != out.edge[i];
+  }
+  EXPECT_EQ(wrong, 0);
+}
+
 TEST(Outline, SubdividesWithoutCracks) {
   const MeshPrimitive m = WeldAndSubdivide(MakeMesh({MakeBox(2 * kHalf)}), 0.003);
   // Closed: every edge is shared by exactly two faces.

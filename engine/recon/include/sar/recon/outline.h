@@ -38,6 +38,12 @@ CurvatureMesh ComputeOutline(const Mesh& mesh, const OutlineOptions& options);
 /// The coloured mesh as a Mesh (one primitive), ready for SaveGlb / SavePly.
 Mesh ToMesh(const CurvatureMesh& outline, const std::string& name);
 
+/// The outline as a texture instead of vertex colours: a curvature ramp. Each vertex's u is its
+/// max principal curvature over twice the threshold (clamped to 0..1 and mapped onto the texel
+/// centres, so the threshold is u = 0.5), and the texture (64 x 4) is very dark blue left of the middle and bright green right of
+/// it: viewers draw a crisp boundary inside the triangles, and recolouring the PNG restyles it.
+Mesh ToTexturedMesh(const CurvatureMesh& outline, const OutlineOptions& options, const std::string& name);
+
 /// Distance from each point to a mesh's surface: to the nearest of dense area-weighted samples
 /// of it (`spacing` apart), along that sample's normal when it is within `spacing` (so the
 /// sampling does not add to the distance). For reconstruction accuracy against a true mesh.
