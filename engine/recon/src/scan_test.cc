@@ -57,10 +57,10 @@ TEST(Scan, AFusedHandHeldScanOfTheHousingLiesOnTheTrueSurface) {
   std::printf("[ figures  ] %zu surface points from %d frames: distance to the true mesh mean %.2f mm, p95 %.2f mm; "
               "integration %.1f ms per frame\n", s.points.size(), fusion.frames(), 1000 * mean, 1000 * Percentile(d, 0.95),
               1000 * fusion.integrate_seconds() / fusion.frames());
-  // Issue #8: mean <= 1 mm, p95 <= 3 mm (here: from the fused surface to the true mesh; the
-  // other direction and the watertight mesh are still to come).
-  EXPECT_LE(mean, 0.001);
-  EXPECT_LE(Percentile(d, 0.95), 0.003);
+  // With the poses known the fusion alone must do much better than issue #8's mean <= 1 mm and
+  // p95 <= 3 mm for the whole scan (scanner_test): measured 0.23 and 0.70 mm.
+  EXPECT_LE(mean, 0.0005);
+  EXPECT_LE(Percentile(d, 0.95), 0.0015);
   // The bench is cut away: nothing below the part's base.
   for (const auto& p : s.points) ASSERT_GT(p.z(), -0.002f);
 }
