@@ -19,21 +19,7 @@ grep -q '^registered: 61' "$work/full/report.yaml" || fail "not every frame regi
 grep 'against the true mesh' "$work/full.txt"
 
 # 2. Its replay: a rig whose depth driver is the recording (no empty-scene frames this time).
-/usr/bin/python3 - "$src/content/sim/rig.yaml" "$work/recording" "$work/replay_rig.yaml" <<'PY'
-import os, re, sys
-rig_dir = os.path.dirname(os.path.abspath(sys.argv[1]))
-out, in_depth = [], False
-for line in open(sys.argv[1]).read().split("\n"):
-    if line and not line.startswith(" "):
-        in_depth = line.startswith("depth:")
-    if in_depth and line.strip().startswith("driver:"):
-        line = "  driver: replay\n  uri: " + sys.argv[2]
-    elif in_depth and line.strip().startswith("uri:"):
-        continue
-    line = re.sub(r"(: +)(\.\./\S+)", lambda m: m.group(1) + os.path.normpath(os.path.join(rig_dir, m.group(2))), line)
-    out.append(line)
-open(sys.argv[3], "w").write("\n".join(out))
-PY
+/usr/bin/python3 "$src/tests/make_replay_rig.py" "$src/content/sim/rig.yaml" "$work/recording" "$work/replay_rig.yaml"
 "$sar" scan --rig "$work/replay_rig.yaml" --out "$work/replay" >"$work/replay.txt" 2>&1 ||
   { cat "$work/replay.txt"; fail "the replayed scan exited $?"; }
 grep -q '^complete: true' "$work/replay/report.yaml" || fail "the replayed scan is not complete"

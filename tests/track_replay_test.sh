@@ -8,21 +8,7 @@ sar=$1 src=$2 work=$3
 rm -rf "$work" && mkdir -p "$work"
 "$sar" track --rig sim --move --frames 45 --cache "$work/cache" --record "$work/recording" >"$work/sim.txt"
 # The default rig with its depth sensor replaced by the recording.
-/usr/bin/python3 - "$src/content/sim/rig.yaml" "$work/recording" "$work/replay_rig.yaml" <<'PY'
-import os, re, sys
-rig_dir = os.path.dirname(os.path.abspath(sys.argv[1]))
-lines, out, in_depth = open(sys.argv[1]).read().split("\n"), [], False
-for line in lines:
-    if line and not line.startswith(" "):
-        in_depth = line.startswith("depth:")
-    if in_depth and line.strip().startswith("driver:"):
-        line = "  driver: replay\n  uri: " + sys.argv[2]
-    elif in_depth and line.strip().startswith("uri:"):
-        continue
-    line = re.sub(r"(: +)(\.\./\S+)", lambda m: m.group(1) + os.path.normpath(os.path.join(rig_dir, m.group(2))), line)
-    out.append(line)
-open(sys.argv[3], "w").write("\n".join(out))
-PY
+/usr/bin/python3 "$src/tests/make_replay_rig.py" "$src/content/sim/rig.yaml" "$work/recording" "$work/replay_rig.yaml"
 "$sar" track --rig "$work/replay_rig.yaml" --mesh "$src/content/demo/gearbox_housing.glb" --frames 45 \
   --cache "$work/cache" >"$work/replay.txt"
 # Frame, time, state and pose columns (no part name, no truth column, no timing).

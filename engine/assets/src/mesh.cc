@@ -31,6 +31,21 @@ Eigen::AlignedBox3f Mesh::Bounds() const {
   return box;
 }
 
+void ComputeVertexNormals(MeshPrimitive& p) {
+  p.normals.assign(p.positions.size(), Eigen::Vector3f::Zero());
+  for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
+    const uint32_t a = p.indices[t], b = p.indices[t + 1], c = p.indices[t + 2];
+    const Eigen::Vector3f n = (p.positions[b] - p.positions[a]).cross(p.positions[c] - p.positions[a]);
+    p.normals[a] += n;
+    p.normals[b] += n;
+    p.normals[c] += n;
+  }
+  for (auto& n : p.normals) {
+    const float len = n.norm();
+    n = len > 1e-20f ? Eigen::Vector3f(n / len) : Eigen::Vector3f::UnitZ();
+  }
+}
+
 void FinishPrimitive(MeshPrimitive& p, const std::string& source) {
   if (p.indices.size() % 3 != 0) throw InputError({source, 0, 0, ""}, "index count is not a multiple of 3");
   for (uint32_t i : p.indices) {
@@ -53,19 +68,7 @@ void FinishPrimitive(MeshPrimitive& p, const std::string& source) {
     }
     return;
   }
-  // Area-weighted vertex normals over the triangles that share each vertex.
-  p.normals.assign(p.positions.size(), Eigen::Vector3f::Zero());
-  for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
-    const uint32_t a = p.indices[t], b = p.indices[t + 1], c = p.indices[t + 2];
-    const Eigen::Vector3f n = (p.positions[b] - p.positions[a]).cross(p.positions[c] - p.positions[a]);
-    p.normals[a] += n;
-    p.normals[b] += n;
-    p.normals[c] += n;
-  }
-  for (auto& n : p.normals) {
-    const float len = n.norm();
-    n = len > 1e-20f ? Eigen::Vector3f(n / len) : Eigen::Vector3f::UnitZ();
-  }
+  ComputeVertexNormals(p);
 }
 
 std::vector<Eigen::Vector3f> FeatureEdges(const Mesh& mesh, float crease_deg) {

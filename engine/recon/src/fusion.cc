@@ -251,13 +251,7 @@ MeshPrimitive TsdfFusion::ExtractMesh() const {
     kept.insert(kept.end(), {a, b, c});
   }
   mesh.indices.swap(kept);
-  mesh.normals.assign(mesh.positions.size(), Eigen::Vector3f::Zero());
-  for (size_t i = 0; i + 2 < mesh.indices.size(); i += 3) {
-    const Eigen::Vector3f& a = mesh.positions[mesh.indices[i]];
-    const Eigen::Vector3f n = (mesh.positions[mesh.indices[i + 1]] - a).cross(mesh.positions[mesh.indices[i + 2]] - a);
-    for (int k = 0; k < 3; ++k) mesh.normals[mesh.indices[i + k]] += n;
-  }
-  for (auto& n : mesh.normals) n = n.norm() > 0 ? Eigen::Vector3f(n.normalized()) : Eigen::Vector3f::UnitZ();
+  ComputeVertexNormals(mesh);
   return mesh;
 }
 

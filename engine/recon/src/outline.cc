@@ -98,12 +98,7 @@ MeshPrimitive WeldAndSubdivide(const Mesh& mesh, double max_edge_m) {
   MeshPrimitive prim;
   prim.positions = pos;
   prim.indices = tris;
-  prim.normals.assign(pos.size(), Eigen::Vector3f::Zero());
-  for (size_t i = 0; i < tris.size(); i += 3) {
-    const Eigen::Vector3f n = (pos[tris[i + 1]] - pos[tris[i]]).cross(pos[tris[i + 2]] - pos[tris[i]]);  // area-weighted
-    for (int k = 0; k < 3; ++k) prim.normals[tris[i + k]] += n;
-  }
-  for (auto& n : prim.normals) n = n.norm() > 0 ? n.normalized() : Eigen::Vector3f::UnitZ();
+  ComputeVertexNormals(prim);
   return prim;
 }
 

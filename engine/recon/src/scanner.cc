@@ -630,13 +630,7 @@ MeshPrimitive PoissonMesh(const SurfacePoints& surface, int depth, std::optional
   if (volume < 0) {
     for (size_t t = 0; t + 2 < m.indices.size(); t += 3) std::swap(m.indices[t + 1], m.indices[t + 2]);
   }
-  m.normals.assign(m.positions.size(), Eigen::Vector3f::Zero());
-  for (size_t t = 0; t + 2 < m.indices.size(); t += 3) {
-    const Eigen::Vector3f& a = m.positions[m.indices[t]];
-    const Eigen::Vector3f fn = (m.positions[m.indices[t + 1]] - a).cross(m.positions[m.indices[t + 2]] - a);
-    for (int k = 0; k < 3; ++k) m.normals[m.indices[t + k]] += fn;
-  }
-  for (auto& nn : m.normals) nn = nn.norm() > 0 ? Eigen::Vector3f(nn.normalized()) : Eigen::Vector3f::UnitZ();
+  ComputeVertexNormals(m);
   return m;
 }
 

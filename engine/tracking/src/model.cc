@@ -264,18 +264,24 @@ Eigen::AlignedBox3f PartModel::bounds() const { return impl_->bounds; }
 bool PartModel::loaded_from_cache() const { return impl_->from_cache; }
 int PartModel::Nearest(const Eigen::Vector3f& p) const { return impl_->Nearest(p); }
 
-std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector3f> points,
-                                                       std::vector<Eigen::Vector3f> normals, const ModelOptions& o,
-                                                       bool features) {
-  o.Check();
-  SAR_CHECK_MSG(points.size() == normals.size(), "points and normals differ in number");
-  if (points.size() < 50) throw InputError({"", 0, 0, ""}, "too few surface points to register against (" + std::to_string(points.size()) + ")");
+std::shared_ptr<PartModel> PartModel::Empty(const ModelOptions& o) {
   std::shared_ptr<PartModel> model(new PartModel());
   Impl& m = *model->impl_;
   m.voxel = static_cast<float>(o.grid_voxel_m);
   m.keypoint_voxel = o.keypoint_voxel_m;
   m.feature_radius = o.feature_radius_m;
   m.iss = o.iss_keypoints;
+  return model;
+}
+
+std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector3f> points,
+                                                       std::vector<Eigen::Vector3f> normals, const ModelOptions& o,
+                                                       bool features) {
+  o.Check();
+  SAR_CHECK_MSG(points.size() == normals.size(), "points and normals differ in number");
+  if (points.size() < 50) throw InputError({"", 0, 0, ""}, "too few surface points to register against (" + std::to_string(points.size()) + ")");
+  std::shared_ptr<PartModel> model = Empty(o);
+  Impl& m = *model->impl_;
   m.points = std::move(points);
   m.normals = std::move(normals);
   if (features) {
@@ -289,12 +295,8 @@ std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector
 std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double scale, const ModelOptions& o,
                                                     const std::string& cache_dir) {
   o.Check();
-  std::shared_ptr<PartModel> model(new PartModel());
+  std::shared_ptr<PartModel> model = Empty(o);
   Impl& m = *model->impl_;
-  m.voxel = static_cast<float>(o.grid_voxel_m);
-  m.keypoint_voxel = o.keypoint_voxel_m;
-  m.feature_radius = o.feature_radius_m;
-  m.iss = o.iss_keypoints;
   const uint64_t key = ContentKey(mesh, scale, o);
   std::ostringstream name;
   name << std::hex << key << ".partmodel";

@@ -45,7 +45,8 @@ struct Mesh {
 /// triangles. Never crashes on bad input that the underlying parsers reject.
 Mesh LoadMesh(const std::string& path);
 
-/// Writes a binary glTF 2.0 (.glb) with positions, normals, vertex colours and materials.
+/// Writes a binary glTF 2.0 (.glb) with positions, normals, vertex colours, texture coordinates,
+/// materials and their textures (embedded PNG).
 void SaveGlb(const std::string& path, const Mesh& mesh);
 
 /// Writes a binary PLY with positions, normals, vertex colours (RGBA, 8 bits) and triangles.
@@ -53,6 +54,8 @@ void SavePly(const std::string& path, const Mesh& mesh);
 /// Flat-shaded normals (one per vertex, from the triangle each vertex belongs to) where a
 /// primitive has none; checks indices and finiteness. Throws InputError naming `source`.
 void FinishPrimitive(MeshPrimitive& primitive, const std::string& source);
+/// Area-weighted vertex normals over the triangles that share each vertex (+z where none).
+void ComputeVertexNormals(MeshPrimitive& primitive);
 
 /// Line segments (pairs of points) along feature edges: boundary edges, non-manifold edges and
 /// edges whose two faces meet at more than `crease_deg`. Vertices are welded by position first,

@@ -69,6 +69,7 @@ class PartModel {
 
  private:
   PartModel();
+  static std::shared_ptr<PartModel> Empty(const ModelOptions& options);  ///< the options' radii set, nothing else
   std::unique_ptr<Impl> impl_;
 };
 
