@@ -12,4 +12,4 @@ sar_add_test(NAME recon/outline_test SRCS src/outline_test.cc LINK_LIBS sar::rec
 target_sources(sar_recon PRIVATE src/fusion.cc src/scanner.cc)
 target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE sar::tracking opencv_core)
 sar_add_test(NAME recon/scan_test SRCS src/scan_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)
-sar_add_test(NAME recon/scanner_test SRCS src/scanner_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)
+sar_add_test(NAME recon/scanner_test SRCS src/scanner_test.cc LINK_LIBS sar::recon sar::sim sar::tracking LABELS gl)

@@ -12,6 +12,7 @@
 #include "sar/recon/outline.h"
 #include "sar/recon/scanner.h"
 #include "sar/sim/scan_path.h"
+#include "sar/tracking/tracking.h"
 #include "test_support.h"
 
 namespace sar::recon {
@@ -59,7 +60,7 @@ struct Truth {
   std::vector<Pose> part_from_depth;  ///< per capture
 };
 
-TEST(Scanner, ATurntableScanOfTheHousingClosesAndMeshesWatertight) {
+TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   auto platform = gfx::CreatePlatform();
   Simulator sim(ScanRig(true), *platform);
   ScanPath path;
@@ -144,6 +145,26 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesAndMeshesWatertight) {
   EXPECT_GT(warm, colors.size() / 2);
   EXPECT_EQ(OpenEdges(r.mesh.primitives[0]), 0u);
   SaveGlb(test::OutputDir() + "/scan_turntable.glb", r.mesh);
+
+  // What a scan is for: the scanned mesh as the tracker's model finds the real part on the bench
+  // (the rig's mounted sensor, another pose), where the scan's frame says it is.
+  Simulator bench(ScanRig(true), *platform);
+  const Pose workbench_from_part = Pose::FromEulerXyz(0, 0, 0.7, {0.03, 0.22, 0});
+  bench.SetPartPose("part", workbench_from_part);
+  tracking::TrackerOptions to;
+  const auto model = tracking::PartModel::Prepare(r.mesh, 1.0, to.model);
+  tracking::PartTracker tracker(model, bench.rig().depth.intrinsics, bench.rig().depth.workbench_from_device, to);
+  tracking::PoseEstimate e;
+  for (int i = 0; i < 3; ++i) e = tracker.Update(bench.RenderDepth(i / 30.0, static_cast<uint64_t>(i)));
+  ASSERT_TRUE(e.valid) << e.reason;
+  const Pose truth_object = workbench_from_part * part_from_object;
+  const Eigen::Vector3d c = box.center().cast<double>();
+  const double err = ((e.workbench_from_part * (part_from_object.Inverse() * c)) - (truth_object * (part_from_object.Inverse() * c))).norm();
+  const double deg = RotationErrorRad(e.workbench_from_part, truth_object) * 180 / M_PI;
+  std::printf("[ figures  ] tracked with the scanned mesh: %s, %.2f mm, %.2f deg from the truth\n",
+              tracking::ToString(e.state), 1000 * err, deg);
+  EXPECT_LE(err, 0.002);
+  EXPECT_LE(deg, 1.5);
 }
 
 // A 60-frame turn (6 degrees a frame) of the simulated turntable, without colour, frame by frame.
