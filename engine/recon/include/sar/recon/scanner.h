@@ -31,7 +31,7 @@ struct ScanOptions {
   double max_step_deg = 25, max_step_m = 0.05;  ///< ICP may move the sensor this far from the prediction
   int max_lost_frames = 4;             ///< this many frames in a row that do not register: tracking lost, the scan stops
   int min_frames = 8;                  ///< fewer registered frames: nothing to mesh
-  double keyframe_deg = 12, keyframe_m = 0.1;  ///< a new keyframe after the sensor has moved this far
+  double keyframe_deg = 8, keyframe_m = 0.1;  ///< a new keyframe after the sensor has moved this far
   double model_voxel_m = 0.002;        ///< the registration model (scanned surface) is kept one point per voxel
   double loop_max_deg = 40;            ///< keyframes whose views differ less than this are registered to each other
   double min_coverage_deg = 300;       ///< views around the part spanning less: the scan is incomplete
