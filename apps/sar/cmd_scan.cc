@@ -137,11 +137,10 @@ class ScanCommand final : public Command {
       std::optional<DepthFrame> depth;
       std::optional<ColorFrame> color;
       if (sim) {
-        if (take_away_ >= 0 && k == take_away_) sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
         const bool want_color = !no_color_ && k % 4 == 0;
         ScanCapture c = CaptureScan(*sim, path, k, want_color);
         if (k == 0) truth_part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
-        if (take_away_ >= 0 && k >= take_away_) {
+        if (take_away_ >= 0 && k >= take_away_) {  // lifted off: the same view without the part
           sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
           c.depth = sim->RenderDepth(k / 30.0, static_cast<uint64_t>(k));
           c.depth.index = static_cast<uint64_t>(k);
