@@ -11,7 +11,6 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -287,13 +286,12 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
   // 2. Above the bench, inside the scan region (around the part's predicted place).
   const Eigen::AlignedBox3f region = m.o.fusion.region.cast<float>();
   const float top = region.max().z();
-  const Pose object_from_depth_guess = predicted;
   std::vector<int> above;
   for (size_t i = 0; i < r.points.size(); ++i) {
     const float h = n.dot(r.points[i]) + d;
     if (h < m.o.plane_distance_m || h > top || r.background[i]) continue;
     if (!first) {
-      const Eigen::Vector3f q = Transform(object_from_depth_guess, r.points[i]);
+      const Eigen::Vector3f q = Transform(predicted, r.points[i]);
       if (q.x() < region.min().x() || q.y() < region.min().y() || q.x() > region.max().x() || q.y() > region.max().y()) continue;
     }
     above.push_back(static_cast<int>(i));
