@@ -12,8 +12,11 @@ std::string SourceDir() {
 }
 
 std::string OutputDir() {
+  // ctest sets SAR_TEST_OUTPUT_DIR to the build folder's test_output/. A test binary run by hand
+  // writes into the system's temporary folder instead: never into the source tree.
   const char* d = std::getenv("SAR_TEST_OUTPUT_DIR");
-  const std::string dir = d ? d : "test_output";
+  const std::string dir =
+      d && *d ? std::string(d) : (std::filesystem::temp_directory_path() / "sar_test_output").string();
   std::filesystem::create_directories(dir);
   return dir;
 }

@@ -7,7 +7,8 @@ namespace sar::test {
 
 /// The project's source folder (CTest sets SAR_SOURCE_DIR).
 std::string SourceDir();
-/// A folder for images and files a test writes (actual/diff images); created on demand.
+/// A folder for images and files a test writes (actual/diff images); created on demand. Under
+/// ctest it is the build folder's test_output/, by hand the system's temporary folder: never the sources.
 std::string OutputDir();
 /// A Debian-packaged model from assimp-testmodels (real files written by other tools).
 std::string AssimpModel(const std::string& relative);
