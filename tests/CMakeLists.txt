@@ -1,4 +1,8 @@
 # Cross-module tests, golden images and benchmarks.
+
+# The layers of docs/architecture.md hold: no module includes one above or beside it.
+add_test(NAME layers/check COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(layers/check PROPERTIES PASS_REGULAR_EXPRESSION "check_layers: [0-9]+ modules, 0 violation")
 sar_add_test(NAME render/geometry_test SRCS render_geometry_test.cc
   LINK_LIBS sar::scene opencv_core opencv_calib3d LABELS gl)
 sar_add_test(NAME render/golden_test SRCS golden_test.cc LINK_LIBS sar::scene LABELS gl)
@@ -14,6 +18,13 @@ add_test(NAME apps/sar_render_bad_scene
           --calibration ${PROJECT_SOURCE_DIR}/content/demo/projector.yml --out ${PROJECT_BINARY_DIR}/test_output/bad.png)
 set_tests_properties(apps/sar_render_bad_scene PROPERTIES WILL_FAIL FALSE
   PASS_REGULAR_EXPRESSION "bad_scene.yaml:6:5: key 'objects\\[0\\].shadng': unknown key \\(did you mean 'shading'\\?\\)")
+# A calibration file whose image is 2000000000 pixels wide: a clear error and exit 1, not an
+# out-of-memory abort.
+add_test(NAME apps/sar_render_huge_calibration
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/expect_exit.sh 1
+          "huge_calibration.yml: key 'projector': image size must be at most 16384x16384 \\(got 2000000000x800\\)"
+          $<TARGET_FILE:sar> render ${PROJECT_SOURCE_DIR}/content/demo/scene.yaml
+          --calibration ${CMAKE_CURRENT_SOURCE_DIR}/data/huge_calibration.yml --out ${PROJECT_BINARY_DIR}/test_output/huge.png)
 add_test(NAME apps/sar_help COMMAND sar render --help)
 set_tests_properties(apps/sar_help PROPERTIES PASS_REGULAR_EXPRESSION "--calibration")
 

@@ -28,10 +28,10 @@ Capture& Shared() {
   static Capture shared = [] {
     Capture c;
     auto platform = gfx::CreatePlatform();
-    Rig rig = WithOnlyTheBoard(LoadRig("sim"));
+    rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
     rig.camera.exposure = 1.0;
     Simulator sim(rig, *platform);
-    sim.SetChessboardPose(CalibrationBoardPoses(rig.scene.chessboard)[0]);
+    sim.SetChessboardPose(rig::CalibrationBoardPoses(rig.scene.chessboard)[0]);
     c.patterns = GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
     c.images = sim.RenderCameraSequence(c.patterns.All(), 0.0, 0);
     c.truth = sim.RenderCamera(c.patterns.Pattern(0), 0.0, 0);
@@ -123,10 +123,10 @@ void CompareAndTimeCalibration() {
 
   // Full calibration of 5 poses (decoding included, capture not).
   auto platform = gfx::CreatePlatform();
-  Rig rig = WithOnlyTheBoard(LoadRig("sim"));
+  rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
   rig.camera.exposure = 1.0;
   Simulator sim(rig, *platform);
-  const std::vector<Pose> poses = CalibrationBoardPoses(rig.scene.chessboard);
+  const std::vector<Pose> poses = rig::CalibrationBoardPoses(rig.scene.chessboard);
   std::vector<std::vector<Image>> captures;
   for (int i = 0; i < 5; ++i) {
     sim.SetChessboardPose(poses[i]);

@@ -57,10 +57,10 @@ int main(int argc, char** argv) {
   const std::string work = argc > 2 ? argv[2] : "out/scan_bench";
   std::filesystem::create_directories(work + "/depth");
   const std::string mesh_path = SAR_SOURCE_DIR "/content/demo/gearbox_housing.glb";
-  Rig rig = LoadRig("sim");
+  rig::Rig rig = rig::LoadRig("sim");
   rig.scene.hand.clear();
   rig.scene.parts.clear();
-  SimPart part;
+  rig::SimPart part;
   part.name = "part";
   part.mesh = mesh_path;
   rig.scene.parts.push_back(part);

@@ -11,7 +11,7 @@ namespace {
 
 struct Fixture {
   std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
-  Rig rig = LoadRig("sim");
+  rig::Rig rig = rig::LoadRig("sim");
   Simulator sim{rig, *platform};
   Image projector{rig.projector.intrinsics.width, rig.projector.intrinsics.height};
   Fixture() {

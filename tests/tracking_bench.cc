@@ -61,9 +61,9 @@ int main(int argc, char** argv) {
   Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all;
   std::printf("tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench\n", poses);
   for (const Part& part : parts) {
-    Rig rig = LoadRig("sim");
+    rig::Rig rig = rig::LoadRig("sim");
     rig.scene.hand.clear();
-    rig.scene.parts = {SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
+    rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
     Simulator sim(rig, *platform);
     TrackerOptions o;
     const auto model = PartModel::Prepare(LoadMesh(part.path), 1.0, o.model);

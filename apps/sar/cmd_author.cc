@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "commands.h"
+#include "sar/rig/projector_view.h"
 #include "sar/assets/image.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
@@ -14,7 +15,7 @@
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
 #include "sar/scene/scene_renderer.h"
-#include "sar/sim/rig.h"
+#include "sar/rig/rig.h"
 #include "sar/sim/simulator.h"
 
 namespace fs = std::filesystem;
@@ -81,7 +82,7 @@ class AuthorCommand final : public Command {
     const lesson::Lesson l = lesson::LoadLesson(lesson_, &problems);
     if (!lesson::HasErrors(problems)) {
       std::optional<View> view;
-      if (!rig_.empty()) view = ProjectorView(LoadRig(rig_));
+      if (!rig_.empty()) view = rig::ProjectorView(rig::LoadRig(rig_));
       lesson::CheckLesson(l, view ? &*view : nullptr, &problems);
     }
     PrintProblems(problems, json_);
@@ -94,8 +95,8 @@ class AuthorCommand final : public Command {
   }
 
   int Preview() {
-    const Rig rig = LoadRig(rig_.empty() ? "sim" : rig_);
-    const View view = ProjectorView(rig);
+    const rig::Rig rig = rig::LoadRig(rig_.empty() ? "sim" : rig_);
+    const View view = rig::ProjectorView(rig);
     auto platform = gfx::CreatePlatform({gfx::ParsePlatformKind(platform_)});
     SceneRenderer renderer(*platform);
     std::unique_ptr<Simulator> sim;

@@ -66,7 +66,7 @@ class CalibrateCommand final : public Command {
 
  private:
   int Capture() {
-    const Rig rig = LoadRig(rig_);
+    const rig::Rig rig = rig::LoadRig(rig_);
     if (!rig.scene.has_chessboard && rig.camera.driver == "sim") {
       throw InputError({rig.source, 0, 0, "scene.chessboard"}, "the simulated rig needs a chessboard to calibrate with");
     }
@@ -82,9 +82,9 @@ class CalibrateCommand final : public Command {
               << " row bits) for a " << pk.width << "x" << pk.height << " projector\n";
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
-      const Rig clean = WithOnlyTheBoard(rig);
+      const rig::Rig clean = rig::WithOnlyTheBoard(rig);
       Simulator sim(clean, *platform);
-      const std::vector<Pose> poses = CalibrationBoardPoses(clean.scene.chessboard);
+      const std::vector<Pose> poses = rig::CalibrationBoardPoses(clean.scene.chessboard);
       const size_t n = std::min<size_t>(poses_, poses.size());
       for (size_t i = 0; i < n; ++i) {
         sim.SetChessboardPose(poses[i]);
@@ -102,7 +102,7 @@ class CalibrateCommand final : public Command {
     return 0;
   }
 
-  void CaptureReal(const Rig& rig, const std::vector<Image>& all, CaptureInfo* info) {
+  void CaptureReal(const rig::Rig& rig, const std::vector<Image>& all, CaptureInfo* info) {
     auto camera = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
     gfx::PlatformOptions po;
     po.kind = gfx::PlatformKind::kWindow;
@@ -158,13 +158,13 @@ class CalibrateCommand final : public Command {
   int Validate() {
     const DeviceCalibration camera = LoadDeviceCalibration(calibration_, "camera");
     const DeviceCalibration projector = LoadDeviceCalibration(calibration_, "projector");
-    const Rig rig = WithOnlyTheBoard(LoadRig(rig_));
+    const rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig(rig_));
     const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
     ValidationReport v;
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
       Simulator sim(rig, *platform);
-      const Chessboard& b = rig.scene.chessboard;
+      const rig::Chessboard& b = rig.scene.chessboard;
       const Eigen::Vector3d centre((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
       sim.SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
                             Pose({Eigen::Quaterniond::Identity()}, -centre));
@@ -202,7 +202,7 @@ class CalibrateCommand final : public Command {
 
   int RegisterDepth() {
     CalibrationFile file = LoadCalibrationFile(calibration_);
-    const Rig rig = WithOnlyTheBoard(LoadRig(rig_));
+    const rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig(rig_));
     if (rig.depth.driver != "sim") {
       throw InputError({rig.source, 0, 0, "depth.driver"},
                        "registering a live sensor needs its IR stream, which the OpenNI2 driver does not read yet; "
@@ -210,7 +210,7 @@ class CalibrateCommand final : public Command {
     }
     auto platform = gfx::CreatePlatform();
     Simulator sim(rig, *platform);
-    sim.SetChessboardPose(CalibrationBoardPoses(rig.scene.chessboard)[0]);  // where the first pose had it
+    sim.SetChessboardPose(rig::CalibrationBoardPoses(rig.scene.chessboard)[0]);  // where the first pose had it
     const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
     const DepthRegistration reg = RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), board);
     DeviceCalibration sensor;

@@ -18,6 +18,7 @@
 #include "sar/recon/outline.h"
 #include "sar/recon/scanner.h"
 #include "sar/sensing/frames.h"
+#include "sar/devices/devices.h"
 #include "sar/sim/scan_path.h"
 
 namespace sar::app {
@@ -87,7 +88,7 @@ class ScanCommand final : public Command {
   }
 
   int Run() override {
-    const Rig rig = LoadRig(rig_);
+    const rig::Rig rig = rig::LoadRig(rig_);
     auto platform = gfx::CreatePlatform();
     recon::Scanner scanner(rig.depth.intrinsics, options_);
     std::unique_ptr<Recorder> recorder;
@@ -103,10 +104,10 @@ class ScanCommand final : public Command {
       path.kind = ParseScanPathKind(trajectory_);
       path.part = "scanned part";
       path.frames = frames_;
-      Rig r = rig;
+      rig::Rig r = rig;
       r.scene.hand.clear();
       r.scene.parts.clear();
-      SimPart part;
+      rig::SimPart part;
       part.name = path.part;
       part.mesh = part_;
       part.albedo = {0.7, 0.45, 0.2};
@@ -119,7 +120,7 @@ class ScanCommand final : public Command {
         for (int k = 0; k < background_; ++k) scanner.AddBackground(CaptureEmptyScene(*sim, path, k));
       }
     } else {
-      source = rig.depth.driver == "replay" ? OpenReplay(rig.depth.uri) : OpenOpenNi2(rig.depth.uri);
+      source = devices::OpenDepthSource(rig);
       if (rig.depth.driver == "replay") {
         if (auto offset = LoadColorOffset(rig.depth.uri)) depth_from_camera = *offset;
       }
@@ -224,7 +225,7 @@ class ScanCommand final : public Command {
     if (!r.complete) {
       std::printf("sar scan: INCOMPLETE: %s\nsar scan: wrote %s.glb, .ply, .png (partial) and report.yaml\n", r.reason.c_str(),
                   stem.c_str());
-      return 3;
+      return kExitIncomplete;
     }
     std::printf("sar scan: wrote %s/scan.glb, scan.ply, scan.png, tsdf.ply, outline.glb, report.yaml\n", out_.c_str());
     return 0;

@@ -37,7 +37,7 @@ class SimCommand final : public Command {
   }
 
   int Run() override {
-    Rig rig = LoadRig(rig_);
+    rig::Rig rig = rig::LoadRig(rig_);
     auto platform = gfx::CreatePlatform({gfx::ParsePlatformKind(platform_)});
     Image projector;
     if (!projector_png_.empty()) {

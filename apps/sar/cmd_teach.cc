@@ -4,12 +4,12 @@
 #include <iostream>
 
 #include "commands.h"
+#include "sar/rig/projector_view.h"
 #include "sar/core/error.h"
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
-#include "sar/sim/simulator.h"
 
 namespace sar::app {
 namespace {
@@ -41,8 +41,8 @@ class TeachCommand final : public Command {
   int Run() override {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson lesson = lesson::LoadLesson(lesson_path_, &problems);
-    const Rig rig = LoadRig(rig_);
-    const View projector = ProjectorView(rig);
+    const rig::Rig rig = rig::LoadRig(rig_);
+    const View projector = rig::ProjectorView(rig);
     if (!lesson::HasErrors(problems)) lesson::CheckLesson(lesson, &projector, &problems);
     for (const auto& p : problems) std::cerr << p.ToString() << "\n";
     if (lesson::HasErrors(problems)) {
@@ -73,18 +73,13 @@ class TeachCommand final : public Command {
     if (sim) {
       if (!no_operator_) {
         const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch);
-        o.operator_hand = plan.hand;
+        o.operator_script = plan.script;
         o.max_s = std::min(max_s_, plan.end_s + 5.0);
       }
-    } else {
-      const DepthDevice dev = rig.depth;
-      o.make_source = [dev]() -> std::unique_ptr<FrameSource> {
-        return dev.driver == "replay" ? OpenReplay(dev.uri) : OpenOpenNi2(dev.uri);
-      };
     }
     std::cout << "sar teach: " << lesson.title << " (" << lesson.steps.size() << " steps) on " << rig.source
               << (o.simulated_clock ? ", simulated clock" : ", wall clock")
-              << (o.operator_hand.empty() ? "" : ", scripted operator") << "\n";
+              << (o.operator_script.hand.empty() ? "" : ", scripted operator") << "\n";
     std::cout.flush();
     const session::RuntimeReport report = session::RunSession(lesson, rig, log, start, o);
     if (!o.out_dir.empty()) {
@@ -92,7 +87,12 @@ class TeachCommand final : public Command {
                 << (report.camera_frames ? ", " + out_ + "/camera.avi (" + std::to_string(report.camera_frames) + " frames)" : "")
                 << ", step PNGs and " << log.path() << "\n";
     }
-    return report.finished ? 0 : 3;
+    if (!report.stopped_by.empty()) {
+      std::cerr << "sar: error: the session stopped: " << report.stopped_by << ". " << log.path()
+                << " keeps every event; run the same command again to resume.\n";
+      return kExitInputError;
+    }
+    return report.finished ? kExitOk : kExitIncomplete;
   }
 
   std::string lesson_path_, rig_ = "sim", out_ = "out/teach", log_path_, clock_ = "auto";

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "commands.h"
+#include "sar/rig/projector_view.h"
 #include "sar/assets/image.h"
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
@@ -13,6 +14,7 @@
 #include "sar/core/yaml.h"
 #include "sar/gfx/platform.h"
 #include "sar/scene/scene_renderer.h"
+#include "sar/devices/devices.h"
 #include "sar/sim/simulator.h"
 #include "sar/sensing/frames.h"
 #include "sar/tracking/tracking.h"
@@ -40,7 +42,7 @@ class TrackCommand final : public Command {
   }
 
   int Run() override {
-    const Rig rig = LoadRig(rig_);
+    const rig::Rig rig = rig::LoadRig(rig_);
     auto platform = gfx::CreatePlatform();
     const tracking::TrackerOptions options =
         options_file_.empty() ? tracking::TrackerOptions() : tracking::LoadTrackerOptions(YamlNode::LoadFile(options_file_));
@@ -54,18 +56,18 @@ class TrackCommand final : public Command {
     std::unique_ptr<Simulator> sim;
     std::unique_ptr<FrameSource> replay;
     if (rig.depth.driver == "sim") {
-      Rig r = rig;
+      rig::Rig r = rig;
       r.scene.hand.clear();
-      SimPart hand{"hand", cache_ + "/hand.glb", 1.0, {0.75, 0.58, 0.48}, Pose(Eigen::Quaterniond::Identity(), {2, 2, 1})};
+      rig::SimPart hand{"hand", cache_ + "/hand.glb", 1.0, {0.75, 0.58, 0.48}, Pose(Eigen::Quaterniond::Identity(), {2, 2, 1})};
       if (move_) {
         SaveGlb(hand.mesh, MakeHandMesh());
         r.scene.parts.push_back(hand);
       }
       sim = std::make_unique<Simulator>(r, *platform);
-      for (const SimPart& p : rig.scene.parts) parts.push_back({p.name, std::make_shared<const Mesh>(LoadMesh(p.mesh)), nullptr});
+      for (const rig::SimPart& p : rig.scene.parts) parts.push_back({p.name, std::make_shared<const Mesh>(LoadMesh(p.mesh)), nullptr});
     } else {
       if (mesh_.empty()) throw InputError({"", 0, 0, "--mesh"}, "a real or replayed sensor needs --mesh: the part to track");
-      replay = rig.depth.driver == "replay" ? OpenReplay(rig.depth.uri) : OpenOpenNi2(rig.depth.uri);
+      replay = devices::OpenDepthSource(rig);
       parts.push_back({"part", std::make_shared<const Mesh>(LoadMesh(mesh_)), nullptr});
     }
     if (parts.empty()) throw InputError({rig.source, 0, 0, "scene.parts"}, "the rig has no parts to track");
@@ -76,7 +78,7 @@ class TrackCommand final : public Command {
       t.tracker = std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
     }
     std::unique_ptr<SceneRenderer> renderer;
-    const View view = ProjectorView(rig);
+    const View view = rig::ProjectorView(rig);
     if (!out_.empty()) {
       std::filesystem::create_directories(out_);
       renderer = std::make_unique<SceneRenderer>(*platform);

@@ -6,6 +6,15 @@
 
 namespace sar::app {
 
+/// Exit statuses of `sar` (docs/development.md). Commands return 0 or kExitIncomplete; main maps
+/// exceptions to the others.
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitInputError = 1;   ///< bad input: a file, key or device (sar::InputError)
+inline constexpr int kExitBug = 2;          ///< a broken precondition inside sar (sar::CheckError)
+inline constexpr int kExitIncomplete = 3;   ///< ran, but the lesson or scan did not complete
+inline constexpr int kExitOutOfMemory = 4;  ///< std::bad_alloc
+inline constexpr int kExitUnexpected = 5;   ///< any other exception (OpenCV, PCL, the standard library)
+
 class Command {
  public:
   virtual ~Command() = default;

@@ -1,6 +1,8 @@
 // sar: the spatial augmented reality projector runtime's command-line program.
+#include <exception>
 #include <iostream>
 #include <memory>
+#include <new>
 #include <vector>
 
 #include "commands.h"
@@ -29,10 +31,21 @@ int main(int argc, char** argv) {
     }
   } catch (const sar::InputError& e) {
     std::cerr << "sar: error: " << e.what() << "\n";
-    return 1;
+    return sar::app::kExitInputError;
   } catch (const sar::CheckError& e) {
     std::cerr << "sar: internal error (a bug; please report it with this message): " << e.what() << "\n";
-    return 2;
+    return sar::app::kExitBug;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "sar: error: out of memory. An input asks for more memory than this machine has: check the sizes "
+                 "in the files you passed (image sizes, counts), or free memory and try again.\n";
+    return sar::app::kExitOutOfMemory;
+  } catch (const std::exception& e) {
+    std::cerr << "sar: unexpected error (please report it with this message and the command line): " << e.what()
+              << "\n";
+    return sar::app::kExitUnexpected;
+  } catch (...) {
+    std::cerr << "sar: unexpected error of an unknown type (please report it with the command line)\n";
+    return sar::app::kExitUnexpected;
   }
   return 0;
 }

@@ -18,12 +18,12 @@ class CalibrationTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     platform_ = gfx::CreatePlatform().release();
-    Rig rig = WithOnlyTheBoard(LoadRig("sim"));
+    rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
     rig.camera.exposure = 1.0;  // fixed for calibration, white below saturation
-    rig_ = new Rig(rig);
+    rig_ = new rig::Rig(rig);
     sim_ = new Simulator(rig, *platform_);
     patterns_ = GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
-    const std::vector<Pose> poses = CalibrationBoardPoses(rig.scene.chessboard);
+    const std::vector<Pose> poses = rig::CalibrationBoardPoses(rig.scene.chessboard);
     const auto t0 = std::chrono::steady_clock::now();
     const std::vector<Image> all = patterns_.All();
     for (size_t i = 0; i < std::size(poses); ++i) {
@@ -51,7 +51,7 @@ class CalibrationTest : public ::testing::Test {
   }
 
   static gfx::Platform* platform_;
-  static Rig* rig_;
+  static rig::Rig* rig_;
   static Simulator* sim_;
   static GrayCodePatterns patterns_;
   static std::vector<BoardView> views_;
@@ -59,7 +59,7 @@ class CalibrationTest : public ::testing::Test {
   static CameraShot truth_;
 };
 gfx::Platform* CalibrationTest::platform_ = nullptr;
-Rig* CalibrationTest::rig_ = nullptr;
+rig::Rig* CalibrationTest::rig_ = nullptr;
 Simulator* CalibrationTest::sim_ = nullptr;
 GrayCodePatterns CalibrationTest::patterns_;
 std::vector<BoardView> CalibrationTest::views_;
@@ -162,7 +162,7 @@ TEST_F(CalibrationTest, ValidationLandsProjectedSquaresOnThePrintedCornersWithin
   o.board = {rig_->scene.chessboard.inner_cols, rig_->scene.chessboard.inner_rows, rig_->scene.chessboard.square_m};
   const ProjectorCalibration c = CalibrateProjectorCamera(views_, patterns_.width, patterns_.height, o);
   // The board raised to about 0.8 m from the devices, tilted a little, in a new place.
-  const Chessboard& b = rig_->scene.chessboard;
+  const rig::Chessboard& b = rig_->scene.chessboard;
   const Eigen::Vector3d c_board((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
   sim_->SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
                           Pose({Eigen::Quaterniond::Identity()}, -c_board));

@@ -11,6 +11,10 @@ namespace sar {
 std::string PinholeCamera::Problem() const {
   std::ostringstream os;
   if (width <= 0 || height <= 0) os << "image size must be positive (got " << width << "x" << height << ")";
+  else if (width > kMaxImageSide || height > kMaxImageSide) {
+    os << "image size must be at most " << kMaxImageSide << "x" << kMaxImageSide << " (got " << width << "x" << height
+       << ")";
+  }
   else if (!(fx > 0) || !(fy > 0)) os << "focal lengths must be positive (fx " << fx << ", fy " << fy << ")";
   else {
     const double v[] = {skew, cx, cy, distortion.k1, distortion.k2, distortion.p1, distortion.p2, distortion.k3};

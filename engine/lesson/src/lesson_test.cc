@@ -6,6 +6,7 @@
 #include <set>
 
 #include "golden.h"
+#include "sar/rig/projector_view.h"
 #include "sar/assets/image.h"
 #include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
@@ -20,7 +21,7 @@ namespace fs = std::filesystem;
 namespace sar::lesson {
 namespace {
 
-View SimProjector() { return ProjectorView(LoadRig("sim")); }
+View SimProjector() { return rig::ProjectorView(rig::LoadRig("sim")); }
 
 std::string Demo() { return test::SourceDir() + "/content/demo/lesson.yaml"; }
 

@@ -23,10 +23,10 @@ double Percentile(std::vector<double> v, double q) {
 
 TEST(Scan, AFusedHandHeldScanOfTheHousingLiesOnTheTrueSurface) {
   const std::string mesh_path = test::SourceDir() + "/content/demo/gearbox_housing.glb";
-  Rig rig = LoadRig("sim");
+  rig::Rig rig = rig::LoadRig("sim");
   rig.scene.hand.clear();
   rig.scene.parts.clear();
-  SimPart part;
+  rig::SimPart part;
   part.name = "part";
   part.mesh = mesh_path;
   part.albedo = {0.6, 0.6, 0.62};

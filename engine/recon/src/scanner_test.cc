@@ -30,12 +30,12 @@ double Mean(const std::vector<double>& v) {
 
 std::string HousingPath() { return test::SourceDir() + "/content/demo/gearbox_housing.glb"; }
 
-Rig ScanRig(bool with_part) {
-  Rig rig = LoadRig("sim");
+rig::Rig ScanRig(bool with_part) {
+  rig::Rig rig = rig::LoadRig("sim");
   rig.scene.hand.clear();
   rig.scene.parts.clear();
   if (with_part) {
-    SimPart part;
+    rig::SimPart part;
     part.name = "part";
     part.mesh = HousingPath();
     part.albedo = {0.7, 0.45, 0.2};

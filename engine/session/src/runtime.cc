@@ -1,5 +1,6 @@
 #include "sar/session/runtime.h"
 
+#include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -17,10 +18,11 @@
 
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
+#include "sar/rig/projector_view.h"
 #include "sar/scene/scene_renderer.h"
-#include "sar/sim/simulator.h"
 #include "sar/tracking/tracking.h"
 
 namespace sar::session {
@@ -39,6 +41,19 @@ Stats Summarise(std::vector<double> v) {
   s.p95 = v[std::min(v.size() - 1, v.size() * 95 / 100)];
   s.max = v.back();
   return s;
+}
+
+// What an exception says, whatever its type.
+std::string Describe(const std::exception_ptr& e) {
+  try {
+    std::rethrow_exception(e);
+  } catch (const std::bad_alloc&) {
+    return "out of memory";
+  } catch (const std::exception& x) {
+    return x.what();
+  } catch (...) {
+    return "an exception of an unknown type";
+  }
 }
 
 // A bounded queue; pop waits up to `timeout` (or forever when negative).
@@ -90,37 +105,26 @@ class Queue {
   bool closed_ = false;
 };
 
-class SimDepthSource final : public FrameSource {
+// The tracking module's tracker, looking in a box around where the lesson says the part stands.
+class ModelTracking final : public PartTracking {
  public:
-  SimDepthSource(const Rig& rig, std::vector<HandKeyframe> hand, bool pace)
-      : platform_(gfx::CreatePlatform()), sim_(rig, *platform_), pace_(pace), fps_(rig.depth.fps), start_(Clock::now()) {
-    sim_.SetHand(std::move(hand));
+  ModelTracking(const lesson::Part& p, const rig::Rig& rig, const std::string& cache_dir) {
+    tracking::TrackerOptions to;
+    const auto model = tracking::PartModel::Prepare(LoadMesh(p.mesh), p.scale, to.model, cache_dir);
+    const Eigen::Vector3d c = p.workbench_from_part.translation();
+    const double reach = 0.5 * model->bounds().sizes().cast<double>().norm() + 0.08;
+    to.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - reach, c.y() - reach, c.z() + 0.008),
+                                               Eigen::Vector3d(c.x() + reach, c.y() + reach, c.z() + 0.35));
+    to.support_z_m = c.z();
+    tracker_ = std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics, rig.depth.workbench_from_device, to);
   }
-  std::string Describe() const override { return "simulated depth sensor"; }
-  bool HasDepth() const override { return true; }
-  bool HasColor() const override { return false; }
-  std::optional<DepthFrame> NextDepth() override {
-    if (pace_) {
-      // A real sensor does not wait for us: when rendering a frame takes longer than a frame
-      // period, the frames in between are gone.
-      const double elapsed = Seconds(start_, Clock::now());
-      index_ = std::max<uint64_t>(index_, static_cast<uint64_t>(elapsed * fps_));
-      const double due = static_cast<double>(index_) / fps_;
-      std::this_thread::sleep_until(start_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(due)));
-    }
-    const double t = static_cast<double>(index_) / fps_;
-    platform_->MakeCurrent();
-    return sim_.RenderDepth(t, index_++);
+  PartSighting Update(const DepthFrame& frame) override {
+    const tracking::PoseEstimate e = tracker_->Update(frame);
+    return {e.valid, e.workbench_from_part, tracking::ToString(e.state), e.reason};
   }
-  std::optional<ColorFrame> NextColor() override { return std::nullopt; }
 
  private:
-  std::unique_ptr<gfx::Platform> platform_;
-  Simulator sim_;
-  bool pace_;
-  double fps_;
-  Clock::time_point start_;
-  uint64_t index_ = 0;
+  std::unique_ptr<tracking::PartTracker> tracker_;
 };
 
 struct Arrived {
@@ -142,17 +146,454 @@ cv::Mat ToBgr(const Image& img) {
   return bgr;
 }
 
-}  // namespace
+// One session run: the threads are its methods, the state they share its members.
+class Runtime {
+ public:
+  Runtime(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step, const RuntimeOptions& o);
+  RuntimeReport Run();
 
-std::unique_ptr<FrameSource> MakeSimDepthSource(const Rig& rig, std::vector<HandKeyframe> hand, bool pace_real_time) {
-  return std::make_unique<SimDepthSource>(rig, std::move(hand), pace_real_time);
+ private:
+  struct Tracked {
+    std::string name;
+    std::unique_ptr<PartTracking> tracker;
+    std::string last_error;  ///< the last error logged for it (each new message is logged once)
+  };
+
+  double Wall() const { return Seconds(wall0_, Clock::now()); }
+  double Now() const { return o_.simulated_clock ? last_t_.load() : Wall(); }
+  void SensorLoop();
+  void ProcessingLoop();
+  void ProcessFrame(Arrived a, double now);
+  void TrackingLoop();
+  void TrackParts(const DepthFrame& f, double now);
+  void RenderLoop();
+  void RenderFrame(const Snap& snap);
+  /// Logs an "error" event, shows it on the status line and keeps it for the report. Never throws.
+  void Report(const std::string& thread, const std::string& message, const std::string& action);
+  void StopWith(const std::string& why);
+
+  const lesson::Lesson& lesson_;
+  const rig::Rig& rig_;
+  SessionLog& log_;
+  const RuntimeOptions& o_;
+  const Clock::time_point wall0_ = Clock::now();
+  std::atomic<bool> stop_{false};
+  std::atomic<double> last_t_{0};
+
+  // The renderer's side (made first: its GL context exists before the sensor thread makes one).
+  std::unique_ptr<gfx::Platform> platform_;
+  View view_;
+  std::unique_ptr<lesson::LessonComposer> composer_;
+  std::unique_ptr<SceneRenderer> renderer_;
+  std::unique_ptr<devices::BenchCamera> camera_;
+  cv::VideoWriter projector_video_, camera_video_;
+  // The session and its touch detector and trackers.
+  std::unique_ptr<TeachingSession> session_;  ///< made once the outputs are open (it starts the log)
+  touch::TouchDetector detector_;
+  std::vector<Tracked> trackers_;
+
+  Queue<Arrived> frames_;
+  Queue<Snap> snaps_;
+  // Tracking thread (wall clock): the newest frame, when it is free.
+  std::mutex track_mutex_;
+  std::condition_variable track_wake_;
+  std::optional<DepthFrame> track_frame_;
+
+  // The processing thread's.
+  bool learning_ = true;
+  int generation_ = -1;
+  Clock::time_point newest_arrival_ = Clock::now();
+  // The render thread's.
+  int last_step_ = -1;
+  double next_camera_ = 0;
+
+  // Written by one thread each, read after the joins.
+  std::vector<double> touch_ms_, tracking_ms_, tracking_thread_ms_, render_ms_, latency_ms_;
+  int sensor_gaps_ = 0;
+  double session_end_t_ = 0;
+  std::mutex report_mutex_;  ///< guards the two below (any thread)
+  std::vector<std::string> errors_;
+  std::string stopped_by_;
+  RuntimeReport report_;     ///< the render thread's counters
+};
+
+Runtime::Runtime(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step,
+                 const RuntimeOptions& o)
+    : lesson_(lesson),
+      rig_(rig),
+      log_(log),
+      o_(o),
+      platform_(gfx::CreatePlatform({o.window ? gfx::PlatformKind::kWindow : gfx::PlatformKind::kAuto,
+                                     rig.projector.intrinsics.width, rig.projector.intrinsics.height,
+                                     o.window ? rig.projector.monitor : -1, "sar teach: " + lesson.title, true})),
+      view_(rig::ProjectorView(rig)),
+      detector_(rig.depth.intrinsics, rig.depth.workbench_from_device, o.session.touch),
+      frames_(o.simulated_clock ? 4 : 2),
+      snaps_(o.simulated_clock ? 8 : 1) {
+  SAR_CHECK(o.render_fps > 0);
+  lesson::ComposerOptions co;
+  co.wait_for_video = o.simulated_clock;
+  composer_ = std::make_unique<lesson::LessonComposer>(lesson, view_, co);
+  renderer_ = std::make_unique<SceneRenderer>(*platform_);
+  if (!o.out_dir.empty()) {
+    std::filesystem::create_directories(o.out_dir);
+    projector_video_.open(o.out_dir + "/projector.avi", cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+                          o.render_fps, cv::Size(view_.intrinsics.width, view_.intrinsics.height));
+    if (!projector_video_.isOpened()) {
+      throw InputError({o.out_dir + "/projector.avi", 0, 0, ""}, "cannot write the video");
+    }
+    if (o.camera_fps > 0) camera_ = devices::OpenBenchCamera(rig, *platform_, o.operator_script);
+    if (camera_) {
+      camera_video_.open(o.out_dir + "/camera.avi", cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+                         o.camera_fps, cv::Size(rig.camera.intrinsics.width / 2, rig.camera.intrinsics.height / 2));
+    }
+  }
+  session_ = std::make_unique<TeachingSession>(
+      lesson, &log, o.session, start_step, 0.0,
+      std::string(o.simulated_clock ? "simulated clock" : "wall clock") + ", rig " + rig.source);
+  if (o.track_parts) {
+    if (!o.model_cache_dir.empty()) std::filesystem::create_directories(o.model_cache_dir);
+    for (const lesson::Part& p : lesson.parts) {
+      trackers_.push_back({p.name, o.make_tracker ? o.make_tracker(p)
+                                                  : std::make_unique<ModelTracking>(p, rig, o.model_cache_dir), ""});
+    }
+  }
 }
+
+void Runtime::Report(const std::string& thread, const std::string& message, const std::string& action) {
+  const double t = Now();
+  {
+    std::lock_guard lock(report_mutex_);
+    errors_.push_back(thread + ": " + message);
+  }
+  try {
+    nlohmann::json j = {{"thread", thread}, {"message", message}, {"action", action}};
+    log_.Append("error", t, j.dump());
+  } catch (...) {
+    // The log itself failed (disk full, ...): the report and the status line still say it.
+  }
+  try {
+    session_->SetFault("error in the " + thread + ": " + message + " - " + action, t);
+  } catch (...) {
+  }
+  if (o_.progress) std::fprintf(stderr, "sar teach: error in the %s: %s (%s)\n", thread.c_str(), message.c_str(), action.c_str());
+}
+
+void Runtime::StopWith(const std::string& why) {
+  {
+    std::lock_guard lock(report_mutex_);
+    if (stopped_by_.empty()) stopped_by_ = why;
+  }
+  stop_ = true;
+  frames_.Close();
+  snaps_.Close();
+  std::lock_guard lock(track_mutex_);
+  track_wake_.notify_all();
+}
+
+// Sensor thread: frames into the queue. A source that throws is opened again (its frames go on
+// from the next index); one that fails sensor_retries times in a row ends the session.
+void Runtime::SensorLoop() {
+  int failures = 0;
+  uint64_t next_index = 0;
+  while (!stop_) {
+    try {
+      std::unique_ptr<FrameSource> source;
+      if (o_.make_source) {
+        source = o_.make_source();
+      } else {
+        devices::DepthSourceOptions so;
+        so.script = o_.operator_script;
+        so.pace_real_time = !o_.simulated_clock;
+        so.first_frame = next_index;
+        source = devices::OpenDepthSource(rig_, so);
+      }
+      bool ended = false;
+      while (!stop_) {
+        std::optional<DepthFrame> f = source->NextDepth();
+        if (!f) {
+          ended = true;  // end of a replay
+          break;
+        }
+        failures = 0;
+        next_index = f->index + 1;
+        frames_.Push({std::move(*f), Clock::now()}, /*drop_oldest=*/!o_.simulated_clock);
+      }
+      if (ended) break;
+    } catch (...) {
+      const std::string what = Describe(std::current_exception());
+      if (++failures > o_.sensor_retries) {
+        Report("sensor thread", what, "gave up after " + std::to_string(o_.sensor_retries) + " reopenings; session stopped");
+        StopWith("the depth sensor failed: " + what);
+        break;
+      }
+      Report("sensor thread", what, "opening the sensor again");
+      if (!o_.simulated_clock) {
+        for (int i = 0; i < 20 && !stop_; ++i) {
+          std::this_thread::sleep_for(std::chrono::duration<double>(o_.sensor_retry_s / 20));
+        }
+      }
+    }
+  }
+  frames_.Close();
+}
+
+void Runtime::TrackParts(const DepthFrame& f, double now) {
+  for (Tracked& t : trackers_) {
+    try {
+      const PartSighting s = t.tracker->Update(f);
+      session_->OnTracking(t.name, s.valid, s.workbench_from_part, s.state, s.reason, now);
+      t.last_error.clear();
+    } catch (...) {
+      // Its content is hidden (no pose) until an update succeeds again.
+      const std::string what = Describe(std::current_exception());
+      session_->OnTracking(t.name, false, Pose(), "error", what, now);
+      if (what != t.last_error) Report("tracking thread", t.name + ": " + what, "its content is hidden until it is found");
+      t.last_error = what;
+    }
+  }
+}
+
+// Tracking thread (wall clock only): the newest frame, when it is free.
+void Runtime::TrackingLoop() {
+  while (true) {
+    DepthFrame f;
+    {
+      std::unique_lock lock(track_mutex_);
+      track_wake_.wait(lock, [&] { return stop_ || track_frame_.has_value(); });
+      if (stop_) break;
+      f = std::move(*track_frame_);
+      track_frame_.reset();
+    }
+    const auto t0 = Clock::now();
+    TrackParts(f, Wall());
+    tracking_thread_ms_.push_back(1000.0 * Seconds(t0, Clock::now()));
+  }
+}
+
+// Touch and the session for one depth frame, then the parts.
+void Runtime::ProcessFrame(Arrived a, double now) {
+  DepthFrame f = std::move(a.frame);
+  f.timestamp_s = now;
+  const auto t0 = Clock::now();
+  newest_arrival_ = a.arrival;
+  session_->OnDepthFrame(now);
+  if (learning_) {
+    if (detector_.LearnBackground(f)) {
+      learning_ = false;
+      session_->SetLearning(false);
+    }
+  } else {
+    if (session_->step_generation() != generation_) {
+      generation_ = session_->step_generation();
+      detector_.SetRegions(session_->Regions());
+      detector_.Reset();  // a finger still on the button just pressed must lift first
+    }
+    const auto events = detector_.Process(f);
+    session_->OnTouch(events, detector_.reports(), now);
+  }
+  const auto t1 = Clock::now();
+  touch_ms_.push_back(1000.0 * Seconds(t0, t1));
+  if (trackers_.empty()) return;
+  if (o_.simulated_clock) {
+    // In step with the frames: the same result on any machine.
+    TrackParts(f, now);
+    tracking_ms_.push_back(1000.0 * Seconds(t1, Clock::now()));
+  } else {
+    // The tracking thread takes the newest frame when it is free (a search takes ~0.2 s;
+    // touches must not wait for it).
+    std::lock_guard lock(track_mutex_);
+    track_frame_ = std::move(f);
+    track_wake_.notify_one();
+  }
+}
+
+// Processing thread: frames -> touch, session, tracking (simulated clock) -> snapshots. An error
+// in one frame is logged and the next frame goes on; processing_error_limit in a row end the
+// session.
+void Runtime::ProcessingLoop() {
+  double next_render = 0;
+  int errors_in_a_row = 0;
+  session_->SetLearning(true);
+  auto push_snapshot = [&](double t, bool last) {
+    snaps_.Push({session_->Snapshot(t), t, newest_arrival_, Clock::now(), last}, /*drop_oldest=*/!o_.simulated_clock);
+  };
+  while (!stop_) {
+    Arrived a;
+    const bool got = frames_.Pop(&a, o_.simulated_clock ? -1.0 : 0.05);
+    if (!got && frames_.closed() && o_.simulated_clock) break;
+    const double now = o_.simulated_clock ? (got ? a.frame.timestamp_s : next_render) : Wall();
+    last_t_ = now;
+    try {
+      if (got) ProcessFrame(std::move(a), now);
+      const bool was_lost = session_->sensor_lost();
+      session_->Tick(now);
+      if (!was_lost && session_->sensor_lost()) ++sensor_gaps_;
+      errors_in_a_row = 0;
+    } catch (...) {
+      const std::string what = Describe(std::current_exception());
+      if (++errors_in_a_row >= o_.processing_error_limit) {
+        Report("processing thread", what, std::to_string(errors_in_a_row) + " errors in a row; session stopped");
+        StopWith("processing failed: " + what);
+        break;
+      }
+      Report("processing thread", what, "this frame is skipped");
+    }
+    try {
+      const bool done = session_->finished() || now >= o_.max_s;
+      if (o_.simulated_clock) {
+        while (now >= next_render || done) {
+          push_snapshot(std::min(next_render, now), done);
+          next_render += 1.0 / o_.render_fps;
+          if (done) break;
+        }
+      } else {
+        push_snapshot(now, done);
+      }
+      if (done) {
+        session_end_t_ = now;
+        break;
+      }
+    } catch (...) {
+      const std::string what = Describe(std::current_exception());
+      Report("processing thread", what, "session stopped");
+      StopWith("processing failed: " + what);
+      break;
+    }
+  }
+  if (session_end_t_ == 0) session_end_t_ = last_t_;
+  snaps_.Close();
+}
+
+// One projector frame: compose, draw, show or write it, and the camera's view of the bench.
+void Runtime::RenderFrame(const Snap& snap) {
+  const auto t0 = Clock::now();
+  const lesson::StepState& st = snap.state;
+  if (!st.status.empty() && report_.statuses.size() < 200 &&
+      std::find(report_.statuses.begin(), report_.statuses.end(), st.status) == report_.statuses.end()) {
+    report_.statuses.push_back(st.status);
+  }
+  gfx::RenderTarget& target = renderer_->Draw(composer_->Compose(st), view_);
+  Image frame;
+  if (o_.window) {
+    int fw = 0, fh = 0;
+    platform_->FramebufferSize(&fw, &fh);
+    target.BlitToWindow(fw, fh);
+    platform_->SwapBuffers();
+    platform_->PollEvents();
+    if (platform_->ShouldClose()) StopWith("");
+  }
+  if (!o_.out_dir.empty() || camera_ || o_.on_projector_frame) frame = target.Read();
+  if (projector_video_.isOpened()) projector_video_.write(ToBgr(frame));
+  const auto done = Clock::now();
+  render_ms_.push_back(1000.0 * Seconds(t0, done));
+  latency_ms_.push_back(1000.0 * Seconds(snap.reflects, done));
+  ++report_.projector_frames;
+  if (o_.on_projector_frame) o_.on_projector_frame(frame, st, snap.t);
+  const bool new_step = st.step != last_step_;
+  const std::string step_name = o_.out_dir + "/step_" + ZeroPadded(st.step + 1, 2) + "_" + lesson_.steps[st.step].id;
+  if (camera_ && (snap.t >= next_camera_ || new_step)) {
+    const Image shot = camera_->Capture(frame, snap.t, static_cast<uint64_t>(report_.camera_frames));
+    cv::Mat half;
+    cv::resize(ToBgr(shot), half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    camera_video_.write(half);
+    if (new_step) SavePng(step_name + "_camera.png", shot);
+    ++report_.camera_frames;
+    if (snap.t >= next_camera_) next_camera_ += 1.0 / o_.camera_fps;
+  }
+  if (new_step) {
+    if (!o_.out_dir.empty()) SavePng(step_name + "_projector.png", frame);
+    if (o_.progress) {
+      std::printf("[%6.1f s] step %d/%zu  %s: %s\n", snap.t, st.step + 1, lesson_.steps.size(),
+                  lesson_.steps[st.step].id.c_str(), lesson_.steps[st.step].title.c_str());
+      std::fflush(stdout);
+    }
+    last_step_ = st.step;
+  }
+}
+
+// Render loop (the calling thread): simulated clock, every snapshot; wall clock, the newest at the
+// render rate. An error here ends the session cleanly: the log stays resumable.
+void Runtime::RenderLoop() {
+  Snap snap;
+  auto real_next = Clock::now();
+  try {
+    while (!stop_) {
+      if (o_.simulated_clock) {
+        if (!snaps_.Pop(&snap, -1.0)) break;
+      } else {
+        // Draw at the render rate from the newest snapshot; never wait for the sensor.
+        std::this_thread::sleep_until(real_next);
+        real_next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o_.render_fps));
+        Snap newest;
+        bool any = false;
+        while (snaps_.Pop(&newest, 0.0)) any = true, snap = newest;
+        if (!any) {
+          if (snaps_.closed()) break;
+          // No new state: draw the session as it is now (the status line ages).
+          snap = {session_->Snapshot(Wall()), Wall(), snap.reflects, Clock::now(), false};
+        }
+      }
+      RenderFrame(snap);
+      if (snap.last) break;
+    }
+  } catch (...) {
+    const std::string what = Describe(std::current_exception());
+    Report("render thread", what, "session stopped; run it again to resume");
+    StopWith("rendering failed: " + what);
+  }
+}
+
+RuntimeReport Runtime::Run() {
+  std::thread sensor([this] { SensorLoop(); });
+  std::thread tracking;
+  if (!o_.simulated_clock && !trackers_.empty()) tracking = std::thread([this] { TrackingLoop(); });
+  std::thread processing([this] { ProcessingLoop(); });
+  RenderLoop();
+  stop_ = true;
+  frames_.Close();
+  snaps_.Close();
+  processing.join();
+  sensor.join();
+  {
+    std::lock_guard lock(track_mutex_);
+    track_wake_.notify_all();
+  }
+  if (tracking.joinable()) tracking.join();
+  if (!o_.simulated_clock) tracking_ms_ = tracking_thread_ms_;
+
+  RuntimeReport report = std::move(report_);
+  report.finished = session_->finished();
+  report.errors = errors_;
+  report.stopped_by = report.finished ? "" : stopped_by_;
+  if (!report.stopped_by.empty()) {
+    try {
+      log_.Append("session_stopped", session_end_t_, nlohmann::json({{"reason", report.stopped_by}}).dump());
+    } catch (...) {
+    }
+  }
+  report.session_s = session_end_t_;
+  report.visited = session_->visited();
+  report.touch_ms = Summarise(touch_ms_);
+  report.tracking_ms = Summarise(tracking_ms_);
+  report.render_ms = Summarise(render_ms_);
+  report.latency_ms = Summarise(latency_ms_);
+  report.sensor_gaps = sensor_gaps_;
+  report.simulated_clock = o_.simulated_clock;
+  report.cycle_times = CycleTimes(lesson_, log_.CurrentSession());
+  if (o_.progress) std::printf("%s\n", report.Summary(lesson_).c_str());
+  return report;
+}
+
+}  // namespace
 
 std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
   std::ostringstream os;
   os.setf(std::ios::fixed);
   os.precision(1);
-  os << (finished ? "lesson complete" : "lesson NOT complete") << " after " << session_s << " s; cycle time per step:\n";
+  os << (finished ? "lesson complete" : "lesson NOT complete") << " after " << session_s << " s";
+  if (!stopped_by.empty()) os << " (stopped: " << stopped_by << ")";
+  os << "; cycle time per step:\n";
   double total = 0;
   for (size_t i = 0; i < cycle_times.size(); ++i) {
     const StepTime& c = cycle_times[i];
@@ -166,300 +607,20 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
   os.precision(2);
   os << "touch " << touch_ms.median << " ms per depth frame (p95 " << touch_ms.p95 << ")";
   if (tracking_ms.count) os << ", part tracking " << tracking_ms.median << " ms (p95 " << tracking_ms.p95 << ")";
-  os << ", render " << render_ms.median
-     << " ms per projector frame (p95 " << render_ms.p95 << ")";
+  os << ", render " << render_ms.median << " ms per projector frame (p95 " << render_ms.p95 << ")";
   if (simulated_clock) {
     os << "; latency: frames are queued on the simulated clock, measure it with --clock real";
   } else {
     os << ", depth frame -> projector frame " << latency_ms.median << " ms (p95 " << latency_ms.p95 << ")";
   }
+  if (!errors.empty()) os << "\n" << errors.size() << " error(s) caught, the first: " << errors.front();
   return os.str();
 }
 
-RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLog& log, int start_step,
-                         const RuntimeOptions& o) {
-  SAR_CHECK(o.render_fps > 0);
-  RuntimeReport report;
-  const auto wall0 = Clock::now();
-  auto wall = [&] { return Seconds(wall0, Clock::now()); };
-  std::atomic<bool> stop{false};
-  std::string sensor_error;
-  std::mutex error_mutex;
-
-  // The renderer first: its GL context exists before the sensor thread makes its own.
-  auto platform = gfx::CreatePlatform(
-      {o.window ? gfx::PlatformKind::kWindow : gfx::PlatformKind::kAuto, rig.projector.intrinsics.width,
-       rig.projector.intrinsics.height, o.window ? rig.projector.monitor : -1, "sar teach: " + lesson.title, true});
-  const View view = ProjectorView(rig);
-  lesson::ComposerOptions co;
-  co.wait_for_video = o.simulated_clock;
-  lesson::LessonComposer composer(lesson, view, co);
-  SceneRenderer renderer(*platform);
-  std::unique_ptr<Simulator> camera_sim;
-  cv::VideoWriter projector_video, camera_video;
-  if (!o.out_dir.empty()) {
-    std::filesystem::create_directories(o.out_dir);
-    projector_video.open(o.out_dir + "/projector.avi", cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
-                         o.render_fps, cv::Size(view.intrinsics.width, view.intrinsics.height));
-    if (!projector_video.isOpened()) throw InputError({o.out_dir + "/projector.avi", 0, 0, ""}, "cannot write the video");
-    if (o.camera_fps > 0 && rig.camera.driver == "sim") {
-      camera_sim = std::make_unique<Simulator>(rig, *platform);
-      camera_sim->SetHand(o.operator_hand);
-      camera_video.open(o.out_dir + "/camera.avi", cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
-                        o.camera_fps, cv::Size(rig.camera.intrinsics.width / 2, rig.camera.intrinsics.height / 2));
-    }
-  }
-  // The session and its touch detector.
-  TeachingSession session(lesson, &log, o.session, start_step, 0.0,
-                          std::string(o.simulated_clock ? "simulated clock" : "wall clock") + ", rig " + rig.source);
-  touch::TouchDetector detector(rig.depth.intrinsics, rig.depth.workbench_from_device, o.session.touch);
-
-  // A tracker per lesson part, looking in a box around where the lesson says the part stands.
-  struct Tracked {
-    std::string name;
-    std::unique_ptr<tracking::PartTracker> tracker;
-  };
-  std::vector<Tracked> trackers;
-  if (o.track_parts) {
-    if (!o.model_cache_dir.empty()) std::filesystem::create_directories(o.model_cache_dir);
-    for (const lesson::Part& p : lesson.parts) {
-      tracking::TrackerOptions to;
-      const auto model = tracking::PartModel::Prepare(LoadMesh(p.mesh), p.scale, to.model, o.model_cache_dir);
-      const Eigen::Vector3d c = p.workbench_from_part.translation();
-      const double reach = 0.5 * model->bounds().sizes().cast<double>().norm() + 0.08;
-      to.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - reach, c.y() - reach, c.z() + 0.008),
-                                                 Eigen::Vector3d(c.x() + reach, c.y() + reach, c.z() + 0.35));
-      to.support_z_m = c.z();
-      trackers.push_back({p.name, std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics,
-                                                                           rig.depth.workbench_from_device, to)});
-    }
-  }
-
-  // Sensor thread.
-  Queue<Arrived> frames(o.simulated_clock ? 4 : 2);
-  std::thread sensor([&] {
-    try {
-      std::unique_ptr<FrameSource> source = o.make_source ? o.make_source()
-                                                          : MakeSimDepthSource(rig, o.operator_hand, !o.simulated_clock);
-      while (!stop) {
-        std::optional<DepthFrame> f = source->NextDepth();
-        if (!f) break;  // end of a replay
-        frames.Push({std::move(*f), Clock::now()}, /*drop_oldest=*/!o.simulated_clock);
-      }
-    } catch (const std::exception& e) {
-      std::lock_guard lock(error_mutex);
-      sensor_error = e.what();
-    }
-    frames.Close();
-  });
-
-  // Tracking thread (wall clock only): the newest frame, when it is free.
-  std::mutex track_mutex;
-  std::condition_variable track_wake;
-  std::optional<DepthFrame> track_frame;
-  std::vector<double> tracking_thread_ms;
-  std::thread tracking_thread;
-  if (!o.simulated_clock && !trackers.empty()) {
-    tracking_thread = std::thread([&] {
-      while (true) {
-        DepthFrame f;
-        {
-          std::unique_lock lock(track_mutex);
-          track_wake.wait(lock, [&] { return stop || track_frame.has_value(); });
-          if (stop) break;
-          f = std::move(*track_frame);
-          track_frame.reset();
-        }
-        const auto t0 = Clock::now();
-        for (Tracked& t : trackers) {
-          const tracking::PoseEstimate e = t.tracker->Update(f);
-          session.OnTracking(t.name, e.valid, e.workbench_from_part, tracking::ToString(e.state), e.reason, wall());
-        }
-        tracking_thread_ms.push_back(1000.0 * Seconds(t0, Clock::now()));
-      }
-    });
-  }
-
-  // Processing thread.
-  Queue<Snap> snaps(o.simulated_clock ? 8 : 1);
-  std::vector<double> touch_ms, tracking_ms;
-  int sensor_gaps = 0;
-  double session_end_t = 0;
-  std::thread processing([&] {
-    int generation = -1;
-    double next_render = 0;
-    Clock::time_point newest_arrival = Clock::now();
-    bool learning = true;
-    session.SetLearning(true);
-    auto push_snapshot = [&](double t, bool last) {
-      snaps.Push({session.Snapshot(t), t, newest_arrival, Clock::now(), last}, /*drop_oldest=*/!o.simulated_clock);
-    };
-    while (!stop) {
-      Arrived a;
-      const bool got = frames.Pop(&a, o.simulated_clock ? -1.0 : 0.05);
-      if (!got && frames.closed() && o.simulated_clock) break;
-      const double now = o.simulated_clock ? (got ? a.frame.timestamp_s : next_render) : wall();
-      if (got) {
-        DepthFrame f = std::move(a.frame);
-        f.timestamp_s = now;
-        const auto t0 = Clock::now();
-        newest_arrival = a.arrival;
-        session.OnDepthFrame(now);
-        if (learning) {
-          if (detector.LearnBackground(f)) {
-            learning = false;
-            session.SetLearning(false);
-          }
-        } else {
-          if (session.step_generation() != generation) {
-            generation = session.step_generation();
-            detector.SetRegions(session.Regions());
-            detector.Reset();  // a finger still on the button just pressed must lift first
-          }
-          const auto events = detector.Process(f);
-          session.OnTouch(events, detector.reports(), now);
-        }
-        const auto t1 = Clock::now();
-        touch_ms.push_back(1000.0 * Seconds(t0, t1));
-        if (!trackers.empty()) {
-          if (o.simulated_clock) {
-            // In step with the frames: the same result on any machine.
-            for (Tracked& t : trackers) {
-              const tracking::PoseEstimate e = t.tracker->Update(f);
-              session.OnTracking(t.name, e.valid, e.workbench_from_part, tracking::ToString(e.state), e.reason, now);
-            }
-            tracking_ms.push_back(1000.0 * Seconds(t1, Clock::now()));
-          } else {
-            // The tracking thread takes the newest frame when it is free (a search takes ~0.2 s;
-            // touches must not wait for it).
-            std::lock_guard lock(track_mutex);
-            track_frame = f;
-            track_wake.notify_one();
-          }
-        }
-      }
-      const bool was_lost = session.sensor_lost();
-      session.Tick(now);
-      if (!was_lost && session.sensor_lost()) ++sensor_gaps;
-      const bool done = session.finished() || now >= o.max_s;
-      if (o.simulated_clock) {
-        while (now >= next_render || done) {
-          push_snapshot(std::min(next_render, now), done);
-          next_render += 1.0 / o.render_fps;
-          if (done) break;
-        }
-      } else {
-        push_snapshot(now, done);
-      }
-      if (done) {
-        session_end_t = now;
-        break;
-      }
-    }
-    snaps.Close();
-  });
-
-  // Render loop (this thread).
-  std::vector<double> render_ms, latency_ms;
-  int last_step = -1;
-  double next_camera = 0;
-  Snap snap;
-  auto real_next = Clock::now();
-  while (true) {
-    bool got;
-    if (o.simulated_clock) {
-      got = snaps.Pop(&snap, -1.0);
-      if (!got) break;
-    } else {
-      // Draw at the render rate from the newest snapshot; never wait for the sensor.
-      std::this_thread::sleep_until(real_next);
-      real_next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o.render_fps));
-      Snap newest;
-      bool any = false;
-      while (snaps.Pop(&newest, 0.0)) any = true, snap = newest;
-      if (!any) {
-        if (snaps.closed()) break;
-        // No new state: draw the session as it is now (the status line ages).
-        snap = {session.Snapshot(wall()), wall(), snap.reflects, Clock::now(), false};
-      }
-    }
-    const auto t0 = Clock::now();
-    const lesson::StepState& st = snap.state;
-    if (!st.status.empty() && report.statuses.size() < 200 && std::find(report.statuses.begin(), report.statuses.end(), st.status) == report.statuses.end()) {
-      report.statuses.push_back(st.status);
-    }
-    gfx::RenderTarget& target = renderer.Draw(composer.Compose(st), view);
-    Image frame;
-    if (o.window) {
-      int fw = 0, fh = 0;
-      platform->FramebufferSize(&fw, &fh);
-      target.BlitToWindow(fw, fh);
-      platform->SwapBuffers();
-      platform->PollEvents();
-      if (platform->ShouldClose()) stop = true;
-    }
-    if (!o.out_dir.empty() || camera_sim) frame = target.Read();
-    if (projector_video.isOpened()) projector_video.write(ToBgr(frame));
-    const auto done = Clock::now();
-    render_ms.push_back(1000.0 * Seconds(t0, done));
-    latency_ms.push_back(1000.0 * Seconds(snap.reflects, done));
-    ++report.projector_frames;
-    const bool new_step = st.step != last_step;
-    if (camera_sim && (snap.t >= next_camera || new_step)) {
-      const CameraShot shot = camera_sim->RenderCamera(frame, snap.t, static_cast<uint64_t>(report.camera_frames));
-      cv::Mat half;
-      cv::resize(ToBgr(shot.frame.image), half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-      camera_video.write(half);
-      if (new_step) {
-        const std::string name = o.out_dir + "/step_" + ZeroPadded(st.step + 1, 2) + "_" + lesson.steps[st.step].id;
-        SavePng(name + "_camera.png", shot.frame.image);
-      }
-      ++report.camera_frames;
-      if (snap.t >= next_camera) next_camera += 1.0 / o.camera_fps;
-    }
-    if (new_step) {
-      if (!o.out_dir.empty()) {
-        SavePng(o.out_dir + "/step_" + ZeroPadded(st.step + 1, 2) + "_" + lesson.steps[st.step].id + "_projector.png", frame);
-      }
-      if (o.progress) {
-        std::printf("[%6.1f s] step %d/%zu  %s: %s\n", snap.t, st.step + 1, lesson.steps.size(),
-                    lesson.steps[st.step].id.c_str(), lesson.steps[st.step].title.c_str());
-        std::fflush(stdout);
-      }
-      last_step = st.step;
-    }
-    if (snap.last) break;
-  }
-  stop = true;
-  frames.Close();
-  snaps.Close();
-  processing.join();
-  sensor.join();
-  {
-    std::lock_guard lock(track_mutex);
-    track_wake.notify_all();
-  }
-  if (tracking_thread.joinable()) tracking_thread.join();
-  if (!o.simulated_clock) tracking_ms = tracking_thread_ms;
-  {
-    std::lock_guard lock(error_mutex);
-    if (!sensor_error.empty() && !session.finished()) {
-      log.Append("error", session_end_t, "{\"message\": \"sensor thread stopped\"}");
-      throw InputError({rig.source, 0, 0, "depth"}, "the depth sensor stopped: " + sensor_error);
-    }
-  }
-  report.finished = session.finished();
-  report.session_s = session_end_t;
-  report.visited = session.visited();
-  report.touch_ms = Summarise(touch_ms);
-  report.tracking_ms = Summarise(tracking_ms);
-  report.render_ms = Summarise(render_ms);
-  report.latency_ms = Summarise(latency_ms);
-  report.sensor_gaps = sensor_gaps;
-  report.simulated_clock = o.simulated_clock;
-  report.cycle_times = CycleTimes(lesson, log.CurrentSession());
-  if (o.progress) std::printf("%s\n", report.Summary(lesson).c_str());
-  return report;
+RuntimeReport RunSession(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step,
+                         const RuntimeOptions& options) {
+  Runtime runtime(lesson, rig, log, start_step, options);
+  return runtime.Run();
 }
 
 }  // namespace sar::session

@@ -13,15 +13,15 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson, int start_step, const to
   OperatorPlan plan;
   const Eigen::Vector3d away(0.35, -0.25, 0.30);
   double t = o.start_s;
-  plan.hand.push_back({0.0, away});
-  plan.hand.push_back({t, away});
+  plan.script.hand.push_back({0.0, away});
+  plan.script.hand.push_back({t, away});
   auto touch_at = [&](const Eigen::Vector2d& xy, double hold) {
     const Eigen::Vector3d above(xy.x(), xy.y(), 0.08), on(xy.x(), xy.y(), 0.003);
-    plan.hand.push_back({t += o.approach_s, above});
-    plan.hand.push_back({t += o.descend_s, on});
-    plan.hand.push_back({t += hold, on});
-    plan.hand.push_back({t += o.descend_s, above});
-    plan.hand.push_back({t += o.approach_s, away});
+    plan.script.hand.push_back({t += o.approach_s, above});
+    plan.script.hand.push_back({t += o.descend_s, on});
+    plan.script.hand.push_back({t += hold, on});
+    plan.script.hand.push_back({t += o.descend_s, above});
+    plan.script.hand.push_back({t += o.approach_s, away});
     t += 0.1;
   };
   auto dwell = [&](const lesson::Button& b) {
@@ -97,7 +97,7 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson, int start_step, const to
     plan.expected.push_back("step_entered:" + lesson.steps[step].id);
   }
   plan.end_s = t;
-  plan.hand.push_back({t + 1.0, away});
+  plan.script.hand.push_back({t + 1.0, away});
   return plan;
 }
 

@@ -7,6 +7,9 @@
 #include "sar/session/session.h"
 
 namespace sar::session {
+namespace {
+constexpr double kFaultShownS = 5.0;  ///< a fault stays on the status line this long (session time)
+}  // namespace
 
 using lesson::ButtonAction;
 
@@ -193,6 +196,12 @@ void TeachingSession::SetLearning(bool learning) {
   learning_ = learning;
 }
 
+void TeachingSession::SetFault(const std::string& message, double now) {
+  std::lock_guard lock(mutex_);
+  fault_ = message;
+  fault_at_ = now;
+}
+
 void TeachingSession::Tick(double now) {
   std::lock_guard lock(mutex_);
   if (finished_) return;
@@ -231,7 +240,9 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
       if (!tracked_.count(p.name)) st.parts_lost.insert(p.name);
     }
   }
-  if (sensor_lost_ && last_depth_s_) {
+  if (!fault_.empty() && now - fault_at_ < kFaultShownS) {
+    st.status = fault_;
+  } else if (sensor_lost_ && last_depth_s_) {
     char buf[96];
     std::snprintf(buf, sizeof buf, "depth sensor: no frames for %.1f s - buttons are off", now - *last_depth_s_);
     st.status = buf;

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "sar/core/paths.h"
+#include "sar/devices/devices.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
 #include "sar/session/session.h"
@@ -135,14 +136,14 @@ TEST(TeachingSession, ASensorThatStopsIsReportedAndRecovered) {
 
 TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyThePlan) {
   const lesson::Lesson l = Demo();
-  const Rig rig = LoadRig("sim");
+  const rig::Rig rig = rig::LoadRig("sim");
   SessionLog log(FreshLog("e2e.jsonl"));
   RuntimeOptions o;
   o.render_fps = 2;
   o.camera_fps = 0;
   o.progress = false;
   const OperatorPlan plan = PlanOperator(l, 0, o.session.touch);
-  o.operator_hand = plan.hand;
+  o.operator_script = plan.script;
   o.max_s = plan.end_s + 5;
   const RuntimeReport r = RunSession(l, rig, log, 0, o);
   EXPECT_TRUE(r.finished);
@@ -164,7 +165,7 @@ TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyTh
 // status line tells the operator.
 TEST(Runtime, AnAbsentPartIsReportedAndItsContentHidden) {
   const lesson::Lesson l = Demo();
-  Rig rig = LoadRig("sim");
+  rig::Rig rig = rig::LoadRig("sim");
   rig.scene.parts.clear();
   rig.scene.hand.clear();
   SessionLog log(FreshLog("absent.jsonl"));
@@ -195,6 +196,12 @@ TEST(TeachingSession, ContentOfALostPartIsHidden) {
   EXPECT_NEAR(st.part_poses.at("housing").translation().x(), 0.05, 1e-12);
 }
 
+devices::DepthSourceOptions RealTime() {
+  devices::DepthSourceOptions o;
+  o.pace_real_time = true;
+  return o;
+}
+
 // A source that stops delivering between two times (a cable pulled and plugged in again).
 class StallingSource final : public FrameSource {
  public:
@@ -218,7 +225,7 @@ class StallingSource final : public FrameSource {
 
 TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   const lesson::Lesson l = Demo();
-  Rig rig = LoadRig("sim");
+  rig::Rig rig = rig::LoadRig("sim");
   rig.depth.fps = 10;  // the simulated sensor paced in real time on a loaded 2-core machine
   SessionLog log(FreshLog("stall.jsonl"));
   RuntimeOptions o;
@@ -227,7 +234,7 @@ TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   o.camera_fps = 0;
   o.progress = false;
   o.max_s = 6.0;
-  o.make_source = [rig] { return std::make_unique<StallingSource>(MakeSimDepthSource(rig, {}, true), 2.0, 4.0); };
+  o.make_source = [rig] { return std::make_unique<StallingSource>(devices::OpenDepthSource(rig, RealTime()), 2.0, 4.0); };
   const RuntimeReport r = RunSession(l, rig, log, 0, o);
   EXPECT_FALSE(r.finished);
   // Frames kept coming at the render rate through the stall (allowing for a slow machine).
@@ -241,6 +248,203 @@ TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   EXPECT_EQ(back, 1);
   std::cout << "[ figures  ] wall clock, sensor stalled 2 s: " << r.projector_frames << " projector frames in 6 s; "
             << r.Summary(l) << "\n";
+}
+
+
+// --- Faults in the runtime's threads: each is caught, logged and shown; the sensor and tracking
+// recover, a failed renderer ends the session cleanly and the next run resumes it.
+
+// The events of one kind in the log, parsed.
+std::vector<nlohmann::json> Events(const SessionLog& log, const std::string& kind) {
+  std::vector<nlohmann::json> out;
+  for (const LogEvent& e : log.CurrentSession()) {
+    if (e.event == kind) out.push_back(nlohmann::json::parse(e.json));
+  }
+  return out;
+}
+
+bool StatusSaid(const RuntimeReport& r, const std::string& text) {
+  for (const std::string& s : r.statuses) {
+    if (s.find(text) != std::string::npos) return true;
+  }
+  return false;
+}
+
+// The demo from `start` to its end with the scripted operator, no tracking: a short session.
+RuntimeOptions ShortSession(const lesson::Lesson& l, int start) {
+  RuntimeOptions o;
+  o.render_fps = 4;
+  o.camera_fps = 0;
+  o.progress = false;
+  o.track_parts = false;
+  OperatorOptions oo;
+  oo.take_jumps = false;
+  oo.try_video = false;
+  const OperatorPlan plan = PlanOperator(l, start, o.session.touch, oo);
+  o.operator_script = plan.script;
+  o.max_s = plan.end_s + 5;
+  return o;
+}
+
+// Wraps the twin's sensor: throws (or delivers a frame of the wrong size) once, at frame `at`.
+class FaultySource final : public FrameSource {
+ public:
+  enum class Fault { kThrow, kWrongSize };
+  FaultySource(std::unique_ptr<FrameSource> inner, uint64_t at, Fault fault, std::shared_ptr<bool> fired,
+               std::shared_ptr<uint64_t> next)
+      : inner_(std::move(inner)), at_(at), fault_(fault), fired_(std::move(fired)), next_(std::move(next)) {}
+  std::string Describe() const override { return "faulty " + inner_->Describe(); }
+  bool HasDepth() const override { return true; }
+  bool HasColor() const override { return false; }
+  std::optional<DepthFrame> NextDepth() override {
+    std::optional<DepthFrame> f = inner_->NextDepth();
+    if (f && f->index >= at_ && !*fired_) {
+      *fired_ = true;
+      if (fault_ == Fault::kThrow) throw std::runtime_error("USB transfer failed");
+      f->width /= 2;  // a frame that does not match the sensor's intrinsics
+      f->depth_mm.resize(f->depth_mm.size() / 2);
+    }
+    if (f) *next_ = f->index + 1;
+    return f;
+  }
+  std::optional<ColorFrame> NextColor() override { return std::nullopt; }
+
+ private:
+  std::unique_ptr<FrameSource> inner_;
+  uint64_t at_;
+  Fault fault_;
+  std::shared_ptr<bool> fired_;
+  std::shared_ptr<uint64_t> next_;
+};
+
+std::function<std::unique_ptr<FrameSource>()> FaultySensor(const rig::Rig& rig, const RuntimeOptions& o,
+                                                           uint64_t at, FaultySource::Fault fault) {
+  auto fired = std::make_shared<bool>(false);
+  auto next = std::make_shared<uint64_t>(0);
+  const rig::OperatorScript script = o.operator_script;
+  return [rig, script, at, fault, fired, next]() -> std::unique_ptr<FrameSource> {
+    devices::DepthSourceOptions so;
+    so.script = script;
+    so.first_frame = *next;  // a reopened sensor goes on where the last one stopped
+    return std::make_unique<FaultySource>(devices::OpenDepthSource(rig, so), at, fault, fired, next);
+  };
+}
+
+TEST(RuntimeFaults, ASensorThatThrowsIsLoggedOpenedAgainAndTheSessionFinishes) {
+  const lesson::Lesson l = Demo();
+  const rig::Rig rig = rig::LoadRig("sim");
+  SessionLog log(FreshLog("fault_sensor.jsonl"));
+  RuntimeOptions o = ShortSession(l, 5);
+  o.make_source = FaultySensor(rig, o, 40, FaultySource::Fault::kThrow);
+  const RuntimeReport r = RunSession(l, rig, log, 5, o);
+  EXPECT_TRUE(r.finished) << r.Summary(l);
+  EXPECT_TRUE(r.stopped_by.empty());
+  ASSERT_EQ(r.errors.size(), 1u);
+  const auto errors = Events(log, "error");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0]["thread"], "sensor thread");
+  EXPECT_EQ(errors[0]["message"], "USB transfer failed");
+  EXPECT_EQ(errors[0]["action"], "opening the sensor again");
+  EXPECT_TRUE(StatusSaid(r, "error in the sensor thread: USB transfer failed"));
+}
+
+TEST(RuntimeFaults, ASensorThatKeepsFailingEndsTheSessionCleanly) {
+  const lesson::Lesson l = Demo();
+  const rig::Rig rig = rig::LoadRig("sim");
+  SessionLog log(FreshLog("fault_sensor_dead.jsonl"));
+  RuntimeOptions o = ShortSession(l, 4);
+  o.sensor_retries = 2;
+  o.make_source = []() -> std::unique_ptr<FrameSource> { throw InputError({"", 0, 0, ""}, "no OpenNI2 device found"); };
+  const RuntimeReport r = RunSession(l, rig, log, 4, o);
+  EXPECT_FALSE(r.finished);
+  EXPECT_NE(r.stopped_by.find("no OpenNI2 device found"), std::string::npos) << r.stopped_by;
+  EXPECT_EQ(Events(log, "error").size(), 3u);  // the first try and two more
+  EXPECT_EQ(Events(log, "session_stopped").size(), 1u);
+  EXPECT_EQ(ResumeStep(l, log.CurrentSession()), 4);
+}
+
+TEST(RuntimeFaults, ABadFrameIsSkippedByProcessingAndTheSessionFinishes) {
+  const lesson::Lesson l = Demo();
+  const rig::Rig rig = rig::LoadRig("sim");
+  SessionLog log(FreshLog("fault_processing.jsonl"));
+  RuntimeOptions o = ShortSession(l, 5);
+  o.make_source = FaultySensor(rig, o, 40, FaultySource::Fault::kWrongSize);
+  const RuntimeReport r = RunSession(l, rig, log, 5, o);
+  EXPECT_TRUE(r.finished) << r.Summary(l);
+  const auto errors = Events(log, "error");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0]["thread"], "processing thread");
+  EXPECT_EQ(errors[0]["action"], "this frame is skipped");
+}
+
+// Finds the part where the lesson says it stands, except for frames [from, to) where it throws.
+class FaultyTracking final : public PartTracking {
+ public:
+  FaultyTracking(Pose pose, uint64_t from, uint64_t to) : pose_(pose), from_(from), to_(to) {}
+  PartSighting Update(const DepthFrame& f) override {
+    if (f.index >= from_ && f.index < to_) throw std::runtime_error("model cache corrupt");
+    return {true, pose_, "tracking", ""};
+  }
+
+ private:
+  Pose pose_;
+  uint64_t from_, to_;
+};
+
+TEST(RuntimeFaults, ATrackerThatThrowsHidesItsPartLogsOnceAndRecovers) {
+  const lesson::Lesson l = Demo();
+  const rig::Rig rig = rig::LoadRig("sim");
+  SessionLog log(FreshLog("fault_tracking.jsonl"));
+  RuntimeOptions o = ShortSession(l, 5);
+  o.track_parts = true;
+  o.make_tracker = [](const lesson::Part& p) -> std::unique_ptr<PartTracking> {
+    return std::make_unique<FaultyTracking>(p.workbench_from_part, 30, 45);
+  };
+  int hidden = 0, shown_after = 0;
+  o.on_projector_frame = [&](const Image&, const lesson::StepState& st, double t) {
+    const bool lost = st.parts_lost.count("housing") > 0;
+    if (t > 1.1 && t < 1.45) hidden += lost;
+    if (t > 2.0) shown_after += !lost;
+  };
+  const RuntimeReport r = RunSession(l, rig, log, 5, o);
+  EXPECT_TRUE(r.finished) << r.Summary(l);
+  const auto errors = Events(log, "error");
+  ASSERT_EQ(errors.size(), 1u) << "15 failing updates, one message: logged once";
+  EXPECT_EQ(errors[0]["thread"], "tracking thread");
+  EXPECT_EQ(errors[0]["message"], "housing: model cache corrupt");
+  EXPECT_GT(hidden, 0) << "the outline is hidden while the tracker fails";
+  EXPECT_GT(shown_after, 0) << "and shown again once it recovers";
+  EXPECT_TRUE(StatusSaid(r, "error in the tracking thread: housing: model cache corrupt"));
+}
+
+TEST(RuntimeFaults, ARenderingErrorEndsTheSessionCleanlyAndTheNextRunResumesIt) {
+  const lesson::Lesson l = Demo();
+  const rig::Rig rig = rig::LoadRig("sim");
+  const std::string path = FreshLog("fault_render.jsonl");
+  {
+    SessionLog log(path);
+    RuntimeOptions o = ShortSession(l, 4);
+    o.on_projector_frame = [](const Image&, const lesson::StepState& st, double) {
+      if (st.step == 5) throw std::runtime_error("GL_OUT_OF_MEMORY");
+    };
+    const RuntimeReport r = RunSession(l, rig, log, 4, o);
+    EXPECT_FALSE(r.finished);
+    EXPECT_EQ(r.stopped_by, "rendering failed: GL_OUT_OF_MEMORY");
+    const auto errors = Events(log, "error");
+    ASSERT_EQ(errors.size(), 1u);
+    EXPECT_EQ(errors[0]["thread"], "render thread");
+    EXPECT_EQ(Events(log, "session_stopped").size(), 1u);
+    EXPECT_TRUE(Events(log, "session_end").empty());
+  }
+  // Every line of the log parses, and it resumes at the step the renderer failed in.
+  SessionLog log(path);
+  EXPECT_FALSE(log.repaired());
+  const int resume = ResumeStep(l, log.previous());
+  ASSERT_EQ(resume, 5);
+  RuntimeOptions o = ShortSession(l, resume);
+  const RuntimeReport r = RunSession(l, rig, log, resume, o);
+  EXPECT_TRUE(r.finished) << r.Summary(l);
+  EXPECT_TRUE(r.errors.empty());
 }
 
 }  // namespace

@@ -35,7 +35,7 @@ struct Sample {
 };
 
 // The printed board: a texture of squares (64 px each) with a white margin.
-Mesh ChessboardMesh(const Chessboard& b) {
+Mesh ChessboardMesh(const rig::Chessboard& b) {
   const int sq_x = b.inner_cols + 1 + 2 * b.border_squares, sq_y = b.inner_rows + 1 + 2 * b.border_squares;
   const int px = 64;
   Image tex(sq_x * px, sq_y * px);
@@ -131,7 +131,7 @@ class GaussianNoise {
 }  // namespace
 
 struct Simulator::Impl {
-  Rig rig;
+  rig::Rig rig;
   gfx::Platform& platform;
   gfx::Renderer renderer;
   std::map<const Mesh*, std::unique_ptr<gfx::GpuMesh>> gpu;
@@ -149,13 +149,13 @@ struct Simulator::Impl {
   static constexpr ClipRange kClip{0.05, 10.0};
   ViewCache camera_view, projector_view, depth_view;
 
-  Impl(Rig r, gfx::Platform& p) : rig(std::move(r)), platform((p.MakeCurrent(), p)) {
-    const SimScene& s = rig.scene;
+  Impl(rig::Rig r, gfx::Platform& p) : rig(std::move(r)), platform((p.MakeCurrent(), p)) {
+    const rig::SimScene& s = rig.scene;
     bench = std::make_shared<const Mesh>(MakeMesh({MakeQuad(static_cast<float>(s.bench_size_m.x()),
                                                             static_cast<float>(s.bench_size_m.y()))}));
     if (s.has_chessboard) board = std::make_shared<const Mesh>(ChessboardMesh(s.chessboard));
     finger = std::make_shared<const Mesh>(FingerMesh(s.finger_radius_m, s.finger_length_m));
-    for (const SimPart& part : s.parts) {
+    for (const rig::SimPart& part : s.parts) {
       try {
         part_meshes.push_back(std::make_shared<const Mesh>(LoadMesh(part.mesh)));
       } catch (const InputError& e) {
@@ -193,7 +193,7 @@ struct Simulator::Impl {
       add(board, rig.scene.chessboard.workbench_from_board * lift, {1, 1, 1}, 1.0, "chessboard");
     }
     for (size_t i = 0; i < rig.scene.parts.size(); ++i) {
-      const SimPart& p = rig.scene.parts[i];
+      const rig::SimPart& p = rig.scene.parts[i];
       add(part_meshes[i], p.workbench_from_object, p.albedo, p.scale, p.name);
     }
     Eigen::Vector3d tip;
@@ -304,9 +304,9 @@ struct Simulator::Impl {
   }
 };
 
-Simulator::Simulator(Rig rig, gfx::Platform& platform) : impl_(std::make_unique<Impl>(std::move(rig), platform)) {}
+Simulator::Simulator(rig::Rig rig, gfx::Platform& platform) : impl_(std::make_unique<Impl>(std::move(rig), platform)) {}
 Simulator::~Simulator() = default;
-const Rig& Simulator::rig() const { return impl_->rig; }
+const rig::Rig& Simulator::rig() const { return impl_->rig; }
 Scene Simulator::SceneAt(double t) const { return impl_->SceneAt(t); }
 
 void Simulator::SetPartPose(const std::string& name, const Pose& pose) {
@@ -352,8 +352,8 @@ struct Simulator::Transport {
 
 Simulator::Transport Simulator::PrepareTransport(double t) {
   Impl& s = *impl_;
-  const CameraDevice& cam = s.rig.camera;
-  const ProjectorDevice& proj = s.rig.projector;
+  const rig::CameraDevice& cam = s.rig.camera;
+  const rig::ProjectorDevice& proj = s.rig.projector;
   const PinholeCamera& pk = proj.intrinsics;
   const Scene scene = s.SceneAt(t);
   const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device,
@@ -399,8 +399,8 @@ Simulator::Transport Simulator::PrepareTransport(double t) {
 
 CameraShot Simulator::Shade(const Transport& tr, const Image& projector_image, double t, uint64_t frame_index) const {
   const Impl& s = *impl_;
-  const CameraDevice& cam = s.rig.camera;
-  const ProjectorDevice& proj = s.rig.projector;
+  const rig::CameraDevice& cam = s.rig.camera;
+  const rig::ProjectorDevice& proj = s.rig.projector;
   const PinholeCamera& pk = proj.intrinsics;
   const bool projector_on = !projector_image.empty();
   SAR_CHECK_MSG(!projector_on || (projector_image.width == pk.width && projector_image.height == pk.height),
@@ -510,11 +510,11 @@ std::string GeometryKey(const Scene& scene) {
 
 }  // namespace
 
-void Simulator::SetHand(std::vector<HandKeyframe> keyframes) { impl_->rig.scene.hand = std::move(keyframes); }
+void Simulator::SetHand(std::vector<rig::HandKeyframe> keyframes) { impl_->rig.scene.hand = std::move(keyframes); }
 
 DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRect* only) {
   Impl& s = *impl_;
-  const DepthDevice& dev = s.rig.depth;
+  const rig::DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
   const int w = k.width, h = k.height;
   const Scene scene = s.SceneAt(t);
@@ -563,7 +563,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
 
 void Simulator::DepthTruth(const Scene& scene, std::vector<double>* z_out, std::vector<uint8_t>* edge_out) {
   Impl& s = *impl_;
-  const DepthDevice& dev = s.rig.depth;
+  const rig::DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
   const GBuffer g = s.Render(scene, s.depth_view, dev.workbench_from_device, Impl::kNormals);
   const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
@@ -597,10 +597,6 @@ void Simulator::DepthTruth(const Scene& scene, std::vector<double>* z_out, std::
       }
     }
   }
-}
-
-View ProjectorView(const Rig& rig) {
-  return {rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {0.05, 5.0}};
 }
 
 namespace {

@@ -14,8 +14,8 @@ namespace sar {
 namespace {
 
 // The default rig's devices over an empty bench (3 x 3 m, so it fills every view).
-Rig EmptyBenchRig() {
-  Rig rig = WithOnlyTheBoard(LoadRig("sim"));
+rig::Rig EmptyBenchRig() {
+  rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
   rig.scene.has_chessboard = false;
   rig.scene.bench_size_m = {3.0, 3.0};
   return rig;
@@ -31,7 +31,7 @@ gfx::Platform* SimulatorTest::platform_ = nullptr;
 
 TEST_F(SimulatorTest, DepthOfAPlaneMatchesTheNoiseModelAtTwoDistances) {
   for (double z : {0.8, 1.6}) {
-    Rig rig = EmptyBenchRig();
+    rig::Rig rig = EmptyBenchRig();
     rig.depth.workbench_from_device = LookAt({0, 0, z}, {0, 0, 0}, {0, 1, 0});  // straight down
     Simulator sim(rig, *platform_);
     double sum = 0, sum2 = 0;
@@ -54,7 +54,7 @@ TEST_F(SimulatorTest, DepthOfAPlaneMatchesTheNoiseModelAtTwoDistances) {
 }
 
 TEST_F(SimulatorTest, ProjectedSpotsLandWhereGeometrySaysWithin0p5Px) {
-  Rig rig = EmptyBenchRig();
+  rig::Rig rig = EmptyBenchRig();
   rig.scene.ambient = 0.0;
   rig.camera.shot_noise = rig.camera.read_noise = 0.0;
   Simulator sim(rig, *platform_);
@@ -103,7 +103,7 @@ TEST_F(SimulatorTest, ProjectedSpotsLandWhereGeometrySaysWithin0p5Px) {
 }
 
 TEST_F(SimulatorTest, GroundTruthMapIsTheAnalyticProjection) {
-  Rig rig = EmptyBenchRig();
+  rig::Rig rig = EmptyBenchRig();
   Simulator sim(rig, *platform_);
   Image white(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
   std::fill(white.rgba.begin(), white.rgba.end(), 255);
@@ -152,7 +152,7 @@ TEST_F(SimulatorTest, APartCastsItsShadowWhereGeometrySays) {
   // looks from the side here, so that it sees the shadow (beside the projector, it would not).
   const std::string cube = test::OutputDir() + "/shadow_cube.glb";
   SaveGlb(cube, MakeMesh({Transformed(MakeBox({0.1f, 0.1f, 0.2f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.1f)))}));
-  Rig rig = EmptyBenchRig();
+  rig::Rig rig = EmptyBenchRig();
   rig.camera.workbench_from_device = LookAt({0.7, 0.45, 0.9}, {0, 0.3, 0}, {0, 0, 1});
   rig.scene.parts.push_back({"cube", cube, 1.0, {0.6, 0.6, 0.6}, Pose::FromEulerXyz(0, 0, 0, {0, 0.2, 0})});
   Simulator sim(rig, *platform_);
@@ -192,7 +192,7 @@ TEST_F(SimulatorTest, APartCastsItsShadowWhereGeometrySays) {
 }
 
 TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
-  Rig rig = LoadRig("sim");
+  rig::Rig rig = rig::LoadRig("sim");
   Simulator sim(rig, *platform_);
   const Image off;
   const CameraShot a = sim.RenderCamera(off, 0.5, 7), b = sim.RenderCamera(off, 0.5, 7), c = sim.RenderCamera(off, 0.5, 8);

@@ -21,8 +21,8 @@ const Eigen::Vector3d kAway(0.5, -0.3, 0.4);  // the fingertip out of view
 
 struct Bench {
   std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
-  Rig rig = [] {
-    Rig r = LoadRig("sim");
+  rig::Rig rig = [] {
+    rig::Rig r = rig::LoadRig("sim");
     r.scene.hand.clear();
     return r;
   }();
@@ -58,7 +58,7 @@ Region Button(const std::string& name, double x, double y, double size_mm = 15) 
 }
 
 // A press: the fingertip lands on (x, y) at t_down (just above the bench) and leaves at t_up.
-std::vector<HandKeyframe> Press(double x, double y, double t_down, double t_up) {
+std::vector<rig::HandKeyframe> Press(double x, double y, double t_down, double t_up) {
   const Eigen::Vector3d tip(x, y, 0.002);
   return {{t_down - 0.001, kAway}, {t_down, tip}, {t_up, tip}, {t_up + 0.001, kAway}};
 }
@@ -100,7 +100,7 @@ TEST(Touch, AHandPassingOverTheButtonsWithoutStoppingGivesNoEvents) {
   Bench bench;
   TouchDetector d = bench.Detector(Row());
   // Back and forth along the row at button height, 0.3 m/s, for 12 s (about 9 passes over 5 buttons).
-  std::vector<HandKeyframe> path;
+  std::vector<rig::HandKeyframe> path;
   for (int pass = 0; pass <= 9; ++pass) {
     const double x = pass % 2 == 0 ? -0.22 : 0.22;
     path.push_back({pass * 0.44 / 0.3, {x, 0.0, 0.01}});
@@ -113,9 +113,9 @@ TEST(Touch, AHandPassingOverTheButtonsWithoutStoppingGivesNoEvents) {
 TEST(Touch, PressesShorterThanTheDwellGiveNoEvents) {
   Bench bench;
   TouchDetector d = bench.Detector(Row());
-  std::vector<HandKeyframe> path;
+  std::vector<rig::HandKeyframe> path;
   for (int i = 0; i < 10; ++i) {
-    for (const HandKeyframe& k : Press(-0.16 + 0.08 * (i % 5), 0.0, 1.0 + i, 1.0 + i + 0.15)) path.push_back(k);
+    for (const rig::HandKeyframe& k : Press(-0.16 + 0.08 * (i % 5), 0.0, 1.0 + i, 1.0 + i + 0.15)) path.push_back(k);
   }
   bench.sim.SetHand(path);
   EXPECT_TRUE(bench.Run(d, 0.0, 11.5).empty());
@@ -124,8 +124,8 @@ TEST(Touch, PressesShorterThanTheDwellGiveNoEvents) {
 TEST(Touch, AHeldPressFiresOnceAndAgainAfterLifting) {
   Bench bench;
   TouchDetector d = bench.Detector(Row());
-  std::vector<HandKeyframe> path = Press(0.0, 0.0, 0.5, 2.5);  // b2, held 2 s
-  for (const HandKeyframe& k : Press(0.0, 0.0, 3.0, 4.0)) path.push_back(k);
+  std::vector<rig::HandKeyframe> path = Press(0.0, 0.0, 0.5, 2.5);  // b2, held 2 s
+  for (const rig::HandKeyframe& k : Press(0.0, 0.0, 3.0, 4.0)) path.push_back(k);
   bench.sim.SetHand(path);
   auto first = bench.Run(d, 0.0, 2.0);
   std::cout << "[ figures  ] held press: " << d.reports().at("b2").points << " points in the region\n";

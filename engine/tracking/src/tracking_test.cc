@@ -35,12 +35,12 @@ std::vector<PartCase> Parts() {
           {"bunny", bunny, Pose(Eigen::Quaterniond::Identity(), {0, 0, -min_z}) * up}};
 }
 
-Rig RigWith(const std::string& mesh) {
-  Rig rig = LoadRig("sim");
+rig::Rig RigWith(const std::string& mesh) {
+  rig::Rig rig = rig::LoadRig("sim");
   rig.scene.hand.clear();
   rig.scene.parts.clear();
   if (!mesh.empty()) {
-    SimPart p;
+    rig::SimPart p;
     p.name = "part";
     p.mesh = mesh;
     p.albedo = {0.6, 0.6, 0.62};
@@ -65,7 +65,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
   const std::string cache = test::OutputDir() + "/model_cache";
   std::filesystem::create_directories(cache);
   for (const PartCase& pc : Parts()) {
-    const Rig rig = RigWith(pc.path);
+    const rig::Rig rig = RigWith(pc.path);
     Simulator sim(rig, *platform);
     const Mesh mesh = LoadMesh(pc.path);
     TrackerOptions options;
@@ -128,8 +128,8 @@ class Occlusion : public ::testing::TestWithParam<int> {};
 TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   auto platform = gfx::CreatePlatform();
   const PartCase pc = Parts()[GetParam()];
-  Rig rig = RigWith(pc.path);
-  SimPart hand;  // a flat hand, 10 x 9 cm, hovering 6 cm over the part
+  rig::Rig rig = RigWith(pc.path);
+  rig::SimPart hand;  // a flat hand, 10 x 9 cm, hovering 6 cm over the part
   hand.name = "hand";
   hand.mesh = test::OutputDir() + "/hand.glb";
   SaveGlb(hand.mesh, MakeMesh({MakeBox({0.10f, 0.09f, 0.02f})}));
@@ -182,7 +182,7 @@ TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   TrackerOptions options;
   const auto model = PartModel::Prepare(LoadMesh(Parts()[0].path), 1.0, options.model);
   // No part on the bench.
-  const Rig rig = RigWith("");
+  const rig::Rig rig = RigWith("");
   Simulator sim(rig, *platform);
   PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
   for (int i = 0; i < 3; ++i) {
@@ -280,7 +280,7 @@ TEST(TrackingDebug, DISABLED_GearboxScoreAtTruth) {
   auto platform = gfx::CreatePlatform();
   const auto parts = Parts();
   for (int k : {0, 1}) {
-    const Rig rig = RigWith(parts[k].path);
+    const rig::Rig rig = RigWith(parts[k].path);
     Simulator sim(rig, *platform);
     TrackerOptions options;
     const auto model = PartModel::Prepare(LoadMesh(parts[k].path), 1.0, options.model);

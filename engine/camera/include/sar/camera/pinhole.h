@@ -31,6 +31,10 @@ struct Distortion {
 };
 
 struct PinholeCamera {
+  /// The largest image side any device may have (a 16K projector or camera). Larger sizes in a
+  /// file are errors, not allocations.
+  static constexpr int kMaxImageSide = 16384;
+
   int width = 0;       ///< image width, pixels
   int height = 0;      ///< image height, pixels
   double fx = 0;       ///< focal length along x, pixels
@@ -40,7 +44,7 @@ struct PinholeCamera {
   double cy = 0;       ///< principal point y, pixels (may be outside the image)
   Distortion distortion;
 
-  /// Throws CheckError unless sizes and focal lengths are positive and all values finite.
+  /// Throws CheckError unless sizes are in (0, kMaxImageSide], focal lengths positive and all values finite.
   void Check() const;
   /// Like Check, but returns a message for the user (empty when valid).
   std::string Problem() const;

@@ -1,7 +1,9 @@
 #pragma once
-// The session runtime behind `sar teach` (docs/teaching.md): three threads.
-//   sensor thread:      depth frames from the rig's sensor (simulated, replayed or OpenNI2)
-//   processing thread:  touch detection -> TeachingSession (events, log)
+// The session runtime behind `sar teach` (docs/teaching.md): three threads, four on the wall clock.
+//   sensor thread:      depth frames from the rig's sensor (devices::OpenDepthSource)
+//   processing thread:  touch detection -> TeachingSession (events, log); part tracking with the
+//                       simulated clock
+//   tracking thread:    part tracking on the newest frame (wall clock only)
 //   render thread:      TeachingSession::Snapshot -> LessonComposer -> projector output
 // Rendering never waits for the sensor: with a real clock the renderer draws at its own rate
 // from the latest snapshot, and a sensor that stops delivering shows as a status line. With the
@@ -14,13 +16,30 @@
 #include <string>
 #include <vector>
 
+#include "sar/assets/image.h"
+#include "sar/core/pose.h"
 #include "sar/lesson/lesson.h"
+#include "sar/rig/rig.h"
 #include "sar/sensing/frames.h"
 #include "sar/session/scripted_operator.h"
 #include "sar/session/session.h"
-#include "sar/sim/rig.h"
 
 namespace sar::session {
+
+/// A tracker's word on one part for one depth frame.
+struct PartSighting {
+  bool valid = false;        ///< a pose to use
+  Pose workbench_from_part;
+  std::string state;         ///< "searching", "tracking", ... (logged)
+  std::string reason;        ///< why not valid
+};
+
+/// Follows one lesson part in the depth frames (the default is the tracking module's tracker).
+class PartTracking {
+ public:
+  virtual ~PartTracking() = default;
+  virtual PartSighting Update(const DepthFrame& frame) = 0;
+};
 
 struct RuntimeOptions {
   bool simulated_clock = true;   ///< time = sensor frame time (headless sim runs); false: the wall clock
@@ -31,12 +50,24 @@ struct RuntimeOptions {
   double max_s = 900;            ///< stop after this long (session time) even if not finished
   bool progress = true;          ///< print a line per step and the summary
   SessionOptions session;
-  /// Makes the depth source, on the sensor thread (a simulated sensor needs its own GL context
-  /// there). Default: from the rig (sim: the simulator with `operator_hand`; replay; openni2).
+  /// Opens the depth source, on the sensor thread (a simulated sensor needs its own GL context
+  /// there), again after a failure. Default: devices::OpenDepthSource for the rig, with the
+  /// operator's script on a simulated rig.
   std::function<std::unique_ptr<FrameSource>()> make_source;
-  std::vector<HandKeyframe> operator_hand;  ///< the scripted operator's fingertip (simulated rig)
+  rig::OperatorScript operator_script;  ///< the scripted operator's actions (simulated rig)
   bool track_parts = true;       ///< track the lesson's parts with the depth sensor (their content follows them)
   std::string model_cache_dir = "out/model_cache";  ///< prepared part models
+  /// Makes the tracker of a lesson part. Default: tracking::PartTracker in a box around where the
+  /// lesson says the part stands.
+  std::function<std::unique_ptr<PartTracking>(const lesson::Part&)> make_tracker;
+  /// Called on the render thread with every projector frame once it is drawn (t: session time).
+  std::function<void(const Image& frame, const lesson::StepState& state, double t)> on_projector_frame;
+  /// A depth source that throws is opened again this many times in a row before the session
+  /// ends; each frame it delivers resets the count.
+  int sensor_retries = 3;
+  double sensor_retry_s = 1.0;   ///< wall clock: wait this long before opening it again
+  /// Processing (touch, session) errors in a row after which the session ends.
+  int processing_error_limit = 5;
 };
 
 struct Stats {
@@ -57,16 +88,19 @@ struct RuntimeReport {
   bool simulated_clock = true;
   std::vector<std::string> statuses;  ///< every distinct status line the projector showed
   std::vector<StepTime> cycle_times;
+  /// Errors caught in the runtime's threads ("thread: message"), recovered or not.
+  std::vector<std::string> errors;
+  /// Why the session ended early ("" when it finished or reached max_s): the thread that failed
+  /// and what it said. The log is closed without session_end, so the next run resumes.
+  std::string stopped_by;
   std::string Summary(const lesson::Lesson& lesson) const;
 };
 
-/// Runs a session to its end (or max_s). Throws InputError for a rig or output it cannot use.
-RuntimeReport RunSession(const lesson::Lesson& lesson, const Rig& rig, SessionLog& log, int start_step,
+/// Runs a session to its end (or max_s). Throws InputError for a rig, part or output it cannot
+/// use before the session starts; once it runs, an exception in any of its threads is caught,
+/// logged (an "error" event) and shown on the status line. The sensor and tracking recover; a
+/// failed renderer, or a sensor that cannot be reopened, ends the session cleanly (stopped_by).
+RuntimeReport RunSession(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step,
                          const RuntimeOptions& options);
-
-/// The simulated rig's depth sensor as a FrameSource that owns its GL context and simulator
-/// (create it on the thread that reads it). Frames come at the sensor's rate in sensor time;
-/// with `pace_real_time` each frame waits until its time on the wall clock.
-std::unique_ptr<FrameSource> MakeSimDepthSource(const Rig& rig, std::vector<HandKeyframe> hand, bool pace_real_time);
 
 }  // namespace sar::session

@@ -2,18 +2,19 @@
 // The virtual operator of a simulated session: a fingertip path that follows a lesson the way a
 // person would (read, press the step's button, try the video controls once, take each jump once),
 // and the log events that path must produce. `sar teach --rig sim` and the session tests use it.
+// It acts on the twin only through the script it hands to the rig's sources (rig::OperatorScript).
 
 #include <string>
 #include <vector>
 
 #include "sar/lesson/lesson.h"
-#include "sar/sim/rig.h"
+#include "sar/rig/rig.h"
 #include "sar/touch/touch.h"
 
 namespace sar::session {
 
 struct OperatorPlan {
-  std::vector<HandKeyframe> hand;      ///< for Simulator::SetHand
+  rig::OperatorScript script;          ///< what the twin's operator does (devices::OpenDepthSource)
   std::vector<std::string> expected;   ///< "step_entered:ID", "button:NAME", "video:ACTION", "step_left:ID", "session_end"
   double end_s = 0;                    ///< when the last press is done
 };

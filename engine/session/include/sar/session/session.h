@@ -92,6 +92,9 @@ class TeachingSession {
   void OnDepthFrame(double now);
   /// The background model is being learnt: the status line asks to keep hands off.
   void SetLearning(bool learning);
+  /// Something failed (a runtime thread caught an exception): the status line says `message` for
+  /// a few seconds of session time, ahead of everything else.
+  void SetFault(const std::string& message, double now);
   /// Timers: step timers, the sensor timeout, the video reaching its out point.
   void Tick(double now);
   /// What the projector shows now.
@@ -129,6 +132,8 @@ class TeachingSession {
   std::map<std::string, std::string> untracked_; ///< parts without one: the tracker's state
   bool tracking_ = false;                        ///< a tracker reports on the parts
   std::vector<std::string> visited_;
+  std::string fault_;
+  double fault_at_ = 0;
 };
 
 }  // namespace sar::session

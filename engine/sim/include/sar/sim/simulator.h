@@ -15,7 +15,7 @@
 #include "sar/scene/scene.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sensing/frames.h"
-#include "sar/sim/rig.h"
+#include "sar/rig/rig.h"
 
 namespace sar {
 
@@ -36,10 +36,10 @@ struct PixelRect {
 class Simulator {
  public:
   /// Loads the rig's meshes; needs the platform for rendering (any headless one will do).
-  Simulator(Rig rig, gfx::Platform& platform);
+  Simulator(rig::Rig rig, gfx::Platform& platform);
   ~Simulator();
 
-  const Rig& rig() const;
+  const rig::Rig& rig() const;
   /// Moves a part (by name) or the chessboard; ground truth for tests and scripted sessions.
   void SetPartPose(const std::string& name, const Pose& workbench_from_object);
   Pose PartPose(const std::string& name) const;
@@ -65,7 +65,7 @@ class Simulator {
   /// simulated minutes). While the scene does not move, its geometry is not rendered again.
   DepthFrame RenderDepth(double t_s, uint64_t frame_index, const PixelRect* only = nullptr);
   /// Replaces the scripted fingertip path (an empty list: no hand in view).
-  void SetHand(std::vector<HandKeyframe> keyframes);
+  void SetHand(std::vector<rig::HandKeyframe> keyframes);
   /// The scene as drawn at time t (bench, board, parts, hand) for overlays.
   Scene SceneAt(double t_s) const;
 
@@ -77,10 +77,6 @@ class Simulator {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-/// The rig's projector as the renderer sees it (clip 0.05 .. 5 m): what lessons, previews,
-/// sessions and outlines are drawn from.
-View ProjectorView(const Rig& rig);
 
 /// A FrameSource over the simulator: depth at the sensor's rate (time = index / fps) and camera
 /// frames with the projector dark. For sessions, tools and tests that want the common interface.

@@ -1,4 +1,4 @@
-#include "sar/sim/rig.h"
+#include "sar/rig/rig.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 #include "sar/core/error.h"
 #include "test_support.h"
 
-namespace sar {
+namespace sar::rig {
 namespace {
 
 TEST(Rig, DefaultRigLoads) {
@@ -81,4 +81,4 @@ TEST(Rig, ErrorsNameFileLineAndKey) {
 }
 
 }  // namespace
-}  // namespace sar
+}  // namespace sar::rig

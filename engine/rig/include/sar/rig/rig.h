@@ -1,6 +1,7 @@
 #pragma once
 // The rig file (rig.yaml, docs/rig.md): the devices over the workbench and, for a simulated rig,
 // the scene they see. A real rig uses the same file with real drivers named for the devices.
+// Descriptions only: `devices` opens a rig's sources, `sim` is the twin that renders a simulated one.
 
 #include <Eigen/Core>
 #include <string>
@@ -9,7 +10,7 @@
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
 
-namespace sar {
+namespace sar::rig {
 
 struct ProjectorDevice {
   std::string driver = "sim";  ///< sim | window (a real projector: fullscreen on `monitor`)
@@ -71,6 +72,13 @@ struct HandKeyframe {
   Eigen::Vector3d fingertip = {0, 0, 0.3};  ///< workbench frame, metres
 };
 
+/// What a scripted operator does in the twin, handed to a simulated rig's sources (devices::
+/// OpenDepthSource). The only way the runtime and the scripted operator act on the simulated
+/// bench; a real rig ignores it.
+struct OperatorScript {
+  std::vector<HandKeyframe> hand;  ///< the fingertip's path (empty: no hand in view)
+};
+
 struct SimScene {
   double ambient = 0.15;               ///< ambient irradiance (projector brightness units)
   Eigen::Vector2d bench_size_m = {1.2, 0.8};
@@ -111,4 +119,4 @@ Rig LoadRig(const std::string& path);
 /// Where `--rig sim` points.
 std::string DefaultRigPath();
 
-}  // namespace sar
+}  // namespace sar::rig

@@ -1,4 +1,4 @@
-#include "sar/sim/rig.h"
+#include "sar/rig/rig.h"
 
 #include <cstdlib>
 #include <filesystem>
@@ -12,7 +12,7 @@
 #define SAR_CONTENT_DIR "content"
 #endif
 
-namespace sar {
+namespace sar::rig {
 
 bool SimScene::FingertipAt(double t, Eigen::Vector3d* tip) const {
   if (hand.empty()) return false;
@@ -252,4 +252,4 @@ Rig LoadRig(const std::string& path_in) {
   return rig;
 }
 
-}  // namespace sar
+}  // namespace sar::rig

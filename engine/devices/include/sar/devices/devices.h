@@ -1,0 +1,50 @@
+#pragma once
+// Opens a rig's devices by their drivers (docs/rig.md): the one place that knows which drivers
+// exist. Every command and the session runtime get their sources here, so a new driver is added
+// once. Above `sim` (the twin behind the `sim` driver) and `sensing` (replay, OpenNI2, OpenCV);
+// callers see only sensing's FrameSource and this header.
+
+#include <cstdint>
+#include <memory>
+
+#include "sar/assets/image.h"
+#include "sar/rig/rig.h"
+#include "sar/sensing/frames.h"
+
+namespace sar::gfx {
+class Platform;
+}  // namespace sar::gfx
+
+namespace sar::devices {
+
+struct DepthSourceOptions {
+  rig::OperatorScript script;   ///< simulated rig: what the scripted operator does on the bench
+  bool pace_real_time = false;  ///< simulated rig: each frame waits for its time on the wall clock
+  uint64_t first_frame = 0;     ///< simulated rig: index of the first frame (a reopened source goes on)
+};
+
+/// The rig's depth sensor: `sim` (the twin, frames at the sensor's rate in sensor time; it owns
+/// its GL context, so create it on the thread that reads it), `replay` (the recording folder in
+/// `uri`) or `openni2` (the live sensor in `uri`, "" = the first). InputError naming the rig file
+/// and key when the driver is unknown or the device cannot be opened.
+std::unique_ptr<FrameSource> OpenDepthSource(const rig::Rig& rig, const DepthSourceOptions& options = {});
+
+/// The rig's colour camera: `sim` (the twin with the projector dark; owns its GL context) or
+/// `opencv` (VideoCapture `index`). InputError as for OpenDepthSource.
+std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig);
+
+/// What the bench camera sees while the projector shows an image: how a session records the
+/// bench as a person there sees it.
+class BenchCamera {
+ public:
+  virtual ~BenchCamera() = default;
+  /// The camera's image at time t while the projector shows `projector_image` (projector size).
+  virtual Image Capture(const Image& projector_image, double t_s, uint64_t frame_index) = 0;
+};
+
+/// The twin's camera on a simulated rig, drawing with `platform` (current on the calling thread);
+/// nullptr for a real camera, which does not see a rendered image but the bench itself.
+std::unique_ptr<BenchCamera> OpenBenchCamera(const rig::Rig& rig, gfx::Platform& platform,
+                                             const rig::OperatorScript& script);
+
+}  // namespace sar::devices
