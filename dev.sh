@@ -3,6 +3,7 @@
 #   ./dev.sh demo    the main job: the demo lesson's teaching session on the simulated rig
 #   ./dev.sh test    run the whole test suite (what CI runs)
 #   ./dev.sh build   only install and build
+#   ./dev.sh lint    clang-format (every source) and clang-tidy (.clang-tidy's checks) over the code
 #   ./dev.sh bench   run the benchmarks
 # Environment: BUILD_DIR (default build/release), CI=true turns warnings into errors.
 set -euo pipefail
@@ -32,6 +33,10 @@ case $cmd in
   test)
     ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "$@"
     ;;
+  lint)
+    tests/check_format.sh .
+    tests/check_tidy.sh . "$build_dir"
+    ;;
   bench)
     "$build_dir/tests/render_bench" "$@"
     "$build_dir/tests/sim_bench" "$@"
@@ -40,7 +45,7 @@ case $cmd in
     "$build_dir/tests/scan_bench"
     ;;
   *)
-    echo "usage: ./dev.sh demo|test|build|bench" >&2
+    echo "usage: ./dev.sh demo|test|build|lint|bench" >&2
     exit 2
     ;;
 esac

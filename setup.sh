@@ -6,6 +6,8 @@ set -euo pipefail
 packages=(
   # toolchain
   cmake ninja-build g++ pkg-config python3 git
+  # style checks run by .ci/run (./dev.sh lint): clang-format and clang-tidy 14
+  clang-format clang-tidy
   # rendering: EGL (headless default), OSMesa (fallback), GLFW (window / projector output)
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libosmesa6 libosmesa6-dev libglfw3-dev
   # maths, files, command line

@@ -38,9 +38,12 @@ Capture& Shared() {
     for (size_t i = 0; i < c.images.size(); ++i) {
       cv::Mat grey(c.images[i].height, c.images[i].width, CV_8UC1);
       for (size_t p = 0; p < grey.total(); ++p) grey.data[p] = c.images[i].rgba[p * 4];
-      if (i == 0) c.white = grey;
-      else if (i == 1) c.black = grey;
-      else c.cv_patterns.push_back(grey);
+      if (i == 0)
+        c.white = grey;
+      else if (i == 1)
+        c.black = grey;
+      else
+        c.cv_patterns.push_back(grey);
     }
     return c;
   }();
@@ -118,8 +121,8 @@ void CompareAndTimeCalibration() {
             << " pixels both decode have the same projector pixel\n"
             << "  right within 1 px of the truth, of " << lit << " lit pixels: ours " << 100.0 * ours_right / lit
             << " %, OpenCV " << 100.0 * cv_right / lit << " %\n"
-            << "  one run: ours " << ours_s * 1000 << " ms, OpenCV " << cv_s * 1000 << " ms (OpenCV / ours = "
-            << cv_s / ours_s << ")\n";
+            << "  one run: ours " << ours_s * 1000 << " ms, OpenCV " << cv_s * 1000
+            << " ms (OpenCV / ours = " << cv_s / ours_s << ")\n";
 
   // Full calibration of 5 poses (decoding included, capture not).
   auto platform = gfx::CreatePlatform();

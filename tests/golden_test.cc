@@ -1,12 +1,13 @@
 // Golden image: the Khronos BoxTextured sample (a real glTF written by COLLADA2GLTF, from
 // Debian's assimp-testmodels), textured and lit, rendered headless. Tolerances: tests/support/golden.h.
+#include "golden.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 #include <filesystem>
 
 #include "sar/scene/scene_renderer.h"
-#include "golden.h"
 #include "test_support.h"
 
 namespace sar {

@@ -12,6 +12,7 @@
 // OpenCV's Eigen bridge must come after Eigen.
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
+
 #include "test_support.h"
 
 namespace sar {
@@ -24,7 +25,7 @@ PinholeCamera TestProjector(bool distortion) {
   k.fx = 1500.0;
   k.fy = 1480.0;  // fx != fy
   k.cx = 650.3;
-  k.cy = 781.7;   // near the bottom edge
+  k.cy = 781.7;  // near the bottom edge
   if (distortion) k.distortion = {-0.08, 0.03, 0.0008, -0.0005, 0.0};
   return k;
 }

@@ -4,9 +4,6 @@
 // the same 640 x 480 depth frames of a simulated turntable scan, with the same poses, voxel and
 // truncation. Prints times, ratios and each mesh's distance to the true mesh.
 // Usage: scan_bench [frames per turn, default 60] [work folder, default out/scan_bench]
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -14,6 +11,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -127,10 +126,11 @@ int main(int argc, char** argv) {
 
   // Open3D on the same frames and points.
   const std::string cmd = "/usr/bin/python3 " SAR_SOURCE_DIR "/tests/scan_bench_open3d.py " + work + " " +
-                          std::to_string(options.voxel_m) + " " + std::to_string(options.truncation_m) + " 8 > " + work +
-                          "/open3d.txt 2>" + work + "/open3d.log";
+                          std::to_string(options.voxel_m) + " " + std::to_string(options.truncation_m) + " 8 > " +
+                          work + "/open3d.txt 2>" + work + "/open3d.log";
   if (std::system(cmd.c_str()) != 0) {
-    std::printf("scan_bench: Open3D failed (is python3-open3d installed? ./setup.sh installs it); see %s/open3d.log\n", work.c_str());
+    std::printf("scan_bench: Open3D failed (is python3-open3d installed? ./setup.sh installs it); see %s/open3d.log\n",
+                work.c_str());
     return 1;
   }
   std::map<std::string, std::string> o3d;
@@ -147,22 +147,51 @@ int main(int argc, char** argv) {
   const Accuracy a_o3d_poisson = ToTruth(LoadMesh(work + "/open3d_poisson.ply"), truth);
 
   const double n = static_cast<double>(depth.size());
-  std::printf("scan_bench: %d frames of %dx%d (simulated turntable, Kinect noise, the demo housing), voxel %.1f mm, "
-              "truncation %.1f mm; Open3D %s; %u threads\n",
-              frames, k.width, k.height, 1000 * options.voxel_m, 1000 * options.truncation_m, o3d["open3d_version"].c_str(),
-              std::max(1u, std::thread::hardware_concurrency()));
+  std::printf(
+      "scan_bench: %d frames of %dx%d (simulated turntable, Kinect noise, the demo housing), voxel %.1f mm, "
+      "truncation %.1f mm; Open3D %s; %u threads\n",
+      frames,
+      k.width,
+      k.height,
+      1000 * options.voxel_m,
+      1000 * options.truncation_m,
+      o3d["open3d_version"].c_str(),
+      std::max(1u, std::thread::hardware_concurrency()));
   std::printf("  %-44s %11s %11s %8s\n", "", "ours", "Open3D", "speed-up");
-  std::printf("  %-44s %8.2f ms %8.2f ms %7.1fx\n", "TSDF integration per frame", 1000 * fusion.integrate_seconds() / n,
-              1000 * o3d_integrate / n, o3d_integrate / fusion.integrate_seconds());
-  std::printf("  %-44s %8.3f s  %8.3f s  %7.1fx\n", "surface extraction (ours: tetrahedra, O3D: cubes)", mc_s, o3d_mc, o3d_mc / mc_s);
-  std::printf("  %-44s %8.2f s  %8.2f s  %7.1fx\n", "Poisson, depth 8, the same oriented points", poisson_s, o3d_poisson,
+  std::printf("  %-44s %8.2f ms %8.2f ms %7.1fx\n",
+              "TSDF integration per frame",
+              1000 * fusion.integrate_seconds() / n,
+              1000 * o3d_integrate / n,
+              o3d_integrate / fusion.integrate_seconds());
+  std::printf("  %-44s %8.3f s  %8.3f s  %7.1fx\n",
+              "surface extraction (ours: tetrahedra, O3D: cubes)",
+              mc_s,
+              o3d_mc,
+              o3d_mc / mc_s);
+  std::printf("  %-44s %8.2f s  %8.2f s  %7.1fx\n",
+              "Poisson, depth 8, the same oriented points",
+              poisson_s,
+              o3d_poisson,
               o3d_poisson / poisson_s);
-  std::printf("  %-44s %11zu %11s\n", "  extracted triangles", ours_mc.TriangleCount(), o3d["marching_cubes_triangles"].c_str());
-  std::printf("  %-44s %5.2f / %4.2f %5.2f / %4.2f mm (mean / p95)\n", "extracted surface to the true mesh", 1000 * a_ours_mc.mean,
-              1000 * a_ours_mc.p95, 1000 * a_mc.mean, 1000 * a_mc.p95);
-  std::printf("  %-44s %5.2f / %4.2f %5.2f / %4.2f mm (mean / p95)\n", "Poisson mesh to the true mesh", 1000 * a_ours.mean,
-              1000 * a_ours.p95, 1000 * a_o3d_poisson.mean, 1000 * a_o3d_poisson.p95);
-  std::printf("  %-44s %11s %11s\n", "Poisson mesh watertight", recon::OpenEdges(ours.primitives[0]) == 0 ? "yes" : "no",
+  std::printf("  %-44s %11zu %11s\n",
+              "  extracted triangles",
+              ours_mc.TriangleCount(),
+              o3d["marching_cubes_triangles"].c_str());
+  std::printf("  %-44s %5.2f / %4.2f %5.2f / %4.2f mm (mean / p95)\n",
+              "extracted surface to the true mesh",
+              1000 * a_ours_mc.mean,
+              1000 * a_ours_mc.p95,
+              1000 * a_mc.mean,
+              1000 * a_mc.p95);
+  std::printf("  %-44s %5.2f / %4.2f %5.2f / %4.2f mm (mean / p95)\n",
+              "Poisson mesh to the true mesh",
+              1000 * a_ours.mean,
+              1000 * a_ours.p95,
+              1000 * a_o3d_poisson.mean,
+              1000 * a_o3d_poisson.p95);
+  std::printf("  %-44s %11s %11s\n",
+              "Poisson mesh watertight",
+              recon::OpenEdges(ours.primitives[0]) == 0 ? "yes" : "no",
               o3d["poisson_watertight"] == "1" ? "yes" : "no");
   return 0;
 }

@@ -37,8 +37,13 @@ struct Tally {
     if (e < 0.005 && r < 5) ++ok, mm.push_back(1000 * e), deg.push_back(r);
   }
   void Print(const char* what) const {
-    std::printf("  %-34s %3d/%-3d found   error %5.2f mm %5.2f deg (median)   %8.2f ms (median)\n", what, ok, n,
-                Median(mm), Median(deg), Median(ms));
+    std::printf("  %-34s %3d/%-3d found   error %5.2f mm %5.2f deg (median)   %8.2f ms (median)\n",
+                what,
+                ok,
+                n,
+                Median(mm),
+                Median(deg),
+                Median(ms));
   }
 };
 
@@ -56,10 +61,13 @@ int main(int argc, char** argv) {
   const std::vector<Part> parts = {
       {"housing", src + "/content/demo/gearbox_housing.glb", Pose()},
       {"gearbox", src + "/content/demo/parts/gearbox_assembled.glb", Pose()},
-      {"bunny", bunny, Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
+      {"bunny",
+       bunny,
+       Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
   auto platform = gfx::CreatePlatform();
   Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all;
-  std::printf("tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench\n", poses);
+  std::printf("tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench\n",
+              poses);
   for (const Part& part : parts) {
     rig::Rig rig = rig::LoadRig("sim");
     rig.scene.hand.clear();
@@ -79,7 +87,8 @@ int main(int argc, char** argv) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
       SceneCloud scene = pre.Run(sim.RenderDepth(0.0, static_cast<uint64_t>(i)));
-      EstimateNormals(&scene, o.preprocess.normal_radius_m, rig.depth.workbench_from_device.translation().cast<float>());
+      EstimateNormals(
+          &scene, o.preprocess.normal_radius_m, rig.depth.workbench_from_device.translation().cast<float>());
       const AlignReport a = AlignGlobal(*model, scene, o.align, o.refine);
       ours.Add(a.success, a.workbench_from_part, truth, c, a.seconds);
       const AlignReport ai = AlignGlobal(*model_voxel, scene, o.align, o.refine);
@@ -87,21 +96,28 @@ int main(int argc, char** argv) {
       const AlignReport b = AlignPclStock(*model, scene, o.align);
       stock.Add(b.success, b.workbench_from_part, truth, c, b.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
-      const Pose last = Pose::FromEulerXyz(0, 0, small(rng) * 2 * M_PI / 180, {0.003 * small(rng), 0.003 * small(rng), 0}) * truth;
+      const Pose last =
+          Pose::FromEulerXyz(0, 0, small(rng) * 2 * M_PI / 180, {0.003 * small(rng), 0.003 * small(rng), 0}) * truth;
       const AlignReport t1 = RefineIcp(*model, scene, last, o.track, o.align);
       ours_track.Add(t1.success, t1.workbench_from_part, truth, c, t1.seconds);
       const AlignReport t2 = RefinePclIcp(*model, scene, last, o.track, o.align);
       stock_track.Add(t2.success, t2.workbench_from_part, truth, c, t2.seconds);
     }
-    std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints)\n", part.name.c_str(),
-                static_cast<size_t>(o.preprocess.target_points), model->points().size(), model->keypoint_count());
+    std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints)\n",
+                part.name.c_str(),
+                static_cast<size_t>(o.preprocess.target_points),
+                model->points().size(),
+                model->keypoint_count());
     ours.Print("initial alignment, this project");
     iss.Print("  the same, one keypoint per voxel");
     stock.Print("initial alignment, PCL stock");
     ours_track.Print("tracking update, this project");
     stock_track.Print("tracking update, PCL ICP (0.07 m)");
-    const std::pair<Tally*, const Tally*> sums[] = {
-        {&ours_all, &ours}, {&iss_all, &iss}, {&stock_all, &stock}, {&ours_track_all, &ours_track}, {&stock_track_all, &stock_track}};
+    const std::pair<Tally*, const Tally*> sums[] = {{&ours_all, &ours},
+                                                    {&iss_all, &iss},
+                                                    {&stock_all, &stock},
+                                                    {&ours_track_all, &ours_track},
+                                                    {&stock_track_all, &stock_track}};
     for (const auto& [all, one] : sums) {
       all->ok += one->ok, all->n += one->n;
       all->mm.insert(all->mm.end(), one->mm.begin(), one->mm.end());
@@ -116,6 +132,7 @@ int main(int argc, char** argv) {
   ours_track_all.Print("tracking update, this project");
   stock_track_all.Print("tracking update, PCL ICP (0.07 m)");
   std::printf("ratios (PCL stock / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
-              Median(stock_all.ms) / Median(ours_all.ms), Median(stock_track_all.ms) / Median(ours_track_all.ms));
+              Median(stock_all.ms) / Median(ours_all.ms),
+              Median(stock_track_all.ms) / Median(ours_track_all.ms));
   return 0;
 }

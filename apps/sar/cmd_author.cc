@@ -7,15 +7,15 @@
 #include <thread>
 
 #include "commands.h"
-#include "sar/rig/projector_view.h"
 #include "sar/assets/image.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
-#include "sar/scene/scene_renderer.h"
+#include "sar/rig/projector_view.h"
 #include "sar/rig/rig.h"
+#include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
 
 namespace fs = std::filesystem;
@@ -32,14 +32,20 @@ std::string StepSignature(const lesson::Lesson& l, const lesson::Step& s) {
     const auto t = fs::last_write_time(p, ec);
     os << p << '@' << (ec ? 0 : t.time_since_epoch().count()) << ';';
   };
-  for (const auto& p : l.panels) os << p.name << p.placement.workbench_from_panel.Matrix() << p.placement.size_mm << p.text_mm << p.title_mm << p.color << p.background;
-  for (const auto& b : l.buttons) os << b.name << b.placement.workbench_from_panel.Matrix() << b.placement.size_mm << b.label << b.color;
+  for (const auto& p : l.panels)
+    os << p.name << p.placement.workbench_from_panel.Matrix() << p.placement.size_mm << p.text_mm << p.title_mm
+       << p.color << p.background;
+  for (const auto& b : l.buttons)
+    os << b.name << b.placement.workbench_from_panel.Matrix() << b.placement.size_mm << b.label << b.color;
   for (const auto& p : l.parts) os << p.name << p.workbench_from_part.Matrix(), file(p.mesh);
   os << l.font << l.title_font << s.id << '\n' << s.title << '\n' << s.text << '\n';
   for (const auto& i : s.images) file(i.path);
   if (s.video) os << s.video->in_s << s.video->out_s, file(s.video->file);
-  for (const auto& m : s.models) os << m.relative_to << m.parent_from_model.Matrix() << m.scale << m.shading << m.color << m.blink_hz, file(m.mesh);
-  for (const auto& h : s.highlights) os << static_cast<int>(h.kind) << h.relative_to << h.parent_from_highlight.Matrix() << h.size_mm << h.from << h.to << h.color;
+  for (const auto& m : s.models)
+    os << m.relative_to << m.parent_from_model.Matrix() << m.scale << m.shading << m.color << m.blink_hz, file(m.mesh);
+  for (const auto& h : s.highlights)
+    os << static_cast<int>(h.kind) << h.relative_to << h.parent_from_highlight.Matrix() << h.size_mm << h.from << h.to
+       << h.color;
   for (const auto& b : s.buttons) os << b << ',';
   return os.str();
 }
@@ -57,9 +63,11 @@ class AuthorCommand final : public Command {
   explicit AuthorCommand(CLI::App& app) {
     cli = app.add_subcommand("author", "Check and preview assembly lessons (lesson.yaml)");
     cli->require_subcommand(1);
-    check_ = cli->add_subcommand("check", "Check a lesson: every problem with file:line:column and key; exit 1 on errors");
+    check_ =
+        cli->add_subcommand("check", "Check a lesson: every problem with file:line:column and key; exit 1 on errors");
     check_->add_option("lesson", lesson_, "Lesson file")->required();
-    check_->add_option("--rig", rig_, "Also check placement and legibility on this rig's projector ('sim': the default)");
+    check_->add_option(
+        "--rig", rig_, "Also check placement and legibility on this rig's projector ('sim': the default)");
     check_->add_flag("--json", json_, "Print the problems as JSON on stdout");
     preview_ = cli->add_subcommand("preview", "Render every step's projector image (and a contact sheet) to PNGs");
     preview_->add_option("lesson", lesson_, "Lesson file")->required();
@@ -88,8 +96,8 @@ class AuthorCommand final : public Command {
     PrintProblems(problems, json_);
     const bool bad = lesson::HasErrors(problems);
     if (!json_) {
-      std::cerr << lesson_ << ": " << (bad ? "FAILED" : "ok") << " (" << l.steps.size() << " steps, "
-                << problems.size() << " problem(s)" << (rig_.empty() ? "; give --rig to check placement" : "") << ")\n";
+      std::cerr << lesson_ << ": " << (bad ? "FAILED" : "ok") << " (" << l.steps.size() << " steps, " << problems.size()
+                << " problem(s)" << (rig_.empty() ? "; give --rig to check placement" : "") << ")\n";
     }
     return bad ? 1 : 0;
   }
@@ -129,7 +137,10 @@ class AuthorCommand final : public Command {
     }
   }
 
-  void RenderChanged(const lesson::Lesson& l, const View& view, SceneRenderer& renderer, Simulator* sim,
+  void RenderChanged(const lesson::Lesson& l,
+                     const View& view,
+                     SceneRenderer& renderer,
+                     Simulator* sim,
                      std::map<std::string, std::string>* signatures) {
     lesson::LessonComposer composer(l, view);
     std::vector<Image> previews;

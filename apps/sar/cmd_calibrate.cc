@@ -36,25 +36,31 @@ class CalibrateCommand final : public Command {
     capture_->add_option("-o,--out", folder_, "Capture folder (one sub-folder per pose)")->capture_default_str();
     capture_->add_option("--poses", poses_, "Number of board poses (5 or more; the simulated rig has 8)")
         ->capture_default_str();
-    capture_->add_option("--settle-ms", settle_ms_, "Real rig: wait after showing a pattern, ms")->capture_default_str();
-    capture_->footer("On the simulated rig the board is moved through poses that constrain the calibration well.\n"
-                     "On a real rig the patterns go fullscreen to the projector's monitor and you are asked to place\n"
-                     "the board before each pose. Then: sar calibrate run FOLDER");
+    capture_->add_option("--settle-ms", settle_ms_, "Real rig: wait after showing a pattern, ms")
+        ->capture_default_str();
+    capture_->footer(
+        "On the simulated rig the board is moved through poses that constrain the calibration well.\n"
+        "On a real rig the patterns go fullscreen to the projector's monitor and you are asked to place\n"
+        "the board before each pose. Then: sar calibrate run FOLDER");
     run_ = cli->add_subcommand("run", "Decode a capture folder and calibrate; write the calibration file");
     run_->add_option("folder", folder_, "Capture folder")->required();
     run_->add_option("-o,--out", out_, "Calibration file to write (default FOLDER/calibration.yml)");
-    validate_ = cli->add_subcommand("validate", "Project squares onto the board's corners and measure how far off they land");
+    validate_ =
+        cli->add_subcommand("validate", "Project squares onto the board's corners and measure how far off they land");
     validate_->add_option("calibration", calibration_, "Calibration file (camera and projector)")->required();
     validate_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
-    validate_->add_option("-o,--out", folder_, "Folder for the heat map and the projected image")->capture_default_str();
+    validate_->add_option("-o,--out", folder_, "Folder for the heat map and the projected image")
+        ->capture_default_str();
     depth_ = cli->add_subcommand("depth", "Register the depth sensor to the workbench; add it to the calibration file");
     depth_->add_option("calibration", calibration_, "Calibration file to add the sensor to")->required();
     depth_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
-    depth_->footer("Leave the board flat on the bench where the first calibration pose had it (it defines the\n"
-                   "workbench frame). Then point the rig file's depth device at the file:\n"
-                   "  depth: {calibration: calibration.yml, device: sensor, ...}");
-    validate_->footer("Place the board about 0.8 m from the projector, anywhere in its image. On the simulated rig it is\n"
-                      "placed 0.35 m above the bench, tilted. Good calibrations read well under 1 mm RMS.");
+    depth_->footer(
+        "Leave the board flat on the bench where the first calibration pose had it (it defines the\n"
+        "workbench frame). Then point the rig file's depth device at the file:\n"
+        "  depth: {calibration: calibration.yml, device: sensor, ...}");
+    validate_->footer(
+        "Place the board about 0.8 m from the projector, anywhere in its image. On the simulated rig it is\n"
+        "placed 0.35 m above the bench, tilted. Good calibrations read well under 1 mm RMS.");
   }
 
   int Run() override {
@@ -68,7 +74,8 @@ class CalibrateCommand final : public Command {
   int Capture() {
     const rig::Rig rig = rig::LoadRig(rig_);
     if (!rig.scene.has_chessboard && rig.camera.driver == "sim") {
-      throw InputError({rig.source, 0, 0, "scene.chessboard"}, "the simulated rig needs a chessboard to calibrate with");
+      throw InputError({rig.source, 0, 0, "scene.chessboard"},
+                       "the simulated rig needs a chessboard to calibrate with");
     }
     const PinholeCamera& pk = rig.projector.intrinsics;
     const GrayCodePatterns patterns = GrayCodePatterns::For(pk.width, pk.height);
@@ -159,7 +166,8 @@ class CalibrateCommand final : public Command {
     const DeviceCalibration camera = LoadDeviceCalibration(calibration_, "camera");
     const DeviceCalibration projector = LoadDeviceCalibration(calibration_, "projector");
     const rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig(rig_));
-    const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
+    const BoardSpec board{
+        rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
     ValidationReport v;
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
@@ -169,8 +177,9 @@ class CalibrateCommand final : public Command {
       sim.SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
                             Pose({Eigen::Quaterniond::Identity()}, -centre));
       uint64_t frame = 0;
-      v = ValidateCalibration(camera, projector, board, *platform,
-                              [&](const Image& shown) { return sim.RenderCamera(shown, 0.0, frame++).frame.image; });
+      v = ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
+        return sim.RenderCamera(shown, 0.0, frame++).frame.image;
+      });
     } else {
       auto source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
       gfx::PlatformOptions po;
@@ -211,7 +220,8 @@ class CalibrateCommand final : public Command {
     auto platform = gfx::CreatePlatform();
     Simulator sim(rig, *platform);
     sim.SetChessboardPose(rig::CalibrationBoardPoses(rig.scene.chessboard)[0]);  // where the first pose had it
-    const BoardSpec board{rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
+    const BoardSpec board{
+        rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
     const DepthRegistration reg = RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), board);
     DeviceCalibration sensor;
     sensor.name = "sensor";
@@ -221,10 +231,11 @@ class CalibrateCommand final : public Command {
     file.devices.push_back(sensor);
     SaveCalibrationFile(calibration_, file);
     const Eigen::Vector3d p = reg.workbench_from_sensor.translation();
-    std::cout << "depth sensor at (" << p.x() << ", " << p.y() << ", " << p.z() << ") m in the workbench frame; depth plane "
-              << (reg.Consistent() ? "agrees" : "DISAGREES") << " with the IR pose (" << reg.plane_angle_deg << " deg, "
-              << reg.plane_offset_mm << " mm; " << reg.plane_points << " readings, noise " << reg.plane_rms_mm
-              << " mm RMS)\nadded device 'sensor' to " << calibration_ << "\n";
+    std::cout << "depth sensor at (" << p.x() << ", " << p.y() << ", " << p.z()
+              << ") m in the workbench frame; depth plane " << (reg.Consistent() ? "agrees" : "DISAGREES")
+              << " with the IR pose (" << reg.plane_angle_deg << " deg, " << reg.plane_offset_mm << " mm; "
+              << reg.plane_points << " readings, noise " << reg.plane_rms_mm << " mm RMS)\nadded device 'sensor' to "
+              << calibration_ << "\n";
     return 0;
   }
 

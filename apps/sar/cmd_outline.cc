@@ -27,14 +27,16 @@ class OutlineCommand final : public Command {
     cli->footer(
         "Writes OUT/outline.glb and OUT/outline.ply (vertex colours: green where the surface bends more than\n"
         "--threshold, very dark blue elsewhere), OUT/outline_texture.glb (the same as a curvature-ramp texture),\n"
-        "OUT/outline.png and outline_texture.png (pictures of both), OUT/edges.png (its sharp feature edges as lines, as the projector\n"
+        "OUT/outline.png and outline_texture.png (pictures of both), OUT/edges.png (its sharp feature edges as lines, "
+        "as the projector\n"
         "draws them) and OUT/edges.ply (those lines: vertex and edge elements).\n"
         "Example: sar outline content/demo/gearbox_housing.glb --out out/outline");
     cli->add_option("mesh", mesh_, "The part's mesh (glTF, PLY, OBJ, STL, ...)")->required();
     cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
     cli->add_option("--scale", scale_, "Mesh units -> metres (0.001 for millimetres)")->capture_default_str();
     cli->add_option("--radius", o_.radius_m, "Curvature neighbourhood, metres")->capture_default_str();
-    cli->add_option("--threshold", o_.threshold, "Max principal curvature (0..1) above which a vertex is green")->capture_default_str();
+    cli->add_option("--threshold", o_.threshold, "Max principal curvature (0..1) above which a vertex is green")
+        ->capture_default_str();
     cli->add_option("--max-edge", o_.max_edge_m, "Subdivide until no edge is longer, metres")->capture_default_str();
   }
 
@@ -57,8 +59,8 @@ class OutlineCommand final : public Command {
     const std::vector<Eigen::Vector3f> lines = FeatureEdges(mesh);
     {
       std::ostringstream os;
-      os << "ply\nformat ascii 1.0\ncomment sar outline: feature edges of " << mesh_ << "\nelement vertex " << lines.size()
-         << "\nproperty float x\nproperty float y\nproperty float z\nelement edge " << lines.size() / 2
+      os << "ply\nformat ascii 1.0\ncomment sar outline: feature edges of " << mesh_ << "\nelement vertex "
+         << lines.size() << "\nproperty float x\nproperty float y\nproperty float z\nelement edge " << lines.size() / 2
          << "\nproperty int vertex1\nproperty int vertex2\nend_header\n";
       os.precision(9);
       for (const auto& v : lines) os << v.x() << " " << v.y() << " " << v.z() << "\n";
@@ -67,17 +69,25 @@ class OutlineCommand final : public Command {
     }
     const size_t green = static_cast<size_t>(std::count(out.edge.begin(), out.edge.end(), true));
     std::printf("sar outline: %zu vertices, %zu triangles; %zu (%.0f %%) green (max curvature > %.3f within %.1f mm)\n",
-                out.mesh.positions.size(), out.mesh.indices.size() / 3, green, 100.0 * green / out.mesh.positions.size(),
-                o_.threshold, 1000 * o_.radius_m);
+                out.mesh.positions.size(),
+                out.mesh.indices.size() / 3,
+                green,
+                100.0 * green / out.mesh.positions.size(),
+                o_.threshold,
+                1000 * o_.radius_m);
     // Pictures: from the front and above, the part filling the frame.
     auto platform = gfx::CreatePlatform();
     SceneRenderer renderer(*platform);
     const View view = PictureView(coloured.Bounds());
     SaveMeshPicture(renderer, coloured, gfx::Shading::kUnlit, Eigen::Vector4f::Ones(), view, out_ + "/outline.png");
-    SaveMeshPicture(renderer, textured, gfx::Shading::kUnlit, Eigen::Vector4f::Ones(), view, out_ + "/outline_texture.png");
+    SaveMeshPicture(
+        renderer, textured, gfx::Shading::kUnlit, Eigen::Vector4f::Ones(), view, out_ + "/outline_texture.png");
     SaveMeshPicture(renderer, mesh, gfx::Shading::kOutline, {0.1f, 1.0f, 0.1f, 1.0f}, view, out_ + "/edges.png");
     std::printf("sar outline: %zu feature edges\n", lines.size() / 2);
-    std::printf("sar outline: wrote %s/outline.glb, outline_texture.glb, outline.ply, outline.png, outline_texture.png, edges.png, edges.ply\n", out_.c_str());
+    std::printf(
+        "sar outline: wrote %s/outline.glb, outline_texture.glb, outline.ply, outline.png, outline_texture.png, "
+        "edges.png, edges.ply\n",
+        out_.c_str());
     return 0;
   }
 

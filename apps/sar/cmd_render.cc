@@ -67,9 +67,9 @@ class RenderCommand final : public Command {
     const Image image = target.Read();
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     SavePng(out_path_, image);
-    std::cout << "rendered " << scene.objects.size() << " object(s) from '" << device_ << "' ("
-              << image.width << "x" << image.height << ", " << platform->Describe() << ") in " << std::lround(ms)
-              << " ms\nwrote " << out_path_ << "\n";
+    std::cout << "rendered " << scene.objects.size() << " object(s) from '" << device_ << "' (" << image.width << "x"
+              << image.height << ", " << platform->Describe() << ") in " << std::lround(ms) << " ms\nwrote "
+              << out_path_ << "\n";
     return 0;
   }
 

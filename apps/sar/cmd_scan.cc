@@ -14,11 +14,11 @@
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "sar/core/yaml.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
 #include "sar/recon/scanner.h"
 #include "sar/sensing/frames.h"
-#include "sar/devices/devices.h"
 #include "sar/sim/scan_path.h"
 
 namespace sar::app {
@@ -60,11 +60,13 @@ std::optional<Pose> LoadColorOffset(const std::string& folder) {
 class ScanCommand final : public Command {
  public:
   explicit ScanCommand(CLI::App& app) {
-    cli = app.add_subcommand("scan", "Scan a part into a mesh (turntable or hand-held depth sensor) and make its outline");
+    cli = app.add_subcommand("scan",
+                             "Scan a part into a mesh (turntable or hand-held depth sensor) and make its outline");
     cli->footer(
         "On the simulated rig (--rig sim) --part stands on a turntable in front of a fixed RGB-D sensor, or a\n"
         "hand-held sensor is moved once round it (--trajectory handheld); the result is compared with the true mesh.\n"
-        "A rig whose depth driver is 'replay' scans a recording (sar scan --record DIR writes one), 'openni2' a live sensor.\n"
+        "A rig whose depth driver is 'replay' scans a recording (sar scan --record DIR writes one), 'openni2' a live "
+        "sensor.\n"
         "Writes OUT/scan.glb and scan.ply (watertight Poisson mesh, vertex colours), tsdf.ply (the fused TSDF's\n"
         "marching-tetrahedra surface, open where unseen),\n"
         "outline.glb (its curvature outline), scan.png and report.yaml. A scan that lost tracking or left a side\n"
@@ -77,11 +79,13 @@ class ScanCommand final : public Command {
         ->capture_default_str();
     cli->add_option("--background", background_, "Turntable: frames of the empty scene taken first (0: none)")
         ->capture_default_str();
-    cli->add_option("--take-away", take_away_, "Simulated rig: the part is lifted away at this frame (tracking is lost)");
+    cli->add_option(
+        "--take-away", take_away_, "Simulated rig: the part is lifted away at this frame (tracking is lost)");
     cli->add_option("--max-frames", max_frames_, "Replay or live: stop after this many frames")->capture_default_str();
     cli->add_option("--record", record_, "Also record the frames here (a replay rig's uri)");
     cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
-    cli->add_option("--poisson-depth", options_.poisson_depth, "Octree depth of the Poisson mesh")->capture_default_str();
+    cli->add_option("--poisson-depth", options_.poisson_depth, "Octree depth of the Poisson mesh")
+        ->capture_default_str();
     cli->add_option("--voxel", options_.fusion.voxel_m, "TSDF voxel, metres")->capture_default_str();
     cli->add_flag("--no-color", no_color_, "Do not use the colour camera");
     cli->add_flag("-v,--verbose", verbose_, "A line per frame");
@@ -128,7 +132,8 @@ class ScanCommand final : public Command {
     }
     if (!no_color_) scanner.SetColorCamera({rig.camera.intrinsics, depth_from_camera});
     if (recorder) SaveColorOffset(record_, depth_from_camera);
-    std::printf("sar scan: %s, %s\n", sim ? ("simulated " + trajectory_ + " scan of " + part_).c_str() : source->Describe().c_str(),
+    std::printf("sar scan: %s, %s\n",
+                sim ? ("simulated " + trajectory_ + " scan of " + part_).c_str() : source->Describe().c_str(),
                 sim ? (std::to_string(total) + " frames").c_str() : "until the recording ends");
     const bool tty = isatty(STDOUT_FILENO) != 0;
     int registered = 0;
@@ -160,8 +165,16 @@ class ScanCommand final : public Command {
       if (verbose_ || !f.registered || k % 10 == 0 || k + 1 == total) {
         char line[300];
         if (f.registered) {
-          std::snprintf(line, sizeof line, "frame %d/%d: %s, %d part readings, %.0f %% within 5 mm, rms %.2f mm%s", k + 1, total,
-                        f.method.c_str(), f.part_points, 100 * f.inlier_fraction, 1000 * f.rmse_m, f.keyframe ? ", keyframe" : "");
+          std::snprintf(line,
+                        sizeof line,
+                        "frame %d/%d: %s, %d part readings, %.0f %% within 5 mm, rms %.2f mm%s",
+                        k + 1,
+                        total,
+                        f.method.c_str(),
+                        f.part_points,
+                        100 * f.inlier_fraction,
+                        1000 * f.rmse_m,
+                        f.keyframe ? ", keyframe" : "");
         } else {
           std::snprintf(line, sizeof line, "frame %d/%d: NOT registered: %s", k + 1, total, f.reason.c_str());
         }
@@ -187,25 +200,43 @@ class ScanCommand final : public Command {
     const recon::CurvatureMesh outline = recon::ComputeOutline(mesh, recon::OutlineOptions());
     SaveGlb(out_ + (r.complete ? "/outline.glb" : "/outline.partial.glb"), recon::ToMesh(outline, "scan outline"));
     SceneRenderer renderer(*platform);
-    SaveMeshPicture(renderer, mesh, gfx::Shading::kLit, Eigen::Vector4f::Ones(), PictureView(mesh.Bounds()),
-                    stem + ".png");
-    std::printf("sar scan: TSDF surface %zu triangles (%zu points for Poisson); Poisson mesh %zu vertices, %zu triangles, %s\n",
-                r.tsdf_mesh.TriangleCount(), r.surface.points.size(), mesh.VertexCount(), mesh.TriangleCount(),
-                r.watertight ? "watertight" : "NOT watertight");
-    std::printf("sar scan: %d keyframes, %d loop edges, %d feature-search fallbacks; loop residual %.2f -> %.2f mm; views cover %.0f deg\n",
-                r.keyframes, r.loop_edges, r.fallbacks, 1000 * r.loop_residual_before_m, 1000 * r.loop_residual_after_m,
-                r.coverage_deg);
+    SaveMeshPicture(
+        renderer, mesh, gfx::Shading::kLit, Eigen::Vector4f::Ones(), PictureView(mesh.Bounds()), stem + ".png");
+    std::printf(
+        "sar scan: TSDF surface %zu triangles (%zu points for Poisson); Poisson mesh %zu vertices, %zu triangles, %s\n",
+        r.tsdf_mesh.TriangleCount(),
+        r.surface.points.size(),
+        mesh.VertexCount(),
+        mesh.TriangleCount(),
+        r.watertight ? "watertight" : "NOT watertight");
+    std::printf(
+        "sar scan: %d keyframes, %d loop edges, %d feature-search fallbacks; loop residual %.2f -> %.2f mm; views "
+        "cover %.0f deg\n",
+        r.keyframes,
+        r.loop_edges,
+        r.fallbacks,
+        1000 * r.loop_residual_before_m,
+        1000 * r.loop_residual_after_m,
+        r.coverage_deg);
     const size_t n = std::max<size_t>(1, scanner.frames().size());
-    std::printf("sar scan: times: registration %.1f ms/frame, pose graph %.2f s, TSDF integration %.1f ms/frame, marching tetrahedra %.2f s, "
-                "Poisson %.2f s, colour %.2f s\n",
-                1000 * r.register_s / n, r.graph_s, 1000 * r.integrate_s / n, r.surface_s, r.mesh_s, r.color_s);
+    std::printf(
+        "sar scan: times: registration %.1f ms/frame, pose graph %.2f s, TSDF integration %.1f ms/frame, marching "
+        "tetrahedra %.2f s, "
+        "Poisson %.2f s, colour %.2f s\n",
+        1000 * r.register_s / n,
+        r.graph_s,
+        1000 * r.integrate_s / n,
+        r.surface_s,
+        r.mesh_s,
+        r.color_s);
     std::ostringstream report;
     report.precision(6);
     report << "# sar scan report\ncomplete: " << (r.complete ? "true" : "false") << "\n";
     if (!r.complete) report << "reason: \"" << r.reason << "\"\n";
     report << "frames: " << scanner.frames().size() << "\nregistered: " << registered << "\nkeyframes: " << r.keyframes
            << "\nloop_edges: " << r.loop_edges << "\nfallbacks: " << r.fallbacks << "\ncoverage_deg: " << r.coverage_deg
-           << "\nloop_residual_before_m: " << r.loop_residual_before_m << "\nloop_residual_after_m: " << r.loop_residual_after_m
+           << "\nloop_residual_before_m: " << r.loop_residual_before_m
+           << "\nloop_residual_after_m: " << r.loop_residual_after_m
            << "\nwatertight: " << (r.watertight ? "true" : "false") << "\nvertices: " << mesh.VertexCount()
            << "\ntriangles: " << mesh.TriangleCount() << "\n";
     if (truth && r.complete) {
@@ -217,13 +248,15 @@ class ScanCommand final : public Command {
       std::vector<Eigen::Vector3f> rs, rn;
       recon::SampleSurface(placed, 0.001, &rs, &rn);
       const std::vector<double> d = recon::DistancesToMesh(rs, *truth);
-      std::printf("sar scan: against the true mesh (simulated rig): mesh to truth mean %.2f mm, p95 %.2f mm\n", 1000 * Mean(d),
+      std::printf("sar scan: against the true mesh (simulated rig): mesh to truth mean %.2f mm, p95 %.2f mm\n",
+                  1000 * Mean(d),
                   1000 * Percentile(d, 0.95));
       report << "truth_mean_m: " << Mean(d) << "\ntruth_p95_m: " << Percentile(d, 0.95) << "\n";
     }
     WriteFileAtomically(out_ + "/report.yaml", report.str());
     if (!r.complete) {
-      std::printf("sar scan: INCOMPLETE: %s\nsar scan: wrote %s.glb, .ply, .png (partial) and report.yaml\n", r.reason.c_str(),
+      std::printf("sar scan: INCOMPLETE: %s\nsar scan: wrote %s.glb, .ply, .png (partial) and report.yaml\n",
+                  r.reason.c_str(),
                   stem.c_str());
       return kExitIncomplete;
     }
@@ -232,7 +265,8 @@ class ScanCommand final : public Command {
   }
 
  private:
-  std::string rig_ = "sim", part_ = SAR_CONTENT_DIR "/demo/gearbox_housing.glb", trajectory_ = "turntable", record_, out_ = "out/scan";
+  std::string rig_ = "sim", part_ = SAR_CONTENT_DIR "/demo/gearbox_housing.glb", trajectory_ = "turntable", record_,
+              out_ = "out/scan";
   int frames_ = 120, background_ = 3, take_away_ = -1, max_frames_ = 100000;
   bool no_color_ = false, verbose_ = false;
   recon::ScanOptions options_;

@@ -1,12 +1,11 @@
 // sar sim: look at the digital twin. Renders the camera view (with the projector showing an
 // image), the depth view (colour-mapped) and a ground-truth overlay of a rig to PNGs.
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "commands.h"
 #include "sar/assets/image.h"
@@ -25,8 +24,9 @@ class SimCommand final : public Command {
  public:
   explicit SimCommand(CLI::App& app) {
     cli = app.add_subcommand("sim", "Render what the simulated rig's camera and depth sensor see, with ground truth");
-    cli->footer("Writes DIR/camera.png, depth.png (colour-mapped), depth_mm.png (16-bit), projector.png and\n"
-                "ground_truth.png (camera pixels lit by the projector, striped by projector column and row).");
+    cli->footer(
+        "Writes DIR/camera.png, depth.png (colour-mapped), depth_mm.png (16-bit), projector.png and\n"
+        "ground_truth.png (camera pixels lit by the projector, striped by projector column and row).");
     cli->add_option("--rig", rig_, "Rig file, or 'sim' for the embedded default")->capture_default_str();
     cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
     cli->add_option("--time", time_, "Scene time, seconds (moves the scripted finger)")->capture_default_str();
@@ -43,9 +43,9 @@ class SimCommand final : public Command {
     if (!projector_png_.empty()) {
       projector = LoadImage(projector_png_);
       if (projector.width != rig.projector.intrinsics.width || projector.height != rig.projector.intrinsics.height) {
-        throw InputError({projector_png_, 0, 0, ""}, "image size must be the projector's (" +
-                                                         std::to_string(rig.projector.intrinsics.width) + "x" +
-                                                         std::to_string(rig.projector.intrinsics.height) + ")");
+        throw InputError({projector_png_, 0, 0, ""},
+                         "image size must be the projector's (" + std::to_string(rig.projector.intrinsics.width) + "x" +
+                             std::to_string(rig.projector.intrinsics.height) + ")");
       }
     } else {
       SceneRenderer renderer(*platform);
@@ -87,10 +87,10 @@ class SimCommand final : public Command {
     SavePng(out_ + "/ground_truth.png", gt);
     size_t valid = 0;
     for (uint16_t z : depth.depth_mm) valid += z != 0;
-    std::cout << "camera " << shot.frame.image.width << "x" << shot.frame.image.height << " in " << std::lround(camera_ms)
-              << " ms (" << 100 * lit / shot.surface.size() << " % of pixels lit by the projector), depth "
-              << depth.width << "x" << depth.height << " in " << std::lround(depth_ms) << " ms ("
-              << 100 * valid / depth.depth_mm.size() << " % valid)\nwrote " << out_
+    std::cout << "camera " << shot.frame.image.width << "x" << shot.frame.image.height << " in "
+              << std::lround(camera_ms) << " ms (" << 100 * lit / shot.surface.size()
+              << " % of pixels lit by the projector), depth " << depth.width << "x" << depth.height << " in "
+              << std::lround(depth_ms) << " ms (" << 100 * valid / depth.depth_mm.size() << " % valid)\nwrote " << out_
               << "/{camera,depth,depth_mm,projector,ground_truth}.png\n";
     return 0;
   }

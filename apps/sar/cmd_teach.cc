@@ -4,10 +4,10 @@
 #include <iostream>
 
 #include "commands.h"
-#include "sar/rig/projector_view.h"
 #include "sar/core/error.h"
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
+#include "sar/rig/projector_view.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
 
@@ -17,7 +17,8 @@ namespace {
 class TeachCommand final : public Command {
  public:
   explicit TeachCommand(CLI::App& app) {
-    cli = app.add_subcommand("teach", "Run an assembly lesson at the bench: projected steps, touch buttons, session log");
+    cli =
+        app.add_subcommand("teach", "Run an assembly lesson at the bench: projected steps, touch buttons, session log");
     cli->footer(
         "On the simulated rig (--rig sim) a scripted operator follows the lesson; the run is headless and\n"
         "writes OUT/projector.avi, OUT/camera.avi (the bench as a person there sees it), a PNG pair per step and\n"
@@ -64,7 +65,8 @@ class TeachCommand final : public Command {
     session::RuntimeOptions o;
     const bool sim = rig.depth.driver == "sim";
     o.simulated_clock = clock_ == "auto" ? sim && !window_ : clock_ == "sim";
-    if (o.simulated_clock && !sim) throw InputError({rig.source, 0, 0, "depth.driver"}, "--clock sim needs the simulated sensor");
+    if (o.simulated_clock && !sim)
+      throw InputError({rig.source, 0, 0, "depth.driver"}, "--clock sim needs the simulated sensor");
     o.render_fps = render_fps_;
     o.camera_fps = camera_fps_;
     o.out_dir = window_ ? "" : out_;
@@ -84,7 +86,9 @@ class TeachCommand final : public Command {
     const session::RuntimeReport report = session::RunSession(lesson, rig, log, start, o);
     if (!o.out_dir.empty()) {
       std::cout << "sar teach: wrote " << out_ << "/projector.avi (" << report.projector_frames << " frames)"
-                << (report.camera_frames ? ", " + out_ + "/camera.avi (" + std::to_string(report.camera_frames) + " frames)" : "")
+                << (report.camera_frames
+                        ? ", " + out_ + "/camera.avi (" + std::to_string(report.camera_frames) + " frames)"
+                        : "")
                 << ", step PNGs and " << log.path() << "\n";
     }
     if (!report.stopped_by.empty()) {

@@ -6,17 +6,17 @@
 #include <iostream>
 
 #include "commands.h"
-#include "sar/rig/projector_view.h"
 #include "sar/assets/image.h"
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "sar/core/yaml.h"
-#include "sar/gfx/platform.h"
-#include "sar/scene/scene_renderer.h"
 #include "sar/devices/devices.h"
-#include "sar/sim/simulator.h"
+#include "sar/gfx/platform.h"
+#include "sar/rig/projector_view.h"
+#include "sar/scene/scene_renderer.h"
 #include "sar/sensing/frames.h"
+#include "sar/sim/simulator.h"
 #include "sar/tracking/tracking.h"
 
 namespace sar::app {
@@ -44,8 +44,9 @@ class TrackCommand final : public Command {
   int Run() override {
     const rig::Rig rig = rig::LoadRig(rig_);
     auto platform = gfx::CreatePlatform();
-    const tracking::TrackerOptions options =
-        options_file_.empty() ? tracking::TrackerOptions() : tracking::LoadTrackerOptions(YamlNode::LoadFile(options_file_));
+    const tracking::TrackerOptions options = options_file_.empty()
+                                                 ? tracking::TrackerOptions()
+                                                 : tracking::LoadTrackerOptions(YamlNode::LoadFile(options_file_));
     std::filesystem::create_directories(cache_);
     struct Tracked {
       std::string name;
@@ -58,15 +59,18 @@ class TrackCommand final : public Command {
     if (rig.depth.driver == "sim") {
       rig::Rig r = rig;
       r.scene.hand.clear();
-      rig::SimPart hand{"hand", cache_ + "/hand.glb", 1.0, {0.75, 0.58, 0.48}, Pose(Eigen::Quaterniond::Identity(), {2, 2, 1})};
+      rig::SimPart hand{
+          "hand", cache_ + "/hand.glb", 1.0, {0.75, 0.58, 0.48}, Pose(Eigen::Quaterniond::Identity(), {2, 2, 1})};
       if (move_) {
         SaveGlb(hand.mesh, MakeHandMesh());
         r.scene.parts.push_back(hand);
       }
       sim = std::make_unique<Simulator>(r, *platform);
-      for (const rig::SimPart& p : rig.scene.parts) parts.push_back({p.name, std::make_shared<const Mesh>(LoadMesh(p.mesh)), nullptr});
+      for (const rig::SimPart& p : rig.scene.parts)
+        parts.push_back({p.name, std::make_shared<const Mesh>(LoadMesh(p.mesh)), nullptr});
     } else {
-      if (mesh_.empty()) throw InputError({"", 0, 0, "--mesh"}, "a real or replayed sensor needs --mesh: the part to track");
+      if (mesh_.empty())
+        throw InputError({"", 0, 0, "--mesh"}, "a real or replayed sensor needs --mesh: the part to track");
       replay = devices::OpenDepthSource(rig);
       parts.push_back({"part", std::make_shared<const Mesh>(LoadMesh(mesh_)), nullptr});
     }
@@ -75,7 +79,8 @@ class TrackCommand final : public Command {
       const auto model = tracking::PartModel::Prepare(*t.mesh, 1.0, options.model, cache_);
       std::cout << "sar track: " << t.name << ": model " << model->points().size() << " points, "
                 << model->keypoint_count() << " keypoints" << (model->loaded_from_cache() ? " (cached)" : "") << "\n";
-      t.tracker = std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
+      t.tracker = std::make_unique<tracking::PartTracker>(
+          model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
     }
     std::unique_ptr<SceneRenderer> renderer;
     const View view = rig::ProjectorView(rig);
@@ -103,11 +108,17 @@ class TrackCommand final : public Command {
         const tracking::PoseEstimate e = p.tracker->Update(*frame);
         valid_frames += e.valid;
         const Eigen::Vector3d x = e.workbench_from_part.translation();
-        const double yaw = std::atan2(e.workbench_from_part.RotationMatrix()(1, 0), e.workbench_from_part.RotationMatrix()(0, 0));
+        const double yaw =
+            std::atan2(e.workbench_from_part.RotationMatrix()(1, 0), e.workbench_from_part.RotationMatrix()(0, 0));
         std::printf("%5d %7.3f s  %-10s %-10s", i, e.timestamp_s, p.name.c_str(), tracking::ToString(e.state));
         if (e.valid) {
-          std::printf(" x %7.4f y %7.4f z %7.4f m  yaw %7.2f deg  confidence %.2f  rmse %.1f mm", x.x(), x.y(), x.z(),
-                      yaw * 180 / M_PI, e.confidence, 1000 * e.rmse_m);
+          std::printf(" x %7.4f y %7.4f z %7.4f m  yaw %7.2f deg  confidence %.2f  rmse %.1f mm",
+                      x.x(),
+                      x.y(),
+                      x.z(),
+                      yaw * 180 / M_PI,
+                      e.confidence,
+                      1000 * e.rmse_m);
           if (sim) {
             const Pose truth = sim->PartPose(p.name);
             std::printf("  (truth: %.1f mm off)", 1000 * (truth.translation() - x).norm());
@@ -142,10 +153,12 @@ class TrackCommand final : public Command {
   // Frames 0-19 still; 20-34 the hand covers the part, which is moved and turned 90 degrees at
   // frame 27; from 35 uncovered.
   static void ScriptScenario(Simulator& sim, const std::string& part, const Pose& start, int i) {
-    const Eigen::Vector3d centre = start.translation();
+    const Eigen::Vector3d& centre = start.translation();
     if (i == 20) sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), centre + Eigen::Vector3d(0, 0, 0.11)));
     if (i == 27) {
-      sim.SetPartPose(part, Pose(Eigen::Quaterniond::Identity(), {0.06, 0.04, 0}) * start * Pose::FromEulerXyz(0, 0, M_PI / 2, {0, 0, 0}));
+      sim.SetPartPose(part,
+                      Pose(Eigen::Quaterniond::Identity(), {0.06, 0.04, 0}) * start *
+                          Pose::FromEulerXyz(0, 0, M_PI / 2, {0, 0, 0}));
       sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), centre + Eigen::Vector3d(0.06, 0.04, 0.11)));
     }
     if (i == 35) sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), {2, 2, 1}));

@@ -26,14 +26,14 @@ using Eigen::Vector4f;
 sar::Mesh GearboxHousing() {
   const Vector4f metal(0.62f, 0.64f, 0.68f, 1.0f), dark(0.35f, 0.36f, 0.40f, 1.0f);
   std::vector<sar::MeshPrimitive> parts;
-  parts.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.12f, 0.08f, 0.04f}),
-                                                Affine3f(Eigen::Translation3f(0, 0, 0.02f))), metal));
-  parts.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.022f, 0.03f, 64),
-                                                Affine3f(Eigen::Translation3f(0.02f, 0, 0.055f))), metal));
+  parts.push_back(sar::Colored(
+      sar::Transformed(sar::MakeBox({0.12f, 0.08f, 0.04f}), Affine3f(Eigen::Translation3f(0, 0, 0.02f))), metal));
+  parts.push_back(sar::Colored(
+      sar::Transformed(sar::MakeCylinder(0.022f, 0.03f, 64), Affine3f(Eigen::Translation3f(0.02f, 0, 0.055f))), metal));
   for (float x : {-0.05f, 0.05f}) {
     for (float y : {-0.03f, 0.03f}) {
-      parts.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.005f, 0.006f, 6),
-                                                    Affine3f(Eigen::Translation3f(x, y, 0.043f))), dark));
+      parts.push_back(sar::Colored(
+          sar::Transformed(sar::MakeCylinder(0.005f, 0.006f, 6), Affine3f(Eigen::Translation3f(x, y, 0.043f))), dark));
     }
   }
   return sar::MakeMesh(std::move(parts), Vector4f::Ones(), "cast aluminium");
@@ -49,16 +49,19 @@ Affine3f At(float x, float y, float z) { return Affine3f(Eigen::Translation3f(x,
 // Bearing: 28 mm outer diameter, 12 mm high, on top of the boss.
 sar::Mesh Bearing() {
   std::vector<sar::MeshPrimitive> p;
-  p.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.014f, 0.012f, 48), At(kBoss.x(), kBoss.y(), kBoss.z() + 0.006f)), kSteel));
+  p.push_back(sar::Colored(
+      sar::Transformed(sar::MakeCylinder(0.014f, 0.012f, 48), At(kBoss.x(), kBoss.y(), kBoss.z() + 0.006f)), kSteel));
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "bearing steel");
 }
 
 // Shaft with its gear: 12 mm shaft, 70 mm long; gear 60 mm across with 20 teeth, 10 mm thick.
 sar::Mesh ShaftWithGear() {
   std::vector<sar::MeshPrimitive> p;
-  p.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.006f, 0.07f, 32), At(kBoss.x(), kBoss.y(), kBoss.z() + 0.035f)), kSteel));
+  p.push_back(sar::Colored(
+      sar::Transformed(sar::MakeCylinder(0.006f, 0.07f, 32), At(kBoss.x(), kBoss.y(), kBoss.z() + 0.035f)), kSteel));
   const float gear_z = kBoss.z() + 0.024f;
-  p.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.026f, 0.010f, 60), At(kBoss.x(), kBoss.y(), gear_z)), kBrass));
+  p.push_back(
+      sar::Colored(sar::Transformed(sar::MakeCylinder(0.026f, 0.010f, 60), At(kBoss.x(), kBoss.y(), gear_z)), kBrass));
   for (int i = 0; i < 20; ++i) {
     const float a = static_cast<float>(2 * M_PI * i / 20);
     Affine3f t = At(kBoss.x() + 0.028f * std::cos(a), kBoss.y() + 0.028f * std::sin(a), gear_z);
@@ -72,11 +75,13 @@ sar::Mesh ShaftWithGear() {
 sar::Mesh Cover() {
   std::vector<sar::MeshPrimitive> p;
   const float top = kBoss.z() + 0.045f;
-  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.076f, 0.076f, 0.005f}), At(kBoss.x(), kBoss.y(), top - 0.0025f)), kBlack));
+  p.push_back(sar::Colored(
+      sar::Transformed(sar::MakeBox({0.076f, 0.076f, 0.005f}), At(kBoss.x(), kBoss.y(), top - 0.0025f)), kBlack));
   for (float sx : {-1.0f, 1.0f}) {
     for (float sy : {-1.0f, 1.0f}) {
       p.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.004f, 0.040f, 16),
-                                                At(kBoss.x() + sx * 0.032f, kBoss.y() + sy * 0.032f, top - 0.025f)), kBlack));
+                                                At(kBoss.x() + sx * 0.032f, kBoss.y() + sy * 0.032f, top - 0.025f)),
+                               kBlack));
     }
   }
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "cover");
@@ -89,7 +94,8 @@ sar::Mesh Bolts() {
   for (float sx : {-1.0f, 1.0f}) {
     for (float sy : {-1.0f, 1.0f}) {
       p.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.0046f, 0.004f, 6),
-                                                At(kBoss.x() + sx * 0.032f, kBoss.y() + sy * 0.032f, top + 0.002f)), kSteel));
+                                                At(kBoss.x() + sx * 0.032f, kBoss.y() + sy * 0.032f, top + 0.002f)),
+                               kSteel));
     }
   }
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "bolts");
@@ -146,14 +152,17 @@ void RenderLessonMedia(const std::string& out, const std::vector<std::pair<std::
     sar::SavePng(out + "/images/" + name + ".png", renderer.Render(scene, view));
   }
   const int fps = 10, width = 320, height = 200;
-  cv::VideoWriter writer(out + "/video/assembly.avi", cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps,
+  cv::VideoWriter writer(out + "/video/assembly.avi",
+                         cv::CAP_FFMPEG,
+                         cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+                         fps,
                          cv::Size(width, height));
   if (!writer.isOpened()) throw std::runtime_error("cannot write " + out + "/video/assembly.avi");
   writer.set(cv::VIDEOWRITER_PROP_QUALITY, 70);
   const sar::View view = ProductView(width, height, {0.02, 0.0, 0.06}, 0.42);
   for (int f = 0; f < 10 * fps; ++f) {
     const double t = static_cast<double>(f) / fps;
-    const int stage = static_cast<int>(t / 2.0);  // part `stage` is moving into place
+    const int stage = static_cast<int>(t / 2.0);              // part `stage` is moving into place
     const double s = std::min(1.0, std::fmod(t, 2.0) / 1.5);  // 1.5 s of motion, then rest
     const double ease = s * s * (3 - 2 * s);
     sar::Scene scene;
@@ -210,8 +219,11 @@ int main(int argc, char** argv) {
   sar::SaveCalibrationFile(out + "/projector.yml", DemoProjector());
   // The demo lesson's parts (content/demo/lesson.yaml) and the finished product.
   std::filesystem::create_directories(out + "/parts");
-  const std::vector<std::pair<std::string, sar::Mesh>> parts = {
-      {"housing", GearboxHousing()}, {"bearing", Bearing()}, {"shaft", ShaftWithGear()}, {"cover", Cover()}, {"bolts", Bolts()}};
+  const std::vector<std::pair<std::string, sar::Mesh>> parts = {{"housing", GearboxHousing()},
+                                                                {"bearing", Bearing()},
+                                                                {"shaft", ShaftWithGear()},
+                                                                {"cover", Cover()},
+                                                                {"bolts", Bolts()}};
   std::vector<sar::Mesh> all;
   for (const auto& [name, mesh] : parts) {
     if (name != "housing") sar::SaveGlb(out + "/parts/" + name + ".glb", mesh);

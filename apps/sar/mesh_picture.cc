@@ -20,8 +20,12 @@ View PictureView(const Eigen::AlignedBox3f& b) {
   return view;
 }
 
-void SaveMeshPicture(SceneRenderer& renderer, const Mesh& mesh, gfx::Shading shading, const Eigen::Vector4f& color,
-                     const View& view, const std::string& path) {
+void SaveMeshPicture(SceneRenderer& renderer,
+                     const Mesh& mesh,
+                     gfx::Shading shading,
+                     const Eigen::Vector4f& color,
+                     const View& view,
+                     const std::string& path) {
   Scene scene;
   SceneObject obj;
   obj.name = "mesh";

@@ -13,7 +13,11 @@ namespace sar::app {
 View PictureView(const Eigen::AlignedBox3f& bounds);
 
 /// Renders `mesh` with `shading` (and `color` multiplying its colours) into a PNG at `path`.
-void SaveMeshPicture(SceneRenderer& renderer, const Mesh& mesh, gfx::Shading shading, const Eigen::Vector4f& color,
-                     const View& view, const std::string& path);
+void SaveMeshPicture(SceneRenderer& renderer,
+                     const Mesh& mesh,
+                     gfx::Shading shading,
+                     const Eigen::Vector4f& color,
+                     const View& view,
+                     const std::string& path);
 
 }  // namespace sar::app

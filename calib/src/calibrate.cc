@@ -1,11 +1,10 @@
 #include "sar/calib/calibrate.h"
 
-#include <opencv2/calib3d.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "sar/core/error.h"
@@ -34,7 +33,8 @@ PinholeCamera FromCv(const cv::Mat& k, const cv::Mat& d, int w, int h) {
   Eigen::Matrix3d ke;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) ke(i, j) = k.at<double>(i, j);
-  const Distortion dd{d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3), d.total() > 4 ? d.at<double>(4) : 0};
+  const Distortion dd{
+      d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3), d.total() > 4 ? d.at<double>(4) : 0};
   return PinholeCamera::FromK(w, h, ke, dd);
 }
 
@@ -47,8 +47,12 @@ Pose PoseFromRt(const cv::Mat& rvec, const cv::Mat& tvec) {
   return {re, Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2))};
 }
 
-double Rms(const std::vector<cv::Point3f>& obj, const std::vector<cv::Point2f>& img, const cv::Mat& rvec,
-           const cv::Mat& tvec, const cv::Mat& k, const cv::Mat& d) {
+double Rms(const std::vector<cv::Point3f>& obj,
+           const std::vector<cv::Point2f>& img,
+           const cv::Mat& rvec,
+           const cv::Mat& tvec,
+           const cv::Mat& k,
+           const cv::Mat& d) {
   std::vector<cv::Point2f> proj;
   cv::projectPoints(obj, rvec, tvec, k, d, proj);
   double s = 0;
@@ -68,14 +72,18 @@ bool FindBoardCorners(const Image& image, const BoardSpec& board, std::vector<Ei
     if (!cv::findChessboardCorners(grey, size, c, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
       return false;
     }
-    cv::cornerSubPix(grey, c, cv::Size(11, 11), cv::Size(-1, -1),
+    cv::cornerSubPix(grey,
+                     c,
+                     cv::Size(11, 11),
+                     cv::Size(-1, -1),
                      cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 50, 0.001));
   }
   // OpenCV may start at either end (a half turn): make the first inner square black.
   const int n = board.inner_cols;
   auto square = [&](int i) {  // mean grey of the square right-below corner i, sampled at its centre
     const cv::Point2f m = (c[i] + c[i + 1] + c[i + n] + c[i + n + 1]) * 0.25f;
-    return grey.at<uchar>(std::clamp(static_cast<int>(m.y), 0, grey.rows - 1), std::clamp(static_cast<int>(m.x), 0, grey.cols - 1));
+    return grey.at<uchar>(std::clamp(static_cast<int>(m.y), 0, grey.rows - 1),
+                          std::clamp(static_cast<int>(m.x), 0, grey.cols - 1));
   };
   if (square(0) > square(1)) std::reverse(c.begin(), c.end());
   out->clear();
@@ -106,23 +114,28 @@ CameraCalibrationResult CalibrateCamera(const std::vector<Image>& images, const 
   std::vector<cv::Mat> rv, tv;
   const cv::Size size(images[0].width, images[0].height);
   CameraCalibrationResult out;
-  out.rms_px = cv::calibrateCamera(obj, img, size, k, d, rv, tv, cv::noArray(), cv::noArray(), per_view, cv::CALIB_FIX_K3);
+  out.rms_px =
+      cv::calibrateCamera(obj, img, size, k, d, rv, tv, cv::noArray(), cv::noArray(), per_view, cv::CALIB_FIX_K3);
   out.intrinsics = FromCv(k, d, size.width, size.height);
   for (int i = 0; i < per_view.rows; ++i) out.view_rms_px.push_back(per_view.at<double>(i));
   return out;
 }
 
-ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views, int pw, int ph,
+ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views,
+                                              int pw,
+                                              int ph,
                                               const ProjectorCalibrationOptions& o) {
   o.Check();
   if (views.size() < 3) {
-    throw InputError({}, "calibration needs at least 3 board poses (5 or more recommended), got " +
-                             std::to_string(views.size()) + ": capture more, tilting the board differently each time");
+    throw InputError({},
+                     "calibration needs at least 3 board poses (5 or more recommended), got " +
+                         std::to_string(views.size()) + ": capture more, tilting the board differently each time");
   }
   std::vector<cv::Point3f> board_points;
   for (int r = 0; r < o.board.inner_rows; ++r)
     for (int c = 0; c < o.board.inner_cols; ++c)
-      board_points.emplace_back(static_cast<float>(c * o.board.square_m), static_cast<float>(r * o.board.square_m), 0.0f);
+      board_points.emplace_back(
+          static_cast<float>(c * o.board.square_m), static_cast<float>(r * o.board.square_m), 0.0f);
 
   const int cw = views[0].white.width, ch = views[0].white.height;
   std::vector<std::vector<cv::Point3f>> obj_cam, obj_both;
@@ -134,9 +147,9 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
     }
     std::vector<Eigen::Vector2d> found;
     if (!FindBoardCorners(v.white, o.board, &found)) {
-      throw InputError({v.name, 0, 0, ""}, "chessboard (" + std::to_string(o.board.inner_cols) + "x" +
-                                               std::to_string(o.board.inner_rows) +
-                                               " inner corners) not found in the white image: is all of it in view and lit?");
+      throw InputError({v.name, 0, 0, ""},
+                       "chessboard (" + std::to_string(o.board.inner_cols) + "x" + std::to_string(o.board.inner_rows) +
+                           " inner corners) not found in the white image: is all of it in view and lit?");
     }
     std::vector<cv::Point2f> corners;
     for (const auto& p : found) corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
@@ -171,10 +184,10 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
     }
     rep.corners = static_cast<int>(pb.size());
     if (rep.corners < static_cast<int>(board_points.size()) / 2) {
-      throw InputError({v.name, 0, 0, ""}, "only " + std::to_string(rep.corners) + " of " +
-                                               std::to_string(board_points.size()) +
-                                               " corners were decoded in the projector: is the board lit by the projector, "
-                                               "not in shadow, the exposure right?");
+      throw InputError({v.name, 0, 0, ""},
+                       "only " + std::to_string(rep.corners) + " of " + std::to_string(board_points.size()) +
+                           " corners were decoded in the projector: is the board lit by the projector, "
+                           "not in shadow, the exposure right?");
     }
     obj_both.push_back(ob);
     cam_both.push_back(cb);
@@ -192,9 +205,21 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   // projector's principal point (far from the centre of the data) is weakly determined; the link
   // to the camera, whose principal point is well determined, pins it down.
   cv::Mat r, t, e, f;
-  out.stereo_rms_px = cv::stereoCalibrate(
-      obj_both, cam_both, proj_both, kc, dc, kp, dp, cv::Size(cw, ch), r, t, e, f, cv::CALIB_USE_INTRINSIC_GUESS | flags,
-      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-10));
+  out.stereo_rms_px =
+      cv::stereoCalibrate(obj_both,
+                          cam_both,
+                          proj_both,
+                          kc,
+                          dc,
+                          kp,
+                          dp,
+                          cv::Size(cw, ch),
+                          r,
+                          t,
+                          e,
+                          f,
+                          cv::CALIB_USE_INTRINSIC_GUESS | flags,
+                          cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-10));
   // Per-view poses for the refined intrinsics.
   for (size_t i = 0; i < obj_both.size(); ++i) {
     cv::solvePnP(obj_cam[i], cam_pts[i], kc, dc, rc[i], tc[i], true);
@@ -224,8 +249,8 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   // inside the grid, is black.
   const double last_row_y = (o.board.inner_rows - 1) * o.board.square_m;
   const Pose camera_from_board =
-      PoseFromRt(rc[0], tc[0]) * Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())),
-                                      Eigen::Vector3d::Zero()) *
+      PoseFromRt(rc[0], tc[0]) *
+      Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())), Eigen::Vector3d::Zero()) *
       Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, -last_row_y, 0));
   out.camera.name = "camera";
   out.camera.intrinsics = FromCv(kc, dc, cw, ch);
@@ -242,8 +267,8 @@ std::string ProjectorCalibration::Report() const {
   std::ostringstream os;
   os.setf(std::ios::fixed);
   os.precision(3);
-  os << "camera RMS " << camera_rms_px << " px, projector RMS " << projector_rms_px << " px, stereo RMS " << stereo_rms_px
-     << " px\n";
+  os << "camera RMS " << camera_rms_px << " px, projector RMS " << projector_rms_px << " px, stereo RMS "
+     << stereo_rms_px << " px\n";
   const PinholeCamera& p = projector.intrinsics;
   os.precision(2);
   os << "projector fx " << p.fx << " fy " << p.fy << " cx " << p.cx << " cy " << p.cy << "; baseline to camera "

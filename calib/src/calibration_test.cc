@@ -1,13 +1,12 @@
 // Gray-code calibration on the simulated rig with noise, against the rig's truth (issue #4).
-#include "sar/calib/calibrate.h"
-#include "sar/calib/register_depth.h"
-#include "sar/calib/validate.h"
-
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <cmath>
 
+#include "sar/calib/calibrate.h"
+#include "sar/calib/register_depth.h"
+#include "sar/calib/validate.h"
 #include "sar/sim/simulator.h"
 #include "test_support.h"
 
@@ -41,8 +40,8 @@ class CalibrationTest : public ::testing::Test {
       views_.push_back(std::move(v));
     }
     std::cout << "[ figures  ] captured and decoded " << std::size(poses) << " poses x " << patterns_.Count()
-              << " patterns in "
-              << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n";
+              << " patterns in " << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
+              << " s\n";
   }
   static void TearDownTestSuite() {
     delete sim_;
@@ -131,7 +130,8 @@ TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {
   EXPECT_LE(c.stereo_rms_px, 0.3);
   // The workbench frame is the first board's (canonical corners: the same frame as the
   // simulator's board frame, which lies 0.3 mm above the bench).
-  const Pose board_from_workbench = (board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003})).Inverse();
+  const Pose board_from_workbench =
+      (board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003})).Inverse();
   const Pose camera_true = board_from_workbench * rig_->camera.workbench_from_device;
   const Pose projector_true = board_from_workbench * rig_->projector.workbench_from_device;
   const double cam_t = TranslationError(c.camera.workbench_from_device, camera_true) * 1000;
@@ -149,7 +149,8 @@ TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {
   const Eigen::Vector3d up_in_camera_true = rig_->camera.workbench_from_device.RotationMatrix().transpose().col(2);
   const double normal_deg = std::acos(std::clamp(up_in_camera_est.dot(up_in_camera_true), -1.0, 1.0)) * 180 / M_PI;
   const double height_mm = (c.projector.workbench_from_device.translation().z() -
-                            (rig_->projector.workbench_from_device.translation().z() - 0.0003)) * 1000;
+                            (rig_->projector.workbench_from_device.translation().z() - 0.0003)) *
+                           1000;
   std::cout << "[ figures  ] workbench frame: normal error " << normal_deg << " deg, projector height error "
             << height_mm << " mm\n";
   EXPECT_LT(normal_deg, 0.1);
@@ -189,15 +190,17 @@ TEST_F(CalibrationTest, DepthSensorRegistersToTheWorkbench) {
   sim_->SetChessboardPose(board_poses_[0]);  // the workbench pose: flat on the bench
   const Image ir = sim_->RenderDepthInfrared(0.0, 0);
   const DepthFrame depth = sim_->RenderDepth(0.0, 0);
-  const BoardSpec board{rig_->scene.chessboard.inner_cols, rig_->scene.chessboard.inner_rows,
-                        rig_->scene.chessboard.square_m};
+  const BoardSpec board{
+      rig_->scene.chessboard.inner_cols, rig_->scene.chessboard.inner_rows, rig_->scene.chessboard.square_m};
   const DepthRegistration reg = RegisterDepthSensor(ir, depth, board);
-  const Pose board_from_workbench = (board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003})).Inverse();
+  const Pose board_from_workbench =
+      (board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003})).Inverse();
   const Pose truth = board_from_workbench * rig_->depth.workbench_from_device;
   auto report = [&](const char* what, const Pose& p) {
     const double t = TranslationError(p, truth) * 1000, r = RotationErrorRad(p, truth) * 180 / M_PI;
     const double dz = (p.translation().z() - truth.translation().z()) * 1000;
-    std::cout << "[ figures  ] depth sensor, " << what << ": " << t << " mm (height " << dz << " mm), " << r << " deg\n";
+    std::cout << "[ figures  ] depth sensor, " << what << ": " << t << " mm (height " << dz << " mm), " << r
+              << " deg\n";
     return std::pair{t, r};
   };
   const auto [t, r] = report("from the IR corners", reg.workbench_from_sensor);

@@ -1,10 +1,9 @@
 #include "sar/calib/capture_io.h"
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-
 #include <cstring>
 #include <filesystem>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
@@ -25,7 +24,8 @@ void SavePoseCapture(const std::string& folder, const std::string& pose, const s
     for (size_t p = 0; p < grey.total(); ++p) grey.data[p] = img.rgba[p * 4];  // the red channel, as decoding uses
     std::vector<uchar> png;
     cv::imencode(".png", grey, png);
-    WriteFileAtomically(PatternFile(folder, pose, i), std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+    WriteFileAtomically(PatternFile(folder, pose, i),
+                        std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
   }
 }
 
@@ -33,7 +33,8 @@ void SaveCaptureInfo(const std::string& folder, const CaptureInfo& info) {
   cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
   fs << "version" << CaptureInfo::kVersion << "projector_width" << info.projector_width << "projector_height"
      << info.projector_height << "board_inner_cols" << info.board.inner_cols << "board_inner_rows"
-     << info.board.inner_rows << "board_square_m" << info.board.square_m << "poses" << "[";
+     << info.board.inner_rows << "board_square_m" << info.board.square_m << "poses"
+     << "[";
   for (const auto& p : info.poses) fs << p;
   fs << "]";
   WriteFileAtomically(folder + "/capture.yml", fs.releaseAndGetString());
@@ -43,7 +44,8 @@ CaptureInfo LoadCaptureInfo(const std::string& folder) {
   const std::string path = folder + "/capture.yml";
   cv::FileStorage fs;
   try {
-    if (!fs.open(path, cv::FileStorage::READ)) throw InputError({path, 0, 0, ""}, "no capture here (capture.yml missing): run `sar calibrate capture` first");
+    if (!fs.open(path, cv::FileStorage::READ))
+      throw InputError({path, 0, 0, ""}, "no capture here (capture.yml missing): run `sar calibrate capture` first");
   } catch (const cv::Exception& e) {
     throw InputError({path, 0, 0, ""}, "not a readable capture index: " + e.msg);
   }
@@ -59,7 +61,8 @@ CaptureInfo LoadCaptureInfo(const std::string& folder) {
   info.board.inner_cols = get_int("board_inner_cols");
   info.board.inner_rows = get_int("board_inner_rows");
   info.board.square_m = static_cast<double>(fs["board_square_m"]);
-  if (!(info.board.square_m > 0)) throw InputError({path, 0, 0, "board_square_m"}, "must be a positive length in metres");
+  if (!(info.board.square_m > 0))
+    throw InputError({path, 0, 0, "board_square_m"}, "must be a positive length in metres");
   for (const auto& p : fs["poses"]) info.poses.push_back(static_cast<std::string>(p));
   if (info.poses.empty()) throw InputError({path, 0, 0, "poses"}, "the capture has no poses");
   return info;
@@ -74,14 +77,16 @@ std::vector<BoardView> LoadAndDecode(const std::string& folder, const CaptureInf
       const std::string file = PatternFile(folder, pose, i);
       const cv::Mat grey = cv::imread(file, cv::IMREAD_GRAYSCALE);
       if (grey.empty()) {
-        throw InputError({file, 0, 0, ""}, "pattern image missing or unreadable (a " + std::to_string(patterns.Count()) +
-                                               "-image capture is expected for a " + std::to_string(info.projector_width) +
-                                               "x" + std::to_string(info.projector_height) + " projector)");
+        throw InputError({file, 0, 0, ""},
+                         "pattern image missing or unreadable (a " + std::to_string(patterns.Count()) +
+                             "-image capture is expected for a " + std::to_string(info.projector_width) + "x" +
+                             std::to_string(info.projector_height) + " projector)");
       }
       if (!images.empty() && (grey.cols != images[0].width || grey.rows != images[0].height)) {
-        throw InputError({file, 0, 0, ""}, "image is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
-                                               ", the first of this pose is " + std::to_string(images[0].width) + "x" +
-                                               std::to_string(images[0].height));
+        throw InputError({file, 0, 0, ""},
+                         "image is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
+                             ", the first of this pose is " + std::to_string(images[0].width) + "x" +
+                             std::to_string(images[0].height));
       }
       Image img(grey.cols, grey.rows);
       for (size_t p = 0; p < grey.total(); ++p) {

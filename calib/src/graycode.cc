@@ -48,7 +48,8 @@ std::vector<Image> GrayCodePatterns::All() const {
 }
 
 void DecodeOptions::Check() const {
-  SAR_CHECK(min_contrast >= 0 && min_direct >= 0 && weak_bit_ratio >= 0 && weak_bit_ratio < 1 && high_frequency_bits >= 1);
+  SAR_CHECK(min_contrast >= 0 && min_direct >= 0 && weak_bit_ratio >= 0 && weak_bit_ratio < 1 &&
+            high_frequency_bits >= 1);
   SAR_CHECK(projector_black >= 0 && projector_black < 1);
 }
 
@@ -77,23 +78,28 @@ Image HuePicture(const std::vector<int32_t>& v, int w, int h, int range) {
 
 }  // namespace
 
-Image DecodedMaps::ColumnPicture(int projector_width) const { return HuePicture(column, width, height, projector_width); }
+Image DecodedMaps::ColumnPicture(int projector_width) const {
+  return HuePicture(column, width, height, projector_width);
+}
 Image DecodedMaps::RowPicture(int projector_height) const { return HuePicture(row, width, height, projector_height); }
 
-DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns, const std::vector<Image>& captures,
+DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns,
+                           const std::vector<Image>& captures,
                            const DecodeOptions& options) {
   options.Check();
   if (captures.size() != patterns.Count()) {
-    throw InputError({}, "expected " + std::to_string(patterns.Count()) + " captures for a " +
-                             std::to_string(patterns.width) + "x" + std::to_string(patterns.height) +
-                             " projector, got " + std::to_string(captures.size()));
+    throw InputError({},
+                     "expected " + std::to_string(patterns.Count()) + " captures for a " +
+                         std::to_string(patterns.width) + "x" + std::to_string(patterns.height) + " projector, got " +
+                         std::to_string(captures.size()));
   }
   const int w = captures[0].width, h = captures[0].height;
   for (size_t i = 0; i < captures.size(); ++i) {
     if (captures[i].width != w || captures[i].height != h) {
-      throw InputError({}, "capture " + std::to_string(i) + " is " + std::to_string(captures[i].width) + "x" +
-                               std::to_string(captures[i].height) + ", capture 0 is " + std::to_string(w) + "x" +
-                               std::to_string(h));
+      throw InputError({},
+                       "capture " + std::to_string(i) + " is " + std::to_string(captures[i].width) + "x" +
+                           std::to_string(captures[i].height) + ", capture 0 is " + std::to_string(w) + "x" +
+                           std::to_string(h));
     }
   }
   const size_t n = static_cast<size_t>(w) * h;
@@ -147,9 +153,12 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns, const std::vector<I
           ok = false;
           break;
         }
-        if (ld > lg) bit = p > q;
-        else if (p <= ld && q >= lg) bit = 0;
-        else if (p >= lg && q <= ld) bit = 1;
+        if (ld > lg)
+          bit = p > q;
+        else if (p <= ld && q >= lg)
+          bit = 0;
+        else if (p >= lg && q <= ld)
+          bit = 1;
         else {
           ok = false;
           break;
@@ -166,9 +175,10 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns, const std::vector<I
     m.row[i] = codes[1];
   }
   if (bright == 0) {
-    throw InputError({}, saturated > n / 2 ? "the captures are saturated: lower the camera's exposure or gain"
-                                           : "the captures are black (white and black images look the same): "
-                                             "is the projector on and pointed at the board, the exposure long enough?");
+    throw InputError({},
+                     saturated > n / 2 ? "the captures are saturated: lower the camera's exposure or gain"
+                                       : "the captures are black (white and black images look the same): "
+                                         "is the projector on and pointed at the board, the exposure long enough?");
   }
   return m;
 }

@@ -1,13 +1,13 @@
-#include "sar/calib/calibrate.h"
-#include "sar/calib/capture_io.h"
-#include "test_support.h"
 #include "sar/calib/graycode.h"
-
-#include <filesystem>
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
+#include "sar/calib/calibrate.h"
+#include "sar/calib/capture_io.h"
 #include "sar/core/error.h"
+#include "test_support.h"
 
 namespace sar {
 namespace {
@@ -18,8 +18,8 @@ TEST(CameraCalibration, RealPhotographsOfAChessboard) {
   // cx = 342.3, cy = 235.6, RMS 0.39 px; the tutorial's free fit gives fx = 536.1, fy = 536.0.
   std::vector<Image> photos;
   for (int i : {1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14}) {  // left10 is missing from the set
-    const std::string path = "/usr/share/doc/opencv-doc/examples/data/left" + std::string(i < 10 ? "0" : "") +
-                             std::to_string(i) + ".jpg";
+    const std::string path =
+        "/usr/share/doc/opencv-doc/examples/data/left" + std::string(i < 10 ? "0" : "") + std::to_string(i) + ".jpg";
     ASSERT_TRUE(std::filesystem::exists(path)) << path << " missing: run ./setup.sh (package opencv-doc)";
     photos.push_back(LoadImage(path));
   }

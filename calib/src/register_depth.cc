@@ -1,10 +1,9 @@
 #include "sar/calib/register_depth.h"
 
-#include <opencv2/calib3d.hpp>
-
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <opencv2/calib3d.hpp>
 
 #include "sar/core/error.h"
 
@@ -15,8 +14,9 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
   const PinholeCamera& k = depth.intrinsics;
   std::vector<Eigen::Vector2d> found;
   if (!FindBoardCorners(ir, board, &found)) {
-    throw InputError({}, "depth registration: the board is not found in the sensor's IR image (cover the IR "
-                         "projector or use an IR flood light; the whole board must be in view)");
+    throw InputError({},
+                     "depth registration: the board is not found in the sensor's IR image (cover the IR "
+                     "projector or use an IR flood light; the whole board must be in view)");
   }
   std::vector<cv::Point3f> obj;
   std::vector<cv::Point2f> img;
@@ -52,8 +52,9 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
     }
   }
   if (pts.size() < 200) {
-    throw InputError({}, "depth registration: only " + std::to_string(pts.size()) +
-                             " depth readings on the board (is it within the sensor's range, not too oblique?)");
+    throw InputError({},
+                     "depth registration: only " + std::to_string(pts.size()) +
+                         " depth readings on the board (is it within the sensor's range, not too oblique?)");
   }
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : pts) mean += p;

@@ -1,9 +1,8 @@
 #include "sar/calib/validate.h"
 
+#include <cmath>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-
-#include <cmath>
 
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
@@ -22,15 +21,18 @@ Eigen::Vector2d OnBoard(const PinholeCamera& k, const Pose& camera_from_board, c
   const auto ray = k.Unproject(px);
   SAR_CHECK(ray.has_value());
   const Pose board_from_camera = camera_from_board.Inverse();
-  const Eigen::Vector3d o = board_from_camera.translation(), d = board_from_camera.RotationMatrix() * *ray;
+  const Eigen::Vector3d& o = board_from_camera.translation();
+  const Eigen::Vector3d d = board_from_camera.RotationMatrix() * *ray;
   const Eigen::Vector3d p = o + d * (-o.z() / d.z());
   return p.head<2>();
 }
 
 }  // namespace
 
-ValidationReport ValidateCalibration(const DeviceCalibration& camera, const DeviceCalibration& projector,
-                                     const BoardSpec& board, gfx::Platform& platform,
+ValidationReport ValidateCalibration(const DeviceCalibration& camera,
+                                     const DeviceCalibration& projector,
+                                     const BoardSpec& board,
+                                     gfx::Platform& platform,
                                      const std::function<Image(const Image&)>& capture) {
   board.Check();
   const PinholeCamera& ck = camera.intrinsics;
@@ -82,9 +84,10 @@ ValidationReport ValidateCalibration(const DeviceCalibration& camera, const Devi
   // 4. Where the squares landed: centroids of (lit - unlit) around each corner in the camera.
   const Image lit = capture(report.projected);
   const double window = 0.35 * board.square_m;  // metres on the board, around each corner
-  report.board_distance_m = (camera_from_board * Eigen::Vector3d((board.inner_cols - 1) * board.square_m / 2,
-                                                                 (board.inner_rows - 1) * board.square_m / 2, 0))
-                                .norm();
+  report.board_distance_m =
+      (camera_from_board *
+       Eigen::Vector3d((board.inner_cols - 1) * board.square_m / 2, (board.inner_rows - 1) * board.square_m / 2, 0))
+          .norm();
   std::vector<double> errors;
   for (size_t i = 0; i < obj.size(); ++i) {
     const Eigen::Vector2d corner(corners[i].x, corners[i].y);
@@ -101,8 +104,9 @@ ValidationReport ValidateCalibration(const DeviceCalibration& camera, const Devi
       }
     }
     if (sw <= 0) {
-      throw InputError({}, "validation: the projected square at corner " + std::to_string(i) +
-                               " was not seen; is the projector on and the board lit?");
+      throw InputError({},
+                       "validation: the projected square at corner " + std::to_string(i) +
+                           " was not seen; is the projector on and the board lit?");
     }
     const Eigen::Vector2d landed = OnBoard(ck, camera_from_board, {su / sw, sv / sw});
     report.offsets_mm.push_back((landed - printed) * 1000);

@@ -2,4 +2,4 @@ sar_add_library(NAME scene
   SRCS src/scene.cc src/scene_renderer.cc
   PUBLIC_LINK_LIBS sar::core sar::camera sar::assets sar::gfx)
 
-sar_add_test(NAME scene/scene_test SRCS src/scene_test.cc LINK_LIBS sar::scene)
+sar_add_test(NAME scene/scene_test SRCS src/scene_test.cc LINK_LIBS sar::scene LABELS gl)

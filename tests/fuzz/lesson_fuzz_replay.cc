@@ -28,10 +28,18 @@ std::string Mutate(std::string s, std::mt19937& rng) {
   for (int k = 0; k < ops && !s.empty(); ++k) {
     const size_t at = rng() % s.size();
     switch (rng() % 5) {
-      case 0: s[at] = static_cast<char>(rng() % 256); break;
-      case 1: s.insert(at, 1, kPunctuation[rng() % kPunctuation.size()]); break;
-      case 2: s.erase(at, 1 + rng() % 16); break;
-      case 3: s.resize(at); break;
+      case 0:
+        s[at] = static_cast<char>(rng() % 256);
+        break;
+      case 1:
+        s.insert(at, 1, kPunctuation[rng() % kPunctuation.size()]);
+        break;
+      case 2:
+        s.erase(at, 1 + rng() % 16);
+        break;
+      case 3:
+        s.resize(at);
+        break;
       case 4: {  // repeat a line
         const size_t begin = s.rfind('\n', at), end = s.find('\n', at);
         const size_t b = begin == std::string::npos ? 0 : begin, e = end == std::string::npos ? s.size() : end;
@@ -52,8 +60,8 @@ TEST(LessonFuzzReplay, CorpusAndMutationsKeepTheParsersInvariants) {
   // Inputs that have broken YAML parsers before: deep nesting, aliases, huge scalars.
   FuzzOneInput(std::string(5000, '[') + std::string(5000, ']'));
   FuzzOneInput("a: &x [*x]\n");
-  FuzzOneInput("version: 1\nmeta: {title: " + std::string(1 << 20, 'x') + "}\nsteps: [{id: " +
-               std::string(200000, 'a') + ", title: t}]\n");
+  FuzzOneInput("version: 1\nmeta: {title: " + std::string(1 << 20, 'x') +
+               "}\nsteps: [{id: " + std::string(200000, 'a') + ", title: t}]\n");
   FuzzOneInput(std::string("\0\0\0", 3));
 }
 

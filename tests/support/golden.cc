@@ -8,7 +8,9 @@
 
 namespace sar::test {
 
-::testing::AssertionResult MatchesGolden(const Image& actual, const std::string& name, double max_mean,
+::testing::AssertionResult MatchesGolden(const Image& actual,
+                                         const std::string& name,
+                                         double max_mean,
                                          double max_bad_fraction) {
   const std::string golden_path = SourceDir() + "/tests/golden/" + name + ".png";
   if (std::getenv("SAR_UPDATE_GOLDEN")) {
@@ -41,13 +43,13 @@ namespace sar::test {
   }
   const double pixels = static_cast<double>(actual.width) * actual.height;
   const double mean = sum / (pixels * 3), bad_fraction = static_cast<double>(bad) / pixels;
-  std::cout << "[ figures  ] golden " << name << ": mean |diff| " << mean << ", pixels off by > 24: "
-            << 100 * bad_fraction << " %\n";
+  std::cout << "[ figures  ] golden " << name << ": mean |diff| " << mean
+            << ", pixels off by > 24: " << 100 * bad_fraction << " %\n";
   if (mean <= max_mean && bad_fraction <= max_bad_fraction) return ::testing::AssertionSuccess();
   SavePng(OutputDir() + "/" + name + ".actual.png", actual);
   SavePng(OutputDir() + "/" + name + ".diff.png", diff);
-  return ::testing::AssertionFailure() << "golden " << name << " mismatch (mean " << mean << ", bad " << 100 * bad_fraction
-                                       << " %); actual and diff written to " << OutputDir();
+  return ::testing::AssertionFailure() << "golden " << name << " mismatch (mean " << mean << ", bad "
+                                       << 100 * bad_fraction << " %); actual and diff written to " << OutputDir();
 }
 
 }  // namespace sar::test

@@ -16,7 +16,9 @@
 namespace sar::test {
 
 /// Compares with tests/golden/<name>.png; prints the figures.
-::testing::AssertionResult MatchesGolden(const Image& actual, const std::string& name, double max_mean = 1.5,
+::testing::AssertionResult MatchesGolden(const Image& actual,
+                                         const std::string& name,
+                                         double max_mean = 1.5,
                                          double max_bad_fraction = 0.005);
 
 }  // namespace sar::test

@@ -50,8 +50,9 @@ void FinishPrimitive(MeshPrimitive& p, const std::string& source) {
   if (p.indices.size() % 3 != 0) throw InputError({source, 0, 0, ""}, "index count is not a multiple of 3");
   for (uint32_t i : p.indices) {
     if (i >= p.positions.size()) {
-      throw InputError({source, 0, 0, ""}, "triangle index " + std::to_string(i) + " is out of range (" +
-                                               std::to_string(p.positions.size()) + " vertices)");
+      throw InputError({source, 0, 0, ""},
+                       "triangle index " + std::to_string(i) + " is out of range (" +
+                           std::to_string(p.positions.size()) + " vertices)");
     }
   }
   for (const auto& v : p.positions) {
@@ -78,8 +79,8 @@ std::vector<Eigen::Vector3f> FeatureEdges(const Mesh& mesh, float crease_deg) {
   std::map<std::array<int64_t, 3>, uint32_t> ids;
   std::vector<Eigen::Vector3f> welded;
   auto id_of = [&](const Eigen::Vector3f& v) {
-    const std::array<int64_t, 3> key{std::llround(v.x() / cell), std::llround(v.y() / cell),
-                                     std::llround(v.z() / cell)};
+    const std::array<int64_t, 3> key{
+        std::llround(v.x() / cell), std::llround(v.y() / cell), std::llround(v.z() / cell)};
     auto [it, inserted] = ids.try_emplace(key, static_cast<uint32_t>(welded.size()));
     if (inserted) welded.push_back(v);
     return it->second;
@@ -90,11 +91,10 @@ std::vector<Eigen::Vector3f> FeatureEdges(const Mesh& mesh, float crease_deg) {
   std::unordered_map<uint64_t, EdgeFaces> edges;
   for (const auto& p : mesh.primitives) {
     for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
-      const uint32_t v[3] = {id_of(p.positions[p.indices[t]]), id_of(p.positions[p.indices[t + 1]]),
-                             id_of(p.positions[p.indices[t + 2]])};
+      const uint32_t v[3] = {
+          id_of(p.positions[p.indices[t]]), id_of(p.positions[p.indices[t + 1]]), id_of(p.positions[p.indices[t + 2]])};
       if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) continue;  // degenerate
-      const Eigen::Vector3f n =
-          (welded[v[1]] - welded[v[0]]).cross(welded[v[2]] - welded[v[0]]).normalized();
+      const Eigen::Vector3f n = (welded[v[1]] - welded[v[0]]).cross(welded[v[2]] - welded[v[0]]).normalized();
       for (int e = 0; e < 3; ++e) {
         const uint32_t a = std::min(v[e], v[(e + 1) % 3]), b = std::max(v[e], v[(e + 1) % 3]);
         edges[(static_cast<uint64_t>(a) << 32) | b].normals.push_back(n);
@@ -119,13 +119,14 @@ Mesh LoadMesh(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   Mesh mesh = (ext == ".gltf" || ext == ".glb") ? internal::LoadGltf(path)
-              : ext == ".ply"                    ? internal::LoadPly(path)
-                                                 : internal::LoadWithAssimp(path);
+              : ext == ".ply"                   ? internal::LoadPly(path)
+                                                : internal::LoadWithAssimp(path);
   mesh.source = path;
   for (auto& p : mesh.primitives) FinishPrimitive(p, path);
-  mesh.primitives.erase(std::remove_if(mesh.primitives.begin(), mesh.primitives.end(),
-                                       [](const MeshPrimitive& p) { return p.indices.empty(); }),
-                        mesh.primitives.end());
+  mesh.primitives.erase(
+      std::remove_if(
+          mesh.primitives.begin(), mesh.primitives.end(), [](const MeshPrimitive& p) { return p.indices.empty(); }),
+      mesh.primitives.end());
   if (mesh.primitives.empty()) throw InputError({path, 0, 0, ""}, "the file holds no triangles");
   return mesh;
 }

@@ -1,9 +1,9 @@
 // OBJ, PLY, STL, DAE, FBX and the other formats assimp reads. Node transforms are baked in
 // (aiProcess_PreTransformVertices); points and lines are dropped.
-#include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <assimp/Importer.hpp>
 #include <filesystem>
 
 #include "mesh_loaders.h"
@@ -47,7 +47,8 @@ Mesh LoadWithAssimp(const std::string& path) {
             img = Image(static_cast<int>(embedded->mWidth), static_cast<int>(embedded->mHeight));
             for (size_t p = 0; p < static_cast<size_t>(img.width) * img.height; ++p) {
               const aiTexel& t = embedded->pcData[p];
-              img.rgba[p * 4 + 0] = t.r, img.rgba[p * 4 + 1] = t.g, img.rgba[p * 4 + 2] = t.b, img.rgba[p * 4 + 3] = t.a;
+              img.rgba[p * 4 + 0] = t.r, img.rgba[p * 4 + 1] = t.g, img.rgba[p * 4 + 2] = t.b,
+                               img.rgba[p * 4 + 3] = t.a;
             }
           }
         } else {

@@ -50,10 +50,20 @@ class GltfReader {
     for (size_t i = 0; i < a.count; ++i) {
       const uint8_t* e = base + i * stride;
       switch (a.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: out[i] = *e; break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t v; std::memcpy(&v, e, 2); out[i] = v; break; }
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: std::memcpy(&out[i], e, 4); break;
-        default: Fail("indices: component type must be an unsigned integer");
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+          out[i] = *e;
+          break;
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+          uint16_t v;
+          std::memcpy(&v, e, 2);
+          out[i] = v;
+          break;
+        }
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+          std::memcpy(&out[i], e, 4);
+          break;
+        default:
+          Fail("indices: component type must be an unsigned integer");
       }
     }
     return out;
@@ -61,14 +71,15 @@ class GltfReader {
 
  private:
   const tinygltf::Accessor& Accessor(int index, const char* what) const {
-    if (index < 0 || index >= static_cast<int>(m_.accessors.size())) Fail(std::string(what) + ": accessor out of range");
+    if (index < 0 || index >= static_cast<int>(m_.accessors.size()))
+      Fail(std::string(what) + ": accessor out of range");
     const tinygltf::Accessor& a = m_.accessors[index];
     if (a.sparse.isSparse) Fail(std::string(what) + ": sparse accessors are not supported");
     return a;
   }
 
-  void Locate(const tinygltf::Accessor& a, size_t element_size, const char* what, const uint8_t** base,
-              size_t* stride) const {
+  void Locate(
+      const tinygltf::Accessor& a, size_t element_size, const char* what, const uint8_t** base, size_t* stride) const {
     if (a.bufferView < 0 || a.bufferView >= static_cast<int>(m_.bufferViews.size())) {
       Fail(std::string(what) + ": accessor has no valid bufferView");
     }
@@ -86,10 +97,16 @@ class GltfReader {
 
   float Component(const uint8_t* p, const tinygltf::Accessor& a, const char* what) const {
     switch (a.componentType) {
-      case TINYGLTF_COMPONENT_TYPE_FLOAT: { float f; std::memcpy(&f, p, 4); return f; }
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return a.normalized ? *p / 255.0f : *p;
+      case TINYGLTF_COMPONENT_TYPE_FLOAT: {
+        float f;
+        std::memcpy(&f, p, 4);
+        return f;
+      }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return a.normalized ? *p / 255.0f : *p;
       case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
-        uint16_t v; std::memcpy(&v, p, 2);
+        uint16_t v;
+        std::memcpy(&v, p, 2);
         return a.normalized ? v / 65535.0f : v;
       }
       case TINYGLTF_COMPONENT_TYPE_BYTE: {
@@ -97,10 +114,12 @@ class GltfReader {
         return a.normalized ? std::max(v / 127.0f, -1.0f) : v;
       }
       case TINYGLTF_COMPONENT_TYPE_SHORT: {
-        int16_t v; std::memcpy(&v, p, 2);
+        int16_t v;
+        std::memcpy(&v, p, 2);
         return a.normalized ? std::max(v / 32767.0f, -1.0f) : v;
       }
-      default: Fail(std::string(what) + ": unsupported component type");
+      default:
+        Fail(std::string(what) + ": unsupported component type");
     }
   }
 
@@ -128,8 +147,10 @@ std::vector<uint32_t> TriangleIndices(int mode, std::vector<uint32_t> idx) {
   std::vector<uint32_t> out;
   for (size_t i = 2; i < idx.size(); ++i) {
     if (mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
-      if (i % 2 == 0) out.insert(out.end(), {idx[i - 2], idx[i - 1], idx[i]});
-      else out.insert(out.end(), {idx[i - 1], idx[i - 2], idx[i]});
+      if (i % 2 == 0)
+        out.insert(out.end(), {idx[i - 2], idx[i - 1], idx[i]});
+      else
+        out.insert(out.end(), {idx[i - 1], idx[i - 2], idx[i]});
     } else {  // fan
       out.insert(out.end(), {idx[0], idx[i - 1], idx[i]});
     }
@@ -157,7 +178,8 @@ Mesh LoadGltf(const std::string& path) {
   tinygltf::Model model;
   tinygltf::TinyGLTF loader;
   std::string err, warn;
-  const bool binary = path.size() >= 4 && (path.substr(path.size() - 4) == ".glb" || path.substr(path.size() - 4) == ".GLB");
+  const bool binary =
+      path.size() >= 4 && (path.substr(path.size() - 4) == ".glb" || path.substr(path.size() - 4) == ".GLB");
   const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
                          : loader.LoadASCIIFromFile(&model, &err, &warn, path);
   if (!ok) {
@@ -190,64 +212,65 @@ Mesh LoadGltf(const std::string& path) {
     mesh.materials.push_back(mat);
   }
 
-  std::function<void(int, const Eigen::Matrix4f&, int)> visit = [&](int node_index, const Eigen::Matrix4f& parent,
-                                                                    int depth) {
-    if (node_index < 0 || node_index >= static_cast<int>(model.nodes.size())) r.Fail("node index out of range");
-    if (depth > 64) r.Fail("node hierarchy is deeper than 64 levels (recursive nodes?)");
-    const tinygltf::Node& node = model.nodes[node_index];
-    const Eigen::Matrix4f world = parent * LocalMatrix(node);
-    const Eigen::Matrix3f normal_matrix = world.topLeftCorner<3, 3>().inverse().transpose();
-    if (node.mesh >= 0) {
-      if (node.mesh >= static_cast<int>(model.meshes.size())) r.Fail("mesh index out of range");
-      for (const tinygltf::Primitive& prim : model.meshes[node.mesh].primitives) {
-        if (prim.mode != -1 && prim.mode != TINYGLTF_MODE_TRIANGLES && prim.mode != TINYGLTF_MODE_TRIANGLE_STRIP &&
-            prim.mode != TINYGLTF_MODE_TRIANGLE_FAN) {
-          mesh.warnings.push_back("skipped a primitive of points or lines");
-          continue;
-        }
-        auto pos_it = prim.attributes.find("POSITION");
-        if (pos_it == prim.attributes.end()) r.Fail("primitive without POSITION");
-        MeshPrimitive p;
-        const std::vector<float> pos = r.Floats(pos_it->second, 3, "POSITION");
-        for (size_t i = 0; i + 2 < pos.size(); i += 3) {
-          const Eigen::Vector4f v = world * Eigen::Vector4f(pos[i], pos[i + 1], pos[i + 2], 1);
-          p.positions.push_back(v.head<3>());
-        }
-        if (auto it = prim.attributes.find("NORMAL"); it != prim.attributes.end()) {
-          const std::vector<float> n = r.Floats(it->second, 3, "NORMAL");
-          for (size_t i = 0; i + 2 < n.size(); i += 3) {
-            p.normals.push_back(normal_matrix * Eigen::Vector3f(n[i], n[i + 1], n[i + 2]));
+  std::function<void(int, const Eigen::Matrix4f&, int)> visit =
+      [&](int node_index, const Eigen::Matrix4f& parent, int depth) {
+        if (node_index < 0 || node_index >= static_cast<int>(model.nodes.size())) r.Fail("node index out of range");
+        if (depth > 64) r.Fail("node hierarchy is deeper than 64 levels (recursive nodes?)");
+        const tinygltf::Node& node = model.nodes[node_index];
+        const Eigen::Matrix4f world = parent * LocalMatrix(node);
+        const Eigen::Matrix3f normal_matrix = world.topLeftCorner<3, 3>().inverse().transpose();
+        if (node.mesh >= 0) {
+          if (node.mesh >= static_cast<int>(model.meshes.size())) r.Fail("mesh index out of range");
+          for (const tinygltf::Primitive& prim : model.meshes[node.mesh].primitives) {
+            if (prim.mode != -1 && prim.mode != TINYGLTF_MODE_TRIANGLES && prim.mode != TINYGLTF_MODE_TRIANGLE_STRIP &&
+                prim.mode != TINYGLTF_MODE_TRIANGLE_FAN) {
+              mesh.warnings.push_back("skipped a primitive of points or lines");
+              continue;
+            }
+            auto pos_it = prim.attributes.find("POSITION");
+            if (pos_it == prim.attributes.end()) r.Fail("primitive without POSITION");
+            MeshPrimitive p;
+            const std::vector<float> pos = r.Floats(pos_it->second, 3, "POSITION");
+            for (size_t i = 0; i + 2 < pos.size(); i += 3) {
+              const Eigen::Vector4f v = world * Eigen::Vector4f(pos[i], pos[i + 1], pos[i + 2], 1);
+              p.positions.push_back(v.head<3>());
+            }
+            if (auto it = prim.attributes.find("NORMAL"); it != prim.attributes.end()) {
+              const std::vector<float> n = r.Floats(it->second, 3, "NORMAL");
+              for (size_t i = 0; i + 2 < n.size(); i += 3) {
+                p.normals.push_back(normal_matrix * Eigen::Vector3f(n[i], n[i + 1], n[i + 2]));
+              }
+            }
+            if (auto it = prim.attributes.find("COLOR_0"); it != prim.attributes.end()) {
+              const int comps =
+                  tinygltf::GetNumComponentsInType(static_cast<uint32_t>(model.accessors.at(it->second).type));
+              const std::vector<float> c = r.Floats(it->second, comps == 3 ? 3 : 4, "COLOR_0");
+              for (size_t i = 0; i < c.size(); i += comps == 3 ? 3 : 4) {
+                p.colors.emplace_back(c[i], c[i + 1], c[i + 2], comps == 3 ? 1.0f : c[i + 3]);
+              }
+            }
+            if (auto it = prim.attributes.find("TEXCOORD_0"); it != prim.attributes.end()) {
+              const std::vector<float> t = r.Floats(it->second, 2, "TEXCOORD_0");
+              for (size_t i = 0; i + 1 < t.size(); i += 2) p.uvs.emplace_back(t[i], t[i + 1]);
+            }
+            std::vector<uint32_t> idx;
+            if (prim.indices >= 0) {
+              idx = r.Indices(prim.indices);
+            } else {
+              for (uint32_t i = 0; i < p.positions.size(); ++i) idx.push_back(i);
+            }
+            p.indices = TriangleIndices(prim.mode, std::move(idx));
+            p.material = prim.material < static_cast<int>(mesh.materials.size()) ? prim.material : -1;
+            mesh.primitives.push_back(std::move(p));
           }
         }
-        if (auto it = prim.attributes.find("COLOR_0"); it != prim.attributes.end()) {
-          const int comps = tinygltf::GetNumComponentsInType(static_cast<uint32_t>(model.accessors.at(it->second).type));
-          const std::vector<float> c = r.Floats(it->second, comps == 3 ? 3 : 4, "COLOR_0");
-          for (size_t i = 0; i < c.size(); i += comps == 3 ? 3 : 4) {
-            p.colors.emplace_back(c[i], c[i + 1], c[i + 2], comps == 3 ? 1.0f : c[i + 3]);
-          }
-        }
-        if (auto it = prim.attributes.find("TEXCOORD_0"); it != prim.attributes.end()) {
-          const std::vector<float> t = r.Floats(it->second, 2, "TEXCOORD_0");
-          for (size_t i = 0; i + 1 < t.size(); i += 2) p.uvs.emplace_back(t[i], t[i + 1]);
-        }
-        std::vector<uint32_t> idx;
-        if (prim.indices >= 0) {
-          idx = r.Indices(prim.indices);
-        } else {
-          for (uint32_t i = 0; i < p.positions.size(); ++i) idx.push_back(i);
-        }
-        p.indices = TriangleIndices(prim.mode, std::move(idx));
-        p.material = prim.material < static_cast<int>(mesh.materials.size()) ? prim.material : -1;
-        mesh.primitives.push_back(std::move(p));
-      }
-    }
-    for (int child : node.children) visit(child, world, depth + 1);
-  };
+        for (int child : node.children) visit(child, world, depth + 1);
+      };
 
   std::vector<int> roots;
   if (!model.scenes.empty()) {
-    const int s = model.defaultScene >= 0 && model.defaultScene < static_cast<int>(model.scenes.size())
-                      ? model.defaultScene : 0;
+    const int s =
+        model.defaultScene >= 0 && model.defaultScene < static_cast<int>(model.scenes.size()) ? model.defaultScene : 0;
     roots = model.scenes[s].nodes;
   } else {  // no scene: every node that is nobody's child
     std::vector<bool> is_child(model.nodes.size(), false);
@@ -327,26 +350,39 @@ void SaveGlb(const std::string& path, const Mesh& mesh) {
     tinygltf::Primitive prim;
     prim.mode = TINYGLTF_MODE_TRIANGLES;
     const int pa = add_accessor(add_view(p.positions.data(), p.positions.size() * 12, TINYGLTF_TARGET_ARRAY_BUFFER),
-                                TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, p.positions.size());
+                                TINYGLTF_COMPONENT_TYPE_FLOAT,
+                                TINYGLTF_TYPE_VEC3,
+                                p.positions.size());
     Eigen::AlignedBox3f box;
     for (const auto& v : p.positions) box.extend(v);
     model.accessors[pa].minValues = {box.min().x(), box.min().y(), box.min().z()};
     model.accessors[pa].maxValues = {box.max().x(), box.max().y(), box.max().z()};
     prim.attributes["POSITION"] = pa;
     if (p.normals.size() == p.positions.size()) {
-      prim.attributes["NORMAL"] = add_accessor(add_view(p.normals.data(), p.normals.size() * 12, TINYGLTF_TARGET_ARRAY_BUFFER),
-                                               TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, p.normals.size());
+      prim.attributes["NORMAL"] =
+          add_accessor(add_view(p.normals.data(), p.normals.size() * 12, TINYGLTF_TARGET_ARRAY_BUFFER),
+                       TINYGLTF_COMPONENT_TYPE_FLOAT,
+                       TINYGLTF_TYPE_VEC3,
+                       p.normals.size());
     }
     if (p.colors.size() == p.positions.size()) {
-      prim.attributes["COLOR_0"] = add_accessor(add_view(p.colors.data(), p.colors.size() * 16, TINYGLTF_TARGET_ARRAY_BUFFER),
-                                                TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, p.colors.size());
+      prim.attributes["COLOR_0"] =
+          add_accessor(add_view(p.colors.data(), p.colors.size() * 16, TINYGLTF_TARGET_ARRAY_BUFFER),
+                       TINYGLTF_COMPONENT_TYPE_FLOAT,
+                       TINYGLTF_TYPE_VEC4,
+                       p.colors.size());
     }
     if (p.uvs.size() == p.positions.size()) {
-      prim.attributes["TEXCOORD_0"] = add_accessor(add_view(p.uvs.data(), p.uvs.size() * 8, TINYGLTF_TARGET_ARRAY_BUFFER),
-                                                   TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, p.uvs.size());
+      prim.attributes["TEXCOORD_0"] =
+          add_accessor(add_view(p.uvs.data(), p.uvs.size() * 8, TINYGLTF_TARGET_ARRAY_BUFFER),
+                       TINYGLTF_COMPONENT_TYPE_FLOAT,
+                       TINYGLTF_TYPE_VEC2,
+                       p.uvs.size());
     }
     prim.indices = add_accessor(add_view(p.indices.data(), p.indices.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
-                                TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, p.indices.size());
+                                TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT,
+                                TINYGLTF_TYPE_SCALAR,
+                                p.indices.size());
     prim.material = p.material;
     gmesh.primitives.push_back(prim);
   }

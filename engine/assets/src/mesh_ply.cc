@@ -4,9 +4,9 @@
 // allocation.
 #include <algorithm>
 #include <array>
-#include <cmath>
 #include <bit>
 #include <charconv>
+#include <cmath>
 #include <cstring>
 #include <sstream>
 
@@ -21,20 +21,39 @@ enum class Type { kI8, kU8, kI16, kU16, kI32, kU32, kF32, kF64 };
 
 int SizeOf(Type t) {
   switch (t) {
-    case Type::kI8: case Type::kU8: return 1;
-    case Type::kI16: case Type::kU16: return 2;
-    case Type::kI32: case Type::kU32: case Type::kF32: return 4;
-    case Type::kF64: return 8;
+    case Type::kI8:
+    case Type::kU8:
+      return 1;
+    case Type::kI16:
+    case Type::kU16:
+      return 2;
+    case Type::kI32:
+    case Type::kU32:
+    case Type::kF32:
+      return 4;
+    case Type::kF64:
+      return 8;
   }
   return 0;
 }
 
 bool ParseType(const std::string& s, Type* t) {
-  static const std::pair<const char*, Type> kNames[] = {
-      {"char", Type::kI8},   {"int8", Type::kI8},    {"uchar", Type::kU8},   {"uint8", Type::kU8},
-      {"short", Type::kI16}, {"int16", Type::kI16},  {"ushort", Type::kU16}, {"uint16", Type::kU16},
-      {"int", Type::kI32},   {"int32", Type::kI32},  {"uint", Type::kU32},   {"uint32", Type::kU32},
-      {"float", Type::kF32}, {"float32", Type::kF32}, {"double", Type::kF64}, {"float64", Type::kF64}};
+  static const std::pair<const char*, Type> kNames[] = {{"char", Type::kI8},
+                                                        {"int8", Type::kI8},
+                                                        {"uchar", Type::kU8},
+                                                        {"uint8", Type::kU8},
+                                                        {"short", Type::kI16},
+                                                        {"int16", Type::kI16},
+                                                        {"ushort", Type::kU16},
+                                                        {"uint16", Type::kU16},
+                                                        {"int", Type::kI32},
+                                                        {"int32", Type::kI32},
+                                                        {"uint", Type::kU32},
+                                                        {"uint32", Type::kU32},
+                                                        {"float", Type::kF32},
+                                                        {"float32", Type::kF32},
+                                                        {"double", Type::kF64},
+                                                        {"float64", Type::kF64}};
   for (const auto& [name, type] : kNames) {
     if (s == name) {
       *t = type;
@@ -78,14 +97,40 @@ class Body {
     const bool swap = (format_ == 2) != (std::endian::native == std::endian::big);
     if (swap) std::reverse(b, b + n);
     switch (t) {
-      case Type::kI8: return static_cast<int8_t>(b[0]);
-      case Type::kU8: return b[0];
-      case Type::kI16: { int16_t v; std::memcpy(&v, b, 2); return v; }
-      case Type::kU16: { uint16_t v; std::memcpy(&v, b, 2); return v; }
-      case Type::kI32: { int32_t v; std::memcpy(&v, b, 4); return v; }
-      case Type::kU32: { uint32_t v; std::memcpy(&v, b, 4); return v; }
-      case Type::kF32: { float v; std::memcpy(&v, b, 4); return v; }
-      case Type::kF64: { double v; std::memcpy(&v, b, 8); return v; }
+      case Type::kI8:
+        return static_cast<int8_t>(b[0]);
+      case Type::kU8:
+        return b[0];
+      case Type::kI16: {
+        int16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case Type::kU16: {
+        uint16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case Type::kI32: {
+        int32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case Type::kU32: {
+        uint32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case Type::kF32: {
+        float v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case Type::kF64: {
+        double v;
+        std::memcpy(&v, b, 8);
+        return v;
+      }
     }
     return 0;
   }
@@ -140,10 +185,14 @@ Mesh LoadPly(const std::string& path) {
     if (word == "format") {
       std::string f;
       in >> f;
-      if (f == "ascii") format = 0;
-      else if (f == "binary_little_endian") format = 1;
-      else if (f == "binary_big_endian") format = 2;
-      else fail(line_no, "unknown format '" + f + "'");
+      if (f == "ascii")
+        format = 0;
+      else if (f == "binary_little_endian")
+        format = 1;
+      else if (f == "binary_big_endian")
+        format = 2;
+      else
+        fail(line_no, "unknown format '" + f + "'");
     } else if (word == "element") {
       Element e;
       long long count = -1;
@@ -177,7 +226,8 @@ Mesh LoadPly(const std::string& path) {
 
   Body body(path, data, pos, format, line_no + 1);
   Mesh mesh;
-  for (int l : skipped_header_lines) mesh.warnings.push_back("line " + std::to_string(l) + ": unknown header line skipped");
+  for (int l : skipped_header_lines)
+    mesh.warnings.push_back("line " + std::to_string(l) + ": unknown header line skipped");
   MeshPrimitive prim;
   for (const Element& e : elements) {
     // Each element takes at least one byte per property (two characters in ASCII): a count
@@ -227,8 +277,8 @@ Mesh LoadPly(const std::string& path) {
       if (inx >= 0 && iny >= 0 && inz >= 0) prim.normals.emplace_back(values[inx], values[iny], values[inz]);
       if (ir >= 0 && ig >= 0 && ib >= 0) {
         const float scale = e.properties[ir].type == Type::kU8 ? 1.0f / 255 : 1.0f;
-        prim.colors.emplace_back(values[ir] * scale, values[ig] * scale, values[ib] * scale,
-                                 ia >= 0 ? values[ia] * scale : 1.0f);
+        prim.colors.emplace_back(
+            values[ir] * scale, values[ig] * scale, values[ib] * scale, ia >= 0 ? values[ia] * scale : 1.0f);
       }
       if (iu >= 0 && iv >= 0) prim.uvs.emplace_back(values[iu], 1.0f - values[iv]);
     }
@@ -261,7 +311,8 @@ void SavePly(const std::string& path, const Mesh& mesh) {
   }
   std::ostringstream os;
   os << "ply\nformat binary_little_endian 1.0\ncomment sar\nelement vertex " << pos.size()
-     << "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\n";
+     << "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float "
+        "nz\n";
   if (any_color) os << "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n";
   os << "element face " << idx.size() / 3 << "\nproperty list uchar uint vertex_indices\nend_header\n";
   static_assert(std::endian::native == std::endian::little, "the PLY writer writes the machine's byte order");

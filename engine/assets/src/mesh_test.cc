@@ -1,11 +1,11 @@
 #include "sar/assets/mesh.h"
-#include "sar/assets/primitives.h"
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 
+#include "sar/assets/primitives.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "test_support.h"
@@ -34,17 +34,21 @@ TEST_P(RealFiles, LoadWithFiniteGeometryAndUnitNormals) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Formats, RealFiles,
-    ::testing::Values(RealFile{"glTF2/BoxTextured-glTF/BoxTextured.gltf", 12},
-                      RealFile{"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", 12},
-                      RealFile{"glTF2/BoxTextured-glTF-Embedded/BoxTextured.gltf", 12},
-                      RealFile{"glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb", 1000},
-                      RealFile{"OBJ/box.obj", 12}, RealFile{"OBJ/WusonOBJ.obj", 1000},
-                      RealFile{"PLY/cube_binary.ply", 12}, RealFile{"PLY/Wuson.ply", 1000},
-                      RealFile{"STL/Spider_binary.stl", 1000}, RealFile{"STL/Spider_ascii.stl", 1000},
-                      RealFile{"Collada/duck.dae", 1000}, RealFile{"FBX/box.fbx", 12},
-                      RealFile{"FBX/spider.fbx", 1000}));
+INSTANTIATE_TEST_SUITE_P(Formats,
+                         RealFiles,
+                         ::testing::Values(RealFile{"glTF2/BoxTextured-glTF/BoxTextured.gltf", 12},
+                                           RealFile{"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", 12},
+                                           RealFile{"glTF2/BoxTextured-glTF-Embedded/BoxTextured.gltf", 12},
+                                           RealFile{"glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb", 1000},
+                                           RealFile{"OBJ/box.obj", 12},
+                                           RealFile{"OBJ/WusonOBJ.obj", 1000},
+                                           RealFile{"PLY/cube_binary.ply", 12},
+                                           RealFile{"PLY/Wuson.ply", 1000},
+                                           RealFile{"STL/Spider_binary.stl", 1000},
+                                           RealFile{"STL/Spider_ascii.stl", 1000},
+                                           RealFile{"Collada/duck.dae", 1000},
+                                           RealFile{"FBX/box.fbx", 12},
+                                           RealFile{"FBX/spider.fbx", 1000}));
 
 TEST(Mesh, GltfTextureMaterialAndNodeTransform) {
   const Mesh mesh = LoadMesh(AssimpModel("glTF2/BoxTextured-glTF/BoxTextured.gltf"));
@@ -62,8 +66,10 @@ TEST(Mesh, GltfTextureMaterialAndNodeTransform) {
 }
 
 TEST(Mesh, BrokenFilesFromTheCorpusGiveErrorsNotCrashes) {
-  for (const char* bad : {"glTF2/MissingBin/BoxTextured.gltf", "glTF2/IndexOutOfRange/IndexOutOfRange.gltf",
-                          "glTF2/IndexOutOfRange/AllIndicesOutOfRange.gltf", "glTF2/RecursiveNodes/RecursiveNodes.gltf",
+  for (const char* bad : {"glTF2/MissingBin/BoxTextured.gltf",
+                          "glTF2/IndexOutOfRange/IndexOutOfRange.gltf",
+                          "glTF2/IndexOutOfRange/AllIndicesOutOfRange.gltf",
+                          "glTF2/RecursiveNodes/RecursiveNodes.gltf",
                           "glTF2/wrongTypes/badArray.gltf",
                           "glTF2/BoxWithInfinites-glTF-Binary/BoxWithInfinites.glb"}) {
     try {
@@ -78,8 +84,13 @@ TEST(Mesh, BrokenFilesFromTheCorpusGiveErrorsNotCrashes) {
 TEST(Mesh, TruncatedAndGarbageFilesGiveClearErrors) {
   const std::string dir = test::OutputDir() + "/truncated";
   std::filesystem::create_directories(dir);
-  for (const char* src : {"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", "glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb",
-                          "PLY/cube_binary.ply", "PLY/Wuson.ply", "STL/Spider_binary.stl", "FBX/spider.fbx", "OBJ/box.obj",
+  for (const char* src : {"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb",
+                          "glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb",
+                          "PLY/cube_binary.ply",
+                          "PLY/Wuson.ply",
+                          "STL/Spider_binary.stl",
+                          "FBX/spider.fbx",
+                          "OBJ/box.obj",
                           "Collada/duck.dae"}) {
     const std::string bytes = ReadFile(AssimpModel(src));
     const std::string name = std::filesystem::path(src).filename().string();
@@ -105,7 +116,8 @@ TEST(Mesh, TruncatedAndGarbageFilesGiveClearErrors) {
 TEST(Mesh, GlbRoundTripAndFeatureEdges) {
   // A unit cube with split (flat) vertices: 24 vertices, 12 triangles, 12 feature edges.
   Mesh cube = MakeMesh({Colored(MakeBox({1, 1, 1}), Eigen::Vector4f(0.2f, 0.8f, 0.3f, 1.0f))},
-                       Eigen::Vector4f(0.1f, 0.9f, 0.2f, 1.0f), "green");
+                       Eigen::Vector4f(0.1f, 0.9f, 0.2f, 1.0f),
+                       "green");
   EXPECT_EQ(FeatureEdges(cube).size(), 24u);  // 12 edges, two points each
 
   const std::string path = test::OutputDir() + "/cube.glb";

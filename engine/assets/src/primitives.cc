@@ -62,8 +62,10 @@ MeshPrimitive MakeCylinder(float r, float height, int segments) {
     p.uvs.emplace_back(0.5f, 0.5f);
     for (uint32_t i = 0; i < s; ++i) {
       const uint32_t j = (i + 1) % s;
-      if (nz > 0) p.indices.insert(p.indices.end(), {centre, cap + i, cap + j});
-      else p.indices.insert(p.indices.end(), {centre, cap + j, cap + i});
+      if (nz > 0)
+        p.indices.insert(p.indices.end(), {centre, cap + i, cap + j});
+      else
+        p.indices.insert(p.indices.end(), {centre, cap + j, cap + i});
     }
   }
   return p;

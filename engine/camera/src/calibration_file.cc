@@ -1,8 +1,7 @@
 #include "sar/camera/calibration_file.h"
 
-#include <opencv2/core.hpp>
-
 #include <cmath>
+#include <opencv2/core.hpp>
 
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
@@ -14,8 +13,12 @@ namespace {
   throw InputError({path, 0, 0, key}, msg);
 }
 
-cv::Mat ReadMatrix(const cv::FileNode& parent, const std::string& path, const std::string& device,
-                   const std::string& name, int rows, int cols) {
+cv::Mat ReadMatrix(const cv::FileNode& parent,
+                   const std::string& path,
+                   const std::string& device,
+                   const std::string& name,
+                   int rows,
+                   int cols) {
   const std::string key = device + "." + name;
   const cv::FileNode node = parent[name];
   if (node.empty()) Fail(path, key, "required key is missing");
@@ -27,8 +30,10 @@ cv::Mat ReadMatrix(const cv::FileNode& parent, const std::string& path, const st
   }
   if (m.empty()) Fail(path, key, "expected an !!opencv-matrix");
   if (m.total() != static_cast<size_t>(rows * cols) || (m.rows != rows && m.cols != rows * cols)) {
-    Fail(path, key, "expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix, got " +
-                        std::to_string(m.rows) + "x" + std::to_string(m.cols));
+    Fail(path,
+         key,
+         "expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix, got " + std::to_string(m.rows) +
+             "x" + std::to_string(m.cols));
   }
   m.convertTo(m, CV_64F);
   m = m.reshape(1, rows);
@@ -40,16 +45,14 @@ cv::Mat ReadMatrix(const cv::FileNode& parent, const std::string& path, const st
   return m;
 }
 
-int ReadInt(const cv::FileNode& parent, const std::string& path, const std::string& key_path,
-            const std::string& name) {
+int ReadInt(const cv::FileNode& parent, const std::string& path, const std::string& key_path, const std::string& name) {
   const cv::FileNode node = parent[name];
   if (node.empty()) Fail(path, key_path, "required key is missing");
   if (!node.isInt()) Fail(path, key_path, "expected a whole number");
   return static_cast<int>(node);
 }
 
-DeviceCalibration ReadDevice(const cv::FileStorage& fs, const std::string& path,
-                             const std::string& name) {
+DeviceCalibration ReadDevice(const cv::FileStorage& fs, const std::string& path, const std::string& name) {
   const cv::FileNode node = fs[name];
   if (node.empty() || !node.isMap()) Fail(path, name, "device listed in 'devices' has no map of its own");
   DeviceCalibration d;
@@ -59,15 +62,17 @@ DeviceCalibration ReadDevice(const cv::FileStorage& fs, const std::string& path,
   const cv::Mat k = ReadMatrix(node, path, name, "camera_matrix", 3, 3);
   const cv::Mat dist = ReadMatrix(node, path, name, "distortion_coefficients", 1, 5);
   const cv::Mat pose = ReadMatrix(node, path, name, "workbench_from_device", 4, 4);
-  if (k.at<double>(1, 0) != 0 || k.at<double>(2, 0) != 0 || k.at<double>(2, 1) != 0 ||
-      k.at<double>(2, 2) != 1) {
+  if (k.at<double>(1, 0) != 0 || k.at<double>(2, 0) != 0 || k.at<double>(2, 1) != 0 || k.at<double>(2, 2) != 1) {
     Fail(path, name + ".camera_matrix", "expected [fx s cx; 0 fy cy; 0 0 1]");
   }
   Eigen::Matrix3d ke;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) ke(i, j) = k.at<double>(i, j);
-  const Distortion dd{dist.at<double>(0, 0), dist.at<double>(0, 1), dist.at<double>(0, 2),
-                      dist.at<double>(0, 3), dist.at<double>(0, 4)};
+  const Distortion dd{dist.at<double>(0, 0),
+                      dist.at<double>(0, 1),
+                      dist.at<double>(0, 2),
+                      dist.at<double>(0, 3),
+                      dist.at<double>(0, 4)};
   d.intrinsics = PinholeCamera::FromK(w, h, ke, dd);
   const std::string problem = d.intrinsics.Problem();
   if (!problem.empty()) Fail(path, name, problem);
@@ -78,7 +83,9 @@ DeviceCalibration ReadDevice(const cv::FileStorage& fs, const std::string& path,
   const Eigen::Matrix3d r = pe.topLeftCorner<3, 3>();
   if ((pe.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9 ||
       (r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 || r.determinant() < 0) {
-    Fail(path, name + ".workbench_from_device", "not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)");
+    Fail(path,
+         name + ".workbench_from_device",
+         "not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)");
   }
   d.workbench_from_device = Pose::FromMatrix(pe);
   const cv::FileNode rms = node["rms_reprojection_error_px"];
@@ -108,8 +115,9 @@ CalibrationFile LoadCalibrationFile(const std::string& path) {
   const cv::FileNode version = fs["version"];
   if (version.empty()) Fail(path, "version", "required key is missing");
   if (!version.isInt() || static_cast<int>(version) != CalibrationFile::kVersion) {
-    Fail(path, "version", "unsupported version (this build reads version " +
-                              std::to_string(CalibrationFile::kVersion) + ")");
+    Fail(path,
+         "version",
+         "unsupported version (this build reads version " + std::to_string(CalibrationFile::kVersion) + ")");
   }
   const cv::FileNode devices = fs["devices"];
   if (devices.empty() || !devices.isSeq()) Fail(path, "devices", "expected a list of device names");
@@ -131,7 +139,8 @@ DeviceCalibration LoadDeviceCalibration(const std::string& path, const std::stri
 void SaveCalibrationFile(const std::string& path, const CalibrationFile& file) {
   cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
   fs << "version" << CalibrationFile::kVersion;
-  fs << "devices" << "[";
+  fs << "devices"
+     << "[";
   for (const auto& d : file.devices) fs << d.name;
   fs << "]";
   for (const auto& d : file.devices) {

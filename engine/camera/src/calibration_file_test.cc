@@ -75,8 +75,7 @@ TEST(CalibrationFile, ErrorsNameFileAndKey) {
 
   EXPECT_NE(ExpectError(Write("c1.yml", replace("image_width", "image_widht"))).find("projector.image_width"),
             std::string::npos);
-  EXPECT_NE(ExpectError(Write("c2.yml", replace("version: 1", "version: 7"))).find("version"),
-            std::string::npos);
+  EXPECT_NE(ExpectError(Write("c2.yml", replace("version: 1", "version: 7"))).find("version"), std::string::npos);
   EXPECT_NE(ExpectError(Write("c3.yml", replace("rows: 1", "rows: 2"))).find("distortion_coefficients"),
             std::string::npos);
   EXPECT_NE(ExpectError(Write("c4.yml", replace("camera_matrix", "camera_matrx"))).find("projector.camera_matrix"),

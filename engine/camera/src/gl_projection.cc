@@ -55,8 +55,7 @@ Pose LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eig
   return {r, eye};
 }
 
-DistortionRemap BuildDistortionRemap(const PinholeCamera& camera, double supersample,
-                                     double max_scale) {
+DistortionRemap BuildDistortionRemap(const PinholeCamera& camera, double supersample, double max_scale) {
   camera.Check();
   SAR_CHECK(supersample >= 1.0 && max_scale >= 1.0);
   const int w = camera.width, h = camera.height;

@@ -25,8 +25,7 @@ PinholeCamera RandomIntrinsics(std::mt19937& rng) {
 
 Pose RandomPose(std::mt19937& rng) {
   std::uniform_real_distribution<double> u(-1, 1);
-  return {Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized(),
-          Eigen::Vector3d(u(rng), u(rng), u(rng))};
+  return {Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized(), Eigen::Vector3d(u(rng), u(rng), u(rng))};
 }
 
 TEST(GlProjection, MatchesProjectPointsWithinMicroPixels) {

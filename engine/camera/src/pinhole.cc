@@ -10,12 +10,13 @@ namespace sar {
 
 std::string PinholeCamera::Problem() const {
   std::ostringstream os;
-  if (width <= 0 || height <= 0) os << "image size must be positive (got " << width << "x" << height << ")";
+  if (width <= 0 || height <= 0)
+    os << "image size must be positive (got " << width << "x" << height << ")";
   else if (width > kMaxImageSide || height > kMaxImageSide) {
     os << "image size must be at most " << kMaxImageSide << "x" << kMaxImageSide << " (got " << width << "x" << height
        << ")";
-  }
-  else if (!(fx > 0) || !(fy > 0)) os << "focal lengths must be positive (fx " << fx << ", fy " << fy << ")";
+  } else if (!(fx > 0) || !(fy > 0))
+    os << "focal lengths must be positive (fx " << fx << ", fy " << fy << ")";
   else {
     const double v[] = {skew, cx, cy, distortion.k1, distortion.k2, distortion.p1, distortion.p2, distortion.k3};
     for (double x : v) {
@@ -40,8 +41,7 @@ Eigen::Matrix3d PinholeCamera::K() const {
   return k;
 }
 
-PinholeCamera PinholeCamera::FromK(int width, int height, const Eigen::Matrix3d& k,
-                                   const Distortion& distortion) {
+PinholeCamera PinholeCamera::FromK(int width, int height, const Eigen::Matrix3d& k, const Distortion& distortion) {
   PinholeCamera c;
   c.width = width;
   c.height = height;

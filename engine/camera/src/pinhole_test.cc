@@ -18,8 +18,11 @@ PinholeCamera RandomCamera(std::mt19937& rng, bool with_skew) {
   c.skew = with_skew ? 20 * (u(rng) - 0.5) : 0;
   c.cx = 500 + 300 * u(rng);
   c.cy = 600 + 400 * u(rng);  // near or below the bottom edge, as projectors have it
-  c.distortion = {0.2 * (u(rng) - 0.5), 0.1 * (u(rng) - 0.5), 0.004 * (u(rng) - 0.5),
-                  0.004 * (u(rng) - 0.5), 0.02 * (u(rng) - 0.5)};
+  c.distortion = {0.2 * (u(rng) - 0.5),
+                  0.1 * (u(rng) - 0.5),
+                  0.004 * (u(rng) - 0.5),
+                  0.004 * (u(rng) - 0.5),
+                  0.02 * (u(rng) - 0.5)};
   return c;
 }
 
@@ -75,7 +78,12 @@ TEST(Pinhole, UndistortInvertsDistortAndAgreesWithOpenCv) {
       pixels.emplace_back(px.x(), px.y());
     }
     std::vector<cv::Point2d> cv_norm;
-    cv::undistortPoints(pixels, cv_norm, CvK(c), CvD(c), cv::noArray(), cv::noArray(),
+    cv::undistortPoints(pixels,
+                        cv_norm,
+                        CvK(c),
+                        CvD(c),
+                        cv::noArray(),
+                        cv::noArray(),
                         cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-15));
     for (size_t i = 0; i < pixels.size(); ++i) {
       const auto ray = c.Unproject({pixels[i].x, pixels[i].y});

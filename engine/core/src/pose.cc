@@ -15,8 +15,7 @@ Pose::Pose(const Eigen::Matrix3d& rotation, const Eigen::Vector3d& translation)
 Pose Pose::FromMatrix(const Eigen::Matrix4d& m) {
   SAR_CHECK_MSG((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() < 1e-9,
                 "last row of a rigid transform must be 0 0 0 1");
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m.topLeftCorner<3, 3>(),
-                                        Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m.topLeftCorner<3, 3>(), Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d r = svd.matrixU() * svd.matrixV().transpose();
   SAR_CHECK_MSG(r.determinant() > 0, "rotation block is a reflection");
   return {r, m.topRightCorner<3, 1>()};
@@ -52,8 +51,6 @@ double Pose::AngleRad() const {
 
 double RotationErrorRad(const Pose& a, const Pose& b) { return (a.Inverse() * b).AngleRad(); }
 
-double TranslationError(const Pose& a, const Pose& b) {
-  return (a.translation() - b.translation()).norm();
-}
+double TranslationError(const Pose& a, const Pose& b) { return (a.translation() - b.translation()).norm(); }
 
 }  // namespace sar

@@ -27,7 +27,7 @@ size_t EditDistance(const std::string& a, const std::string& b) {
 }  // namespace
 
 YamlNode::YamlNode(std::shared_ptr<const std::string> file, YAML::Node node, std::string key_path)
-    : file_(std::move(file)), node_(std::move(node)), key_path_(std::move(key_path)) {}
+    : file_(std::move(file)), node_(node), key_path_(std::move(key_path)) {}
 
 YamlNode YamlNode::LoadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -46,8 +46,7 @@ YamlNode YamlNode::Parse(const std::string& text, const std::string& name) {
     }
     return {file, root, ""};
   } catch (const YAML::Exception& e) {
-    throw InputError({name, e.mark.line + 1, e.mark.column + 1, ""},
-                     "YAML syntax error: " + e.msg);
+    throw InputError({name, e.mark.line + 1, e.mark.column + 1, ""}, "YAML syntax error: " + e.msg);
   }
 }
 
@@ -100,6 +99,36 @@ std::vector<std::string> YamlNode::Keys() const {
   return keys;
 }
 
+std::string ClosestMatch(const std::string& word, const std::vector<std::string>& candidates) {
+  std::string best;
+  size_t best_d = 3;  // suggest only close matches
+  for (const std::string& c : candidates) {
+    const size_t d = EditDistance(word, c);
+    if (d < best_d) best_d = d, best = c;
+  }
+  return best;
+}
+
+std::string UnknownValueMessage(const std::string& what,
+                                const std::string& word,
+                                const std::vector<std::string>& candidates) {
+  std::string msg = "unknown " + what + " '" + word + "'";
+  const std::string best = ClosestMatch(word, candidates);
+  if (!best.empty()) return msg + " (did you mean '" + best + "'?)";
+  msg += " (choose ";
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    if (i) msg += i + 1 == candidates.size() ? " or " : ", ";
+    msg += candidates[i];
+  }
+  return msg + ")";
+}
+
+std::string YamlNode::AsChoice(const std::string& what, const std::vector<std::string>& choices) const {
+  const std::string v = AsString();
+  if (std::find(choices.begin(), choices.end(), v) == choices.end()) Fail(UnknownValueMessage(what, v, choices));
+  return v;
+}
+
 void YamlNode::CheckKeys(std::initializer_list<const char*> allowed) const {
   if (!node_.IsMap()) Fail("expected a map (key: value pairs)");
   for (const auto& kv : node_) {
@@ -107,17 +136,11 @@ void YamlNode::CheckKeys(std::initializer_list<const char*> allowed) const {
     if (std::any_of(allowed.begin(), allowed.end(), [&](const char* a) { return key == a; })) {
       continue;
     }
-    std::string best;
-    size_t best_d = 3;  // suggest only close matches
-    for (const char* a : allowed) {
-      const size_t d = EditDistance(key, a);
-      if (d < best_d) best_d = d, best = a;
-    }
+    const std::string best = ClosestMatch(key, std::vector<std::string>(allowed.begin(), allowed.end()));
     std::string msg = "unknown key";
     if (!best.empty()) msg += " (did you mean '" + best + "'?)";
     const YAML::Mark m = kv.first.Mark();
-    throw InputError({*file_, m.line + 1, m.column + 1, key_path_.empty() ? key : key_path_ + "." + key},
-                     msg);
+    throw InputError({*file_, m.line + 1, m.column + 1, key_path_.empty() ? key : key_path_ + "." + key}, msg);
   }
 }
 
@@ -168,8 +191,7 @@ std::vector<double> YamlNode::AsDoubles(size_t n) const {
 
 Pose ParsePose(const YamlNode& node) {
   node.CheckKeys({"translation", "rotation_deg", "quaternion_wxyz"});
-  const Eigen::Vector3d t =
-      node.Has("translation") ? node["translation"].AsVector3() : Eigen::Vector3d::Zero();
+  const Eigen::Vector3d t = node.Has("translation") ? node["translation"].AsVector3() : Eigen::Vector3d::Zero();
   if (node.Has("rotation_deg") && node.Has("quaternion_wxyz")) {
     node["quaternion_wxyz"].Fail("give either rotation_deg or quaternion_wxyz, not both");
   }

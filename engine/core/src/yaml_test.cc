@@ -71,5 +71,27 @@ TEST(Yaml, PoseParsing) {
   ExpectInputError([] { YamlNode::Parse("translation: [1, nan, 0]\n", "p.yaml")["translation"].AsVector3(); });
 }
 
+TEST(Yaml, MisspeltValuesGetTheClosestChoiceOrTheList) {
+  const YamlNode n = YamlNode::Parse("action: previus\nother: sideways\nok: next\n", "v.yaml");
+  const std::vector<std::string> actions = {"first", "previous", "next", "last"};
+  try {
+    n["action"].AsChoice("action", actions);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.message(), "unknown action 'previus' (did you mean 'previous'?)");
+    EXPECT_EQ(e.where().line, 1);
+    EXPECT_EQ(e.where().key, "action");
+  }
+  try {
+    n["other"].AsChoice("action", actions);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.message(), "unknown action 'sideways' (choose first, previous, next or last)");
+  }
+  EXPECT_EQ(n["ok"].AsChoice("action", actions), "next");
+  EXPECT_EQ(ClosestMatch("openni", {"sim", "openni2", "replay"}), "openni2");
+  EXPECT_EQ(ClosestMatch("kinect", {"sim", "openni2", "replay"}), "");
+}
+
 }  // namespace
 }  // namespace sar

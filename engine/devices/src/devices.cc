@@ -37,7 +37,8 @@ class SimDepthSource final : public FrameSource {
       const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
       index_ = std::max<uint64_t>(index_, first_ + static_cast<uint64_t>(elapsed * fps_));
       const double due = static_cast<double>(index_ - first_) / fps_;
-      std::this_thread::sleep_until(start_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(due)));
+      std::this_thread::sleep_until(start_ +
+                                    std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(due)));
     }
     const double t = static_cast<double>(index_) / fps_;
     platform_->MakeCurrent();
@@ -97,7 +98,8 @@ std::unique_ptr<FrameSource> OpenDepthSource(const rig::Rig& rig, const DepthSou
   if (driver == "sim") return std::make_unique<SimDepthSource>(rig, options);
   if (driver == "replay") return OpenReplay(rig.depth.uri);
   if (driver == "openni2") return OpenOpenNi2(rig.depth.uri);
-  throw InputError({rig.source, 0, 0, "depth.driver"}, "unknown depth driver '" + driver + "' (sim, replay or openni2)");
+  throw InputError({rig.source, 0, 0, "depth.driver"},
+                   "unknown depth driver '" + driver + "' (sim, replay or openni2)");
 }
 
 std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig) {
@@ -107,7 +109,8 @@ std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig) {
   throw InputError({rig.source, 0, 0, "camera.driver"}, "unknown camera driver '" + driver + "' (sim or opencv)");
 }
 
-std::unique_ptr<BenchCamera> OpenBenchCamera(const rig::Rig& rig, gfx::Platform& platform,
+std::unique_ptr<BenchCamera> OpenBenchCamera(const rig::Rig& rig,
+                                             gfx::Platform& platform,
                                              const rig::OperatorScript& script) {
   if (rig.camera.driver != "sim") return nullptr;
   return std::make_unique<SimBenchCamera>(rig, platform, script);

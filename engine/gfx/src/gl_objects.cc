@@ -56,10 +56,18 @@ Program::~Program() {
 
 void Program::Use() const { gl::UseProgram(id_); }
 GLint Program::Uniform(const char* name) const { return gl::GetUniformLocation(id_, name); }
-void Program::Set(const char* n, const Eigen::Matrix4f& m) const { gl::ProgramUniformMatrix4fv(id_, Uniform(n), 1, GL_FALSE, m.data()); }
-void Program::Set(const char* n, const Eigen::Matrix3f& m) const { gl::ProgramUniformMatrix3fv(id_, Uniform(n), 1, GL_FALSE, m.data()); }
-void Program::Set(const char* n, const Eigen::Vector4f& v) const { gl::ProgramUniform4fv(id_, Uniform(n), 1, v.data()); }
-void Program::Set(const char* n, const Eigen::Vector2f& v) const { gl::ProgramUniform2fv(id_, Uniform(n), 1, v.data()); }
+void Program::Set(const char* n, const Eigen::Matrix4f& m) const {
+  gl::ProgramUniformMatrix4fv(id_, Uniform(n), 1, GL_FALSE, m.data());
+}
+void Program::Set(const char* n, const Eigen::Matrix3f& m) const {
+  gl::ProgramUniformMatrix3fv(id_, Uniform(n), 1, GL_FALSE, m.data());
+}
+void Program::Set(const char* n, const Eigen::Vector4f& v) const {
+  gl::ProgramUniform4fv(id_, Uniform(n), 1, v.data());
+}
+void Program::Set(const char* n, const Eigen::Vector2f& v) const {
+  gl::ProgramUniform2fv(id_, Uniform(n), 1, v.data());
+}
 void Program::Set(const char* n, float v) const { gl::ProgramUniform1f(id_, Uniform(n), v); }
 void Program::Set(const char* n, int v) const { gl::ProgramUniform1i(id_, Uniform(n), v); }
 

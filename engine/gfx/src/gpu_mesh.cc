@@ -43,8 +43,18 @@ GpuMesh::GpuMesh(const Mesh& mesh, float crease_deg) : impl_(std::make_unique<Im
       const Eigen::Vector3f n = i < p.normals.size() ? p.normals[i] : Eigen::Vector3f::UnitZ();
       const Eigen::Vector4f c = i < p.colors.size() ? p.colors[i] : Eigen::Vector4f::Ones();
       const Eigen::Vector2f uv = i < p.uvs.size() ? p.uvs[i] : Eigen::Vector2f::Zero();
-      const float vals[kFloatsPerVertex] = {p.positions[i].x(), p.positions[i].y(), p.positions[i].z(), n.x(), n.y(),
-                                            n.z(), c[0], c[1], c[2], c[3], uv.x(), uv.y()};
+      const float vals[kFloatsPerVertex] = {p.positions[i].x(),
+                                            p.positions[i].y(),
+                                            p.positions[i].z(),
+                                            n.x(),
+                                            n.y(),
+                                            n.z(),
+                                            c[0],
+                                            c[1],
+                                            c[2],
+                                            c[3],
+                                            uv.x(),
+                                            uv.y()};
       std::copy(vals, vals + kFloatsPerVertex, d);
     }
     gl::CreateBuffers(1, &part.vbo);
@@ -85,7 +95,8 @@ GpuMesh::~GpuMesh() {
     gl::DeleteBuffers(1, &p.vbo);
     gl::DeleteBuffers(1, &p.ibo);
   }
-  if (!impl_->textures.empty()) gl::DeleteTextures(static_cast<GLsizei>(impl_->textures.size()), impl_->textures.data());
+  if (!impl_->textures.empty())
+    gl::DeleteTextures(static_cast<GLsizei>(impl_->textures.size()), impl_->textures.data());
   if (impl_->edge_vao) gl::DeleteVertexArrays(1, &impl_->edge_vao);
   if (impl_->edge_vbo) gl::DeleteBuffers(1, &impl_->edge_vbo);
 }

@@ -27,10 +27,14 @@ PlatformKind ParsePlatformKind(const std::string& name, const std::string& where
 
 const char* PlatformKindName(PlatformKind kind) {
   switch (kind) {
-    case PlatformKind::kAuto: return "auto";
-    case PlatformKind::kEgl: return "egl";
-    case PlatformKind::kOsMesa: return "osmesa";
-    case PlatformKind::kWindow: return "window";
+    case PlatformKind::kAuto:
+      return "auto";
+    case PlatformKind::kEgl:
+      return "egl";
+    case PlatformKind::kOsMesa:
+      return "osmesa";
+    case PlatformKind::kWindow:
+      return "window";
   }
   return "?";
 }
@@ -41,9 +45,9 @@ void Platform::MakeCurrent() {
     const auto missing = internal::LoadGlFunctions(ProcLoader());
     // A core 4.5 context must have every core entry point.
     if (!missing.empty()) {
-      throw InputError({"", 0, 0, ""}, std::string("the ") + PlatformKindName(kind_) +
-                                           " OpenGL context lacks " + std::to_string(missing.size()) +
-                                           " core 4.5 functions, e.g. " + missing.front());
+      throw InputError({"", 0, 0, ""},
+                       std::string("the ") + PlatformKindName(kind_) + " OpenGL context lacks " +
+                           std::to_string(missing.size()) + " core 4.5 functions, e.g. " + missing.front());
     }
     g_table_kind.store(static_cast<int>(kind_));
   }
@@ -55,16 +59,17 @@ void Platform::InitGl() {
   gl::GetIntegerv(GL_MAJOR_VERSION, &major);
   gl::GetIntegerv(GL_MINOR_VERSION, &minor);
   if (major * 10 + minor < 45) {
-    throw InputError({"", 0, 0, ""}, "OpenGL 4.5 is needed, the " + std::string(PlatformKindName(kind_)) +
-                                         " platform gives " + std::to_string(major) + "." + std::to_string(minor));
+    throw InputError({"", 0, 0, ""},
+                     "OpenGL 4.5 is needed, the " + std::string(PlatformKindName(kind_)) + " platform gives " +
+                         std::to_string(major) + "." + std::to_string(minor));
   }
 }
 
 std::string Platform::Describe() const {
   const_cast<Platform*>(this)->MakeCurrent();
   std::ostringstream os;
-  os << PlatformKindName(kind_) << ": OpenGL " << reinterpret_cast<const char*>(gl::GetString(GL_VERSION))
-     << ", " << reinterpret_cast<const char*>(gl::GetString(GL_RENDERER));
+  os << PlatformKindName(kind_) << ": OpenGL " << reinterpret_cast<const char*>(gl::GetString(GL_VERSION)) << ", "
+     << reinterpret_cast<const char*>(gl::GetString(GL_RENDERER));
   return os.str();
 }
 
@@ -77,10 +82,14 @@ void Platform::FramebufferSize(int* width, int* height) const { *width = *height
 
 std::unique_ptr<Platform> CreatePlatform(const PlatformOptions& options) {
   switch (options.kind) {
-    case PlatformKind::kEgl: return internal::CreateEglPlatform();
-    case PlatformKind::kOsMesa: return internal::CreateOsMesaPlatform();
-    case PlatformKind::kWindow: return internal::CreateWindowPlatform(options);
-    case PlatformKind::kAuto: break;
+    case PlatformKind::kEgl:
+      return internal::CreateEglPlatform();
+    case PlatformKind::kOsMesa:
+      return internal::CreateOsMesaPlatform();
+    case PlatformKind::kWindow:
+      return internal::CreateWindowPlatform(options);
+    case PlatformKind::kAuto:
+      break;
   }
   try {
     return internal::CreateEglPlatform();
@@ -88,8 +97,9 @@ std::unique_ptr<Platform> CreatePlatform(const PlatformOptions& options) {
     try {
       return internal::CreateOsMesaPlatform();
     } catch (const InputError& osmesa_error) {
-      throw InputError({}, std::string("no headless OpenGL 4.5 platform: ") + egl_error.what() + "; " +
-                               osmesa_error.what() + ". Run ./setup.sh to install Mesa's EGL and OSMesa.");
+      throw InputError({},
+                       std::string("no headless OpenGL 4.5 platform: ") + egl_error.what() + "; " +
+                           osmesa_error.what() + ". Run ./setup.sh to install Mesa's EGL and OSMesa.");
     }
   }
 }

@@ -13,11 +13,12 @@ namespace sar::gfx::internal {
 namespace {
 
 [[noreturn]] void Fail(const std::string& what) {
-  throw InputError({}, "EGL: " + what + " (EGL error 0x" + [] {
-    char buf[16];
-    snprintf(buf, sizeof buf, "%x", eglGetError());
-    return std::string(buf);
-  }() + ")");
+  throw InputError(
+      {}, "EGL: " + what + " (EGL error 0x" + [] {
+        char buf[16];
+        snprintf(buf, sizeof buf, "%x", eglGetError());
+        return std::string(buf);
+      }() + ")");
 }
 
 EGLDisplay OpenDisplay() {
@@ -51,8 +52,12 @@ class EglPlatform final : public Platform {
     EGLConfig config = EGL_NO_CONFIG_KHR;
     EGLint n = 0;
     if (!eglChooseConfig(display_, config_attribs, &config, 1, &n) || n < 1) config = EGL_NO_CONFIG_KHR;
-    const EGLint ctx_attribs[] = {EGL_CONTEXT_MAJOR_VERSION, 4, EGL_CONTEXT_MINOR_VERSION, 5,
-                                  EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+    const EGLint ctx_attribs[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                  4,
+                                  EGL_CONTEXT_MINOR_VERSION,
+                                  5,
+                                  EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                                  EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
                                   EGL_NONE};
     context_ = eglCreateContext(display_, config, EGL_NO_CONTEXT, ctx_attribs);
     if (context_ == EGL_NO_CONTEXT) Fail("cannot create an OpenGL 4.5 core context");

@@ -45,9 +45,17 @@ class OsMesaPlatform final : public Platform {
     if (!api.create || !api.make_current || !api.get_proc) {
       throw InputError({}, "OSMesa: library lacks OSMesaCreateContextAttribs (Mesa too old)");
     }
-    const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24,
-                           OSMESA_PROFILE, OSMESA_CORE_PROFILE, OSMESA_CONTEXT_MAJOR_VERSION, 4,
-                           OSMESA_CONTEXT_MINOR_VERSION, 5, 0};
+    const int attribs[] = {OSMESA_FORMAT,
+                           OSMESA_RGBA,
+                           OSMESA_DEPTH_BITS,
+                           24,
+                           OSMESA_PROFILE,
+                           OSMESA_CORE_PROFILE,
+                           OSMESA_CONTEXT_MAJOR_VERSION,
+                           4,
+                           OSMESA_CONTEXT_MINOR_VERSION,
+                           5,
+                           0};
     context_ = api.create(attribs, nullptr);
     if (!context_) throw InputError({}, "OSMesa: cannot create an OpenGL 4.5 core context");
     InitGl();

@@ -45,9 +45,9 @@ TEST(Platform, EglAndOsMesaGiveCoreContextsThatRenderTheSameImage) {
   EXPECT_EQ(a.at(32, 40)[0], 255);
   EXPECT_EQ(a.at(32, 40)[1], 0);
   EXPECT_EQ(a.at(2, 2)[0], 0);
-  EXPECT_EQ(a.at(32, 22)[0], 255);   // below the apex (row 16), inside
-  EXPECT_EQ(a.at(32, 12)[0], 0);     // above the apex
-  EXPECT_EQ(a.at(32, 60)[0], 0);     // below the base
+  EXPECT_EQ(a.at(32, 22)[0], 255);  // below the apex (row 16), inside
+  EXPECT_EQ(a.at(32, 12)[0], 0);    // above the apex
+  EXPECT_EQ(a.at(32, 60)[0], 0);    // below the base
   int max_diff = 0;
   for (size_t i = 0; i < a.rgba.size(); ++i) max_diff = std::max(max_diff, std::abs(a.rgba[i] - b.rgba[i]));
   EXPECT_LE(max_diff, 1);

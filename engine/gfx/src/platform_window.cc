@@ -17,9 +17,9 @@ class WindowPlatform final : public Platform {
   explicit WindowPlatform(const PlatformOptions& o) : Platform(PlatformKind::kWindow) {
     glfwSetErrorCallback([](int, const char* msg) { g_last_glfw_error = msg; });
     if (!glfwInit()) {
-      throw InputError({"", 0, 0, "--platform"},
-                       "no display for a window (" + g_last_glfw_error +
-                           "); run headless with --platform egl, or set DISPLAY");
+      throw InputError(
+          {"", 0, 0, "--platform"},
+          "no display for a window (" + g_last_glfw_error + "); run headless with --platform egl, or set DISPLAY");
     }
     GLFWmonitor* monitor = nullptr;
     int w = o.window_width, h = o.window_height;
@@ -28,8 +28,9 @@ class WindowPlatform final : public Platform {
       GLFWmonitor** monitors = glfwGetMonitors(&count);
       if (o.monitor >= count) {
         glfwTerminate();
-        throw InputError({"", 0, 0, "--monitor"}, "monitor " + std::to_string(o.monitor) + " does not exist (" +
-                                                      std::to_string(count) + " connected)");
+        throw InputError(
+            {"", 0, 0, "--monitor"},
+            "monitor " + std::to_string(o.monitor) + " does not exist (" + std::to_string(count) + " connected)");
       }
       monitor = monitors[o.monitor];
       const GLFWvidmode* mode = glfwGetVideoMode(monitor);

@@ -75,8 +75,8 @@ void RenderTarget::BeginDraw(const Eigen::Vector4f& c) {
 void RenderTarget::Resolve() {
   const Impl& t = *impl_;
   if (t.samples > 1) {
-    gl::BlitNamedFramebuffer(t.msaa_fbo, t.fbo, 0, 0, t.width, t.height, 0, 0, t.width, t.height,
-                             GL_COLOR_BUFFER_BIT, GL_NEAREST);
+    gl::BlitNamedFramebuffer(
+        t.msaa_fbo, t.fbo, 0, 0, t.width, t.height, 0, 0, t.width, t.height, GL_COLOR_BUFFER_BIT, GL_NEAREST);
   }
 }
 
@@ -131,16 +131,16 @@ void RenderTarget::Upload(const Image& image) {
   gl::PixelStorei(GL_UNPACK_ALIGNMENT, 1);
   gl::TextureSubImage2D(t.color_texture, 0, 0, 0, t.width, t.height, GL_RGBA, GL_UNSIGNED_BYTE, bottom_up.data());
   if (t.samples > 1) {  // keep the multisampled buffer in step, so a later Resolve keeps the image
-    gl::BlitNamedFramebuffer(t.fbo, t.msaa_fbo, 0, 0, t.width, t.height, 0, 0, t.width, t.height,
-                             GL_COLOR_BUFFER_BIT, GL_NEAREST);
+    gl::BlitNamedFramebuffer(
+        t.fbo, t.msaa_fbo, 0, 0, t.width, t.height, 0, 0, t.width, t.height, GL_COLOR_BUFFER_BIT, GL_NEAREST);
   }
   internal::CheckGl("RenderTarget::Upload");
 }
 
 void RenderTarget::BlitToWindow(int width, int height) {
   Resolve();
-  gl::BlitNamedFramebuffer(impl_->fbo, 0, 0, 0, impl_->width, impl_->height, 0, 0, width, height,
-                           GL_COLOR_BUFFER_BIT, GL_LINEAR);
+  gl::BlitNamedFramebuffer(
+      impl_->fbo, 0, 0, 0, impl_->width, impl_->height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
 }
 
 }  // namespace sar::gfx

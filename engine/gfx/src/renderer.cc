@@ -179,7 +179,8 @@ void Renderer::Remap(RenderTarget& canvas, const std::vector<float>& map, Render
   gl::Disable(GL_DEPTH_TEST);
   gl::Disable(GL_BLEND);
   r.remap.Use();
-  r.remap.Set("u_canvas_size", Eigen::Vector2f(static_cast<float>(canvas.width()), static_cast<float>(canvas.height())));
+  r.remap.Set("u_canvas_size",
+              Eigen::Vector2f(static_cast<float>(canvas.width()), static_cast<float>(canvas.height())));
   r.remap.Set("u_output_height", h);
   gl::BindTextureUnit(0, canvas.impl().color_texture);
   gl::BindTextureUnit(1, r.map_texture);

@@ -29,7 +29,8 @@ class RendererTest : public ::testing::Test {
     view.block<3, 1>(0, 3) = -(view.topLeftCorner<3, 3>() * eye.cast<double>());
     Eigen::Matrix4d proj = Eigen::Matrix4d::Zero();
     const double t = 1.0 / std::tan(0.35), n = 0.1, fa = 10;
-    proj(0, 0) = t, proj(1, 1) = t, proj(2, 2) = -(fa + n) / (fa - n), proj(2, 3) = -2 * fa * n / (fa - n), proj(3, 2) = -1;
+    proj(0, 0) = t, proj(1, 1) = t, proj(2, 2) = -(fa + n) / (fa - n), proj(2, 3) = -2 * fa * n / (fa - n),
+            proj(3, 2) = -1;
     renderer_->SetCamera(view, proj);
   }
 
@@ -94,7 +95,8 @@ TEST_F(RendererTest, RemapWithIdentityMapCopiesTheImage) {
   canvas.BeginDraw({0.2f, 0.4f, 0.6f, 1});
   std::vector<float> map(64 * 48 * 2);
   for (int v = 0; v < 48; ++v)
-    for (int u = 0; u < 64; ++u) map[2 * (v * 64 + u)] = static_cast<float>(u), map[2 * (v * 64 + u) + 1] = static_cast<float>(v);
+    for (int u = 0; u < 64; ++u)
+      map[2 * (v * 64 + u)] = static_cast<float>(u), map[2 * (v * 64 + u) + 1] = static_cast<float>(v);
   map[0] = -1e9f;  // an invalid ray renders black
   renderer_->Remap(canvas, map, out);
   const Image img = out.Read();

@@ -58,7 +58,8 @@ void CheckLesson(const Lesson& lesson, const View* projector, std::vector<Proble
     for (const auto& i : s.images) {
       try {
         const Image img = LoadImage(i.path);
-        if (img.width < 8 || img.height < 8) warn(i.where, "the image is tiny (" + std::to_string(img.width) + " x " + std::to_string(img.height) + ")");
+        if (img.width < 8 || img.height < 8)
+          warn(i.where, "the image is tiny (" + std::to_string(img.width) + " x " + std::to_string(img.height) + ")");
       } catch (const InputError& e) {
         error(i.where, e.what());
       }
@@ -67,12 +68,14 @@ void CheckLesson(const Lesson& lesson, const View* projector, std::vector<Proble
       try {
         const media::VideoInfo info = media::ProbeVideo(s.video->file);
         if (s.video->in_s >= info.duration_s) {
-          error(s.video->where, "in_s " + std::to_string(s.video->in_s) + " s is past the end of the clip (" +
-                                    std::to_string(info.duration_s) + " s)");
+          error(s.video->where,
+                "in_s " + std::to_string(s.video->in_s) + " s is past the end of the clip (" +
+                    std::to_string(info.duration_s) + " s)");
         }
         if (s.video->out_s > info.duration_s + 1e-6) {
-          error(s.video->where, "out_s " + std::to_string(s.video->out_s) + " s is past the end of the clip (" +
-                                    std::to_string(info.duration_s) + " s)");
+          error(s.video->where,
+                "out_s " + std::to_string(s.video->out_s) + " s is past the end of the clip (" +
+                    std::to_string(info.duration_s) + " s)");
         }
       } catch (const InputError& e) {
         error(s.video->where, e.what());
@@ -92,18 +95,22 @@ void CheckLesson(const Lesson& lesson, const View* projector, std::vector<Proble
   for (size_t i = 0; i < lesson.buttons.size(); ++i) {
     const Button& a = lesson.buttons[i];
     if (std::min(a.placement.size_mm.x(), a.placement.size_mm.y()) < kMinButtonMm) {
-      warn(a.placement.where, "button '" + a.name + "' is smaller than " + Mm(kMinButtonMm) +
-                                  ": touches on it are detected less reliably (docs/teaching.md)");
+      warn(a.placement.where,
+           "button '" + a.name + "' is smaller than " + Mm(kMinButtonMm) +
+               ": touches on it are detected less reliably (docs/teaching.md)");
     }
     for (size_t j = i + 1; j < lesson.buttons.size(); ++j) {
       const Button& b = lesson.buttons[j];
-      const Eigen::Vector3d d = a.placement.workbench_from_panel.translation() - b.placement.workbench_from_panel.translation();
+      const Eigen::Vector3d d =
+          a.placement.workbench_from_panel.translation() - b.placement.workbench_from_panel.translation();
       const Eigen::Vector2d half = (a.placement.size_mm + b.placement.size_mm) / 2000;
       // Conservative for rotated buttons: compares bounding circles when either is rotated.
-      const bool axis_aligned = a.placement.workbench_from_panel.RotationMatrix().isApprox(Eigen::Matrix3d::Identity(), 1e-9) &&
-                                b.placement.workbench_from_panel.RotationMatrix().isApprox(Eigen::Matrix3d::Identity(), 1e-9);
-      const bool overlap = axis_aligned ? std::abs(d.x()) < half.x() && std::abs(d.y()) < half.y()
-                                        : d.head<2>().norm() < (a.placement.size_mm.norm() + b.placement.size_mm.norm()) / 4000;
+      const bool axis_aligned =
+          a.placement.workbench_from_panel.RotationMatrix().isApprox(Eigen::Matrix3d::Identity(), 1e-9) &&
+          b.placement.workbench_from_panel.RotationMatrix().isApprox(Eigen::Matrix3d::Identity(), 1e-9);
+      const bool overlap = axis_aligned
+                               ? std::abs(d.x()) < half.x() && std::abs(d.y()) < half.y()
+                               : d.head<2>().norm() < (a.placement.size_mm.norm() + b.placement.size_mm.norm()) / 4000;
       if (overlap) error(b.placement.where, "button '" + b.name + "' overlaps button '" + a.name + "'");
     }
   }
@@ -140,14 +147,14 @@ void CheckLesson(const Lesson& lesson, const View* projector, std::vector<Proble
       if (!legibility_reported && r.body_em_px < defaults.min_text_px) {
         legibility_reported = true;
         const double need = text_panel->text_mm * defaults.min_text_px / r.body_em_px;
-        warn(text_panel->placement.where, "text_mm " + Mm(text_panel->text_mm) + " is " +
-                                              std::to_string(static_cast<int>(r.body_em_px)) +
-                                              " projector pixels per em here: hard to read; use at least " + Mm(std::ceil(need * 10) / 10));
+        warn(text_panel->placement.where,
+             "text_mm " + Mm(text_panel->text_mm) + " is " + std::to_string(static_cast<int>(r.body_em_px)) +
+                 " projector pixels per em here: hard to read; use at least " + Mm(std::ceil(need * 10) / 10));
       }
       if (r.lines_cut > 0) {
-        error(lesson.steps[i].where, "the text of step '" + lesson.steps[i].id + "' does not fit panel '" +
-                                         text_panel->name + "': " + std::to_string(r.lines_cut) +
-                                         " line(s) cut; shorten the text or enlarge the panel");
+        error(lesson.steps[i].where,
+              "the text of step '" + lesson.steps[i].id + "' does not fit panel '" + text_panel->name +
+                  "': " + std::to_string(r.lines_cut) + " line(s) cut; shorten the text or enlarge the panel");
       }
       if (!r.missing_glyphs.empty()) {
         std::ostringstream os;

@@ -73,7 +73,8 @@ void BlitFitted(const Image& src, Image& dst, int bx, int by, int bw, int bh) {
 
 std::shared_ptr<const Mesh> PanelMesh(const Placement& p, Image image) {
   Mesh m = MakeMesh({MakeQuad(static_cast<float>(p.size_mm.x() / 1000), static_cast<float>(p.size_mm.y() / 1000))},
-                    Eigen::Vector4f::Ones(), "panel");
+                    Eigen::Vector4f::Ones(),
+                    "panel");
   m.materials[0].texture = 0;
   m.textures.push_back(std::move(image));
   return std::make_shared<const Mesh>(std::move(m));
@@ -93,7 +94,8 @@ MeshPrimitive MakeArrow(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
     p.positions.push_back(v);
     p.normals.push_back(side.cross(dir).normalized());
   };
-  add(a - side * shaft_w / 2), add(neck - side * shaft_w / 2), add(neck + side * shaft_w / 2), add(a + side * shaft_w / 2);
+  add(a - side * shaft_w / 2), add(neck - side * shaft_w / 2), add(neck + side * shaft_w / 2),
+      add(a + side * shaft_w / 2);
   add(neck - side * head_w / 2), add(b), add(neck + side * head_w / 2);
   p.indices = {0, 1, 2, 0, 2, 3, 4, 5, 6};
   // Both sides visible: the reverse winding too.
@@ -224,8 +226,11 @@ struct LessonComposer::Impl {
     return cached[key] = make();
   }
 
-  std::shared_ptr<const Mesh> LabelPanel(const Placement& p, const std::string& label, const Eigen::Vector3f& color,
-                                         const Eigen::Vector3f& background, double text_mm) {
+  std::shared_ptr<const Mesh> LabelPanel(const Placement& p,
+                                         const std::string& label,
+                                         const Eigen::Vector3f& color,
+                                         const Eigen::Vector3f& background,
+                                         double text_mm) {
     double d = 0;
     Image img = Blank(p, background, &d);
     text::Font& f = GetFont(lesson.font, static_cast<int>(std::lround(text_mm * d)));
@@ -239,8 +244,8 @@ struct LessonComposer::Impl {
   std::shared_ptr<const Mesh> ButtonMesh(const Button& b, const StepState& s) {
     const double progress = s.button_progress.count(b.name) ? std::clamp(s.button_progress.at(b.name), 0.0, 1.0) : 0.0;
     const auto fired = s.button_fired_s.find(b.name);
-    const bool flash = fired != s.button_fired_s.end() && s.now_s - fired->second >= 0 &&
-                       s.now_s - fired->second < options.flash_s;
+    const bool flash =
+        fired != s.button_fired_s.end() && s.now_s - fired->second >= 0 && s.now_s - fired->second < options.flash_s;
     const bool seek = b.action == ButtonAction::kSeek;
     std::string label = b.label;
     if (b.action == ButtonAction::kPlayPause) label = s.video_playing ? "pause" : "play";
@@ -282,7 +287,8 @@ struct LessonComposer::Impl {
       }
       Frame(img, flash ? Eigen::Vector3f(1, 1, 1) : b.color, border);
       if (!label.empty()) {
-        const double text_mm = std::min(b.placement.size_mm.y() * 0.45, b.placement.size_mm.x() * 0.8 / std::max<size_t>(1, label.size()) * 1.6);
+        const double text_mm = std::min(b.placement.size_mm.y() * 0.45,
+                                        b.placement.size_mm.x() * 0.8 / std::max<size_t>(1, label.size()) * 1.6);
         text::Font& f = GetFont(lesson.font, std::max(6, static_cast<int>(std::lround(text_mm * d))));
         const std::u32string s32 = text::DecodeUtf8(label);
         const int w = text::TextWidth(f, s32);
@@ -331,28 +337,40 @@ struct LessonComposer::Impl {
           break;
         case PanelKind::kCounter: {
           const std::string label = CounterText(lesson.language, s.step, static_cast<int>(lesson.steps.size()));
-          scene.objects.push_back(Flat("panel/counter", Cached("counter/" + label, [&] {
-            return LabelPanel(panel.placement, label, panel.color, panel.background, panel.text_mm);
-          }), pose));
+          scene.objects.push_back(Flat(
+              "panel/counter",
+              Cached("counter/" + label,
+                     [&] { return LabelPanel(panel.placement, label, panel.color, panel.background, panel.text_mm); }),
+              pose));
           break;
         }
         case PanelKind::kStatus:
           if (!s.status.empty()) {
-            scene.objects.push_back(Flat("panel/status", Cached("status/" + s.status, [&] {
-              return LabelPanel(panel.placement, s.status, {1.0f, 0.55f, 0.1f}, panel.background, panel.text_mm);
-            }), pose));
+            scene.objects.push_back(
+                Flat("panel/status",
+                     Cached("status/" + s.status,
+                            [&] {
+                              return LabelPanel(
+                                  panel.placement, s.status, {1.0f, 0.55f, 0.1f}, panel.background, panel.text_mm);
+                            }),
+                     pose));
           }
           break;
         case PanelKind::kImage:
           if (!step.images.empty()) {
-            scene.objects.push_back(Flat("panel/image", Cached("images/" + std::to_string(s.step), [&] {
-              double d = 0;
-              Image img = Blank(panel.placement, panel.background, &d);
-              const int n = static_cast<int>(step.images.size()), gap = static_cast<int>(2 * d);
-              const int cell = (img.width - gap * (n - 1)) / n;
-              for (int i = 0; i < n; ++i) BlitFitted(GetImage(step.images[i].path), img, i * (cell + gap), 0, cell, img.height);
-              return PanelMesh(panel.placement, std::move(img));
-            }), pose));
+            scene.objects.push_back(
+                Flat("panel/image",
+                     Cached("images/" + std::to_string(s.step),
+                            [&] {
+                              double d = 0;
+                              Image img = Blank(panel.placement, panel.background, &d);
+                              const int n = static_cast<int>(step.images.size()), gap = static_cast<int>(2 * d);
+                              const int cell = (img.width - gap * (n - 1)) / n;
+                              for (int i = 0; i < n; ++i)
+                                BlitFitted(GetImage(step.images[i].path), img, i * (cell + gap), 0, cell, img.height);
+                              return PanelMesh(panel.placement, std::move(img));
+                            }),
+                     pose));
           }
           break;
         case PanelKind::kVideo:
@@ -396,16 +414,21 @@ struct LessonComposer::Impl {
       if (h.kind == Highlight::Kind::kBox) {
         // A unit box scaled per axis would scale its edges' widths too; build it at size.
         const Eigen::Vector3f size = (h.size_mm / 1000).cast<float>().cwiseMax(1e-4f);
-        const std::string key = "box/" + std::to_string(size.x()) + "/" + std::to_string(size.y()) + "/" + std::to_string(size.z());
-        o = Flat("highlight/" + std::to_string(i), Cached(key, [&] {
-          return std::make_shared<const Mesh>(MakeMesh({MakeBox(size)}));
-        }), parent * h.parent_from_highlight);
+        const std::string key =
+            "box/" + std::to_string(size.x()) + "/" + std::to_string(size.y()) + "/" + std::to_string(size.z());
+        o = Flat("highlight/" + std::to_string(i),
+                 Cached(key, [&] { return std::make_shared<const Mesh>(MakeMesh({MakeBox(size)})); }),
+                 parent * h.parent_from_highlight);
         o.style.shading = gfx::Shading::kOutline;
       } else {
         const std::string key = "arrow/" + std::to_string(s.step) + "/" + std::to_string(i);
-        o = Flat("highlight/" + std::to_string(i), Cached(key, [&] {
-          return std::make_shared<const Mesh>(MakeMesh({MakeArrow(h.from.cast<float>(), h.to.cast<float>())}));
-        }), parent);
+        o = Flat("highlight/" + std::to_string(i),
+                 Cached(key,
+                        [&] {
+                          return std::make_shared<const Mesh>(
+                              MakeMesh({MakeArrow(h.from.cast<float>(), h.to.cast<float>())}));
+                        }),
+                 parent);
       }
       o.style.color = {h.color.x(), h.color.y(), h.color.z(), 1};
       scene.objects.push_back(std::move(o));
@@ -436,7 +459,9 @@ LessonComposer::TextReport LessonComposer::CheckText(int step) {
   return impl_->text_reports[step];
 }
 
-Image ContactSheet(const std::vector<Image>& previews, const std::vector<std::string>& labels, int columns,
+Image ContactSheet(const std::vector<Image>& previews,
+                   const std::vector<std::string>& labels,
+                   int columns,
                    int thumb_width) {
   SAR_CHECK(!previews.empty() && previews.size() == labels.size() && columns > 0 && thumb_width > 16);
   const double aspect = static_cast<double>(previews[0].height) / previews[0].width;

@@ -1,12 +1,11 @@
 #include "sar/lesson/lesson.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 
@@ -25,24 +24,36 @@ std::string Problem::ToString() const {
 
 const char* ToString(PanelKind k) {
   switch (k) {
-    case PanelKind::kText: return "text";
-    case PanelKind::kImage: return "image";
-    case PanelKind::kVideo: return "video";
-    case PanelKind::kCounter: return "counter";
-    case PanelKind::kStatus: return "status";
+    case PanelKind::kText:
+      return "text";
+    case PanelKind::kImage:
+      return "image";
+    case PanelKind::kVideo:
+      return "video";
+    case PanelKind::kCounter:
+      return "counter";
+    case PanelKind::kStatus:
+      return "status";
   }
   return "?";
 }
 
 const char* ToString(ButtonAction a) {
   switch (a) {
-    case ButtonAction::kFirst: return "first";
-    case ButtonAction::kPrevious: return "previous";
-    case ButtonAction::kNext: return "next";
-    case ButtonAction::kLast: return "last";
-    case ButtonAction::kPlayPause: return "play_pause";
-    case ButtonAction::kSeek: return "seek";
-    case ButtonAction::kJump: return "jump";
+    case ButtonAction::kFirst:
+      return "first";
+    case ButtonAction::kPrevious:
+      return "previous";
+    case ButtonAction::kNext:
+      return "next";
+    case ButtonAction::kLast:
+      return "last";
+    case ButtonAction::kPlayPause:
+      return "play_pause";
+    case ButtonAction::kSeek:
+      return "seek";
+    case ButtonAction::kJump:
+      return "jump";
   }
   return "?";
 }
@@ -73,8 +84,8 @@ const Part* Lesson::FindPart(const std::string& name) const {
 }
 
 bool HasErrors(const std::vector<Problem>& problems) {
-  return std::any_of(problems.begin(), problems.end(),
-                     [](const Problem& p) { return p.severity == Problem::Severity::kError; });
+  return std::any_of(
+      problems.begin(), problems.end(), [](const Problem& p) { return p.severity == Problem::Severity::kError; });
 }
 
 std::string ProblemsToJson(const std::vector<Problem>& problems) {
@@ -240,18 +251,24 @@ struct Parser {
     if (auto panels = layout.Find("panels")) {
       for (const YamlNode& n : panels->Items()) {
         Guard([&] {
-          n.CheckKeys({"name", "kind", "centre", "rotation_deg", "pose", "size_mm", "text_mm", "title_mm", "color",
+          n.CheckKeys({"name",
+                       "kind",
+                       "centre",
+                       "rotation_deg",
+                       "pose",
+                       "size_mm",
+                       "text_mm",
+                       "title_mm",
+                       "color",
                        "background"});
           Panel p;
-          const std::string kind = n["kind"].AsString();
+          const std::string kind = n["kind"].AsChoice("panel kind", {"text", "image", "video", "counter", "status"});
           static const std::map<std::string, PanelKind> kKinds = {{"text", PanelKind::kText},
                                                                   {"image", PanelKind::kImage},
                                                                   {"video", PanelKind::kVideo},
                                                                   {"counter", PanelKind::kCounter},
                                                                   {"status", PanelKind::kStatus}};
-          auto k = kKinds.find(kind);
-          if (k == kKinds.end()) n["kind"].Fail("unknown panel kind '" + kind + "' (text, image, video, counter, status)");
-          p.kind = k->second;
+          p.kind = kKinds.at(kind);
           p.name = n.Get<std::string>("name", kind);
           if (!names.insert(p.name).second) n["name"].Fail("a second panel named '" + p.name + "'");
           if (lesson.FindPanel(p.kind)) n["kind"].Fail(std::string("a second '") + kind + "' panel: one of each kind");
@@ -269,25 +286,27 @@ struct Parser {
         Guard([&] {
           n.CheckKeys({"name", "action", "centre", "rotation_deg", "pose", "size_mm", "label", "color"});
           Button b;
-          const std::string action = n["action"].AsString();
-          static const std::map<std::string, ButtonAction> kActions = {
-              {"first", ButtonAction::kFirst},         {"previous", ButtonAction::kPrevious},
-              {"next", ButtonAction::kNext},           {"last", ButtonAction::kLast},
-              {"play_pause", ButtonAction::kPlayPause}, {"seek", ButtonAction::kSeek},
-              {"jump", ButtonAction::kJump}};
-          auto a = kActions.find(action);
-          if (a == kActions.end()) {
-            n["action"].Fail("unknown action '" + action + "' (first, previous, next, last, play_pause, seek, jump)");
-          }
-          b.action = a->second;
+          const std::string action =
+              n["action"].AsChoice("action", {"first", "previous", "next", "last", "play_pause", "seek", "jump"});
+          static const std::map<std::string, ButtonAction> kActions = {{"first", ButtonAction::kFirst},
+                                                                       {"previous", ButtonAction::kPrevious},
+                                                                       {"next", ButtonAction::kNext},
+                                                                       {"last", ButtonAction::kLast},
+                                                                       {"play_pause", ButtonAction::kPlayPause},
+                                                                       {"seek", ButtonAction::kSeek},
+                                                                       {"jump", ButtonAction::kJump}};
+          b.action = kActions.at(action);
           b.name = n.Get<std::string>("name", action);
           if (!IsName(b.name)) n["name"].Fail("names are letters, digits, _ and -");
           if (lesson.FindButton(b.name)) n["name"].Fail("a second button named '" + b.name + "'");
           b.placement = ParsePlacement(n);
-          static const std::map<ButtonAction, std::string> kLabels = {
-              {ButtonAction::kFirst, "|<"}, {ButtonAction::kPrevious, "<"}, {ButtonAction::kNext, ">"},
-              {ButtonAction::kLast, ">|"},  {ButtonAction::kPlayPause, "play"}, {ButtonAction::kSeek, ""},
-              {ButtonAction::kJump, b.name}};
+          static const std::map<ButtonAction, std::string> kLabels = {{ButtonAction::kFirst, "|<"},
+                                                                      {ButtonAction::kPrevious, "<"},
+                                                                      {ButtonAction::kNext, ">"},
+                                                                      {ButtonAction::kLast, ">|"},
+                                                                      {ButtonAction::kPlayPause, "play"},
+                                                                      {ButtonAction::kSeek, ""},
+                                                                      {ButtonAction::kJump, b.name}};
           b.label = n.Get<std::string>("label", kLabels.at(b.action));
           if (auto c = n.Find("color")) b.color = Color(*c);
           lesson.buttons.push_back(b);
@@ -329,10 +348,7 @@ struct Parser {
     if (auto p = n.Find("pose")) m.parent_from_model = ParsePose(*p);
     if (auto s = n.Find("scale")) m.scale = Positive(*s, 100);
     if (auto s = n.Find("shading")) {
-      m.shading = s->AsString();
-      if (m.shading != "unlit" && m.shading != "lit" && m.shading != "wireframe" && m.shading != "outline") {
-        s->Fail("unknown shading '" + m.shading + "' (unlit, lit, wireframe, outline)");
-      }
+      m.shading = s->AsChoice("shading", {"unlit", "lit", "wireframe", "outline"});
     }
     if (auto c = n.Find("color")) m.color = Color(*c);
     m.blink_hz = BlinkHz(n);
@@ -342,7 +358,12 @@ struct Parser {
   Highlight ParseHighlight(const YamlNode& n) {
     Highlight h;
     h.where = n.Location();
-    const std::string kind = n["kind"].AsString();
+    const YamlNode kind_node = n["kind"];
+    const std::string kind = kind_node.AsString();
+    if (kind != "box" && kind != "arrow") {
+      const std::string hint = kind == "outline" ? " (an outline is a model with shading: outline)" : "";
+      kind_node.Fail(UnknownValueMessage("highlight kind", kind, {"box", "arrow"}) + hint);
+    }
     if (kind == "box") {
       n.CheckKeys({"kind", "relative_to", "pose", "size_mm", "color", "blink_hz"});
       h.kind = Highlight::Kind::kBox;
@@ -357,8 +378,6 @@ struct Parser {
       h.from = n["from"].AsVector3();
       h.to = n["to"].AsVector3();
       if ((h.to - h.from).norm() < 0.005) n["to"].Fail("an arrow must be at least 5 mm long");
-    } else {
-      n["kind"].Fail("unknown highlight kind '" + kind + "' (box, arrow; an outline is a model with shading: outline)");
     }
     h.relative_to = RelativeTo(n);
     if (auto c = n.Find("color")) h.color = Color(*c);
@@ -366,92 +385,143 @@ struct Parser {
     return h;
   }
 
-  void ParseStep(const YamlNode& n, std::set<std::string>* ids) {
-    n.CheckKeys({"id", "title", "text", "images", "video", "models", "highlights", "buttons", "confirm", "next",
-                 "jumps"});
+  size_t ErrorCount() const {
+    return static_cast<size_t>(std::count_if(
+        problems.begin(), problems.end(), [](const Problem& p) { return p.severity == Severity::kError; }));
+  }
+
+  // A step's references to other steps, checked once every id is known.
+  struct StepRefs {
+    std::string next;
+    std::vector<std::pair<std::string, std::string>> jumps;  ///< button, target
+  };
+
+  // Parses one step and reports every problem in it, not just the first: each key is checked on
+  // its own. The step joins the lesson only when it has none; `refs` gets its references either
+  // way, so a `next:` naming no step is reported for a step with other problems too.
+  bool ParseStep(const YamlNode& n, std::set<std::string>* ids, StepRefs* refs) {
+    const size_t errors_before = ErrorCount();
     Step s;
     s.where = n.Location();
-    s.id = n["id"].AsString();
-    if (!IsName(s.id)) n["id"].Fail("step ids are letters, digits, _ and -");
-    if (!ids->insert(s.id).second) n["id"].Fail("a second step with id '" + s.id + "'");
-    all_ids.insert(s.id);
-    s.title = n["title"].AsString();
-    s.text = n.Get<std::string>("text", "");
+    Guard([&] {
+      n.CheckKeys(
+          {"id", "title", "text", "images", "video", "models", "highlights", "buttons", "confirm", "next", "jumps"});
+    });
+    Guard([&] {
+      s.id = n["id"].AsString();
+      all_ids.insert(s.id);
+      if (!IsName(s.id)) n["id"].Fail("step ids are letters, digits, _ and -");
+      if (!ids->insert(s.id).second) n["id"].Fail("a second step with id '" + s.id + "'");
+    });
+    Guard([&] { s.title = n["title"].AsString(); });
+    Guard([&] { s.text = n.Get<std::string>("text", ""); });
     if (auto images = n.Find("images")) {
-      if (!lesson.FindPanel(PanelKind::kImage)) images->Fail("the step has images but the layout has no image panel");
-      for (const YamlNode& i : images->Items()) s.images.push_back({Asset(i), i.Location()});
+      if (!lesson.FindPanel(PanelKind::kImage)) {
+        Guard([&] { images->Fail("the step has images but the layout has no image panel"); });
+      }
+      Guard([&] {
+        for (const YamlNode& i : images->Items()) Guard([&] { s.images.push_back({Asset(i), i.Location()}); });
+      });
     }
-    if (auto v = n.Find("video")) {
-      if (!lesson.FindPanel(PanelKind::kVideo)) v->Fail("the step has a video but the layout has no video panel");
-      VideoClip clip;
-      clip.where = v->Location();
-      if (!v->IsMap()) v->Fail("expected {file: ..., in_s: ..., out_s: ..., loop: ..., autoplay: ...}");
-      v->CheckKeys({"file", "in_s", "out_s", "loop", "autoplay"});
-      clip.file = Asset((*v)["file"]);
-      clip.in_s = v->Get<double>("in_s", 0.0);
-      clip.out_s = v->Get<double>("out_s", -1.0);
-      if (clip.in_s < 0) (*v)["in_s"].Fail("in_s must be >= 0");
-      if (clip.out_s >= 0 && clip.out_s <= clip.in_s) (*v)["out_s"].Fail("out_s must be after in_s");
-      clip.loop = v->Get<bool>("loop", true);
-      clip.autoplay = v->Get<bool>("autoplay", true);
-      s.video = clip;
-    }
+    if (auto v = n.Find("video")) Guard([&] { s.video = ParseVideo(*v); });
     if (auto models = n.Find("models")) {
-      for (const YamlNode& m : models->Items()) Guard([&] { s.models.push_back(ParseModel(m)); });
+      Guard([&] {
+        for (const YamlNode& m : models->Items()) Guard([&] { s.models.push_back(ParseModel(m)); });
+      });
     }
     if (auto hs = n.Find("highlights")) {
-      for (const YamlNode& h : hs->Items()) Guard([&] { s.highlights.push_back(ParseHighlight(h)); });
+      Guard([&] {
+        for (const YamlNode& h : hs->Items()) Guard([&] { s.highlights.push_back(ParseHighlight(h)); });
+      });
     }
+    Guard([&] { ParseStepButtons(n, &s); });
+    Guard([&] { ParseConfirm(n, &s); });
+    Guard([&] {
+      s.next = n.Get<std::string>("next", "");
+      refs->next = s.next;
+    });
+    if (auto j = n.Find("jumps")) {
+      Guard([&] {
+        for (const std::string& button : j->Keys()) {
+          Guard([&] {
+            const Button* b = lesson.FindButton(button);
+            if (!b) (*j)[button].Fail("no button named '" + button + "' in layout.buttons");
+            if (b->action != ButtonAction::kJump) {
+              (*j)[button].Fail("the button '" + button + "' has action " + ToString(b->action) + ", not jump");
+            }
+            s.jumps[button] = (*j)[button].AsString();
+            refs->jumps.emplace_back(button, s.jumps[button]);
+            if (std::find(s.buttons.begin(), s.buttons.end(), button) == s.buttons.end()) s.buttons.push_back(button);
+          });
+        }
+      });
+    }
+    if (ErrorCount() != errors_before) return false;
+    lesson.steps.push_back(s);
+    return true;
+  }
+
+  VideoClip ParseVideo(const YamlNode& v) {
+    if (!lesson.FindPanel(PanelKind::kVideo)) v.Fail("the step has a video but the layout has no video panel");
+    VideoClip clip;
+    clip.where = v.Location();
+    if (!v.IsMap()) v.Fail("expected {file: ..., in_s: ..., out_s: ..., loop: ..., autoplay: ...}");
+    v.CheckKeys({"file", "in_s", "out_s", "loop", "autoplay"});
+    clip.file = Asset(v["file"]);
+    clip.in_s = v.Get<double>("in_s", 0.0);
+    clip.out_s = v.Get<double>("out_s", -1.0);
+    if (clip.in_s < 0) v["in_s"].Fail("in_s must be >= 0");
+    if (clip.out_s >= 0 && clip.out_s <= clip.in_s) v["out_s"].Fail("out_s must be after in_s");
+    clip.loop = v.Get<bool>("loop", true);
+    clip.autoplay = v.Get<bool>("autoplay", true);
+    return clip;
+  }
+
+  void ParseStepButtons(const YamlNode& n, Step* s) {
     if (auto listed = n.Find("buttons")) {
       for (const YamlNode& name : listed->Items()) {
-        const std::string bn = name.AsString();
-        if (!lesson.FindButton(bn)) name.Fail("no button named '" + bn + "' in layout.buttons");
-        s.buttons.push_back(bn);
+        Guard([&] {
+          const std::string bn = name.AsString();
+          if (!lesson.FindButton(bn)) name.Fail("no button named '" + bn + "' in layout.buttons");
+          s->buttons.push_back(bn);
+        });
       }
-    } else {
-      // Default: navigation, and the video controls when there is a video.
-      for (const Button& b : lesson.buttons) {
-        const bool video_control = b.action == ButtonAction::kPlayPause || b.action == ButtonAction::kSeek;
-        if (b.action == ButtonAction::kJump || (video_control && !s.video)) continue;
-        s.buttons.push_back(b.name);
-      }
+      return;
     }
-    if (auto c = n.Find("confirm")) {
-      c->CheckKeys({"button", "timer_s"});
-      s.confirm.where = c->Location();
-      if (c->Has("button") == c->Has("timer_s")) c->Fail("give exactly one of button or timer_s");
-      if (auto t = c->Find("timer_s")) {
-        s.confirm.kind = Confirmation::Kind::kTimer;
-        s.confirm.timer_s = Positive(*t, 3600);
-      } else {
-        s.confirm.button = (*c)["button"].AsString();
-        if (!lesson.FindButton(s.confirm.button)) {
-          (*c)["button"].Fail("no button named '" + s.confirm.button + "' in layout.buttons");
-        }
-        if (std::find(s.buttons.begin(), s.buttons.end(), s.confirm.button) == s.buttons.end()) {
-          (*c)["button"].Fail("the button '" + s.confirm.button + "' that confirms the step is not among its buttons");
-        }
-      }
-    } else {
-      s.confirm.where = s.where;
-      if (std::find(s.buttons.begin(), s.buttons.end(), "next") == s.buttons.end()) {
-        n.Fail("the step has no 'next' button: give it one or say how it ends with confirm: {button: ...} or "
-               "{timer_s: ...}");
-      }
+    // Default: navigation, and the video controls when there is a video.
+    for (const Button& b : lesson.buttons) {
+      const bool video_control = b.action == ButtonAction::kPlayPause || b.action == ButtonAction::kSeek;
+      if (b.action == ButtonAction::kJump || (video_control && !s->video && !n.Has("video"))) continue;
+      s->buttons.push_back(b.name);
     }
-    s.next = n.Get<std::string>("next", "");
-    if (auto j = n.Find("jumps")) {
-      for (const std::string& button : j->Keys()) {
-        const Button* b = lesson.FindButton(button);
-        if (!b) (*j)[button].Fail("no button named '" + button + "' in layout.buttons");
-        if (b->action != ButtonAction::kJump) {
-          (*j)[button].Fail("the button '" + button + "' has action " + ToString(b->action) + ", not jump");
-        }
-        s.jumps[button] = (*j)[button].AsString();
-        if (std::find(s.buttons.begin(), s.buttons.end(), button) == s.buttons.end()) s.buttons.push_back(button);
+  }
+
+  void ParseConfirm(const YamlNode& n, Step* s) {
+    auto c = n.Find("confirm");
+    if (!c) {
+      s->confirm.where = s->where;
+      if (std::find(s->buttons.begin(), s->buttons.end(), "next") == s->buttons.end()) {
+        n.Fail(
+            "the step has no 'next' button: give it one or say how it ends with confirm: {button: ...} or "
+            "{timer_s: ...}");
       }
+      return;
     }
-    lesson.steps.push_back(s);
+    c->CheckKeys({"button", "timer_s"});
+    s->confirm.where = c->Location();
+    if (c->Has("button") == c->Has("timer_s")) c->Fail("give exactly one of button or timer_s");
+    if (auto t = c->Find("timer_s")) {
+      s->confirm.kind = Confirmation::Kind::kTimer;
+      s->confirm.timer_s = Positive(*t, 3600);
+      return;
+    }
+    s->confirm.button = (*c)["button"].AsString();
+    if (!lesson.FindButton(s->confirm.button)) {
+      (*c)["button"].Fail("no button named '" + s->confirm.button + "' in layout.buttons");
+    }
+    if (std::find(s->buttons.begin(), s->buttons.end(), s->confirm.button) == s->buttons.end()) {
+      (*c)["button"].Fail("the button '" + s->confirm.button + "' that confirms the step is not among its buttons");
+    }
   }
 };
 
@@ -497,21 +567,23 @@ Lesson ParseLesson(const std::string& text, const std::string& path, std::vector
     const auto items = steps.Items();
     if (items.empty()) steps.Fail("a lesson needs at least one step");
     std::set<std::string> ids;
-    std::vector<size_t> parsed;  // item index of each step that parsed
+    std::vector<Parser::StepRefs> refs(items.size());
     for (size_t i = 0; i < items.size(); ++i) {
-      if (p.Guard([&] { p.ParseStep(items[i], &ids); })) parsed.push_back(i);
+      p.Guard([&] { p.ParseStep(items[i], &ids, &refs[i]); });
     }
-    // References between steps, now that every id is known.
-    for (size_t i = 0; i < lesson.steps.size(); ++i) {
-      const YamlNode& n = items[parsed[i]];
-      p.Guard([&] {
-        const Step& s = lesson.steps[i];
-        // A step that failed to parse is reported already; jumps to it are not errors of their own.
-        if (!s.next.empty() && !p.all_ids.count(s.next)) n["next"].Fail("no step with id '" + s.next + "'");
-        for (const auto& [button, target] : s.jumps) {
-          if (!p.all_ids.count(target)) n["jumps"][button].Fail("no step with id '" + target + "'");
-        }
-      });
+    // References between steps (of every step, also of those with other problems), now that
+    // every id is known. A step that failed to parse is reported already; jumps to it are not
+    // errors of their own.
+    for (size_t i = 0; i < items.size(); ++i) {
+      const YamlNode& n = items[i];
+      if (!refs[i].next.empty() && !p.all_ids.count(refs[i].next)) {
+        p.Guard([&] { n["next"].Fail("no step with id '" + refs[i].next + "'"); });
+      }
+      for (const auto& jump : refs[i].jumps) {
+        const std::string& button = jump.first;
+        const std::string& target = jump.second;
+        if (!p.all_ids.count(target)) p.Guard([&] { n["jumps"][button].Fail("no step with id '" + target + "'"); });
+      }
     }
   });
   return lesson;

@@ -1,3 +1,5 @@
+#include "sar/lesson/lesson.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -6,12 +8,11 @@
 #include <set>
 
 #include "golden.h"
-#include "sar/rig/projector_view.h"
 #include "sar/assets/image.h"
 #include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
-#include "sar/lesson/lesson.h"
+#include "sar/rig/projector_view.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
 #include "test_support.h"
@@ -77,9 +78,9 @@ TEST(Lesson, BrokenLessonCorpusReportsEachProblemWhereItIs) {
     ASSERT_TRUE(HasErrors(problems)) << path << ": no error reported";
     bool found = false;
     for (const Problem& p : problems) {
-      found = found || (p.severity == Problem::Severity::kError && p.where.file == path &&
-                        (line == 0 || p.where.line == line) && p.where.key.find(key) != std::string::npos &&
-                        p.message.find(message) != std::string::npos);
+      found = found ||
+              (p.severity == Problem::Severity::kError && p.where.file == path && (line == 0 || p.where.line == line) &&
+               p.where.key.find(key) != std::string::npos && p.message.find(message) != std::string::npos);
     }
     std::string all;
     for (const Problem& p : problems) all += "\n  " + p.ToString();
@@ -120,6 +121,32 @@ TEST(Lesson, AssetPathsStayInsideTheLessonFolder) {
   EXPECT_NE(error.find("absolute"), std::string::npos);
   EXPECT_FALSE(ResolveAsset(folder, "images", &error));
   EXPECT_FALSE(ResolveAsset(folder, "", &error));
+}
+
+// Every problem of a step is reported, not only the first: here a missing image file in a step
+// whose layout has no image panel, a button that does not exist, and a next: naming no step.
+TEST(Lesson, EveryProblemOfAStepIsReported) {
+  const std::string dir = test::SourceDir() + "/tests/data/lessons/bad";
+  std::ifstream in(dir + "/25_images_without_panel.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string step = "    images: [assets/pic.png]\n";
+  ASSERT_NE(text.find(step), std::string::npos);
+  text.replace(
+      text.find(step), step.size(), "    images: [assets/missing.png]\n    buttons: [next, nxet]\n    next: nowhere\n");
+  std::vector<Problem> problems;
+  ParseLesson(text, dir + "/every_problem.yaml", &problems);
+  std::string all;
+  for (const Problem& p : problems) all += "\n  " + p.ToString();
+  auto reported = [&](const std::string& key, const std::string& message) {
+    for (const Problem& p : problems) {
+      if (p.where.key.find(key) != std::string::npos && p.message.find(message) != std::string::npos) return true;
+    }
+    return false;
+  };
+  EXPECT_TRUE(reported("images", "no image panel")) << all;
+  EXPECT_TRUE(reported("images[0]", "missing.png")) << all;
+  EXPECT_TRUE(reported("buttons[1]", "no button named 'nxet'")) << all;
+  EXPECT_TRUE(reported("next", "no step with id 'nowhere'")) << all;
 }
 
 TEST(Lesson, LoadLessonOrThrowThrowsTheFirstError) {

@@ -64,8 +64,6 @@ void Playback::SeekFraction(double fraction, double now_s) {
   Seek(in_ + std::clamp(fraction, 0.0, 1.0) * (out_ - in_), now_s);
 }
 
-double Playback::Fraction(double now_s) const {
-  return out_ > in_ ? (MediaTime(now_s) - in_) / (out_ - in_) : 0.0;
-}
+double Playback::Fraction(double now_s) const { return out_ > in_ ? (MediaTime(now_s) - in_) / (out_ - in_) : 0.0; }
 
 }  // namespace sar::media

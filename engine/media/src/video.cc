@@ -1,3 +1,5 @@
+#include "sar/media/video.h"
+
 #include <algorithm>
 #include <cmath>
 #include <condition_variable>
@@ -9,7 +11,6 @@
 #include <thread>
 
 #include "sar/core/error.h"
-#include "sar/media/video.h"
 
 namespace sar::media {
 namespace {
@@ -70,8 +71,8 @@ VideoInfo ProbeVideo(const std::string& path) {
 struct VideoPlayer::Impl {
   VideoInfo info;
   int ahead = 6;
-  cv::VideoCapture cap;          // decoder thread only
-  int64_t next_in_decoder = 0;   // index the next read() returns (decoder thread only)
+  cv::VideoCapture cap;         // decoder thread only
+  int64_t next_in_decoder = 0;  // index the next read() returns (decoder thread only)
 
   mutable std::mutex mutex;
   std::condition_variable wake_decoder, frame_ready;
@@ -80,7 +81,7 @@ struct VideoPlayer::Impl {
   int64_t last_returned = -1;
   int64_t decoded = 0, seeks = 0;
   bool stop = false;
-  std::string error;                // a decode failure, reported to the caller
+  std::string error;  // a decode failure, reported to the caller
   std::thread thread;
 
   // The first index in [wanted, wanted + ahead] that is not decoded yet, or -1.

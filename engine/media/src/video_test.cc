@@ -1,15 +1,16 @@
+#include "sar/media/video.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <thread>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <random>
+#include <thread>
 
 #include "sar/core/error.h"
-#include "sar/media/video.h"
 #include "test_support.h"
 
 namespace sar::media {
@@ -21,7 +22,10 @@ constexpr int kBits = 8, kBlock = 16;
 // compression) over a moving gradient (so the codec has real motion to predict).
 std::string WriteIndexedClip(const std::string& name, const std::string& fourcc, int frames, double fps) {
   const std::string path = test::OutputDir() + "/" + name;
-  cv::VideoWriter w(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc(fourcc[0], fourcc[1], fourcc[2], fourcc[3]), fps,
+  cv::VideoWriter w(path,
+                    cv::CAP_FFMPEG,
+                    cv::VideoWriter::fourcc(fourcc[0], fourcc[1], fourcc[2], fourcc[3]),
+                    fps,
                     cv::Size(kBits * kBlock, 96));
   EXPECT_TRUE(w.isOpened()) << path;
   for (int i = 0; i < frames; ++i) {
@@ -117,9 +121,7 @@ TEST(VideoPlayer, TryFrameAtNeverBlocksAndCatchesUp) {
 
 TEST(VideoPlayer, BadFilesAreInputErrorsNamingTheFile) {
   const std::string garbage = test::OutputDir() + "/not_a_video.mp4";
-  {
-    std::ofstream(garbage) << "this is not a video";
-  }
+  { std::ofstream(garbage) << "this is not a video"; }
   for (const std::string& p : {garbage, test::OutputDir() + "/missing.mp4"}) {
     try {
       ProbeVideo(p);
@@ -153,8 +155,8 @@ TEST(Playback, PlayPauseSeekLoop) {
 
 TEST(FrameIndexAt, BoundariesAndClamping) {
   EXPECT_EQ(FrameIndexAt(0.0, 30, 90), 0);
-  EXPECT_EQ(FrameIndexAt(1.0, 30, 90), 30);            // 1.0 * 30 exactly
-  EXPECT_EQ(FrameIndexAt(0.1 * 3, 10, 90), 3);          // 0.30000000000000004 * 10
+  EXPECT_EQ(FrameIndexAt(1.0, 30, 90), 30);     // 1.0 * 30 exactly
+  EXPECT_EQ(FrameIndexAt(0.1 * 3, 10, 90), 3);  // 0.30000000000000004 * 10
   EXPECT_EQ(FrameIndexAt(29.0 / 30.0, 30, 90), 29);
   EXPECT_EQ(FrameIndexAt(-1.0, 30, 90), 0);
   EXPECT_EQ(FrameIndexAt(100.0, 30, 90), 89);

@@ -1,12 +1,11 @@
 #include "sar/recon/fusion.h"
 
-#include <opencv2/core.hpp>
-
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <mutex>
+#include <opencv2/core.hpp>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -21,7 +20,7 @@ void FusionOptions::Check() const {
 
 namespace {
 
-constexpr int kB = 8;                 // voxels per block edge
+constexpr int kB = 8;  // voxels per block edge
 constexpr int kVoxels = kB * kB * kB;
 
 struct Block {
@@ -35,7 +34,8 @@ int64_t BlockKey(int x, int y, int z) {
          (static_cast<int64_t>(z) + (1 << 20));
 }
 Eigen::Vector3i FromBlockKey(int64_t k) {
-  return {static_cast<int>((k >> 42) & ((1 << 21) - 1)) - (1 << 20), static_cast<int>((k >> 21) & ((1 << 21) - 1)) - (1 << 20),
+  return {static_cast<int>((k >> 42) & ((1 << 21) - 1)) - (1 << 20),
+          static_cast<int>((k >> 21) & ((1 << 21) - 1)) - (1 << 20),
           static_cast<int>(k & ((1 << 21) - 1)) - (1 << 20)};
 }
 int FloorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
@@ -65,7 +65,8 @@ TsdfFusion::TsdfFusion(const PinholeCamera& k, FusionOptions o) : impl_(std::mak
   for (int y = 0; y < k.height; ++y) {
     for (int x = 0; x < k.width; ++x) {
       if (auto r = k.Undistort(k.NormalizedFromPixel({x, y}))) {
-        impl_->rays[static_cast<size_t>(y) * k.width + x] = Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1.0f);
+        impl_->rays[static_cast<size_t>(y) * k.width + x] =
+            Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1.0f);
       }
     }
   }
@@ -77,8 +78,9 @@ size_t TsdfFusion::blocks() const { return impl_->blocks.size(); }
 int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
   Impl& m = *impl_;
   if (f.width != m.k.width || f.height != m.k.height || f.depth_mm.size() != m.rays.size()) {
-    throw InputError({"", 0, 0, ""}, "a depth frame of another size than the sensor's (" + std::to_string(f.width) + "x" +
-                                         std::to_string(f.height) + ")");
+    throw InputError({"", 0, 0, ""},
+                     "a depth frame of another size than the sensor's (" + std::to_string(f.width) + "x" +
+                         std::to_string(f.height) + ")");
   }
   const auto t0 = std::chrono::steady_clock::now();
   const Eigen::Matrix3f r = object_from_depth.RotationMatrix().cast<float>();
@@ -105,7 +107,8 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
     const Eigen::Vector3f dir = r * m.rays[i].normalized();
     for (float s = -trunc; s <= trunc + 1e-6f; s += trunc) {
       const Eigen::Vector3f q = (p + s * dir) / block_m;
-      touched.insert(BlockKey(static_cast<int>(std::floor(q.x())), static_cast<int>(std::floor(q.y())),
+      touched.insert(BlockKey(static_cast<int>(std::floor(q.x())),
+                              static_cast<int>(std::floor(q.y())),
                               static_cast<int>(std::floor(q.z()))));
     }
   }
@@ -171,10 +174,13 @@ MeshPrimitive TsdfFusion::ExtractMesh() const {
   const float voxel = static_cast<float>(m.o.voxel_m);
   // Cube corners (voxel centres) and the six tetrahedra around the diagonal 0-6: neighbouring
   // cubes split their shared face along the same diagonal, so the surface has no cracks.
-  static const int corner[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
+  static const int corner[8][3] = {
+      {0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
   static const int tets[6][4] = {{0, 5, 1, 6}, {0, 1, 2, 6}, {0, 2, 3, 6}, {0, 3, 7, 6}, {0, 7, 4, 6}, {0, 4, 5, 6}};
   struct EdgeHash {
-    size_t operator()(const std::pair<int64_t, int64_t>& e) const { return std::hash<int64_t>()(e.first * 1000003 ^ e.second); }
+    size_t operator()(const std::pair<int64_t, int64_t>& e) const {
+      return std::hash<int64_t>()(e.first * 1000003 ^ e.second);
+    }
   };
   std::unordered_map<std::pair<int64_t, int64_t>, uint32_t, EdgeHash> edge_vertex;
   MeshPrimitive mesh;
@@ -202,7 +208,9 @@ MeshPrimitive TsdfFusion::ExtractMesh() const {
             (f[c] < 0 ? any_in : any_out) = true;
           }
           if (!ok || !any_in || !any_out) continue;
-          auto position = [&](int c) -> Eigen::Vector3f { return voxel * (g[c].cast<float>() + Eigen::Vector3f::Constant(0.5f)); };
+          auto position = [&](int c) -> Eigen::Vector3f {
+            return voxel * (g[c].cast<float>() + Eigen::Vector3f::Constant(0.5f));
+          };
           auto vertex = [&](int a, int b) -> uint32_t {
             int64_t ka = voxel_id(g[a]), kb = voxel_id(g[b]);
             if (ka > kb) std::swap(ka, kb), std::swap(a, b);
@@ -214,7 +222,8 @@ MeshPrimitive TsdfFusion::ExtractMesh() const {
             return it->second;
           };
           auto emit = [&](uint32_t i0, uint32_t i1, uint32_t i2, const Eigen::Vector3f& out) {
-            const Eigen::Vector3f n = (mesh.positions[i1] - mesh.positions[i0]).cross(mesh.positions[i2] - mesh.positions[i0]);
+            const Eigen::Vector3f n =
+                (mesh.positions[i1] - mesh.positions[i0]).cross(mesh.positions[i2] - mesh.positions[i0]);
             if (n.dot(out) < 0) std::swap(i1, i2);
             mesh.indices.insert(mesh.indices.end(), {i0, i1, i2});
           };
@@ -268,8 +277,8 @@ SurfacePoints TsdfFusion::SurfaceOf(const MeshPrimitive& mesh) const {
   std::vector<int64_t> order;  // first-seen order: deterministic output
   for (size_t i = 0; i < mesh.positions.size(); ++i) {
     const Eigen::Vector3f g = mesh.positions[i] * inv;
-    const int64_t key = BlockKey(static_cast<int>(std::floor(g.x())), static_cast<int>(std::floor(g.y())),
-                                 static_cast<int>(std::floor(g.z())));
+    const int64_t key = BlockKey(
+        static_cast<int>(std::floor(g.x())), static_cast<int>(std::floor(g.y())), static_cast<int>(std::floor(g.z())));
     auto [it, fresh] = cells.try_emplace(key);
     if (fresh) order.push_back(key);
     it->second.sum += mesh.positions[i];

@@ -1,16 +1,15 @@
 #include "sar/recon/outline.h"
 
 #include <pcl/features/principal_curvatures.h>
+#include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_types.h>
 #include <pcl/search/kdtree.h>
-#include <pcl/kdtree/kdtree_flann.h>
-
-#include <numeric>
-#include <random>
 
 #include <array>
 #include <cmath>
 #include <map>
+#include <numeric>
+#include <random>
 #include <unordered_map>
 
 #include "sar/core/error.h"
@@ -28,7 +27,8 @@ struct Welder {
   std::map<std::array<int64_t, 3>, uint32_t> index;
   std::vector<Eigen::Vector3f> positions;
   uint32_t Add(const Eigen::Vector3f& p) {
-    const std::array<int64_t, 3> key = {std::llround(p.x() * 1e6), std::llround(p.y() * 1e6), std::llround(p.z() * 1e6)};
+    const std::array<int64_t, 3> key = {
+        std::llround(p.x() * 1e6), std::llround(p.y() * 1e6), std::llround(p.z() * 1e6)};
     auto [it, inserted] = index.try_emplace(key, static_cast<uint32_t>(positions.size()));
     if (inserted) positions.push_back(p);
     return it->second;
@@ -74,7 +74,8 @@ MeshPrimitive WeldAndSubdivide(const Mesh& mesh, double max_edge_m) {
       }
       split = true;
       if (n == 3) {
-        const uint32_t a = static_cast<uint32_t>(m[0]), b = static_cast<uint32_t>(m[1]), c = static_cast<uint32_t>(m[2]);
+        const uint32_t a = static_cast<uint32_t>(m[0]), b = static_cast<uint32_t>(m[1]),
+                       c = static_cast<uint32_t>(m[2]);
         out.insert(out.end(), {v[0], a, c, a, v[1], b, c, b, v[2], a, b, c});
         continue;
       }
@@ -134,8 +135,11 @@ CurvatureMesh ComputeOutline(const Mesh& mesh, const OutlineOptions& o) {
   return out;
 }
 
-void SampleSurface(const Mesh& mesh, double spacing, std::vector<Eigen::Vector3f>* points,
-                   std::vector<Eigen::Vector3f>* normals, uint64_t seed) {
+void SampleSurface(const Mesh& mesh,
+                   double spacing,
+                   std::vector<Eigen::Vector3f>* points,
+                   std::vector<Eigen::Vector3f>* normals,
+                   uint64_t seed) {
   std::vector<std::array<Eigen::Vector3f, 3>> tris;
   std::vector<double> area;
   for (const MeshPrimitive& p : mesh.primitives) {
@@ -195,7 +199,8 @@ Mesh ToTexturedMesh(const CurvatureMesh& outline, const OutlineOptions& o, const
   for (int y = 0; y < ramp.height; ++y) {
     for (int x = 0; x < ramp.width; ++x) {
       const Eigen::Vector4f& c = x < ramp.width / 2 ? o.face_color : o.edge_color;
-      for (int k = 0; k < 4; ++k) ramp.at(x, y)[k] = static_cast<uint8_t>(std::lround(255 * std::clamp(c[k], 0.0f, 1.0f)));
+      for (int k = 0; k < 4; ++k)
+        ramp.at(x, y)[k] = static_cast<uint8_t>(std::lround(255 * std::clamp(c[k], 0.0f, 1.0f)));
     }
   }
   m.textures.push_back(std::move(ramp));

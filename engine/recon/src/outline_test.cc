@@ -1,5 +1,7 @@
 // The outline of a box: its 12 edges bright green, its faces very dark blue, checked per vertex
 // against the box's true edges.
+#include "sar/recon/outline.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,7 +10,6 @@
 
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
-#include "sar/recon/outline.h"
 
 namespace sar::recon {
 namespace {
@@ -41,7 +42,13 @@ TEST(Outline, MarksTheTwelveEdgesOfABoxAndNothingElse) {
     if (d > o.radius_m) ++far, far_blue += !out.edge[i];
   }
   std::printf("[ figures  ] %zu vertices: %d/%d within %.1f mm of an edge green, %d/%d beyond %.1f mm dark blue\n",
-              pos.size(), near_green, near, 0.25e3 * o.radius_m, far_blue, far, 1e3 * o.radius_m);
+              pos.size(),
+              near_green,
+              near,
+              0.25e3 * o.radius_m,
+              far_blue,
+              far,
+              1e3 * o.radius_m);
   EXPECT_EQ(near_green, near);
   EXPECT_EQ(far_blue, far);
   // Along each of the 12 edges, the vertex nearest to each of 25 points is green.

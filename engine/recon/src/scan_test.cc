@@ -54,9 +54,14 @@ TEST(Scan, AFusedHandHeldScanOfTheHousingLiesOnTheTrueSurface) {
   double mean = 0;
   for (double x : d) mean += x;
   mean /= static_cast<double>(d.size());
-  std::printf("[ figures  ] %zu surface points from %d frames: distance to the true mesh mean %.2f mm, p95 %.2f mm; "
-              "integration %.1f ms per frame\n", s.points.size(), fusion.frames(), 1000 * mean, 1000 * Percentile(d, 0.95),
-              1000 * fusion.integrate_seconds() / fusion.frames());
+  std::printf(
+      "[ figures  ] %zu surface points from %d frames: distance to the true mesh mean %.2f mm, p95 %.2f mm; "
+      "integration %.1f ms per frame\n",
+      s.points.size(),
+      fusion.frames(),
+      1000 * mean,
+      1000 * Percentile(d, 0.95),
+      1000 * fusion.integrate_seconds() / fusion.frames());
   // With the poses known the fusion alone must do much better than issue #8's mean <= 1 mm and
   // p95 <= 3 mm for the whole scan (scanner_test): measured 0.23 and 0.70 mm.
   EXPECT_LE(mean, 0.0005);

@@ -14,8 +14,8 @@
 #include <chrono>
 #include <cmath>
 #include <map>
-#include <unordered_map>
 #include <numeric>
+#include <unordered_map>
 
 #include "sar/core/error.h"
 #include "sar/tracking/tracking.h"
@@ -24,8 +24,9 @@ namespace sar::recon {
 
 void ScanOptions::Check() const {
   fusion.Check();
-  SAR_CHECK_MSG(plane_distance_m > 0 && cluster_tolerance_m > 0 && min_cluster_points > 10 && background_tolerance_m > 0,
-                "scan segmentation options");
+  SAR_CHECK_MSG(
+      plane_distance_m > 0 && cluster_tolerance_m > 0 && min_cluster_points > 10 && background_tolerance_m > 0,
+      "scan segmentation options");
   SAR_CHECK_MSG(registration_points >= 200 && min_inlier_fraction > 0 && min_inlier_fraction <= 1 && max_rmse_m > 0,
                 "scan registration options");
   SAR_CHECK_MSG(max_lost_frames >= 1 && min_frames >= 2 && keyframe_deg > 0 && keyframe_m > 0 && model_voxel_m > 0 &&
@@ -40,12 +41,14 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 }
 
 Eigen::Vector3f Transform(const Pose& p, const Eigen::Vector3f& x) { return (p * x.cast<double>()).cast<float>(); }
-Eigen::Vector3f Rotate(const Pose& p, const Eigen::Vector3f& x) { return (p.rotation() * x.cast<double>()).cast<float>(); }
+Eigen::Vector3f Rotate(const Pose& p, const Eigen::Vector3f& x) {
+  return (p.rotation() * x.cast<double>()).cast<float>();
+}
 
 // The readings of one frame, every second pixel, in the sensor frame.
 struct Readings {
   std::vector<Eigen::Vector3f> points;
-  std::vector<int> pixel;  ///< index into the frame
+  std::vector<int> pixel;           ///< index into the frame
   std::vector<uint8_t> background;  ///< 1: matches the empty scene
 };
 
@@ -93,7 +96,8 @@ double MeanDisplacement(const Pose& a, const Pose& b, const std::vector<Eigen::V
   if (pts.empty()) return 0;
   double s = 0;
   size_t n = 0;
-  for (size_t i = 0; i < pts.size(); i += 7, ++n) s += ((a * pts[i].cast<double>()) - (b * pts[i].cast<double>())).norm();
+  for (size_t i = 0; i < pts.size(); i += 7, ++n)
+    s += ((a * pts[i].cast<double>()) - (b * pts[i].cast<double>())).norm();
   return s / static_cast<double>(n);
 }
 
@@ -106,9 +110,9 @@ struct Scanner::Impl {
   std::vector<uint16_t> background;   ///< the empty scene's nearest reading per pixel (0: none)
   std::optional<ColorCamera> color_camera;
   std::vector<ScanFrame> frames;
-  std::vector<std::vector<uint16_t>> part_depth;  ///< per frame: the part's readings (0 elsewhere)
-  std::vector<Image> colors;                      ///< per frame (empty when none)
-  std::map<size_t, KeyCloud> key_clouds;          ///< frame -> its registration cloud, for keyframes
+  std::vector<std::vector<uint16_t>> part_depth;             ///< per frame: the part's readings (0 elsewhere)
+  std::vector<Image> colors;                                 ///< per frame (empty when none)
+  std::map<size_t, KeyCloud> key_clouds;                     ///< frame -> its registration cloud, for keyframes
   std::vector<Eigen::Vector3f> model_points, model_normals;  ///< object frame
   struct Cell {
     Eigen::Vector3f sum = Eigen::Vector3f::Zero(), normal = Eigen::Vector3f::Zero();
@@ -135,7 +139,8 @@ Scanner::Scanner(const PinholeCamera& k, ScanOptions o) : impl_(std::make_unique
   for (int y = 0; y < k.height; ++y) {
     for (int x = 0; x < k.width; ++x) {
       if (auto r = k.Undistort(k.NormalizedFromPixel({x, y}))) {
-        impl_->rays[static_cast<size_t>(y) * k.width + x] = Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1);
+        impl_->rays[static_cast<size_t>(y) * k.width + x] =
+            Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1);
       }
     }
   }
@@ -149,7 +154,8 @@ void Scanner::SetColorCamera(const ColorCamera& c) { impl_->color_camera = c; }
 void Scanner::AddBackground(const DepthFrame& f) {
   Impl& m = *impl_;
   SAR_CHECK_MSG(m.frames.empty(), "the empty scene is scanned before the part");
-  if (f.depth_mm.size() != m.rays.size()) throw InputError({"", 0, 0, ""}, "an empty-scene frame of another size than the sensor's");
+  if (f.depth_mm.size() != m.rays.size())
+    throw InputError({"", 0, 0, ""}, "an empty-scene frame of another size than the sensor's");
   if (m.background.empty()) m.background.assign(m.rays.size(), 0);
   for (size_t i = 0; i < m.rays.size(); ++i) {
     const uint16_t d = f.depth_mm[i];
@@ -205,9 +211,10 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
   Impl& m = *impl_;
   const auto t0 = std::chrono::steady_clock::now();
   if (f.width != m.k.width || f.height != m.k.height || f.depth_mm.size() != m.rays.size()) {
-    throw InputError({"", 0, 0, ""}, "depth frame " + std::to_string(f.index) + " is " + std::to_string(f.width) + "x" +
-                                         std::to_string(f.height) + ", the sensor's are " + std::to_string(m.k.width) + "x" +
-                                         std::to_string(m.k.height));
+    throw InputError({"", 0, 0, ""},
+                     "depth frame " + std::to_string(f.index) + " is " + std::to_string(f.width) + "x" +
+                         std::to_string(f.height) + ", the sensor's are " + std::to_string(m.k.width) + "x" +
+                         std::to_string(m.k.height));
   }
   SAR_CHECK_MSG(!m.lost, "tracking was lost: the scan has stopped");
   ScanFrame sf;
@@ -292,7 +299,8 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
     if (h < m.o.plane_distance_m || h > top || r.background[i]) continue;
     if (!first) {
       const Eigen::Vector3f q = Transform(predicted, r.points[i]);
-      if (q.x() < region.min().x() || q.y() < region.min().y() || q.x() > region.max().x() || q.y() > region.max().y()) continue;
+      if (q.x() < region.min().x() || q.y() < region.min().y() || q.x() > region.max().x() || q.y() > region.max().y())
+        continue;
     }
     above.push_back(static_cast<int>(i));
   }
@@ -313,7 +321,8 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
     ec.setInputCloud(part);
     ec.extract(clusters);
   }
-  if (clusters.empty()) return fail("no cluster of at least " + std::to_string(m.o.min_cluster_points) + " readings above the bench");
+  if (clusters.empty())
+    return fail("no cluster of at least " + std::to_string(m.o.min_cluster_points) + " readings above the bench");
   const pcl::PointIndices& best = *std::max_element(clusters.begin(), clusters.end(), [](const auto& a, const auto& b) {
     return a.indices.size() < b.indices.size();
   });
@@ -380,7 +389,8 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
     if (!rep.success || !plausible(rep.workbench_from_part.Inverse())) {
       // Large motion (or a wrong fit): the feature-based search against the model so far.
       if (!m.model_with_features) {
-        m.model_with_features = tracking::PartModel::FromPoints(m.model_points, m.model_normals, ScanModelOptions(m.o), true);
+        m.model_with_features =
+            tracking::PartModel::FromPoints(m.model_points, m.model_normals, ScanModelOptions(m.o), true);
       }
       tracking::AlignOptions global = accept;
       const tracking::AlignReport g = tracking::AlignGlobal(*m.model_with_features, scene, global, icp);
@@ -403,7 +413,8 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
     sf.registered = true;
     sf.object_from_depth = rep.workbench_from_part.Inverse();
     const Pose from_key = m.frames[m.last_key].object_from_depth.Inverse() * sf.object_from_depth;
-    sf.keyframe = from_key.AngleRad() * 180 / M_PI >= m.o.keyframe_deg || from_key.translation().norm() >= m.o.keyframe_m;
+    sf.keyframe =
+        from_key.AngleRad() * 180 / M_PI >= m.o.keyframe_deg || from_key.translation().norm() >= m.o.keyframe_m;
   }
   m.lost_run = 0;
   m.frames.push_back(sf);
@@ -434,7 +445,8 @@ std::vector<Pose> OptimizePoseGraph(std::vector<Pose> x, const std::vector<PoseE
     Eigen::Matrix<double, 6, 1> dlt = Eigen::Matrix<double, 6, 1>::Zero();
     dlt[k] = h;
     const Eigen::Vector3d w = dlt.tail<3>();
-    const Eigen::Quaterniond q = w.norm() > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized())) : Eigen::Quaterniond::Identity();
+    const Eigen::Quaterniond q =
+        w.norm() > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized())) : Eigen::Quaterniond::Identity();
     return p * Pose(q, dlt.head<3>());
   };
   const int dim = 6 * (n - 1);  // node 0 held fixed
@@ -456,7 +468,8 @@ std::vector<Pose> OptimizePoseGraph(std::vector<Pose> x, const std::vector<PoseE
         g.segment<6>(ra) += e.weight * jac.block<6, 6>(0, 6 * a).transpose() * r0;
         for (int b = 0; b < 2; ++b) {
           if (node[b] == 0) continue;
-          h.block<6, 6>(ra, 6 * (node[b] - 1)) += e.weight * jac.block<6, 6>(0, 6 * a).transpose() * jac.block<6, 6>(0, 6 * b);
+          h.block<6, 6>(ra, 6 * (node[b] - 1)) +=
+              e.weight * jac.block<6, 6>(0, 6 * a).transpose() * jac.block<6, 6>(0, 6 * b);
         }
       }
     }
@@ -467,7 +480,8 @@ std::vector<Pose> OptimizePoseGraph(std::vector<Pose> x, const std::vector<PoseE
       Pose p = x[i];
       const Eigen::Matrix<double, 6, 1> di = dx.segment<6>(6 * (i - 1));
       const Eigen::Vector3d w = di.tail<3>();
-      const Eigen::Quaterniond q = w.norm() > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized())) : Eigen::Quaterniond::Identity();
+      const Eigen::Quaterniond q = w.norm() > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized()))
+                                                : Eigen::Quaterniond::Identity();
       x[i] = p * Pose(q, di.head<3>());
     }
     if (dx.cwiseAbs().maxCoeff() < 1e-9) break;
@@ -536,11 +550,13 @@ SurfacePoints WithBase(const SurfacePoints& s, float base_z) {
     Eigen::Vector2f lo(1e9f, 1e9f), hi(-1e9f, -1e9f);
     for (const auto& p : s.points) lo = lo.cwiseMin(p.head<2>()), hi = hi.cwiseMax(p.head<2>());
     const int pad = 3;
-    const int w = static_cast<int>((hi.x() - lo.x()) / cell) + 1 + 2 * pad, h = static_cast<int>((hi.y() - lo.y()) / cell) + 1 + 2 * pad;
+    const int w = static_cast<int>((hi.x() - lo.x()) / cell) + 1 + 2 * pad,
+              h = static_cast<int>((hi.y() - lo.y()) / cell) + 1 + 2 * pad;
     if (static_cast<int64_t>(w) * h < 4'000'000) {
       std::vector<uint8_t> occ(static_cast<size_t>(w) * h, 0);
       for (const auto& p : s.points) {
-        const int x = static_cast<int>((p.x() - lo.x()) / cell) + pad, y = static_cast<int>((p.y() - lo.y()) / cell) + pad;
+        const int x = static_cast<int>((p.x() - lo.x()) / cell) + pad,
+                  y = static_cast<int>((p.y() - lo.y()) / cell) + pad;
         occ[static_cast<size_t>(y) * w + x] = 1;
       }
       auto morph = [&](bool dilate) {
@@ -643,9 +659,10 @@ ScanResult Scanner::Finish() {
     if (m.frames[i].keyframe) keys.push_back(i);
   }
   if (static_cast<int>(registered) < m.o.min_frames) {
-    throw InputError({"", 0, 0, ""}, "too few frames: " + std::to_string(registered) + " of " + std::to_string(m.frames.size()) +
-                                         " registered, at least " + std::to_string(m.o.min_frames) + " are needed to make a model" +
-                                         (m.lost ? " (" + m.lost_reason + ")" : ""));
+    throw InputError({"", 0, 0, ""},
+                     "too few frames: " + std::to_string(registered) + " of " + std::to_string(m.frames.size()) +
+                         " registered, at least " + std::to_string(m.o.min_frames) + " are needed to make a model" +
+                         (m.lost ? " (" + m.lost_reason + ")" : ""));
   }
   res.keyframes = static_cast<int>(keys.size());
 
@@ -658,7 +675,8 @@ ScanResult Scanner::Finish() {
   // Errors are measured at the part: its centre (a little above the bench origin) in each frame.
   auto anchor = [&](size_t node) -> Eigen::Vector3d { return nodes[node].Inverse() * Eigen::Vector3d(0, 0, 0.03); };
   for (size_t a = 0; a + 1 < keys.size(); ++a) {
-    edges.push_back({static_cast<int>(a), static_cast<int>(a + 1), nodes[a].Inverse() * nodes[a + 1], 1.0, anchor(a + 1)});
+    edges.push_back(
+        {static_cast<int>(a), static_cast<int>(a + 1), nodes[a].Inverse() * nodes[a + 1], 1.0, anchor(a + 1)});
   }
   std::vector<size_t> loop_begin;
   tracking::AlignOptions accept;
@@ -667,7 +685,8 @@ ScanResult Scanner::Finish() {
   for (size_t a = 0; a < keys.size(); ++a) {
     std::shared_ptr<const tracking::PartModel> model_a;
     for (size_t b = a + 2; b < keys.size(); ++b) {
-      const Eigen::Vector3d za = nodes[a].rotation() * Eigen::Vector3d::UnitZ(), zb = nodes[b].rotation() * Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d za = nodes[a].rotation() * Eigen::Vector3d::UnitZ(),
+                            zb = nodes[b].rotation() * Eigen::Vector3d::UnitZ();
       if (std::acos(std::clamp(za.dot(zb), -1.0, 1.0)) * 180 / M_PI > m.o.loop_max_deg) continue;
       const KeyCloud& ca = m.key_clouds.at(keys[a]);
       const KeyCloud& cb = m.key_clouds.at(keys[b]);
@@ -733,7 +752,8 @@ ScanResult Scanner::Finish() {
 
   // 3. The mesh.
   t0 = std::chrono::steady_clock::now();
-  MeshPrimitive prim = PoissonMesh(res.surface, m.o.poisson_depth, m.o.fill_base ? std::optional<float>(0.0f) : std::nullopt);
+  MeshPrimitive prim =
+      PoissonMesh(res.surface, m.o.poisson_depth, m.o.fill_base ? std::optional<float>(0.0f) : std::nullopt);
   res.watertight = OpenEdges(prim) == 0;
   res.mesh_s = Seconds(t0);
 
@@ -799,7 +819,8 @@ ScanResult Scanner::Finish() {
     }
     prim.colors.resize(prim.positions.size());
     for (size_t v = 0; v < sum.size(); ++v) {
-      prim.colors[v] = mean[v].w() > 0 ? Eigen::Vector4f(mean[v].cast<float>()) : Eigen::Vector4f(0.5f, 0.5f, 0.5f, 1.0f);
+      prim.colors[v] =
+          mean[v].w() > 0 ? Eigen::Vector4f(mean[v].cast<float>()) : Eigen::Vector4f(0.5f, 0.5f, 0.5f, 1.0f);
     }
   }
   res.color_s = Seconds(t0);
@@ -823,8 +844,11 @@ ScanResult Scanner::Finish() {
     res.reason = m.lost_reason;
   } else if (res.coverage_deg < m.o.min_coverage_deg) {
     char buf[200];
-    std::snprintf(buf, sizeof buf, "the views cover %.0f degrees around the part (at least %.0f wanted): a side is unseen",
-                  res.coverage_deg, m.o.min_coverage_deg);
+    std::snprintf(buf,
+                  sizeof buf,
+                  "the views cover %.0f degrees around the part (at least %.0f wanted): a side is unseen",
+                  res.coverage_deg,
+                  m.o.min_coverage_deg);
     res.reason = buf;
   }
   res.complete = res.reason.empty();

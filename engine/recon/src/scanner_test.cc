@@ -1,5 +1,7 @@
 // Scans of the demo housing on the simulated rig (Kinect noise), with unknown sensor poses: the
 // scanner segments, registers, closes the loop, fuses and meshes; checked against ground truth.
+#include "sar/recon/scanner.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,7 +12,6 @@
 #include "sar/core/error.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
-#include "sar/recon/scanner.h"
 #include "sar/sim/scan_path.h"
 #include "sar/tracking/tracking.h"
 #include "test_support.h"
@@ -102,7 +103,8 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   const Pose part_from_object = truth.part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
   double worst = 0;
   for (size_t k = 0; k < r.frames.size(); ++k) {
-    worst = std::max(worst, CornerError(part_from_object * r.frames[k].object_from_depth, truth.part_from_depth[k], box));
+    worst =
+        std::max(worst, CornerError(part_from_object * r.frames[k].object_from_depth, truth.part_from_depth[k], box));
   }
   // Loop: the last capture is the first again, so the sensor's pose relative to the part must be
   // the first's.
@@ -118,17 +120,38 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   }
   const std::vector<double> to_truth = DistancesToMesh(rs, truth_mesh), to_recon = DistancesToMesh(seen_ts, recon);
   const std::vector<double> all_to_recon = DistancesToMesh(ts, recon);
-  std::printf("[ figures  ] %zu frames, %d keyframes, %d loop edges, %d fallbacks; loop residual %.2f -> %.2f mm; "
-              "loop error %.2f mm; worst frame %.2f mm\n",
-              r.frames.size(), r.keyframes, r.loop_edges, r.fallbacks, 1000 * r.loop_residual_before_m,
-              1000 * r.loop_residual_after_m, 1000 * loop, 1000 * worst);
-  std::printf("[ figures  ] mesh %zu vertices; recon->truth mean %.2f p95 %.2f mm; seen truth (%.0f %%)->recon mean %.2f "
-              "p95 %.2f mm (all of it: %.2f, %.2f); watertight %d\n",
-              recon.VertexCount(), 1000 * Mean(to_truth), 1000 * Percentile(to_truth, 0.95),
-              100.0 * seen_ts.size() / ts.size(), 1000 * Mean(to_recon), 1000 * Percentile(to_recon, 0.95),
-              1000 * Mean(all_to_recon), 1000 * Percentile(all_to_recon, 0.95), r.watertight);
-  std::printf("[ figures  ] register %.2f s, graph %.2f s, integrate %.1f ms/frame, surface %.2f s, mesh %.2f s, colour %.2f s\n",
-              r.register_s, r.graph_s, 1000 * r.integrate_s / r.frames.size(), r.surface_s, r.mesh_s, r.color_s);
+  std::printf(
+      "[ figures  ] %zu frames, %d keyframes, %d loop edges, %d fallbacks; loop residual %.2f -> %.2f mm; "
+      "loop error %.2f mm; worst frame %.2f mm\n",
+      r.frames.size(),
+      r.keyframes,
+      r.loop_edges,
+      r.fallbacks,
+      1000 * r.loop_residual_before_m,
+      1000 * r.loop_residual_after_m,
+      1000 * loop,
+      1000 * worst);
+  std::printf(
+      "[ figures  ] mesh %zu vertices; recon->truth mean %.2f p95 %.2f mm; seen truth (%.0f %%)->recon mean %.2f "
+      "p95 %.2f mm (all of it: %.2f, %.2f); watertight %d\n",
+      recon.VertexCount(),
+      1000 * Mean(to_truth),
+      1000 * Percentile(to_truth, 0.95),
+      100.0 * seen_ts.size() / ts.size(),
+      1000 * Mean(to_recon),
+      1000 * Percentile(to_recon, 0.95),
+      1000 * Mean(all_to_recon),
+      1000 * Percentile(all_to_recon, 0.95),
+      r.watertight);
+  std::printf(
+      "[ figures  ] register %.2f s, graph %.2f s, integrate %.1f ms/frame, surface %.2f s, mesh %.2f s, colour %.2f "
+      "s\n",
+      r.register_s,
+      r.graph_s,
+      1000 * r.integrate_s / r.frames.size(),
+      r.surface_s,
+      r.mesh_s,
+      r.color_s);
   EXPECT_LE(loop, 0.001);
   EXPECT_LE(worst, 0.003);
   EXPECT_LE(Mean(to_truth), 0.001);
@@ -159,10 +182,14 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   ASSERT_TRUE(e.valid) << e.reason;
   const Pose truth_object = workbench_from_part * part_from_object;
   const Eigen::Vector3d c = box.center().cast<double>();
-  const double err = ((e.workbench_from_part * (part_from_object.Inverse() * c)) - (truth_object * (part_from_object.Inverse() * c))).norm();
+  const double err =
+      ((e.workbench_from_part * (part_from_object.Inverse() * c)) - (truth_object * (part_from_object.Inverse() * c)))
+          .norm();
   const double deg = RotationErrorRad(e.workbench_from_part, truth_object) * 180 / M_PI;
   std::printf("[ figures  ] tracked with the scanned mesh: %s, %.2f mm, %.2f deg from the truth\n",
-              tracking::ToString(e.state), 1000 * err, deg);
+              tracking::ToString(e.state),
+              1000 * err,
+              deg);
   EXPECT_LE(err, 0.002);
   EXPECT_LE(deg, 1.5);
 }
@@ -204,10 +231,15 @@ TEST(Scanner, AHandHeldScanOfTheHousingClosesWithoutKnownPoses) {
   std::vector<Eigen::Vector3f> rs, rn;
   SampleSurface(recon, 0.001, &rs, &rn);
   const std::vector<double> d = DistancesToMesh(rs, LoadMesh(HousingPath()));
-  std::printf("[ figures  ] hand-held: loop residual %.2f -> %.2f mm, loop error %.2f mm, worst frame %.2f mm; mesh to truth "
-              "mean %.2f p95 %.2f mm\n",
-              1000 * r.loop_residual_before_m, 1000 * r.loop_residual_after_m, 1000 * loop, 1000 * worst, 1000 * Mean(d),
-              1000 * Percentile(d, 0.95));
+  std::printf(
+      "[ figures  ] hand-held: loop residual %.2f -> %.2f mm, loop error %.2f mm, worst frame %.2f mm; mesh to truth "
+      "mean %.2f p95 %.2f mm\n",
+      1000 * r.loop_residual_before_m,
+      1000 * r.loop_residual_after_m,
+      1000 * loop,
+      1000 * worst,
+      1000 * Mean(d),
+      1000 * Percentile(d, 0.95));
   EXPECT_LE(loop, 0.001);
   EXPECT_LE(worst, 0.004);  // the box corners lie outside the part: a stricter measure than the surface's
   EXPECT_LE(Mean(d), 0.001);
@@ -227,14 +259,16 @@ TEST(Scanner, ALargeJumpIsFoundByTheFeatureSearch) {
     if (k == 15) {
       EXPECT_EQ(f.method, "fpfh");
       const Pose part_from_object = part_from_depth[0] * s.scanner.frames()[0].object_from_depth.Inverse();
-      const double err = CornerError(part_from_object * f.object_from_depth, part_from_depth.back(), LoadMesh(HousingPath()).Bounds());
+      const double err =
+          CornerError(part_from_object * f.object_from_depth, part_from_depth.back(), LoadMesh(HousingPath()).Bounds());
       std::printf("[ figures  ] after a 30-degree jump: %s, %.2f mm off\n", f.method.c_str(), 1000 * err);
       EXPECT_LE(err, 0.005);
     }
     if (k == 16) {  // and tracking goes on from there
       EXPECT_EQ(f.method, "icp");
       const Pose part_from_object = part_from_depth[0] * s.scanner.frames()[0].object_from_depth.Inverse();
-      const double err = CornerError(part_from_object * f.object_from_depth, part_from_depth.back(), LoadMesh(HousingPath()).Bounds());
+      const double err =
+          CornerError(part_from_object * f.object_from_depth, part_from_depth.back(), LoadMesh(HousingPath()).Bounds());
       std::printf("[ figures  ] the frame after: %s, %.2f mm off\n", f.method.c_str(), 1000 * err);
       EXPECT_LE(err, 0.003);
     }
@@ -288,7 +322,8 @@ TEST(Scanner, PoseGraphSpreadsALoopErrorOverTheChain) {
   std::vector<Pose> truth, chained;
   for (int i = 0; i < 5; ++i) {
     const double a = M_PI / 2 * i;
-    truth.push_back(Pose(Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ())), {0.3 * std::cos(a), 0.3 * std::sin(a), 0}));
+    truth.push_back(Pose(Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ())),
+                         {0.3 * std::cos(a), 0.3 * std::sin(a), 0}));
   }
   std::vector<PoseEdge> edges;
   for (int i = 0; i + 1 < 5; ++i) {

@@ -34,9 +34,14 @@ bool SimScene::FingertipAt(double t, Eigen::Vector3d* tip) const {
 std::vector<Pose> CalibrationBoardPoses(const Chessboard& b, const Eigen::Vector3d& c) {
   // With small tilts, focal length, principal point and board distance trade off against each
   // other (the projector's cy drifted by 90 px with tilts of 25 degrees at one height).
-  const double tilts[][6] = {{0, 0, 0, 0, 0, 0},       {-0.12, -0.03, 0.12, 38, 0, 0}, {0.12, -0.01, 0.14, 30, 25, 0},
-                             {0.0, 0.05, 0.14, 10, -40, 0}, {-0.08, -0.07, 0.14, 20, 35, 15}, {0.10, 0.07, 0.12, 40, 0, -20},
-                             {0.0, -0.03, 0.25, 10, -15, 30}, {-0.05, 0.03, 0.18, 25, -30, -10}};
+  const double tilts[][6] = {{0, 0, 0, 0, 0, 0},
+                             {-0.12, -0.03, 0.12, 38, 0, 0},
+                             {0.12, -0.01, 0.14, 30, 25, 0},
+                             {0.0, 0.05, 0.14, 10, -40, 0},
+                             {-0.08, -0.07, 0.14, 20, 35, 15},
+                             {0.10, 0.07, 0.12, 40, 0, -20},
+                             {0.0, -0.03, 0.25, 10, -15, 30},
+                             {-0.05, 0.03, 0.18, 25, -30, -10}};
   const Eigen::Vector3d c_board((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
   std::vector<Pose> poses;
   for (const auto& t : tilts) {
@@ -67,21 +72,23 @@ Eigen::Vector3d Albedo(const YamlNode& n) {
 }
 
 Pose DevicePose(const YamlNode& d) {
-  if (d.Has("look_at") && d.Has("workbench_from_device")) d["look_at"].Fail("give look_at or workbench_from_device, not both");
+  if (d.Has("look_at") && d.Has("workbench_from_device"))
+    d["look_at"].Fail("give look_at or workbench_from_device, not both");
   if (auto l = d.Find("look_at")) {
     l->CheckKeys({"eye", "target", "up"});
     const Eigen::Vector3d eye = (*l)["eye"].AsVector3(), target = (*l)["target"].AsVector3();
     const Eigen::Vector3d up = l->Has("up") ? (*l)["up"].AsVector3() : Eigen::Vector3d::UnitY();
     if ((target - eye).norm() < 1e-6) l->Fail("eye and target coincide");
-    if ((target - eye).normalized().cross(up.normalized()).norm() < 1e-3) l->Fail("up is parallel to the viewing direction");
+    if ((target - eye).normalized().cross(up.normalized()).norm() < 1e-3)
+      l->Fail("up is parallel to the viewing direction");
     return LookAt(eye, target, up);
   }
   return ParsePose(d["workbench_from_device"]);
 }
 
 // Intrinsics and pose, inline or from a calibration file (`calibration: file.yml`, `device: name`).
-void ReadOptics(const YamlNode& d, const std::string& rig_path, const std::string& default_device, PinholeCamera* k,
-                Pose* pose) {
+void ReadOptics(
+    const YamlNode& d, const std::string& rig_path, const std::string& default_device, PinholeCamera* k, Pose* pose) {
   if (auto c = d.Find("calibration")) {
     const std::string name = d.Get<std::string>("device", default_device);
     try {
@@ -138,21 +145,33 @@ Rig LoadRig(const std::string& path_in) {
   rig.seed = static_cast<uint64_t>(root.Get<int>("seed", 1));
 
   const YamlNode p = root["projector"];
-  p.CheckKeys({"driver", "monitor", "calibration", "device", "width", "height", "fx", "fy", "cx", "cy", "skew",
-               "distortion", "look_at", "workbench_from_device", "brightness", "gamma"});
-  rig.projector.driver = p.Get<std::string>("driver", "sim");
-  if (rig.projector.driver != "sim" && rig.projector.driver != "window") p["driver"].Fail("projector driver must be sim or window");
+  p.CheckKeys({"driver",
+               "monitor",
+               "calibration",
+               "device",
+               "width",
+               "height",
+               "fx",
+               "fy",
+               "cx",
+               "cy",
+               "skew",
+               "distortion",
+               "look_at",
+               "workbench_from_device",
+               "brightness",
+               "gamma"});
+  if (auto n = p.Find("driver")) rig.projector.driver = n->AsChoice("projector driver", {"sim", "window"});
   rig.projector.monitor = p.Get<int>("monitor", -1);
   ReadOptics(p, path, "projector", &rig.projector.intrinsics, &rig.projector.workbench_from_device);
   rig.projector.brightness = Positive(p, "brightness", 1.0);
   rig.projector.gamma = Positive(p, "gamma", 2.2);
 
   const YamlNode c = root["camera"];
-  c.CheckKeys({"driver", "index", "calibration", "device", "width", "height", "fx", "fy", "cx", "cy", "skew",
-               "distortion", "look_at", "workbench_from_device", "exposure", "gain", "gamma", "shot_noise",
-               "read_noise", "blur_px"});
-  rig.camera.driver = c.Get<std::string>("driver", "sim");
-  if (rig.camera.driver != "sim" && rig.camera.driver != "opencv") c["driver"].Fail("camera driver must be sim or opencv");
+  c.CheckKeys({"driver",   "index", "calibration", "device",     "width",      "height",  "fx",
+               "fy",       "cx",    "cy",          "skew",       "distortion", "look_at", "workbench_from_device",
+               "exposure", "gain",  "gamma",       "shot_noise", "read_noise", "blur_px"});
+  if (auto n = c.Find("driver")) rig.camera.driver = n->AsChoice("camera driver", {"sim", "opencv"});
   rig.camera.index = c.Get<int>("index", 0);
   ReadOptics(c, path, "camera", &rig.camera.intrinsics, &rig.camera.workbench_from_device);
   rig.camera.exposure = Positive(c, "exposure", 1.0);
@@ -163,13 +182,29 @@ Rig LoadRig(const std::string& path_in) {
   rig.camera.blur_px = NonNegative(c, "blur_px", 0.5);
 
   const YamlNode d = root["depth"];
-  d.CheckKeys({"driver", "uri", "calibration", "device", "width", "height", "fx", "fy", "cx", "cy", "skew",
-               "distortion", "look_at", "workbench_from_device", "range_m", "fps", "axial_noise", "baseline_m",
-               "disparity_step_px", "lateral_noise_px", "max_incidence_deg", "edge_gap_m"});
-  rig.depth.driver = d.Get<std::string>("driver", "sim");
-  if (rig.depth.driver != "sim" && rig.depth.driver != "openni2" && rig.depth.driver != "replay") {
-    d["driver"].Fail("depth driver must be sim, openni2 or replay");
-  }
+  d.CheckKeys({"driver",
+               "uri",
+               "calibration",
+               "device",
+               "width",
+               "height",
+               "fx",
+               "fy",
+               "cx",
+               "cy",
+               "skew",
+               "distortion",
+               "look_at",
+               "workbench_from_device",
+               "range_m",
+               "fps",
+               "axial_noise",
+               "baseline_m",
+               "disparity_step_px",
+               "lateral_noise_px",
+               "max_incidence_deg",
+               "edge_gap_m"});
+  if (auto n = d.Find("driver")) rig.depth.driver = n->AsChoice("depth driver", {"sim", "openni2", "replay"});
   rig.depth.uri = d.Get<std::string>("uri", "");
   if (rig.depth.driver == "replay") rig.depth.uri = ResolveBeside(path, rig.depth.uri);
   ReadOptics(d, path, "sensor", &rig.depth.intrinsics, &rig.depth.workbench_from_device);
@@ -238,13 +273,15 @@ Rig LoadRig(const std::string& path_in) {
     if (auto h = s->Find("hand")) {
       h->CheckKeys({"finger_radius_m", "finger_length_m", "finger_tilt_deg", "keyframes"});
       rig.scene.finger_tilt_deg = h->Get<double>("finger_tilt_deg", rig.scene.finger_tilt_deg);
-      if (!(rig.scene.finger_tilt_deg >= 0 && rig.scene.finger_tilt_deg <= 80)) (*h)["finger_tilt_deg"].Fail("0 to 80 degrees");
+      if (!(rig.scene.finger_tilt_deg >= 0 && rig.scene.finger_tilt_deg <= 80))
+        (*h)["finger_tilt_deg"].Fail("0 to 80 degrees");
       rig.scene.finger_radius_m = Positive(*h, "finger_radius_m", rig.scene.finger_radius_m);
       rig.scene.finger_length_m = Positive(*h, "finger_length_m", rig.scene.finger_length_m);
       for (const YamlNode& k : (*h)["keyframes"].Items()) {
         k.CheckKeys({"t_s", "fingertip"});
         HandKeyframe kf{k["t_s"].AsDouble(), k["fingertip"].AsVector3()};
-        if (!rig.scene.hand.empty() && kf.t_s < rig.scene.hand.back().t_s) k["t_s"].Fail("keyframes must be in time order");
+        if (!rig.scene.hand.empty() && kf.t_s < rig.scene.hand.back().t_s)
+          k["t_s"].Fail("keyframes must be in time order");
         rig.scene.hand.push_back(kf);
       }
     }

@@ -65,17 +65,22 @@ TEST(Rig, ErrorsNameFileLineAndKey) {
   auto e = Expect(WriteRig("r1.yaml", std::string("version: 1\n") + kDevices + "scene: {ambiant: 0.2}\n"));
   EXPECT_EQ(e.where().key, "scene.ambiant");
   EXPECT_NE(std::string(e.what()).find("did you mean 'ambient'"), std::string::npos);
-  e = Expect(WriteRig("r2.yaml", std::string("version: 1\n") + kDevices +
-                                     "scene:\n  parts:\n    - {name: p, mesh: missing.glb}\n"));
+  e = Expect(WriteRig(
+      "r2.yaml", std::string("version: 1\n") + kDevices + "scene:\n  parts:\n    - {name: p, mesh: missing.glb}\n"));
   EXPECT_EQ(e.where().key, "scene.parts[0].mesh");
   EXPECT_EQ(e.where().line, 8);
   e = Expect(WriteRig("r3.yaml", "version: 1\nprojector: {driver: laser}\n"));
   EXPECT_EQ(e.where().key, "projector.driver");
   e = Expect(WriteRig("r4.yaml", "version: 1\nprojector: {calibration: nowhere.yml}\n"));
   EXPECT_NE(std::string(e.what()).find("nowhere.yml"), std::string::npos);
-  e = Expect(WriteRig("r5.yaml", std::string("version: 1\n") + kDevices + "scene: {hand: {keyframes: [{t_s: 2, fingertip: [0,0,0]}, {t_s: 1, fingertip: [0,0,0]}]}}\n"));
+  e = Expect(
+      WriteRig("r5.yaml",
+               std::string("version: 1\n") + kDevices +
+                   "scene: {hand: {keyframes: [{t_s: 2, fingertip: [0,0,0]}, {t_s: 1, fingertip: [0,0,0]}]}}\n"));
   EXPECT_NE(std::string(e.what()).find("time order"), std::string::npos);
-  e = Expect(WriteRig("r6.yaml", "version: 1\nprojector: {width: 10, height: 10, fx: -1, fy: 1, cx: 0, cy: 0, look_at: {eye: [0,0,1], target: [0,0,0]}}\n"));
+  e = Expect(WriteRig("r6.yaml",
+                      "version: 1\nprojector: {width: 10, height: 10, fx: -1, fy: 1, cx: 0, cy: 0, look_at: {eye: "
+                      "[0,0,1], target: [0,0,0]}}\n"));
   EXPECT_EQ(e.where().key, "projector");
   EXPECT_NE(std::string(e.what()).find("focal"), std::string::npos);
 }

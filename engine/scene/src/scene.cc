@@ -12,7 +12,7 @@ gfx::Shading ParseShading(const std::string& name, const SourceLocation& where) 
   if (name == "lit") return gfx::Shading::kLit;
   if (name == "wireframe") return gfx::Shading::kWireframe;
   if (name == "outline") return gfx::Shading::kOutline;
-  throw InputError(where, "unknown shading '" + name + "' (choose unlit, lit, wireframe or outline)");
+  throw InputError(where, UnknownValueMessage("shading", name, {"unlit", "lit", "wireframe", "outline"}));
 }
 
 namespace {
@@ -25,7 +25,9 @@ Eigen::Vector4f ParseColor(const YamlNode& n) {
   for (double x : v) {
     if (x < 0 || x > 1) n.Fail("colour values must lie between 0 and 1");
   }
-  return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2]),
+  return {static_cast<float>(v[0]),
+          static_cast<float>(v[1]),
+          static_cast<float>(v[2]),
           count == 4 ? static_cast<float>(v[3]) : 1.0f};
 }
 
@@ -40,8 +42,16 @@ Scene LoadScene(const std::string& path) {
   if (auto bg = root.Find("background")) scene.background = ParseColor(*bg);
   std::map<std::string, std::shared_ptr<const Mesh>> loaded;  // one copy of a mesh used twice
   for (const YamlNode& o : root["objects"].Items()) {
-    o.CheckKeys({"name", "mesh", "scale", "workbench_from_object", "shading", "color", "vertex_colors", "textures",
-                 "visible", "ambient"});
+    o.CheckKeys({"name",
+                 "mesh",
+                 "scale",
+                 "workbench_from_object",
+                 "shading",
+                 "color",
+                 "vertex_colors",
+                 "textures",
+                 "visible",
+                 "ambient"});
     SceneObject obj;
     obj.name = o.Get<std::string>("name", "object " + std::to_string(scene.objects.size()));
     const YamlNode mesh_node = o["mesh"];

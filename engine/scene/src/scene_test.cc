@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <fstream>
+#include <iostream>
 
 #include "sar/core/error.h"
+#include "sar/scene/scene_renderer.h"
 #include "test_support.h"
 
 namespace sar {
@@ -29,18 +32,23 @@ InputError ExpectError(const std::string& path) {
 const std::string kBox = test::AssimpModel("glTF2/BoxTextured-glTF-Binary/BoxTextured.glb");
 
 TEST(Scene, LoadsObjectsWithPosesStylesAndSharedMeshes) {
-  const std::string path = WriteScene("ok.yaml",
-                                      "version: 1\n"
-                                      "background: [0, 0, 0.1]\n"
-                                      "objects:\n"
-                                      "  - name: a\n"
-                                      "    mesh: " + kBox + "\n"
-                                      "    scale: 0.05\n"
-                                      "    workbench_from_object: {translation: [0.1, 0.2, 0], rotation_deg: [0, 0, 90]}\n"
-                                      "    shading: outline\n"
-                                      "    color: [0, 1, 0]\n"
-                                      "  - mesh: " + kBox + "\n"
-                                      "    visible: false\n");
+  const std::string path =
+      WriteScene("ok.yaml",
+                 "version: 1\n"
+                 "background: [0, 0, 0.1]\n"
+                 "objects:\n"
+                 "  - name: a\n"
+                 "    mesh: " +
+                     kBox +
+                     "\n"
+                     "    scale: 0.05\n"
+                     "    workbench_from_object: {translation: [0.1, 0.2, 0], rotation_deg: [0, 0, 90]}\n"
+                     "    shading: outline\n"
+                     "    color: [0, 1, 0]\n"
+                     "  - mesh: " +
+                     kBox +
+                     "\n"
+                     "    visible: false\n");
   const Scene s = LoadScene(path);
   ASSERT_EQ(s.objects.size(), 2u);
   EXPECT_EQ(s.objects[0].name, "a");
@@ -50,6 +58,38 @@ TEST(Scene, LoadsObjectsWithPosesStylesAndSharedMeshes) {
   EXPECT_FALSE(s.objects[1].visible);
   EXPECT_EQ(s.objects[0].mesh.get(), s.objects[1].mesh.get()) << "one mesh file, one copy";
   EXPECT_FLOAT_EQ(s.background[2], 0.1f);
+}
+
+// A scene that names one mesh file many times loads it once and uploads it once.
+TEST(Scene, ManyReferencesToOneMeshLoadAndUploadOnce) {
+  std::string text = "version: 1\nobjects:\n";
+  const int n = 2000;
+  for (int i = 0; i < n; ++i) {
+    text += "  - {mesh: " + kBox + ", scale: 0.01, workbench_from_object: {translation: [" +
+            std::to_string((i % 50) * 0.02 - 0.5) + ", " + std::to_string((i / 50) * 0.02) + ", 0]}}\n";
+  }
+  const std::string path = WriteScene("many_references.yaml", text);
+  const auto t0 = std::chrono::steady_clock::now();
+  const Scene s = LoadScene(path);
+  const auto t1 = std::chrono::steady_clock::now();
+  ASSERT_EQ(s.objects.size(), static_cast<size_t>(n));
+  for (const SceneObject& o : s.objects) ASSERT_EQ(o.mesh.get(), s.objects[0].mesh.get());
+  EXPECT_EQ(s.objects[0].mesh.use_count(), n) << "no other copy of the mesh is kept";
+
+  auto platform = gfx::CreatePlatform();
+  SceneRenderer renderer(*platform);
+  PinholeCamera k;
+  k.width = 320, k.height = 240, k.fx = k.fy = 300, k.cx = 160, k.cy = 120;
+  const View view{k, Pose(Eigen::Quaterniond(0, 1, 0, 0), {0, 0.4, 1.5}), {0.05, 5.0}};
+  const Image img = renderer.Render(s, view);
+  const auto t2 = std::chrono::steady_clock::now();
+  EXPECT_EQ(renderer.cached_meshes(), 1u) << "one GPU copy for every reference";
+  int lit = 0;
+  for (size_t i = 0; i < img.rgba.size(); i += 4) lit += img.rgba[i] + img.rgba[i + 1] + img.rgba[i + 2] > 0;
+  EXPECT_GT(lit, 100) << "the boxes were drawn";
+  std::cout << "[ figures  ] " << n << " references to one mesh: load "
+            << std::chrono::duration<double>(t1 - t0).count() << " s, upload and draw "
+            << std::chrono::duration<double>(t2 - t1).count() << " s\n";
 }
 
 TEST(Scene, ErrorsNameFileLineAndKey) {

@@ -1,6 +1,6 @@
-#include <limits>
-
 #include "sar/sensing/frames.h"
+
+#include <limits>
 
 namespace sar {
 

@@ -11,9 +11,7 @@
 namespace sar {
 namespace {
 
-[[noreturn]] void Fail(const std::string& what) {
-  throw InputError({"", 0, 0, "depth.driver"}, what);
-}
+[[noreturn]] void Fail(const std::string& what) { throw InputError({"", 0, 0, "depth.driver"}, what); }
 
 class OpenNi2Source final : public FrameSource {
  public:
@@ -25,8 +23,9 @@ class OpenNi2Source final : public FrameSource {
     openni::OpenNI::enumerateDevices(&devices);
     if (devices.getSize() == 0) {
       openni::OpenNI::shutdown();
-      Fail("no OpenNI2 device found: plug in the Xtion/Kinect (USB 2, powered), check `lsusb`, "
-           "or use depth.driver: sim or replay in the rig file");
+      Fail(
+          "no OpenNI2 device found: plug in the Xtion/Kinect (USB 2, powered), check `lsusb`, "
+          "or use depth.driver: sim or replay in the rig file");
     }
     if (device_.open(uri.empty() ? openni::ANY_DEVICE : uri.c_str()) != openni::STATUS_OK) {
       openni::OpenNI::shutdown();
@@ -72,7 +71,8 @@ class OpenNi2Source final : public FrameSource {
     f.depth_mm.resize(static_cast<size_t>(f.width) * f.height);
     const auto* src = static_cast<const uint8_t*>(ref.getData());
     for (int y = 0; y < f.height; ++y) {
-      std::memcpy(&f.depth_mm[static_cast<size_t>(y) * f.width], src + static_cast<size_t>(y) * ref.getStrideInBytes(),
+      std::memcpy(&f.depth_mm[static_cast<size_t>(y) * f.width],
+                  src + static_cast<size_t>(y) * ref.getStrideInBytes(),
                   static_cast<size_t>(f.width) * 2);
     }
     return f;

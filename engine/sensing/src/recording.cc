@@ -1,10 +1,9 @@
 // Recording and replay: 16-bit PNG depth, 8-bit PNG colour, and an OpenCV FileStorage index.
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-
 #include <cstring>
 #include <deque>
 #include <filesystem>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
@@ -18,9 +17,11 @@ namespace fs = std::filesystem;
 std::string FrameName(uint64_t index) { return ZeroPadded(index, 6) + ".png"; }
 
 void WriteIntrinsics(cv::FileStorage& fs, const std::string& name, const PinholeCamera& k) {
-  fs << name << "{" << "width" << k.width << "height" << k.height << "fx" << k.fx << "fy" << k.fy << "skew" << k.skew
-     << "cx" << k.cx << "cy" << k.cy << "distortion" << "[" << k.distortion.k1 << k.distortion.k2 << k.distortion.p1
-     << k.distortion.p2 << k.distortion.k3 << "]" << "}";
+  fs << name << "{"
+     << "width" << k.width << "height" << k.height << "fx" << k.fx << "fy" << k.fy << "skew" << k.skew << "cx" << k.cx
+     << "cy" << k.cy << "distortion"
+     << "[" << k.distortion.k1 << k.distortion.k2 << k.distortion.p1 << k.distortion.p2 << k.distortion.k3 << "]"
+     << "}";
 }
 
 PinholeCamera ReadIntrinsics(const cv::FileNode& n, const std::string& file, const std::string& key) {
@@ -76,8 +77,10 @@ void Recorder::Write(const DepthFrame& f) {
   const std::string rel = "depth/" + FrameName(f.index);
   std::vector<uchar> png;
   cv::imencode(".png", m, png);
-  WriteFileAtomically(impl_->folder + "/" + rel, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
-  SAR_CHECK_MSG(f.intrinsics.width == f.width && f.intrinsics.height == f.height, "depth frame without matching intrinsics");
+  WriteFileAtomically(impl_->folder + "/" + rel,
+                      std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  SAR_CHECK_MSG(f.intrinsics.width == f.width && f.intrinsics.height == f.height,
+                "depth frame without matching intrinsics");
   impl_->depth_k = f.intrinsics;
   impl_->entries.push_back({true, f.index, f.timestamp_s, rel});
 }
@@ -96,12 +99,14 @@ void Recorder::Close() {
   fs << "version" << 1;
   if (impl_->depth_k) WriteIntrinsics(fs, "depth_intrinsics", *impl_->depth_k);
   if (impl_->color_k) WriteIntrinsics(fs, "color_intrinsics", *impl_->color_k);
-  fs << "frames" << "[";
+  fs << "frames"
+     << "[";
   for (const Entry& e : impl_->entries) {
     // Timestamps as text with 17 digits, so a replay gives back the same double.
     char t[40];
     snprintf(t, sizeof t, "%.17g", e.t);
-    fs << "{" << "kind" << (e.depth ? "depth" : "color") << "index" << static_cast<int>(e.index) << "t" << std::string(t)
+    fs << "{"
+       << "kind" << (e.depth ? "depth" : "color") << "index" << static_cast<int>(e.index) << "t" << std::string(t)
        << "file" << e.file << "}";
   }
   fs << "]";
@@ -116,7 +121,8 @@ class ReplaySource final : public FrameSource {
     const std::string index = folder_ + "/recording.yml";
     cv::FileStorage fs;
     try {
-      if (!fs.open(index, cv::FileStorage::READ)) throw InputError({index, 0, 0, ""}, "no recording here (recording.yml missing)");
+      if (!fs.open(index, cv::FileStorage::READ))
+        throw InputError({index, 0, 0, ""}, "no recording here (recording.yml missing)");
     } catch (const cv::Exception& e) {
       throw InputError({index, 0, 0, ""}, "not a readable recording index: " + e.msg);
     }

@@ -1,5 +1,3 @@
-#include "sar/sensing/frames.h"
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -7,6 +5,7 @@
 #include <random>
 
 #include "sar/core/error.h"
+#include "sar/sensing/frames.h"
 #include "test_support.h"
 
 namespace sar {

@@ -1,9 +1,8 @@
 // Live colour frames from a camera through OpenCV's VideoCapture (V4L2 on Linux).
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
-
 #include <chrono>
 #include <cstring>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "sar/core/error.h"
 #include "sar/sensing/frames.h"
@@ -35,8 +34,9 @@ class VideoCaptureSource final : public FrameSource {
     cv::Mat bgr;
     if (!cap_.read(bgr) || bgr.empty()) return std::nullopt;
     if (intrinsics_.width > 0 && (bgr.cols != intrinsics_.width || bgr.rows != intrinsics_.height)) {
-      throw InputError({"", 0, 0, "camera.width"}, "the camera delivers " + std::to_string(bgr.cols) + "x" +
-                                                       std::to_string(bgr.rows) + ", not the calibrated size");
+      throw InputError({"", 0, 0, "camera.width"},
+                       "the camera delivers " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) +
+                           ", not the calibrated size");
     }
     cv::Mat rgba;
     cv::cvtColor(bgr, rgba, cv::COLOR_BGR2RGBA);

@@ -1,9 +1,5 @@
 #include "sar/session/runtime.h"
 
-#include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -12,6 +8,9 @@
 #include <deque>
 #include <filesystem>
 #include <iostream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 #include <optional>
 #include <sstream>
 #include <thread>
@@ -116,7 +115,8 @@ class ModelTracking final : public PartTracking {
     to.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - reach, c.y() - reach, c.z() + 0.008),
                                                Eigen::Vector3d(c.x() + reach, c.y() + reach, c.z() + 0.35));
     to.support_z_m = c.z();
-    tracker_ = std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics, rig.depth.workbench_from_device, to);
+    tracker_ =
+        std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics, rig.depth.workbench_from_device, to);
   }
   PartSighting Update(const DepthFrame& frame) override {
     const tracking::PoseEstimate e = tracker_->Update(frame);
@@ -214,18 +214,21 @@ class Runtime {
   std::mutex report_mutex_;  ///< guards the two below (any thread)
   std::vector<std::string> errors_;
   std::string stopped_by_;
-  RuntimeReport report_;     ///< the render thread's counters
+  RuntimeReport report_;  ///< the render thread's counters
 };
 
-Runtime::Runtime(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step,
-                 const RuntimeOptions& o)
+Runtime::Runtime(
+    const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step, const RuntimeOptions& o)
     : lesson_(lesson),
       rig_(rig),
       log_(log),
       o_(o),
       platform_(gfx::CreatePlatform({o.window ? gfx::PlatformKind::kWindow : gfx::PlatformKind::kAuto,
-                                     rig.projector.intrinsics.width, rig.projector.intrinsics.height,
-                                     o.window ? rig.projector.monitor : -1, "sar teach: " + lesson.title, true})),
+                                     rig.projector.intrinsics.width,
+                                     rig.projector.intrinsics.height,
+                                     o.window ? rig.projector.monitor : -1,
+                                     "sar teach: " + lesson.title,
+                                     true})),
       view_(rig::ProjectorView(rig)),
       detector_(rig.depth.intrinsics, rig.depth.workbench_from_device, o.session.touch),
       frames_(o.simulated_clock ? 4 : 2),
@@ -237,25 +240,37 @@ Runtime::Runtime(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& 
   renderer_ = std::make_unique<SceneRenderer>(*platform_);
   if (!o.out_dir.empty()) {
     std::filesystem::create_directories(o.out_dir);
-    projector_video_.open(o.out_dir + "/projector.avi", cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
-                          o.render_fps, cv::Size(view_.intrinsics.width, view_.intrinsics.height));
+    projector_video_.open(o.out_dir + "/projector.avi",
+                          cv::CAP_FFMPEG,
+                          cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+                          o.render_fps,
+                          cv::Size(view_.intrinsics.width, view_.intrinsics.height));
     if (!projector_video_.isOpened()) {
       throw InputError({o.out_dir + "/projector.avi", 0, 0, ""}, "cannot write the video");
     }
     if (o.camera_fps > 0) camera_ = devices::OpenBenchCamera(rig, *platform_, o.operator_script);
     if (camera_) {
-      camera_video_.open(o.out_dir + "/camera.avi", cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
-                         o.camera_fps, cv::Size(rig.camera.intrinsics.width / 2, rig.camera.intrinsics.height / 2));
+      camera_video_.open(o.out_dir + "/camera.avi",
+                         cv::CAP_FFMPEG,
+                         cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+                         o.camera_fps,
+                         cv::Size(rig.camera.intrinsics.width / 2, rig.camera.intrinsics.height / 2));
     }
   }
   session_ = std::make_unique<TeachingSession>(
-      lesson, &log, o.session, start_step, 0.0,
+      lesson,
+      &log,
+      o.session,
+      start_step,
+      0.0,
       std::string(o.simulated_clock ? "simulated clock" : "wall clock") + ", rig " + rig.source);
   if (o.track_parts) {
     if (!o.model_cache_dir.empty()) std::filesystem::create_directories(o.model_cache_dir);
     for (const lesson::Part& p : lesson.parts) {
-      trackers_.push_back({p.name, o.make_tracker ? o.make_tracker(p)
-                                                  : std::make_unique<ModelTracking>(p, rig, o.model_cache_dir), ""});
+      trackers_.push_back(
+          {p.name,
+           o.make_tracker ? o.make_tracker(p) : std::make_unique<ModelTracking>(p, rig, o.model_cache_dir),
+           ""});
     }
   }
 }
@@ -276,7 +291,8 @@ void Runtime::Report(const std::string& thread, const std::string& message, cons
     session_->SetFault("error in the " + thread + ": " + message + " - " + action, t);
   } catch (...) {
   }
-  if (o_.progress) std::fprintf(stderr, "sar teach: error in the %s: %s (%s)\n", thread.c_str(), message.c_str(), action.c_str());
+  if (o_.progress)
+    std::fprintf(stderr, "sar teach: error in the %s: %s (%s)\n", thread.c_str(), message.c_str(), action.c_str());
 }
 
 void Runtime::StopWith(const std::string& why) {
@@ -323,7 +339,9 @@ void Runtime::SensorLoop() {
     } catch (...) {
       const std::string what = Describe(std::current_exception());
       if (++failures > o_.sensor_retries) {
-        Report("sensor thread", what, "gave up after " + std::to_string(o_.sensor_retries) + " reopenings; session stopped");
+        Report("sensor thread",
+               what,
+               "gave up after " + std::to_string(o_.sensor_retries) + " reopenings; session stopped");
         StopWith("the depth sensor failed: " + what);
         break;
       }
@@ -348,7 +366,8 @@ void Runtime::TrackParts(const DepthFrame& f, double now) {
       // Its content is hidden (no pose) until an update succeeds again.
       const std::string what = Describe(std::current_exception());
       session_->OnTracking(t.name, false, Pose(), "error", what, now);
-      if (what != t.last_error) Report("tracking thread", t.name + ": " + what, "its content is hidden until it is found");
+      if (what != t.last_error)
+        Report("tracking thread", t.name + ": " + what, "its content is hidden until it is found");
       t.last_error = what;
     }
   }
@@ -504,8 +523,12 @@ void Runtime::RenderFrame(const Snap& snap) {
   if (new_step) {
     if (!o_.out_dir.empty()) SavePng(step_name + "_projector.png", frame);
     if (o_.progress) {
-      std::printf("[%6.1f s] step %d/%zu  %s: %s\n", snap.t, st.step + 1, lesson_.steps.size(),
-                  lesson_.steps[st.step].id.c_str(), lesson_.steps[st.step].title.c_str());
+      std::printf("[%6.1f s] step %d/%zu  %s: %s\n",
+                  snap.t,
+                  st.step + 1,
+                  lesson_.steps.size(),
+                  lesson_.steps[st.step].id.c_str(),
+                  lesson_.steps[st.step].title.c_str());
       std::fflush(stdout);
     }
     last_step_ = st.step;
@@ -617,8 +640,8 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
   return os.str();
 }
 
-RuntimeReport RunSession(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step,
-                         const RuntimeOptions& options) {
+RuntimeReport RunSession(
+    const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step, const RuntimeOptions& options) {
   Runtime runtime(lesson, rig, log, start_step, options);
   return runtime.Run();
 }

@@ -8,7 +8,9 @@ namespace sar::session {
 
 using lesson::ButtonAction;
 
-OperatorPlan PlanOperator(const lesson::Lesson& lesson, int start_step, const touch::TouchOptions& touch,
+OperatorPlan PlanOperator(const lesson::Lesson& lesson,
+                          int start_step,
+                          const touch::TouchOptions& touch,
                           const OperatorOptions& o) {
   OperatorPlan plan;
   const Eigen::Vector3d away(0.35, -0.25, 0.30);

@@ -1,10 +1,10 @@
-#include <nlohmann/json.hpp>
+#include "sar/session/session.h"
 
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 
 #include "sar/core/error.h"
-#include "sar/session/session.h"
 
 namespace sar::session {
 namespace {
@@ -27,14 +27,19 @@ std::string TeachingSession::Fields(std::initializer_list<std::pair<const char*,
   return j.dump();
 }
 
-TeachingSession::TeachingSession(const lesson::Lesson& lesson, SessionLog* log, SessionOptions options,
-                                 int start_step, double now, const std::string& description)
+TeachingSession::TeachingSession(const lesson::Lesson& lesson,
+                                 SessionLog* log,
+                                 SessionOptions options,
+                                 int start_step,
+                                 double now,
+                                 const std::string& description)
     : lesson_(lesson), log_(log), options_(options) {
   options_.Check();
   SAR_CHECK(!lesson_.steps.empty());
   const bool resumed = start_step > 0;
   start_step = std::clamp(start_step, 0, static_cast<int>(lesson_.steps.size()) - 1);
-  nlohmann::json start = {{"lesson", lesson_.source}, {"title", lesson_.title}, {"run", description}, {"resumed", resumed}};
+  nlohmann::json start = {
+      {"lesson", lesson_.source}, {"title", lesson_.title}, {"run", description}, {"resumed", resumed}};
   if (resumed) start["resumed_at"] = lesson_.steps[start_step].id;
   if (log_ && log_->repaired()) start["log_repaired"] = true;
   std::lock_guard lock(mutex_);
@@ -66,7 +71,9 @@ void TeachingSession::Enter(int step, double now, const std::string& how) {
 
 void TeachingSession::Leave(double now, const std::string& how) {
   if (log_) {
-    log_->Append("step_left", now, Fields({{"step", lesson_.steps[step_].id}, {"how", how}}, {{"duration_s", now - entered_at_}}));
+    log_->Append("step_left",
+                 now,
+                 Fields({{"step", lesson_.steps[step_].id}, {"how", how}}, {{"duration_s", now - entered_at_}}));
   }
 }
 
@@ -102,18 +109,28 @@ void TeachingSession::Press(const std::string& name, double now) {
     return;
   }
   switch (b->action) {
-    case ButtonAction::kFirst: go(0, "first"); break;
-    case ButtonAction::kPrevious: if (step_ > 0) go(step_ - 1, "previous"); break;
-    case ButtonAction::kLast: go(last, "last"); break;
+    case ButtonAction::kFirst:
+      go(0, "first");
+      break;
+    case ButtonAction::kPrevious:
+      if (step_ > 0) go(step_ - 1, "previous");
+      break;
+    case ButtonAction::kLast:
+      go(last, "last");
+      break;
     case ButtonAction::kPlayPause:
       if (video_) {
         video_->TogglePlay(now);
         if (log_) {
-          log_->Append("video", now, Fields({{"action", video_->playing(now) ? "play" : "pause"}}, {{"media_s", video_->MediaTime(now)}}));
+          log_->Append(
+              "video",
+              now,
+              Fields({{"action", video_->playing(now) ? "play" : "pause"}}, {{"media_s", video_->MediaTime(now)}}));
         }
       }
       break;
-    default: break;
+    default:
+      break;
   }
 }
 
@@ -141,13 +158,15 @@ int TeachingSession::step_generation() const {
 }
 
 void TeachingSession::OnTouch(const std::vector<touch::TouchEvent>& events,
-                              const std::map<std::string, touch::RegionReport>& reports, double now) {
+                              const std::map<std::string, touch::RegionReport>& reports,
+                              double now) {
   std::lock_guard lock(mutex_);
   if (finished_) return;
   progress_.clear();
   seek_finger_.clear();
   for (const auto& [name, r] : reports) {
-    if (r.state == touch::RegionState::kEntering || r.state == touch::RegionState::kDwelling) progress_[name] = r.progress;
+    if (r.state == touch::RegionState::kEntering || r.state == touch::RegionState::kDwelling)
+      progress_[name] = r.progress;
     if (r.fraction) seek_finger_[name] = *r.fraction;
   }
   const int generation = generation_;
@@ -157,7 +176,10 @@ void TeachingSession::OnTouch(const std::vector<touch::TouchEvent>& events,
       if (!video_) continue;
       video_->SeekFraction(e.fraction, now);
       if (log_) {
-        log_->Append("video", now, Fields({{"action", "seek"}, {"button", e.region}}, {{"fraction", e.fraction}, {"media_s", video_->MediaTime(now)}}));
+        log_->Append("video",
+                     now,
+                     Fields({{"action", "seek"}, {"button", e.region}},
+                            {{"fraction", e.fraction}, {"media_s", video_->MediaTime(now)}}));
       }
     } else {
       Press(e.region, now);
@@ -165,8 +187,12 @@ void TeachingSession::OnTouch(const std::vector<touch::TouchEvent>& events,
   }
 }
 
-void TeachingSession::OnTracking(const std::string& part, bool valid, const Pose& workbench_from_part,
-                                 const std::string& state, const std::string& reason, double now) {
+void TeachingSession::OnTracking(const std::string& part,
+                                 bool valid,
+                                 const Pose& workbench_from_part,
+                                 const std::string& state,
+                                 const std::string& reason,
+                                 double now) {
   std::lock_guard lock(mutex_);
   tracking_ = true;
   const bool was_valid = tracked_.count(part) > 0;
@@ -180,7 +206,9 @@ void TeachingSession::OnTracking(const std::string& part, bool valid, const Pose
   }
   // Log changes between having a pose and not (not every frame's state).
   if (log_ && (valid != was_valid || was_state.empty())) {
-    log_->Append("tracking", now, Fields({{"part", part}, {"state", valid ? "found" : "lost"}, {"reason", valid ? "" : reason}}));
+    log_->Append("tracking",
+                 now,
+                 Fields({{"part", part}, {"state", valid ? "found" : "lost"}, {"reason", valid ? "" : reason}}));
   }
 }
 

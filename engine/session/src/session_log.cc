@@ -1,10 +1,9 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-#include <nlohmann/json.hpp>
-
 #include <cstring>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
@@ -59,7 +58,8 @@ void SessionLog::Append(const std::string& event, double t, const std::string& f
   while (done < line.size()) {
     const ssize_t n = ::write(fd_, line.data() + done, line.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) throw InputError({path_, 0, 0, ""}, std::string("cannot write the session log: ") + std::strerror(errno));
+    if (n <= 0)
+      throw InputError({path_, 0, 0, ""}, std::string("cannot write the session log: ") + std::strerror(errno));
     done += static_cast<size_t>(n);
   }
   ::fdatasync(fd_);

@@ -1,19 +1,19 @@
 // The teaching session: its log, its rules, and whole sessions on the simulated rig with the
 // scripted operator (every step in order, every jump, exactly the expected log), and with a
 // depth sensor that stops delivering frames for a while.
-#include <gtest/gtest.h>
+#include "sar/session/session.h"
 
-#include <nlohmann/json.hpp>
+#include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "sar/core/paths.h"
 #include "sar/devices/devices.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
-#include "sar/session/session.h"
 #include "test_support.h"
 
 namespace fs = std::filesystem;
@@ -147,7 +147,8 @@ TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyTh
   o.max_s = plan.end_s + 5;
   const RuntimeReport r = RunSession(l, rig, log, 0, o);
   EXPECT_TRUE(r.finished);
-  const std::vector<std::string> expected_visits = {"housing", "bearing", "shaft", "cover", "bolts", "inspection", "bolts", "inspection"};
+  const std::vector<std::string> expected_visits = {
+      "housing", "bearing", "shaft", "cover", "bolts", "inspection", "bolts", "inspection"};
   EXPECT_EQ(r.visited, expected_visits);
   EXPECT_EQ(Sequence(log.CurrentSession()), plan.expected);
   // The housing was found by the tracker at the start and never lost.
@@ -179,7 +180,8 @@ TEST(Runtime, AnAbsentPartIsReportedAndItsContentHidden) {
   for (const std::string& s : r.statuses) said = said || s.find("looking for the housing") != std::string::npos;
   EXPECT_TRUE(said);
   int lost = 0;
-  for (const auto& e : log.CurrentSession()) lost += e.event == "tracking" && e.json.find("\"lost\"") != std::string::npos;
+  for (const auto& e : log.CurrentSession())
+    lost += e.event == "tracking" && e.json.find("\"lost\"") != std::string::npos;
   EXPECT_EQ(lost, 1);
 }
 
@@ -234,7 +236,9 @@ TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   o.camera_fps = 0;
   o.progress = false;
   o.max_s = 6.0;
-  o.make_source = [rig] { return std::make_unique<StallingSource>(devices::OpenDepthSource(rig, RealTime()), 2.0, 4.0); };
+  o.make_source = [rig] {
+    return std::make_unique<StallingSource>(devices::OpenDepthSource(rig, RealTime()), 2.0, 4.0);
+  };
   const RuntimeReport r = RunSession(l, rig, log, 0, o);
   EXPECT_FALSE(r.finished);
   // Frames kept coming at the render rate through the stall (allowing for a slow machine).
@@ -244,12 +248,12 @@ TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   for (const std::string& s : r.statuses) shown = shown || s.rfind("depth sensor: no frames for", 0) == 0;
   EXPECT_TRUE(shown);
   int back = 0;
-  for (const auto& e : log.CurrentSession()) back += e.event == "sensor" && e.json.find("\"back\"") != std::string::npos;
+  for (const auto& e : log.CurrentSession())
+    back += e.event == "sensor" && e.json.find("\"back\"") != std::string::npos;
   EXPECT_EQ(back, 1);
   std::cout << "[ figures  ] wall clock, sensor stalled 2 s: " << r.projector_frames << " projector frames in 6 s; "
             << r.Summary(l) << "\n";
 }
-
 
 // --- Faults in the runtime's threads: each is caught, logged and shown; the sensor and tracking
 // recover, a failed renderer ends the session cleanly and the next run resumes it.
@@ -290,7 +294,10 @@ RuntimeOptions ShortSession(const lesson::Lesson& l, int start) {
 class FaultySource final : public FrameSource {
  public:
   enum class Fault { kThrow, kWrongSize };
-  FaultySource(std::unique_ptr<FrameSource> inner, uint64_t at, Fault fault, std::shared_ptr<bool> fired,
+  FaultySource(std::unique_ptr<FrameSource> inner,
+               uint64_t at,
+               Fault fault,
+               std::shared_ptr<bool> fired,
                std::shared_ptr<uint64_t> next)
       : inner_(std::move(inner)), at_(at), fault_(fault), fired_(std::move(fired)), next_(std::move(next)) {}
   std::string Describe() const override { return "faulty " + inner_->Describe(); }
@@ -317,8 +324,10 @@ class FaultySource final : public FrameSource {
   std::shared_ptr<uint64_t> next_;
 };
 
-std::function<std::unique_ptr<FrameSource>()> FaultySensor(const rig::Rig& rig, const RuntimeOptions& o,
-                                                           uint64_t at, FaultySource::Fault fault) {
+std::function<std::unique_ptr<FrameSource>()> FaultySensor(const rig::Rig& rig,
+                                                           const RuntimeOptions& o,
+                                                           uint64_t at,
+                                                           FaultySource::Fault fault) {
   auto fired = std::make_shared<bool>(false);
   auto next = std::make_shared<uint64_t>(0);
   const rig::OperatorScript script = o.operator_script;

@@ -4,13 +4,14 @@
 
 #include "sar/camera/gl_projection.h"
 #include "sar/core/error.h"
+#include "sar/core/yaml.h"
 
 namespace sar {
 
 ScanPathKind ParseScanPathKind(const std::string& name) {
   if (name == "turntable") return ScanPathKind::kTurntable;
   if (name == "handheld") return ScanPathKind::kHandHeld;
-  throw InputError({"", 0, 0, "trajectory"}, "unknown scan trajectory '" + name + "' (turntable or handheld)");
+  throw InputError({"", 0, 0, "--trajectory"}, UnknownValueMessage("scan trajectory", name, {"turntable", "handheld"}));
 }
 
 void ScanPath::Check() const {
@@ -34,7 +35,8 @@ Pose SensorPose(const ScanPath& p, int k) {
   const double e = (p.elevation_deg + 12 * std::sin(2 * a)) * M_PI / 180;
   const double dist = p.distance_m + 0.03 * std::sin(3 * a);
   const double az = a - M_PI / 2;
-  const Eigen::Vector3d eye = aim + dist * Eigen::Vector3d(std::cos(e) * std::cos(az), std::cos(e) * std::sin(az), std::sin(e));
+  const Eigen::Vector3d eye =
+      aim + dist * Eigen::Vector3d(std::cos(e) * std::cos(az), std::cos(e) * std::sin(az), std::sin(e));
   const Eigen::Vector3d wander(0.01 * std::sin(5 * a + 1), 0.01 * std::cos(4 * a), 0.005 * std::sin(7 * a));
   return LookAt(eye, aim + wander, {0, 0, 1});
 }

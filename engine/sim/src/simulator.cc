@@ -91,14 +91,16 @@ void Blur(std::vector<float>& img, int w, int h, double sigma) {
     for (int x = 0; x < w; ++x)
       for (int c = 0; c < 3; ++c) {
         float s = 0;
-        for (int i = -r; i <= r; ++i) s += k[i + r] * img[(static_cast<size_t>(y) * w + std::clamp(x + i, 0, w - 1)) * 3 + c];
+        for (int i = -r; i <= r; ++i)
+          s += k[i + r] * img[(static_cast<size_t>(y) * w + std::clamp(x + i, 0, w - 1)) * 3 + c];
         tmp[(static_cast<size_t>(y) * w + x) * 3 + c] = s;
       }
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
       for (int c = 0; c < 3; ++c) {
         float s = 0;
-        for (int i = -r; i <= r; ++i) s += k[i + r] * tmp[(static_cast<size_t>(std::clamp(y + i, 0, h - 1)) * w + x) * 3 + c];
+        for (int i = -r; i <= r; ++i)
+          s += k[i + r] * tmp[(static_cast<size_t>(std::clamp(y + i, 0, h - 1)) * w + x) * 3 + c];
         img[(static_cast<size_t>(y) * w + x) * 3 + c] = s;
       }
 }
@@ -151,8 +153,8 @@ struct Simulator::Impl {
 
   Impl(rig::Rig r, gfx::Platform& p) : rig(std::move(r)), platform((p.MakeCurrent(), p)) {
     const rig::SimScene& s = rig.scene;
-    bench = std::make_shared<const Mesh>(MakeMesh({MakeQuad(static_cast<float>(s.bench_size_m.x()),
-                                                            static_cast<float>(s.bench_size_m.y()))}));
+    bench = std::make_shared<const Mesh>(
+        MakeMesh({MakeQuad(static_cast<float>(s.bench_size_m.x()), static_cast<float>(s.bench_size_m.y()))}));
     if (s.has_chessboard) board = std::make_shared<const Mesh>(ChessboardMesh(s.chessboard));
     finger = std::make_shared<const Mesh>(FingerMesh(s.finger_radius_m, s.finger_length_m));
     for (const rig::SimPart& part : s.parts) {
@@ -174,14 +176,18 @@ struct Simulator::Impl {
 
   Scene SceneAt(double t) const {
     Scene scene;
-    auto add = [&](const std::shared_ptr<const Mesh>& mesh, const Pose& pose, const Eigen::Vector3d& albedo,
-                   double scale, const std::string& name) {
+    auto add = [&](const std::shared_ptr<const Mesh>& mesh,
+                   const Pose& pose,
+                   const Eigen::Vector3d& albedo,
+                   double scale,
+                   const std::string& name) {
       SceneObject o;
       o.name = name;
       o.mesh = mesh;
       o.workbench_from_object = pose;
       o.scale = scale;
-      o.style.color = {static_cast<float>(albedo.x()), static_cast<float>(albedo.y()), static_cast<float>(albedo.z()), 1};
+      o.style.color = {
+          static_cast<float>(albedo.x()), static_cast<float>(albedo.y()), static_cast<float>(albedo.z()), 1};
       o.style.use_vertex_colors = false;
       scene.objects.push_back(o);
     };
@@ -236,7 +242,7 @@ struct Simulator::Impl {
     g.position.assign(depth.size() * 4, 0.0f);
     const double n = kClip.near_m, f = kClip.far_m;
     const Eigen::Matrix3d r = workbench_from_device.RotationMatrix();
-    const Eigen::Vector3d t = workbench_from_device.translation();
+    const Eigen::Vector3d& t = workbench_from_device.translation();
     for (int y = 0; y < g.height; ++y) {
       for (int x = 0; x < g.width; ++x) {
         const size_t i = static_cast<size_t>(y) * g.width + x;
@@ -356,8 +362,7 @@ Simulator::Transport Simulator::PrepareTransport(double t) {
   const rig::ProjectorDevice& proj = s.rig.projector;
   const PinholeCamera& pk = proj.intrinsics;
   const Scene scene = s.SceneAt(t);
-  const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device,
-                             Impl::kNormals | Impl::kAlbedo);
+  const GBuffer g = s.Render(scene, s.camera_view, cam.workbench_from_device, Impl::kNormals | Impl::kAlbedo);
   // Positions seen from the projector: the shadow map.
   const GBuffer shadow = s.Render(scene, s.projector_view, proj.workbench_from_device, Impl::kPositionsOnly);
   const Pose projector_from_workbench = proj.workbench_from_device.Inverse();
@@ -426,7 +431,8 @@ CameraShot Simulator::Shade(const Transport& tr, const Image& projector_image, d
       const uint8_t *a = projector_image.at(x0, y0), *b = projector_image.at(x1, y0);
       const uint8_t *c = projector_image.at(x0, y1), *d = projector_image.at(x1, y1);
       for (int k = 0; k < 3; ++k) {
-        const float l = (1 - fy) * ((1 - fx) * lut[a[k]] + fx * lut[b[k]]) + fy * ((1 - fx) * lut[c[k]] + fx * lut[d[k]]);
+        const float l =
+            (1 - fy) * ((1 - fx) * lut[a[k]] + fx * lut[b[k]]) + fy * ((1 - fx) * lut[c[k]] + fx * lut[d[k]]);
         e[k] += tr.gain[i] * l;
       }
     }
@@ -459,8 +465,10 @@ CameraShot Simulator::Shade(const Transport& tr, const Image& projector_image, d
     shot.frame.image.rgba[i * 4 + 3] = 255;
   }
   shot.surface = tr.surface;
-  if (projector_on) shot.projector_uv = tr.projector_uv;
-  else shot.projector_uv.assign(n * 2, kNaN);
+  if (projector_on)
+    shot.projector_uv = tr.projector_uv;
+  else
+    shot.projector_uv.assign(n * 2, kNaN);
   return shot;
 }
 
@@ -468,7 +476,8 @@ CameraShot Simulator::RenderCamera(const Image& projector_image, double t, uint6
   return Shade(PrepareTransport(t), projector_image, t, frame_index);
 }
 
-std::vector<Image> Simulator::RenderCameraSequence(const std::vector<Image>& projector_images, double t,
+std::vector<Image> Simulator::RenderCameraSequence(const std::vector<Image>& projector_images,
+                                                   double t,
                                                    uint64_t first_frame_index) {
   const Transport tr = PrepareTransport(t);
   std::vector<Image> out;
@@ -503,7 +512,8 @@ namespace {
 std::string GeometryKey(const Scene& scene) {
   std::ostringstream os;
   for (const SceneObject& o : scene.objects) {
-    os << o.name << ':' << o.visible << ':' << o.scale << ':' << o.workbench_from_object.Matrix().format(Eigen::IOFormat(17)) << ';';
+    os << o.name << ':' << o.visible << ':' << o.scale << ':'
+       << o.workbench_from_object.Matrix().format(Eigen::IOFormat(17)) << ';';
   }
   return os.str();
 }

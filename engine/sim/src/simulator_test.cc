@@ -119,7 +119,8 @@ TEST_F(SimulatorTest, GroundTruthMapIsTheAnalyticProjection) {
       // The camera ray of pixel (x, y) on the bench, into the projector.
       const Eigen::Vector3d ray = rig.camera.workbench_from_device.RotationMatrix() * *ck.Unproject({x, y});
       const Eigen::Vector3d o = rig.camera.workbench_from_device.translation();
-      const Eigen::Vector2d uv = rig.projector.intrinsics.Project(projector_from_workbench * (o + ray * (-o.z() / ray.z())));
+      const Eigen::Vector2d uv =
+          rig.projector.intrinsics.Project(projector_from_workbench * (o + ray * (-o.z() / ray.z())));
       worst = std::max(worst, (uv - Eigen::Vector2d(shot.projector_uv[2 * i], shot.projector_uv[2 * i + 1])).norm());
       ++checked;
     }
@@ -130,7 +131,10 @@ TEST_F(SimulatorTest, GroundTruthMapIsTheAnalyticProjection) {
 }
 
 // True when the segment a->b passes through the axis-aligned box [lo, hi].
-bool SegmentHitsBox(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+bool SegmentHitsBox(const Eigen::Vector3d& a,
+                    const Eigen::Vector3d& b,
+                    const Eigen::Vector3d& lo,
+                    const Eigen::Vector3d& hi) {
   double t0 = 0, t1 = 1;
   const Eigen::Vector3d d = b - a;
   for (int k = 0; k < 3; ++k) {
@@ -151,7 +155,8 @@ TEST_F(SimulatorTest, APartCastsItsShadowWhereGeometrySays) {
   // A 100 x 100 x 200 mm block on the bench at (0, 0.2); the projector shows white. The camera
   // looks from the side here, so that it sees the shadow (beside the projector, it would not).
   const std::string cube = test::OutputDir() + "/shadow_cube.glb";
-  SaveGlb(cube, MakeMesh({Transformed(MakeBox({0.1f, 0.1f, 0.2f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.1f)))}));
+  SaveGlb(cube,
+          MakeMesh({Transformed(MakeBox({0.1f, 0.1f, 0.2f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.1f)))}));
   rig::Rig rig = EmptyBenchRig();
   rig.camera.workbench_from_device = LookAt({0.7, 0.45, 0.9}, {0, 0.3, 0}, {0, 0, 1});
   rig.scene.parts.push_back({"cube", cube, 1.0, {0.6, 0.6, 0.6}, Pose::FromEulerXyz(0, 0, 0, {0, 0.2, 0})});
@@ -167,7 +172,8 @@ TEST_F(SimulatorTest, APartCastsItsShadowWhereGeometrySays) {
   for (double y = 0.0; y < 0.6; y += 0.004) {
     for (double x = -0.2; x < 0.2; x += 0.004) {
       const Eigen::Vector3d b(x, y, 0);
-      if (b.x() > lo.x() - 0.003 && b.x() < hi.x() + 0.003 && b.y() > lo.y() - 0.003 && b.y() < hi.y() + 0.003) continue;
+      if (b.x() > lo.x() - 0.003 && b.x() < hi.x() + 0.003 && b.y() > lo.y() - 0.003 && b.y() < hi.y() + 0.003)
+        continue;
       // Certain points only: the same verdict 3 mm around.
       bool certain = true;
       const bool in_shadow = SegmentHitsBox(b, proj, lo, hi);
@@ -179,14 +185,16 @@ TEST_F(SimulatorTest, APartCastsItsShadowWhereGeometrySays) {
       if (!rig.camera.intrinsics.InImage(px)) continue;
       const size_t i = static_cast<size_t>(std::lround(px.y())) * rig.camera.intrinsics.width + std::lround(px.x());
       const bool sim_lit = !std::isnan(shot.projector_uv[2 * i]);
-      if (!sim_lit && !rig.projector.intrinsics.InImage(rig.projector.intrinsics.Project(rig.projector.workbench_from_device.Inverse() * b))) continue;
+      if (!sim_lit && !rig.projector.intrinsics.InImage(
+                          rig.projector.intrinsics.Project(rig.projector.workbench_from_device.Inverse() * b)))
+        continue;
       ++total;
       shadowed += in_shadow;
       agree += sim_lit != in_shadow;
     }
   }
-  std::cout << "[ figures  ] shadow: " << agree << " of " << total << " bench points agree with geometry ("
-            << shadowed << " in shadow)\n";
+  std::cout << "[ figures  ] shadow: " << agree << " of " << total << " bench points agree with geometry (" << shadowed
+            << " in shadow)\n";
   EXPECT_GT(shadowed, 100);
   EXPECT_GE(agree, total * 0.99);
 }
@@ -195,7 +203,8 @@ TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
   rig::Rig rig = rig::LoadRig("sim");
   Simulator sim(rig, *platform_);
   const Image off;
-  const CameraShot a = sim.RenderCamera(off, 0.5, 7), b = sim.RenderCamera(off, 0.5, 7), c = sim.RenderCamera(off, 0.5, 8);
+  const CameraShot a = sim.RenderCamera(off, 0.5, 7), b = sim.RenderCamera(off, 0.5, 7),
+                   c = sim.RenderCamera(off, 0.5, 8);
   EXPECT_EQ(a.frame.image.rgba, b.frame.image.rgba);
   EXPECT_NE(a.frame.image.rgba, c.frame.image.rgba) << "another frame has other noise";
   const std::string folder = test::OutputDir() + "/recording";

@@ -119,8 +119,7 @@ int Font::Kerning(char32_t left, char32_t right) {
   Impl& f = *impl_;
   if (!FT_HAS_KERNING(f.face)) return 0;
   FT_Vector delta{};
-  FT_Get_Kerning(f.face, FT_Get_Char_Index(f.face, left), FT_Get_Char_Index(f.face, right), FT_KERNING_DEFAULT,
-                 &delta);
+  FT_Get_Kerning(f.face, FT_Get_Char_Index(f.face, left), FT_Get_Char_Index(f.face, right), FT_KERNING_DEFAULT, &delta);
   return static_cast<int>(delta.x >> 6);
 }
 

@@ -97,8 +97,12 @@ void DrawText(Image& image, Font& font, std::u32string_view line, int x, int bas
   }
 }
 
-LayoutReport DrawParagraphs(Image& image, Font& font, std::string_view text, const TextBox& box,
-                            const Eigen::Vector4f& color, double paragraph_gap) {
+LayoutReport DrawParagraphs(Image& image,
+                            Font& font,
+                            std::string_view text,
+                            const TextBox& box,
+                            const Eigen::Vector4f& color,
+                            double paragraph_gap) {
   LayoutReport report;
   const std::u32string all = DecodeUtf8(text);
   // Paragraphs: separated by one or more blank lines.

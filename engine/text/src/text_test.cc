@@ -1,7 +1,8 @@
+#include "sar/text/text.h"
+
 #include <gtest/gtest.h>
 
 #include "sar/core/error.h"
-#include "sar/text/text.h"
 
 namespace sar::text {
 namespace {
@@ -46,7 +47,8 @@ TEST(Font, BadFontFilesAreInputErrors) {
 
 TEST(WrapText, LinesFitTheWidthAndKeepEveryWord) {
   Font font(DefaultFontPath(), 24);
-  const std::u32string text = U"Setzen Sie die Welle mit dem Lager in die Bohrung des Gehäuses ein und drücken Sie sie bis zum Anschlag.";
+  const std::u32string text =
+      U"Setzen Sie die Welle mit dem Lager in die Bohrung des Gehäuses ein und drücken Sie sie bis zum Anschlag.";
   for (int width : {120, 250, 600}) {
     const auto lines = WrapText(font, text, width);
     std::u32string joined;
@@ -72,10 +74,12 @@ TEST(DrawParagraphs, DrawsInsideTheBoxAndCountsWhatIsCut) {
   Font font(DefaultFontPath(), 20);
   Image img(300, 200);
   const TextBox box{20, 30, 200, 100};
-  const LayoutReport r =
-      DrawParagraphs(img, font, "First paragraph with several words in it.\n\nSecond one, longer, so that it "
-                                "certainly wraps and some of it falls below the box and is cut.",
-                     box, {1, 1, 1, 1});
+  const LayoutReport r = DrawParagraphs(img,
+                                        font,
+                                        "First paragraph with several words in it.\n\nSecond one, longer, so that it "
+                                        "certainly wraps and some of it falls below the box and is cut.",
+                                        box,
+                                        {1, 1, 1, 1});
   EXPECT_GT(r.lines, 2);
   EXPECT_GT(r.lines_cut, 0);
   EXPECT_LE(r.used_height, box.height);

@@ -20,8 +20,18 @@ void TouchOptions::Check() const {
 }
 
 TouchOptions LoadTouchOptions(const YamlNode& n) {
-  n.CheckKeys({"min_points", "release_points", "dwell_s", "dwell_play_pause_s", "release_s", "min_height_m",
-               "max_height_m", "margin_m", "max_speed_m_s", "background_frames", "background_sigmas", "background_min_m",
+  n.CheckKeys({"min_points",
+               "release_points",
+               "dwell_s",
+               "dwell_play_pause_s",
+               "release_s",
+               "min_height_m",
+               "max_height_m",
+               "margin_m",
+               "max_speed_m_s",
+               "background_frames",
+               "background_sigmas",
+               "background_min_m",
                "seek_step"});
   TouchOptions o;
   o.min_points = n.Get<int>("min_points", o.min_points);
@@ -48,11 +58,16 @@ TouchOptions LoadTouchOptions(const YamlNode& n) {
 
 const char* ToString(RegionState s) {
   switch (s) {
-    case RegionState::kIdle: return "idle";
-    case RegionState::kEntering: return "entering";
-    case RegionState::kDwelling: return "dwelling";
-    case RegionState::kFired: return "fired";
-    case RegionState::kWaitingRelease: return "waiting_release";
+    case RegionState::kIdle:
+      return "idle";
+    case RegionState::kEntering:
+      return "entering";
+    case RegionState::kDwelling:
+      return "dwelling";
+    case RegionState::kFired:
+      return "fired";
+    case RegionState::kWaitingRelease:
+      return "waiting_release";
   }
   return "?";
 }
@@ -83,7 +98,8 @@ TouchDetector::Candidates TouchDetector::FindCandidates(const Region& r) const {
     for (double sy : {-0.5, 0.5}) {
       for (double z : {options_.min_height_m, options_.max_height_m}) {
         const Eigen::Vector3d p = depth_from_region * Eigen::Vector3d(sx * r.size_m.x() + 2 * sx * options_.margin_m,
-                                                                      sy * r.size_m.y() + 2 * sy * options_.margin_m, z);
+                                                                      sy * r.size_m.y() + 2 * sy * options_.margin_m,
+                                                                      z);
         if (p.z() <= 0.05) continue;
         const Eigen::Vector2d px = k_.Project(p);
         x0 = std::min(x0, px.x()), y0 = std::min(y0, px.y());
@@ -92,8 +108,10 @@ TouchDetector::Candidates TouchDetector::FindCandidates(const Region& r) const {
     }
   }
   Candidates c;
-  c.bounds = {std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, k_.width), std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, k_.height),
-              std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, k_.width), std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, k_.height)};
+  c.bounds = {std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, k_.width),
+              std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, k_.height),
+              std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, k_.width),
+              std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, k_.height)};
   for (int y = c.bounds.y0; y < c.bounds.y1; ++y) {
     for (int x = c.bounds.x0; x < c.bounds.x1; ++x) c.pixels.push_back(static_cast<uint32_t>(y * k_.width + x));
   }
@@ -202,7 +220,9 @@ std::vector<TouchEvent> TouchDetector::Process(const DepthFrame& f) {
         continue;
       }
       const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
-      if (std::abs(p.x()) > hx || std::abs(p.y()) > hy || p.z() < options_.min_height_m || p.z() > options_.max_height_m) continue;
+      if (std::abs(p.x()) > hx || std::abs(p.y()) > hy || p.z() < options_.min_height_m ||
+          p.z() > options_.max_height_m)
+        continue;
       ++count;
       sum += p;
     }

@@ -1,6 +1,8 @@
 // Touch detection on the simulated rig's depth sensor (Kinect noise model, docs/rig.md): noise
 // and a passing hand give no events, short presses none, a held press exactly one, and 15 mm
 // buttons are found in at least 99 % of presses.
+#include "sar/touch/touch.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,7 +13,6 @@
 #include "sar/core/yaml.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
-#include "sar/touch/touch.h"
 
 namespace sar::touch {
 namespace {

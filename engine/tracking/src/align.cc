@@ -19,18 +19,21 @@ void PreprocessOptions::Check() const {
 }
 void AlignOptions::Check() const {
   SAR_CHECK_MSG(max_iterations > 0 && correspondences_per_point >= 1 && score_points >= 10, "align counts");
-  SAR_CHECK_MSG(edge_similarity > 0 && edge_similarity < 1 && inlier_distance_m > 0 && max_rmse_m > 0, "align thresholds");
+  SAR_CHECK_MSG(edge_similarity > 0 && edge_similarity < 1 && inlier_distance_m > 0 && max_rmse_m > 0,
+                "align thresholds");
   SAR_CHECK_MSG(min_inlier_fraction > 0 && min_inlier_fraction <= 1, "min_inlier_fraction");
 }
 void IcpOptions::Check() const {
   SAR_CHECK_MSG(max_distance_m > 0 && max_iterations > 0 && converged_m > 0 && inlier_distance_m > 0, "icp options");
-  SAR_CHECK_MSG(symmetric_weight >= 0 && symmetric_points >= 0 && symmetric_distance_m > 0 && max_incidence_deg > 0 && max_incidence_deg <= 90,
+  SAR_CHECK_MSG(symmetric_weight >= 0 && symmetric_points >= 0 && symmetric_distance_m > 0 && max_incidence_deg > 0 &&
+                    max_incidence_deg <= 90,
                 "icp symmetric term options");
 }
 
 Eigen::Isometry3d Rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst) {
   Eigen::Matrix3Xd a(3, src.size()), b(3, dst.size());
-  for (size_t i = 0; i < src.size(); ++i) a.col(static_cast<Eigen::Index>(i)) = src[i], b.col(static_cast<Eigen::Index>(i)) = dst[i];
+  for (size_t i = 0; i < src.size(); ++i)
+    a.col(static_cast<Eigen::Index>(i)) = src[i], b.col(static_cast<Eigen::Index>(i)) = dst[i];
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   t.matrix() = Eigen::umeyama(a, b, false);
   return t;
@@ -43,7 +46,8 @@ Preprocessor::Preprocessor(const PinholeCamera& k, const Pose& workbench_from_de
   for (int y = 0; y < k_.height; ++y) {
     for (int x = 0; x < k_.width; ++x) {
       if (auto r = k_.Undistort(k_.NormalizedFromPixel({x, y}))) {
-        rays_[static_cast<size_t>(y) * k_.width + x] = Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1.0f);
+        rays_[static_cast<size_t>(y) * k_.width + x] =
+            Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1.0f);
       }
     }
   }
@@ -52,7 +56,8 @@ Preprocessor::Preprocessor(const PinholeCamera& k, const Pose& workbench_from_de
 SceneCloud Preprocessor::Run(const DepthFrame& f) const {
   SceneCloud s;
   s.timestamp_s = f.timestamp_s;
-  if (f.width != k_.width || f.height != k_.height || f.depth_mm.size() != rays_.size()) return s;  // a frame of another sensor
+  if (f.width != k_.width || f.height != k_.height || f.depth_mm.size() != rays_.size())
+    return s;  // a frame of another sensor
   const Eigen::Matrix3f r = workbench_from_depth_.RotationMatrix().cast<float>();
   const Eigen::Vector3f t = workbench_from_depth_.translation().cast<float>();
   const Eigen::AlignedBox3f region = options_.region.cast<float>();
@@ -117,8 +122,11 @@ namespace {
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 // Inlier fraction and RMSE of the scene under workbench_from_part.
-void Score(const PartModel& model, const SceneCloud& scene, const Eigen::Isometry3d& workbench_from_part,
-           double inlier_distance, AlignReport* r) {
+void Score(const PartModel& model,
+           const SceneCloud& scene,
+           const Eigen::Isometry3d& workbench_from_part,
+           double inlier_distance,
+           AlignReport* r) {
   const Eigen::Isometry3f part_from_wb = workbench_from_part.inverse().cast<float>();
   const float d2max = static_cast<float>(inlier_distance * inlier_distance);
   int inliers = 0;
@@ -138,9 +146,14 @@ void Accept(const AlignOptions& a, AlignReport* r) {
   r->success = r->inlier_fraction >= a.min_inlier_fraction && r->rmse_m <= a.max_rmse_m;
   if (!r->success) {
     char buf[160];
-    std::snprintf(buf, sizeof buf, "%s: %.0f %% of the scene points fit the model (need %.0f %%), RMSE %.1f mm (max %.1f)",
-                  r->inlier_fraction < a.min_inlier_fraction ? "too few inliers" : "RMSE too high", 100 * r->inlier_fraction,
-                  100 * a.min_inlier_fraction, 1000 * r->rmse_m, 1000 * a.max_rmse_m);
+    std::snprintf(buf,
+                  sizeof buf,
+                  "%s: %.0f %% of the scene points fit the model (need %.0f %%), RMSE %.1f mm (max %.1f)",
+                  r->inlier_fraction < a.min_inlier_fraction ? "too few inliers" : "RMSE too high",
+                  100 * r->inlier_fraction,
+                  100 * a.min_inlier_fraction,
+                  1000 * r->rmse_m,
+                  1000 * a.max_rmse_m);
     r->reason = buf;
   }
 }
@@ -171,7 +184,8 @@ class SceneGrid {
   /// Nearest point within `cell` of q (workbench frame), or -1.
   int Nearest(const Eigen::Vector3f& q) const {
     const Eigen::Vector3f g = (q - origin_) / cell_;
-    const int cx = static_cast<int>(std::floor(g.x())), cy = static_cast<int>(std::floor(g.y())), cz = static_cast<int>(std::floor(g.z()));
+    const int cx = static_cast<int>(std::floor(g.x())), cy = static_cast<int>(std::floor(g.y())),
+              cz = static_cast<int>(std::floor(g.z()));
     int best = -1;
     float best_d2 = cell_ * cell_;
     for (int z = std::max(cz - 1, 0); z <= std::min(cz + 1, dims_.z() - 1); ++z) {
@@ -202,8 +216,11 @@ class SceneGrid {
 
 // Fraction of the model points facing the sensor that have a scene point within `grid`'s cell:
 // a fit that explains the scene but leaves part of the model unseen is a wrong twin.
-double Coverage(const PartModel& model, const SceneGrid& grid, const Eigen::Isometry3d& workbench_from_part,
-                const Eigen::Vector3f& viewpoint, float cos_seen) {
+double Coverage(const PartModel& model,
+                const SceneGrid& grid,
+                const Eigen::Isometry3d& workbench_from_part,
+                const Eigen::Vector3f& viewpoint,
+                float cos_seen) {
   const auto& mp = model.points();
   const auto& mn = model.normals();
   const Eigen::Isometry3f wb_from_part = workbench_from_part.cast<float>();
@@ -218,8 +235,11 @@ double Coverage(const PartModel& model, const SceneGrid& grid, const Eigen::Isom
   return seen ? static_cast<double>(covered) / seen : 0;
 }
 
-Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Isometry3d workbench_from_part,
-                      const IcpOptions& o, int* iterations) {
+Eigen::Isometry3d Icp(const PartModel& model,
+                      const SceneCloud& scene,
+                      Eigen::Isometry3d workbench_from_part,
+                      const IcpOptions& o,
+                      int* iterations) {
   const auto& mp = model.points();
   const auto& mn = model.normals();
   Eigen::Isometry3d part_from_wb = workbench_from_part.inverse();
@@ -262,7 +282,8 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
       // J = [-[q]x, I] per pair, so J'J = [|q|^2 I - q q', [q]x; -[q]x, I] and J'e = [q x e; e]:
       // sums of q, q q', |q|^2, q x e and e are all that is needed.
       Eigen::Matrix3d qqt = Eigen::Matrix3d::Zero();
-      Eigen::Vector3d sum_q = Eigen::Vector3d::Zero(), sum_qxe = Eigen::Vector3d::Zero(), sum_e = Eigen::Vector3d::Zero();
+      Eigen::Vector3d sum_q = Eigen::Vector3d::Zero(), sum_qxe = Eigen::Vector3d::Zero(),
+                      sum_e = Eigen::Vector3d::Zero();
       double sum_q2 = 0;
       for (const auto& [i, n] : sym_pairs) {
         const Eigen::Vector3d q = (x * scene.points[n]).cast<double>();
@@ -314,7 +335,7 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
       const Eigen::Matrix<double, 6, 1> delta = -(h + 1e-9 * Eigen::Matrix<double, 6, 6>::Identity()).ldlt().solve(g);
       const Eigen::Vector3d w = delta.head<3>();
       update.linear() = (w.norm() > 1e-12 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix()
-                                           : Eigen::Matrix3d::Identity());
+                                          : Eigen::Matrix3d::Identity());
       update.translation() = delta.tail<3>();
     } else {
       update = Rigid(src, dst);
@@ -333,8 +354,10 @@ Eigen::Isometry3d Icp(const PartModel& model, const SceneCloud& scene, Eigen::Is
   return part_from_wb.inverse();
 }
 
-std::vector<std::array<int, 2>> Matches(const PartModel& model, const std::vector<Feature>& scene_features,
-                                        const std::vector<int>& scene_keys, int k) {
+std::vector<std::array<int, 2>> Matches(const PartModel& model,
+                                        const std::vector<Feature>& scene_features,
+                                        const std::vector<int>& scene_keys,
+                                        int k) {
   pcl::PointCloud<pcl::FPFHSignature33>::Ptr mf(new pcl::PointCloud<pcl::FPFHSignature33>);
   for (const Feature& f : model.impl().features) {
     pcl::FPFHSignature33 s;
@@ -357,7 +380,10 @@ std::vector<std::array<int, 2>> Matches(const PartModel& model, const std::vecto
 
 }  // namespace
 
-AlignReport RefineIcp(const PartModel& model, const SceneCloud& scene, const Pose& initial, const IcpOptions& icp,
+AlignReport RefineIcp(const PartModel& model,
+                      const SceneCloud& scene,
+                      const Pose& initial,
+                      const IcpOptions& icp,
                       const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;
@@ -373,7 +399,10 @@ AlignReport RefineIcp(const PartModel& model, const SceneCloud& scene, const Pos
   return r;
 }
 
-AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const AlignOptions& a, const IcpOptions& refine,
+AlignReport AlignGlobal(const PartModel& model,
+                        const SceneCloud& scene,
+                        const AlignOptions& a,
+                        const IcpOptions& refine,
                         const std::function<bool(const Pose&)>& admissible) {
   const double t0 = Now();
   AlignReport best;
@@ -531,7 +560,7 @@ AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const A
   polish.max_distance_m = 2 * a.inlier_distance_m;
   polish.max_iterations = 300;  // sliding along flat faces converges slowly; each iteration costs ~50 us
   polish.converged_m = 1e-6;
-  IcpOptions settle = polish;   // for ranking the best few: without the (costlier) symmetric term
+  IcpOptions settle = polish;  // for ranking the best few: without the (costlier) symmetric term
   settle.symmetric_weight = 0;
   settle.max_iterations = 100;
   AlignReport chosen;

@@ -12,8 +12,8 @@ using Feature = std::array<float, 33>;
 
 struct PartModel::Impl {
   std::vector<Eigen::Vector3f> points, normals;
-  std::vector<int> keypoints;       ///< indices into points
-  std::vector<Feature> features;    ///< one per keypoint
+  std::vector<int> keypoints;     ///< indices into points
+  std::vector<Feature> features;  ///< one per keypoint
   // Nearest-point grid: origin (min corner), voxel, dims; -1 = no point within reach.
   Eigen::Vector3f origin = Eigen::Vector3f::Zero();
   float voxel = 0.002f;
@@ -22,7 +22,7 @@ struct PartModel::Impl {
   Eigen::AlignedBox3f bounds;
   bool from_cache = false;
   double keypoint_voxel = 0.006, feature_radius = 0.025;  ///< the scene's features use the same
-  bool iss = false;                                        ///<   keypoints and radii
+  bool iss = false;                                       ///<   keypoints and radii
 
   int Nearest(const Eigen::Vector3f& p) const {
     const Eigen::Vector3f g = (p - origin) / voxel;
@@ -33,8 +33,10 @@ struct PartModel::Impl {
 };
 
 /// FPFH (PCL) at `at` (indices into points), computed over all points with their normals.
-std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
-                                 const std::vector<int>& at, double radius);
+std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points,
+                                 const std::vector<Eigen::Vector3f>& normals,
+                                 const std::vector<int>& at,
+                                 double radius);
 /// One index per occupied voxel (the point nearest the voxel's centre).
 std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, double voxel);
 /// Keypoints of a cloud: one per voxel, or ISS (intrinsic shape signatures, PCL).

@@ -1,7 +1,7 @@
 #include <pcl/features/fpfh_omp.h>
 #include <pcl/keypoints/iss_3d.h>
-#include <pcl/search/kdtree.h>
 #include <pcl/point_types.h>
+#include <pcl/search/kdtree.h>
 
 #include <algorithm>
 #include <cmath>
@@ -32,8 +32,8 @@ std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, doub
   for (size_t i = 0; i < points.size(); ++i) {
     const Eigen::Vector3f g = points[i] / static_cast<float>(voxel);
     const Eigen::Vector3f f(std::floor(g.x()), std::floor(g.y()), std::floor(g.z()));
-    const int64_t key = ((static_cast<int64_t>(f.x()) + (1 << 20)) << 42) ^ ((static_cast<int64_t>(f.y()) + (1 << 20)) << 21) ^
-                        (static_cast<int64_t>(f.z()) + (1 << 20));
+    const int64_t key = ((static_cast<int64_t>(f.x()) + (1 << 20)) << 42) ^
+                        ((static_cast<int64_t>(f.y()) + (1 << 20)) << 21) ^ (static_cast<int64_t>(f.z()) + (1 << 20));
     const float d2 = (g - f - Eigen::Vector3f::Constant(0.5f)).squaredNorm();
     Cell& c = cells[key];
     if (d2 < c.d2) c = {static_cast<int>(i), d2};
@@ -70,8 +70,10 @@ std::vector<int> Keypoints(const std::vector<Eigen::Vector3f>& points, double vo
   return out;
 }
 
-std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
-                                 const std::vector<int>& at, double radius) {
+std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points,
+                                 const std::vector<Eigen::Vector3f>& normals,
+                                 const std::vector<int>& at,
+                                 double radius) {
   pcl::PointCloud<pcl::PointNormal>::Ptr cloud(new pcl::PointCloud<pcl::PointNormal>);
   cloud->resize(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
@@ -113,8 +115,15 @@ uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
     h = Fnv(h, p.positions.data(), p.positions.size() * sizeof(Eigen::Vector3f));
     h = Fnv(h, p.indices.data(), p.indices.size() * sizeof(uint32_t));
   }
-  const double params[] = {scale, static_cast<double>(o.points), o.keypoint_voxel_m, o.feature_radius_m, o.grid_voxel_m,
-                           o.grid_margin_m, static_cast<double>(o.seed), o.visible_only ? 1.0 : 0.0, o.iss_keypoints ? 1.0 : 0.0,
+  const double params[] = {scale,
+                           static_cast<double>(o.points),
+                           o.keypoint_voxel_m,
+                           o.feature_radius_m,
+                           o.grid_voxel_m,
+                           o.grid_margin_m,
+                           static_cast<double>(o.seed),
+                           o.visible_only ? 1.0 : 0.0,
+                           o.iss_keypoints ? 1.0 : 0.0,
                            3.0 /* format */};
   return Fnv(h, params, sizeof params);
 }
@@ -145,7 +154,9 @@ void FillGrid(PartModel::Impl& m, double margin) {
   const int nx = m.dims.x(), ny = m.dims.y(), nz = m.dims.z();
   m.grid.assign(static_cast<size_t>(nx) * ny * nz, -1);
   std::vector<float> d2(m.grid.size(), 1e30f);
-  auto centre = [&](int x, int y, int z) -> Eigen::Vector3f { return m.origin + m.voxel * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f); };
+  auto centre = [&](int x, int y, int z) -> Eigen::Vector3f {
+    return m.origin + m.voxel * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
+  };
   auto idx = [&](int x, int y, int z) { return (static_cast<size_t>(z) * ny + y) * nx + x; };
   for (size_t i = 0; i < m.points.size(); ++i) {
     const Eigen::Vector3i g = ((m.points[i] - m.origin) / m.voxel).cast<int>();
@@ -192,15 +203,18 @@ void FillGrid(PartModel::Impl& m, double margin) {
 // orthographic depth buffer at 1 mm; a sample is visible when nothing lies in front of it in at
 // least one direction. Hidden surfaces (the face on the bench, the housing's top under a cover)
 // would otherwise pull ICP towards surfaces the sensor never sees.
-std::vector<bool> VisibleFromAbove(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b,
-                                   const std::vector<Eigen::Vector3f>& c, const std::vector<Eigen::Vector3f>& pts) {
+std::vector<bool> VisibleFromAbove(const std::vector<Eigen::Vector3f>& a,
+                                   const std::vector<Eigen::Vector3f>& b,
+                                   const std::vector<Eigen::Vector3f>& c,
+                                   const std::vector<Eigen::Vector3f>& pts) {
   std::vector<bool> visible(pts.size(), false);
   const float res = 0.001f, tolerance = 0.0015f;
   for (double elev : {20.0, 45.0, 70.0, 90.0}) {
     const int azimuths = elev == 90.0 ? 1 : 8;
     for (int k = 0; k < azimuths; ++k) {
       const double e = elev * M_PI / 180, az = 2 * M_PI * k / azimuths;
-      const Eigen::Vector3f d(static_cast<float>(std::cos(e) * std::cos(az)), static_cast<float>(std::cos(e) * std::sin(az)),
+      const Eigen::Vector3f d(static_cast<float>(std::cos(e) * std::cos(az)),
+                              static_cast<float>(std::cos(e) * std::sin(az)),
                               static_cast<float>(std::sin(e)));  // towards the viewer
       Eigen::Vector3f u = d.unitOrthogonal(), v = d.cross(u);
       // Extent of the projection.
@@ -275,11 +289,14 @@ std::shared_ptr<PartModel> PartModel::Empty(const ModelOptions& o) {
 }
 
 std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector3f> points,
-                                                       std::vector<Eigen::Vector3f> normals, const ModelOptions& o,
+                                                       std::vector<Eigen::Vector3f> normals,
+                                                       const ModelOptions& o,
                                                        bool features) {
   o.Check();
   SAR_CHECK_MSG(points.size() == normals.size(), "points and normals differ in number");
-  if (points.size() < 50) throw InputError({"", 0, 0, ""}, "too few surface points to register against (" + std::to_string(points.size()) + ")");
+  if (points.size() < 50)
+    throw InputError({"", 0, 0, ""},
+                     "too few surface points to register against (" + std::to_string(points.size()) + ")");
   std::shared_ptr<PartModel> model = Empty(o);
   Impl& m = *model->impl_;
   m.points = std::move(points);
@@ -292,7 +309,9 @@ std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector
   return model;
 }
 
-std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double scale, const ModelOptions& o,
+std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh,
+                                                    double scale,
+                                                    const ModelOptions& o,
                                                     const std::string& cache_dir) {
   o.Check();
   std::shared_ptr<PartModel> model = Empty(o);
@@ -303,7 +322,8 @@ std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double sca
   const std::string cache_path = cache_dir.empty() ? "" : cache_dir + "/" + name.str();
   if (!cache_path.empty() && std::filesystem::exists(cache_path)) {
     std::ifstream in(cache_path, std::ios::binary);
-    bool ok = ReadVec(in, &m.points) && ReadVec(in, &m.normals) && ReadVec(in, &m.keypoints) && ReadVec(in, &m.features);
+    bool ok =
+        ReadVec(in, &m.points) && ReadVec(in, &m.normals) && ReadVec(in, &m.keypoints) && ReadVec(in, &m.features);
     if (ok && m.keypoints.size() == m.features.size() && !m.points.empty()) {
       FillGrid(m, o.grid_margin_m);
       m.from_cache = true;
@@ -337,13 +357,15 @@ std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh, double sca
     cand.push_back((1 - r1) * a[t] + r1 * (1 - r2) * b[t] + r1 * r2 * c[t]);
     cand_n.push_back((b[t] - a[t]).cross(c[t] - a[t]).normalized());
   }
-  const std::vector<bool> keep = o.visible_only ? VisibleFromAbove(a, b, c, cand) : std::vector<bool>(cand.size(), true);
+  const std::vector<bool> keep =
+      o.visible_only ? VisibleFromAbove(a, b, c, cand) : std::vector<bool>(cand.size(), true);
   for (size_t k = 0; k < cand.size() && static_cast<int>(m.points.size()) < o.points; ++k) {
     if (!keep[k]) continue;
     m.points.push_back(cand[k]);
     m.normals.push_back(cand_n[k]);
   }
-  if (m.points.size() < 50) throw InputError({mesh.source, 0, 0, ""}, "too little of the mesh is visible from above to track it");
+  if (m.points.size() < 50)
+    throw InputError({mesh.source, 0, 0, ""}, "too little of the mesh is visible from above to track it");
   m.keypoints = Keypoints(m.points, o.keypoint_voxel_m, o.iss_keypoints);
   m.features = ComputeFpfh(m.points, m.normals, m.keypoints, o.feature_radius_m);
   FillGrid(m, o.grid_margin_m);

@@ -13,7 +13,8 @@ namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-pcl::PointCloud<pcl::PointNormal>::Ptr Cloud(const std::vector<Eigen::Vector3f>& p, const std::vector<Eigen::Vector3f>& n) {
+pcl::PointCloud<pcl::PointNormal>::Ptr Cloud(const std::vector<Eigen::Vector3f>& p,
+                                             const std::vector<Eigen::Vector3f>& n) {
   pcl::PointCloud<pcl::PointNormal>::Ptr c(new pcl::PointCloud<pcl::PointNormal>);
   c->resize(p.size());
   for (size_t i = 0; i < p.size(); ++i) {
@@ -35,8 +36,8 @@ pcl::PointCloud<pcl::FPFHSignature33>::Ptr Fpfh(const pcl::PointCloud<pcl::Point
   return out;
 }
 
-void ScoreAndAccept(const PartModel& model, const SceneCloud& scene, const Eigen::Matrix4f& m, const AlignOptions& a,
-                    AlignReport* r) {
+void ScoreAndAccept(
+    const PartModel& model, const SceneCloud& scene, const Eigen::Matrix4f& m, const AlignOptions& a, AlignReport* r) {
   // The same measure as ours, so the comparison is fair.
   const Pose x = Pose::FromMatrix(m.cast<double>());
   AlignReport s = RefineIcp(model, scene, x, IcpOptions{true, 1e-9, 1, 1.0, a.inlier_distance_m}, a);
@@ -90,7 +91,10 @@ AlignReport AlignPclStock(const PartModel& model, const SceneCloud& scene, const
   return r;
 }
 
-AlignReport RefinePclIcp(const PartModel& model, const SceneCloud& scene, const Pose& initial, const IcpOptions& o,
+AlignReport RefinePclIcp(const PartModel& model,
+                         const SceneCloud& scene,
+                         const Pose& initial,
+                         const IcpOptions& o,
                          const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;

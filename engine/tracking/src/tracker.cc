@@ -9,15 +9,15 @@
 namespace sar::tracking {
 
 TrackerOptions::TrackerOptions() {
-  refine.max_distance_m = 0.01;   // after RANSAC the pose is close
+  refine.max_distance_m = 0.01;  // after RANSAC the pose is close
   refine.max_iterations = 30;
-  track.max_distance_m = 0.07;    // the seed's tracking ICP: 0.07 m, <= 300 iterations
+  track.max_distance_m = 0.07;  // the seed's tracking ICP: 0.07 m, <= 300 iterations
   track.max_iterations = 300;
   track.converged_m = 1e-4;       // noise keeps finer updates going; the next frame goes on from here
   track.symmetric_points = 1000;  // frame to frame: a cheaper symmetric term (the next frame goes on)
   recover.symmetric_points = 1000;
-  recover.max_distance_m = 0.2;   // the seed's recovery: point-to-plane, 0.2 m, <= 400 iterations
-  recover.max_iterations = 400;   //   (correspondences reach as far as the model's grid: grid_margin_m)
+  recover.max_distance_m = 0.2;  // the seed's recovery: point-to-plane, 0.2 m, <= 400 iterations
+  recover.max_iterations = 400;  //   (correspondences reach as far as the model's grid: grid_margin_m)
 }
 
 void TrackerOptions::Check() const {
@@ -29,13 +29,22 @@ void TrackerOptions::Check() const {
   recover.Check();
   SAR_CHECK_MSG(track_min_inlier_fraction > 0 && track_min_inlier_fraction <= 1, "track_min_inlier_fraction");
   SAR_CHECK_MSG(min_points >= 10, "min_points " << min_points);
-  SAR_CHECK_MSG(max_jump_m > 0 && max_jump_deg > 0 && support_tolerance_m > 0, "max_jump_m / max_jump_deg / support_tolerance_m");
+  SAR_CHECK_MSG(max_jump_m > 0 && max_jump_deg > 0 && support_tolerance_m > 0,
+                "max_jump_m / max_jump_deg / support_tolerance_m");
 }
 
 namespace {
 void LoadIcp(const YamlNode& n, IcpOptions* o) {
-  n.CheckKeys({"point_to_plane", "max_distance_m", "max_iterations", "converged_m", "inlier_distance_m", "symmetric_weight",
-               "symmetric_distance_m", "symmetric_points", "max_incidence_deg", "robust_scale_m"});
+  n.CheckKeys({"point_to_plane",
+               "max_distance_m",
+               "max_iterations",
+               "converged_m",
+               "inlier_distance_m",
+               "symmetric_weight",
+               "symmetric_distance_m",
+               "symmetric_points",
+               "max_incidence_deg",
+               "robust_scale_m"});
   o->symmetric_points = n.Get<int>("symmetric_points", o->symmetric_points);
   o->robust_scale_m = n.Get<double>("robust_scale_m", o->robust_scale_m);
   o->symmetric_weight = n.Get<double>("symmetric_weight", o->symmetric_weight);
@@ -50,11 +59,27 @@ void LoadIcp(const YamlNode& n, IcpOptions* o) {
 }  // namespace
 
 TrackerOptions LoadTrackerOptions(const YamlNode& n) {
-  n.CheckKeys({"model", "preprocess", "align", "refine", "track", "recover", "track_min_inlier_fraction", "min_points",
-               "max_jump_m", "max_jump_deg", "rests_on_support", "support_z_m", "support_tolerance_m"});
+  n.CheckKeys({"model",
+               "preprocess",
+               "align",
+               "refine",
+               "track",
+               "recover",
+               "track_min_inlier_fraction",
+               "min_points",
+               "max_jump_m",
+               "max_jump_deg",
+               "rests_on_support",
+               "support_z_m",
+               "support_tolerance_m"});
   TrackerOptions o;
   if (auto m = n.Find("model")) {
-    m->CheckKeys({"points", "keypoint_voxel_m", "iss_keypoints", "feature_radius_m", "grid_voxel_m", "grid_margin_m",
+    m->CheckKeys({"points",
+                  "keypoint_voxel_m",
+                  "iss_keypoints",
+                  "feature_radius_m",
+                  "grid_voxel_m",
+                  "grid_margin_m",
                   "visible_only"});
     o.model.iss_keypoints = m->Get<bool>("iss_keypoints", o.model.iss_keypoints);
     o.model.visible_only = m->Get<bool>("visible_only", o.model.visible_only);
@@ -74,8 +99,14 @@ TrackerOptions LoadTrackerOptions(const YamlNode& n) {
     o.preprocess.normal_radius_m = p->Get<double>("normal_radius_m", o.preprocess.normal_radius_m);
   }
   if (auto a = n.Find("align")) {
-    a->CheckKeys({"max_iterations", "correspondences_per_point", "edge_similarity", "inlier_distance_m",
-                  "min_inlier_fraction", "max_rmse_m", "score_points", "early_stop_fraction"});
+    a->CheckKeys({"max_iterations",
+                  "correspondences_per_point",
+                  "edge_similarity",
+                  "inlier_distance_m",
+                  "min_inlier_fraction",
+                  "max_rmse_m",
+                  "score_points",
+                  "early_stop_fraction"});
     o.align.max_iterations = a->Get<int>("max_iterations", o.align.max_iterations);
     o.align.correspondences_per_point = a->Get<int>("correspondences_per_point", o.align.correspondences_per_point);
     o.align.edge_similarity = a->Get<double>("edge_similarity", o.align.edge_similarity);
@@ -105,15 +136,21 @@ TrackerOptions LoadTrackerOptions(const YamlNode& n) {
 
 const char* ToString(TrackState s) {
   switch (s) {
-    case TrackState::kSearching: return "searching";
-    case TrackState::kTracking: return "tracking";
-    case TrackState::kRecovering: return "recovering";
-    case TrackState::kLost: return "lost";
+    case TrackState::kSearching:
+      return "searching";
+    case TrackState::kTracking:
+      return "tracking";
+    case TrackState::kRecovering:
+      return "recovering";
+    case TrackState::kLost:
+      return "lost";
   }
   return "?";
 }
 
-PartTracker::PartTracker(std::shared_ptr<const PartModel> model, const PinholeCamera& k, const Pose& workbench_from_depth,
+PartTracker::PartTracker(std::shared_ptr<const PartModel> model,
+                         const PinholeCamera& k,
+                         const Pose& workbench_from_depth,
                          TrackerOptions options)
     : model_(std::move(model)),
       options_((options.Check(), options)),
@@ -142,8 +179,11 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
       est.valid = false;
       est.state = est.state == TrackState::kSearching ? TrackState::kSearching : TrackState::kLost;
       char buf[128];
-      std::snprintf(buf, sizeof buf, "a fit %s the bench by %.0f mm (something else has the part's shape)",
-                    off > 0 ? "floating above" : "sunk into", 1000 * std::abs(off));
+      std::snprintf(buf,
+                    sizeof buf,
+                    "a fit %s the bench by %.0f mm (something else has the part's shape)",
+                    off > 0 ? "floating above" : "sunk into",
+                    1000 * std::abs(off));
       est.reason = buf;
     }
   };
@@ -155,8 +195,9 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   };
   if (static_cast<int>(scene.points.size()) < options_.min_points) {
     e.state = TrackState::kLost;
-    e.reason = scene.valid_in_region == 0 ? "no depth readings in the region" : "too few points in the region (" +
-                                                                                  std::to_string(scene.points.size()) + ")";
+    e.reason = scene.valid_in_region == 0
+                   ? "no depth readings in the region"
+                   : "too few points in the region (" + std::to_string(scene.points.size()) + ")";
     return finish(e);
   }
   // Tracking from the last good pose; then a wider recovery.
@@ -178,7 +219,9 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     auto plausible = [&](const AlignReport& a) {
       const double jump = (a.workbench_from_part * centre - last_.workbench_from_part * centre).norm();
       const double turn = Eigen::AngleAxisd(a.workbench_from_part.RotationMatrix().transpose() *
-                                            last_.workbench_from_part.RotationMatrix()).angle() * 180 / M_PI;
+                                            last_.workbench_from_part.RotationMatrix())
+                              .angle() *
+                          180 / M_PI;
       return jump <= options_.max_jump_m && turn <= options_.max_jump_deg;
     };
     const AlignReport r = RefineIcp(*model_, scene, last_.workbench_from_part, options_.track, accept);
@@ -187,7 +230,8 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     if (rr.success && plausible(rr)) return take(rr, TrackState::kRecovering);
     // Lost: say so (no pose), and search again from the next frame on.
     e.state = TrackState::kLost;
-    e.reason = "tracking lost: " + (rr.success ? std::string("the fit jumped further than a part moves in a frame") : rr.reason);
+    e.reason = "tracking lost: " +
+               (rr.success ? std::string("the fit jumped further than a part moves in a frame") : rr.reason);
     return finish(e);
   }
   EstimateNormals(&scene, options_.preprocess.normal_radius_m, viewpoint_);

@@ -1,5 +1,7 @@
 // Finding and tracking parts on the simulated rig's depth sensor (Kinect noise, docs/rig.md):
 // three meshes x 50 random poses against ground truth, the seed's occlusion scenario, bad input.
+#include "sar/tracking/tracking.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -12,7 +14,6 @@
 #include "sar/core/yaml.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
-#include "sar/tracking/tracking.h"
 #include "test_support.h"
 
 namespace sar::tracking {
@@ -106,7 +107,9 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
       }
     }
     ASSERT_FALSE(t_err.empty()) << pc.name;
-    if (!truth_err.empty()) std::cout << "ICP from the truth: median " << 1000 * Percentile(truth_err, 0.5) << " mm, p95 " << 1000 * Percentile(truth_err, 0.95) << "\n";
+    if (!truth_err.empty())
+      std::cout << "ICP from the truth: median " << 1000 * Percentile(truth_err, 0.5) << " mm, p95 "
+                << 1000 * Percentile(truth_err, 0.95) << "\n";
     std::cout << "[ figures  ] " << pc.name << ": found " << found << "/" << poses << ", error median "
               << 1000 * Percentile(t_err, 0.5) << " mm / " << Percentile(r_err, 0.5) << " deg, p95 "
               << 1000 * Percentile(t_err, 0.95) << " mm / " << Percentile(r_err, 0.95) << " deg; initial alignment "
@@ -168,7 +171,8 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   PoseEstimate e;
   for (int i = 0; i < 5 && !(e.valid && e.state == TrackState::kTracking); ++i) {
     e = tracker.Update(sim.RenderDepth(1.0 + i / 30.0, frame++));
-    std::cout << "[ figures  ] after the move: " << ToString(e.state) << (e.valid ? " (valid)" : "") << " " << e.reason << "\n";
+    std::cout << "[ figures  ] after the move: " << ToString(e.state) << (e.valid ? " (valid)" : "") << " " << e.reason
+              << "\n";
   }
   ASSERT_TRUE(e.valid);
   EXPECT_LT((e.workbench_from_part * centre - truth * centre).norm(), 0.002);
@@ -214,11 +218,11 @@ TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
 }
 
 TEST(TrackerOptions, LoadFromYamlWithTheFileLineAndKeyOfAMistake) {
-  const TrackerOptions o = LoadTrackerOptions(YamlNode::Parse(
-      "preprocess: {region_min: [-0.1, 0.0, 0.01], region_max: [0.1, 0.2, 0.3], target_points: 2000}\n"
-      "track: {max_distance_m: 0.05, symmetric_weight: 0.5}\n"
-      "support_z_m: 0.02\n",
-      "tracker.yaml"));
+  const TrackerOptions o = LoadTrackerOptions(
+      YamlNode::Parse("preprocess: {region_min: [-0.1, 0.0, 0.01], region_max: [0.1, 0.2, 0.3], target_points: 2000}\n"
+                      "track: {max_distance_m: 0.05, symmetric_weight: 0.5}\n"
+                      "support_z_m: 0.02\n",
+                      "tracker.yaml"));
   EXPECT_EQ(o.preprocess.target_points, 2000);
   EXPECT_DOUBLE_EQ(o.preprocess.region.min().z(), 0.01);
   EXPECT_DOUBLE_EQ(o.track.max_distance_m, 0.05);
@@ -265,7 +269,8 @@ TEST(PartModel, TheNearestPointGridFindsTheModelsOwnPoints) {
     exact += n == static_cast<int>(i);
     close += (m->points()[n] - m->points()[i]).norm() < 0.003;
   }
-  std::cout << "[ figures  ] grid: " << exact << " exact, " << close << " within 3 mm of " << m->points().size() << "\n";
+  std::cout << "[ figures  ] grid: " << exact << " exact, " << close << " within 3 mm of " << m->points().size()
+            << "\n";
   EXPECT_GT(close, static_cast<int>(m->points().size()) * 99 / 100);
   // 3 cm off the surface still finds a point; far away none.
   EXPECT_GE(m->Nearest(m->points()[0] + Eigen::Vector3f(0, 0, 0.03f)), 0);
@@ -295,10 +300,11 @@ TEST(TrackingDebug, DISABLED_GearboxScoreAtTruth) {
       AlignReport icp = RefineIcp(*model, scene, p, options.track, options.align);
       const Eigen::Vector3d c = model->bounds().center().cast<double>();
       std::cout << "centre error after icp " << 1000 * (icp.workbench_from_part * c - p * c).norm() << " mm, "
-                << AngleDeg(icp.workbench_from_part, p) << " deg; dz " << 1000 * (icp.workbench_from_part.translation() - p.translation()).z() << " mm\n";
-      std::cout << parts[k].name << " flip " << flip << ": " << scene.points.size() << " pts, inliers at pose " << r.inlier_fraction
-                << " rmse " << r.rmse_m * 1000 << "; after icp " << icp.inlier_fraction << " moved "
-                << (icp.workbench_from_part.translation() - p.translation()).norm() * 1000 << " mm\n";
+                << AngleDeg(icp.workbench_from_part, p) << " deg; dz "
+                << 1000 * (icp.workbench_from_part.translation() - p.translation()).z() << " mm\n";
+      std::cout << parts[k].name << " flip " << flip << ": " << scene.points.size() << " pts, inliers at pose "
+                << r.inlier_fraction << " rmse " << r.rmse_m * 1000 << "; after icp " << icp.inlier_fraction
+                << " moved " << (icp.workbench_from_part.translation() - p.translation()).norm() * 1000 << " mm\n";
     }
   }
 }

@@ -46,7 +46,7 @@ struct BoardView {
 
 struct ViewReport {
   std::string name;
-  int corners = 0;           ///< corners used for the projector (of inner_cols x inner_rows)
+  int corners = 0;  ///< corners used for the projector (of inner_cols x inner_rows)
   double camera_rms_px = 0, projector_rms_px = 0;
   bool outlier = false;
 };
@@ -72,7 +72,9 @@ CameraCalibrationResult CalibrateCamera(const std::vector<Image>& images, const 
 
 /// Calibrates. Throws InputError (with what to do) for too few poses, a board not found, or too
 /// few decoded corners. `projector_width/height` are the projector's resolution.
-ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views, int projector_width,
-                                              int projector_height, const ProjectorCalibrationOptions& options = {});
+ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& views,
+                                              int projector_width,
+                                              int projector_height,
+                                              const ProjectorCalibrationOptions& options = {});
 
 }  // namespace sar

@@ -24,7 +24,8 @@ void SaveCaptureInfo(const std::string& folder, const CaptureInfo& info);
 CaptureInfo LoadCaptureInfo(const std::string& folder);
 /// Loads and decodes every pose. InputError naming the file for a missing image, one of another
 /// size, or a wrong count.
-std::vector<BoardView> LoadAndDecode(const std::string& folder, const CaptureInfo& info,
+std::vector<BoardView> LoadAndDecode(const std::string& folder,
+                                     const CaptureInfo& info,
                                      const DecodeOptions& options = {});
 
 }  // namespace sar

@@ -25,15 +25,15 @@ struct GrayCodePatterns {
 };
 
 struct DecodeOptions {
-  int min_contrast = 20;        ///< white - black, 8-bit levels: less is shadow or off the projector
-  int min_direct = 6;           ///< direct light below this (8-bit levels): no reliable bit
+  int min_contrast = 20;  ///< white - black, 8-bit levels: less is shadow or off the projector
+  int min_direct = 6;     ///< direct light below this (8-bit levels): no reliable bit
   /// A coarse bit is weak when |pattern - inverse| < this x (white - black). A camera pixel on a
   /// stripe edge is weak in exactly one bit of a gray code (either value is +-1 projector pixel);
   /// noise is weak in many. More than one weak coarse bit per axis: the pixel is unknown. The
   /// finest `high_frequency_bits` are not counted (cameras rarely resolve them).
   double weak_bit_ratio = 0.5;
-  int high_frequency_bits = 3;  ///< finest bits of each code used for direct/global separation
-  double projector_black = 0.0; ///< projector black level relative to white (b in Nayar et al.), 0..1
+  int high_frequency_bits = 3;   ///< finest bits of each code used for direct/global separation
+  double projector_black = 0.0;  ///< projector black level relative to white (b in Nayar et al.), 0..1
   void Check() const;
 };
 
@@ -55,7 +55,8 @@ struct DecodedMaps {
 /// else only when the values are unambiguous; otherwise the pixel is unknown.
 /// Throws InputError if the captures do not fit the patterns (count, size) or are all dark or
 /// saturated.
-DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns, const std::vector<Image>& captures,
+DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns,
+                           const std::vector<Image>& captures,
                            const DecodeOptions& options = {});
 
 }  // namespace sar

@@ -13,11 +13,11 @@
 namespace sar {
 
 struct DepthRegistration {
-  Pose workbench_from_sensor;   ///< from the board's corners in the IR image
-  int plane_points = 0;         ///< depth readings on the board
-  double plane_rms_mm = 0;      ///< their distance to their own plane (the sensor's noise)
-  double plane_angle_deg = 0;   ///< angle between that plane and the bench as the IR pose sees it
-  double plane_offset_mm = 0;   ///< mean height of the readings above the bench, in the IR pose's frame
+  Pose workbench_from_sensor;  ///< from the board's corners in the IR image
+  int plane_points = 0;        ///< depth readings on the board
+  double plane_rms_mm = 0;     ///< their distance to their own plane (the sensor's noise)
+  double plane_angle_deg = 0;  ///< angle between that plane and the bench as the IR pose sees it
+  double plane_offset_mm = 0;  ///< mean height of the readings above the bench, in the IR pose's frame
   /// True when depth and IR agree (within 0.5 degrees and 3 mm).
   bool Consistent() const { return plane_angle_deg < 0.5 && std::abs(plane_offset_mm) < 3.0; }
 };

@@ -22,8 +22,10 @@ struct ValidationReport {
 
 /// `capture` shows an image on the projector and returns the camera's image (fixed exposure).
 /// Throws InputError when the board is not found or too few projected squares are seen.
-ValidationReport ValidateCalibration(const DeviceCalibration& camera, const DeviceCalibration& projector,
-                                     const BoardSpec& board, gfx::Platform& platform,
+ValidationReport ValidateCalibration(const DeviceCalibration& camera,
+                                     const DeviceCalibration& projector,
+                                     const BoardSpec& board,
+                                     gfx::Platform& platform,
                                      const std::function<Image(const Image&)>& capture);
 
 }  // namespace sar

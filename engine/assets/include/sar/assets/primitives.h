@@ -23,7 +23,8 @@ MeshPrimitive Transformed(MeshPrimitive p, const Eigen::Affine3f& transform);
 MeshPrimitive Colored(MeshPrimitive p, const Eigen::Vector4f& rgba);
 
 /// A one-material mesh of the given primitives.
-Mesh MakeMesh(std::vector<MeshPrimitive> primitives, const Eigen::Vector4f& base_color = Eigen::Vector4f::Ones(),
+Mesh MakeMesh(std::vector<MeshPrimitive> primitives,
+              const Eigen::Vector4f& base_color = Eigen::Vector4f::Ones(),
               const std::string& material_name = "default");
 
 }  // namespace sar

@@ -26,9 +26,9 @@
 namespace sar {
 
 struct DeviceCalibration {
-  std::string name;                         ///< "projector", "camera", "sensor", ...
-  PinholeCamera intrinsics;                 ///< OpenCV model, pixels
-  Pose workbench_from_device;               ///< device pose in the workbench frame, metres
+  std::string name;                                 ///< "projector", "camera", "sensor", ...
+  PinholeCamera intrinsics;                         ///< OpenCV model, pixels
+  Pose workbench_from_device;                       ///< device pose in the workbench frame, metres
   std::optional<double> rms_reprojection_error_px;  ///< from calibration, when known
 };
 

@@ -58,7 +58,6 @@ struct DistortionRemap {
 /// Builds the remap for `camera`. `supersample` scales the canvas resolution (>= 1).
 /// The canvas is at most `max_scale` times the camera's image in each direction; rays beyond it
 /// (extreme distortion) are marked invalid and render black.
-DistortionRemap BuildDistortionRemap(const PinholeCamera& camera, double supersample = 1.0,
-                                     double max_scale = 3.0);
+DistortionRemap BuildDistortionRemap(const PinholeCamera& camera, double supersample = 1.0, double max_scale = 3.0);
 
 }  // namespace sar

@@ -35,13 +35,13 @@ struct PinholeCamera {
   /// file are errors, not allocations.
   static constexpr int kMaxImageSide = 16384;
 
-  int width = 0;       ///< image width, pixels
-  int height = 0;      ///< image height, pixels
-  double fx = 0;       ///< focal length along x, pixels
-  double fy = 0;       ///< focal length along y, pixels
-  double skew = 0;     ///< K(0,1), pixels (0 for most lenses)
-  double cx = 0;       ///< principal point x, pixels (may be outside the image)
-  double cy = 0;       ///< principal point y, pixels (may be outside the image)
+  int width = 0;    ///< image width, pixels
+  int height = 0;   ///< image height, pixels
+  double fx = 0;    ///< focal length along x, pixels
+  double fy = 0;    ///< focal length along y, pixels
+  double skew = 0;  ///< K(0,1), pixels (0 for most lenses)
+  double cx = 0;    ///< principal point x, pixels (may be outside the image)
+  double cy = 0;    ///< principal point y, pixels (may be outside the image)
   Distortion distortion;
 
   /// Throws CheckError unless sizes are in (0, kMaxImageSide], focal lengths positive and all values finite.
@@ -50,8 +50,7 @@ struct PinholeCamera {
   std::string Problem() const;
 
   Eigen::Matrix3d K() const;
-  static PinholeCamera FromK(int width, int height, const Eigen::Matrix3d& k,
-                             const Distortion& distortion = {});
+  static PinholeCamera FromK(int width, int height, const Eigen::Matrix3d& k, const Distortion& distortion = {});
 
   /// Normalised (x', y') -> distorted normalised (x'', y'').
   Eigen::Vector2d Distort(const Eigen::Vector2d& normalized) const;

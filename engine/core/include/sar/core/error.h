@@ -53,11 +53,11 @@ namespace internal {
   } while (false)
 
 /// SAR_CHECK_MSG(x > 0, "x = " << x)
-#define SAR_CHECK_MSG(cond, stream_expr)                                            \
-  do {                                                                              \
-    if (!(cond)) {                                                                  \
-      std::ostringstream sar_check_os_;                                             \
-      sar_check_os_ << stream_expr;                                                 \
+#define SAR_CHECK_MSG(cond, stream_expr)                                           \
+  do {                                                                             \
+    if (!(cond)) {                                                                 \
+      std::ostringstream sar_check_os_;                                            \
+      sar_check_os_ << stream_expr;                                                \
       ::sar::internal::ThrowCheck(__FILE__, __LINE__, #cond, sar_check_os_.str()); \
-    }                                                                               \
+    }                                                                              \
   } while (false)

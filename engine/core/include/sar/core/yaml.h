@@ -16,6 +16,14 @@
 
 namespace sar {
 
+/// The closest of `candidates` to `word` within two edits (a typo), or "" when none is that close.
+std::string ClosestMatch(const std::string& word, const std::vector<std::string>& candidates);
+/// "unknown <what> 'word' (did you mean 'x'?)" when a candidate is close, else
+/// "unknown <what> 'word' (choose a, b or c)": the message for a misspelt value.
+std::string UnknownValueMessage(const std::string& what,
+                                const std::string& word,
+                                const std::vector<std::string>& candidates);
+
 class YamlNode {
  public:
   YamlNode(std::shared_ptr<const std::string> file, YAML::Node node, std::string key_path);
@@ -46,6 +54,9 @@ class YamlNode {
   void CheckVersion(int supported) const;
 
   std::string AsString() const;
+  /// A word that must be one of `choices`; otherwise an error that suggests the closest one:
+  /// `unknown action 'previus' (did you mean 'previous'?)`. `what` names the kind of value.
+  std::string AsChoice(const std::string& what, const std::vector<std::string>& choices) const;
   double AsDouble() const;
   int AsInt() const;
   bool AsBool() const;
@@ -91,8 +102,7 @@ inline bool YamlNode::Get<bool>(const std::string& key, const bool& fallback) co
   return n ? n->AsBool() : fallback;
 }
 template <>
-inline std::string YamlNode::Get<std::string>(const std::string& key,
-                                              const std::string& fallback) const {
+inline std::string YamlNode::Get<std::string>(const std::string& key, const std::string& fallback) const {
   auto n = Find(key);
   return n ? n->AsString() : fallback;
 }

@@ -44,7 +44,8 @@ class BenchCamera {
 
 /// The twin's camera on a simulated rig, drawing with `platform` (current on the calling thread);
 /// nullptr for a real camera, which does not see a rendered image but the bench itself.
-std::unique_ptr<BenchCamera> OpenBenchCamera(const rig::Rig& rig, gfx::Platform& platform,
+std::unique_ptr<BenchCamera> OpenBenchCamera(const rig::Rig& rig,
+                                             gfx::Platform& platform,
                                              const rig::OperatorScript& script);
 
 }  // namespace sar::devices

@@ -20,9 +20,9 @@ struct PlatformOptions {
   PlatformKind kind = PlatformKind::kAuto;  ///< auto: egl, then osmesa
   int window_width = 1280;                  ///< window size, pixels (ignored when fullscreen)
   int window_height = 800;
-  int monitor = -1;                         ///< fullscreen on this monitor index; -1: a window
+  int monitor = -1;  ///< fullscreen on this monitor index; -1: a window
   std::string title = "sar";
-  bool visible = true;                      ///< window platform only
+  bool visible = true;  ///< window platform only
 };
 
 class Platform {

@@ -13,8 +13,8 @@
 namespace sar::gfx {
 
 enum class PixelFormat {
-  kRgba8,   ///< colour images
-  kRgba32F, ///< geometry buffers (positions, normals), read with ReadFloats
+  kRgba8,    ///< colour images
+  kRgba32F,  ///< geometry buffers (positions, normals), read with ReadFloats
 };
 
 class RenderTarget {

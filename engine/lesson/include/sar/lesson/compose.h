@@ -19,23 +19,23 @@ namespace sar::lesson {
 /// Everything that changes while a step is shown; the session fills it in each frame.
 struct StepState {
   int step = 0;
-  double now_s = 0;             ///< session clock: blinking, flashes
-  double video_s = 0;           ///< media time of the step's clip
-  double video_fraction = 0;    ///< 0..1 of the clip's in..out range (the seek strip's marker)
+  double now_s = 0;           ///< session clock: blinking, flashes
+  double video_s = 0;         ///< media time of the step's clip
+  double video_fraction = 0;  ///< 0..1 of the clip's in..out range (the seek strip's marker)
   bool video_playing = false;
   std::map<std::string, double> button_progress;  ///< button name -> dwell progress 0..1
   std::map<std::string, double> button_fired_s;   ///< button name -> when it last fired (flash)
   std::map<std::string, double> seek_finger;      ///< seek strip name -> finger position 0..1
   std::string status;                             ///< shown in the status panel; "" = none
-  std::map<std::string, Pose> part_poses;  ///< tracked parts (workbench_from_part); others: the lesson's pose
-  std::set<std::string> parts_lost;        ///< content relative to these is hidden
+  std::map<std::string, Pose> part_poses;         ///< tracked parts (workbench_from_part); others: the lesson's pose
+  std::set<std::string> parts_lost;               ///< content relative to these is hidden
 };
 
 struct ComposerOptions {
-  double supersample = 1.5;       ///< panel pixels per projector pixel (sharper after resampling)
-  double min_text_px = 12;        ///< check: an em smaller than this many projector pixels is a warning
-  double flash_s = 0.35;          ///< how long a fired button flashes
-  bool wait_for_video = true;     ///< true: the exact frame for video_s (previews); false: never block
+  double supersample = 1.5;    ///< panel pixels per projector pixel (sharper after resampling)
+  double min_text_px = 12;     ///< check: an em smaller than this many projector pixels is a warning
+  double flash_s = 0.35;       ///< how long a fired button flashes
+  bool wait_for_video = true;  ///< true: the exact frame for video_s (previews); false: never block
   void Check() const;
 };
 
@@ -71,7 +71,9 @@ class LessonComposer {
 void CheckLesson(const Lesson& lesson, const View* projector, std::vector<Problem>* problems);
 
 /// Several step previews side by side in a grid, each labelled, for one contact sheet.
-Image ContactSheet(const std::vector<Image>& previews, const std::vector<std::string>& labels, int columns,
+Image ContactSheet(const std::vector<Image>& previews,
+                   const std::vector<std::string>& labels,
+                   int columns,
                    int thumb_width);
 
 }  // namespace sar::lesson

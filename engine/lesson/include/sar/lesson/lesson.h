@@ -74,15 +74,15 @@ struct Model {
   double scale = 1.0;
   std::string shading = "outline";  ///< unlit | lit | wireframe | outline
   Eigen::Vector3f color = {0.1f, 1.0f, 0.2f};
-  double blink_hz = 0;      ///< 0: steady
+  double blink_hz = 0;  ///< 0: steady
   SourceLocation where;
 };
 
 struct Highlight {
   enum class Kind { kBox, kArrow } kind = Kind::kBox;
   std::string relative_to;
-  Pose parent_from_highlight;         ///< box: its centre; arrow: unused
-  Eigen::Vector3d size_mm = {40, 40, 40};  ///< box edges
+  Pose parent_from_highlight;                        ///< box: its centre; arrow: unused
+  Eigen::Vector3d size_mm = {40, 40, 40};            ///< box edges
   Eigen::Vector3d from = {0, 0, 0}, to = {0, 0, 0};  ///< arrow, metres in the parent frame
   Eigen::Vector3f color = {1.0f, 0.8f, 0.1f};
   double blink_hz = 0;
@@ -90,7 +90,7 @@ struct Highlight {
 };
 
 struct VideoClip {
-  std::string file;  ///< resolved path
+  std::string file;             ///< resolved path
   double in_s = 0, out_s = -1;  ///< -1: to the end
   bool loop = true;
   bool autoplay = true;
@@ -118,7 +118,7 @@ struct Step {
   std::vector<Highlight> highlights;
   std::vector<std::string> buttons;  ///< names of layout buttons shown at this step
   Confirmation confirm;
-  std::string next;                  ///< step id the confirmation leads to ("" = the following step)
+  std::string next;                          ///< step id the confirmation leads to ("" = the following step)
   std::map<std::string, std::string> jumps;  ///< button name -> step id
   SourceLocation where;
 };
@@ -154,8 +154,7 @@ Lesson LoadLessonOrThrow(const std::string& path);
 
 /// Checks an asset path written in a lesson: relative, no "..", inside `folder` after resolving
 /// symbolic links, and an existing regular file. Returns the resolved path or an error message.
-std::optional<std::string> ResolveAsset(const std::string& folder, const std::string& relative,
-                                        std::string* error);
+std::optional<std::string> ResolveAsset(const std::string& folder, const std::string& relative, std::string* error);
 
 bool HasErrors(const std::vector<Problem>& problems);
 /// Problems as a JSON array of {file, line, column, key, severity, message}.

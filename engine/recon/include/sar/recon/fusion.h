@@ -17,10 +17,10 @@
 namespace sar::recon {
 
 struct FusionOptions {
-  double voxel_m = 0.0015;       ///< TSDF voxel
-  double truncation_m = 0.006;   ///< TSDF truncation distance
-  int max_weight = 64;           ///< running average over at most this many frames
-  double max_depth_m = 1.5;      ///< farther readings are ignored
+  double voxel_m = 0.0015;      ///< TSDF voxel
+  double truncation_m = 0.006;  ///< TSDF truncation distance
+  int max_weight = 64;          ///< running average over at most this many frames
+  double max_depth_m = 1.5;     ///< farther readings are ignored
   /// The scan region in the object frame (the turntable's or the part's): readings outside are
   /// not the part. Its bottom sits above the support so the bench is cut away.
   Eigen::AlignedBox3d region{Eigen::Vector3d(-0.15, -0.15, 0.004), Eigen::Vector3d(0.15, 0.15, 0.3)};

@@ -20,23 +20,23 @@
 namespace sar::recon {
 
 struct ScanOptions {
-  FusionOptions fusion;                ///< its region is the scan region (object frame: z up from the bench)
-  double plane_distance_m = 0.006;     ///< RANSAC: readings this close to the bench plane are the bench
-  double cluster_tolerance_m = 0.008;  ///< Euclidean clustering: neighbours closer than this are one cluster
-  int min_cluster_points = 200;        ///< smaller clusters are noise (subsampled points, every 2nd pixel)
+  FusionOptions fusion;                   ///< its region is the scan region (object frame: z up from the bench)
+  double plane_distance_m = 0.006;        ///< RANSAC: readings this close to the bench plane are the bench
+  double cluster_tolerance_m = 0.008;     ///< Euclidean clustering: neighbours closer than this are one cluster
+  int min_cluster_points = 200;           ///< smaller clusters are noise (subsampled points, every 2nd pixel)
   double background_tolerance_m = 0.012;  ///< a reading this close to the empty scene's is background
-  int registration_points = 2500;      ///< each frame's cloud for ICP is downsampled to about this many
-  double min_inlier_fraction = 0.55;   ///< a frame registers when this much of it lies within 5 mm of the model
-  double max_rmse_m = 0.003;           ///<   with at most this RMS error
+  int registration_points = 2500;         ///< each frame's cloud for ICP is downsampled to about this many
+  double min_inlier_fraction = 0.55;      ///< a frame registers when this much of it lies within 5 mm of the model
+  double max_rmse_m = 0.003;              ///<   with at most this RMS error
   double max_step_deg = 25, max_step_m = 0.05;  ///< ICP may move the sensor this far from the prediction
-  int max_lost_frames = 4;             ///< this many frames in a row that do not register: tracking lost, the scan stops
-  int min_frames = 8;                  ///< fewer registered frames: nothing to mesh
+  int max_lost_frames = 4;  ///< this many frames in a row that do not register: tracking lost, the scan stops
+  int min_frames = 8;       ///< fewer registered frames: nothing to mesh
   double keyframe_deg = 8, keyframe_m = 0.1;  ///< a new keyframe after the sensor has moved this far
-  double model_voxel_m = 0.002;        ///< the registration model (scanned surface) is kept one point per voxel
-  double loop_max_deg = 40;            ///< keyframes whose views differ less than this are registered to each other
-  double min_coverage_deg = 300;       ///< views around the part spanning less: the scan is incomplete
-  int poisson_depth = 8;               ///< octree depth of the Poisson reconstruction
-  bool fill_base = true;               ///< the part stands on the bench: close its base on the bench plane
+  double model_voxel_m = 0.002;               ///< the registration model (scanned surface) is kept one point per voxel
+  double loop_max_deg = 40;       ///< keyframes whose views differ less than this are registered to each other
+  double min_coverage_deg = 300;  ///< views around the part spanning less: the scan is incomplete
+  int poisson_depth = 8;          ///< octree depth of the Poisson reconstruction
+  bool fill_base = true;          ///< the part stands on the bench: close its base on the bench plane
   void Check() const;
 };
 
@@ -45,26 +45,28 @@ struct ScanFrame {
   uint64_t index = 0;
   bool registered = false;
   bool keyframe = false;
-  std::string method;       ///< "first", "icp", "fpfh" (the fallback), or empty
+  std::string method;  ///< "first", "icp", "fpfh" (the fallback), or empty
   double inlier_fraction = 0, rmse_m = 0;
-  int part_points = 0;      ///< readings kept as the part
-  Pose object_from_depth;   ///< the sensor in the object frame (refined after Finish)
-  std::string reason;       ///< why not registered
+  int part_points = 0;     ///< readings kept as the part
+  Pose object_from_depth;  ///< the sensor in the object frame (refined after Finish)
+  std::string reason;      ///< why not registered
 };
 
 struct ScanResult {
   bool complete = false;
-  std::string reason;                 ///< why not complete
-  std::vector<ScanFrame> frames;      ///< every frame given, with the refined poses
-  SurfacePoints surface;              ///< fused surface (object frame), one point per voxel
-  Mesh tsdf_mesh;                     ///< the fused field's zero level (marching tetrahedra): open where unseen
-  Mesh mesh;                          ///< Poisson mesh, vertex colours when colour was given
-  bool watertight = false;            ///< every edge of the mesh shared by exactly two faces
+  std::string reason;             ///< why not complete
+  std::vector<ScanFrame> frames;  ///< every frame given, with the refined poses
+  SurfacePoints surface;          ///< fused surface (object frame), one point per voxel
+  Mesh tsdf_mesh;                 ///< the fused field's zero level (marching tetrahedra): open where unseen
+  Mesh mesh;                      ///< Poisson mesh, vertex colours when colour was given
+  bool watertight = false;        ///< every edge of the mesh shared by exactly two faces
   int keyframes = 0, loop_edges = 0, fallbacks = 0;
-  double coverage_deg = 0;            ///< of the views around the object's vertical axis
-  double loop_residual_before_m = 0;  ///< loop-closure edges' disagreement with the chained poses (mean point displacement)
-  double loop_residual_after_m = 0;   ///<   and after the pose graph
-  double register_s = 0, graph_s = 0, integrate_s = 0, surface_s = 0, mesh_s = 0, color_s = 0;  ///< surface_s: marching tetrahedra
+  double coverage_deg = 0;  ///< of the views around the object's vertical axis
+  double loop_residual_before_m =
+      0;  ///< loop-closure edges' disagreement with the chained poses (mean point displacement)
+  double loop_residual_after_m = 0;  ///<   and after the pose graph
+  double register_s = 0, graph_s = 0, integrate_s = 0, surface_s = 0, mesh_s = 0,
+         color_s = 0;  ///< surface_s: marching tetrahedra
 };
 
 /// The colour camera of an RGB-D sensor, fixed to its depth sensor.

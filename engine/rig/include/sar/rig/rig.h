@@ -26,12 +26,12 @@ struct CameraDevice {
   int index = 0;
   PinholeCamera intrinsics;
   Pose workbench_from_device;
-  double exposure = 1.0;    ///< linear scale from irradiance x albedo to full scale
+  double exposure = 1.0;  ///< linear scale from irradiance x albedo to full scale
   double gain = 1.0;
-  double gamma = 2.2;       ///< encoding: value = linear ^ (1 / gamma)
-  double shot_noise = 0.01; ///< shot-noise standard deviation at full scale (scales with sqrt(signal))
-  double read_noise = 0.003;///< read-noise standard deviation, fraction of full scale
-  double blur_px = 0.5;     ///< Gaussian defocus blur, sigma in pixels (0: none)
+  double gamma = 2.2;         ///< encoding: value = linear ^ (1 / gamma)
+  double shot_noise = 0.01;   ///< shot-noise standard deviation at full scale (scales with sqrt(signal))
+  double read_noise = 0.003;  ///< read-noise standard deviation, fraction of full scale
+  double blur_px = 0.5;       ///< Gaussian defocus blur, sigma in pixels (0: none)
 };
 
 struct DepthDevice {
@@ -43,11 +43,11 @@ struct DepthDevice {
   double fps = 30.0;
   // Kinect/Xtion-like noise (docs/rig.md; Nguyen, Izadi, Lovell 2012; Khoshelham, Elberink 2012).
   double axial_a_m = 0.0012, axial_b = 0.0019, axial_z0_m = 0.4;  ///< sigma(z) = a + b (z - z0)^2
-  double baseline_m = 0.075;          ///< emitter-camera baseline, for disparity quantisation
-  double disparity_step_px = 0.125;   ///< 1/8 px sub-pixel disparity
-  double lateral_noise_px = 0.5;      ///< sigma of the lateral position error, pixels
-  double max_incidence_deg = 78.0;    ///< surfaces seen more obliquely give no reading
-  double edge_gap_m = 0.02;           ///< depth jumps larger than this (at 1 m, scaled by z^2) give no reading
+  double baseline_m = 0.075;         ///< emitter-camera baseline, for disparity quantisation
+  double disparity_step_px = 0.125;  ///< 1/8 px sub-pixel disparity
+  double lateral_noise_px = 0.5;     ///< sigma of the lateral position error, pixels
+  double max_incidence_deg = 78.0;   ///< surfaces seen more obliquely give no reading
+  double edge_gap_m = 0.02;          ///< depth jumps larger than this (at 1 m, scaled by z^2) give no reading
 
   double AxialSigma(double z_m) const { return axial_a_m + axial_b * (z_m - axial_z0_m) * (z_m - axial_z0_m); }
 };
@@ -55,13 +55,13 @@ struct DepthDevice {
 struct Chessboard {
   int inner_cols = 9, inner_rows = 6;  ///< inner corners
   double square_m = 0.03;
-  int border_squares = 1;              ///< white margin around the squares, in squares
-  Pose workbench_from_board;           ///< board frame: origin at the first inner corner, x along cols, z up
+  int border_squares = 1;     ///< white margin around the squares, in squares
+  Pose workbench_from_board;  ///< board frame: origin at the first inner corner, x along cols, z up
 };
 
 struct SimPart {
   std::string name;
-  std::string mesh;                    ///< path (resolved against the rig file)
+  std::string mesh;  ///< path (resolved against the rig file)
   double scale = 1.0;
   Eigen::Vector3d albedo = {0.6, 0.6, 0.6};
   Pose workbench_from_object;
@@ -80,7 +80,7 @@ struct OperatorScript {
 };
 
 struct SimScene {
-  double ambient = 0.15;               ///< ambient irradiance (projector brightness units)
+  double ambient = 0.15;  ///< ambient irradiance (projector brightness units)
   Eigen::Vector2d bench_size_m = {1.2, 0.8};
   Eigen::Vector2d bench_centre_m = {0.0, 0.0};  ///< centre of the bench top (x, y) in the workbench frame
   Eigen::Vector3d bench_albedo = {0.55, 0.55, 0.52};
@@ -88,8 +88,8 @@ struct SimScene {
   Chessboard chessboard;
   std::vector<SimPart> parts;
   double finger_radius_m = 0.009, finger_length_m = 0.09;
-  double finger_tilt_deg = 45;         ///< from vertical, towards the operator (-y): a pointing finger
-  std::vector<HandKeyframe> hand;      ///< empty: no hand in view
+  double finger_tilt_deg = 45;     ///< from vertical, towards the operator (-y): a pointing finger
+  std::vector<HandKeyframe> hand;  ///< empty: no hand in view
 
   /// The fingertip at time t (linear between keyframes, held before the first and after the last).
   bool FingertipAt(double t_s, Eigen::Vector3d* fingertip) const;

@@ -25,7 +25,7 @@ struct SceneObject {
 
 struct Scene {
   static constexpr int kVersion = 1;
-  std::string source;  ///< the file it came from, if any
+  std::string source;                         ///< the file it came from, if any
   Eigen::Vector4f background = {0, 0, 0, 1};  ///< black: the projector shows nothing there
   std::vector<SceneObject> objects;
 };

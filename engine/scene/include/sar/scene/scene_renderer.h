@@ -22,7 +22,7 @@ struct View {
 };
 
 struct SceneRendererOptions {
-  int samples = 4;             ///< multisampling per pixel (clamped to the driver's maximum)
+  int samples = 4;                  ///< multisampling per pixel (clamped to the driver's maximum)
   double canvas_supersample = 1.5;  ///< distortion only: canvas resolution / output resolution
   void Check() const;
 };

@@ -28,10 +28,10 @@ namespace sar::session {
 
 /// A tracker's word on one part for one depth frame.
 struct PartSighting {
-  bool valid = false;        ///< a pose to use
+  bool valid = false;  ///< a pose to use
   Pose workbench_from_part;
-  std::string state;         ///< "searching", "tracking", ... (logged)
-  std::string reason;        ///< why not valid
+  std::string state;   ///< "searching", "tracking", ... (logged)
+  std::string reason;  ///< why not valid
 };
 
 /// Follows one lesson part in the depth frames (the default is the tracking module's tracker).
@@ -42,20 +42,20 @@ class PartTracking {
 };
 
 struct RuntimeOptions {
-  bool simulated_clock = true;   ///< time = sensor frame time (headless sim runs); false: the wall clock
-  double render_fps = 10;        ///< projector frames per second (headless output and window)
-  double camera_fps = 1;         ///< simulated rig only: camera views of the lit bench per second (0: none)
-  std::string out_dir;           ///< headless output: projector.avi, camera.avi, step PNGs ("" = none)
-  bool window = false;           ///< show the projector image fullscreen on the rig's monitor
-  double max_s = 900;            ///< stop after this long (session time) even if not finished
-  bool progress = true;          ///< print a line per step and the summary
+  bool simulated_clock = true;  ///< time = sensor frame time (headless sim runs); false: the wall clock
+  double render_fps = 10;       ///< projector frames per second (headless output and window)
+  double camera_fps = 1;        ///< simulated rig only: camera views of the lit bench per second (0: none)
+  std::string out_dir;          ///< headless output: projector.avi, camera.avi, step PNGs ("" = none)
+  bool window = false;          ///< show the projector image fullscreen on the rig's monitor
+  double max_s = 900;           ///< stop after this long (session time) even if not finished
+  bool progress = true;         ///< print a line per step and the summary
   SessionOptions session;
   /// Opens the depth source, on the sensor thread (a simulated sensor needs its own GL context
   /// there), again after a failure. Default: devices::OpenDepthSource for the rig, with the
   /// operator's script on a simulated rig.
   std::function<std::unique_ptr<FrameSource>()> make_source;
   rig::OperatorScript operator_script;  ///< the scripted operator's actions (simulated rig)
-  bool track_parts = true;       ///< track the lesson's parts with the depth sensor (their content follows them)
+  bool track_parts = true;              ///< track the lesson's parts with the depth sensor (their content follows them)
   std::string model_cache_dir = "out/model_cache";  ///< prepared part models
   /// Makes the tracker of a lesson part. Default: tracking::PartTracker in a box around where the
   /// lesson says the part stands.
@@ -65,7 +65,7 @@ struct RuntimeOptions {
   /// A depth source that throws is opened again this many times in a row before the session
   /// ends; each frame it delivers resets the count.
   int sensor_retries = 3;
-  double sensor_retry_s = 1.0;   ///< wall clock: wait this long before opening it again
+  double sensor_retry_s = 1.0;  ///< wall clock: wait this long before opening it again
   /// Processing (touch, session) errors in a row after which the session ends.
   int processing_error_limit = 5;
 };
@@ -80,11 +80,11 @@ struct RuntimeReport {
   double session_s = 0;
   int projector_frames = 0, camera_frames = 0;
   std::vector<std::string> visited;
-  Stats touch_ms;          ///< touch detection + session update per depth frame
-  Stats tracking_ms;       ///< part tracking per depth frame (all parts)
-  Stats render_ms;         ///< compose + render (+ read back) per projector frame
-  Stats latency_ms;        ///< depth frame arrival -> the projector frame that reflects it is done
-  int sensor_gaps = 0;     ///< times the sensor was reported lost
+  Stats touch_ms;       ///< touch detection + session update per depth frame
+  Stats tracking_ms;    ///< part tracking per depth frame (all parts)
+  Stats render_ms;      ///< compose + render (+ read back) per projector frame
+  Stats latency_ms;     ///< depth frame arrival -> the projector frame that reflects it is done
+  int sensor_gaps = 0;  ///< times the sensor was reported lost
   bool simulated_clock = true;
   std::vector<std::string> statuses;  ///< every distinct status line the projector showed
   std::vector<StepTime> cycle_times;
@@ -100,7 +100,7 @@ struct RuntimeReport {
 /// use before the session starts; once it runs, an exception in any of its threads is caught,
 /// logged (an "error" event) and shown on the status line. The sensor and tracking recover; a
 /// failed renderer, or a sensor that cannot be reopened, ends the session cleanly (stopped_by).
-RuntimeReport RunSession(const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step,
-                         const RuntimeOptions& options);
+RuntimeReport RunSession(
+    const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step, const RuntimeOptions& options);
 
 }  // namespace sar::session

@@ -14,23 +14,26 @@
 namespace sar::session {
 
 struct OperatorPlan {
-  rig::OperatorScript script;          ///< what the twin's operator does (devices::OpenDepthSource)
-  std::vector<std::string> expected;   ///< "step_entered:ID", "button:NAME", "video:ACTION", "step_left:ID", "session_end"
-  double end_s = 0;                    ///< when the last press is done
+  rig::OperatorScript script;  ///< what the twin's operator does (devices::OpenDepthSource)
+  std::vector<std::string>
+      expected;      ///< "step_entered:ID", "button:NAME", "video:ACTION", "step_left:ID", "session_end"
+  double end_s = 0;  ///< when the last press is done
 };
 
 struct OperatorOptions {
-  double start_s = 1.5;      ///< first move (after the background has been learnt)
-  double read_s = 0.8;       ///< looking at a step before acting
-  double approach_s = 0.35;  ///< from away to above a button
-  double descend_s = 0.15;   ///< from above the button onto it
-  double hold_extra_s = 0.35;///< held this much longer than the dwell
-  bool try_video = true;     ///< pause, seek to 25 %, play at the first step with a video
-  bool take_jumps = true;    ///< press each step's jump buttons once (first visit)
+  double start_s = 1.5;        ///< first move (after the background has been learnt)
+  double read_s = 0.8;         ///< looking at a step before acting
+  double approach_s = 0.35;    ///< from away to above a button
+  double descend_s = 0.15;     ///< from above the button onto it
+  double hold_extra_s = 0.35;  ///< held this much longer than the dwell
+  bool try_video = true;       ///< pause, seek to 25 %, play at the first step with a video
+  bool take_jumps = true;      ///< press each step's jump buttons once (first visit)
 };
 
 /// Plans the operator from `start_step` to the end of the lesson.
-OperatorPlan PlanOperator(const lesson::Lesson& lesson, int start_step, const touch::TouchOptions& touch,
+OperatorPlan PlanOperator(const lesson::Lesson& lesson,
+                          int start_step,
+                          const touch::TouchOptions& touch,
                           const OperatorOptions& options = {});
 
 }  // namespace sar::session

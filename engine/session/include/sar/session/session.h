@@ -68,13 +68,20 @@ std::vector<StepTime> CycleTimes(const lesson::Lesson& lesson, const std::vector
 struct SessionOptions {
   touch::TouchOptions touch;
   double sensor_timeout_s = 0.5;  ///< no depth frame for this long: "sensor lost"
-  void Check() const { touch.Check(); SAR_CHECK(sensor_timeout_s > 0); }
+  void Check() const {
+    touch.Check();
+    SAR_CHECK(sensor_timeout_s > 0);
+  }
 };
 
 class TeachingSession {
  public:
   /// Starts (or resumes) at `start_step`; writes session_start and step_entered to the log.
-  TeachingSession(const lesson::Lesson& lesson, SessionLog* log, SessionOptions options, int start_step, double now,
+  TeachingSession(const lesson::Lesson& lesson,
+                  SessionLog* log,
+                  SessionOptions options,
+                  int start_step,
+                  double now,
                   const std::string& description);
 
   /// Touch regions for the buttons of the current step (re-read after every step change).
@@ -82,12 +89,17 @@ class TeachingSession {
   /// Bumped whenever the step changes (the touch regions must be replaced).
   int step_generation() const;
   /// Button presses and seeks from the touch detector, with its per-region feedback.
-  void OnTouch(const std::vector<touch::TouchEvent>& events, const std::map<std::string, touch::RegionReport>& reports,
+  void OnTouch(const std::vector<touch::TouchEvent>& events,
+               const std::map<std::string, touch::RegionReport>& reports,
                double now);
   /// The tracker's latest word on a lesson part: its pose when valid; otherwise content placed
   /// relative to the part is hidden and the status line says why.
-  void OnTracking(const std::string& part, bool valid, const Pose& workbench_from_part, const std::string& state,
-                  const std::string& reason, double now);
+  void OnTracking(const std::string& part,
+                  bool valid,
+                  const Pose& workbench_from_part,
+                  const std::string& state,
+                  const std::string& reason,
+                  double now);
   /// A depth frame arrived at `now` (the sensor is alive).
   void OnDepthFrame(double now);
   /// The background model is being learnt: the status line asks to keep hands off.
@@ -128,9 +140,9 @@ class TeachingSession {
   std::optional<media::Playback> video_;
   double video_duration_s_ = 0;
   std::map<std::string, double> progress_, fired_at_, seek_finger_;
-  std::map<std::string, Pose> tracked_;          ///< parts with a valid pose
-  std::map<std::string, std::string> untracked_; ///< parts without one: the tracker's state
-  bool tracking_ = false;                        ///< a tracker reports on the parts
+  std::map<std::string, Pose> tracked_;           ///< parts with a valid pose
+  std::map<std::string, std::string> untracked_;  ///< parts without one: the tracker's state
+  bool tracking_ = false;                         ///< a tracker reports on the parts
   std::vector<std::string> visited_;
   std::string fault_;
   double fault_at_ = 0;

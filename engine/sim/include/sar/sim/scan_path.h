@@ -17,21 +17,21 @@ ScanPathKind ParseScanPathKind(const std::string& name);
 
 struct ScanPath {
   ScanPathKind kind = ScanPathKind::kTurntable;
-  std::string part;                         ///< the rig's part to scan (by name)
-  int frames = 48;                          ///< captures per full turn; capture `frames` is the first again
-  double distance_m = 0.55;                 ///< sensor to the part's centre
-  double elevation_deg = 40;                ///< above the bench
-  Eigen::Vector3d centre{0.0, 0.25, 0.0};   ///< the turntable's centre on the bench (workbench frame)
-  double aim_height_m = 0.03;               ///< the sensor looks at the centre raised by this
+  std::string part;                        ///< the rig's part to scan (by name)
+  int frames = 48;                         ///< captures per full turn; capture `frames` is the first again
+  double distance_m = 0.55;                ///< sensor to the part's centre
+  double elevation_deg = 40;               ///< above the bench
+  Eigen::Vector3d centre{0.0, 0.25, 0.0};  ///< the turntable's centre on the bench (workbench frame)
+  double aim_height_m = 0.03;              ///< the sensor looks at the centre raised by this
   Pose depth_from_camera{Eigen::Quaterniond::Identity(), {0.025, 0, 0}};  ///< the colour camera beside the depth camera
   void Check() const;
 };
 
 struct ScanCapture {
   DepthFrame depth;
-  ColorFrame color;              ///< empty image when colour is off
-  Pose workbench_from_depth;     ///< truth
-  Pose workbench_from_part;      ///< truth
+  ColorFrame color;           ///< empty image when colour is off
+  Pose workbench_from_depth;  ///< truth
+  Pose workbench_from_part;   ///< truth
 };
 
 /// Places the part and the sensor for capture k (0 .. frames, and on: it goes round again) and

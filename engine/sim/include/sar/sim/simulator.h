@@ -12,10 +12,10 @@
 #include <vector>
 
 #include "sar/gfx/platform.h"
+#include "sar/rig/rig.h"
 #include "sar/scene/scene.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sensing/frames.h"
-#include "sar/rig/rig.h"
 
 namespace sar {
 
@@ -55,7 +55,8 @@ class Simulator {
   /// The camera's images of one scene state under several projector images (a gray-code
   /// capture): geometry, shadows and light transport are computed once. Frame i gets the noise
   /// of frame index first_frame_index + i.
-  std::vector<Image> RenderCameraSequence(const std::vector<Image>& projector_images, double t_s,
+  std::vector<Image> RenderCameraSequence(const std::vector<Image>& projector_images,
+                                          double t_s,
                                           uint64_t first_frame_index);
   /// The depth sensor's infrared image at time t with its pattern projector covered (an IR flood
   /// light instead): what a sensor's IR camera sees of a printed board, for registration.

@@ -46,9 +46,9 @@ class Font {
 
   const std::string& path() const;
   int pixel_height() const;
-  int ascender() const;    ///< pixels above the baseline
-  int descender() const;   ///< pixels below the baseline (positive)
-  int line_height() const; ///< baseline to baseline
+  int ascender() const;     ///< pixels above the baseline
+  int descender() const;    ///< pixels below the baseline (positive)
+  int line_height() const;  ///< baseline to baseline
   /// Rasterises on first use; the reference stays valid for the life of the font.
   const Glyph& GetGlyph(char32_t code_point);
   /// Horizontal kerning between two code points, pixels.
@@ -73,22 +73,25 @@ std::vector<std::u32string> WrapText(Font& font, std::u32string_view paragraph, 
 
 /// Draws one line with its baseline at y = `baseline` and its pen starting at x = `x` (pixels,
 /// top-left origin), blending `color` (RGBA 0..1) over the image by glyph coverage.
-void DrawText(Image& image, Font& font, std::u32string_view line, int x, int baseline,
-              const Eigen::Vector4f& color);
+void DrawText(Image& image, Font& font, std::u32string_view line, int x, int baseline, const Eigen::Vector4f& color);
 
 /// A block of paragraphs laid out in a box: what fits, and whether everything did.
 struct TextBox {
   int x = 0, y = 0, width = 0, height = 0;  ///< pixels, top-left origin
 };
 struct LayoutReport {
-  int lines = 0;            ///< lines drawn
-  int lines_cut = 0;        ///< lines that did not fit below the box (not drawn)
-  int used_height = 0;      ///< pixels from the box top to the last drawn line's descender
+  int lines = 0;                         ///< lines drawn
+  int lines_cut = 0;                     ///< lines that did not fit below the box (not drawn)
+  int used_height = 0;                   ///< pixels from the box top to the last drawn line's descender
   std::vector<char32_t> missing_glyphs;  ///< code points the font lacks (each once)
 };
 /// Draws paragraphs (separated by blank lines in `text`) wrapped to the box, top-aligned, with
 /// `paragraph_gap` extra line heights between paragraphs.
-LayoutReport DrawParagraphs(Image& image, Font& font, std::string_view text, const TextBox& box,
-                            const Eigen::Vector4f& color, double paragraph_gap = 0.5);
+LayoutReport DrawParagraphs(Image& image,
+                            Font& font,
+                            std::string_view text,
+                            const TextBox& box,
+                            const Eigen::Vector4f& color,
+                            double paragraph_gap = 0.5);
 
 }  // namespace sar::text

@@ -35,19 +35,19 @@ struct TouchOptions {
   // The seed used 20 points; on the simulated Kinect-class sensor 1.05 m above the bench a
   // fingertip on a 15 mm button gives 6 to 40 points (median 19) and sensor noise 0 in ten
   // minutes (touch/touch_test), so 5 keeps small buttons working with a wide margin.
-  int min_points = 5;             ///< points in a region for a touch
-  int release_points = 2;         ///< fewer than this: the finger has left (hysteresis)
-  double dwell_s = 0.25;          ///< held this long before a button fires
-  double dwell_play_pause_s = 0.5;///< the play/pause button's dwell (the seed's)
-  double release_s = 0.1;         ///< absent this long before a fired region can fire again
-  double min_height_m = 0.006;    ///< the box starts this far above the bench (above its noise)
-  double margin_m = 0.003;        ///< the box's footprint: the button grown by this on every side
-  double max_height_m = 0.04;     ///< and ends here: a hand higher up (or an arm reaching past) is not touching
-  double max_speed_m_s = 0.15;    ///< a centroid moving faster restarts the dwell
-  int background_frames = 20;     ///< frames of the empty bench for the background model
-  double background_sigmas = 4.0; ///< a point counts if nearer than the background by this many sigmas
-  double background_min_m = 0.006;///< and by at least this much
-  double seek_step = 0.01;        ///< a strip reports a new fraction when it moves by this much
+  int min_points = 5;               ///< points in a region for a touch
+  int release_points = 2;           ///< fewer than this: the finger has left (hysteresis)
+  double dwell_s = 0.25;            ///< held this long before a button fires
+  double dwell_play_pause_s = 0.5;  ///< the play/pause button's dwell (the seed's)
+  double release_s = 0.1;           ///< absent this long before a fired region can fire again
+  double min_height_m = 0.006;      ///< the box starts this far above the bench (above its noise)
+  double margin_m = 0.003;          ///< the box's footprint: the button grown by this on every side
+  double max_height_m = 0.04;       ///< and ends here: a hand higher up (or an arm reaching past) is not touching
+  double max_speed_m_s = 0.15;      ///< a centroid moving faster restarts the dwell
+  int background_frames = 20;       ///< frames of the empty bench for the background model
+  double background_sigmas = 4.0;   ///< a point counts if nearer than the background by this many sigmas
+  double background_min_m = 0.006;  ///< and by at least this much
+  double seek_step = 0.01;          ///< a strip reports a new fraction when it moves by this much
 
   void Check() const;
 };
@@ -58,9 +58,9 @@ TouchOptions LoadTouchOptions(const YamlNode& node);
 struct Region {
   enum class Kind { kButton, kStrip } kind = Kind::kButton;
   std::string name;
-  Pose workbench_from_region;           ///< centre of the footprint on the bench, z up
-  Eigen::Vector2d size_m = {0.03, 0.03};///< footprint (x, y); a strip's axis is its longer side
-  double dwell_s = -1;                  ///< < 0: the options' dwell
+  Pose workbench_from_region;             ///< centre of the footprint on the bench, z up
+  Eigen::Vector2d size_m = {0.03, 0.03};  ///< footprint (x, y); a strip's axis is its longer side
+  double dwell_s = -1;                    ///< < 0: the options' dwell
 };
 
 enum class RegionState { kIdle, kEntering, kDwelling, kFired, kWaitingRelease };
@@ -77,9 +77,9 @@ struct TouchEvent {
 struct RegionReport {
   RegionState state = RegionState::kIdle;
   int points = 0;
-  double progress = 0;                ///< dwell 0..1 (for the projected feedback)
+  double progress = 0;  ///< dwell 0..1 (for the projected feedback)
   std::optional<Eigen::Vector3d> centroid;
-  std::optional<double> fraction;     ///< strips, while touched
+  std::optional<double> fraction;  ///< strips, while touched
 };
 
 class TouchDetector {
@@ -112,8 +112,8 @@ class TouchDetector {
   };
   struct Machine {
     RegionState state = RegionState::kIdle;
-    double since_s = 0;       ///< entering/dwelling: dwell start; waiting: when points dropped
-    bool below = false;       ///< waiting: points are below release_points
+    double since_s = 0;  ///< entering/dwelling: dwell start; waiting: when points dropped
+    bool below = false;  ///< waiting: points are below release_points
     Eigen::Vector3d last_centroid = Eigen::Vector3d::Zero();
     double last_time_s = 0;
     double last_fraction = -1;

@@ -30,14 +30,14 @@ class YamlNode;
 namespace sar::tracking {
 
 struct ModelOptions {
-  int points = 3000;               ///< points sampled from the mesh surface
-  double keypoint_voxel_m = 0.006; ///< keypoints: one per voxel of this size
-  bool iss_keypoints = true;       ///< ISS (PCL: salient radius 2.5 voxels, non-maxima 1 voxel); false: one per voxel
-  double feature_radius_m = 0.025; ///< FPFH support radius
-  double grid_voxel_m = 0.002;     ///< nearest-point grid resolution
-  double grid_margin_m = 0.06;     ///< the grid reaches this far beyond the part
+  int points = 3000;                ///< points sampled from the mesh surface
+  double keypoint_voxel_m = 0.006;  ///< keypoints: one per voxel of this size
+  bool iss_keypoints = true;        ///< ISS (PCL: salient radius 2.5 voxels, non-maxima 1 voxel); false: one per voxel
+  double feature_radius_m = 0.025;  ///< FPFH support radius
+  double grid_voxel_m = 0.002;      ///< nearest-point grid resolution
+  double grid_margin_m = 0.06;      ///< the grid reaches this far beyond the part
   uint64_t seed = 1;
-  bool visible_only = true;        ///< keep only surface a sensor above the bench can see
+  bool visible_only = true;  ///< keep only surface a sensor above the bench can see
   void Check() const;
 };
 
@@ -47,16 +47,20 @@ class PartModel {
   /// Prepares the model of a mesh (scaled to metres by `scale`). With `cache_dir`, the result is
   /// stored there and reused while the mesh's content and the options are the same.
   /// InputError when the mesh has no faces.
-  static std::shared_ptr<const PartModel> Prepare(const Mesh& mesh, double scale, const ModelOptions& options,
+  static std::shared_ptr<const PartModel> Prepare(const Mesh& mesh,
+                                                  double scale,
+                                                  const ModelOptions& options,
                                                   const std::string& cache_dir = "");
   /// The model of a measured surface (a scan so far, part frame, metres, with normals): no
   /// sampling; FPFH at keypoints only with `features` (for AlignGlobal; RefineIcp needs none).
   /// InputError with fewer than 50 points.
-  static std::shared_ptr<const PartModel> FromPoints(std::vector<Eigen::Vector3f> points, std::vector<Eigen::Vector3f> normals,
-                                                     const ModelOptions& options, bool features);
+  static std::shared_ptr<const PartModel> FromPoints(std::vector<Eigen::Vector3f> points,
+                                                     std::vector<Eigen::Vector3f> normals,
+                                                     const ModelOptions& options,
+                                                     bool features);
   ~PartModel();
 
-  const std::vector<Eigen::Vector3f>& points() const;   ///< part frame, metres
+  const std::vector<Eigen::Vector3f>& points() const;  ///< part frame, metres
   const std::vector<Eigen::Vector3f>& normals() const;
   size_t keypoint_count() const;
   Eigen::AlignedBox3f bounds() const;
@@ -74,10 +78,11 @@ class PartModel {
 };
 
 struct PreprocessOptions {
-  Eigen::AlignedBox3d region{Eigen::Vector3d(-0.3, -0.05, 0.008), Eigen::Vector3d(0.3, 0.45, 0.4)};  ///< workbench frame
-  int target_points = 2500;  ///< downsampled to about this many
-  int edge_erosion_px = 0;   ///< drop readings this close (pixels) to a depth jump or a hole (0: keep; 2 measured worse)
-  int edge_jump_mm = 15;     ///< a jump: neighbours differ by more than this
+  Eigen::AlignedBox3d region{Eigen::Vector3d(-0.3, -0.05, 0.008),
+                             Eigen::Vector3d(0.3, 0.45, 0.4)};  ///< workbench frame
+  int target_points = 2500;                                     ///< downsampled to about this many
+  int edge_erosion_px = 0;  ///< drop readings this close (pixels) to a depth jump or a hole (0: keep; 2 measured worse)
+  int edge_jump_mm = 15;    ///< a jump: neighbours differ by more than this
   double normal_radius_m = 0.01;
   void Check() const;
 };
@@ -86,8 +91,8 @@ struct PreprocessOptions {
 struct SceneCloud {
   double timestamp_s = 0;
   std::vector<Eigen::Vector3f> points;
-  std::vector<Eigen::Vector3f> normals;  ///< empty until EstimateNormals
-  int valid_in_region = 0;               ///< points in the region before downsampling
+  std::vector<Eigen::Vector3f> normals;                        ///< empty until EstimateNormals
+  int valid_in_region = 0;                                     ///< points in the region before downsampling
   Eigen::Vector3f viewpoint = Eigen::Vector3f::Constant(NAN);  ///< the sensor's origin (workbench frame)
 };
 
@@ -112,25 +117,26 @@ std::vector<int> VoxelSubsampleIndices(const std::vector<Eigen::Vector3f>& point
 void EstimateNormals(SceneCloud* cloud, double radius_m, const Eigen::Vector3f& viewpoint);
 
 struct AlignOptions {
-  int max_iterations = 20000;      ///< RANSAC hypotheses at most
-  int correspondences_per_point = 5;///< nearest model features per scene keypoint
-  double edge_similarity = 0.9;    ///< pre-rejection: sample edge lengths must agree this well
-  double inlier_distance_m = 0.005;///< a scene point within this of the model is an inlier
-  double min_inlier_fraction = 0.5;///< of the scene points in the region, to accept
-  double max_rmse_m = 0.004;       ///< of the inliers, to accept
-  int score_points = 400;          ///< scene points used to score a hypothesis
-  double early_stop_fraction = 0.85;///< stop when a hypothesis explains this much
+  int max_iterations = 20000;         ///< RANSAC hypotheses at most
+  int correspondences_per_point = 5;  ///< nearest model features per scene keypoint
+  double edge_similarity = 0.9;       ///< pre-rejection: sample edge lengths must agree this well
+  double inlier_distance_m = 0.005;   ///< a scene point within this of the model is an inlier
+  double min_inlier_fraction = 0.5;   ///< of the scene points in the region, to accept
+  double max_rmse_m = 0.004;          ///< of the inliers, to accept
+  int score_points = 400;             ///< scene points used to score a hypothesis
+  double early_stop_fraction = 0.85;  ///< stop when a hypothesis explains this much
   uint64_t seed = 1;
   void Check() const;
 };
 
 struct IcpOptions {
   bool point_to_plane = true;
-  double max_distance_m = 0.07;    ///< correspondences farther than this are dropped
+  double max_distance_m = 0.07;  ///< correspondences farther than this are dropped
   int max_iterations = 300;
-  double converged_m = 1e-5;       ///< stop when an update moves points less than this
+  double converged_m = 1e-5;  ///< stop when an update moves points less than this
   double inlier_distance_m = 0.005;
-  double robust_scale_m = 0;       ///< Geman-McClure scale of point-to-plane residuals (0: least squares; 3 mm measured worse)
+  double robust_scale_m =
+      0;  ///< Geman-McClure scale of point-to-plane residuals (0: least squares; 3 mm measured worse)
   /// Model-to-scene term (point-to-point, from the model points the sensor can see to the
   /// nearest scene point within `symmetric_distance_m`), weighted against the scene-to-model
   /// term by this (0: off). Seen from above, a box's sides give no readings and its silhouette
@@ -138,9 +144,9 @@ struct IcpOptions {
   /// within the top face; the model's boundary pulled into the scene centres it.
   double symmetric_weight = 0.3;
   double symmetric_distance_m = 0.006;
-  int symmetric_points = 0;        ///< model points in that term at most (0: all; a third measured
-                                   ///<   0.55 instead of 0.34 mm median on the housing's search)
-  double max_incidence_deg = 75;   ///< model points seen more obliquely than this are not "seen"
+  int symmetric_points = 0;       ///< model points in that term at most (0: all; a third measured
+                                  ///<   0.55 instead of 0.34 mm median on the housing's search)
+  double max_incidence_deg = 75;  ///< model points seen more obliquely than this are not "seen"
   void Check() const;
 };
 
@@ -151,37 +157,46 @@ struct AlignReport {
   double rmse_m = 0;           ///< of the inliers
   int iterations = 0;
   double seconds = 0;
-  std::string reason;          ///< why it was rejected
+  std::string reason;  ///< why it was rejected
 };
 
 /// Finds the part in the scene without a prior (FPFH + RANSAC + ICP). Needs scene normals.
 /// `admissible` (optional) vetoes physically impossible poses before one is chosen.
-AlignReport AlignGlobal(const PartModel& model, const SceneCloud& scene, const AlignOptions& align,
-                        const IcpOptions& refine, const std::function<bool(const Pose&)>& admissible = {});
+AlignReport AlignGlobal(const PartModel& model,
+                        const SceneCloud& scene,
+                        const AlignOptions& align,
+                        const IcpOptions& refine,
+                        const std::function<bool(const Pose&)>& admissible = {});
 /// ICP from an initial pose.
-AlignReport RefineIcp(const PartModel& model, const SceneCloud& scene, const Pose& initial, const IcpOptions& icp,
+AlignReport RefineIcp(const PartModel& model,
+                      const SceneCloud& scene,
+                      const Pose& initial,
+                      const IcpOptions& icp,
                       const AlignOptions& accept);
 /// PCL's stock pipeline for comparison (the PCL alignment tutorial: SampleConsensusPrerejective
 /// on FPFH of every point, then pcl::IterativeClosestPoint). Needs scene normals.
 AlignReport AlignPclStock(const PartModel& model, const SceneCloud& scene, const AlignOptions& accept);
 /// pcl::IterativeClosestPoint from an initial pose (the stock tracking update).
-AlignReport RefinePclIcp(const PartModel& model, const SceneCloud& scene, const Pose& initial, const IcpOptions& icp,
+AlignReport RefinePclIcp(const PartModel& model,
+                         const SceneCloud& scene,
+                         const Pose& initial,
+                         const IcpOptions& icp,
                          const AlignOptions& accept);
 
 struct TrackerOptions {
   ModelOptions model;
   PreprocessOptions preprocess;
   AlignOptions align;
-  IcpOptions refine;                 ///< after RANSAC (its symmetric term: in the final polish only)
-  IcpOptions track;                  ///< frame to frame
-  IcpOptions recover;                ///< when tracking fails: wider
+  IcpOptions refine;                       ///< after RANSAC (its symmetric term: in the final polish only)
+  IcpOptions track;                        ///< frame to frame
+  IcpOptions recover;                      ///< when tracking fails: wider
   double track_min_inlier_fraction = 0.4;  ///< tracking continues above this (occlusion allowed)
-  int min_points = 150;              ///< fewer scene points in the region: nothing to find
-  double max_jump_m = 0.02;          ///< tracking/recovery may move the part this far per frame
-  double max_jump_deg = 15;          ///<   and turn it this much; more is a wrong fit (a hand), not motion
-  bool rests_on_support = true;      ///< the part lies on the bench (or a fixture): a pose floating
-  double support_z_m = 0.0;          ///<   above that height or sunk into it is a wrong fit (a hand
-  double support_tolerance_m = 0.01; ///<   over the part looks like its top face)
+  int min_points = 150;                    ///< fewer scene points in the region: nothing to find
+  double max_jump_m = 0.02;                ///< tracking/recovery may move the part this far per frame
+  double max_jump_deg = 15;                ///<   and turn it this much; more is a wrong fit (a hand), not motion
+  bool rests_on_support = true;            ///< the part lies on the bench (or a fixture): a pose floating
+  double support_z_m = 0.0;                ///<   above that height or sunk into it is a wrong fit (a hand
+  double support_tolerance_m = 0.01;       ///<   over the part looks like its top face)
   TrackerOptions();
   void Check() const;
 };
@@ -194,20 +209,22 @@ const char* ToString(TrackState s);
 
 struct PoseEstimate {
   TrackState state = TrackState::kSearching;
-  bool valid = false;          ///< a pose to use (tracking, or a successful search/recovery)
+  bool valid = false;  ///< a pose to use (tracking, or a successful search/recovery)
   Pose workbench_from_part;
-  double confidence = 0;       ///< inlier fraction of the last alignment
+  double confidence = 0;  ///< inlier fraction of the last alignment
   double rmse_m = 0;
-  double timestamp_s = 0;      ///< of the frame it comes from
-  double seconds = 0;          ///< time this update took
-  std::string reason;          ///< why not valid
+  double timestamp_s = 0;  ///< of the frame it comes from
+  double seconds = 0;      ///< time this update took
+  std::string reason;      ///< why not valid
 };
 
 /// One part's tracker: call Update once per depth frame.
 class PartTracker {
  public:
-  PartTracker(std::shared_ptr<const PartModel> model, const PinholeCamera& depth_intrinsics,
-              const Pose& workbench_from_depth, TrackerOptions options);
+  PartTracker(std::shared_ptr<const PartModel> model,
+              const PinholeCamera& depth_intrinsics,
+              const Pose& workbench_from_depth,
+              TrackerOptions options);
   PoseEstimate Update(const DepthFrame& frame);
   const PoseEstimate& last() const { return last_; }
 
