@@ -1,1 +1,2 @@
 add_subdirectory(sar)
+add_subdirectory(tools)

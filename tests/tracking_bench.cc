@@ -7,6 +7,7 @@
 #include <random>
 #include <string>
 
+#include "pcl_stock.h"
 #include "sar/assets/mesh.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
@@ -14,6 +15,8 @@
 
 using namespace sar;
 using namespace sar::tracking;
+using sar::bench::AlignPclStock;
+using sar::bench::RefinePclIcp;
 
 namespace {
 

@@ -8,13 +8,13 @@
 #include <sstream>
 
 #include "commands.h"
-#include "mesh_picture.h"
 #include "sar/assets/image.h"
 #include "sar/camera/gl_projection.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
+#include "sar/scene/picture.h"
 #include "sar/scene/scene_renderer.h"
 
 namespace sar::app {

@@ -10,7 +10,6 @@
 #include <sstream>
 
 #include "commands.h"
-#include "mesh_picture.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "sar/core/yaml.h"
@@ -18,6 +17,7 @@
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
 #include "sar/recon/scanner.h"
+#include "sar/scene/picture.h"
 #include "sar/sensing/frames.h"
 #include "sar/sim/scan_path.h"
 
@@ -33,28 +33,6 @@ double Mean(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x;
   return v.empty() ? 0 : s / static_cast<double>(v.size());
-}
-
-// Where the colour camera sits on the depth sensor, kept beside a recording (the recording itself
-// holds only intrinsics and timestamps).
-void SaveColorOffset(const std::string& folder, const Pose& depth_from_camera) {
-  std::ostringstream os;
-  os.precision(9);
-  const auto& t = depth_from_camera.translation();
-  const auto& q = depth_from_camera.rotation();
-  os << "# sar scan: the colour camera in the depth sensor's frame (depth_from_camera)\n"
-     << "translation: [" << t.x() << ", " << t.y() << ", " << t.z() << "]\n"
-     << "rotation_xyzw: [" << q.x() << ", " << q.y() << ", " << q.z() << ", " << q.w() << "]\n";
-  WriteFileAtomically(folder + "/color_offset.yaml", os.str());
-}
-
-std::optional<Pose> LoadColorOffset(const std::string& folder) {
-  const std::string path = folder + "/color_offset.yaml";
-  if (!std::filesystem::exists(path)) return std::nullopt;
-  const YamlNode root = YamlNode::LoadFile(path);
-  const std::vector<double> t = root["translation"].AsDoubles(3);
-  const std::vector<double> q = root["rotation_xyzw"].AsDoubles(4);
-  return Pose(Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized(), {t[0], t[1], t[2]});
 }
 
 class ScanCommand final : public Command {

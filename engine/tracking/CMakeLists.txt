@@ -1,7 +1,7 @@
 # Stock PCL from Debian (libpcl-dev); its headers only in this module's sources.
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features registration sample_consensus)
 sar_add_library(NAME tracking
-  SRCS src/model.cc src/align.cc src/pcl_stock.cc src/tracker.cc
+  SRCS src/model.cc src/align.cc src/tracker.cc
   PUBLIC_LINK_LIBS sar::core sar::camera sar::assets sar::sensing
   PRIVATE_LINK_LIBS ${PCL_LIBRARIES})
 target_include_directories(sar_tracking SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

@@ -4,9 +4,11 @@
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
+#include "sar/core/yaml.h"
 #include "sar/sensing/frames.h"
 
 namespace sar {
@@ -185,5 +187,25 @@ class ReplaySource final : public FrameSource {
 }  // namespace
 
 std::unique_ptr<FrameSource> OpenReplay(const std::string& folder) { return std::make_unique<ReplaySource>(folder); }
+
+void SaveColorOffset(const std::string& folder, const Pose& depth_from_camera) {
+  std::ostringstream os;
+  os.precision(9);
+  const auto& t = depth_from_camera.translation();
+  const auto& q = depth_from_camera.rotation();
+  os << "# sar scan: the colour camera in the depth sensor's frame (depth_from_camera)\n"
+     << "translation: [" << t.x() << ", " << t.y() << ", " << t.z() << "]\n"
+     << "rotation_xyzw: [" << q.x() << ", " << q.y() << ", " << q.z() << ", " << q.w() << "]\n";
+  WriteFileAtomically(folder + "/color_offset.yaml", os.str());
+}
+
+std::optional<Pose> LoadColorOffset(const std::string& folder) {
+  const std::string path = folder + "/color_offset.yaml";
+  if (!std::filesystem::exists(path)) return std::nullopt;
+  const YamlNode root = YamlNode::LoadFile(path);
+  const std::vector<double> t = root["translation"].AsDoubles(3);
+  const std::vector<double> q = root["rotation_xyzw"].AsDoubles(4);
+  return Pose(Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized(), {t[0], t[1], t[2]});
+}
 
 }  // namespace sar

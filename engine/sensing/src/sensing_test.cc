@@ -99,5 +99,19 @@ TEST(Sensing, LiveDriversWithoutHardwareSayWhatIsMissing) {
   }
 }
 
+TEST(Sensing, ColorOffsetBesideARecordingRoundTrips) {
+  const std::string folder = test::OutputDir() + "/color_offset";
+  std::filesystem::remove_all(folder);
+  std::filesystem::create_directories(folder);
+  EXPECT_FALSE(LoadColorOffset(folder)) << "none written yet";
+  const Pose depth_from_camera = Pose::FromEulerXyz(0.01, -0.02, 0.03, {0.025, -0.001, 0.002});
+  SaveColorOffset(folder, depth_from_camera);
+  const auto back = LoadColorOffset(folder);
+  ASSERT_TRUE(back);
+  EXPECT_LT((back->Matrix() - depth_from_camera.Matrix()).norm(), 1e-8);
+  std::ofstream(folder + "/color_offset.yaml") << "translation: [0, 0]\nrotation_xyzw: [0, 0, 0, 1]\n";
+  EXPECT_THROW(LoadColorOffset(folder), InputError);
+}
+
 }  // namespace
 }  // namespace sar

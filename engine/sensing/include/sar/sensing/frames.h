@@ -10,6 +10,7 @@
 
 #include "sar/assets/image.h"
 #include "sar/camera/pinhole.h"
+#include "sar/core/pose.h"
 
 namespace sar {
 
@@ -68,6 +69,13 @@ class Recorder {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// Where the colour camera sits on the depth sensor (depth_from_camera), kept beside a recording
+/// as color_offset.yaml (the recording itself holds only intrinsics and timestamps). `sar scan
+/// --record` writes it; a replay reads it.
+void SaveColorOffset(const std::string& folder, const Pose& depth_from_camera);
+/// nullopt when the folder has no color_offset.yaml; InputError naming the file when it is bad.
+std::optional<Pose> LoadColorOffset(const std::string& folder);
 
 /// Replays a recording bit-exact, in recorded order. InputError naming the file on anything
 /// missing or inconsistent.

@@ -173,15 +173,6 @@ AlignReport RefineIcp(const PartModel& model,
                       const Pose& initial,
                       const IcpOptions& icp,
                       const AlignOptions& accept);
-/// PCL's stock pipeline for comparison (the PCL alignment tutorial: SampleConsensusPrerejective
-/// on FPFH of every point, then pcl::IterativeClosestPoint). Needs scene normals.
-AlignReport AlignPclStock(const PartModel& model, const SceneCloud& scene, const AlignOptions& accept);
-/// pcl::IterativeClosestPoint from an initial pose (the stock tracking update).
-AlignReport RefinePclIcp(const PartModel& model,
-                         const SceneCloud& scene,
-                         const Pose& initial,
-                         const IcpOptions& icp,
-                         const AlignOptions& accept);
 
 struct TrackerOptions {
   ModelOptions model;

@@ -1,11 +1,11 @@
-#include "mesh_picture.h"
+#include "sar/scene/picture.h"
 
 #include <memory>
 
 #include "sar/assets/image.h"
 #include "sar/camera/gl_projection.h"
 
-namespace sar::app {
+namespace sar {
 
 View PictureView(const Eigen::AlignedBox3f& b) {
   View view;
@@ -36,4 +36,4 @@ void SaveMeshPicture(SceneRenderer& renderer,
   SavePng(path, renderer.Render(scene, view));
 }
 
-}  // namespace sar::app
+}  // namespace sar

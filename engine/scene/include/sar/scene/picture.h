@@ -4,10 +4,9 @@
 #include <string>
 
 #include "sar/assets/mesh.h"
-#include "sar/gfx/renderer.h"
 #include "sar/scene/scene_renderer.h"
 
-namespace sar::app {
+namespace sar {
 
 /// A 960 x 720 view of `bounds` from the front-right and above.
 View PictureView(const Eigen::AlignedBox3f& bounds);
@@ -20,4 +19,4 @@ void SaveMeshPicture(SceneRenderer& renderer,
                      const View& view,
                      const std::string& path);
 
-}  // namespace sar::app
+}  // namespace sar

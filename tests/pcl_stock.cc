@@ -1,14 +1,15 @@
 // PCL's stock pipeline, for the side-by-side benchmark: the PCL alignment tutorial's
 // SampleConsensusPrerejective on FPFH of every point, then pcl::IterativeClosestPoint.
+#include "pcl_stock.h"
+
 #include <pcl/features/fpfh_omp.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/sample_consensus_prerejective.h>
 
 #include <chrono>
 
-#include "internal.h"
-
-namespace sar::tracking {
+namespace sar::bench {
+using namespace tracking;
 namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
@@ -115,4 +116,4 @@ AlignReport RefinePclIcp(const PartModel& model,
   return r;
 }
 
-}  // namespace sar::tracking
+}  // namespace sar::bench

@@ -1,6 +1,6 @@
 // Makes the demo content in content/demo/: the part meshes (modelled here, so license-clean) and
 // the demo projector's calibration file. Run it after changing this file:
-//   build/release/apps/sar/make_demo_content --out content/demo
+//   build/release/apps/tools/make_demo_content --out content/demo
 #include <CLI/CLI.hpp>
 #include <Eigen/Geometry>
 #include <filesystem>
