@@ -17,11 +17,11 @@ namespace sar {
 namespace {
 
 struct Capture {
-  GrayCodePatterns patterns;
+  calib::GrayCodePatterns patterns;
   std::vector<Image> images;
   std::vector<cv::Mat> cv_patterns;  // OpenCV's input: the 42 pattern captures, grey
   cv::Mat white, black;
-  CameraShot truth;
+  sim::CameraShot truth;
 };
 
 Capture& Shared() {
@@ -30,9 +30,9 @@ Capture& Shared() {
     auto platform = gfx::CreatePlatform();
     rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
     rig.camera.exposure = 1.0;
-    Simulator sim(rig, *platform);
+    sim::Simulator sim(rig, *platform);
     sim.SetChessboardPose(rig::CalibrationBoardPoses(rig.scene.chessboard)[0]);
-    c.patterns = GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
+    c.patterns = calib::GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
     c.images = sim.RenderCameraSequence(c.patterns.All(), 0.0, 0);
     c.truth = sim.RenderCamera(c.patterns.Pattern(0), 0.0, 0);
     for (size_t i = 0; i < c.images.size(); ++i) {
@@ -75,7 +75,7 @@ void DecodeOpenCv(const Capture& c, std::vector<int>* col, std::vector<int>* row
 
 void Ours(benchmark::State& state) {
   const Capture& c = Shared();
-  for (auto _ : state) benchmark::DoNotOptimize(DecodeGrayCode(c.patterns, c.images));
+  for (auto _ : state) benchmark::DoNotOptimize(calib::DecodeGrayCode(c.patterns, c.images));
 }
 
 void OpenCvStructuredLight(benchmark::State& state) {
@@ -97,7 +97,7 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 void CompareAndTimeCalibration() {
   const Capture& c = Shared();
   auto t0 = std::chrono::steady_clock::now();
-  const DecodedMaps ours = DecodeGrayCode(c.patterns, c.images);
+  const calib::DecodedMaps ours = calib::DecodeGrayCode(c.patterns, c.images);
   const double ours_s = Seconds(t0);
   std::vector<int> col, row;
   t0 = std::chrono::steady_clock::now();
@@ -128,7 +128,7 @@ void CompareAndTimeCalibration() {
   auto platform = gfx::CreatePlatform();
   rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
   rig.camera.exposure = 1.0;
-  Simulator sim(rig, *platform);
+  sim::Simulator sim(rig, *platform);
   const std::vector<Pose> poses = rig::CalibrationBoardPoses(rig.scene.chessboard);
   std::vector<std::vector<Image>> captures;
   for (int i = 0; i < 5; ++i) {
@@ -136,13 +136,14 @@ void CompareAndTimeCalibration() {
     captures.push_back(sim.RenderCameraSequence(c.patterns.All(), 0.0, 1000 * i));
   }
   t0 = std::chrono::steady_clock::now();
-  std::vector<BoardView> views;
+  std::vector<calib::BoardView> views;
   for (int i = 0; i < 5; ++i) {
-    views.push_back({"pose_" + std::to_string(i), captures[i][0], DecodeGrayCode(c.patterns, captures[i])});
+    views.push_back({"pose_" + std::to_string(i), captures[i][0], calib::DecodeGrayCode(c.patterns, captures[i])});
   }
-  ProjectorCalibrationOptions o;
+  calib::ProjectorCalibrationOptions o;
   o.board = {rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
-  const ProjectorCalibration cal = CalibrateProjectorCamera(views, c.patterns.width, c.patterns.height, o);
+  const calib::ProjectorCalibration cal =
+      calib::CalibrateProjectorCamera(views, c.patterns.width, c.patterns.height, o);
   std::cout << "full calibration of 5 poses (decoding included): " << Seconds(t0) << " s; projector RMS "
             << cal.projector_rms_px << " px, stereo RMS " << cal.stereo_rms_px << " px\n";
 }

@@ -10,13 +10,31 @@ include `sar/<other>/...` only where <other> is reachable through public depende
 library sources may also use its private dependencies and what their headers reach. Unit tests
 (*_test.cc) may also use anything below the apps (the twin for ground truth, for example). A
 module missing from the table, a dependency on an unknown module or a cycle is an error too.
-Exit 1 with one line per violation: file:line: what is wrong.
+Public headers must also keep the namespace rule of docs/development.md: the vocabulary modules
+in `sar::`, every other module in `sar::<module>` (a bare `namespace sar {` may only
+forward-declare). Exit 1 with one line per violation: file:line: what is wrong.
 """
 import os
 import re
 import sys
 
 INCLUDE = re.compile(r'^\s*#\s*include\s+"sar/([a-z_0-9]+)/')
+NAMESPACE = re.compile(r'^namespace (sar(?:::[a-z_0-9]+)?) \{')
+# docs/development.md, "Names": the vocabulary modules are sar::, every other is sar::<module>.
+VOCABULARY = {'core', 'camera', 'assets', 'sensing', 'scene', 'shaders'}
+
+
+def ForwardDeclarationsOnly(path, line):
+    """Whether the namespace opened at `line` (1-based) holds only `class X;` / `struct X;`."""
+    for text in open(path, encoding='utf-8').read().split('\n')[line:]:
+        t = text.strip()
+        if not t or t.startswith('//'):
+            continue
+        if t.startswith('}'):
+            return True
+        if not (t.startswith(('class ', 'struct ')) and t.endswith(';')):
+            return False
+    return False
 
 
 def read_table(doc):
@@ -98,7 +116,13 @@ def main():
                     allowed = below_apps
                 else:
                     allowed = (header_reach[m] if is_header else source_reach[m]) | {m}
+                want = 'sar' if m in VOCABULARY else 'sar::' + m
                 for n, line in enumerate(open(full, encoding='utf-8'), 1):
+                    ns = NAMESPACE.match(line)
+                    # Another namespace is fine where it only forward-declares (`class Platform;`).
+                    if is_header and ns and ns.group(1) != want and not ForwardDeclarationsOnly(full, n):
+                        errors.append(f'{os.path.relpath(full, root)}:{n}: {m}\'s headers declare {ns.group(1)}; '
+                                      f'the rule (docs/development.md) says {want}')
                     inc = INCLUDE.match(line)
                     if inc and inc.group(1) not in allowed:
                         what = 'a test' if f.endswith('_test.cc') else ('a header' if is_header else 'a source')

@@ -64,8 +64,8 @@ int main(int argc, char** argv) {
   part.mesh = mesh_path;
   rig.scene.parts.push_back(part);
   auto platform = gfx::CreatePlatform();
-  Simulator sim(rig, *platform);
-  ScanPath path;
+  sim::Simulator sim(rig, *platform);
+  sim::ScanPath path;
   path.part = "part";
   path.frames = frames;
   const PinholeCamera& k = rig.depth.intrinsics;
@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
   list.precision(10);
   list << k.width << " " << k.height << " " << k.fx << " " << k.fy << " " << k.cx << " " << k.cy << "\n";
   for (int i = 0; i < frames; ++i) {
-    ScanCapture c = CaptureScan(sim, path, i, false);
+    sim::ScanCapture c = sim::CaptureScan(sim, path, i, false);
     const Pose pose = c.workbench_from_part.Inverse() * c.workbench_from_depth;
     DepthFrame& f = c.depth;
     for (int y = 0; y < f.height; ++y) {

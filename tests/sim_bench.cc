@@ -12,7 +12,7 @@ namespace {
 struct Fixture {
   std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
   rig::Rig rig = rig::LoadRig("sim");
-  Simulator sim{rig, *platform};
+  sim::Simulator sim{rig, *platform};
   Image projector{rig.projector.intrinsics.width, rig.projector.intrinsics.height};
   Fixture() {
     for (int y = 0; y < projector.height; ++y)

@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
     rig::Rig rig = rig::LoadRig("sim");
     rig.scene.hand.clear();
     rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
-    Simulator sim(rig, *platform);
+    sim::Simulator sim(rig, *platform);
     TrackerOptions o;
     const auto model = PartModel::Prepare(LoadMesh(part.path), 1.0, o.model);
     TrackerOptions o_voxel = o;  // the other keypoints (ISS is the default), measured on the same frames

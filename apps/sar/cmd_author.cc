@@ -107,8 +107,8 @@ class AuthorCommand final : public Command {
     const View view = rig::ProjectorView(rig);
     auto platform = gfx::CreatePlatform({gfx::ParsePlatformKind(platform_)});
     SceneRenderer renderer(*platform);
-    std::unique_ptr<Simulator> sim;
-    if (camera_) sim = std::make_unique<Simulator>(rig, *platform);
+    std::unique_ptr<sim::Simulator> sim;
+    if (camera_) sim = std::make_unique<sim::Simulator>(rig, *platform);
     fs::create_directories(out_);
 
     std::map<std::string, std::string> signatures;  // step id -> signature of the last render
@@ -140,7 +140,7 @@ class AuthorCommand final : public Command {
   void RenderChanged(const lesson::Lesson& l,
                      const View& view,
                      SceneRenderer& renderer,
-                     Simulator* sim,
+                     sim::Simulator* sim,
                      std::map<std::string, std::string>* signatures) {
     lesson::LessonComposer composer(l, view);
     std::vector<Image> previews;

@@ -78,9 +78,9 @@ class CalibrateCommand final : public Command {
                        "the simulated rig needs a chessboard to calibrate with");
     }
     const PinholeCamera& pk = rig.projector.intrinsics;
-    const GrayCodePatterns patterns = GrayCodePatterns::For(pk.width, pk.height);
+    const calib::GrayCodePatterns patterns = calib::GrayCodePatterns::For(pk.width, pk.height);
     const std::vector<Image> all = patterns.All();
-    CaptureInfo info;
+    calib::CaptureInfo info;
     info.projector_width = pk.width;
     info.projector_height = pk.height;
     info.board = {rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
@@ -90,26 +90,26 @@ class CalibrateCommand final : public Command {
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
       const rig::Rig clean = rig::WithOnlyTheBoard(rig);
-      Simulator sim(clean, *platform);
+      sim::Simulator sim(clean, *platform);
       const std::vector<Pose> poses = rig::CalibrationBoardPoses(clean.scene.chessboard);
       const size_t n = std::min<size_t>(poses_, poses.size());
       for (size_t i = 0; i < n; ++i) {
         sim.SetChessboardPose(poses[i]);
         const std::string name = PoseName(i);
-        SavePoseCapture(folder_, name, sim.RenderCameraSequence(all, 0.0, 1000 * i));
+        calib::SavePoseCapture(folder_, name, sim.RenderCameraSequence(all, 0.0, 1000 * i));
         info.poses.push_back(name);
         Progress("capturing", i + 1, n);
       }
     } else {
       CaptureReal(rig, all, &info);
     }
-    SaveCaptureInfo(folder_, info);
+    calib::SaveCaptureInfo(folder_, info);
     std::cout << "wrote " << info.poses.size() << " poses to " << folder_ << "; next: sar calibrate run " << folder_
               << "\n";
     return 0;
   }
 
-  void CaptureReal(const rig::Rig& rig, const std::vector<Image>& all, CaptureInfo* info) {
+  void CaptureReal(const rig::Rig& rig, const std::vector<Image>& all, calib::CaptureInfo* info) {
     auto camera = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
     gfx::PlatformOptions po;
     po.kind = gfx::PlatformKind::kWindow;
@@ -138,22 +138,23 @@ class CalibrateCommand final : public Command {
         Progress("pose " + std::to_string(i + 1), k + 1, all.size());
       }
       const std::string name = PoseName(static_cast<size_t>(i));
-      SavePoseCapture(folder_, name, images);
+      calib::SavePoseCapture(folder_, name, images);
       info->poses.push_back(name);
     }
   }
 
   int Calibrate() {
-    const CaptureInfo info = LoadCaptureInfo(folder_);
+    const calib::CaptureInfo info = calib::LoadCaptureInfo(folder_);
     const auto t0 = std::chrono::steady_clock::now();
-    const std::vector<BoardView> views = LoadAndDecode(folder_, info);
-    for (const BoardView& v : views) {
+    const std::vector<calib::BoardView> views = calib::LoadAndDecode(folder_, info);
+    for (const calib::BoardView& v : views) {
       SavePng(folder_ + "/" + v.name + "/decoded_columns.png", v.decoded.ColumnPicture(info.projector_width));
       SavePng(folder_ + "/" + v.name + "/decoded_rows.png", v.decoded.RowPicture(info.projector_height));
     }
-    ProjectorCalibrationOptions o;
+    calib::ProjectorCalibrationOptions o;
     o.board = info.board;
-    const ProjectorCalibration c = CalibrateProjectorCamera(views, info.projector_width, info.projector_height, o);
+    const calib::ProjectorCalibration c =
+        calib::CalibrateProjectorCamera(views, info.projector_width, info.projector_height, o);
     const std::string out = out_.empty() ? folder_ + "/calibration.yml" : out_;
     SaveCalibrationFile(out, {{c.camera, c.projector}});
     std::cout << c.Report() << "decoded and calibrated " << views.size() << " poses in "
@@ -166,18 +167,18 @@ class CalibrateCommand final : public Command {
     const DeviceCalibration camera = LoadDeviceCalibration(calibration_, "camera");
     const DeviceCalibration projector = LoadDeviceCalibration(calibration_, "projector");
     const rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig(rig_));
-    const BoardSpec board{
+    const calib::BoardSpec board{
         rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
-    ValidationReport v;
+    calib::ValidationReport v;
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
-      Simulator sim(rig, *platform);
+      sim::Simulator sim(rig, *platform);
       const rig::Chessboard& b = rig.scene.chessboard;
       const Eigen::Vector3d centre((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
       sim.SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
                             Pose({Eigen::Quaterniond::Identity()}, -centre));
       uint64_t frame = 0;
-      v = ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
+      v = calib::ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
         return sim.RenderCamera(shown, 0.0, frame++).frame.image;
       });
     } else {
@@ -189,7 +190,7 @@ class CalibrateCommand final : public Command {
       gfx::RenderTarget frame(projector.intrinsics.width, projector.intrinsics.height, 1);
       int fw = 0, fh = 0;
       platform->FramebufferSize(&fw, &fh);
-      v = ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
+      v = calib::ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
         frame.Upload(shown);
         frame.BlitToWindow(fw, fh);
         platform->SwapBuffers();
@@ -218,11 +219,12 @@ class CalibrateCommand final : public Command {
                        "calibrate on the simulated rig or give the sensor's pose in the rig file");
     }
     auto platform = gfx::CreatePlatform();
-    Simulator sim(rig, *platform);
+    sim::Simulator sim(rig, *platform);
     sim.SetChessboardPose(rig::CalibrationBoardPoses(rig.scene.chessboard)[0]);  // where the first pose had it
-    const BoardSpec board{
+    const calib::BoardSpec board{
         rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
-    const DepthRegistration reg = RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), board);
+    const calib::DepthRegistration reg =
+        calib::RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), board);
     DeviceCalibration sensor;
     sensor.name = "sensor";
     sensor.intrinsics = rig.depth.intrinsics;

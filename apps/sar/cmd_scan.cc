@@ -75,15 +75,15 @@ class ScanCommand final : public Command {
     recon::Scanner scanner(rig.depth.intrinsics, options_);
     std::unique_ptr<Recorder> recorder;
     if (!record_.empty()) recorder = std::make_unique<Recorder>(record_);
-    std::unique_ptr<Simulator> sim;
+    std::unique_ptr<sim::Simulator> sim;
     std::unique_ptr<FrameSource> source;
-    ScanPath path;
+    sim::ScanPath path;
     std::optional<Mesh> truth;
     Pose truth_part_from_depth0;
     int total = 0;
     Pose depth_from_camera = rig.depth.workbench_from_device.Inverse() * rig.camera.workbench_from_device;
     if (rig.depth.driver == "sim") {
-      path.kind = ParseScanPathKind(trajectory_);
+      path.kind = sim::ParseScanPathKind(trajectory_);
       path.part = "scanned part";
       path.frames = frames_;
       rig::Rig r = rig;
@@ -95,11 +95,11 @@ class ScanCommand final : public Command {
       part.albedo = {0.7, 0.45, 0.2};
       r.scene.parts.push_back(part);
       truth = LoadMesh(part_);
-      sim = std::make_unique<Simulator>(r, *platform);
+      sim = std::make_unique<sim::Simulator>(r, *platform);
       total = path.frames + 1;
       depth_from_camera = path.depth_from_camera;
-      if (path.kind == ScanPathKind::kTurntable) {
-        for (int k = 0; k < background_; ++k) scanner.AddBackground(CaptureEmptyScene(*sim, path, k));
+      if (path.kind == sim::ScanPathKind::kTurntable) {
+        for (int k = 0; k < background_; ++k) scanner.AddBackground(sim::CaptureEmptyScene(*sim, path, k));
       }
     } else {
       source = devices::OpenDepthSource(rig);
@@ -120,7 +120,7 @@ class ScanCommand final : public Command {
       std::optional<ColorFrame> color;
       if (sim) {
         const bool want_color = !no_color_ && k % 4 == 0;
-        ScanCapture c = CaptureScan(*sim, path, k, want_color);
+        sim::ScanCapture c = sim::CaptureScan(*sim, path, k, want_color);
         if (k == 0) truth_part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
         if (take_away_ >= 0 && k >= take_away_) {  // lifted off: the same view without the part
           sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));

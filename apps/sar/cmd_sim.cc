@@ -52,9 +52,9 @@ class SimCommand final : public Command {
       projector = renderer.Render(LoadScene(scene_),
                                   {rig.projector.intrinsics, rig.projector.workbench_from_device.Inverse(), {}});
     }
-    Simulator sim(rig, *platform);
+    sim::Simulator sim(rig, *platform);
     auto t0 = std::chrono::steady_clock::now();
-    const CameraShot shot = sim.RenderCamera(projector, time_, 0);
+    const sim::CameraShot shot = sim.RenderCamera(projector, time_, 0);
     const double camera_ms = Ms(t0);
     t0 = std::chrono::steady_clock::now();
     const DepthFrame depth = sim.RenderDepth(time_, 0);

@@ -54,7 +54,7 @@ class TrackCommand final : public Command {
       std::unique_ptr<tracking::PartTracker> tracker;
     };
     std::vector<Tracked> parts;
-    std::unique_ptr<Simulator> sim;
+    std::unique_ptr<sim::Simulator> sim;
     std::unique_ptr<FrameSource> replay;
     if (rig.depth.driver == "sim") {
       rig::Rig r = rig;
@@ -65,7 +65,7 @@ class TrackCommand final : public Command {
         SaveGlb(hand.mesh, MakeHandMesh());
         r.scene.parts.push_back(hand);
       }
-      sim = std::make_unique<Simulator>(r, *platform);
+      sim = std::make_unique<sim::Simulator>(r, *platform);
       for (const rig::SimPart& p : rig.scene.parts)
         parts.push_back({p.name, std::make_shared<const Mesh>(LoadMesh(p.mesh)), nullptr});
     } else {
@@ -152,7 +152,7 @@ class TrackCommand final : public Command {
 
   // Frames 0-19 still; 20-34 the hand covers the part, which is moved and turned 90 degrees at
   // frame 27; from 35 uncovered.
-  static void ScriptScenario(Simulator& sim, const std::string& part, const Pose& start, int i) {
+  static void ScriptScenario(sim::Simulator& sim, const std::string& part, const Pose& start, int i) {
     const Eigen::Vector3d& centre = start.translation();
     if (i == 20) sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), centre + Eigen::Vector3d(0, 0, 0.11)));
     if (i == 27) {

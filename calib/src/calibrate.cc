@@ -10,7 +10,7 @@
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 
-namespace sar {
+namespace sar::calib {
 
 void BoardSpec::Check() const {
   SAR_CHECK_MSG(inner_cols >= 2 && inner_rows >= 2 && square_m > 0, "board " << inner_cols << "x" << inner_rows);
@@ -282,4 +282,4 @@ std::string ProjectorCalibration::Report() const {
   return os.str();
 }
 
-}  // namespace sar
+}  // namespace sar::calib

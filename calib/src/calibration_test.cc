@@ -10,7 +10,7 @@
 #include "sar/sim/simulator.h"
 #include "test_support.h"
 
-namespace sar {
+namespace sar::calib {
 namespace {
 
 class CalibrationTest : public ::testing::Test {
@@ -20,7 +20,7 @@ class CalibrationTest : public ::testing::Test {
     rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
     rig.camera.exposure = 1.0;  // fixed for calibration, white below saturation
     rig_ = new rig::Rig(rig);
-    sim_ = new Simulator(rig, *platform_);
+    sim_ = new sim::Simulator(rig, *platform_);
     patterns_ = GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
     const std::vector<Pose> poses = rig::CalibrationBoardPoses(rig.scene.chessboard);
     const auto t0 = std::chrono::steady_clock::now();
@@ -51,19 +51,19 @@ class CalibrationTest : public ::testing::Test {
 
   static gfx::Platform* platform_;
   static rig::Rig* rig_;
-  static Simulator* sim_;
+  static sim::Simulator* sim_;
   static GrayCodePatterns patterns_;
   static std::vector<BoardView> views_;
   static std::vector<Pose> board_poses_;
-  static CameraShot truth_;
+  static sim::CameraShot truth_;
 };
 gfx::Platform* CalibrationTest::platform_ = nullptr;
 rig::Rig* CalibrationTest::rig_ = nullptr;
-Simulator* CalibrationTest::sim_ = nullptr;
+sim::Simulator* CalibrationTest::sim_ = nullptr;
 GrayCodePatterns CalibrationTest::patterns_;
 std::vector<BoardView> CalibrationTest::views_;
 std::vector<Pose> CalibrationTest::board_poses_;
-CameraShot CalibrationTest::truth_;
+sim::CameraShot CalibrationTest::truth_;
 
 TEST_F(CalibrationTest, DecodesLitPixelsToTheTrueProjectorPixel) {
   const DecodedMaps& m = views_[0].decoded;
@@ -227,4 +227,4 @@ TEST_F(CalibrationTest, TooFewPosesOrNoBoardAreClearErrors) {
 }
 
 }  // namespace
-}  // namespace sar
+}  // namespace sar::calib

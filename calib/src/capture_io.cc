@@ -8,7 +8,7 @@
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 
-namespace sar {
+namespace sar::calib {
 namespace {
 
 std::string PatternFile(const std::string& folder, const std::string& pose, size_t i) {
@@ -108,4 +108,4 @@ std::vector<BoardView> LoadAndDecode(const std::string& folder, const CaptureInf
   return views;
 }
 
-}  // namespace sar
+}  // namespace sar::calib

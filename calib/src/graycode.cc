@@ -5,7 +5,7 @@
 
 #include "sar/core/error.h"
 
-namespace sar {
+namespace sar::calib {
 
 GrayCodePatterns GrayCodePatterns::For(int width, int height) {
   SAR_CHECK_MSG(width > 1 && height > 1, "projector " << width << "x" << height);
@@ -183,4 +183,4 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns,
   return m;
 }
 
-}  // namespace sar
+}  // namespace sar::calib

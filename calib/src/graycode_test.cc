@@ -9,7 +9,7 @@
 #include "sar/core/error.h"
 #include "test_support.h"
 
-namespace sar {
+namespace sar::calib {
 namespace {
 
 TEST(CameraCalibration, RealPhotographsOfAChessboard) {
@@ -121,4 +121,4 @@ TEST(GrayCode, BadCapturesAreClearErrors) {
 }
 
 }  // namespace
-}  // namespace sar
+}  // namespace sar::calib

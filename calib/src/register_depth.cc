@@ -7,7 +7,7 @@
 
 #include "sar/core/error.h"
 
-namespace sar {
+namespace sar::calib {
 
 DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, const BoardSpec& board) {
   board.Check();
@@ -76,4 +76,4 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
   return out;
 }
 
-}  // namespace sar
+}  // namespace sar::calib

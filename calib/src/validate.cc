@@ -8,7 +8,7 @@
 #include "sar/core/error.h"
 #include "sar/scene/scene_renderer.h"
 
-namespace sar {
+namespace sar::calib {
 namespace {
 
 cv::Matx33d K(const PinholeCamera& k) { return {k.fx, k.skew, k.cx, 0, k.fy, k.cy, 0, 0, 1}; }
@@ -131,4 +131,4 @@ ValidationReport ValidateCalibration(const DeviceCalibration& camera,
   return report;
 }
 
-}  // namespace sar
+}  // namespace sar::calib

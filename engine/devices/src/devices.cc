@@ -48,7 +48,7 @@ class SimDepthSource final : public FrameSource {
 
  private:
   std::unique_ptr<gfx::Platform> platform_;
-  Simulator sim_;
+  sim::Simulator sim_;
   bool pace_;
   double fps_;
   Clock::time_point start_;
@@ -72,7 +72,7 @@ class SimCameraSource final : public FrameSource {
 
  private:
   std::unique_ptr<gfx::Platform> platform_;
-  Simulator sim_;
+  sim::Simulator sim_;
   double fps_;
   uint64_t index_ = 0;
 };
@@ -88,7 +88,7 @@ class SimBenchCamera final : public BenchCamera {
   }
 
  private:
-  Simulator sim_;
+  sim::Simulator sim_;
 };
 
 }  // namespace

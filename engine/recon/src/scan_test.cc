@@ -34,7 +34,7 @@ TEST(Scan, AFusedHandHeldScanOfTheHousingLiesOnTheTrueSurface) {
   part.workbench_from_object = workbench_from_part;
   rig.scene.parts.push_back(part);
   auto platform = gfx::CreatePlatform();
-  Simulator sim(rig, *platform);
+  sim::Simulator sim(rig, *platform);
   TsdfFusion fusion(rig.depth.intrinsics, FusionOptions());
   // 36 views on a circle 0.45 m out and 0.45 m up from the part, looking at its centre.
   const Eigen::Vector3d centre = workbench_from_part * Eigen::Vector3d(0, 0, 0.03);

@@ -63,14 +63,14 @@ struct Truth {
 
 TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   auto platform = gfx::CreatePlatform();
-  Simulator sim(ScanRig(true), *platform);
-  ScanPath path;
+  sim::Simulator sim(ScanRig(true), *platform);
+  sim::ScanPath path;
   path.part = "part";
   path.frames = 120;
   ScanOptions options;
   Scanner scanner(sim.rig().depth.intrinsics, options);
   scanner.SetColorCamera({sim.rig().camera.intrinsics, path.depth_from_camera});
-  for (int k = 0; k < 3; ++k) scanner.AddBackground(CaptureEmptyScene(sim, path, k));
+  for (int k = 0; k < 3; ++k) scanner.AddBackground(sim::CaptureEmptyScene(sim, path, k));
   Truth truth;
   // The true surface, and which of it any frame sees (no view sees inside the housing or under it).
   const Mesh truth_mesh = LoadMesh(HousingPath());
@@ -80,7 +80,7 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   const PinholeCamera& dk = sim.rig().depth.intrinsics;
   for (int k = 0; k <= path.frames; ++k) {
     // Colour every eighth frame: enough views for the vertex colours.
-    const ScanCapture c = CaptureScan(sim, path, k, k % 8 == 0);
+    const sim::ScanCapture c = sim::CaptureScan(sim, path, k, k % 8 == 0);
     truth.part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
     const ScanFrame& f = scanner.Add(c.depth, k % 8 == 0 ? &c.color : nullptr);
     EXPECT_TRUE(f.registered) << "frame " << k << ": " << f.reason;
@@ -171,7 +171,7 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
 
   // What a scan is for: the scanned mesh as the tracker's model finds the real part on the bench
   // (the rig's mounted sensor, another pose), where the scan's frame says it is.
-  Simulator bench(ScanRig(true), *platform);
+  sim::Simulator bench(ScanRig(true), *platform);
   const Pose workbench_from_part = Pose::FromEulerXyz(0, 0, 0.7, {0.03, 0.22, 0});
   bench.SetPartPose("part", workbench_from_part);
   tracking::TrackerOptions to;
@@ -197,23 +197,23 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
 // A 60-frame turn (6 degrees a frame) of the simulated turntable, without colour, frame by frame.
 struct ShortScan {
   std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
-  Simulator sim{ScanRig(true), *platform};
-  ScanPath path;
+  sim::Simulator sim{ScanRig(true), *platform};
+  sim::ScanPath path;
   Scanner scanner{sim.rig().depth.intrinsics, ScanOptions()};
-  ShortScan(ScanPathKind kind = ScanPathKind::kTurntable) {
+  ShortScan(sim::ScanPathKind kind = sim::ScanPathKind::kTurntable) {
     path.part = "part";
     path.kind = kind;
     path.frames = 60;
   }
-  ScanCapture Capture(int k) { return CaptureScan(sim, path, k, false); }
+  sim::ScanCapture Capture(int k) { return sim::CaptureScan(sim, path, k, false); }
   void RemovePart() { sim.SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10})); }
 };
 
 TEST(Scanner, AHandHeldScanOfTheHousingClosesWithoutKnownPoses) {
-  ShortScan s(ScanPathKind::kHandHeld);
+  ShortScan s(sim::ScanPathKind::kHandHeld);
   std::vector<Pose> part_from_depth;
   for (int k = 0; k <= s.path.frames; ++k) {
-    const ScanCapture c = s.Capture(k);
+    const sim::ScanCapture c = s.Capture(k);
     part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
     EXPECT_TRUE(s.scanner.Add(c.depth).registered) << "frame " << k;
   }
@@ -252,7 +252,7 @@ TEST(Scanner, ALargeJumpIsFoundByTheFeatureSearch) {
   s.path.frames = 120;  // 3 degrees a frame, then a jump of 30
   std::vector<Pose> part_from_depth;
   for (int k : {0, 1, 2, 3, 4, 5, 15, 16}) {
-    const ScanCapture c = s.Capture(k);
+    const sim::ScanCapture c = s.Capture(k);
     part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
     const ScanFrame& f = s.scanner.Add(c.depth);
     ASSERT_TRUE(f.registered) << "frame " << k << ": " << f.reason;

@@ -6,7 +6,7 @@
 #include "sar/core/error.h"
 #include "sar/core/yaml.h"
 
-namespace sar {
+namespace sar::sim {
 
 ScanPathKind ParseScanPathKind(const std::string& name) {
   if (name == "turntable") return ScanPathKind::kTurntable;
@@ -78,4 +78,4 @@ DepthFrame CaptureEmptyScene(Simulator& sim, const ScanPath& p, int k) {
   return f;
 }
 
-}  // namespace sar
+}  // namespace sar::sim

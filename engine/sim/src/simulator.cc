@@ -13,7 +13,7 @@
 #include "sar/gfx/render_target.h"
 #include "sar/gfx/renderer.h"
 
-namespace sar {
+namespace sar::sim {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
@@ -635,4 +635,4 @@ class SimSource final : public FrameSource {
 
 std::unique_ptr<FrameSource> MakeSimSource(Simulator& sim) { return std::make_unique<SimSource>(sim); }
 
-}  // namespace sar
+}  // namespace sar::sim

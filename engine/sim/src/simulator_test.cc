@@ -10,7 +10,7 @@
 #include "sar/camera/gl_projection.h"
 #include "test_support.h"
 
-namespace sar {
+namespace sar::sim {
 namespace {
 
 // The default rig's devices over an empty bench (3 x 3 m, so it fills every view).
@@ -239,4 +239,4 @@ TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
 }
 
 }  // namespace
-}  // namespace sar
+}  // namespace sar::sim

@@ -27,7 +27,7 @@ struct Bench {
     r.scene.hand.clear();
     return r;
   }();
-  Simulator sim{rig, *platform};
+  sim::Simulator sim{rig, *platform};
   uint64_t frame = 0;
 
   TouchDetector Detector(const std::vector<Region>& regions, TouchOptions options = {}) {
@@ -42,7 +42,7 @@ struct Bench {
   std::vector<TouchEvent> Run(TouchDetector& d, double t0, double t1) {
     std::vector<TouchEvent> events;
     const TouchDetector::Bounds b = d.CandidateBounds();
-    const PixelRect only{b.x0, b.y0, b.x1, b.y1};
+    const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
     for (double t = t0; t < t1 - 1e-9; t += 1.0 / kFps) {
       for (const TouchEvent& e : d.Process(sim.RenderDepth(t, frame++, &only))) events.push_back(e);
     }
@@ -85,7 +85,7 @@ TEST(Touch, TenSimulatedMinutesOfSensorNoiseGiveNoEvents) {
   TouchDetector d = bench.Detector(Row());
   int max_points = 0, frames = 0;
   const TouchDetector::Bounds b = d.CandidateBounds();
-  const PixelRect only{b.x0, b.y0, b.x1, b.y1};
+  const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
   size_t events = 0;
   for (int i = 0; i < static_cast<int>(10 * 60 * kFps); ++i, ++frames) {
     events += d.Process(bench.sim.RenderDepth(i / kFps, bench.frame++, &only)).size();

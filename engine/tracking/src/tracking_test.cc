@@ -67,7 +67,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
   std::filesystem::create_directories(cache);
   for (const PartCase& pc : Parts()) {
     const rig::Rig rig = RigWith(pc.path);
-    Simulator sim(rig, *platform);
+    sim::Simulator sim(rig, *platform);
     const Mesh mesh = LoadMesh(pc.path);
     TrackerOptions options;
     const auto model = PartModel::Prepare(mesh, 1.0, options.model, cache);
@@ -139,7 +139,7 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   hand.albedo = {0.75, 0.58, 0.48};
   hand.workbench_from_object = Pose(Eigen::Quaterniond::Identity(), {1.0, 1.0, 0.5});  // away
   rig.scene.parts.push_back(hand);
-  Simulator sim(rig, *platform);
+  sim::Simulator sim(rig, *platform);
   TrackerOptions options;
   const auto model = PartModel::Prepare(LoadMesh(pc.path), 1.0, options.model);
   PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
@@ -187,7 +187,7 @@ TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   const auto model = PartModel::Prepare(LoadMesh(Parts()[0].path), 1.0, options.model);
   // No part on the bench.
   const rig::Rig rig = RigWith("");
-  Simulator sim(rig, *platform);
+  sim::Simulator sim(rig, *platform);
   PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
   for (int i = 0; i < 3; ++i) {
     const PoseEstimate e = tracker.Update(sim.RenderDepth(i / 30.0, static_cast<uint64_t>(i)));
@@ -286,7 +286,7 @@ TEST(TrackingDebug, DISABLED_GearboxScoreAtTruth) {
   const auto parts = Parts();
   for (int k : {0, 1}) {
     const rig::Rig rig = RigWith(parts[k].path);
-    Simulator sim(rig, *platform);
+    sim::Simulator sim(rig, *platform);
     TrackerOptions options;
     const auto model = PartModel::Prepare(LoadMesh(parts[k].path), 1.0, options.model);
     const Pose truth = Pose::FromEulerXyz(0, 0, 0.5, {0.0, 0.2, 0});

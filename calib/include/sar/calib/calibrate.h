@@ -13,7 +13,7 @@
 #include "sar/calib/graycode.h"
 #include "sar/camera/calibration_file.h"
 
-namespace sar {
+namespace sar::calib {
 
 struct BoardSpec {
   int inner_cols = 9, inner_rows = 6;  ///< inner corners
@@ -77,4 +77,4 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
                                               int projector_height,
                                               const ProjectorCalibrationOptions& options = {});
 
-}  // namespace sar
+}  // namespace sar::calib

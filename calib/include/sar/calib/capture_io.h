@@ -8,7 +8,7 @@
 
 #include "sar/calib/calibrate.h"
 
-namespace sar {
+namespace sar::calib {
 
 struct CaptureInfo {
   static constexpr int kVersion = 1;
@@ -28,4 +28,4 @@ std::vector<BoardView> LoadAndDecode(const std::string& folder,
                                      const CaptureInfo& info,
                                      const DecodeOptions& options = {});
 
-}  // namespace sar
+}  // namespace sar::calib

@@ -8,7 +8,7 @@
 
 #include "sar/assets/image.h"
 
-namespace sar {
+namespace sar::calib {
 
 /// The pattern sequence for a projector of width x height pixels: all white, all black, then for
 /// every bit of the column code (most significant first) the pattern and its inverse, then the
@@ -59,4 +59,4 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns,
                            const std::vector<Image>& captures,
                            const DecodeOptions& options = {});
 
-}  // namespace sar
+}  // namespace sar::calib

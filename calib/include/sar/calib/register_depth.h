@@ -10,7 +10,7 @@
 #include "sar/calib/calibrate.h"
 #include "sar/sensing/frames.h"
 
-namespace sar {
+namespace sar::calib {
 
 struct DepthRegistration {
   Pose workbench_from_sensor;  ///< from the board's corners in the IR image
@@ -26,4 +26,4 @@ struct DepthRegistration {
 /// InputError if the board is not found in the IR image or too few depth readings fall on it.
 DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, const BoardSpec& board);
 
-}  // namespace sar
+}  // namespace sar::calib

@@ -10,7 +10,7 @@
 #include "sar/calib/calibrate.h"
 #include "sar/gfx/platform.h"
 
-namespace sar {
+namespace sar::calib {
 
 struct ValidationReport {
   double rms_mm = 0, max_mm = 0;
@@ -28,4 +28,4 @@ ValidationReport ValidateCalibration(const DeviceCalibration& camera,
                                      gfx::Platform& platform,
                                      const std::function<Image(const Image&)>& capture);
 
-}  // namespace sar
+}  // namespace sar::calib

@@ -9,7 +9,7 @@
 #include "sar/sensing/frames.h"
 #include "sar/sim/simulator.h"
 
-namespace sar {
+namespace sar::sim {
 
 enum class ScanPathKind { kTurntable, kHandHeld };
 /// "turntable" / "handheld"; InputError naming the value otherwise.
@@ -42,4 +42,4 @@ ScanCapture CaptureScan(Simulator& sim, const ScanPath& path, int k, bool color)
 /// Moves the part out of view and renders the empty scene from the turntable sensor.
 DepthFrame CaptureEmptyScene(Simulator& sim, const ScanPath& path, int k);
 
-}  // namespace sar
+}  // namespace sar::sim

@@ -17,7 +17,7 @@
 #include "sar/scene/scene_renderer.h"
 #include "sar/sensing/frames.h"
 
-namespace sar {
+namespace sar::sim {
 
 struct CameraShot {
   ColorFrame frame;
@@ -83,4 +83,4 @@ class Simulator {
 /// frames with the projector dark. For sessions, tools and tests that want the common interface.
 std::unique_ptr<FrameSource> MakeSimSource(Simulator& sim);
 
-}  // namespace sar
+}  // namespace sar::sim
