@@ -19,6 +19,7 @@
 
 #include "sar/assets/mesh.h"
 #include "sar/core/paths.h"
+#include "sar/core/stats.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/fusion.h"
 #include "sar/recon/outline.h"
@@ -40,13 +41,7 @@ Accuracy ToTruth(const Mesh& mesh, const Mesh& truth) {
   std::vector<Eigen::Vector3f> p, n;
   recon::SampleSurface(mesh, 0.001, &p, &n);
   std::vector<double> d = recon::DistancesToMesh(p, truth);
-  if (d.empty()) return {};
-  std::sort(d.begin(), d.end());
-  Accuracy a;
-  for (double x : d) a.mean += x;
-  a.mean /= static_cast<double>(d.size());
-  a.p95 = d[static_cast<size_t>(0.95 * (d.size() - 1))];
-  return a;
+  return {Mean(d), Percentile(d, 0.95)};
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "commands.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
+#include "sar/core/stats.h"
 #include "sar/core/yaml.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
@@ -23,17 +24,6 @@
 
 namespace sar::app {
 namespace {
-
-double Percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
-}
-double Mean(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return v.empty() ? 0 : s / static_cast<double>(v.size());
-}
 
 class ScanCommand final : public Command {
  public:

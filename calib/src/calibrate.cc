@@ -9,6 +9,7 @@
 
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
+#include "sar/core/stats.h"
 
 namespace sar::calib {
 
@@ -231,8 +232,7 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   }
   std::vector<double> errs;
   for (const auto& rep : reports) errs.push_back(std::max(rep.camera_rms_px, rep.projector_rms_px));
-  std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
-  const double median = errs[errs.size() / 2];
+  const double median = Percentile(errs, 0.5);
   for (auto& rep : reports) {
     rep.outlier = std::max(rep.camera_rms_px, rep.projector_rms_px) > o.outlier_factor * std::max(median, 0.05);
   }

@@ -41,6 +41,19 @@ Eigen::Matrix3d PinholeCamera::K() const {
   return k;
 }
 
+std::vector<Eigen::Vector3f> PinholeCamera::PixelRays() const {
+  std::vector<Eigen::Vector3f> rays(static_cast<size_t>(width) * height, Eigen::Vector3f::Zero());
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      if (auto r = Undistort(NormalizedFromPixel({x, y}))) {
+        rays[static_cast<size_t>(y) * width + x] =
+            Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1.0f);
+      }
+    }
+  }
+  return rays;
+}
+
 PinholeCamera PinholeCamera::FromK(int width, int height, const Eigen::Matrix3d& k, const Distortion& distortion) {
   PinholeCamera c;
   c.width = width;

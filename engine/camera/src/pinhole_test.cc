@@ -125,5 +125,23 @@ TEST(Pinhole, ProblemNamesBadIntrinsics) {
   EXPECT_FALSE(c.Problem().empty());
 }
 
+TEST(Pinhole, PixelRaysProjectBackOntoTheirPixels) {
+  PinholeCamera c;
+  c.width = 64, c.height = 48, c.fx = 60, c.fy = 58, c.cx = 31.2, c.cy = 24.1, c.skew = 0.3;
+  c.distortion = {-0.2, 0.05, 0.001, -0.002, 0.0};
+  const std::vector<Eigen::Vector3f> rays = c.PixelRays();
+  ASSERT_EQ(rays.size(), 64u * 48u);
+  double worst = 0;
+  for (int y = 0; y < c.height; ++y) {
+    for (int x = 0; x < c.width; ++x) {
+      const Eigen::Vector3f& r = rays[static_cast<size_t>(y) * c.width + x];
+      ASSERT_FLOAT_EQ(r.z(), 1.0f);
+      const Eigen::Vector2d back = c.Project(r.cast<double>() * 1.3);  // any depth along the ray
+      worst = std::max(worst, (back - Eigen::Vector2d(x, y)).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-4) << "pixels";
+}
+
 }  // namespace
 }  // namespace sar

@@ -61,15 +61,7 @@ struct TsdfFusion::Impl {
 TsdfFusion::TsdfFusion(const PinholeCamera& k, FusionOptions o) : impl_(std::make_unique<Impl>()) {
   o.Check();
   impl_->k = k, impl_->o = o;
-  impl_->rays.resize(static_cast<size_t>(k.width) * k.height, Eigen::Vector3f::Zero());
-  for (int y = 0; y < k.height; ++y) {
-    for (int x = 0; x < k.width; ++x) {
-      if (auto r = k.Undistort(k.NormalizedFromPixel({x, y}))) {
-        impl_->rays[static_cast<size_t>(y) * k.width + x] =
-            Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1.0f);
-      }
-    }
-  }
+  impl_->rays = k.PixelRays();
 }
 
 TsdfFusion::~TsdfFusion() = default;

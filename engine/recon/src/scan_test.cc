@@ -7,6 +7,7 @@
 
 #include "sar/assets/mesh.h"
 #include "sar/camera/gl_projection.h"
+#include "sar/core/stats.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/fusion.h"
 #include "sar/recon/outline.h"
@@ -15,11 +16,6 @@
 
 namespace sar::recon {
 namespace {
-
-double Percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
-}
 
 TEST(Scan, AFusedHandHeldScanOfTheHousingLiesOnTheTrueSurface) {
   const std::string mesh_path = test::SourceDir() + "/content/demo/gearbox_housing.glb";

@@ -135,15 +135,7 @@ Scanner::Scanner(const PinholeCamera& k, ScanOptions o) : impl_(std::make_unique
   o.Check();
   impl_->k = k;
   impl_->o = o;
-  impl_->rays.assign(static_cast<size_t>(k.width) * k.height, Eigen::Vector3f::Zero());
-  for (int y = 0; y < k.height; ++y) {
-    for (int x = 0; x < k.width; ++x) {
-      if (auto r = k.Undistort(k.NormalizedFromPixel({x, y}))) {
-        impl_->rays[static_cast<size_t>(y) * k.width + x] =
-            Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1);
-      }
-    }
-  }
+  impl_->rays = k.PixelRays();
 }
 
 Scanner::~Scanner() = default;

@@ -10,6 +10,7 @@
 
 #include "sar/assets/mesh.h"
 #include "sar/core/error.h"
+#include "sar/core/stats.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
 #include "sar/sim/scan_path.h"
@@ -18,16 +19,6 @@
 
 namespace sar::recon {
 namespace {
-
-double Percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
-}
-double Mean(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return s / static_cast<double>(v.size());
-}
 
 std::string HousingPath() { return test::SourceDir() + "/content/demo/gearbox_housing.glb"; }
 

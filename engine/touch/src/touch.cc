@@ -77,14 +77,7 @@ TouchDetector::TouchDetector(const PinholeCamera& k, const Pose& workbench_from_
   options_.Check();
   k_.Check();
   const size_t n = static_cast<size_t>(k_.width) * k_.height;
-  rays_.resize(n);
-  for (int y = 0; y < k_.height; ++y) {
-    for (int x = 0; x < k_.width; ++x) {
-      const auto u = k_.Undistort(k_.NormalizedFromPixel({x, y}));
-      rays_[static_cast<size_t>(y) * k_.width + x] =
-          u ? Eigen::Vector3f(static_cast<float>(u->x()), static_cast<float>(u->y()), 1.0f) : Eigen::Vector3f::Zero();
-    }
-  }
+  rays_ = k_.PixelRays();
   bg_mean_.assign(n, 0.0);
   bg_m2_.assign(n, 0.0);
   bg_n_.assign(n, 0);

@@ -42,15 +42,7 @@ Eigen::Isometry3d Rigid(const std::vector<Eigen::Vector3d>& src, const std::vect
 Preprocessor::Preprocessor(const PinholeCamera& k, const Pose& workbench_from_depth, PreprocessOptions options)
     : k_(k), workbench_from_depth_(workbench_from_depth), options_(options) {
   options_.Check();
-  rays_.resize(static_cast<size_t>(k_.width) * k_.height, Eigen::Vector3f::Zero());
-  for (int y = 0; y < k_.height; ++y) {
-    for (int x = 0; x < k_.width; ++x) {
-      if (auto r = k_.Undistort(k_.NormalizedFromPixel({x, y}))) {
-        rays_[static_cast<size_t>(y) * k_.width + x] =
-            Eigen::Vector3f(static_cast<float>(r->x()), static_cast<float>(r->y()), 1.0f);
-      }
-    }
-  }
+  rays_ = k_.PixelRays();
 }
 
 SceneCloud Preprocessor::Run(const DepthFrame& f) const {

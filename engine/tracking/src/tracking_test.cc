@@ -11,6 +11,7 @@
 
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
+#include "sar/core/stats.h"
 #include "sar/core/yaml.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
@@ -52,11 +53,6 @@ rig::Rig RigWith(const std::string& mesh) {
 
 double AngleDeg(const Pose& a, const Pose& b) {
   return Eigen::AngleAxisd(a.RotationMatrix().transpose() * b.RotationMatrix()).angle() * 180 / M_PI;
-}
-
-double Percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
 }
 
 TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {

@@ -21,6 +21,7 @@
 #include <Eigen/Core>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace sar {
 
@@ -64,6 +65,10 @@ struct PinholeCamera {
   Eigen::Vector2d ProjectIdeal(const Eigen::Vector3d& p_in_camera) const;
   /// Pixel -> ray direction with z = 1 (distortion removed); nullopt if undistortion fails.
   std::optional<Eigen::Vector3d> Unproject(const Eigen::Vector2d& pixel) const;
+  /// The z = 1 ray of every pixel centre, row-major (width x height), distortion removed; zero
+  /// where undistortion fails. A depth reading z at pixel i is the point rays[i] * z. Every
+  /// depth consumer (touch, tracking, scans, fusion) back-projects with these.
+  std::vector<Eigen::Vector3f> PixelRays() const;
 
   /// Distorted normalised coordinates -> pixel, and back (the linear part, K).
   Eigen::Vector2d PixelFromNormalized(const Eigen::Vector2d& n) const;

@@ -18,6 +18,7 @@
 
 #include "sar/assets/image.h"
 #include "sar/core/pose.h"
+#include "sar/core/stats.h"
 #include "sar/lesson/lesson.h"
 #include "sar/rig/rig.h"
 #include "sar/sensing/frames.h"
@@ -70,10 +71,7 @@ struct RuntimeOptions {
   int processing_error_limit = 5;
 };
 
-struct Stats {
-  double median = 0, p95 = 0, max = 0;
-  size_t count = 0;
-};
+using Stats = Summary;  ///< count, mean, median, p95, max (sar/core/stats.h)
 
 struct RuntimeReport {
   bool finished = false;
