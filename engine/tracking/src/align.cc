@@ -271,25 +271,14 @@ Eigen::Isometry3d Icp(const PartModel& model,
           if (n >= 0) sym_pairs.push_back({static_cast<int>(i), n});
         }
       }
-      // J = [-[q]x, I] per pair, so J'J = [|q|^2 I - q q', [q]x; -[q]x, I] and J'e = [q x e; e]:
-      // sums of q, q q', |q|^2, q x e and e are all that is needed.
-      Eigen::Matrix3d qqt = Eigen::Matrix3d::Zero();
-      Eigen::Vector3d sum_q = Eigen::Vector3d::Zero(), sum_qxe = Eigen::Vector3d::Zero(),
-                      sum_e = Eigen::Vector3d::Zero();
-      double sum_q2 = 0;
+      SymmetricSums sums;
       for (const auto& [i, n] : sym_pairs) {
         const Eigen::Vector3d q = (x * scene.points[n]).cast<double>();
-        const Eigen::Vector3d e = q - mp[i].cast<double>();
-        qqt.selfadjointView<Eigen::Upper>().rankUpdate(q);
-        sum_q += q, sum_q2 += q.squaredNorm(), sum_qxe += q.cross(e), sum_e += e;
+        sums.Add(q, q - mp[i].cast<double>());
       }
-      pairs = static_cast<int>(sym_pairs.size());
-      qqt = qqt.selfadjointView<Eigen::Upper>();
-      hs.topLeftCorner<3, 3>() = sum_q2 * Eigen::Matrix3d::Identity() - qqt;
-      hs.topRightCorner<3, 3>() = SkewSymmetric(sum_q);
-      hs.bottomLeftCorner<3, 3>() = -SkewSymmetric(sum_q);
-      hs.bottomRightCorner<3, 3>() = pairs * Eigen::Matrix3d::Identity();
-      gs << sum_qxe, sum_e;
+      pairs = sums.pairs();
+      hs = sums.H();
+      gs = sums.g();
     }
     for (const auto& s : scene.points) {
       const Eigen::Vector3f q = x * s;
@@ -299,9 +288,8 @@ Eigen::Isometry3d Icp(const PartModel& model,
       if (d.squaredNorm() > dmax2) continue;
       ++used;
       if (o.point_to_plane) {
-        const Eigen::Vector3d qd = q.cast<double>(), nd = mn[n].cast<double>();
-        Eigen::Matrix<double, 6, 1> j;
-        j << qd.cross(nd), nd;
+        const Eigen::Vector3d nd = mn[n].cast<double>();
+        const Vector6d j = PointToPlaneJacobian(q.cast<double>(), nd);
         const double r = nd.dot(d.cast<double>());
         // Geman-McClure weights: readings far off the surface (a neighbour's depth at an edge)
         // pull less than those on it.
@@ -371,6 +359,35 @@ std::vector<std::array<int, 2>> Matches(const PartModel& model,
 }
 
 }  // namespace
+
+Vector6d PointToPlaneJacobian(const Eigen::Vector3d& q, const Eigen::Vector3d& n) {
+  Vector6d j;
+  j << q.cross(n), n;
+  return j;
+}
+
+void SymmetricSums::Add(const Eigen::Vector3d& q, const Eigen::Vector3d& e) {
+  qqt_.selfadjointView<Eigen::Upper>().rankUpdate(q);
+  sum_q_ += q, sum_q2_ += q.squaredNorm(), sum_qxe_ += q.cross(e), sum_e_ += e;
+  ++pairs_;
+}
+
+// J = [-[q]x, I] per pair, so J'J = [|q|^2 I - q q', [q]x; -[q]x, I] and J'e = [q x e; e].
+Matrix6d SymmetricSums::H() const {
+  const Eigen::Matrix3d qqt = qqt_.selfadjointView<Eigen::Upper>();
+  Matrix6d h;
+  h.topLeftCorner<3, 3>() = sum_q2_ * Eigen::Matrix3d::Identity() - qqt;
+  h.topRightCorner<3, 3>() = SkewSymmetric(sum_q_);
+  h.bottomLeftCorner<3, 3>() = -SkewSymmetric(sum_q_);
+  h.bottomRightCorner<3, 3>() = pairs_ * Eigen::Matrix3d::Identity();
+  return h;
+}
+
+Vector6d SymmetricSums::g() const {
+  Vector6d g;
+  g << sum_qxe_, sum_e_;
+  return g;
+}
 
 AlignReport RefineIcp(const PartModel& model,
                       const SceneCloud& scene,

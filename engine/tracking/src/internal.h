@@ -44,6 +44,33 @@ std::vector<int> Keypoints(const std::vector<Eigen::Vector3f>& points, double vo
 /// Rigid transform (least squares, Umeyama without scale) mapping src onto dst.
 Eigen::Isometry3d Rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst);
 
+// The two ICP terms. The update is q' = exp([w]x) q + t for delta = (w, t), applied to scene
+// points q already in the part frame; Jacobians are taken at delta = 0 (tracking_test checks them
+// against central differences).
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+
+/// Point to plane: r = n . (q - p) for the scene point q and its model point p with normal n;
+/// dr/d(delta) = [q x n; n].
+Vector6d PointToPlaneJacobian(const Eigen::Vector3d& q, const Eigen::Vector3d& n);
+
+/// The symmetric term's normal equations in closed form: for pairs (q, e = q - p) with
+/// J = [-[q]x, I], H = sum J'J and g = sum J'e from sums of q, q q', |q|^2, q x e and e.
+class SymmetricSums {
+ public:
+  void Add(const Eigen::Vector3d& q, const Eigen::Vector3d& e);
+  int pairs() const { return pairs_; }
+  Matrix6d H() const;
+  Vector6d g() const;
+
+ private:
+  Eigen::Matrix3d qqt_ = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d sum_q_ = Eigen::Vector3d::Zero(), sum_qxe_ = Eigen::Vector3d::Zero(),
+                  sum_e_ = Eigen::Vector3d::Zero();
+  double sum_q2_ = 0;
+  int pairs_ = 0;
+};
+
 inline Pose ToPose(const Eigen::Isometry3d& t) { return Pose::FromMatrix(t.matrix()); }
 inline Eigen::Isometry3d ToIso(const Pose& p) { return Eigen::Isometry3d(p.Matrix()); }
 
