@@ -25,13 +25,16 @@ VOCABULARY = {'core', 'camera', 'assets', 'sensing', 'scene', 'shaders'}
 
 
 def ForwardDeclarationsOnly(path, line):
-    """Whether the namespace opened at `line` (1-based) holds only `class X;` / `struct X;`."""
+    """Whether the namespace opened at `line` (1-based) holds only `class X;` / `struct X;`
+    declarations (templates included)."""
     for text in open(path, encoding='utf-8').read().split('\n')[line:]:
         t = text.strip()
         if not t or t.startswith('//'):
             continue
         if t.startswith('}'):
             return True
+        if t.startswith('template <') and t.endswith('>'):
+            continue  # the template head of the declaration on the next line
         if not (t.startswith(('class ', 'struct ')) and t.endswith(';')):
             return False
     return False

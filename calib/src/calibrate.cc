@@ -8,19 +8,37 @@
 #include <sstream>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 #include "sar/core/paths.h"
 #include "sar/core/stats.h"
 
 namespace sar::calib {
 
-void BoardSpec::Check() const {
-  SAR_CHECK_MSG(inner_cols >= 2 && inner_rows >= 2 && square_m > 0, "board " << inner_cols << "x" << inner_rows);
+const OptionTable<BoardSpec>& BoardSpec::Table() {
+  using O = BoardSpec;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("inner_cols", &O::inner_cols, Range::AtLeast(2))
+                                          .Add("inner_rows", &O::inner_rows, Range::AtLeast(2))
+                                          .Add("square_m", &O::square_m, Range::Above(0));
+  return table;
 }
+bool BoardSpec::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void BoardSpec::Check() const { Table().Check(*this); }
 
-void ProjectorCalibrationOptions::Check() const {
-  board.Check();
-  SAR_CHECK(homography_half_window_px >= 3 && min_window_points >= 8 && ransac_threshold_px > 0 && outlier_factor > 1);
+const OptionTable<ProjectorCalibrationOptions>& ProjectorCalibrationOptions::Table() {
+  using O = ProjectorCalibrationOptions;
+  static const OptionTable<O> table =
+      OptionTable<O>()
+          .Section("board", &O::board, BoardSpec::Table())
+          .Add("homography_half_window_px", &O::homography_half_window_px, Range::AtLeast(3))
+          .Add("min_window_points", &O::min_window_points, Range::AtLeast(8))
+          .Add("ransac_threshold_px", &O::ransac_threshold_px, Range::Above(0))
+          .Add("estimate_k3", &O::estimate_k3)
+          .Add("outlier_factor", &O::outlier_factor, Range::Above(1));
+  return table;
 }
+bool ProjectorCalibrationOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void ProjectorCalibrationOptions::Check() const { Table().Check(*this); }
 
 namespace {
 

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 
 namespace sar::calib {
 
@@ -47,11 +48,18 @@ std::vector<Image> GrayCodePatterns::All() const {
   return all;
 }
 
-void DecodeOptions::Check() const {
-  SAR_CHECK(min_contrast >= 0 && min_direct >= 0 && weak_bit_ratio >= 0 && weak_bit_ratio < 1 &&
-            high_frequency_bits >= 1);
-  SAR_CHECK(projector_black >= 0 && projector_black < 1);
+const OptionTable<DecodeOptions>& DecodeOptions::Table() {
+  using O = DecodeOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("min_contrast", &O::min_contrast, Range::AtLeast(0))
+                                          .Add("min_direct", &O::min_direct, Range::AtLeast(0))
+                                          .Add("weak_bit_ratio", &O::weak_bit_ratio, Range{0, 1, false, true})
+                                          .Add("high_frequency_bits", &O::high_frequency_bits, Range::AtLeast(1))
+                                          .Add("projector_black", &O::projector_black, Range{0, 1, false, true});
+  return table;
 }
+bool DecodeOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void DecodeOptions::Check() const { Table().Check(*this); }
 
 size_t DecodedMaps::DecodedCount() const {
   size_t n = 0;

@@ -130,13 +130,15 @@ std::string YamlNode::AsChoice(const std::string& what, const std::vector<std::s
 }
 
 void YamlNode::CheckKeys(std::initializer_list<const char*> allowed) const {
+  CheckKeys(std::vector<std::string>(allowed.begin(), allowed.end()));
+}
+
+void YamlNode::CheckKeys(const std::vector<std::string>& allowed) const {
   if (!node_.IsMap()) Fail("expected a map (key: value pairs)");
   for (const auto& kv : node_) {
     const std::string key = KeyOf(kv.first);
-    if (std::any_of(allowed.begin(), allowed.end(), [&](const char* a) { return key == a; })) {
-      continue;
-    }
-    const std::string best = ClosestMatch(key, std::vector<std::string>(allowed.begin(), allowed.end()));
+    if (std::find(allowed.begin(), allowed.end(), key) != allowed.end()) continue;
+    const std::string best = ClosestMatch(key, allowed);
     std::string msg = "unknown key";
     if (!best.empty()) msg += " (did you mean '" + best + "'?)";
     const YAML::Mark m = kv.first.Mark();

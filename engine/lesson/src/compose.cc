@@ -6,16 +6,23 @@
 #include <functional>
 
 #include "sar/assets/primitives.h"
+#include "sar/core/options.h"
 #include "sar/media/video.h"
 #include "sar/text/text.h"
 
 namespace sar::lesson {
 
-void ComposerOptions::Check() const {
-  SAR_CHECK_MSG(supersample >= 1 && supersample <= 4, "supersample " << supersample);
-  SAR_CHECK_MSG(min_text_px > 0, "min_text_px " << min_text_px);
-  SAR_CHECK_MSG(flash_s >= 0, "flash_s " << flash_s);
+const OptionTable<ComposerOptions>& ComposerOptions::Table() {
+  using O = ComposerOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("supersample", &O::supersample, Range::Between(1, 4))
+                                          .Add("min_text_px", &O::min_text_px, Range::Above(0))
+                                          .Add("flash_s", &O::flash_s, Range::AtLeast(0))
+                                          .Add("wait_for_video", &O::wait_for_video);
+  return table;
 }
+bool ComposerOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void ComposerOptions::Check() const { Table().Check(*this); }
 
 namespace {
 

@@ -10,13 +10,28 @@
 #include <unordered_set>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 
 namespace sar::recon {
 
-void FusionOptions::Check() const {
-  SAR_CHECK_MSG(voxel_m > 0 && truncation_m > voxel_m && max_weight > 0 && max_depth_m > 0 && !region.isEmpty(),
-                "fusion options");
+const OptionTable<FusionOptions>& FusionOptions::Table() {
+  using O = FusionOptions;
+  static const OptionTable<O> table =
+      OptionTable<O>()
+          .Add("voxel_m", &O::voxel_m, Range::Above(0))
+          .Add("truncation_m", &O::truncation_m, Range::Above(0))
+          .Add("max_weight", &O::max_weight, Range::AtLeast(1))
+          .Add("max_depth_m", &O::max_depth_m, Range::Above(0))
+          .Custom("region_min", [](const YamlNode& n, O* o) { o->region.min() = n.AsVector3(); })
+          .Custom("region_max", [](const YamlNode& n, O* o) { o->region.max() = n.AsVector3(); })
+          .Rule([](const O& o) { return o.truncation_m > o.voxel_m ? "" : "truncation_m must be above voxel_m"; })
+          .Rule([](const O& o) {
+            return o.region.isEmpty() ? "the region is empty: region_max must be above region_min on every axis" : "";
+          });
+  return table;
 }
+bool FusionOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void FusionOptions::Check() const { Table().Check(*this); }
 
 namespace {
 

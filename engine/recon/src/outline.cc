@@ -13,12 +13,20 @@
 #include <unordered_map>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 
 namespace sar::recon {
 
-void OutlineOptions::Check() const {
-  SAR_CHECK_MSG(radius_m > 0 && threshold > 0 && max_edge_m > 0, "outline options");
+const OptionTable<OutlineOptions>& OutlineOptions::Table() {
+  using O = OutlineOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("radius_m", &O::radius_m, Range::Above(0))
+                                          .Add("threshold", &O::threshold, Range::Above(0))
+                                          .Add("max_edge_m", &O::max_edge_m, Range::Above(0));
+  return table;
 }
+bool OutlineOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void OutlineOptions::Check() const { Table().Check(*this); }
 
 namespace {
 

@@ -18,21 +18,37 @@
 #include <unordered_map>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 #include "sar/tracking/tracking.h"
 
 namespace sar::recon {
 
-void ScanOptions::Check() const {
-  fusion.Check();
-  SAR_CHECK_MSG(
-      plane_distance_m > 0 && cluster_tolerance_m > 0 && min_cluster_points > 10 && background_tolerance_m > 0,
-      "scan segmentation options");
-  SAR_CHECK_MSG(registration_points >= 200 && min_inlier_fraction > 0 && min_inlier_fraction <= 1 && max_rmse_m > 0,
-                "scan registration options");
-  SAR_CHECK_MSG(max_lost_frames >= 1 && min_frames >= 2 && keyframe_deg > 0 && keyframe_m > 0 && model_voxel_m > 0 &&
-                    loop_max_deg > 0 && poisson_depth >= 5 && poisson_depth <= 12,
-                "scan options");
+const OptionTable<ScanOptions>& ScanOptions::Table() {
+  using O = ScanOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Section("fusion", &O::fusion, FusionOptions::Table())
+                                          .Add("plane_distance_m", &O::plane_distance_m, Range::Above(0))
+                                          .Add("cluster_tolerance_m", &O::cluster_tolerance_m, Range::Above(0))
+                                          .Add("min_cluster_points", &O::min_cluster_points, Range::AtLeast(11))
+                                          .Add("background_tolerance_m", &O::background_tolerance_m, Range::Above(0))
+                                          .Add("registration_points", &O::registration_points, Range::AtLeast(200))
+                                          .Add("min_inlier_fraction", &O::min_inlier_fraction, Range::AboveUpTo(0, 1))
+                                          .Add("max_rmse_m", &O::max_rmse_m, Range::Above(0))
+                                          .Add("max_step_deg", &O::max_step_deg, Range::Above(0))
+                                          .Add("max_step_m", &O::max_step_m, Range::Above(0))
+                                          .Add("max_lost_frames", &O::max_lost_frames, Range::AtLeast(1))
+                                          .Add("min_frames", &O::min_frames, Range::AtLeast(2))
+                                          .Add("keyframe_deg", &O::keyframe_deg, Range::Above(0))
+                                          .Add("keyframe_m", &O::keyframe_m, Range::Above(0))
+                                          .Add("model_voxel_m", &O::model_voxel_m, Range::Above(0))
+                                          .Add("loop_max_deg", &O::loop_max_deg, Range::Above(0))
+                                          .Add("min_coverage_deg", &O::min_coverage_deg, Range::Between(0, 360))
+                                          .Add("poisson_depth", &O::poisson_depth, Range::Between(5, 12))
+                                          .Add("fill_base", &O::fill_base);
+  return table;
 }
+bool ScanOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void ScanOptions::Check() const { Table().Check(*this); }
 
 namespace {
 

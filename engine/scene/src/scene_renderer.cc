@@ -3,13 +3,19 @@
 #include <Eigen/Geometry>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 
 namespace sar {
 
-void SceneRendererOptions::Check() const {
-  SAR_CHECK_MSG(samples >= 1, "samples " << samples);
-  SAR_CHECK_MSG(canvas_supersample >= 1.0 && canvas_supersample <= 4.0, "canvas_supersample " << canvas_supersample);
+const OptionTable<SceneRendererOptions>& SceneRendererOptions::Table() {
+  using O = SceneRendererOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("samples", &O::samples, Range::AtLeast(1))
+                                          .Add("canvas_supersample", &O::canvas_supersample, Range::Between(1, 4));
+  return table;
 }
+bool SceneRendererOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void SceneRendererOptions::Check() const { Table().Check(*this); }
 
 namespace {
 

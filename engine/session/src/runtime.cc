@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 #include "sar/core/paths.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
@@ -222,7 +223,7 @@ Runtime::Runtime(
       detector_(rig.depth.intrinsics, rig.depth.workbench_from_device, o.session.touch),
       frames_(o.simulated_clock ? 4 : 2),
       snaps_(o.simulated_clock ? 8 : 1) {
-  SAR_CHECK(o.render_fps > 0);
+  o.Check();
   lesson::ComposerOptions co;
   co.wait_for_video = o.simulated_clock;
   composer_ = std::make_unique<lesson::LessonComposer>(lesson, view_, co);
@@ -628,6 +629,22 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
   if (!errors.empty()) os << "\n" << errors.size() << " error(s) caught, the first: " << errors.front();
   return os.str();
 }
+
+const OptionTable<RuntimeOptions>& RuntimeOptions::Table() {
+  using O = RuntimeOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("render_fps", &O::render_fps, Range::Between(0.1, 240))
+                                          .Add("camera_fps", &O::camera_fps, Range::Between(0, 60))
+                                          .Add("max_s", &O::max_s, Range::Above(0))
+                                          .Add("track_parts", &O::track_parts)
+                                          .Add("sensor_retries", &O::sensor_retries, Range::AtLeast(0))
+                                          .Add("sensor_retry_s", &O::sensor_retry_s, Range::AtLeast(0))
+                                          .Add("processing_error_limit", &O::processing_error_limit, Range::AtLeast(1))
+                                          .Section("session", &O::session, SessionOptions::Table());
+  return table;
+}
+bool RuntimeOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void RuntimeOptions::Check() const { Table().Check(*this); }
 
 RuntimeReport RunSession(
     const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step, const RuntimeOptions& options) {

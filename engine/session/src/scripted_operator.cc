@@ -3,10 +3,26 @@
 #include <set>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 
 namespace sar::session {
 
 using lesson::ButtonAction;
+
+const OptionTable<OperatorOptions>& OperatorOptions::Table() {
+  using O = OperatorOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("start_s", &O::start_s, Range::AtLeast(0))
+                                          .Add("read_s", &O::read_s, Range::AtLeast(0))
+                                          .Add("approach_s", &O::approach_s, Range::Above(0))
+                                          .Add("descend_s", &O::descend_s, Range::Above(0))
+                                          .Add("hold_extra_s", &O::hold_extra_s, Range::AtLeast(0))
+                                          .Add("try_video", &O::try_video)
+                                          .Add("take_jumps", &O::take_jumps);
+  return table;
+}
+bool OperatorOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void OperatorOptions::Check() const { Table().Check(*this); }
 
 OperatorPlan PlanOperator(const lesson::Lesson& lesson,
                           int start_step,

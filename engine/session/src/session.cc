@@ -5,11 +5,22 @@
 #include <nlohmann/json.hpp>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 
 namespace sar::session {
 namespace {
 constexpr double kFaultShownS = 5.0;  ///< a fault stays on the status line this long (session time)
 }  // namespace
+
+const OptionTable<SessionOptions>& SessionOptions::Table() {
+  using O = SessionOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Section("touch", &O::touch, touch::TouchOptions::Table())
+                                          .Add("sensor_timeout_s", &O::sensor_timeout_s, Range::Above(0));
+  return table;
+}
+bool SessionOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void SessionOptions::Check() const { Table().Check(*this); }
 
 using lesson::ButtonAction;
 

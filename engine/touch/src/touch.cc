@@ -4,57 +4,45 @@
 #include <cmath>
 
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 #include "sar/core/yaml.h"
 
 namespace sar::touch {
 
-void TouchOptions::Check() const {
-  SAR_CHECK_MSG(min_points >= 1 && release_points >= 0 && release_points <= min_points,
-                "min_points " << min_points << ", release_points " << release_points);
-  SAR_CHECK_MSG(dwell_s >= 0 && dwell_play_pause_s >= 0 && release_s >= 0, "dwell/release times must be >= 0");
-  SAR_CHECK_MSG(min_height_m >= 0 && max_height_m > min_height_m, "heights " << min_height_m << ".." << max_height_m);
-  SAR_CHECK_MSG(max_speed_m_s > 0, "max_speed_m_s " << max_speed_m_s);
-  SAR_CHECK_MSG(margin_m >= 0 && margin_m < 0.05, "margin_m " << margin_m);
-  SAR_CHECK_MSG(background_frames >= 0 && background_sigmas >= 0 && background_min_m >= 0, "background options");
-  SAR_CHECK_MSG(seek_step > 0 && seek_step < 1, "seek_step " << seek_step);
+const OptionTable<TouchOptions>& TouchOptions::Table() {
+  using O = TouchOptions;
+  static const OptionTable<O> table =
+      OptionTable<O>()
+          .Add("min_points", &O::min_points, Range::AtLeast(1))
+          .Add("release_points", &O::release_points, Range::AtLeast(0))
+          .Add("dwell_s", &O::dwell_s, Range::AtLeast(0))
+          .Add("dwell_play_pause_s", &O::dwell_play_pause_s, Range::AtLeast(0))
+          .Add("release_s", &O::release_s, Range::AtLeast(0))
+          .Add("min_height_m", &O::min_height_m, Range::AtLeast(0))
+          .Add("max_height_m", &O::max_height_m, Range::Above(0))
+          .Add("margin_m", &O::margin_m, Range{0, 0.05, false, true})
+          .Add("max_speed_m_s", &O::max_speed_m_s, Range::Above(0))
+          .Add("background_frames", &O::background_frames, Range::AtLeast(0))
+          .Add("background_sigmas", &O::background_sigmas, Range::AtLeast(0))
+          .Add("background_min_m", &O::background_min_m, Range::AtLeast(0))
+          .Add("seek_step", &O::seek_step, Range::Inside(0, 1))
+          // A file that lowers min_points below the default release_points lowers that too.
+          .AfterLoad([](const YamlNode& n, O* o) {
+            if (!n.Has("release_points")) o->release_points = std::min(o->release_points, o->min_points);
+          })
+          .Rule([](const O& o) {
+            return o.release_points <= o.min_points ? "" : "release_points must be at most min_points";
+          })
+          .Rule([](const O& o) {
+            return o.max_height_m > o.min_height_m ? "" : "max_height_m must be above min_height_m";
+          });
+  return table;
 }
 
-TouchOptions LoadTouchOptions(const YamlNode& n) {
-  n.CheckKeys({"min_points",
-               "release_points",
-               "dwell_s",
-               "dwell_play_pause_s",
-               "release_s",
-               "min_height_m",
-               "max_height_m",
-               "margin_m",
-               "max_speed_m_s",
-               "background_frames",
-               "background_sigmas",
-               "background_min_m",
-               "seek_step"});
-  TouchOptions o;
-  o.min_points = n.Get<int>("min_points", o.min_points);
-  o.release_points = n.Get<int>("release_points", std::min(o.release_points, o.min_points));
-  o.dwell_s = n.Get<double>("dwell_s", o.dwell_s);
-  o.dwell_play_pause_s = n.Get<double>("dwell_play_pause_s", o.dwell_play_pause_s);
-  o.release_s = n.Get<double>("release_s", o.release_s);
-  o.min_height_m = n.Get<double>("min_height_m", o.min_height_m);
-  o.max_height_m = n.Get<double>("max_height_m", o.max_height_m);
-  o.max_speed_m_s = n.Get<double>("max_speed_m_s", o.max_speed_m_s);
-  o.margin_m = n.Get<double>("margin_m", o.margin_m);
-  o.background_frames = n.Get<int>("background_frames", o.background_frames);
-  o.background_sigmas = n.Get<double>("background_sigmas", o.background_sigmas);
-  o.background_min_m = n.Get<double>("background_min_m", o.background_min_m);
-  o.seek_step = n.Get<double>("seek_step", o.seek_step);
-  // Turn a broken precondition into an input error that names the file.
-  try {
-    o.Check();
-  } catch (const CheckError& e) {
-    n.Fail(std::string("inconsistent touch options: ") + e.what());
-  }
-  return o;
-}
+bool TouchOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void TouchOptions::Check() const { Table().Check(*this); }
+
+TouchOptions LoadTouchOptions(const YamlNode& n) { return TouchOptions::Table().Load(n); }
 
 const char* ToString(RegionState s) {
   switch (s) {

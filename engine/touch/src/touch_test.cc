@@ -189,6 +189,19 @@ TEST(TouchOptions, LoadedFromYamlAndChecked) {
   EXPECT_DOUBLE_EQ(o.dwell_s, 0.4);
   EXPECT_THROW(LoadTouchOptions(YamlNode::Parse("min_pionts: 3\n", "t.yaml")), InputError);
   EXPECT_THROW(LoadTouchOptions(YamlNode::Parse("min_height_m: 0.2\n", "t.yaml")), InputError);
+  try {
+    LoadTouchOptions(YamlNode::Parse("dwell_s: 0.3\nseek_step: 2\n", "t.yaml"));
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().line, 2);
+    EXPECT_EQ(e.where().key, "seek_step");
+    EXPECT_EQ(e.message(), "seek_step must be above 0 and below 1 (got 2)");
+  }
+  std::string why;
+  TouchOptions bad;
+  bad.min_points = 0;
+  EXPECT_FALSE(bad.IsValid(&why));
+  EXPECT_EQ(why, "min_points must be at least 1 (got 0)");
 }
 
 }  // namespace

@@ -10,25 +10,62 @@
 
 #include "internal.h"
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 
 namespace sar::tracking {
 
-void PreprocessOptions::Check() const {
-  SAR_CHECK_MSG(!region.isEmpty() && target_points >= 50, "preprocess region / target_points " << target_points);
-  SAR_CHECK_MSG(normal_radius_m > 0, "normal_radius_m");
+const OptionTable<PreprocessOptions>& PreprocessOptions::Table() {
+  using O = PreprocessOptions;
+  static const OptionTable<O> table =
+      OptionTable<O>()
+          .Custom("region_min", [](const YamlNode& n, O* o) { o->region.min() = n.AsVector3(); })
+          .Custom("region_max", [](const YamlNode& n, O* o) { o->region.max() = n.AsVector3(); })
+          .Add("target_points", &O::target_points, Range::AtLeast(50))
+          .Add("normal_radius_m", &O::normal_radius_m, Range::Above(0))
+          .Add("edge_erosion_px", &O::edge_erosion_px, Range::AtLeast(0))
+          .Add("edge_jump_mm", &O::edge_jump_mm, Range::AtLeast(0))
+          .Rule([](const O& o) {
+            return o.region.isEmpty() ? "the region is empty: region_max must be above region_min on every axis" : "";
+          });
+  return table;
 }
-void AlignOptions::Check() const {
-  SAR_CHECK_MSG(max_iterations > 0 && correspondences_per_point >= 1 && score_points >= 10, "align counts");
-  SAR_CHECK_MSG(edge_similarity > 0 && edge_similarity < 1 && inlier_distance_m > 0 && max_rmse_m > 0,
-                "align thresholds");
-  SAR_CHECK_MSG(min_inlier_fraction > 0 && min_inlier_fraction <= 1, "min_inlier_fraction");
+bool PreprocessOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void PreprocessOptions::Check() const { Table().Check(*this); }
+
+const OptionTable<AlignOptions>& AlignOptions::Table() {
+  using O = AlignOptions;
+  static const OptionTable<O> table =
+      OptionTable<O>()
+          .Add("max_iterations", &O::max_iterations, Range::AtLeast(1))
+          .Add("correspondences_per_point", &O::correspondences_per_point, Range::AtLeast(1))
+          .Add("edge_similarity", &O::edge_similarity, Range::Inside(0, 1))
+          .Add("inlier_distance_m", &O::inlier_distance_m, Range::Above(0))
+          .Add("min_inlier_fraction", &O::min_inlier_fraction, Range::AboveUpTo(0, 1))
+          .Add("max_rmse_m", &O::max_rmse_m, Range::Above(0))
+          .Add("score_points", &O::score_points, Range::AtLeast(10))
+          .Add("early_stop_fraction", &O::early_stop_fraction, Range::AboveUpTo(0, 1));
+  return table;
 }
-void IcpOptions::Check() const {
-  SAR_CHECK_MSG(max_distance_m > 0 && max_iterations > 0 && converged_m > 0 && inlier_distance_m > 0, "icp options");
-  SAR_CHECK_MSG(symmetric_weight >= 0 && symmetric_points >= 0 && symmetric_distance_m > 0 && max_incidence_deg > 0 &&
-                    max_incidence_deg <= 90,
-                "icp symmetric term options");
+bool AlignOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void AlignOptions::Check() const { Table().Check(*this); }
+
+const OptionTable<IcpOptions>& IcpOptions::Table() {
+  using O = IcpOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("point_to_plane", &O::point_to_plane)
+                                          .Add("max_distance_m", &O::max_distance_m, Range::Above(0))
+                                          .Add("max_iterations", &O::max_iterations, Range::AtLeast(1))
+                                          .Add("converged_m", &O::converged_m, Range::Above(0))
+                                          .Add("inlier_distance_m", &O::inlier_distance_m, Range::Above(0))
+                                          .Add("symmetric_weight", &O::symmetric_weight, Range::AtLeast(0))
+                                          .Add("symmetric_distance_m", &O::symmetric_distance_m, Range::Above(0))
+                                          .Add("symmetric_points", &O::symmetric_points, Range::AtLeast(0))
+                                          .Add("max_incidence_deg", &O::max_incidence_deg, Range::AboveUpTo(0, 90))
+                                          .Add("robust_scale_m", &O::robust_scale_m, Range::AtLeast(0));
+  return table;
 }
+bool IcpOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void IcpOptions::Check() const { Table().Check(*this); }
 
 Eigen::Isometry3d Rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst) {
   Eigen::Matrix3Xd a(3, src.size()), b(3, dst.size());

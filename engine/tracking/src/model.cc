@@ -13,14 +13,25 @@
 
 #include "internal.h"
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 #include "sar/core/paths.h"
 
 namespace sar::tracking {
 
-void ModelOptions::Check() const {
-  SAR_CHECK_MSG(points >= 100 && points <= 200000, "points " << points);
-  SAR_CHECK_MSG(keypoint_voxel_m > 0 && feature_radius_m > 0 && grid_voxel_m > 0 && grid_margin_m > 0, "model radii");
+const OptionTable<ModelOptions>& ModelOptions::Table() {
+  using O = ModelOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("points", &O::points, Range::Between(100, 200000))
+                                          .Add("keypoint_voxel_m", &O::keypoint_voxel_m, Range::Above(0))
+                                          .Add("iss_keypoints", &O::iss_keypoints)
+                                          .Add("feature_radius_m", &O::feature_radius_m, Range::Above(0))
+                                          .Add("grid_voxel_m", &O::grid_voxel_m, Range::Above(0))
+                                          .Add("grid_margin_m", &O::grid_margin_m, Range::Above(0))
+                                          .Add("visible_only", &O::visible_only);
+  return table;
 }
+bool ModelOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void ModelOptions::Check() const { Table().Check(*this); }
 
 std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, double voxel) {
   struct Cell {

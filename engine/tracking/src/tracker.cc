@@ -4,6 +4,7 @@
 
 #include "internal.h"
 #include "sar/core/error.h"
+#include "sar/core/options.h"
 #include "sar/core/yaml.h"
 
 namespace sar::tracking {
@@ -20,119 +21,29 @@ TrackerOptions::TrackerOptions() {
   recover.max_iterations = 400;  //   (correspondences reach as far as the model's grid: grid_margin_m)
 }
 
-void TrackerOptions::Check() const {
-  model.Check();
-  preprocess.Check();
-  align.Check();
-  refine.Check();
-  track.Check();
-  recover.Check();
-  SAR_CHECK_MSG(track_min_inlier_fraction > 0 && track_min_inlier_fraction <= 1, "track_min_inlier_fraction");
-  SAR_CHECK_MSG(min_points >= 10, "min_points " << min_points);
-  SAR_CHECK_MSG(max_jump_m > 0 && max_jump_deg > 0 && support_tolerance_m > 0,
-                "max_jump_m / max_jump_deg / support_tolerance_m");
+const OptionTable<TrackerOptions>& TrackerOptions::Table() {
+  using O = TrackerOptions;
+  static const OptionTable<O> table =
+      OptionTable<O>()
+          .Section("model", &O::model, ModelOptions::Table())
+          .Section("preprocess", &O::preprocess, PreprocessOptions::Table())
+          .Section("align", &O::align, AlignOptions::Table())
+          .Section("refine", &O::refine, IcpOptions::Table())
+          .Section("track", &O::track, IcpOptions::Table())
+          .Section("recover", &O::recover, IcpOptions::Table())
+          .Add("track_min_inlier_fraction", &O::track_min_inlier_fraction, Range::AboveUpTo(0, 1))
+          .Add("min_points", &O::min_points, Range::AtLeast(10))
+          .Add("max_jump_m", &O::max_jump_m, Range::Above(0))
+          .Add("max_jump_deg", &O::max_jump_deg, Range::Above(0))
+          .Add("rests_on_support", &O::rests_on_support)
+          .Add("support_z_m", &O::support_z_m)
+          .Add("support_tolerance_m", &O::support_tolerance_m, Range::Above(0));
+  return table;
 }
+bool TrackerOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
+void TrackerOptions::Check() const { Table().Check(*this); }
 
-namespace {
-void LoadIcp(const YamlNode& n, IcpOptions* o) {
-  n.CheckKeys({"point_to_plane",
-               "max_distance_m",
-               "max_iterations",
-               "converged_m",
-               "inlier_distance_m",
-               "symmetric_weight",
-               "symmetric_distance_m",
-               "symmetric_points",
-               "max_incidence_deg",
-               "robust_scale_m"});
-  o->symmetric_points = n.Get<int>("symmetric_points", o->symmetric_points);
-  o->robust_scale_m = n.Get<double>("robust_scale_m", o->robust_scale_m);
-  o->symmetric_weight = n.Get<double>("symmetric_weight", o->symmetric_weight);
-  o->symmetric_distance_m = n.Get<double>("symmetric_distance_m", o->symmetric_distance_m);
-  o->max_incidence_deg = n.Get<double>("max_incidence_deg", o->max_incidence_deg);
-  o->point_to_plane = n.Get<bool>("point_to_plane", o->point_to_plane);
-  o->max_distance_m = n.Get<double>("max_distance_m", o->max_distance_m);
-  o->max_iterations = n.Get<int>("max_iterations", o->max_iterations);
-  o->converged_m = n.Get<double>("converged_m", o->converged_m);
-  o->inlier_distance_m = n.Get<double>("inlier_distance_m", o->inlier_distance_m);
-}
-}  // namespace
-
-TrackerOptions LoadTrackerOptions(const YamlNode& n) {
-  n.CheckKeys({"model",
-               "preprocess",
-               "align",
-               "refine",
-               "track",
-               "recover",
-               "track_min_inlier_fraction",
-               "min_points",
-               "max_jump_m",
-               "max_jump_deg",
-               "rests_on_support",
-               "support_z_m",
-               "support_tolerance_m"});
-  TrackerOptions o;
-  if (auto m = n.Find("model")) {
-    m->CheckKeys({"points",
-                  "keypoint_voxel_m",
-                  "iss_keypoints",
-                  "feature_radius_m",
-                  "grid_voxel_m",
-                  "grid_margin_m",
-                  "visible_only"});
-    o.model.iss_keypoints = m->Get<bool>("iss_keypoints", o.model.iss_keypoints);
-    o.model.visible_only = m->Get<bool>("visible_only", o.model.visible_only);
-    o.model.points = m->Get<int>("points", o.model.points);
-    o.model.keypoint_voxel_m = m->Get<double>("keypoint_voxel_m", o.model.keypoint_voxel_m);
-    o.model.feature_radius_m = m->Get<double>("feature_radius_m", o.model.feature_radius_m);
-    o.model.grid_voxel_m = m->Get<double>("grid_voxel_m", o.model.grid_voxel_m);
-    o.model.grid_margin_m = m->Get<double>("grid_margin_m", o.model.grid_margin_m);
-  }
-  if (auto p = n.Find("preprocess")) {
-    p->CheckKeys({"region_min", "region_max", "target_points", "normal_radius_m", "edge_erosion_px", "edge_jump_mm"});
-    o.preprocess.edge_erosion_px = p->Get<int>("edge_erosion_px", o.preprocess.edge_erosion_px);
-    o.preprocess.edge_jump_mm = p->Get<int>("edge_jump_mm", o.preprocess.edge_jump_mm);
-    if (p->Has("region_min")) o.preprocess.region.min() = (*p)["region_min"].AsVector3();
-    if (p->Has("region_max")) o.preprocess.region.max() = (*p)["region_max"].AsVector3();
-    o.preprocess.target_points = p->Get<int>("target_points", o.preprocess.target_points);
-    o.preprocess.normal_radius_m = p->Get<double>("normal_radius_m", o.preprocess.normal_radius_m);
-  }
-  if (auto a = n.Find("align")) {
-    a->CheckKeys({"max_iterations",
-                  "correspondences_per_point",
-                  "edge_similarity",
-                  "inlier_distance_m",
-                  "min_inlier_fraction",
-                  "max_rmse_m",
-                  "score_points",
-                  "early_stop_fraction"});
-    o.align.max_iterations = a->Get<int>("max_iterations", o.align.max_iterations);
-    o.align.correspondences_per_point = a->Get<int>("correspondences_per_point", o.align.correspondences_per_point);
-    o.align.edge_similarity = a->Get<double>("edge_similarity", o.align.edge_similarity);
-    o.align.inlier_distance_m = a->Get<double>("inlier_distance_m", o.align.inlier_distance_m);
-    o.align.min_inlier_fraction = a->Get<double>("min_inlier_fraction", o.align.min_inlier_fraction);
-    o.align.max_rmse_m = a->Get<double>("max_rmse_m", o.align.max_rmse_m);
-    o.align.score_points = a->Get<int>("score_points", o.align.score_points);
-    o.align.early_stop_fraction = a->Get<double>("early_stop_fraction", o.align.early_stop_fraction);
-  }
-  if (auto r = n.Find("refine")) LoadIcp(*r, &o.refine);
-  if (auto r = n.Find("track")) LoadIcp(*r, &o.track);
-  if (auto r = n.Find("recover")) LoadIcp(*r, &o.recover);
-  o.track_min_inlier_fraction = n.Get<double>("track_min_inlier_fraction", o.track_min_inlier_fraction);
-  o.min_points = n.Get<int>("min_points", o.min_points);
-  o.max_jump_m = n.Get<double>("max_jump_m", o.max_jump_m);
-  o.max_jump_deg = n.Get<double>("max_jump_deg", o.max_jump_deg);
-  o.rests_on_support = n.Get<bool>("rests_on_support", o.rests_on_support);
-  o.support_z_m = n.Get<double>("support_z_m", o.support_z_m);
-  o.support_tolerance_m = n.Get<double>("support_tolerance_m", o.support_tolerance_m);
-  try {
-    o.Check();
-  } catch (const CheckError& e) {
-    n.Fail(std::string("inconsistent tracker options: ") + e.what());
-  }
-  return o;
-}
+TrackerOptions LoadTrackerOptions(const YamlNode& n) { return TrackerOptions::Table().Load(n); }
 
 const char* ToString(TrackState s) {
   switch (s) {

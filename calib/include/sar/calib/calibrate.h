@@ -13,11 +13,19 @@
 #include "sar/calib/graycode.h"
 #include "sar/camera/calibration_file.h"
 
+namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
+
 namespace sar::calib {
 
 struct BoardSpec {
   int inner_cols = 9, inner_rows = 6;  ///< inner corners
   double square_m = 0.03;
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<BoardSpec>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 
@@ -34,6 +42,9 @@ struct ProjectorCalibrationOptions {
   double ransac_threshold_px = 1.0;    ///< projector pixels
   bool estimate_k3 = false;            ///< the fifth distortion coefficient (usually not needed)
   double outlier_factor = 3.0;         ///< a view whose RMS exceeds this x the median is named an outlier
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<ProjectorCalibrationOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 

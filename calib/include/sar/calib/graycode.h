@@ -8,6 +8,11 @@
 
 #include "sar/assets/image.h"
 
+namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
+
 namespace sar::calib {
 
 /// The pattern sequence for a projector of width x height pixels: all white, all black, then for
@@ -34,6 +39,9 @@ struct DecodeOptions {
   double weak_bit_ratio = 0.5;
   int high_frequency_bits = 3;   ///< finest bits of each code used for direct/global separation
   double projector_black = 0.0;  ///< projector black level relative to white (b in Nayar et al.), 0..1
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<DecodeOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 

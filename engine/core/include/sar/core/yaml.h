@@ -50,6 +50,7 @@ class YamlNode {
   std::vector<std::string> Keys() const;
   /// An error naming the first key that is not in `allowed` (and the closest allowed one).
   void CheckKeys(std::initializer_list<const char*> allowed) const;
+  void CheckKeys(const std::vector<std::string>& allowed) const;
   /// Requires `version` to be present and equal to `supported`.
   void CheckVersion(int supported) const;
 

@@ -14,6 +14,11 @@
 #include "sar/scene/scene.h"
 #include "sar/scene/scene_renderer.h"
 
+namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
+
 namespace sar::lesson {
 
 /// Everything that changes while a step is shown; the session fills it in each frame.
@@ -36,6 +41,9 @@ struct ComposerOptions {
   double min_text_px = 12;     ///< check: an em smaller than this many projector pixels is a warning
   double flash_s = 0.35;       ///< how long a fired button flashes
   bool wait_for_video = true;  ///< true: the exact frame for video_s (previews); false: never block
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<ComposerOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 

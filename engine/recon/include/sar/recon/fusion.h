@@ -7,12 +7,18 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "sar/assets/mesh.h"
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
 #include "sar/sensing/frames.h"
+
+namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
 
 namespace sar::recon {
 
@@ -24,6 +30,9 @@ struct FusionOptions {
   /// The scan region in the object frame (the turntable's or the part's): readings outside are
   /// not the part. Its bottom sits above the support so the bench is cut away.
   Eigen::AlignedBox3d region{Eigen::Vector3d(-0.15, -0.15, 0.004), Eigen::Vector3d(0.15, 0.15, 0.3)};
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<FusionOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 

@@ -9,6 +9,11 @@
 
 #include "sar/assets/mesh.h"
 
+namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
+
 namespace sar::recon {
 
 struct OutlineOptions {
@@ -18,6 +23,9 @@ struct OutlineOptions {
   double max_edge_m = 0.0015;  ///< the mesh is subdivided until no edge is longer (the estimate needs vertices)
   Eigen::Vector4f edge_color{0.1f, 1.0f, 0.1f, 1.0f};     ///< bright green
   Eigen::Vector4f face_color{0.02f, 0.03f, 0.16f, 1.0f};  ///< very dark blue
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<OutlineOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 

@@ -17,6 +17,11 @@
 #include "sar/recon/fusion.h"
 #include "sar/sensing/frames.h"
 
+namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
+
 namespace sar::recon {
 
 struct ScanOptions {
@@ -37,6 +42,9 @@ struct ScanOptions {
   double min_coverage_deg = 300;  ///< views around the part spanning less: the scan is incomplete
   int poisson_depth = 8;          ///< octree depth of the Poisson reconstruction
   bool fill_base = true;          ///< the part stands on the bench: close its base on the bench plane
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<ScanOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 

@@ -13,6 +13,11 @@
 #include "sar/scene/scene.h"
 
 namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
+
+namespace sar {
 
 /// A camera or projector as seen by the renderer.
 struct View {
@@ -24,6 +29,9 @@ struct View {
 struct SceneRendererOptions {
   int samples = 4;                  ///< multisampling per pixel (clamped to the driver's maximum)
   double canvas_supersample = 1.5;  ///< distortion only: canvas resolution / output resolution
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<SceneRendererOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 

@@ -69,6 +69,11 @@ struct RuntimeOptions {
   double sensor_retry_s = 1.0;  ///< wall clock: wait this long before opening it again
   /// Processing (touch, session) errors in a row after which the session ends.
   int processing_error_limit = 5;
+  /// The numbers and the session's options (the functions and folders are not in the table).
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<RuntimeOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
+  void Check() const;
 };
 
 using Stats = Summary;  ///< count, mean, median, p95, max (sar/core/stats.h)

@@ -28,6 +28,10 @@ struct OperatorOptions {
   double hold_extra_s = 0.35;  ///< held this much longer than the dwell
   bool try_video = true;       ///< pause, seek to 25 %, play at the first step with a video
   bool take_jumps = true;      ///< press each step's jump buttons once (first visit)
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<OperatorOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
+  void Check() const;
 };
 
 /// Plans the operator from `start_step` to the end of the lesson.

@@ -17,6 +17,11 @@
 #include "sar/media/video.h"
 #include "sar/touch/touch.h"
 
+namespace sar {
+template <class T>
+class OptionTable;
+}  // namespace sar
+
 namespace sar::session {
 
 /// One event of the session log: a JSON object with at least "event" and "t" (session time, s).
@@ -68,10 +73,10 @@ std::vector<StepTime> CycleTimes(const lesson::Lesson& lesson, const std::vector
 struct SessionOptions {
   touch::TouchOptions touch;
   double sensor_timeout_s = 0.5;  ///< no depth frame for this long: "sensor lost"
-  void Check() const {
-    touch.Check();
-    SAR_CHECK(sensor_timeout_s > 0);
-  }
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<SessionOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
+  void Check() const;
 };
 
 class TeachingSession {

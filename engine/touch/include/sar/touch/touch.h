@@ -27,7 +27,9 @@
 
 namespace sar {
 class YamlNode;
-}
+template <class T>
+class OptionTable;
+}  // namespace sar
 
 namespace sar::touch {
 
@@ -49,6 +51,10 @@ struct TouchOptions {
   double background_min_m = 0.006;  ///< and by at least this much
   double seek_step = 0.01;          ///< a strip reports a new fraction when it moves by this much
 
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<TouchOptions>& Table();
+  /// False with the first field out of its range (named, with the range) or broken rule.
+  bool IsValid(std::string* why) const;
   void Check() const;
 };
 

@@ -25,7 +25,9 @@
 
 namespace sar {
 class YamlNode;
-}
+template <class T>
+class OptionTable;
+}  // namespace sar
 
 namespace sar::tracking {
 
@@ -38,6 +40,9 @@ struct ModelOptions {
   double grid_margin_m = 0.06;      ///< the grid reaches this far beyond the part
   uint64_t seed = 1;
   bool visible_only = true;  ///< keep only surface a sensor above the bench can see
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<ModelOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 
@@ -84,6 +89,9 @@ struct PreprocessOptions {
   int edge_erosion_px = 0;  ///< drop readings this close (pixels) to a depth jump or a hole (0: keep; 2 measured worse)
   int edge_jump_mm = 15;    ///< a jump: neighbours differ by more than this
   double normal_radius_m = 0.01;
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<PreprocessOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 
@@ -126,6 +134,9 @@ struct AlignOptions {
   int score_points = 400;             ///< scene points used to score a hypothesis
   double early_stop_fraction = 0.85;  ///< stop when a hypothesis explains this much
   uint64_t seed = 1;
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<AlignOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 
@@ -147,6 +158,9 @@ struct IcpOptions {
   int symmetric_points = 0;       ///< model points in that term at most (0: all; a third measured
                                   ///<   0.55 instead of 0.34 mm median on the housing's search)
   double max_incidence_deg = 75;  ///< model points seen more obliquely than this are not "seen"
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<IcpOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 
@@ -189,6 +203,9 @@ struct TrackerOptions {
   double support_z_m = 0.0;                ///<   above that height or sunk into it is a wrong fit (a hand
   double support_tolerance_m = 0.01;       ///<   over the part looks like its top face)
   TrackerOptions();
+  /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
+  static const OptionTable<TrackerOptions>& Table();
+  bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
   void Check() const;
 };
 
