@@ -3,6 +3,10 @@
 # The layers of docs/architecture.md hold: no module includes one above or beside it.
 add_test(NAME layers/check COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(layers/check PROPERTIES PASS_REGULAR_EXPRESSION "check_layers: [0-9]+ modules, 0 violation")
+# Every InputError names where: a file or a key (docs/architecture.md, "Errors"). An empty
+# location in the library or the program fails this test.
+add_test(NAME errors/located COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_errors.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(errors/located PROPERTIES PASS_REGULAR_EXPRESSION "every InputError has a location")
 sar_add_test(NAME render/geometry_test SRCS render_geometry_test.cc
   LINK_LIBS sar::scene opencv_core opencv_calib3d LABELS gl)
 sar_add_test(NAME render/golden_test SRCS golden_test.cc LINK_LIBS sar::scene LABELS gl)

@@ -112,7 +112,8 @@ bool FindBoardCorners(const Image& image, const BoardSpec& board, std::vector<Ei
 
 CameraCalibrationResult CalibrateCamera(const std::vector<Image>& images, const BoardSpec& board) {
   board.Check();
-  if (images.size() < 3) throw InputError({}, "camera calibration needs at least 3 views of the board");
+  if (images.size() < 3)
+    throw InputError({"", 0, 0, "views"}, "camera calibration needs at least 3 views of the board");
   std::vector<cv::Point3f> board_points;
   for (int r = 0; r < board.inner_rows; ++r)
     for (int c = 0; c < board.inner_cols; ++c)
@@ -146,7 +147,7 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
                                               const ProjectorCalibrationOptions& o) {
   o.Check();
   if (views.size() < 3) {
-    throw InputError({},
+    throw InputError({"", 0, 0, "views"},
                      "calibration needs at least 3 board poses (5 or more recommended), got " +
                          std::to_string(views.size()) + ": capture more, tilting the board differently each time");
   }

@@ -96,7 +96,7 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns,
                            const DecodeOptions& options) {
   options.Check();
   if (captures.size() != patterns.Count()) {
-    throw InputError({},
+    throw InputError({"", 0, 0, "captures"},
                      "expected " + std::to_string(patterns.Count()) + " captures for a " +
                          std::to_string(patterns.width) + "x" + std::to_string(patterns.height) + " projector, got " +
                          std::to_string(captures.size()));
@@ -104,7 +104,7 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns,
   const int w = captures[0].width, h = captures[0].height;
   for (size_t i = 0; i < captures.size(); ++i) {
     if (captures[i].width != w || captures[i].height != h) {
-      throw InputError({},
+      throw InputError({"", 0, 0, "captures"},
                        "capture " + std::to_string(i) + " is " + std::to_string(captures[i].width) + "x" +
                            std::to_string(captures[i].height) + ", capture 0 is " + std::to_string(w) + "x" +
                            std::to_string(h));
@@ -183,7 +183,7 @@ DecodedMaps DecodeGrayCode(const GrayCodePatterns& patterns,
     m.row[i] = codes[1];
   }
   if (bright == 0) {
-    throw InputError({},
+    throw InputError({"", 0, 0, "captures"},
                      saturated > n / 2 ? "the captures are saturated: lower the camera's exposure or gain"
                                        : "the captures are black (white and black images look the same): "
                                          "is the projector on and pointed at the board, the exposure long enough?");

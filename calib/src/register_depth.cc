@@ -14,7 +14,7 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
   const PinholeCamera& k = depth.intrinsics;
   std::vector<Eigen::Vector2d> found;
   if (!FindBoardCorners(ir, board, &found)) {
-    throw InputError({},
+    throw InputError({"", 0, 0, "depth"},
                      "depth registration: the board is not found in the sensor's IR image (cover the IR "
                      "projector or use an IR flood light; the whole board must be in view)");
   }
@@ -52,7 +52,7 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
     }
   }
   if (pts.size() < 200) {
-    throw InputError({},
+    throw InputError({"", 0, 0, "depth"},
                      "depth registration: only " + std::to_string(pts.size()) +
                          " depth readings on the board (is it within the sensor's range, not too oblique?)");
   }

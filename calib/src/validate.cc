@@ -47,7 +47,8 @@ ValidationReport ValidateCalibration(const DeviceCalibration& camera,
   }());
   std::vector<Eigen::Vector2d> found;
   if (!FindBoardCorners(lit_white, board, &found)) {
-    throw InputError({}, "validation: chessboard not found in the camera image; put the whole board in view, lit");
+    throw InputError({"", 0, 0, "camera"},
+                     "validation: chessboard not found in the camera image; put the whole board in view, lit");
   }
   std::vector<cv::Point2f> corners;
   for (const auto& p : found) corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
@@ -104,7 +105,7 @@ ValidationReport ValidateCalibration(const DeviceCalibration& camera,
       }
     }
     if (sw <= 0) {
-      throw InputError({},
+      throw InputError({"", 0, 0, "projector"},
                        "validation: the projected square at corner " + std::to_string(i) +
                            " was not seen; is the projector on and the board lit?");
     }

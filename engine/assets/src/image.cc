@@ -33,7 +33,8 @@ std::string EncodePng(const Image& image) {
     static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), static_cast<size_t>(size));
   };
   if (!stbi_write_png_to_func(append, &out, image.width, image.height, 4, image.rgba.data(), image.width * 4)) {
-    throw InputError({}, "PNG encoding failed");
+    throw InputError({"", 0, 0, "png"},
+                     "PNG encoding failed (" + std::to_string(image.width) + "x" + std::to_string(image.height) + ")");
   }
   return out;
 }

@@ -45,7 +45,7 @@ void Platform::MakeCurrent() {
     const auto missing = internal::LoadGlFunctions(ProcLoader());
     // A core 4.5 context must have every core entry point.
     if (!missing.empty()) {
-      throw InputError({"", 0, 0, ""},
+      throw InputError({"", 0, 0, "--platform"},
                        std::string("the ") + PlatformKindName(kind_) + " OpenGL context lacks " +
                            std::to_string(missing.size()) + " core 4.5 functions, e.g. " + missing.front());
     }
@@ -59,7 +59,7 @@ void Platform::InitGl() {
   gl::GetIntegerv(GL_MAJOR_VERSION, &major);
   gl::GetIntegerv(GL_MINOR_VERSION, &minor);
   if (major * 10 + minor < 45) {
-    throw InputError({"", 0, 0, ""},
+    throw InputError({"", 0, 0, "--platform"},
                      "OpenGL 4.5 is needed, the " + std::string(PlatformKindName(kind_)) + " platform gives " +
                          std::to_string(major) + "." + std::to_string(minor));
   }
@@ -97,7 +97,7 @@ std::unique_ptr<Platform> CreatePlatform(const PlatformOptions& options) {
     try {
       return internal::CreateOsMesaPlatform();
     } catch (const InputError& osmesa_error) {
-      throw InputError({},
+      throw InputError({"", 0, 0, "--platform"},
                        std::string("no headless OpenGL 4.5 platform: ") + egl_error.what() + "; " +
                            osmesa_error.what() + ". Run ./setup.sh to install Mesa's EGL and OSMesa.");
     }

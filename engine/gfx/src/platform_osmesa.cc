@@ -41,9 +41,10 @@ class OsMesaPlatform final : public Platform {
  public:
   OsMesaPlatform() : Platform(PlatformKind::kOsMesa) {
     const OsMesaApi& api = Api();
-    if (!api.lib) throw InputError({}, "OSMesa: libOSMesa.so.8 not found (Debian package libosmesa6)");
+    if (!api.lib)
+      throw InputError({"", 0, 0, "--platform"}, "OSMesa: libOSMesa.so.8 not found (Debian package libosmesa6)");
     if (!api.create || !api.make_current || !api.get_proc) {
-      throw InputError({}, "OSMesa: library lacks OSMesaCreateContextAttribs (Mesa too old)");
+      throw InputError({"", 0, 0, "--platform"}, "OSMesa: library lacks OSMesaCreateContextAttribs (Mesa too old)");
     }
     const int attribs[] = {OSMESA_FORMAT,
                            OSMESA_RGBA,
@@ -57,7 +58,7 @@ class OsMesaPlatform final : public Platform {
                            5,
                            0};
     context_ = api.create(attribs, nullptr);
-    if (!context_) throw InputError({}, "OSMesa: cannot create an OpenGL 4.5 core context");
+    if (!context_) throw InputError({"", 0, 0, "--platform"}, "OSMesa: cannot create an OpenGL 4.5 core context");
     InitGl();
   }
   ~OsMesaPlatform() override {
@@ -68,7 +69,7 @@ class OsMesaPlatform final : public Platform {
   void MakeCurrentImpl() override {
     // OSMesa needs a colour buffer to be current; rendering goes to FBOs, so 1x1 is enough.
     if (!Api().make_current(context_, pixel_.data(), GL_UNSIGNED_BYTE, 1, 1)) {
-      throw InputError({}, "OSMesa: OSMesaMakeCurrent failed");
+      throw InputError({"", 0, 0, "--platform"}, "OSMesa: OSMesaMakeCurrent failed");
     }
   }
   GetProc ProcLoader() const override {

@@ -85,7 +85,7 @@ size_t TsdfFusion::blocks() const { return impl_->blocks.size(); }
 int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
   Impl& m = *impl_;
   if (f.width != m.k.width || f.height != m.k.height || f.depth_mm.size() != m.rays.size()) {
-    throw InputError({"", 0, 0, ""},
+    throw InputError({"", 0, 0, "depth frame"},
                      "a depth frame of another size than the sensor's (" + std::to_string(f.width) + "x" +
                          std::to_string(f.height) + ")");
   }

@@ -163,7 +163,7 @@ void Scanner::AddBackground(const DepthFrame& f) {
   Impl& m = *impl_;
   SAR_CHECK_MSG(m.frames.empty(), "the empty scene is scanned before the part");
   if (f.depth_mm.size() != m.rays.size())
-    throw InputError({"", 0, 0, ""}, "an empty-scene frame of another size than the sensor's");
+    throw InputError({"", 0, 0, "empty-scene frame"}, "an empty-scene frame of another size than the sensor's");
   if (m.background.empty()) m.background.assign(m.rays.size(), 0);
   for (size_t i = 0; i < m.rays.size(); ++i) {
     const uint16_t d = f.depth_mm[i];
@@ -219,7 +219,7 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
   Impl& m = *impl_;
   const auto t0 = std::chrono::steady_clock::now();
   if (f.width != m.k.width || f.height != m.k.height || f.depth_mm.size() != m.rays.size()) {
-    throw InputError({"", 0, 0, ""},
+    throw InputError({"", 0, 0, "depth frame"},
                      "depth frame " + std::to_string(f.index) + " is " + std::to_string(f.width) + "x" +
                          std::to_string(f.height) + ", the sensor's are " + std::to_string(m.k.width) + "x" +
                          std::to_string(m.k.height));
@@ -253,7 +253,8 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
   const Readings r = m.Read(f);
   auto fail = [&](const std::string& why) -> const ScanFrame& {
     if (first) {
-      throw InputError({"", 0, 0, ""}, "no part in view in the first frame (" + std::to_string(f.index) + "): " + why);
+      throw InputError({"", 0, 0, "first frame"},
+                       "no part in view in the first frame (" + std::to_string(f.index) + "): " + why);
     }
     sf.reason = why;
     m.frames.push_back(sf);
@@ -615,7 +616,8 @@ SurfacePoints WithBase(const SurfacePoints& s, float base_z) {
 
 MeshPrimitive PoissonMesh(const SurfacePoints& surface, int depth, std::optional<float> base_z) {
   if (surface.points.size() < 100) {
-    throw InputError({"", 0, 0, ""}, "too few surface points to mesh (" + std::to_string(surface.points.size()) + ")");
+    throw InputError({"", 0, 0, "scan surface"},
+                     "too few surface points to mesh (" + std::to_string(surface.points.size()) + ")");
   }
   const SurfacePoints s = base_z ? WithBase(surface, *base_z) : surface;
   pcl::PointCloud<pcl::PointNormal>::Ptr cloud(new pcl::PointCloud<pcl::PointNormal>);
@@ -641,7 +643,7 @@ MeshPrimitive PoissonMesh(const SurfacePoints& surface, int depth, std::optional
       for (const size_t c : {size_t{0}, k, k + 1}) m.indices.push_back(static_cast<uint32_t>(p.vertices[c]));
     }
   }
-  if (m.indices.empty()) throw InputError({"", 0, 0, ""}, "the Poisson reconstruction gave no surface");
+  if (m.indices.empty()) throw InputError({"", 0, 0, "scan surface"}, "the Poisson reconstruction gave no surface");
   CloseSmallHoles(&m, 12);  // the iso-surface extraction leaves the odd triangle out
   // Outward winding (positive volume), then area-weighted vertex normals.
   double volume = 0;
@@ -667,7 +669,7 @@ ScanResult Scanner::Finish() {
     if (m.frames[i].keyframe) keys.push_back(i);
   }
   if (static_cast<int>(registered) < m.o.min_frames) {
-    throw InputError({"", 0, 0, ""},
+    throw InputError({"", 0, 0, "scan frames"},
                      "too few frames: " + std::to_string(registered) + " of " + std::to_string(m.frames.size()) +
                          " registered, at least " + std::to_string(m.o.min_frames) + " are needed to make a model" +
                          (m.lost ? " (" + m.lost_reason + ")" : ""));

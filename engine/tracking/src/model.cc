@@ -306,7 +306,7 @@ std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector
   o.Check();
   SAR_CHECK_MSG(points.size() == normals.size(), "points and normals differ in number");
   if (points.size() < 50)
-    throw InputError({"", 0, 0, ""},
+    throw InputError({"", 0, 0, "model points"},
                      "too few surface points to register against (" + std::to_string(points.size()) + ")");
   std::shared_ptr<PartModel> model = Empty(o);
   Impl& m = *model->impl_;
