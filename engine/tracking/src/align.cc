@@ -445,37 +445,25 @@ AlignReport RefineIcp(const PartModel& model,
   return r;
 }
 
-AlignReport AlignGlobal(const PartModel& model,
-                        const SceneCloud& scene,
-                        const AlignOptions& a,
-                        const IcpOptions& refine,
-                        const std::function<bool(const Pose&)>& admissible) {
-  const double t0 = Now();
-  AlignReport best;
-  if (scene.points.size() < 30 || scene.normals.size() != scene.points.size()) {
-    best.reason = scene.points.empty() ? "no scene points in the region" : "too few scene points (or no normals)";
-    return best;
-  }
-  const std::vector<int> keys = Keypoints(scene.points, model.impl().keypoint_voxel, model.impl().iss);
-  const std::vector<Feature> features = ComputeFpfh(scene.points, scene.normals, keys, model.impl().feature_radius);
-  const auto matches = Matches(model, features, keys, a.correspondences_per_point);
-  if (matches.size() < 3) {
-    best.reason = "no feature matches";
-    return best;
-  }
-  // Scoring subset of the scene.
-  std::mt19937_64 rng(a.seed);
-  std::vector<Eigen::Vector3f> subset = scene.points;
-  std::shuffle(subset.begin(), subset.end(), rng);
-  subset.resize(std::min<size_t>(subset.size(), static_cast<size_t>(a.score_points)));
-  SceneCloud sub;
-  sub.points = subset;
+namespace {
+
+// A pose hypothesis and the fraction of the scoring subset it explains.
+using Hypothesis = std::pair<double, Eigen::Isometry3d>;
+
+// 1. Hypothesise: RANSAC over triples of feature matches, pre-rejected by edge lengths and scored
+// on `sub`. Keeps the best few distinct hypotheses, best first: a part with near-symmetries (a
+// box with an off-centre boss) has wrong hypotheses that score almost as well before refinement.
+std::vector<Hypothesis> Hypothesise(const PartModel& model,
+                                    const SceneCloud& scene,
+                                    const SceneCloud& sub,
+                                    const std::vector<std::array<int, 2>>& matches,
+                                    const AlignOptions& a,
+                                    std::mt19937_64& rng,
+                                    int* iterations) {
   std::uniform_int_distribution<size_t> pick(0, matches.size() - 1);
   const auto& mp = model.points();
-  // The best few hypotheses, each refined: a part with near-symmetries (a box with an
-  // off-centre boss) has wrong hypotheses that score almost as well before refinement.
   constexpr size_t kKeep = 16;
-  std::vector<std::pair<double, Eigen::Isometry3d>> top;
+  std::vector<Hypothesis> top;
   int it = 0;
   for (; it < a.max_iterations; ++it) {
     const auto c0 = matches[pick(rng)], c1 = matches[pick(rng)], c2 = matches[pick(rng)];
@@ -509,14 +497,36 @@ AlignReport AlignGlobal(const PartModel& model,
       if (top.front().first >= a.early_stop_fraction && it > 500) break;
     }
   }
-  if (top.empty()) {
-    best.reason = "no consistent feature triple";
-    best.seconds = Now() - t0;
-    return best;
+  *iterations = it;
+  return top;
+}
+
+// Turns of 90, 180 and 270 degrees about each of the part's principal axes through `pivot`.
+std::vector<Eigen::Isometry3d> Turns(const Eigen::Matrix3d& axes, const Eigen::Vector3d& pivot) {
+  std::vector<Eigen::Isometry3d> out;
+  for (int k = 0; k < 3; ++k) {
+    for (double angle : {M_PI / 2, M_PI, 3 * M_PI / 2}) {
+      Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+      t.translate(pivot);
+      t.rotate(Eigen::AngleAxisd(angle, axes.col(k)));
+      t.translate(-pivot);
+      out.push_back(t);
+    }
   }
-  // Near-symmetries: parts are often boxes and plates, where a hypothesis turned by 90 or 180
-  // degrees about one of the part's principal axes explains the scene almost as well. Each of the
-  // best hypotheses is also tried turned that way; the finest fit decides.
+  return out;
+}
+
+// 2. Symmetries: parts are often boxes and plates, where a hypothesis turned by 90 or 180 degrees
+// about one of the part's principal axes explains the scene almost as well. Each of the best four
+// hypotheses is also tried turned that way, about the part's centroid and about the centre of
+// what it explains (its inliers, in the part frame): a hypothesis that matched one symmetric
+// element (a square cover on an oblong housing) is right about that element and wrong about the
+// rest. The others are kept as they are.
+std::vector<Eigen::Isometry3d> WithSymmetries(const PartModel& model,
+                                              const SceneCloud& sub,
+                                              const std::vector<Hypothesis>& top,
+                                              double inlier_distance_m) {
+  const auto& mp = model.points();
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const auto& p : mp) centroid += p.cast<double>();
   centroid /= static_cast<double>(mp.size());
@@ -524,34 +534,10 @@ AlignReport AlignGlobal(const PartModel& model,
   for (const auto& p : mp) cov += (p.cast<double>() - centroid) * (p.cast<double>() - centroid).transpose();
   const Eigen::Matrix3d axes = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();
   std::vector<Eigen::Isometry3d> turns = {Eigen::Isometry3d::Identity()};
-  for (int k = 0; k < 3; ++k) {
-    for (double angle : {M_PI / 2, M_PI, 3 * M_PI / 2}) {
-      Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-      t.translate(centroid);
-      t.rotate(Eigen::AngleAxisd(angle, axes.col(k)));
-      t.translate(-centroid);
-      turns.push_back(t);
-    }
-  }
-  // A hypothesis that matched one symmetric element of the part (a square cover on an oblong
-  // housing) is right about that element and wrong about the rest: it is also turned about the
-  // centre of what it explains (its inliers, in the part frame).
-  auto turned_about = [&](const Eigen::Isometry3d& x, const Eigen::Vector3d& pivot) {
-    std::vector<Eigen::Isometry3d> out;
-    for (int k = 0; k < 3; ++k) {
-      for (double angle : {M_PI / 2, M_PI, 3 * M_PI / 2}) {
-        Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-        t.translate(pivot);
-        t.rotate(Eigen::AngleAxisd(angle, axes.col(k)));
-        t.translate(-pivot);
-        out.push_back(x * t);
-      }
-    }
-    return out;
-  };
+  for (const auto& t : Turns(axes, centroid)) turns.push_back(t);
   auto inlier_centre = [&](const Eigen::Isometry3d& x) {
     const Eigen::Isometry3f part_from_wb = x.inverse().cast<float>();
-    const float d2max = static_cast<float>(a.inlier_distance_m * a.inlier_distance_m);
+    const float d2max = static_cast<float>(inlier_distance_m * inlier_distance_m);
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
     int n = 0;
     for (const auto& p : sub.points) {
@@ -563,31 +549,56 @@ AlignReport AlignGlobal(const PartModel& model,
   };
   std::vector<Eigen::Isometry3d> candidates;
   for (size_t i = 0; i < top.size(); ++i) {
+    const Eigen::Isometry3d& x = top[i].second;
     if (i < 4) {
-      for (const auto& t : turns) candidates.push_back(top[i].second * t);
-      for (const auto& x : turned_about(top[i].second, inlier_centre(top[i].second))) candidates.push_back(x);
+      for (const auto& t : turns) candidates.push_back(x * t);
+      for (const auto& t : Turns(axes, inlier_centre(x))) candidates.push_back(x * t);
     } else {
-      candidates.push_back(top[i].second);
+      candidates.push_back(x);
     }
   }
-  // Each candidate refined on a subset of the scene (coarse, cheap) and ranked; the best few
-  // distinct ones settled on the whole scene and ranked again (a turned hypothesis needs more
-  // iterations to slide home); the winner polished to convergence.
-  const SceneGrid grid(scene.points, static_cast<float>(a.inlier_distance_m));
-  const float cos_seen = static_cast<float>(std::cos(refine.max_incidence_deg * M_PI / 180));
-  // The rank of a fit: the fraction of the scene it explains times the fraction of the part's
-  // visible surface the scene covers. A twin (the cover matched, the housing turned) explains
-  // most of the scene but leaves part of the model uncovered. Without a viewpoint: a tight
-  // inlier distance (it tells near-twins apart, less well).
-  auto Rank = [&](const SceneCloud& sc, const Pose& pose) {
+  return candidates;
+}
+
+// The rank of a fit: the fraction of the scene it explains times the fraction of the part's
+// visible surface the scene covers. A twin (the cover matched, the housing turned) explains most
+// of the scene but leaves part of the model uncovered. Without a viewpoint: a tight inlier
+// distance (it tells near-twins apart, less well).
+class Ranker {
+ public:
+  Ranker(const PartModel& model, const SceneCloud& scene, const AlignOptions& a, const IcpOptions& refine)
+      : model_(model),
+        viewpoint_(scene.viewpoint),
+        a_(a),
+        grid_(scene.points, static_cast<float>(a.inlier_distance_m)),
+        cos_seen_(static_cast<float>(std::cos(refine.max_incidence_deg * M_PI / 180))) {}
+  double operator()(const SceneCloud& sc, const Pose& pose) const {
     AlignReport r;
-    if (!scene.viewpoint.allFinite()) {
-      Score(model, sc, ToIso(pose), 0.4 * a.inlier_distance_m, &r);
+    if (!viewpoint_.allFinite()) {
+      Score(model_, sc, ToIso(pose), 0.4 * a_.inlier_distance_m, &r);
       return r.inlier_fraction;
     }
-    Score(model, sc, ToIso(pose), a.inlier_distance_m, &r);
-    return r.inlier_fraction * Coverage(model, grid, ToIso(pose), scene.viewpoint, cos_seen);
-  };
+    Score(model_, sc, ToIso(pose), a_.inlier_distance_m, &r);
+    return r.inlier_fraction * Coverage(model_, grid_, ToIso(pose), viewpoint_, cos_seen_);
+  }
+
+ private:
+  const PartModel& model_;
+  Eigen::Vector3f viewpoint_;
+  const AlignOptions& a_;
+  SceneGrid grid_;
+  float cos_seen_;
+};
+
+// 3. Rank: each candidate refined on a subset of the scene (coarse, cheap) and ranked, best first.
+std::vector<std::pair<double, Pose>> RankCandidates(const PartModel& model,
+                                                    const SceneCloud& scene,
+                                                    const std::vector<Eigen::Isometry3d>& candidates,
+                                                    const Ranker& rank,
+                                                    const AlignOptions& a,
+                                                    const IcpOptions& refine,
+                                                    const std::function<bool(const Pose&)>& admissible,
+                                                    std::mt19937_64& rng) {
   SceneCloud coarse_scene;
   coarse_scene.viewpoint = scene.viewpoint;
   coarse_scene.points = scene.points;
@@ -599,9 +610,22 @@ AlignReport AlignGlobal(const PartModel& model,
   for (const Eigen::Isometry3d& x : candidates) {
     const AlignReport refined = RefineIcp(model, coarse_scene, ToPose(x), coarse, a);
     if (admissible && !admissible(refined.workbench_from_part)) continue;
-    ranked.emplace_back(Rank(coarse_scene, refined.workbench_from_part), refined.workbench_from_part);
+    ranked.emplace_back(rank(coarse_scene, refined.workbench_from_part), refined.workbench_from_part);
   }
   std::sort(ranked.begin(), ranked.end(), [](const auto& p, const auto& q) { return p.first > q.first; });
+  return ranked;
+}
+
+// 4. Polish: the best six distinct candidates settled on the whole scene and ranked again (a
+// turned hypothesis needs more iterations to slide home); the winner polished to convergence,
+// with the symmetric term.
+AlignReport Polish(const PartModel& model,
+                   const SceneCloud& scene,
+                   const std::vector<std::pair<double, Pose>>& ranked,
+                   const Ranker& rank,
+                   const AlignOptions& a,
+                   const IcpOptions& refine,
+                   const std::function<bool(const Pose&)>& admissible) {
   IcpOptions polish = refine;
   polish.max_distance_m = 2 * a.inlier_distance_m;
   polish.max_iterations = 300;  // sliding along flat faces converges slowly; each iteration costs ~50 us
@@ -626,20 +650,65 @@ AlignReport AlignGlobal(const PartModel& model,
     polished.push_back(pose);
     AlignReport r = RefineIcp(model, scene, pose, settle, a);
     if (admissible && !admissible(r.workbench_from_part)) continue;
-    const double rank = Rank(scene, r.workbench_from_part);
-    if (rank > chosen_score) {
-      chosen_score = rank;
+    const double score = rank(scene, r.workbench_from_part);
+    if (score > chosen_score) {
+      chosen_score = score;
       chosen = r;
     }
   }
-  if (chosen_score >= 0) {  // polish: to convergence, with the symmetric term
+  if (chosen_score >= 0) {
     chosen = RefineIcp(model, scene, chosen.workbench_from_part, polish, a);
     if (admissible && !admissible(chosen.workbench_from_part)) {
       chosen.success = false;
       chosen.reason = "no admissible pose (the polished fit breaks the support rule)";
     }
   }
-  chosen.iterations = it;
+  return chosen;
+}
+
+}  // namespace
+
+// Global alignment in four steps: hypothesise (RANSAC on FPFH matches), symmetries (the best
+// hypotheses turned), rank (coarse ICP, explained x covered), polish (settle the best few, polish
+// the winner).
+AlignReport AlignGlobal(const PartModel& model,
+                        const SceneCloud& scene,
+                        const AlignOptions& a,
+                        const IcpOptions& refine,
+                        const std::function<bool(const Pose&)>& admissible) {
+  const double t0 = Now();
+  AlignReport best;
+  if (scene.points.size() < 30 || scene.normals.size() != scene.points.size()) {
+    best.reason = scene.points.empty() ? "no scene points in the region" : "too few scene points (or no normals)";
+    return best;
+  }
+  const std::vector<int> keys = Keypoints(scene.points, model.impl().keypoint_voxel, model.impl().iss);
+  const std::vector<Feature> features = ComputeFpfh(scene.points, scene.normals, keys, model.impl().feature_radius);
+  const auto matches = Matches(model, features, keys, a.correspondences_per_point);
+  if (matches.size() < 3) {
+    best.reason = "no feature matches";
+    return best;
+  }
+  // Scoring subset of the scene. One random sequence runs through every step, so a search is
+  // reproducible for a seed.
+  std::mt19937_64 rng(a.seed);
+  std::vector<Eigen::Vector3f> subset = scene.points;
+  std::shuffle(subset.begin(), subset.end(), rng);
+  subset.resize(std::min<size_t>(subset.size(), static_cast<size_t>(a.score_points)));
+  SceneCloud sub;
+  sub.points = subset;
+  int iterations = 0;
+  const std::vector<Hypothesis> top = Hypothesise(model, scene, sub, matches, a, rng, &iterations);
+  if (top.empty()) {
+    best.reason = "no consistent feature triple";
+    best.seconds = Now() - t0;
+    return best;
+  }
+  const std::vector<Eigen::Isometry3d> candidates = WithSymmetries(model, sub, top, a.inlier_distance_m);
+  const Ranker rank(model, scene, a, refine);
+  const auto ranked = RankCandidates(model, scene, candidates, rank, a, refine, admissible, rng);
+  AlignReport chosen = Polish(model, scene, ranked, rank, a, refine, admissible);
+  chosen.iterations = iterations;
   chosen.seconds = Now() - t0;
   return chosen;
 }
