@@ -107,7 +107,7 @@ set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features registration sample_consensus)
 # The PCL comparison pipeline lives here, beside its benchmark, not in the tracking library.
 add_executable(tracking_bench tracking_bench.cc pcl_stock.cc)
-target_link_libraries(tracking_bench PRIVATE sar::tracking sar::sim ${PCL_LIBRARIES})
+target_link_libraries(tracking_bench PRIVATE sar::tracking sar::registration sar::sim ${PCL_LIBRARIES})
 target_include_directories(tracking_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(tracking_bench PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(tracking_bench PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking

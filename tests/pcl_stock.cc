@@ -9,12 +9,12 @@
 #include <chrono>
 
 namespace sar::bench {
-using namespace tracking;
+using namespace registration;
 namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-pcl::PointCloud<pcl::PointNormal>::Ptr Cloud(const std::vector<Eigen::Vector3f>& p,
+pcl::PointCloud<pcl::PointNormal>::Ptr ToPcl(const std::vector<Eigen::Vector3f>& p,
                                              const std::vector<Eigen::Vector3f>& n) {
   pcl::PointCloud<pcl::PointNormal>::Ptr c(new pcl::PointCloud<pcl::PointNormal>);
   c->resize(p.size());
@@ -38,24 +38,26 @@ pcl::PointCloud<pcl::FPFHSignature33>::Ptr Fpfh(const pcl::PointCloud<pcl::Point
 }
 
 void ScoreAndAccept(
-    const PartModel& model, const SceneCloud& scene, const Eigen::Matrix4f& m, const AlignOptions& a, AlignReport* r) {
+    const Model& model, const Cloud& scene, const Eigen::Matrix4f& m, const AlignOptions& a, AlignReport* r) {
   // The same measure as ours, so the comparison is fair.
   const Pose x = Pose::FromMatrix(m.cast<double>());
   AlignReport s = RefineIcp(model, scene, x, IcpOptions{true, 1e-9, 1, 1.0, a.inlier_distance_m}, a);
-  r->workbench_from_part = x;
+  r->target_from_model = x;
   r->inlier_fraction = s.inlier_fraction;
   r->rmse_m = s.rmse_m;
   r->success = s.success;
+  r->outcome = s.outcome;
+  r->icp_stop = s.icp_stop;
   r->reason = s.reason;
 }
 
 }  // namespace
 
-AlignReport AlignPclStock(const PartModel& model, const SceneCloud& scene, const AlignOptions& accept) {
+AlignReport AlignPclStock(const Model& model, const Cloud& scene, const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;
-  auto source = Cloud(model.points(), model.normals());
-  auto target = Cloud(scene.points, scene.normals);
+  auto source = ToPcl(model.points(), model.normals());
+  auto target = ToPcl(scene.points, scene.normals);
   auto fs = Fpfh(source), ft = Fpfh(target);
   pcl::SampleConsensusPrerejective<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> align;
   align.setInputSource(source);
@@ -71,6 +73,7 @@ AlignReport AlignPclStock(const PartModel& model, const SceneCloud& scene, const
   pcl::PointCloud<pcl::PointNormal> aligned;
   align.align(aligned);
   if (!align.hasConverged()) {
+    r.outcome = registration::AlignOutcome::kNoMatches;
     r.reason = "SampleConsensusPrerejective did not converge";
     r.seconds = Now() - t0;
     return r;
@@ -92,16 +95,13 @@ AlignReport AlignPclStock(const PartModel& model, const SceneCloud& scene, const
   return r;
 }
 
-AlignReport RefinePclIcp(const PartModel& model,
-                         const SceneCloud& scene,
-                         const Pose& initial,
-                         const IcpOptions& o,
-                         const AlignOptions& accept) {
+AlignReport RefinePclIcp(
+    const Model& model, const Cloud& scene, const Pose& initial, const IcpOptions& o, const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;
   // Scene -> model, as ours (the other direction fails: the model has sides the sensor does not see).
-  auto model_cloud = Cloud(model.points(), model.normals());
-  auto scene_cloud = Cloud(scene.points, {});
+  auto model_cloud = ToPcl(model.points(), model.normals());
+  auto scene_cloud = ToPcl(scene.points, {});
   pcl::IterativeClosestPoint<pcl::PointNormal, pcl::PointNormal> icp;
   icp.setInputSource(scene_cloud);
   icp.setInputTarget(model_cloud);

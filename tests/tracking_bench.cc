@@ -14,6 +14,7 @@
 #include "sar/tracking/tracking.h"
 
 using namespace sar;
+using namespace sar::registration;
 using namespace sar::tracking;
 using sar::bench::AlignPclStock;
 using sar::bench::RefinePclIcp;
@@ -77,10 +78,10 @@ int main(int argc, char** argv) {
     rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
     sim::Simulator sim(rig, *platform);
     TrackerOptions o;
-    const auto model = PartModel::Prepare(LoadMesh(part.path), 1.0, o.model);
+    const auto model = Model::Prepare(LoadMesh(part.path), 1.0, o.model);
     TrackerOptions o_voxel = o;  // the other keypoints (ISS is the default), measured on the same frames
     o_voxel.model.iss_keypoints = false;
-    const auto model_voxel = PartModel::Prepare(LoadMesh(part.path), 1.0, o_voxel.model);
+    const auto model_voxel = Model::Prepare(LoadMesh(part.path), 1.0, o_voxel.model);
     const Eigen::Vector3d c = model->bounds().center().cast<double>();
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(11);
@@ -89,22 +90,22 @@ int main(int argc, char** argv) {
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
-      SceneCloud scene = pre.Run(sim.RenderDepth(0.0, static_cast<uint64_t>(i)));
+      Cloud scene = pre.Run(sim.RenderDepth(0.0, static_cast<uint64_t>(i)));
       EstimateNormals(
           &scene, o.preprocess.normal_radius_m, rig.depth.workbench_from_device.translation().cast<float>());
       const AlignReport a = AlignGlobal(*model, scene, o.align, o.refine);
-      ours.Add(a.success, a.workbench_from_part, truth, c, a.seconds);
+      ours.Add(a.success, a.target_from_model, truth, c, a.seconds);
       const AlignReport ai = AlignGlobal(*model_voxel, scene, o.align, o.refine);
-      iss.Add(ai.success, ai.workbench_from_part, truth, c, ai.seconds);
+      iss.Add(ai.success, ai.target_from_model, truth, c, ai.seconds);
       const AlignReport b = AlignPclStock(*model, scene, o.align);
-      stock.Add(b.success, b.workbench_from_part, truth, c, b.seconds);
+      stock.Add(b.success, b.target_from_model, truth, c, b.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
       const Pose last =
           Pose::FromEulerXyz(0, 0, small(rng) * 2 * M_PI / 180, {0.003 * small(rng), 0.003 * small(rng), 0}) * truth;
       const AlignReport t1 = RefineIcp(*model, scene, last, o.track, o.align);
-      ours_track.Add(t1.success, t1.workbench_from_part, truth, c, t1.seconds);
+      ours_track.Add(t1.success, t1.target_from_model, truth, c, t1.seconds);
       const AlignReport t2 = RefinePclIcp(*model, scene, last, o.track, o.align);
-      stock_track.Add(t2.success, t2.workbench_from_part, truth, c, t2.seconds);
+      stock_track.Add(t2.success, t2.target_from_model, truth, c, t2.seconds);
     }
     std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints)\n",
                 part.name.c_str(),

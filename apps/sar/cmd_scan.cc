@@ -158,6 +158,10 @@ class ScanCommand final : public Command {
     if (recorder) recorder->Close();
     std::printf("sar scan: %d of %zu frames registered; fusing and meshing...\n", registered, scanner.frames().size());
     const recon::ScanResult r = scanner.Finish();
+    if (r.outcome == recon::ScanOutcome::kNoPart || r.outcome == recon::ScanOutcome::kTooFewFrames) {
+      // Nothing to mesh: the input (the bench, the frames) is the problem.
+      throw InputError({"", 0, 0, "scan"}, r.reason);
+    }
     std::filesystem::create_directories(out_);
     const std::string stem = out_ + (r.complete ? "/scan" : "/scan.partial");
     Mesh mesh = r.mesh;

@@ -76,7 +76,7 @@ class TrackCommand final : public Command {
     }
     if (parts.empty()) throw InputError({rig.source, 0, 0, "scene.parts"}, "the rig has no parts to track");
     for (Tracked& t : parts) {
-      const auto model = tracking::PartModel::Prepare(*t.mesh, 1.0, options.model, cache_);
+      const auto model = registration::Model::Prepare(*t.mesh, 1.0, options.model, cache_);
       std::cout << "sar track: " << t.name << ": model " << model->points().size() << " points, "
                 << model->keypoint_count() << " keypoints" << (model->loaded_from_cache() ? " (cached)" : "") << "\n";
       t.tracker = std::make_unique<tracking::PartTracker>(

@@ -9,7 +9,8 @@ target_compile_definitions(sar_recon PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(sar_recon PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
 
 sar_add_test(NAME recon/outline_test SRCS src/outline_test.cc LINK_LIBS sar::recon)
-target_sources(sar_recon PRIVATE src/fusion.cc src/scanner.cc)
-target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE sar::tracking opencv_core)
+target_sources(sar_recon PRIVATE src/fusion.cc src/scanner.cc src/scan_segment.cc src/scan_register.cc src/pose_graph.cc
+                                 src/mesh_repair.cc src/scan_color.cc)
+target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE sar::registration opencv_core)
 sar_add_test(NAME recon/scan_test SRCS src/scan_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)
 sar_add_test(NAME recon/scanner_test SRCS src/scanner_test.cc LINK_LIBS sar::recon sar::sim sar::tracking LABELS gl)

@@ -88,6 +88,7 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
     }
   }
   const ScanResult r = scanner.Finish();
+  EXPECT_EQ(r.outcome, ScanOutcome::kComplete) << r.reason;
   EXPECT_TRUE(r.complete) << r.reason;
   const Eigen::AlignedBox3f box = truth_mesh.Bounds();
   // The scan's object frame against the part's: from the first frame's truth.
@@ -166,7 +167,7 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   const Pose workbench_from_part = Pose::FromEulerXyz(0, 0, 0.7, {0.03, 0.22, 0});
   bench.SetPartPose("part", workbench_from_part);
   tracking::TrackerOptions to;
-  const auto model = tracking::PartModel::Prepare(r.mesh, 1.0, to.model);
+  const auto model = registration::Model::Prepare(r.mesh, 1.0, to.model);
   tracking::PartTracker tracker(model, bench.rig().depth.intrinsics, bench.rig().depth.workbench_from_device, to);
   tracking::PoseEstimate e;
   for (int i = 0; i < 3; ++i) e = tracker.Update(bench.RenderDepth(i / 30.0, static_cast<uint64_t>(i)));
@@ -266,28 +267,30 @@ TEST(Scanner, ALargeJumpIsFoundByTheFeatureSearch) {
   }
 }
 
-TEST(Scanner, NoPartInViewIsAClearError) {
+TEST(Scanner, NoPartInViewIsAClearReason) {
   ShortScan s;
   s.Capture(0);  // the sensor in its place
   s.RemovePart();
   const DepthFrame empty = s.sim.RenderDepth(0, 0);
-  try {
-    s.scanner.Add(empty);
-    FAIL() << "an empty scene was taken for a part";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("no part in view"), std::string::npos) << e.what();
-  }
+  const ScanFrame& f = s.scanner.Add(empty);
+  EXPECT_FALSE(f.registered) << "an empty scene was taken for a part";
+  EXPECT_NE(f.reason.find("no part in view"), std::string::npos) << f.reason;
+  EXPECT_FALSE(s.scanner.lost());  // waiting for the part is not losing it
+  const ScanResult r = s.scanner.Finish();
+  EXPECT_EQ(r.outcome, ScanOutcome::kNoPart);
+  EXPECT_FALSE(r.complete);
+  EXPECT_NE(r.reason.find("no part in view"), std::string::npos) << r.reason;
+  EXPECT_TRUE(r.mesh.primitives.empty());
 }
 
-TEST(Scanner, TooFewFramesIsAClearError) {
+TEST(Scanner, TooFewFramesIsAClearReason) {
   ShortScan s;
   for (int k = 0; k < 4; ++k) ASSERT_TRUE(s.scanner.Add(s.Capture(k).depth).registered);
-  try {
-    s.scanner.Finish();
-    FAIL() << "four frames made a model";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("too few frames: 4 of 4 registered"), std::string::npos) << e.what();
-  }
+  const ScanResult r = s.scanner.Finish();
+  EXPECT_EQ(r.outcome, ScanOutcome::kTooFewFrames) << ToString(r.outcome);
+  EXPECT_FALSE(r.complete);
+  EXPECT_NE(r.reason.find("too few frames: 4 of 4 registered"), std::string::npos) << r.reason;
+  EXPECT_TRUE(r.mesh.primitives.empty()) << "four frames made a model";
 }
 
 TEST(Scanner, TrackingLostStopsTheScanAndMarksItIncomplete) {
@@ -303,6 +306,7 @@ TEST(Scanner, TrackingLostStopsTheScanAndMarksItIncomplete) {
   EXPECT_EQ(k, 24);
   const ScanResult r = s.scanner.Finish();
   EXPECT_FALSE(r.complete);
+  EXPECT_EQ(r.outcome, ScanOutcome::kTrackingLost);
   EXPECT_NE(r.reason.find("tracking lost at frame 23"), std::string::npos) << r.reason;
   EXPECT_LT(r.coverage_deg, 150);
   EXPECT_FALSE(r.mesh.primitives.empty());  // the part seen so far is still meshed, marked incomplete

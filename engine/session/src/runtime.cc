@@ -99,7 +99,7 @@ class ModelTracking final : public PartTracking {
  public:
   ModelTracking(const lesson::Part& p, const rig::Rig& rig, const std::string& cache_dir) {
     tracking::TrackerOptions to;
-    const auto model = tracking::PartModel::Prepare(LoadMesh(p.mesh), p.scale, to.model, cache_dir);
+    const auto model = registration::Model::Prepare(LoadMesh(p.mesh), p.scale, to.model, cache_dir);
     const Eigen::Vector3d c = p.workbench_from_part.translation();
     const double reach = 0.5 * model->bounds().sizes().cast<double>().norm() + 0.08;
     to.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - reach, c.y() - reach, c.z() + 0.008),

@@ -2,12 +2,21 @@
 #include <chrono>
 #include <cstdio>
 
-#include "internal.h"
 #include "sar/core/error.h"
 #include "sar/core/options.h"
 #include "sar/core/yaml.h"
+#include "sar/tracking/tracking.h"
 
 namespace sar::tracking {
+
+using registration::AlignGlobal;
+using registration::AlignOptions;
+using registration::AlignReport;
+using registration::Cloud;
+using registration::IcpOptions;
+using registration::ModelOptions;
+using registration::PreprocessOptions;
+using registration::RefineIcp;
 
 TrackerOptions::TrackerOptions() {
   refine.max_distance_m = 0.01;  // after RANSAC the pose is close
@@ -59,7 +68,7 @@ const char* ToString(TrackState s) {
   return "?";
 }
 
-PartTracker::PartTracker(std::shared_ptr<const PartModel> model,
+PartTracker::PartTracker(std::shared_ptr<const registration::Model> model,
                          const PinholeCamera& k,
                          const Pose& workbench_from_depth,
                          TrackerOptions options)
@@ -70,19 +79,22 @@ PartTracker::PartTracker(std::shared_ptr<const PartModel> model,
   SAR_CHECK(model_);
 }
 
+// Physical plausibility: a part on the bench has its lowest point on the bench. How far above
+// (positive) or below the support the part's lowest model point lies at `workbench_from_part`.
+double PartTracker::SupportOffset(const Pose& workbench_from_part) const {
+  float lowest = 1e9f;
+  const Eigen::Matrix3f r = workbench_from_part.RotationMatrix().cast<float>();
+  const Eigen::Vector3f t = workbench_from_part.translation().cast<float>();
+  for (const auto& p : model_->points()) lowest = std::min(lowest, (r * p + t).z());
+  return lowest - options_.support_z_m;
+}
+
 PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   const auto t0 = std::chrono::steady_clock::now();
   PoseEstimate e;
   e.timestamp_s = frame.timestamp_s;
-  SceneCloud scene = pre_.Run(frame);
-  // Physical plausibility: a part on the bench has its lowest point on the bench.
-  auto support_offset = [&](const Pose& pose) {
-    float lowest = 1e9f;
-    const Eigen::Matrix3f r = pose.RotationMatrix().cast<float>();
-    const Eigen::Vector3f t = pose.translation().cast<float>();
-    for (const auto& p : model_->points()) lowest = std::min(lowest, (r * p + t).z());
-    return lowest - options_.support_z_m;
-  };
+  Cloud scene = pre_.Run(frame);  // workbench frame
+  auto support_offset = [&](const Pose& pose) { return SupportOffset(pose); };
   auto supported = [&](PoseEstimate& est) {
     if (!est.valid || !options_.rests_on_support) return;
     const double off = support_offset(est.workbench_from_part);
@@ -116,7 +128,7 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   auto take = [&](const AlignReport& r, TrackState state) {
     e.state = state;
     e.valid = true;
-    e.workbench_from_part = r.workbench_from_part;
+    e.workbench_from_part = r.target_from_model;
     e.confidence = r.inlier_fraction;
     e.rmse_m = r.rmse_m;
     return finish(e);
@@ -128,8 +140,8 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     // onto something else (a hand over the part). Rejected, never published.
     const Eigen::Vector3d centre = model_->bounds().center().cast<double>();
     auto plausible = [&](const AlignReport& a) {
-      const double jump = (a.workbench_from_part * centre - last_.workbench_from_part * centre).norm();
-      const double turn = Eigen::AngleAxisd(a.workbench_from_part.RotationMatrix().transpose() *
+      const double jump = (a.target_from_model * centre - last_.workbench_from_part * centre).norm();
+      const double turn = Eigen::AngleAxisd(a.target_from_model.RotationMatrix().transpose() *
                                             last_.workbench_from_part.RotationMatrix())
                               .angle() *
                           180 / M_PI;
@@ -145,7 +157,7 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
                (rr.success ? std::string("the fit jumped further than a part moves in a frame") : rr.reason);
     return finish(e);
   }
-  EstimateNormals(&scene, options_.preprocess.normal_radius_m, viewpoint_);
+  registration::EstimateNormals(&scene, options_.preprocess.normal_radius_m, viewpoint_);
   std::function<bool(const Pose&)> admissible;
   if (options_.rests_on_support) {
     admissible = [&](const Pose& p) { return std::abs(support_offset(p)) <= options_.support_tolerance_m; };

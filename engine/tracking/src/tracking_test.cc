@@ -9,7 +9,6 @@
 #include <filesystem>
 #include <random>
 
-#include "internal.h"
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
 #include "sar/core/stats.h"
@@ -67,7 +66,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
     sim::Simulator sim(rig, *platform);
     const Mesh mesh = LoadMesh(pc.path);
     TrackerOptions options;
-    const auto model = PartModel::Prepare(mesh, 1.0, options.model, cache);
+    const auto model = registration::Model::Prepare(mesh, 1.0, options.model, cache);
     const Eigen::Vector3d centre = model->bounds().center().cast<double>();
     std::vector<double> t_err, r_err, seconds, truth_err;
     int found = 0;
@@ -79,12 +78,12 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
       PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
       const PoseEstimate e = tracker.Update(f);
       if (std::getenv("SAR_TRACKING_DEBUG")) {
-        Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, options.preprocess);
-        const SceneCloud sc = pre.Run(f);
-        IcpOptions polish = options.refine;
+        registration::Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, options.preprocess);
+        const registration::Cloud sc = pre.Run(f);
+        registration::IcpOptions polish = options.refine;
         polish.max_distance_m = 0.01, polish.max_iterations = 300, polish.converged_m = 1e-6;
-        const AlignReport r = RefineIcp(*model, sc, truth, polish, options.align);
-        truth_err.push_back((r.workbench_from_part * centre - truth * centre).norm());
+        const registration::AlignReport r = registration::RefineIcp(*model, sc, truth, polish, options.align);
+        truth_err.push_back((r.target_from_model * centre - truth * centre).norm());
       }
       seconds.push_back(e.seconds);
       if (!e.valid) {
@@ -139,7 +138,7 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   rig.scene.parts.push_back(hand);
   sim::Simulator sim(rig, *platform);
   TrackerOptions options;
-  const auto model = PartModel::Prepare(LoadMesh(pc.path), 1.0, options.model);
+  const auto model = registration::Model::Prepare(LoadMesh(pc.path), 1.0, options.model);
   PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
   const Eigen::Vector3d centre = model->bounds().center().cast<double>();
   Pose truth = Pose::FromEulerXyz(0, 0, 0.3, {0.0, 0.2, 0}) * pc.upright;
@@ -182,7 +181,7 @@ INSTANTIATE_TEST_SUITE_P(Parts, Occlusion, ::testing::Values(0, 2));
 TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   auto platform = gfx::CreatePlatform();
   TrackerOptions options;
-  const auto model = PartModel::Prepare(LoadMesh(Parts()[0].path), 1.0, options.model);
+  const auto model = registration::Model::Prepare(LoadMesh(Parts()[0].path), 1.0, options.model);
   // No part on the bench.
   const rig::Rig rig = RigWith("");
   sim::Simulator sim(rig, *platform);
@@ -212,7 +211,7 @@ TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   // A mesh without faces.
   Mesh none;
   none.source = "empty.ply";
-  EXPECT_THROW(PartModel::Prepare(none, 1.0, options.model), InputError);
+  EXPECT_THROW(registration::Model::Prepare(none, 1.0, options.model), InputError);
 }
 
 TEST(TrackerOptions, LoadFromYamlWithTheFileLineAndKeyOfAMistake) {
@@ -242,14 +241,14 @@ TEST(Tracking, ModelsAreCachedByContent) {
   std::filesystem::remove_all(cache);
   std::filesystem::create_directories(cache);
   const Mesh mesh = LoadMesh(Parts()[0].path);
-  const auto a = PartModel::Prepare(mesh, 1.0, {}, cache);
-  const auto b = PartModel::Prepare(mesh, 1.0, {}, cache);
+  const auto a = registration::Model::Prepare(mesh, 1.0, {}, cache);
+  const auto b = registration::Model::Prepare(mesh, 1.0, {}, cache);
   EXPECT_FALSE(a->loaded_from_cache());
   EXPECT_TRUE(b->loaded_from_cache());
   EXPECT_EQ(a->points().size(), b->points().size());
   EXPECT_EQ(a->keypoint_count(), b->keypoint_count());
   EXPECT_TRUE(a->points()[17].isApprox(b->points()[17]));
-  const auto c = PartModel::Prepare(mesh, 0.5, {}, cache);  // other content key
+  const auto c = registration::Model::Prepare(mesh, 0.5, {}, cache);  // other content key
   EXPECT_FALSE(c->loaded_from_cache());
 }
 
@@ -258,8 +257,9 @@ TEST(Tracking, ModelsAreCachedByContent) {
 
 namespace sar::tracking {
 namespace {
-TEST(PartModel, TheNearestPointGridFindsTheModelsOwnPoints) {
-  const auto m = PartModel::Prepare(LoadMesh(test::SourceDir() + "/content/demo/gearbox_housing.glb"), 1.0, {});
+TEST(Model, TheNearestPointGridFindsTheModelsOwnPoints) {
+  const auto m =
+      registration::Model::Prepare(LoadMesh(test::SourceDir() + "/content/demo/gearbox_housing.glb"), 1.0, {});
   int exact = 0, close = 0;
   for (size_t i = 0; i < m->points().size(); ++i) {
     const int n = m->Nearest(m->points()[i]);
@@ -286,77 +286,25 @@ TEST(TrackingDebug, DISABLED_GearboxScoreAtTruth) {
     const rig::Rig rig = RigWith(parts[k].path);
     sim::Simulator sim(rig, *platform);
     TrackerOptions options;
-    const auto model = PartModel::Prepare(LoadMesh(parts[k].path), 1.0, options.model);
+    const auto model = registration::Model::Prepare(LoadMesh(parts[k].path), 1.0, options.model);
     const Pose truth = Pose::FromEulerXyz(0, 0, 0.5, {0.0, 0.2, 0});
     sim.SetPartPose("part", truth);
-    Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, options.preprocess);
-    const SceneCloud scene = pre.Run(sim.RenderDepth(0, 0));
-    IcpOptions none{true, 1e-9, 1, 1.0, 0.005};
+    registration::Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, options.preprocess);
+    const registration::Cloud scene = pre.Run(sim.RenderDepth(0, 0));
+    registration::IcpOptions none{true, 1e-9, 1, 1.0, 0.005};
     for (double flip : {0.0, M_PI}) {
       const Pose p = truth * Pose::FromEulerXyz(0, 0, flip, {0, 0, 0});
-      AlignReport r = RefineIcp(*model, scene, p, none, options.align);
-      AlignReport icp = RefineIcp(*model, scene, p, options.track, options.align);
+      registration::AlignReport r = registration::RefineIcp(*model, scene, p, none, options.align);
+      registration::AlignReport icp = registration::RefineIcp(*model, scene, p, options.track, options.align);
       const Eigen::Vector3d c = model->bounds().center().cast<double>();
-      std::cout << "centre error after icp " << 1000 * (icp.workbench_from_part * c - p * c).norm() << " mm, "
-                << AngleDeg(icp.workbench_from_part, p) << " deg; dz "
-                << 1000 * (icp.workbench_from_part.translation() - p.translation()).z() << " mm\n";
+      std::cout << "centre error after icp " << 1000 * (icp.target_from_model * c - p * c).norm() << " mm, "
+                << AngleDeg(icp.target_from_model, p) << " deg; dz "
+                << 1000 * (icp.target_from_model.translation() - p.translation()).z() << " mm\n";
       std::cout << parts[k].name << " flip " << flip << ": " << scene.points.size() << " pts, inliers at pose "
                 << r.inlier_fraction << " rmse " << r.rmse_m * 1000 << "; after icp " << icp.inlier_fraction
-                << " moved " << (icp.workbench_from_part.translation() - p.translation()).norm() * 1000 << " mm\n";
+                << " moved " << (icp.target_from_model.translation() - p.translation()).norm() * 1000 << " mm\n";
     }
   }
 }
-// The ICP's hand-written Jacobians against central differences of the residuals they belong to.
-Eigen::Vector3d Moved(const Eigen::Vector3d& q, const Vector6d& delta) {
-  const Eigen::Vector3d w = delta.head<3>();
-  const Eigen::Matrix3d r =
-      w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity();
-  return r * q + delta.tail<3>();
-}
-
-TEST(IcpJacobians, MatchCentralDifferences) {
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<double> u(-0.1, 0.1);
-  auto vec = [&] { return Eigen::Vector3d(u(rng), u(rng), u(rng) + 0.3); };
-  const double h = 1e-6;
-  double worst_plane = 0, worst_h = 0, worst_g = 0;
-  for (int trial = 0; trial < 20; ++trial) {
-    // Point to plane: r(delta) = n . (moved q - p).
-    const Eigen::Vector3d q = vec(), p = vec(), n = vec().normalized();
-    const Vector6d j = PointToPlaneJacobian(q, n);
-    for (int k = 0; k < 6; ++k) {
-      Vector6d d = Vector6d::Zero();
-      d[k] = h;
-      const double numeric = (n.dot(Moved(q, d) - p) - n.dot(Moved(q, -d) - p)) / (2 * h);
-      worst_plane = std::max(worst_plane, std::abs(numeric - j[k]));
-    }
-    // Symmetric term: e(delta) = moved q - p; its closed-form H and g against sum J'J and J'e with
-    // J from central differences.
-    SymmetricSums sums;
-    Matrix6d h_numeric = Matrix6d::Zero();
-    Vector6d g_numeric = Vector6d::Zero();
-    for (int pair = 0; pair < 7; ++pair) {
-      const Eigen::Vector3d qi = vec(), pi = vec();
-      sums.Add(qi, qi - pi);
-      Eigen::Matrix<double, 3, 6> jn;
-      for (int k = 0; k < 6; ++k) {
-        Vector6d d = Vector6d::Zero();
-        d[k] = h;
-        jn.col(k) = (Moved(qi, d) - Moved(qi, -d)) / (2 * h);
-      }
-      h_numeric += jn.transpose() * jn;
-      g_numeric += jn.transpose() * (qi - pi);
-    }
-    EXPECT_EQ(sums.pairs(), 7);
-    worst_h = std::max(worst_h, (sums.H() - h_numeric).cwiseAbs().maxCoeff());
-    worst_g = std::max(worst_g, (sums.g() - g_numeric).cwiseAbs().maxCoeff());
-  }
-  EXPECT_LT(worst_plane, 1e-8);
-  EXPECT_LT(worst_h, 1e-7);
-  EXPECT_LT(worst_g, 1e-7);
-  std::cout << "[ figures  ] ICP Jacobians vs central differences: point to plane " << worst_plane << ", symmetric H "
-            << worst_h << ", g " << worst_g << "\n";
-}
-
 }  // namespace
 }  // namespace sar::tracking

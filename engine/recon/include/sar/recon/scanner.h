@@ -60,9 +60,20 @@ struct ScanFrame {
   std::string reason;      ///< why not registered
 };
 
+/// How a scan ended.
+enum class ScanOutcome {
+  kComplete,      ///< meshed, and the views went all the way round
+  kPartlySeen,    ///< meshed, but the views leave part of the way round unseen
+  kTrackingLost,  ///< meshed from the frames before tracking was lost
+  kNoPart,        ///< no frame saw a part on the bench: nothing meshed
+  kTooFewFrames,  ///< fewer than min_frames registered: nothing meshed
+};
+const char* ToString(ScanOutcome outcome);
+
 struct ScanResult {
-  bool complete = false;
-  std::string reason;             ///< why not complete
+  ScanOutcome outcome = ScanOutcome::kNoPart;
+  bool complete = false;          ///< outcome == kComplete
+  std::string reason;             ///< why not complete, in words
   std::vector<ScanFrame> frames;  ///< every frame given, with the refined poses
   SurfacePoints surface;          ///< fused surface (object frame), one point per voxel
   Mesh tsdf_mesh;                 ///< the fused field's zero level (marching tetrahedra): open where unseen
@@ -91,15 +102,15 @@ class Scanner {
   /// match them are background. Call before the first Add.
   void AddBackground(const DepthFrame& empty_scene);
   void SetColorCamera(const ColorCamera& camera);
-  /// Segments and registers one frame. The first frame fixes the object frame (origin on the bench
-  /// below the part, z up) and must see the part: InputError "no part in view" otherwise. After
-  /// tracking is lost (lost() true) frames are refused.
+  /// Segments and registers one frame. The first frame that sees the part fixes the object frame
+  /// (origin on the bench below the part, z up); frames before it are kept unregistered with the
+  /// reason "no part in view: ...". After tracking is lost (lost() true) frames are refused.
   const ScanFrame& Add(const DepthFrame& depth, const ColorFrame* color = nullptr);
   bool lost() const;
   const std::vector<ScanFrame>& frames() const;
-  /// Pose graph, fusion, meshing, colours. InputError with fewer than min_frames registered frames.
-  /// A scan that stopped (tracking lost) or whose views leave part of the way round unseen is
-  /// returned with complete == false and the reason.
+  /// Pose graph, fusion, meshing, colours. The outcome says how it ended: with no part seen or
+  /// fewer than min_frames registered frames nothing is meshed; a scan that stopped (tracking
+  /// lost) or whose views leave part of the way round unseen is meshed and marked incomplete.
   ScanResult Finish();
 
  private:

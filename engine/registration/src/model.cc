@@ -16,7 +16,7 @@
 #include "sar/core/options.h"
 #include "sar/core/paths.h"
 
-namespace sar::tracking {
+namespace sar::registration {
 
 const OptionTable<ModelOptions>& ModelOptions::Table() {
   using O = ModelOptions;
@@ -155,7 +155,7 @@ bool ReadVec(std::istream& is, std::vector<T>* v) {
 
 // Nearest-site propagation over the grid: cells holding a site start with it, then a forward and a
 // backward sweep pass each cell's best site to its neighbours (exact up to rare ties at ~a voxel).
-void FillGrid(PartModel::Impl& m, double margin) {
+void FillGrid(Model::Impl& m, double margin) {
   Eigen::AlignedBox3f box(m.points.front(), m.points.front());
   for (const auto& p : m.points) box.extend(p);
   m.bounds = box;
@@ -280,17 +280,17 @@ std::vector<bool> VisibleFromAbove(const std::vector<Eigen::Vector3f>& a,
 
 }  // namespace
 
-PartModel::PartModel() : impl_(std::make_unique<Impl>()) {}
-PartModel::~PartModel() = default;
-const std::vector<Eigen::Vector3f>& PartModel::points() const { return impl_->points; }
-const std::vector<Eigen::Vector3f>& PartModel::normals() const { return impl_->normals; }
-size_t PartModel::keypoint_count() const { return impl_->keypoints.size(); }
-Eigen::AlignedBox3f PartModel::bounds() const { return impl_->bounds; }
-bool PartModel::loaded_from_cache() const { return impl_->from_cache; }
-int PartModel::Nearest(const Eigen::Vector3f& p) const { return impl_->Nearest(p); }
+Model::Model() : impl_(std::make_unique<Impl>()) {}
+Model::~Model() = default;
+const std::vector<Eigen::Vector3f>& Model::points() const { return impl_->points; }
+const std::vector<Eigen::Vector3f>& Model::normals() const { return impl_->normals; }
+size_t Model::keypoint_count() const { return impl_->keypoints.size(); }
+Eigen::AlignedBox3f Model::bounds() const { return impl_->bounds; }
+bool Model::loaded_from_cache() const { return impl_->from_cache; }
+int Model::Nearest(const Eigen::Vector3f& p) const { return impl_->Nearest(p); }
 
-std::shared_ptr<PartModel> PartModel::Empty(const ModelOptions& o) {
-  std::shared_ptr<PartModel> model(new PartModel());
+std::shared_ptr<Model> Model::Empty(const ModelOptions& o) {
+  std::shared_ptr<Model> model(new Model());
   Impl& m = *model->impl_;
   m.voxel = static_cast<float>(o.grid_voxel_m);
   m.keypoint_voxel = o.keypoint_voxel_m;
@@ -299,16 +299,16 @@ std::shared_ptr<PartModel> PartModel::Empty(const ModelOptions& o) {
   return model;
 }
 
-std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector3f> points,
-                                                       std::vector<Eigen::Vector3f> normals,
-                                                       const ModelOptions& o,
-                                                       bool features) {
+std::shared_ptr<const Model> Model::FromPoints(std::vector<Eigen::Vector3f> points,
+                                               std::vector<Eigen::Vector3f> normals,
+                                               const ModelOptions& o,
+                                               bool features) {
   o.Check();
   SAR_CHECK_MSG(points.size() == normals.size(), "points and normals differ in number");
   if (points.size() < 50)
     throw InputError({"", 0, 0, "model points"},
                      "too few surface points to register against (" + std::to_string(points.size()) + ")");
-  std::shared_ptr<PartModel> model = Empty(o);
+  std::shared_ptr<Model> model = Empty(o);
   Impl& m = *model->impl_;
   m.points = std::move(points);
   m.normals = std::move(normals);
@@ -320,12 +320,12 @@ std::shared_ptr<const PartModel> PartModel::FromPoints(std::vector<Eigen::Vector
   return model;
 }
 
-std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh,
-                                                    double scale,
-                                                    const ModelOptions& o,
-                                                    const std::string& cache_dir) {
+std::shared_ptr<const Model> Model::Prepare(const Mesh& mesh,
+                                            double scale,
+                                            const ModelOptions& o,
+                                            const std::string& cache_dir) {
   o.Check();
-  std::shared_ptr<PartModel> model = Empty(o);
+  std::shared_ptr<Model> model = Empty(o);
   Impl& m = *model->impl_;
   const uint64_t key = ContentKey(mesh, scale, o);
   std::ostringstream name;
@@ -391,4 +391,4 @@ std::shared_ptr<const PartModel> PartModel::Prepare(const Mesh& mesh,
   return model;
 }
 
-}  // namespace sar::tracking
+}  // namespace sar::registration

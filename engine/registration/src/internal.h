@@ -4,13 +4,15 @@
 #include <random>
 #include <vector>
 
-#include "sar/tracking/tracking.h"
+#include "sar/registration/align.h"
+#include "sar/registration/cloud.h"
+#include "sar/registration/model.h"
 
-namespace sar::tracking {
+namespace sar::registration {
 
 using Feature = std::array<float, 33>;
 
-struct PartModel::Impl {
+struct Model::Impl {
   std::vector<Eigen::Vector3f> points, normals;
   std::vector<int> keypoints;     ///< indices into points
   std::vector<Feature> features;  ///< one per keypoint
@@ -74,4 +76,4 @@ class SymmetricSums {
 inline Pose ToPose(const Eigen::Isometry3d& t) { return Pose::FromMatrix(t.matrix()); }
 inline Eigen::Isometry3d ToIso(const Pose& p) { return Eigen::Isometry3d(p.Matrix()); }
 
-}  // namespace sar::tracking
+}  // namespace sar::registration

@@ -12,7 +12,7 @@
 #include "sar/core/error.h"
 #include "sar/core/options.h"
 
-namespace sar::tracking {
+namespace sar::registration {
 
 const OptionTable<PreprocessOptions>& PreprocessOptions::Table() {
   using O = PreprocessOptions;
@@ -76,19 +76,19 @@ Eigen::Isometry3d Rigid(const std::vector<Eigen::Vector3d>& src, const std::vect
   return t;
 }
 
-Preprocessor::Preprocessor(const PinholeCamera& k, const Pose& workbench_from_depth, PreprocessOptions options)
-    : k_(k), workbench_from_depth_(workbench_from_depth), options_(options) {
+Preprocessor::Preprocessor(const PinholeCamera& k, const Pose& target_from_depth, PreprocessOptions options)
+    : k_(k), target_from_depth_(target_from_depth), options_(options) {
   options_.Check();
   rays_ = k_.PixelRays();
 }
 
-SceneCloud Preprocessor::Run(const DepthFrame& f) const {
-  SceneCloud s;
+Cloud Preprocessor::Run(const DepthFrame& f) const {
+  Cloud s;
   s.timestamp_s = f.timestamp_s;
   if (f.width != k_.width || f.height != k_.height || f.depth_mm.size() != rays_.size())
     return s;  // a frame of another sensor
-  const Eigen::Matrix3f r = workbench_from_depth_.RotationMatrix().cast<float>();
-  const Eigen::Vector3f t = workbench_from_depth_.translation().cast<float>();
+  const Eigen::Matrix3f r = target_from_depth_.RotationMatrix().cast<float>();
+  const Eigen::Vector3f t = target_from_depth_.translation().cast<float>();
   const Eigen::AlignedBox3f region = options_.region.cast<float>();
   std::vector<Eigen::Vector3f> in;
   // Readings next to a depth jump are unreliable ("flying pixels": a structured-light sensor's
@@ -129,7 +129,7 @@ SceneCloud Preprocessor::Run(const DepthFrame& f) const {
   return s;
 }
 
-void EstimateNormals(SceneCloud* cloud, double radius, const Eigen::Vector3f& viewpoint) {
+void EstimateNormals(Cloud* cloud, double radius, const Eigen::Vector3f& viewpoint) {
   pcl::PointCloud<pcl::PointXYZ>::Ptr pc(new pcl::PointCloud<pcl::PointXYZ>);
   for (const auto& p : cloud->points) pc->push_back({p.x(), p.y(), p.z()});
   pcl::NormalEstimationOMP<pcl::PointXYZ, pcl::Normal> ne;
@@ -146,22 +146,54 @@ void EstimateNormals(SceneCloud* cloud, double radius, const Eigen::Vector3f& vi
   }
 }
 
+const char* ToString(AlignOutcome outcome) {
+  switch (outcome) {
+    case AlignOutcome::kAccepted:
+      return "accepted";
+    case AlignOutcome::kNoPoints:
+      return "no points";
+    case AlignOutcome::kNoMatches:
+      return "no matches";
+    case AlignOutcome::kTooFewInliers:
+      return "too few inliers";
+    case AlignOutcome::kRmseTooHigh:
+      return "rmse too high";
+    case AlignOutcome::kInadmissible:
+      return "inadmissible";
+  }
+  return "?";
+}
+
+const char* ToString(IcpStop stop) {
+  switch (stop) {
+    case IcpStop::kNotRun:
+      return "not run";
+    case IcpStop::kConverged:
+      return "converged";
+    case IcpStop::kIterationLimit:
+      return "iteration limit";
+    case IcpStop::kTooFewCorrespondences:
+      return "too few correspondences";
+  }
+  return "?";
+}
+
 namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-// Inlier fraction and RMSE of the scene under workbench_from_part.
-void Score(const PartModel& model,
-           const SceneCloud& scene,
-           const Eigen::Isometry3d& workbench_from_part,
+// Inlier fraction and RMSE of the scene under target_from_model.
+void Score(const Model& model,
+           const Cloud& scene,
+           const Eigen::Isometry3d& target_from_model,
            double inlier_distance,
            AlignReport* r) {
-  const Eigen::Isometry3f part_from_wb = workbench_from_part.inverse().cast<float>();
+  const Eigen::Isometry3f model_from_target = target_from_model.inverse().cast<float>();
   const float d2max = static_cast<float>(inlier_distance * inlier_distance);
   int inliers = 0;
   double sum = 0;
   for (const auto& s : scene.points) {
-    const Eigen::Vector3f q = part_from_wb * s;
+    const Eigen::Vector3f q = model_from_target * s;
     const int n = model.Nearest(q);
     if (n < 0) continue;
     const float d2 = (q - model.points()[n]).squaredNorm();
@@ -172,13 +204,16 @@ void Score(const PartModel& model,
 }
 
 void Accept(const AlignOptions& a, AlignReport* r) {
-  r->success = r->inlier_fraction >= a.min_inlier_fraction && r->rmse_m <= a.max_rmse_m;
+  r->outcome = r->inlier_fraction < a.min_inlier_fraction ? AlignOutcome::kTooFewInliers
+               : r->rmse_m > a.max_rmse_m                 ? AlignOutcome::kRmseTooHigh
+                                                          : AlignOutcome::kAccepted;
+  r->success = r->outcome == AlignOutcome::kAccepted;
   if (!r->success) {
     char buf[160];
     std::snprintf(buf,
                   sizeof buf,
                   "%s: %.0f %% of the scene points fit the model (need %.0f %%), RMSE %.1f mm (max %.1f)",
-                  r->inlier_fraction < a.min_inlier_fraction ? "too few inliers" : "RMSE too high",
+                  r->outcome == AlignOutcome::kTooFewInliers ? "too few inliers" : "RMSE too high",
                   100 * r->inlier_fraction,
                   100 * a.min_inlier_fraction,
                   1000 * r->rmse_m,
@@ -210,7 +245,7 @@ class SceneGrid {
     std::vector<int> fill(start_.begin(), start_.end() - 1);
     for (size_t i = 0; i < points.size(); ++i) index_[fill[cell_of[i]]++] = static_cast<int>(i);
   }
-  /// Nearest point within `cell` of q (workbench frame), or -1.
+  /// Nearest point within `cell` of q (the cloud's frame), or -1.
   int Nearest(const Eigen::Vector3f& q) const {
     const Eigen::Vector3f g = (q - origin_) / cell_;
     const int cx = static_cast<int>(std::floor(g.x())), cy = static_cast<int>(std::floor(g.y())),
@@ -245,34 +280,110 @@ class SceneGrid {
 
 // Fraction of the model points facing the sensor that have a scene point within `grid`'s cell:
 // a fit that explains the scene but leaves part of the model unseen is a wrong twin.
-double Coverage(const PartModel& model,
+double Coverage(const Model& model,
                 const SceneGrid& grid,
-                const Eigen::Isometry3d& workbench_from_part,
+                const Eigen::Isometry3d& target_from_model,
                 const Eigen::Vector3f& viewpoint,
                 float cos_seen) {
   const auto& mp = model.points();
   const auto& mn = model.normals();
-  const Eigen::Isometry3f wb_from_part = workbench_from_part.cast<float>();
-  const Eigen::Vector3f eye = wb_from_part.inverse() * viewpoint;
+  const Eigen::Isometry3f target_from_model_f = target_from_model.cast<float>();
+  const Eigen::Vector3f eye = target_from_model_f.inverse() * viewpoint;
   int seen = 0, covered = 0;
   for (size_t i = 0; i < mp.size(); ++i) {
     const Eigen::Vector3f to_eye = eye - mp[i];
     if (mn[i].dot(to_eye) < cos_seen * to_eye.norm()) continue;
     ++seen;
-    if (grid.Nearest(wb_from_part * mp[i]) >= 0) ++covered;
+    if (grid.Nearest(target_from_model_f * mp[i]) >= 0) ++covered;
   }
   return seen ? static_cast<double>(covered) / seen : 0;
 }
 
-Eigen::Isometry3d Icp(const PartModel& model,
-                      const SceneCloud& scene,
-                      Eigen::Isometry3d workbench_from_part,
-                      const IcpOptions& o,
-                      int* iterations) {
+// The symmetric term's pairs: model points facing the sensor (a stride of them, at most about
+// `max_points`; 0: all), each with its nearest scene point within the grid's cell.
+std::vector<std::array<int, 2>> SeenModelPairs(const Model& model,
+                                               const Cloud& scene,
+                                               const SceneGrid& grid,
+                                               const Eigen::Isometry3f& model_from_target,
+                                               float cos_seen,
+                                               int max_points) {
   const auto& mp = model.points();
   const auto& mn = model.normals();
-  Eigen::Isometry3d part_from_wb = workbench_from_part.inverse();
+  std::vector<std::array<int, 2>> pairs;  // model point, scene point
+  const Eigen::Isometry3f target_from_model_f = model_from_target.inverse();
+  const Eigen::Vector3f eye = model_from_target * scene.viewpoint;  // the sensor in the model frame
+  // The model's points are in random order: a stride is a random subset.
+  const size_t stride = max_points > 0 ? std::max<size_t>(1, mp.size() / max_points) : 1;
+  for (size_t i = 0; i < mp.size(); i += stride) {
+    const Eigen::Vector3f to_eye = eye - mp[i];
+    if (mn[i].dot(to_eye) < cos_seen * to_eye.norm()) continue;
+    const int n = grid.Nearest(target_from_model_f * mp[i]);
+    if (n >= 0) pairs.push_back({static_cast<int>(i), n});
+  }
+  return pairs;
+}
+
+// The cloud-to-model term of one iteration: normal equations (upper triangle) for point to
+// plane, or the point pairs for point to point.
+struct CloudToModel {
+  Matrix6d h = Matrix6d::Zero();
+  Vector6d g = Vector6d::Zero();
+  std::vector<Eigen::Vector3d> src, dst;
+  int used = 0;
+};
+
+CloudToModel CloudToModelTerm(const Model& model,
+                              const Cloud& scene,
+                              const Eigen::Isometry3f& model_from_target,
+                              const IcpOptions& o) {
+  const auto& mp = model.points();
+  const auto& mn = model.normals();
   const float dmax2 = static_cast<float>(o.max_distance_m * o.max_distance_m);
+  CloudToModel t;
+  for (const auto& s : scene.points) {
+    const Eigen::Vector3f q = model_from_target * s;
+    const int n = model.Nearest(q);
+    if (n < 0) continue;
+    const Eigen::Vector3f d = q - mp[n];
+    if (d.squaredNorm() > dmax2) continue;
+    ++t.used;
+    if (o.point_to_plane) {
+      const Eigen::Vector3d nd = mn[n].cast<double>();
+      const Vector6d j = PointToPlaneJacobian(q.cast<double>(), nd);
+      const double r = nd.dot(d.cast<double>());
+      // Geman-McClure weights: readings far off the surface (a neighbour's depth at an edge)
+      // pull less than those on it.
+      const double sr = r / o.robust_scale_m;
+      const double wgt = o.robust_scale_m > 0 ? 1.0 / ((1 + sr * sr) * (1 + sr * sr)) : 1.0;
+      t.h.selfadjointView<Eigen::Upper>().rankUpdate(j, wgt);
+      t.g += wgt * j * r;
+    } else {
+      t.src.push_back(q.cast<double>());
+      t.dst.push_back(mp[n].cast<double>());
+    }
+  }
+  return t;
+}
+
+// The update q' = exp([w]x) q + t solving h delta = -g.
+Eigen::Isometry3d UpdateFrom(const Matrix6d& h, const Vector6d& g) {
+  const Vector6d delta = -(h + 1e-9 * Matrix6d::Identity()).ldlt().solve(g);
+  const Eigen::Vector3d w = delta.head<3>();
+  Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
+  update.linear() =
+      (w.norm() > 1e-12 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity());
+  update.translation() = delta.tail<3>();
+  return update;
+}
+
+Eigen::Isometry3d Icp(const Model& model,
+                      const Cloud& scene,
+                      Eigen::Isometry3d target_from_model,
+                      const IcpOptions& o,
+                      int* iterations,
+                      IcpStop* stop) {
+  const auto& mp = model.points();
+  Eigen::Isometry3d model_from_target = target_from_model.inverse();
   const bool symmetric = o.point_to_plane && o.symmetric_weight > 0 && scene.viewpoint.allFinite();
   std::unique_ptr<SceneGrid> scene_grid;
   if (symmetric) scene_grid = std::make_unique<SceneGrid>(scene.points, static_cast<float>(o.symmetric_distance_m));
@@ -280,33 +391,20 @@ Eigen::Isometry3d Icp(const PartModel& model,
   std::vector<std::array<int, 2>> sym_pairs;  // model point, scene point
   double moved_since_pairing = 1e9;
   int it = 0;
+  *stop = IcpStop::kIterationLimit;
   for (; it < o.max_iterations; ++it) {
-    const Eigen::Isometry3f x = part_from_wb.cast<float>();
-    Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
-    std::vector<Eigen::Vector3d> src, dst;
-    int used = 0;
-    Eigen::Matrix<double, 6, 6> hs = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> gs = Eigen::Matrix<double, 6, 1>::Zero();
+    const Eigen::Isometry3f x = model_from_target.cast<float>();
+    Matrix6d hs = Matrix6d::Zero();
+    Vector6d gs = Vector6d::Zero();
     int pairs = 0;
     if (symmetric) {
       // Model points facing the sensor, each to its nearest scene point. The residual is the
-      // scene point (in the part frame, moving with the update) minus the model point.
+      // scene point (in the model frame, moving with the update) minus the model point.
       // The pairs are found again only after the pose has moved 50 um: late iterations move
       // microns and would find the same pairs.
       if (moved_since_pairing > 5e-5) {
         moved_since_pairing = 0;
-        sym_pairs.clear();
-        const Eigen::Isometry3f wb_from_part = x.inverse();
-        const Eigen::Vector3f eye = x * scene.viewpoint;  // the sensor in the part frame
-        // The model's points are in random order: a stride is a random subset.
-        const size_t stride = o.symmetric_points > 0 ? std::max<size_t>(1, mp.size() / o.symmetric_points) : 1;
-        for (size_t i = 0; i < mp.size(); i += stride) {
-          const Eigen::Vector3f to_eye = eye - mp[i];
-          if (mn[i].dot(to_eye) < cos_seen * to_eye.norm()) continue;
-          const int n = scene_grid->Nearest(wb_from_part * mp[i]);
-          if (n >= 0) sym_pairs.push_back({static_cast<int>(i), n});
-        }
+        sym_pairs = SeenModelPairs(model, scene, *scene_grid, x, cos_seen, o.symmetric_points);
       }
       SymmetricSums sums;
       for (const auto& [i, n] : sym_pairs) {
@@ -317,61 +415,36 @@ Eigen::Isometry3d Icp(const PartModel& model,
       hs = sums.H();
       gs = sums.g();
     }
-    for (const auto& s : scene.points) {
-      const Eigen::Vector3f q = x * s;
-      const int n = model.Nearest(q);
-      if (n < 0) continue;
-      const Eigen::Vector3f d = q - mp[n];
-      if (d.squaredNorm() > dmax2) continue;
-      ++used;
-      if (o.point_to_plane) {
-        const Eigen::Vector3d nd = mn[n].cast<double>();
-        const Vector6d j = PointToPlaneJacobian(q.cast<double>(), nd);
-        const double r = nd.dot(d.cast<double>());
-        // Geman-McClure weights: readings far off the surface (a neighbour's depth at an edge)
-        // pull less than those on it.
-        const double sr = r / o.robust_scale_m;
-        const double wgt = o.robust_scale_m > 0 ? 1.0 / ((1 + sr * sr) * (1 + sr * sr)) : 1.0;
-        h.selfadjointView<Eigen::Upper>().rankUpdate(j, wgt);
-        g += wgt * j * r;
-      } else {
-        src.push_back(q.cast<double>());
-        dst.push_back(mp[n].cast<double>());
-      }
+    CloudToModel term = CloudToModelTerm(model, scene, x, o);
+    if (term.used < 6) {
+      *stop = IcpStop::kTooFewCorrespondences;
+      break;
     }
-    if (used < 6) break;
-    h = h.selfadjointView<Eigen::Upper>();
+    Matrix6d h = term.h.selfadjointView<Eigen::Upper>();
+    Vector6d g = term.g;
     if (pairs > 0) {
       // Each term counts as much as the other in total, times the weight.
-      const double wgt = o.symmetric_weight * used / pairs;
+      const double wgt = o.symmetric_weight * term.used / pairs;
       h += wgt * hs;
       g += wgt * gs;
     }
-    Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
-    if (o.point_to_plane) {
-      const Eigen::Matrix<double, 6, 1> delta = -(h + 1e-9 * Eigen::Matrix<double, 6, 6>::Identity()).ldlt().solve(g);
-      const Eigen::Vector3d w = delta.head<3>();
-      update.linear() = (w.norm() > 1e-12 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix()
-                                          : Eigen::Matrix3d::Identity());
-      update.translation() = delta.tail<3>();
-    } else {
-      update = Rigid(src, dst);
-    }
-    part_from_wb = update * part_from_wb;
+    const Eigen::Isometry3d update = o.point_to_plane ? UpdateFrom(h, g) : Rigid(term.src, term.dst);
+    model_from_target = update * model_from_target;
     // Converged when the update moves a point at the part's size less than converged_m.
     const double extent = model.bounds().sizes().norm();
     const double move = update.translation().norm() + Eigen::AngleAxisd(update.linear()).angle() * extent;
     moved_since_pairing += move;
     if (move < o.converged_m) {
       ++it;
+      *stop = IcpStop::kConverged;
       break;
     }
   }
   *iterations = it;
-  return part_from_wb.inverse();
+  return model_from_target.inverse();
 }
 
-std::vector<std::array<int, 2>> Matches(const PartModel& model,
+std::vector<std::array<int, 2>> Matches(const Model& model,
                                         const std::vector<Feature>& scene_features,
                                         const std::vector<int>& scene_keys,
                                         int k) {
@@ -426,19 +499,17 @@ Vector6d SymmetricSums::g() const {
   return g;
 }
 
-AlignReport RefineIcp(const PartModel& model,
-                      const SceneCloud& scene,
-                      const Pose& initial,
-                      const IcpOptions& icp,
-                      const AlignOptions& accept) {
+AlignReport RefineIcp(
+    const Model& model, const Cloud& scene, const Pose& initial, const IcpOptions& icp, const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;
   if (scene.points.empty()) {
+    r.outcome = AlignOutcome::kNoPoints;
     r.reason = "no scene points";
     return r;
   }
-  const Eigen::Isometry3d x = Icp(model, scene, ToIso(initial), icp, &r.iterations);
-  r.workbench_from_part = ToPose(x);
+  const Eigen::Isometry3d x = Icp(model, scene, ToIso(initial), icp, &r.iterations, &r.icp_stop);
+  r.target_from_model = ToPose(x);
   Score(model, scene, x, icp.inlier_distance_m, &r);
   Accept(accept, &r);
   r.seconds = Now() - t0;
@@ -453,9 +524,9 @@ using Hypothesis = std::pair<double, Eigen::Isometry3d>;
 // 1. Hypothesise: RANSAC over triples of feature matches, pre-rejected by edge lengths and scored
 // on `sub`. Keeps the best few distinct hypotheses, best first: a part with near-symmetries (a
 // box with an off-centre boss) has wrong hypotheses that score almost as well before refinement.
-std::vector<Hypothesis> Hypothesise(const PartModel& model,
-                                    const SceneCloud& scene,
-                                    const SceneCloud& sub,
+std::vector<Hypothesis> Hypothesise(const Model& model,
+                                    const Cloud& scene,
+                                    const Cloud& sub,
                                     const std::vector<std::array<int, 2>>& matches,
                                     const AlignOptions& a,
                                     std::mt19937_64& rng,
@@ -501,7 +572,7 @@ std::vector<Hypothesis> Hypothesise(const PartModel& model,
   return top;
 }
 
-// Turns of 90, 180 and 270 degrees about each of the part's principal axes through `pivot`.
+// Turns of 90, 180 and 270 degrees about each of the model's principal axes through `pivot`.
 std::vector<Eigen::Isometry3d> Turns(const Eigen::Matrix3d& axes, const Eigen::Vector3d& pivot) {
   std::vector<Eigen::Isometry3d> out;
   for (int k = 0; k < 3; ++k) {
@@ -517,13 +588,13 @@ std::vector<Eigen::Isometry3d> Turns(const Eigen::Matrix3d& axes, const Eigen::V
 }
 
 // 2. Symmetries: parts are often boxes and plates, where a hypothesis turned by 90 or 180 degrees
-// about one of the part's principal axes explains the scene almost as well. Each of the best four
+// about one of the model's principal axes explains the scene almost as well. Each of the best four
 // hypotheses is also tried turned that way, about the part's centroid and about the centre of
-// what it explains (its inliers, in the part frame): a hypothesis that matched one symmetric
+// what it explains (its inliers, in the model frame): a hypothesis that matched one symmetric
 // element (a square cover on an oblong housing) is right about that element and wrong about the
 // rest. The others are kept as they are.
-std::vector<Eigen::Isometry3d> WithSymmetries(const PartModel& model,
-                                              const SceneCloud& sub,
+std::vector<Eigen::Isometry3d> WithSymmetries(const Model& model,
+                                              const Cloud& sub,
                                               const std::vector<Hypothesis>& top,
                                               double inlier_distance_m) {
   const auto& mp = model.points();
@@ -536,12 +607,12 @@ std::vector<Eigen::Isometry3d> WithSymmetries(const PartModel& model,
   std::vector<Eigen::Isometry3d> turns = {Eigen::Isometry3d::Identity()};
   for (const auto& t : Turns(axes, centroid)) turns.push_back(t);
   auto inlier_centre = [&](const Eigen::Isometry3d& x) {
-    const Eigen::Isometry3f part_from_wb = x.inverse().cast<float>();
+    const Eigen::Isometry3f model_from_target = x.inverse().cast<float>();
     const float d2max = static_cast<float>(inlier_distance_m * inlier_distance_m);
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
     int n = 0;
     for (const auto& p : sub.points) {
-      const Eigen::Vector3f q = part_from_wb * p;
+      const Eigen::Vector3f q = model_from_target * p;
       const int m = model.Nearest(q);
       if (m >= 0 && (q - mp[m]).squaredNorm() <= d2max) c += q.cast<double>(), ++n;
     }
@@ -566,13 +637,13 @@ std::vector<Eigen::Isometry3d> WithSymmetries(const PartModel& model,
 // distance (it tells near-twins apart, less well).
 class Ranker {
  public:
-  Ranker(const PartModel& model, const SceneCloud& scene, const AlignOptions& a, const IcpOptions& refine)
+  Ranker(const Model& model, const Cloud& scene, const AlignOptions& a, const IcpOptions& refine)
       : model_(model),
         viewpoint_(scene.viewpoint),
         a_(a),
         grid_(scene.points, static_cast<float>(a.inlier_distance_m)),
         cos_seen_(static_cast<float>(std::cos(refine.max_incidence_deg * M_PI / 180))) {}
-  double operator()(const SceneCloud& sc, const Pose& pose) const {
+  double operator()(const Cloud& sc, const Pose& pose) const {
     AlignReport r;
     if (!viewpoint_.allFinite()) {
       Score(model_, sc, ToIso(pose), 0.4 * a_.inlier_distance_m, &r);
@@ -583,7 +654,7 @@ class Ranker {
   }
 
  private:
-  const PartModel& model_;
+  const Model& model_;
   Eigen::Vector3f viewpoint_;
   const AlignOptions& a_;
   SceneGrid grid_;
@@ -591,15 +662,15 @@ class Ranker {
 };
 
 // 3. Rank: each candidate refined on a subset of the scene (coarse, cheap) and ranked, best first.
-std::vector<std::pair<double, Pose>> RankCandidates(const PartModel& model,
-                                                    const SceneCloud& scene,
+std::vector<std::pair<double, Pose>> RankCandidates(const Model& model,
+                                                    const Cloud& scene,
                                                     const std::vector<Eigen::Isometry3d>& candidates,
                                                     const Ranker& rank,
                                                     const AlignOptions& a,
                                                     const IcpOptions& refine,
                                                     const std::function<bool(const Pose&)>& admissible,
                                                     std::mt19937_64& rng) {
-  SceneCloud coarse_scene;
+  Cloud coarse_scene;
   coarse_scene.viewpoint = scene.viewpoint;
   coarse_scene.points = scene.points;
   std::shuffle(coarse_scene.points.begin(), coarse_scene.points.end(), rng);
@@ -609,8 +680,8 @@ std::vector<std::pair<double, Pose>> RankCandidates(const PartModel& model,
   std::vector<std::pair<double, Pose>> ranked;
   for (const Eigen::Isometry3d& x : candidates) {
     const AlignReport refined = RefineIcp(model, coarse_scene, ToPose(x), coarse, a);
-    if (admissible && !admissible(refined.workbench_from_part)) continue;
-    ranked.emplace_back(rank(coarse_scene, refined.workbench_from_part), refined.workbench_from_part);
+    if (admissible && !admissible(refined.target_from_model)) continue;
+    ranked.emplace_back(rank(coarse_scene, refined.target_from_model), refined.target_from_model);
   }
   std::sort(ranked.begin(), ranked.end(), [](const auto& p, const auto& q) { return p.first > q.first; });
   return ranked;
@@ -619,8 +690,8 @@ std::vector<std::pair<double, Pose>> RankCandidates(const PartModel& model,
 // 4. Polish: the best six distinct candidates settled on the whole scene and ranked again (a
 // turned hypothesis needs more iterations to slide home); the winner polished to convergence,
 // with the symmetric term.
-AlignReport Polish(const PartModel& model,
-                   const SceneCloud& scene,
+AlignReport Polish(const Model& model,
+                   const Cloud& scene,
                    const std::vector<std::pair<double, Pose>>& ranked,
                    const Ranker& rank,
                    const AlignOptions& a,
@@ -634,6 +705,7 @@ AlignReport Polish(const PartModel& model,
   settle.symmetric_weight = 0;
   settle.max_iterations = 100;
   AlignReport chosen;
+  chosen.outcome = AlignOutcome::kInadmissible;
   chosen.reason = "no admissible pose (every fit breaks the support rule)";
   double chosen_score = -1;
   std::vector<Pose> polished;
@@ -649,17 +721,18 @@ AlignReport Polish(const PartModel& model,
     }
     polished.push_back(pose);
     AlignReport r = RefineIcp(model, scene, pose, settle, a);
-    if (admissible && !admissible(r.workbench_from_part)) continue;
-    const double score = rank(scene, r.workbench_from_part);
+    if (admissible && !admissible(r.target_from_model)) continue;
+    const double score = rank(scene, r.target_from_model);
     if (score > chosen_score) {
       chosen_score = score;
       chosen = r;
     }
   }
   if (chosen_score >= 0) {
-    chosen = RefineIcp(model, scene, chosen.workbench_from_part, polish, a);
-    if (admissible && !admissible(chosen.workbench_from_part)) {
+    chosen = RefineIcp(model, scene, chosen.target_from_model, polish, a);
+    if (admissible && !admissible(chosen.target_from_model)) {
       chosen.success = false;
+      chosen.outcome = AlignOutcome::kInadmissible;
       chosen.reason = "no admissible pose (the polished fit breaks the support rule)";
     }
   }
@@ -671,14 +744,15 @@ AlignReport Polish(const PartModel& model,
 // Global alignment in four steps: hypothesise (RANSAC on FPFH matches), symmetries (the best
 // hypotheses turned), rank (coarse ICP, explained x covered), polish (settle the best few, polish
 // the winner).
-AlignReport AlignGlobal(const PartModel& model,
-                        const SceneCloud& scene,
+AlignReport AlignGlobal(const Model& model,
+                        const Cloud& scene,
                         const AlignOptions& a,
                         const IcpOptions& refine,
                         const std::function<bool(const Pose&)>& admissible) {
   const double t0 = Now();
   AlignReport best;
   if (scene.points.size() < 30 || scene.normals.size() != scene.points.size()) {
+    best.outcome = AlignOutcome::kNoPoints;
     best.reason = scene.points.empty() ? "no scene points in the region" : "too few scene points (or no normals)";
     return best;
   }
@@ -686,6 +760,7 @@ AlignReport AlignGlobal(const PartModel& model,
   const std::vector<Feature> features = ComputeFpfh(scene.points, scene.normals, keys, model.impl().feature_radius);
   const auto matches = Matches(model, features, keys, a.correspondences_per_point);
   if (matches.size() < 3) {
+    best.outcome = AlignOutcome::kNoMatches;
     best.reason = "no feature matches";
     return best;
   }
@@ -695,11 +770,12 @@ AlignReport AlignGlobal(const PartModel& model,
   std::vector<Eigen::Vector3f> subset = scene.points;
   std::shuffle(subset.begin(), subset.end(), rng);
   subset.resize(std::min<size_t>(subset.size(), static_cast<size_t>(a.score_points)));
-  SceneCloud sub;
+  Cloud sub;
   sub.points = subset;
   int iterations = 0;
   const std::vector<Hypothesis> top = Hypothesise(model, scene, sub, matches, a, rng, &iterations);
   if (top.empty()) {
+    best.outcome = AlignOutcome::kNoMatches;
     best.reason = "no consistent feature triple";
     best.seconds = Now() - t0;
     return best;
@@ -713,4 +789,4 @@ AlignReport AlignGlobal(const PartModel& model,
   return chosen;
 }
 
-}  // namespace sar::tracking
+}  // namespace sar::registration

@@ -1,0 +1,95 @@
+// The scanner's frame registration and the helpers its steps share (scan_steps.h).
+#include <numeric>
+
+#include "scan_steps.h"
+
+namespace sar::recon::scan {
+
+registration::IcpOptions ScanIcp(double reach) {
+  registration::IcpOptions o;
+  o.max_distance_m = reach;
+  o.max_iterations = 60;
+  o.converged_m = 1e-5;
+  o.symmetric_points = 1000;
+  return o;
+}
+
+registration::ModelOptions ScanModelOptions(const ScanOptions& s) {
+  registration::ModelOptions m;
+  m.grid_voxel_m = s.model_voxel_m;
+  m.grid_margin_m = 0.025;
+  return m;
+}
+
+registration::AlignOptions ScanAccept(const ScanOptions& s) {
+  registration::AlignOptions accept;
+  accept.min_inlier_fraction = s.min_inlier_fraction;
+  accept.max_rmse_m = s.max_rmse_m;
+  return accept;
+}
+
+std::vector<int> Subsample(const std::vector<Eigen::Vector3f>& points, int target) {
+  // Voxel size grown until about `target` remain.
+  if (static_cast<int>(points.size()) <= target) {
+    std::vector<int> all(points.size());
+    std::iota(all.begin(), all.end(), 0);
+    return all;
+  }
+  double voxel = 0.002;
+  std::vector<int> keep;
+  for (int k = 0; k < 12; ++k, voxel *= 1.25) {
+    keep = registration::VoxelSubsampleIndices(points, voxel);
+    if (static_cast<int>(keep.size()) <= target * 1.2) break;
+  }
+  return keep;
+}
+
+double MeanDisplacement(const Pose& a, const Pose& b, const std::vector<Eigen::Vector3f>& pts) {
+  if (pts.empty()) return 0;
+  double s = 0;
+  size_t n = 0;
+  for (size_t i = 0; i < pts.size(); i += 7, ++n)
+    s += ((a * pts[i].cast<double>()) - (b * pts[i].cast<double>())).norm();
+  return s / static_cast<double>(n);
+}
+
+FrameFit RegisterFrame(const registration::Cloud& view_in_depth,
+                       const registration::Model& model,
+                       const std::function<const registration::Model&()>& model_with_features,
+                       const Pose& predicted,
+                       const ScanOptions& o) {
+  const registration::AlignOptions accept = ScanAccept(o);
+  const registration::IcpOptions icp = ScanIcp();
+  auto plausible = [&](const Pose& object_from_depth) {
+    const Pose step = predicted.Inverse() * object_from_depth;
+    return step.AngleRad() * 180 / M_PI <= o.max_step_deg && step.translation().norm() <= o.max_step_m;
+  };
+  // The model (object frame) registered to the view (depth frame): depth_from_object.
+  registration::AlignReport rep =
+      registration::RefineIcp(model, view_in_depth, predicted.Inverse(), ScanIcp(0.015), accept);
+  rep = registration::RefineIcp(model, view_in_depth, rep.target_from_model, icp, accept);
+  FrameFit fit;
+  fit.method = "icp";
+  if (!rep.success || !plausible(rep.target_from_model.Inverse())) {
+    // Large motion (or a wrong fit): the feature-based search against the model so far.
+    const registration::AlignReport g = registration::AlignGlobal(model_with_features(), view_in_depth, accept, icp);
+    // A global search needs no prediction: its fit to the model is its test.
+    if (g.success) {
+      rep = g;
+      fit.method = "fpfh";
+    } else if (rep.success) {
+      rep.success = false;
+      rep.reason = "ICP moved the sensor implausibly far, and the feature search found no fit (" + g.reason + ")";
+    } else {
+      rep.reason = "ICP: " + rep.reason + "; feature search: " + g.reason;
+    }
+  }
+  fit.success = rep.success;
+  fit.inlier_fraction = rep.inlier_fraction;
+  fit.rmse_m = rep.rmse_m;
+  fit.reason = rep.reason;
+  if (fit.success) fit.object_from_depth = rep.target_from_model.Inverse();
+  return fit;
+}
+
+}  // namespace sar::recon::scan

@@ -1,0 +1,136 @@
+#pragma once
+// The scanner's steps (docs/scanning.md), shared by its sources; scanner.cc runs them in order:
+//   scan_segment.cc   segmentation: the bench plane, the scan region, the part's cluster
+//   scan_register.cc  frame registration: ICP against the model so far, FPFH + RANSAC when that fails
+//   pose_graph.cc     the keyframes' pose graph (loop closures) and its solver
+//   mesh_repair.cc    Poisson meshing with the base closed, small holes, open edges
+//   scan_color.cc     vertex colours from the colour frames
+// Frames are named: "depth" is the depth sensor's frame of one view, "object" the scan's frame
+// (z up from the bench, fixed by the first view that sees the part).
+#include <Eigen/Core>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sar/assets/image.h"
+#include "sar/recon/scanner.h"
+#include "sar/registration/align.h"
+#include "sar/registration/cloud.h"
+#include "sar/registration/model.h"
+
+namespace sar::recon::scan {
+
+inline Eigen::Vector3f Transform(const Pose& p, const Eigen::Vector3f& x) {
+  return (p * x.cast<double>()).cast<float>();
+}
+inline Eigen::Vector3f Rotate(const Pose& p, const Eigen::Vector3f& x) {
+  return (p.rotation() * x.cast<double>()).cast<float>();
+}
+
+// The readings of one frame, every second pixel, in the depth frame.
+struct Readings {
+  std::vector<Eigen::Vector3f> points;
+  std::vector<int> pixel;           ///< index into the frame
+  std::vector<uint8_t> background;  ///< 1: matches the empty scene
+};
+
+// Surface points with normals (depth frame) of a keyframe, for the pose graph.
+struct KeyCloud {
+  std::vector<Eigen::Vector3f> points, normals;
+};
+
+// Frame to model: the surface a frame sees for the first time has no partner in the model, so
+// pairs are kept only within `reach` (a coarse pass from the prediction, then a fine one).
+registration::IcpOptions ScanIcp(double reach = 0.005);
+registration::ModelOptions ScanModelOptions(const ScanOptions& s);
+registration::AlignOptions ScanAccept(const ScanOptions& s);
+/// Indices of about `target` points (voxel subsampling, the voxel grown until they fit).
+std::vector<int> Subsample(const std::vector<Eigen::Vector3f>& points, int target);
+/// Pose displacement over a cloud: mean |a p - b p| over every 7th point.
+double MeanDisplacement(const Pose& a, const Pose& b, const std::vector<Eigen::Vector3f>& pts);
+
+// ---- Segmentation (scan_segment.cc)
+
+/// The bench plane in the depth frame: n . p + d is a point's height above it (the sensor on
+/// the positive side).
+struct BenchPlane {
+  Eigen::Vector3f n = Eigen::Vector3f::UnitZ();
+  float d = 0;
+  float Height(const Eigen::Vector3f& p) const { return n.dot(p) + d; }
+};
+
+struct Segment {
+  std::string failure;  ///< empty when the part was found; otherwise why not
+  BenchPlane bench;
+  std::vector<Eigen::Vector3f> points;  ///< the part's cluster (depth frame), every second pixel
+  std::vector<uint16_t> depth_mm;       ///< the frame's readings of the part, full resolution (0 elsewhere)
+  int part_points = 0;                  ///< nonzero readings in depth_mm
+};
+
+/// The part in one frame: the bench plane (RANSAC; near the predicted bench when there is a
+/// prediction), the readings above it inside the scan region around the predicted place, their
+/// largest Euclidean cluster.
+Segment SegmentPart(const DepthFrame& frame,
+                    const Readings& readings,
+                    const std::vector<Eigen::Vector3f>& rays,
+                    const ScanOptions& o,
+                    const std::optional<Pose>& predicted_object_from_depth);
+
+/// The object frame from the first view: z up from the bench, origin on the bench below the
+/// part's centre, x along the sensor's x. Returns depth_from_object.
+Pose ObjectFrameOfFirstView(const std::vector<Eigen::Vector3f>& part_points, const BenchPlane& bench);
+
+// ---- Frame registration (scan_register.cc)
+
+struct FrameFit {
+  bool success = false;
+  std::string method;  ///< "icp" or "fpfh" (the fallback)
+  Pose object_from_depth;
+  double inlier_fraction = 0, rmse_m = 0;
+  std::string reason;  ///< why it did not register
+};
+
+/// Registers the view (depth frame, with normals) to the model so far (object frame): ICP from
+/// the prediction, and when that fails or moves the sensor implausibly far, the feature search
+/// against `model_with_features()` (built on first use).
+FrameFit RegisterFrame(const registration::Cloud& view_in_depth,
+                       const registration::Model& model,
+                       const std::function<const registration::Model&()>& model_with_features,
+                       const Pose& predicted_object_from_depth,
+                       const ScanOptions& o);
+
+// ---- Pose graph (pose_graph.cc)
+
+struct KeyframeGraph {
+  std::vector<PoseEdge> edges;     ///< consecutive keyframes first, then the loop closures
+  std::vector<size_t> loop_edges;  ///< indices into edges
+};
+
+/// Edges between keyframes (object_from_depth of each, and its cloud): consecutive ones as
+/// registered, and every pair that sees the part from similar directions registered directly.
+KeyframeGraph BuildKeyframeGraph(const std::vector<Pose>& object_from_keyframe,
+                                 const std::vector<const KeyCloud*>& clouds,
+                                 const ScanOptions& o);
+/// The loop-closure edges' mean disagreement with poses `x` (point displacement over node j's cloud).
+double LoopResidual(const KeyframeGraph& graph, const std::vector<Pose>& x, const std::vector<const KeyCloud*>& clouds);
+
+// ---- Colours (scan_color.cc)
+
+/// One registered frame's data for colouring.
+struct ColorView {
+  Pose object_from_depth;
+  const std::vector<uint16_t>* part_depth_mm = nullptr;
+  const Image* image = nullptr;
+};
+
+/// Vertex colours: the mean over the colour frames that see a vertex (its depth agrees with the
+/// part's reading there), weighted by how squarely they see it; unseen vertices take their
+/// neighbours' colour, and grey where none reaches.
+void ColorVertices(MeshPrimitive* mesh,
+                   const std::vector<ColorView>& views,
+                   const PinholeCamera& depth_intrinsics,
+                   const ColorCamera& camera);
+
+}  // namespace sar::recon::scan

@@ -1,0 +1,149 @@
+// The registration solvers on synthetic clouds (no renderer): how each one ends, and the
+// hand-written ICP Jacobians against central differences. The solvers' accuracy on the twin is
+// measured in tracking_test and scanner_test.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+#include "internal.h"
+#include "sar/assets/primitives.h"
+#include "sar/registration/align.h"
+
+namespace sar::registration {
+namespace {
+
+// A 10 x 6 x 4 cm box standing on z = 0, and a cloud of its model's points under `target_from_model`.
+std::shared_ptr<const Model> BoxModel() {
+  const Mesh box =
+      MakeMesh({Transformed(MakeBox({0.1f, 0.06f, 0.04f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.02f)))});
+  return Model::Prepare(box, 1.0, {});
+}
+
+Cloud CloudOf(const Model& model, const Pose& target_from_model, double noise_m, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<float> n(0, static_cast<float>(noise_m));
+  Cloud c;
+  for (const auto& p : model.points()) {
+    const Eigen::Vector3d q = target_from_model * p.cast<double>();
+    c.points.push_back(q.cast<float>() + Eigen::Vector3f(n(rng), n(rng), n(rng)));
+  }
+  return c;
+}
+
+TEST(AlignReport, SaysHowEachSolverEnded) {
+  const auto model = BoxModel();
+  const Pose truth = Pose::FromEulerXyz(0, 0, 0.3, {0.05, 0.2, 0});
+  const Pose nudged = truth * Pose::FromEulerXyz(0, 0, 0.02, {0.003, -0.002, 0});
+  const Cloud cloud = CloudOf(*model, truth, 0.0005, 1);
+  IcpOptions icp;
+  icp.symmetric_weight = 0;
+  const AlignOptions accept;
+
+  // From near the truth: converged and accepted, at the truth.
+  const AlignReport ok = RefineIcp(*model, cloud, nudged, icp, accept);
+  EXPECT_TRUE(ok.success) << ok.reason;
+  EXPECT_EQ(ok.outcome, AlignOutcome::kAccepted);
+  EXPECT_EQ(ok.icp_stop, IcpStop::kConverged);
+  EXPECT_LT((ok.target_from_model.translation() - truth.translation()).norm(), 0.0005);
+
+  // One iteration: stopped by the limit (and still a report, not an exception).
+  IcpOptions one = icp;
+  one.max_iterations = 1;
+  EXPECT_EQ(RefineIcp(*model, cloud, nudged, one, accept).icp_stop, IcpStop::kIterationLimit);
+
+  // Nothing to register.
+  const AlignReport empty = RefineIcp(*model, Cloud{}, nudged, icp, accept);
+  EXPECT_FALSE(empty.success);
+  EXPECT_EQ(empty.outcome, AlignOutcome::kNoPoints);
+  EXPECT_EQ(empty.icp_stop, IcpStop::kNotRun);
+
+  // The cloud half a metre from the prior: no pairs within reach, nothing explained.
+  const AlignReport far =
+      RefineIcp(*model,
+                CloudOf(*model, Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.5, 0, 0)) * truth, 0, 2),
+                nudged,
+                icp,
+                accept);
+  EXPECT_EQ(far.icp_stop, IcpStop::kTooFewCorrespondences);
+  EXPECT_EQ(far.outcome, AlignOutcome::kTooFewInliers);
+  EXPECT_NE(far.reason.find("too few inliers"), std::string::npos) << far.reason;
+
+  // Noisier than the threshold allows.
+  AlignOptions strict = accept;
+  strict.max_rmse_m = 0.0001;
+  const AlignReport noisy = RefineIcp(*model, CloudOf(*model, truth, 0.002, 3), nudged, icp, strict);
+  EXPECT_EQ(noisy.outcome, AlignOutcome::kRmseTooHigh);
+  EXPECT_NE(noisy.reason.find("RMSE too high"), std::string::npos) << noisy.reason;
+
+  // A search needs points with normals.
+  Cloud few;
+  few.points.assign(cloud.points.begin(), cloud.points.begin() + 10);
+  EXPECT_EQ(AlignGlobal(*model, few, accept, icp).outcome, AlignOutcome::kNoPoints);
+  EXPECT_EQ(AlignGlobal(*model, cloud, accept, icp).outcome, AlignOutcome::kNoPoints);  // no normals
+
+  // A rule that vetoes every pose.
+  Cloud with_normals = cloud;
+  EstimateNormals(&with_normals, 0.01, Eigen::Vector3f(0, 0.2f, 1.0f));
+  const AlignReport vetoed = AlignGlobal(*model, with_normals, accept, icp, [](const Pose&) { return false; });
+  EXPECT_FALSE(vetoed.success);
+  EXPECT_TRUE(vetoed.outcome == AlignOutcome::kInadmissible || vetoed.outcome == AlignOutcome::kNoMatches)
+      << ToString(vetoed.outcome);
+  EXPECT_STREQ(ToString(AlignOutcome::kAccepted), "accepted");
+  EXPECT_STREQ(ToString(IcpStop::kConverged), "converged");
+}
+
+// The ICP's hand-written Jacobians against central differences of the residuals they belong to.
+Eigen::Vector3d Moved(const Eigen::Vector3d& q, const Vector6d& delta) {
+  const Eigen::Vector3d w = delta.head<3>();
+  const Eigen::Matrix3d r =
+      w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity();
+  return r * q + delta.tail<3>();
+}
+
+TEST(IcpJacobians, MatchCentralDifferences) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  auto vec = [&] { return Eigen::Vector3d(u(rng), u(rng), u(rng) + 0.3); };
+  const double h = 1e-6;
+  double worst_plane = 0, worst_h = 0, worst_g = 0;
+  for (int trial = 0; trial < 20; ++trial) {
+    // Point to plane: r(delta) = n . (moved q - p).
+    const Eigen::Vector3d q = vec(), p = vec(), n = vec().normalized();
+    const Vector6d j = PointToPlaneJacobian(q, n);
+    for (int k = 0; k < 6; ++k) {
+      Vector6d d = Vector6d::Zero();
+      d[k] = h;
+      const double numeric = (n.dot(Moved(q, d) - p) - n.dot(Moved(q, -d) - p)) / (2 * h);
+      worst_plane = std::max(worst_plane, std::abs(numeric - j[k]));
+    }
+    // Symmetric term: e(delta) = moved q - p; its closed-form H and g against sum J'J and J'e with
+    // J from central differences.
+    SymmetricSums sums;
+    Matrix6d h_numeric = Matrix6d::Zero();
+    Vector6d g_numeric = Vector6d::Zero();
+    for (int pair = 0; pair < 7; ++pair) {
+      const Eigen::Vector3d qi = vec(), pi = vec();
+      sums.Add(qi, qi - pi);
+      Eigen::Matrix<double, 3, 6> jn;
+      for (int k = 0; k < 6; ++k) {
+        Vector6d d = Vector6d::Zero();
+        d[k] = h;
+        jn.col(k) = (Moved(qi, d) - Moved(qi, -d)) / (2 * h);
+      }
+      h_numeric += jn.transpose() * jn;
+      g_numeric += jn.transpose() * (qi - pi);
+    }
+    EXPECT_EQ(sums.pairs(), 7);
+    worst_h = std::max(worst_h, (sums.H() - h_numeric).cwiseAbs().maxCoeff());
+    worst_g = std::max(worst_g, (sums.g() - g_numeric).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(worst_plane, 1e-8);
+  EXPECT_LT(worst_h, 1e-7);
+  EXPECT_LT(worst_g, 1e-7);
+  std::cout << "[ figures  ] ICP Jacobians vs central differences: point to plane " << worst_plane << ", symmetric H "
+            << worst_h << ", g " << worst_g << "\n";
+}
+
+}  // namespace
+}  // namespace sar::registration
