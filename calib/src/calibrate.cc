@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -110,14 +111,85 @@ bool FindBoardCorners(const Image& image, const BoardSpec& board, std::vector<Ei
   return true;
 }
 
+namespace {
+
+// The board's inner corners in its own frame (z = 0), row by row.
+std::vector<cv::Point3f> BoardPoints(const BoardSpec& board) {
+  std::vector<cv::Point3f> points;
+  for (int r = 0; r < board.inner_rows; ++r)
+    for (int c = 0; c < board.inner_cols; ++c)
+      points.emplace_back(static_cast<float>(c * board.square_m), static_cast<float>(r * board.square_m), 0.0f);
+  return points;
+}
+
+// The corners of one pose seen by both devices: board, camera and projector coordinates.
+struct CornerPairs {
+  std::vector<cv::Point3f> board;
+  std::vector<cv::Point2f> camera, projector;
+};
+
+// Projector coordinates of each corner: a homography from camera to projector pixels, fitted to
+// the decoded pixels around the corner (locally the board is flat and the lenses linear).
+// Corners with too few decoded pixels around them, or no homography, are left out.
+CornerPairs ProjectorCorners(const DecodedMaps& decoded,
+                             const std::vector<cv::Point2f>& corners,
+                             const std::vector<cv::Point3f>& board_points,
+                             const ProjectorCalibrationOptions& o) {
+  CornerPairs pairs;
+  const int cw = decoded.width, ch = decoded.height, r = o.homography_half_window_px;
+  for (size_t k = 0; k < corners.size(); ++k) {
+    std::vector<cv::Point2f> src, dst;
+    const int x0 = static_cast<int>(std::lround(corners[k].x)), y0 = static_cast<int>(std::lround(corners[k].y));
+    for (int y = std::max(0, y0 - r); y <= std::min(ch - 1, y0 + r); ++y) {
+      for (int x = std::max(0, x0 - r); x <= std::min(cw - 1, x0 + r); ++x) {
+        const size_t i = static_cast<size_t>(y) * cw + x;
+        if (decoded.column[i] < 0 || decoded.row[i] < 0) continue;
+        src.emplace_back(static_cast<float>(x), static_cast<float>(y));
+        dst.emplace_back(static_cast<float>(decoded.column[i]), static_cast<float>(decoded.row[i]));
+      }
+    }
+    if (static_cast<int>(src.size()) < o.min_window_points) continue;
+    const cv::Mat hm = cv::findHomography(src, dst, cv::RANSAC, o.ransac_threshold_px);
+    if (hm.empty()) continue;
+    std::vector<cv::Point2f> in{corners[k]}, out;
+    cv::perspectiveTransform(in, out, hm);
+    pairs.board.push_back(board_points[k]);
+    pairs.camera.push_back(corners[k]);
+    pairs.projector.push_back(out[0]);
+  }
+  return pairs;
+}
+
+// A pose is an outlier when its worse device's RMS exceeds `factor` times the median (at least
+// 0.05 px).
+void MarkOutliers(std::vector<ViewReport>* reports, double factor) {
+  std::vector<double> errs;
+  for (const auto& rep : *reports) errs.push_back(std::max(rep.camera_rms_px, rep.projector_rms_px));
+  const double median = Percentile(errs, 0.5);
+  for (auto& rep : *reports) {
+    rep.outlier = std::max(rep.camera_rms_px, rep.projector_rms_px) > factor * std::max(median, 0.05);
+  }
+}
+
+// The workbench frame: the board of the first pose, lying on the bench. OpenCV's board frame
+// (canonical corners, FindBoardCorners) has z pointing into the board; half a turn about x sets
+// z up, and the origin moves to the corner from which every inner corner lies at x >= 0, y >= 0.
+// On a board of odd x even inner corners that corner is unique: the square next to it, inside
+// the grid, is black.
+Pose CameraFromWorkbench(const cv::Mat& rvec, const cv::Mat& tvec, const BoardSpec& board) {
+  const double last_row_y = (board.inner_rows - 1) * board.square_m;
+  return PoseFromRt(rvec, tvec) *
+         Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())), Eigen::Vector3d::Zero()) *
+         Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, -last_row_y, 0));
+}
+
+}  // namespace
+
 CameraCalibrationResult CalibrateCamera(const std::vector<Image>& images, const BoardSpec& board) {
   board.Check();
   if (images.size() < 3)
     throw InputError({"", 0, 0, "views"}, "camera calibration needs at least 3 views of the board");
-  std::vector<cv::Point3f> board_points;
-  for (int r = 0; r < board.inner_rows; ++r)
-    for (int c = 0; c < board.inner_cols; ++c)
-      board_points.emplace_back(static_cast<float>(c * board.square_m), static_cast<float>(r * board.square_m), 0.0f);
+  const std::vector<cv::Point3f> board_points = BoardPoints(board);
   std::vector<std::vector<cv::Point3f>> obj;
   std::vector<std::vector<cv::Point2f>> img;
   for (size_t i = 0; i < images.size(); ++i) {
@@ -151,11 +223,7 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
                      "calibration needs at least 3 board poses (5 or more recommended), got " +
                          std::to_string(views.size()) + ": capture more, tilting the board differently each time");
   }
-  std::vector<cv::Point3f> board_points;
-  for (int r = 0; r < o.board.inner_rows; ++r)
-    for (int c = 0; c < o.board.inner_cols; ++c)
-      board_points.emplace_back(
-          static_cast<float>(c * o.board.square_m), static_cast<float>(r * o.board.square_m), 0.0f);
+  const std::vector<cv::Point3f> board_points = BoardPoints(o.board);
 
   const int cw = views[0].white.width, ch = views[0].white.height;
   std::vector<std::vector<cv::Point3f>> obj_cam, obj_both;
@@ -179,29 +247,9 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
     // to the decoded pixels around the corner (locally the board is flat and the lenses linear).
     ViewReport rep;
     rep.name = v.name;
-    std::vector<cv::Point3f> ob;
-    std::vector<cv::Point2f> cb, pb;
-    const int r = o.homography_half_window_px;
-    for (size_t k = 0; k < corners.size(); ++k) {
-      std::vector<cv::Point2f> src, dst;
-      const int x0 = static_cast<int>(std::lround(corners[k].x)), y0 = static_cast<int>(std::lround(corners[k].y));
-      for (int y = std::max(0, y0 - r); y <= std::min(ch - 1, y0 + r); ++y) {
-        for (int x = std::max(0, x0 - r); x <= std::min(cw - 1, x0 + r); ++x) {
-          const size_t i = static_cast<size_t>(y) * cw + x;
-          if (v.decoded.column[i] < 0 || v.decoded.row[i] < 0) continue;
-          src.emplace_back(static_cast<float>(x), static_cast<float>(y));
-          dst.emplace_back(static_cast<float>(v.decoded.column[i]), static_cast<float>(v.decoded.row[i]));
-        }
-      }
-      if (static_cast<int>(src.size()) < o.min_window_points) continue;
-      const cv::Mat hm = cv::findHomography(src, dst, cv::RANSAC, o.ransac_threshold_px);
-      if (hm.empty()) continue;
-      std::vector<cv::Point2f> in{corners[k]}, out;
-      cv::perspectiveTransform(in, out, hm);
-      ob.push_back(board_points[k]);
-      cb.push_back(corners[k]);
-      pb.push_back(out[0]);
-    }
+    const CornerPairs both = ProjectorCorners(v.decoded, corners, board_points, o);
+    const std::vector<cv::Point3f>& ob = both.board;
+    const std::vector<cv::Point2f>&cb = both.camera, &pb = both.projector;
     rep.corners = static_cast<int>(pb.size());
     if (rep.corners < static_cast<int>(board_points.size()) / 2) {
       throw InputError({v.name, 0, 0, ""},
@@ -249,28 +297,30 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
     reports[i].camera_rms_px = Rms(obj_cam[i], cam_pts[i], rc[i], tc[i], kc, dc);
     reports[i].projector_rms_px = Rms(obj_both[i], proj_both[i], rp[i], tp[i], kp, dp);
   }
-  std::vector<double> errs;
-  for (const auto& rep : reports) errs.push_back(std::max(rep.camera_rms_px, rep.projector_rms_px));
-  const double median = Percentile(errs, 0.5);
-  for (auto& rep : reports) {
-    rep.outlier = std::max(rep.camera_rms_px, rep.projector_rms_px) > o.outlier_factor * std::max(median, 0.05);
-  }
+  MarkOutliers(&reports, o.outlier_factor);
   out.views = reports;
+  const int outliers =
+      static_cast<int>(std::count_if(reports.begin(), reports.end(), [](const ViewReport& v) { return v.outlier; }));
+  if (out.projector_rms_px > ProjectorCalibration::kHighRmsPx) {
+    out.outcome = CalibrationOutcome::kHighError;
+    char buf[160];
+    std::snprintf(buf,
+                  sizeof buf,
+                  "the projector's RMS error is %.2f px (over %.1f): check focus, exposure and that the board is flat",
+                  out.projector_rms_px,
+                  ProjectorCalibration::kHighRmsPx);
+    out.reason = buf;
+  } else if (outliers > 0) {
+    out.outcome = CalibrationOutcome::kOutlierViews;
+    out.reason = std::to_string(outliers) + " of " + std::to_string(reports.size()) +
+                 " poses fit much worse than the rest: recapture or drop them";
+  }
 
   Eigen::Matrix3d re;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) re(i, j) = r.at<double>(i, j);
   out.projector_from_camera = Pose(re, Eigen::Vector3d(t.at<double>(0), t.at<double>(1), t.at<double>(2)));
-  // The workbench frame: the board of the first pose, lying on the bench. OpenCV's board frame
-  // (canonical corners, FindBoardCorners) has z pointing into the board; half a turn about x
-  // sets z up, and the origin moves to the corner from which every inner corner lies at x >= 0,
-  // y >= 0. On a board of odd x even inner corners that corner is unique: the square next to it,
-  // inside the grid, is black.
-  const double last_row_y = (o.board.inner_rows - 1) * o.board.square_m;
-  const Pose camera_from_board =
-      PoseFromRt(rc[0], tc[0]) *
-      Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())), Eigen::Vector3d::Zero()) *
-      Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, -last_row_y, 0));
+  const Pose camera_from_board = CameraFromWorkbench(rc[0], tc[0], o.board);
   out.camera.name = "camera";
   out.camera.intrinsics = FromCv(kc, dc, cw, ch);
   out.camera.workbench_from_device = camera_from_board.Inverse();
@@ -280,6 +330,18 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   out.projector.workbench_from_device = out.camera.workbench_from_device * out.projector_from_camera.Inverse();
   out.projector.rms_reprojection_error_px = out.projector_rms_px;
   return out;
+}
+
+const char* ToString(CalibrationOutcome outcome) {
+  switch (outcome) {
+    case CalibrationOutcome::kGood:
+      return "good";
+    case CalibrationOutcome::kOutlierViews:
+      return "outlier poses";
+    case CalibrationOutcome::kHighError:
+      return "high error";
+  }
+  return "?";
 }
 
 std::string ProjectorCalibration::Report() const {
@@ -297,7 +359,7 @@ std::string ProjectorCalibration::Report() const {
     os << "  " << v.name << ": " << v.corners << " corners, camera " << v.camera_rms_px << " px, projector "
        << v.projector_rms_px << " px" << (v.outlier ? "  <- outlier: recapture or drop this pose" : "") << "\n";
   }
-  if (projector_rms_px > 0.5) os << "projector error is high: check focus, exposure and that the board is flat\n";
+  if (outcome != CalibrationOutcome::kGood) os << ToString(outcome) << ": " << reason << "\n";
   return os.str();
 }
 

@@ -106,6 +106,7 @@ TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {
   std::cout << "[ figures  ] calibration of " << views_.size() << " poses in "
             << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n"
             << c.Report();
+  EXPECT_EQ(c.outcome, CalibrationOutcome::kGood) << c.reason;
   const PinholeCamera& p = c.projector.intrinsics;
   const PinholeCamera& pt = rig_->projector.intrinsics;
   std::cout << "[ figures  ] projector fx " << 100 * (p.fx / pt.fx - 1) << " %, fy " << 100 * (p.fy / pt.fy - 1)

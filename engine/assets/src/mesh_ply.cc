@@ -157,16 +157,22 @@ class Body {
   int line_;
 };
 
-}  // namespace
-
-Mesh LoadPly(const std::string& path) {
-  const std::string data = ReadFile(path);
-  auto fail = [&](int line, const std::string& msg) -> void { throw InputError({path, line, 0, ""}, msg); };
-  // Header.
-  size_t pos = 0;
-  int line_no = 0, format = -1;
+struct Header {
+  int format = -1;  // 0 ascii, 1 binary little endian, 2 binary big endian
   std::vector<Element> elements;
-  std::vector<int> skipped_header_lines;
+  std::vector<int> skipped_lines;  ///< unknown header lines
+  size_t body_offset = 0;
+  int body_line = 0;  ///< the first line of an ASCII body
+};
+
+Header ReadHeader(const std::string& path, const std::string& data) {
+  auto fail = [&](int line, const std::string& msg) -> void { throw InputError({path, line, 0, ""}, msg); };
+  Header h;
+  size_t& pos = h.body_offset;
+  int line_no = 0;
+  int& format = h.format;
+  std::vector<Element>& elements = h.elements;
+  std::vector<int>& skipped_header_lines = h.skipped_lines;
   bool ended = false;
   while (!ended) {
     const size_t eol = data.find('\n', pos);
@@ -223,66 +229,78 @@ Mesh LoadPly(const std::string& path) {
     }
   }
   if (format < 0) fail(2, "header has no format line");
+  h.body_line = line_no + 1;
+  return h;
+}
 
-  Body body(path, data, pos, format, line_no + 1);
+// One element's rows: vertices (positions and, when present, normals, colours, texture
+// coordinates) and faces (fan-triangulated) into `prim`; other elements are read past.
+void ReadElement(const Element& e, Body* body, MeshPrimitive* prim) {
+  // Each element takes at least one byte per property (two characters in ASCII): a count
+  // larger than the rest of the file is a corrupt header, caught before allocating.
+  const size_t min_bytes = std::max<size_t>(1, e.properties.size()) * (body->ascii() ? 2 : 1);
+  if (e.count > body->remaining() / min_bytes + 1) body->Fail("element '" + e.name + "' count exceeds the file size");
+  const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
+  auto index_of = [&](std::initializer_list<const char*> names) {
+    for (size_t i = 0; i < e.properties.size(); ++i)
+      for (const char* n : names)
+        if (e.properties[i].name == n) return static_cast<int>(i);
+    return -1;
+  };
+  const int ix = index_of({"x"}), iy = index_of({"y"}), iz = index_of({"z"});
+  const int inx = index_of({"nx"}), iny = index_of({"ny"}), inz = index_of({"nz"});
+  const int ir = index_of({"red", "r"}), ig = index_of({"green", "g"}), ib = index_of({"blue", "b"}),
+            ia = index_of({"alpha", "a"});
+  const int iu = index_of({"s", "u", "texture_u"}), iv = index_of({"t", "v", "texture_v"});
+  const int ifaces = index_of({"vertex_indices", "vertex_index"});
+  if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) body->Fail("vertex element lacks x, y or z");
+  if (is_vertex) prim->positions.reserve(e.count);
+  std::vector<double> values(e.properties.size());
+  std::vector<uint32_t> polygon;
+  for (size_t n = 0; n < e.count; ++n) {
+    for (size_t pi = 0; pi < e.properties.size(); ++pi) {
+      const Property& p = e.properties[pi];
+      if (!p.is_list) {
+        values[pi] = body->Read(p.type);
+        continue;
+      }
+      const double count = body->Read(p.count_type);
+      if (count < 0 || count > 1e6) body->Fail("list of " + std::to_string(count) + " entries");
+      polygon.clear();
+      for (int k = 0; k < static_cast<int>(count); ++k) {
+        const double v = body->Read(p.type);
+        if (is_face && static_cast<int>(pi) == ifaces) {
+          if (v < 0 || v >= static_cast<double>(prim->positions.size())) body->Fail("face index out of range");
+          polygon.push_back(static_cast<uint32_t>(v));
+        }
+      }
+      for (size_t k = 2; k < polygon.size(); ++k) {  // fan triangulation
+        prim->indices.insert(prim->indices.end(), {polygon[0], polygon[k - 1], polygon[k]});
+      }
+    }
+    if (!is_vertex) continue;
+    prim->positions.emplace_back(values[ix], values[iy], values[iz]);
+    if (inx >= 0 && iny >= 0 && inz >= 0) prim->normals.emplace_back(values[inx], values[iny], values[inz]);
+    if (ir >= 0 && ig >= 0 && ib >= 0) {
+      const float scale = e.properties[ir].type == Type::kU8 ? 1.0f / 255 : 1.0f;
+      prim->colors.emplace_back(
+          values[ir] * scale, values[ig] * scale, values[ib] * scale, ia >= 0 ? values[ia] * scale : 1.0f);
+    }
+    if (iu >= 0 && iv >= 0) prim->uvs.emplace_back(values[iu], 1.0f - values[iv]);
+  }
+}
+
+}  // namespace
+
+Mesh LoadPly(const std::string& path) {
+  const std::string data = ReadFile(path);
+  const Header header = ReadHeader(path, data);
+  Body body(path, data, header.body_offset, header.format, header.body_line);
   Mesh mesh;
-  for (int l : skipped_header_lines)
+  for (int l : header.skipped_lines)
     mesh.warnings.push_back("line " + std::to_string(l) + ": unknown header line skipped");
   MeshPrimitive prim;
-  for (const Element& e : elements) {
-    // Each element takes at least one byte per property (two characters in ASCII): a count
-    // larger than the rest of the file is a corrupt header, caught before allocating.
-    const size_t min_bytes = std::max<size_t>(1, e.properties.size()) * (body.ascii() ? 2 : 1);
-    if (e.count > body.remaining() / min_bytes + 1) body.Fail("element '" + e.name + "' count exceeds the file size");
-    const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
-    auto index_of = [&](std::initializer_list<const char*> names) {
-      for (size_t i = 0; i < e.properties.size(); ++i)
-        for (const char* n : names)
-          if (e.properties[i].name == n) return static_cast<int>(i);
-      return -1;
-    };
-    const int ix = index_of({"x"}), iy = index_of({"y"}), iz = index_of({"z"});
-    const int inx = index_of({"nx"}), iny = index_of({"ny"}), inz = index_of({"nz"});
-    const int ir = index_of({"red", "r"}), ig = index_of({"green", "g"}), ib = index_of({"blue", "b"}),
-              ia = index_of({"alpha", "a"});
-    const int iu = index_of({"s", "u", "texture_u"}), iv = index_of({"t", "v", "texture_v"});
-    const int ifaces = index_of({"vertex_indices", "vertex_index"});
-    if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) body.Fail("vertex element lacks x, y or z");
-    if (is_vertex) prim.positions.reserve(e.count);
-    std::vector<double> values(e.properties.size());
-    std::vector<uint32_t> polygon;
-    for (size_t n = 0; n < e.count; ++n) {
-      for (size_t pi = 0; pi < e.properties.size(); ++pi) {
-        const Property& p = e.properties[pi];
-        if (!p.is_list) {
-          values[pi] = body.Read(p.type);
-          continue;
-        }
-        const double count = body.Read(p.count_type);
-        if (count < 0 || count > 1e6) body.Fail("list of " + std::to_string(count) + " entries");
-        polygon.clear();
-        for (int k = 0; k < static_cast<int>(count); ++k) {
-          const double v = body.Read(p.type);
-          if (is_face && static_cast<int>(pi) == ifaces) {
-            if (v < 0 || v >= static_cast<double>(prim.positions.size())) body.Fail("face index out of range");
-            polygon.push_back(static_cast<uint32_t>(v));
-          }
-        }
-        for (size_t k = 2; k < polygon.size(); ++k) {  // fan triangulation
-          prim.indices.insert(prim.indices.end(), {polygon[0], polygon[k - 1], polygon[k]});
-        }
-      }
-      if (!is_vertex) continue;
-      prim.positions.emplace_back(values[ix], values[iy], values[iz]);
-      if (inx >= 0 && iny >= 0 && inz >= 0) prim.normals.emplace_back(values[inx], values[iny], values[inz]);
-      if (ir >= 0 && ig >= 0 && ib >= 0) {
-        const float scale = e.properties[ir].type == Type::kU8 ? 1.0f / 255 : 1.0f;
-        prim.colors.emplace_back(
-            values[ir] * scale, values[ig] * scale, values[ib] * scale, ia >= 0 ? values[ia] * scale : 1.0f);
-      }
-      if (iu >= 0 && iv >= 0) prim.uvs.emplace_back(values[iu], 1.0f - values[iv]);
-    }
-  }
+  for (const Element& e : header.elements) ReadElement(e, &body, &prim);
   mesh.primitives.push_back(std::move(prim));
   return mesh;
 }

@@ -71,6 +71,26 @@ struct TsdfFusion::Impl {
     *local = ((v.z() - bz * kB) * kB + (v.y() - by * kB)) * kB + (v.x() - bx * kB);
     return it->second.get();
   }
+  int Crop(const DepthFrame& f,
+           const Pose& object_from_depth,
+           std::vector<float>* depth,
+           std::vector<Block*>* work,
+           std::vector<Eigen::Vector3i>* origin);
+  /// The cube of voxel centres at (x, y, z) of `block`: true with its corners' values and global
+  /// indices when every corner is observed and the surface crosses it.
+  bool CubeAt(const Block& block,
+              const Eigen::Vector3i& origin,
+              int x,
+              int y,
+              int z,
+              std::array<float, 8>* f,
+              std::array<Eigen::Vector3i, 8>* g) const;
+  void Update(const std::vector<float>& depth,
+              int w,
+              int h,
+              const Pose& object_from_depth,
+              const std::vector<Block*>& work,
+              const std::vector<Eigen::Vector3i>& origin);
 };
 
 TsdfFusion::TsdfFusion(const PinholeCamera& k, FusionOptions o) : impl_(std::make_unique<Impl>()) {
@@ -82,36 +102,35 @@ TsdfFusion::TsdfFusion(const PinholeCamera& k, FusionOptions o) : impl_(std::mak
 TsdfFusion::~TsdfFusion() = default;
 size_t TsdfFusion::blocks() const { return impl_->blocks.size(); }
 
-int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
-  Impl& m = *impl_;
-  if (f.width != m.k.width || f.height != m.k.height || f.depth_mm.size() != m.rays.size()) {
-    throw InputError({"", 0, 0, "depth frame"},
-                     "a depth frame of another size than the sensor's (" + std::to_string(f.width) + "x" +
-                         std::to_string(f.height) + ")");
-  }
-  const auto t0 = std::chrono::steady_clock::now();
+// 1. The frame cropped to the region (depth in metres, 0: none), and the blocks within the
+//    truncation band of its readings (allocated here); the readings kept.
+int TsdfFusion::Impl::Crop(const DepthFrame& f,
+                           const Pose& object_from_depth,
+                           std::vector<float>* depth_out,
+                           std::vector<Block*>* work_out,
+                           std::vector<Eigen::Vector3i>* origin_out) {
   const Eigen::Matrix3f r = object_from_depth.RotationMatrix().cast<float>();
   const Eigen::Vector3f t = object_from_depth.translation().cast<float>();
-  const Eigen::AlignedBox3f region = m.o.region.cast<float>();
-  const float voxel = static_cast<float>(m.o.voxel_m), trunc = static_cast<float>(m.o.truncation_m);
+  const Eigen::AlignedBox3f region = o.region.cast<float>();
+  const float voxel = static_cast<float>(o.voxel_m), trunc = static_cast<float>(o.truncation_m);
   const float block_m = voxel * kB;
-  const float max_mm = static_cast<float>(m.o.max_depth_m * 1000);
-  // 1. The frame cropped to the region (depth in metres, 0: none), and the blocks within the
-  //    truncation band of its readings (every second pixel: blocks are 12 mm, pixels ~1 mm).
-  std::vector<float> depth(m.rays.size(), 0.0f);
+  const float max_mm = static_cast<float>(o.max_depth_m * 1000);
+  // Blocks are found from every second pixel: blocks are 12 mm, pixels ~1 mm.
+  std::vector<float>& depth = *depth_out;
+  depth.assign(rays.size(), 0.0f);
   std::unordered_set<int64_t> touched;
   int kept = 0;
-  for (size_t i = 0; i < m.rays.size(); ++i) {
+  for (size_t i = 0; i < rays.size(); ++i) {
     const uint16_t mm = f.depth_mm[i];
-    if (mm == 0 || mm > max_mm || m.rays[i].z() == 0) continue;
+    if (mm == 0 || mm > max_mm || rays[i].z() == 0) continue;
     const float z = mm * 0.001f;
-    const Eigen::Vector3f p = r * (m.rays[i] * z) + t;
+    const Eigen::Vector3f p = r * (rays[i] * z) + t;
     if (!region.contains(p)) continue;
     depth[i] = z;
     ++kept;
     const int x = static_cast<int>(i % f.width), y = static_cast<int>(i / f.width);
     if ((x | y) & 1) continue;
-    const Eigen::Vector3f dir = r * m.rays[i].normalized();
+    const Eigen::Vector3f dir = r * rays[i].normalized();
     for (float s = -trunc; s <= trunc + 1e-6f; s += trunc) {
       const Eigen::Vector3f q = (p + s * dir) / block_m;
       touched.insert(BlockKey(static_cast<int>(std::floor(q.x())),
@@ -119,33 +138,44 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
                               static_cast<int>(std::floor(q.z()))));
     }
   }
-  std::vector<Block*> work;
+  std::vector<Block*>& work = *work_out;
+  std::vector<Eigen::Vector3i>& origin = *origin_out;
+  work.clear(), origin.clear();
   work.reserve(touched.size());
-  std::vector<Eigen::Vector3i> origin;
   for (int64_t key : touched) {
-    auto& b = m.blocks[key];
+    auto& b = blocks[key];
     if (!b) b = std::make_unique<Block>();
     work.push_back(b.get());
     origin.push_back(FromBlockKey(key) * kB);
   }
-  // 2. Each voxel of those blocks: projected into the frame, its signed distance along the axis
-  //    to the reading there, truncated, averaged into the running mean (KinectFusion).
+  return kept;
+}
+
+// 2. Each voxel of the blocks: projected into the frame, its signed distance along the axis to
+//    the reading there, truncated, averaged into the running mean (KinectFusion).
+void TsdfFusion::Impl::Update(const std::vector<float>& depth,
+                              int w,
+                              int h,
+                              const Pose& object_from_depth,
+                              const std::vector<Block*>& work,
+                              const std::vector<Eigen::Vector3i>& origin) {
+  const float voxel = static_cast<float>(o.voxel_m), trunc = static_cast<float>(o.truncation_m);
   const Pose depth_from_object = object_from_depth.Inverse();
   const Eigen::Matrix3f dr = depth_from_object.RotationMatrix().cast<float>();
   const Eigen::Vector3f dt = depth_from_object.translation().cast<float>();
-  const bool ideal = m.k.distortion.IsZero() && m.k.skew == 0;
-  const float fx = static_cast<float>(m.k.fx), fy = static_cast<float>(m.k.fy), cx = static_cast<float>(m.k.cx),
-              cy = static_cast<float>(m.k.cy);
-  const float max_w = static_cast<float>(m.o.max_weight);
-  const int w = f.width, h = f.height;
+  const bool ideal = k.distortion.IsZero() && k.skew == 0;
+  const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy), cx = static_cast<float>(k.cx),
+              cy = static_cast<float>(k.cy);
+  const float max_w = static_cast<float>(o.max_weight);
   cv::parallel_for_(cv::Range(0, static_cast<int>(work.size())), [&](const cv::Range& range) {
     for (int bi = range.start; bi < range.end; ++bi) {
       Block& b = *work[bi];
-      const Eigen::Vector3i o = origin[bi];
+      const Eigen::Vector3i corner = origin[bi];
       for (int z = 0; z < kB; ++z) {
         for (int y = 0; y < kB; ++y) {
           for (int x = 0; x < kB; ++x) {
-            const Eigen::Vector3f v = voxel * Eigen::Vector3f(o.x() + x + 0.5f, o.y() + y + 0.5f, o.z() + z + 0.5f);
+            const Eigen::Vector3f v =
+                voxel * Eigen::Vector3f(corner.x() + x + 0.5f, corner.y() + y + 0.5f, corner.z() + z + 0.5f);
             const Eigen::Vector3f p = dr * v + dt;
             if (p.z() <= 0) continue;
             int u, vv;
@@ -153,7 +183,7 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
               u = static_cast<int>(std::lround(fx * p.x() / p.z() + cx));
               vv = static_cast<int>(std::lround(fy * p.y() / p.z() + cy));
             } else {
-              const Eigen::Vector2d px = m.k.Project(p.cast<double>());
+              const Eigen::Vector2d px = k.Project(p.cast<double>());
               u = static_cast<int>(std::lround(px.x())), vv = static_cast<int>(std::lround(px.y()));
             }
             if (u < 0 || vv < 0 || u >= w || vv >= h) continue;
@@ -171,104 +201,149 @@ int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
       }
     }
   });
+}
+
+int TsdfFusion::Integrate(const DepthFrame& f, const Pose& object_from_depth) {
+  Impl& m = *impl_;
+  if (f.width != m.k.width || f.height != m.k.height || f.depth_mm.size() != m.rays.size()) {
+    throw InputError({"", 0, 0, "depth frame"},
+                     "a depth frame of another size than the sensor's (" + std::to_string(f.width) + "x" +
+                         std::to_string(f.height) + ")");
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<float> depth;
+  std::vector<Block*> work;
+  std::vector<Eigen::Vector3i> origin;
+  const int kept = m.Crop(f, object_from_depth, &depth, &work, &origin);
+  m.Update(depth, f.width, f.height, object_from_depth, work, origin);
   ++frames_;
   seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return kept;
 }
 
-MeshPrimitive TsdfFusion::ExtractMesh() const {
-  const Impl& m = *impl_;
-  const float voxel = static_cast<float>(m.o.voxel_m);
-  // Cube corners (voxel centres) and the six tetrahedra around the diagonal 0-6: neighbouring
-  // cubes split their shared face along the same diagonal, so the surface has no cracks.
-  static const int corner[8][3] = {
-      {0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
-  static const int tets[6][4] = {{0, 5, 1, 6}, {0, 1, 2, 6}, {0, 2, 3, 6}, {0, 3, 7, 6}, {0, 7, 4, 6}, {0, 4, 5, 6}};
+namespace {
+
+// Cube corners (voxel centres) and the six tetrahedra around the diagonal 0-6: neighbouring cubes
+// split their shared face along the same diagonal, so the surface has no cracks.
+constexpr int kCorner[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
+constexpr int kTets[6][4] = {{0, 5, 1, 6}, {0, 1, 2, 6}, {0, 2, 3, 6}, {0, 3, 7, 6}, {0, 7, 4, 6}, {0, 4, 5, 6}};
+
+// Marching tetrahedra into one mesh, with a vertex shared by every triangle on its voxel edge.
+class TetMesher {
+ public:
+  explicit TetMesher(float voxel) : voxel_(voxel) {}
+
+  // One cube: its corners' values f at global voxel indices g.
+  void Cube(const std::array<float, 8>& f, const std::array<Eigen::Vector3i, 8>& g) {
+    for (const auto& t : kTets) {
+      std::array<int, 4> in, out;
+      int ni = 0, no = 0;
+      for (int c : t) (f[c] < 0 ? in[ni++] : out[no++]) = c;
+      if (ni == 0 || no == 0) continue;
+      Eigen::Vector3f cin = Eigen::Vector3f::Zero(), cout = Eigen::Vector3f::Zero();
+      for (int i = 0; i < ni; ++i) cin += Position(g[in[i]]) / static_cast<float>(ni);
+      for (int i = 0; i < no; ++i) cout += Position(g[out[i]]) / static_cast<float>(no);
+      const Eigen::Vector3f outward = cout - cin;  // towards free space
+      auto vertex = [&](int a, int b) { return Vertex(f, g, a, b); };
+      if (ni == 1) {
+        Emit(vertex(in[0], out[0]), vertex(in[0], out[1]), vertex(in[0], out[2]), outward);
+      } else if (no == 1) {
+        Emit(vertex(in[0], out[0]), vertex(in[1], out[0]), vertex(in[2], out[0]), outward);
+      } else {  // two and two: a quad through the four crossing edges, in cyclic order
+        const uint32_t ac = vertex(in[0], out[0]), ad = vertex(in[0], out[1]), bd = vertex(in[1], out[1]),
+                       bc = vertex(in[1], out[0]);
+        Emit(ac, ad, bd, outward);
+        Emit(ac, bd, bc, outward);
+      }
+    }
+  }
+
+  // Drops degenerate triangles (two vertices on one edge crossing), then area-weighted normals.
+  MeshPrimitive Finish() {
+    std::vector<uint32_t> kept;
+    kept.reserve(mesh_.indices.size());
+    for (size_t i = 0; i + 2 < mesh_.indices.size(); i += 3) {
+      const uint32_t a = mesh_.indices[i], b = mesh_.indices[i + 1], c = mesh_.indices[i + 2];
+      if (a == b || b == c || a == c) continue;
+      kept.insert(kept.end(), {a, b, c});
+    }
+    mesh_.indices.swap(kept);
+    ComputeVertexNormals(mesh_);
+    return std::move(mesh_);
+  }
+
+ private:
   struct EdgeHash {
     size_t operator()(const std::pair<int64_t, int64_t>& e) const {
       return std::hash<int64_t>()(e.first * 1000003 ^ e.second);
     }
   };
-  std::unordered_map<std::pair<int64_t, int64_t>, uint32_t, EdgeHash> edge_vertex;
-  MeshPrimitive mesh;
-  auto voxel_id = [](const Eigen::Vector3i& v) { return BlockKey(v.x(), v.y(), v.z()); };
+  Eigen::Vector3f Position(const Eigen::Vector3i& g) const {
+    return voxel_ * (g.cast<float>() + Eigen::Vector3f::Constant(0.5f));
+  }
+  // The vertex where the surface crosses the edge between corners a and b.
+  uint32_t Vertex(const std::array<float, 8>& f, const std::array<Eigen::Vector3i, 8>& g, int a, int b) {
+    int64_t ka = BlockKey(g[a].x(), g[a].y(), g[a].z()), kb = BlockKey(g[b].x(), g[b].y(), g[b].z());
+    if (ka > kb) std::swap(ka, kb), std::swap(a, b);
+    const auto [it, fresh] = edge_vertex_.try_emplace({ka, kb}, static_cast<uint32_t>(mesh_.positions.size()));
+    if (fresh) {
+      const float s = f[a] / (f[a] - f[b]);
+      mesh_.positions.push_back(Position(g[a]) + s * (Position(g[b]) - Position(g[a])));
+    }
+    return it->second;
+  }
+  void Emit(uint32_t i0, uint32_t i1, uint32_t i2, const Eigen::Vector3f& out) {
+    const Eigen::Vector3f n =
+        (mesh_.positions[i1] - mesh_.positions[i0]).cross(mesh_.positions[i2] - mesh_.positions[i0]);
+    if (n.dot(out) < 0) std::swap(i1, i2);
+    mesh_.indices.insert(mesh_.indices.end(), {i0, i1, i2});
+  }
+
+  float voxel_;
+  MeshPrimitive mesh_;
+  std::unordered_map<std::pair<int64_t, int64_t>, uint32_t, EdgeHash> edge_vertex_;
+};
+
+}  // namespace
+
+bool TsdfFusion::Impl::CubeAt(const Block& block,
+                              const Eigen::Vector3i& origin,
+                              int x,
+                              int y,
+                              int z,
+                              std::array<float, 8>* f,
+                              std::array<Eigen::Vector3i, 8>* g) const {
+  bool any_in = false, any_out = false;
+  for (int c = 0; c < 8; ++c) {
+    (*g)[c] = origin + Eigen::Vector3i(x + kCorner[c][0], y + kCorner[c][1], z + kCorner[c][2]);
+    int local = 0;
+    const Block* b = (x + kCorner[c][0] < kB && y + kCorner[c][1] < kB && z + kCorner[c][2] < kB)
+                         ? &block
+                         : BlockAt((*g)[c], &local);
+    if (b == &block) local = ((z + kCorner[c][2]) * kB + (y + kCorner[c][1])) * kB + (x + kCorner[c][0]);
+    if (!b || b->weight[local] == 0) return false;
+    (*f)[c] = b->sdf[local];
+    (f->at(c) < 0 ? any_in : any_out) = true;
+  }
+  return any_in && any_out;
+}
+
+MeshPrimitive TsdfFusion::ExtractMesh() const {
+  const Impl& m = *impl_;
+  TetMesher mesher(static_cast<float>(m.o.voxel_m));
+  std::array<float, 8> f;
+  std::array<Eigen::Vector3i, 8> g;
   for (const auto& [key, block] : m.blocks) {
     const Eigen::Vector3i o = FromBlockKey(key) * kB;
     for (int z = 0; z < kB; ++z) {
       for (int y = 0; y < kB; ++y) {
         for (int x = 0; x < kB; ++x) {
-          std::array<float, 8> f;
-          std::array<Eigen::Vector3i, 8> g;
-          bool ok = true, any_in = false, any_out = false;
-          for (int c = 0; c < 8 && ok; ++c) {
-            g[c] = o + Eigen::Vector3i(x + corner[c][0], y + corner[c][1], z + corner[c][2]);
-            int local = 0;
-            const Block* b = (x + corner[c][0] < kB && y + corner[c][1] < kB && z + corner[c][2] < kB)
-                                 ? block.get()
-                                 : m.BlockAt(g[c], &local);
-            if (b == block.get()) local = ((z + corner[c][2]) * kB + (y + corner[c][1])) * kB + (x + corner[c][0]);
-            if (!b || b->weight[local] == 0) {
-              ok = false;
-              break;
-            }
-            f[c] = b->sdf[local];
-            (f[c] < 0 ? any_in : any_out) = true;
-          }
-          if (!ok || !any_in || !any_out) continue;
-          auto position = [&](int c) -> Eigen::Vector3f {
-            return voxel * (g[c].cast<float>() + Eigen::Vector3f::Constant(0.5f));
-          };
-          auto vertex = [&](int a, int b) -> uint32_t {
-            int64_t ka = voxel_id(g[a]), kb = voxel_id(g[b]);
-            if (ka > kb) std::swap(ka, kb), std::swap(a, b);
-            const auto [it, fresh] = edge_vertex.try_emplace({ka, kb}, static_cast<uint32_t>(mesh.positions.size()));
-            if (fresh) {
-              const float s = f[a] / (f[a] - f[b]);
-              mesh.positions.push_back(position(a) + s * (position(b) - position(a)));
-            }
-            return it->second;
-          };
-          auto emit = [&](uint32_t i0, uint32_t i1, uint32_t i2, const Eigen::Vector3f& out) {
-            const Eigen::Vector3f n =
-                (mesh.positions[i1] - mesh.positions[i0]).cross(mesh.positions[i2] - mesh.positions[i0]);
-            if (n.dot(out) < 0) std::swap(i1, i2);
-            mesh.indices.insert(mesh.indices.end(), {i0, i1, i2});
-          };
-          for (const auto& t : tets) {
-            std::array<int, 4> in, out;
-            int ni = 0, no = 0;
-            for (int c : t) (f[c] < 0 ? in[ni++] : out[no++]) = c;
-            if (ni == 0 || no == 0) continue;
-            Eigen::Vector3f cin = Eigen::Vector3f::Zero(), cout = Eigen::Vector3f::Zero();
-            for (int i = 0; i < ni; ++i) cin += position(in[i]) / static_cast<float>(ni);
-            for (int i = 0; i < no; ++i) cout += position(out[i]) / static_cast<float>(no);
-            const Eigen::Vector3f outward = cout - cin;  // towards free space
-            if (ni == 1) {
-              emit(vertex(in[0], out[0]), vertex(in[0], out[1]), vertex(in[0], out[2]), outward);
-            } else if (no == 1) {
-              emit(vertex(in[0], out[0]), vertex(in[1], out[0]), vertex(in[2], out[0]), outward);
-            } else {  // two and two: a quad through the four crossing edges, in cyclic order
-              const uint32_t ac = vertex(in[0], out[0]), ad = vertex(in[0], out[1]), bd = vertex(in[1], out[1]),
-                             bc = vertex(in[1], out[0]);
-              emit(ac, ad, bd, outward);
-              emit(ac, bd, bc, outward);
-            }
-          }
+          if (m.CubeAt(*block, o, x, y, z, &f, &g)) mesher.Cube(f, g);
         }
       }
     }
   }
-  // Drop degenerate triangles (two vertices on one edge crossing), then area-weighted normals.
-  std::vector<uint32_t> kept;
-  kept.reserve(mesh.indices.size());
-  for (size_t i = 0; i + 2 < mesh.indices.size(); i += 3) {
-    const uint32_t a = mesh.indices[i], b = mesh.indices[i + 1], c = mesh.indices[i + 2];
-    if (a == b || b == c || a == c) continue;
-    kept.insert(kept.end(), {a, b, c});
-  }
-  mesh.indices.swap(kept);
-  ComputeVertexNormals(mesh);
-  return mesh;
+  return mesher.Finish();
 }
 
 SurfacePoints TsdfFusion::Surface() const { return SurfaceOf(ExtractMesh()); }

@@ -133,18 +133,7 @@ double NonNegative(const YamlNode& n, const std::string& key, double fallback) {
   return x;
 }
 
-}  // namespace
-
-Rig LoadRig(const std::string& path_in) {
-  const std::string path = path_in == "sim" ? DefaultRigPath() : path_in;
-  const YamlNode root = YamlNode::LoadFile(path);
-  root.CheckKeys({"version", "seed", "projector", "camera", "depth", "scene"});
-  root.CheckVersion(Rig::kVersion);
-  Rig rig;
-  rig.source = path;
-  rig.seed = static_cast<uint64_t>(root.Get<int>("seed", 1));
-
-  const YamlNode p = root["projector"];
+void ReadProjector(const YamlNode& p, const std::string& path, ProjectorDevice* projector) {
   p.CheckKeys({"driver",
                "monitor",
                "calibration",
@@ -161,27 +150,29 @@ Rig LoadRig(const std::string& path_in) {
                "workbench_from_device",
                "brightness",
                "gamma"});
-  if (auto n = p.Find("driver")) rig.projector.driver = n->AsChoice("projector driver", {"sim", "window"});
-  rig.projector.monitor = p.Get<int>("monitor", -1);
-  ReadOptics(p, path, "projector", &rig.projector.intrinsics, &rig.projector.workbench_from_device);
-  rig.projector.brightness = Positive(p, "brightness", 1.0);
-  rig.projector.gamma = Positive(p, "gamma", 2.2);
+  if (auto n = p.Find("driver")) projector->driver = n->AsChoice("projector driver", {"sim", "window"});
+  projector->monitor = p.Get<int>("monitor", -1);
+  ReadOptics(p, path, "projector", &projector->intrinsics, &projector->workbench_from_device);
+  projector->brightness = Positive(p, "brightness", 1.0);
+  projector->gamma = Positive(p, "gamma", 2.2);
+}
 
-  const YamlNode c = root["camera"];
+void ReadCamera(const YamlNode& c, const std::string& path, CameraDevice* camera) {
   c.CheckKeys({"driver",   "index", "calibration", "device",     "width",      "height",  "fx",
                "fy",       "cx",    "cy",          "skew",       "distortion", "look_at", "workbench_from_device",
                "exposure", "gain",  "gamma",       "shot_noise", "read_noise", "blur_px"});
-  if (auto n = c.Find("driver")) rig.camera.driver = n->AsChoice("camera driver", {"sim", "opencv"});
-  rig.camera.index = c.Get<int>("index", 0);
-  ReadOptics(c, path, "camera", &rig.camera.intrinsics, &rig.camera.workbench_from_device);
-  rig.camera.exposure = Positive(c, "exposure", 1.0);
-  rig.camera.gain = Positive(c, "gain", 1.0);
-  rig.camera.gamma = Positive(c, "gamma", 2.2);
-  rig.camera.shot_noise = NonNegative(c, "shot_noise", 0.01);
-  rig.camera.read_noise = NonNegative(c, "read_noise", 0.003);
-  rig.camera.blur_px = NonNegative(c, "blur_px", 0.5);
+  if (auto n = c.Find("driver")) camera->driver = n->AsChoice("camera driver", {"sim", "opencv"});
+  camera->index = c.Get<int>("index", 0);
+  ReadOptics(c, path, "camera", &camera->intrinsics, &camera->workbench_from_device);
+  camera->exposure = Positive(c, "exposure", 1.0);
+  camera->gain = Positive(c, "gain", 1.0);
+  camera->gamma = Positive(c, "gamma", 2.2);
+  camera->shot_noise = NonNegative(c, "shot_noise", 0.01);
+  camera->read_noise = NonNegative(c, "read_noise", 0.003);
+  camera->blur_px = NonNegative(c, "blur_px", 0.5);
+}
 
-  const YamlNode d = root["depth"];
+void ReadDepth(const YamlNode& d, const std::string& path, DepthDevice* depth) {
   d.CheckKeys({"driver",
                "uri",
                "calibration",
@@ -204,87 +195,109 @@ Rig LoadRig(const std::string& path_in) {
                "lateral_noise_px",
                "max_incidence_deg",
                "edge_gap_m"});
-  if (auto n = d.Find("driver")) rig.depth.driver = n->AsChoice("depth driver", {"sim", "openni2", "replay"});
-  rig.depth.uri = d.Get<std::string>("uri", "");
-  if (rig.depth.driver == "replay") rig.depth.uri = ResolveBeside(path, rig.depth.uri);
-  ReadOptics(d, path, "sensor", &rig.depth.intrinsics, &rig.depth.workbench_from_device);
+  if (auto n = d.Find("driver")) depth->driver = n->AsChoice("depth driver", {"sim", "openni2", "replay"});
+  depth->uri = d.Get<std::string>("uri", "");
+  if (depth->driver == "replay") depth->uri = ResolveBeside(path, depth->uri);
+  ReadOptics(d, path, "sensor", &depth->intrinsics, &depth->workbench_from_device);
   if (auto r = d.Find("range_m")) {
     const auto v = r->AsDoubles(2);
     if (!(v[0] > 0 && v[1] > v[0])) r->Fail("range must be [near, far] with 0 < near < far");
-    rig.depth.min_range_m = v[0];
-    rig.depth.max_range_m = v[1];
+    depth->min_range_m = v[0];
+    depth->max_range_m = v[1];
   }
-  rig.depth.fps = Positive(d, "fps", 30.0);
+  depth->fps = Positive(d, "fps", 30.0);
   if (auto a = d.Find("axial_noise")) {
     a->CheckKeys({"a_m", "b", "z0_m"});
-    rig.depth.axial_a_m = NonNegative(*a, "a_m", rig.depth.axial_a_m);
-    rig.depth.axial_b = NonNegative(*a, "b", rig.depth.axial_b);
-    rig.depth.axial_z0_m = NonNegative(*a, "z0_m", rig.depth.axial_z0_m);
+    depth->axial_a_m = NonNegative(*a, "a_m", depth->axial_a_m);
+    depth->axial_b = NonNegative(*a, "b", depth->axial_b);
+    depth->axial_z0_m = NonNegative(*a, "z0_m", depth->axial_z0_m);
   }
-  rig.depth.baseline_m = Positive(d, "baseline_m", rig.depth.baseline_m);
-  rig.depth.disparity_step_px = NonNegative(d, "disparity_step_px", rig.depth.disparity_step_px);
-  rig.depth.lateral_noise_px = NonNegative(d, "lateral_noise_px", rig.depth.lateral_noise_px);
-  rig.depth.max_incidence_deg = Positive(d, "max_incidence_deg", rig.depth.max_incidence_deg);
-  rig.depth.edge_gap_m = Positive(d, "edge_gap_m", rig.depth.edge_gap_m);
+  depth->baseline_m = Positive(d, "baseline_m", depth->baseline_m);
+  depth->disparity_step_px = NonNegative(d, "disparity_step_px", depth->disparity_step_px);
+  depth->lateral_noise_px = NonNegative(d, "lateral_noise_px", depth->lateral_noise_px);
+  depth->max_incidence_deg = Positive(d, "max_incidence_deg", depth->max_incidence_deg);
+  depth->edge_gap_m = Positive(d, "edge_gap_m", depth->edge_gap_m);
+}
 
+void ReadBench(const YamlNode& b, SimScene* scene) {
+  b.CheckKeys({"size_m", "centre_m", "albedo"});
+  if (auto centre = b.Find("centre_m")) {
+    const auto v = centre->AsDoubles(2);
+    scene->bench_centre_m = {v[0], v[1]};
+  }
+  if (auto sz = b.Find("size_m")) {
+    const auto v = sz->AsDoubles(2);
+    if (!(v[0] > 0 && v[1] > 0)) sz->Fail("bench size must be positive");
+    scene->bench_size_m = {v[0], v[1]};
+  }
+  if (auto a = b.Find("albedo")) scene->bench_albedo = Albedo(*a);
+}
+
+void ReadChessboard(const YamlNode& cb, Chessboard* board_out) {
+  cb.CheckKeys({"inner_corners", "square_m", "border_squares", "workbench_from_board"});
+  Chessboard& board = *board_out;
+  if (auto ic = cb.Find("inner_corners")) {
+    const auto v = ic->AsDoubles(2);
+    board.inner_cols = static_cast<int>(v[0]);
+    board.inner_rows = static_cast<int>(v[1]);
+    if (board.inner_cols < 2 || board.inner_rows < 2) ic->Fail("need at least 2 x 2 inner corners");
+  }
+  board.square_m = Positive(cb, "square_m", board.square_m);
+  board.border_squares = cb.Get<int>("border_squares", board.border_squares);
+  if (auto pose = cb.Find("workbench_from_board")) board.workbench_from_board = ParsePose(*pose);
+}
+
+void ReadParts(const YamlNode& parts, const std::string& path, SimScene* scene) {
+  for (const YamlNode& pn : parts.Items()) {
+    pn.CheckKeys({"name", "mesh", "scale", "albedo", "workbench_from_object"});
+    SimPart part;
+    part.name = pn.Get<std::string>("name", "part " + std::to_string(scene->parts.size()));
+    part.mesh = ResolveBeside(path, pn["mesh"].AsString());
+    if (!std::filesystem::exists(part.mesh)) pn["mesh"].Fail("mesh file not found: " + part.mesh);
+    part.scale = Positive(pn, "scale", 1.0);
+    if (auto a = pn.Find("albedo")) part.albedo = Albedo(*a);
+    if (auto pose = pn.Find("workbench_from_object")) part.workbench_from_object = ParsePose(*pose);
+    scene->parts.push_back(part);
+  }
+}
+
+void ReadHand(const YamlNode& h, SimScene* scene) {
+  h.CheckKeys({"finger_radius_m", "finger_length_m", "finger_tilt_deg", "keyframes"});
+  scene->finger_tilt_deg = h.Get<double>("finger_tilt_deg", scene->finger_tilt_deg);
+  if (!(scene->finger_tilt_deg >= 0 && scene->finger_tilt_deg <= 80)) h["finger_tilt_deg"].Fail("0 to 80 degrees");
+  scene->finger_radius_m = Positive(h, "finger_radius_m", scene->finger_radius_m);
+  scene->finger_length_m = Positive(h, "finger_length_m", scene->finger_length_m);
+  for (const YamlNode& k : h["keyframes"].Items()) {
+    k.CheckKeys({"t_s", "fingertip"});
+    HandKeyframe kf{k["t_s"].AsDouble(), k["fingertip"].AsVector3()};
+    if (!scene->hand.empty() && kf.t_s < scene->hand.back().t_s) k["t_s"].Fail("keyframes must be in time order");
+    scene->hand.push_back(kf);
+  }
+}
+
+}  // namespace
+
+Rig LoadRig(const std::string& path_in) {
+  const std::string path = path_in == "sim" ? DefaultRigPath() : path_in;
+  const YamlNode root = YamlNode::LoadFile(path);
+  root.CheckKeys({"version", "seed", "projector", "camera", "depth", "scene"});
+  root.CheckVersion(Rig::kVersion);
+  Rig rig;
+  rig.source = path;
+  rig.seed = static_cast<uint64_t>(root.Get<int>("seed", 1));
+  ReadProjector(root["projector"], path, &rig.projector);
+  ReadCamera(root["camera"], path, &rig.camera);
+  ReadDepth(root["depth"], path, &rig.depth);
   if (auto s = root.Find("scene")) {
     s->CheckKeys({"ambient", "bench", "chessboard", "parts", "hand"});
     rig.scene.ambient = NonNegative(*s, "ambient", rig.scene.ambient);
-    if (auto b = s->Find("bench")) {
-      b->CheckKeys({"size_m", "centre_m", "albedo"});
-      if (auto centre = b->Find("centre_m")) {
-        const auto v = centre->AsDoubles(2);
-        rig.scene.bench_centre_m = {v[0], v[1]};
-      }
-      if (auto sz = b->Find("size_m")) {
-        const auto v = sz->AsDoubles(2);
-        if (!(v[0] > 0 && v[1] > 0)) sz->Fail("bench size must be positive");
-        rig.scene.bench_size_m = {v[0], v[1]};
-      }
-      if (auto a = b->Find("albedo")) rig.scene.bench_albedo = Albedo(*a);
-    }
+    if (auto b = s->Find("bench")) ReadBench(*b, &rig.scene);
     if (auto cb = s->Find("chessboard")) {
-      cb->CheckKeys({"inner_corners", "square_m", "border_squares", "workbench_from_board"});
       rig.scene.has_chessboard = true;
-      Chessboard& board = rig.scene.chessboard;
-      if (auto ic = cb->Find("inner_corners")) {
-        const auto v = ic->AsDoubles(2);
-        board.inner_cols = static_cast<int>(v[0]);
-        board.inner_rows = static_cast<int>(v[1]);
-        if (board.inner_cols < 2 || board.inner_rows < 2) ic->Fail("need at least 2 x 2 inner corners");
-      }
-      board.square_m = Positive(*cb, "square_m", board.square_m);
-      board.border_squares = cb->Get<int>("border_squares", board.border_squares);
-      if (auto pose = cb->Find("workbench_from_board")) board.workbench_from_board = ParsePose(*pose);
+      ReadChessboard(*cb, &rig.scene.chessboard);
     }
-    if (auto parts = s->Find("parts")) {
-      for (const YamlNode& pn : parts->Items()) {
-        pn.CheckKeys({"name", "mesh", "scale", "albedo", "workbench_from_object"});
-        SimPart part;
-        part.name = pn.Get<std::string>("name", "part " + std::to_string(rig.scene.parts.size()));
-        part.mesh = ResolveBeside(path, pn["mesh"].AsString());
-        if (!std::filesystem::exists(part.mesh)) pn["mesh"].Fail("mesh file not found: " + part.mesh);
-        part.scale = Positive(pn, "scale", 1.0);
-        if (auto a = pn.Find("albedo")) part.albedo = Albedo(*a);
-        if (auto pose = pn.Find("workbench_from_object")) part.workbench_from_object = ParsePose(*pose);
-        rig.scene.parts.push_back(part);
-      }
-    }
-    if (auto h = s->Find("hand")) {
-      h->CheckKeys({"finger_radius_m", "finger_length_m", "finger_tilt_deg", "keyframes"});
-      rig.scene.finger_tilt_deg = h->Get<double>("finger_tilt_deg", rig.scene.finger_tilt_deg);
-      if (!(rig.scene.finger_tilt_deg >= 0 && rig.scene.finger_tilt_deg <= 80))
-        (*h)["finger_tilt_deg"].Fail("0 to 80 degrees");
-      rig.scene.finger_radius_m = Positive(*h, "finger_radius_m", rig.scene.finger_radius_m);
-      rig.scene.finger_length_m = Positive(*h, "finger_length_m", rig.scene.finger_length_m);
-      for (const YamlNode& k : (*h)["keyframes"].Items()) {
-        k.CheckKeys({"t_s", "fingertip"});
-        HandKeyframe kf{k["t_s"].AsDouble(), k["fingertip"].AsVector3()};
-        if (!rig.scene.hand.empty() && kf.t_s < rig.scene.hand.back().t_s)
-          k["t_s"].Fail("keyframes must be in time order");
-        rig.scene.hand.push_back(kf);
-      }
-    }
+    if (auto parts = s->Find("parts")) ReadParts(*parts, path, &rig.scene);
+    if (auto h = s->Find("hand")) ReadHand(*h, &rig.scene);
   }
   return rig;
 }

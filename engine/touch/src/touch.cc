@@ -177,111 +177,122 @@ void TouchDetector::Reset() {
   }
 }
 
+TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) const {
+  const bool bg = background_ready();
+  const Region& region = regions_[ri];
+  const Pose region_from_workbench = region.workbench_from_region.Inverse();
+  const Eigen::Matrix3d rr = region_from_workbench.RotationMatrix() * workbench_from_depth_.RotationMatrix();
+  const Eigen::Vector3d rt = region_from_workbench * workbench_from_depth_.translation();
+  const double hx = region.size_m.x() / 2 + options_.margin_m, hy = region.size_m.y() / 2 + options_.margin_m;
+  Reading reading;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (uint32_t i : candidates_[ri].pixels) {
+    const uint16_t mm = f.depth_mm[i];
+    if (mm == 0) continue;
+    const double z = mm / 1000.0;
+    if (bg && near_[i] > 0 &&
+        z > near_[i] - std::max(options_.background_sigmas * near_sigma_[i], options_.background_min_m)) {
+      continue;
+    }
+    const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
+    if (std::abs(p.x()) > hx || std::abs(p.y()) > hy || p.z() < options_.min_height_m || p.z() > options_.max_height_m)
+      continue;
+    ++reading.count;
+    sum += p;
+  }
+  if (reading.count > 0) {
+    const Eigen::Vector3d c = sum / reading.count;
+    reading.centroid_wb = region.workbench_from_region * c;
+    if (region.kind == Region::Kind::kStrip) {
+      const bool along_x = region.size_m.x() >= region.size_m.y();
+      reading.fraction =
+          std::clamp(along_x ? c.x() / region.size_m.x() + 0.5 : c.y() / region.size_m.y() + 0.5, 0.0, 1.0);
+    }
+  }
+  return reading;
+}
+
+void TouchDetector::Advance(
+    const Region& region, const Reading& reading, double t, Machine* machine, std::vector<TouchEvent>* events) const {
+  Machine& m = *machine;
+  const double fraction = reading.fraction;
+  const Eigen::Vector3d& centroid_wb = reading.centroid_wb;
+  const bool present = reading.count >= options_.min_points;
+  const bool absent = reading.count < options_.release_points || reading.count == 0;
+  const double dwell = region.dwell_s >= 0 ? region.dwell_s : options_.dwell_s;
+  auto fire = [&](TouchEvent::Kind kind) {
+    TouchEvent e;
+    e.kind = kind;
+    e.region = region.name;
+    e.time_s = t;
+    e.fraction = fraction < 0 ? 0 : fraction;
+    e.centroid = centroid_wb;
+    events->push_back(e);
+  };
+  switch (m.state) {
+    case RegionState::kIdle:
+      if (present) {
+        m.state = RegionState::kEntering;
+        m.since_s = t;
+      }
+      break;
+    case RegionState::kEntering:
+    case RegionState::kDwelling: {
+      if (absent) {
+        m.state = RegionState::kIdle;
+        break;
+      }
+      const double dt = t - m.last_time_s;
+      if (dt > 0 && (centroid_wb - m.last_centroid).norm() / dt > options_.max_speed_m_s) m.since_s = t;  // moving
+      m.state = RegionState::kDwelling;
+      if (t - m.since_s >= dwell) {
+        m.state = region.kind == Region::Kind::kStrip ? RegionState::kFired : RegionState::kWaitingRelease;
+        fire(region.kind == Region::Kind::kStrip ? TouchEvent::Kind::kSeek : TouchEvent::Kind::kPress);
+        m.last_fraction = fraction;
+        m.below = false;
+      }
+      break;
+    }
+    case RegionState::kFired:  // strips: dragging
+      if (absent) {
+        m.state = RegionState::kWaitingRelease;
+        m.below = true;
+        m.since_s = t;
+      } else if (present && fraction >= 0 && std::abs(fraction - m.last_fraction) >= options_.seek_step) {
+        fire(TouchEvent::Kind::kSeek);
+        m.last_fraction = fraction;
+      }
+      break;
+    case RegionState::kWaitingRelease:
+      if (!absent) {
+        m.below = false;
+      } else if (!m.below) {
+        m.below = true;
+        m.since_s = t;
+      }
+      if (m.below && t - m.since_s >= options_.release_s) m.state = RegionState::kIdle;
+      break;
+  }
+  if (reading.count > 0) m.last_centroid = centroid_wb;
+  m.last_time_s = t;
+}
+
 std::vector<TouchEvent> TouchDetector::Process(const DepthFrame& f) {
   SAR_CHECK_MSG(f.width == k_.width && f.height == k_.height, "frame " << f.width << "x" << f.height);
   const double t = f.timestamp_s;
-  const bool bg = background_ready();
-  const Eigen::Matrix3d r = workbench_from_depth_.RotationMatrix();
-  const Eigen::Vector3d o = workbench_from_depth_.translation();
   std::vector<TouchEvent> events;
   for (size_t ri = 0; ri < regions_.size(); ++ri) {
     const Region& region = regions_[ri];
-    const Pose region_from_workbench = region.workbench_from_region.Inverse();
-    const Eigen::Matrix3d rr = region_from_workbench.RotationMatrix() * r;
-    const Eigen::Vector3d rt = region_from_workbench * o;
-    const double hx = region.size_m.x() / 2 + options_.margin_m, hy = region.size_m.y() / 2 + options_.margin_m;
-    int count = 0;
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    for (uint32_t i : candidates_[ri].pixels) {
-      const uint16_t mm = f.depth_mm[i];
-      if (mm == 0) continue;
-      const double z = mm / 1000.0;
-      if (bg && near_[i] > 0 &&
-          z > near_[i] - std::max(options_.background_sigmas * near_sigma_[i], options_.background_min_m)) {
-        continue;
-      }
-      const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
-      if (std::abs(p.x()) > hx || std::abs(p.y()) > hy || p.z() < options_.min_height_m ||
-          p.z() > options_.max_height_m)
-        continue;
-      ++count;
-      sum += p;
-    }
-    RegionReport& rep = reports_[region.name];
+    const Reading reading = Measure(ri, f);
     Machine& m = machines_[region.name];
-    rep.points = count;
+    Advance(region, reading, t, &m, &events);
+    RegionReport& rep = reports_[region.name];
+    rep.points = reading.count;
     rep.centroid.reset();
     rep.fraction.reset();
-    double fraction = -1;
-    Eigen::Vector3d centroid_wb = Eigen::Vector3d::Zero();
-    if (count > 0) {
-      const Eigen::Vector3d c = sum / count;
-      centroid_wb = region.workbench_from_region * c;
-      rep.centroid = centroid_wb;
-      if (region.kind == Region::Kind::kStrip) {
-        const bool along_x = region.size_m.x() >= region.size_m.y();
-        fraction = std::clamp(along_x ? c.x() / region.size_m.x() + 0.5 : c.y() / region.size_m.y() + 0.5, 0.0, 1.0);
-        rep.fraction = fraction;
-      }
-    }
-    const bool present = count >= options_.min_points;
-    const bool absent = count < options_.release_points || count == 0;
+    if (reading.count > 0) rep.centroid = reading.centroid_wb;
+    if (reading.fraction >= 0) rep.fraction = reading.fraction;
     const double dwell = region.dwell_s >= 0 ? region.dwell_s : options_.dwell_s;
-    auto fire = [&](TouchEvent::Kind kind) {
-      TouchEvent e;
-      e.kind = kind;
-      e.region = region.name;
-      e.time_s = t;
-      e.fraction = fraction < 0 ? 0 : fraction;
-      e.centroid = centroid_wb;
-      events.push_back(e);
-    };
-    switch (m.state) {
-      case RegionState::kIdle:
-        if (present) {
-          m.state = RegionState::kEntering;
-          m.since_s = t;
-        }
-        break;
-      case RegionState::kEntering:
-      case RegionState::kDwelling: {
-        if (absent) {
-          m.state = RegionState::kIdle;
-          break;
-        }
-        const double dt = t - m.last_time_s;
-        if (dt > 0 && (centroid_wb - m.last_centroid).norm() / dt > options_.max_speed_m_s) m.since_s = t;  // moving
-        m.state = RegionState::kDwelling;
-        if (t - m.since_s >= dwell) {
-          m.state = region.kind == Region::Kind::kStrip ? RegionState::kFired : RegionState::kWaitingRelease;
-          fire(region.kind == Region::Kind::kStrip ? TouchEvent::Kind::kSeek : TouchEvent::Kind::kPress);
-          m.last_fraction = fraction;
-          m.below = false;
-        }
-        break;
-      }
-      case RegionState::kFired:  // strips: dragging
-        if (absent) {
-          m.state = RegionState::kWaitingRelease;
-          m.below = true;
-          m.since_s = t;
-        } else if (present && fraction >= 0 && std::abs(fraction - m.last_fraction) >= options_.seek_step) {
-          fire(TouchEvent::Kind::kSeek);
-          m.last_fraction = fraction;
-        }
-        break;
-      case RegionState::kWaitingRelease:
-        if (!absent) {
-          m.below = false;
-        } else if (!m.below) {
-          m.below = true;
-          m.since_s = t;
-        }
-        if (m.below && t - m.since_s >= options_.release_s) m.state = RegionState::kIdle;
-        break;
-    }
-    if (count > 0) m.last_centroid = centroid_wb;
-    m.last_time_s = t;
     rep.state = m.state;
     rep.progress = (m.state == RegionState::kEntering || m.state == RegionState::kDwelling) && dwell > 0
                        ? std::clamp((t - m.since_s) / dwell, 0.0, 1.0)

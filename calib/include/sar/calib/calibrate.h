@@ -62,7 +62,19 @@ struct ViewReport {
   bool outlier = false;
 };
 
+/// How a calibration ended. OpenCV's solvers stop at their iteration limit or tolerance without
+/// saying which; what the user needs to know is whether the result can be trusted.
+enum class CalibrationOutcome {
+  kGood,          ///< every pose fits, the projector's RMS is at most kHighRmsPx
+  kOutlierViews,  ///< some poses fit much worse than the median: recapture or drop them
+  kHighError,     ///< the projector's RMS is over kHighRmsPx: focus, exposure or a bent board
+};
+const char* ToString(CalibrationOutcome outcome);
+
 struct ProjectorCalibration {
+  static constexpr double kHighRmsPx = 0.5;
+  CalibrationOutcome outcome = CalibrationOutcome::kGood;
+  std::string reason;                   ///< when not kGood, in words with what to do
   DeviceCalibration camera, projector;  ///< poses in the workbench frame (the first board pose)
   Pose projector_from_camera;
   double camera_rms_px = 0, projector_rms_px = 0, stereo_rms_px = 0;

@@ -124,8 +124,18 @@ class TouchDetector {
     double last_time_s = 0;
     double last_fraction = -1;
   };
+  /// One region's readings in one frame: what stands inside its box, above the background.
+  struct Reading {
+    int count = 0;
+    Eigen::Vector3d centroid_wb = Eigen::Vector3d::Zero();  ///< their centroid, workbench frame
+    double fraction = -1;                                   ///< strips: where along it (0 to 1); -1: none
+  };
   Candidates FindCandidates(const Region& r) const;
   void BuildNearestBackground();
+  Reading Measure(size_t region_index, const DepthFrame& frame) const;
+  /// The region's state machine one frame on (time t); the events it fires are appended.
+  void Advance(
+      const Region& region, const Reading& reading, double t, Machine* m, std::vector<TouchEvent>* events) const;
 
   PinholeCamera k_;
   Pose workbench_from_depth_;
