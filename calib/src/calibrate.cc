@@ -183,6 +183,80 @@ Pose CameraFromWorkbench(const cv::Mat& rvec, const cv::Mat& tvec, const BoardSp
          Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, -last_row_y, 0));
 }
 
+// Every pose's board corners: in the camera (all of them), and those decoded in the projector,
+// with a report per pose. InputError naming the pose when its images are of another size, the
+// board is not found, or fewer than half its corners are decoded.
+struct Correspondences {
+  std::vector<std::vector<cv::Point3f>> obj_cam;
+  std::vector<std::vector<cv::Point2f>> cam_pts;
+  std::vector<std::vector<cv::Point3f>> obj_both;
+  std::vector<std::vector<cv::Point2f>> cam_both, proj_both;
+  std::vector<ViewReport> reports;
+};
+
+Correspondences Collect(const std::vector<BoardView>& views,
+                        const std::vector<cv::Point3f>& board_points,
+                        const ProjectorCalibrationOptions& o) {
+  const int cw = views[0].white.width, ch = views[0].white.height;
+  Correspondences c;
+  auto& [obj_cam, cam_pts, obj_both, cam_both, proj_both, reports] = c;
+  for (const BoardView& v : views) {
+    if (v.white.width != cw || v.white.height != ch || v.decoded.width != cw || v.decoded.height != ch) {
+      throw InputError({v.name, 0, 0, ""}, "images of this pose are not the size of the first pose's");
+    }
+    std::vector<Eigen::Vector2d> found;
+    if (!FindBoardCorners(v.white, o.board, &found)) {
+      throw InputError({v.name, 0, 0, ""},
+                       "chessboard (" + std::to_string(o.board.inner_cols) + "x" + std::to_string(o.board.inner_rows) +
+                           " inner corners) not found in the white image: is all of it in view and lit?");
+    }
+    std::vector<cv::Point2f> corners;
+    for (const auto& p : found) corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    obj_cam.push_back(board_points);
+    cam_pts.push_back(corners);
+    // Projector coordinates of each corner: a homography from camera to projector pixels, fitted
+    // to the decoded pixels around the corner (locally the board is flat and the lenses linear).
+    ViewReport rep;
+    rep.name = v.name;
+    const CornerPairs both = ProjectorCorners(v.decoded, corners, board_points, o);
+    const std::vector<cv::Point3f>& ob = both.board;
+    const std::vector<cv::Point2f>&cb = both.camera, &pb = both.projector;
+    rep.corners = static_cast<int>(pb.size());
+    if (rep.corners < static_cast<int>(board_points.size()) / 2) {
+      throw InputError({v.name, 0, 0, ""},
+                       "only " + std::to_string(rep.corners) + " of " + std::to_string(board_points.size()) +
+                           " corners were decoded in the projector: is the board lit by the projector, "
+                           "not in shadow, the exposure right?");
+    }
+    obj_both.push_back(ob);
+    cam_both.push_back(cb);
+    proj_both.push_back(pb);
+    reports.push_back(rep);
+  }
+
+  return c;
+}
+
+// How the calibration ended: its projector error and its outlier poses.
+void Judge(ProjectorCalibration* out) {
+  const int outliers = static_cast<int>(
+      std::count_if(out->views.begin(), out->views.end(), [](const ViewReport& v) { return v.outlier; }));
+  if (out->projector_rms_px > ProjectorCalibration::kHighRmsPx) {
+    out->outcome = CalibrationOutcome::kHighError;
+    char buf[160];
+    std::snprintf(buf,
+                  sizeof buf,
+                  "the projector's RMS error is %.2f px (over %.1f): check focus, exposure and that the board is flat",
+                  out->projector_rms_px,
+                  ProjectorCalibration::kHighRmsPx);
+    out->reason = buf;
+  } else if (outliers > 0) {
+    out->outcome = CalibrationOutcome::kOutlierViews;
+    out->reason = std::to_string(outliers) + " of " + std::to_string(out->views.size()) +
+                  " poses fit much worse than the rest: recapture or drop them";
+  }
+}
+
 }  // namespace
 
 CameraCalibrationResult CalibrateCamera(const std::vector<Image>& images, const BoardSpec& board) {
@@ -226,42 +300,8 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   const std::vector<cv::Point3f> board_points = BoardPoints(o.board);
 
   const int cw = views[0].white.width, ch = views[0].white.height;
-  std::vector<std::vector<cv::Point3f>> obj_cam, obj_both;
-  std::vector<std::vector<cv::Point2f>> cam_pts, cam_both, proj_both;
-  std::vector<ViewReport> reports;
-  for (const BoardView& v : views) {
-    if (v.white.width != cw || v.white.height != ch || v.decoded.width != cw || v.decoded.height != ch) {
-      throw InputError({v.name, 0, 0, ""}, "images of this pose are not the size of the first pose's");
-    }
-    std::vector<Eigen::Vector2d> found;
-    if (!FindBoardCorners(v.white, o.board, &found)) {
-      throw InputError({v.name, 0, 0, ""},
-                       "chessboard (" + std::to_string(o.board.inner_cols) + "x" + std::to_string(o.board.inner_rows) +
-                           " inner corners) not found in the white image: is all of it in view and lit?");
-    }
-    std::vector<cv::Point2f> corners;
-    for (const auto& p : found) corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
-    obj_cam.push_back(board_points);
-    cam_pts.push_back(corners);
-    // Projector coordinates of each corner: a homography from camera to projector pixels, fitted
-    // to the decoded pixels around the corner (locally the board is flat and the lenses linear).
-    ViewReport rep;
-    rep.name = v.name;
-    const CornerPairs both = ProjectorCorners(v.decoded, corners, board_points, o);
-    const std::vector<cv::Point3f>& ob = both.board;
-    const std::vector<cv::Point2f>&cb = both.camera, &pb = both.projector;
-    rep.corners = static_cast<int>(pb.size());
-    if (rep.corners < static_cast<int>(board_points.size()) / 2) {
-      throw InputError({v.name, 0, 0, ""},
-                       "only " + std::to_string(rep.corners) + " of " + std::to_string(board_points.size()) +
-                           " corners were decoded in the projector: is the board lit by the projector, "
-                           "not in shadow, the exposure right?");
-    }
-    obj_both.push_back(ob);
-    cam_both.push_back(cb);
-    proj_both.push_back(pb);
-    reports.push_back(rep);
-  }
+  Correspondences c = Collect(views, board_points, o);
+  auto& [obj_cam, cam_pts, obj_both, cam_both, proj_both, reports] = c;
 
   ProjectorCalibration out;
   const int flags = o.estimate_k3 ? 0 : cv::CALIB_FIX_K3;
@@ -299,22 +339,7 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   }
   MarkOutliers(&reports, o.outlier_factor);
   out.views = reports;
-  const int outliers =
-      static_cast<int>(std::count_if(reports.begin(), reports.end(), [](const ViewReport& v) { return v.outlier; }));
-  if (out.projector_rms_px > ProjectorCalibration::kHighRmsPx) {
-    out.outcome = CalibrationOutcome::kHighError;
-    char buf[160];
-    std::snprintf(buf,
-                  sizeof buf,
-                  "the projector's RMS error is %.2f px (over %.1f): check focus, exposure and that the board is flat",
-                  out.projector_rms_px,
-                  ProjectorCalibration::kHighRmsPx);
-    out.reason = buf;
-  } else if (outliers > 0) {
-    out.outcome = CalibrationOutcome::kOutlierViews;
-    out.reason = std::to_string(outliers) + " of " + std::to_string(reports.size()) +
-                 " poses fit much worse than the rest: recapture or drop them";
-  }
+  Judge(&out);
 
   Eigen::Matrix3d re;
   for (int i = 0; i < 3; ++i)
