@@ -170,7 +170,7 @@ void TsdfFusion::Impl::Update(const std::vector<float>& depth,
   cv::parallel_for_(cv::Range(0, static_cast<int>(work.size())), [&](const cv::Range& range) {
     for (int bi = range.start; bi < range.end; ++bi) {
       Block& b = *work[bi];
-      const Eigen::Vector3i corner = origin[bi];
+      const Eigen::Vector3i& corner = origin[bi];
       for (int z = 0; z < kB; ++z) {
         for (int y = 0; y < kB; ++y) {
           for (int x = 0; x < kB; ++x) {
