@@ -1,7 +1,8 @@
 // Side by side on the same simulated frames (Kinect noise): this project's part search and
 // tracking update vs PCL's stock pipeline (SampleConsensusPrerejective + IterativeClosestPoint
 // with the PCL alignment tutorial's settings; the seed's tracking ICP settings). Prints success,
-// errors, times and the ratios. Usage: tracking_bench [poses per part, default 12]
+// errors, times and the ratios. Usage: tracking_bench [poses per part, default 12] [depth profile: basic (default),
+// structured_light, ideal]
 #include <algorithm>
 #include <cstdio>
 #include <random>
@@ -55,6 +56,9 @@ struct Tally {
 
 int main(int argc, char** argv) {
   const int poses = argc > 1 ? std::max(1, std::atoi(argv[1])) : 12;
+  // The depth sensor's profile (docs/rig.md): basic (the default rig), structured_light, ideal.
+  // Without one, the rig file's own keys (SAR_CONTENT_DIR/sim/rig.yaml) hold.
+  const std::string profile = argc > 2 ? argv[2] : "";
   const std::string src = SAR_SOURCE_DIR;
   struct Part {
     std::string name, path;
@@ -70,10 +74,17 @@ int main(int argc, char** argv) {
        Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
   auto platform = gfx::CreatePlatform();
   Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all;
-  std::printf("tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench\n",
-              poses);
+  std::printf(
+      "tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench, "
+      "profile %s\n",
+      poses,
+      profile.empty() ? "of the rig file" : profile.c_str());
   for (const Part& part : parts) {
     rig::Rig rig = rig::LoadRig("sim");
+    if (!profile.empty() && !rig.depth.ApplyProfile(profile)) {
+      std::fprintf(stderr, "tracking_bench: unknown profile '%s' (ideal, basic, structured_light)\n", profile.c_str());
+      return 1;
+    }
     rig.scene.hand.clear();
     rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
     sim::Simulator sim(rig, *platform);

@@ -194,7 +194,17 @@ void ReadDepth(const YamlNode& d, const std::string& path, DepthDevice* depth) {
                "disparity_step_px",
                "lateral_noise_px",
                "max_incidence_deg",
-               "edge_gap_m"});
+               "edge_gap_m",
+               "profile",
+               "correlation_px",
+               "correlated_fraction",
+               "warp_m_at_1m",
+               "mixed_pixel_fraction",
+               "ir_shadow",
+               "emitter_in_device_m"});
+  if (auto n = d.Find("profile")) {
+    depth->ApplyProfile(n->AsChoice("depth profile", {"ideal", "basic", "structured_light"}));
+  }
   if (auto n = d.Find("driver")) depth->driver = n->AsChoice("depth driver", {"sim", "openni2", "replay"});
   depth->uri = d.Get<std::string>("uri", "");
   if (depth->driver == "replay") depth->uri = ResolveBeside(path, depth->uri);
@@ -217,6 +227,21 @@ void ReadDepth(const YamlNode& d, const std::string& path, DepthDevice* depth) {
   depth->lateral_noise_px = NonNegative(d, "lateral_noise_px", depth->lateral_noise_px);
   depth->max_incidence_deg = Positive(d, "max_incidence_deg", depth->max_incidence_deg);
   depth->edge_gap_m = Positive(d, "edge_gap_m", depth->edge_gap_m);
+  if (auto n = d.Find("correlation_px")) {
+    depth->correlation_px = n->AsInt();
+    if (depth->correlation_px < 0 || depth->correlation_px > 31) n->Fail("0 (off) to 31 pixels");
+  }
+  if (auto n = d.Find("correlated_fraction")) {
+    depth->correlated_fraction = n->AsDouble();
+    if (!(depth->correlated_fraction >= 0 && depth->correlated_fraction <= 1)) n->Fail("0 to 1");
+  }
+  depth->warp_m_at_1m = NonNegative(d, "warp_m_at_1m", depth->warp_m_at_1m);
+  if (auto n = d.Find("mixed_pixel_fraction")) {
+    depth->mixed_pixel_fraction = n->AsDouble();
+    if (!(depth->mixed_pixel_fraction >= 0 && depth->mixed_pixel_fraction <= 1)) n->Fail("0 to 1");
+  }
+  depth->ir_shadow = d.Get<bool>("ir_shadow", depth->ir_shadow);
+  if (auto n = d.Find("emitter_in_device_m")) depth->emitter_in_device_m = n->AsVector3();
 }
 
 void ReadBench(const YamlNode& b, SimScene* scene) {
@@ -276,6 +301,30 @@ void ReadHand(const YamlNode& h, SimScene* scene) {
 }
 
 }  // namespace
+
+bool DepthDevice::ApplyProfile(const std::string& name) {
+  const DepthDevice basic;
+  // Every noise key back to the basic profile's value, then the profile's own.
+  axial_a_m = basic.axial_a_m, axial_b = basic.axial_b, axial_z0_m = basic.axial_z0_m;
+  disparity_step_px = basic.disparity_step_px, lateral_noise_px = basic.lateral_noise_px;
+  max_incidence_deg = basic.max_incidence_deg, edge_gap_m = basic.edge_gap_m;
+  correlation_px = 0, correlated_fraction = 0, warp_m_at_1m = 0, mixed_pixel_fraction = 0, ir_shadow = false;
+  if (name == "basic") {
+  } else if (name == "ideal") {  // exact depth everywhere a surface faces the sensor: for debugging
+    axial_a_m = axial_b = 0, disparity_step_px = 0, lateral_noise_px = 0;
+    max_incidence_deg = 89.9, edge_gap_m = 1000;
+  } else if (name == "structured_light") {  // Kinect v1 / Xtion (docs/rig.md, with the sources)
+    correlation_px = 9;
+    correlated_fraction = 0.6;
+    warp_m_at_1m = 0.003;
+    mixed_pixel_fraction = 0.3;
+    ir_shadow = true;
+  } else {
+    return false;
+  }
+  profile = name;
+  return true;
+}
 
 Rig LoadRig(const std::string& path_in) {
   const std::string path = path_in == "sim" ? DefaultRigPath() : path_in;

@@ -85,5 +85,34 @@ TEST(Rig, ErrorsNameFileLineAndKey) {
   EXPECT_NE(std::string(e.what()).find("focal"), std::string::npos);
 }
 
+TEST(Rig, ADepthProfileSetsItsKeysAndLaterKeysOverrideIt) {
+  const char* devices = R"(
+projector: {width: 1024, height: 768, fx: 1400, fy: 1400, cx: 512, cy: 760, look_at: {eye: [0, -0.4, 1], target: [0, 0, 0]}}
+camera: {width: 640, height: 480, fx: 700, fy: 700, cx: 320, cy: 240, look_at: {eye: [0.1, -0.4, 1], target: [0, 0, 0]}}
+)";
+  const std::string depth =
+      "depth: {width: 640, height: 480, fx: 580, fy: 580, cx: 319.5, cy: 239.5, look_at: {eye: [0, -0.2, 1], "
+      "target: [0, 0, 0]}, ";
+  const Rig sl = LoadRig(WriteRig(
+      "p0.yaml",
+      std::string("version: 1\n") + devices + depth + "profile: structured_light, mixed_pixel_fraction: 0.1}\n"));
+  EXPECT_EQ(sl.depth.profile, "structured_light");
+  EXPECT_EQ(sl.depth.correlation_px, 9);
+  EXPECT_TRUE(sl.depth.ir_shadow);
+  EXPECT_DOUBLE_EQ(sl.depth.warp_m_at_1m, 0.003);
+  EXPECT_DOUBLE_EQ(sl.depth.mixed_pixel_fraction, 0.1);  // the key written after the profile
+  const Rig ideal = LoadRig(WriteRig("p1.yaml", std::string("version: 1\n") + devices + depth + "profile: ideal}\n"));
+  EXPECT_EQ(ideal.depth.AxialSigma(1.5), 0.0);
+  EXPECT_EQ(ideal.depth.disparity_step_px, 0.0);
+  const Rig basic = LoadRig("sim");
+  EXPECT_EQ(basic.depth.profile, "basic");
+  EXPECT_FALSE(basic.depth.ir_shadow);
+  auto e = Expect(WriteRig("p2.yaml", std::string("version: 1\n") + devices + depth + "profile: structured_lite}\n"));
+  EXPECT_EQ(e.where().key, "depth.profile");
+  EXPECT_NE(std::string(e.what()).find("structured_light"), std::string::npos) << e.what();  // the choices
+  e = Expect(WriteRig("p3.yaml", std::string("version: 1\n") + devices + depth + "correlated_fraction: 1.5}\n"));
+  EXPECT_EQ(e.where().key, "depth.correlated_fraction");
+}
+
 }  // namespace
 }  // namespace sar::rig

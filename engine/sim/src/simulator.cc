@@ -130,6 +130,65 @@ class GaussianNoise {
   uint64_t state_;
 };
 
+// A unit-variance noise field correlated over a `window` x `window` box: the block matcher of a
+// structured-light sensor averages its error over its correlation window (Kinect v1: 9 x 9).
+std::vector<float> CorrelatedField(int w, int h, int window, GaussianNoise& normal) {
+  std::vector<float> white(static_cast<size_t>(w) * h), rows(white.size()), out(white.size());
+  for (float& v : white) v = normal();
+  const int r = window / 2;
+  // A separable box sum (clamped at the borders), divided by the window's side: unit variance.
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      float sum = 0;
+      for (int i = -r; i <= r; ++i) sum += white[static_cast<size_t>(y) * w + std::clamp(x + i, 0, w - 1)];
+      rows[static_cast<size_t>(y) * w + x] = sum;
+    }
+  }
+  const float norm = 1.0f / static_cast<float>(2 * r + 1);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      float sum = 0;
+      for (int i = -r; i <= r; ++i) sum += rows[static_cast<size_t>(std::clamp(y + i, 0, h - 1)) * w + x];
+      out[static_cast<size_t>(y) * w + x] = sum * norm;
+    }
+  }
+  return out;
+}
+
+// The device's fixed disparity error (pixels, RMS `rms_px` over the image): a smooth field of a
+// few low spatial frequencies (periods of 0.75 to 3 image widths) and a radial term,
+// drawn from the rig's seed. Herrera et al. 2012 and Smisek et al. 2011 measure such a pattern,
+// fixed per device, of a few mm at 1 m; a disparity offset gives a depth error growing as z^2.
+std::vector<float> WarpField(int w, int h, double rms_px, uint64_t seed) {
+  std::mt19937_64 rng(seed * 0x2545F4914F6CDD1Dull + 77);
+  std::uniform_real_distribution<double> u(0, 1);
+  struct Wave {
+    double fx, fy, phase, amp;
+  };
+  std::vector<Wave> waves;
+  for (int k = 0; k < 6; ++k) {
+    const double period = (0.75 + 2.25 * u(rng)) * std::max(w, h), angle = 2 * M_PI * u(rng);
+    waves.push_back({std::cos(angle) / period, std::sin(angle) / period, 2 * M_PI * u(rng), 0.5 + u(rng)});
+  }
+  const double radial = 2 * u(rng) - 1;
+  std::vector<float> field(static_cast<size_t>(w) * h);
+  double sum = 0, sum2 = 0;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      double v = 0;
+      for (const Wave& wv : waves) v += wv.amp * std::cos(2 * M_PI * (wv.fx * x + wv.fy * y) + wv.phase);
+      const double rx = (x - w / 2.0) / (w / 2.0), ry = (y - h / 2.0) / (w / 2.0);
+      v += 2 * radial * (rx * rx + ry * ry);
+      field[static_cast<size_t>(y) * w + x] = static_cast<float>(v);
+      sum += v, sum2 += v * v;
+    }
+  }
+  const double n = static_cast<double>(field.size()), mean = sum / n;
+  const double sd = std::sqrt(std::max(sum2 / n - mean * mean, 1e-12));
+  for (float& v : field) v = static_cast<float>((v - mean) / sd * rms_px);
+  return field;
+}
+
 }  // namespace
 
 struct Simulator::Impl {
@@ -142,6 +201,8 @@ struct Simulator::Impl {
   std::string depth_key;
   std::vector<double> depth_z;
   std::vector<uint8_t> depth_edge;
+  std::vector<double> depth_far;  ///< at a depth jump: the far side's depth (mixed pixels)
+  std::vector<float> warp_px;     ///< the device's fixed disparity error (structured light), pixels
   std::vector<std::shared_ptr<const Mesh>> part_meshes;
   // Per view: the remap from output pixels to a distortion-free canvas, and the canvas target.
   struct ViewCache {
@@ -149,7 +210,7 @@ struct Simulator::Impl {
     std::unique_ptr<gfx::RenderTarget> target;
   };
   static constexpr ClipRange kClip{0.05, 10.0};
-  ViewCache camera_view, projector_view, depth_view;
+  ViewCache camera_view, projector_view, depth_view, emitter_view;
 
   Impl(rig::Rig r, gfx::Platform& p) : rig(std::move(r)), platform((p.MakeCurrent(), p)) {
     const rig::SimScene& s = rig.scene;
@@ -167,6 +228,12 @@ struct Simulator::Impl {
     Prepare(camera_view, rig.camera.intrinsics);
     Prepare(projector_view, rig.projector.intrinsics);
     Prepare(depth_view, rig.depth.intrinsics);
+    if (rig.depth.ir_shadow) {
+      // The emitter's pattern spreads wider than the IR camera sees: a wider, distortion-free view.
+      PinholeCamera ek = rig.depth.intrinsics;
+      ek.fx *= 0.8, ek.fy *= 0.8, ek.distortion = {}, ek.skew = 0;
+      Prepare(emitter_view, ek);
+    }
   }
 
   void Prepare(ViewCache& v, const PinholeCamera& k) {
@@ -531,7 +598,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
   const std::string key = GeometryKey(scene);
   if (key != s.depth_key) {
     s.depth_key = key;
-    DepthTruth(scene, &s.depth_z, &s.depth_edge);
+    DepthTruth(scene);
   }
   const std::vector<double>& z = s.depth_z;
   const std::vector<uint8_t>& edge = s.depth_edge;
@@ -546,15 +613,35 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
   const double fb = k.fx * dev.baseline_m;
   const int x0 = only ? std::clamp(only->x0, 0, w) : 0, x1 = only ? std::clamp(only->x1, 0, w) : w;
   const int y0 = only ? std::clamp(only->y0, 0, h) : 0, y1 = only ? std::clamp(only->y1, 0, h) : h;
+  // Structured light: part of the noise correlated over the matcher's window, a fixed warp.
+  std::vector<float> correlated;
+  if (dev.correlated_fraction > 0 && dev.correlation_px > 1) {
+    GaussianNoise field_noise(s.rig.seed * 0x94D049BB133111EBull + frame_index * 2 + 1);
+    correlated = CorrelatedField(w, h, dev.correlation_px, field_noise);
+  }
+  const double c_share = correlated.empty() ? 0.0 : std::sqrt(dev.correlated_fraction);
+  const double i_share = correlated.empty() ? 1.0 : std::sqrt(1 - dev.correlated_fraction);
+  if (dev.warp_m_at_1m > 0 && s.warp_px.empty()) s.warp_px = WarpField(w, h, dev.warp_m_at_1m * fb, s.rig.seed);
+  GaussianNoise mix_noise(s.rig.seed * 0xBF58476D1CE4E5B9ull + frame_index * 2 + 1);
   for (int y = y0; y < y1; ++y) {
     for (int x = x0; x < x1; ++x) {
       // Lateral noise: the reading comes from a slightly displaced pixel.
       const int sx = std::clamp(static_cast<int>(std::lround(x + dev.lateral_noise_px * normal())), 0, w - 1);
       const int sy = std::clamp(static_cast<int>(std::lround(y + dev.lateral_noise_px * normal())), 0, h - 1);
       const size_t si = static_cast<size_t>(sy) * w + sx;
-      const double zt = z[si];
-      const double noise = normal();
-      if (zt <= 0 || edge[si]) continue;
+      double zt = z[si];
+      double noise = normal();
+      if (!correlated.empty()) noise = i_share * noise + c_share * correlated[static_cast<size_t>(y) * w + x];
+      if (zt <= 0) continue;
+      if (edge[si]) {
+        // Mixed pixels: the matcher's window straddles the jump and reads in between.
+        if (s.depth_far.empty() || s.depth_far[si] <= 0) continue;
+        const double u = 0.5 + 0.5 * std::erf(mix_noise() / std::sqrt(2.0));  // uniform in (0, 1)
+        if (u >= dev.mixed_pixel_fraction) continue;
+        const double v = 0.5 + 0.5 * std::erf(mix_noise() / std::sqrt(2.0));
+        zt += v * (s.depth_far[si] - zt);
+      }
+      if (!s.warp_px.empty()) zt = fb / (fb / zt + s.warp_px[si]);  // a disparity offset: ~ z^2 in depth
       // Axial noise, sized so that with the disparity quantisation the total is sigma(z).
       const double sigma = dev.AxialSigma(zt);
       const double q = dev.disparity_step_px > 0 ? zt * zt * dev.disparity_step_px / fb : 0.0;
@@ -571,7 +658,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
   return f;
 }
 
-void Simulator::DepthTruth(const Scene& scene, std::vector<double>* z_out, std::vector<uint8_t>* edge_out) {
+void Simulator::DepthTruth(const Scene& scene) {
   Impl& s = *impl_;
   const rig::DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
@@ -581,19 +668,41 @@ void Simulator::DepthTruth(const Scene& scene, std::vector<double>* z_out, std::
   const int w = k.width, h = k.height;
   const double cos_max = std::cos(dev.max_incidence_deg * M_PI / 180.0);
 
-  // True depth (0: nothing, or a surface seen too obliquely).
-  std::vector<double>& z = *z_out;
+  // The emitter's view, when its shadow counts: a surface it cannot light gives no reading.
+  GBuffer lit;
+  const Pose workbench_from_emitter =
+      dev.workbench_from_device * Pose(Eigen::Quaterniond::Identity(), dev.emitter_in_device_m);
+  const Pose emitter_from_workbench = workbench_from_emitter.Inverse();
+  if (dev.ir_shadow) lit = s.Render(scene, s.emitter_view, workbench_from_emitter, Impl::kPositionsOnly);
+  auto in_emitter_shadow = [&](const Eigen::Vector3d& p) {  // p: workbench frame
+    const Eigen::Vector3d q = emitter_from_workbench * p;
+    if (q.z() <= 0) return true;
+    const Eigen::Vector2d c = s.emitter_view.remap.canvas.PixelFromNormalized(q.head<2>() / q.z());
+    const int x = static_cast<int>(std::lround(c.x())), y = static_cast<int>(std::lround(c.y()));
+    if (x < 0 || y < 0 || x >= lit.width || y >= lit.height) return true;
+    if (!lit.Valid(x, y)) return false;
+    const float* f = &lit.position[(static_cast<size_t>(y) * lit.width + x) * 4];
+    const double z_first = (emitter_from_workbench * Eigen::Vector3d(f[0], f[1], f[2])).z();
+    return q.z() > z_first + 0.002 + 0.002 * q.z();
+  };
+
+  // True depth (0: nothing, a surface seen too obliquely, or one the emitter does not light).
+  std::vector<double>& z = s.depth_z;
   z.assign(static_cast<size_t>(w) * h, 0.0);
   for (size_t i = 0; i < z.size(); ++i) {
     const Sample smp = Impl::At(g, s.depth_view.remap, i);
     if (!smp.valid) continue;
     const Eigen::Vector3d view = (centre - smp.p).normalized();
     if (std::abs(smp.n.dot(view)) < cos_max) continue;
+    if (dev.ir_shadow && in_emitter_shadow(smp.p)) continue;
     z[i] = (sensor_from_workbench * smp.p).z();
   }
-  // Depth discontinuities: the projector-camera pair of a structured-light sensor loses them.
-  std::vector<uint8_t>& edge = *edge_out;
+  // Depth discontinuities: the projector-camera pair of a structured-light sensor loses them
+  // (or, for mixed pixels, reads between the two sides: the far side's depth is kept).
+  std::vector<uint8_t>& edge = s.depth_edge;
   edge.assign(z.size(), 0);
+  std::vector<double>& far = s.depth_far;
+  far.assign(dev.mixed_pixel_fraction > 0 ? z.size() : 0, 0.0);
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
       const double zc = z[static_cast<size_t>(y) * w + x];
@@ -603,7 +712,11 @@ void Simulator::DepthTruth(const Scene& scene, std::vector<double>* z_out, std::
         const int nx = x + dx, ny = y + dy;
         if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
         const double zn = z[static_cast<size_t>(ny) * w + nx];
-        if (zn <= 0 || std::abs(zn - zc) > gap) edge[static_cast<size_t>(y) * w + x] = 1;
+        if (zn <= 0 || std::abs(zn - zc) > gap) {
+          const size_t i = static_cast<size_t>(y) * w + x;
+          edge[i] = 1;
+          if (!far.empty() && zn > zc && zn > far[i]) far[i] = zn;  // the far side of a jump, not a hole
+        }
       }
     }
   }

@@ -199,6 +199,131 @@ TEST_F(SimulatorTest, APartCastsItsShadowWhereGeometrySays) {
   EXPECT_GE(agree, total * 0.99);
 }
 
+// ---- The structured-light profile (docs/rig.md, "Depth sensor profiles"): each effect against
+// the basic profile on the same scene, measured from the frames alone.
+
+// The bench straight below the depth sensor at `z`, with `profile`'s noise; optionally a
+// 10 x 10 x 10 cm block at the centre.
+rig::Rig BenchBelow(double z, const std::string& profile, bool block = false) {
+  rig::Rig rig = EmptyBenchRig();
+  rig.depth.workbench_from_device = LookAt({0, 0, z}, {0, 0, 0}, {0, 1, 0});
+  EXPECT_TRUE(rig.depth.ApplyProfile(profile));
+  if (block) {
+    const std::string cube = test::OutputDir() + "/depth_block.glb";
+    SaveGlb(cube,
+            MakeMesh({Transformed(MakeBox({0.1f, 0.1f, 0.1f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.05f)))}));
+    rig.scene.parts.push_back({"block", cube, 1.0, {0.6, 0.6, 0.6}, Pose()});
+  }
+  return rig;
+}
+
+TEST_F(SimulatorTest, StructuredLightNoiseIsCorrelatedOverTheMatchersWindow) {
+  // The difference of two frames of a plane: the fixed warp cancels, the noise stays.
+  for (const std::string profile : {"basic", "structured_light"}) {
+    Simulator sim(BenchBelow(1.0, profile), *platform_);
+    const DepthFrame a = sim.RenderDepth(0.0, 1), b = sim.RenderDepth(0.0, 2);
+    const int w = a.width, h = a.height;
+    auto diff = [&](int x, int y) {
+      const size_t i = static_cast<size_t>(y) * w + x;
+      return a.depth_mm[i] && b.depth_mm[i] ? static_cast<double>(a.depth_mm[i]) - b.depth_mm[i] : NAN;
+    };
+    double s00 = 0, s03 = 0;
+    int n = 0;
+    for (int y = 40; y < h - 40; ++y) {
+      for (int x = 40; x < w - 40; ++x) {
+        const double d0 = diff(x, y), d3 = diff(x + 3, y);
+        if (std::isnan(d0) || std::isnan(d3)) continue;
+        s00 += d0 * d0, s03 += d0 * d3, ++n;
+      }
+    }
+    const double corr = s03 / s00;
+    std::cout << "[ figures  ] " << profile << ": noise correlation at 3 px " << corr << " over " << n << " pixels\n";
+    if (profile == "basic") {
+      EXPECT_LT(corr, 0.1);
+    } else {
+      EXPECT_GT(corr, 0.25);  // a 9 x 9 box over 60 % of the variance: 0.4 before quantisation
+    }
+  }
+}
+
+TEST_F(SimulatorTest, StructuredLightHasAFixedWarpGrowingWithDistanceSquared) {
+  // The mean of 12 frames in 20 x 20 pixel blocks: the noise averages out, the warp stays.
+  auto warp_rms_mm = [&](double z, const std::string& profile) {
+    Simulator sim(BenchBelow(z, profile), *platform_);
+    const int w = 640, h = 480, cell = 20;
+    std::vector<double> sum((w / cell) * (h / cell), 0.0);
+    std::vector<int> count(sum.size(), 0);
+    for (uint64_t frame = 0; frame < 12; ++frame) {
+      const DepthFrame f = sim.RenderDepth(0.0, frame);
+      for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+          const uint16_t d = f.depth_mm[static_cast<size_t>(y) * w + x];
+          if (d == 0) continue;
+          const size_t c = static_cast<size_t>(y / cell) * (w / cell) + x / cell;
+          sum[c] += d - 1000 * z, ++count[c];
+        }
+      }
+    }
+    double s2 = 0;
+    int n = 0;
+    for (size_t c = 0; c < sum.size(); ++c) {
+      if (count[c] < 100) continue;
+      const double m = sum[c] / count[c];
+      s2 += m * m, ++n;
+    }
+    return std::sqrt(s2 / n);
+  };
+  const double basic = warp_rms_mm(1.0, "basic"), at_08 = warp_rms_mm(0.8, "structured_light"),
+               at_14 = warp_rms_mm(1.4, "structured_light");
+  std::cout << "[ figures  ] fixed depth error (RMS of 20 px block means of 12 frames): basic " << basic
+            << " mm at 1.0 m; structured light " << at_08 << " mm at 0.8 m, " << at_14 << " mm at 1.4 m\n";
+  EXPECT_LT(basic, 0.5);
+  // 3 mm at 1 m, as z^2: 1.9 mm at 0.8 m and 5.9 mm at 1.4 m (the image covers less of the
+  // bench farther away, but the field is fixed in the image).
+  EXPECT_NEAR(at_08, 3.0 * 0.64, 0.6);
+  EXPECT_NEAR(at_14, 3.0 * 1.96, 1.5);
+}
+
+TEST_F(SimulatorTest, TheEmitterShadowsTheBenchBesideABlockByTheDisparityStep) {
+  // Missing readings in the rows through the block: with the emitter's shadow, a band beside it
+  // as wide as the disparity difference between its top and the bench, fb (1/0.9 - 1/1.0).
+  auto missing_per_row = [&](bool shadow) {
+    rig::Rig rig = BenchBelow(1.0, "basic", true);
+    rig.depth.ir_shadow = shadow;
+    Simulator sim(rig, *platform_);
+    const DepthFrame f = sim.RenderDepth(0.0, 0);
+    double missing = 0;
+    int rows = 0;
+    for (int y = 240 - 20; y <= 240 + 20; ++y, ++rows) {
+      for (int x = 0; x < f.width; ++x) missing += f.depth_mm[static_cast<size_t>(y) * f.width + x] == 0;
+    }
+    return missing / rows;
+  };
+  const rig::Rig rig = BenchBelow(1.0, "basic");
+  const double expected = rig.depth.intrinsics.fx * rig.depth.baseline_m * (1 / 0.9 - 1 / 1.0);
+  const double without = missing_per_row(false), with = missing_per_row(true);
+  std::cout << "[ figures  ] missing readings per row through a 10 cm block: " << without << " without the emitter's"
+            << " shadow, " << with << " with it (expected " << expected << " more)\n";
+  EXPECT_NEAR(with - without, expected, 1.5);
+}
+
+TEST_F(SimulatorTest, MixedPixelsReadBetweenABlockAndTheBench) {
+  auto between = [&](const std::string& profile) {
+    Simulator sim(BenchBelow(1.0, profile, true), *platform_);
+    int n = 0;
+    for (uint64_t frame = 0; frame < 3; ++frame) {
+      const DepthFrame f = sim.RenderDepth(0.0, frame);
+      for (uint16_t d : f.depth_mm) n += d > 910 && d < 990;  // 1 cm off both the top (900) and the bench
+    }
+    return n / 3.0;
+  };
+  const double basic = between("basic"), sl = between("structured_light");
+  std::cout << "[ figures  ] readings between a block's top and the bench per frame: basic " << basic
+            << ", structured light " << sl << "\n";
+  EXPECT_LT(basic, 3);
+  EXPECT_GT(sl, 20);
+}
+
 TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
   rig::Rig rig = rig::LoadRig("sim");
   Simulator sim(rig, *platform_);

@@ -48,6 +48,16 @@ struct DepthDevice {
   double lateral_noise_px = 0.5;     ///< sigma of the lateral position error, pixels
   double max_incidence_deg = 78.0;   ///< surfaces seen more obliquely give no reading
   double edge_gap_m = 0.02;          ///< depth jumps larger than this (at 1 m, scaled by z^2) give no reading
+  // Structured-light realism (docs/rig.md, "Depth sensor profiles"); all off in the basic profile.
+  std::string profile = "basic";    ///< ideal | basic | structured_light: the defaults of the keys here
+  int correlation_px = 0;           ///< noise correlated over this window (the matcher's; Kinect v1: 9)
+  double correlated_fraction = 0;   ///<   this share of the noise variance (the rest per pixel)
+  double warp_m_at_1m = 0;          ///< RMS of the device's fixed low-frequency depth error at 1 m (~ z^2)
+  double mixed_pixel_fraction = 0;  ///< readings at a depth jump that mix both sides (the rest: none)
+  bool ir_shadow = false;           ///< no reading where the emitter cannot light the surface
+  Eigen::Vector3d emitter_in_device_m{0.075, 0, 0};  ///< the IR emitter in the sensor frame
+  /// Sets every noise key to `name`'s defaults (InputError-free: false for an unknown name).
+  bool ApplyProfile(const std::string& name);
 
   double AxialSigma(double z_m) const { return axial_a_m + axial_b * (z_m - axial_z0_m) * (z_m - axial_z0_m); }
 };

@@ -73,7 +73,7 @@ class Simulator {
  private:
   struct Transport;
   Transport PrepareTransport(double t_s);
-  void DepthTruth(const Scene& scene, std::vector<double>* z, std::vector<uint8_t>* edge);
+  void DepthTruth(const Scene& scene);
   CameraShot Shade(const Transport& transport, const Image& projector_image, double t_s, uint64_t frame_index) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
