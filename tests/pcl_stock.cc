@@ -1,12 +1,15 @@
-// PCL's stock pipeline, for the side-by-side benchmark: the PCL alignment tutorial's
-// SampleConsensusPrerejective on FPFH of every point, then pcl::IterativeClosestPoint.
+// PCL's pipelines, for the side-by-side benchmark (pcl_stock.h): the PCL alignment tutorial's
+// VoxelGrid + FPFH + SampleConsensusPrerejective + ICP, and point-to-plane ICP for tracking.
 #include "pcl_stock.h"
 
 #include <pcl/features/fpfh_omp.h>
+#include <pcl/features/normal_3d_omp.h>
+#include <pcl/filters/voxel_grid.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/sample_consensus_prerejective.h>
 
 #include <chrono>
+#include <cmath>
 
 namespace sar::bench {
 using namespace registration;
@@ -53,22 +56,64 @@ void ScoreAndAccept(
 
 }  // namespace
 
-AlignReport AlignPclStock(const Model& model, const Cloud& scene, const AlignOptions& accept) {
+struct PclModel {
+  double leaf_m = 0.005;
+  pcl::PointCloud<pcl::PointNormal>::Ptr cloud;  ///< downsampled, with the model's normals
+  pcl::PointCloud<pcl::FPFHSignature33>::Ptr features;
+  pcl::PointCloud<pcl::PointNormal>::Ptr full;  ///< every model point: the ICP target
+  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
+  double extent_m = 0.2;
+};
+
+pcl::PointCloud<pcl::PointNormal>::Ptr Downsample(const pcl::PointCloud<pcl::PointNormal>::Ptr& c, double leaf) {
+  pcl::VoxelGrid<pcl::PointNormal> grid;
+  grid.setLeafSize(static_cast<float>(leaf), static_cast<float>(leaf), static_cast<float>(leaf));
+  grid.setInputCloud(c);
+  pcl::PointCloud<pcl::PointNormal>::Ptr out(new pcl::PointCloud<pcl::PointNormal>);
+  grid.filter(*out);
+  return out;
+}
+
+std::shared_ptr<PclModel> PreparePclModel(const Model& model, double leaf_m) {
+  auto m = std::make_shared<PclModel>();
+  m->leaf_m = leaf_m;
+  m->full = ToPcl(model.points(), model.normals());
+  m->cloud = Downsample(m->full, leaf_m);
+  for (auto& p : m->cloud->points) {  // VoxelGrid averages the normals: unit length again
+    Eigen::Vector3f n(p.normal_x, p.normal_y, p.normal_z);
+    if (n.norm() > 1e-6f) n.normalize();
+    p.normal_x = n.x(), p.normal_y = n.y(), p.normal_z = n.z();
+  }
+  m->features = Fpfh(m->cloud);
+  m->icp.setInputTarget(m->full);
+  m->extent_m = model.bounds().sizes().norm();
+  return m;
+}
+
+AlignReport AlignPclStock(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;
-  auto source = ToPcl(model.points(), model.normals());
-  auto target = ToPcl(scene.points, scene.normals);
-  auto fs = Fpfh(source), ft = Fpfh(target);
+  auto target = Downsample(ToPcl(scene.points, scene.normals), pm.leaf_m);
+  {
+    // The tutorial estimates the scene's normals after downsampling (radius 1 cm here, ours).
+    pcl::NormalEstimationOMP<pcl::PointNormal, pcl::PointNormal> ne;
+    ne.setNumberOfThreads(2);
+    ne.setRadiusSearch(0.01);
+    ne.setViewPoint(scene.viewpoint.x(), scene.viewpoint.y(), scene.viewpoint.z());
+    ne.setInputCloud(target);
+    ne.compute(*target);
+  }
+  auto ft = Fpfh(target);
   pcl::SampleConsensusPrerejective<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> align;
-  align.setInputSource(source);
-  align.setSourceFeatures(fs);
+  align.setInputSource(pm.cloud);
+  align.setSourceFeatures(pm.features);
   align.setInputTarget(target);
   align.setTargetFeatures(ft);
   align.setMaximumIterations(50000);
   align.setNumberOfSamples(3);
   align.setCorrespondenceRandomness(5);
   align.setSimilarityThreshold(0.9f);
-  align.setMaxCorrespondenceDistance(2.5f * 0.005f);
+  align.setMaxCorrespondenceDistance(2.5f * static_cast<float>(pm.leaf_m));
   align.setInlierFraction(0.25f);
   pcl::PointCloud<pcl::PointNormal> aligned;
   align.align(aligned);
@@ -79,14 +124,13 @@ AlignReport AlignPclStock(const Model& model, const Cloud& scene, const AlignOpt
     return r;
   }
   // ICP scene -> model: every scene point has a model point, not the other way round (the
-  // model has sides the sensor does not see).
-  pcl::IterativeClosestPoint<pcl::PointNormal, pcl::PointNormal> icp;
-  icp.setInputSource(target);
-  icp.setInputTarget(source);
+  // model has sides the sensor does not see). Point to plane, 1 cm, as our polish.
+  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
+  icp.setInputSource(ToPcl(scene.points, scene.normals));
+  icp.setInputTarget(pm.full);
   icp.setMaxCorrespondenceDistance(0.01);
   icp.setMaximumIterations(50);
-  icp.setTransformationEpsilon(1e-8);
-  icp.setEuclideanFitnessEpsilon(1e-8);
+  icp.setTransformationEpsilon(1e-12);
   const Eigen::Matrix4f guess = align.getFinalTransformation().inverse();
   icp.align(aligned, guess);
   ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
@@ -95,23 +139,29 @@ AlignReport AlignPclStock(const Model& model, const Cloud& scene, const AlignOpt
   return r;
 }
 
-AlignReport RefinePclIcp(
-    const Model& model, const Cloud& scene, const Pose& initial, const IcpOptions& o, const AlignOptions& accept) {
+AlignReport RefinePclIcp(PclModel& pm,
+                         const Model& model,
+                         const Cloud& scene,
+                         const Pose& initial,
+                         const IcpOptions& o,
+                         const AlignOptions& accept) {
   const double t0 = Now();
   AlignReport r;
-  // Scene -> model, as ours (the other direction fails: the model has sides the sensor does not see).
-  auto model_cloud = ToPcl(model.points(), model.normals());
-  auto scene_cloud = ToPcl(scene.points, {});
-  pcl::IterativeClosestPoint<pcl::PointNormal, pcl::PointNormal> icp;
-  icp.setInputSource(scene_cloud);
-  icp.setInputTarget(model_cloud);
+  // Scene -> model, as ours (the other direction fails: the model has sides the sensor does not
+  // see); the target (the model, its k-d tree) was set once, as a tracking loop would.
+  auto& icp = pm.icp;
+  icp.setInputSource(ToPcl(scene.points, {}));
   icp.setMaxCorrespondenceDistance(o.max_distance_m);
   icp.setMaximumIterations(o.max_iterations);
-  icp.setTransformationEpsilon(1e-10);
+  // Our rule: stop when an update moves the model less than converged_m; PCL compares the
+  // squared translation of an update, and the cosine of its rotation.
+  icp.setTransformationEpsilon(o.converged_m * o.converged_m);
+  const double angle = o.converged_m / pm.extent_m;
+  icp.setTransformationRotationEpsilon(std::cos(angle));
   pcl::PointCloud<pcl::PointNormal> aligned;
   icp.align(aligned, initial.Inverse().Matrix().cast<float>());
   ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
-  r.iterations = o.max_iterations;
+  r.iterations = o.max_iterations;  // at most (PCL keeps the count to itself)
   r.seconds = Now() - t0;
   return r;
 }

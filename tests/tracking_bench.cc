@@ -94,6 +94,9 @@ int main(int argc, char** argv) {
     o_voxel.model.iss_keypoints = false;
     const auto model_voxel = Model::Prepare(LoadMesh(part.path), 1.0, o_voxel.model);
     const Eigen::Vector3d c = model->bounds().center().cast<double>();
+    // PCL's model, prepared outside the timer as ours is: the tutorial's 5 mm VoxelGrid leaf
+    // (our inlier distance and keypoint spacing, for parts of 10-25 cm).
+    const auto pcl_model = sar::bench::PreparePclModel(*model, 0.005);
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
@@ -108,14 +111,14 @@ int main(int argc, char** argv) {
       ours.Add(a.success, a.target_from_model, truth, c, a.seconds);
       const AlignReport ai = AlignGlobal(*model_voxel, scene, o.align, o.refine);
       iss.Add(ai.success, ai.target_from_model, truth, c, ai.seconds);
-      const AlignReport b = AlignPclStock(*model, scene, o.align);
+      const AlignReport b = AlignPclStock(*pcl_model, *model, scene, o.align);
       stock.Add(b.success, b.target_from_model, truth, c, b.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
       const Pose last =
           Pose::FromEulerXyz(0, 0, small(rng) * 2 * M_PI / 180, {0.003 * small(rng), 0.003 * small(rng), 0}) * truth;
       const AlignReport t1 = RefineIcp(*model, scene, last, o.track, o.align);
       ours_track.Add(t1.success, t1.target_from_model, truth, c, t1.seconds);
-      const AlignReport t2 = RefinePclIcp(*model, scene, last, o.track, o.align);
+      const AlignReport t2 = RefinePclIcp(*pcl_model, *model, scene, last, o.track, o.align);
       stock_track.Add(t2.success, t2.target_from_model, truth, c, t2.seconds);
     }
     std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints)\n",
@@ -125,9 +128,9 @@ int main(int argc, char** argv) {
                 model->keypoint_count());
     ours.Print("initial alignment, this project");
     iss.Print("  the same, one keypoint per voxel");
-    stock.Print("initial alignment, PCL stock");
+    stock.Print("initial alignment, PCL tutorial");
     ours_track.Print("tracking update, this project");
-    stock_track.Print("tracking update, PCL ICP (0.07 m)");
+    stock_track.Print("tracking update, PCL ICP, plane");
     const std::pair<Tally*, const Tally*> sums[] = {{&ours_all, &ours},
                                                     {&iss_all, &iss},
                                                     {&stock_all, &stock},
@@ -143,10 +146,10 @@ int main(int argc, char** argv) {
   std::printf("all parts\n");
   ours_all.Print("initial alignment, this project");
   iss_all.Print("  the same, one keypoint per voxel");
-  stock_all.Print("initial alignment, PCL stock");
+  stock_all.Print("initial alignment, PCL tutorial");
   ours_track_all.Print("tracking update, this project");
-  stock_track_all.Print("tracking update, PCL ICP (0.07 m)");
-  std::printf("ratios (PCL stock / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
+  stock_track_all.Print("tracking update, PCL ICP, plane");
+  std::printf("ratios (PCL / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
               Median(stock_all.ms) / Median(ours_all.ms),
               Median(stock_track_all.ms) / Median(ours_track_all.ms));
   return 0;
