@@ -104,7 +104,7 @@ add_test(NAME apps/sar_teach_bad_lesson
 set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
   PASS_REGULAR_EXPRESSION "30_jump_to_unknown_step.yaml:[0-9]+:[0-9]+: key 'steps\\[1\\].jumps.restart': error: no step with id 'zero'.*fix them first")
 
-find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features registration sample_consensus)
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters keypoints registration sample_consensus)
 # The PCL comparison pipeline lives here, beside its benchmark, not in the tracking library.
 add_executable(tracking_bench tracking_bench.cc pcl_stock.cc)
 target_link_libraries(tracking_bench PRIVATE sar::tracking sar::registration sar::sim ${PCL_LIBRARIES})

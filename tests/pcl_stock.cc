@@ -5,11 +5,14 @@
 #include <pcl/features/fpfh_omp.h>
 #include <pcl/features/normal_3d_omp.h>
 #include <pcl/filters/voxel_grid.h>
+#include <pcl/keypoints/sift_keypoint.h>
+#include <pcl/registration/ia_ransac.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/sample_consensus_prerejective.h>
 
 #include <chrono>
 #include <cmath>
+#include <tuple>
 
 namespace sar::bench {
 using namespace registration;
@@ -63,7 +66,57 @@ struct PclModel {
   pcl::PointCloud<pcl::PointNormal>::Ptr full;  ///< every model point: the ICP target
   pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
   double extent_m = 0.2;
+  // The seed's pipeline: SIFT keypoints on curvature, FPFH there.
+  pcl::PointCloud<pcl::PointNormal>::Ptr sift_keys;
+  pcl::PointCloud<pcl::FPFHSignature33>::Ptr sift_features;
 };
+
+namespace {
+
+// Normals (and curvature, which SIFT on a point cloud without colour runs on) of every point.
+void NormalsAndCurvature(const pcl::PointCloud<pcl::PointNormal>::Ptr& c, const Eigen::Vector3f& viewpoint) {
+  pcl::NormalEstimationOMP<pcl::PointNormal, pcl::PointNormal> ne;
+  ne.setNumberOfThreads(2);
+  ne.setRadiusSearch(0.01);
+  if (viewpoint.allFinite()) ne.setViewPoint(viewpoint.x(), viewpoint.y(), viewpoint.z());
+  ne.setInputCloud(c);
+  ne.compute(*c);
+}
+
+// SIFT keypoints on curvature (PCL's keypoint tutorial, the scale set to these parts: 5 mm, 3
+// octaves of 4 scales, contrast 0.001), as points of `c` with their normals; FPFH (25 mm) there
+// over all of `c`.
+std::pair<pcl::PointCloud<pcl::PointNormal>::Ptr, pcl::PointCloud<pcl::FPFHSignature33>::Ptr> SiftFpfh(
+    const pcl::PointCloud<pcl::PointNormal>::Ptr& c) {
+  pcl::SIFTKeypoint<pcl::PointNormal, pcl::PointWithScale> sift;
+  pcl::search::KdTree<pcl::PointNormal>::Ptr tree(new pcl::search::KdTree<pcl::PointNormal>);
+  sift.setSearchMethod(tree);
+  sift.setScales(0.005f, 3, 4);
+  sift.setMinimumContrast(0.001f);
+  sift.setInputCloud(c);
+  pcl::PointCloud<pcl::PointWithScale> found;
+  sift.compute(found);
+  pcl::PointCloud<pcl::PointNormal>::Ptr keys(new pcl::PointCloud<pcl::PointNormal>);
+  tree->setInputCloud(c);
+  for (const auto& k : found) {
+    std::vector<int> idx(1);
+    std::vector<float> d2(1);
+    pcl::PointNormal q;
+    q.x = k.x, q.y = k.y, q.z = k.z;
+    if (tree->nearestKSearch(q, 1, idx, d2) == 1) keys->push_back((*c)[idx[0]]);
+  }
+  pcl::FPFHEstimationOMP<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> f;
+  f.setNumberOfThreads(2);
+  f.setRadiusSearch(0.025);
+  f.setInputCloud(keys);
+  f.setSearchSurface(c);
+  f.setInputNormals(c);
+  pcl::PointCloud<pcl::FPFHSignature33>::Ptr features(new pcl::PointCloud<pcl::FPFHSignature33>);
+  f.compute(*features);
+  return {keys, features};
+}
+
+}  // namespace
 
 pcl::PointCloud<pcl::PointNormal>::Ptr Downsample(const pcl::PointCloud<pcl::PointNormal>::Ptr& c, double leaf) {
   pcl::VoxelGrid<pcl::PointNormal> grid;
@@ -87,8 +140,14 @@ std::shared_ptr<PclModel> PreparePclModel(const Model& model, double leaf_m) {
   m->features = Fpfh(m->cloud);
   m->icp.setInputTarget(m->full);
   m->extent_m = model.bounds().sizes().norm();
+  // The seed's: curvature from the model's own points (the mesh's normals kept for ICP).
+  pcl::PointCloud<pcl::PointNormal>::Ptr with_curvature(new pcl::PointCloud<pcl::PointNormal>(*m->full));
+  NormalsAndCurvature(with_curvature, Eigen::Vector3f::Constant(NAN));
+  std::tie(m->sift_keys, m->sift_features) = SiftFpfh(with_curvature);
   return m;
 }
+
+size_t SiftKeypointCount(const PclModel& pm) { return pm.sift_keys ? pm.sift_keys->size() : 0; }
 
 AlignReport AlignPclStock(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {
   const double t0 = Now();
@@ -135,6 +194,47 @@ AlignReport AlignPclStock(PclModel& pm, const Model& model, const Cloud& scene, 
   icp.align(aligned, guess);
   ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
   r.iterations = 50000;
+  r.seconds = Now() - t0;
+  return r;
+}
+
+AlignReport AlignSeedPipeline(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {
+  const double t0 = Now();
+  AlignReport r;
+  auto target = ToPcl(scene.points, scene.normals);
+  NormalsAndCurvature(target, scene.viewpoint);
+  const auto [keys, features] = SiftFpfh(target);
+  if (keys->size() < 3 || pm.sift_keys->size() < 3) {
+    r.outcome = registration::AlignOutcome::kNoMatches;
+    r.reason = "too few SIFT keypoints";
+    r.seconds = Now() - t0;
+    return r;
+  }
+  pcl::SampleConsensusInitialAlignment<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> ia;
+  ia.setInputSource(pm.sift_keys);
+  ia.setSourceFeatures(pm.sift_features);
+  ia.setInputTarget(keys);
+  ia.setTargetFeatures(features);
+  ia.setMinSampleDistance(0.02f);  // samples 2 cm apart (parts of 10-25 cm)
+  ia.setMaxCorrespondenceDistance(0.0125);
+  ia.setMaximumIterations(1000);  // PCL's default; 5000 found no more (2/9 on 3 poses per part)
+  pcl::PointCloud<pcl::PointNormal> aligned;
+  ia.align(aligned);
+  if (!ia.hasConverged()) {
+    r.outcome = registration::AlignOutcome::kNoMatches;
+    r.reason = "SAC-IA did not converge";
+    r.seconds = Now() - t0;
+    return r;
+  }
+  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
+  icp.setInputSource(ToPcl(scene.points, scene.normals));
+  icp.setInputTarget(pm.full);
+  icp.setMaxCorrespondenceDistance(0.01);
+  icp.setMaximumIterations(50);
+  icp.setTransformationEpsilon(1e-12);
+  icp.align(aligned, ia.getFinalTransformation().inverse());
+  ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
+  r.iterations = 1000;
   r.seconds = Now() - t0;
   return r;
 }

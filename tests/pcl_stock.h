@@ -13,6 +13,7 @@ namespace sar::bench {
 /// every point, and a point-to-plane ICP with the model as its target (its k-d tree built once).
 struct PclModel;
 std::shared_ptr<PclModel> PreparePclModel(const registration::Model& model, double leaf_m);
+size_t SiftKeypointCount(const PclModel& pcl_model);  ///< the model's, for the seed's pipeline
 
 /// The PCL alignment tutorial (alignment_prerejective.cpp): the scene voxel-downsampled at the
 /// same leaf, normals and FPFH of every point (timed), SampleConsensusPrerejective with the
@@ -21,6 +22,13 @@ registration::AlignReport AlignPclStock(PclModel& pcl_model,
                                         const registration::Model& model,
                                         const registration::Cloud& scene,
                                         const registration::AlignOptions& accept);
+
+/// The seed's pipeline (the projector paper, section VI): SIFT keypoints (on curvature) and FPFH
+/// there, SAC-IA (pcl::SampleConsensusInitialAlignment), then point-to-plane ICP.
+registration::AlignReport AlignSeedPipeline(PclModel& pcl_model,
+                                            const registration::Model& model,
+                                            const registration::Cloud& scene,
+                                            const registration::AlignOptions& accept);
 
 /// pcl::IterativeClosestPointWithNormals (point to plane) from an initial pose, at our stopping
 /// rule: the same correspondence distance and iteration limit, and it stops when an update moves

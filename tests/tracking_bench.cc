@@ -1,8 +1,8 @@
-// Side by side on the same simulated frames (Kinect noise): this project's part search and
-// tracking update vs PCL's stock pipeline (SampleConsensusPrerejective + IterativeClosestPoint
-// with the PCL alignment tutorial's settings; the seed's tracking ICP settings). Prints success,
-// errors, times and the ratios. Usage: tracking_bench [poses per part, default 12] [depth profile: basic (default),
-// structured_light, ideal]
+// Side by side on the same simulated frames: this project's part search and tracking update
+// against PCL's pipelines set up fairly (tests/pcl_stock.h: the alignment tutorial, the seed's
+// SIFT + FPFH + SAC-IA, point-to-plane ICP at our stopping rule). Prints success, errors, times
+// and the ratios. Usage: tracking_bench [poses per part, default 12] [depth profile: ideal, basic,
+// structured_light; default: the rig file's]
 #include <algorithm>
 #include <cstdio>
 #include <random>
@@ -73,7 +73,7 @@ int main(int argc, char** argv) {
        bunny,
        Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
   auto platform = gfx::CreatePlatform();
-  Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all;
+  Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all, seed_all;
   std::printf(
       "tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench, "
       "profile %s\n",
@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
-    Tally ours, stock, ours_track, stock_track, iss;
+    Tally ours, stock, ours_track, stock_track, iss, seed;
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
@@ -113,6 +113,8 @@ int main(int argc, char** argv) {
       iss.Add(ai.success, ai.target_from_model, truth, c, ai.seconds);
       const AlignReport b = AlignPclStock(*pcl_model, *model, scene, o.align);
       stock.Add(b.success, b.target_from_model, truth, c, b.seconds);
+      const AlignReport sd = sar::bench::AlignSeedPipeline(*pcl_model, *model, scene, o.align);
+      seed.Add(sd.success, sd.target_from_model, truth, c, sd.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
       const Pose last =
           Pose::FromEulerXyz(0, 0, small(rng) * 2 * M_PI / 180, {0.003 * small(rng), 0.003 * small(rng), 0}) * truth;
@@ -121,19 +123,22 @@ int main(int argc, char** argv) {
       const AlignReport t2 = RefinePclIcp(*pcl_model, *model, scene, last, o.track, o.align);
       stock_track.Add(t2.success, t2.target_from_model, truth, c, t2.seconds);
     }
-    std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints)\n",
+    std::printf("%s (scene downsampled to about %zu points; model %zu points, %zu keypoints; %zu SIFT keypoints)\n",
                 part.name.c_str(),
                 static_cast<size_t>(o.preprocess.target_points),
                 model->points().size(),
-                model->keypoint_count());
+                model->keypoint_count(),
+                sar::bench::SiftKeypointCount(*pcl_model));
     ours.Print("initial alignment, this project");
     iss.Print("  the same, one keypoint per voxel");
     stock.Print("initial alignment, PCL tutorial");
+    seed.Print("initial alignment, seed (SIFT, SAC-IA)");
     ours_track.Print("tracking update, this project");
     stock_track.Print("tracking update, PCL ICP, plane");
     const std::pair<Tally*, const Tally*> sums[] = {{&ours_all, &ours},
                                                     {&iss_all, &iss},
                                                     {&stock_all, &stock},
+                                                    {&seed_all, &seed},
                                                     {&ours_track_all, &ours_track},
                                                     {&stock_track_all, &stock_track}};
     for (const auto& [all, one] : sums) {
@@ -147,6 +152,7 @@ int main(int argc, char** argv) {
   ours_all.Print("initial alignment, this project");
   iss_all.Print("  the same, one keypoint per voxel");
   stock_all.Print("initial alignment, PCL tutorial");
+  seed_all.Print("initial alignment, seed (SIFT, SAC-IA)");
   ours_track_all.Print("tracking update, this project");
   stock_track_all.Print("tracking update, PCL ICP, plane");
   std::printf("ratios (PCL / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
