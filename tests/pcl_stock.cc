@@ -63,8 +63,9 @@ struct PclModel {
   double leaf_m = 0.005;
   pcl::PointCloud<pcl::PointNormal>::Ptr cloud;  ///< downsampled, with the model's normals
   pcl::PointCloud<pcl::FPFHSignature33>::Ptr features;
-  pcl::PointCloud<pcl::PointNormal>::Ptr full;  ///< every model point: the ICP target
-  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
+  pcl::PointCloud<pcl::PointNormal>::Ptr full;                                    ///< every model point: the ICP target
+  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;  ///< tracking
+  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> polish;  ///< after a search
   double extent_m = 0.2;
   // The seed's pipeline: SIFT keypoints on curvature, FPFH there.
   pcl::PointCloud<pcl::PointNormal>::Ptr sift_keys;
@@ -139,6 +140,12 @@ std::shared_ptr<PclModel> PreparePclModel(const Model& model, double leaf_m) {
   }
   m->features = Fpfh(m->cloud);
   m->icp.setInputTarget(m->full);
+  // The searches' polish: scene -> model (every scene point has a model point, not the other way
+  // round: the model has sides the sensor does not see), point to plane, 1 cm, as ours.
+  m->polish.setInputTarget(m->full);
+  m->polish.setMaxCorrespondenceDistance(0.01);
+  m->polish.setMaximumIterations(50);
+  m->polish.setTransformationEpsilon(1e-12);
   m->extent_m = model.bounds().sizes().norm();
   // The seed's: curvature from the model's own points (the mesh's normals kept for ICP).
   pcl::PointCloud<pcl::PointNormal>::Ptr with_curvature(new pcl::PointCloud<pcl::PointNormal>(*m->full));
@@ -146,6 +153,24 @@ std::shared_ptr<PclModel> PreparePclModel(const Model& model, double leaf_m) {
   std::tie(m->sift_keys, m->sift_features) = SiftFpfh(with_curvature);
   return m;
 }
+
+namespace {
+
+// A search's result (scene_from_model) polished by the model's point-to-plane ICP, then scored
+// and accepted by our measure.
+void Polish(PclModel& pm,
+            const Model& model,
+            const Cloud& scene,
+            const Eigen::Matrix4f& scene_from_model,
+            const AlignOptions& accept,
+            AlignReport* r) {
+  pm.polish.setInputSource(ToPcl(scene.points, scene.normals));
+  pcl::PointCloud<pcl::PointNormal> aligned;
+  pm.polish.align(aligned, scene_from_model.inverse());
+  ScoreAndAccept(model, scene, pm.polish.getFinalTransformation().inverse(), accept, r);
+}
+
+}  // namespace
 
 size_t SiftKeypointCount(const PclModel& pm) { return pm.sift_keys ? pm.sift_keys->size() : 0; }
 
@@ -182,17 +207,7 @@ AlignReport AlignPclStock(PclModel& pm, const Model& model, const Cloud& scene, 
     r.seconds = Now() - t0;
     return r;
   }
-  // ICP scene -> model: every scene point has a model point, not the other way round (the
-  // model has sides the sensor does not see). Point to plane, 1 cm, as our polish.
-  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
-  icp.setInputSource(ToPcl(scene.points, scene.normals));
-  icp.setInputTarget(pm.full);
-  icp.setMaxCorrespondenceDistance(0.01);
-  icp.setMaximumIterations(50);
-  icp.setTransformationEpsilon(1e-12);
-  const Eigen::Matrix4f guess = align.getFinalTransformation().inverse();
-  icp.align(aligned, guess);
-  ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
+  Polish(pm, model, scene, align.getFinalTransformation(), accept, &r);
   r.iterations = 50000;
   r.seconds = Now() - t0;
   return r;
@@ -226,14 +241,7 @@ AlignReport AlignSeedPipeline(PclModel& pm, const Model& model, const Cloud& sce
     r.seconds = Now() - t0;
     return r;
   }
-  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
-  icp.setInputSource(ToPcl(scene.points, scene.normals));
-  icp.setInputTarget(pm.full);
-  icp.setMaxCorrespondenceDistance(0.01);
-  icp.setMaximumIterations(50);
-  icp.setTransformationEpsilon(1e-12);
-  icp.align(aligned, ia.getFinalTransformation().inverse());
-  ScoreAndAccept(model, scene, icp.getFinalTransformation().inverse(), accept, &r);
+  Polish(pm, model, scene, ia.getFinalTransformation(), accept, &r);
   r.iterations = 1000;
   r.seconds = Now() - t0;
   return r;

@@ -362,16 +362,17 @@ ScanResult Scanner::Finish() {
   Impl& m = *impl_;
   ScanResult res;
   res.register_s = m.register_s;
-  res.frames = m.frames;
   size_t registered = 0;
   for (const ScanFrame& f : m.frames) registered += f.registered;
   if (!m.seen_part) {
+    res.frames = m.frames;
     res.outcome = ScanOutcome::kNoPart;
     res.reason = "no part in view in any of the " + std::to_string(m.frames.size()) + " frames" +
                  (m.first_failure.empty() ? "" : " (" + m.first_failure + ")");
     return res;
   }
   if (static_cast<int>(registered) < m.o.min_frames) {
+    res.frames = m.frames;
     res.outcome = ScanOutcome::kTooFewFrames;
     res.reason = "too few frames: " + std::to_string(registered) + " of " + std::to_string(m.frames.size()) +
                  " registered, at least " + std::to_string(m.o.min_frames) + " are needed to make a model" +
