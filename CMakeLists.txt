@@ -75,12 +75,16 @@ function(sar_add_test)
   target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS} sar_test_main)
   target_compile_options(${target} PRIVATE ${SAR_WARNINGS})
   add_test(NAME ${ARG_NAME} COMMAND ${target})
-  set(env "SAR_SOURCE_DIR=${PROJECT_SOURCE_DIR};SAR_TEST_OUTPUT_DIR=${PROJECT_BINARY_DIR}/test_output")
+  set(env "SAR_SOURCE_DIR=${PROJECT_SOURCE_DIR};SAR_TEST_OUTPUT_DIR=${PROJECT_BINARY_DIR}/test_output;SAR_CACHE_DIR=${PROJECT_BINARY_DIR}/cache")
   if(SAR_SANITIZE)
     # Leaks inside Mesa and OpenNI2 are not ours: tests/lsan.supp names them.
     list(APPEND env "LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
   endif()
   set_tests_properties(${ARG_NAME} PROPERTIES ENVIRONMENT "${env}" LABELS "${ARG_NAME};${ARG_LABELS}")
+  if("gl" IN_LIST ARG_LABELS)
+    # Tests on the simulated rig believe its calibration (made once, by rig/twin_calibration).
+    set_tests_properties(${ARG_NAME} PROPERTIES FIXTURES_REQUIRED twin_calibration)
+  endif()
 endfunction()
 
 if(SAR_BUILD_TESTS)

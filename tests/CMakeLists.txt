@@ -107,7 +107,7 @@ set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters keypoints registration sample_consensus)
 # The PCL comparison pipeline lives here, beside its benchmark, not in the tracking library.
 add_executable(tracking_bench tracking_bench.cc pcl_stock.cc)
-target_link_libraries(tracking_bench PRIVATE sar::tracking sar::registration sar::sim ${PCL_LIBRARIES})
+target_link_libraries(tracking_bench PRIVATE sar::tracking sar::registration sar::sim sar::devices ${PCL_LIBRARIES})
 target_include_directories(tracking_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(tracking_bench PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(tracking_bench PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
@@ -151,3 +151,16 @@ add_executable(scan_bench scan_bench.cc)
 target_link_libraries(scan_bench PRIVATE sar::recon sar::sim opencv_core opencv_imgcodecs)
 target_compile_options(scan_bench PRIVATE ${SAR_WARNINGS})
 target_compile_definitions(scan_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The simulated rig's calibration, made on its twin as `calibration: auto` does on first use, into
+# the build folder's cache: every test on the simulated rig then reads it (SAR_CACHE_DIR).
+add_test(NAME rig/twin_calibration COMMAND sar calibrate twin --rig sim)
+set_tests_properties(rig/twin_calibration PROPERTIES LABELS "gl" FIXTURES_SETUP twin_calibration
+  PASS_REGULAR_EXPRESSION "depth sensor: calibrated pose 0\\.[0-9]+ mm")
+get_property(app_tests DIRECTORY PROPERTY TESTS)
+foreach(t IN LISTS app_tests)
+  set_property(TEST ${t} APPEND PROPERTY ENVIRONMENT "SAR_CACHE_DIR=${PROJECT_BINARY_DIR}/cache")
+  if(NOT t STREQUAL "rig/twin_calibration")
+    set_property(TEST ${t} APPEND PROPERTY FIXTURES_REQUIRED twin_calibration)
+  endif()
+endforeach()

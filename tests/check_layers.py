@@ -10,7 +10,8 @@ include `sar/<other>/...` only where <other> is reachable through public depende
 library sources may also use its private dependencies and what their headers reach. Unit tests
 (*_test.cc) may also use anything below the apps (the twin for ground truth, for example). A
 module missing from the table, a dependency on an unknown module or a cycle is an error too.
-Public headers must also keep the namespace rule of docs/development.md: the vocabulary modules
+Modules that run on a bench (BELIEVERS) may not read the twin's side of a rig outside their
+tests (docs/rig.md, "Truth and belief"). Public headers must also keep the namespace rule of docs/development.md: the vocabulary modules
 in `sar::`, every other module in `sar::<module>` (a bare `namespace sar {` may only
 forward-declare). Exit 1 with one line per violation: file:line: what is wrong.
 """
@@ -20,6 +21,11 @@ import sys
 
 INCLUDE = re.compile(r'^\s*#\s*include\s+"sar/([a-z_0-9]+)/')
 NAMESPACE = re.compile(r'^namespace (sar(?:::[a-z_0-9]+)?) \{')
+# docs/rig.md, "Truth and belief": the runtime knows the devices only through calibration. The
+# modules that run on a bench may not read the twin's side of a rig (its scene, its design, its
+# tolerances, its truth); only `sim`, `devices` (which builds the twin), the apps and tests do.
+BELIEVERS = {'touch', 'registration', 'tracking', 'calib', 'lesson', 'recon', 'session'}
+TWIN = re.compile(r'(\.|->)scene\b|\bTwinTruth\b|\bAsDrawn\b|\bTwinDesign\b|\bMounting\b|\bSimScene\b')
 # docs/development.md, "Names": the vocabulary modules are sar::, every other is sar::<module>.
 VOCABULARY = {'core', 'camera', 'assets', 'sensing', 'scene', 'shaders'}
 
@@ -126,6 +132,11 @@ def main():
                     if is_header and ns and ns.group(1) != want and not ForwardDeclarationsOnly(full, n):
                         errors.append(f'{os.path.relpath(full, root)}:{n}: {m}\'s headers declare {ns.group(1)}; '
                                       f'the rule (docs/development.md) says {want}')
+                    code = line.split('//')[0]
+                    if m in BELIEVERS and not f.endswith('_test.cc') and TWIN.search(code):
+                        errors.append(f'{os.path.relpath(full, root)}:{n}: {m} reads the twin '
+                                      f'({TWIN.search(code).group(0).strip(".->")}); the runtime knows the rig only '
+                                      f'through its calibration (docs/rig.md, "Truth and belief")')
                     inc = INCLUDE.match(line)
                     if inc and inc.group(1) not in allowed:
                         what = 'a test' if f.endswith('_test.cc') else ('a header' if is_header else 'a source')

@@ -10,6 +10,7 @@
 
 #include "pcl_stock.h"
 #include "sar/assets/mesh.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
 #include "sar/tracking/tracking.h"
@@ -80,7 +81,7 @@ int main(int argc, char** argv) {
       poses,
       profile.empty() ? "of the rig file" : profile.c_str());
   for (const Part& part : parts) {
-    rig::Rig rig = rig::LoadRig("sim");
+    rig::Rig rig = devices::LoadCalibratedRig("sim");  // the runtime believes the calibration
     if (!profile.empty() && !rig.depth.ApplyProfile(profile)) {
       std::fprintf(stderr, "tracking_bench: unknown profile '%s' (ideal, basic, structured_light)\n", profile.c_str());
       return 1;

@@ -10,6 +10,7 @@
 #include "sar/assets/image.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
@@ -90,7 +91,7 @@ class AuthorCommand final : public Command {
     const lesson::Lesson l = lesson::LoadLesson(lesson_, &problems);
     if (!lesson::HasErrors(problems)) {
       std::optional<View> view;
-      if (!rig_.empty()) view = rig::ProjectorView(rig::LoadRig(rig_));
+      if (!rig_.empty()) view = rig::ProjectorView(devices::LoadCalibratedRig(rig_));
       lesson::CheckLesson(l, view ? &*view : nullptr, &problems);
     }
     PrintProblems(problems, json_);
@@ -103,7 +104,7 @@ class AuthorCommand final : public Command {
   }
 
   int Preview() {
-    const rig::Rig rig = rig::LoadRig(rig_.empty() ? "sim" : rig_);
+    const rig::Rig rig = devices::LoadCalibratedRig(rig_.empty() ? "sim" : rig_);
     const View view = rig::ProjectorView(rig);
     auto platform = gfx::CreatePlatform({gfx::ParsePlatformKind(platform_)});
     SceneRenderer renderer(*platform);

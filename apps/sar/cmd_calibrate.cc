@@ -10,6 +10,8 @@
 #include "sar/calib/validate.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
+#include "sar/core/stats.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/gfx/render_target.h"
 #include "sar/sensing/frames.h"
@@ -58,6 +60,13 @@ class CalibrateCommand final : public Command {
         "Leave the board flat on the bench where the first calibration pose had it (it defines the\n"
         "workbench frame). Then point the rig file's depth device at the file:\n"
         "  depth: {calibration: calibration.yml, device: sensor, ...}");
+    twin_ = cli->add_subcommand("twin",
+                                "Calibrate the simulated rig on its twin (what `calibration: auto` does on first use)");
+    twin_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
+    twin_->add_option("-o,--out", out_, "Calibration file to write (default: the cache the runtime reads)");
+    twin_->footer(
+        "Captures the gray-code patterns at the twin's board poses, calibrates, registers the depth sensor,\n"
+        "and prints how far the result lies from the twin's true devices (which the runtime never reads).");
     validate_->footer(
         "Place the board about 0.8 m from the projector, anywhere in its image. On the simulated rig it is\n"
         "placed 0.35 m above the bench, tilted. Good calibrations read well under 1 mm RMS.");
@@ -67,6 +76,7 @@ class CalibrateCommand final : public Command {
     if (capture_->parsed()) return Capture();
     if (validate_->parsed()) return Validate();
     if (depth_->parsed()) return RegisterDepth();
+    if (twin_->parsed()) return CalibrateTwin();
     return Calibrate();
   }
 
@@ -92,6 +102,7 @@ class CalibrateCommand final : public Command {
       const rig::Rig clean = rig::WithOnlyTheBoard(rig);
       sim::Simulator sim(clean, *platform);
       const std::vector<Pose> poses = rig::CalibrationBoardPoses(clean.scene.chessboard);
+      info.workbench_from_first_board = rig::WorkbenchFromFirstBoard(clean.scene.chessboard);
       const size_t n = std::min<size_t>(poses_, poses.size());
       for (size_t i = 0; i < n; ++i) {
         sim.SetChessboardPose(poses[i]);
@@ -153,6 +164,7 @@ class CalibrateCommand final : public Command {
     }
     calib::ProjectorCalibrationOptions o;
     o.board = info.board;
+    o.workbench_from_first_board = info.workbench_from_first_board;
     const calib::ProjectorCalibration c =
         calib::CalibrateProjectorCamera(views, info.projector_width, info.projector_height, o);
     const std::string out = out_.empty() ? folder_ + "/calibration.yml" : out_;
@@ -228,7 +240,7 @@ class CalibrateCommand final : public Command {
     DeviceCalibration sensor;
     sensor.name = "sensor";
     sensor.intrinsics = rig.depth.intrinsics;
-    sensor.workbench_from_device = reg.workbench_from_sensor;
+    sensor.workbench_from_device = rig::WorkbenchFromFirstBoard(rig.scene.chessboard) * reg.workbench_from_sensor;
     std::erase_if(file.devices, [](const DeviceCalibration& d) { return d.name == "sensor"; });
     file.devices.push_back(sensor);
     SaveCalibrationFile(calibration_, file);
@@ -241,9 +253,62 @@ class CalibrateCommand final : public Command {
     return 0;
   }
 
+  int CalibrateTwin() {
+    const rig::Rig rig = rig::LoadRig(rig_);
+    if (rig.projector.driver != "sim" || rig.camera.driver != "sim" || rig.depth.driver != "sim")
+      throw InputError({rig.source, 0, 0, ""}, "sar calibrate twin needs a simulated rig (every driver sim)");
+    const auto t0 = std::chrono::steady_clock::now();
+    const devices::TwinCalibration t = devices::CalibrateTwin(rig);
+    const std::string out = out_.empty() ? devices::TwinCalibrationPath(rig) : out_;
+    std::filesystem::create_directories(
+        std::filesystem::path(out).parent_path().empty() ? "." : std::filesystem::path(out).parent_path());
+    SaveCalibrationFile(out, t.file);
+    std::cout << t.report;
+    // The twin's truth, for people (the runtime reads only the file).
+    const rig::Rig truth = sim::TwinTruth(rig);
+    const auto compare = [&](const char* what,
+                             const char* name,
+                             const rig::DeviceModel& design,
+                             const Pose& true_pose,
+                             const PinholeCamera& true_k) {
+      const DeviceCalibration* d = t.file.Find(name);
+      const double mounting_mm = (design.workbench_from_device.translation() - true_pose.translation()).norm() * 1000;
+      std::cout << "  " << what << ": calibrated pose " << TranslationError(d->workbench_from_device, true_pose) * 1000
+                << " mm, " << RotationErrorRad(d->workbench_from_device, true_pose) * 180 / M_PI
+                << " deg from the truth (the mounting moved it " << mounting_mm << " mm from the rig file); fx "
+                << 100 * (d->intrinsics.fx / true_k.fx - 1) << " %, cx " << d->intrinsics.cx - true_k.cx << " px\n";
+    };
+    std::cout << "against the twin's true devices:\n";
+    compare("projector",
+            "projector",
+            rig.scene.design.projector,
+            truth.projector.workbench_from_device,
+            truth.projector.intrinsics);
+    compare("camera", "camera", rig.scene.design.camera, truth.camera.workbench_from_device, truth.camera.intrinsics);
+    compare(
+        "depth sensor", "sensor", rig.scene.design.depth, truth.depth.workbench_from_device, truth.depth.intrinsics);
+    const std::vector<double> heights = {0.0, 0.05, 0.10, 0.15};
+    const Eigen::AlignedBox2d area(Eigen::Vector2d(-0.35, 0.0), Eigen::Vector2d(0.35, 0.45));
+    rig::Rig believed = rig;
+    rig::ApplyCalibration(t.file, &believed);
+    std::cout << "overlay (where the projector's light lands against where it should, x -0.35..0.35 m, y 0..0.45 m):\n";
+    for (const sim::OverlayErrorAtHeight& h :
+         sim::OverlayError(truth.projector, believed.projector, heights, area, 0.01)) {
+      std::vector<double> mm;
+      for (const double e : h.error_m) mm.push_back(e * 1000);
+      const Summary s = Summarise(mm);
+      std::cout << "  " << h.height_m * 100 << " cm above the bench: median " << s.median << " mm, p95 " << s.p95
+                << " mm, max " << s.max << " mm (" << s.count << " points)\n";
+    }
+    std::cout << "calibrated the twin in "
+              << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s; wrote " << out
+              << "\n";
+    return 0;
+  }
+
   static std::string PoseName(size_t i) { return "pose_" + ZeroPadded(i, 2); }
 
-  CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr, *depth_ = nullptr;
+  CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr, *depth_ = nullptr, *twin_ = nullptr;
   std::string rig_ = "sim", folder_ = "out/calibration", out_, calibration_;
   int poses_ = 8, settle_ms_ = 200;
 };

@@ -60,11 +60,15 @@ class ScanCommand final : public Command {
   }
 
   int Run() override {
-    const rig::Rig rig = rig::LoadRig(rig_);
+    const rig::Rig rig = devices::LoadCalibratedRig(rig_);
     auto platform = gfx::CreatePlatform();
     recon::Scanner scanner(rig.depth.intrinsics, options_);
     std::unique_ptr<Recorder> recorder;
-    if (!record_.empty()) recorder = std::make_unique<Recorder>(record_);
+    if (!record_.empty()) {
+      recorder = std::make_unique<Recorder>(record_);
+      // What this session believed about the devices, for the replay's rig (calibration: FOLDER/calibration.yml).
+      SaveCalibrationFile(record_ + "/calibration.yml", rig::CalibrationOf(rig));
+    }
     std::unique_ptr<sim::Simulator> sim;
     std::unique_ptr<FrameSource> source;
     sim::ScanPath path;

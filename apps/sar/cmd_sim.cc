@@ -10,6 +10,7 @@
 #include "commands.h"
 #include "sar/assets/image.h"
 #include "sar/core/error.h"
+#include "sar/devices/devices.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
 
@@ -37,7 +38,7 @@ class SimCommand final : public Command {
   }
 
   int Run() override {
-    rig::Rig rig = rig::LoadRig(rig_);
+    rig::Rig rig = devices::LoadCalibratedRig(rig_);
     auto platform = gfx::CreatePlatform({gfx::ParsePlatformKind(platform_)});
     Image projector;
     if (!projector_png_.empty()) {

@@ -5,6 +5,7 @@
 
 #include "commands.h"
 #include "sar/core/error.h"
+#include "sar/devices/devices.h"
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
 #include "sar/rig/projector_view.h"
@@ -42,7 +43,7 @@ class TeachCommand final : public Command {
   int Run() override {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson lesson = lesson::LoadLesson(lesson_path_, &problems);
-    const rig::Rig rig = rig::LoadRig(rig_);
+    const rig::Rig rig = devices::LoadCalibratedRig(rig_);
     const View projector = rig::ProjectorView(rig);
     if (!lesson::HasErrors(problems)) lesson::CheckLesson(lesson, &projector, &problems);
     for (const auto& p : problems) std::cerr << p.ToString() << "\n";

@@ -42,7 +42,7 @@ class TrackCommand final : public Command {
   }
 
   int Run() override {
-    const rig::Rig rig = rig::LoadRig(rig_);
+    const rig::Rig rig = devices::LoadCalibratedRig(rig_);
     auto platform = gfx::CreatePlatform();
     const tracking::TrackerOptions options = options_file_.empty()
                                                  ? tracking::TrackerOptions()
@@ -90,7 +90,11 @@ class TrackCommand final : public Command {
     }
     const Pose start = sim && !parts.empty() ? sim->PartPose(parts[0].name) : Pose();
     std::unique_ptr<Recorder> recorder;
-    if (!record_.empty()) recorder = std::make_unique<Recorder>(record_);
+    if (!record_.empty()) {
+      recorder = std::make_unique<Recorder>(record_);
+      // What this session believed about the devices, for the replay's rig (calibration: FOLDER/calibration.yml).
+      SaveCalibrationFile(record_ + "/calibration.yml", rig::CalibrationOf(rig));
+    }
     int valid_frames = 0;
     for (int i = 0; i < frames_; ++i) {
       const double t = i / rig.depth.fps;

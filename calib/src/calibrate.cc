@@ -348,7 +348,7 @@ ProjectorCalibration CalibrateProjectorCamera(const std::vector<BoardView>& view
   const Pose camera_from_board = CameraFromWorkbench(rc[0], tc[0], o.board);
   out.camera.name = "camera";
   out.camera.intrinsics = FromCv(kc, dc, cw, ch);
-  out.camera.workbench_from_device = camera_from_board.Inverse();
+  out.camera.workbench_from_device = o.workbench_from_first_board * camera_from_board.Inverse();
   out.camera.rms_reprojection_error_px = out.camera_rms_px;
   out.projector.name = "projector";
   out.projector.intrinsics = FromCv(kp, dp, pw, ph);

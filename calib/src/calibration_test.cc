@@ -19,8 +19,8 @@ class CalibrationTest : public ::testing::Test {
     platform_ = gfx::CreatePlatform().release();
     rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
     rig.camera.exposure = 1.0;  // fixed for calibration, white below saturation
-    rig_ = new rig::Rig(rig);
     sim_ = new sim::Simulator(rig, *platform_);
+    rig_ = new rig::Rig(sim_->rig());  // the twin's truth, which the calibration must find
     patterns_ = GrayCodePatterns::For(rig.projector.intrinsics.width, rig.projector.intrinsics.height);
     const std::vector<Pose> poses = rig::CalibrationBoardPoses(rig.scene.chessboard);
     const auto t0 = std::chrono::steady_clock::now();

@@ -37,6 +37,10 @@ void SaveCaptureInfo(const std::string& folder, const CaptureInfo& info) {
      << "[";
   for (const auto& p : info.poses) fs << p;
   fs << "]";
+  cv::Mat m(4, 4, CV_64F);
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) m.at<double>(i, j) = info.workbench_from_first_board.Matrix()(i, j);
+  fs << "workbench_from_first_board" << m;
   WriteFileAtomically(folder + "/capture.yml", fs.releaseAndGetString());
 }
 
@@ -65,6 +69,19 @@ CaptureInfo LoadCaptureInfo(const std::string& folder) {
     throw InputError({path, 0, 0, "board_square_m"}, "must be a positive length in metres");
   for (const auto& p : fs["poses"]) info.poses.push_back(static_cast<std::string>(p));
   if (info.poses.empty()) throw InputError({path, 0, 0, "poses"}, "the capture has no poses");
+  if (const cv::FileNode n = fs["workbench_from_first_board"]; !n.empty()) {
+    cv::Mat m;
+    n >> m;
+    if (m.rows != 4 || m.cols != 4 || m.type() != CV_64F)
+      throw InputError({path, 0, 0, "workbench_from_first_board"}, "must be a 4x4 matrix of doubles");
+    Eigen::Matrix4d e;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) e(i, j) = m.at<double>(i, j);
+    const Eigen::Matrix3d r = e.topLeftCorner<3, 3>();
+    if ((r.transpose() * r - Eigen::Matrix3d::Identity()).norm() > 1e-6 || std::abs(r.determinant() - 1) > 1e-6)
+      throw InputError({path, 0, 0, "workbench_from_first_board"}, "is not a rigid transform");
+    info.workbench_from_first_board = Pose::FromMatrix(e);
+  }
   return info;
 }
 

@@ -2,6 +2,13 @@
 # Workbench frame: metres, z up, origin on the table; device poses use OpenCV axes.
 version: 1
 seed: 1
+# What the runtime believes about the devices: the calibration of this twin, made on first use
+# by the same procedure as `sar calibrate capture/run/depth` and cached (docs/rig.md, "Truth and
+# belief"). The device values below are the twin's design; its true devices differ by `twin`.
+calibration: auto
+
+twin:
+  mounting: {translation_m: 0.005, rotation_deg: 0.5, focal_fraction: 0.01, principal_px: 4}
 
 projector:
   driver: sim

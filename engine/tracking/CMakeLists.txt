@@ -3,4 +3,4 @@ sar_add_library(NAME tracking
   SRCS src/tracker.cc
   PUBLIC_LINK_LIBS sar::core sar::camera sar::sensing sar::registration)
 
-sar_add_test(NAME tracking/tracking_test SRCS src/tracking_test.cc LINK_LIBS sar::tracking sar::sim LABELS gl)
+sar_add_test(NAME tracking/tracking_test SRCS src/tracking_test.cc LINK_LIBS sar::tracking sar::sim sar::devices LABELS gl)

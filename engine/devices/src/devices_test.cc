@@ -5,10 +5,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <iostream>
 
 #include "sar/core/error.h"
+#include "sar/core/stats.h"
 #include "sar/gfx/platform.h"
+#include "sar/sim/simulator.h"
 #include "test_support.h"
 
 namespace sar::devices {
@@ -91,6 +95,57 @@ TEST(Devices, TheBenchCameraIsTheTwinsOnASimulatedRigOnly) {
   EXPECT_GT(lit_sum, 1.5 * dark_sum) << "the projector's light reaches the camera";
   rig.camera.driver = "opencv";
   EXPECT_EQ(OpenBenchCamera(rig, *platform, {}), nullptr);
+}
+
+// docs/rig.md, "Truth and belief": the twin's devices are not where the rig file draws them, the
+// runtime believes the twin's calibration, and that belief puts the projector's light where it
+// is meant to land over the whole work volume.
+TEST(Devices, TheRuntimeBelievesTheTwinsCalibrationNotItsTruth) {
+  const rig::Rig drawn = rig::LoadRig("sim");
+  const rig::Rig belief = LoadCalibratedRig("sim");
+  EXPECT_TRUE(belief.calibrated);
+  const rig::Rig truth = sim::TwinTruth(belief);
+  const rig::Rig again = sim::TwinTruth(drawn);
+  EXPECT_EQ(truth.projector.workbench_from_device.Matrix(), again.projector.workbench_from_device.Matrix())
+      << "the truth is the design moved by the seed's tolerances, whatever the belief";
+  // Each device moved, within its tolerances.
+  const rig::Mounting& m = drawn.scene.mounting;
+  const auto moved = [&](const rig::DeviceModel& design, const Pose& t) {
+    const Eigen::Vector3d d = t.translation() - design.workbench_from_device.translation();
+    EXPECT_LE(d.cwiseAbs().maxCoeff(), m.translation_m + 1e-12);
+    EXPECT_LE(RotationErrorRad(t, design.workbench_from_device), std::sqrt(3.0) * m.rotation_deg * M_PI / 180 + 1e-12);
+    return d.norm();
+  };
+  EXPECT_GT(moved(drawn.scene.design.projector, truth.projector.workbench_from_device), 0.001);
+  EXPECT_GT(moved(drawn.scene.design.camera, truth.camera.workbench_from_device), 0.001);
+  EXPECT_GT(moved(drawn.scene.design.depth, truth.depth.workbench_from_device), 0.001);
+  EXPECT_NE(truth.projector.intrinsics.fx, drawn.projector.intrinsics.fx);
+  EXPECT_LE(std::abs(truth.projector.intrinsics.fx / drawn.projector.intrinsics.fx - 1), m.focal_fraction + 1e-12);
+
+  // Where the projector's light lands against where the runtime means it, from the bench to
+  // 15 cm above it over the projected area (ground truth, analytic).
+  const std::vector<double> heights = {0.0, 0.05, 0.10, 0.15};
+  const Eigen::AlignedBox2d area(Eigen::Vector2d(-0.35, 0.0), Eigen::Vector2d(0.35, 0.45));
+  const auto summarise = [&](const rig::Rig& believed) {
+    std::vector<double> all;
+    for (const sim::OverlayErrorAtHeight& h :
+         sim::OverlayError(truth.projector, believed.projector, heights, area, 0.01))
+      for (const double e : h.error_m) all.push_back(e * 1000);
+    EXPECT_GT(all.size(), 4 * 2000u) << "the projector reaches most of the area";
+    return Summarise(all);
+  };
+  const Summary naive = summarise(drawn), calibrated = summarise(belief);
+  std::cout << "[ figures  ] overlay over the work volume (0-15 cm, " << calibrated.count
+            << " points): believing the rig file median " << naive.median << " mm, p95 " << naive.p95
+            << " mm; believing the calibration median " << calibrated.median << " mm, p95 " << calibrated.p95
+            << " mm, max " << calibrated.max << " mm\n";
+  EXPECT_GT(naive.p95, 2.0) << "the mounting tolerances must matter, or the twin is too kind";
+  EXPECT_LE(calibrated.p95, 0.5);  // issue #10's target on the twin
+  EXPECT_LE(calibrated.max, 1.0);
+
+  // The depth sensor: its registration lands within a millimetre of the truth.
+  EXPECT_LT(TranslationError(belief.depth.workbench_from_device, truth.depth.workbench_from_device), 0.0015);
+  EXPECT_LT(RotationErrorRad(belief.depth.workbench_from_device, truth.depth.workbench_from_device) * 180 / M_PI, 0.1);
 }
 
 }  // namespace

@@ -52,6 +52,45 @@ std::vector<Pose> CalibrationBoardPoses(const Chessboard& b, const Eigen::Vector
   return poses;
 }
 
+void ApplyCalibration(const CalibrationFile& file, Rig* rig) {
+  const auto set = [&](const char* name, PinholeCamera* k, Pose* pose) {
+    if (const DeviceCalibration* d = file.Find(name)) {
+      *k = d->intrinsics;
+      *pose = d->workbench_from_device;
+    }
+  };
+  set("projector", &rig->projector.intrinsics, &rig->projector.workbench_from_device);
+  set("camera", &rig->camera.intrinsics, &rig->camera.workbench_from_device);
+  set("sensor", &rig->depth.intrinsics, &rig->depth.workbench_from_device);
+  rig->calibrated = true;
+}
+
+CalibrationFile CalibrationOf(const Rig& rig) {
+  CalibrationFile f;
+  f.devices = {{"projector", rig.projector.intrinsics, rig.projector.workbench_from_device, {}},
+               {"camera", rig.camera.intrinsics, rig.camera.workbench_from_device, {}},
+               {"sensor", rig.depth.intrinsics, rig.depth.workbench_from_device, {}}};
+  return f;
+}
+
+Rig AsDrawn(Rig rig) {
+  const TwinDesign& d = rig.scene.design;
+  rig.projector.intrinsics = d.projector.intrinsics;
+  rig.projector.workbench_from_device = d.projector.workbench_from_device;
+  rig.camera.intrinsics = d.camera.intrinsics;
+  rig.camera.workbench_from_device = d.camera.workbench_from_device;
+  rig.depth.intrinsics = d.depth.intrinsics;
+  rig.depth.workbench_from_device = d.depth.workbench_from_device;
+  rig.scene.mounting = Mounting();
+  rig.calibration.clear();
+  rig.calibrated = true;
+  return rig;
+}
+
+Pose WorkbenchFromFirstBoard(const Chessboard& board) {
+  return CalibrationBoardPoses(board)[0] * Pose(Eigen::Quaterniond::Identity(), {0, 0, Chessboard::kThicknessM});
+}
+
 Rig WithOnlyTheBoard(Rig rig) {
   rig.scene.parts.clear();
   rig.scene.hand.clear();
@@ -244,6 +283,41 @@ void ReadDepth(const YamlNode& d, const std::string& path, DepthDevice* depth) {
   if (auto n = d.Find("emitter_in_device_m")) depth->emitter_in_device_m = n->AsVector3();
 }
 
+void ReadTwin(const YamlNode& t, SimScene* scene) {
+  t.CheckKeys({"mounting"});
+  if (auto m = t.Find("mounting")) {
+    m->CheckKeys({"translation_m", "rotation_deg", "focal_fraction", "principal_px", "depth_focal_fraction"});
+    Mounting& o = scene->mounting;
+    o.translation_m = NonNegative(*m, "translation_m", 0);
+    o.rotation_deg = NonNegative(*m, "rotation_deg", 0);
+    o.focal_fraction = NonNegative(*m, "focal_fraction", 0);
+    o.principal_px = NonNegative(*m, "principal_px", 0);
+    o.depth_focal_fraction = NonNegative(*m, "depth_focal_fraction", 0);
+    if (o.focal_fraction >= 0.2 || o.depth_focal_fraction >= 0.2) m->Fail("focal tolerances must be under 0.2");
+  }
+}
+
+// `calibration:` at the top: the devices' optics from a calibration file, or "auto".
+void ReadCalibration(const YamlNode& c, const std::string& path, Rig* rig) {
+  const std::string value = c.AsString();
+  if (value == "auto") {
+    if (rig->projector.driver != "sim" || rig->camera.driver != "sim" || rig->depth.driver != "sim")
+      c.Fail("'auto' calibrates the simulated rig's twin; a real rig names the file `sar calibrate` wrote");
+    rig->calibration = "auto";
+    rig->calibrated = false;
+    return;
+  }
+  rig->calibration = ResolveBeside(path, value);
+  try {
+    const CalibrationFile file = LoadCalibrationFile(rig->calibration);
+    if (!file.Find("projector") || !file.Find("camera"))
+      throw InputError({rig->calibration, 0, 0, ""}, "has no projector and camera (sar calibrate run writes them)");
+    ApplyCalibration(file, rig);
+  } catch (const InputError& e) {
+    c.Fail(std::string("cannot use this calibration: ") + e.what());
+  }
+}
+
 void ReadBench(const YamlNode& b, SimScene* scene) {
   b.CheckKeys({"size_m", "centre_m", "albedo"});
   if (auto centre = b.Find("centre_m")) {
@@ -329,7 +403,7 @@ bool DepthDevice::ApplyProfile(const std::string& name) {
 Rig LoadRig(const std::string& path_in) {
   const std::string path = path_in == "sim" ? DefaultRigPath() : path_in;
   const YamlNode root = YamlNode::LoadFile(path);
-  root.CheckKeys({"version", "seed", "projector", "camera", "depth", "scene"});
+  root.CheckKeys({"version", "seed", "calibration", "projector", "camera", "depth", "twin", "scene"});
   root.CheckVersion(Rig::kVersion);
   Rig rig;
   rig.source = path;
@@ -337,6 +411,11 @@ Rig LoadRig(const std::string& path_in) {
   ReadProjector(root["projector"], path, &rig.projector);
   ReadCamera(root["camera"], path, &rig.camera);
   ReadDepth(root["depth"], path, &rig.depth);
+  rig.scene.design = {{rig.projector.intrinsics, rig.projector.workbench_from_device},
+                      {rig.camera.intrinsics, rig.camera.workbench_from_device},
+                      {rig.depth.intrinsics, rig.depth.workbench_from_device}};
+  if (auto t = root.Find("twin")) ReadTwin(*t, &rig.scene);
+  if (auto c = root.Find("calibration")) ReadCalibration(*c, path, &rig);
   if (auto s = root.Find("scene")) {
     s->CheckKeys({"ambient", "bench", "chessboard", "parts", "hand"});
     rig.scene.ambient = NonNegative(*s, "ambient", rig.scene.ambient);

@@ -114,5 +114,51 @@ camera: {width: 640, height: 480, fx: 700, fy: 700, cx: 320, cy: 240, look_at: {
   EXPECT_EQ(e.where().key, "depth.correlated_fraction");
 }
 
+TEST(Rig, CalibrationAndTwinKeys) {
+  // The default twin: calibrated on first use, its devices moved by mounting tolerances.
+  const Rig sim = LoadRig("sim");
+  EXPECT_EQ(sim.calibration, "auto");
+  EXPECT_FALSE(sim.calibrated);
+  EXPECT_DOUBLE_EQ(sim.scene.mounting.translation_m, 0.005);
+  EXPECT_TRUE(sim.scene.mounting.Any());
+  EXPECT_LT((sim.scene.design.camera.workbench_from_device.Matrix() - sim.camera.workbench_from_device.Matrix()).norm(),
+            1e-15);
+  const Rig drawn = AsDrawn(sim);
+  EXPECT_FALSE(drawn.scene.mounting.Any());
+  EXPECT_TRUE(drawn.calibrated);
+  EXPECT_TRUE(drawn.calibration.empty());
+
+  // A calibration file gives the devices it has; the others keep the rig file's values.
+  CalibrationFile file;
+  DeviceCalibration projector{"projector", sim.projector.intrinsics, sim.projector.workbench_from_device, {}};
+  projector.intrinsics.fx = projector.intrinsics.fy = 1234.5;
+  DeviceCalibration camera{"camera", sim.camera.intrinsics, Pose(Eigen::Quaterniond::Identity(), {0.1, 0.2, 1.0}), {}};
+  file.devices = {projector, camera};
+  SaveCalibrationFile(test::OutputDir() + "/rig_calibration.yml", file);
+  const std::string devices(kDevices);
+  const Rig real = LoadRig(WriteRig("c0.yaml", "version: 1\ncalibration: rig_calibration.yml\n" + devices));
+  EXPECT_TRUE(real.calibrated);
+  EXPECT_DOUBLE_EQ(real.projector.intrinsics.fx, 1234.5);
+  EXPECT_NEAR(real.camera.workbench_from_device.translation().y(), 0.2, 1e-12);
+  EXPECT_DOUBLE_EQ(real.scene.design.projector.intrinsics.fx, 1400);  // the rig file's, kept as the design
+  EXPECT_DOUBLE_EQ(real.depth.intrinsics.fx, 580);                    // not in the file: the rig file's
+  const CalibrationFile back = CalibrationOf(real);
+  ASSERT_NE(back.Find("sensor"), nullptr);
+  EXPECT_DOUBLE_EQ(back.Find("projector")->intrinsics.fx, 1234.5);
+
+  auto e = Expect(WriteRig("c2.yaml", "version: 1\ncalibration: nowhere.yml\n" + devices));
+  EXPECT_EQ(e.where().key, "calibration");
+  EXPECT_NE(std::string(e.what()).find("nowhere.yml"), std::string::npos) << e.what();
+  std::string live = devices;
+  live.replace(live.find("depth: {"), 8, "depth: {driver: openni2, ");
+  e = Expect(WriteRig("c3.yaml", "version: 1\ncalibration: auto\n" + live));
+  EXPECT_EQ(e.where().key, "calibration");  // auto is for the twin; a real rig names its file
+  EXPECT_NE(std::string(e.what()).find("sar calibrate"), std::string::npos) << e.what();
+  e = Expect(WriteRig("c4.yaml", "version: 1\ntwin: {mounting: {translation_mm: 5}}\n" + devices));
+  EXPECT_EQ(e.where().key, "twin.mounting.translation_mm");
+  e = Expect(WriteRig("c5.yaml", "version: 1\ntwin: {mounting: {focal_fraction: 0.5}}\n" + devices));
+  EXPECT_EQ(e.where().key, "twin.mounting");
+}
+
 }  // namespace
 }  // namespace sar::rig

@@ -224,6 +224,10 @@ Runtime::Runtime(
       frames_(o.simulated_clock ? 4 : 2),
       snaps_(o.simulated_clock ? 8 : 1) {
   o.Check();
+  if (!rig.calibrated) {
+    throw InputError({rig.source, 0, 0, "calibration"},
+                     "the rig is not calibrated yet (load it with devices::LoadCalibratedRig, as sar teach does)");
+  }
   lesson::ComposerOptions co;
   co.wait_for_video = o.simulated_clock;
   composer_ = std::make_unique<lesson::LessonComposer>(lesson, view_, co);

@@ -136,7 +136,7 @@ TEST(TeachingSession, ASensorThatStopsIsReportedAndRecovered) {
 
 TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyThePlan) {
   const lesson::Lesson l = Demo();
-  const rig::Rig rig = rig::LoadRig("sim");
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
   SessionLog log(FreshLog("e2e.jsonl"));
   RuntimeOptions o;
   o.render_fps = 2;
@@ -166,7 +166,7 @@ TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyTh
 // status line tells the operator.
 TEST(Runtime, AnAbsentPartIsReportedAndItsContentHidden) {
   const lesson::Lesson l = Demo();
-  rig::Rig rig = rig::LoadRig("sim");
+  rig::Rig rig = devices::LoadCalibratedRig("sim");
   rig.scene.parts.clear();
   rig.scene.hand.clear();
   SessionLog log(FreshLog("absent.jsonl"));
@@ -227,7 +227,7 @@ class StallingSource final : public FrameSource {
 
 TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   const lesson::Lesson l = Demo();
-  rig::Rig rig = rig::LoadRig("sim");
+  rig::Rig rig = devices::LoadCalibratedRig("sim");
   rig.depth.fps = 10;  // the simulated sensor paced in real time on a loaded 2-core machine
   SessionLog log(FreshLog("stall.jsonl"));
   RuntimeOptions o;
@@ -341,7 +341,7 @@ std::function<std::unique_ptr<FrameSource>()> FaultySensor(const rig::Rig& rig,
 
 TEST(RuntimeFaults, ASensorThatThrowsIsLoggedOpenedAgainAndTheSessionFinishes) {
   const lesson::Lesson l = Demo();
-  const rig::Rig rig = rig::LoadRig("sim");
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
   SessionLog log(FreshLog("fault_sensor.jsonl"));
   RuntimeOptions o = ShortSession(l, 5);
   o.make_source = FaultySensor(rig, o, 40, FaultySource::Fault::kThrow);
@@ -359,7 +359,7 @@ TEST(RuntimeFaults, ASensorThatThrowsIsLoggedOpenedAgainAndTheSessionFinishes) {
 
 TEST(RuntimeFaults, ASensorThatKeepsFailingEndsTheSessionCleanly) {
   const lesson::Lesson l = Demo();
-  const rig::Rig rig = rig::LoadRig("sim");
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
   SessionLog log(FreshLog("fault_sensor_dead.jsonl"));
   RuntimeOptions o = ShortSession(l, 4);
   o.sensor_retries = 2;
@@ -374,7 +374,7 @@ TEST(RuntimeFaults, ASensorThatKeepsFailingEndsTheSessionCleanly) {
 
 TEST(RuntimeFaults, ABadFrameIsSkippedByProcessingAndTheSessionFinishes) {
   const lesson::Lesson l = Demo();
-  const rig::Rig rig = rig::LoadRig("sim");
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
   SessionLog log(FreshLog("fault_processing.jsonl"));
   RuntimeOptions o = ShortSession(l, 5);
   o.make_source = FaultySensor(rig, o, 40, FaultySource::Fault::kWrongSize);
@@ -402,7 +402,7 @@ class FaultyTracking final : public PartTracking {
 
 TEST(RuntimeFaults, ATrackerThatThrowsHidesItsPartLogsOnceAndRecovers) {
   const lesson::Lesson l = Demo();
-  const rig::Rig rig = rig::LoadRig("sim");
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
   SessionLog log(FreshLog("fault_tracking.jsonl"));
   RuntimeOptions o = ShortSession(l, 5);
   o.track_parts = true;
@@ -428,7 +428,7 @@ TEST(RuntimeFaults, ATrackerThatThrowsHidesItsPartLogsOnceAndRecovers) {
 
 TEST(RuntimeFaults, ARenderingErrorEndsTheSessionCleanlyAndTheNextRunResumesIt) {
   const lesson::Lesson l = Demo();
-  const rig::Rig rig = rig::LoadRig("sim");
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
   const std::string path = FreshLog("fault_render.jsonl");
   {
     SessionLog log(path);

@@ -192,11 +192,15 @@ std::vector<float> WarpField(int w, int h, double rms_px, uint64_t seed) {
 }  // namespace
 
 struct Simulator::Impl {
-  rig::Rig rig;
+  rig::Rig rig;  ///< the truth
+  // What the devices say of themselves on their frames: a depth sensor its factory intrinsics,
+  // a camera what the rig believes (the truth stays in the twin).
+  PinholeCamera stated_camera_k, stated_depth_k;
   gfx::Platform& platform;
   gfx::Renderer renderer;
   std::map<const Mesh*, std::unique_ptr<gfx::GpuMesh>> gpu;
   std::shared_ptr<const Mesh> bench, board, finger;
+  double finger_scale = 1.0, finger_azimuth_deg = 0.0;  ///< SetFinger
   // The depth sensor's true depth for the last scene state (RenderDepth reuses it while nothing moves).
   std::string depth_key;
   std::vector<double> depth_z;
@@ -262,7 +266,7 @@ struct Simulator::Impl {
     add(bench, Pose(Eigen::Quaterniond::Identity(), {c.x(), c.y(), 0.0}), rig.scene.bench_albedo, 1.0, "bench");
     if (board) {
       // Printed on paper 0.3 mm thick: it lies just above whatever it rests on.
-      const Pose lift({Eigen::Quaterniond::Identity()}, Eigen::Vector3d(0, 0, 0.0003));
+      const Pose lift({Eigen::Quaterniond::Identity()}, Eigen::Vector3d(0, 0, rig::Chessboard::kThicknessM));
       add(board, rig.scene.chessboard.workbench_from_board * lift, {1, 1, 1}, 1.0, "chessboard");
     }
     for (size_t i = 0; i < rig.scene.parts.size(); ++i) {
@@ -271,11 +275,12 @@ struct Simulator::Impl {
     }
     Eigen::Vector3d tip;
     if (finger && rig.scene.FingertipAt(t, &tip)) {
-      // The finger comes down from above and from the operator's side (-y).
-      const double tilt = rig.scene.finger_tilt_deg * M_PI / 180.0;
-      const Eigen::Vector3d up(0, -std::sin(tilt), std::cos(tilt));
+      // The finger comes down from above, tilted towards where it comes from: the operator's
+      // side (-y) turned by the azimuth. A finger of another radius is the mesh scaled.
+      const double tilt = rig.scene.finger_tilt_deg * M_PI / 180.0, az = finger_azimuth_deg * M_PI / 180.0;
+      const Eigen::Vector3d up(std::sin(tilt) * std::sin(az), -std::sin(tilt) * std::cos(az), std::cos(tilt));
       const Pose pose(Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), up), tip);
-      add(finger, pose, {0.75, 0.58, 0.48}, 1.0, "finger");
+      add(finger, pose, {0.75, 0.58, 0.48}, finger_scale, "finger");
     }
     return scene;
   }
@@ -377,7 +382,11 @@ struct Simulator::Impl {
   }
 };
 
-Simulator::Simulator(rig::Rig rig, gfx::Platform& platform) : impl_(std::make_unique<Impl>(std::move(rig), platform)) {}
+Simulator::Simulator(const rig::Rig& rig, gfx::Platform& platform)
+    : impl_(std::make_unique<Impl>(TwinTruth(rig), platform)) {
+  impl_->stated_camera_k = rig.camera.intrinsics;
+  impl_->stated_depth_k = rig.calibration.empty() ? rig.depth.intrinsics : rig.scene.design.depth.intrinsics;
+}
 Simulator::~Simulator() = default;
 const rig::Rig& Simulator::rig() const { return impl_->rig; }
 Scene Simulator::SceneAt(double t) const { return impl_->SceneAt(t); }
@@ -519,7 +528,7 @@ CameraShot Simulator::Shade(const Transport& tr, const Image& projector_image, d
   CameraShot shot;
   shot.frame.index = frame_index;
   shot.frame.timestamp_s = t;
-  shot.frame.intrinsics = cam.intrinsics;
+  shot.frame.intrinsics = s.stated_camera_k;
   shot.frame.image = Image(w, h);
   for (size_t i = 0; i < n; ++i) {
     for (int c = 0; c < 3; ++c) {
@@ -587,6 +596,13 @@ std::string GeometryKey(const Scene& scene) {
 
 }  // namespace
 
+void Simulator::SetFinger(double radius_m, double tilt_deg, double azimuth_deg) {
+  SAR_CHECK_MSG(radius_m > 0 && tilt_deg >= 0 && tilt_deg < 90, "finger radius " << radius_m << ", tilt " << tilt_deg);
+  impl_->finger_scale = radius_m / impl_->rig.scene.finger_radius_m;
+  impl_->rig.scene.finger_tilt_deg = tilt_deg;
+  impl_->finger_azimuth_deg = azimuth_deg;
+}
+
 void Simulator::SetHand(std::vector<rig::HandKeyframe> keyframes) { impl_->rig.scene.hand = std::move(keyframes); }
 
 DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRect* only) {
@@ -606,7 +622,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
   DepthFrame f;
   f.index = frame_index;
   f.timestamp_s = t;
-  f.intrinsics = k;
+  f.intrinsics = s.stated_depth_k;
   f.width = w;
   f.height = h;
   f.depth_mm.assign(z.size(), 0);

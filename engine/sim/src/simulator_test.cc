@@ -13,9 +13,10 @@
 namespace sar::sim {
 namespace {
 
-// The default rig's devices over an empty bench (3 x 3 m, so it fills every view).
+// The default rig's devices, as drawn (these tests check the renderer against the devices it
+// renders with), over an empty bench (3 x 3 m, so it fills every view).
 rig::Rig EmptyBenchRig() {
-  rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
+  rig::Rig rig = rig::AsDrawn(rig::WithOnlyTheBoard(rig::LoadRig("sim")));
   rig.scene.has_chessboard = false;
   rig.scene.bench_size_m = {3.0, 3.0};
   return rig;

@@ -11,6 +11,7 @@
 
 #include "sar/core/error.h"
 #include "sar/core/yaml.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
 
@@ -23,7 +24,7 @@ const Eigen::Vector3d kAway(0.5, -0.3, 0.4);  // the fingertip out of view
 struct Bench {
   std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
   rig::Rig rig = [] {
-    rig::Rig r = rig::LoadRig("sim");
+    rig::Rig r = devices::LoadCalibratedRig("sim");
     r.scene.hand.clear();
     return r;
   }();

@@ -13,6 +13,7 @@
 #include "sar/core/error.h"
 #include "sar/core/stats.h"
 #include "sar/core/yaml.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
 #include "test_support.h"
@@ -38,7 +39,7 @@ std::vector<PartCase> Parts() {
 }
 
 rig::Rig RigWith(const std::string& mesh) {
-  rig::Rig rig = rig::LoadRig("sim");
+  rig::Rig rig = devices::LoadCalibratedRig("sim");
   rig.scene.hand.clear();
   rig.scene.parts.clear();
   if (!mesh.empty()) {

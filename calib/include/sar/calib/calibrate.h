@@ -42,6 +42,9 @@ struct ProjectorCalibrationOptions {
   double ransac_threshold_px = 1.0;    ///< projector pixels
   bool estimate_k3 = false;            ///< the fifth distortion coefficient (usually not needed)
   double outlier_factor = 3.0;         ///< a view whose RMS exceeds this x the median is named an outlier
+  /// Where the first pose's board (its printed face: origin corner, x along the columns, z up)
+  /// lies in the workbench frame. Identity: the workbench frame is that board's.
+  Pose workbench_from_first_board;
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<ProjectorCalibrationOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named

@@ -14,7 +14,8 @@ struct CaptureInfo {
   static constexpr int kVersion = 1;
   int projector_width = 0, projector_height = 0;
   BoardSpec board;
-  std::vector<std::string> poses;  ///< folder names, in capture order
+  std::vector<std::string> poses;   ///< folder names, in capture order
+  Pose workbench_from_first_board;  ///< where the first pose's board lay (identity: it defines the frame)
 };
 
 /// Writes the images of one pose into folder/pose_name/ (atomically, image by image).

@@ -6,8 +6,10 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 
 #include "sar/assets/image.h"
+#include "sar/camera/calibration_file.h"
 #include "sar/rig/rig.h"
 #include "sar/sensing/frames.h"
 
@@ -16,6 +18,25 @@ class Platform;
 }  // namespace sar::gfx
 
 namespace sar::devices {
+
+/// The rig as the runtime knows it: rig::LoadRig, and for `calibration: auto` (a simulated rig)
+/// the calibration of its twin, read from `cache_dir` ("" : DefaultCacheDir()) when this rig
+/// was calibrated before, or made by CalibrateTwin (about a minute) and stored there first.
+rig::Rig LoadCalibratedRig(const std::string& path, const std::string& cache_dir = "");
+
+struct TwinCalibration {
+  CalibrationFile file;  ///< camera, projector, and the depth sensor as "sensor"
+  std::string report;    ///< the calibration's report, for people
+};
+/// The calibration an engineer makes on this simulated rig: gray-code patterns at the board
+/// poses of rig::CalibrationBoardPoses (sar calibrate capture and run), then the depth sensor
+/// registered to the first (sar calibrate depth). Uses only what the twin's devices see.
+/// InputError when the rig has no chessboard or the calibration is not good.
+TwinCalibration CalibrateTwin(const rig::Rig& rig);
+/// Where LoadCalibratedRig keeps `rig`'s twin calibration: named by everything that changes it.
+std::string TwinCalibrationPath(const rig::Rig& rig, const std::string& cache_dir = "");
+/// $SAR_CACHE_DIR, else $XDG_CACHE_HOME/sar, else ~/.cache/sar.
+std::string DefaultCacheDir();
 
 struct DepthSourceOptions {
   rig::OperatorScript script;   ///< simulated rig: what the scripted operator does on the bench

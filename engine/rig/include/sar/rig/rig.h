@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "sar/camera/calibration_file.h"
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
 
@@ -63,7 +64,8 @@ struct DepthDevice {
 };
 
 struct Chessboard {
-  int inner_cols = 9, inner_rows = 6;  ///< inner corners
+  static constexpr double kThicknessM = 0.0003;  ///< printed on paper: its top lies this far above what it rests on
+  int inner_cols = 9, inner_rows = 6;            ///< inner corners
   double square_m = 0.03;
   int border_squares = 1;     ///< white margin around the squares, in squares
   Pose workbench_from_board;  ///< board frame: origin at the first inner corner, x along cols, z up
@@ -75,6 +77,32 @@ struct SimPart {
   double scale = 1.0;
   Eigen::Vector3d albedo = {0.6, 0.6, 0.6};
   Pose workbench_from_object;
+};
+
+/// A device's optics: intrinsics and pose in the workbench frame.
+struct DeviceModel {
+  PinholeCamera intrinsics;
+  Pose workbench_from_device;
+};
+
+/// The devices as the rig file draws them. For a simulated rig they are the twin's design:
+/// its true devices differ from them by the mounting tolerances (sim::TwinTruth).
+struct TwinDesign {
+  DeviceModel projector, camera, depth;
+};
+
+/// How far a simulated rig's true devices lie from the rig file's values: uniform in +- each
+/// value, drawn from the rig's seed (docs/rig.md, "Truth and belief"). All zero: the twin is
+/// built exactly as drawn.
+struct Mounting {
+  double translation_m = 0;         ///< each axis of each device's position
+  double rotation_deg = 0;          ///< each axis of each device's orientation
+  double focal_fraction = 0;        ///< the projector's and camera's focal lengths (calibration finds them)
+  double principal_px = 0;          ///< the projector's and camera's principal points, pixels
+  double depth_focal_fraction = 0;  ///< the depth sensor's true focal length against its factory intrinsics
+  bool Any() const {
+    return translation_m > 0 || rotation_deg > 0 || focal_fraction > 0 || principal_px > 0 || depth_focal_fraction > 0;
+  }
 };
 
 struct HandKeyframe {
@@ -89,7 +117,11 @@ struct OperatorScript {
   std::vector<HandKeyframe> hand;  ///< the fingertip's path (empty: no hand in view)
 };
 
+/// The simulated bench: what the twin renders. Nothing outside the twin (`sim`, `devices`, the
+/// apps and tests) reads it: the runtime knows the bench through calibration and its sensors.
 struct SimScene {
+  TwinDesign design;  ///< the devices as drawn; the twin's truth is this moved by `mounting`
+  Mounting mounting;
   double ambient = 0.15;  ///< ambient irradiance (projector brightness units)
   Eigen::Vector2d bench_size_m = {1.2, 0.8};
   Eigen::Vector2d bench_centre_m = {0.0, 0.0};  ///< centre of the bench top (x, y) in the workbench frame
@@ -109,16 +141,41 @@ struct Rig {
   static constexpr int kVersion = 1;
   std::string source;
   uint64_t seed = 1;
+  /// The devices as the runtime knows them: drivers, settings, and the optics from `calibration`
+  /// (or, without one, from the rig file).
   ProjectorDevice projector;
   CameraDevice camera;
   DepthDevice depth;
+  /// Where the optics come from: "" the rig file's own values; a calibration file (`sar
+  /// calibrate`); "auto" a simulated rig calibrated on its twin on first use and cached
+  /// (devices::LoadCalibratedRig).
+  std::string calibration;
+  bool calibrated = true;  ///< false while an "auto" calibration has not been applied
   SimScene scene;
 };
 
+/// Sets the optics of the devices `file` has (projector, camera, and the depth sensor under
+/// "sensor") and marks the rig calibrated. Devices the file lacks keep their values.
+void ApplyCalibration(const CalibrationFile& file, Rig* rig);
+
+/// The optics the rig believes, as a calibration file (projector, camera, and "sensor"): what a
+/// recording keeps beside its frames so that a replay believes what the recording session did.
+CalibrationFile CalibrationOf(const Rig& rig);
+
+/// The rig believed exactly as drawn: no mounting tolerances, no calibration, the twin's design
+/// as the devices' optics. For tests and tools that place devices by hand.
+Rig AsDrawn(Rig rig);
+
 /// Board poses (workbench_from_board) that constrain a projector-camera calibration of the rig
-/// well: the first lies flat on the bench at `centre` (it defines the workbench frame), the
-/// others are tilted up to 40 degrees towards the devices (at -y) at heights up to 0.25 m.
+/// well: the first lies flat on the bench at `centre`, the others are tilted up to 40 degrees
+/// towards the devices (at -y) at heights up to 0.25 m. A calibration's workbench frame is the
+/// first board's, moved by where that board lies on the bench (ProjectorCalibrationOptions::
+/// workbench_from_first_board): the twin states the first pose, so its frame is the twin's.
 std::vector<Pose> CalibrationBoardPoses(const Chessboard& board, const Eigen::Vector3d& centre = {0.0, 0.25, 0.0});
+/// Where the printed face of the first calibration board lies in the workbench frame (the first
+/// of CalibrationBoardPoses, raised by the paper's thickness): what an engineer who lays the
+/// board against the bench's stops knows, and what sets the calibrated frame to the twin's.
+Pose WorkbenchFromFirstBoard(const Chessboard& board);
 
 /// The rig with nothing on the bench but the chessboard (no parts, no hand): for calibration.
 Rig WithOnlyTheBoard(Rig rig);

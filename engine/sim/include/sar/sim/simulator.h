@@ -7,6 +7,7 @@
 // are computed on the CPU with the same camera model the rest of the project uses, so the
 // ground truth (which projector pixel lights which camera pixel) is exact by construction.
 
+#include <Eigen/Geometry>
 #include <memory>
 #include <string>
 #include <vector>
@@ -28,6 +29,27 @@ struct CameraShot {
   std::vector<uint8_t> surface;
 };
 
+/// The twin's true devices: the design (the rig file's values, or with a calibration the values
+/// the file drew) moved by the rig's mounting tolerances, deterministic for the rig's seed. What
+/// a Simulator renders with. The runtime never sees it: it believes the calibration.
+rig::Rig TwinTruth(const rig::Rig& belief);
+
+/// Where the projector's light lands against where the runtime means it to, at one height.
+struct OverlayErrorAtHeight {
+  double height_m = 0;
+  std::vector<Eigen::Vector3d> points;  ///< workbench points the projector reaches
+  std::vector<double> error_m;          ///< per point: distance from it to where its light lands
+};
+/// Ground truth of the overlay error over a work volume: each point of a grid over `area`
+/// (x, y in the workbench frame, every `step_m`) at each height is drawn where the believed
+/// projector puts it; the true projector's ray through that pixel meets the plane at that
+/// height at some distance from the point. Analytic, without rendering.
+std::vector<OverlayErrorAtHeight> OverlayError(const rig::ProjectorDevice& truth,
+                                               const rig::ProjectorDevice& belief,
+                                               const std::vector<double>& heights_m,
+                                               const Eigen::AlignedBox2d& area,
+                                               double step_m);
+
 /// Pixels [x0, x1) x [y0, y1).
 struct PixelRect {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
@@ -35,10 +57,12 @@ struct PixelRect {
 
 class Simulator {
  public:
-  /// Loads the rig's meshes; needs the platform for rendering (any headless one will do).
-  Simulator(rig::Rig rig, gfx::Platform& platform);
+  /// Builds the twin of `rig` (TwinTruth) and loads its meshes; needs the platform for
+  /// rendering (any headless one will do).
+  Simulator(const rig::Rig& rig, gfx::Platform& platform);
   ~Simulator();
 
+  /// The twin's truth: its true devices and scene (ground truth for tests).
   const rig::Rig& rig() const;
   /// Moves a part (by name) or the chessboard; ground truth for tests and scripted sessions.
   void SetPartPose(const std::string& name, const Pose& workbench_from_object);
@@ -65,6 +89,9 @@ class Simulator {
   /// drawn for those pixels alone and the rest read 0 (tests that look at a few buttons over
   /// simulated minutes). While the scene does not move, its geometry is not rendered again.
   DepthFrame RenderDepth(double t_s, uint64_t frame_index, const PixelRect* only = nullptr);
+  /// The finger from now on: its radius (the mesh scaled, length too), its tilt from vertical,
+  /// and the direction it comes from (0: the operator's side, -y; 90: from +x).
+  void SetFinger(double radius_m, double tilt_deg, double azimuth_deg);
   /// Replaces the scripted fingertip path (an empty list: no hand in view).
   void SetHand(std::vector<rig::HandKeyframe> keyframes);
   /// The scene as drawn at time t (bench, board, parts, hand) for overlays.

@@ -49,7 +49,7 @@ struct TouchOptions {
   int background_frames = 20;       ///< frames of the empty bench for the background model
   double background_sigmas = 4.0;   ///< a point counts if nearer than the background by this many sigmas
   double background_min_m = 0.006;  ///< and by at least this much
-  double seek_step = 0.01;          ///< a strip reports a new fraction when it moves by this much
+  double seek_step = 0.02;  ///< a strip reports a new fraction when it moves by this much (a still finger wanders ~1 %)
 
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<TouchOptions>& Table();

@@ -1,0 +1,142 @@
+// The simulated rig's calibration, made on its twin as an engineer makes it on a real bench
+// (docs/rig.md, "Truth and belief"): the runtime then believes this file, never the twin.
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include "sar/calib/calibrate.h"
+#include "sar/calib/graycode.h"
+#include "sar/calib/register_depth.h"
+#include "sar/core/error.h"
+#include "sar/core/paths.h"
+#include "sar/devices/devices.h"
+#include "sar/gfx/platform.h"
+#include "sar/sim/simulator.h"
+
+namespace sar::devices {
+namespace {
+
+// Bump when the twin or the procedure changes what a calibration of the same rig comes out as.
+constexpr const char* kProcedure = "twin-calibration 1";
+
+void Put(std::ostream& o, const PinholeCamera& k) {
+  o << k.width << ' ' << k.height << ' ' << k.fx << ' ' << k.fy << ' ' << k.cx << ' ' << k.cy << ' ' << k.skew << ' '
+    << k.distortion.k1 << ' ' << k.distortion.k2 << ' ' << k.distortion.p1 << ' ' << k.distortion.p2 << ' '
+    << k.distortion.k3 << '\n';
+}
+void Put(std::ostream& o, const Pose& p) { o << p.Matrix().format(Eigen::IOFormat(17)) << '\n'; }
+
+// Everything that changes what the twin's devices see of the board: the design, the tolerances,
+// the seed, the board, the devices' imaging settings.
+uint64_t Fingerprint(const rig::Rig& rig) {
+  std::ostringstream o;
+  o << std::setprecision(17) << kProcedure << '\n' << rig.seed << '\n';
+  const rig::TwinDesign& d = rig.scene.design;
+  for (const rig::DeviceModel* m : {&d.projector, &d.camera, &d.depth}) {
+    Put(o, m->intrinsics);
+    Put(o, m->workbench_from_device);
+  }
+  const rig::Mounting& m = rig.scene.mounting;
+  o << m.translation_m << ' ' << m.rotation_deg << ' ' << m.focal_fraction << ' ' << m.principal_px << ' '
+    << m.depth_focal_fraction << '\n';
+  const rig::Chessboard& b = rig.scene.chessboard;
+  o << b.inner_cols << ' ' << b.inner_rows << ' ' << b.square_m << ' ' << b.border_squares << '\n';
+  const rig::CameraDevice& c = rig.camera;
+  o << c.gain << ' ' << c.gamma << ' ' << c.shot_noise << ' ' << c.read_noise << ' ' << c.blur_px << '\n';
+  o << rig.projector.brightness << ' ' << rig.projector.gamma << ' ' << rig.scene.ambient << '\n';
+  const rig::DepthDevice& z = rig.depth;
+  o << z.profile << ' ' << z.axial_a_m << ' ' << z.axial_b << ' ' << z.axial_z0_m << ' ' << z.baseline_m << ' '
+    << z.disparity_step_px << ' ' << z.lateral_noise_px << ' ' << z.correlation_px << ' ' << z.correlated_fraction
+    << ' ' << z.warp_m_at_1m << ' ' << z.mixed_pixel_fraction << ' ' << z.ir_shadow << '\n';
+  o << rig.scene.bench_size_m.transpose() << ' ' << rig.scene.bench_centre_m.transpose() << ' '
+    << rig.scene.bench_albedo.transpose() << '\n';
+  uint64_t h = 1469598103934665603ull;  // FNV-1a
+  for (const char ch : o.str()) h = (h ^ static_cast<unsigned char>(ch)) * 1099511628211ull;
+  return h;
+}
+
+}  // namespace
+
+std::string DefaultCacheDir() {
+  if (const char* d = std::getenv("SAR_CACHE_DIR"); d && *d) return d;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::string(x) + "/sar";
+  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/sar";
+  return "out/cache";
+}
+
+std::string TwinCalibrationPath(const rig::Rig& rig, const std::string& cache_dir) {
+  char name[64];
+  std::snprintf(name, sizeof name, "twin_calibration_%016llx.yml", static_cast<unsigned long long>(Fingerprint(rig)));
+  return (cache_dir.empty() ? DefaultCacheDir() : cache_dir) + "/" + name;
+}
+
+TwinCalibration CalibrateTwin(const rig::Rig& rig_in) {
+  if (!rig_in.scene.has_chessboard)
+    throw InputError({rig_in.source, 0, 0, "scene.chessboard"},
+                     "the simulated rig needs a chessboard to calibrate with");
+  rig::Rig rig = rig::WithOnlyTheBoard(rig_in);
+  rig.camera.exposure = 1.0;  // set for calibration: the white pattern below saturation
+  auto platform = gfx::CreatePlatform();
+  sim::Simulator sim(rig, *platform);
+  const rig::Chessboard& b = rig.scene.chessboard;
+  const calib::BoardSpec board{b.inner_cols, b.inner_rows, b.square_m};
+  const PinholeCamera& pk = rig.projector.intrinsics;  // its size: what the rig drives it at
+  const calib::GrayCodePatterns patterns = calib::GrayCodePatterns::For(pk.width, pk.height);
+  const std::vector<Image> all = patterns.All();
+  const std::vector<Pose> poses = rig::CalibrationBoardPoses(b);
+  std::vector<calib::BoardView> views;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    sim.SetChessboardPose(poses[i]);
+    const std::vector<Image> captures = sim.RenderCameraSequence(all, 0.0, 1000 * i);
+    views.push_back({"pose_" + ZeroPadded(i, 2), captures[0], calib::DecodeGrayCode(patterns, captures)});
+  }
+  calib::ProjectorCalibrationOptions o;
+  o.board = board;
+  o.workbench_from_first_board = rig::WorkbenchFromFirstBoard(b);  // laid against the bench's stops
+  const calib::ProjectorCalibration c = calib::CalibrateProjectorCamera(views, pk.width, pk.height, o);
+  if (c.outcome != calib::CalibrationOutcome::kGood)
+    throw InputError({rig.source, 0, 0, "scene.chessboard"},
+                     "the twin's calibration is not good: " + c.reason + "\n" + c.Report());
+  // The depth sensor, with the board where the first pose had it (sar calibrate depth).
+  sim.SetChessboardPose(poses[0]);
+  const DepthFrame depth = sim.RenderDepth(0.0, 0);
+  const calib::DepthRegistration reg = calib::RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), depth, board);
+  DeviceCalibration sensor;
+  sensor.name = "sensor";
+  sensor.intrinsics = depth.intrinsics;  // the sensor's own (factory) intrinsics
+  sensor.workbench_from_device = o.workbench_from_first_board * reg.workbench_from_sensor;
+  TwinCalibration out;
+  out.file.devices = {c.camera, c.projector, sensor};
+  std::ostringstream r;
+  r << c.Report() << "depth sensor: board " << (reg.Consistent() ? "agrees" : "DISAGREES") << " with its depth plane ("
+    << reg.plane_angle_deg << " deg, " << reg.plane_offset_mm << " mm)\n";
+  out.report = r.str();
+  return out;
+}
+
+rig::Rig LoadCalibratedRig(const std::string& path, const std::string& cache_dir) {
+  rig::Rig rig = rig::LoadRig(path);
+  if (rig.calibration != "auto") return rig;
+  const std::string file = TwinCalibrationPath(rig, cache_dir);
+  if (!std::filesystem::exists(file)) {
+    std::cerr << "calibrating the simulated rig on its twin (first use, about a minute; cached as " << file << ")\n";
+    const TwinCalibration t = CalibrateTwin(rig);
+    std::filesystem::create_directories(std::filesystem::path(file).parent_path());
+    const std::string tmp = file + ".tmp" + std::to_string(::getpid());
+    SaveCalibrationFile(tmp, t.file);
+    std::filesystem::rename(tmp, file);  // atomic: a reader never sees half a file
+  }
+  try {
+    rig::ApplyCalibration(LoadCalibrationFile(file), &rig);
+  } catch (const InputError& e) {
+    throw InputError({file, 0, 0, ""},
+                     std::string("the cached twin calibration cannot be read (delete it): ") + e.what());
+  }
+  return rig;
+}
+
+}  // namespace sar::devices
