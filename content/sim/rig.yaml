@@ -41,7 +41,10 @@ depth:                # a Kinect v1 / Xtion class sensor
   fy: 580.0
   cx: 319.5
   cy: 239.5
-  look_at: {eye: [-0.10, -0.25, 1.05], target: [0.0, 0.18, 0.0], up: [0, 1, 0]}
+  # Behind the bench's far edge, looking back towards the operator: a finger pressing a button
+  # points towards it. Mounted over the operator's side, it looks down the finger of a press
+  # tilted 15-30 degrees towards the operator and cannot see the fingertip (docs/teaching.md).
+  look_at: {eye: [0.05, 0.75, 1.0], target: [0.0, 0.10, 0.0], up: [0, -1, 0]}
   range_m: [0.4, 4.0]
   fps: 30
   axial_noise: {a_m: 0.0012, b: 0.0019, z0_m: 0.4}   # sigma(z) = a + b (z - z0)^2 (Nguyen et al. 2012)

@@ -26,6 +26,10 @@ const OptionTable<TouchOptions>& TouchOptions::Table() {
           .Add("background_sigmas", &O::background_sigmas, Range::AtLeast(0))
           .Add("background_min_m", &O::background_min_m, Range::AtLeast(0))
           .Add("seek_step", &O::seek_step, Range::Inside(0, 1))
+          .Add("guard_m", &O::guard_m, Range{0, 0.2, false, true})
+          .Add("max_cover_arc_deg", &O::max_cover_arc_deg, Range{0, 360, false, true})
+          .Add("max_finger_width_m", &O::max_finger_width_m, Range::Above(0))
+          .Add("min_finger_width_m", &O::min_finger_width_m, Range::AtLeast(0))
           // A file that lowers min_points below the default release_points lowers that too.
           .AfterLoad([](const YamlNode& n, O* o) {
             if (!n.Has("release_points")) o->release_points = std::min(o->release_points, o->min_points);
@@ -78,9 +82,9 @@ TouchDetector::Candidates TouchDetector::FindCandidates(const Region& r) const {
   for (double sx : {-0.5, 0.5}) {
     for (double sy : {-0.5, 0.5}) {
       for (double z : {options_.min_height_m, options_.max_height_m}) {
-        const Eigen::Vector3d p = depth_from_region * Eigen::Vector3d(sx * r.size_m.x() + 2 * sx * options_.margin_m,
-                                                                      sy * r.size_m.y() + 2 * sy * options_.margin_m,
-                                                                      z);
+        const double grow = 2 * (options_.margin_m + options_.guard_m);  // the guard ring too
+        const Eigen::Vector3d p =
+            depth_from_region * Eigen::Vector3d(sx * (r.size_m.x() + grow), sy * (r.size_m.y() + grow), z);
         if (p.z() <= 0.05) continue;
         const Eigen::Vector2d px = k_.Project(p);
         x0 = std::min(x0, px.x()), y0 = std::min(y0, px.y());
@@ -184,8 +188,10 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   const Eigen::Matrix3d rr = region_from_workbench.RotationMatrix() * workbench_from_depth_.RotationMatrix();
   const Eigen::Vector3d rt = region_from_workbench * workbench_from_depth_.translation();
   const double hx = region.size_m.x() / 2 + options_.margin_m, hy = region.size_m.y() / 2 + options_.margin_m;
+  const double gx = hx + options_.guard_m, gy = hy + options_.guard_m;
   Reading reading;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector2d> ring;
   for (uint32_t i : candidates_[ri].pixels) {
     const uint16_t mm = f.depth_mm[i];
     if (mm == 0) continue;
@@ -195,10 +201,73 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
       continue;
     }
     const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
-    if (std::abs(p.x()) > hx || std::abs(p.y()) > hy || p.z() < options_.min_height_m || p.z() > options_.max_height_m)
+    if (p.z() < options_.min_height_m || p.z() > options_.max_height_m || std::abs(p.x()) > gx || std::abs(p.y()) > gy)
       continue;
+    if (std::abs(p.x()) > hx || std::abs(p.y()) > hy) {
+      ring.emplace_back(p.x(), p.y());
+      continue;
+    }
     ++reading.count;
     sum += p;
+  }
+  reading.guard_count = static_cast<int>(ring.size());
+  if (reading.count > 0 && reading.guard_count >= options_.min_points) {
+    // Seen from the touch, in which directions does the ring hold points?
+    constexpr int kSectors = 12;
+    int in[kSectors] = {};
+    const Eigen::Vector2d c = (sum / reading.count).head<2>();
+    for (const Eigen::Vector2d& q : ring) {
+      const double a = std::atan2(q.y() - c.y(), q.x() - c.x()) + M_PI;  // 0 .. 2 pi
+      ++in[std::min(kSectors - 1, static_cast<int>(a / (2 * M_PI) * kSectors))];
+    }
+    // A sector holds something when it has a good share of the ring's points (stray readings
+    // at a finger's edge do not count).
+    bool occupied[kSectors];
+    for (int k = 0; k < kSectors; ++k) occupied[k] = in[k] >= std::max(3.0, 0.08 * static_cast<double>(ring.size()));
+    // The occupied sectors in runs around the circle: two runs facing each other are two sides.
+    int run_of[kSectors];
+    int runs = 0, first_empty = -1;
+    for (int k = 0; k < kSectors; ++k)
+      if (!occupied[k]) first_empty = first_empty < 0 ? k : first_empty;
+    for (int i = 1; i <= kSectors; ++i) {
+      const int k = (first_empty + i) % kSectors;
+      if (first_empty < 0) {
+        run_of[k] = 0;  // all occupied: one run all around
+        continue;
+      }
+      run_of[k] = occupied[k] ? (occupied[(k + kSectors - 1) % kSectors] ? runs : ++runs) : -1;
+    }
+    int longest_empty = 0;
+    bool two_sided = false;
+    for (int start = 0; start < kSectors; ++start) {
+      int run = 0;
+      while (run < kSectors && !occupied[(start + run) % kSectors]) ++run;
+      longest_empty = std::max(longest_empty, run);
+      for (int d = 5; d <= 7; ++d) {
+        const int other = (start + d) % kSectors;
+        two_sided |= occupied[start] && occupied[other] && run_of[start] != run_of[other];
+      }
+    }
+    const double arc_deg = 360.0 * (kSectors - longest_empty) / kSectors;
+    // How wide is what lies in the ring, across its direction from the touch? A finger's body is
+    // at most its own width; a palm's edge is much wider.
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (const Eigen::Vector2d& q : ring) mean += (q - c).normalized();
+    const Eigen::Vector2d along = mean.norm() > 1e-9 ? mean.normalized() : Eigen::Vector2d::UnitX();
+    std::vector<double> across;
+    across.reserve(ring.size());
+    for (const Eigen::Vector2d& q : ring) across.push_back((q - c).dot(Eigen::Vector2d(-along.y(), along.x())));
+    std::sort(across.begin(), across.end());
+    const double width = across[across.size() * 95 / 100] - across[across.size() * 5 / 100];
+    // A finger comes from one side and is narrow; a forearm lies on two, a part all around, a palm
+    // is wide, and the side of an arm lying past the region is a sliver much longer than what of
+    // it falls into the region.
+    const bool sliver = width < options_.min_finger_width_m && reading.guard_count > 3 * reading.count;
+    // (A fat finger's spill past a corner can face itself across it, but it is smaller than the
+    // fingertip; an arm across the region is larger.)
+    two_sided = two_sided && reading.guard_count >= reading.count;
+    reading.covered =
+        two_sided || sliver || arc_deg > options_.max_cover_arc_deg || width > options_.max_finger_width_m;
   }
   if (reading.count > 0) {
     const Eigen::Vector3d c = sum / reading.count;
@@ -217,8 +286,8 @@ void TouchDetector::Advance(
   Machine& m = *machine;
   const double fraction = reading.fraction;
   const Eigen::Vector3d& centroid_wb = reading.centroid_wb;
-  const bool present = reading.count >= options_.min_points;
-  const bool absent = reading.count < options_.release_points || reading.count == 0;
+  const bool present = reading.count >= options_.min_points && !reading.covered;
+  const bool absent = reading.count < options_.release_points || reading.count == 0 || reading.covered;
   const double dwell = region.dwell_s >= 0 ? region.dwell_s : options_.dwell_s;
   auto fire = [&](TouchEvent::Kind kind) {
     TouchEvent e;
@@ -288,6 +357,8 @@ std::vector<TouchEvent> TouchDetector::Process(const DepthFrame& f) {
     Advance(region, reading, t, &m, &events);
     RegionReport& rep = reports_[region.name];
     rep.points = reading.count;
+    rep.covered = reading.covered;
+    rep.guard_points = reading.guard_count;
     rep.centroid.reset();
     rep.fraction.reset();
     if (reading.count > 0) rep.centroid = reading.centroid_wb;

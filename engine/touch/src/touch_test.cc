@@ -7,13 +7,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
+#include <map>
 #include <random>
 
+#include "sar/assets/mesh.h"
+#include "sar/assets/primitives.h"
 #include "sar/core/error.h"
 #include "sar/core/yaml.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
+#include "test_support.h"
 
 namespace sar::touch {
 namespace {
@@ -182,6 +187,135 @@ TEST(Touch, FifteenMillimetreButtonsAreFoundInAtLeast99PercentOfPresses) {
             << " with more than one event\n";
   EXPECT_GE(found, presses * 99 / 100);
   EXPECT_EQ(extra, 0);
+}
+
+// Issue #10's presses: anywhere on the button up to 3 mm inside its edge, fingers of 6 to 10 mm
+// radius coming down 0 to 60 degrees from vertical from anywhere on the operator's side, held
+// 0.3 to 1.5 s, on the realistic sensor (the rig's calibration, not its truth).
+TEST(Touch, RealisticPressesOnFifteenMillimetreButtonsAreFound) {
+  Bench bench;
+  TouchDetector d = bench.Detector({});
+  std::mt19937 rng(1510);
+  std::uniform_real_distribution<double> ux(-0.25, 0.25), uy(0.0, 0.30), off(-0.0045, 0.0045), radius(0.006, 0.010),
+      tilt(0.0, 60.0), azimuth(-60.0, 60.0), hold(0.3, 1.5);
+  int found = 0, extra = 0, late = 0;
+  const int presses = 200;
+  double t = 0;
+  std::vector<double> delays;
+  for (int i = 0; i < presses; ++i) {
+    double x = ux(rng), y = uy(rng);
+    while (std::hypot(x, y - 0.2) < 0.11) x = ux(rng), y = uy(rng);  // not on the housing
+    const double px = x + off(rng), py = y + off(rng), r = radius(rng), a = tilt(rng), az = azimuth(rng);
+    const double held = hold(rng);
+    d.SetRegions({Button("b", x, y, 15)});
+    bench.sim.SetFinger(r, a, az);
+    bench.sim.SetHand(Press(px, py, t + 0.1, t + 0.1 + held));
+    const auto events = bench.Run(d, t, t + held + 0.6);
+    found += !events.empty();
+    extra += events.size() > 1;
+    if (!events.empty()) delays.push_back(events[0].time_s - (t + 0.1));
+    if (events.empty())
+      std::cout << "[ missed   ] press " << i << ": " << (px - x) * 1000 << ", " << (py - y) * 1000
+                << " mm from the centre, finger radius " << r * 1000 << " mm, tilt " << a << " deg from " << az
+                << " deg, held " << held << " s\n";
+    late += !events.empty() && events[0].time_s > t + 0.1 + held;
+    t += held + 0.6;
+  }
+  std::sort(delays.begin(), delays.end());
+  std::cout << "[ figures  ] realistic presses on 15 mm buttons: " << found << " of " << presses << " detected, "
+            << extra << " with more than one event; touch to event median " << delays[delays.size() / 2] * 1000
+            << " ms\n";
+  EXPECT_GE(found, presses * 99 / 100);
+  EXPECT_EQ(extra, 0);
+  EXPECT_EQ(late, 0) << "an event after the finger left";
+}
+
+// A bench where the operator's palm, forearm and a part come and go: they are not fingers.
+struct BusyBench {
+  std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
+  rig::Rig rig = [] {
+    rig::Rig r = devices::LoadCalibratedRig("sim");
+    r.scene.hand.clear();
+    const std::string dir = test::OutputDir();
+    // A palm resting flat (a rounded slab 9 x 10 cm, 2.8 cm thick), a forearm lying on the bench
+    // (a cylinder 7 cm across, 30 cm long) and a block put down (6 x 6 x 3 cm).
+    SaveGlb(
+        dir + "/touch_palm.glb",
+        MakeMesh({Transformed(MakeCylinder(0.047f, 0.028f, 40), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.014f)))}));
+    SaveGlb(dir + "/touch_forearm.glb",
+            MakeMesh({Transformed(MakeCylinder(0.035f, 0.30f, 40),
+                                  Eigen::Translation3f(0, 0, 0.035f) *
+                                      Eigen::AngleAxisf(static_cast<float>(M_PI / 2), Eigen::Vector3f::UnitY()))}));
+    SaveGlb(
+        dir + "/touch_block.glb",
+        MakeMesh({Transformed(MakeBox({0.06f, 0.06f, 0.03f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.015f)))}));
+    for (const char* name : {"palm", "forearm", "block"})
+      r.scene.parts.push_back({name, dir + "/touch_" + name + ".glb", 1.0, {0.7, 0.55, 0.45}, Away()});
+    return r;
+  }();
+  sim::Simulator sim{rig, *platform};
+  uint64_t frame = 0;
+  static Pose Away() { return Pose(Eigen::Quaterniond::Identity(), {3, 3, 0}); }
+};
+
+TEST(Touch, APalmAForearmOrAPartOnTheButtonsIsNotAPress) {
+  BusyBench bench;
+  TouchDetector d(bench.rig.depth.intrinsics, bench.rig.depth.workbench_from_device);
+  bench.sim.SetHand({});
+  while (!d.LearnBackground(bench.sim.RenderDepth(0.0, bench.frame++))) {
+  }
+  const std::vector<Region> row = Row();
+  d.SetRegions(row);
+  const TouchDetector::Bounds b = d.CandidateBounds();
+  const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
+  std::mt19937 rng(1511);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::map<std::string, int> events;
+  double t = 0;
+  const double stay_s = 4.0;
+  const int placements = 18;
+  for (int i = 0; i < placements; ++i) {
+    for (const char* what : {"palm", "forearm", "block"}) {
+      const Region& button = row[static_cast<size_t>(u(rng) * 5)];
+      const Eigen::Vector3d c = button.workbench_from_region.translation();
+      Pose pose;
+      if (std::string(what) == "palm") {
+        // Beside the button: its edge 2 to 8 mm from the button's, on any side.
+        const double side = u(rng) * 2 * M_PI, gap = 0.002 + 0.006 * u(rng);
+        const double reach = 0.0075 + gap + 0.047;
+        pose = Pose(Eigen::Quaterniond::Identity(), c + reach * Eigen::Vector3d(std::cos(side), std::sin(side), 0));
+      } else if (std::string(what) == "forearm") {
+        // Across the row, at any angle within 40 degrees of it, over the button.
+        const double yaw = (u(rng) - 0.5) * 80 * M_PI / 180;
+        pose = Pose(Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())),
+                    c + Eigen::Vector3d(0, (u(rng) - 0.5) * 0.02, 0));
+      } else {
+        pose = Pose(Eigen::Quaterniond(Eigen::AngleAxisd(u(rng) * M_PI, Eigen::Vector3d::UnitZ())),
+                    c + Eigen::Vector3d((u(rng) - 0.5) * 0.02, (u(rng) - 0.5) * 0.02, 0));
+      }
+      bench.sim.SetPartPose(what, pose);
+      for (double s = t; s < t + stay_s - 1e-9; s += 1.0 / kFps) {
+        for (const TouchEvent& e : d.Process(bench.sim.RenderDepth(s, bench.frame++, &only))) {
+          ++events[what];
+          std::cout << "[ false    ] " << what << " on " << e.region << " at " << e.time_s << " s\n";
+        }
+      }
+      bench.sim.SetPartPose(what, BusyBench::Away());
+      for (double s = t + stay_s; s < t + stay_s + 0.5; s += 1.0 / kFps)
+        d.Process(bench.sim.RenderDepth(s, bench.frame++, &only));
+      t += stay_s + 0.5;
+    }
+  }
+  const double hours = t / 3600;
+  int total = 0;
+  for (const auto& [what, n] : events) total += n;
+  std::cout << "[ figures  ] " << placements << " each of a palm beside, a forearm across and a block on the buttons, "
+            << stay_s << " s each (" << t << " s): " << total << " false events (palm " << events["palm"]
+            << ", forearm " << events["forearm"] << ", block " << events["block"] << "), " << total / hours
+            << " per hour\n";
+  EXPECT_EQ(events["palm"], 0);
+  EXPECT_EQ(events["block"], 0);
+  EXPECT_LE(events["forearm"], 1) << "a forearm lying along the seek strip can still look like a finger on it";
 }
 
 TEST(TouchOptions, LoadedFromYamlAndChecked) {

@@ -12,7 +12,9 @@
 //   idle -> entering (>= min_points) -> dwelling (held still for dwell_s) -> fired (one event)
 //        -> waiting for release (< release_points for release_s) -> idle.
 // Dropping below release_points while entering or dwelling cancels; a centroid moving faster
-// than max_speed_m_s (a hand passing over) restarts the dwell. A strip reports the fraction along
+// than max_speed_m_s (a hand passing over) restarts the dwell. A region whose guard ring (the
+// band around its box) shows a palm, a forearm or a part lying on it is covered: that is no
+// touch, and a touch in progress ends. A strip reports the fraction along
 // its long side where the finger is, first when the dwell completes and then whenever it moves.
 
 #include <Eigen/Core>
@@ -50,6 +52,13 @@ struct TouchOptions {
   double background_sigmas = 4.0;   ///< a point counts if nearer than the background by this many sigmas
   double background_min_m = 0.006;  ///< and by at least this much
   double seek_step = 0.02;  ///< a strip reports a new fraction when it moves by this much (a still finger wanders ~1 %)
+  // Not a fingertip: a palm, a forearm or a part in the band around a region (the guard ring,
+  // this wide) covers the region. A finger comes in from one side and is narrow; these lie on
+  // several sides, or are wide.
+  double guard_m = 0.025;             ///< width of the ring around the region's box (0: no ring)
+  double max_cover_arc_deg = 300;     ///< the ring's points seen from the touch span more: covered
+  double max_finger_width_m = 0.03;   ///< or what lies in the ring is wider across (p5-p95): covered
+  double min_finger_width_m = 0.008;  ///< or narrower, and 3 x the region's points: an arm's side
 
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<TouchOptions>& Table();
@@ -86,6 +95,8 @@ struct RegionReport {
   double progress = 0;  ///< dwell 0..1 (for the projected feedback)
   std::optional<Eigen::Vector3d> centroid;
   std::optional<double> fraction;  ///< strips, while touched
+  bool covered = false;            ///< a palm, forearm or part lies on it (no touch while so)
+  int guard_points = 0;            ///< points in the guard ring
 };
 
 class TouchDetector {
@@ -129,6 +140,8 @@ class TouchDetector {
     int count = 0;
     Eigen::Vector3d centroid_wb = Eigen::Vector3d::Zero();  ///< their centroid, workbench frame
     double fraction = -1;                                   ///< strips: where along it (0 to 1); -1: none
+    int guard_count = 0;                                    ///< points in the guard ring
+    bool covered = false;                                   ///< not a fingertip: see TouchOptions::guard_m
   };
   Candidates FindCandidates(const Region& r) const;
   void BuildNearestBackground();
