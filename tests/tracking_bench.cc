@@ -76,7 +76,7 @@ int main(int argc, char** argv) {
   auto platform = gfx::CreatePlatform();
   Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all, seed_all;
   std::printf(
-      "tracking_bench: %d random poses per part, simulated Kinect-class sensor 1.05 m above the bench, "
+      "tracking_bench: %d random poses per part, simulated Kinect-class sensor of the rig file, "
       "profile %s\n",
       poses,
       profile.empty() ? "of the rig file" : profile.c_str());

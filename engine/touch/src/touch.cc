@@ -181,6 +181,73 @@ void TouchDetector::Reset() {
   }
 }
 
+namespace {
+
+// Whether what lies in the guard ring `ring` (region frame, x y) around a touch at `c` with
+// `count` points is something other than the finger making it (TouchOptions::guard_m).
+bool CoveredByMoreThanAFinger(const std::vector<Eigen::Vector2d>& ring,
+                              const Eigen::Vector2d& c,
+                              int count,
+                              const TouchOptions& o) {
+  const int guard = static_cast<int>(ring.size());
+  // Seen from the touch, in which directions does the ring hold points?
+  constexpr int kSectors = 12;
+  int in[kSectors] = {};
+  for (const Eigen::Vector2d& q : ring) {
+    const double a = std::atan2(q.y() - c.y(), q.x() - c.x()) + M_PI;  // 0 .. 2 pi
+    ++in[std::min(kSectors - 1, static_cast<int>(a / (2 * M_PI) * kSectors))];
+  }
+  // A sector holds something when it has a good share of the ring's points (stray readings
+  // at a finger's edge do not count).
+  bool occupied[kSectors];
+  for (int k = 0; k < kSectors; ++k) occupied[k] = in[k] >= std::max(3.0, 0.08 * static_cast<double>(ring.size()));
+  // The occupied sectors in runs around the circle: two runs facing each other are two sides.
+  int run_of[kSectors];
+  int runs = 0, first_empty = -1;
+  for (int k = 0; k < kSectors; ++k)
+    if (!occupied[k]) first_empty = first_empty < 0 ? k : first_empty;
+  for (int i = 1; i <= kSectors; ++i) {
+    const int k = (first_empty + i) % kSectors;
+    if (first_empty < 0) {
+      run_of[k] = 0;  // all occupied: one run all around
+      continue;
+    }
+    run_of[k] = occupied[k] ? (occupied[(k + kSectors - 1) % kSectors] ? runs : ++runs) : -1;
+  }
+  int longest_empty = 0;
+  bool two_sided = false;
+  for (int start = 0; start < kSectors; ++start) {
+    int run = 0;
+    while (run < kSectors && !occupied[(start + run) % kSectors]) ++run;
+    longest_empty = std::max(longest_empty, run);
+    for (int d = 5; d <= 7; ++d) {
+      const int other = (start + d) % kSectors;
+      two_sided |= occupied[start] && occupied[other] && run_of[start] != run_of[other];
+    }
+  }
+  const double arc_deg = 360.0 * (kSectors - longest_empty) / kSectors;
+  // How wide is what lies in the ring, across its direction from the touch? A finger's body is
+  // at most its own width; a palm's edge is much wider.
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& q : ring) mean += (q - c).normalized();
+  const Eigen::Vector2d along = mean.norm() > 1e-9 ? mean.normalized() : Eigen::Vector2d::UnitX();
+  std::vector<double> across;
+  across.reserve(ring.size());
+  for (const Eigen::Vector2d& q : ring) across.push_back((q - c).dot(Eigen::Vector2d(-along.y(), along.x())));
+  std::sort(across.begin(), across.end());
+  const double width = across[across.size() * 95 / 100] - across[across.size() * 5 / 100];
+  // A finger comes from one side and is narrow; a forearm lies on two, a part all around, a palm
+  // is wide, and the side of an arm lying past the region is a sliver much longer than what of
+  // it falls into the region.
+  const bool sliver = width < o.min_finger_width_m && guard > 3 * count;
+  // (A fat finger's spill past a corner can face itself across it, but it is smaller than the
+  // fingertip; an arm across the region is larger.)
+  two_sided = two_sided && guard >= count;
+  return two_sided || sliver || arc_deg > o.max_cover_arc_deg || width > o.max_finger_width_m;
+}
+
+}  // namespace
+
 TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) const {
   const bool bg = background_ready();
   const Region& region = regions_[ri];
@@ -211,64 +278,8 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
     sum += p;
   }
   reading.guard_count = static_cast<int>(ring.size());
-  if (reading.count > 0 && reading.guard_count >= options_.min_points) {
-    // Seen from the touch, in which directions does the ring hold points?
-    constexpr int kSectors = 12;
-    int in[kSectors] = {};
-    const Eigen::Vector2d c = (sum / reading.count).head<2>();
-    for (const Eigen::Vector2d& q : ring) {
-      const double a = std::atan2(q.y() - c.y(), q.x() - c.x()) + M_PI;  // 0 .. 2 pi
-      ++in[std::min(kSectors - 1, static_cast<int>(a / (2 * M_PI) * kSectors))];
-    }
-    // A sector holds something when it has a good share of the ring's points (stray readings
-    // at a finger's edge do not count).
-    bool occupied[kSectors];
-    for (int k = 0; k < kSectors; ++k) occupied[k] = in[k] >= std::max(3.0, 0.08 * static_cast<double>(ring.size()));
-    // The occupied sectors in runs around the circle: two runs facing each other are two sides.
-    int run_of[kSectors];
-    int runs = 0, first_empty = -1;
-    for (int k = 0; k < kSectors; ++k)
-      if (!occupied[k]) first_empty = first_empty < 0 ? k : first_empty;
-    for (int i = 1; i <= kSectors; ++i) {
-      const int k = (first_empty + i) % kSectors;
-      if (first_empty < 0) {
-        run_of[k] = 0;  // all occupied: one run all around
-        continue;
-      }
-      run_of[k] = occupied[k] ? (occupied[(k + kSectors - 1) % kSectors] ? runs : ++runs) : -1;
-    }
-    int longest_empty = 0;
-    bool two_sided = false;
-    for (int start = 0; start < kSectors; ++start) {
-      int run = 0;
-      while (run < kSectors && !occupied[(start + run) % kSectors]) ++run;
-      longest_empty = std::max(longest_empty, run);
-      for (int d = 5; d <= 7; ++d) {
-        const int other = (start + d) % kSectors;
-        two_sided |= occupied[start] && occupied[other] && run_of[start] != run_of[other];
-      }
-    }
-    const double arc_deg = 360.0 * (kSectors - longest_empty) / kSectors;
-    // How wide is what lies in the ring, across its direction from the touch? A finger's body is
-    // at most its own width; a palm's edge is much wider.
-    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-    for (const Eigen::Vector2d& q : ring) mean += (q - c).normalized();
-    const Eigen::Vector2d along = mean.norm() > 1e-9 ? mean.normalized() : Eigen::Vector2d::UnitX();
-    std::vector<double> across;
-    across.reserve(ring.size());
-    for (const Eigen::Vector2d& q : ring) across.push_back((q - c).dot(Eigen::Vector2d(-along.y(), along.x())));
-    std::sort(across.begin(), across.end());
-    const double width = across[across.size() * 95 / 100] - across[across.size() * 5 / 100];
-    // A finger comes from one side and is narrow; a forearm lies on two, a part all around, a palm
-    // is wide, and the side of an arm lying past the region is a sliver much longer than what of
-    // it falls into the region.
-    const bool sliver = width < options_.min_finger_width_m && reading.guard_count > 3 * reading.count;
-    // (A fat finger's spill past a corner can face itself across it, but it is smaller than the
-    // fingertip; an arm across the region is larger.)
-    two_sided = two_sided && reading.guard_count >= reading.count;
-    reading.covered =
-        two_sided || sliver || arc_deg > options_.max_cover_arc_deg || width > options_.max_finger_width_m;
-  }
+  if (reading.count > 0 && reading.guard_count >= options_.min_points)
+    reading.covered = CoveredByMoreThanAFinger(ring, (sum / reading.count).head<2>(), reading.count, options_);
   if (reading.count > 0) {
     const Eigen::Vector3d c = sum / reading.count;
     reading.centroid_wb = region.workbench_from_region * c;

@@ -309,10 +309,10 @@ TEST(Touch, APalmAForearmOrAPartOnTheButtonsIsNotAPress) {
   const double hours = t / 3600;
   int total = 0;
   for (const auto& [what, n] : events) total += n;
-  std::cout << "[ figures  ] " << placements << " each of a palm beside, a forearm across and a block on the buttons, "
-            << stay_s << " s each (" << t << " s): " << total << " false events (palm " << events["palm"]
-            << ", forearm " << events["forearm"] << ", block " << events["block"] << "), " << total / hours
-            << " per hour\n";
+  std::cout << "[ figures  ] " << placements
+            << " each of a palm beside, a forearm along the row and a block on the buttons, " << stay_s << " s each ("
+            << t << " s): " << total << " false events (palm " << events["palm"] << ", forearm " << events["forearm"]
+            << ", block " << events["block"] << "), " << total / hours << " per hour\n";
   EXPECT_EQ(events["palm"], 0);
   EXPECT_EQ(events["block"], 0);
   EXPECT_LE(events["forearm"], 1) << "a forearm lying along the seek strip can still look like a finger on it";
