@@ -51,6 +51,12 @@ add_test(NAME apps/sar_calibrate_no_capture COMMAND sar calibrate run ${PROJECT_
 set_tests_properties(apps/sar_calibrate_no_capture PROPERTIES
   PASS_REGULAR_EXPRESSION "no_capture_here/capture.yml: no capture here \\(capture.yml missing\\): run `sar calibrate capture` first")
 
+# Where the first board lies is the twin's to say on the simulated rig (a real rig: --first-board X,Y,YAW).
+add_test(NAME apps/sar_calibrate_first_board_on_sim
+  COMMAND sar calibrate capture --rig sim --first-board 0,0,0 --out ${PROJECT_BINARY_DIR}/test_output/first_board)
+set_tests_properties(apps/sar_calibrate_first_board_on_sim PROPERTIES
+  PASS_REGULAR_EXPRESSION "key '--first-board': the simulated rig states where its first board lies")
+
 add_executable(calib_bench calib_bench.cc)
 target_link_libraries(calib_bench PRIVATE sar::calib sar::sim benchmark::benchmark opencv_core opencv_structured_light)
 target_compile_options(calib_bench PRIVATE ${SAR_WARNINGS})

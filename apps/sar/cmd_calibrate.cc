@@ -40,6 +40,13 @@ class CalibrateCommand final : public Command {
         ->capture_default_str();
     capture_->add_option("--settle-ms", settle_ms_, "Real rig: wait after showing a pattern, ms")
         ->capture_default_str();
+    capture_
+        ->add_option("--first-board",
+                     first_board_,
+                     "Real rig: where the first pose's board lies on the bench, X,Y,YAW (m, m, degrees: its origin "
+                     "corner and the turn of its columns from +x); default: it defines the workbench frame")
+        ->expected(3)
+        ->delimiter(',');
     capture_->footer(
         "On the simulated rig the board is moved through poses that constrain the calibration well.\n"
         "On a real rig the patterns go fullscreen to the projector's monitor and you are asked to place\n"
@@ -83,6 +90,8 @@ class CalibrateCommand final : public Command {
  private:
   int Capture() {
     const rig::Rig rig = rig::LoadRig(rig_);
+    if (rig.camera.driver == "sim" && !first_board_.empty())
+      throw InputError({"", 0, 0, "--first-board"}, "the simulated rig states where its first board lies");
     if (!rig.scene.has_chessboard && rig.camera.driver == "sim") {
       throw InputError({rig.source, 0, 0, "scene.chessboard"},
                        "the simulated rig needs a chessboard to calibrate with");
@@ -112,6 +121,12 @@ class CalibrateCommand final : public Command {
         Progress("capturing", i + 1, n);
       }
     } else {
+      if (!first_board_.empty()) {
+        // The printed face lies the paper's thickness above the bench, as on the twin.
+        info.workbench_from_first_board =
+            Pose(Eigen::Quaterniond(Eigen::AngleAxisd(first_board_[2] * M_PI / 180, Eigen::Vector3d::UnitZ())),
+                 {first_board_[0], first_board_[1], rig::Chessboard::kThicknessM});
+      }
       CaptureReal(rig, all, &info);
     }
     calib::SaveCaptureInfo(folder_, info);
@@ -311,6 +326,7 @@ class CalibrateCommand final : public Command {
   CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr, *depth_ = nullptr, *twin_ = nullptr;
   std::string rig_ = "sim", folder_ = "out/calibration", out_, calibration_;
   int poses_ = 8, settle_ms_ = 200;
+  std::vector<double> first_board_;  ///< x, y (m), yaw (deg) of the first board on the bench
 };
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include "sar/calib/calibrate.h"
 #include "sar/calib/capture_io.h"
 #include "sar/core/error.h"
+#include "sar/core/paths.h"
 #include "test_support.h"
 
 namespace sar::calib {
@@ -60,6 +61,31 @@ TEST(CaptureOnDisk, MissingOrWrongSizedImagesNameTheFile) {
     FAIL() << "a wrong-sized image went unnoticed";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("pattern_09.png: image is 30x30"), std::string::npos) << e.what();
+  }
+}
+
+TEST(CaptureOnDisk, WhereTheFirstBoardLayComesBackAndABadOneIsRefused) {
+  const std::string folder = test::OutputDir() + "/capture_first_board";
+  std::filesystem::remove_all(folder);
+  CaptureInfo info{64, 32, {9, 6, 0.03}, {"pose_00"}};
+  info.workbench_from_first_board =
+      Pose(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())), {-0.12, 0.175, 0.0003});
+  SaveCaptureInfo(folder, info);
+  const CaptureInfo back = LoadCaptureInfo(folder);
+  EXPECT_LT((back.workbench_from_first_board.Matrix() - info.workbench_from_first_board.Matrix()).norm(), 1e-12);
+  // Hand-edited into something that is not a rigid transform: named, not used.
+  std::string text = ReadFile(folder + "/capture.yml");
+  const size_t at = text.find("workbench_from_first_board");
+  ASSERT_NE(at, std::string::npos);
+  text = text.substr(0, at) +
+         "workbench_from_first_board: !!opencv-matrix\n   rows: 4\n   cols: 4\n   dt: d\n"
+         "   data: [ 2., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1. ]\n";
+  WriteFileAtomically(folder + "/capture.yml", text);
+  try {
+    LoadCaptureInfo(folder);
+    FAIL() << "a scaled first-board pose went unnoticed";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().key, "workbench_from_first_board") << e.what();
   }
 }
 
