@@ -174,9 +174,37 @@ void Polish(PclModel& pm,
 
 size_t SiftKeypointCount(const PclModel& pm) { return pm.sift_keys ? pm.sift_keys->size() : 0; }
 
+// A search that found nothing, after t0.
+AlignReport NoMatches(const char* reason, double t0) {
+  AlignReport r;
+  r.outcome = registration::AlignOutcome::kNoMatches;
+  r.reason = reason;
+  r.seconds = Now() - t0;
+  return r;
+}
+
+// How both PCL searches end: unconverged is no matches, else the shared polish and acceptance.
+template <class Search>
+AlignReport Conclude(Search& search,
+                     const char* unconverged,
+                     int iterations,
+                     PclModel& pm,
+                     const Model& model,
+                     const Cloud& scene,
+                     const AlignOptions& accept,
+                     double t0) {
+  pcl::PointCloud<pcl::PointNormal> aligned;
+  search.align(aligned);
+  if (!search.hasConverged()) return NoMatches(unconverged, t0);
+  AlignReport r;
+  Polish(pm, model, scene, search.getFinalTransformation(), accept, &r);
+  r.iterations = iterations;
+  r.seconds = Now() - t0;
+  return r;
+}
+
 AlignReport AlignPclStock(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {
   const double t0 = Now();
-  AlignReport r;
   auto target = Downsample(ToPcl(scene.points, scene.normals), pm.leaf_m);
   {
     // The tutorial estimates the scene's normals after downsampling (radius 1 cm here, ours).
@@ -199,32 +227,15 @@ AlignReport AlignPclStock(PclModel& pm, const Model& model, const Cloud& scene, 
   align.setSimilarityThreshold(0.9f);
   align.setMaxCorrespondenceDistance(2.5f * static_cast<float>(pm.leaf_m));
   align.setInlierFraction(0.25f);
-  pcl::PointCloud<pcl::PointNormal> aligned;
-  align.align(aligned);
-  if (!align.hasConverged()) {
-    r.outcome = registration::AlignOutcome::kNoMatches;
-    r.reason = "SampleConsensusPrerejective did not converge";
-    r.seconds = Now() - t0;
-    return r;
-  }
-  Polish(pm, model, scene, align.getFinalTransformation(), accept, &r);
-  r.iterations = 50000;
-  r.seconds = Now() - t0;
-  return r;
+  return Conclude(align, "SampleConsensusPrerejective did not converge", 50000, pm, model, scene, accept, t0);
 }
 
 AlignReport AlignSeedPipeline(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {
   const double t0 = Now();
-  AlignReport r;
   auto target = ToPcl(scene.points, scene.normals);
   NormalsAndCurvature(target, scene.viewpoint);
   const auto [keys, features] = SiftFpfh(target);
-  if (keys->size() < 3 || pm.sift_keys->size() < 3) {
-    r.outcome = registration::AlignOutcome::kNoMatches;
-    r.reason = "too few SIFT keypoints";
-    r.seconds = Now() - t0;
-    return r;
-  }
+  if (keys->size() < 3 || pm.sift_keys->size() < 3) return NoMatches("too few SIFT keypoints", t0);
   pcl::SampleConsensusInitialAlignment<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> ia;
   ia.setInputSource(pm.sift_keys);
   ia.setSourceFeatures(pm.sift_features);
@@ -233,18 +244,7 @@ AlignReport AlignSeedPipeline(PclModel& pm, const Model& model, const Cloud& sce
   ia.setMinSampleDistance(0.02f);  // samples 2 cm apart (parts of 10-25 cm)
   ia.setMaxCorrespondenceDistance(0.0125);
   ia.setMaximumIterations(1000);  // PCL's default; 5000 found no more (2/9 on 3 poses per part)
-  pcl::PointCloud<pcl::PointNormal> aligned;
-  ia.align(aligned);
-  if (!ia.hasConverged()) {
-    r.outcome = registration::AlignOutcome::kNoMatches;
-    r.reason = "SAC-IA did not converge";
-    r.seconds = Now() - t0;
-    return r;
-  }
-  Polish(pm, model, scene, ia.getFinalTransformation(), accept, &r);
-  r.iterations = 1000;
-  r.seconds = Now() - t0;
-  return r;
+  return Conclude(ia, "SAC-IA did not converge", 1000, pm, model, scene, accept, t0);
 }
 
 AlignReport RefinePclIcp(PclModel& pm,

@@ -275,9 +275,7 @@ class CalibrateCommand final : public Command {
     const auto t0 = std::chrono::steady_clock::now();
     const devices::TwinCalibration t = devices::CalibrateTwin(rig);
     const std::string out = out_.empty() ? devices::TwinCalibrationPath(rig) : out_;
-    std::filesystem::create_directories(
-        std::filesystem::path(out).parent_path().empty() ? "." : std::filesystem::path(out).parent_path());
-    SaveCalibrationFile(out, t.file);
+    SaveCalibrationFile(out, t.file);  // atomically, creating the folder
     std::cout << t.report;
     // The twin's truth, for people (the runtime reads only the file).
     const rig::Rig truth = sim::TwinTruth(rig);

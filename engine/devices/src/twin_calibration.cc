@@ -1,6 +1,5 @@
 // The simulated rig's calibration, made on its twin as an engineer makes it on a real bench
 // (docs/rig.md, "Truth and belief"): the runtime then believes this file, never the twin.
-#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -124,11 +123,7 @@ rig::Rig LoadCalibratedRig(const std::string& path, const std::string& cache_dir
   const std::string file = TwinCalibrationPath(rig, cache_dir);
   if (!std::filesystem::exists(file)) {
     std::cerr << "calibrating the simulated rig on its twin (first use, about a minute; cached as " << file << ")\n";
-    const TwinCalibration t = CalibrateTwin(rig);
-    std::filesystem::create_directories(std::filesystem::path(file).parent_path());
-    const std::string tmp = file + ".tmp" + std::to_string(::getpid());
-    SaveCalibrationFile(tmp, t.file);
-    std::filesystem::rename(tmp, file);  // atomic: a reader never sees half a file
+    SaveCalibrationFile(file, CalibrateTwin(rig).file);  // atomically, creating the folder
   }
   try {
     rig::ApplyCalibration(LoadCalibrationFile(file), &rig);

@@ -385,7 +385,7 @@ struct Simulator::Impl {
 Simulator::Simulator(const rig::Rig& rig, gfx::Platform& platform)
     : impl_(std::make_unique<Impl>(TwinTruth(rig), platform)) {
   impl_->stated_camera_k = rig.camera.intrinsics;
-  impl_->stated_depth_k = rig.calibration.empty() ? rig.depth.intrinsics : rig.scene.design.depth.intrinsics;
+  impl_->stated_depth_k = impl_->rig.scene.design.depth.intrinsics;  // the design TwinTruth started from
 }
 Simulator::~Simulator() = default;
 const rig::Rig& Simulator::rig() const { return impl_->rig; }
