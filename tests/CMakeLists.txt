@@ -57,6 +57,13 @@ add_test(NAME apps/sar_calibrate_first_board_on_sim
 set_tests_properties(apps/sar_calibrate_first_board_on_sim PROPERTIES
   PASS_REGULAR_EXPRESSION "key '--first-board': the simulated rig states where its first board lies")
 
+# Closed-loop validation of the twin's calibration (the one the runtime believes) at two places,
+# against the twin's truth of the same squares.
+add_test(NAME apps/sar_calibrate_validate
+  COMMAND sar calibrate validate --rig sim --grid 1 --heights 0,0.1 --out ${PROJECT_BINARY_DIR}/test_output/validate)
+set_tests_properties(apps/sar_calibrate_validate PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "10.00 cm \\(measured 10.0[0-9] cm, 1 board, 20 squares\\): median 0.[0-4][0-9] mm.*all heights: truth median 0.[0-4][0-9] mm.*the reading differs from it by median 0.[01][0-9] mm")
+
 add_executable(calib_bench calib_bench.cc)
 target_link_libraries(calib_bench PRIVATE sar::calib sar::sim benchmark::benchmark opencv_core opencv_structured_light)
 target_compile_options(calib_bench PRIVATE ${SAR_WARNINGS})

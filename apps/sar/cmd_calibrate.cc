@@ -1,7 +1,10 @@
 // sar calibrate capture | run: gray-code projector-camera calibration (docs/calibration.md).
 #include <chrono>
 #include <filesystem>
+#include <iomanip>
 #include <iostream>
+#include <map>
+#include <sstream>
 #include <thread>
 
 #include "commands.h"
@@ -54,11 +57,18 @@ class CalibrateCommand final : public Command {
     run_ = cli->add_subcommand("run", "Decode a capture folder and calibrate; write the calibration file");
     run_->add_option("folder", folder_, "Capture folder")->required();
     run_->add_option("-o,--out", out_, "Calibration file to write (default FOLDER/calibration.yml)");
-    validate_ =
-        cli->add_subcommand("validate", "Project squares onto the board's corners and measure how far off they land");
-    validate_->add_option("calibration", calibration_, "Calibration file (camera and projector)")->required();
+    validate_ = cli->add_subcommand("validate",
+                                    "Project squares onto the board over the work volume and measure where they land");
+    validate_->add_option(
+        "calibration", calibration_, "Calibration file (camera and projector); default: the one the rig file names");
     validate_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
-    validate_->add_option("-o,--out", folder_, "Folder for the heat map and the projected image")
+    validate_->add_option("-o,--out", folder_, "Folder for the error maps, a heat map and a projected image")
+        ->capture_default_str();
+    validate_->add_option("--heights", heights_, "Heights of the board's face above the bench, m")
+        ->delimiter(',')
+        ->capture_default_str();
+    validate_->add_option("--grid", grid_, "Board places per side at each height (grid x grid)")
+        ->check(CLI::Range(1, 6))
         ->capture_default_str();
     depth_ = cli->add_subcommand("depth", "Register the depth sensor to the workbench; add it to the calibration file");
     depth_->add_option("calibration", calibration_, "Calibration file to add the sensor to")->required();
@@ -75,8 +85,10 @@ class CalibrateCommand final : public Command {
         "Captures the gray-code patterns at the twin's board poses, calibrates, registers the depth sensor,\n"
         "and prints how far the result lies from the twin's true devices (which the runtime never reads).");
     validate_->footer(
-        "Place the board about 0.8 m from the projector, anywhere in its image. On the simulated rig it is\n"
-        "placed 0.35 m above the bench, tilted. Good calibrations read well under 1 mm RMS.");
+        "The board is laid flat at a grid of places over the part of the bench both devices see, at each\n"
+        "height (on blocks); on a real rig you are asked to place it each time, on the simulated rig it is\n"
+        "placed for you and the measurement is compared with the twin's truth. Good calibrations read\n"
+        "p95 under 1 mm at every height.");
   }
 
   int Run() override {
@@ -191,23 +203,46 @@ class CalibrateCommand final : public Command {
   }
 
   int Validate() {
+    if (calibration_.empty()) {  // what the runtime believes: the rig's calibration, the twin's when `auto`
+      const rig::Rig named = rig::LoadRig(rig_);
+      if (named.calibration.empty())
+        throw InputError({named.source, 0, 0, "calibration"}, "the rig names no calibration file; give one");
+      if (named.calibration == "auto") devices::LoadCalibratedRig(rig_);  // made on first use
+      calibration_ = named.calibration == "auto" ? devices::TwinCalibrationPath(named) : named.calibration;
+      std::cout << "validating " << calibration_ << "\n";
+    }
     const DeviceCalibration camera = LoadDeviceCalibration(calibration_, "camera");
     const DeviceCalibration projector = LoadDeviceCalibration(calibration_, "projector");
-    const rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig(rig_));
-    const calib::BoardSpec board{
-        rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
-    calib::ValidationReport v;
+    rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig(rig_));
+    if (rig.camera.driver == "sim") rig.camera.exposure = 1.0;  // as for calibration: white below saturation
+    const rig::Chessboard& b = rig.scene.chessboard;
+    const calib::BoardSpec board{b.inner_cols, b.inner_rows, b.square_m};
+    const std::vector<calib::BoardPlacement> plan = calib::VolumePlan(camera, projector, board, heights_, grid_);
+    const Eigen::Vector3d centre((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
+    const auto pose_of = [&](const calib::BoardPlacement& p) {  // where the twin lays the board
+      return Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(p.centre_m.x(), p.centre_m.y(), p.height_m) - centre);
+    };
+    std::cout << "validating at " << plan.size() << " board places (" << grid_ << " x " << grid_ << " at "
+              << heights_.size() << " heights)\n";
+    calib::VolumeReport v;
+    std::unique_ptr<sim::Simulator> sim;
     if (rig.camera.driver == "sim") {
       auto platform = gfx::CreatePlatform();
-      sim::Simulator sim(rig, *platform);
-      const rig::Chessboard& b = rig.scene.chessboard;
-      const Eigen::Vector3d centre((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
-      sim.SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
-                            Pose({Eigen::Quaterniond::Identity()}, -centre));
+      sim = std::make_unique<sim::Simulator>(rig, *platform);
       uint64_t frame = 0;
-      v = calib::ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
-        return sim.RenderCamera(shown, 0.0, frame++).frame.image;
-      });
+      v = calib::ValidateVolume(
+          camera,
+          projector,
+          board,
+          plan,
+          *platform,
+          [&](size_t i) {
+            sim->SetChessboardPose(pose_of(plan[i]));
+            Progress("validating", i, plan.size());
+            return true;
+          },
+          [&](const Image& shown) { return sim->RenderCamera(shown, 0.0, frame++).frame.image; });
+      Progress("validating", plan.size(), plan.size());
     } else {
       auto source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
       gfx::PlatformOptions po;
@@ -217,24 +252,99 @@ class CalibrateCommand final : public Command {
       gfx::RenderTarget frame(projector.intrinsics.width, projector.intrinsics.height, 1);
       int fw = 0, fh = 0;
       platform->FramebufferSize(&fw, &fh);
-      v = calib::ValidateCalibration(camera, projector, board, *platform, [&](const Image& shown) {
-        frame.Upload(shown);
-        frame.BlitToWindow(fw, fh);
-        platform->SwapBuffers();
-        std::this_thread::sleep_for(std::chrono::milliseconds(settle_ms_));
-        source->NextColor();
-        auto shot = source->NextColor();
-        if (!shot) throw InputError({"", 0, 0, "camera"}, "the camera stopped delivering frames");
-        return shot->image;
-      });
+      v = calib::ValidateVolume(
+          camera,
+          projector,
+          board,
+          plan,
+          *platform,
+          [&](size_t i) {
+            std::cout << "place " << i + 1 << " of " << plan.size() << ": the board flat, columns along +x, the centre "
+                      << "of its corners near (" << plan[i].centre_m.x() << ", " << plan[i].centre_m.y()
+                      << ") m, its face " << plan[i].height_m * 100
+                      << " cm above the bench (on blocks); Enter (q: stop here): " << std::flush;
+            std::string line;
+            return std::getline(std::cin, line) && line != "q";
+          },
+          [&](const Image& shown) {
+            frame.Upload(shown);
+            frame.BlitToWindow(fw, fh);
+            platform->SwapBuffers();
+            std::this_thread::sleep_for(std::chrono::milliseconds(settle_ms_));
+            source->NextColor();
+            auto shot = source->NextColor();
+            if (!shot) throw InputError({"", 0, 0, "camera"}, "the camera stopped delivering frames");
+            return shot->image;
+          });
     }
+    if (v.boards.empty()) throw InputError({"", 0, 0, ""}, "validation: no board was measured");
     std::filesystem::create_directories(folder_);
-    SavePng(folder_ + "/validation_heat_map.png", v.heat_map);
-    SavePng(folder_ + "/validation_projected.png", v.projected);
-    std::cout << "validation at " << v.board_distance_m << " m: projected squares land " << v.rms_mm << " mm RMS, "
-              << v.max_mm << " mm at worst from the printed corners (" << v.offsets_mm.size() << " corners)\nwrote "
-              << folder_ << "/validation_heat_map.png (green 0 mm .. red 2 mm)\n";
+    SavePng(folder_ + "/validation_error_maps.png", v.ErrorMaps());
+    SavePng(folder_ + "/validation_heat_map.png", v.boards.front().heat_map);
+    SavePng(folder_ + "/validation_projected.png", v.boards.front().projected);
+    std::cout << "where the projected squares land against the white squares' centres, measured by the camera:\n"
+              << v.Text();
+    if (sim) TwinValidationTruth(*sim, v, pose_of);
+    std::cout << "wrote " << folder_
+              << "/validation_error_maps.png (per height; green 0 mm .. red 1 mm, offsets x 50)\n";
     return 0;
+  }
+
+  // On the twin, the same measurement from its truth: where the true projector's light for each
+  // drawn square lands on the truly placed board; and the overlay for content at workbench
+  // coordinates over the same area (sim::OverlayError).
+  void TwinValidationTruth(const sim::Simulator& sim,
+                           const calib::VolumeReport& v,
+                           const std::function<Pose(const calib::BoardPlacement&)>& pose_of) const {
+    const rig::Rig& truth = sim.rig();
+    const Pose lift(Eigen::Quaterniond::Identity(), {0, 0, rig::Chessboard::kThicknessM});
+    // Per plan height, then all: the truth's offsets, and the reading's distance from them.
+    std::map<double, std::pair<std::vector<double>, std::vector<double>>> by_height;
+    std::pair<std::vector<double>, std::vector<double>> all;
+    Eigen::AlignedBox2d area;
+    for (size_t i = 0; i < v.boards.size(); ++i) {
+      const Pose face = pose_of(v.plan[i]) * lift;
+      for (const calib::SquareCheck& c : v.boards[i].squares) {
+        area.extend(c.workbench_m.head<2>());
+        const auto t = sim::LightOffsetFromSquare(
+            truth.projector, c.projector_px, face, truth.scene.chessboard.square_m, c.workbench_m);
+        if (!t) continue;
+        const Eigen::Vector3d measured =
+            v.boards[i].workbench_from_board.RotationMatrix() * Eigen::Vector3d(c.offset_mm.x(), c.offset_mm.y(), 0);
+        for (auto* into : {&by_height[v.plan[i].height_m], &all}) {
+          into->first.push_back(t->norm() * 1000);
+          into->second.push_back((*t * 1000 - measured).norm());
+        }
+      }
+    }
+    const std::ios::fmtflags flags = std::cout.flags();
+    std::cout << std::fixed << std::setprecision(2)
+              << "the twin's truth of the same squares (where its true projector's light lands on the truly placed "
+                 "board), and the camera's reading against it:\n";
+    const auto line = [](const std::string& what, const std::pair<std::vector<double>, std::vector<double>>& e) {
+      const Summary t = Summarise(e.first), d = Summarise(e.second);
+      std::cout << "  " << what << ": truth median " << t.median << " mm, p95 " << t.p95 << " mm, max " << t.max
+                << " mm; the reading differs from it by median " << d.median << " mm, p95 " << d.p95 << " mm, max "
+                << d.max << " mm\n";
+    };
+    for (const auto& [h, e] : by_height) {
+      std::ostringstream what;
+      what << std::fixed << std::setprecision(2) << std::setw(5) << h * 100 << " cm";
+      line(what.str(), e);
+    }
+    line("all heights", all);
+    rig::Rig believed = truth;
+    rig::ApplyCalibration(LoadCalibrationFile(calibration_), &believed);
+    std::cout << "content at workbench coordinates over the same area (the twin's truth, sim::OverlayError):\n";
+    for (const sim::OverlayErrorAtHeight& h :
+         sim::OverlayError(truth.projector, believed.projector, heights_, area, 0.01)) {
+      std::vector<double> mm;
+      for (const double e : h.error_m) mm.push_back(e * 1000);
+      const Summary s = Summarise(mm);
+      std::cout << "  " << std::setw(5) << h.height_m * 100 << " cm: median " << s.median << " mm, p95 " << s.p95
+                << " mm, max " << s.max << " mm (" << s.count << " points)\n";
+    }
+    std::cout.flags(flags);
   }
 
   int RegisterDepth() {
@@ -323,7 +433,8 @@ class CalibrateCommand final : public Command {
 
   CLI::App *capture_ = nullptr, *run_ = nullptr, *validate_ = nullptr, *depth_ = nullptr, *twin_ = nullptr;
   std::string rig_ = "sim", folder_ = "out/calibration", out_, calibration_;
-  int poses_ = 8, settle_ms_ = 200;
+  int poses_ = 8, settle_ms_ = 200, grid_ = 3;
+  std::vector<double> heights_ = {0.0, 0.05, 0.10, 0.15};
   std::vector<double> first_board_;  ///< x, y (m), yaw (deg) of the first board on the bench
 };
 

@@ -159,30 +159,73 @@ TEST_F(CalibrationTest, RecoversIntrinsicsAndExtrinsics) {
   EXPECT_LT(std::abs(height_mm), 2.0);
 }
 
-TEST_F(CalibrationTest, ValidationLandsProjectedSquaresOnThePrintedCornersWithin1mm) {
+TEST_F(CalibrationTest, ValidationOverTheWorkVolumeMeasuresWhereLightLandsAsTheTruthDoes) {
   ProjectorCalibrationOptions o;
   o.board = {rig_->scene.chessboard.inner_cols, rig_->scene.chessboard.inner_rows, rig_->scene.chessboard.square_m};
+  o.workbench_from_first_board = rig::WorkbenchFromFirstBoard(rig_->scene.chessboard);
   const ProjectorCalibration c = CalibrateProjectorCamera(views_, patterns_.width, patterns_.height, o);
-  // The board raised to about 0.8 m from the devices, tilted a little, in a new place.
+  // The board flat at 2 x 2 places at each height from the bench to 15 cm.
+  const std::vector<double> heights = {0.0, 0.05, 0.10, 0.15};
+  const std::vector<BoardPlacement> plan = VolumePlan(c.camera, c.projector, o.board, heights, 2);
+  ASSERT_EQ(plan.size(), 16u);
   const rig::Chessboard& b = rig_->scene.chessboard;
   const Eigen::Vector3d c_board((b.inner_cols - 1) * b.square_m / 2, (b.inner_rows - 1) * b.square_m / 2, 0);
-  sim_->SetChessboardPose(Pose::FromEulerXyz(12 * M_PI / 180, 0, 10 * M_PI / 180, {0.03, 0.12, 0.35}) *
-                          Pose({Eigen::Quaterniond::Identity()}, -c_board));
+  const auto pose_of = [&](const BoardPlacement& p) {
+    return Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(p.centre_m.x(), p.centre_m.y(), p.height_m) - c_board);
+  };
+  Eigen::AlignedBox2d spread;
+  for (const BoardPlacement& p : plan) spread.extend(p.centre_m);
+  std::cout << "[ figures  ] board centres span " << spread.sizes().x() << " x " << spread.sizes().y() << " m\n";
+  EXPECT_GT(spread.sizes().x(), 0.3);  // the plan covers the bench, not one spot
+  EXPECT_GT(spread.sizes().y(), 0.15);
   uint64_t frame = 50000;
-  const ValidationReport v = ValidateCalibration(c.camera, c.projector, o.board, *platform_, [&](const Image& shown) {
-    return sim_->RenderCamera(shown, 0.0, frame++).frame.image;
-  });
-  SavePng(test::OutputDir() + "/validation_heat_map.png", v.heat_map);
-  std::cout << "[ figures  ] validation at " << v.board_distance_m << " m: RMS " << v.rms_mm << " mm, max " << v.max_mm
-            << " mm over " << v.offsets_mm.size() << " corners\n";
-  EXPECT_NEAR(v.board_distance_m, 0.8, 0.15);
-  EXPECT_LE(v.rms_mm, 1.0);
+  const auto capture = [&](const Image& shown) { return sim_->RenderCamera(shown, 0.0, frame++).frame.image; };
+  const VolumeReport v = ValidateVolume(
+      c.camera,
+      c.projector,
+      o.board,
+      plan,
+      *platform_,
+      [&](size_t i) {
+        sim_->SetChessboardPose(pose_of(plan[i]));
+        return true;
+      },
+      capture);
+  ASSERT_EQ(v.boards.size(), plan.size());
+  SavePng(test::OutputDir() + "/validation_error_maps.png", v.ErrorMaps());
+  SavePng(test::OutputDir() + "/validation_heat_map.png", v.boards.front().heat_map);
+  std::cout << "[ figures  ] closed-loop validation over the work volume:\n" << v.Text();
+  // The truth of the same measurement, from the twin: where the true projector's light for each
+  // drawn square lands on the truly placed board (not through the camera or the calibration).
+  const Pose lift(Eigen::Quaterniond::Identity(), {0, 0, rig::Chessboard::kThicknessM});
+  std::vector<double> truth_mm, disagreement_mm;
+  for (size_t i = 0; i < v.boards.size(); ++i) {
+    EXPECT_NEAR(v.boards[i].height_m, plan[i].height_m + rig::Chessboard::kThicknessM, 0.002) << "board " << i;
+    for (const SquareCheck& k : v.boards[i].squares) {
+      const auto t = sim::LightOffsetFromSquare(
+          rig_->projector, k.projector_px, pose_of(plan[i]) * lift, b.square_m, k.workbench_m);
+      ASSERT_TRUE(t.has_value());
+      const Eigen::Vector3d measured =
+          v.boards[i].workbench_from_board.RotationMatrix() * Eigen::Vector3d(k.offset_mm.x(), k.offset_mm.y(), 0);
+      truth_mm.push_back(t->norm() * 1000);
+      disagreement_mm.push_back((*t * 1000 - measured).norm());
+    }
+  }
+  const Summary t = Summarise(truth_mm), d = Summarise(disagreement_mm);
+  std::cout << "[ figures  ] truth of the same squares: median " << t.median << " mm, p95 " << t.p95 << " mm, max "
+            << t.max << " mm; measurement minus truth: median " << d.median << " mm, p95 " << d.p95 << " mm, max "
+            << d.max << " mm\n";
+  for (const HeightFigures& h : v.heights) {
+    EXPECT_EQ(h.boards, 4);
+    EXPECT_LE(h.error_mm.p95, 1.0) << h.height_m;  // the realistic twin's target
+  }
+  EXPECT_LE(t.p95, 1.0);
+  EXPECT_LE(d.p95, 0.2);  // the measurement agrees with the truth
   // The measurement can fail: a projector principal point 5 px off moves the squares by mm.
   DeviceCalibration off = c.projector;
   off.intrinsics.cy += 5;
-  const ValidationReport bad = ValidateCalibration(c.camera, off, o.board, *platform_, [&](const Image& shown) {
-    return sim_->RenderCamera(shown, 0.0, frame++).frame.image;
-  });
+  sim_->SetChessboardPose(pose_of(plan[5]));
+  const ValidationReport bad = ValidateCalibration(c.camera, off, o.board, *platform_, capture);
   std::cout << "[ figures  ] with cy 5 px off: RMS " << bad.rms_mm << " mm\n";
   EXPECT_GT(bad.rms_mm, 1.0);
 }

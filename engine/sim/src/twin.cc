@@ -60,6 +60,31 @@ rig::Rig TwinTruth(const rig::Rig& belief) {
 
 namespace sar::sim {
 
+std::optional<Eigen::Vector2d> WhereLightLands(const rig::ProjectorDevice& projector,
+                                               const Eigen::Vector2d& px,
+                                               const Pose& workbench_from_plane) {
+  const auto ray = projector.intrinsics.Unproject(px);
+  if (!ray) return std::nullopt;
+  const Pose plane_from_device = workbench_from_plane.Inverse() * projector.workbench_from_device;
+  const Eigen::Vector3d o = plane_from_device.translation();
+  const Eigen::Vector3d d = plane_from_device.RotationMatrix() * *ray;
+  if (std::abs(d.z()) < 1e-9 || -o.z() / d.z() <= 0) return std::nullopt;
+  return Eigen::Vector2d((o + d * (-o.z() / d.z())).head<2>());
+}
+
+std::optional<Eigen::Vector3d> LightOffsetFromSquare(const rig::ProjectorDevice& projector,
+                                                     const Eigen::Vector2d& px,
+                                                     const Pose& workbench_from_face,
+                                                     double square_m,
+                                                     const Eigen::Vector3d& near) {
+  const auto lands = WhereLightLands(projector, px, workbench_from_face);
+  if (!lands) return std::nullopt;
+  const Eigen::Vector3d q = workbench_from_face.Inverse() * near;
+  const auto centre = [&](double v) { return (std::round(v / square_m - 0.5) + 0.5) * square_m; };
+  const Eigen::Vector2d d = *lands - Eigen::Vector2d(centre(q.x()), centre(q.y()));
+  return workbench_from_face.RotationMatrix() * Eigen::Vector3d(d.x(), d.y(), 0);
+}
+
 std::vector<OverlayErrorAtHeight> OverlayError(const rig::ProjectorDevice& truth,
                                                const rig::ProjectorDevice& belief,
                                                const std::vector<double>& heights_m,
@@ -68,7 +93,6 @@ std::vector<OverlayErrorAtHeight> OverlayError(const rig::ProjectorDevice& truth
   std::vector<OverlayErrorAtHeight> out;
   const Pose device_from_workbench = belief.workbench_from_device.Inverse();
   const PinholeCamera& bk = belief.intrinsics;
-  const PinholeCamera& tk = truth.intrinsics;
   for (const double z : heights_m) {
     OverlayErrorAtHeight h;
     h.height_m = z;
@@ -79,14 +103,11 @@ std::vector<OverlayErrorAtHeight> OverlayError(const rig::ProjectorDevice& truth
         if (in_device.z() <= 0) continue;
         const Eigen::Vector2d px = bk.Project(in_device);  // where the runtime draws p
         if (px.x() < 0 || px.y() < 0 || px.x() > bk.width - 1 || px.y() > bk.height - 1) continue;
-        const auto ray = tk.Unproject(px);  // where that pixel's light really goes
-        if (!ray) continue;
-        const Eigen::Vector3d o = truth.workbench_from_device.translation();
-        const Eigen::Vector3d d = truth.workbench_from_device.RotationMatrix() * *ray;
-        if (std::abs(d.z()) < 1e-9) continue;
-        const Eigen::Vector3d lands = o + d * ((z - o.z()) / d.z());
+        // Where that pixel's light really goes.
+        const auto lands = WhereLightLands(truth, px, Pose(Eigen::Quaterniond::Identity(), {0, 0, z}));
+        if (!lands) continue;
         h.points.push_back(p);
-        h.error_m.push_back((lands - p).norm());
+        h.error_m.push_back((*lands - p.head<2>()).norm());
       }
     }
     out.push_back(std::move(h));

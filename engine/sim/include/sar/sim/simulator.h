@@ -9,6 +9,7 @@
 
 #include <Eigen/Geometry>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,23 @@ std::vector<OverlayErrorAtHeight> OverlayError(const rig::ProjectorDevice& truth
                                                const std::vector<double>& heights_m,
                                                const Eigen::AlignedBox2d& area,
                                                double step_m);
+
+/// Where the light of projector pixel `px` lands on the plane z = 0 of `workbench_from_plane`,
+/// in that plane's x, y: the ray of `projector` (the twin's true one, for ground truth) through
+/// the pixel. nullopt when the ray runs parallel to the plane or away from it.
+std::optional<Eigen::Vector2d> WhereLightLands(const rig::ProjectorDevice& projector,
+                                               const Eigen::Vector2d& px,
+                                               const Pose& workbench_from_plane);
+
+/// Ground truth of a closed-loop validation square: where the light of projector pixel `px`
+/// lands on a chessboard's printed face (`workbench_from_face`, its first inner corner at the
+/// origin, squares `square_m`), minus the square centre nearest to `near` (workbench frame): a
+/// vector in the workbench frame, metres. nullopt when the light misses the face's plane.
+std::optional<Eigen::Vector3d> LightOffsetFromSquare(const rig::ProjectorDevice& projector,
+                                                     const Eigen::Vector2d& px,
+                                                     const Pose& workbench_from_face,
+                                                     double square_m,
+                                                     const Eigen::Vector3d& near);
 
 /// Pixels [x0, x1) x [y0, y1).
 struct PixelRect {
