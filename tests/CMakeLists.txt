@@ -64,6 +64,12 @@ add_test(NAME apps/sar_calibrate_validate
 set_tests_properties(apps/sar_calibrate_validate PROPERTIES LABELS "gl"
   PASS_REGULAR_EXPRESSION "10.00 cm \\(measured 10.0[0-9] cm, 1 board, 20 squares\\): median 0.[0-4][0-9] mm.*all heights: truth median 0.[0-4][0-9] mm.*the reading differs from it by median 0.[01][0-9] mm")
 
+# An output folder that is a file: a clear error naming it, not a filesystem exception.
+add_test(NAME apps/sar_calibrate_out_is_a_file
+  COMMAND sar calibrate capture --rig sim --out ${PROJECT_BINARY_DIR}/CMakeCache.txt)
+set_tests_properties(apps/sar_calibrate_out_is_a_file PROPERTIES
+  PASS_REGULAR_EXPRESSION "CMakeCache.txt: key '--out': is a file, not a folder")
+
 add_executable(calib_bench calib_bench.cc)
 target_link_libraries(calib_bench PRIVATE sar::calib sar::sim benchmark::benchmark opencv_core opencv_structured_light)
 target_compile_options(calib_bench PRIVATE ${SAR_WARNINGS})

@@ -110,7 +110,7 @@ class AuthorCommand final : public Command {
     SceneRenderer renderer(*platform);
     std::unique_ptr<sim::Simulator> sim;
     if (camera_) sim = std::make_unique<sim::Simulator>(rig, *platform);
-    fs::create_directories(out_);
+    MakeFolder(out_, "--out");
 
     std::map<std::string, std::string> signatures;  // step id -> signature of the last render
     const auto start = std::chrono::steady_clock::now();

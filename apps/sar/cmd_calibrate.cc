@@ -115,7 +115,7 @@ class CalibrateCommand final : public Command {
     info.projector_width = pk.width;
     info.projector_height = pk.height;
     info.board = {rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
-    std::filesystem::create_directories(folder_);
+    MakeFolder(folder_, "--out");
     std::cout << patterns.Count() << " patterns (" << patterns.column_bits << " column bits, " << patterns.row_bits
               << " row bits) for a " << pk.width << "x" << pk.height << " projector\n";
     if (rig.camera.driver == "sim") {
@@ -278,7 +278,7 @@ class CalibrateCommand final : public Command {
           });
     }
     if (v.boards.empty()) throw InputError({"", 0, 0, ""}, "validation: no board was measured");
-    std::filesystem::create_directories(folder_);
+    MakeFolder(folder_, "--out");
     SavePng(folder_ + "/validation_error_maps.png", v.ErrorMaps());
     SavePng(folder_ + "/validation_heat_map.png", v.boards.front().heat_map);
     SavePng(folder_ + "/validation_projected.png", v.boards.front().projected);

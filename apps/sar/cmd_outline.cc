@@ -49,7 +49,7 @@ class OutlineCommand final : public Command {
     }
     const recon::CurvatureMesh out = recon::ComputeOutline(mesh, o_);
     const Mesh coloured = recon::ToMesh(out, mesh_ + " (outline)");
-    std::filesystem::create_directories(out_);
+    MakeFolder(out_, "--out");
     SaveGlb(out_ + "/outline.glb", coloured);
     const Mesh textured = recon::ToTexturedMesh(out, o_, mesh_ + " (outline, texture)");
     SaveGlb(out_ + "/outline_texture.glb", textured);

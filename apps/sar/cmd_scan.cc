@@ -166,7 +166,7 @@ class ScanCommand final : public Command {
       // Nothing to mesh: the input (the bench, the frames) is the problem.
       throw InputError({"", 0, 0, "scan"}, r.reason);
     }
-    std::filesystem::create_directories(out_);
+    MakeFolder(out_, "--out");
     const std::string stem = out_ + (r.complete ? "/scan" : "/scan.partial");
     Mesh mesh = r.mesh;
     mesh.source = stem + ".glb";

@@ -10,6 +10,7 @@
 #include "commands.h"
 #include "sar/assets/image.h"
 #include "sar/core/error.h"
+#include "sar/core/paths.h"
 #include "sar/devices/devices.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
@@ -61,7 +62,7 @@ class SimCommand final : public Command {
     const DepthFrame depth = sim.RenderDepth(time_, 0);
     const double depth_ms = Ms(t0);
 
-    std::filesystem::create_directories(out_);
+    MakeFolder(out_, "--out");
     SavePng(out_ + "/projector.png", projector);
     SavePng(out_ + "/camera.png", shot.frame.image);
     cv::Mat d(depth.height, depth.width, CV_16UC1, const_cast<uint16_t*>(depth.depth_mm.data()));

@@ -47,7 +47,7 @@ class TrackCommand final : public Command {
     const tracking::TrackerOptions options = options_file_.empty()
                                                  ? tracking::TrackerOptions()
                                                  : tracking::LoadTrackerOptions(YamlNode::LoadFile(options_file_));
-    std::filesystem::create_directories(cache_);
+    MakeFolder(cache_, "--cache");
     struct Tracked {
       std::string name;
       std::shared_ptr<const Mesh> mesh;
@@ -85,7 +85,7 @@ class TrackCommand final : public Command {
     std::unique_ptr<SceneRenderer> renderer;
     const View view = rig::ProjectorView(rig);
     if (!out_.empty()) {
-      std::filesystem::create_directories(out_);
+      MakeFolder(out_, "--out");
       renderer = std::make_unique<SceneRenderer>(*platform);
     }
     const Pose start = sim && !parts.empty() ? sim->PartPose(parts[0].name) : Pose();

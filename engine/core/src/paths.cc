@@ -41,6 +41,14 @@ void WriteFileAtomically(const std::string& path, std::string_view bytes) {
   }
 }
 
+void MakeFolder(const std::string& path, const std::string& key) {
+  std::error_code ec;
+  if (fs::exists(path, ec) && !fs::is_directory(path, ec))
+    throw InputError({path, 0, 0, key}, "is a file, not a folder; name a folder");
+  fs::create_directories(path, ec);
+  if (ec) throw InputError({path, 0, 0, key}, "cannot create the folder: " + ec.message());
+}
+
 std::string ZeroPadded(uint64_t value, int digits) {
   std::string s = std::to_string(value);
   if (static_cast<int>(s.size()) < digits) s.insert(0, static_cast<size_t>(digits) - s.size(), '0');

@@ -14,6 +14,10 @@ std::string ResolveBeside(const std::string& file, const std::string& relative);
 /// reader never sees half a file. Creates missing parent folders. Throws InputError on failure.
 void WriteFileAtomically(const std::string& path, std::string_view bytes);
 
+/// Creates the folder `path` and its parents if missing. An InputError naming the path and
+/// `key` (the option or setting that gave it) when it is a file or cannot be created.
+void MakeFolder(const std::string& path, const std::string& key);
+
 /// Reads a whole file; an InputError naming the file if it cannot be read.
 std::string ReadFile(const std::string& path);
 
