@@ -9,12 +9,21 @@
 namespace sar {
 namespace {
 
-struct Fixture {
-  std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
+// The default twin; `sharp`: its projector without defocus or black level, its camera without
+// vignetting (docs/rig.md, "The projector's and the camera's light").
+rig::Rig BenchRig(bool sharp) {
   rig::Rig rig = rig::LoadRig("sim");
-  sim::Simulator sim{rig, *platform};
+  if (sharp) rig.projector.aperture_m = rig.projector.black_level = rig.camera.vignetting = 0;
+  return rig;
+}
+
+struct Fixture {
+  explicit Fixture(bool sharp = false) : rig(BenchRig(sharp)), sim(rig, *platform) { Draw(); }
+  std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
+  rig::Rig rig;
+  sim::Simulator sim;
   Image projector{rig.projector.intrinsics.width, rig.projector.intrinsics.height};
-  Fixture() {
+  void Draw() {
     for (int y = 0; y < projector.height; ++y)
       for (int x = 0; x < projector.width; ++x) {
         uint8_t* p = projector.at(x, y);
@@ -30,6 +39,12 @@ void CameraImage(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(f.sim.RenderCamera(f.projector, 1.0, i++));
 }
 
+void CameraImageSharpOptics(benchmark::State& state) {
+  Fixture f(true);
+  uint64_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(f.sim.RenderCamera(f.projector, 1.0, i++));
+}
+
 void DepthFrame(benchmark::State& state) {
   Fixture f;
   uint64_t i = 0;
@@ -37,6 +52,7 @@ void DepthFrame(benchmark::State& state) {
 }
 
 BENCHMARK(CameraImage)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(CameraImageSharpOptics)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(DepthFrame)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -15,6 +15,9 @@ projector:
   calibration: ../demo/projector.yml   # intrinsics, distortion and pose
   brightness: 1.0     # irradiance of a white pixel at 1 m (ambient is in the same units)
   gamma: 2.2
+  black_level: 0.002  # a black pixel's light, fraction of white (contrast 500:1)
+  focus_m: 1.18       # focused on the middle of the bench (1.10-1.27 m along its axis)
+  aperture_m: 0.008   # a 16 mm f/2 lens: a blur circle of 1.5 px 15 cm above the bench
 
 camera:               # a colour camera rigidly mounted beside the projector
   driver: sim
@@ -32,6 +35,7 @@ camera:               # a colour camera rigidly mounted beside the projector
   shot_noise: 0.01
   read_noise: 0.003
   blur_px: 0.6
+  vignetting: 0.3     # 30 % less light in the image corners
 
 depth:                # a Kinect v1 / Xtion class sensor
   driver: sim

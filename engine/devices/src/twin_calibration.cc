@@ -20,7 +20,7 @@ namespace sar::devices {
 namespace {
 
 // Bump when the twin or the procedure changes what a calibration of the same rig comes out as.
-constexpr const char* kProcedure = "twin-calibration 1";
+constexpr const char* kProcedure = "twin-calibration 2";
 
 void Put(std::ostream& o, const PinholeCamera& k) {
   o << k.width << ' ' << k.height << ' ' << k.fx << ' ' << k.fy << ' ' << k.cx << ' ' << k.cy << ' ' << k.skew << ' '
@@ -45,8 +45,11 @@ uint64_t Fingerprint(const rig::Rig& rig) {
   const rig::Chessboard& b = rig.scene.chessboard;
   o << b.inner_cols << ' ' << b.inner_rows << ' ' << b.square_m << ' ' << b.border_squares << '\n';
   const rig::CameraDevice& c = rig.camera;
-  o << c.gain << ' ' << c.gamma << ' ' << c.shot_noise << ' ' << c.read_noise << ' ' << c.blur_px << '\n';
-  o << rig.projector.brightness << ' ' << rig.projector.gamma << ' ' << rig.scene.ambient << '\n';
+  o << c.gain << ' ' << c.gamma << ' ' << c.shot_noise << ' ' << c.read_noise << ' ' << c.blur_px << ' ' << c.vignetting
+    << '\n';
+  const rig::ProjectorDevice& p = rig.projector;
+  o << p.brightness << ' ' << p.gamma << ' ' << p.black_level << ' ' << p.focus_m << ' ' << p.aperture_m << ' '
+    << rig.scene.ambient << '\n';
   const rig::DepthDevice& z = rig.depth;
   o << z.profile << ' ' << z.axial_a_m << ' ' << z.axial_b << ' ' << z.axial_z0_m << ' ' << z.baseline_m << ' '
     << z.disparity_step_px << ' ' << z.lateral_noise_px << ' ' << z.correlation_px << ' ' << z.correlated_fraction

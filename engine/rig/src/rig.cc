@@ -188,18 +188,26 @@ void ReadProjector(const YamlNode& p, const std::string& path, ProjectorDevice* 
                "look_at",
                "workbench_from_device",
                "brightness",
-               "gamma"});
+               "gamma",
+               "black_level",
+               "focus_m",
+               "aperture_m"});
   if (auto n = p.Find("driver")) projector->driver = n->AsChoice("projector driver", {"sim", "window"});
   projector->monitor = p.Get<int>("monitor", -1);
   ReadOptics(p, path, "projector", &projector->intrinsics, &projector->workbench_from_device);
   projector->brightness = Positive(p, "brightness", 1.0);
   projector->gamma = Positive(p, "gamma", 2.2);
+  projector->black_level = NonNegative(p, "black_level", 0.0);
+  if (projector->black_level >= 0.5) p["black_level"].Fail("a fraction of white, well under 1 (0.001 to 0.005)");
+  projector->focus_m = NonNegative(p, "focus_m", 0.0);
+  projector->aperture_m = NonNegative(p, "aperture_m", 0.0);
+  if (projector->aperture_m > 0.1) p["aperture_m"].Fail("metres: a projector lens is a few millimetres across");
 }
 
 void ReadCamera(const YamlNode& c, const std::string& path, CameraDevice* camera) {
   c.CheckKeys({"driver",   "index", "calibration", "device",     "width",      "height",  "fx",
                "fy",       "cx",    "cy",          "skew",       "distortion", "look_at", "workbench_from_device",
-               "exposure", "gain",  "gamma",       "shot_noise", "read_noise", "blur_px"});
+               "exposure", "gain",  "gamma",       "shot_noise", "read_noise", "blur_px", "vignetting"});
   if (auto n = c.Find("driver")) camera->driver = n->AsChoice("camera driver", {"sim", "opencv"});
   camera->index = c.Get<int>("index", 0);
   ReadOptics(c, path, "camera", &camera->intrinsics, &camera->workbench_from_device);
@@ -209,6 +217,8 @@ void ReadCamera(const YamlNode& c, const std::string& path, CameraDevice* camera
   camera->shot_noise = NonNegative(c, "shot_noise", 0.01);
   camera->read_noise = NonNegative(c, "read_noise", 0.003);
   camera->blur_px = NonNegative(c, "blur_px", 0.5);
+  camera->vignetting = NonNegative(c, "vignetting", 0.0);
+  if (camera->vignetting >= 1) c["vignetting"].Fail("a fraction of the light, from 0 to under 1");
 }
 
 void ReadDepth(const YamlNode& d, const std::string& path, DepthDevice* depth) {

@@ -429,8 +429,74 @@ struct Simulator::Transport {
   std::vector<float> albedo;        // 3 per pixel
   std::vector<float> projector_uv;  // 2 per pixel, NaN where no projector light arrives
   std::vector<float> gain;          // brightness x cos(incidence) / distance^2
+  std::vector<float> spread;        // half-width of the box of projector pixels whose light arrives
   std::vector<uint8_t> surface;
 };
+
+namespace {
+
+// A projector image in linear light as a summed-area table. Each projector pixel lights a
+// square one pixel wide; the light at a surface point is the mean over a box of half-width r
+// about its projector coordinates: r = 0.5 is bilinear interpolation, a larger r the lens's
+// blur circle. Exact for the piecewise-constant image, whatever r, at four lookups per channel.
+class LightTable {
+ public:
+  LightTable(const Image& image, const float (&lut)[256]) : w_(image.width), h_(image.height) {
+    grey_ = true;
+    for (size_t i = 0; i < image.rgba.size() && grey_; i += 4)
+      grey_ = image.rgba[i] == image.rgba[i + 1] && image.rgba[i] == image.rgba[i + 2];
+    channels_ = grey_ ? 1 : 3;
+    sat_.assign(static_cast<size_t>(w_ + 1) * (h_ + 1) * channels_, 0.0);
+    for (int y = 0; y < h_; ++y) {
+      for (int c = 0; c < channels_; ++c) {
+        double row = 0;
+        for (int x = 0; x < w_; ++x) {
+          row += lut[image.at(x, y)[c]];
+          Cell(x + 1, y + 1)[c] = Cell(x + 1, y)[c] + row;
+        }
+      }
+    }
+  }
+  // The mean light (channels: r, g, b) over [u - r, u + r] x [v - r, v + r], pixel centres at
+  // integers; what lies outside the image is dark.
+  void Mean(double u, double v, double r, float* out) const {
+    const Corner c00 = At(u - r + 0.5, v - r + 0.5), c10 = At(u + r + 0.5, v - r + 0.5);
+    const Corner c01 = At(u - r + 0.5, v + r + 0.5), c11 = At(u + r + 0.5, v + r + 0.5);
+    const double inv_area = 1 / (4 * r * r);
+    for (int c = 0; c < channels_; ++c) {
+      out[c] =
+          static_cast<float>((Integral(c11, c) - Integral(c01, c) - Integral(c10, c) + Integral(c00, c)) * inv_area);
+    }
+    if (grey_) out[1] = out[2] = out[0];
+  }
+
+ private:
+  // A point in pixel-edge coordinates: its cell and the bilinear weights there.
+  struct Corner {
+    size_t cell;
+    double fx, fy;
+  };
+  double* Cell(int x, int y) { return &sat_[(static_cast<size_t>(y) * (w_ + 1) + x) * channels_]; }
+  Corner At(double x, double y) const {
+    x = std::clamp(x, 0.0, static_cast<double>(w_));
+    y = std::clamp(y, 0.0, static_cast<double>(h_));
+    const int ix = std::min(static_cast<int>(x), w_ - 1), iy = std::min(static_cast<int>(y), h_ - 1);
+    return {(static_cast<size_t>(iy) * (w_ + 1) + ix) * channels_, x - ix, y - iy};
+  }
+  // The integral of the image from its corner to the point: bilinear in the table.
+  double Integral(const Corner& p, int c) const {
+    const double* a = &sat_[p.cell + c];
+    const size_t row = static_cast<size_t>(w_ + 1) * channels_;
+    return (1 - p.fy) * ((1 - p.fx) * a[0] + p.fx * a[channels_]) +
+           p.fy * ((1 - p.fx) * a[row] + p.fx * a[row + channels_]);
+  }
+
+  int w_, h_, channels_ = 3;
+  bool grey_ = false;
+  std::vector<double> sat_;
+};
+
+}  // namespace
 
 Simulator::Transport Simulator::PrepareTransport(double t) {
   Impl& s = *impl_;
@@ -458,7 +524,15 @@ Simulator::Transport Simulator::PrepareTransport(double t) {
   tr.albedo.assign(n * 3, 0.0f);
   tr.projector_uv.assign(n * 2, kNaN);
   tr.gain.assign(n, 0.0f);
+  tr.spread.assign(n, 0.5f);
   tr.surface.assign(n, 0);
+  // The projector's blur circle (thin lens): fx x aperture x |1/focus - 1/z| pixels across. A box
+  // of the same variance, convolved with the pixel's own square, has this half-width.
+  const auto spread = [&](double z) {
+    if (proj.focus_m <= 0 || proj.aperture_m <= 0) return 0.5;
+    const double d = pk.fx * proj.aperture_m * std::abs(1 / proj.focus_m - 1 / z);
+    return std::sqrt(0.25 + 3.0 / 16.0 * d * d);
+  };
   for (size_t i = 0; i < n; ++i) {
     const Sample smp = Impl::At(g, s.camera_view.remap, i);
     if (!smp.valid) continue;
@@ -472,6 +546,7 @@ Simulator::Transport Simulator::PrepareTransport(double t) {
     const Eigen::Vector2d px = pk.Project(q);
     if (!pk.InImage(px) || shadowed(q)) continue;
     tr.gain[i] = static_cast<float>(proj.brightness * cos_incidence / d2);
+    tr.spread[i] = static_cast<float>(spread(q.z()));
     tr.projector_uv[2 * i] = static_cast<float>(px.x());
     tr.projector_uv[2 * i + 1] = static_cast<float>(px.y());
   }
@@ -487,32 +562,32 @@ CameraShot Simulator::Shade(const Transport& tr, const Image& projector_image, d
   SAR_CHECK_MSG(!projector_on || (projector_image.width == pk.width && projector_image.height == pk.height),
                 "projector image is " << projector_image.width << "x" << projector_image.height << ", the projector "
                                       << pk.width << "x" << pk.height);
-  // Projector pixel values to linear light, once.
+  // Projector pixel values to linear light, once: a black pixel still gives its black level.
   float lut[256];
-  for (int i = 0; i < 256; ++i) lut[i] = static_cast<float>(std::pow(i / 255.0, proj.gamma));
+  for (int i = 0; i < 256; ++i)
+    lut[i] = static_cast<float>(proj.black_level + (1 - proj.black_level) * std::pow(i / 255.0, proj.gamma));
   const int w = tr.width, h = tr.height;
   const size_t n = static_cast<size_t>(w) * h;
   std::vector<float> linear(n * 3, 0.0f);
   const float scale = static_cast<float>(cam.exposure * cam.gain), ambient = static_cast<float>(s.rig.scene.ambient);
+  std::optional<LightTable> light;
+  if (projector_on) light.emplace(projector_image, lut);
+  // Vignetting: the light falls off with the squared distance from the image centre.
+  const double cx = (w - 1) / 2.0, cy = (h - 1) / 2.0, corner2 = cx * cx + cy * cy;
   for (size_t i = 0; i < n; ++i) {
     if (!tr.surface[i]) continue;
     float e[3] = {ambient, ambient, ambient};
-    if (projector_on && tr.gain[i] > 0) {
-      // Bilinear in the projector image, in linear light.
-      const float u = std::clamp(tr.projector_uv[2 * i], 0.0f, pk.width - 1.0f);
-      const float v = std::clamp(tr.projector_uv[2 * i + 1], 0.0f, pk.height - 1.0f);
-      const int x0 = static_cast<int>(u), y0 = static_cast<int>(v);
-      const int x1 = std::min(x0 + 1, pk.width - 1), y1 = std::min(y0 + 1, pk.height - 1);
-      const float fx = u - x0, fy = v - y0;
-      const uint8_t *a = projector_image.at(x0, y0), *b = projector_image.at(x1, y0);
-      const uint8_t *c = projector_image.at(x0, y1), *d = projector_image.at(x1, y1);
-      for (int k = 0; k < 3; ++k) {
-        const float l =
-            (1 - fy) * ((1 - fx) * lut[a[k]] + fx * lut[b[k]]) + fy * ((1 - fx) * lut[c[k]] + fx * lut[d[k]]);
-        e[k] += tr.gain[i] * l;
-      }
+    if (light && tr.gain[i] > 0) {
+      float l[3];
+      light->Mean(tr.projector_uv[2 * i], tr.projector_uv[2 * i + 1], tr.spread[i], l);
+      for (int k = 0; k < 3; ++k) e[k] += tr.gain[i] * l[k];
     }
-    for (int k = 0; k < 3; ++k) linear[i * 3 + k] = scale * tr.albedo[i * 3 + k] * e[k];
+    float v = scale;
+    if (cam.vignetting > 0) {
+      const double x = static_cast<double>(i % w) - cx, y = static_cast<double>(i / w) - cy;
+      v *= static_cast<float>(1 - cam.vignetting * (x * x + y * y) / corner2);
+    }
+    for (int k = 0; k < 3; ++k) linear[i * 3 + k] = v * tr.albedo[i * 3 + k] * e[k];
   }
   Blur(linear, w, h, cam.blur_px);
 

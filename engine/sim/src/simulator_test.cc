@@ -8,6 +8,7 @@
 
 #include "sar/assets/primitives.h"
 #include "sar/camera/gl_projection.h"
+#include "sar/core/stats.h"
 #include "test_support.h"
 
 namespace sar::sim {
@@ -101,6 +102,83 @@ TEST_F(SimulatorTest, ProjectedSpotsLandWhereGeometrySaysWithin0p5Px) {
             << std::sqrt(sum2 / measured) << " px, max " << worst << " px\n";
   EXPECT_GE(measured, 20);
   EXPECT_LT(worst, 0.5);
+}
+
+// The projector's optics: its blur circle grows away from its focus as a thin lens says, a black
+// pixel still gives its black level, and the camera loses light towards its corners.
+TEST_F(SimulatorTest, TheProjectorBlursAwayFromFocusItsBlackIsNotBlackAndTheCameraVignettes) {
+  rig::Rig rig = EmptyBenchRig();
+  rig.scene.ambient = 0.0;
+  rig.camera.shot_noise = rig.camera.read_noise = rig.camera.blur_px = rig.camera.vignetting = 0.0;
+  rig.camera.exposure = 1.0;
+  rig.projector.black_level = 0.0;
+  const PinholeCamera& pk = rig.projector.intrinsics;
+  const auto linear = [&](const Image& im, size_t i) { return std::pow(im.rgba[i * 4] / 255.0, rig.camera.gamma); };
+  Image white(pk.width, pk.height), edge(pk.width, pk.height), black(pk.width, pk.height);
+  std::fill(white.rgba.begin(), white.rgba.end(), 255);
+  for (size_t i = 3; i < black.rgba.size(); i += 4) black.rgba[i] = 255;
+  for (int y = 0; y < pk.height; ++y)
+    for (int x = 0; x < pk.width; ++x) {
+      uint8_t* p = edge.at(x, y);
+      p[0] = p[1] = p[2] = x < pk.width / 2 ? 255 : 0, p[3] = 255;
+    }
+  // The projector straight down at `height` over a flat bench: every point at one distance. The
+  // light across the edge (between pixels 639 and 640) is a ramp 2 r wide.
+  const auto ramp_half_width = [&](double height) {
+    rig.projector.workbench_from_device = LookAt({0, 0, height}, {0, 0, 0}, {0, 1, 0});
+    Simulator sim(rig, *platform_);
+    const CameraShot w = sim.RenderCamera(white, 0.0, 0), e = sim.RenderCamera(edge, 0.0, 0);
+    double su = 0, sr = 0, suu = 0, sur = 0;
+    int n = 0;
+    for (size_t i = 0; i < w.surface.size(); ++i) {
+      const double u = w.projector_uv[2 * i];
+      if (std::isnan(u) || linear(w.frame.image, i) < 0.05) continue;
+      const double ratio = linear(e.frame.image, i) / linear(w.frame.image, i);
+      if (ratio < 0.15 || ratio > 0.85) continue;  // on the ramp
+      su += u, sr += ratio, suu += u * u, sur += u * ratio, ++n;
+    }
+    const double slope = (n * sur - su * sr) / (n * suu - su * su);  // -1 / (2 r)
+    return -1 / (2 * slope);
+  };
+  rig.projector.focus_m = 1.18;
+  rig.projector.aperture_m = 0.008;
+  for (const double height : {1.18, 0.90}) {
+    const double d = pk.fx * rig.projector.aperture_m * std::abs(1 / 1.18 - 1 / height);
+    const double expected = std::sqrt(0.25 + 3.0 / 16 * d * d);
+    const double r = ramp_half_width(height);
+    std::cout << "[ figures  ] projector focused at 1.18 m, the bench at " << height
+              << " m: the edge's ramp half-width " << r << " px (thin lens, blur circle " << d << " px: " << expected
+              << " px)\n";
+    EXPECT_NEAR(r, expected, 0.1 * expected);
+  }
+  // Black level: a black image against a white one, pixel by pixel, in linear light.
+  rig.projector.black_level = 0.01;
+  rig.projector.focus_m = 0;
+  rig.projector.workbench_from_device = LookAt({0, 0, 1.0}, {0, 0, 0}, {0, 1, 0});
+  {
+    Simulator sim(rig, *platform_);
+    const CameraShot w = sim.RenderCamera(white, 0.0, 0), b = sim.RenderCamera(black, 0.0, 0);
+    std::vector<double> ratios;
+    for (size_t i = 0; i < w.surface.size(); ++i)
+      if (!std::isnan(w.projector_uv[2 * i]) && linear(w.frame.image, i) > 0.2)
+        ratios.push_back(linear(b.frame.image, i) / linear(w.frame.image, i));
+    const double median = Percentile(ratios, 0.5);
+    std::cout << "[ figures  ] black level 0.01: a black image gives " << median << " of white\n";
+    EXPECT_NEAR(median, 0.01, 0.002);
+  }
+  // Vignetting: ambient light only, a uniform bench; the corners against the middle.
+  rig.scene.ambient = 0.3;
+  rig.camera.vignetting = 0.3;
+  {
+    Simulator sim(rig, *platform_);
+    const Image im = sim.RenderCamera({}, 0.0, 0).frame.image;
+    const int w = im.width, h = im.height;
+    const auto at = [&](int x, int y) { return linear(im, static_cast<size_t>(y) * w + x); };
+    const double corner = (at(0, 0) + at(w - 1, 0) + at(0, h - 1) + at(w - 1, h - 1)) / 4;
+    const double middle = (at(w / 2, h / 2) + at(w / 2 - 1, h / 2 - 1)) / 2;
+    std::cout << "[ figures  ] vignetting 0.3: corners " << corner / middle << " of the middle\n";
+    EXPECT_NEAR(corner / middle, 0.7, 0.02);
+  }
 }
 
 TEST_F(SimulatorTest, GroundTruthMapIsTheAnalyticProjection) {

@@ -20,6 +20,10 @@ struct ProjectorDevice {
   Pose workbench_from_device;
   double brightness = 1.0;  ///< irradiance of a white pixel at 1 m, normal incidence (ambient = same units)
   double gamma = 2.2;       ///< projector response: linear light = (value / 255) ^ gamma
+  // The twin's optics (docs/rig.md, "The projector's and the camera's light"):
+  double black_level = 0;  ///< light of a black pixel, fraction of white (contrast 1000:1 is 0.001)
+  double focus_m = 0;      ///< distance along the axis at which it is sharp (0: sharp everywhere)
+  double aperture_m = 0;   ///< lens aperture diameter: blur circle = fx aperture |1/focus - 1/z| px
 };
 
 struct CameraDevice {
@@ -33,6 +37,7 @@ struct CameraDevice {
   double shot_noise = 0.01;   ///< shot-noise standard deviation at full scale (scales with sqrt(signal))
   double read_noise = 0.003;  ///< read-noise standard deviation, fraction of full scale
   double blur_px = 0.5;       ///< Gaussian defocus blur, sigma in pixels (0: none)
+  double vignetting = 0;      ///< light lost in the image corners, falling off as the radius squared
 };
 
 struct DepthDevice {
