@@ -132,6 +132,11 @@ target_compile_definitions(tracking_bench PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(tracking_bench PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
 target_compile_options(tracking_bench PRIVATE ${SAR_WARNINGS})
 target_compile_definitions(tracking_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# Does the confidence predict the error? A reliability curve over six parts (docs/tracking.md).
+add_executable(tracking_reliability tracking_reliability.cc)
+target_link_libraries(tracking_reliability PRIVATE sar::tracking sar::sim sar::devices)
+target_compile_options(tracking_reliability PRIVATE ${SAR_WARNINGS})
+target_compile_definitions(tracking_reliability PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # sar track: the seed's scenario on the simulated rig; at the last frame the moved part is tracked
 # within a few millimetres of the truth.

@@ -277,7 +277,8 @@ class CalibrateCommand final : public Command {
             return shot->image;
           });
     }
-    if (v.boards.empty()) throw InputError({"", 0, 0, ""}, "validation: no board was measured");
+    if (v.boards.empty())
+      throw InputError({"", 0, 0, "board"}, "validation: stopped before the first board was measured");
     MakeFolder(folder_, "--out");
     SavePng(folder_ + "/validation_error_maps.png", v.ErrorMaps());
     SavePng(folder_ + "/validation_heat_map.png", v.boards.front().heat_map);

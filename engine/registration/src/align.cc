@@ -511,6 +511,11 @@ AlignReport RefineIcp(
   const Eigen::Isometry3d x = Icp(model, scene, ToIso(initial), icp, &r.iterations, &r.icp_stop);
   r.target_from_model = ToPose(x);
   Score(model, scene, x, icp.inlier_distance_m, &r);
+  if (scene.viewpoint.allFinite()) {
+    const SceneGrid grid(scene.points, static_cast<float>(icp.inlier_distance_m));
+    r.coverage =
+        Coverage(model, grid, x, scene.viewpoint, static_cast<float>(std::cos(icp.max_incidence_deg * M_PI / 180)));
+  }
   Accept(accept, &r);
   r.seconds = Now() - t0;
   return r;

@@ -130,6 +130,7 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     e.valid = true;
     e.workbench_from_part = r.target_from_model;
     e.confidence = r.inlier_fraction;
+    e.coverage = r.coverage;
     e.rmse_m = r.rmse_m;
     return finish(e);
   };

@@ -85,7 +85,11 @@ struct AlignReport {
   Pose target_from_model;
   double inlier_fraction = 0;  ///< of the cloud's points
   double rmse_m = 0;           ///< of the inliers
-  int iterations = 0;          ///< RANSAC hypotheses (search) or ICP iterations (refinement)
+  /// Of the model's points facing the sensor (within IcpOptions::max_incidence_deg), the
+  /// fraction with a cloud point within the inlier distance; -1 without the cloud's viewpoint.
+  /// A fit that explains the cloud but leaves part of the model unseen is suspect.
+  double coverage = -1;
+  int iterations = 0;  ///< RANSAC hypotheses (search) or ICP iterations (refinement)
   double seconds = 0;
   std::string reason;  ///< why it was rejected, in words
 };

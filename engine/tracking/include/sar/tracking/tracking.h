@@ -58,6 +58,7 @@ struct PoseEstimate {
   bool valid = false;  ///< a pose to use (tracking, or a successful search/recovery)
   Pose workbench_from_part;
   double confidence = 0;  ///< inlier fraction of the last alignment
+  double coverage = -1;   ///< of the model's surface facing the sensor, the fraction the readings cover
   double rmse_m = 0;
   double timestamp_s = 0;  ///< of the frame it comes from
   double seconds = 0;      ///< time this update took
