@@ -1,12 +1,14 @@
-// Does the tracker's confidence predict its error? On the simulated rig (the runtime believing its
-// calibration, the twin's true part poses as ground truth), each part is laid at random poses on
-// the bench; the tracker searches for it, then tracks it through a small move. Every estimate is
-// kept, accepted or not (the acceptance thresholds lowered to let them through), with its
-// confidence (the inlier fraction) and its error: the mean distance of the model's points from
-// where they truly are (ADD; ADD-S, to the nearest true point, for a part with a symmetry).
-// Prints, per confidence bin, how many estimates fall in it and how many are more than 5 mm off,
-// and the lowest publish threshold at which at most 0.5 % of the published estimates are.
-// Usage: tracking_reliability [poses per part, default 40] [depth profile; default the rig file's]
+// Does the tracker's confidence predict its error? On the simulated rig (the runtime believing
+// its calibration, the twin's true part poses as ground truth), each part is laid at random poses
+// on the bench; the tracker searches for it, then tracks it through a small move. Every estimate
+// is kept, accepted or not (the acceptance thresholds lowered to let them through), with its
+// inlier fraction, its coverage and its confidence (their product), and its error: the mean
+// distance of the model's points from where they truly are (ADD; ADD-S, to the nearest true
+// point, for a part with a symmetry). Prints, per bin of each score, how many estimates fall in
+// it and how many are more than 5 mm off, and the lowest publish threshold at which at most
+// 0.5 % of the published estimates are.
+// Usage: tracking_reliability [poses per part, default 40] [depth profile, or - for the rig
+//        file's] [seed of the poses, default 23: the threshold was chosen on these; another tests it]
 #include <algorithm>
 #include <cstdio>
 #include <functional>
@@ -30,7 +32,7 @@ struct Sample {
   bool search = true;      ///< a search from nothing (else a tracking update)
   bool found = false;      ///< the tracker returned a pose at all
   bool published = false;  ///< ... and the default thresholds accept it
-  double confidence = 0, coverage = 0, rmse_mm = 0, error_mm = 0;
+  double confidence = 0, inliers = 0, coverage = 0, rmse_mm = 0, error_mm = 0;
 };
 
 // ADD (or ADD-S): the mean distance of the model's points under `est` from the same points under
@@ -57,7 +59,8 @@ double ModelError(const std::vector<Eigen::Vector3f>& points, const Pose& est, c
 
 int main(int argc, char** argv) {
   const int poses = argc > 1 ? std::max(1, std::atoi(argv[1])) : 40;
-  const std::string profile = argc > 2 ? argv[2] : "";
+  const std::string profile = argc > 2 && std::string(argv[2]) != "-" ? argv[2] : "";
+  const unsigned seed = argc > 3 ? static_cast<unsigned>(std::atoi(argv[3])) : 23;  // another: held-out poses
   const std::string src = SAR_SOURCE_DIR;
   struct Part {
     std::string name, path;
@@ -85,8 +88,9 @@ int main(int argc, char** argv) {
       {"spider (thin legs)", spider, spider_scale, Pose(Eigen::Quaterniond::Identity(), {0, 0, -spider_min}), false}};
   auto platform = gfx::CreatePlatform();
   std::vector<Sample> samples;
-  std::printf("tracking_reliability: %d random poses per part, depth profile %s\n",
+  std::printf("tracking_reliability: %d random poses per part (seed %u), depth profile %s\n",
               poses,
+              seed,
               profile.empty() ? "of the rig file" : profile.c_str());
   for (const Part& part : parts) {
     rig::Rig rig = devices::LoadCalibratedRig("sim");  // the runtime believes the calibration
@@ -102,10 +106,11 @@ int main(int argc, char** argv) {
     o.align.min_inlier_fraction = 0.05;
     o.align.max_rmse_m = 0.02;
     o.track_min_inlier_fraction = 0.05;
+    o.search_min_confidence = 0;
     o.support_tolerance_m = 1.0;
     const auto model = registration::Model::Prepare(LoadMesh(part.path), part.scale, o.model);
     const std::vector<Eigen::Vector3f>& points = model->points();
-    std::mt19937 rng(23);
+    std::mt19937 rng(seed);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
     const auto record = [&](const PoseEstimate& e, const Pose& truth, bool search) {
       Sample s;
@@ -113,11 +118,14 @@ int main(int argc, char** argv) {
       s.search = search;
       s.found = e.valid;
       s.confidence = e.confidence;
+      s.inliers = e.inlier_fraction;
       s.coverage = e.coverage;
       s.rmse_mm = e.rmse_m * 1000;
       if (e.valid) s.error_mm = 1000 * ModelError(points, e.workbench_from_part, truth, part.symmetric);
       const double min_fraction = search ? defaults.align.min_inlier_fraction : defaults.track_min_inlier_fraction;
-      s.published = e.valid && e.confidence >= min_fraction && e.rmse_m <= defaults.align.max_rmse_m;
+      // What the tracker with its default thresholds would publish.
+      s.published = e.valid && e.inlier_fraction >= min_fraction && e.rmse_m <= defaults.align.max_rmse_m &&
+                    (!search || e.confidence >= defaults.search_min_confidence);
       samples.push_back(s);
     };
     for (int i = 0; i < poses; ++i) {
@@ -129,8 +137,11 @@ int main(int argc, char** argv) {
       const Pose moved =
           Pose::FromEulerXyz(0, 0, small(rng) * M_PI / 180, {0.002 * small(rng), 0.002 * small(rng), 0}) * truth;
       sim.SetPartPose("part", moved);
-      if (tracker.last().valid)
+      const bool search_published = samples.back().published;
+      if (tracker.last().valid) {
         record(tracker.Update(sim.RenderDepth(0.0, static_cast<uint64_t>(2 * i + 1))), moved, false);
+        samples.back().published = samples.back().published && search_published;  // none without the search
+      }
     }
   }
   // Per part: found, published, and published more than 5 mm off.
@@ -168,16 +179,16 @@ int main(int argc, char** argv) {
                   Percentile(err, 0.5));
     }
   };
-  curve("inliers", [](const Sample& s) { return s.confidence; });
+  curve("inliers", [](const Sample& s) { return s.inliers; });
   curve("coverage", [](const Sample& s) { return s.coverage; });
-  curve("product", [](const Sample& s) { return s.confidence * s.coverage; });
+  curve("confidence", [](const Sample& s) { return s.confidence; });
   std::printf("\nestimates more than 5 mm off:\n");
   for (const Sample& s : samples) {
     if (!s.found || s.error_mm <= 5) continue;
-    std::printf("  %-42s %-8s confidence %.2f, coverage %.2f, RMSE %.2f mm, error %.1f mm%s\n",
+    std::printf("  %-42s %-8s inliers %.2f, coverage %.2f, RMSE %.2f mm, error %.1f mm%s\n",
                 s.part.c_str(),
                 s.search ? "search" : "tracking",
-                s.confidence,
+                s.inliers,
                 s.coverage,
                 s.rmse_mm,
                 s.error_mm,
@@ -208,10 +219,13 @@ int main(int argc, char** argv) {
         chosen,
         kept);
   };
-  thresholds("inliers", [](const Sample& s) { return s.confidence; });
-  thresholds("product", [](const Sample& s) { return s.confidence * s.coverage; });
-  std::printf("(the tracker publishes at inliers >= %.2f when searching, %.2f when tracking, and RMSE <= 4 mm)\n",
-              TrackerOptions().align.min_inlier_fraction,
-              TrackerOptions().track_min_inlier_fraction);
+  thresholds("inliers", [](const Sample& s) { return s.inliers; });
+  thresholds("confidence (inliers x coverage)", [](const Sample& s) { return s.confidence; });
+  std::printf(
+      "(the tracker publishes a search at inliers >= %.2f and confidence >= %.2f, tracking at inliers >= %.2f; "
+      "RMSE <= 4 mm)\n",
+      TrackerOptions().align.min_inlier_fraction,
+      TrackerOptions().search_min_confidence,
+      TrackerOptions().track_min_inlier_fraction);
   return 0;
 }

@@ -41,6 +41,7 @@ const OptionTable<TrackerOptions>& TrackerOptions::Table() {
           .Section("track", &O::track, IcpOptions::Table())
           .Section("recover", &O::recover, IcpOptions::Table())
           .Add("track_min_inlier_fraction", &O::track_min_inlier_fraction, Range::AboveUpTo(0, 1))
+          .Add("search_min_confidence", &O::search_min_confidence, Range::Between(0, 1))
           .Add("min_points", &O::min_points, Range::AtLeast(10))
           .Add("max_jump_m", &O::max_jump_m, Range::Above(0))
           .Add("max_jump_deg", &O::max_jump_deg, Range::Above(0))
@@ -129,8 +130,9 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     e.state = state;
     e.valid = true;
     e.workbench_from_part = r.target_from_model;
-    e.confidence = r.inlier_fraction;
+    e.inlier_fraction = r.inlier_fraction;
     e.coverage = r.coverage;
+    e.confidence = r.coverage >= 0 ? r.inlier_fraction * r.coverage : r.inlier_fraction;
     e.rmse_m = r.rmse_m;
     return finish(e);
   };
@@ -164,7 +166,27 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     admissible = [&](const Pose& p) { return std::abs(support_offset(p)) <= options_.support_tolerance_m; };
   }
   const AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine, admissible);
-  if (r.success) return take(r, TrackState::kSearching);
+  if (r.success) {
+    const double confidence = r.coverage >= 0 ? r.inlier_fraction * r.coverage : r.inlier_fraction;
+    if (confidence >= options_.search_min_confidence) return take(r, TrackState::kSearching);
+    // It explains the readings but leaves much of the part unseen: a twin (the gearbox's cover
+    // matched turned, a leg of a thin part on another). Not published; searched again next frame.
+    char buf[200];
+    std::snprintf(buf,
+                  sizeof buf,
+                  "not sure: %.0f %% of the readings fit, covering %.0f %% of the part's visible surface "
+                  "(confidence %.2f, need %.2f)",
+                  100 * r.inlier_fraction,
+                  100 * std::max(0.0, r.coverage),
+                  confidence,
+                  options_.search_min_confidence);
+    e.state = TrackState::kSearching;
+    e.inlier_fraction = r.inlier_fraction;
+    e.coverage = r.coverage;
+    e.confidence = confidence;
+    e.reason = buf;
+    return finish(e);
+  }
   e.state = TrackState::kSearching;
   e.reason = "not found: " + r.reason;
   return finish(e);

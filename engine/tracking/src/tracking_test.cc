@@ -70,7 +70,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
     const auto model = registration::Model::Prepare(mesh, 1.0, options.model, cache);
     const Eigen::Vector3d centre = model->bounds().center().cast<double>();
     std::vector<double> t_err, r_err, seconds, truth_err;
-    int found = 0;
+    int found = 0, published_wrong = 0;
     const int poses = 50;
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * pc.upright;
@@ -97,6 +97,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
         std::cout << pc.name << " " << i << ": wrong by " << 1000 * te << " mm, " << re << " deg, inliers "
                   << e.confidence << ", rmse " << 1000 * e.rmse_m << " mm\n";
       }
+      if (!(te < 0.005 && re < 5)) ++published_wrong;
       if (te < 0.005 && re < 5) {
         ++found;
         t_err.push_back(te);
@@ -110,9 +111,13 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
     std::cout << "[ figures  ] " << pc.name << ": found " << found << "/" << poses << ", error median "
               << 1000 * Percentile(t_err, 0.5) << " mm / " << Percentile(r_err, 0.5) << " deg, p95 "
               << 1000 * Percentile(t_err, 0.95) << " mm / " << Percentile(r_err, 0.95) << " deg; initial alignment "
-              << 1000 * Percentile(seconds, 0.5) << " ms median, " << 1000 * Percentile(seconds, 0.95) << " ms p95\n";
-    // Issue #5's targets, on every part: >= 95 % found, median <= 1 mm and 0.5 deg, p95 <= 2 mm.
+              << 1000 * Percentile(seconds, 0.5) << " ms median, " << 1000 * Percentile(seconds, 0.95)
+              << " ms p95; published and more than 5 mm or 5 deg off: " << published_wrong << "\n";
+    // Issue #5's targets, on every part: >= 95 % found (rounded down: 47 of 50), median <= 1 mm
+    // and 0.5 deg, p95 <= 2 mm. Issue #10's: a published pose more than 5 mm off in at most
+    // 0.5 % of frames, here none of 50.
     EXPECT_GE(found, poses * 95 / 100) << pc.name;
+    EXPECT_EQ(published_wrong, 0) << pc.name;
     EXPECT_LE(Percentile(t_err, 0.5), 0.001) << pc.name;
     EXPECT_LE(Percentile(r_err, 0.5), 0.5) << pc.name;
     EXPECT_LE(Percentile(t_err, 0.95), 0.002) << pc.name;

@@ -34,12 +34,16 @@ struct TrackerOptions {
   registration::IcpOptions track;          ///< frame to frame
   registration::IcpOptions recover;        ///< when tracking fails: wider
   double track_min_inlier_fraction = 0.4;  ///< tracking continues above this (occlusion allowed)
-  int min_points = 150;                    ///< fewer scene points in the region: nothing to find
-  double max_jump_m = 0.02;                ///< tracking/recovery may move the part this far per frame
-  double max_jump_deg = 15;                ///<   and turn it this much; more is a wrong fit (a hand), not motion
-  bool rests_on_support = true;            ///< the part lies on the bench (or a fixture): a pose floating
-  double support_z_m = 0.0;                ///<   above that height or sunk into it is a wrong fit (a hand
-  double support_tolerance_m = 0.01;       ///<   over the part looks like its top face)
+  /// A search's pose is published when its confidence (inliers x coverage) reaches this: the
+  /// lowest threshold at which tracking_reliability's six parts publish at most 0.5 % of poses
+  /// more than 5 mm off (docs/tracking.md, "Confidence").
+  double search_min_confidence = 0.55;
+  int min_points = 150;               ///< fewer scene points in the region: nothing to find
+  double max_jump_m = 0.02;           ///< tracking/recovery may move the part this far per frame
+  double max_jump_deg = 15;           ///<   and turn it this much; more is a wrong fit (a hand), not motion
+  bool rests_on_support = true;       ///< the part lies on the bench (or a fixture): a pose floating
+  double support_z_m = 0.0;           ///<   above that height or sunk into it is a wrong fit (a hand
+  double support_tolerance_m = 0.01;  ///<   over the part looks like its top face)
   TrackerOptions();
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<TrackerOptions>& Table();
@@ -57,8 +61,11 @@ struct PoseEstimate {
   TrackState state = TrackState::kSearching;
   bool valid = false;  ///< a pose to use (tracking, or a successful search/recovery)
   Pose workbench_from_part;
-  double confidence = 0;  ///< inlier fraction of the last alignment
-  double coverage = -1;   ///< of the model's surface facing the sensor, the fraction the readings cover
+  /// How sure: inlier_fraction x coverage (the inlier fraction alone when there is no coverage).
+  /// Predicts the error (docs/tracking.md, "Confidence"); the inlier fraction alone does not.
+  double confidence = 0;
+  double inlier_fraction = 0;  ///< of the scene points in the region, the fraction the model explains
+  double coverage = -1;        ///< of the model's surface facing the sensor, the fraction the readings cover
   double rmse_m = 0;
   double timestamp_s = 0;  ///< of the frame it comes from
   double seconds = 0;      ///< time this update took
