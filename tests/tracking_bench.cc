@@ -10,6 +10,7 @@
 
 #include "pcl_stock.h"
 #include "sar/assets/mesh.h"
+#include "sar/core/stats.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
@@ -43,13 +44,18 @@ struct Tally {
     if (e < 0.005 && r < 5) ++ok, mm.push_back(1000 * e), deg.push_back(r);
   }
   void Print(const char* what) const {
-    std::printf("  %-34s %3d/%-3d found   error %5.2f mm %5.2f deg (median)   %8.2f ms (median)\n",
-                what,
-                ok,
-                n,
-                Median(mm),
-                Median(deg),
-                Median(ms));
+    std::printf(
+        "  %-34s %3d/%-3d found   error %5.2f mm %5.2f deg median, %5.2f mm %5.2f deg p95   %8.2f ms median, "
+        "%8.2f ms p95\n",
+        what,
+        ok,
+        n,
+        Median(mm),
+        Median(deg),
+        Percentile(mm, 0.95),
+        Percentile(deg, 0.95),
+        Median(ms),
+        Percentile(ms, 0.95));
   }
 };
 

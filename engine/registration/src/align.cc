@@ -512,9 +512,23 @@ AlignReport RefineIcp(
   r.target_from_model = ToPose(x);
   Score(model, scene, x, icp.inlier_distance_m, &r);
   if (scene.viewpoint.allFinite()) {
-    const SceneGrid grid(scene.points, static_cast<float>(icp.inlier_distance_m));
-    r.coverage =
-        Coverage(model, grid, x, scene.viewpoint, static_cast<float>(std::cos(icp.max_incidence_deg * M_PI / 180)));
+    // The grid over the scene points near the model only: over the whole region its cells cost
+    // more than the ICP (0.7 ms a tracking update); points farther cover nothing anyway.
+    const float d = static_cast<float>(icp.inlier_distance_m);
+    Eigen::AlignedBox3f near;
+    const Eigen::AlignedBox3f b = model.bounds();
+    for (int c = 0; c < 8; ++c)
+      near.extend(x.cast<float>() * b.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c)));
+    near.min() -= Eigen::Vector3f::Constant(d), near.max() += Eigen::Vector3f::Constant(d);
+    std::vector<Eigen::Vector3f> close;
+    for (const auto& p : scene.points)
+      if (near.contains(p)) close.push_back(p);
+    r.coverage = 0;
+    if (!close.empty()) {
+      const SceneGrid grid(close, d);
+      r.coverage =
+          Coverage(model, grid, x, scene.viewpoint, static_cast<float>(std::cos(icp.max_incidence_deg * M_PI / 180)));
+    }
   }
   Accept(accept, &r);
   r.seconds = Now() - t0;
