@@ -66,7 +66,7 @@ std::optional<Eigen::Vector2d> WhereLightLands(const rig::ProjectorDevice& proje
   const auto ray = projector.intrinsics.Unproject(px);
   if (!ray) return std::nullopt;
   const Pose plane_from_device = workbench_from_plane.Inverse() * projector.workbench_from_device;
-  const Eigen::Vector3d o = plane_from_device.translation();
+  const Eigen::Vector3d& o = plane_from_device.translation();
   const Eigen::Vector3d d = plane_from_device.RotationMatrix() * *ray;
   if (std::abs(d.z()) < 1e-9 || -o.z() / d.z() <= 0) return std::nullopt;
   return Eigen::Vector2d((o + d * (-o.z() / d.z())).head<2>());
