@@ -1,6 +1,7 @@
 // sar calibrate capture | run: gray-code projector-camera calibration (docs/calibration.md).
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <iomanip>
 #include <iostream>
 #include <map>
@@ -224,59 +225,53 @@ class CalibrateCommand final : public Command {
     };
     std::cout << "validating at " << plan.size() << " board places (" << grid_ << " x " << grid_ << " at "
               << heights_.size() << " heights)\n";
-    calib::VolumeReport v;
+    // The twin places the board and renders the camera; a real rig asks for each place and shows
+    // each image fullscreen on the projector's monitor.
+    std::unique_ptr<gfx::Platform> platform;
     std::unique_ptr<sim::Simulator> sim;
+    std::unique_ptr<FrameSource> source;
+    std::unique_ptr<gfx::RenderTarget> shown_on;
+    std::function<bool(size_t)> place;
+    std::function<Image(const Image&)> capture;
+    uint64_t frame_index = 0;
+    int fw = 0, fh = 0;
     if (rig.camera.driver == "sim") {
-      auto platform = gfx::CreatePlatform();
+      platform = gfx::CreatePlatform();
       sim = std::make_unique<sim::Simulator>(rig, *platform);
-      uint64_t frame = 0;
-      v = calib::ValidateVolume(
-          camera,
-          projector,
-          board,
-          plan,
-          *platform,
-          [&](size_t i) {
-            sim->SetChessboardPose(pose_of(plan[i]));
-            Progress("validating", i, plan.size());
-            return true;
-          },
-          [&](const Image& shown) { return sim->RenderCamera(shown, 0.0, frame++).frame.image; });
-      Progress("validating", plan.size(), plan.size());
+      place = [&](size_t i) {
+        sim->SetChessboardPose(pose_of(plan[i]));
+        Progress("validating", i, plan.size());
+        return true;
+      };
+      capture = [&](const Image& shown) { return sim->RenderCamera(shown, 0.0, frame_index++).frame.image; };
     } else {
-      auto source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
+      source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
       gfx::PlatformOptions po;
       po.kind = gfx::PlatformKind::kWindow;
       po.monitor = rig.projector.monitor;
-      auto platform = gfx::CreatePlatform(po);
-      gfx::RenderTarget frame(projector.intrinsics.width, projector.intrinsics.height, 1);
-      int fw = 0, fh = 0;
+      platform = gfx::CreatePlatform(po);
+      shown_on = std::make_unique<gfx::RenderTarget>(projector.intrinsics.width, projector.intrinsics.height, 1);
       platform->FramebufferSize(&fw, &fh);
-      v = calib::ValidateVolume(
-          camera,
-          projector,
-          board,
-          plan,
-          *platform,
-          [&](size_t i) {
-            std::cout << "place " << i + 1 << " of " << plan.size() << ": the board flat, columns along +x, the centre "
-                      << "of its corners near (" << plan[i].centre_m.x() << ", " << plan[i].centre_m.y()
-                      << ") m, its face " << plan[i].height_m * 100
-                      << " cm above the bench (on blocks); Enter (q: stop here): " << std::flush;
-            std::string line;
-            return std::getline(std::cin, line) && line != "q";
-          },
-          [&](const Image& shown) {
-            frame.Upload(shown);
-            frame.BlitToWindow(fw, fh);
-            platform->SwapBuffers();
-            std::this_thread::sleep_for(std::chrono::milliseconds(settle_ms_));
-            source->NextColor();
-            auto shot = source->NextColor();
-            if (!shot) throw InputError({"", 0, 0, "camera"}, "the camera stopped delivering frames");
-            return shot->image;
-          });
+      place = [&](size_t i) {
+        std::cout << "place " << i + 1 << " of " << plan.size() << ": the board flat, columns along +x, the centre "
+                  << "of its corners near (" << plan[i].centre_m.x() << ", " << plan[i].centre_m.y() << ") m, its face "
+                  << plan[i].height_m * 100 << " cm above the bench (on blocks); Enter (q: stop here): " << std::flush;
+        std::string line;
+        return std::getline(std::cin, line) && line != "q";
+      };
+      capture = [&](const Image& shown) {
+        shown_on->Upload(shown);
+        shown_on->BlitToWindow(fw, fh);
+        platform->SwapBuffers();
+        std::this_thread::sleep_for(std::chrono::milliseconds(settle_ms_));
+        source->NextColor();
+        auto shot = source->NextColor();
+        if (!shot) throw InputError({"", 0, 0, "camera"}, "the camera stopped delivering frames");
+        return shot->image;
+      };
     }
+    const calib::VolumeReport v = calib::ValidateVolume(camera, projector, board, plan, *platform, place, capture);
+    if (sim) Progress("validating", v.boards.size(), plan.size());
     if (v.boards.empty())
       throw InputError({"", 0, 0, "board"}, "validation: stopped before the first board was measured");
     MakeFolder(folder_, "--out");
