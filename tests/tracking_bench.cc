@@ -87,11 +87,12 @@ int main(int argc, char** argv) {
       poses,
       profile.empty() ? "of the rig file" : profile.c_str());
   for (const Part& part : parts) {
-    rig::Rig rig = devices::LoadCalibratedRig("sim");  // the runtime believes the calibration
+    rig::Rig rig = rig::LoadRig("sim");
     if (!profile.empty() && !rig.depth.ApplyProfile(profile)) {
       std::fprintf(stderr, "tracking_bench: unknown profile '%s' (ideal, basic, structured_light)\n", profile.c_str());
       return 1;
     }
+    rig = devices::Calibrated(rig);  // the runtime believes the calibration made on this twin
     rig.scene.hand.clear();
     rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
     sim::Simulator sim(rig, *platform);
@@ -111,7 +112,9 @@ int main(int argc, char** argv) {
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
-      Cloud scene = pre.Run(sim.RenderDepth(0.0, static_cast<uint64_t>(i)));
+      DepthFrame frame = sim.RenderDepth(0.0, static_cast<uint64_t>(i));
+      devices::CorrectDepth(rig, &frame);  // as the runtime's depth source does
+      Cloud scene = pre.Run(frame);
       EstimateNormals(
           &scene, o.preprocess.normal_radius_m, rig.depth.workbench_from_device.translation().cast<float>());
       const AlignReport a = AlignGlobal(*model, scene, o.align, o.refine);

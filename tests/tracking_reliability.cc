@@ -93,14 +93,20 @@ int main(int argc, char** argv) {
               seed,
               profile.empty() ? "of the rig file" : profile.c_str());
   for (const Part& part : parts) {
-    rig::Rig rig = devices::LoadCalibratedRig("sim");  // the runtime believes the calibration
+    rig::Rig rig = rig::LoadRig("sim");
     if (!profile.empty() && !rig.depth.ApplyProfile(profile)) {
       std::fprintf(stderr, "tracking_reliability: unknown profile '%s'\n", profile.c_str());
       return 1;
     }
+    rig = devices::Calibrated(rig);  // the runtime believes the calibration made on this twin
     rig.scene.hand.clear();
     rig.scene.parts = {rig::SimPart{"part", part.path, part.scale, {0.6, 0.6, 0.62}, Pose()}};
     sim::Simulator sim(rig, *platform);
+    const auto read_depth = [&](uint64_t index) {  // as the runtime's depth source reads the sensor
+      DepthFrame f = sim.RenderDepth(0.0, index);
+      devices::CorrectDepth(rig, &f);
+      return f;
+    };
     const TrackerOptions defaults;
     TrackerOptions o = defaults;  // let every estimate through, to see what the thresholds would do
     o.align.min_inlier_fraction = 0.05;
@@ -132,14 +138,14 @@ int main(int argc, char** argv) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
       PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, o);
-      record(tracker.Update(sim.RenderDepth(0.0, static_cast<uint64_t>(2 * i))), truth, true);
+      record(tracker.Update(read_depth(static_cast<uint64_t>(2 * i))), truth, true);
       // The part nudged (2 mm, 1 degree): a tracking update from the found pose.
       const Pose moved =
           Pose::FromEulerXyz(0, 0, small(rng) * M_PI / 180, {0.002 * small(rng), 0.002 * small(rng), 0}) * truth;
       sim.SetPartPose("part", moved);
       const bool search_published = samples.back().published;
       if (tracker.last().valid) {
-        record(tracker.Update(sim.RenderDepth(0.0, static_cast<uint64_t>(2 * i + 1))), moved, false);
+        record(tracker.Update(read_depth(static_cast<uint64_t>(2 * i + 1))), moved, false);
         samples.back().published = samples.back().published && search_published;  // none without the search
       }
     }

@@ -345,32 +345,17 @@ class CalibrateCommand final : public Command {
 
   int RegisterDepth() {
     CalibrationFile file = LoadCalibrationFile(calibration_);
-    const rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig(rig_));
+    const rig::Rig rig = rig::LoadRig(rig_);
     if (rig.depth.driver != "sim") {
       throw InputError({rig.source, 0, 0, "depth.driver"},
                        "registering a live sensor needs its IR stream, which the OpenNI2 driver does not read yet; "
                        "calibrate on the simulated rig or give the sensor's pose in the rig file");
     }
-    auto platform = gfx::CreatePlatform();
-    sim::Simulator sim(rig, *platform);
-    sim.SetChessboardPose(rig::CalibrationBoardPoses(rig.scene.chessboard)[0]);  // where the first pose had it
-    const calib::BoardSpec board{
-        rig.scene.chessboard.inner_cols, rig.scene.chessboard.inner_rows, rig.scene.chessboard.square_m};
-    const calib::DepthRegistration reg =
-        calib::RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), board);
-    DeviceCalibration sensor;
-    sensor.name = "sensor";
-    sensor.intrinsics = rig.depth.intrinsics;
-    sensor.workbench_from_device = rig::WorkbenchFromFirstBoard(rig.scene.chessboard) * reg.workbench_from_sensor;
+    const devices::TwinCalibration t = devices::RegisterTwinDepthSensor(rig);
     std::erase_if(file.devices, [](const DeviceCalibration& d) { return d.name == "sensor"; });
-    file.devices.push_back(sensor);
+    file.devices.push_back(t.file.devices.at(0));
     SaveCalibrationFile(calibration_, file);
-    const Eigen::Vector3d p = reg.workbench_from_sensor.translation();
-    std::cout << "depth sensor at (" << p.x() << ", " << p.y() << ", " << p.z()
-              << ") m in the workbench frame; depth plane " << (reg.Consistent() ? "agrees" : "DISAGREES")
-              << " with the IR pose (" << reg.plane_angle_deg << " deg, " << reg.plane_offset_mm << " mm; "
-              << reg.plane_points << " readings, noise " << reg.plane_rms_mm << " mm RMS)\nadded device 'sensor' to "
-              << calibration_ << "\n";
+    std::cout << t.report << "added device 'sensor' to " << calibration_ << "\n";
     return 0;
   }
 

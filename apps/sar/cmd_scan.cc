@@ -93,10 +93,16 @@ class ScanCommand final : public Command {
       total = path.frames + 1;
       depth_from_camera = path.depth_from_camera;
       if (path.kind == sim::ScanPathKind::kTurntable) {
-        for (int k = 0; k < background_; ++k) scanner.AddBackground(sim::CaptureEmptyScene(*sim, path, k));
+        for (int k = 0; k < background_; ++k) {
+          DepthFrame empty = sim::CaptureEmptyScene(*sim, path, k);
+          devices::CorrectDepth(rig, &empty);
+          scanner.AddBackground(empty);
+        }
       }
     } else {
-      source = devices::OpenDepthSource(rig);
+      rig::Rig raw = rig;  // frames are recorded as read, and corrected below
+      raw.depth.correction.reset();
+      source = devices::OpenDepthSource(raw);
       if (rig.depth.driver == "replay") {
         if (auto offset = LoadColorOffset(rig.depth.uri)) depth_from_camera = *offset;
       }
@@ -132,6 +138,7 @@ class ScanCommand final : public Command {
         recorder->Write(*depth);
         if (color) recorder->Write(*color);
       }
+      devices::CorrectDepth(rig, &*depth);
       const recon::ScanFrame& f = scanner.Add(*depth, color ? &*color : nullptr);
       registered += f.registered;
       if (verbose_ || !f.registered || k % 10 == 0 || k + 1 == total) {

@@ -71,7 +71,9 @@ class TrackCommand final : public Command {
     } else {
       if (mesh_.empty())
         throw InputError({"", 0, 0, "--mesh"}, "a real or replayed sensor needs --mesh: the part to track");
-      replay = devices::OpenDepthSource(rig);
+      rig::Rig raw = rig;  // frames are recorded as read, and corrected below
+      raw.depth.correction.reset();
+      replay = devices::OpenDepthSource(raw);
       parts.push_back({"part", std::make_shared<const Mesh>(LoadMesh(mesh_)), nullptr});
     }
     if (parts.empty()) throw InputError({rig.source, 0, 0, "scene.parts"}, "the rig has no parts to track");
@@ -107,6 +109,7 @@ class TrackCommand final : public Command {
         if (!frame) break;
       }
       if (recorder) recorder->Write(*frame);
+      devices::CorrectDepth(rig, &*frame);
       Scene overlay;
       for (Tracked& p : parts) {
         const tracking::PoseEstimate e = p.tracker->Update(*frame);

@@ -270,5 +270,72 @@ TEST_F(CalibrationTest, TooFewPosesOrNoBoardAreClearErrors) {
   }
 }
 
+// The structured-light twin's fixed depth error (its warp), measured by sar calibrate depth's fit
+// on the bench and removed from frames it never saw: against the same twin's exact depth (the ideal
+// profile), with the board lying flat and then tilted up off the bench (depths the fit had no data at).
+TEST(DepthCorrection, RemovesTheStructuredLightSensorsFixedError) {
+  auto platform = gfx::CreatePlatform();
+  rig::Rig rig = rig::WithOnlyTheBoard(rig::LoadRig("sim"));
+  ASSERT_TRUE(rig.depth.ApplyProfile("structured_light"));
+  rig::Rig exact = rig;
+  ASSERT_TRUE(exact.depth.ApplyProfile("ideal"));
+  sim::Simulator sim(rig, *platform);
+  sim::Simulator truth(exact, *platform);
+  const rig::Chessboard& b = rig.scene.chessboard;
+  const std::vector<Pose> poses = rig::CalibrationBoardPoses(b);
+  sim.SetChessboardPose(poses[0]);
+  const DepthRegistration reg = RegisterDepthSensor(
+      sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), BoardSpec{b.inner_cols, b.inner_rows, b.square_m});
+  std::vector<DepthFrame> frames;
+  for (int i = 0; i < 30; ++i) frames.push_back(sim.RenderDepth(i / 30.0, 1 + static_cast<uint64_t>(i)));
+  const DepthCorrectionFit fit = FitDepthCorrection(frames, rig::WorkbenchFromFirstBoard(b) * reg.workbench_from_sensor);
+  std::cout << "[ figures  ] depth correction fit: " << fit.pixels << " bench pixels (" << 100 * fit.image_fraction
+            << " %), " << fit.before_rms_mm << " mm RMS before, " << fit.after_rms_mm << " mm after (max "
+            << fit.after_max_mm << " mm)\n";
+  EXPECT_GT(fit.image_fraction, 0.5);
+
+  // The fixed error: the mean over 12 held-out frames of reading minus truth, in 20 px blocks: on
+  // the bench, then on the board held 18 cm up and tilted 25 degrees (only where it is).
+  truth.SetChessboardPose(poses[0]);
+  const DepthFrame bench = truth.RenderDepth(0.0, 0);
+  for (const size_t pose : {size_t{0}, poses.size() - 1}) {
+    sim.SetChessboardPose(poses[pose]);
+    truth.SetChessboardPose(poses[pose]);
+    const DepthFrame exact_frame = truth.RenderDepth(0.0, 0);
+    const bool raised = pose != 0;
+    const int w = exact_frame.width, h = exact_frame.height, bw = w / 20, bh = h / 20;
+    std::vector<double> raw_sum(bw * bh), fixed_sum(bw * bh);
+    std::vector<int> n(bw * bh);
+    for (int k = 0; k < 12; ++k) {
+      const DepthFrame raw = sim.RenderDepth(0.0, 500 + static_cast<uint64_t>(k));
+      DepthFrame fixed = raw;
+      fit.correction.Apply(&fixed.depth_mm, w, h);
+      for (int y = 0; y < bh * 20; ++y) {
+        for (int x = 0; x < bw * 20; ++x) {
+          const double z = exact_frame.at(x, y), r = raw.at(x, y), f = fixed.at(x, y);
+          if (z == 0 || r == 0 || std::abs(r - z) > 30) continue;  // no reading, or across an edge
+          if (raised && !(bench.at(x, y) > z + 50)) continue;      // not on the raised board
+          const int i = (y / 20) * bw + x / 20;
+          raw_sum[i] += r - z, fixed_sum[i] += f - z, ++n[i];
+        }
+      }
+    }
+    double raw2 = 0, fixed2 = 0;
+    int blocks = 0;
+    for (int i = 0; i < bw * bh; ++i) {
+      if (n[i] < 12 * 150) continue;
+      raw2 += std::pow(raw_sum[i] / n[i], 2), fixed2 += std::pow(fixed_sum[i] / n[i], 2), ++blocks;
+    }
+    const double raw_rms = std::sqrt(raw2 / blocks), fixed_rms = std::sqrt(fixed2 / blocks);
+    std::cout << "[ figures  ] fixed depth error, " << (raised ? "on the raised board" : "on the bench") << ", "
+              << blocks << " blocks of 20 px: "
+              << raw_rms << " mm RMS uncorrected, " << fixed_rms << " mm corrected\n";
+    EXPECT_GT(blocks, raised ? 20 : 200);
+    EXPECT_GT(raw_rms, 2.0);  // the warp is there to remove
+    EXPECT_LT(fixed_rms, 0.35 * raw_rms);
+    EXPECT_LT(fixed_rms, 1.0);
+  }
+}
+
 }  // namespace
 }  // namespace sar::calib

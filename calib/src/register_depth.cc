@@ -1,5 +1,6 @@
 #include "sar/calib/register_depth.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
@@ -74,6 +75,135 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
   out.plane_angle_deg = std::acos(std::clamp(n.dot(up_pnp), -1.0, 1.0)) * 180 / M_PI;
   out.plane_offset_mm = (workbench_from_sensor_pnp * mean).z() * 1000;
   return out;
+}
+
+namespace {
+
+struct BenchPixel {
+  double u, v;         // pixel
+  double measured;     // mean 1/z read, 1/m
+  double expected;     // 1/z where the pose puts the bench, 1/m
+  bool used = false;
+};
+
+// Least squares for the grid's offsets: the data (bilinear weights) plus the second differences
+// along rows and columns, weighted by `smoothness` times the data's pixels per node.
+std::vector<double> SolveGrid(const std::vector<BenchPixel>& px, const DepthCorrection& shape, double smoothness) {
+  const int n = shape.cols * shape.rows;
+  Eigen::MatrixXd ata = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd atb = Eigen::VectorXd::Zero(n);
+  int used = 0;
+  for (const BenchPixel& p : px) {
+    if (!p.used) continue;
+    ++used;
+    const double gx = p.u / (shape.width - 1) * (shape.cols - 1), gy = p.v / (shape.height - 1) * (shape.rows - 1);
+    const int x0 = std::min(static_cast<int>(gx), shape.cols - 2), y0 = std::min(static_cast<int>(gy), shape.rows - 2);
+    const double fx = gx - x0, fy = gy - y0;
+    const int idx[4] = {y0 * shape.cols + x0, y0 * shape.cols + x0 + 1, (y0 + 1) * shape.cols + x0,
+                        (y0 + 1) * shape.cols + x0 + 1};
+    const double w[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+    const double r = p.measured - p.expected;
+    for (int a = 0; a < 4; ++a) {
+      atb(idx[a]) += w[a] * r;
+      for (int b = 0; b < 4; ++b) ata(idx[a], idx[b]) += w[a] * w[b];
+    }
+  }
+  const double lambda = smoothness * std::max(1.0, static_cast<double>(used) / n);
+  const auto second_difference = [&](int i0, int i1, int i2) {
+    const int idx[3] = {i0, i1, i2};
+    const double c[3] = {1, -2, 1};
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) ata(idx[a], idx[b]) += lambda * c[a] * c[b];
+  };
+  for (int y = 0; y < shape.rows; ++y)
+    for (int x = 1; x + 1 < shape.cols; ++x)
+      second_difference(y * shape.cols + x - 1, y * shape.cols + x, y * shape.cols + x + 1);
+  for (int y = 1; y + 1 < shape.rows; ++y)
+    for (int x = 0; x < shape.cols; ++x)
+      second_difference((y - 1) * shape.cols + x, y * shape.cols + x, (y + 1) * shape.cols + x);
+  const Eigen::VectorXd sol = ata.ldlt().solve(atb);
+  return {sol.data(), sol.data() + n};
+}
+
+double DepthMm(double inverse_depth) { return inverse_depth > 0 ? 1000 / inverse_depth : 0; }
+
+}  // namespace
+
+DepthCorrectionFit FitDepthCorrection(const std::vector<DepthFrame>& frames,
+                                      const Pose& bench_from_sensor,
+                                      const DepthCorrectionOptions& o) {
+  if (frames.empty()) throw InputError({"", 0, 0, "depth"}, "depth correction: no depth frames");
+  const DepthFrame& f0 = frames[0];
+  const PinholeCamera& k = f0.intrinsics;
+  const Eigen::Matrix3d r = bench_from_sensor.RotationMatrix();
+  const Eigen::Vector3d t = bench_from_sensor.translation();
+  std::vector<BenchPixel> px;
+  int sampled = 0;
+  for (int y = 0; y < f0.height; y += o.step_px) {
+    for (int x = 0; x < f0.width; x += o.step_px) {
+      ++sampled;
+      double sum = 0;
+      int count = 0;
+      for (const DepthFrame& f : frames) {
+        if (f.width != f0.width || f.height != f0.height)
+          throw InputError({"", 0, 0, "depth"}, "depth correction: the frames differ in size");
+        if (const uint16_t d = f.at(x, y)) sum += 1000.0 / d, ++count;
+      }
+      if (2 * count < static_cast<int>(frames.size())) continue;  // mostly no reading here
+      const std::optional<Eigen::Vector3d> ray = k.Unproject(Eigen::Vector2d(x, y));
+      if (!ray) continue;
+      const double down = (r * *ray).z();
+      if (down > -1e-6) continue;  // the ray never reaches the bench
+      const double z = -t.z() / down;  // along the optical axis (the ray has z = 1)
+      if (z <= 0) continue;
+      BenchPixel p{static_cast<double>(x), static_cast<double>(y), sum / count, 1 / z};
+      p.used = std::abs(DepthMm(p.measured) - 1000 * z) < 1000 * o.gate_m;
+      px.push_back(p);
+    }
+  }
+  DepthCorrectionFit fit;
+  DepthCorrection& c = fit.correction;
+  c.width = f0.width, c.height = f0.height, c.cols = o.cols, c.rows = o.rows;
+  const auto count_used = [&] {
+    return static_cast<int>(std::count_if(px.begin(), px.end(), [](const BenchPixel& p) { return p.used; }));
+  };
+  // At least a third of the image on the bench, so the grid rests on data over most of it.
+  const auto check = [&] {
+    if (3 * count_used() < sampled) {
+      throw InputError({"", 0, 0, "depth"},
+                       "depth correction: only " + std::to_string(count_used()) + " of " + std::to_string(sampled) +
+                           " sampled pixels read the bench where the sensor's pose puts it (clear the bench; is the "
+                           "sensor registered?)");
+    }
+  };
+  check();
+  c.inverse_depth_offset_per_m = SolveGrid(px, c, o.smoothness);
+  // Second pass: what lies more than 4 sigma (robust, from the median absolute deviation) from the
+  // first fit is not the bench.
+  std::vector<double> dev;
+  for (const BenchPixel& p : px)
+    if (p.used) dev.push_back(std::abs(p.measured - p.expected - c.Offset(p.u, p.v)));
+  std::nth_element(dev.begin(), dev.begin() + static_cast<std::ptrdiff_t>(dev.size() / 2), dev.end());
+  const double sigma = 1.4826 * dev[dev.size() / 2];
+  for (BenchPixel& p : px) p.used = p.used && std::abs(p.measured - p.expected - c.Offset(p.u, p.v)) < 4 * sigma;
+  check();
+  c.inverse_depth_offset_per_m = SolveGrid(px, c, o.smoothness);
+
+  double before2 = 0, after2 = 0;
+  for (const BenchPixel& p : px) {
+    if (!p.used) continue;
+    const double truth = DepthMm(p.expected);
+    const double before = DepthMm(p.measured) - truth, after = DepthMm(p.measured - c.Offset(p.u, p.v)) - truth;
+    before2 += before * before, after2 += after * after;
+    fit.after_max_mm = std::max(fit.after_max_mm, std::abs(after));
+  }
+  fit.pixels = count_used();
+  fit.image_fraction = static_cast<double>(fit.pixels) / sampled;
+  fit.before_rms_mm = std::sqrt(before2 / fit.pixels);
+  fit.after_rms_mm = std::sqrt(after2 / fit.pixels);
+  if (const std::string problem = c.Problem(); !problem.empty())
+    throw InputError({"", 0, 0, "depth"}, "depth correction: the fit is not usable: " + problem);
+  return fit;
 }
 
 }  // namespace sar::calib

@@ -1,5 +1,5 @@
 sar_add_library(NAME camera
-  SRCS src/pinhole.cc src/gl_projection.cc src/calibration_file.cc
+  SRCS src/pinhole.cc src/gl_projection.cc src/calibration_file.cc src/depth_correction.cc
   PUBLIC_LINK_LIBS sar::core
   PRIVATE_LINK_LIBS opencv_core)
 

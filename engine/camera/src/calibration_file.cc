@@ -93,6 +93,28 @@ DeviceCalibration ReadDevice(const cv::FileStorage& fs, const std::string& path,
     if (!rms.isReal() && !rms.isInt()) Fail(path, name + ".rms_reprojection_error_px", "expected a number");
     d.rms_reprojection_error_px = static_cast<double>(rms);
   }
+  const cv::FileNode corr = node["depth_correction"];
+  if (!corr.empty()) {
+    const std::string key = name + ".depth_correction";
+    if (!corr.isMap()) Fail(path, key, "expected a map (image_width, image_height, inverse_depth_offset_per_m)");
+    DepthCorrection c;
+    c.width = ReadInt(corr, path, key + ".image_width", "image_width");
+    c.height = ReadInt(corr, path, key + ".image_height", "image_height");
+    cv::Mat m;
+    try {
+      corr["inverse_depth_offset_per_m"] >> m;
+    } catch (const cv::Exception&) {
+      Fail(path, key + ".inverse_depth_offset_per_m", "expected an !!opencv-matrix");
+    }
+    if (m.empty()) Fail(path, key + ".inverse_depth_offset_per_m", "required key is missing or not a matrix");
+    m.convertTo(m, CV_64F);
+    c.rows = m.rows;
+    c.cols = m.cols;
+    for (int i = 0; i < m.rows; ++i)
+      for (int j = 0; j < m.cols; ++j) c.inverse_depth_offset_per_m.push_back(m.at<double>(i, j));
+    if (const std::string problem = c.Problem(); !problem.empty()) Fail(path, key, problem);
+    d.depth_correction = std::move(c);
+  }
   return d;
 }
 
@@ -159,6 +181,15 @@ void SaveCalibrationFile(const std::string& path, const CalibrationFile& file) {
     fs << "camera_matrix" << km << "distortion_coefficients" << dist;
     fs << "workbench_from_device" << pm;
     if (d.rms_reprojection_error_px) fs << "rms_reprojection_error_px" << *d.rms_reprojection_error_px;
+    if (const auto& c = d.depth_correction) {
+      if (const std::string problem = c->Problem(); !problem.empty())
+        throw InputError({path, 0, 0, d.name + ".depth_correction"}, "not saved: " + problem);
+      cv::Mat m(c->rows, c->cols, CV_64F);
+      for (int i = 0; i < c->rows; ++i)
+        for (int j = 0; j < c->cols; ++j) m.at<double>(i, j) = c->inverse_depth_offset_per_m[i * c->cols + j];
+      fs << "depth_correction" << "{" << "image_width" << c->width << "image_height" << c->height
+         << "inverse_depth_offset_per_m" << m << "}";
+    }
     fs << "}";
   }
   WriteFileAtomically(path, fs.releaseAndGetString());

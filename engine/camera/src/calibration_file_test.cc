@@ -92,5 +92,60 @@ TEST(CalibrationFile, ErrorsNameFileAndKey) {
   }
 }
 
+DepthCorrection ExampleCorrection() {
+  DepthCorrection c;
+  c.width = 640, c.height = 480, c.cols = 4, c.rows = 3;
+  for (int i = 0; i < 12; ++i) c.inverse_depth_offset_per_m.push_back(0.001 * (i - 6));
+  return c;
+}
+
+TEST(DepthCorrection, RoundTripAndErrors) {
+  CalibrationFile f = Example();
+  DeviceCalibration s = f.devices[1];
+  s.name = "sensor";
+  s.depth_correction = ExampleCorrection();
+  f.devices.push_back(s);
+  const std::string path = test::OutputDir() + "/calib_depth_correction.yml";
+  SaveCalibrationFile(path, f);
+  const CalibrationFile back = LoadCalibrationFile(path);
+  ASSERT_TRUE(back.Find("sensor")->depth_correction);
+  EXPECT_FALSE(back.Find("camera")->depth_correction);
+  const DepthCorrection& c = *back.Find("sensor")->depth_correction;
+  EXPECT_EQ(c.cols, 4);
+  EXPECT_EQ(c.rows, 3);
+  EXPECT_EQ(c.inverse_depth_offset_per_m, ExampleCorrection().inverse_depth_offset_per_m);
+
+  const std::string text = ReadFile(path);
+  const auto broken = [&](const std::string& from, const std::string& to) {
+    std::string t = text;
+    const size_t at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return Write("depth_correction_broken.yml", t.replace(at, from.size(), to));
+  };
+  EXPECT_NE(ExpectError(broken("inverse_depth_offset_per_m", "inverse_depth_offset")).find("sensor.depth_correction"),
+            std::string::npos);
+  EXPECT_NE(ExpectError(broken("-6.0000000000000001e-03", "9.0")).find("implausible"), std::string::npos);
+}
+
+TEST(DepthCorrection, BilinearOffsetAndInverseDepthArithmetic) {
+  DepthCorrection c;
+  c.width = 101, c.height = 51, c.cols = 2, c.rows = 2;
+  c.inverse_depth_offset_per_m = {0.0, 0.002, 0.004, 0.006};
+  EXPECT_DOUBLE_EQ(c.Offset(0, 0), 0.0);
+  EXPECT_DOUBLE_EQ(c.Offset(100, 50), 0.006);
+  EXPECT_NEAR(c.Offset(50, 25), 0.003, 1e-12);  // the mean of the four corners
+  // A reading of 1000 mm at the far corner: 1/z = 1 - 0.006 /m, z = 1006.04 mm.
+  std::vector<uint16_t> d(101 * 51, 1000);
+  d[0] = 0;
+  c.Apply(&d, 101, 51);
+  EXPECT_EQ(d[0], 0);  // no reading stays none
+  EXPECT_EQ(d[101 * 51 - 1], 1006);
+  EXPECT_EQ(d[100], 1002);  // top right: 0.002 /m
+  // A frame of another size reads the grid stretched to it.
+  std::vector<uint16_t> half(51 * 26, 1000);
+  c.Apply(&half, 51, 26);
+  EXPECT_EQ(half.back(), 1006);
+}
+
 }  // namespace
 }  // namespace sar

@@ -91,15 +91,49 @@ class SimBenchCamera final : public BenchCamera {
   sim::Simulator sim_;
 };
 
-}  // namespace
+// Any depth source, its frames corrected by the calibration's measured fixed error.
+class CorrectedDepthSource final : public FrameSource {
+ public:
+  CorrectedDepthSource(std::unique_ptr<FrameSource> source, DepthCorrection correction)
+      : source_(std::move(source)), correction_(std::move(correction)) {}
+  std::string Describe() const override { return source_->Describe() + ", depth corrected by its calibration"; }
+  bool HasDepth() const override { return source_->HasDepth(); }
+  bool HasColor() const override { return source_->HasColor(); }
+  std::optional<DepthFrame> NextDepth() override {
+    std::optional<DepthFrame> f = source_->NextDepth();
+    if (f) CorrectDepth(correction_, &*f);
+    return f;
+  }
+  std::optional<ColorFrame> NextColor() override { return source_->NextColor(); }
 
-std::unique_ptr<FrameSource> OpenDepthSource(const rig::Rig& rig, const DepthSourceOptions& options) {
+ private:
+  std::unique_ptr<FrameSource> source_;
+  DepthCorrection correction_;
+};
+
+std::unique_ptr<FrameSource> OpenUncorrected(const rig::Rig& rig, const DepthSourceOptions& options) {
   const std::string& driver = rig.depth.driver;
   if (driver == "sim") return std::make_unique<SimDepthSource>(rig, options);
   if (driver == "replay") return OpenReplay(rig.depth.uri);
   if (driver == "openni2") return OpenOpenNi2(rig.depth.uri);
   throw InputError({rig.source, 0, 0, "depth.driver"},
                    "unknown depth driver '" + driver + "' (sim, replay or openni2)");
+}
+
+}  // namespace
+
+void CorrectDepth(const DepthCorrection& correction, DepthFrame* frame) {
+  correction.Apply(&frame->depth_mm, frame->width, frame->height);
+}
+
+void CorrectDepth(const rig::Rig& rig, DepthFrame* frame) {
+  if (rig.depth.correction) CorrectDepth(*rig.depth.correction, frame);
+}
+
+std::unique_ptr<FrameSource> OpenDepthSource(const rig::Rig& rig, const DepthSourceOptions& options) {
+  std::unique_ptr<FrameSource> source = OpenUncorrected(rig, options);
+  if (!rig.depth.correction) return source;
+  return std::make_unique<CorrectedDepthSource>(std::move(source), *rig.depth.correction);
 }
 
 std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig) {

@@ -20,7 +20,7 @@ namespace sar::devices {
 namespace {
 
 // Bump when the twin or the procedure changes what a calibration of the same rig comes out as.
-constexpr const char* kProcedure = "twin-calibration 2";
+constexpr const char* kProcedure = "twin-calibration 3";
 
 void Put(std::ostream& o, const PinholeCamera& k) {
   o << k.width << ' ' << k.height << ' ' << k.fx << ' ' << k.fy << ' ' << k.cx << ' ' << k.cy << ' ' << k.skew << ' '
@@ -103,25 +103,55 @@ TwinCalibration CalibrateTwin(const rig::Rig& rig_in) {
   if (c.outcome != calib::CalibrationOutcome::kGood)
     throw InputError({rig.source, 0, 0, "scene.chessboard"},
                      "the twin's calibration is not good: " + c.reason + "\n" + c.Report());
-  // The depth sensor, with the board where the first pose had it (sar calibrate depth).
-  sim.SetChessboardPose(poses[0]);
-  const DepthFrame depth = sim.RenderDepth(0.0, 0);
-  const calib::DepthRegistration reg = calib::RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), depth, board);
+  const TwinCalibration depth = RegisterTwinDepthSensor(rig);
+  TwinCalibration out;
+  out.file.devices = {c.camera, c.projector, depth.file.devices.at(0)};
+  out.report = c.Report() + depth.report;
+  return out;
+}
+
+TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig_in) {
+  if (!rig_in.scene.has_chessboard)
+    throw InputError({rig_in.source, 0, 0, "scene.chessboard"},
+                     "the simulated rig needs a chessboard to register the depth sensor with");
+  const rig::Rig rig = rig::WithOnlyTheBoard(rig_in);
+  auto platform = gfx::CreatePlatform();
+  sim::Simulator sim(rig, *platform);
+  const rig::Chessboard& b = rig.scene.chessboard;
+  const calib::BoardSpec board{b.inner_cols, b.inner_rows, b.square_m};
+  sim.SetChessboardPose(rig::CalibrationBoardPoses(b)[0]);  // where the first pose had it
+  const DepthFrame first = sim.RenderDepth(0.0, 0);
+  const calib::DepthRegistration reg = calib::RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), first, board);
   DeviceCalibration sensor;
   sensor.name = "sensor";
-  sensor.intrinsics = depth.intrinsics;  // the sensor's own (factory) intrinsics
-  sensor.workbench_from_device = o.workbench_from_first_board * reg.workbench_from_sensor;
+  sensor.intrinsics = first.intrinsics;  // the sensor's own (factory) intrinsics
+  sensor.workbench_from_device = rig::WorkbenchFromFirstBoard(b) * reg.workbench_from_sensor;
+  // A second of the bench, the board still on it (0.3 mm of paper), for the fixed depth error.
+  std::vector<DepthFrame> frames;
+  for (int i = 0; i < 30; ++i) frames.push_back(sim.RenderDepth(i / 30.0, 1 + static_cast<uint64_t>(i)));
+  const calib::DepthCorrectionFit fit = calib::FitDepthCorrection(frames, sensor.workbench_from_device);
+  sensor.depth_correction = fit.correction;
   TwinCalibration out;
-  out.file.devices = {c.camera, c.projector, sensor};
+  out.file.devices = {sensor};
   std::ostringstream r;
-  r << c.Report() << "depth sensor: board " << (reg.Consistent() ? "agrees" : "DISAGREES") << " with its depth plane ("
-    << reg.plane_angle_deg << " deg, " << reg.plane_offset_mm << " mm)\n";
+  const Eigen::Vector3d p = sensor.workbench_from_device.translation();
+  r << "depth sensor at (" << p.x() << ", " << p.y() << ", " << p.z() << ") m in the workbench frame; depth plane "
+    << (reg.Consistent() ? "agrees" : "DISAGREES") << " with the IR pose (" << reg.plane_angle_deg << " deg, "
+    << reg.plane_offset_mm << " mm; " << reg.plane_points << " readings, noise " << reg.plane_rms_mm
+    << " mm RMS)\n"
+    << "depth correction: the bench read " << fit.before_rms_mm << " mm RMS from where the IR pose puts it, "
+    << fit.after_rms_mm << " mm after correction (max " << fit.after_max_mm << " mm; " << fit.pixels
+    << " pixels, " << std::lround(100 * fit.image_fraction) << " % of the image, mean of " << frames.size()
+    << " frames)\n";
   out.report = r.str();
   return out;
 }
 
 rig::Rig LoadCalibratedRig(const std::string& path, const std::string& cache_dir) {
-  rig::Rig rig = rig::LoadRig(path);
+  return Calibrated(rig::LoadRig(path), cache_dir);
+}
+
+rig::Rig Calibrated(rig::Rig rig, const std::string& cache_dir) {
   if (rig.calibration != "auto") return rig;
   const std::string file = TwinCalibrationPath(rig, cache_dir);
   if (!std::filesystem::exists(file)) {

@@ -62,6 +62,7 @@ void ApplyCalibration(const CalibrationFile& file, Rig* rig) {
   set("projector", &rig->projector.intrinsics, &rig->projector.workbench_from_device);
   set("camera", &rig->camera.intrinsics, &rig->camera.workbench_from_device);
   set("sensor", &rig->depth.intrinsics, &rig->depth.workbench_from_device);
+  if (const DeviceCalibration* d = file.Find("sensor")) rig->depth.correction = d->depth_correction;
   rig->calibrated = true;
 }
 
@@ -69,7 +70,7 @@ CalibrationFile CalibrationOf(const Rig& rig) {
   CalibrationFile f;
   f.devices = {{"projector", rig.projector.intrinsics, rig.projector.workbench_from_device, {}},
                {"camera", rig.camera.intrinsics, rig.camera.workbench_from_device, {}},
-               {"sensor", rig.depth.intrinsics, rig.depth.workbench_from_device, {}}};
+               {"sensor", rig.depth.intrinsics, rig.depth.workbench_from_device, {}, rig.depth.correction}};
   return f;
 }
 
@@ -81,6 +82,7 @@ Rig AsDrawn(Rig rig) {
   rig.camera.workbench_from_device = d.camera.workbench_from_device;
   rig.depth.intrinsics = d.depth.intrinsics;
   rig.depth.workbench_from_device = d.depth.workbench_from_device;
+  rig.depth.correction.reset();
   rig.scene.mounting = Mounting();
   rig.calibration.clear();
   rig.calibrated = true;

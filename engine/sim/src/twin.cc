@@ -52,6 +52,7 @@ rig::Rig TwinTruth(const rig::Rig& belief) {
   truth.camera.workbench_from_device = Moved(design.camera.workbench_from_device, m, g);
   truth.depth.intrinsics = Scaled(design.depth.intrinsics, m.depth_focal_fraction, 0.0, g);
   truth.depth.workbench_from_device = Moved(design.depth.workbench_from_device, m, g);
+  truth.depth.correction.reset();  // belief: the twin's sensor has its fixed error, uncorrected
   truth.scene.design = design;
   return truth;
 }

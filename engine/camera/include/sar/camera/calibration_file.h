@@ -13,6 +13,10 @@
 //     distortion_coefficients: !!opencv-matrix { rows: 1, cols: 5, dt: d, ... } # k1 k2 p1 p2 k3
 //     workbench_from_device: !!opencv-matrix { rows: 4, cols: 4, dt: d, ... }   # metres
 //     rms_reprojection_error_px: 0.21                                           # optional
+//     depth_correction:                    # optional, depth sensors (sar/camera/depth_correction.h)
+//       image_width: 640
+//       image_height: 480
+//       inverse_depth_offset_per_m: !!opencv-matrix { rows: 12, cols: 16, dt: d, ... } # 1/m
 //
 // A missing or malformed field is an InputError naming the file and the key.
 
@@ -20,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "sar/camera/depth_correction.h"
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
 
@@ -30,6 +35,7 @@ struct DeviceCalibration {
   PinholeCamera intrinsics;                         ///< OpenCV model, pixels
   Pose workbench_from_device;                       ///< device pose in the workbench frame, metres
   std::optional<double> rms_reprojection_error_px;  ///< from calibration, when known
+  std::optional<DepthCorrection> depth_correction;  ///< a depth sensor's fixed error, when measured
 };
 
 struct CalibrationFile {

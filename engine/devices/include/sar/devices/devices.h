@@ -23,6 +23,8 @@ namespace sar::devices {
 /// the calibration of its twin, read from `cache_dir` ("" : DefaultCacheDir()) when this rig
 /// was calibrated before, or made by CalibrateTwin (about a minute) and stored there first.
 rig::Rig LoadCalibratedRig(const std::string& path, const std::string& cache_dir = "");
+/// The same for a rig already read (and perhaps changed, as benchmarks change the depth profile).
+rig::Rig Calibrated(rig::Rig rig, const std::string& cache_dir = "");
 
 struct TwinCalibration {
   CalibrationFile file;  ///< camera, projector, and the depth sensor as "sensor"
@@ -33,6 +35,12 @@ struct TwinCalibration {
 /// registered to the first (sar calibrate depth). Uses only what the twin's devices see.
 /// InputError when the rig has no chessboard or the calibration is not good.
 TwinCalibration CalibrateTwin(const rig::Rig& rig);
+/// `sar calibrate depth` on the twin: the board lying where the first calibration pose had it,
+/// its corners in the sensor's IR image give the sensor's pose (calib::RegisterDepthSensor), then
+/// 30 frames of the bench give its fixed depth error (calib::FitDepthCorrection). The file holds
+/// the one device "sensor"; the report says how well depth and IR agree and what the correction
+/// removed.
+TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig);
 /// Where LoadCalibratedRig keeps `rig`'s twin calibration: named by everything that changes it.
 std::string TwinCalibrationPath(const rig::Rig& rig, const std::string& cache_dir = "");
 /// $SAR_CACHE_DIR, else $XDG_CACHE_HOME/sar, else ~/.cache/sar.
@@ -47,8 +55,14 @@ struct DepthSourceOptions {
 /// The rig's depth sensor: `sim` (the twin, frames at the sensor's rate in sensor time; it owns
 /// its GL context, so create it on the thread that reads it), `replay` (the recording folder in
 /// `uri`) or `openni2` (the live sensor in `uri`, "" = the first). InputError naming the rig file
-/// and key when the driver is unknown or the device cannot be opened.
+/// and key when the driver is unknown or the device cannot be opened. With a measured depth
+/// correction in the rig's calibration, every frame comes corrected (CorrectDepth).
 std::unique_ptr<FrameSource> OpenDepthSource(const rig::Rig& rig, const DepthSourceOptions& options = {});
+/// A frame read from the sensor, corrected for its fixed error as calibration measured it (the
+/// second form: by the rig's, when it has one). Programs that read the twin's sensor directly
+/// (sim::Simulator::RenderDepth) call this, as OpenDepthSource does.
+void CorrectDepth(const DepthCorrection& correction, DepthFrame* frame);
+void CorrectDepth(const rig::Rig& rig, DepthFrame* frame);
 
 /// The rig's colour camera: `sim` (the twin with the projector dark; owns its GL context) or
 /// `opencv` (VideoCapture `index`). InputError as for OpenDepthSource.

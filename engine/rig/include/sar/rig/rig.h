@@ -4,6 +4,7 @@
 // Descriptions only: `devices` opens a rig's sources, `sim` is the twin that renders a simulated one.
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -62,6 +63,9 @@ struct DepthDevice {
   double mixed_pixel_fraction = 0;  ///< readings at a depth jump that mix both sides (the rest: none)
   bool ir_shadow = false;           ///< no reading where the emitter cannot light the surface
   Eigen::Vector3d emitter_in_device_m{0.075, 0, 0};  ///< the IR emitter in the sensor frame
+  /// The sensor's fixed depth error as calibration measured it (`sar calibrate depth`): belief,
+  /// applied to every frame the runtime reads (devices::OpenDepthSource); the twin never reads it.
+  std::optional<DepthCorrection> correction;
   /// Sets every noise key to `name`'s defaults (InputError-free: false for an unknown name).
   bool ApplyProfile(const std::string& name);
 
