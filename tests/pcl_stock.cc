@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <tuple>
 
 namespace sar::bench {
@@ -32,10 +33,10 @@ pcl::PointCloud<pcl::PointNormal>::Ptr ToPcl(const std::vector<Eigen::Vector3f>&
   return c;
 }
 
-pcl::PointCloud<pcl::FPFHSignature33>::Ptr Fpfh(const pcl::PointCloud<pcl::PointNormal>::Ptr& c) {
+pcl::PointCloud<pcl::FPFHSignature33>::Ptr Fpfh(const pcl::PointCloud<pcl::PointNormal>::Ptr& c, double radius_m) {
   pcl::FPFHEstimationOMP<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> f;
   f.setNumberOfThreads(2);
-  f.setRadiusSearch(0.025);  // the tutorial's feature radius
+  f.setRadiusSearch(radius_m);
   f.setInputCloud(c);
   f.setInputNormals(c);
   pcl::PointCloud<pcl::FPFHSignature33>::Ptr out(new pcl::PointCloud<pcl::FPFHSignature33>);
@@ -60,7 +61,7 @@ void ScoreAndAccept(
 }  // namespace
 
 struct PclModel {
-  double leaf_m = 0.005;
+  PclSearchSettings settings;
   pcl::PointCloud<pcl::PointNormal>::Ptr cloud;  ///< downsampled, with the model's normals
   pcl::PointCloud<pcl::FPFHSignature33>::Ptr features;
   pcl::PointCloud<pcl::PointNormal>::Ptr full;                                    ///< every model point: the ICP target
@@ -128,17 +129,54 @@ pcl::PointCloud<pcl::PointNormal>::Ptr Downsample(const pcl::PointCloud<pcl::Poi
   return out;
 }
 
-std::shared_ptr<PclModel> PreparePclModel(const Model& model, double leaf_m) {
+std::string PclSearchSettings::Describe() const {
+  char b[300];
+  std::snprintf(b,
+                sizeof b,
+                "leaf %.1f mm, normals %.1f mm, FPFH %.1f mm, %d iterations, randomness %d, similarity %.2f, "
+                "correspondences %.1f mm, inlier fraction %.2f",
+                1000 * leaf_m,
+                1000 * normal_radius_m,
+                1000 * feature_radius_m,
+                iterations,
+                randomness,
+                similarity,
+                1000 * max_correspondence_m,
+                inlier_fraction);
+  return b;
+}
+
+PclSearchSettings PclTutorialSettings() { return {}; }
+
+PclSearchSettings PclTuning::For(double d) const {
+  PclSearchSettings s;
+  s.leaf_m = leaf_m;
+  s.normal_radius_m = normal_leaves * leaf_m;
+  s.feature_radius_m = feature_fraction * d;
+  s.iterations = iterations;
+  s.randomness = randomness;
+  s.similarity = similarity;
+  s.max_correspondence_m = correspondence_leaves * leaf_m;
+  s.inlier_fraction = inlier_fraction;
+  return s;
+}
+
+PclTuning PclTuned() {
+  PclTuning t;  // TUNED
+  return t;
+}
+
+std::shared_ptr<PclModel> PreparePclModel(const Model& model, const PclSearchSettings& settings) {
   auto m = std::make_shared<PclModel>();
-  m->leaf_m = leaf_m;
+  m->settings = settings;
   m->full = ToPcl(model.points(), model.normals());
-  m->cloud = Downsample(m->full, leaf_m);
+  m->cloud = Downsample(m->full, settings.leaf_m);
   for (auto& p : m->cloud->points) {  // VoxelGrid averages the normals: unit length again
     Eigen::Vector3f n(p.normal_x, p.normal_y, p.normal_z);
     if (n.norm() > 1e-6f) n.normalize();
     p.normal_x = n.x(), p.normal_y = n.y(), p.normal_z = n.z();
   }
-  m->features = Fpfh(m->cloud);
+  m->features = Fpfh(m->cloud, settings.feature_radius_m);
   m->icp.setInputTarget(m->full);
   // The searches' polish: scene -> model (every scene point has a model point, not the other way
   // round: the model has sides the sensor does not see), point to plane, 1 cm, as ours.
@@ -203,31 +241,32 @@ AlignReport Conclude(Search& search,
   return r;
 }
 
-AlignReport AlignPclStock(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {
+AlignReport AlignPclSearch(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {
   const double t0 = Now();
-  auto target = Downsample(ToPcl(scene.points, scene.normals), pm.leaf_m);
+  const PclSearchSettings& st = pm.settings;
+  auto target = Downsample(ToPcl(scene.points, scene.normals), st.leaf_m);
   {
-    // The tutorial estimates the scene's normals after downsampling (radius 1 cm here, ours).
+    // The tutorial estimates the scene's normals after downsampling (towards the sensor).
     pcl::NormalEstimationOMP<pcl::PointNormal, pcl::PointNormal> ne;
     ne.setNumberOfThreads(2);
-    ne.setRadiusSearch(0.01);
+    ne.setRadiusSearch(st.normal_radius_m);
     ne.setViewPoint(scene.viewpoint.x(), scene.viewpoint.y(), scene.viewpoint.z());
     ne.setInputCloud(target);
     ne.compute(*target);
   }
-  auto ft = Fpfh(target);
+  auto ft = Fpfh(target, st.feature_radius_m);
   pcl::SampleConsensusPrerejective<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33> align;
   align.setInputSource(pm.cloud);
   align.setSourceFeatures(pm.features);
   align.setInputTarget(target);
   align.setTargetFeatures(ft);
-  align.setMaximumIterations(50000);
+  align.setMaximumIterations(st.iterations);
   align.setNumberOfSamples(3);
-  align.setCorrespondenceRandomness(5);
-  align.setSimilarityThreshold(0.9f);
-  align.setMaxCorrespondenceDistance(2.5f * static_cast<float>(pm.leaf_m));
-  align.setInlierFraction(0.25f);
-  return Conclude(align, "SampleConsensusPrerejective did not converge", 50000, pm, model, scene, accept, t0);
+  align.setCorrespondenceRandomness(st.randomness);
+  align.setSimilarityThreshold(st.similarity);
+  align.setMaxCorrespondenceDistance(static_cast<float>(st.max_correspondence_m));
+  align.setInlierFraction(st.inlier_fraction);
+  return Conclude(align, "SampleConsensusPrerejective did not converge", st.iterations, pm, model, scene, accept, t0);
 }
 
 AlignReport AlignSeedPipeline(PclModel& pm, const Model& model, const Cloud& scene, const AlignOptions& accept) {

@@ -2,9 +2,11 @@
 // against PCL's pipelines set up fairly (tests/pcl_stock.h: the alignment tutorial, the seed's
 // SIFT + FPFH + SAC-IA, point-to-plane ICP at our stopping rule). Prints success, errors, times
 // and the ratios. Usage: tracking_bench [poses per part, default 12] [depth profile: ideal, basic,
-// structured_light; default: the rig file's]
+// structured_light; default: the rig file's]; tracking_bench tune [poses per part, default 5]
+// [profile] finds the "PCL tuned" settings (Tune, below).
 #include <algorithm>
 #include <cstdio>
+#include <functional>
 #include <random>
 #include <string>
 
@@ -19,7 +21,7 @@
 using namespace sar;
 using namespace sar::registration;
 using namespace sar::tracking;
-using sar::bench::AlignPclStock;
+using sar::bench::AlignPclSearch;
 using sar::bench::RefinePclIcp;
 
 namespace {
@@ -59,28 +61,136 @@ struct Tally {
   }
 };
 
+struct Part {
+  std::string name, path;
+  Pose upright;
+};
+
+std::vector<Part> BenchParts() {
+  const std::string src = SAR_SOURCE_DIR;
+  const std::string bunny = "/usr/share/doc/opencv-doc/examples/viz/data/bunny.ply";
+  const double bunny_min = LoadMesh(bunny).Bounds().min().y();
+  return {{"housing", src + "/content/demo/gearbox_housing.glb", Pose()},
+          {"gearbox", src + "/content/demo/parts/gearbox_assembled.glb", Pose()},
+          {"bunny",
+           bunny,
+           Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
+}
+
+// `tracking_bench tune [poses per part] [profile]`: what a competent user does with PCL's search
+// on these parts. On poses of its own (another random seed than the benchmark's), it starts from
+// the tutorial's settings with the radii scaled to the part, and changes one setting at a time
+// through a list of values, keeping a change when more poses are found, or as many faster; two
+// passes over all the settings. Prints each step and the settings it ends with.
+int Tune(int poses, const std::string& profile) {
+  auto platform = gfx::CreatePlatform();
+  struct Case {
+    std::shared_ptr<const Model> model;
+    Cloud scene;
+    Pose truth;
+  };
+  std::vector<Case> cases;
+  TrackerOptions o;
+  for (const Part& part : BenchParts()) {
+    rig::Rig rig = rig::LoadRig("sim");
+    if (!profile.empty() && !rig.depth.ApplyProfile(profile)) return 1;
+    rig = devices::Calibrated(rig);
+    rig.scene.hand.clear();
+    rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
+    sim::Simulator sim(rig, *platform);
+    const auto model = Model::Prepare(LoadMesh(part.path), 1.0, o.model);
+    Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
+    std::mt19937 rng(23);  // not the benchmark's poses
+    std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI);
+    for (int i = 0; i < poses; ++i) {
+      const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
+      sim.SetPartPose("part", truth);
+      DepthFrame frame = sim.RenderDepth(0.0, 7000 + static_cast<uint64_t>(i));
+      devices::CorrectDepth(rig, &frame);
+      Cloud scene = pre.Run(frame);
+      EstimateNormals(
+          &scene, o.preprocess.normal_radius_m, rig.depth.workbench_from_device.translation().cast<float>());
+      cases.push_back({model, std::move(scene), truth});
+    }
+  }
+  struct Score {
+    int found = 0;
+    double ms = 0;
+    bool Better(const Score& b) const { return found > b.found || (found == b.found && ms < 0.97 * b.ms); }
+  };
+  const auto evaluate = [&](const sar::bench::PclTuning& t) {
+    Tally all;
+    std::shared_ptr<const Model> last;
+    std::shared_ptr<sar::bench::PclModel> pm;
+    for (const Case& k : cases) {
+      if (k.model != last) pm = sar::bench::PreparePclModel(*k.model, t.For(k.model->bounds().sizes().norm()));
+      last = k.model;
+      const AlignReport r = AlignPclSearch(*pm, *k.model, k.scene, o.align);
+      all.Add(r.success, r.target_from_model, k.truth, k.model->bounds().center().cast<double>(), r.seconds);
+    }
+    return Score{all.ok, Median(all.ms)};
+  };
+  using sar::bench::PclTuning;
+  struct Knob {
+    const char* name;
+    std::vector<double> values;
+    std::function<void(PclTuning&, double)> set;
+  };
+  const std::vector<Knob> knobs = {
+      {"leaf_m", {0.003, 0.004, 0.005, 0.006}, [](PclTuning& t, double v) { t.leaf_m = v; }},
+      {"normal_leaves", {2, 3}, [](PclTuning& t, double v) { t.normal_leaves = v; }},
+      {"feature_fraction", {0.08, 0.12, 0.16, 0.24}, [](PclTuning& t, double v) { t.feature_fraction = v; }},
+      {"similarity", {0.9, 0.8, 0.7}, [](PclTuning& t, double v) { t.similarity = static_cast<float>(v); }},
+      {"correspondence_leaves", {1.0, 1.5, 2.5}, [](PclTuning& t, double v) { t.correspondence_leaves = v; }},
+      {"inlier_fraction", {0.25, 0.15, 0.10}, [](PclTuning& t, double v) { t.inlier_fraction = static_cast<float>(v); }},
+      {"randomness", {2, 5, 10}, [](PclTuning& t, double v) { t.randomness = static_cast<int>(v); }},
+      {"iterations", {5000, 10000, 20000, 50000}, [](PclTuning& t, double v) { t.iterations = static_cast<int>(v); }}};
+  PclTuning best;
+  Score best_score = evaluate(best);
+  std::printf("tune: %zu poses (%d per part); the tutorial's settings scaled: %d found, %.0f ms median\n",
+              cases.size(),
+              poses,
+              best_score.found,
+              best_score.ms);
+  for (int pass = 0; pass < 2; ++pass) {
+    for (const Knob& knob : knobs) {
+      for (const double v : knob.values) {
+        PclTuning t = best;
+        knob.set(t, v);
+        const Score s = evaluate(t);
+        const bool kept = s.Better(best_score);
+        std::printf("  pass %d  %-22s %-8g %2d found  %7.0f ms%s\n", pass + 1, knob.name, v, s.found, s.ms,
+                    kept ? "  kept" : "");
+        std::fflush(stdout);
+        if (kept) best = t, best_score = s;
+      }
+    }
+  }
+  std::printf("tuned: %d of %zu found, %.0f ms median; for a 20 cm part: %s\n",
+              best_score.found,
+              cases.size(),
+              best_score.ms,
+              best.For(0.2).Describe().c_str());
+  std::printf("PclTuning: leaf_m %g, normal_leaves %g, feature_fraction %g, iterations %d, randomness %d, "
+              "similarity %g, correspondence_leaves %g, inlier_fraction %g\n",
+              best.leaf_m, best.normal_leaves, best.feature_fraction, best.iterations, best.randomness,
+              best.similarity, best.correspondence_leaves, best.inlier_fraction);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "tune") {
+    return Tune(argc > 2 ? std::max(1, std::atoi(argv[2])) : 5, argc > 3 ? argv[3] : "");
+  }
   const int poses = argc > 1 ? std::max(1, std::atoi(argv[1])) : 12;
   // The depth sensor's profile (docs/rig.md): basic (the default rig), structured_light, ideal.
   // Without one, the rig file's own keys (SAR_CONTENT_DIR/sim/rig.yaml) hold.
   const std::string profile = argc > 2 ? argv[2] : "";
-  const std::string src = SAR_SOURCE_DIR;
-  struct Part {
-    std::string name, path;
-    Pose upright;
-  };
-  const std::string bunny = "/usr/share/doc/opencv-doc/examples/viz/data/bunny.ply";
-  const double bunny_min = LoadMesh(bunny).Bounds().min().y();
-  const std::vector<Part> parts = {
-      {"housing", src + "/content/demo/gearbox_housing.glb", Pose()},
-      {"gearbox", src + "/content/demo/parts/gearbox_assembled.glb", Pose()},
-      {"bunny",
-       bunny,
-       Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
+  const std::vector<Part> parts = BenchParts();
   auto platform = gfx::CreatePlatform();
-  Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all, seed_all;
+  Tally ours_all, stock_all, tuned_all, ours_track_all, stock_track_all, iss_all, seed_all;
   std::printf(
       "tracking_bench: %d random poses per part, simulated Kinect-class sensor of the rig file, "
       "profile %s\n",
@@ -104,11 +214,14 @@ int main(int argc, char** argv) {
     const Eigen::Vector3d c = model->bounds().center().cast<double>();
     // PCL's model, prepared outside the timer as ours is: the tutorial's 5 mm VoxelGrid leaf
     // (our inlier distance and keypoint spacing, for parts of 10-25 cm).
-    const auto pcl_model = sar::bench::PreparePclModel(*model, 0.005);
+    const auto pcl_model = sar::bench::PreparePclModel(*model, sar::bench::PclTutorialSettings());
+    // PCL tuned: the settings `tracking_bench tune` chose, scaled to the part (pcl_stock.cc).
+    const double diagonal = model->bounds().sizes().norm();
+    const auto pcl_tuned = sar::bench::PreparePclModel(*model, sar::bench::PclTunedSettings(diagonal));
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
-    Tally ours, stock, ours_track, stock_track, iss, seed;
+    Tally ours, stock, tuned, ours_track, stock_track, iss, seed;
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
@@ -121,8 +234,10 @@ int main(int argc, char** argv) {
       ours.Add(a.success, a.target_from_model, truth, c, a.seconds);
       const AlignReport ai = AlignGlobal(*model_voxel, scene, o.align, o.refine);
       iss.Add(ai.success, ai.target_from_model, truth, c, ai.seconds);
-      const AlignReport b = AlignPclStock(*pcl_model, *model, scene, o.align);
+      const AlignReport b = AlignPclSearch(*pcl_model, *model, scene, o.align);
       stock.Add(b.success, b.target_from_model, truth, c, b.seconds);
+      const AlignReport bt = AlignPclSearch(*pcl_tuned, *model, scene, o.align);
+      tuned.Add(bt.success, bt.target_from_model, truth, c, bt.seconds);
       const AlignReport sd = sar::bench::AlignSeedPipeline(*pcl_model, *model, scene, o.align);
       seed.Add(sd.success, sd.target_from_model, truth, c, sd.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
@@ -142,12 +257,14 @@ int main(int argc, char** argv) {
     ours.Print("initial alignment, this project");
     iss.Print("  the same, one keypoint per voxel");
     stock.Print("initial alignment, PCL tutorial");
+    tuned.Print("initial alignment, PCL tuned");
     seed.Print("initial alignment, seed (SIFT, SAC-IA)");
     ours_track.Print("tracking update, this project");
     stock_track.Print("tracking update, PCL ICP, plane");
     const std::pair<Tally*, const Tally*> sums[] = {{&ours_all, &ours},
                                                     {&iss_all, &iss},
                                                     {&stock_all, &stock},
+                                                    {&tuned_all, &tuned},
                                                     {&seed_all, &seed},
                                                     {&ours_track_all, &ours_track},
                                                     {&stock_track_all, &stock_track}};
@@ -162,11 +279,16 @@ int main(int argc, char** argv) {
   ours_all.Print("initial alignment, this project");
   iss_all.Print("  the same, one keypoint per voxel");
   stock_all.Print("initial alignment, PCL tutorial");
+  tuned_all.Print("initial alignment, PCL tuned");
   seed_all.Print("initial alignment, seed (SIFT, SAC-IA)");
   ours_track_all.Print("tracking update, this project");
   stock_track_all.Print("tracking update, PCL ICP, plane");
-  std::printf("ratios (PCL / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
-              Median(stock_all.ms) / Median(ours_all.ms),
-              Median(stock_track_all.ms) / Median(ours_track_all.ms));
+  std::printf(
+      "ratios (PCL / this project, median time): initial alignment %.1fx (PCL tuned %.1fx), tracking update "
+      "%.1fx\nPCL tuned for a 20 cm part: %s\n",
+      Median(stock_all.ms) / Median(ours_all.ms),
+      Median(tuned_all.ms) / Median(ours_all.ms),
+      Median(stock_track_all.ms) / Median(ours_track_all.ms),
+      sar::bench::PclTunedSettings(0.2).Describe().c_str());
   return 0;
 }

@@ -13,4 +13,4 @@ target_sources(sar_recon PRIVATE src/fusion.cc src/scanner.cc src/scan_segment.c
                                  src/mesh_repair.cc src/scan_color.cc)
 target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE sar::registration opencv_core)
 sar_add_test(NAME recon/scan_test SRCS src/scan_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)
-sar_add_test(NAME recon/scanner_test SRCS src/scanner_test.cc LINK_LIBS sar::recon sar::sim sar::tracking LABELS gl)
+sar_add_test(NAME recon/scanner_test SRCS src/scanner_test.cc LINK_LIBS sar::recon sar::sim sar::tracking sar::devices LABELS gl)

@@ -120,17 +120,22 @@ TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig_in) {
   const rig::Chessboard& b = rig.scene.chessboard;
   const calib::BoardSpec board{b.inner_cols, b.inner_rows, b.square_m};
   sim.SetChessboardPose(rig::CalibrationBoardPoses(b)[0]);  // where the first pose had it
+  const Image ir = sim.RenderDepthInfrared(0.0, 0);
   const DepthFrame first = sim.RenderDepth(0.0, 0);
-  const calib::DepthRegistration reg = calib::RegisterDepthSensor(sim.RenderDepthInfrared(0.0, 0), first, board);
+  const calib::DepthRegistration uncorrected = calib::RegisterDepthSensor(ir, first, board);
   DeviceCalibration sensor;
   sensor.name = "sensor";
   sensor.intrinsics = first.intrinsics;  // the sensor's own (factory) intrinsics
-  sensor.workbench_from_device = rig::WorkbenchFromFirstBoard(b) * reg.workbench_from_sensor;
+  sensor.workbench_from_device = rig::WorkbenchFromFirstBoard(b) * uncorrected.workbench_from_sensor;
   // A second of the bench, the board still on it (0.3 mm of paper), for the fixed depth error.
   std::vector<DepthFrame> frames;
   for (int i = 0; i < 30; ++i) frames.push_back(sim.RenderDepth(i / 30.0, 1 + static_cast<uint64_t>(i)));
   const calib::DepthCorrectionFit fit = calib::FitDepthCorrection(frames, sensor.workbench_from_device);
   sensor.depth_correction = fit.correction;
+  // The check again on a frame the fit did not see, corrected: the pose is the IR's either way.
+  DepthFrame check = sim.RenderDepth(0.0, 100);
+  CorrectDepth(fit.correction, &check);
+  const calib::DepthRegistration reg = calib::RegisterDepthSensor(ir, check, board);
   TwinCalibration out;
   out.file.devices = {sensor};
   std::ostringstream r;
@@ -138,7 +143,8 @@ TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig_in) {
   r << "depth sensor at (" << p.x() << ", " << p.y() << ", " << p.z() << ") m in the workbench frame; depth plane "
     << (reg.Consistent() ? "agrees" : "DISAGREES") << " with the IR pose (" << reg.plane_angle_deg << " deg, "
     << reg.plane_offset_mm << " mm; " << reg.plane_points << " readings, noise " << reg.plane_rms_mm
-    << " mm RMS)\n"
+    << " mm RMS; before the correction below " << uncorrected.plane_angle_deg << " deg, " << uncorrected.plane_offset_mm
+    << " mm)\n"
     << "depth correction: the bench read " << fit.before_rms_mm << " mm RMS from where the IR pose puts it, "
     << fit.after_rms_mm << " mm after correction (max " << fit.after_max_mm << " mm; " << fit.pixels
     << " pixels, " << std::lround(100 * fit.image_fraction) << " % of the image, mean of " << frames.size()

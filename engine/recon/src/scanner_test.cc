@@ -11,6 +11,7 @@
 #include "sar/assets/mesh.h"
 #include "sar/core/error.h"
 #include "sar/core/stats.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
 #include "sar/sim/scan_path.h"
@@ -22,8 +23,9 @@ namespace {
 
 std::string HousingPath() { return test::SourceDir() + "/content/demo/gearbox_housing.glb"; }
 
+// The default twin, believed through its calibration (made on first use, cached).
 rig::Rig ScanRig(bool with_part) {
-  rig::Rig rig = rig::LoadRig("sim");
+  rig::Rig rig = devices::LoadCalibratedRig("sim");
   rig.scene.hand.clear();
   rig.scene.parts.clear();
   if (with_part) {
@@ -54,14 +56,20 @@ struct Truth {
 
 TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   auto platform = gfx::CreatePlatform();
-  sim::Simulator sim(ScanRig(true), *platform);
+  const rig::Rig believed = ScanRig(true);
+  sim::Simulator sim(believed, *platform);
   sim::ScanPath path;
   path.part = "part";
   path.frames = 120;
   ScanOptions options;
-  Scanner scanner(sim.rig().depth.intrinsics, options);
-  scanner.SetColorCamera({sim.rig().camera.intrinsics, path.depth_from_camera});
-  for (int k = 0; k < 3; ++k) scanner.AddBackground(sim::CaptureEmptyScene(sim, path, k));
+  // As sar scan does: the sensor as calibrated, its frames corrected by the calibration.
+  Scanner scanner(believed.depth.intrinsics, options);
+  scanner.SetColorCamera({believed.camera.intrinsics, path.depth_from_camera});
+  const auto corrected = [&](DepthFrame f) {
+    devices::CorrectDepth(believed, &f);
+    return f;
+  };
+  for (int k = 0; k < 3; ++k) scanner.AddBackground(corrected(sim::CaptureEmptyScene(sim, path, k)));
   Truth truth;
   // The true surface, and which of it any frame sees (no view sees inside the housing or under it).
   const Mesh truth_mesh = LoadMesh(HousingPath());
@@ -73,7 +81,7 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
     // Colour every eighth frame: enough views for the vertex colours.
     const sim::ScanCapture c = sim::CaptureScan(sim, path, k, k % 8 == 0);
     truth.part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
-    const ScanFrame& f = scanner.Add(c.depth, k % 8 == 0 ? &c.color : nullptr);
+    const ScanFrame& f = scanner.Add(corrected(c.depth), k % 8 == 0 ? &c.color : nullptr);
     EXPECT_TRUE(f.registered) << "frame " << k << ": " << f.reason;
     const Pose depth_from_part = truth.part_from_depth.back().Inverse();
     for (size_t i = 0; i < ts.size(); ++i) {
@@ -163,14 +171,14 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
 
   // What a scan is for: the scanned mesh as the tracker's model finds the real part on the bench
   // (the rig's mounted sensor, another pose), where the scan's frame says it is.
-  sim::Simulator bench(ScanRig(true), *platform);
+  sim::Simulator bench(believed, *platform);
   const Pose workbench_from_part = Pose::FromEulerXyz(0, 0, 0.7, {0.03, 0.22, 0});
   bench.SetPartPose("part", workbench_from_part);
   tracking::TrackerOptions to;
   const auto model = registration::Model::Prepare(r.mesh, 1.0, to.model);
-  tracking::PartTracker tracker(model, bench.rig().depth.intrinsics, bench.rig().depth.workbench_from_device, to);
+  tracking::PartTracker tracker(model, believed.depth.intrinsics, believed.depth.workbench_from_device, to);
   tracking::PoseEstimate e;
-  for (int i = 0; i < 3; ++i) e = tracker.Update(bench.RenderDepth(i / 30.0, static_cast<uint64_t>(i)));
+  for (int i = 0; i < 3; ++i) e = tracker.Update(corrected(bench.RenderDepth(i / 30.0, static_cast<uint64_t>(i))));
   ASSERT_TRUE(e.valid) << e.reason;
   const Pose truth_object = workbench_from_part * part_from_object;
   const Eigen::Vector3d c = box.center().cast<double>();

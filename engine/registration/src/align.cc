@@ -23,6 +23,8 @@ const OptionTable<PreprocessOptions>& PreprocessOptions::Table() {
           .Add("target_points", &O::target_points, Range::AtLeast(50))
           .Add("normal_radius_m", &O::normal_radius_m, Range::Above(0))
           .Add("edge_erosion_px", &O::edge_erosion_px, Range::AtLeast(0))
+          .Add("flying_pixel_neighbours", &O::flying_pixel_neighbours, Range::Between(0, 8))
+          .Add("flying_pixel_m", &O::flying_pixel_m, Range::Above(0))
           .Add("edge_jump_mm", &O::edge_jump_mm, Range::AtLeast(0))
           .Rule([](const O& o) {
             return o.region.isEmpty() ? "the region is empty: region_max must be above region_min on every axis" : "";
@@ -109,6 +111,10 @@ Cloud Preprocessor::Run(const DepthFrame& f) const {
     const uint16_t mm = f.depth_mm[i];
     if (mm == 0 || rays_[i].z() == 0) continue;
     if (er > 0 && near_jump(static_cast<int>(i % w), static_cast<int>(i / w), mm)) continue;
+    if (options_.flying_pixel_neighbours > 0 &&
+        IsFlyingPixel(
+            f, static_cast<int>(i % w), static_cast<int>(i / w), options_.flying_pixel_neighbours, options_.flying_pixel_m))
+      continue;
     const Eigen::Vector3f p = r * (rays_[i] * (mm * 0.001f)) + t;
     if (p.allFinite() && region.contains(p)) in.push_back(p);
   }

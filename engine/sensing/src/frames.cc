@@ -1,5 +1,7 @@
 #include "sar/sensing/frames.h"
 
+#include <cmath>
+#include <cstdlib>
 #include <limits>
 
 namespace sar {
@@ -21,6 +23,23 @@ PointCloud ToPointCloud(const DepthFrame& f) {
     }
   }
   return cloud;
+}
+
+bool IsFlyingPixel(const DepthFrame& f, int x, int y, int neighbours, double near_m_at_1m) {
+  const int z = f.at(x, y);
+  if (z == 0 || neighbours <= 0) return false;
+  const double zm = z / 1000.0;
+  const int near_mm = static_cast<int>(std::lround(1000 * near_m_at_1m * zm * zm));
+  int agree = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int nx = x + dx, ny = y + dy;
+      if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= f.width || ny >= f.height) continue;
+      const int n = f.at(nx, ny);
+      agree += n != 0 && std::abs(n - z) <= near_mm;
+    }
+  }
+  return agree < neighbours;
 }
 
 }  // namespace sar

@@ -34,6 +34,9 @@ gfx::Platform* SimulatorTest::platform_ = nullptr;
 TEST_F(SimulatorTest, DepthOfAPlaneMatchesTheNoiseModelAtTwoDistances) {
   for (double z : {0.8, 1.6}) {
     rig::Rig rig = EmptyBenchRig();
+    // The noise model alone: the default twin's structured-light effects (the warp adds its own
+    // spread over a plane) are measured by the tests below.
+    ASSERT_TRUE(rig.depth.ApplyProfile("basic"));
     rig.depth.workbench_from_device = LookAt({0, 0, z}, {0, 0, 0}, {0, 1, 0});  // straight down
     Simulator sim(rig, *platform_);
     double sum = 0, sum2 = 0;

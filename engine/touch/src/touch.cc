@@ -30,6 +30,9 @@ const OptionTable<TouchOptions>& TouchOptions::Table() {
           .Add("max_cover_arc_deg", &O::max_cover_arc_deg, Range{0, 360, false, true})
           .Add("max_finger_width_m", &O::max_finger_width_m, Range::Above(0))
           .Add("min_finger_width_m", &O::min_finger_width_m, Range::AtLeast(0))
+          .Add("finger_girth_m", &O::finger_girth_m, Range::AtLeast(0))
+          .Add("flying_pixel_neighbours", &O::flying_pixel_neighbours, Range::Between(0, 8))
+          .Add("flying_pixel_m", &O::flying_pixel_m, Range::Above(0))
           // A file that lowers min_points below the default release_points lowers that too.
           .AfterLoad([](const YamlNode& n, O* o) {
             if (!n.Has("release_points")) o->release_points = std::min(o->release_points, o->min_points);
@@ -190,17 +193,22 @@ bool CoveredByMoreThanAFinger(const std::vector<Eigen::Vector2d>& ring,
                               int count,
                               const TouchOptions& o) {
   const int guard = static_cast<int>(ring.size());
-  // Seen from the touch, in which directions does the ring hold points?
+  // Seen from the touch, in which directions does the ring hold points? Not counting those
+  // within the finger's own girth of the touch: a finger wider than the button spills over its
+  // edge on every side.
   constexpr int kSectors = 12;
   int in[kSectors] = {};
+  int beyond = 0;
   for (const Eigen::Vector2d& q : ring) {
+    if ((q - c).norm() < o.finger_girth_m) continue;
+    ++beyond;
     const double a = std::atan2(q.y() - c.y(), q.x() - c.x()) + M_PI;  // 0 .. 2 pi
     ++in[std::min(kSectors - 1, static_cast<int>(a / (2 * M_PI) * kSectors))];
   }
   // A sector holds something when it has a good share of the ring's points (stray readings
   // at a finger's edge do not count).
   bool occupied[kSectors];
-  for (int k = 0; k < kSectors; ++k) occupied[k] = in[k] >= std::max(3.0, 0.08 * static_cast<double>(ring.size()));
+  for (int k = 0; k < kSectors; ++k) occupied[k] = in[k] >= std::max(3.0, 0.08 * static_cast<double>(beyond));
   // The occupied sectors in runs around the circle: two runs facing each other are two sides.
   int run_of[kSectors];
   int runs = 0, first_empty = -1;
@@ -270,6 +278,12 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
     const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
     if (p.z() < options_.min_height_m || p.z() > options_.max_height_m || std::abs(p.x()) > gx || std::abs(p.y()) > gy)
       continue;
+    if (IsFlyingPixel(f,
+                      static_cast<int>(i % f.width),
+                      static_cast<int>(i / f.width),
+                      options_.flying_pixel_neighbours,
+                      options_.flying_pixel_m))
+      continue;
     if (std::abs(p.x()) > hx || std::abs(p.y()) > hy) {
       ring.emplace_back(p.x(), p.y());
       continue;
@@ -318,10 +332,17 @@ void TouchDetector::Advance(
       break;
     case RegionState::kEntering:
     case RegionState::kDwelling: {
+      // A frame or two without the finger (a noisy reading, a flicker of the guard ring) does not
+      // end the dwell; absent for release_s, it does. Nothing fires while it is absent.
       if (absent) {
-        m.state = RegionState::kIdle;
+        if (m.absent_since_s < 0) m.absent_since_s = t;
+        if (t - m.absent_since_s >= options_.release_s || m.state == RegionState::kEntering) {
+          m.state = RegionState::kIdle;
+          m.absent_since_s = -1;
+        }
         break;
       }
+      m.absent_since_s = -1;
       const double dt = t - m.last_time_s;
       if (dt > 0 && (centroid_wb - m.last_centroid).norm() / dt > options_.max_speed_m_s) m.since_s = t;  // moving
       m.state = RegionState::kDwelling;

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <random>
@@ -35,6 +36,7 @@ struct Bench {
   }();
   sim::Simulator sim{rig, *platform};
   uint64_t frame = 0;
+  std::function<void(const TouchDetector&)> watch;  ///< called after every frame, when set
 
   TouchDetector Detector(const std::vector<Region>& regions, TouchOptions options = {}) {
     TouchDetector d(rig.depth.intrinsics, rig.depth.workbench_from_device, options);
@@ -51,6 +53,7 @@ struct Bench {
     const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
     for (double t = t0; t < t1 - 1e-9; t += 1.0 / kFps) {
       for (const TouchEvent& e : d.Process(sim.RenderDepth(t, frame++, &only))) events.push_back(e);
+      if (watch) watch(d);
     }
     return events;
   }
@@ -210,14 +213,22 @@ TEST(Touch, RealisticPressesOnFifteenMillimetreButtonsAreFound) {
     d.SetRegions({Button("b", x, y, 15)});
     bench.sim.SetFinger(r, a, az);
     bench.sim.SetHand(Press(px, py, t + 0.1, t + 0.1 + held));
+    int most = 0, most_guard = 0, covered = 0;  // why a press is missed
+    bench.watch = [&](const TouchDetector& det) {
+      const RegionReport& rep = det.reports().at("b");
+      most = std::max(most, rep.points), most_guard = std::max(most_guard, rep.guard_points);
+      covered += rep.covered;
+    };
     const auto events = bench.Run(d, t, t + held + 0.6);
+    bench.watch = nullptr;
     found += !events.empty();
     extra += events.size() > 1;
     if (!events.empty()) delays.push_back(events[0].time_s - (t + 0.1));
     if (events.empty())
       std::cout << "[ missed   ] press " << i << ": " << (px - x) * 1000 << ", " << (py - y) * 1000
                 << " mm from the centre, finger radius " << r * 1000 << " mm, tilt " << a << " deg from " << az
-                << " deg, held " << held << " s\n";
+                << " deg, held " << held << " s: at most " << most << " points, " << most_guard
+                << " in the guard ring, covered in " << covered << " frames\n";
     late += !events.empty() && events[0].time_s > t + 0.1 + held;
     t += held + 0.6;
   }

@@ -52,6 +52,14 @@ rig::Rig RigWith(const std::string& mesh) {
   return rig;
 }
 
+// The twin's sensor read as the runtime reads it: corrected by the calibration's measured depth
+// error (devices::OpenDepthSource does the same).
+DepthFrame ReadDepth(sim::Simulator& sim, const rig::Rig& rig, double t_s, uint64_t frame) {
+  DepthFrame f = sim.RenderDepth(t_s, frame);
+  devices::CorrectDepth(rig, &f);
+  return f;
+}
+
 double AngleDeg(const Pose& a, const Pose& b) {
   return Eigen::AngleAxisd(a.RotationMatrix().transpose() * b.RotationMatrix()).angle() * 180 / M_PI;
 }
@@ -75,7 +83,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * pc.upright;
       sim.SetPartPose("part", truth);
-      const DepthFrame f = sim.RenderDepth(0.0, static_cast<uint64_t>(i));
+      const DepthFrame f = ReadDepth(sim, rig, 0.0, static_cast<uint64_t>(i));
       PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
       const PoseEstimate e = tracker.Update(f);
       if (std::getenv("SAR_TRACKING_DEBUG")) {
@@ -151,7 +159,7 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   sim.SetPartPose("part", truth);
   uint64_t frame = 0;
   for (int i = 0; i < 5; ++i) {
-    const PoseEstimate e = tracker.Update(sim.RenderDepth(i / 30.0, frame++));
+    const PoseEstimate e = tracker.Update(ReadDepth(sim, rig, i / 30.0, frame++));
     ASSERT_TRUE(e.valid) << i << ": " << e.reason;
   }
   EXPECT_EQ(tracker.last().state, TrackState::kTracking);
@@ -160,7 +168,7 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), {0.0, 0.2, 0.11}));
   bool reported_loss = false;
   for (int i = 0; i < 5; ++i) {
-    const PoseEstimate e = tracker.Update(sim.RenderDepth(0.2 + i / 30.0, frame++));
+    const PoseEstimate e = tracker.Update(ReadDepth(sim, rig, 0.2 + i / 30.0, frame++));
     if (!e.valid) reported_loss = true;
     // While covered, never a confident wrong pose.
     if (e.valid) {
@@ -173,7 +181,7 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), {1.0, 1.0, 0.5}));
   PoseEstimate e;
   for (int i = 0; i < 5 && !(e.valid && e.state == TrackState::kTracking); ++i) {
-    e = tracker.Update(sim.RenderDepth(1.0 + i / 30.0, frame++));
+    e = tracker.Update(ReadDepth(sim, rig, 1.0 + i / 30.0, frame++));
     std::cout << "[ figures  ] after the move: " << ToString(e.state) << (e.valid ? " (valid)" : "") << " " << e.reason
               << "\n";
   }
@@ -193,12 +201,12 @@ TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   sim::Simulator sim(rig, *platform);
   PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
   for (int i = 0; i < 3; ++i) {
-    const PoseEstimate e = tracker.Update(sim.RenderDepth(i / 30.0, static_cast<uint64_t>(i)));
+    const PoseEstimate e = tracker.Update(ReadDepth(sim, rig, i / 30.0, static_cast<uint64_t>(i)));
     EXPECT_FALSE(e.valid) << e.reason;
     EXPECT_FALSE(e.reason.empty());
   }
   // A frame with no valid reading at all.
-  DepthFrame empty = sim.RenderDepth(0.0, 9);
+  DepthFrame empty = ReadDepth(sim, rig, 0.0, 9);
   std::fill(empty.depth_mm.begin(), empty.depth_mm.end(), 0);
   PoseEstimate e = tracker.Update(empty);
   EXPECT_FALSE(e.valid);
@@ -208,7 +216,7 @@ TEST(Tracking, AbsentPartsEmptyFramesAndEmptyRegionsAreLostNotGuessed) {
   TrackerOptions away = options;
   away.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(5, 5, 0.01), Eigen::Vector3d(6, 6, 0.5));
   PartTracker blind(model, rig.depth.intrinsics, rig.depth.workbench_from_device, away);
-  EXPECT_FALSE(blind.Update(sim.RenderDepth(0.0, 10)).valid);
+  EXPECT_FALSE(blind.Update(ReadDepth(sim, rig, 0.0, 10)).valid);
   // A frame from another sensor size: lost, no crash.
   DepthFrame small;
   small.width = 4, small.height = 4;
@@ -296,7 +304,7 @@ TEST(TrackingDebug, DISABLED_GearboxScoreAtTruth) {
     const Pose truth = Pose::FromEulerXyz(0, 0, 0.5, {0.0, 0.2, 0});
     sim.SetPartPose("part", truth);
     registration::Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, options.preprocess);
-    const registration::Cloud scene = pre.Run(sim.RenderDepth(0, 0));
+    const registration::Cloud scene = pre.Run(ReadDepth(sim, rig, 0, 0));
     registration::IcpOptions none{true, 1e-9, 1, 1.0, 0.005};
     for (double flip : {0.0, M_PI}) {
       const Pose p = truth * Pose::FromEulerXyz(0, 0, flip, {0, 0, 0});

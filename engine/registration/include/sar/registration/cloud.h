@@ -35,6 +35,8 @@ struct PreprocessOptions {
   int target_points = 2500;                                     ///< downsampled to about this many
   int edge_erosion_px = 0;  ///< drop readings this close (pixels) to a depth jump or a hole (0: keep; 2 measured worse)
   int edge_jump_mm = 15;    ///< a jump: neighbours differ by more than this
+  int flying_pixel_neighbours = 0;  ///< drop readings with fewer neighbours near their depth (IsFlyingPixel; 0: keep)
+  double flying_pixel_m = 0.01;     ///< near: within this at 1 m, scaled by z^2
   double normal_radius_m = 0.01;
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<PreprocessOptions>& Table();

@@ -43,6 +43,13 @@ struct PointCloud {
 /// Unprojects every valid depth pixel through the intrinsics (distortion removed).
 PointCloud ToPointCloud(const DepthFrame& frame);
 
+/// Whether the reading at (x, y) is a flying pixel: fewer than `neighbours` of its 8 neighbours
+/// read within `near_m_at_1m` x z² (z in metres; the sensor's resolution falls as z²) of it.
+/// Where a structured-light sensor's matching window straddles a depth jump it reads a depth
+/// between the two sides (Mallick, Das and Majumdar 2014); such a reading stands alone. A pixel
+/// with no reading is not flying.
+bool IsFlyingPixel(const DepthFrame& frame, int x, int y, int neighbours, double near_m_at_1m);
+
 /// One interface for every sensor source. Next*() returns the next frame, or nothing when the
 /// source has none now (a live device that stopped) or has ended (a replay).
 class FrameSource {

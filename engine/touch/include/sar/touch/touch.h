@@ -59,6 +59,12 @@ struct TouchOptions {
   double max_cover_arc_deg = 300;     ///< the ring's points seen from the touch span more: covered
   double max_finger_width_m = 0.03;   ///< or what lies in the ring is wider across (p5-p95): covered
   double min_finger_width_m = 0.008;  ///< or narrower, and 3 x the region's points: an arm's side
+  double finger_girth_m = 0.013;      ///< ring points nearer the touch are the finger's own (radius up to 10 mm)
+  // Flying pixels: where the sensor's window straddles a depth jump (a finger's edge) it reads
+  // a depth between the two sides (Mallick et al. 2014). Such a reading has few neighbours at
+  // its depth; it is dropped, as depth pipelines' speckle or flying-pixel filters drop them.
+  int flying_pixel_neighbours = 3;  ///< a reading needs this many of its 8 neighbours near its depth (0: off)
+  double flying_pixel_m = 0.01;     ///< near: within this at 1 m (scaled by z^2, as the sensor's resolution)
 
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<TouchOptions>& Table();
@@ -134,6 +140,7 @@ class TouchDetector {
     Eigen::Vector3d last_centroid = Eigen::Vector3d::Zero();
     double last_time_s = 0;
     double last_fraction = -1;
+    double absent_since_s = -1;  ///< entering/dwelling: when the finger dropped out (-1: it has not)
   };
   /// One region's readings in one frame: what stands inside its box, above the background.
   struct Reading {
