@@ -161,11 +161,6 @@ PclSearchSettings PclTuning::For(double d) const {
   return s;
 }
 
-PclTuning PclTuned() {
-  PclTuning t;  // TUNED
-  return t;
-}
-
 std::shared_ptr<PclModel> PreparePclModel(const Model& model, const PclSearchSettings& settings) {
   auto m = std::make_shared<PclModel>();
   m->settings = settings;

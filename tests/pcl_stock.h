@@ -12,23 +12,23 @@ namespace sar::bench {
 
 /// The settings of PCL's prerejective search (alignment_prerejective.cpp's names).
 struct PclSearchSettings {
-  double leaf_m = 0.005;            ///< VoxelGrid leaf, model and scene
-  double normal_radius_m = 0.01;    ///< the scene's normals, after downsampling
-  double feature_radius_m = 0.025;  ///< FPFH
-  int iterations = 50000;           ///< setMaximumIterations
-  int randomness = 5;               ///< setCorrespondenceRandomness
-  float similarity = 0.9f;          ///< setSimilarityThreshold
+  double leaf_m = 0.005;                 ///< VoxelGrid leaf, model and scene
+  double normal_radius_m = 0.01;         ///< the scene's normals, after downsampling
+  double feature_radius_m = 0.025;       ///< FPFH
+  int iterations = 50000;                ///< setMaximumIterations
+  int randomness = 5;                    ///< setCorrespondenceRandomness
+  float similarity = 0.9f;               ///< setSimilarityThreshold
   double max_correspondence_m = 0.0125;  ///< setMaxCorrespondenceDistance (the tutorial: 2.5 leaves)
-  float inlier_fraction = 0.25f;    ///< setInlierFraction
+  float inlier_fraction = 0.25f;         ///< setInlierFraction
   std::string Describe() const;
 };
 /// The tutorial's own settings, with its 5 mm leaf (our inlier distance and keypoint spacing).
 PclSearchSettings PclTutorialSettings();
-/// Settings scaled to a part: what `tracking_bench tune` varies.
+/// Settings scaled to a part: what `tracking_bench tune` varies, from the tutorial's (scaled).
 struct PclTuning {
   double leaf_m = 0.005;
-  double normal_leaves = 2;        ///< the normals' radius, in leaves
-  double feature_fraction = 0.1;   ///< FPFH radius, as a fraction of the part's bounding-box diagonal
+  double normal_leaves = 2;       ///< the normals' radius, in leaves
+  double feature_fraction = 0.1;  ///< FPFH radius, as a fraction of the part's bounding-box diagonal
   int iterations = 50000;
   int randomness = 5;
   float similarity = 0.9f;
@@ -36,9 +36,6 @@ struct PclTuning {
   float inlier_fraction = 0.25f;
   PclSearchSettings For(double part_diagonal_m) const;
 };
-/// What `tracking_bench tune` found best on its own poses (not the benchmark's).
-PclTuning PclTuned();
-inline PclSearchSettings PclTunedSettings(double part_diagonal_m) { return PclTuned().For(part_diagonal_m); }
 
 /// The model as PCL's pipelines use it: voxel-downsampled (VoxelGrid), FPFH of every point, and
 /// a point-to-plane ICP with the model as its target (its k-d tree built once).

@@ -3,7 +3,7 @@
 // SIFT + FPFH + SAC-IA, point-to-plane ICP at our stopping rule). Prints success, errors, times
 // and the ratios. Usage: tracking_bench [poses per part, default 12] [depth profile: ideal, basic,
 // structured_light; default: the rig file's]; tracking_bench tune [poses per part, default 5]
-// [profile] finds the "PCL tuned" settings (Tune, below).
+// [profile] searches PCL's settings for these parts (Tune, below).
 #include <algorithm>
 #include <cstdio>
 #include <functional>
@@ -81,7 +81,9 @@ std::vector<Part> BenchParts() {
 // on these parts. On poses of its own (another random seed than the benchmark's), it starts from
 // the tutorial's settings with the radii scaled to the part, and changes one setting at a time
 // through a list of values, keeping a change when more poses are found, or as many faster; two
-// passes over all the settings. Prints each step and the settings it ends with.
+// passes over all the settings. Prints each step and the settings it ends with. PCL's RANSAC
+// draws differ from run to run: on 5 poses per part the same settings found 7 and 9 of 15, so a
+// tuning worth the name needs 20 or more per part (and the benchmark has no "PCL tuned" row yet).
 int Tune(int poses, const std::string& profile) {
   auto platform = gfx::CreatePlatform();
   struct Case {
@@ -142,7 +144,9 @@ int Tune(int poses, const std::string& profile) {
       {"feature_fraction", {0.08, 0.12, 0.16, 0.24}, [](PclTuning& t, double v) { t.feature_fraction = v; }},
       {"similarity", {0.9, 0.8, 0.7}, [](PclTuning& t, double v) { t.similarity = static_cast<float>(v); }},
       {"correspondence_leaves", {1.0, 1.5, 2.5}, [](PclTuning& t, double v) { t.correspondence_leaves = v; }},
-      {"inlier_fraction", {0.25, 0.15, 0.10}, [](PclTuning& t, double v) { t.inlier_fraction = static_cast<float>(v); }},
+      {"inlier_fraction",
+       {0.25, 0.15, 0.10},
+       [](PclTuning& t, double v) { t.inlier_fraction = static_cast<float>(v); }},
       {"randomness", {2, 5, 10}, [](PclTuning& t, double v) { t.randomness = static_cast<int>(v); }},
       {"iterations", {5000, 10000, 20000, 50000}, [](PclTuning& t, double v) { t.iterations = static_cast<int>(v); }}};
   PclTuning best;
@@ -159,7 +163,12 @@ int Tune(int poses, const std::string& profile) {
         knob.set(t, v);
         const Score s = evaluate(t);
         const bool kept = s.Better(best_score);
-        std::printf("  pass %d  %-22s %-8g %2d found  %7.0f ms%s\n", pass + 1, knob.name, v, s.found, s.ms,
+        std::printf("  pass %d  %-22s %-8g %2d found  %7.0f ms%s\n",
+                    pass + 1,
+                    knob.name,
+                    v,
+                    s.found,
+                    s.ms,
                     kept ? "  kept" : "");
         std::fflush(stdout);
         if (kept) best = t, best_score = s;
@@ -171,10 +180,17 @@ int Tune(int poses, const std::string& profile) {
               cases.size(),
               best_score.ms,
               best.For(0.2).Describe().c_str());
-  std::printf("PclTuning: leaf_m %g, normal_leaves %g, feature_fraction %g, iterations %d, randomness %d, "
-              "similarity %g, correspondence_leaves %g, inlier_fraction %g\n",
-              best.leaf_m, best.normal_leaves, best.feature_fraction, best.iterations, best.randomness,
-              best.similarity, best.correspondence_leaves, best.inlier_fraction);
+  std::printf(
+      "PclTuning: leaf_m %g, normal_leaves %g, feature_fraction %g, iterations %d, randomness %d, "
+      "similarity %g, correspondence_leaves %g, inlier_fraction %g\n",
+      best.leaf_m,
+      best.normal_leaves,
+      best.feature_fraction,
+      best.iterations,
+      best.randomness,
+      best.similarity,
+      best.correspondence_leaves,
+      best.inlier_fraction);
   return 0;
 }
 
@@ -190,7 +206,7 @@ int main(int argc, char** argv) {
   const std::string profile = argc > 2 ? argv[2] : "";
   const std::vector<Part> parts = BenchParts();
   auto platform = gfx::CreatePlatform();
-  Tally ours_all, stock_all, tuned_all, ours_track_all, stock_track_all, iss_all, seed_all;
+  Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all, seed_all;
   std::printf(
       "tracking_bench: %d random poses per part, simulated Kinect-class sensor of the rig file, "
       "profile %s\n",
@@ -215,13 +231,10 @@ int main(int argc, char** argv) {
     // PCL's model, prepared outside the timer as ours is: the tutorial's 5 mm VoxelGrid leaf
     // (our inlier distance and keypoint spacing, for parts of 10-25 cm).
     const auto pcl_model = sar::bench::PreparePclModel(*model, sar::bench::PclTutorialSettings());
-    // PCL tuned: the settings `tracking_bench tune` chose, scaled to the part (pcl_stock.cc).
-    const double diagonal = model->bounds().sizes().norm();
-    const auto pcl_tuned = sar::bench::PreparePclModel(*model, sar::bench::PclTunedSettings(diagonal));
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
-    Tally ours, stock, tuned, ours_track, stock_track, iss, seed;
+    Tally ours, stock, ours_track, stock_track, iss, seed;
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
@@ -236,8 +249,6 @@ int main(int argc, char** argv) {
       iss.Add(ai.success, ai.target_from_model, truth, c, ai.seconds);
       const AlignReport b = AlignPclSearch(*pcl_model, *model, scene, o.align);
       stock.Add(b.success, b.target_from_model, truth, c, b.seconds);
-      const AlignReport bt = AlignPclSearch(*pcl_tuned, *model, scene, o.align);
-      tuned.Add(bt.success, bt.target_from_model, truth, c, bt.seconds);
       const AlignReport sd = sar::bench::AlignSeedPipeline(*pcl_model, *model, scene, o.align);
       seed.Add(sd.success, sd.target_from_model, truth, c, sd.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
@@ -257,14 +268,12 @@ int main(int argc, char** argv) {
     ours.Print("initial alignment, this project");
     iss.Print("  the same, one keypoint per voxel");
     stock.Print("initial alignment, PCL tutorial");
-    tuned.Print("initial alignment, PCL tuned");
     seed.Print("initial alignment, seed (SIFT, SAC-IA)");
     ours_track.Print("tracking update, this project");
     stock_track.Print("tracking update, PCL ICP, plane");
     const std::pair<Tally*, const Tally*> sums[] = {{&ours_all, &ours},
                                                     {&iss_all, &iss},
                                                     {&stock_all, &stock},
-                                                    {&tuned_all, &tuned},
                                                     {&seed_all, &seed},
                                                     {&ours_track_all, &ours_track},
                                                     {&stock_track_all, &stock_track}};
@@ -279,16 +288,11 @@ int main(int argc, char** argv) {
   ours_all.Print("initial alignment, this project");
   iss_all.Print("  the same, one keypoint per voxel");
   stock_all.Print("initial alignment, PCL tutorial");
-  tuned_all.Print("initial alignment, PCL tuned");
   seed_all.Print("initial alignment, seed (SIFT, SAC-IA)");
   ours_track_all.Print("tracking update, this project");
   stock_track_all.Print("tracking update, PCL ICP, plane");
-  std::printf(
-      "ratios (PCL / this project, median time): initial alignment %.1fx (PCL tuned %.1fx), tracking update "
-      "%.1fx\nPCL tuned for a 20 cm part: %s\n",
-      Median(stock_all.ms) / Median(ours_all.ms),
-      Median(tuned_all.ms) / Median(ours_all.ms),
-      Median(stock_track_all.ms) / Median(ours_track_all.ms),
-      sar::bench::PclTunedSettings(0.2).Describe().c_str());
+  std::printf("ratios (PCL / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
+              Median(stock_all.ms) / Median(ours_all.ms),
+              Median(stock_track_all.ms) / Median(ours_track_all.ms));
   return 0;
 }

@@ -254,13 +254,12 @@ TEST_F(CalibrationTest, DepthSensorRegistersToTheWorkbench) {
   EXPECT_LT(r, 0.3);
   EXPECT_GT(reg.plane_points, 5000);
   // A structured-light sensor's depth disagrees with its IR pose by its fixed error; once that is
-  // measured (on other frames) and removed, they agree (on the structured-light twin: 0.85 deg and
-  // 2.8 mm before, 0.37 deg and 0.33 mm after).
+  // measured (on other frames) and removed, they agree (the structured-light twin's read 0.85 deg
+  // and 2.8 mm before).
   std::vector<DepthFrame> frames;
   for (int i = 0; i < 30; ++i) frames.push_back(sim_->RenderDepth(i / 30.0, 1 + static_cast<uint64_t>(i)));
-  const DepthCorrectionFit fit =
-      FitDepthCorrection(frames, board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003}) *
-                                     reg.workbench_from_sensor);
+  const DepthCorrectionFit fit = FitDepthCorrection(
+      frames, board_poses_[0] * Pose({Eigen::Quaterniond::Identity()}, {0, 0, 0.0003}) * reg.workbench_from_sensor);
   DepthFrame corrected = sim_->RenderDepth(0.0, 100);
   fit.correction.Apply(&corrected.depth_mm, corrected.width, corrected.height);
   const DepthRegistration after = RegisterDepthSensor(ir, corrected, board);
@@ -301,7 +300,8 @@ TEST(DepthCorrection, RemovesTheStructuredLightSensorsFixedError) {
       sim.RenderDepthInfrared(0.0, 0), sim.RenderDepth(0.0, 0), BoardSpec{b.inner_cols, b.inner_rows, b.square_m});
   std::vector<DepthFrame> frames;
   for (int i = 0; i < 30; ++i) frames.push_back(sim.RenderDepth(i / 30.0, 1 + static_cast<uint64_t>(i)));
-  const DepthCorrectionFit fit = FitDepthCorrection(frames, rig::WorkbenchFromFirstBoard(b) * reg.workbench_from_sensor);
+  const DepthCorrectionFit fit =
+      FitDepthCorrection(frames, rig::WorkbenchFromFirstBoard(b) * reg.workbench_from_sensor);
   std::cout << "[ figures  ] depth correction fit: " << fit.pixels << " bench pixels (" << 100 * fit.image_fraction
             << " %), " << fit.before_rms_mm << " mm RMS before, " << fit.after_rms_mm << " mm after (max "
             << fit.after_max_mm << " mm)\n";
@@ -341,8 +341,7 @@ TEST(DepthCorrection, RemovesTheStructuredLightSensorsFixedError) {
     }
     const double raw_rms = std::sqrt(raw2 / blocks), fixed_rms = std::sqrt(fixed2 / blocks);
     std::cout << "[ figures  ] fixed depth error, " << (raised ? "on the raised board" : "on the bench") << ", "
-              << blocks << " blocks of 20 px: "
-              << raw_rms << " mm RMS uncorrected, " << fixed_rms << " mm corrected\n";
+              << blocks << " blocks of 20 px: " << raw_rms << " mm RMS uncorrected, " << fixed_rms << " mm corrected\n";
     EXPECT_GT(blocks, raised ? 20 : 200);
     EXPECT_GT(raw_rms, 2.0);  // the warp is there to remove
     EXPECT_LT(fixed_rms, 0.35 * raw_rms);

@@ -80,9 +80,9 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
 namespace {
 
 struct BenchPixel {
-  double u, v;         // pixel
-  double measured;     // mean 1/z read, 1/m
-  double expected;     // 1/z where the pose puts the bench, 1/m
+  double u, v;      // pixel
+  double measured;  // mean 1/z read, 1/m
+  double expected;  // 1/z where the pose puts the bench, 1/m
   bool used = false;
 };
 
@@ -99,8 +99,8 @@ std::vector<double> SolveGrid(const std::vector<BenchPixel>& px, const DepthCorr
     const double gx = p.u / (shape.width - 1) * (shape.cols - 1), gy = p.v / (shape.height - 1) * (shape.rows - 1);
     const int x0 = std::min(static_cast<int>(gx), shape.cols - 2), y0 = std::min(static_cast<int>(gy), shape.rows - 2);
     const double fx = gx - x0, fy = gy - y0;
-    const int idx[4] = {y0 * shape.cols + x0, y0 * shape.cols + x0 + 1, (y0 + 1) * shape.cols + x0,
-                        (y0 + 1) * shape.cols + x0 + 1};
+    const int idx[4] = {
+        y0 * shape.cols + x0, y0 * shape.cols + x0 + 1, (y0 + 1) * shape.cols + x0, (y0 + 1) * shape.cols + x0 + 1};
     const double w[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
     const double r = p.measured - p.expected;
     for (int a = 0; a < 4; ++a) {
@@ -153,7 +153,7 @@ DepthCorrectionFit FitDepthCorrection(const std::vector<DepthFrame>& frames,
       const std::optional<Eigen::Vector3d> ray = k.Unproject(Eigen::Vector2d(x, y));
       if (!ray) continue;
       const double down = (r * *ray).z();
-      if (down > -1e-6) continue;  // the ray never reaches the bench
+      if (down > -1e-6) continue;      // the ray never reaches the bench
       const double z = -t.z() / down;  // along the optical axis (the ray has z = 1)
       if (z <= 0) continue;
       BenchPixel p{static_cast<double>(x), static_cast<double>(y), sum / count, 1 / z};

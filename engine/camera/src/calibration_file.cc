@@ -187,8 +187,9 @@ void SaveCalibrationFile(const std::string& path, const CalibrationFile& file) {
       cv::Mat m(c->rows, c->cols, CV_64F);
       for (int i = 0; i < c->rows; ++i)
         for (int j = 0; j < c->cols; ++j) m.at<double>(i, j) = c->inverse_depth_offset_per_m[i * c->cols + j];
-      fs << "depth_correction" << "{" << "image_width" << c->width << "image_height" << c->height
-         << "inverse_depth_offset_per_m" << m << "}";
+      fs << "depth_correction"
+         << "{"
+         << "image_width" << c->width << "image_height" << c->height << "inverse_depth_offset_per_m" << m << "}";
     }
     fs << "}";
   }

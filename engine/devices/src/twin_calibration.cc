@@ -20,7 +20,7 @@ namespace sar::devices {
 namespace {
 
 // Bump when the twin or the procedure changes what a calibration of the same rig comes out as.
-constexpr const char* kProcedure = "twin-calibration 3";
+constexpr const char* kProcedure = "twin-calibration 4";
 
 void Put(std::ostream& o, const PinholeCamera& k) {
   o << k.width << ' ' << k.height << ' ' << k.fx << ' ' << k.fy << ' ' << k.cx << ' ' << k.cy << ' ' << k.skew << ' '
@@ -146,9 +146,8 @@ TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig_in) {
     << " mm RMS; before the correction below " << uncorrected.plane_angle_deg << " deg, " << uncorrected.plane_offset_mm
     << " mm)\n"
     << "depth correction: the bench read " << fit.before_rms_mm << " mm RMS from where the IR pose puts it, "
-    << fit.after_rms_mm << " mm after correction (max " << fit.after_max_mm << " mm; " << fit.pixels
-    << " pixels, " << std::lround(100 * fit.image_fraction) << " % of the image, mean of " << frames.size()
-    << " frames)\n";
+    << fit.after_rms_mm << " mm after correction (max " << fit.after_max_mm << " mm; " << fit.pixels << " pixels, "
+    << std::lround(100 * fit.image_fraction) << " % of the image, mean of " << frames.size() << " frames)\n";
   out.report = r.str();
   return out;
 }

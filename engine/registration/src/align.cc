@@ -111,9 +111,11 @@ Cloud Preprocessor::Run(const DepthFrame& f) const {
     const uint16_t mm = f.depth_mm[i];
     if (mm == 0 || rays_[i].z() == 0) continue;
     if (er > 0 && near_jump(static_cast<int>(i % w), static_cast<int>(i / w), mm)) continue;
-    if (options_.flying_pixel_neighbours > 0 &&
-        IsFlyingPixel(
-            f, static_cast<int>(i % w), static_cast<int>(i / w), options_.flying_pixel_neighbours, options_.flying_pixel_m))
+    if (options_.flying_pixel_neighbours > 0 && IsFlyingPixel(f,
+                                                              static_cast<int>(i % w),
+                                                              static_cast<int>(i / w),
+                                                              options_.flying_pixel_neighbours,
+                                                              options_.flying_pixel_m))
       continue;
     const Eigen::Vector3f p = r * (rays_[i] * (mm * 0.001f)) + t;
     if (p.allFinite() && region.contains(p)) in.push_back(p);

@@ -36,17 +36,17 @@ DepthRegistration RegisterDepthSensor(const Image& ir, const DepthFrame& depth, 
 /// it) fall outside the gate and then outside 4 sigma of the first fit.
 struct DepthCorrectionOptions {
   int cols = 16, rows = 12;  ///< grid nodes (the error's periods are an image width or longer)
-  double smoothness = 0.01;  ///< weight of the second differences, per node, against the data's
+  double smoothness = 1.0;   ///< weight of the second differences, per node, against the data's
   double gate_m = 0.03;      ///< first pass: readings further than this from the bench are not on it
   int step_px = 2;           ///< every step-th pixel along both axes
 };
 struct DepthCorrectionFit {
   DepthCorrection correction;
-  int pixels = 0;              ///< pixels on the bench that the fit used
-  double image_fraction = 0;   ///< of the pixels sampled
-  double before_rms_mm = 0;    ///< the bench's depth error at those pixels (mean over the frames), RMS
-  double after_rms_mm = 0;     ///< the same after correction
-  double after_max_mm = 0;     ///< its largest
+  int pixels = 0;             ///< pixels on the bench that the fit used
+  double image_fraction = 0;  ///< of the pixels sampled
+  double before_rms_mm = 0;   ///< the bench's depth error at those pixels (mean over the frames), RMS
+  double after_rms_mm = 0;    ///< the same after correction
+  double after_max_mm = 0;    ///< its largest
 };
 /// `frames` of the empty bench (the board may lie on it); `bench_from_sensor`: the sensor's pose in
 /// a frame whose z = 0 plane is the bench's top. Throws InputError when too little of the image
