@@ -112,7 +112,7 @@ DeviceCalibration ReadDevice(const cv::FileStorage& fs, const std::string& path,
     c.cols = m.cols;
     for (int i = 0; i < m.rows; ++i)
       for (int j = 0; j < m.cols; ++j) c.inverse_depth_offset_per_m.push_back(m.at<double>(i, j));
-    if (const std::string problem = c.Problem(); !problem.empty()) Fail(path, key, problem);
+    if (const std::string why = c.Problem(); !why.empty()) Fail(path, key, why);
     d.depth_correction = std::move(c);
   }
   return d;
