@@ -136,7 +136,7 @@ DepthCorrectionFit FitDepthCorrection(const std::vector<DepthFrame>& frames,
   const DepthFrame& f0 = frames[0];
   const PinholeCamera& k = f0.intrinsics;
   const Eigen::Matrix3d r = bench_from_sensor.RotationMatrix();
-  const Eigen::Vector3d t = bench_from_sensor.translation();
+  const Eigen::Vector3d& t = bench_from_sensor.translation();
   std::vector<BenchPixel> px;
   int sampled = 0;
   for (int y = 0; y < f0.height; y += o.step_px) {
