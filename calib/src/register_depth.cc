@@ -96,12 +96,9 @@ std::vector<double> SolveGrid(const std::vector<BenchPixel>& px, const DepthCorr
   for (const BenchPixel& p : px) {
     if (!p.used) continue;
     ++used;
-    const double gx = p.u / (shape.width - 1) * (shape.cols - 1), gy = p.v / (shape.height - 1) * (shape.rows - 1);
-    const int x0 = std::min(static_cast<int>(gx), shape.cols - 2), y0 = std::min(static_cast<int>(gy), shape.rows - 2);
-    const double fx = gx - x0, fy = gy - y0;
-    const int idx[4] = {
-        y0 * shape.cols + x0, y0 * shape.cols + x0 + 1, (y0 + 1) * shape.cols + x0, (y0 + 1) * shape.cols + x0 + 1};
-    const double w[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+    int idx[4];
+    double w[4];
+    shape.Bilinear(p.u, p.v, idx, w);
     const double r = p.measured - p.expected;
     for (int a = 0; a < 4; ++a) {
       atb(idx[a]) += w[a] * r;
@@ -137,6 +134,10 @@ DepthCorrectionFit FitDepthCorrection(const std::vector<DepthFrame>& frames,
   const PinholeCamera& k = f0.intrinsics;
   const Eigen::Matrix3d r = bench_from_sensor.RotationMatrix();
   const Eigen::Vector3d& t = bench_from_sensor.translation();
+  for (const DepthFrame& f : frames) {
+    if (f.width != f0.width || f.height != f0.height)
+      throw InputError({"", 0, 0, "depth"}, "depth correction: the frames differ in size");
+  }
   std::vector<BenchPixel> px;
   int sampled = 0;
   for (int y = 0; y < f0.height; y += o.step_px) {
@@ -145,8 +146,6 @@ DepthCorrectionFit FitDepthCorrection(const std::vector<DepthFrame>& frames,
       double sum = 0;
       int count = 0;
       for (const DepthFrame& f : frames) {
-        if (f.width != f0.width || f.height != f0.height)
-          throw InputError({"", 0, 0, "depth"}, "depth correction: the frames differ in size");
         if (const uint16_t d = f.at(x, y)) sum += 1000.0 / d, ++count;
       }
       if (2 * count < static_cast<int>(frames.size())) continue;  // mostly no reading here

@@ -18,14 +18,22 @@ std::string DepthCorrection::Problem() const {
   return "";
 }
 
-double DepthCorrection::Offset(double u, double v) const {
+void DepthCorrection::Bilinear(double u, double v, int node[4], double weight[4]) const {
   const double gx = std::clamp(u / (width - 1), 0.0, 1.0) * (cols - 1);
   const double gy = std::clamp(v / (height - 1), 0.0, 1.0) * (rows - 1);
   const int x0 = std::min(static_cast<int>(gx), cols - 2), y0 = std::min(static_cast<int>(gy), rows - 2);
   const double fx = gx - x0, fy = gy - y0;
-  const auto at = [&](int x, int y) { return inverse_depth_offset_per_m[static_cast<size_t>(y) * cols + x]; };
-  return (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
-         fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
+  node[0] = y0 * cols + x0, node[1] = node[0] + 1, node[2] = node[0] + cols, node[3] = node[2] + 1;
+  weight[0] = (1 - fx) * (1 - fy), weight[1] = fx * (1 - fy), weight[2] = (1 - fx) * fy, weight[3] = fx * fy;
+}
+
+double DepthCorrection::Offset(double u, double v) const {
+  int node[4];
+  double weight[4];
+  Bilinear(u, v, node, weight);
+  double sum = 0;
+  for (int i = 0; i < 4; ++i) sum += weight[i] * inverse_depth_offset_per_m[static_cast<size_t>(node[i])];
+  return sum;
 }
 
 void DepthCorrection::Apply(std::vector<uint16_t>* depth_mm, int frame_width, int frame_height) const {

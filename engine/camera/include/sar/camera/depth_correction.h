@@ -24,6 +24,9 @@ struct DepthCorrection {
   std::string Problem() const;
   /// The offset at pixel (u, v) of an image `width` x `height` (the grid stretches to it), 1/m.
   double Offset(double u, double v) const;
+  /// The four grid nodes around pixel (u, v) (row-major indices) and their bilinear weights:
+  /// Offset is the weighted sum of their offsets (what a fit of the grid needs too).
+  void Bilinear(double u, double v, int node[4], double weight[4]) const;
   /// Corrects a frame of depth in millimetres in place (0 = no reading stays 0).
   void Apply(std::vector<uint16_t>* depth_mm, int frame_width, int frame_height) const;
 };
