@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -239,10 +241,19 @@ TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   o.make_source = [rig] {
     return std::make_unique<StallingSource>(devices::OpenDepthSource(rig, RealTime()), 2.0, 4.0);
   };
+  // Frames drawn before the stall and during it (session time is the wall clock here).
+  int before = 0, during = 0;
+  o.on_projector_frame = [&](const Image&, const lesson::StepState&, double t) {
+    before += t >= 0.5 && t < 2.0;
+    during += t >= 2.2 && t < 3.8;
+  };
   const RuntimeReport r = RunSession(l, rig, log, 0, o);
   EXPECT_FALSE(r.finished);
-  // Frames kept coming at the render rate through the stall (allowing for a slow machine).
-  EXPECT_GE(r.projector_frames, static_cast<int>(0.6 * 6.0 * o.render_fps)) << r.projector_frames;
+  // Frames kept coming through the stall at about the rate they came before it. The rate is the
+  // machine's, not render_fps: a loaded 2-core machine draws fewer than 8 a second with OSMesa.
+  // A renderer that waited for the sensor would draw none in the stall.
+  EXPECT_GE(during, std::max(2, static_cast<int>(0.5 * before * 1.6 / 1.5)))
+      << before << " before, " << during << " during";
   EXPECT_EQ(r.sensor_gaps, 1);
   bool shown = false;
   for (const std::string& s : r.statuses) shown = shown || s.rfind("depth sensor: no frames for", 0) == 0;
@@ -251,8 +262,8 @@ TEST(Runtime, RenderingGoesOnWhileTheSensorStallsAndTheStatusSaysSo) {
   for (const auto& e : log.CurrentSession())
     back += e.event == "sensor" && e.json.find("\"back\"") != std::string::npos;
   EXPECT_EQ(back, 1);
-  std::cout << "[ figures  ] wall clock, sensor stalled 2 s: " << r.projector_frames << " projector frames in 6 s; "
-            << r.Summary(l) << "\n";
+  std::cout << "[ figures  ] wall clock, sensor stalled 2 s: " << r.projector_frames << " projector frames in 6 s ("
+            << before << " in the 1.5 s before the stall, " << during << " in 1.6 s of it); " << r.Summary(l) << "\n";
 }
 
 // --- Faults in the runtime's threads: each is caught, logged and shown; the sensor and tracking
