@@ -27,7 +27,11 @@ const OptionTable<ModelOptions>& ModelOptions::Table() {
                                           .Add("feature_radius_m", &O::feature_radius_m, Range::Above(0))
                                           .Add("grid_voxel_m", &O::grid_voxel_m, Range::Above(0))
                                           .Add("grid_margin_m", &O::grid_margin_m, Range::Above(0))
-                                          .Add("visible_only", &O::visible_only);
+                                          .Add("visible_only", &O::visible_only)
+                                          .Rule([](const O& o) -> std::string {
+                                            if (o.up_in_model.allFinite() && o.up_in_model.norm() > 1e-6) return "";
+                                            return "up_in_model must be a direction, not zero";
+                                          });
   return table;
 }
 bool ModelOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
@@ -134,8 +138,11 @@ uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
                            o.grid_margin_m,
                            static_cast<double>(o.seed),
                            o.visible_only ? 1.0 : 0.0,
+                           o.up_in_model.x(),
+                           o.up_in_model.y(),
+                           o.up_in_model.z(),
                            o.iss_keypoints ? 1.0 : 0.0,
-                           3.0 /* format */};
+                           4.0 /* format */};
   return Fnv(h, params, sizeof params);
 }
 
@@ -368,8 +375,19 @@ std::shared_ptr<const Model> Model::Prepare(const Mesh& mesh,
     cand.push_back((1 - r1) * a[t] + r1 * (1 - r2) * b[t] + r1 * r2 * c[t]);
     cand_n.push_back((b[t] - a[t]).cross(c[t] - a[t]).normalized());
   }
-  const std::vector<bool> keep =
-      o.visible_only ? VisibleFromAbove(a, b, c, cand) : std::vector<bool>(cand.size(), true);
+  std::vector<bool> keep(cand.size(), true);
+  if (o.visible_only) {
+    // Seen from above: turned so that the part's up is +z.
+    const Eigen::Matrix3f up_from_model =
+        Eigen::Quaternionf::FromTwoVectors(o.up_in_model.normalized().cast<float>(), Eigen::Vector3f::UnitZ())
+            .toRotationMatrix();
+    auto turned = [&](const std::vector<Eigen::Vector3f>& v) {
+      std::vector<Eigen::Vector3f> r(v.size());
+      for (size_t i = 0; i < v.size(); ++i) r[i] = up_from_model * v[i];
+      return r;
+    };
+    keep = VisibleFromAbove(turned(a), turned(b), turned(c), turned(cand));
+  }
   for (size_t k = 0; k < cand.size() && static_cast<int>(m.points.size()) < o.points; ++k) {
     if (!keep[k]) continue;
     m.points.push_back(cand[k]);

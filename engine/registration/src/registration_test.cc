@@ -101,6 +101,31 @@ Eigen::Vector3d Moved(const Eigen::Vector3d& q, const Vector6d& delta) {
   return r * q + delta.tail<3>();
 }
 
+// "Visible from above" is above in the part's pose on the bench: the same box, with the model's
+// +y up (a mesh drawn y-up), keeps its y = +3 cm face and drops the y = -3 cm one, which lies on
+// the bench, but for a rim along its edges.
+TEST(Model, KeepsTheFacesSeenFromItsUpDirection) {
+  const Mesh box =
+      MakeMesh({Transformed(MakeBox({0.1f, 0.06f, 0.04f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.02f)))});
+  auto on_face = [](const Model& m, int axis, float at) {
+    int n = 0;
+    for (const auto& p : m.points()) n += std::abs(p[axis] - at) < 1e-4f;
+    return n;
+  };
+  const auto z_up = Model::Prepare(box, 1.0, {});
+  // (Points within the visibility test's 1.5 mm tolerance of an edge count as seen.)
+  EXPECT_GT(on_face(*z_up, 2, 0.04f), 300);                          // the top
+  EXPECT_LT(on_face(*z_up, 2, 0.0f), on_face(*z_up, 2, 0.04f) / 5);  // the face on the bench
+  ModelOptions o;
+  o.up_in_model = Eigen::Vector3d(0, 2, 0);  // normalised
+  const auto y_up = Model::Prepare(box, 1.0, o);
+  EXPECT_GT(on_face(*y_up, 1, 0.03f), 300);
+  EXPECT_LT(on_face(*y_up, 1, -0.03f), on_face(*y_up, 1, 0.03f) / 5);
+  EXPECT_GT(on_face(*y_up, 2, 0.0f), 100);  // now a side
+  o.up_in_model = Eigen::Vector3d::Zero();
+  EXPECT_THROW(Model::Prepare(box, 1.0, o), std::exception);
+}
+
 TEST(IcpJacobians, MatchCentralDifferences) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-0.1, 0.1);

@@ -71,13 +71,15 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
   const std::string cache = test::OutputDir() + "/model_cache";
   std::filesystem::create_directories(cache);
   for (const PartCase& pc : Parts()) {
+    if (std::getenv("SAR_PART") && pc.name != std::getenv("SAR_PART")) continue;
     const rig::Rig rig = RigWith(pc.path);
     sim::Simulator sim(rig, *platform);
     const Mesh mesh = LoadMesh(pc.path);
     TrackerOptions options;
+    options.model.up_in_model = pc.upright.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
     const auto model = registration::Model::Prepare(mesh, 1.0, options.model, cache);
     const Eigen::Vector3d centre = model->bounds().center().cast<double>();
-    std::vector<double> t_err, r_err, seconds, truth_err;
+    std::vector<double> t_err, r_err, seconds, truth_err, truth_rot, yaw_err, tilt_err;
     int found = 0, published_wrong = 0;
     const int poses = 50;
     for (int i = 0; i < poses; ++i) {
@@ -93,6 +95,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
         polish.max_distance_m = 0.01, polish.max_iterations = 300, polish.converged_m = 1e-6;
         const registration::AlignReport r = registration::RefineIcp(*model, sc, truth, polish, options.align);
         truth_err.push_back((r.target_from_model * centre - truth * centre).norm());
+        truth_rot.push_back(AngleDeg(r.target_from_model, truth));
       }
       seconds.push_back(e.seconds);
       if (!e.valid) {
@@ -110,14 +113,19 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
         ++found;
         t_err.push_back(te);
         r_err.push_back(re);
+        const Eigen::AngleAxisd d(e.workbench_from_part.RotationMatrix() * truth.RotationMatrix().transpose());
+        yaw_err.push_back(std::abs(d.axis().z() * d.angle()) * 180 / M_PI);
+        tilt_err.push_back(d.axis().head<2>().norm() * d.angle() * 180 / M_PI);
       }
     }
     ASSERT_FALSE(t_err.empty()) << pc.name;
     if (!truth_err.empty())
       std::cout << "ICP from the truth: median " << 1000 * Percentile(truth_err, 0.5) << " mm, p95 "
-                << 1000 * Percentile(truth_err, 0.95) << "\n";
+                << 1000 * Percentile(truth_err, 0.95) << " mm, rotation median " << Percentile(truth_rot, 0.5)
+                << " deg\n";
     std::cout << "[ figures  ] " << pc.name << ": found " << found << "/" << poses << ", error median "
-              << 1000 * Percentile(t_err, 0.5) << " mm / " << Percentile(r_err, 0.5) << " deg, p95 "
+              << 1000 * Percentile(t_err, 0.5) << " mm / " << Percentile(r_err, 0.5) << " deg (about the vertical "
+              << Percentile(yaw_err, 0.5) << ", tilt " << Percentile(tilt_err, 0.5) << "), p95 "
               << 1000 * Percentile(t_err, 0.95) << " mm / " << Percentile(r_err, 0.95) << " deg; initial alignment "
               << 1000 * Percentile(seconds, 0.5) << " ms median, " << 1000 * Percentile(seconds, 0.95)
               << " ms p95; published and more than 5 mm or 5 deg off: " << published_wrong << "\n";
@@ -152,6 +160,7 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   rig.scene.parts.push_back(hand);
   sim::Simulator sim(rig, *platform);
   TrackerOptions options;
+  options.model.up_in_model = pc.upright.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
   const auto model = registration::Model::Prepare(LoadMesh(pc.path), 1.0, options.model);
   PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
   const Eigen::Vector3d centre = model->bounds().center().cast<double>();

@@ -28,7 +28,12 @@ struct ModelOptions {
   double grid_voxel_m = 0.002;      ///< nearest-point grid resolution
   double grid_margin_m = 0.06;      ///< the grid reaches this far beyond the model
   uint64_t seed = 1;
-  bool visible_only = true;  ///< keep only surface a sensor above the model's z = 0 plane can see
+  bool visible_only = true;  ///< keep only surface a sensor above the part can see
+  /// Which way is up in the model's frame when the part stands where it will be tracked (the
+  /// bench's normal, rotated into the model frame): "above" for visible_only. A mesh drawn y-up,
+  /// or a shaft laid on its side, sees its other faces from above. Set from the part's expected
+  /// pose by the code that knows it (not a file key); normalised.
+  Eigen::Vector3d up_in_model = Eigen::Vector3d::UnitZ();
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<ModelOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
