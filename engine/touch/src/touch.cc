@@ -30,6 +30,7 @@ const OptionTable<TouchOptions>& TouchOptions::Table() {
           .Add("max_cover_arc_deg", &O::max_cover_arc_deg, Range{0, 360, false, true})
           .Add("max_finger_width_m", &O::max_finger_width_m, Range::Above(0))
           .Add("min_finger_width_m", &O::min_finger_width_m, Range::AtLeast(0))
+          .Add("max_contact_height_m", &O::max_contact_height_m, Range::Above(0))
           .Add("finger_girth_m", &O::finger_girth_m, Range::AtLeast(0))
           .Add("flying_pixel_neighbours", &O::flying_pixel_neighbours, Range::Between(0, 8))
           .Add("flying_pixel_m", &O::flying_pixel_m, Range::Above(0))
@@ -267,6 +268,7 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   Reading reading;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector2d> ring;
+  double lowest[3] = {1e9, 1e9, 1e9};
   for (uint32_t i : candidates_[ri].pixels) {
     const uint16_t mm = f.depth_mm[i];
     if (mm == 0) continue;
@@ -290,7 +292,19 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
     }
     ++reading.count;
     sum += p;
+    // The three lowest readings, lowest first.
+    for (int k = 0; k < 3; ++k) {
+      if (p.z() < lowest[k]) {
+        for (int j = 2; j > k; --j) lowest[j] = lowest[j - 1];
+        lowest[k] = p.z();
+        break;
+      }
+    }
   }
+  // Strips only: a button's guard ring already tells an arm from a finger, and on the
+  // structured-light twin the rule cost buttons 7 of 200 realistic presses (near-vertical
+  // fingers whose lowest readings are lost to the background's band).
+  reading.reaches_down = region.kind != Region::Kind::kStrip || lowest[2] < options_.max_contact_height_m;
   reading.guard_count = static_cast<int>(ring.size());
   if (reading.count > 0 && reading.guard_count >= options_.min_points)
     reading.covered = CoveredByMoreThanAFinger(ring, (sum / reading.count).head<2>(), reading.count, options_);
@@ -311,7 +325,7 @@ void TouchDetector::Advance(
   Machine& m = *machine;
   const double fraction = reading.fraction;
   const Eigen::Vector3d& centroid_wb = reading.centroid_wb;
-  const bool present = reading.count >= options_.min_points && !reading.covered;
+  const bool present = reading.count >= options_.min_points && !reading.covered && reading.reaches_down;
   const bool absent = reading.count < options_.release_points || reading.count == 0 || reading.covered;
   const double dwell = region.dwell_s >= 0 ? region.dwell_s : options_.dwell_s;
   auto fire = [&](TouchEvent::Kind kind) {

@@ -326,7 +326,7 @@ TEST(Touch, APalmAForearmOrAPartOnTheButtonsIsNotAPress) {
             << ", block " << events["block"] << "), " << total / hours << " per hour\n";
   EXPECT_EQ(events["palm"], 0);
   EXPECT_EQ(events["block"], 0);
-  EXPECT_LE(events["forearm"], 1) << "a forearm lying along the seek strip can still look like a finger on it";
+  EXPECT_EQ(events["forearm"], 0);
 }
 
 TEST(TouchOptions, LoadedFromYamlAndChecked) {

@@ -21,13 +21,63 @@ using registration::RefineIcp;
 TrackerOptions::TrackerOptions() {
   refine.max_distance_m = 0.01;  // after RANSAC the pose is close
   refine.max_iterations = 30;
-  track.max_distance_m = 0.07;  // the seed's tracking ICP: 0.07 m, <= 300 iterations
+  // Frame to frame: correspondences within 1 cm (a part moved faster than 30 cm/s is caught by
+  // the recovery), converged to 10 um, the whole symmetric term. The seed's 7 cm, 0.1 mm and a
+  // third of the symmetric term left each frame's fit where the last one was: the smoothed pose
+  // of the gearbox at rest on the structured-light twin was 0.76 mm / 0.53 deg off; 0.32 / 0.31.
+  track.max_distance_m = 0.01;
   track.max_iterations = 300;
-  track.converged_m = 1e-4;       // noise keeps finer updates going; the next frame goes on from here
-  track.symmetric_points = 1000;  // frame to frame: a cheaper symmetric term (the next frame goes on)
+  track.converged_m = 1e-5;
   recover.symmetric_points = 1000;
   recover.max_distance_m = 0.2;  // the seed's recovery: point-to-plane, 0.2 m, <= 400 iterations
   recover.max_iterations = 400;  //   (correspondences reach as far as the model's grid: grid_margin_m)
+}
+
+const OptionTable<SmoothingOptions>& SmoothingOptions::Table() {
+  using O = SmoothingOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("min_cutoff_hz", &O::min_cutoff_hz, Range::AtLeast(0))
+                                          .Add("beta_s_per_m", &O::beta_s_per_m, Range::AtLeast(0))
+                                          .Add("beta_rot_s_per_rad", &O::beta_rot_s_per_rad, Range::AtLeast(0))
+                                          .Add("derivative_cutoff_hz", &O::derivative_cutoff_hz, Range::Above(0))
+                                          .Add("reset_m", &O::reset_m, Range::Above(0))
+                                          .Add("reset_deg", &O::reset_deg, Range::Above(0));
+  return table;
+}
+
+PoseSmoother::PoseSmoother(SmoothingOptions options, const Eigen::Vector3d& centre) : o_(options), centre_(centre) {}
+
+namespace {
+// The One Euro filter's smoothing factor for a cut-off and a time step.
+double Alpha(double cutoff_hz, double dt) {
+  const double tau = 1.0 / (2 * M_PI * cutoff_hz);
+  return 1.0 / (1.0 + tau / dt);
+}
+}  // namespace
+
+Pose PoseSmoother::Add(const Pose& workbench_from_part, double t_s) {
+  const Eigen::Vector3d p = workbench_from_part * centre_;
+  const Eigen::Quaterniond q = workbench_from_part.rotation().normalized();
+  const double dt = t_s - t_;
+  const double moved = (p - p_).norm(), turned = q.angularDistance(q_);
+  if (o_.min_cutoff_hz <= 0 || !started_ || !(dt > 0) || moved > o_.reset_m || turned > o_.reset_deg * M_PI / 180) {
+    started_ = true;
+    t_ = t_s;
+    p_ = p, q_ = q;
+    velocity_ = angular_velocity_ = Eigen::Vector3d::Zero();
+    return workbench_from_part;
+  }
+  t_ = t_s;
+  // The speeds are low-passed as vectors (each frame's noise points another way and averages
+  // out; its magnitude would not).
+  const double ad = Alpha(o_.derivative_cutoff_hz, dt);
+  const Eigen::AngleAxisd turn(q * q_.inverse());
+  velocity_ += ad * ((p - p_) / dt - velocity_);
+  angular_velocity_ += ad * (turn.axis() * turn.angle() / dt - angular_velocity_);
+  p_ += Alpha(o_.min_cutoff_hz + o_.beta_s_per_m * velocity_.norm(), dt) * (p - p_);
+  q_ = q_.slerp(Alpha(o_.min_cutoff_hz + o_.beta_rot_s_per_rad * angular_velocity_.norm(), dt), q).normalized();
+  const Eigen::Vector3d t = p_ - q_.toRotationMatrix() * centre_;
+  return Pose(q_, t);
 }
 
 const OptionTable<TrackerOptions>& TrackerOptions::Table() {
@@ -45,6 +95,7 @@ const OptionTable<TrackerOptions>& TrackerOptions::Table() {
           .Add("min_points", &O::min_points, Range::AtLeast(10))
           .Add("max_jump_m", &O::max_jump_m, Range::Above(0))
           .Add("max_jump_deg", &O::max_jump_deg, Range::Above(0))
+          .Section("smoothing", &O::smoothing, SmoothingOptions::Table())
           .Add("rests_on_support", &O::rests_on_support)
           .Add("support_z_m", &O::support_z_m)
           .Add("support_tolerance_m", &O::support_tolerance_m, Range::Above(0));
@@ -76,7 +127,9 @@ PartTracker::PartTracker(std::shared_ptr<const registration::Model> model,
     : model_(std::move(model)),
       options_((options.Check(), options)),
       pre_(k, workbench_from_depth, options_.preprocess),
-      viewpoint_(workbench_from_depth.translation().cast<float>()) {
+      viewpoint_(workbench_from_depth.translation().cast<float>()),
+      smoother_(options_.smoothing,
+                model_ ? Eigen::Vector3d(model_->bounds().center().cast<double>()) : Eigen::Vector3d::Zero()) {
   SAR_CHECK(model_);
 }
 
@@ -129,7 +182,9 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   auto take = [&](const AlignReport& r, TrackState state) {
     e.state = state;
     e.valid = true;
-    e.workbench_from_part = r.target_from_model;
+    // A track update is smoothed; a search's or a recovery's pose starts the smoothing again.
+    if (state != TrackState::kTracking) smoother_.Reset();
+    e.workbench_from_part = smoother_.Add(r.target_from_model, frame.timestamp_s);
     e.inlier_fraction = r.inlier_fraction;
     e.coverage = r.coverage;
     e.confidence = r.coverage >= 0 ? r.inlier_fraction * r.coverage : r.inlier_fraction;

@@ -47,6 +47,10 @@ struct TouchOptions {
   double min_height_m = 0.006;      ///< the box starts this far above the bench (above its noise)
   double margin_m = 0.003;          ///< the box's footprint: the button grown by this on every side
   double max_height_m = 0.04;       ///< and ends here: a hand higher up (or an arm reaching past) is not touching
+  /// On a strip, a touch reaches down: its third-lowest reading in the box lies below this. A
+  /// forearm lying across a strip fills the box's top 2.3-4 cm (its sides curve away below); a
+  /// fingertip comes down to the bench's noise. (Buttons: their guard ring decides.)
+  double max_contact_height_m = 0.02;
   double max_speed_m_s = 0.15;      ///< a centroid moving faster restarts the dwell
   int background_frames = 20;       ///< frames of the empty bench for the background model
   double background_sigmas = 4.0;   ///< a point counts if nearer than the background by this many sigmas
@@ -149,6 +153,7 @@ class TouchDetector {
     double fraction = -1;                                   ///< strips: where along it (0 to 1); -1: none
     int guard_count = 0;                                    ///< points in the guard ring
     bool covered = false;                                   ///< not a fingertip: see TouchOptions::guard_m
+    bool reaches_down = false;                              ///< see TouchOptions::max_contact_height_m
   };
   Candidates FindCandidates(const Region& r) const;
   void BuildNearestBackground();

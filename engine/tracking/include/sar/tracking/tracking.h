@@ -26,6 +26,42 @@ class OptionTable;
 
 namespace sar::tracking {
 
+/// Smoothing of a tracked part's pose over frames: the One Euro filter (Casiez, Roussel and
+/// Vogel, CHI 2012), on the part's centre and on its rotation, with a reset. A part at rest is
+/// averaged over many frames (each frame's noise is new: the structured-light twin's single
+/// frame tilts a part by 0.4-0.5 deg); a moving one follows with little lag, because the
+/// cut-off rises with the speed; a fit farther than the reset from the smoothed pose (the part
+/// picked up, a search) replaces it at once, so the smoothing never lags by more than that.
+struct SmoothingOptions {
+  double min_cutoff_hz = 1.0;         ///< cut-off at rest (0: no smoothing)
+  double beta_s_per_m = 100;          ///< the centre's cut-off rises by this x its speed (m/s)
+  double beta_rot_s_per_rad = 20;     ///< the rotation's, by this x its angular speed (rad/s)
+  double derivative_cutoff_hz = 1.0;  ///< the speeds' own low-pass
+  double reset_m = 0.003;             ///< a fit this far from the smoothed centre replaces it
+  double reset_deg = 2.0;             ///<   or turned this much from it
+  static const OptionTable<SmoothingOptions>& Table();
+};
+
+/// One part's pose smoother (SmoothingOptions). Poses come with their frame's time.
+class PoseSmoother {
+ public:
+  /// `centre`: the point of the part whose speed counts (its model's centre, model frame).
+  PoseSmoother(SmoothingOptions options, const Eigen::Vector3d& centre);
+  /// The smoothed pose after the raw fit `workbench_from_part` at time `t_s`.
+  Pose Add(const Pose& workbench_from_part, double t_s);
+  void Reset() { started_ = false; }
+
+ private:
+  SmoothingOptions o_;
+  Eigen::Vector3d centre_;
+  bool started_ = false;
+  double t_ = 0;
+  Eigen::Vector3d p_ = Eigen::Vector3d::Zero();                 ///< smoothed centre, workbench frame
+  Eigen::Quaterniond q_ = Eigen::Quaterniond::Identity();       ///< smoothed rotation
+  Eigen::Vector3d velocity_ = Eigen::Vector3d::Zero();          ///< the centre's, low-passed, m/s
+  Eigen::Vector3d angular_velocity_ = Eigen::Vector3d::Zero();  ///< low-passed, rad/s
+};
+
 struct TrackerOptions {
   registration::ModelOptions model;
   registration::PreprocessOptions preprocess;
@@ -41,6 +77,7 @@ struct TrackerOptions {
   int min_points = 150;               ///< fewer scene points in the region: nothing to find
   double max_jump_m = 0.02;           ///< tracking/recovery may move the part this far per frame
   double max_jump_deg = 15;           ///<   and turn it this much; more is a wrong fit (a hand), not motion
+  SmoothingOptions smoothing;         ///< of the tracked pose over frames (a search's pose is not smoothed)
   bool rests_on_support = true;       ///< the part lies on the bench (or a fixture): a pose floating
   double support_z_m = 0.0;           ///<   above that height or sunk into it is a wrong fit (a hand
   double support_tolerance_m = 0.01;  ///<   over the part looks like its top face)
@@ -89,6 +126,7 @@ class PartTracker {
   TrackerOptions options_;
   registration::Preprocessor pre_;
   Eigen::Vector3f viewpoint_;
+  PoseSmoother smoother_;
   PoseEstimate last_;
 };
 
