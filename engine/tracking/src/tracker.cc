@@ -28,6 +28,7 @@ TrackerOptions::TrackerOptions() {
   track.max_distance_m = 0.01;
   track.max_iterations = 300;
   track.converged_m = 1e-5;
+  track.symmetric_points = 1000;
   recover.symmetric_points = 1000;
   recover.max_distance_m = 0.2;  // the seed's recovery: point-to-plane, 0.2 m, <= 400 iterations
   recover.max_iterations = 400;  //   (correspondences reach as far as the model's grid: grid_margin_m)
