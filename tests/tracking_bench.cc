@@ -100,7 +100,7 @@ int Tune(int poses, const std::string& profile) {
     rig.scene.hand.clear();
     rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
     sim::Simulator sim(rig, *platform);
-    o.model.up_in_model = part.upright.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
+    o.model.up_in_model = registration::ModelOptions::UpFrom(part.upright);
     const auto model = Model::Prepare(LoadMesh(part.path), 1.0, o.model);
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(23);  // not the benchmark's poses
@@ -224,7 +224,7 @@ int main(int argc, char** argv) {
     rig.scene.parts = {rig::SimPart{"part", part.path, 1.0, {0.6, 0.6, 0.62}, Pose()}};
     sim::Simulator sim(rig, *platform);
     TrackerOptions o;
-    o.model.up_in_model = part.upright.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
+    o.model.up_in_model = registration::ModelOptions::UpFrom(part.upright);
     const auto model = Model::Prepare(LoadMesh(part.path), 1.0, o.model);
     TrackerOptions o_voxel = o;  // the other keypoints (ISS is the default), measured on the same frames
     o_voxel.model.iss_keypoints = false;

@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
     o.track_min_inlier_fraction = 0.05;
     o.search_min_confidence = 0;
     o.support_tolerance_m = 1.0;
-    o.model.up_in_model = part.upright.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
+    o.model.up_in_model = registration::ModelOptions::UpFrom(part.upright);
     const auto model = registration::Model::Prepare(LoadMesh(part.path), part.scale, o.model);
     const std::vector<Eigen::Vector3f>& points = model->points();
     std::mt19937 rng(seed);

@@ -100,7 +100,7 @@ class ModelTracking final : public PartTracking {
   ModelTracking(const lesson::Part& p, const rig::Rig& rig, const std::string& cache_dir) {
     tracking::TrackerOptions to;
     // The faces a sensor above the bench sees where the lesson puts the part.
-    to.model.up_in_model = p.workbench_from_part.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
+    to.model.up_in_model = registration::ModelOptions::UpFrom(p.workbench_from_part);
     const auto model = registration::Model::Prepare(LoadMesh(p.mesh), p.scale, to.model, cache_dir);
     const Eigen::Vector3d c = p.workbench_from_part.translation();
     const double reach = 0.5 * model->bounds().sizes().cast<double>().norm() + 0.08;

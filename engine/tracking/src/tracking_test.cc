@@ -103,7 +103,7 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
     sim::Simulator sim(rig, *platform);
     const Mesh mesh = LoadMesh(pc.path);
     TrackerOptions options;
-    options.model.up_in_model = pc.upright.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
+    options.model.up_in_model = registration::ModelOptions::UpFrom(pc.upright);
     const auto model = registration::Model::Prepare(mesh, 1.0, options.model, cache);
     const Eigen::Vector3d centre = model->bounds().center().cast<double>();
     std::vector<double> seconds;
@@ -221,7 +221,7 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   rig.scene.parts.push_back(hand);
   sim::Simulator sim(rig, *platform);
   TrackerOptions options;
-  options.model.up_in_model = pc.upright.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
+  options.model.up_in_model = registration::ModelOptions::UpFrom(pc.upright);
   const auto model = registration::Model::Prepare(LoadMesh(pc.path), 1.0, options.model);
   PartTracker tracker(model, rig.depth.intrinsics, rig.depth.workbench_from_device, options);
   const Eigen::Vector3d centre = model->bounds().center().cast<double>();

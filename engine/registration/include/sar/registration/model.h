@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "sar/assets/mesh.h"
+#include "sar/core/pose.h"
 
 namespace sar {
 template <class T>
@@ -34,6 +35,10 @@ struct ModelOptions {
   /// or a shaft laid on its side, sees its other faces from above. Set from the part's expected
   /// pose by the code that knows it (not a file key); normalised.
   Eigen::Vector3d up_in_model = Eigen::Vector3d::UnitZ();
+  /// up_in_model for a part that stands at `workbench_from_part` (the bench's +z in the part frame).
+  static Eigen::Vector3d UpFrom(const Pose& workbench_from_part) {
+    return workbench_from_part.RotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
+  }
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<ModelOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
