@@ -2,7 +2,7 @@
 // against PCL's pipelines set up fairly (tests/pcl_stock.h: the alignment tutorial, the seed's
 // SIFT + FPFH + SAC-IA, point-to-plane ICP at our stopping rule). Prints success, errors, times
 // and the ratios. Usage: tracking_bench [poses per part, default 12] [depth profile: ideal, basic,
-// structured_light; default: the rig file's]; tracking_bench tune [poses per part, default 5]
+// structured_light, tof; default: the rig file's]; tracking_bench tune [poses per part, default 5]
 // [profile] searches PCL's settings for these parts (Tune, below).
 #include <algorithm>
 #include <cstdio>
@@ -202,7 +202,7 @@ int main(int argc, char** argv) {
     return Tune(argc > 2 ? std::max(1, std::atoi(argv[2])) : 5, argc > 3 ? argv[3] : "");
   }
   const int poses = argc > 1 ? std::max(1, std::atoi(argv[1])) : 12;
-  // The depth sensor's profile (docs/rig.md): basic (the default rig), structured_light, ideal.
+  // The depth sensor's profile (docs/rig.md): structured_light (the default rig), basic, tof, ideal.
   // Without one, the rig file's own keys (SAR_CONTENT_DIR/sim/rig.yaml) hold.
   const std::string profile = argc > 2 ? argv[2] : "";
   const std::vector<Part> parts = BenchParts();
@@ -216,7 +216,8 @@ int main(int argc, char** argv) {
   for (const Part& part : parts) {
     rig::Rig rig = rig::LoadRig("sim");
     if (!profile.empty() && !rig.depth.ApplyProfile(profile)) {
-      std::fprintf(stderr, "tracking_bench: unknown profile '%s' (ideal, basic, structured_light)\n", profile.c_str());
+      std::fprintf(
+          stderr, "tracking_bench: unknown profile '%s' (ideal, basic, structured_light, tof)\n", profile.c_str());
       return 1;
     }
     rig = devices::Calibrated(rig);  // the runtime believes the calibration made on this twin

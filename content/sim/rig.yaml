@@ -57,6 +57,10 @@ depth:                # a Kinect v1 / Xtion class sensor
   lateral_noise_px: 0.5
   max_incidence_deg: 78
   edge_gap_m: 0.02
+  # The realistic twin: correlated noise, a fixed warp, mixed pixels, the emitter's shadow, dark
+  # and specular surfaces (docs/rig.md, "Depth sensor profiles"). basic: the simpler twin of
+  # before issue #10; tof: a Kinect v2 / Azure Kinect class sensor; ideal: for debugging.
+  profile: structured_light
 
 scene:
   ambient: 0.15

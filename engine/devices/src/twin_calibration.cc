@@ -53,7 +53,9 @@ uint64_t Fingerprint(const rig::Rig& rig) {
   const rig::DepthDevice& z = rig.depth;
   o << z.profile << ' ' << z.axial_a_m << ' ' << z.axial_b << ' ' << z.axial_z0_m << ' ' << z.baseline_m << ' '
     << z.disparity_step_px << ' ' << z.lateral_noise_px << ' ' << z.correlation_px << ' ' << z.correlated_fraction
-    << ' ' << z.warp_m_at_1m << ' ' << z.mixed_pixel_fraction << ' ' << z.ir_shadow << '\n';
+    << ' ' << z.warp_m_at_1m << ' ' << z.mixed_pixel_fraction << ' ' << z.ir_shadow << ' ' << z.min_return << ' '
+    << z.specular_lobe_deg << ' ' << z.tof_noise_m << ' ' << z.multipath << ' ' << z.modulation_mhz << ' ' << z.wiggle_m
+    << '\n';
   o << rig.scene.bench_size_m.transpose() << ' ' << rig.scene.bench_centre_m.transpose() << ' '
     << rig.scene.bench_albedo.transpose() << '\n';
   uint64_t h = 1469598103934665603ull;  // FNV-1a

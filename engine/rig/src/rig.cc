@@ -252,9 +252,15 @@ void ReadDepth(const YamlNode& d, const std::string& path, DepthDevice* depth) {
                "warp_m_at_1m",
                "mixed_pixel_fraction",
                "ir_shadow",
-               "emitter_in_device_m"});
+               "emitter_in_device_m",
+               "min_return",
+               "specular_lobe_deg",
+               "tof_noise_m",
+               "multipath",
+               "modulation_mhz",
+               "wiggle_m"});
   if (auto n = d.Find("profile")) {
-    depth->ApplyProfile(n->AsChoice("depth profile", {"ideal", "basic", "structured_light"}));
+    depth->ApplyProfile(n->AsChoice("depth profile", {"ideal", "basic", "structured_light", "tof"}));
   }
   if (auto n = d.Find("driver")) depth->driver = n->AsChoice("depth driver", {"sim", "openni2", "replay"});
   depth->uri = d.Get<std::string>("uri", "");
@@ -293,6 +299,15 @@ void ReadDepth(const YamlNode& d, const std::string& path, DepthDevice* depth) {
   }
   depth->ir_shadow = d.Get<bool>("ir_shadow", depth->ir_shadow);
   if (auto n = d.Find("emitter_in_device_m")) depth->emitter_in_device_m = n->AsVector3();
+  depth->min_return = NonNegative(d, "min_return", depth->min_return);
+  if (auto n = d.Find("specular_lobe_deg")) {
+    depth->specular_lobe_deg = n->AsDouble();
+    if (!(depth->specular_lobe_deg >= 0 && depth->specular_lobe_deg < 90)) n->Fail("0 to 90 degrees");
+  }
+  depth->tof_noise_m = NonNegative(d, "tof_noise_m", depth->tof_noise_m);
+  depth->multipath = NonNegative(d, "multipath", depth->multipath);
+  depth->modulation_mhz = Positive(d, "modulation_mhz", depth->modulation_mhz);
+  depth->wiggle_m = NonNegative(d, "wiggle_m", depth->wiggle_m);
 }
 
 void ReadTwin(const YamlNode& t, SimScene* scene) {
@@ -360,13 +375,17 @@ void ReadChessboard(const YamlNode& cb, Chessboard* board_out) {
 
 void ReadParts(const YamlNode& parts, const std::string& path, SimScene* scene) {
   for (const YamlNode& pn : parts.Items()) {
-    pn.CheckKeys({"name", "mesh", "scale", "albedo", "workbench_from_object"});
+    pn.CheckKeys({"name", "mesh", "scale", "albedo", "specular", "workbench_from_object"});
     SimPart part;
     part.name = pn.Get<std::string>("name", "part " + std::to_string(scene->parts.size()));
     part.mesh = ResolveBeside(path, pn["mesh"].AsString());
     if (!std::filesystem::exists(part.mesh)) pn["mesh"].Fail("mesh file not found: " + part.mesh);
     part.scale = Positive(pn, "scale", 1.0);
     if (auto a = pn.Find("albedo")) part.albedo = Albedo(*a);
+    if (auto sp = pn.Find("specular")) {
+      part.specular = sp->AsDouble();
+      if (!(part.specular >= 0 && part.specular <= 1)) sp->Fail("specular must lie between 0 and 1");
+    }
     if (auto pose = pn.Find("workbench_from_object")) part.workbench_from_object = ParsePose(*pose);
     scene->parts.push_back(part);
   }
@@ -395,6 +414,8 @@ bool DepthDevice::ApplyProfile(const std::string& name) {
   disparity_step_px = basic.disparity_step_px, lateral_noise_px = basic.lateral_noise_px;
   max_incidence_deg = basic.max_incidence_deg, edge_gap_m = basic.edge_gap_m;
   correlation_px = 0, correlated_fraction = 0, warp_m_at_1m = 0, mixed_pixel_fraction = 0, ir_shadow = false;
+  min_return = 0, specular_lobe_deg = basic.specular_lobe_deg;
+  tof_noise_m = 0, multipath = 0, modulation_mhz = basic.modulation_mhz, wiggle_m = 0;
   if (name == "basic") {
   } else if (name == "ideal") {  // exact depth everywhere a surface faces the sensor: for debugging
     axial_a_m = axial_b = 0, disparity_step_px = 0, lateral_noise_px = 0;
@@ -405,6 +426,15 @@ bool DepthDevice::ApplyProfile(const std::string& name) {
     warp_m_at_1m = 0.003;
     mixed_pixel_fraction = 0.3;
     ir_shadow = true;
+    min_return = 0.02;
+  } else if (name == "tof") {                        // Kinect v2 / Azure Kinect (docs/rig.md, with the sources)
+    axial_a_m = axial_b = 0, disparity_step_px = 0;  // no disparity: the phase of modulated light
+    tof_noise_m = 0.001;
+    max_incidence_deg = 85;
+    mixed_pixel_fraction = 0.8;  // flying pixels: most readings at a jump mix its two sides
+    min_return = 0.02;
+    multipath = 1.0;
+    wiggle_m = 0.002;
   } else {
     return false;
   }

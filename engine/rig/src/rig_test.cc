@@ -83,6 +83,10 @@ TEST(Rig, ErrorsNameFileLineAndKey) {
                       "[0,0,1], target: [0,0,0]}}\n"));
   EXPECT_EQ(e.where().key, "projector");
   EXPECT_NE(std::string(e.what()).find("focal"), std::string::npos);
+  e = Expect(WriteRig("r7.yaml",
+                      std::string("version: 1\n") + kDevices + "scene:\n  parts:\n    - {name: p, mesh: " +
+                          test::SourceDir() + "/content/demo/gearbox_housing.glb, specular: 1.5}\n"));
+  EXPECT_EQ(e.where().key, "scene.parts[0].specular");
 }
 
 TEST(Rig, ADepthProfileSetsItsKeysAndLaterKeysOverrideIt) {
@@ -104,9 +108,18 @@ camera: {width: 640, height: 480, fx: 700, fy: 700, cx: 320, cy: 240, look_at: {
   const Rig ideal = LoadRig(WriteRig("p1.yaml", std::string("version: 1\n") + devices + depth + "profile: ideal}\n"));
   EXPECT_EQ(ideal.depth.AxialSigma(1.5), 0.0);
   EXPECT_EQ(ideal.depth.disparity_step_px, 0.0);
-  const Rig basic = LoadRig("sim");
-  EXPECT_EQ(basic.depth.profile, "basic");
-  EXPECT_FALSE(basic.depth.ir_shadow);
+  const Rig tof = LoadRig(WriteRig("p4.yaml", std::string("version: 1\n") + devices + depth + "profile: tof}\n"));
+  EXPECT_EQ(tof.depth.disparity_step_px, 0.0);
+  EXPECT_EQ(tof.depth.AxialSigma(1.5), 0.0);  // its noise follows the light returned instead
+  EXPECT_GT(tof.depth.tof_noise_m, 0.0);
+  EXPECT_GT(tof.depth.multipath, 0.0);
+  EXPECT_FALSE(tof.depth.ir_shadow);
+  const Rig plain = LoadRig(WriteRig("p5.yaml", std::string("version: 1\n") + devices + depth + "fps: 30}\n"));
+  EXPECT_EQ(plain.depth.profile, "basic");  // without the key
+  EXPECT_FALSE(plain.depth.ir_shadow);
+  const Rig twin = LoadRig("sim");  // the default twin is the realistic one
+  EXPECT_EQ(twin.depth.profile, "structured_light");
+  EXPECT_TRUE(twin.depth.ir_shadow);
   auto e = Expect(WriteRig("p2.yaml", std::string("version: 1\n") + devices + depth + "profile: structured_lite}\n"));
   EXPECT_EQ(e.where().key, "depth.profile");
   EXPECT_NE(std::string(e.what()).find("structured_light"), std::string::npos) << e.what();  // the choices

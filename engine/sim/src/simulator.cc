@@ -105,24 +105,55 @@ void Blur(std::vector<float>& img, int w, int h, double sigma) {
       }
 }
 
-// Standard normal samples for sensor noise: a fixed table of 2^16 values drawn once with a fixed
-// seed, indexed by a per-frame xorshift generator. Deterministic for (seed, frame), and about
-// 20x faster than std::normal_distribution, which dominated the camera synthesis time.
+// Standard normal samples for sensor noise, deterministic for (seed, frame) and about 20x faster
+// than std::normal_distribution, which dominated the camera synthesis time. A per-frame xorshift
+// generator picks one of 2^16 equally likely slices of the normal distribution; the table holds
+// each slice's median (the inverse CDF at its middle). The two outermost slices (beyond 4.17
+// sigma) are drawn exactly, by Marsaglia's tail method (1964), so the tails are not capped: a
+// real sensor's rare large errors occur here as often as the normal law says.
 class GaussianNoise {
  public:
   explicit GaussianNoise(uint64_t seed) : state_(seed * 0x9E3779B97F4A7C15ull | 1) {}
   float operator()() {
-    state_ ^= state_ >> 12, state_ ^= state_ << 25, state_ ^= state_ >> 27;
-    return Table()[(state_ * 0x2545F4914F6CDD1Dull) >> 48];
+    const uint64_t r = Next();
+    const size_t i = r >> 48;
+    if (i != 0 && i != kSlices - 1) return Table()[i];
+    const double tail = Edge();  // the outermost slice: |x| > Edge(), drawn from the tail itself
+    for (;;) {
+      const double u1 = Uniform(), u2 = Uniform();
+      const double x = std::sqrt(tail * tail - 2 * std::log(u1));
+      if (u2 * x <= tail) return static_cast<float>(i == 0 ? -x : x);
+    }
   }
 
  private:
+  static constexpr size_t kSlices = size_t{1} << 16;
+  uint64_t Next() {
+    state_ ^= state_ >> 12, state_ ^= state_ << 25, state_ ^= state_ >> 27;
+    return state_ * 0x2545F4914F6CDD1Dull;
+  }
+  double Uniform() { return (static_cast<double>(Next() >> 11) + 0.5) * 0x1.0p-53; }  // in (0, 1)
+  // The inverse of the standard normal CDF (Newton on erfc, from a rational start): exact to 1e-12.
+  static double Quantile(double p) {
+    double x = p < 0.5 ? -std::sqrt(-2 * std::log(p)) : std::sqrt(-2 * std::log(1 - p));
+    x = x * 0.8;  // a start inside the basin; Newton converges in a few steps
+    for (int k = 0; k < 60; ++k) {
+      const double cdf = 0.5 * std::erfc(-x / std::sqrt(2.0));
+      const double pdf = std::exp(-0.5 * x * x) / std::sqrt(2 * M_PI);
+      const double step = (cdf - p) / std::max(pdf, 1e-300);
+      x -= step;
+      if (std::abs(step) < 1e-13) break;
+    }
+    return x;
+  }
+  static double Edge() {
+    static const double edge = -Quantile(1.0 / kSlices);
+    return edge;
+  }
   static const std::vector<float>& Table() {
     static const std::vector<float> table = [] {
-      std::mt19937_64 rng(20121013);
-      std::normal_distribution<float> n(0.0f, 1.0f);
-      std::vector<float> t(1 << 16);
-      for (float& v : t) v = n(rng);
+      std::vector<float> t(kSlices);
+      for (size_t i = 0; i < kSlices; ++i) t[i] = static_cast<float>(Quantile((i + 0.5) / kSlices));
       return t;
     }();
     return table;
@@ -205,8 +236,10 @@ struct Simulator::Impl {
   std::string depth_key;
   std::vector<double> depth_z;
   std::vector<uint8_t> depth_edge;
-  std::vector<double> depth_far;  ///< at a depth jump: the far side's depth (mixed pixels)
-  std::vector<float> warp_px;     ///< the device's fixed disparity error (structured light), pixels
+  std::vector<double> depth_far;       ///< at a depth jump: the far side's depth (mixed pixels)
+  std::vector<float> depth_return;     ///< the light a surface returns (DepthDevice::min_return); empty: not needed
+  std::vector<float> depth_multipath;  ///< time of flight: the depth error of one-bounce light, metres
+  std::vector<float> warp_px;          ///< the device's fixed disparity error (structured light), pixels
   std::vector<std::shared_ptr<const Mesh>> part_meshes;
   // Per view: the remap from output pixels to a distortion-free canvas, and the canvas target.
   struct ViewCache {
@@ -669,6 +702,78 @@ std::string GeometryKey(const Scene& scene) {
   return os.str();
 }
 
+// A surface point seen by the depth sensor (workbench frame), for the multipath.
+struct Surfel {
+  Eigen::Vector3f p, n;
+  float albedo = 0;  ///< diffuse; 0: no reading here
+  float range = 0;   ///< from the sensor, metres
+  float direct = 0;  ///< the sensor's light on it: cos(incidence) / range^2
+};
+
+// Time of flight's multipath (docs/rig.md): the sensor's light also reaches a point by way of
+// other surfaces that face it (the bench beside a part's wall, a pocket's sides); it arrives
+// later, and the phase of the sum reads the point farther away. One Lambertian bounce from every
+// surface the sensor lights within 40 px (one sample per 5 x 5 pixels), with no occlusion
+// between the two points; flat surfaces light nothing on themselves. For a sensor beside its
+// light, what it lights is what it sees, so the depth image holds every first bounce nearby.
+// Returns the depth (z) error per pixel, metres.
+std::vector<float> MultipathError(const std::vector<Surfel>& sf,
+                                  const std::vector<double>& z,
+                                  const PinholeCamera& k,
+                                  const rig::DepthDevice& dev) {
+  const int w = k.width, h = k.height;
+  constexpr int kStride = 5, kRadius = 40;
+  const int gw = (w + kStride - 1) / kStride, gh = (h + kStride - 1) / kStride;
+  // Each sample's light sent on: albedo / pi x its pixels' solid angle (irradiance x area is the
+  // solid angle, whatever the range and incidence).
+  const float solid_angle = static_cast<float>(kStride * kStride / (k.fx * k.fy));
+  struct Source {
+    Eigen::Vector3f p, n;
+    float weight = 0, range = 0;
+  };
+  std::vector<Source> src(static_cast<size_t>(gw) * gh);
+  for (int gy = 0; gy < gh; ++gy) {
+    for (int gx = 0; gx < gw; ++gx) {
+      const int sx = std::min(gx * kStride + kStride / 2, w - 1), sy = std::min(gy * kStride + kStride / 2, h - 1);
+      const size_t i = static_cast<size_t>(sy) * w + sx;  // the middle of its block
+      if (z[i] <= 0 || sf[i].albedo <= 0) continue;
+      src[static_cast<size_t>(gy) * gw + gx] = {
+          sf[i].p, sf[i].n, static_cast<float>(dev.multipath * sf[i].albedo / M_PI) * solid_angle, sf[i].range};
+    }
+  }
+  const double per_m = 2 * M_PI * dev.modulation_mhz * 1e6 / 299792458.0;  // phase per metre of path
+  std::vector<float> out(z.size(), 0.0f);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const size_t i = static_cast<size_t>(y) * w + x;
+      const Surfel& a = sf[i];
+      if (z[i] <= 0 || a.albedo <= 0) continue;
+      double re = a.direct, im = 0;
+      const int gx0 = std::max(0, (x - kRadius) / kStride), gx1 = std::min(gw - 1, (x + kRadius) / kStride);
+      const int gy0 = std::max(0, (y - kRadius) / kStride), gy1 = std::min(gh - 1, (y + kRadius) / kStride);
+      for (int gy = gy0; gy <= gy1; ++gy) {
+        for (int gx = gx0; gx <= gx1; ++gx) {
+          const Source& b = src[static_cast<size_t>(gy) * gw + gx];
+          if (b.weight <= 0) continue;
+          const Eigen::Vector3f v = b.p - a.p;
+          const float d2 = v.squaredNorm();
+          if (d2 < 1e-6f) continue;
+          const float d = std::sqrt(d2);
+          const float ca = a.n.dot(v) / d, cb = -b.n.dot(v) / d;
+          if (ca <= 0 || cb <= 0) continue;
+          const double e = b.weight * ca * cb / d2;
+          const double path = b.range + d - a.range;  // longer than the direct path
+          re += e * std::cos(per_m * path), im += e * std::sin(per_m * path);
+        }
+      }
+      if (im == 0) continue;
+      // The phase of the sum, as a distance (half the path), then along the ray as depth.
+      out[i] = static_cast<float>(std::atan2(im, re) / per_m / 2 * z[i] / a.range);
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 void Simulator::SetFinger(double radius_m, double tilt_deg, double azimuth_deg) {
@@ -733,8 +838,21 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
         zt += v * (s.depth_far[si] - zt);
       }
       if (!s.warp_px.empty()) zt = fb / (fb / zt + s.warp_px[si]);  // a disparity offset: ~ z^2 in depth
-      // Axial noise, sized so that with the disparity quantisation the total is sigma(z).
-      const double sigma = dev.AxialSigma(zt);
+      if (!s.depth_multipath.empty()) zt += s.depth_multipath[si];
+      if (dev.wiggle_m > 0) {
+        // Wiggling: the modulation is not a pure sine, and its third harmonic leaves a distance
+        // error periodic in the distance with a quarter of the unambiguous range as its period.
+        const double ux = (sx - k.cx) / k.fx, uy = (sy - k.cy) / k.fy, ray = std::sqrt(1 + ux * ux + uy * uy);
+        const double period = 299792458.0 / (8 * dev.modulation_mhz * 1e6);
+        zt += dev.wiggle_m * std::sin(2 * M_PI * zt * ray / period) / ray;
+      }
+      // Axial noise, sized so that with the disparity quantisation the total is sigma(z); a time-of-
+      // flight reading's grows as the light it gets back falls (its shot noise).
+      double sigma = dev.AxialSigma(zt);
+      if (dev.tof_noise_m > 0 && !s.depth_return.empty()) {
+        const double shot = dev.tof_noise_m / std::sqrt(std::max<double>(s.depth_return[si], 1e-6));
+        sigma = std::sqrt(sigma * sigma + shot * shot);
+      }
       const double q = dev.disparity_step_px > 0 ? zt * zt * dev.disparity_step_px / fb : 0.0;
       const double pre = std::sqrt(std::max(sigma * sigma - q * q / 12.0, 0.0));
       double zn = zt + pre * noise;
@@ -753,7 +871,26 @@ void Simulator::DepthTruth(const Scene& scene) {
   Impl& s = *impl_;
   const rig::DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
-  const GBuffer g = s.Render(scene, s.depth_view, dev.workbench_from_device, Impl::kNormals);
+  // The light a surface returns matters for dark and specular surfaces and for time of flight.
+  const bool materials = dev.min_return > 0 || dev.tof_noise_m > 0 || dev.multipath > 0;
+  const GBuffer g =
+      s.Render(scene, s.depth_view, dev.workbench_from_device, Impl::kNormals | (materials ? Impl::kAlbedo : 0));
+  // Each surface's specular share, drawn as its colour (only when a part has one).
+  GBuffer specular;
+  if (materials && std::any_of(s.rig.scene.parts.begin(), s.rig.scene.parts.end(), [](const rig::SimPart& p) {
+        return p.specular > 0;
+      })) {
+    Scene shares = scene;
+    for (SceneObject& o : shares.objects) {
+      double share = 0;
+      for (const rig::SimPart& p : s.rig.scene.parts)
+        if (p.name == o.name) share = p.specular;
+      o.style.color = {static_cast<float>(share), static_cast<float>(share), static_cast<float>(share), 1};
+      o.style.use_textures = false;
+    }
+    specular = s.Render(shares, s.depth_view, dev.workbench_from_device, Impl::kAlbedo);
+  }
+  const double cos_lobe = std::cos(dev.specular_lobe_deg * M_PI / 180.0);
   const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
   const Eigen::Vector3d centre = dev.workbench_from_device.translation();
   const int w = k.width, h = k.height;
@@ -780,14 +917,36 @@ void Simulator::DepthTruth(const Scene& scene) {
   // True depth (0: nothing, a surface seen too obliquely, or one the emitter does not light).
   std::vector<double>& z = s.depth_z;
   z.assign(static_cast<size_t>(w) * h, 0.0);
+  s.depth_return.assign(materials ? z.size() : 0, 0.0f);
+  // For the multipath: each pixel's surface point, normal and diffuse albedo (workbench frame).
+  std::vector<Surfel> surfels(dev.multipath > 0 ? z.size() : 0);
   for (size_t i = 0; i < z.size(); ++i) {
     const Sample smp = Impl::At(g, s.depth_view.remap, i);
     if (!smp.valid) continue;
-    const Eigen::Vector3d view = (centre - smp.p).normalized();
-    if (std::abs(smp.n.dot(view)) < cos_max) continue;
+    const Eigen::Vector3d to_sensor = centre - smp.p;
+    const double range = to_sensor.norm(), cos_in = std::abs(smp.n.dot(to_sensor / range));
+    if (cos_in < cos_max) continue;
     if (dev.ir_shadow && in_emitter_shadow(smp.p)) continue;
+    if (materials) {
+      // Its IR albedo (the visible one's mean; a flat spectrum), less the specular share, which a
+      // surface facing the sensor sends straight back into it: saturated, no reading.
+      const double share = specular.width > 0 ? Impl::At(specular, s.depth_view.remap, i).albedo.x() : 0.0;
+      if (share > 0.02 && cos_in > cos_lobe) continue;
+      const double diffuse = smp.albedo.mean() * (1 - share);
+      const double back = diffuse * cos_in / (range * range);  // Lambert, lit from the sensor
+      if (back < dev.min_return) continue;
+      s.depth_return[i] = static_cast<float>(back);
+      if (!surfels.empty()) {
+        surfels[i] = {smp.p.cast<float>(),
+                      smp.n.cast<float>(),
+                      static_cast<float>(diffuse),
+                      static_cast<float>(range),
+                      static_cast<float>(cos_in / (range * range))};
+      }
+    }
     z[i] = (sensor_from_workbench * smp.p).z();
   }
+  s.depth_multipath = surfels.empty() ? std::vector<float>() : MultipathError(surfels, z, k, dev);
   // Depth discontinuities: the projector-camera pair of a structured-light sensor loses them
   // (or, for mixed pixels, reads between the two sides: the far side's depth is kept).
   std::vector<uint8_t>& edge = s.depth_edge;

@@ -406,6 +406,194 @@ TEST_F(SimulatorTest, MixedPixelsReadBetweenABlockAndTheBench) {
   EXPECT_GT(sl, 20);
 }
 
+// ---- Noise tails, materials and the time-of-flight profile (docs/rig.md).
+
+TEST_F(SimulatorTest, DepthNoiseHasTheNormalLawsTails) {
+  // A plane at 1 m with 4 mm of axial noise alone: readings 18 mm or more off (beyond 4.375
+  // sigma once rounded to the millimetre) as often as the normal law says, 1.2e-5 of them. A
+  // table of 65 536 draws stopped near 4.3 sigma and gave none.
+  rig::Rig rig = BenchBelow(1.0, "ideal");
+  rig.depth.axial_a_m = 0.004;
+  rig.depth.axial_b = 0;
+  Simulator sim(rig, *platform_);
+  double n = 0, far = 0;
+  for (uint64_t frame = 0; frame < 10; ++frame) {
+    const DepthFrame f = sim.RenderDepth(0.0, frame);
+    for (uint16_t d : f.depth_mm) {
+      if (d == 0) continue;
+      ++n;
+      far += std::abs(static_cast<int>(d) - 1000) >= 18;
+    }
+  }
+  const double expected = n * std::erfc(4.375 / std::sqrt(2.0));
+  std::cout << "[ figures  ] readings 4.4 sigma off or more: " << far << " of " << n << " (normal law " << expected
+            << ")\n";
+  EXPECT_GT(far, 0.6 * expected);
+  EXPECT_LT(far, 1.5 * expected);
+}
+
+TEST_F(SimulatorTest, DarkAndSpecularSurfacesLoseTheirReadings) {
+  // A 10 cm block below the sensor: its top reads when matte and grey; black (albedo 0.01, a
+  // return of 0.012 below the profile's 0.02) or polished (specular 0.8, its top facing the
+  // sensor saturates it) it does not. The bench around it reads in every case.
+  auto top_and_bench = [&](const Eigen::Vector3d& albedo, double specular, const std::string& profile) {
+    rig::Rig rig = BenchBelow(1.0, profile, true);
+    rig.scene.parts[0].albedo = albedo;
+    rig.scene.parts[0].specular = specular;
+    Simulator sim(rig, *platform_);
+    const DepthFrame f = sim.RenderDepth(0.0, 0);
+    double top = 0, bench = 0;
+    for (int y = 225; y < 255; ++y) {  // the top spans 64 px: its middle 30 x 30
+      for (int x = 305; x < 335; ++x) top += f.depth_mm[static_cast<size_t>(y) * f.width + x] != 0;
+      for (int x = 20; x < 50; ++x) bench += f.depth_mm[static_cast<size_t>(y) * f.width + x] != 0;
+    }
+    return std::pair{top / 900, bench / 900};
+  };
+  for (const std::string profile : {"structured_light", "tof"}) {
+    const auto grey = top_and_bench({0.6, 0.6, 0.6}, 0, profile);
+    const auto black = top_and_bench({0.01, 0.01, 0.01}, 0, profile);
+    const auto shiny = top_and_bench({0.6, 0.6, 0.6}, 0.8, profile);
+    std::cout << "[ figures  ] " << profile << ": the block's top reads " << grey.first << " (grey), " << black.first
+              << " (black), " << shiny.first << " (polished); the bench " << grey.second << ", " << black.second << ", "
+              << shiny.second << "\n";
+    EXPECT_GT(grey.first, 0.95) << profile;
+    EXPECT_LT(black.first, 0.01) << profile;
+    EXPECT_LT(shiny.first, 0.01) << profile;
+    for (const auto& r : {grey, black, shiny}) EXPECT_GT(r.second, 0.95) << profile;
+  }
+  const auto basic = top_and_bench({0.01, 0.01, 0.01}, 0.8, "basic");  // the basic twin has no materials
+  EXPECT_GT(basic.first, 0.95);
+}
+
+TEST_F(SimulatorTest, TimeOfFlightNoiseFollowsTheLightItGetsBack) {
+  // A plane at 1 m, straight below: sigma = tof_noise / sqrt(albedo x cos / z^2), from the
+  // difference of two frames (the wiggling is fixed and cancels). A bench 4x darker: 2x the noise.
+  auto sigma_mm = [&](double albedo) {
+    rig::Rig rig = BenchBelow(1.0, "tof");
+    rig.scene.bench_albedo = {albedo, albedo, albedo};
+    Simulator sim(rig, *platform_);
+    const DepthFrame a = sim.RenderDepth(0.0, 1), b = sim.RenderDepth(0.0, 2);
+    double s2 = 0;
+    int n = 0;
+    for (int y = 200; y < 280; ++y) {
+      for (int x = 280; x < 360; ++x) {
+        const size_t i = static_cast<size_t>(y) * a.width + x;
+        if (!a.depth_mm[i] || !b.depth_mm[i]) continue;
+        const double d = static_cast<double>(a.depth_mm[i]) - b.depth_mm[i];
+        s2 += d * d, ++n;
+      }
+    }
+    return std::sqrt(std::max(s2 / n / 2 - 1.0 / 12, 0.0));  // less the millimetre rounding
+  };
+  const double bright = sigma_mm(0.8), dark = sigma_mm(0.2);
+  const double expected = 1000 * rig::Rig().depth.tof_noise_m;  // basic: no time-of-flight noise
+  EXPECT_EQ(expected, 0);
+  rig::DepthDevice tof;
+  tof.ApplyProfile("tof");
+  const double at_08 = 1000 * tof.tof_noise_m / std::sqrt(0.8);
+  std::cout << "[ figures  ] time of flight at 1 m: sd " << bright << " mm on albedo 0.8 (model " << at_08 << "), "
+            << dark << " mm on 0.2 (ratio " << dark / bright << ", model 2)\n";
+  EXPECT_NEAR(bright, at_08, 0.15 * at_08);
+  EXPECT_NEAR(dark / bright, 2.0, 0.3);
+}
+
+TEST_F(SimulatorTest, TimeOfFlightWigglesWithDistance) {
+  // The mean reading of a plane (8 frames, the image's middle) against the truth, at distances a
+  // quarter period apart: the wiggling's sine, wiggle x sin(2 pi z / (c / 8 f)).
+  rig::DepthDevice tof;
+  tof.ApplyProfile("tof");
+  const double period = 299792458.0 / (8 * tof.modulation_mhz * 1e6);
+  for (double z : {1.0, 1.0 + period / 4, 1.0 + period / 2}) {
+    rig::Rig rig = BenchBelow(z, "tof");
+    rig.depth.tof_noise_m = 0.0015;  // dither the millimetre rounding
+    Simulator sim(rig, *platform_);
+    double sum = 0;
+    int n = 0;
+    for (uint64_t frame = 0; frame < 8; ++frame) {
+      const DepthFrame f = sim.RenderDepth(0.0, frame);
+      for (int y = 230; y < 250; ++y) {
+        for (int x = 310; x < 330; ++x) {
+          const uint16_t d = f.depth_mm[static_cast<size_t>(y) * f.width + x];
+          if (d) sum += d - 1000 * z, ++n;
+        }
+      }
+    }
+    const double model = 1000 * tof.wiggle_m * std::sin(2 * M_PI * z / period);
+    std::cout << "[ figures  ] wiggling at " << z << " m: " << sum / n << " mm (model " << model << ")\n";
+    EXPECT_NEAR(sum / n, model, 0.25);
+  }
+}
+
+TEST_F(SimulatorTest, TimeOfFlightMultipathReadsAConcaveCornerFarther) {
+  // Seen from the side, the bench just in front of a block's wall gets the sensor's light also by
+  // way of the wall, and reads farther; the open bench does not. The simulator's error (the same
+  // frames with multipath on and off) against a quadrature of one bounce over the true wall.
+  const std::string cube = test::OutputDir() + "/multipath_block.glb";
+  SaveGlb(cube,
+          MakeMesh({Transformed(MakeBox({0.1f, 0.1f, 0.1f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.05f)))}));
+  auto frames = [&](double multipath) {
+    rig::Rig rig = BenchBelow(1.0, "tof");
+    rig.depth.workbench_from_device = LookAt({0.45, 0, 1.0}, {0.06, 0, 0}, {0, 1, 0});
+    rig.depth.multipath = multipath;
+    rig.depth.wiggle_m = 0;
+    rig.scene.bench_albedo = {0.6, 0.6, 0.6};
+    rig.scene.parts.push_back({"block", cube, 1.0, {0.8, 0.8, 0.8}, Pose()});
+    Simulator sim(rig, *platform_);
+    std::vector<DepthFrame> out;
+    for (uint64_t frame = 0; frame < 16; ++frame) out.push_back(sim.RenderDepth(0.0, frame));
+    return std::pair{rig, out};
+  };
+  const auto [rig, on] = frames(1.0);
+  const auto off = frames(0.0).second;
+  // The mean depth error over 16 frames in a 6 x 6 px patch around the bench point at (x, 0).
+  auto error_mm = [&](double x) {
+    const Eigen::Vector3d p(x, 0, 0);
+    const Eigen::Vector2d px = rig.depth.intrinsics.Project(rig.depth.workbench_from_device.Inverse() * p);
+    double sum = 0;
+    int n = 0;
+    for (size_t k = 0; k < on.size(); ++k) {
+      for (int y = static_cast<int>(px.y()) - 3; y < static_cast<int>(px.y()) + 3; ++y) {
+        for (int u = static_cast<int>(px.x()) - 3; u < static_cast<int>(px.x()) + 3; ++u) {
+          const size_t i = static_cast<size_t>(y) * on[k].width + u;
+          if (on[k].depth_mm[i] && off[k].depth_mm[i]) sum += on[k].depth_mm[i] - off[k].depth_mm[i], ++n;
+        }
+      }
+    }
+    return sum / std::max(n, 1);
+  };
+  // One bounce off the wall x = 0.05 (normal +x, albedo 0.8) onto the bench point, by quadrature.
+  auto quadrature_mm = [&](double x) {
+    const Eigen::Vector3d s = rig.depth.workbench_from_device.translation(), p(x, 0, 0);
+    const double per_m = 2 * M_PI * rig.depth.modulation_mhz * 1e6 / 299792458.0;
+    const double rp = (s - p).norm();
+    double re = (s - p).normalized().z() / (rp * rp), im = 0;
+    const double h = 0.001;
+    for (double wy = -0.05 + h / 2; wy < 0.05; wy += h) {
+      for (double wz = h / 2; wz < 0.1; wz += h) {
+        const Eigen::Vector3d q(0.05, wy, wz), v = q - p;
+        const double rq = (s - q).norm(), d = v.norm();
+        const double lit = (s - q).normalized().x() / (rq * rq);  // the sensor's light on the wall
+        const double e = 0.8 / M_PI * lit * h * h * (v.z() / d) * (-v.x() / d) / (d * d);
+        if (lit <= 0 || e <= 0) continue;
+        const double path = rq + d - rp;
+        re += e * std::cos(per_m * path), im += e * std::sin(per_m * path);
+      }
+    }
+    const double depth_along_ray = (rig.depth.workbench_from_device.Inverse() * p).z() / rp;
+    return 1000 * std::atan2(im, re) / per_m / 2 * depth_along_ray;
+  };
+  for (double gap : {0.015, 0.03}) {
+    const double sim_mm = error_mm(0.05 + gap), model_mm = quadrature_mm(0.05 + gap);
+    std::cout << "[ figures  ] multipath " << 100 * gap << " cm in front of a wall: " << sim_mm
+              << " mm (one-bounce quadrature " << model_mm << " mm)\n";
+    EXPECT_GT(model_mm, 0.3);
+    EXPECT_NEAR(sim_mm, model_mm, 0.2 * model_mm);
+  }
+  const double open = error_mm(0.25);
+  std::cout << "[ figures  ] multipath on the open bench: " << open << " mm\n";
+  EXPECT_LT(std::abs(open), 0.1);
+}
+
 TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
   rig::Rig rig = rig::LoadRig("sim");
   Simulator sim(rig, *platform_);

@@ -93,6 +93,7 @@ const OptionTable<TrackerOptions>& TrackerOptions::Table() {
           .Section("recover", &O::recover, IcpOptions::Table())
           .Add("track_min_inlier_fraction", &O::track_min_inlier_fraction, Range::AboveUpTo(0, 1))
           .Add("search_min_confidence", &O::search_min_confidence, Range::Between(0, 1))
+          .Add("search_sure_confidence", &O::search_sure_confidence, Range::Between(0, 1))
           .Add("min_points", &O::min_points, Range::AtLeast(10))
           .Add("max_jump_m", &O::max_jump_m, Range::Above(0))
           .Add("max_jump_deg", &O::max_jump_deg, Range::Above(0))
@@ -221,9 +222,19 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   if (options_.rests_on_support) {
     admissible = [&](const Pose& p) { return std::abs(support_offset(p)) <= options_.support_tolerance_m; };
   }
-  const AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine, admissible);
+  auto confidence_of = [](const AlignReport& a) {
+    return a.success ? (a.coverage >= 0 ? a.inlier_fraction * a.coverage : a.inlier_fraction) : -1.0;
+  };
+  AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine, admissible);
+  if (r.success && confidence_of(r) < options_.search_sure_confidence) {
+    // Unsure: a second opinion from another random sequence; the more confident wins.
+    AlignOptions again = options_.align;
+    again.seed = options_.align.seed * 0x9E3779B97F4A7C15ull + 1;
+    AlignReport second = AlignGlobal(*model_, scene, again, options_.refine, admissible);
+    if (confidence_of(second) > confidence_of(r)) r = std::move(second);
+  }
   if (r.success) {
-    const double confidence = r.coverage >= 0 ? r.inlier_fraction * r.coverage : r.inlier_fraction;
+    const double confidence = confidence_of(r);
     if (confidence >= options_.search_min_confidence) return take(r, TrackState::kSearching);
     // It explains the readings but leaves much of the part unseen: a twin (the gearbox's cover
     // matched turned, a leg of a thin part on another). Not published; searched again next frame.

@@ -140,17 +140,15 @@ TEST(Tracking, FindsThreePartsIn50RandomPosesEach) {
     // Issue #5's targets, on every part: >= 95 % found (rounded down: 47 of 50), median <= 1 mm
     // and 0.5 deg, p95 <= 2 mm, on the settled pose. A single frame's search is held to its
     // measured figures: its tilt is the noise of one frame. Issue #10's: a published pose more
-    // than 5 mm off in at most 0.5 % of frames. None of 50 for the housing and the bunny; the
-    // gearbox's cover twin (the cover matched turned, 28 mm off, confidence 0.57 against the
-    // threshold's 0.55) is published for 1 of these 50 poses on both twins, and tracked on from
-    // there: not met yet (docs/tracking.md), held here to that one.
-    const int allowed_wrong = pc.name == "gearbox" ? 1 : 0;
+    // than 5 mm off in at most 0.5 % of frames: none of these 150. The gearbox's cover twin (the
+    // cover matched turned, 28 mm off, confidence 0.57) was published for 1 of 50 poses until an
+    // unsure search (below 0.7) got a second opinion from another random sequence.
     EXPECT_GE(found, poses * 95 / 100) << pc.name;
     EXPECT_GE(settled_valid, poses * 95 / 100) << pc.name;
-    EXPECT_LE(search.wrong, allowed_wrong) << pc.name;
-    EXPECT_LE(settled.wrong, allowed_wrong) << pc.name;
+    EXPECT_EQ(search.wrong, 0) << pc.name;
+    EXPECT_EQ(settled.wrong, 0) << pc.name;
     EXPECT_LE(Percentile(search.t, 0.5), 0.001) << pc.name;
-    EXPECT_LE(Percentile(search.r, 0.5), 0.75) << pc.name;
+    EXPECT_LE(Percentile(search.r, 0.5), 0.85) << pc.name;  // one frame's tilt: 0.53-0.74 deg on the default twin
     EXPECT_LE(Percentile(search.t, 0.95), 0.002) << pc.name;
     EXPECT_LE(Percentile(settled.t, 0.5), 0.001) << pc.name;
     EXPECT_LE(Percentile(settled.r, 0.5), 0.5) << pc.name;

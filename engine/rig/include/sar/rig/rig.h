@@ -56,13 +56,23 @@ struct DepthDevice {
   double max_incidence_deg = 78.0;   ///< surfaces seen more obliquely give no reading
   double edge_gap_m = 0.02;          ///< depth jumps larger than this (at 1 m, scaled by z^2) give no reading
   // Structured-light realism (docs/rig.md, "Depth sensor profiles"); all off in the basic profile.
-  std::string profile = "basic";    ///< ideal | basic | structured_light: the defaults of the keys here
+  std::string profile = "basic";    ///< ideal | basic | structured_light | tof: the defaults of the keys here
   int correlation_px = 0;           ///< noise correlated over this window (the matcher's; Kinect v1: 9)
   double correlated_fraction = 0;   ///<   this share of the noise variance (the rest per pixel)
   double warp_m_at_1m = 0;          ///< RMS of the device's fixed low-frequency depth error at 1 m (~ z^2)
   double mixed_pixel_fraction = 0;  ///< readings at a depth jump that mix both sides (the rest: none)
   bool ir_shadow = false;           ///< no reading where the emitter cannot light the surface
   Eigen::Vector3d emitter_in_device_m{0.075, 0, 0};  ///< the IR emitter in the sensor frame
+  /// No reading where the surface returns too little of the sensor's light: its IR albedo (the
+  /// mean of its albedo, less its specular share) x cos(incidence) x (1 m / distance)^2 below
+  /// this (dark surfaces; 0: off).
+  double min_return = 0;
+  double specular_lobe_deg = 10;  ///< a specular part's surface within this of facing the sensor saturates it
+  // Time of flight (Kinect v2 / Azure Kinect class; docs/rig.md); all off in the other profiles.
+  double tof_noise_m = 0;      ///< sigma of a reading with return 1; sigma = this / sqrt(return)
+  double multipath = 0;        ///< light arriving by one bounce off nearby surfaces, x the physical amount (0: off)
+  double modulation_mhz = 80;  ///< modulation frequency: the phase of the multipath light, the wiggling's period
+  double wiggle_m = 0;         ///< amplitude of the periodic distance error ("wiggling"), period c / (8 f)
   /// The sensor's fixed depth error as calibration measured it (`sar calibrate depth`): belief,
   /// applied to every frame the runtime reads (devices::OpenDepthSource); the twin never reads it.
   std::optional<DepthCorrection> correction;
@@ -86,6 +96,7 @@ struct SimPart {
   double scale = 1.0;
   Eigen::Vector3d albedo = {0.6, 0.6, 0.6};
   Pose workbench_from_object;
+  double specular = 0;  ///< share of the light reflected as by a mirror (polished metal: 0.5-0.9)
 };
 
 /// A device's optics: intrinsics and pose in the workbench frame.

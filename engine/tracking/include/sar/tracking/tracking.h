@@ -74,6 +74,11 @@ struct TrackerOptions {
   /// lowest threshold at which tracking_reliability's six parts publish at most 0.5 % of poses
   /// more than 5 mm off (docs/tracking.md, "Confidence").
   double search_min_confidence = 0.55;
+  /// A search whose confidence is below this is run again with another random sequence, and the
+  /// more confident of the two kept (0: never). A twin (the gearbox's cover matched turned,
+  /// confidence 0.57) comes from one unlucky RANSAC draw; the part's true pose, found by the second,
+  /// scores higher (0.60-0.79 on the gearbox). Costs a second search on the unsure frames only.
+  double search_sure_confidence = 0.7;
   int min_points = 150;               ///< fewer scene points in the region: nothing to find
   double max_jump_m = 0.02;           ///< tracking/recovery may move the part this far per frame
   double max_jump_deg = 15;           ///<   and turn it this much; more is a wrong fit (a hand), not motion
