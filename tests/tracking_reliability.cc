@@ -1,6 +1,7 @@
 // Does the tracker's confidence predict its error? On the simulated rig (the runtime believing
 // its calibration, the twin's true part poses as ground truth), each part is laid at random poses
-// on the bench; the tracker searches for it, then tracks it through a small move. Every estimate
+// on the bench; the tracker searches for it, tracks it through a small move, then once more with a
+// hand over it (kept apart: the curves of the occluded updates come last). Every estimate
 // is kept, accepted or not (the acceptance thresholds lowered to let them through), with its
 // inlier fraction, its coverage and its confidence (their product), and its error: the mean
 // distance of the model's points from where they truly are (ADD; ADD-S, to the nearest true
@@ -30,6 +31,7 @@ namespace {
 struct Sample {
   std::string part;
   bool search = true;      ///< a search from nothing (else a tracking update)
+  bool occluded = false;   ///< a tracking update with a hand over the part
   bool found = false;      ///< the tracker returned a pose at all
   bool published = false;  ///< ... and the default thresholds accept it
   double confidence = 0, inliers = 0, coverage = 0, rmse_mm = 0, error_mm = 0;
@@ -119,10 +121,12 @@ int main(int argc, char** argv) {
     const std::vector<Eigen::Vector3f>& points = model->points();
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
-    const auto record = [&](const PoseEstimate& e, const Pose& truth, bool search) {
+    std::mt19937 hand_rng(seed + 1000);  // the hand's own draws: the poses stay those of `seed`
+    const auto record = [&](const PoseEstimate& e, const Pose& truth, bool search, bool occluded = false) {
       Sample s;
       s.part = part.name;
       s.search = search;
+      s.occluded = occluded;
       s.found = e.valid;
       s.confidence = e.confidence;
       s.inliers = e.inlier_fraction;
@@ -149,6 +153,19 @@ int main(int argc, char** argv) {
         record(tracker.Update(read_depth(static_cast<uint64_t>(2 * i + 1))), moved, false);
         samples.back().published = samples.back().published && search_published;  // none without the search
       }
+      // Then a hand over it: a 25 mm wide arm from the operator's side, tilted 40 degrees, its
+      // end 2-6 cm above the part's centre and up to 3 cm beside it; a tracking update under it.
+      if (tracker.last().valid) {
+        const bool tracked_published = samples.back().published;
+        const Eigen::Vector3d c = moved * model->bounds().center().cast<double>();
+        sim.SetFinger(0.025, 40, 0);
+        sim.SetHand(
+            {{0.0,
+              c + Eigen::Vector3d(0.03 * small(hand_rng), 0.03 * small(hand_rng), 0.04 + 0.02 * small(hand_rng))}});
+        record(tracker.Update(read_depth(static_cast<uint64_t>(2 * poses + i))), moved, false, true);
+        samples.back().published = samples.back().published && tracked_published;
+        sim.SetHand({});
+      }
     }
   }
   // Per part: found, published, and published more than 5 mm off.
@@ -167,14 +184,14 @@ int main(int argc, char** argv) {
     std::printf("%-42s %9d %9d %11d %12d %12.2f\n", n.c_str(), searches, found, published, wrong, Percentile(err, 0.5));
   }
   // The reliability curve: per bin of a score, over every estimate that had a pose.
-  const auto curve = [&](const char* what, const std::function<double(const Sample&)>& score) {
+  const auto curve = [&](const char* what, const std::function<double(const Sample&)>& score, bool occluded = false) {
     std::printf("\n%-12s   estimates   >5 mm off   share off   median error mm\n", what);
     for (int b = 0; b < 10; ++b) {
       const double lo = b / 10.0, hi = (b + 1) / 10.0;
       int n = 0, off = 0;
       std::vector<double> err;
       for (const Sample& s : samples) {
-        if (!s.found || score(s) < lo || (score(s) >= hi && b < 9)) continue;
+        if (!s.found || s.occluded != occluded || score(s) < lo || (score(s) >= hi && b < 9)) continue;
         ++n, off += s.error_mm > 5, err.push_back(s.error_mm);
       }
       std::printf("%.1f-%.1f        %9d   %9d   %8.1f %%   %10.2f\n",
@@ -194,7 +211,9 @@ int main(int argc, char** argv) {
     if (!s.found || s.error_mm <= 5) continue;
     std::printf("  %-42s %-8s inliers %.2f, coverage %.2f, RMSE %.2f mm, error %.1f mm%s\n",
                 s.part.c_str(),
-                s.search ? "search" : "tracking",
+                s.search     ? "search"
+                : s.occluded ? "occluded"
+                             : "tracking",
                 s.inliers,
                 s.coverage,
                 s.rmse_mm,
@@ -204,7 +223,7 @@ int main(int argc, char** argv) {
   // The lowest threshold on a score at which at most 0.5 % of what it publishes (RMSE <= 4 mm as
   // well) is more than 5 mm off, and what share of the good estimates it keeps.
   int good_total = 0;
-  for (const Sample& s : samples) good_total += s.found && s.error_mm <= 5;
+  for (const Sample& s : samples) good_total += s.found && !s.occluded && s.error_mm <= 5;
   const auto thresholds = [&](const char* what, const std::function<double(const Sample&)>& score) {
     std::printf("\n%s threshold   published   >5 mm off   share off   good estimates kept\n", what);
     double chosen = -1, kept = 0;
@@ -212,7 +231,7 @@ int main(int argc, char** argv) {
       const double th = t * 0.05;
       int pub = 0, off = 0, good = 0;
       for (const Sample& s : samples) {
-        if (!s.found || score(s) < th || s.rmse_mm > 4) continue;
+        if (!s.found || s.occluded || score(s) < th || s.rmse_mm > 4) continue;
         ++pub, off += s.error_mm > 5, good += s.error_mm <= 5;
       }
       const double share = pub ? 100.0 * off / pub : 0, keep = good_total ? 100.0 * good / good_total : 0.0;
@@ -228,6 +247,27 @@ int main(int argc, char** argv) {
   };
   thresholds("inliers", [](const Sample& s) { return s.inliers; });
   thresholds("confidence (inliers x coverage)", [](const Sample& s) { return s.confidence; });
+  // Tracking under a hand: does the confidence still predict the error, and what is published?
+  int occluded = 0, occluded_published = 0, occluded_wrong = 0, occluded_good = 0;
+  std::vector<double> occluded_err;
+  for (const Sample& s : samples) {
+    if (!s.occluded) continue;
+    ++occluded;
+    if (s.found && s.error_mm <= 5) ++occluded_good;
+    if (s.published) ++occluded_published, occluded_wrong += s.error_mm > 5, occluded_err.push_back(s.error_mm);
+  }
+  std::printf(
+      "\ntracking updates with a hand over the part: %d; published %d (%d more than 5 mm off), %d within 5 mm; "
+      "median error of the published %.2f mm\n",
+      occluded,
+      occluded_published,
+      occluded_wrong,
+      occluded_good,
+      Percentile(occluded_err, 0.5));
+  curve(
+      "occluded: inliers", [](const Sample& s) { return s.inliers; }, true);
+  curve(
+      "occluded: confidence", [](const Sample& s) { return s.confidence; }, true);
   std::printf(
       "(the tracker publishes a search at inliers >= %.2f and confidence >= %.2f, tracking at inliers >= %.2f; "
       "RMSE <= 4 mm)\n",
