@@ -83,7 +83,7 @@ std::vector<Part> BenchParts() {
 // through a list of values, keeping a change when more poses are found, or as many faster; two
 // passes over all the settings. Prints each step and the settings it ends with. PCL's RANSAC
 // draws differ from run to run: on 5 poses per part the same settings found 7 and 9 of 15, so a
-// tuning worth the name needs 20 or more per part (and the benchmark has no "PCL tuned" row yet).
+// tuning worth the name needs 20 or more per part. Its result is the benchmark's "PCL tuned" row.
 int Tune(int poses, const std::string& profile) {
   auto platform = gfx::CreatePlatform();
   struct Case {
@@ -195,6 +195,19 @@ int Tune(int poses, const std::string& profile) {
   return 0;
 }
 
+// PCL's search as tuned for these parts by `tracking_bench tune 20` on the structured-light twin
+// (on poses of its own, not the benchmark's; docs/tracking.md lists its run): the "PCL tuned"
+// row. Of 60 poses the tutorial's settings scaled found 35, these 41: a 6 mm leaf, similarity 0.8,
+// correspondences within one leaf. One pass over leaf, normals, FPFH radius, similarity and
+// correspondence distance; the inlier fraction, randomness and iterations stay the tutorial's.
+sar::bench::PclTuning TunedForTheseParts() {
+  sar::bench::PclTuning t;
+  t.leaf_m = 0.006;
+  t.similarity = 0.8f;
+  t.correspondence_leaves = 1.0;
+  return t;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -207,7 +220,7 @@ int main(int argc, char** argv) {
   const std::string profile = argc > 2 ? argv[2] : "";
   const std::vector<Part> parts = BenchParts();
   auto platform = gfx::CreatePlatform();
-  Tally ours_all, stock_all, ours_track_all, stock_track_all, iss_all, seed_all;
+  Tally ours_all, stock_all, tuned_all, ours_track_all, stock_track_all, iss_all, seed_all;
   std::printf(
       "tracking_bench: %d random poses per part, simulated Kinect-class sensor of the rig file, "
       "profile %s\n",
@@ -234,10 +247,12 @@ int main(int argc, char** argv) {
     // PCL's model, prepared outside the timer as ours is: the tutorial's 5 mm VoxelGrid leaf
     // (our inlier distance and keypoint spacing, for parts of 10-25 cm).
     const auto pcl_model = sar::bench::PreparePclModel(*model, sar::bench::PclTutorialSettings());
+    const auto pcl_tuned =
+        sar::bench::PreparePclModel(*model, TunedForTheseParts().For(model->bounds().sizes().norm()));
     Preprocessor pre(rig.depth.intrinsics, rig.depth.workbench_from_device, o.preprocess);
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> ux(-0.12, 0.12), uy(0.10, 0.30), yaw(-M_PI, M_PI), small(-1, 1);
-    Tally ours, stock, ours_track, stock_track, iss, seed;
+    Tally ours, stock, tuned, ours_track, stock_track, iss, seed;
     for (int i = 0; i < poses; ++i) {
       const Pose truth = Pose::FromEulerXyz(0, 0, yaw(rng), {ux(rng), uy(rng), 0}) * part.upright;
       sim.SetPartPose("part", truth);
@@ -252,6 +267,8 @@ int main(int argc, char** argv) {
       iss.Add(ai.success, ai.target_from_model, truth, c, ai.seconds);
       const AlignReport b = AlignPclSearch(*pcl_model, *model, scene, o.align);
       stock.Add(b.success, b.target_from_model, truth, c, b.seconds);
+      const AlignReport bt = AlignPclSearch(*pcl_tuned, *model, scene, o.align);
+      tuned.Add(bt.success, bt.target_from_model, truth, c, bt.seconds);
       const AlignReport sd = sar::bench::AlignSeedPipeline(*pcl_model, *model, scene, o.align);
       seed.Add(sd.success, sd.target_from_model, truth, c, sd.seconds);
       // Tracking update: from the last frame's pose, 3 mm and 2 degrees off.
@@ -271,12 +288,14 @@ int main(int argc, char** argv) {
     ours.Print("initial alignment, this project");
     iss.Print("  the same, one keypoint per voxel");
     stock.Print("initial alignment, PCL tutorial");
+    tuned.Print("initial alignment, PCL tuned");
     seed.Print("initial alignment, seed (SIFT, SAC-IA)");
     ours_track.Print("tracking update, this project");
     stock_track.Print("tracking update, PCL ICP, plane");
     const std::pair<Tally*, const Tally*> sums[] = {{&ours_all, &ours},
                                                     {&iss_all, &iss},
                                                     {&stock_all, &stock},
+                                                    {&tuned_all, &tuned},
                                                     {&seed_all, &seed},
                                                     {&ours_track_all, &ours_track},
                                                     {&stock_track_all, &stock_track}};
@@ -291,11 +310,27 @@ int main(int argc, char** argv) {
   ours_all.Print("initial alignment, this project");
   iss_all.Print("  the same, one keypoint per voxel");
   stock_all.Print("initial alignment, PCL tutorial");
+  tuned_all.Print("initial alignment, PCL tuned");
   seed_all.Print("initial alignment, seed (SIFT, SAC-IA)");
   ours_track_all.Print("tracking update, this project");
   stock_track_all.Print("tracking update, PCL ICP, plane");
-  std::printf("ratios (PCL / this project, median time): initial alignment %.1fx, tracking update %.1fx\n",
-              Median(stock_all.ms) / Median(ours_all.ms),
-              Median(stock_track_all.ms) / Median(ours_track_all.ms));
+  std::printf(
+      "ratios (PCL / this project, median time): initial alignment %.1fx (PCL tuned %.1fx), tracking update "
+      "%.1fx\n",
+      Median(stock_all.ms) / Median(ours_all.ms),
+      Median(tuned_all.ms) / Median(ours_all.ms),
+      Median(stock_track_all.ms) / Median(ours_track_all.ms));
+  const sar::bench::PclTuning t = TunedForTheseParts();
+  std::printf(
+      "PCL tuned: leaf %g m, normals %g leaves, FPFH radius %g x the part's diagonal, %d iterations, randomness %d, "
+      "similarity %g, correspondences %g leaves, inlier fraction %g\n",
+      t.leaf_m,
+      t.normal_leaves,
+      t.feature_fraction,
+      t.iterations,
+      t.randomness,
+      t.similarity,
+      t.correspondence_leaves,
+      t.inlier_fraction);
   return 0;
 }

@@ -51,15 +51,11 @@ depth:                # a Kinect v1 / Xtion class sensor
   look_at: {eye: [0.05, 0.75, 1.0], target: [0.0, 0.10, 0.0], up: [0, -1, 0]}
   range_m: [0.4, 4.0]
   fps: 30
-  axial_noise: {a_m: 0.0012, b: 0.0019, z0_m: 0.4}   # sigma(z) = a + b (z - z0)^2 (Nguyen et al. 2012)
   baseline_m: 0.075
-  disparity_step_px: 0.125
-  lateral_noise_px: 0.5
-  max_incidence_deg: 78
-  edge_gap_m: 0.02
-  # The realistic twin: correlated noise, a fixed warp, mixed pixels, the emitter's shadow, dark
-  # and specular surfaces (docs/rig.md, "Depth sensor profiles"). basic: the simpler twin of
-  # before issue #10; tof: a Kinect v2 / Azure Kinect class sensor; ideal: for debugging.
+  # The realistic twin: axial noise after Nguyen et al. 2012, quantised disparity, correlated
+  # noise, a fixed warp, mixed pixels, the emitter's shadow, dark and specular surfaces (docs/rig.md,
+  # "Depth sensor profiles"; a noise key written here overrides the profile's). basic: the simpler
+  # twin of before issue #10; tof: a Kinect v2 / Azure Kinect class sensor; ideal: for debugging.
   profile: structured_light
 
 scene:
