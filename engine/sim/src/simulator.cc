@@ -133,10 +133,11 @@ class GaussianNoise {
     return state_ * 0x2545F4914F6CDD1Dull;
   }
   double Uniform() { return (static_cast<double>(Next() >> 11) + 0.5) * 0x1.0p-53; }  // in (0, 1)
-  // The inverse of the standard normal CDF (Newton on erfc, from a rational start): exact to 1e-12.
+  // The inverse of the standard normal CDF: Newton on erfc from 0.8 x sqrt(-2 ln p), to 1e-13
+  // (the table's moments and tails are checked by sim/simulator_test).
   static double Quantile(double p) {
     double x = p < 0.5 ? -std::sqrt(-2 * std::log(p)) : std::sqrt(-2 * std::log(1 - p));
-    x = x * 0.8;  // a start inside the basin; Newton converges in a few steps
+    x = x * 0.8;
     for (int k = 0; k < 60; ++k) {
       const double cdf = 0.5 * std::erfc(-x / std::sqrt(2.0));
       const double pdf = std::exp(-0.5 * x * x) / std::sqrt(2 * M_PI);

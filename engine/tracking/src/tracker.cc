@@ -122,6 +122,14 @@ const char* ToString(TrackState s) {
   return "?";
 }
 
+namespace {
+
+// How sure a fit is (PoseEstimate::confidence): the inlier fraction x the coverage, or the inlier
+// fraction alone where there is no coverage.
+double Confidence(const AlignReport& r) { return r.coverage >= 0 ? r.inlier_fraction * r.coverage : r.inlier_fraction; }
+
+}  // namespace
+
 PartTracker::PartTracker(std::shared_ptr<const registration::Model> model,
                          const PinholeCamera& k,
                          const Pose& workbench_from_depth,
@@ -189,7 +197,7 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     e.workbench_from_part = smoother_.Add(r.target_from_model, frame.timestamp_s);
     e.inlier_fraction = r.inlier_fraction;
     e.coverage = r.coverage;
-    e.confidence = r.coverage >= 0 ? r.inlier_fraction * r.coverage : r.inlier_fraction;
+    e.confidence = Confidence(r);
     e.rmse_m = r.rmse_m;
     return finish(e);
   };
@@ -222,9 +230,7 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   if (options_.rests_on_support) {
     admissible = [&](const Pose& p) { return std::abs(support_offset(p)) <= options_.support_tolerance_m; };
   }
-  auto confidence_of = [](const AlignReport& a) {
-    return a.success ? (a.coverage >= 0 ? a.inlier_fraction * a.coverage : a.inlier_fraction) : -1.0;
-  };
+  auto confidence_of = [](const AlignReport& a) { return a.success ? Confidence(a) : -1.0; };
   AlignReport r = AlignGlobal(*model_, scene, options_.align, options_.refine, admissible);
   if (r.success && confidence_of(r) < options_.search_sure_confidence) {
     // Unsure: a second opinion from another random sequence; the more confident wins.
