@@ -164,21 +164,27 @@ class GaussianNoise {
 
 // A unit-variance noise field correlated over a `window` x `window` box: the block matcher of a
 // structured-light sensor averages its error over its correlation window (Kinect v1: 9 x 9).
-std::vector<float> CorrelatedField(int w, int h, int window, GaussianNoise& normal) {
-  std::vector<float> white(static_cast<size_t>(w) * h), rows(white.size()), out(white.size());
-  for (float& v : white) v = normal();
+// The field is w x h, drawn for the pixels [x0, x1) x [y0, y1) alone (0 elsewhere): the white
+// noise under them reaches half a window further, clamped at the image's border, so a part of
+// the frame has the statistics of a whole one (and the whole frame is the rectangle of all).
+std::vector<float> CorrelatedField(int w, int h, const PixelRect& rect, int window, GaussianNoise& normal) {
   const int r = window / 2;
+  const int wx0 = std::max(rect.x0 - r, 0), wx1 = std::min(rect.x1 + r, w);
+  const int wy0 = std::max(rect.y0 - r, 0), wy1 = std::min(rect.y1 + r, h);
+  std::vector<float> white(static_cast<size_t>(w) * h), rows(white.size()), out(white.size());
+  for (int y = wy0; y < wy1; ++y)
+    for (int x = wx0; x < wx1; ++x) white[static_cast<size_t>(y) * w + x] = normal();
   // A separable box sum (clamped at the borders), divided by the window's side: unit variance.
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
+  for (int y = wy0; y < wy1; ++y) {
+    for (int x = rect.x0; x < rect.x1; ++x) {
       float sum = 0;
       for (int i = -r; i <= r; ++i) sum += white[static_cast<size_t>(y) * w + std::clamp(x + i, 0, w - 1)];
       rows[static_cast<size_t>(y) * w + x] = sum;
     }
   }
   const float norm = 1.0f / static_cast<float>(2 * r + 1);
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
+  for (int y = rect.y0; y < rect.y1; ++y) {
+    for (int x = rect.x0; x < rect.x1; ++x) {
       float sum = 0;
       for (int i = -r; i <= r; ++i) sum += rows[static_cast<size_t>(std::clamp(y + i, 0, h - 1)) * w + x];
       out[static_cast<size_t>(y) * w + x] = sum * norm;
@@ -326,7 +332,12 @@ struct Simulator::Impl {
   }
 
   enum Passes { kPositionsOnly = 0, kNormals = 1, kAlbedo = 2 };  // positions always come
-  GBuffer Render(const Scene& scene, ViewCache& v, const Pose& workbench_from_device, int passes) {
+  // With `canvas_only`, positions are computed for those canvas pixels alone (the rest invalid).
+  GBuffer Render(const Scene& scene,
+                 ViewCache& v,
+                 const Pose& workbench_from_device,
+                 int passes,
+                 const PixelRect* canvas_only = nullptr) {
     platform.MakeCurrent();
     GBuffer g;
     g.width = v.remap.canvas.width;
@@ -349,8 +360,10 @@ struct Simulator::Impl {
     const double n = kClip.near_m, f = kClip.far_m;
     const Eigen::Matrix3d r = workbench_from_device.RotationMatrix();
     const Eigen::Vector3d& t = workbench_from_device.translation();
-    for (int y = 0; y < g.height; ++y) {
-      for (int x = 0; x < g.width; ++x) {
+    const PixelRect all{0, 0, g.width, g.height};
+    const PixelRect& c = canvas_only ? *canvas_only : all;
+    for (int y = c.y0; y < c.y1; ++y) {
+      for (int x = c.x0; x < c.x1; ++x) {
         const size_t i = static_cast<size_t>(y) * g.width + x;
         if (depth[i] >= 1.0f) continue;
         const double z = 2 * f * n / (f + n - (2.0 * depth[i] - 1) * (f - n));
@@ -792,10 +805,13 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
   const PinholeCamera& k = dev.intrinsics;
   const int w = k.width, h = k.height;
   const Scene scene = s.SceneAt(t);
-  const std::string key = GeometryKey(scene);
+  std::string key = GeometryKey(scene);
+  if (only)
+    key += "only:" + std::to_string(only->x0) + "," + std::to_string(only->y0) + "," + std::to_string(only->x1) + "," +
+           std::to_string(only->y1);
   if (key != s.depth_key) {
     s.depth_key = key;
-    DepthTruth(scene);
+    DepthTruth(scene, only);
   }
   const std::vector<double>& z = s.depth_z;
   const std::vector<uint8_t>& edge = s.depth_edge;
@@ -814,7 +830,7 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
   std::vector<float> correlated;
   if (dev.correlated_fraction > 0 && dev.correlation_px > 1) {
     GaussianNoise field_noise(s.rig.seed * 0x94D049BB133111EBull + frame_index * 2 + 1);
-    correlated = CorrelatedField(w, h, dev.correlation_px, field_noise);
+    correlated = CorrelatedField(w, h, {x0, y0, x1, y1}, dev.correlation_px, field_noise);
   }
   const double c_share = correlated.empty() ? 0.0 : std::sqrt(dev.correlated_fraction);
   const double i_share = correlated.empty() ? 1.0 : std::sqrt(1 - dev.correlated_fraction);
@@ -868,14 +884,42 @@ DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRec
   return f;
 }
 
-void Simulator::DepthTruth(const Scene& scene) {
+void Simulator::DepthTruth(const Scene& scene, const PixelRect* only) {
   Impl& s = *impl_;
   const rig::DepthDevice& dev = s.rig.depth;
   const PinholeCamera& k = dev.intrinsics;
+  const int w = k.width, h = k.height;
+  // The pixels whose truth is worked out: `only`, grown by what reaches into it (a reading's
+  // lateral displacement, the edge test's neighbours; multipath's window).
+  PixelRect r{0, 0, w, h};
+  if (only) {
+    const int grow = dev.multipath > 0 ? 48 : 8;
+    r = {std::max(only->x0 - grow, 0),
+         std::max(only->y0 - grow, 0),
+         std::min(only->x1 + grow, w),
+         std::min(only->y1 + grow, h)};
+  }
+  // The canvas pixels those sample (the remap's bounding box, a pixel more for the bilinear taps).
+  PixelRect canvas{0, 0, s.depth_view.remap.canvas.width, s.depth_view.remap.canvas.height};
+  if (only) {
+    int cx0 = canvas.x1, cy0 = canvas.y1, cx1 = 0, cy1 = 0;
+    for (int y = r.y0; y < r.y1; ++y) {
+      for (int x = r.x0; x < r.x1; ++x) {
+        const size_t i = static_cast<size_t>(y) * w + x;
+        const float cu = s.depth_view.remap.map[2 * i], cv = s.depth_view.remap.map[2 * i + 1];
+        if (cu < -1e8f) continue;
+        cx0 = std::min(cx0, static_cast<int>(std::floor(cu)) - 1),
+        cy0 = std::min(cy0, static_cast<int>(std::floor(cv)) - 1);
+        cx1 = std::max(cx1, static_cast<int>(std::floor(cu)) + 3),
+        cy1 = std::max(cy1, static_cast<int>(std::floor(cv)) + 3);
+      }
+    }
+    canvas = {std::max(cx0, 0), std::max(cy0, 0), std::min(cx1, canvas.x1), std::min(cy1, canvas.y1)};
+  }
   // The light a surface returns matters for dark and specular surfaces and for time of flight.
   const bool materials = dev.min_return > 0 || dev.tof_noise_m > 0 || dev.multipath > 0;
-  const GBuffer g =
-      s.Render(scene, s.depth_view, dev.workbench_from_device, Impl::kNormals | (materials ? Impl::kAlbedo : 0));
+  const GBuffer g = s.Render(
+      scene, s.depth_view, dev.workbench_from_device, Impl::kNormals | (materials ? Impl::kAlbedo : 0), &canvas);
   // Each surface's specular share, drawn as its colour (only when a part has one).
   GBuffer specular;
   if (materials && std::any_of(s.rig.scene.parts.begin(), s.rig.scene.parts.end(), [](const rig::SimPart& p) {
@@ -889,12 +933,11 @@ void Simulator::DepthTruth(const Scene& scene) {
       o.style.color = {static_cast<float>(share), static_cast<float>(share), static_cast<float>(share), 1};
       o.style.use_textures = false;
     }
-    specular = s.Render(shares, s.depth_view, dev.workbench_from_device, Impl::kAlbedo);
+    specular = s.Render(shares, s.depth_view, dev.workbench_from_device, Impl::kAlbedo, &canvas);
   }
   const double cos_lobe = std::cos(dev.specular_lobe_deg * M_PI / 180.0);
   const Pose sensor_from_workbench = dev.workbench_from_device.Inverse();
   const Eigen::Vector3d centre = dev.workbench_from_device.translation();
-  const int w = k.width, h = k.height;
   const double cos_max = std::cos(dev.max_incidence_deg * M_PI / 180.0);
 
   // The emitter's view, when its shadow counts: a surface it cannot light gives no reading.
@@ -922,6 +965,8 @@ void Simulator::DepthTruth(const Scene& scene) {
   // For the multipath: each pixel's surface point, normal and diffuse albedo (workbench frame).
   std::vector<Surfel> surfels(dev.multipath > 0 ? z.size() : 0);
   for (size_t i = 0; i < z.size(); ++i) {
+    const int px = static_cast<int>(i % static_cast<size_t>(w)), py = static_cast<int>(i / static_cast<size_t>(w));
+    if (px < r.x0 || px >= r.x1 || py < r.y0 || py >= r.y1) continue;
     const Sample smp = Impl::At(g, s.depth_view.remap, i);
     if (!smp.valid) continue;
     const Eigen::Vector3d to_sensor = centre - smp.p;
@@ -954,8 +999,8 @@ void Simulator::DepthTruth(const Scene& scene) {
   edge.assign(z.size(), 0);
   std::vector<double>& far = s.depth_far;
   far.assign(dev.mixed_pixel_fraction > 0 ? z.size() : 0, 0.0);
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
+  for (int y = r.y0; y < r.y1; ++y) {
+    for (int x = r.x0; x < r.x1; ++x) {
       const double zc = z[static_cast<size_t>(y) * w + x];
       if (zc <= 0) continue;
       const double gap = dev.edge_gap_m * zc * zc;

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <iostream>
 #include <map>
@@ -327,6 +328,158 @@ TEST(Touch, APalmAForearmOrAPartOnTheButtonsIsNotAPress) {
   EXPECT_EQ(events["palm"], 0);
   EXPECT_EQ(events["block"], 0);
   EXPECT_EQ(events["forearm"], 0);
+}
+
+// Ordinary work near the buttons (issue #10's false events per hour): what an operator does at a
+// bench with a row of buttons and a strip, none of it a press. Episodes, drawn at random:
+//  - reach: over the row (1.5-6 cm up, 0.25-0.6 m/s) to the bench behind the strip, work there
+//    with the fingertip down for 0.5-2.5 s, come back;
+//  - hover: the fingertip 5-8 cm over a button while reading it, 0.5-3 s, wavering by 3 mm;
+//  - bench: the fingertip down on the bench 2-5 cm from a button's centre, 0.5-3 s;
+//  - part: the block carried in 2-4 cm up and put down 1-3 cm beside a button, 2-6 s;
+//  - palm: the palm lowered to rest 2-8 mm beside a button, 2-6 s;
+//  - forearm: the forearm along the operator's reach over a button, 1-5 cm up, while the finger
+//    works behind the row, 2-6 s.
+// Between episodes, 0.5-2 s with nothing in view. SAR_TOUCH_SOAK_MINUTES sets the simulated time
+// (3 by default; docs/teaching.md gives an hour's figures).
+TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
+  BusyBench bench;
+  TouchDetector d(bench.rig.depth.intrinsics, bench.rig.depth.workbench_from_device);
+  bench.sim.SetHand({});
+  while (!d.LearnBackground(bench.sim.RenderDepth(0.0, bench.frame++))) {
+  }
+  const std::vector<Region> row = Row();
+  d.SetRegions(row);
+  const TouchDetector::Bounds b = d.CandidateBounds();
+  const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
+  const char* env = std::getenv("SAR_TOUCH_SOAK_MINUTES");
+  const double minutes = env ? std::atof(env) : 3.0;
+  std::mt19937 rng(1512);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto in = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
+  const Eigen::Vector3d start(0.0, -0.18, 0.12);  // the operator's hand, resting in front
+  struct PartPath {
+    std::string name;
+    std::vector<std::pair<double, Pose>> keys;  // (t, pose); away before the first, after the last
+  };
+  auto pose_at = [](const PartPath& p, double t) {
+    if (p.keys.empty() || t < p.keys.front().first || t > p.keys.back().first) return BusyBench::Away();
+    for (size_t i = 1; i < p.keys.size(); ++i) {
+      if (t > p.keys[i].first) continue;
+      const auto& [t0, a] = p.keys[i - 1];
+      const auto& [t1, c] = p.keys[i];
+      const double f = t1 > t0 ? (t - t0) / (t1 - t0) : 1.0;
+      return Pose(a.rotation().slerp(f, c.rotation()), a.translation() + f * (c.translation() - a.translation()));
+    }
+    return p.keys.back().second;
+  };
+  std::map<std::string, int> events, episodes, most_points, most_guard;  // (not vacuous: what the boxes saw)
+  std::map<std::string, double> seconds;
+  double t = 0;
+  while (t < minutes * 60) {
+    const char* kinds[] = {"reach", "hover", "bench", "part", "palm", "forearm"};
+    const std::string kind = kinds[static_cast<size_t>(u(rng) * 6) % 6];
+    const Region& button = row[static_cast<size_t>(u(rng) * 5) % 5];
+    const Eigen::Vector3d c = button.workbench_from_region.translation();
+    std::vector<rig::HandKeyframe> hand;
+    PartPath part;
+    double t_end = t;
+    auto move = [&](const Eigen::Vector3d& to, double speed) {  // the fingertip, at that speed
+      const Eigen::Vector3d from = hand.empty() ? start : hand.back().fingertip;
+      if (hand.empty()) hand.push_back({t, start});
+      t_end += std::max((to - from).norm() / speed, 0.05);
+      hand.push_back({t_end, to});
+    };
+    auto stay = [&](double s) {
+      t_end += s;
+      hand.push_back({t_end, hand.back().fingertip});
+    };
+    bench.sim.SetFinger(in(0.006, 0.010), in(0, 60), in(-60, 60));
+    if (kind == "reach" || kind == "forearm") {
+      const double h = in(0.015, 0.06), speed = in(0.25, 0.6);
+      const Eigen::Vector3d far(in(-0.2, 0.2), in(0.16, 0.28), 0.002);
+      move({c.x(), c.y(), h}, speed);
+      move({far.x(), far.y(), h}, speed);
+      move(far, 0.1);
+      const double t_down = t_end;
+      stay(kind == "reach" ? in(0.5, 2.5) : in(2, 6));
+      if (kind == "forearm") {
+        // The forearm follows the reach: along it, over the button, its underside 1-5 cm up.
+        const Eigen::Vector3d elbow(c.x() + in(-0.01, 0.01), -0.09, in(0.01, 0.05));
+        const double yaw = M_PI / 2 + std::atan2(far.x() - c.x(), far.y() - elbow.y()) * -1;
+        const Pose lying(Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())), elbow);
+        const Pose coming(lying.rotation(), elbow + Eigen::Vector3d(0, -0.15, 0.03));
+        part = {"forearm", {{t, coming}, {t_down, lying}, {t_end, lying}, {t_end + 0.5, coming}}};
+      }
+      move({far.x(), far.y(), h}, 0.1);
+      move(start, speed);
+    } else if (kind == "hover") {
+      const double h = in(0.05, 0.08);
+      move({c.x(), c.y() - 0.03, h + 0.03}, 0.3);
+      move({c.x(), c.y(), h}, 0.1);
+      const double hold = in(0.5, 3.0);
+      for (double s = 0; s < hold; s += 0.25)
+        move({c.x() + in(-0.003, 0.003), c.y() + in(-0.003, 0.003), h + in(-0.003, 0.003)}, 0.02);
+      move(start, 0.3);
+    } else if (kind == "bench") {
+      const double a = in(0, 2 * M_PI), r = in(0.02, 0.05);
+      const Eigen::Vector3d at = c + r * Eigen::Vector3d(std::cos(a), std::sin(a), 0) + Eigen::Vector3d(0, 0, 0.002);
+      move(at + Eigen::Vector3d(0, -0.02, 0.04), 0.3);
+      move(at, 0.1);
+      stay(in(0.5, 3.0));
+      move(at + Eigen::Vector3d(0, 0, 0.05), 0.1);
+      move(start, 0.3);
+    } else {
+      // The block or the palm beside the button: its edge 1-3 cm (block) or 2-8 mm (palm) from
+      // the button's, on any side but the strip's.
+      const bool palm = kind == "palm";
+      const double a = in(-M_PI, 0.2 * M_PI);  // not behind the button, where the strip is
+      const double gap = palm ? in(0.002, 0.008) : in(0.01, 0.03);
+      const double reach = 0.0075 + gap + (palm ? 0.047 : 0.03 * std::sqrt(2.0));
+      const Eigen::Vector3d at = c + reach * Eigen::Vector3d(std::cos(a), std::sin(a), 0);
+      const Eigen::Quaterniond yaw(Eigen::AngleAxisd(in(0, M_PI), Eigen::Vector3d::UnitZ()));
+      const double up = palm ? in(0.01, 0.03) : in(0.02, 0.04);
+      const double t_in = t + in(0.6, 1.2), t_rest = t_in + 0.3, t_up = t_rest + in(2, 6);
+      part = {palm ? "palm" : "block",
+              {{t, Pose(yaw, at + Eigen::Vector3d(0, -0.2, up))},
+               {t_in, Pose(yaw, at + Eigen::Vector3d(0, 0, up))},
+               {t_rest, Pose(yaw, at)},
+               {t_up, Pose(yaw, at)},
+               {t_up + 0.3, Pose(yaw, at + Eigen::Vector3d(0, 0, up))},
+               {t_up + 1.0, Pose(yaw, at + Eigen::Vector3d(0, -0.2, up))}}};
+      t_end = t_up + 1.0;
+      hand.clear();  // the finger is part of the palm, or holds the block (not drawn)
+    }
+    bench.sim.SetHand(hand);
+    const double idle = in(0.5, 2.0);
+    int n = 0;
+    for (double s = t; s < t_end + idle; s += 1.0 / kFps) {
+      if (!part.name.empty()) bench.sim.SetPartPose(part.name, pose_at(part, s));
+      for (const TouchEvent& e : d.Process(bench.sim.RenderDepth(s, bench.frame++, &only))) {
+        ++n;
+        std::cout << "[ false    ] " << kind << " near " << button.name << ": an event on " << e.region << " at "
+                  << e.time_s << " s\n";
+      }
+      for (const auto& [name, r] : d.reports()) {
+        most_points[kind] = std::max(most_points[kind], r.points);
+        most_guard[kind] = std::max(most_guard[kind], r.guard_points);
+      }
+    }
+    if (!part.name.empty()) bench.sim.SetPartPose(part.name, BusyBench::Away());
+    events[kind] += n;
+    ++episodes[kind];
+    seconds[kind] += t_end + idle - t;
+    t = t_end + idle;
+  }
+  int total = 0;
+  std::cout << "[ figures  ] " << t / 60 << " min of ordinary work near the buttons:";
+  for (const auto& [kind, n] : episodes) {
+    std::cout << " " << kind << " " << n << " (" << seconds[kind] << " s, " << events[kind] << " events, at most "
+              << most_points[kind] << " points in a box, " << most_guard[kind] << " in its ring)";
+    total += events[kind];
+  }
+  std::cout << "; " << total << " false events, " << total / (t / 3600) << " per hour\n";
+  EXPECT_EQ(total, 0);
 }
 
 TEST(TouchOptions, LoadedFromYamlAndChecked) {

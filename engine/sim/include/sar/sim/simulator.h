@@ -118,7 +118,7 @@ class Simulator {
  private:
   struct Transport;
   Transport PrepareTransport(double t_s);
-  void DepthTruth(const Scene& scene);
+  void DepthTruth(const Scene& scene, const PixelRect* only);
   CameraShot Shade(const Transport& transport, const Image& projector_image, double t_s, uint64_t frame_index) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
