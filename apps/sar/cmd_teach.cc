@@ -38,6 +38,12 @@ class TeachCommand final : public Command {
     cli->add_flag("--window", window_, "Show the projector image fullscreen on the rig's projector monitor");
     cli->add_flag("--no-operator", no_operator_, "Simulated rig: no scripted operator (nobody touches anything)");
     cli->add_option("--max-s", max_s_, "Stop after this many seconds of session time")->capture_default_str();
+    cli->add_option("--outline-check",
+                    outline_check_s_,
+                    "Every this many seconds, measure from the camera how far each tracked part's projected outline "
+                    "lands from its edges, and log it (0: off; simulated rig)")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
   }
 
   int Run() override {
@@ -73,6 +79,7 @@ class TeachCommand final : public Command {
     o.out_dir = window_ ? "" : out_;
     o.window = window_;
     o.max_s = max_s_;
+    o.outline_check.every_s = outline_check_s_;
     if (sim) {
       if (!no_operator_) {
         const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch);
@@ -101,7 +108,7 @@ class TeachCommand final : public Command {
   }
 
   std::string lesson_path_, rig_ = "sim", out_ = "out/teach", log_path_, clock_ = "auto";
-  double render_fps_ = 10, camera_fps_ = 1, max_s_ = 900;
+  double render_fps_ = 10, camera_fps_ = 1, max_s_ = 900, outline_check_s_ = 0;
   bool fresh_ = false, window_ = false, no_operator_ = false;
 };
 

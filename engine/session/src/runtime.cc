@@ -8,6 +8,7 @@
 #include <deque>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -160,6 +161,7 @@ class Runtime {
   void TrackParts(const DepthFrame& f, double now);
   void RenderLoop();
   void RenderFrame(const Snap& snap);
+  void CheckOutlines(const lesson::StepState& st, double t);
   /// Logs an "error" event, shows it on the status line and keeps it for the report. Never throws.
   void Report(const std::string& thread, const std::string& message, const std::string& action);
   void StopWith(const std::string& why);
@@ -178,6 +180,8 @@ class Runtime {
   std::unique_ptr<lesson::LessonComposer> composer_;
   std::unique_ptr<SceneRenderer> renderer_;
   std::unique_ptr<devices::BenchCamera> camera_;
+  std::unique_ptr<OutlineCheck> outline_check_;  ///< with the camera, when asked for
+  std::map<std::string, std::pair<std::shared_ptr<const Mesh>, double>> part_meshes_;  ///< its parts (mesh, scale)
   cv::VideoWriter projector_video_, camera_video_;
   // The session and its touch detector and trackers.
   std::unique_ptr<TeachingSession> session_;  ///< made once the outputs are open (it starts the log)
@@ -198,6 +202,8 @@ class Runtime {
   // The render thread's.
   int last_step_ = -1;
   double next_camera_ = 0;
+  double next_outline_check_ = 0;
+  uint64_t check_frames_ = 0;
 
   // Written by one thread each, read after the joins.
   std::vector<double> touch_ms_, tracking_ms_, tracking_thread_ms_, render_ms_, latency_ms_;
@@ -252,6 +258,12 @@ Runtime::Runtime(
                          o.camera_fps,
                          cv::Size(rig.camera.intrinsics.width / 2, rig.camera.intrinsics.height / 2));
     }
+  }
+  if (camera_ && o.outline_check.every_s > 0 && o.track_parts) {
+    outline_check_ = std::make_unique<OutlineCheck>(rig, *platform_, o.outline_check);
+    for (const lesson::Part& p : lesson.parts)
+      part_meshes_[p.name] = {std::make_shared<const Mesh>(LoadMesh(p.mesh)), p.scale};
+    next_outline_check_ = o.outline_check.every_s;
   }
   session_ = std::make_unique<TeachingSession>(
       lesson,
@@ -516,6 +528,10 @@ void Runtime::RenderFrame(const Snap& snap) {
     ++report_.camera_frames;
     if (snap.t >= next_camera_) next_camera_ += 1.0 / o_.camera_fps;
   }
+  if (outline_check_ && snap.t >= next_outline_check_) {
+    next_outline_check_ += o_.outline_check.every_s;
+    CheckOutlines(st, snap.t);
+  }
   if (new_step) {
     if (!o_.out_dir.empty()) SavePng(step_name + "_projector.png", frame);
     if (o_.progress) {
@@ -528,6 +544,30 @@ void Runtime::RenderFrame(const Snap& snap) {
       std::fflush(stdout);
     }
     last_step_ = st.step;
+  }
+}
+
+// The outline check of every tracked part the session shows (not lost): two camera frames each,
+// shown in place of the lesson's (they are not in projector.avi), and an "outline_check" event.
+void Runtime::CheckOutlines(const lesson::StepState& st, double t) {
+  for (const auto& [name, pose] : st.part_poses) {
+    if (st.parts_lost.count(name) || !part_meshes_.count(name)) continue;
+    const auto& [mesh, scale] = part_meshes_.at(name);
+    const CaptureFn capture = [&](const Image& image) {
+      return camera_->Capture(image, t, (uint64_t{1} << 40) + check_frames_++);  // a noise of their own
+    };
+    OutlineReading r = outline_check_->Measure(capture, mesh, scale, pose);
+    r.centre_line.clear(), r.distance_px.clear();
+    nlohmann::json j = {{"part", name},
+                        {"valid", r.valid},
+                        {"pixels", r.pixels},
+                        {"matched", r.matched},
+                        {"median_mm", r.median_mm},
+                        {"p95_mm", r.p95_mm},
+                        {"max_mm", r.max_mm}};
+    if (!r.valid) j["reason"] = r.reason;
+    log_.Append("outline_check", t, j.dump());
+    report_.outline_checks.push_back({t, name, r});
   }
 }
 
@@ -632,6 +672,17 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
   } else {
     os << ", depth frame -> projector frame " << latency_ms.median << " ms (p95 " << latency_ms.p95 << ")";
   }
+  if (!outline_checks.empty()) {
+    std::vector<double> medians;
+    for (const OutlineCheckEntry& e : outline_checks)
+      if (e.reading.valid) medians.push_back(e.reading.median_mm);
+    std::sort(medians.begin(), medians.end());
+    os << "\noutline check: " << outline_checks.size() << " readings, " << medians.size() << " with a figure";
+    if (!medians.empty()) {
+      os << "; the outline lies a median " << medians[medians.size() / 2] << " mm from the part's edges (worst check "
+         << medians.back() << " mm)";
+    }
+  }
   if (!errors.empty()) os << "\n" << errors.size() << " error(s) caught, the first: " << errors.front();
   return os.str();
 }
@@ -646,7 +697,8 @@ const OptionTable<RuntimeOptions>& RuntimeOptions::Table() {
                                           .Add("sensor_retries", &O::sensor_retries, Range::AtLeast(0))
                                           .Add("sensor_retry_s", &O::sensor_retry_s, Range::AtLeast(0))
                                           .Add("processing_error_limit", &O::processing_error_limit, Range::AtLeast(1))
-                                          .Section("session", &O::session, SessionOptions::Table());
+                                          .Section("session", &O::session, SessionOptions::Table())
+                                          .Section("outline_check", &O::outline_check, OutlineCheckOptions::Table());
   return table;
 }
 bool RuntimeOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }

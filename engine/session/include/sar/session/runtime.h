@@ -22,6 +22,7 @@
 #include "sar/lesson/lesson.h"
 #include "sar/rig/rig.h"
 #include "sar/sensing/frames.h"
+#include "sar/session/outline_check.h"
 #include "sar/session/scripted_operator.h"
 #include "sar/session/session.h"
 
@@ -51,6 +52,10 @@ struct RuntimeOptions {
   double max_s = 900;           ///< stop after this long (session time) even if not finished
   bool progress = true;         ///< print a line per step and the summary
   SessionOptions session;
+  /// The in-session overlay check (outline_check.h): every `every_s` seconds, the camera measures
+  /// how far each tracked part's projected outline lands from its edges, and the log keeps it.
+  /// Needs the camera (the simulated rig's, with an output folder); 0: off.
+  OutlineCheckOptions outline_check;
   /// Opens the depth source, on the sensor thread (a simulated sensor needs its own GL context
   /// there), again after a failure. Default: devices::OpenDepthSource for the rig, with the
   /// operator's script on a simulated rig.
@@ -91,6 +96,13 @@ struct RuntimeReport {
   bool simulated_clock = true;
   std::vector<std::string> statuses;  ///< every distinct status line the projector showed
   std::vector<StepTime> cycle_times;
+  /// The outline checks, one per tracked part per check ("outline_check" in the log).
+  struct OutlineCheckEntry {
+    double t = 0;
+    std::string part;
+    OutlineReading reading;  ///< without its pixel lists
+  };
+  std::vector<OutlineCheckEntry> outline_checks;
   /// Errors caught in the runtime's threads ("thread: message"), recovered or not.
   std::vector<std::string> errors;
   /// Why the session ended early ("" when it finished or reached max_s): the thread that failed
