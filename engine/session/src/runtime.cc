@@ -530,7 +530,12 @@ void Runtime::RenderFrame(const Snap& snap) {
   }
   if (outline_check_ && snap.t >= next_outline_check_) {
     next_outline_check_ += o_.outline_check.every_s;
-    CheckOutlines(st, snap.t);
+    try {
+      CheckOutlines(st, snap.t);
+    } catch (const std::exception& e) {  // an optional check: it stops, the session goes on
+      Report("outline check", e.what(), "the outline check is off for the rest of the session");
+      outline_check_.reset();
+    }
   }
   if (new_step) {
     if (!o_.out_dir.empty()) SavePng(step_name + "_projector.png", frame);
