@@ -250,8 +250,9 @@ Runtime::Runtime(
     if (!projector_video_.isOpened()) {
       throw InputError({o.out_dir + "/projector.avi", 0, 0, ""}, "cannot write the video");
     }
-    if (o.camera_fps > 0) camera_ = devices::OpenBenchCamera(rig, *platform_, o.operator_script);
-    if (camera_) {
+    if (o.camera_fps > 0 || o.outline_check.every_s > 0)
+      camera_ = devices::OpenBenchCamera(rig, *platform_, o.operator_script);
+    if (camera_ && o.camera_fps > 0) {
       camera_video_.open(o.out_dir + "/camera.avi",
                          cv::CAP_FFMPEG,
                          cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
@@ -264,6 +265,12 @@ Runtime::Runtime(
     for (const lesson::Part& p : lesson.parts)
       part_meshes_[p.name] = {std::make_shared<const Mesh>(LoadMesh(p.mesh)), p.scale};
     next_outline_check_ = o.outline_check.every_s;
+  } else if (o.outline_check.every_s > 0 && o.progress) {
+    std::fprintf(stderr,
+                 "sar teach: the outline check is off: it needs %s\n",
+                 !o.track_parts      ? "tracked parts"
+                 : o.out_dir.empty() ? "the headless output (no --window)"
+                                     : "a camera the session can read (the simulated rig's; a real camera: #14)");
   }
   session_ = std::make_unique<TeachingSession>(
       lesson,
@@ -519,7 +526,7 @@ void Runtime::RenderFrame(const Snap& snap) {
   if (o_.on_projector_frame) o_.on_projector_frame(frame, st, snap.t);
   const bool new_step = st.step != last_step_;
   const std::string step_name = o_.out_dir + "/step_" + ZeroPadded(st.step + 1, 2) + "_" + lesson_.steps[st.step].id;
-  if (camera_ && (snap.t >= next_camera_ || new_step)) {
+  if (camera_ && o_.camera_fps > 0 && (snap.t >= next_camera_ || new_step)) {
     const Image shot = camera_->Capture(frame, snap.t, static_cast<uint64_t>(report_.camera_frames));
     cv::Mat half;
     cv::resize(ToBgr(shot), half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
