@@ -70,6 +70,7 @@ class TeachCommand final : public Command {
     }
 
     session::RuntimeOptions o;
+    o.session.touch = session::RigTouchOptions(rig);
     const bool sim = rig.depth.driver == "sim";
     o.simulated_clock = clock_ == "auto" ? sim && !window_ : clock_ == "sim";
     if (o.simulated_clock && !sim)

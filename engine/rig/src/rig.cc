@@ -445,7 +445,9 @@ bool DepthDevice::ApplyProfile(const std::string& name) {
 Rig LoadRig(const std::string& path_in) {
   const std::string path = path_in == "sim" ? DefaultRigPath() : path_in;
   const YamlNode root = YamlNode::LoadFile(path);
-  root.CheckKeys({"version", "seed", "calibration", "projector", "camera", "depth", "twin", "scene"});
+  // `touch`: the bench's touch settings, read by the session (session::RigTouchOptions); the rig
+  // does not know their keys.
+  root.CheckKeys({"version", "seed", "calibration", "projector", "camera", "depth", "touch", "twin", "scene"});
   root.CheckVersion(Rig::kVersion);
   Rig rig;
   rig.source = path;

@@ -19,6 +19,7 @@
 #include "sar/core/error.h"
 #include "sar/core/options.h"
 #include "sar/core/paths.h"
+#include "sar/core/yaml.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
@@ -715,6 +716,13 @@ const OptionTable<RuntimeOptions>& RuntimeOptions::Table() {
 }
 bool RuntimeOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
 void RuntimeOptions::Check() const { Table().Check(*this); }
+
+touch::TouchOptions RigTouchOptions(const rig::Rig& rig) {
+  if (rig.source.empty() || !std::filesystem::is_regular_file(rig.source)) return {};
+  const YamlNode root = YamlNode::LoadFile(rig.source);
+  const std::optional<YamlNode> section = root.Find("touch");
+  return section ? touch::LoadTouchOptions(*section) : touch::TouchOptions();
+}
 
 RuntimeReport RunSession(
     const lesson::Lesson& lesson, const rig::Rig& rig, SessionLog& log, int start_step, const RuntimeOptions& options) {

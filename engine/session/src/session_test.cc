@@ -44,6 +44,37 @@ std::vector<std::string> Sequence(const std::vector<LogEvent>& events) {
   return out;
 }
 
+// The bench's touch settings live in its rig file (issue #14): read over the defaults, and a bad
+// one named by the rig file's line and key.
+TEST(RigTouchOptions, ReadFromTheRigFilesTouchSection) {
+  std::ifstream in(test::SourceDir() + "/content/sim/rig.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (size_t at = text.find("../demo/"); at != std::string::npos; at = text.find("../demo/"))
+    text.replace(at, 8, test::SourceDir() + "/content/demo/");
+  auto rig_with = [&](const std::string& name, const std::string& touch) {
+    const std::string path = test::OutputDir() + "/" + name;
+    std::ofstream(path) << text << touch;
+    return rig::LoadRig(path);
+  };
+  const touch::TouchOptions defaults;
+  const rig::Rig plain = rig_with("rig_no_touch.yaml", "");
+  EXPECT_EQ(RigTouchOptions(plain).min_points, defaults.min_points);
+  const rig::Rig tuned = rig_with("rig_touch.yaml", "touch:\n  min_points: 9\n  dwell_s: 0.4\n");
+  const touch::TouchOptions o = RigTouchOptions(tuned);
+  EXPECT_EQ(o.min_points, 9);
+  EXPECT_DOUBLE_EQ(o.dwell_s, 0.4);
+  EXPECT_DOUBLE_EQ(o.guard_m, defaults.guard_m);
+  const rig::Rig bad = rig_with("rig_bad_touch.yaml", "touch:\n  dwell_s: 0.4\n  min_pionts: 9\n");
+  try {
+    RigTouchOptions(bad);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.where().file.find("rig_bad_touch.yaml"), std::string::npos);
+    EXPECT_EQ(e.where().key, "touch.min_pionts");
+    EXPECT_NE(std::string(e.what()).find("min_points"), std::string::npos) << e.what();
+  }
+}
+
 TEST(SessionLog, AppendsWholeLinesAndCutsATornLastLine) {
   const std::string path = FreshLog("log_torn.jsonl");
   {

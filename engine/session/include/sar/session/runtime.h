@@ -111,6 +111,10 @@ struct RuntimeReport {
   std::string Summary(const lesson::Lesson& lesson) const;
 };
 
+/// The touch settings of the bench: the rig file's `touch:` section (docs/teaching.md, "Touch"),
+/// over the defaults. An InputError names the rig file's line and key of a bad one.
+touch::TouchOptions RigTouchOptions(const rig::Rig& rig);
+
 /// Runs a session to its end (or max_s). Throws InputError for a rig, part or output it cannot
 /// use before the session starts; once it runs, an exception in any of its threads is caught,
 /// logged (an "error" event) and shown on the status line. The sensor and tracking recover; a
