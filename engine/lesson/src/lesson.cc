@@ -318,7 +318,7 @@ struct Parser {
   void ParseParts(const YamlNode& parts) {
     for (const YamlNode& n : parts.Items()) {
       Guard([&] {
-        n.CheckKeys({"name", "mesh", "scale", "workbench_from_part"});
+        n.CheckKeys({"name", "mesh", "scale", "workbench_from_part", "track"});
         Part p;
         p.where = n.Location();
         p.name = n["name"].AsString();
@@ -326,6 +326,7 @@ struct Parser {
         p.mesh = Asset(n["mesh"]);
         if (auto s = n.Find("scale")) p.scale = Positive(*s, 100);
         if (auto pose = n.Find("workbench_from_part")) p.workbench_from_part = ParsePose(*pose);
+        p.track = n.Get<bool>("track", true);
         lesson.parts.push_back(p);
       });
     }

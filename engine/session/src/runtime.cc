@@ -283,6 +283,7 @@ Runtime::Runtime(
   if (o.track_parts) {
     if (!o.model_cache_dir.empty()) std::filesystem::create_directories(o.model_cache_dir);
     for (const lesson::Part& p : lesson.parts) {
+      if (!p.track) continue;  // its content stays where the lesson puts it
       trackers_.push_back(
           {p.name,
            o.make_tracker ? o.make_tracker(p) : std::make_unique<ModelTracking>(p, rig, o.model_cache_dir),

@@ -276,7 +276,7 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
   st.part_poses = tracked_;
   if (tracking_) {
     for (const lesson::Part& p : lesson_.parts) {
-      if (!tracked_.count(p.name)) st.parts_lost.insert(p.name);
+      if (p.track && !tracked_.count(p.name)) st.parts_lost.insert(p.name);
     }
   }
   if (!fault_.empty() && now - fault_at_ < kFaultShownS) {

@@ -218,6 +218,33 @@ TEST(Runtime, AnAbsentPartIsReportedAndItsContentHidden) {
   EXPECT_EQ(lost, 1);
 }
 
+// The same bench with the housing marked `track: false`: nothing looks for it, and its content
+// stays at the lesson's fixture pose (issue #14: a placement guide on an empty fixture).
+TEST(Runtime, APartNotTrackedKeepsItsContentAtTheFixture) {
+  lesson::Lesson l = Demo();
+  ASSERT_EQ(l.parts.size(), 1u);
+  l.parts[0].track = false;
+  rig::Rig rig = devices::LoadCalibratedRig("sim");
+  rig.scene.parts.clear();
+  rig.scene.hand.clear();
+  SessionLog log(FreshLog("untracked.jsonl"));
+  RuntimeOptions o;
+  o.render_fps = 2;
+  o.camera_fps = 0;
+  o.progress = false;
+  o.max_s = 1.5;
+  int hidden = 0, frames = 0;
+  o.on_projector_frame = [&](const Image&, const lesson::StepState& st, double) {
+    hidden += st.parts_lost.count("housing") > 0;
+    ++frames;
+  };
+  const RuntimeReport r = RunSession(l, rig, log, 5, o);
+  EXPECT_GT(frames, 0);
+  EXPECT_EQ(hidden, 0);
+  for (const std::string& s : r.statuses) EXPECT_EQ(s.find("looking for"), std::string::npos) << s;
+  for (const auto& e : log.CurrentSession()) EXPECT_NE(e.event, "tracking");
+}
+
 TEST(TeachingSession, ContentOfALostPartIsHidden) {
   const lesson::Lesson l = Demo();
   TeachingSession s(l, nullptr, {}, 5, 0.0, "test");

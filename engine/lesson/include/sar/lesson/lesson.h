@@ -63,6 +63,9 @@ struct Part {
   std::string mesh;  ///< resolved path
   double scale = 1.0;
   Pose workbench_from_part;
+  /// false: the part is not tracked; content relative to it stays at workbench_from_part (a
+  /// fixture, a part the depth sensor cannot see well), never hidden as lost.
+  bool track = true;
   SourceLocation where;
 };
 
