@@ -1,6 +1,7 @@
 // Content checks of a lesson: what `sar author check` adds to the structural checks of LoadLesson.
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <sstream>
 
@@ -43,21 +44,41 @@ struct Checker {
   // Every mesh, image, video and font decodes.
   void Assets() const {
     std::map<std::string, bool> meshes_ok;
-    auto check_mesh = [&](const std::string& path, const SourceLocation& where) {
-      if (meshes_ok.count(path)) return;
-      try {
-        const Mesh m = LoadMesh(path);
-        meshes_ok[path] = m.TriangleCount() > 0;
-        if (m.TriangleCount() == 0) error(where, "the mesh " + path + " has no faces");
-        for (const std::string& w : m.warnings) warn(where, path + ": " + w);
-      } catch (const InputError& e) {
-        meshes_ok[path] = false;
-        error(where, e.what());
+    std::map<std::string, float> mesh_extent;  // the largest side of its bounds, mesh units
+    auto check_mesh = [&](const std::string& path, double scale, const SourceLocation& where) {
+      if (!meshes_ok.count(path)) {
+        try {
+          const Mesh m = LoadMesh(path);
+          meshes_ok[path] = m.TriangleCount() > 0;
+          if (m.TriangleCount() == 0) error(where, "the mesh " + path + " has no faces");
+          for (const std::string& w : m.warnings) warn(where, path + ": " + w);
+          if (m.TriangleCount() > 0) mesh_extent[path] = m.Bounds().sizes().maxCoeff();
+        } catch (const InputError& e) {
+          meshes_ok[path] = false;
+          error(where, e.what());
+        }
+      }
+      // Units: a millimetre mesh read as metres is a thousand times too large.
+      if (!mesh_extent.count(path)) return;
+      const double size_m = mesh_extent.at(path) * scale;
+      char buf[200];
+      if (size_m > 1.5) {
+        std::snprintf(buf,
+                      sizeof buf,
+                      "the mesh is %.3g m across at scale %g: larger than a bench (a mesh in millimetres needs "
+                      "scale: 0.001)",
+                      size_m,
+                      scale);
+        warn(where, buf);
+      } else if (size_m < 0.002) {
+        std::snprintf(
+            buf, sizeof buf, "the mesh is %.3g mm across at scale %g: smaller than 2 mm", size_m * 1000, scale);
+        warn(where, buf);
       }
     };
-    for (const Part& p : lesson.parts) check_mesh(p.mesh, p.where);
+    for (const Part& p : lesson.parts) check_mesh(p.mesh, p.scale, p.where);
     for (const Step& s : lesson.steps) {
-      for (const Model& m : s.models) check_mesh(m.mesh, m.where);
+      for (const Model& m : s.models) check_mesh(m.mesh, m.scale, m.where);
       for (const auto& i : s.images) {
         try {
           const Image img = LoadImage(i.path);

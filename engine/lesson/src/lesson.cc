@@ -347,7 +347,17 @@ struct Parser {
     m.mesh = Asset(n["mesh"]);
     m.relative_to = RelativeTo(n);
     if (auto p = n.Find("pose")) m.parent_from_model = ParsePose(*p);
-    if (auto s = n.Find("scale")) m.scale = Positive(*s, 100);
+    if (auto s = n.Find("scale")) {
+      m.scale = Positive(*s, 100);
+    } else {
+      // A part's own mesh keeps the part's units (a millimetre STL part: its scale 0.001): the
+      // part it is placed relative to first, else any part with that mesh.
+      const Part* own = m.relative_to.empty() ? nullptr : lesson.FindPart(m.relative_to);
+      if (own && own->mesh != m.mesh) own = nullptr;
+      for (const Part& p : lesson.parts)
+        if (!own && p.mesh == m.mesh) own = &p;
+      if (own) m.scale = own->scale;
+    }
     if (auto s = n.Find("shading")) {
       m.shading = s->AsChoice("shading", {"unlit", "lit", "wireframe", "outline"});
     }

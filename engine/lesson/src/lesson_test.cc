@@ -9,6 +9,7 @@
 
 #include "golden.h"
 #include "sar/assets/image.h"
+#include "sar/assets/primitives.h"
 #include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
@@ -156,6 +157,51 @@ TEST(Lesson, LoadLessonOrThrowThrowsTheFirstError) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("no step with id 'three'"), std::string::npos) << e.what();
   }
+}
+
+// Units (issue #14): a step's model of a part's own mesh keeps the part's scale, and a mesh in
+// millimetres read as metres is a warning, not "ok".
+TEST(Lesson, ModelsKeepTheirPartsScaleAndMillimetreMeshesAreCaught) {
+  const std::string dir = test::OutputDir() + "/units_lesson";
+  fs::create_directories(dir);
+  SaveGlb(dir + "/block_mm.glb", MakeMesh({MakeBox({80.0f, 60.0f, 30.0f})}));  // millimetres
+  SaveGlb(dir + "/pin_mm.glb", MakeMesh({MakeBox({4.0f, 4.0f, 20.0f})}));
+  std::ofstream(dir + "/lesson.yaml") << R"(version: 1
+meta: {title: Units}
+layout:
+  panels:
+    - {kind: text, centre: [0, 0], size_mm: [200, 100]}
+  buttons:
+    - {name: next, action: next, centre: [0.08, -0.062], size_mm: [30, 24]}
+parts:
+  - {name: block, mesh: block_mm.glb, scale: 0.001}
+steps:
+  - id: one
+    title: One
+    models:
+      - {mesh: block_mm.glb, relative_to: block}
+      - {mesh: pin_mm.glb, relative_to: block}
+      - {mesh: pin_mm.glb, scale: 0.00001}
+)";
+  std::vector<Problem> problems;
+  const Lesson l = LoadLesson(dir + "/lesson.yaml", &problems);
+  ASSERT_FALSE(HasErrors(problems));
+  ASSERT_EQ(l.steps.at(0).models.size(), 3u);
+  EXPECT_DOUBLE_EQ(l.steps[0].models[0].scale, 0.001);  // the part's own mesh: the part's scale
+  EXPECT_DOUBLE_EQ(l.steps[0].models[1].scale, 1.0);    // another mesh: metres unless it says
+  CheckLesson(l, nullptr, &problems);
+  std::string all;
+  int large = 0, small = 0;
+  for (const Problem& p : problems) {
+    all += "\n  " + p.ToString();
+    large += p.message.find("larger than a bench") != std::string::npos &&
+             p.where.key.find("models[1]") != std::string::npos;
+    small +=
+        p.message.find("smaller than 2 mm") != std::string::npos && p.where.key.find("models[2]") != std::string::npos;
+  }
+  EXPECT_EQ(large, 1) << all;
+  EXPECT_EQ(small, 1) << all;
+  EXPECT_EQ(problems.size(), 2u) << all;  // the part and its own model are fine
 }
 
 // A lesson written here: one text panel with non-ASCII text, seen straight from above by a

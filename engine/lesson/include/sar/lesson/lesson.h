@@ -74,7 +74,7 @@ struct Model {
   std::string mesh;         ///< resolved path
   std::string relative_to;  ///< a part name, or "" for the workbench frame
   Pose parent_from_model;
-  double scale = 1.0;
+  double scale = 1.0;               ///< without a `scale` key: the scale of the part whose mesh this is, else 1
   std::string shading = "outline";  ///< unlit | lit | wireframe | outline
   Eigen::Vector3f color = {0.1f, 1.0f, 0.2f};
   double blink_hz = 0;  ///< 0: steady
