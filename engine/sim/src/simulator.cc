@@ -908,10 +908,11 @@ void Simulator::DepthTruth(const Scene& scene, const PixelRect* only) {
         const size_t i = static_cast<size_t>(y) * w + x;
         const float cu = s.depth_view.remap.map[2 * i], cv = s.depth_view.remap.map[2 * i + 1];
         if (cu < -1e8f) continue;
-        cx0 = std::min(cx0, static_cast<int>(std::floor(cu)) - 1),
-        cy0 = std::min(cy0, static_cast<int>(std::floor(cv)) - 1);
-        cx1 = std::max(cx1, static_cast<int>(std::floor(cu)) + 3),
-        cy1 = std::max(cy1, static_cast<int>(std::floor(cv)) + 3);
+        const int u = static_cast<int>(std::floor(cu)), v = static_cast<int>(std::floor(cv));
+        cx0 = std::min(cx0, u - 1);
+        cy0 = std::min(cy0, v - 1);
+        cx1 = std::max(cx1, u + 3);
+        cy1 = std::max(cy1, v + 3);
       }
     }
     canvas = {std::max(cx0, 0), std::max(cy0, 0), std::min(cx1, canvas.x1), std::min(cy1, canvas.y1)};
