@@ -187,6 +187,9 @@ void TouchDetector::Reset() {
 
 namespace {
 
+// The share of each frame's centroid in the smoothed one whose speed gates a dwell.
+constexpr double kSpeedSmoothing = 0.3;
+
 // Whether what lies in the guard ring `ring` (region frame, x y) around a touch at `c` with
 // `count` points is something other than the finger making it (TouchOptions::guard_m).
 bool CoveredByMoreThanAFinger(const std::vector<Eigen::Vector2d>& ring,
@@ -342,6 +345,7 @@ void TouchDetector::Advance(
       if (present) {
         m.state = RegionState::kEntering;
         m.since_s = t;
+        m.smooth_xy = centroid_wb.head<2>();
       }
       break;
     case RegionState::kEntering:
@@ -358,7 +362,11 @@ void TouchDetector::Advance(
       }
       m.absent_since_s = -1;
       const double dt = t - m.last_time_s;
-      if (dt > 0 && (centroid_wb - m.last_centroid).norm() / dt > options_.max_speed_m_s) m.since_s = t;  // moving
+      // Moving: the speed of the centroid across the bench, smoothed (its height, and its place
+      // from a few points, jump with the sensor's noise; a finger crossing a box moves it steadily).
+      const Eigen::Vector2d before = m.smooth_xy;
+      m.smooth_xy += kSpeedSmoothing * (centroid_wb.head<2>() - m.smooth_xy);
+      if (dt > 0 && (m.smooth_xy - before).norm() / dt > options_.max_speed_m_s) m.since_s = t;
       m.state = RegionState::kDwelling;
       if (t - m.since_s >= dwell) {
         m.state = region.kind == Region::Kind::kStrip ? RegionState::kFired : RegionState::kWaitingRelease;
@@ -388,7 +396,6 @@ void TouchDetector::Advance(
       if (m.below && t - m.since_s >= options_.release_s) m.state = RegionState::kIdle;
       break;
   }
-  if (reading.count > 0) m.last_centroid = centroid_wb;
   m.last_time_s = t;
 }
 

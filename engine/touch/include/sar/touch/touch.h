@@ -51,7 +51,7 @@ struct TouchOptions {
   /// forearm lying across a strip fills the box's top 2.3-4 cm (its sides curve away below); a
   /// fingertip comes down to the bench's noise. (Buttons: their guard ring decides.)
   double max_contact_height_m = 0.02;
-  double max_speed_m_s = 0.15;      ///< a centroid moving faster restarts the dwell
+  double max_speed_m_s = 0.15;      ///< a centroid moving faster across the bench (smoothed) restarts the dwell
   int background_frames = 20;       ///< frames of the empty bench for the background model
   double background_sigmas = 4.0;   ///< a point counts if nearer than the background by this many sigmas
   double background_min_m = 0.006;  ///< and by at least this much
@@ -141,7 +141,9 @@ class TouchDetector {
     RegionState state = RegionState::kIdle;
     double since_s = 0;  ///< entering/dwelling: dwell start; waiting: when points dropped
     bool below = false;  ///< waiting: points are below release_points
-    Eigen::Vector3d last_centroid = Eigen::Vector3d::Zero();
+    /// The centroid across the bench, smoothed over the frames (its speed is the one compared
+    /// with max_speed_m_s: a handful of points near a box's edge jumps by millimetres per frame).
+    Eigen::Vector2d smooth_xy = Eigen::Vector2d::Zero();
     double last_time_s = 0;
     double last_fraction = -1;
     double absent_since_s = -1;  ///< entering/dwelling: when the finger dropped out (-1: it has not)
