@@ -167,14 +167,29 @@ TEST(TeachingSession, ASensorThatStopsIsReportedAndRecovered) {
   EXPECT_EQ(back, 1);
 }
 
-TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyThePlan) {
-  const lesson::Lesson l = Demo();
-  const rig::Rig rig = devices::LoadCalibratedRig("sim");
-  SessionLog log(FreshLog("e2e.jsonl"));
+// A session at 2 frames per second, with no camera and no progress line, ending after max_s.
+RuntimeOptions Quiet(double max_s) {
   RuntimeOptions o;
   o.render_fps = 2;
   o.camera_fps = 0;
   o.progress = false;
+  o.max_s = max_s;
+  return o;
+}
+
+// The simulated rig with nothing on the bench and nobody at it.
+rig::Rig EmptyBench() {
+  rig::Rig rig = devices::LoadCalibratedRig("sim");
+  rig.scene.parts.clear();
+  rig.scene.hand.clear();
+  return rig;
+}
+
+TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyThePlan) {
+  const lesson::Lesson l = Demo();
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
+  SessionLog log(FreshLog("e2e.jsonl"));
+  RuntimeOptions o = Quiet(0);
   const OperatorPlan plan = PlanOperator(l, 0, o.session.touch);
   o.operator_script = plan.script;
   o.max_s = plan.end_s + 5;
@@ -199,16 +214,8 @@ TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyTh
 // status line tells the operator.
 TEST(Runtime, AnAbsentPartIsReportedAndItsContentHidden) {
   const lesson::Lesson l = Demo();
-  rig::Rig rig = devices::LoadCalibratedRig("sim");
-  rig.scene.parts.clear();
-  rig.scene.hand.clear();
   SessionLog log(FreshLog("absent.jsonl"));
-  RuntimeOptions o;
-  o.render_fps = 2;
-  o.camera_fps = 0;
-  o.progress = false;
-  o.max_s = 1.5;
-  const RuntimeReport r = RunSession(l, rig, log, 5, o);  // the inspection step
+  const RuntimeReport r = RunSession(l, EmptyBench(), log, 5, Quiet(1.5));  // the inspection step
   bool said = false;
   for (const std::string& s : r.statuses) said = said || s.find("looking for the housing") != std::string::npos;
   EXPECT_TRUE(said);
@@ -224,21 +231,14 @@ TEST(Runtime, APartNotTrackedKeepsItsContentAtTheFixture) {
   lesson::Lesson l = Demo();
   ASSERT_EQ(l.parts.size(), 1u);
   l.parts[0].track = false;
-  rig::Rig rig = devices::LoadCalibratedRig("sim");
-  rig.scene.parts.clear();
-  rig.scene.hand.clear();
   SessionLog log(FreshLog("untracked.jsonl"));
-  RuntimeOptions o;
-  o.render_fps = 2;
-  o.camera_fps = 0;
-  o.progress = false;
-  o.max_s = 1.5;
+  RuntimeOptions o = Quiet(1.5);
   int hidden = 0, frames = 0;
   o.on_projector_frame = [&](const Image&, const lesson::StepState& st, double) {
     hidden += st.parts_lost.count("housing") > 0;
     ++frames;
   };
-  const RuntimeReport r = RunSession(l, rig, log, 5, o);
+  const RuntimeReport r = RunSession(l, EmptyBench(), log, 5, o);
   EXPECT_GT(frames, 0);
   EXPECT_EQ(hidden, 0);
   for (const std::string& s : r.statuses) EXPECT_EQ(s.find("looking for"), std::string::npos) << s;
