@@ -11,6 +11,7 @@
 #include "sar/calib/graycode.h"
 #include "sar/calib/register_depth.h"
 #include "sar/core/error.h"
+#include "sar/core/hash.h"
 #include "sar/core/paths.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
@@ -58,9 +59,7 @@ uint64_t Fingerprint(const rig::Rig& rig) {
     << '\n';
   o << rig.scene.bench_size_m.transpose() << ' ' << rig.scene.bench_centre_m.transpose() << ' '
     << rig.scene.bench_albedo.transpose() << '\n';
-  uint64_t h = 1469598103934665603ull;  // FNV-1a
-  for (const char ch : o.str()) h = (h ^ static_cast<unsigned char>(ch)) * 1099511628211ull;
-  return h;
+  return Fnv1a().Add(o.str()).value();
 }
 
 }  // namespace

@@ -48,6 +48,11 @@ class WindowPlatform final : public Platform {
       glfwTerminate();
       throw InputError({"", 0, 0, "--platform"}, "cannot open an OpenGL 4.5 window: " + g_last_glfw_error);
     }
+    // The quit key: Esc or Q asks the window to close (programs see it as ShouldClose).
+    glfwSetKeyCallback(window_, [](GLFWwindow* window, int key, int, int action, int) {
+      if (action == GLFW_PRESS && (key == GLFW_KEY_ESCAPE || key == GLFW_KEY_Q))
+        glfwSetWindowShouldClose(window, GLFW_TRUE);
+    });
     InitGl();
     glfwSwapInterval(1);
   }

@@ -9,6 +9,7 @@
 #include <set>
 #include <sstream>
 
+#include "sar/core/hash.h"
 #include "sar/core/paths.h"
 #include "sar/core/yaml.h"
 #include "sar/text/text.h"
@@ -81,6 +82,27 @@ const Part* Lesson::FindPart(const std::string& name) const {
     if (p.name == name) return &p;
   }
   return nullptr;
+}
+
+std::string ContentHash(const Lesson& lesson) {
+  std::vector<std::string> files = {lesson.source, lesson.font, lesson.title_font};
+  for (const Part& p : lesson.parts) files.push_back(p.mesh);
+  for (const Step& s : lesson.steps) {
+    for (const Step::ImageRef& i : s.images) files.push_back(i.path);
+    if (s.video) files.push_back(s.video->file);
+    for (const Model& m : s.models) files.push_back(m.mesh);
+  }
+  Fnv1a h;
+  std::set<std::string> seen;
+  for (const std::string& f : files) {
+    if (f.empty() || !seen.insert(f).second) continue;
+    // The name as the lesson sees it (inside its folder), so a copied lesson hashes the same.
+    const std::string name = std::filesystem::path(f).lexically_relative(lesson.folder).generic_string();
+    h.Add(name.starts_with("..") || name.empty() ? std::filesystem::path(f).filename().string() : name);
+    h.Add("\0", 1);
+    h.AddFile(f);
+  }
+  return h.Hex();
 }
 
 bool HasErrors(const std::vector<Problem>& problems) {

@@ -13,6 +13,7 @@
 
 #include "internal.h"
 #include "sar/core/error.h"
+#include "sar/core/hash.h"
 #include "sar/core/options.h"
 #include "sar/core/paths.h"
 
@@ -118,17 +119,11 @@ std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points,
 
 namespace {
 
-uint64_t Fnv(uint64_t h, const void* data, size_t n) {
-  const auto* b = static_cast<const uint8_t*>(data);
-  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
-  return h;
-}
-
 uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
-  uint64_t h = 1469598103934665603ull;
+  Fnv1a h;
   for (const MeshPrimitive& p : mesh.primitives) {
-    h = Fnv(h, p.positions.data(), p.positions.size() * sizeof(Eigen::Vector3f));
-    h = Fnv(h, p.indices.data(), p.indices.size() * sizeof(uint32_t));
+    h.Add(p.positions.data(), p.positions.size() * sizeof(Eigen::Vector3f));
+    h.Add(p.indices.data(), p.indices.size() * sizeof(uint32_t));
   }
   const double params[] = {scale,
                            static_cast<double>(o.points),
@@ -143,7 +138,7 @@ uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
                            o.up_in_model.z(),
                            o.iss_keypoints ? 1.0 : 0.0,
                            4.0 /* format */};
-  return Fnv(h, params, sizeof params);
+  return h.Add(params, sizeof params).value();
 }
 
 template <class T>

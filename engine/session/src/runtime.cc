@@ -165,7 +165,8 @@ class Runtime {
   void CheckOutlines(const lesson::StepState& st, double t);
   /// Logs an "error" event, shows it on the status line and keeps it for the report. Never throws.
   void Report(const std::string& thread, const std::string& message, const std::string& action);
-  void StopWith(const std::string& why);
+  /// Ends the session (the first reason stays); aborted: on request (quit key, signal), not a failure.
+  void StopWith(const std::string& why, bool aborted = false);
 
   const lesson::Lesson& lesson_;
   const rig::Rig& rig_;
@@ -213,6 +214,7 @@ class Runtime {
   std::mutex report_mutex_;  ///< guards the two below (any thread)
   std::vector<std::string> errors_;
   std::string stopped_by_;
+  bool aborted_ = false;
   RuntimeReport report_;  ///< the render thread's counters
 };
 
@@ -279,7 +281,8 @@ Runtime::Runtime(
       o.session,
       start_step,
       0.0,
-      std::string(o.simulated_clock ? "simulated clock" : "wall clock") + ", rig " + rig.source);
+      std::string(o.simulated_clock ? "simulated clock" : "wall clock") + ", rig " + rig.source,
+      o.unit);
   if (o.track_parts) {
     if (!o.model_cache_dir.empty()) std::filesystem::create_directories(o.model_cache_dir);
     for (const lesson::Part& p : lesson.parts) {
@@ -312,10 +315,10 @@ void Runtime::Report(const std::string& thread, const std::string& message, cons
     std::fprintf(stderr, "sar teach: error in the %s: %s (%s)\n", thread.c_str(), message.c_str(), action.c_str());
 }
 
-void Runtime::StopWith(const std::string& why) {
+void Runtime::StopWith(const std::string& why, bool aborted) {
   {
     std::lock_guard lock(report_mutex_);
-    if (stopped_by_.empty()) stopped_by_ = why;
+    if (stopped_by_.empty()) stopped_by_ = why, aborted_ = aborted;
   }
   stop_ = true;
   frames_.Close();
@@ -455,6 +458,12 @@ void Runtime::ProcessingLoop() {
     snaps_.Push({session_->Snapshot(t), t, newest_arrival_, Clock::now(), last}, /*drop_oldest=*/!o_.simulated_clock);
   };
   while (!stop_) {
+    if (o_.stop_request) {
+      if (std::string why = o_.stop_request(); !why.empty()) {
+        StopWith(why, /*aborted=*/true);
+        break;
+      }
+    }
     Arrived a;
     const bool got = frames_.Pop(&a, o_.simulated_clock ? -1.0 : 0.05);
     if (!got && frames_.closed() && o_.simulated_clock) break;
@@ -517,7 +526,7 @@ void Runtime::RenderFrame(const Snap& snap) {
     target.BlitToWindow(fw, fh);
     platform_->SwapBuffers();
     platform_->PollEvents();
-    if (platform_->ShouldClose()) StopWith("");
+    if (platform_->ShouldClose()) StopWith("the quit key (or the window closed)", /*aborted=*/true);
   }
   if (!o_.out_dir.empty() || camera_ || o_.on_projector_frame) frame = target.Read();
   if (projector_video_.isOpened()) projector_video_.write(ToBgr(frame));
@@ -639,9 +648,12 @@ RuntimeReport Runtime::Run() {
   report.finished = session_->finished();
   report.errors = errors_;
   report.stopped_by = report.finished ? "" : stopped_by_;
+  report.aborted = !report.stopped_by.empty() && aborted_;
   if (!report.stopped_by.empty()) {
     try {
-      log_.Append("session_stopped", session_end_t_, nlohmann::json({{"reason", report.stopped_by}}).dump());
+      log_.Append("session_stopped",
+                  session_end_t_,
+                  nlohmann::json({{"reason", report.stopped_by}, {"aborted", report.aborted}}).dump());
     } catch (...) {
     }
   }

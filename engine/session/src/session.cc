@@ -43,7 +43,8 @@ TeachingSession::TeachingSession(const lesson::Lesson& lesson,
                                  SessionOptions options,
                                  int start_step,
                                  double now,
-                                 const std::string& description)
+                                 const std::string& description,
+                                 const UnitInfo& unit)
     : lesson_(lesson), log_(log), options_(options) {
   options_.Check();
   SAR_CHECK(!lesson_.steps.empty());
@@ -52,6 +53,16 @@ TeachingSession::TeachingSession(const lesson::Lesson& lesson,
   nlohmann::json start = {
       {"lesson", lesson_.source}, {"title", lesson_.title}, {"run", description}, {"resumed", resumed}};
   if (resumed) start["resumed_at"] = lesson_.steps[start_step].id;
+  if (!lesson_.version.empty()) start["lesson_revision"] = lesson_.version;
+  if (log_) {
+    try {
+      start["content_hash"] = lesson::ContentHash(lesson_);
+    } catch (const InputError& e) {
+      start["content_hash_error"] = e.what();  // an asset gone since the check: the session goes on
+    }
+  }
+  if (!unit.serial.empty()) start["serial"] = unit.serial;
+  if (!unit.operator_name.empty()) start["operator"] = unit.operator_name;
   if (log_ && log_->repaired()) start["log_repaired"] = true;
   std::lock_guard lock(mutex_);
   if (log_) log_->Append("session_start", now, start.dump());

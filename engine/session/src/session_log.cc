@@ -1,7 +1,10 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <chrono>
+#include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -10,6 +13,25 @@
 #include "sar/session/session.h"
 
 namespace sar::session {
+
+std::string UtcTimestamp(std::chrono::system_clock::time_point when) {
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(when.time_since_epoch()).count();
+  const std::time_t secs = static_cast<std::time_t>(ms / 1000 - (ms % 1000 < 0 ? 1 : 0));
+  std::tm tm{};
+  gmtime_r(&secs, &tm);
+  char s[64];
+  std::snprintf(s,
+                sizeof s,
+                "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ",
+                tm.tm_year + 1900,
+                tm.tm_mon + 1,
+                tm.tm_mday,
+                tm.tm_hour,
+                tm.tm_min,
+                tm.tm_sec,
+                static_cast<int>(((ms % 1000) + 1000) % 1000));
+  return s;
+}
 
 SessionLog::SessionLog(const std::string& path) : path_(path) {
   std::error_code ec;
@@ -51,6 +73,7 @@ void SessionLog::Append(const std::string& event, double t, const std::string& f
   SAR_CHECK(j.is_object());
   j["event"] = event;
   j["t"] = std::round(t * 1000.0) / 1000.0;
+  j["utc"] = UtcTimestamp(std::chrono::system_clock::now());
   const std::string line = j.dump() + "\n";
   std::lock_guard lock(mutex_);
   // One write per line: with O_APPEND a reader (or a crash) sees whole lines or a torn last one.

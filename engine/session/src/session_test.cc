@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <thread>
 
 #include "sar/core/paths.h"
@@ -77,6 +78,7 @@ TEST(RigTouchOptions, ReadFromTheRigFilesTouchSection) {
 
 TEST(SessionLog, AppendsWholeLinesAndCutsATornLastLine) {
   const std::string path = FreshLog("log_torn.jsonl");
+  const std::string before = UtcTimestamp(std::chrono::system_clock::now());
   {
     SessionLog log(path);
     log.Append("session_start", 0, R"({"resumed": false})");
@@ -92,11 +94,24 @@ TEST(SessionLog, AppendsWholeLinesAndCutsATornLastLine) {
   std::ifstream in(path);
   std::string line;
   int lines = 0;
+  const std::string after = UtcTimestamp(std::chrono::system_clock::now());
   while (std::getline(in, line)) {
     EXPECT_NO_THROW(nlohmann::json::parse(line)) << line;
+    // Each line carries the wall clock in UTC, to the millisecond (ISO 8601 sorts as time does).
+    const std::string utc = nlohmann::json::parse(line).value("utc", "");
+    EXPECT_TRUE(std::regex_match(utc, std::regex(R"(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z)"))) << line;
+    EXPECT_LE(before, utc);
+    EXPECT_LE(utc, after);
     ++lines;
   }
   EXPECT_EQ(lines, 3);
+}
+
+TEST(SessionLog, UtcTimestampsAreIso8601WithMilliseconds) {
+  const auto epoch = std::chrono::system_clock::time_point{};
+  EXPECT_EQ(UtcTimestamp(epoch + std::chrono::milliseconds(1234)), "1970-01-01T00:00:01.234Z");
+  // 2026-12-17 23:59:59.999 UTC is 1797551999 s after the epoch.
+  EXPECT_EQ(UtcTimestamp(epoch + std::chrono::milliseconds(1797551999999)), "2026-12-17T23:59:59.999Z");
 }
 
 TEST(SessionLog, AGarbledLineInTheMiddleIsAnInputError) {
@@ -523,6 +538,42 @@ TEST(RuntimeFaults, ARenderingErrorEndsTheSessionCleanlyAndTheNextRunResumesIt) 
   const RuntimeReport r = RunSession(l, rig, log, resume, o);
   EXPECT_TRUE(r.finished) << r.Summary(l);
   EXPECT_TRUE(r.errors.empty());
+}
+
+// Ctrl-C, SIGTERM or the quit key mid-unit (issue #14): the session ends at its next frame, the
+// log says it was aborted and why, every line of it parses, and the next run resumes the unit.
+TEST(RuntimeFaults, AStopRequestEndsTheUnitAsAbortedAndTheNextRunResumesIt) {
+  const lesson::Lesson l = Demo();
+  const rig::Rig rig = devices::LoadCalibratedRig("sim");
+  const std::string path = FreshLog("stop_request.jsonl");
+  {
+    SessionLog log(path);
+    RuntimeOptions o = ShortSession(l, 4);
+    o.unit = {"SN-0042", "ana"};
+    int polls = 0;
+    o.stop_request = [&polls]() -> std::string { return ++polls > 45 ? "interrupted (SIGINT)" : ""; };
+    const RuntimeReport r = RunSession(l, rig, log, 4, o);
+    EXPECT_FALSE(r.finished);
+    EXPECT_TRUE(r.aborted);
+    EXPECT_EQ(r.stopped_by, "interrupted (SIGINT)");
+    const auto stopped = Events(log, "session_stopped");
+    ASSERT_EQ(stopped.size(), 1u);
+    EXPECT_EQ(stopped[0]["aborted"], true);
+    EXPECT_EQ(stopped[0]["reason"], "interrupted (SIGINT)");
+    EXPECT_TRUE(Events(log, "session_end").empty());
+    const auto start = Events(log, "session_start");
+    ASSERT_EQ(start.size(), 1u);
+    EXPECT_EQ(start[0]["serial"], "SN-0042");
+    EXPECT_EQ(start[0]["operator"], "ana");
+    EXPECT_EQ(start[0]["lesson_revision"], l.version);
+    EXPECT_EQ(start[0]["content_hash"], lesson::ContentHash(l));
+  }
+  SessionLog log(path);
+  EXPECT_FALSE(log.repaired());
+  const int resume = ResumeStep(l, log.previous());
+  ASSERT_GE(resume, 4);
+  const RuntimeReport r = RunSession(l, rig, log, resume, ShortSession(l, resume));
+  EXPECT_TRUE(r.finished) << r.Summary(l);
 }
 
 }  // namespace

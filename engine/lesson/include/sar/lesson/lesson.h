@@ -159,6 +159,11 @@ Lesson LoadLessonOrThrow(const std::string& path);
 /// symbolic links, and an existing regular file. Returns the resolved path or an error message.
 std::optional<std::string> ResolveAsset(const std::string& folder, const std::string& relative, std::string* error);
 
+/// A fingerprint of what the lesson shows: its file and every asset it names (fonts, images,
+/// video, meshes), each with its path inside the lesson folder (16 hex digits, sar/core/hash.h).
+/// The session log keeps it, so a report can tell which content a unit was built with.
+std::string ContentHash(const Lesson& lesson);
+
 bool HasErrors(const std::vector<Problem>& problems);
 /// Problems as a JSON array of {file, line, column, key, severity, message}.
 std::string ProblemsToJson(const std::vector<Problem>& problems);

@@ -50,7 +50,11 @@ struct RuntimeOptions {
   std::string out_dir;          ///< headless output: projector.avi, camera.avi, step PNGs ("" = none)
   bool window = false;          ///< show the projector image fullscreen on the rig's monitor
   double max_s = 900;           ///< stop after this long (session time) even if not finished
-  bool progress = true;         ///< print a line per step and the summary
+  /// Polled while the session runs: a reason ("interrupted (SIGINT)") ends it cleanly, as the
+  /// window's quit key (Esc or Q) does. The log marks it aborted and the next run resumes it.
+  std::function<std::string()> stop_request;
+  bool progress = true;  ///< print a line per step and the summary
+  UnitInfo unit;         ///< the unit's serial and operator, for the log
   SessionOptions session;
   /// The in-session overlay check (outline_check.h): every `every_s` seconds, the camera measures
   /// how far each tracked part's projected outline lands from its edges, and the log keeps it.
@@ -108,6 +112,7 @@ struct RuntimeReport {
   /// Why the session ended early ("" when it finished or reached max_s): the thread that failed
   /// and what it said. The log is closed without session_end, so the next run resumes.
   std::string stopped_by;
+  bool aborted = false;  ///< stopped_by is a request (the quit key, a signal), not a failure
   std::string Summary(const lesson::Lesson& lesson) const;
 };
 

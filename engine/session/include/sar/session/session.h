@@ -5,6 +5,7 @@
 // Threads: TeachingSession is driven by one thread (the one that processes sensor frames) and
 // read by another (the renderer, through Snapshot); every public member takes the lock.
 
+#include <chrono>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -24,7 +25,8 @@ class OptionTable;
 
 namespace sar::session {
 
-/// One event of the session log: a JSON object with at least "event" and "t" (session time, s).
+/// One event of the session log: a JSON object with at least "event", "t" (session time, s) and
+/// "utc" (the wall clock when it was written).
 struct LogEvent {
   std::string event;
   double t = 0;
@@ -34,6 +36,9 @@ struct LogEvent {
 /// An append-only JSON-lines file, one event per line, written with O_APPEND and flushed to the
 /// disk (fdatasync) after each line, so a crash loses at most the event being written. A torn last
 /// line (a kill in the middle of a write) is cut off when the file is opened again.
+/// ISO 8601 in UTC with milliseconds: "2026-12-17T23:50:01.250Z" (every log event's "utc").
+std::string UtcTimestamp(std::chrono::system_clock::time_point when);
+
 class SessionLog {
  public:
   /// Opens (creating) the file and reads the events already in it. InputError if it cannot.
@@ -79,6 +84,13 @@ struct SessionOptions {
   void Check() const;
 };
 
+/// What is being built, and by whom: the session_start event keeps them (with the lesson's
+/// revision and content hash), so a report can say which unit took how long.
+struct UnitInfo {
+  std::string serial;         ///< the unit's serial number ("" = none given)
+  std::string operator_name;  ///< who built it ("" = not said)
+};
+
 class TeachingSession {
  public:
   /// Starts (or resumes) at `start_step`; writes session_start and step_entered to the log.
@@ -87,7 +99,8 @@ class TeachingSession {
                   SessionOptions options,
                   int start_step,
                   double now,
-                  const std::string& description);
+                  const std::string& description,
+                  const UnitInfo& unit = {});
 
   /// Touch regions for the buttons of the current step (re-read after every step change).
   std::vector<touch::Region> Regions() const;
