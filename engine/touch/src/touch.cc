@@ -1,5 +1,6 @@
 #include "sar/touch/touch.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 
@@ -22,6 +23,7 @@ const OptionTable<TouchOptions>& TouchOptions::Table() {
           .Add("max_height_m", &O::max_height_m, Range::Above(0))
           .Add("margin_m", &O::margin_m, Range{0, 0.05, false, true})
           .Add("max_speed_m_s", &O::max_speed_m_s, Range::Above(0))
+          .Add("max_tip_outside_m", &O::max_tip_outside_m, Range::Above(0))
           .Add("background_frames", &O::background_frames, Range::AtLeast(0))
           .Add("background_sigmas", &O::background_sigmas, Range::AtLeast(0))
           .Add("background_min_m", &O::background_min_m, Range::AtLeast(0))
@@ -258,6 +260,47 @@ bool CoveredByMoreThanAFinger(const std::vector<Eigen::Vector2d>& ring,
   return two_sided || sliver || arc_deg > o.max_cover_arc_deg || width > o.max_finger_width_m;
 }
 
+// How far outside the box (half sizes hx, hy, region frame) the fingertip lies: the blob of
+// readings in the box and its guard ring is the finger, seen from above. Its long axis runs along
+// the finger; the end where the readings are lower is the tip (the body rises towards the hand).
+// The pad's centre is the finger's half width back from that end. A finger coming straight down
+// is a disc, and then its centre. (TouchOptions::max_tip_outside_m.)
+double TipOutsideBox(const std::vector<Eigen::Vector3d>& blob, double hx, double hy) {
+  if (blob.size() < 10) return 0;  // too few to tell: no objection
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector3d& q : blob) mean += q.head<2>();
+  mean /= static_cast<double>(blob.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const Eigen::Vector3d& q : blob) cov += (q.head<2>() - mean) * (q.head<2>() - mean).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+  Eigen::Vector2d along_axis = es.eigenvectors().col(1);
+  const Eigen::Vector2d across_axis = es.eigenvectors().col(0);
+  double height[2] = {0, 0};
+  int count[2] = {0, 0};
+  for (const Eigen::Vector3d& q : blob) {
+    const int side = (q.head<2>() - mean).dot(along_axis) > 0 ? 1 : 0;
+    height[side] += q.z();
+    ++count[side];
+  }
+  if (count[0] > 0 && count[1] > 0 && height[1] / count[1] < height[0] / count[0])
+    along_axis = -along_axis;  // + points to the body
+  std::vector<double> along, across;
+  along.reserve(blob.size());
+  across.reserve(blob.size());
+  for (const Eigen::Vector3d& q : blob) {
+    along.push_back((q.head<2>() - mean).dot(along_axis));
+    across.push_back((q.head<2>() - mean).dot(across_axis));
+  }
+  std::sort(along.begin(), along.end());
+  std::sort(across.begin(), across.end());
+  // Extremes by the third reading from each end: a stray reading or two does not move them.
+  const size_t n = blob.size(), k = 2;
+  const double end = along[k];
+  const double half_width = std::min((across[n - 1 - k] - across[k]) / 2, (along[n - 1 - k] - end) / 2);
+  const Eigen::Vector2d pad = mean + (end + half_width) * along_axis;
+  return std::max({std::abs(pad.x()) - hx, std::abs(pad.y()) - hy, 0.0});
+}
+
 }  // namespace
 
 TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) const {
@@ -271,6 +314,7 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   Reading reading;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector2d> ring;
+  std::vector<Eigen::Vector3d> finger;  // box and ring: the finger's blob, region frame
   double lowest[3] = {1e9, 1e9, 1e9};
   for (uint32_t i : candidates_[ri].pixels) {
     const uint16_t mm = f.depth_mm[i];
@@ -289,6 +333,7 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
                       options_.flying_pixel_neighbours,
                       options_.flying_pixel_m))
       continue;
+    finger.push_back(p);
     if (std::abs(p.x()) > hx || std::abs(p.y()) > hy) {
       ring.emplace_back(p.x(), p.y());
       continue;
@@ -309,6 +354,8 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   // fingers whose lowest readings are lost to the background's band).
   reading.reaches_down = region.kind != Region::Kind::kStrip || lowest[2] < options_.max_contact_height_m;
   reading.guard_count = static_cast<int>(ring.size());
+  // Only buttons: a strip's box is long, and its touch must reach down instead.
+  if (region.kind == Region::Kind::kButton) reading.tip_outside_m = TipOutsideBox(finger, hx, hy);
   if (reading.count > 0 && reading.guard_count >= options_.min_points)
     reading.covered = CoveredByMoreThanAFinger(ring, (sum / reading.count).head<2>(), reading.count, options_);
   if (reading.count > 0) {
@@ -367,6 +414,8 @@ void TouchDetector::Advance(
       const Eigen::Vector2d before = m.smooth_xy;
       m.smooth_xy += kSpeedSmoothing * (centroid_wb.head<2>() - m.smooth_xy);
       if (dt > 0 && (m.smooth_xy - before).norm() / dt > options_.max_speed_m_s) m.since_s = t;
+      // A fingertip beside the button (its body or side leaning in) holds the dwell back.
+      if (region.kind == Region::Kind::kButton && reading.tip_outside_m > options_.max_tip_outside_m) m.since_s = t;
       m.state = RegionState::kDwelling;
       if (t - m.since_s >= dwell) {
         m.state = region.kind == Region::Kind::kStrip ? RegionState::kFired : RegionState::kWaitingRelease;
@@ -412,6 +461,7 @@ std::vector<TouchEvent> TouchDetector::Process(const DepthFrame& f) {
     rep.points = reading.count;
     rep.covered = reading.covered;
     rep.guard_points = reading.guard_count;
+    rep.tip_outside_m = reading.tip_outside_m;
     rep.centroid.reset();
     rep.fraction.reset();
     if (reading.count > 0) rep.centroid = reading.centroid_wb;

@@ -28,6 +28,26 @@ namespace {
 constexpr double kFps = 30.0;
 const Eigen::Vector3d kAway(0.5, -0.3, 0.4);  // the fingertip out of view
 
+// A detector that has learnt the empty bench of `sim`, watching `regions`.
+TouchDetector LearntDetector(const rig::Rig& rig,
+                             sim::Simulator& sim,
+                             uint64_t& frame,
+                             const std::vector<Region>& regions,
+                             TouchOptions options = {}) {
+  TouchDetector d(rig.depth.intrinsics, rig.depth.workbench_from_device, options);
+  sim.SetHand({});
+  while (!d.LearnBackground(sim.RenderDepth(0.0, frame++))) {
+  }
+  d.SetRegions(regions);
+  return d;
+}
+
+// The depth pixels the detector reads: the simulator renders only these.
+sim::PixelRect Watched(const TouchDetector& d) {
+  const TouchDetector::Bounds b = d.CandidateBounds();
+  return {b.x0, b.y0, b.x1, b.y1};
+}
+
 struct Bench {
   std::unique_ptr<gfx::Platform> platform = gfx::CreatePlatform();
   rig::Rig rig = [] {
@@ -40,18 +60,12 @@ struct Bench {
   std::function<void(const TouchDetector&)> watch;  ///< called after every frame, when set
 
   TouchDetector Detector(const std::vector<Region>& regions, TouchOptions options = {}) {
-    TouchDetector d(rig.depth.intrinsics, rig.depth.workbench_from_device, options);
-    sim.SetHand({});
-    while (!d.LearnBackground(sim.RenderDepth(0.0, frame++))) {
-    }
-    d.SetRegions(regions);
-    return d;
+    return LearntDetector(rig, sim, frame, regions, options);
   }
   // Runs frames from t0 to t1 (seconds) and returns the events.
   std::vector<TouchEvent> Run(TouchDetector& d, double t0, double t1) {
     std::vector<TouchEvent> events;
-    const TouchDetector::Bounds b = d.CandidateBounds();
-    const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
+    const sim::PixelRect only = Watched(d);
     for (double t = t0; t < t1 - 1e-9; t += 1.0 / kFps) {
       for (const TouchEvent& e : d.Process(sim.RenderDepth(t, frame++, &only))) events.push_back(e);
       if (watch) watch(d);
@@ -74,6 +88,15 @@ std::vector<rig::HandKeyframe> Press(double x, double y, double t_down, double t
   return {{t_down - 0.001, kAway}, {t_down, tip}, {t_up, tip}, {t_up + 0.001, kAway}};
 }
 
+// Where the finger's end must be for its pad to rest on (x, y): the simulated finger ends in a
+// sphere of its radius whose bottom along the finger's axis is the fingertip keyframe, so tilted
+// (sim::Simulator::SetFinger) the lowest point, under the sphere's centre, lies radius x sin(tilt)
+// back along the finger.
+Eigen::Vector2d EndForPad(double x, double y, double radius_m, double tilt_deg, double azimuth_deg) {
+  const double t = tilt_deg * M_PI / 180, az = azimuth_deg * M_PI / 180;
+  return {x - radius_m * std::sin(t) * std::sin(az), y + radius_m * std::sin(t) * std::cos(az)};
+}
+
 std::vector<Region> Row() {
   std::vector<Region> r;
   for (int i = 0; i < 5; ++i) {
@@ -94,8 +117,7 @@ TEST(Touch, TenSimulatedMinutesOfSensorNoiseGiveNoEvents) {
   Bench bench;
   TouchDetector d = bench.Detector(Row());
   int max_points = 0, frames = 0;
-  const TouchDetector::Bounds b = d.CandidateBounds();
-  const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
+  const sim::PixelRect only = Watched(d);
   size_t events = 0;
   for (int i = 0; i < static_cast<int>(10 * 60 * kFps); ++i, ++frames) {
     events += d.Process(bench.sim.RenderDepth(i / kFps, bench.frame++, &only)).size();
@@ -213,7 +235,8 @@ TEST(Touch, RealisticPressesOnFifteenMillimetreButtonsAreFound) {
     const double held = hold(rng);
     d.SetRegions({Button("b", x, y, 15)});
     bench.sim.SetFinger(r, a, az);
-    bench.sim.SetHand(Press(px, py, t + 0.1, t + 0.1 + held));
+    const Eigen::Vector2d end = EndForPad(px, py, r, a, az);
+    bench.sim.SetHand(Press(end.x(), end.y(), t + 0.1, t + 0.1 + held));
     int most = 0, most_guard = 0, covered = 0;  // why a press is missed
     bench.watch = [&](const TouchDetector& det) {
       const RegionReport& rep = det.reports().at("b");
@@ -268,18 +291,14 @@ struct BusyBench {
   sim::Simulator sim{rig, *platform};
   uint64_t frame = 0;
   static Pose Away() { return Pose(Eigen::Quaterniond::Identity(), {3, 3, 0}); }
+  TouchDetector Detector(const std::vector<Region>& regions) { return LearntDetector(rig, sim, frame, regions); }
 };
 
 TEST(Touch, APalmAForearmOrAPartOnTheButtonsIsNotAPress) {
   BusyBench bench;
-  TouchDetector d(bench.rig.depth.intrinsics, bench.rig.depth.workbench_from_device);
-  bench.sim.SetHand({});
-  while (!d.LearnBackground(bench.sim.RenderDepth(0.0, bench.frame++))) {
-  }
   const std::vector<Region> row = Row();
-  d.SetRegions(row);
-  const TouchDetector::Bounds b = d.CandidateBounds();
-  const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
+  TouchDetector d = bench.Detector(row);
+  const sim::PixelRect only = Watched(d);
   std::mt19937 rng(1511);
   std::uniform_real_distribution<double> u(0, 1);
   std::map<std::string, int> events;
@@ -344,14 +363,9 @@ TEST(Touch, APalmAForearmOrAPartOnTheButtonsIsNotAPress) {
 // (3 by default; docs/teaching.md gives an hour's figures).
 TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
   BusyBench bench;
-  TouchDetector d(bench.rig.depth.intrinsics, bench.rig.depth.workbench_from_device);
-  bench.sim.SetHand({});
-  while (!d.LearnBackground(bench.sim.RenderDepth(0.0, bench.frame++))) {
-  }
   const std::vector<Region> row = Row();
-  d.SetRegions(row);
-  const TouchDetector::Bounds b = d.CandidateBounds();
-  const sim::PixelRect only{b.x0, b.y0, b.x1, b.y1};
+  TouchDetector d = bench.Detector(row);
+  const sim::PixelRect only = Watched(d);
   const char* env = std::getenv("SAR_TOUCH_SOAK_MINUTES");
   const double minutes = env ? std::atof(env) : 3.0;
   std::mt19937 rng(1512);
@@ -394,7 +408,8 @@ TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
       t_end += s;
       hand.push_back({t_end, hand.back().fingertip});
     };
-    bench.sim.SetFinger(in(0.006, 0.010), in(0, 60), in(-60, 60));
+    const double f_r = in(0.006, 0.010), f_tilt = in(0, 60), f_az = in(-60, 60);
+    bench.sim.SetFinger(f_r, f_tilt, f_az);
     if (kind == "reach" || kind == "forearm") {
       const double h = in(0.015, 0.06), speed = in(0.25, 0.6);
       const Eigen::Vector3d far(in(-0.2, 0.2), in(0.16, 0.28), 0.002);
@@ -423,7 +438,9 @@ TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
       move(start, 0.3);
     } else if (kind == "bench") {
       const double a = in(0, 2 * M_PI), r = in(0.02, 0.05);
-      const Eigen::Vector3d at = c + r * Eigen::Vector3d(std::cos(a), std::sin(a), 0) + Eigen::Vector3d(0, 0, 0.002);
+      const Eigen::Vector2d pad = c.head<2>() + r * Eigen::Vector2d(std::cos(a), std::sin(a));
+      const Eigen::Vector2d end = EndForPad(pad.x(), pad.y(), f_r, f_tilt, f_az);
+      const Eigen::Vector3d at(end.x(), end.y(), 0.002);
       move(at + Eigen::Vector3d(0, -0.02, 0.04), 0.3);
       move(at, 0.1);
       stay(in(0.5, 3.0));

@@ -51,6 +51,10 @@ struct TouchOptions {
   /// forearm lying across a strip fills the box's top 2.3-4 cm (its sides curve away below); a
   /// fingertip comes down to the bench's noise. (Buttons: their guard ring decides.)
   double max_contact_height_m = 0.02;
+  /// On a button, the fingertip lies on it: where the finger's blob (box and guard ring) ends
+  /// away from its body, less the finger's half width, is at most this far outside the box. A
+  /// fingertip down on the bench beside a button leans its body or its side into the box.
+  double max_tip_outside_m = 0.005;
   double max_speed_m_s = 0.15;      ///< a centroid moving faster across the bench (smoothed) restarts the dwell
   int background_frames = 20;       ///< frames of the empty bench for the background model
   double background_sigmas = 4.0;   ///< a point counts if nearer than the background by this many sigmas
@@ -107,6 +111,7 @@ struct RegionReport {
   std::optional<double> fraction;  ///< strips, while touched
   bool covered = false;            ///< a palm, forearm or part lies on it (no touch while so)
   int guard_points = 0;            ///< points in the guard ring
+  double tip_outside_m = 0;        ///< how far the fingertip lies outside the box (see max_tip_outside_m)
 };
 
 class TouchDetector {
@@ -156,6 +161,7 @@ class TouchDetector {
     int guard_count = 0;                                    ///< points in the guard ring
     bool covered = false;                                   ///< not a fingertip: see TouchOptions::guard_m
     bool reaches_down = false;                              ///< see TouchOptions::max_contact_height_m
+    double tip_outside_m = 0;                               ///< see TouchOptions::max_tip_outside_m
   };
   Candidates FindCandidates(const Region& r) const;
   void BuildNearestBackground();
