@@ -119,6 +119,9 @@ set_tests_properties(apps/sar_teach_demo PROPERTIES LABELS "gl"
 add_test(NAME apps/sar_teach_resume
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/teach_resume_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/resume)
 set_tests_properties(apps/sar_teach_resume PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: resumed")
+add_test(NAME apps/sar_teach_continuous
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/teach_continuous_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/continuous)
+set_tests_properties(apps/sar_teach_continuous PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: continuous")
 add_test(NAME apps/sar_teach_bad_lesson
   COMMAND sar teach ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/30_jump_to_unknown_step.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/teach_bad)
 set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES

@@ -1,7 +1,11 @@
 // sar teach: run a lesson at the bench (docs/teaching.md). On the simulated rig a scripted
 // operator presses the buttons, and the projector frames and a camera view are written to files.
+#include <unistd.h>
+
 #include <atomic>
+#include <cctype>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 
@@ -45,6 +49,39 @@ class StopSignals {
   void (*previous_term_)(int) = SIG_DFL;
 };
 
+// The digits at the end of a serial ("SN-0041" -> "0041"), or "" when there are none.
+std::string TrailingNumber(const std::string& serial) {
+  size_t i = serial.size();
+  while (i > 0 && std::isdigit(static_cast<unsigned char>(serial[i - 1]))) --i;
+  return serial.substr(i);
+}
+
+// The next unit's serial: the trailing number plus one, as wide as before ("SN-0099" -> "SN-0100").
+std::string NextSerial(const std::string& serial) {
+  const std::string digits = TrailingNumber(serial);
+  std::string next = std::to_string(std::stoull(digits) + 1);
+  if (next.size() < digits.size()) next.insert(0, digits.size() - next.size(), '0');
+  return serial.substr(0, serial.size() - digits.size()) + next;
+}
+
+std::string Trim(const std::string& s) {
+  const size_t a = s.find_first_not_of(" \t\r\n"), b = s.find_last_not_of(" \t\r\n");
+  return a == std::string::npos ? "" : s.substr(a, b - a + 1);
+}
+
+// Headless output of one unit of a continuous run: OUT/unit_0003_SN-0043 (the serial made safe
+// for a file name).
+std::string UnitFolder(const std::string& out, int unit, const std::string& serial) {
+  char n[16];
+  std::snprintf(n, sizeof n, "unit_%04d", unit);
+  std::string name = n;
+  if (!serial.empty()) {
+    name += "_";
+    for (const char c : serial) name += std::isalnum(static_cast<unsigned char>(c)) || c == '-' ? c : '_';
+  }
+  return out + "/" + name;
+}
+
 class TeachCommand final : public Command {
  public:
   explicit TeachCommand(CLI::App& app) {
@@ -70,7 +107,21 @@ class TeachCommand final : public Command {
                   "Show the projector image fullscreen on the rig's projector monitor (the default when the rig's "
                   "projector driver is 'window')");
     cli->add_flag("--headless", headless_, "Write the projector frames to OUT even on a rig with a projector window");
-    cli->add_option("--serial", serial_, "The unit's serial number, kept in the log");
+    cli->add_option("--serial",
+                    serial_,
+                    "The unit's serial number, kept in the log; with --continuous its trailing number counts up "
+                    "(SN-0041, SN-0042, ...)");
+    cli->add_flag("--continuous",
+                  continuous_,
+                  "Run unit after unit, each a fresh pass through the lesson, until stopped (Esc, Q, Ctrl-C), "
+                  "--units are done or the serials on stdin end");
+    cli->add_option("--units", units_, "With --continuous: stop after this many units (0: no limit)")
+        ->check(CLI::NonNegativeNumber);
+    cli->add_flag("--serial-stdin",
+                  serial_stdin_,
+                  "With --continuous: read each unit's serial from stdin, one line per unit (a barcode scanner "
+                  "types one); the end of stdin ends the run");
+    cli->add_flag("--no-tracking", no_tracking_, "Do not track the lesson's parts: their content stays at the fixture");
     cli->add_option("--operator", operator_, "Who builds the unit, kept in the log");
     cli->add_flag("--no-operator", no_operator_, "Simulated rig: no scripted operator (nobody touches anything)");
     cli->add_option("--max-s",
@@ -99,73 +150,113 @@ class TeachCommand final : public Command {
 
     session::SessionLog log(log_path_.empty() ? out_ + "/session.jsonl" : log_path_);
     int start = 0;
+    bool resuming = false;
     if (!fresh_) {
       const int resume = session::ResumeStep(lesson, log.previous());
       if (resume >= 0) {
         start = resume;
+        resuming = true;
         std::cout << "sar teach: resuming at step " << start + 1 << " (" << lesson.steps[start].id << ") from "
                   << log.path() << (log.repaired() ? " (its torn last line was cut off)" : "") << "\n";
       }
     }
 
     if (window_ && headless_) throw InputError({"", 0, 0, "--headless"}, "--window and --headless contradict");
+    if (!continuous_ && (units_ > 0 || serial_stdin_))
+      throw InputError({"", 0, 0, units_ > 0 ? "--units" : "--serial-stdin"}, "needs --continuous");
+    if (serial_stdin_ && !serial_.empty())
+      throw InputError({"", 0, 0, "--serial"}, "--serial and --serial-stdin contradict");
+    if (continuous_ && !serial_.empty() && TrailingNumber(serial_).empty())
+      throw InputError({"", 0, 0, "--serial"},
+                       "'" + serial_ + "' has no trailing number to count the units up with (e.g. SN-0001)");
     const bool window = window_ || (rig.projector.driver == "window" && !headless_);
+    const bool sim = rig.depth.driver == "sim";
     session::RuntimeOptions o;
     o.session.touch = session::RigTouchOptions(rig);
-    const bool sim = rig.depth.driver == "sim";
     o.simulated_clock = clock_ == "auto" ? sim && !window : clock_ == "sim";
     if (o.simulated_clock && !sim)
       throw InputError({rig.source, 0, 0, "depth.driver"}, "--clock sim needs the simulated sensor");
     o.render_fps = render_fps_;
     o.camera_fps = camera_fps_;
-    o.out_dir = window ? "" : out_;
     o.window = window;
+    o.track_parts = !no_tracking_;
+    o.outline_check.every_s = outline_check_s_;
+    o.stop_request = [] { return StopSignals::Reason(); };
     // A real bench runs until the lesson ends or the operator stops it; the twin has a cap.
     const double max_s = max_s_ > 0 ? max_s_ : sim ? 900 : 1e12;
-    o.max_s = max_s;
-    o.unit = {serial_, operator_};
-    o.stop_request = [] { return StopSignals::Reason(); };
-    o.outline_check.every_s = outline_check_s_;
-    if (sim) {
-      if (!no_operator_) {
+    std::cout << "sar teach: " << lesson.title << " (" << lesson.steps.size() << " steps) on " << rig.source
+              << (o.simulated_clock ? ", simulated clock" : ", wall clock")
+              << (sim && !no_operator_ ? ", scripted operator" : "") << (continuous_ ? ", unit after unit" : "")
+              << "\n";
+    std::cout.flush();
+
+    // A resumed unit keeps the serial its run started with.
+    std::string serial = serial_;
+    const std::string resumed_serial = resuming ? session::UnitSerial(log.CurrentSession()) : "";
+    if (!resumed_serial.empty()) serial = resumed_serial;
+    if (continuous_ && serial.empty() && !serial_stdin_) serial = "0001";
+    const StopSignals signals;
+    for (int unit = 1;; ++unit) {
+      if (serial_stdin_ && !(unit == 1 && !resumed_serial.empty())) {
+        if (isatty(0)) std::cout << "sar teach: the serial of unit " << unit << " (scan or type it): " << std::flush;
+        if (!std::getline(std::cin, serial)) {
+          std::cout << "sar teach: no more serials on stdin; " << unit - 1 << " units done\n";
+          return kExitOk;
+        }
+        serial = Trim(serial);
+      }
+      o.unit = {serial, operator_};
+      o.out_dir = window ? "" : continuous_ ? UnitFolder(out_, unit, serial) : out_;
+      o.max_s = max_s;
+      o.operator_script = {};
+      if (sim && !no_operator_) {
         const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch);
         o.operator_script = plan.script;
         o.max_s = std::min(max_s, plan.end_s + 5.0);
       }
+      if (continuous_)
+        std::cout << "sar teach: unit " << unit << (serial.empty() ? "" : " (" + serial + ")")
+                  << (start > 0 ? ", resumed at step " + std::to_string(start + 1) : "") << "\n";
+      const session::RuntimeReport report = session::RunSession(lesson, rig, log, start, o);
+      if (!o.out_dir.empty()) {
+        std::cout << "sar teach: wrote " << o.out_dir << "/projector.avi (" << report.projector_frames << " frames)"
+                  << (report.camera_frames
+                          ? ", " + o.out_dir + "/camera.avi (" + std::to_string(report.camera_frames) + " frames)"
+                          : "")
+                  << ", step PNGs and " << log.path() << "\n";
+      }
+      if (report.aborted) {
+        std::cout << "sar teach: stopped at step "
+                  << (report.visited.empty() ? std::string("?") : report.visited.back()) << " (" << report.stopped_by
+                  << "); " << log.path()
+                  << " marks the unit aborted. Run the same command again to resume it (--fresh: start over).\n";
+        return kExitIncomplete;
+      }
+      if (!report.stopped_by.empty()) {
+        std::cerr << "sar: error: the session stopped: " << report.stopped_by << ". " << log.path()
+                  << " keeps every event; run the same command again to resume.\n";
+        return kExitInputError;
+      }
+      if (!continuous_) return report.finished ? kExitOk : kExitIncomplete;
+      if (!report.finished) {
+        std::cerr << "sar teach: unit " << unit << " did not complete in " << report.session_s
+                  << " s (--max-s); the run stops here\n";
+        return kExitIncomplete;
+      }
+      if (units_ > 0 && unit >= units_) {
+        std::cout << "sar teach: " << unit << " units done\n";
+        return kExitOk;
+      }
+      start = 0;
+      if (!serial_stdin_) serial = NextSerial(serial);
     }
-    std::cout << "sar teach: " << lesson.title << " (" << lesson.steps.size() << " steps) on " << rig.source
-              << (o.simulated_clock ? ", simulated clock" : ", wall clock")
-              << (o.operator_script.hand.empty() ? "" : ", scripted operator") << "\n";
-    std::cout.flush();
-    session::RuntimeReport report;
-    {
-      const StopSignals signals;
-      report = session::RunSession(lesson, rig, log, start, o);
-    }
-    if (!o.out_dir.empty()) {
-      std::cout << "sar teach: wrote " << out_ << "/projector.avi (" << report.projector_frames << " frames)"
-                << (report.camera_frames
-                        ? ", " + out_ + "/camera.avi (" + std::to_string(report.camera_frames) + " frames)"
-                        : "")
-                << ", step PNGs and " << log.path() << "\n";
-    }
-    if (report.aborted) {
-      std::cout << "sar teach: stopped at step " << (report.visited.empty() ? std::string("?") : report.visited.back())
-                << " (" << report.stopped_by << "); " << log.path()
-                << " marks the unit aborted. Run the same command again to resume it (--fresh: start over).\n";
-      return kExitIncomplete;
-    }
-    if (!report.stopped_by.empty()) {
-      std::cerr << "sar: error: the session stopped: " << report.stopped_by << ". " << log.path()
-                << " keeps every event; run the same command again to resume.\n";
-      return kExitInputError;
-    }
-    return report.finished ? kExitOk : kExitIncomplete;
   }
 
   std::string lesson_path_, rig_ = "sim", out_ = "out/teach", log_path_, clock_ = "auto", serial_, operator_;
   double render_fps_ = 10, camera_fps_ = 1, max_s_ = 0, outline_check_s_ = 0;
-  bool fresh_ = false, window_ = false, headless_ = false, no_operator_ = false;
+  int units_ = 0;
+  bool fresh_ = false, window_ = false, headless_ = false, no_operator_ = false, continuous_ = false,
+       serial_stdin_ = false, no_tracking_ = false;
 };
 
 }  // namespace

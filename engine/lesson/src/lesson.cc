@@ -94,10 +94,13 @@ std::string ContentHash(const Lesson& lesson) {
   }
   Fnv1a h;
   std::set<std::string> seen;
+  std::error_code ec;
+  const auto folder = std::filesystem::weakly_canonical(std::filesystem::absolute(lesson.folder), ec);
   for (const std::string& f : files) {
     if (f.empty() || !seen.insert(f).second) continue;
     // The name as the lesson sees it (inside its folder), so a copied lesson hashes the same.
-    const std::string name = std::filesystem::path(f).lexically_relative(lesson.folder).generic_string();
+    const std::string name =
+        std::filesystem::weakly_canonical(std::filesystem::absolute(f), ec).lexically_relative(folder).generic_string();
     h.Add(name.starts_with("..") || name.empty() ? std::filesystem::path(f).filename().string() : name);
     h.Add("\0", 1);
     h.AddFile(f);

@@ -159,6 +159,30 @@ TEST(Lesson, LoadLessonOrThrowThrowsTheFirstError) {
   }
 }
 
+// The content hash a session log keeps (issue #14): the same for a copy of the lesson elsewhere,
+// read by a relative or an absolute path; different when one byte of one asset changes.
+TEST(Lesson, TheContentHashFollowsTheContentNotWhereItLies) {
+  namespace fs = std::filesystem;
+  const std::string copy = test::OutputDir() + "/hash_lesson";
+  fs::remove_all(copy);
+  fs::copy(fs::path(Demo()).parent_path(), copy, fs::copy_options::recursive);
+  const std::string original = ContentHash(LoadLessonOrThrow(Demo()));
+  EXPECT_EQ(original.size(), 16u);
+  EXPECT_EQ(ContentHash(LoadLessonOrThrow(copy + "/lesson.yaml")), original);
+  EXPECT_EQ(ContentHash(LoadLessonOrThrow(fs::relative(copy + "/lesson.yaml").string())), original);
+  const Lesson l = LoadLessonOrThrow(copy + "/lesson.yaml");
+  std::string image;
+  for (const Step& s : l.steps)
+    if (!s.images.empty()) image = s.images[0].path;
+  ASSERT_FALSE(image.empty());
+  {
+    std::fstream f(image, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(-1, std::ios::end);
+    f.put('\x01');
+  }
+  EXPECT_NE(ContentHash(LoadLessonOrThrow(copy + "/lesson.yaml")), original);
+}
+
 // Units (issue #14): a step's model of a part's own mesh keeps the part's scale, and a mesh in
 // millimetres read as metres is a warning, not "ok".
 TEST(Lesson, ModelsKeepTheirPartsScaleAndMillimetreMeshesAreCaught) {

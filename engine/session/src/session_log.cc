@@ -112,6 +112,12 @@ int ResumeStep(const lesson::Lesson& lesson, const std::vector<LogEvent>& events
   return step;
 }
 
+std::string UnitSerial(const std::vector<LogEvent>& session) {
+  for (const LogEvent& e : session)
+    if (e.event == "session_start") return nlohmann::json::parse(e.json).value("serial", "");
+  return "";
+}
+
 std::vector<StepTime> CycleTimes(const lesson::Lesson& lesson, const std::vector<LogEvent>& events) {
   std::vector<StepTime> times;
   for (const lesson::Step& s : lesson.steps) times.push_back({s.id, 0, 0});

@@ -66,6 +66,9 @@ class SessionLog {
 
 /// Where to resume from a log: the step last entered in a session that did not end, or -1.
 int ResumeStep(const lesson::Lesson& lesson, const std::vector<LogEvent>& events);
+/// The serial of the unit a session builds: its first session_start's "serial" ("" if none).
+/// Give it SessionLog::CurrentSession(), so a resumed unit keeps the serial it started with.
+std::string UnitSerial(const std::vector<LogEvent>& session);
 
 struct StepTime {
   std::string id;
