@@ -1,5 +1,7 @@
 // sar teach: run a lesson at the bench (docs/teaching.md). On the simulated rig a scripted
 // operator presses the buttons, and the projector frames and a camera view are written to files.
+#include <poll.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -25,17 +27,22 @@ namespace {
 std::atomic<int> g_signal{0};
 extern "C" void OnStopSignal(int signal) { g_signal = signal; }
 
-// Installs the handlers for as long as it lives.
+// Installs the handlers for as long as it lives. SA_RESTART: the session's threads' reads and
+// writes (the log, the video files) go on through a signal; WaitForLine polls for stdin.
 class StopSignals {
  public:
   StopSignals() {
     g_signal = 0;
-    previous_int_ = std::signal(SIGINT, OnStopSignal);
-    previous_term_ = std::signal(SIGTERM, OnStopSignal);
+    struct sigaction a {};
+    a.sa_handler = OnStopSignal;
+    a.sa_flags = SA_RESTART;
+    sigemptyset(&a.sa_mask);
+    sigaction(SIGINT, &a, &previous_int_);
+    sigaction(SIGTERM, &a, &previous_term_);
   }
   ~StopSignals() {
-    std::signal(SIGINT, previous_int_);
-    std::signal(SIGTERM, previous_term_);
+    sigaction(SIGINT, &previous_int_, nullptr);
+    sigaction(SIGTERM, &previous_term_, nullptr);
   }
   StopSignals(const StopSignals&) = delete;
   StopSignals& operator=(const StopSignals&) = delete;
@@ -45,9 +52,19 @@ class StopSignals {
   }
 
  private:
-  void (*previous_int_)(int) = SIG_DFL;
-  void (*previous_term_)(int) = SIG_DFL;
+  struct sigaction previous_int_ {};
+  struct sigaction previous_term_ {};
 };
+
+// Waits until stdin has a line to read (true) or a stop signal came (false).
+bool WaitForLine() {
+  while (StopSignals::Reason().empty()) {
+    if (std::cin.rdbuf()->in_avail() > 0) return true;
+    pollfd p{0, POLLIN, 0};
+    if (poll(&p, 1, 200) > 0) return true;  // a line, or the end of stdin
+  }
+  return false;
+}
 
 // The digits at the end of a serial ("SN-0041" -> "0041"), or "" when there are none.
 std::string TrailingNumber(const std::string& serial) {
@@ -56,9 +73,11 @@ std::string TrailingNumber(const std::string& serial) {
   return serial.substr(i);
 }
 
-// The next unit's serial: the trailing number plus one, as wide as before ("SN-0099" -> "SN-0100").
+// The next unit's serial: the trailing number plus one, as wide as before ("SN-0099" -> "SN-0100");
+// a serial without one (a resumed unit's, from a scanner) gets "-2".
 std::string NextSerial(const std::string& serial) {
   const std::string digits = TrailingNumber(serial);
+  if (digits.empty() || digits.size() > 18) return serial + "-2";
   std::string next = std::to_string(std::stoull(digits) + 1);
   if (next.size() < digits.size()) next.insert(0, digits.size() - next.size(), '0');
   return serial.substr(0, serial.size() - digits.size()) + next;
@@ -199,7 +218,12 @@ class TeachCommand final : public Command {
     for (int unit = 1;; ++unit) {
       if (serial_stdin_ && !(unit == 1 && !resumed_serial.empty())) {
         if (isatty(0)) std::cout << "sar teach: the serial of unit " << unit << " (scan or type it): " << std::flush;
-        if (!std::getline(std::cin, serial)) {
+        if (!WaitForLine() || !std::getline(std::cin, serial)) {
+          if (!StopSignals::Reason().empty()) {
+            std::cout << "\nsar teach: " << StopSignals::Reason() << " before unit " << unit << "; " << unit - 1
+                      << " units done\n";
+            return kExitIncomplete;
+          }
           std::cout << "sar teach: no more serials on stdin; " << unit - 1 << " units done\n";
           return kExitOk;
         }
@@ -246,6 +270,11 @@ class TeachCommand final : public Command {
       if (units_ > 0 && unit >= units_) {
         std::cout << "sar teach: " << unit << " units done\n";
         return kExitOk;
+      }
+      if (!StopSignals::Reason().empty()) {
+        std::cout << "sar teach: " << StopSignals::Reason() << " after unit " << unit << "; " << unit
+                  << " units done\n";
+        return kExitIncomplete;
       }
       start = 0;
       if (!serial_stdin_) serial = NextSerial(serial);
