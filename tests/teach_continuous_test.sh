@@ -2,7 +2,7 @@
 # A production run of `sar teach --continuous` on the twin (issue #14): units one after another
 # with serials from a counter and from stdin (a barcode scanner), Ctrl-C in the middle of a unit
 # (the log marks it aborted), and a run that resumes that unit under its serial. Every log line is
-# a JSON event with its UTC time.
+# a JSON event with its UTC time, and `sar report` writes the units, the steps and the page.
 # Usage: teach_continuous_test.sh SAR_BINARY SOURCE_DIR WORK_DIR
 set -euo pipefail
 sar=$1 src=$2 work=$3
@@ -48,4 +48,10 @@ assert len(stopped) == 1 and stopped[0]["aborted"] and stopped[0]["reason"] == "
 assert sum(e["event"] == "session_end" for e in events) == 4
 print("log ok:", len(events), "events; units", fresh, "; resumed", resumed)
 PY
-echo "PASS: continuous units with serials, an aborted unit resumed"
+# The report: a row per unit, a row per unit and step, and a page with its two plots.
+"$sar" report "$log" -o "$work/report" || { echo "FAIL: sar report"; exit 1; }
+[ "$(wc -l <"$work/report/units.csv")" = 5 ] || { cat "$work/report/units.csv"; echo "FAIL: units.csv"; exit 1; }
+[ "$(wc -l <"$work/report/steps.csv")" = 25 ] || { echo "FAIL: steps.csv"; exit 1; }
+grep -q "^3,BC-77,ana,.*,complete,2," "$work/report/units.csv" || { echo "FAIL: BC-77's row"; exit 1; }
+[ "$(grep -o '<svg' "$work/report/report.html" | wc -l)" = 2 ] || { echo "FAIL: the page's plots"; exit 1; }
+echo "PASS: continuous units with serials, an aborted unit resumed, the report written"

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   commands.push_back(sar::app::AddTrackCommand(app));
   commands.push_back(sar::app::AddOutlineCommand(app));
   commands.push_back(sar::app::AddScanCommand(app));
+  commands.push_back(sar::app::AddReportCommand(app));
   CLI11_PARSE(app, argc, argv);
   try {
     for (auto& c : commands) {

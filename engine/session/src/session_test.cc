@@ -15,6 +15,7 @@
 
 #include "sar/core/paths.h"
 #include "sar/devices/devices.h"
+#include "sar/session/report.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
 #include "test_support.h"
@@ -112,6 +113,83 @@ TEST(SessionLog, UtcTimestampsAreIso8601WithMilliseconds) {
   EXPECT_EQ(UtcTimestamp(epoch + std::chrono::milliseconds(1234)), "1970-01-01T00:00:01.234Z");
   // 2026-12-17 23:59:59.999 UTC is 1797551999 s after the epoch.
   EXPECT_EQ(UtcTimestamp(epoch + std::chrono::milliseconds(1797551999999)), "2026-12-17T23:59:59.999Z");
+}
+
+// `sar report`'s reading of logs (issue #14): units from fresh starts, a resumed run added to its
+// unit, statuses, step times summed over visits, a torn last line left out with a warning.
+TEST(CycleReport, UnitsStepsAndStatusesFromALog) {
+  const std::string path = FreshLog("report.jsonl");
+  {
+    std::ofstream f(path);
+    auto start = [&](const char* serial, bool resumed) {
+      f << R"({"event":"session_start","t":0,"utc":"2026-12-18T08:00:00.000Z","title":"GB-20","lesson_revision":"1.0","serial":")"
+        << serial << R"(","resumed":)" << (resumed ? "true" : "false") << "}\n";
+    };
+    auto step = [&](const char* id, int index, double s) {
+      f << R"({"event":"step_entered","t":0,"utc":"2026-12-18T08:00:01.000Z","step":")" << id << R"(","index":)"
+        << index << "}\n";
+      f << R"({"event":"step_left","t":0,"utc":"2026-12-18T08:00:02.000Z","step":")" << id << R"(","duration_s":)" << s
+        << "}\n";
+    };
+    start("A-1", false);
+    step("housing", 0, 10), step("bearing", 1, 4), step("housing", 0, 2);  // housing visited twice
+    f << R"({"event":"session_end","t":16,"utc":"2026-12-18T08:00:16.000Z"})"
+      << "\n";
+    start("A-2", false);
+    step("housing", 0, 7);
+    f << R"x({"event":"session_stopped","t":7,"utc":"2026-12-18T08:01:00.000Z","reason":"interrupted (SIGINT)","aborted":true})x"
+      << "\n";
+    start("A-2", true);
+    step("bearing", 1, 5);
+    f << R"({"event":"session_end","t":5,"utc":"2026-12-18T09:00:00.000Z"})"
+      << "\n";
+    start("A-3", false);
+    step("housing", 0, 9);
+    f << R"({"event":"step_ent)";  // torn
+  }
+  const CycleReport r = ReadCycleReport({path});
+  ASSERT_EQ(r.step_ids, (std::vector<std::string>{"housing", "bearing"}));
+  ASSERT_EQ(r.units.size(), 3u);
+  EXPECT_EQ(r.units[0].serial, "A-1");
+  EXPECT_EQ(r.units[0].status, "complete");
+  EXPECT_DOUBLE_EQ(r.units[0].step_s[0], 12);
+  EXPECT_EQ(r.units[0].visits[0], 2);
+  EXPECT_DOUBLE_EQ(r.units[0].cycle_s(), 16);
+  EXPECT_EQ(r.units[1].status, "complete");
+  EXPECT_EQ(r.units[1].runs, 2);
+  EXPECT_DOUBLE_EQ(r.units[1].cycle_s(), 12);
+  EXPECT_EQ(r.units[1].end_utc, "2026-12-18T09:00:00.000Z");
+  EXPECT_EQ(r.units[2].status, "open");
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("torn last line"), std::string::npos) << r.warnings[0];
+  const std::string csv = UnitsCsv(r);
+  EXPECT_NE(csv.find("unit,serial,operator,start_utc,end_utc,status,runs,cycle_s,housing_s,bearing_s\n"),
+            std::string::npos)
+      << csv;
+  EXPECT_NE(csv.find("\n2,A-2,,2026-12-18T08:00:00.000Z,2026-12-18T09:00:00.000Z,complete,2,12.000,7.000,5.000\n"),
+            std::string::npos)
+      << csv;
+  const std::string steps = StepsCsv(r);
+  EXPECT_EQ(std::count(steps.begin(), steps.end(), '\n'), 1 + 3 * 2);
+  // The page: a box per step over the 2 complete units, a point per complete unit.
+  const std::string html = ReportHtml(r);
+  auto count = [&](const std::string& what) {
+    int n = 0;
+    for (size_t at = html.find(what); at != std::string::npos; at = html.find(what, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count("<svg"), 2);
+  EXPECT_EQ(count("<rect"), 2);
+  EXPECT_EQ(count("<circle"), 2);
+  EXPECT_NE(html.find("3 units, 2 complete, 1 open"), std::string::npos);
+  // A garbled line in the middle is an error naming it.
+  { std::ofstream(path, std::ios::app) << "\n{\"event\":\"x\",\"t\":1}\n"; }
+  try {
+    ReadCycleReport({path});
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().line, 20);  // the torn line, now with more after it
+  }
 }
 
 TEST(SessionLog, AGarbledLineInTheMiddleIsAnInputError) {
