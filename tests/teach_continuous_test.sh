@@ -30,7 +30,11 @@ grep -q "marks the unit aborted" "$work/b.txt" || { echo "FAIL: no word of the a
 # The next run resumes BC-77 (not reading stdin for it), then builds BC-78, then stdin ends.
 printf 'BC-78\n' | run --serial-stdin >"$work/c.txt" 2>&1 || { cat "$work/c.txt"; echo "FAIL: the resuming run"; exit 1; }
 cat "$work/c.txt"
-grep -q "unit 1 (BC-77), resumed at step" "$work/c.txt" || { echo "FAIL: BC-77 was not resumed"; exit 1; }
+grep -q "unit 3 (BC-77), resumed at step" "$work/c.txt" || { echo "FAIL: BC-77 was not resumed"; exit 1; }
+# Each unit's frames in its own folder, numbered as in the log; the resumed run's beside the first's.
+for d in unit_0001_SN-0099 unit_0002_SN-0100 unit_0003_BC-77 unit_0003_BC-77_run2 unit_0004_BC-78; do
+  [ -s "$work/$d/projector.avi" ] || { ls "$work"; echo "FAIL: no $d/projector.avi"; exit 1; }
+done
 /usr/bin/python3 - "$log" <<'PY'
 import json, re, sys
 events = [json.loads(line) for line in open(sys.argv[1])]   # raises on a corrupt line

@@ -88,17 +88,20 @@ std::string Trim(const std::string& s) {
   return a == std::string::npos ? "" : s.substr(a, b - a + 1);
 }
 
-// Headless output of one unit of a continuous run: OUT/unit_0003_SN-0043 (the serial made safe
-// for a file name).
+// Headless output of one unit of a continuous run: OUT/unit_0003_SN-0043, the unit's number in
+// the log and its serial (made safe for a file name); a run that resumes it writes beside the
+// first run's files, in OUT/unit_0003_SN-0043_run2.
 std::string UnitFolder(const std::string& out, int unit, const std::string& serial) {
   char n[16];
   std::snprintf(n, sizeof n, "unit_%04d", unit);
-  std::string name = n;
+  std::string name = out + "/" + n;
   if (!serial.empty()) {
     name += "_";
     for (const char c : serial) name += std::isalnum(static_cast<unsigned char>(c)) || c == '-' ? c : '_';
   }
-  return out + "/" + name;
+  std::string folder = name;
+  for (int run = 2; std::filesystem::exists(folder); ++run) folder = name + "_run" + std::to_string(run);
+  return folder;
 }
 
 class TeachCommand final : public Command {
@@ -214,23 +217,26 @@ class TeachCommand final : public Command {
     const std::string resumed_serial = resuming ? session::UnitSerial(log.CurrentSession()) : "";
     if (!resumed_serial.empty()) serial = resumed_serial;
     if (continuous_ && serial.empty() && !serial_stdin_) serial = "0001";
+    // Units are numbered in the log: the first of this run is the resumed one, or the next.
+    const int logged_units = session::CountUnits(log.previous());
     const StopSignals signals;
     for (int unit = 1;; ++unit) {
+      const int number = resuming ? logged_units + unit - 1 : logged_units + unit;
       if (serial_stdin_ && !(unit == 1 && !resumed_serial.empty())) {
-        if (isatty(0)) std::cout << "sar teach: the serial of unit " << unit << " (scan or type it): " << std::flush;
+        if (isatty(0)) std::cout << "sar teach: the serial of unit " << number << " (scan or type it): " << std::flush;
         if (!WaitForLine() || !std::getline(std::cin, serial)) {
           if (!StopSignals::Reason().empty()) {
-            std::cout << "\nsar teach: " << StopSignals::Reason() << " before unit " << unit << "; " << unit - 1
-                      << " units done\n";
+            std::cout << "\nsar teach: " << StopSignals::Reason() << " before unit " << number << "; " << unit - 1
+                      << " units done in this run\n";
             return kExitIncomplete;
           }
-          std::cout << "sar teach: no more serials on stdin; " << unit - 1 << " units done\n";
+          std::cout << "sar teach: no more serials on stdin; " << unit - 1 << " units done in this run\n";
           return kExitOk;
         }
         serial = Trim(serial);
       }
       o.unit = {serial, operator_};
-      o.out_dir = window ? "" : continuous_ ? UnitFolder(out_, unit, serial) : out_;
+      o.out_dir = window ? "" : continuous_ ? UnitFolder(out_, number, serial) : out_;
       o.max_s = max_s;
       o.operator_script = {};
       if (sim && !no_operator_) {
@@ -239,7 +245,7 @@ class TeachCommand final : public Command {
         o.max_s = std::min(max_s, plan.end_s + 5.0);
       }
       if (continuous_)
-        std::cout << "sar teach: unit " << unit << (serial.empty() ? "" : " (" + serial + ")")
+        std::cout << "sar teach: unit " << number << (serial.empty() ? "" : " (" + serial + ")")
                   << (start > 0 ? ", resumed at step " + std::to_string(start + 1) : "") << "\n";
       const session::RuntimeReport report = session::RunSession(lesson, rig, log, start, o);
       if (!o.out_dir.empty()) {
@@ -263,17 +269,17 @@ class TeachCommand final : public Command {
       }
       if (!continuous_) return report.finished ? kExitOk : kExitIncomplete;
       if (!report.finished) {
-        std::cerr << "sar teach: unit " << unit << " did not complete in " << report.session_s
+        std::cerr << "sar teach: unit " << number << " did not complete in " << report.session_s
                   << " s (--max-s); the run stops here\n";
         return kExitIncomplete;
       }
       if (units_ > 0 && unit >= units_) {
-        std::cout << "sar teach: " << unit << " units done\n";
+        std::cout << "sar teach: " << unit << " units done in this run\n";
         return kExitOk;
       }
       if (!StopSignals::Reason().empty()) {
-        std::cout << "sar teach: " << StopSignals::Reason() << " after unit " << unit << "; " << unit
-                  << " units done\n";
+        std::cout << "sar teach: " << StopSignals::Reason() << " after unit " << number << "; " << unit
+                  << " units done in this run\n";
         return kExitIncomplete;
       }
       start = 0;

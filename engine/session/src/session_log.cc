@@ -118,6 +118,13 @@ std::string UnitSerial(const std::vector<LogEvent>& session) {
   return "";
 }
 
+int CountUnits(const std::vector<LogEvent>& events) {
+  int n = 0;
+  for (const LogEvent& e : events)
+    n += e.event == "session_start" && !nlohmann::json::parse(e.json).value("resumed", false);
+  return n;
+}
+
 std::vector<StepTime> CycleTimes(const lesson::Lesson& lesson, const std::vector<LogEvent>& events) {
   std::vector<StepTime> times;
   for (const lesson::Step& s : lesson.steps) times.push_back({s.id, 0, 0});

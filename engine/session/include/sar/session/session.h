@@ -69,6 +69,8 @@ int ResumeStep(const lesson::Lesson& lesson, const std::vector<LogEvent>& events
 /// The serial of the unit a session builds: its first session_start's "serial" ("" if none).
 /// Give it SessionLog::CurrentSession(), so a resumed unit keeps the serial it started with.
 std::string UnitSerial(const std::vector<LogEvent>& session);
+/// The units a log holds: its fresh (not resumed) session_starts.
+int CountUnits(const std::vector<LogEvent>& events);
 
 struct StepTime {
   std::string id;
