@@ -14,7 +14,9 @@
 // Dropping below release_points while entering or dwelling cancels; a centroid moving faster
 // than max_speed_m_s (a hand passing over) restarts the dwell. A region whose guard ring (the
 // band around its box) shows a palm, a forearm or a part lying on it is covered: that is no
-// touch, and a touch in progress ends. A strip reports the fraction along
+// touch, and a touch in progress ends. On a button the fingertip must lie on it: where the
+// finger's blob ends, away from its body, is at most max_tip_outside_m outside the box, or the
+// dwell restarts (a fingertip on the bench beside it). A strip reports the fraction along
 // its long side where the finger is, first when the dwell completes and then whenever it moves.
 
 #include <Eigen/Core>
