@@ -588,6 +588,21 @@ TEST(RuntimeFaults, ATrackerThatThrowsHidesItsPartLogsOnceAndRecovers) {
   EXPECT_TRUE(StatusSaid(r, "error in the tracking thread: housing: model cache corrupt"));
 }
 
+// The next run after a stop: it opens the log again (every line parses, none torn) and runs the
+// short session from the step the log resumes at (-1: none, and no run).
+struct Resumed {
+  int step = -1;
+  RuntimeReport report;
+};
+Resumed ResumeFromLog(const lesson::Lesson& l, const rig::Rig& rig, const std::string& path) {
+  SessionLog log(path);
+  EXPECT_FALSE(log.repaired());
+  Resumed next;
+  next.step = ResumeStep(l, log.previous());
+  if (next.step >= 0) next.report = RunSession(l, rig, log, next.step, ShortSession(l, next.step));
+  return next;
+}
+
 TEST(RuntimeFaults, ARenderingErrorEndsTheSessionCleanlyAndTheNextRunResumesIt) {
   const lesson::Lesson l = Demo();
   const rig::Rig rig = devices::LoadCalibratedRig("sim");
@@ -608,14 +623,10 @@ TEST(RuntimeFaults, ARenderingErrorEndsTheSessionCleanlyAndTheNextRunResumesIt) 
     EXPECT_TRUE(Events(log, "session_end").empty());
   }
   // Every line of the log parses, and it resumes at the step the renderer failed in.
-  SessionLog log(path);
-  EXPECT_FALSE(log.repaired());
-  const int resume = ResumeStep(l, log.previous());
-  ASSERT_EQ(resume, 5);
-  RuntimeOptions o = ShortSession(l, resume);
-  const RuntimeReport r = RunSession(l, rig, log, resume, o);
-  EXPECT_TRUE(r.finished) << r.Summary(l);
-  EXPECT_TRUE(r.errors.empty());
+  const Resumed next = ResumeFromLog(l, rig, path);
+  ASSERT_EQ(next.step, 5);
+  EXPECT_TRUE(next.report.finished) << next.report.Summary(l);
+  EXPECT_TRUE(next.report.errors.empty());
 }
 
 // Ctrl-C, SIGTERM or the quit key mid-unit (issue #14): the session ends at its next frame, the
@@ -646,12 +657,9 @@ TEST(RuntimeFaults, AStopRequestEndsTheUnitAsAbortedAndTheNextRunResumesIt) {
     EXPECT_EQ(start[0]["lesson_revision"], l.version);
     EXPECT_EQ(start[0]["content_hash"], lesson::ContentHash(l));
   }
-  SessionLog log(path);
-  EXPECT_FALSE(log.repaired());
-  const int resume = ResumeStep(l, log.previous());
-  ASSERT_GE(resume, 4);
-  const RuntimeReport r = RunSession(l, rig, log, resume, ShortSession(l, resume));
-  EXPECT_TRUE(r.finished) << r.Summary(l);
+  const Resumed next = ResumeFromLog(l, rig, path);
+  ASSERT_GE(next.step, 4);
+  EXPECT_TRUE(next.report.finished) << next.report.Summary(l);
 }
 
 }  // namespace
