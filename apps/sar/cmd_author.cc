@@ -90,9 +90,13 @@ class AuthorCommand final : public Command {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson l = lesson::LoadLesson(lesson_, &problems);
     if (!lesson::HasErrors(problems)) {
-      std::optional<View> view;
-      if (!rig_.empty()) view = rig::ProjectorView(devices::LoadCalibratedRig(rig_));
-      lesson::CheckLesson(l, view ? &*view : nullptr, &problems);
+      std::optional<View> projector, depth;
+      if (!rig_.empty()) {
+        const rig::Rig rig = devices::LoadCalibratedRig(rig_);
+        projector = rig::ProjectorView(rig);
+        depth = rig::DepthView(rig);
+      }
+      lesson::CheckLesson(l, {projector ? &*projector : nullptr, depth ? &*depth : nullptr}, &problems);
     }
     PrintProblems(problems, json_);
     const bool bad = lesson::HasErrors(problems);
@@ -105,7 +109,7 @@ class AuthorCommand final : public Command {
 
   int Preview() {
     const rig::Rig rig = devices::LoadCalibratedRig(rig_.empty() ? "sim" : rig_);
-    const View view = rig::ProjectorView(rig);
+    const View view = rig::ProjectorView(rig), depth = rig::DepthView(rig);
     auto platform = gfx::CreatePlatform({gfx::ParsePlatformKind(platform_)});
     SceneRenderer renderer(*platform);
     std::unique_ptr<sim::Simulator> sim;
@@ -118,7 +122,7 @@ class AuthorCommand final : public Command {
     while (true) {
       std::vector<lesson::Problem> problems;
       lesson::Lesson l = lesson::LoadLesson(lesson_, &problems);
-      if (!lesson::HasErrors(problems)) lesson::CheckLesson(l, &view, &problems);
+      if (!lesson::HasErrors(problems)) lesson::CheckLesson(l, {&view, &depth}, &problems);
       if (lesson::HasErrors(problems)) {
         PrintProblems(problems, false);
         if (!watch_) return 1;

@@ -162,8 +162,8 @@ class TeachCommand final : public Command {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson lesson = lesson::LoadLesson(lesson_path_, &problems);
     const rig::Rig rig = devices::LoadCalibratedRig(rig_);
-    const View projector = rig::ProjectorView(rig);
-    if (!lesson::HasErrors(problems)) lesson::CheckLesson(lesson, &projector, &problems);
+    const View projector = rig::ProjectorView(rig), depth = rig::DepthView(rig);
+    if (!lesson::HasErrors(problems)) lesson::CheckLesson(lesson, {&projector, &depth}, &problems);
     for (const auto& p : problems) std::cerr << p.ToString() << "\n";
     if (lesson::HasErrors(problems)) {
       std::cerr << "sar teach: the lesson has errors; fix them first (sar author check " << lesson_path_ << ")\n";

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "sar/assets/image.h"
@@ -37,14 +38,14 @@ std::vector<Eigen::Vector3d> Corners(const Placement& p) {
 struct Checker {
   const Lesson& lesson;
   std::vector<Problem>* problems;
+  std::map<std::string, Eigen::AlignedBox3f> mesh_bounds = {};  ///< of the meshes that loaded, mesh units
 
   void error(const SourceLocation& w, const std::string& m) const { problems->push_back({Severity::kError, w, m}); }
   void warn(const SourceLocation& w, const std::string& m) const { problems->push_back({Severity::kWarning, w, m}); }
 
   // Every mesh, image, video and font decodes.
-  void Assets() const {
+  void Assets() {
     std::map<std::string, bool> meshes_ok;
-    std::map<std::string, float> mesh_extent;  // the largest side of its bounds, mesh units
     auto check_mesh = [&](const std::string& path, double scale, const SourceLocation& where) {
       if (!meshes_ok.count(path)) {
         try {
@@ -52,15 +53,15 @@ struct Checker {
           meshes_ok[path] = m.TriangleCount() > 0;
           if (m.TriangleCount() == 0) error(where, "the mesh " + path + " has no faces");
           for (const std::string& w : m.warnings) warn(where, path + ": " + w);
-          if (m.TriangleCount() > 0) mesh_extent[path] = m.Bounds().sizes().maxCoeff();
+          if (m.TriangleCount() > 0) mesh_bounds[path] = m.Bounds();
         } catch (const InputError& e) {
           meshes_ok[path] = false;
           error(where, e.what());
         }
       }
       // Units: a millimetre mesh read as metres is a thousand times too large.
-      if (!mesh_extent.count(path)) return;
-      const double size_m = mesh_extent.at(path) * scale;
+      if (!mesh_bounds.count(path)) return;
+      const double size_m = mesh_bounds.at(path).sizes().maxCoeff() * scale;
       char buf[200];
       if (size_m > 1.5) {
         std::snprintf(buf,
@@ -142,26 +143,103 @@ struct Checker {
     }
   }
 
-  // Every panel and button lands on the projector's image.
-  void OnProjectorImage(const View& view) const {
+  // Where content stands when nothing tracks its part: the part's fixture pose.
+  Pose WorkbenchFrom(const std::string& relative_to) const {
+    const Part* part = relative_to.empty() ? nullptr : lesson.FindPart(relative_to);
+    return part ? part->workbench_from_part : Pose();
+  }
+
+  // Warns when points of an item (workbench frame) are not all seen by `view`: "partly" when
+  // some are, "not seen" when none is. Returns whether every point is seen.
+  bool Sees(const View& view,
+            const char* device,
+            const std::vector<Eigen::Vector3d>& points,
+            const std::string& what,
+            const SourceLocation& where,
+            double min_m = 0,
+            double max_m = 1e9) const {
     const PinholeCamera& k = view.intrinsics;
-    auto on_image = [&](const Placement& p, const std::string& what) {
-      for (const Eigen::Vector3d& c : Corners(p)) {
-        const Eigen::Vector3d in_cam = view.camera_from_workbench * c;
-        const Eigen::Vector2d px = in_cam.z() > 0 ? k.Project(in_cam) : Eigen::Vector2d(-1, -1);
-        if (in_cam.z() <= 0 || !k.InImage(px)) {
-          std::ostringstream os;
-          os.precision(3);
-          os << what << " is off the projector's image: its corner (" << c.x() << ", " << c.y() << ", " << c.z()
-             << ") m lands at pixel (" << std::lround(px.x()) << ", " << std::lround(px.y()) << ") of " << k.width
-             << " x " << k.height;
-          error(p.where, os.str());
-          return;
+    int seen = 0;
+    std::optional<std::pair<Eigen::Vector3d, Eigen::Vector2d>> first_off;
+    for (const Eigen::Vector3d& c : points) {
+      const Eigen::Vector3d in_cam = view.camera_from_workbench * c;
+      const Eigen::Vector2d px = in_cam.z() > 0 ? k.Project(in_cam) : Eigen::Vector2d(-1, -1);
+      const bool ok = in_cam.z() > 0 && k.InImage(px) && in_cam.z() >= min_m && in_cam.z() <= max_m;
+      seen += ok;
+      if (!ok && !first_off) first_off.emplace(c, px);
+    }
+    if (!first_off) return true;
+    std::ostringstream os;
+    os.precision(3);
+    const auto& [c, px] = *first_off;
+    os << what << (seen ? " is partly outside " : " is outside ") << device << ": its point (" << c.x() << ", " << c.y()
+       << ", " << c.z() << ") m lands at pixel (" << std::lround(px.x()) << ", " << std::lround(px.y()) << ") of "
+       << k.width << " x " << k.height;
+    if (max_m < 1e9) os << ", range " << min_m << " to " << max_m << " m";
+    warn(where, os.str());
+    return false;
+  }
+
+  // Panels, buttons, models and highlights land on the projector's image: what is off it is
+  // drawn where it can be and warned about, never refused (the author may mean it).
+  void OnProjectorImage(const View& view) const {
+    constexpr const char* kImage = "the projector's image";
+    for (const Panel& p : lesson.panels)
+      Sees(view, kImage, Corners(p.placement), "panel '" + p.name + "'", p.placement.where);
+    for (const Button& b : lesson.buttons) {
+      Sees(view, kImage, Corners(b.placement), "button '" + b.name + "'", b.placement.where);
+    }
+    for (const Step& s : lesson.steps) {
+      for (size_t i = 0; i < s.highlights.size(); ++i) {
+        const Highlight& h = s.highlights[i];
+        const Pose wb = WorkbenchFrom(h.relative_to);
+        std::vector<Eigen::Vector3d> points;
+        if (h.kind == Highlight::Kind::kArrow) {
+          points = {wb * h.from, wb * h.to};
+        } else {
+          const Eigen::Vector3d half = h.size_mm / 2000;
+          for (int c = 0; c < 8; ++c) {
+            const Eigen::Vector3d corner(
+                (c & 1 ? 1 : -1) * half.x(), (c & 2 ? 1 : -1) * half.y(), (c & 4 ? 1 : -1) * half.z());
+            points.push_back(wb * (h.parent_from_highlight * corner));
+          }
         }
+        Sees(view, kImage, points, "step '" + s.id + "': highlight " + std::to_string(i + 1), h.where);
       }
-    };
-    for (const Panel& p : lesson.panels) on_image(p.placement, std::string("panel '") + p.name + "'");
-    for (const Button& b : lesson.buttons) on_image(b.placement, "button '" + b.name + "'");
+      for (size_t i = 0; i < s.models.size(); ++i) {
+        const Model& m = s.models[i];
+        if (!mesh_bounds.count(m.mesh)) continue;
+        const Eigen::AlignedBox3f& b = mesh_bounds.at(m.mesh);
+        const Pose wb = WorkbenchFrom(m.relative_to) * m.parent_from_model;
+        std::vector<Eigen::Vector3d> points;
+        for (int c = 0; c < 8; ++c) {
+          const Eigen::Vector3f corner = b.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c));
+          points.push_back(wb * (corner.cast<double>() * m.scale));
+        }
+        Sees(view, kImage, points, "step '" + s.id + "': model " + std::to_string(i + 1), m.where);
+      }
+    }
+  }
+
+  // Buttons lie in the depth sensor's view and range: a press outside it is never seen.
+  void InDepthView(const View& view) const {
+    for (const Button& b : lesson.buttons) {
+      Sees(view,
+           "the depth sensor's view (it cannot be pressed there)",
+           Corners(b.placement),
+           "button '" + b.name + "'",
+           b.placement.where,
+           view.clip.near_m,
+           view.clip.far_m);
+    }
+  }
+
+  // Without a status panel the operator is not told why content is hidden.
+  void StatusPanel() const {
+    if (lesson.FindPanel(PanelKind::kStatus)) return;
+    warn({lesson.source, 0, 0, "layout.panels"},
+         "the layout has no status panel: the operator is not told when a part is lost or a sensor fails "
+         "(add {kind: status, ...})");
   }
 
   void Text(const View& view) const {
@@ -202,13 +280,15 @@ struct Checker {
 
 }  // namespace
 
-void CheckLesson(const Lesson& lesson, const View* projector, std::vector<Problem>* problems) {
-  const Checker check{lesson, problems};
+void CheckLesson(const Lesson& lesson, const BenchViews& views, std::vector<Problem>* problems) {
+  Checker check{lesson, problems};
   check.Assets();
   check.Buttons();
-  if (!projector) return;
-  check.OnProjectorImage(*projector);
-  check.Text(*projector);
+  check.StatusPanel();
+  if (views.depth) check.InDepthView(*views.depth);
+  if (!views.projector) return;
+  check.OnProjectorImage(*views.projector);
+  check.Text(*views.projector);
 }
 
 }  // namespace sar::lesson

@@ -156,6 +156,10 @@ std::optional<std::string> ResolveAsset(const std::string& folder, const std::st
 
 namespace {
 
+// Farther than this from the workbench origin, a position in a lesson in metres is taken to be
+// one written in millimetres, and warned about.
+constexpr double kFarM = 3.0;
+
 using Severity = Problem::Severity;
 
 // Names of steps and buttons: [A-Za-z0-9_-]+ (no std::regex: it recurses per character, and a
@@ -234,22 +238,48 @@ struct Parser {
     return v;
   }
 
+  // A position in the lesson's units, in metres. In a lesson in metres, a position several metres
+  // from the origin is almost always one written in millimetres.
+  Eigen::Vector3d Position(const YamlNode& n, const Eigen::Vector3d& v) {
+    if (lesson.units_m == 1.0 && v.cwiseAbs().maxCoeff() > kFarM) {
+      std::ostringstream os;
+      os << "a position " << v.cwiseAbs().maxCoeff()
+         << " m from the workbench origin: positions are in metres (a lesson in millimetres says units: mm)";
+      Warn(n.Location(), os.str());
+    }
+    return v * lesson.units_m;
+  }
+  Eigen::Vector3d Position(const YamlNode& n) { return Position(n, n.AsVector3()); }
+  Pose PoseIn(const YamlNode& n) {
+    const Pose p = ParsePose(n);
+    if (!n.Has("translation")) return p;
+    return {p.rotation(), Position(n["translation"], p.translation())};
+  }
+
+  // The default scale of a mesh: the lesson's units, except for glTF, whose unit is the metre by
+  // its specification.
+  double DefaultMeshScale(const std::string& mesh) const {
+    std::string ext = fs::path(mesh).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+    return ext == ".glb" || ext == ".gltf" ? 1.0 : lesson.units_m;
+  }
+
   // centre: [x, y] or [x, y, z] on the bench with rotation_deg about z, or a full pose.
-  static Placement ParsePlacement(const YamlNode& n) {
+  Placement ParsePlacement(const YamlNode& n) {
     Placement p;
     p.where = n.Location();
     if (n.Has("pose") && (n.Has("centre") || n.Has("rotation_deg"))) {
       n["pose"].Fail("give either pose or centre (+ rotation_deg), not both");
     }
     if (auto pose = n.Find("pose")) {
-      p.workbench_from_panel = ParsePose(*pose);
+      p.workbench_from_panel = PoseIn(*pose);
     } else {
       const YamlNode c = n["centre"];
       const size_t count = c.IsSequence() ? c.Items().size() : 0;
-      if (count != 2 && count != 3) c.Fail("expected [x, y] or [x, y, z] in metres (workbench frame)");
+      if (count != 2 && count != 3) c.Fail("expected [x, y] or [x, y, z] in the lesson's units (workbench frame)");
       const std::vector<double> v = c.AsDoubles(count);
       const double rz = n.Get<double>("rotation_deg", 0.0) * M_PI / 180.0;
-      p.workbench_from_panel = Pose::FromEulerXyz(0, 0, rz, {v[0], v[1], count == 3 ? v[2] : 0.0});
+      p.workbench_from_panel = Pose::FromEulerXyz(0, 0, rz, Position(c, {v[0], v[1], count == 3 ? v[2] : 0.0}));
     }
     const YamlNode s = n["size_mm"];
     const std::vector<double> v = s.AsDoubles(2);
@@ -349,8 +379,8 @@ struct Parser {
         p.name = n["name"].AsString();
         if (lesson.FindPart(p.name)) n["name"].Fail("a second part named '" + p.name + "'");
         p.mesh = Asset(n["mesh"]);
-        if (auto s = n.Find("scale")) p.scale = Positive(*s, 100);
-        if (auto pose = n.Find("workbench_from_part")) p.workbench_from_part = ParsePose(*pose);
+        p.scale = n.Has("scale") ? Positive(n["scale"], 100) : DefaultMeshScale(p.mesh);
+        if (auto pose = n.Find("workbench_from_part")) p.workbench_from_part = PoseIn(*pose);
         p.track = n.Get<bool>("track", true);
         lesson.parts.push_back(p);
       });
@@ -371,17 +401,18 @@ struct Parser {
     m.where = n.Location();
     m.mesh = Asset(n["mesh"]);
     m.relative_to = RelativeTo(n);
-    if (auto p = n.Find("pose")) m.parent_from_model = ParsePose(*p);
+    if (auto p = n.Find("pose")) m.parent_from_model = PoseIn(*p);
     if (auto s = n.Find("scale")) {
       m.scale = Positive(*s, 100);
     } else {
       // A part's own mesh keeps the part's units (a millimetre STL part: its scale 0.001): the
-      // part it is placed relative to first, else any part with that mesh.
+      // part it is placed relative to first, else any part with that mesh; other meshes are in
+      // the lesson's units.
       const Part* own = m.relative_to.empty() ? nullptr : lesson.FindPart(m.relative_to);
       if (own && own->mesh != m.mesh) own = nullptr;
       for (const Part& p : lesson.parts)
         if (!own && p.mesh == m.mesh) own = &p;
-      if (own) m.scale = own->scale;
+      m.scale = own ? own->scale : DefaultMeshScale(m.mesh);
     }
     if (auto s = n.Find("shading")) {
       m.shading = s->AsChoice("shading", {"unlit", "lit", "wireframe", "outline"});
@@ -403,7 +434,7 @@ struct Parser {
     if (kind == "box") {
       n.CheckKeys({"kind", "relative_to", "pose", "size_mm", "color", "blink_hz"});
       h.kind = Highlight::Kind::kBox;
-      if (auto p = n.Find("pose")) h.parent_from_highlight = ParsePose(*p);
+      if (auto p = n.Find("pose")) h.parent_from_highlight = PoseIn(*p);
       const YamlNode s = n["size_mm"];
       const auto v = s.AsDoubles(3);
       if (!(v[0] > 0 && v[1] > 0 && v[2] >= 0)) s.Fail("box sizes must be positive (height may be 0: a flat frame)");
@@ -411,8 +442,8 @@ struct Parser {
     } else if (kind == "arrow") {
       n.CheckKeys({"kind", "relative_to", "from", "to", "color", "blink_hz"});
       h.kind = Highlight::Kind::kArrow;
-      h.from = n["from"].AsVector3();
-      h.to = n["to"].AsVector3();
+      h.from = Position(n["from"]);
+      h.to = Position(n["to"]);
       if ((h.to - h.from).norm() < 0.005) n["to"].Fail("an arrow must be at least 5 mm long");
     }
     h.relative_to = RelativeTo(n);
@@ -585,8 +616,11 @@ Lesson ParseLesson(const std::string& text, const std::string& path, std::vector
   p.Guard([&] {
     const YamlNode root = YamlNode::Parse(text, path);
     if (!root.IsMap()) root.Fail("a lesson is a map with version, meta, layout, parts and steps");
-    root.CheckKeys({"version", "meta", "fonts", "layout", "parts", "steps"});
+    root.CheckKeys({"version", "meta", "units", "fonts", "layout", "parts", "steps"});
     root.CheckVersion(Lesson::kVersion);
+    p.Guard([&] {
+      if (auto u = root.Find("units")) lesson.units_m = u->AsChoice("units", {"m", "mm"}) == "mm" ? 0.001 : 1.0;
+    });
     p.Guard([&] { p.ParseMeta(root["meta"]); });
     p.Guard([&] {
       lesson.font = text::DefaultFontPath(false);

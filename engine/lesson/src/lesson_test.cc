@@ -6,6 +6,7 @@
 #include <fstream>
 #include <regex>
 #include <set>
+#include <sstream>
 
 #include "golden.h"
 #include "sar/assets/image.h"
@@ -31,7 +32,8 @@ TEST(Lesson, DemoLessonIsCleanOnTheSimulatedRig) {
   std::vector<Problem> problems;
   const Lesson l = LoadLesson(Demo(), &problems);
   const View projector = SimProjector();
-  CheckLesson(l, &projector, &problems);
+  const View depth = rig::DepthView(rig::LoadRig("sim"));
+  CheckLesson(l, {&projector, &depth}, &problems);
   for (const Problem& p : problems) ADD_FAILURE() << p.ToString();
   ASSERT_GE(l.steps.size(), 5u);
   // At least 4 part meshes, text on every step, images and video clips, and a final inspection
@@ -75,7 +77,7 @@ TEST(Lesson, BrokenLessonCorpusReportsEachProblemWhereItIs) {
 
     std::vector<Problem> problems;
     const Lesson l = LoadLesson(path, &problems);
-    if (!HasErrors(problems)) CheckLesson(l, &projector, &problems);
+    if (!HasErrors(problems)) CheckLesson(l, {&projector}, &problems);
     ASSERT_TRUE(HasErrors(problems)) << path << ": no error reported";
     bool found = false;
     for (const Problem& p : problems) {
@@ -213,7 +215,7 @@ steps:
   ASSERT_EQ(l.steps.at(0).models.size(), 3u);
   EXPECT_DOUBLE_EQ(l.steps[0].models[0].scale, 0.001);  // the part's own mesh: the part's scale
   EXPECT_DOUBLE_EQ(l.steps[0].models[1].scale, 1.0);    // another mesh: metres unless it says
-  CheckLesson(l, nullptr, &problems);
+  CheckLesson(l, {}, &problems);
   std::string all;
   int large = 0, small = 0;
   for (const Problem& p : problems) {
@@ -225,7 +227,7 @@ steps:
   }
   EXPECT_EQ(large, 1) << all;
   EXPECT_EQ(small, 1) << all;
-  EXPECT_EQ(problems.size(), 2u) << all;  // the part and its own model are fine
+  EXPECT_EQ(problems.size(), 3u) << all;  // the part and its own model are fine; no status panel
 }
 
 // A lesson written here: one text panel with non-ASCII text, seen straight from above by a
@@ -331,6 +333,157 @@ TEST(LessonComposer, ContentOnALostPartIsHidden) {
       EXPECT_NEAR(o.workbench_from_object.translation().x(), 0.1, 1e-12);
     }
   }
+}
+
+// An ASCII STL of a primitive, in whatever unit its positions are.
+void SaveStl(const std::string& path, const MeshPrimitive& p) {
+  std::ofstream out(path);
+  out << "solid part\n";
+  for (size_t i = 0; i + 2 < p.indices.size(); i += 3) {
+    const Eigen::Vector3f a = p.positions[p.indices[i]], b = p.positions[p.indices[i + 1]],
+                          c = p.positions[p.indices[i + 2]];
+    const Eigen::Vector3f n = (b - a).cross(c - a).normalized();
+    out << " facet normal " << n.x() << ' ' << n.y() << ' ' << n.z() << "\n  outer loop\n";
+    for (const Eigen::Vector3f& v : {a, b, c}) out << "   vertex " << v.x() << ' ' << v.y() << ' ' << v.z() << "\n";
+    out << "  endloop\n endfacet\n";
+  }
+  out << "endsolid part\n";
+}
+
+// The same lesson twice: `units: mm` with a millimetre STL part, and in metres with the part's
+// scale given. `u` is the unit of the first.
+std::string UnitsLesson(bool mm) {
+  const double u = mm ? 1000.0 : 1.0;
+  auto v = [&](double x, double y, double z) {
+    std::ostringstream os;
+    os << "[" << x * u << ", " << y * u << ", " << z * u << "]";
+    return os.str();
+  };
+  std::ostringstream os;
+  os << "version: 1\nmeta: {title: Units}\n"
+     << (mm ? "units: mm\n" : "") << R"(layout:
+  panels:
+    - {kind: text, centre: )"
+     << v(-0.1, 0.06, 0) << R"(, size_mm: [90, 50]}
+    - {kind: status, centre: )"
+     << v(-0.1, -0.08, 0) << R"(, size_mm: [90, 20]}
+  buttons:
+    - {name: next, action: next, centre: )"
+     << v(0.12, -0.09, 0) << R"(, size_mm: [30, 24]}
+parts:
+  - {name: block, mesh: block_mm.stl)"
+     << (mm ? "" : ", scale: 0.001") << ", workbench_from_part: {translation: " << v(0.04, 0.03, 0.015) << R"(}}
+steps:
+  - id: one
+    title: One
+    models:
+      - {mesh: block_mm.stl, relative_to: block, shading: unlit, color: [1, 0, 1]}
+    highlights:
+      - {kind: box, relative_to: block, pose: {translation: )"
+     << v(0, 0, 0.02) << R"(}, size_mm: [90, 70, 0], color: [1, 1, 0]}
+      - {kind: arrow, from: )"
+     << v(-0.1, -0.02, 0) << ", to: " << v(-0.01, 0.02, 0) << R"(}
+)";
+  return os.str();
+}
+
+// Units (docs/lessons.md): a lesson in millimetres draws what the same lesson in metres draws,
+// and its millimetre part lands where the projection of its true size and place says.
+TEST(Lesson, AMillimetreLessonPreviewsLikeItsTwinInMetres) {
+  const std::string dir = test::OutputDir() + "/mm_lesson";
+  fs::create_directories(dir);
+  SaveStl(dir + "/block_mm.stl", MakeBox({80.0f, 60.0f, 30.0f}));
+  std::ofstream(dir + "/lesson_mm.yaml") << UnitsLesson(true);
+  std::ofstream(dir + "/lesson_m.yaml") << UnitsLesson(false);
+  const View view = TopDown(640, 480, 2.0);  // 1 m above the origin, 2 px per mm there
+  auto platform = gfx::CreatePlatform();
+  SceneRenderer renderer(*platform);
+  Image images[2];
+  for (int i = 0; i < 2; ++i) {
+    std::vector<Problem> problems;
+    const Lesson l = LoadLesson(dir + (i == 0 ? "/lesson_mm.yaml" : "/lesson_m.yaml"), &problems);
+    CheckLesson(l, {&view}, &problems);
+    for (const Problem& p : problems) ADD_FAILURE() << p.ToString();
+    ASSERT_FALSE(HasErrors(problems));
+    EXPECT_DOUBLE_EQ(l.units_m, i == 0 ? 0.001 : 1.0);
+    EXPECT_DOUBLE_EQ(l.steps.at(0).models.at(0).scale, 0.001);  // an STL in a mm lesson: millimetres
+    LessonComposer composer(l, view);
+    images[i] = renderer.Render(composer.Compose(StepState{}), view);
+    SavePng(dir + (i == 0 ? "/preview_mm.png" : "/preview_m.png"), images[i]);
+  }
+  // The two pictures agree (positions differ only by rounding of a millimetre into metres).
+  int differing = 0;
+  for (size_t k = 0; k < images[0].rgba.size(); ++k) differing += std::abs(images[0].rgba[k] - images[1].rgba[k]) > 40;
+  EXPECT_LT(differing, 20) << "of " << images[0].rgba.size() / 4 << " pixels";
+  // The magenta block: its top face (80 x 60 mm, 30 mm above the bench) seen from 1 m at 2 px/mm
+  // is 80 * 2 / 0.97 = 165 px wide, centred where (40, 30) mm projects.
+  int x0 = 1 << 30, x1 = -1, y0 = 1 << 30, y1 = -1;
+  for (int y = 0; y < images[0].height; ++y) {
+    for (int x = 0; x < images[0].width; ++x) {
+      const uint8_t* p = images[0].at(x, y);
+      if (p[0] > 200 && p[1] < 60 && p[2] > 200)
+        x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    }
+  }
+  ASSERT_GE(x1, 0) << "no magenta block in " << dir << "/preview_mm.png";
+  const Eigen::Vector2d centre =
+      view.intrinsics.Project(view.camera_from_workbench * Eigen::Vector3d(0.04, 0.03, 0.03));
+  EXPECT_NEAR((x0 + x1) / 2.0, centre.x(), 3);
+  EXPECT_NEAR((y0 + y1) / 2.0, centre.y(), 3);
+  EXPECT_NEAR(x1 - x0 + 1, 80 * 2 / 0.97, 4);
+  EXPECT_NEAR(y1 - y0 + 1, 60 * 2 / 0.97, 4);
+}
+
+// What `sar author check --rig` warns about, without refusing: content off the projector's
+// image, buttons outside the depth sensor's view, no status panel, positions in millimetres in a
+// lesson in metres.
+TEST(Lesson, TheCheckWarnsAboutContentTheRigCannotShowOrSee) {
+  const std::string dir = test::OutputDir() + "/warn_lesson";
+  fs::create_directories(dir);
+  std::ofstream(dir + "/lesson.yaml") << R"(version: 1
+meta: {title: Warnings}
+layout:
+  panels:
+    - {kind: text, centre: [0, 0.3], size_mm: [200, 100]}
+    - {kind: image, centre: [2.5, 0.3], size_mm: [200, 100]}
+  buttons:
+    - {name: next, action: next, centre: [0.1, 0.15], size_mm: [30, 24]}
+    - {name: previous, action: previous, centre: [-0.1, 0.63], size_mm: [30, 24]}
+steps:
+  - id: one
+    title: One
+    highlights:
+      - {kind: box, pose: {translation: [0, 0.3, 0]}, size_mm: [40, 40, 10]}
+      - {kind: arrow, from: [0, 0.3, 0], to: [0, 2.0, 0]}
+  - id: two
+    title: Two
+    highlights:
+      - {kind: box, pose: {translation: [120, 300, 0]}, size_mm: [40, 40, 10]}
+)";
+  std::vector<Problem> problems;
+  const Lesson l = LoadLesson(dir + "/lesson.yaml", &problems);
+  const rig::Rig rig = rig::LoadRig("sim");
+  const View projector = rig::ProjectorView(rig), depth = rig::DepthView(rig);
+  CheckLesson(l, {&projector, &depth}, &problems);
+  EXPECT_FALSE(HasErrors(problems));
+  std::map<std::string, std::string> found;  // key -> message
+  std::string all;
+  for (const Problem& p : problems) {
+    all += "\n  " + p.ToString();
+    EXPECT_EQ(p.severity, Problem::Severity::kWarning) << p.ToString();
+    found[p.where.key] += p.message + " | ";
+  }
+  auto has = [&](const std::string& key, const std::string& text) {
+    return found.count(key) && found.at(key).find(text) != std::string::npos;
+  };
+  EXPECT_TRUE(has("layout.panels", "no status panel")) << all;
+  EXPECT_TRUE(has("layout.panels[1]", "outside the projector's image")) << all;
+  EXPECT_TRUE(has("layout.buttons[1]", "depth sensor's view")) << all;
+  EXPECT_FALSE(found.count("layout.buttons[0]")) << all;
+  EXPECT_FALSE(found.count("steps[0].highlights[0]")) << all;
+  EXPECT_TRUE(has("steps[0].highlights[1]", "partly outside the projector's image")) << all;
+  EXPECT_TRUE(has("steps[1].highlights[0].pose.translation", "units: mm")) << all;
+  EXPECT_TRUE(has("steps[1].highlights[0]", "outside the projector's image")) << all;
 }
 
 }  // namespace

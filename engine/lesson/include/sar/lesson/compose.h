@@ -72,11 +72,20 @@ class LessonComposer {
   std::unique_ptr<Impl> impl_;
 };
 
+/// The devices a lesson is checked against (`sar author check --rig`); either may be missing.
+struct BenchViews {
+  const View* projector = nullptr;
+  const View* depth = nullptr;  ///< the depth sensor, whose view a button must lie in to be pressed
+};
+
 /// Content checks beyond the structure (what `sar author check` adds to LoadLesson): images
-/// decode, videos open and their in/out points lie inside them, meshes load and have faces,
-/// fonts load; with a projector: panels and buttons lie on the projector's image, text fits its
-/// panel and is large enough to read, buttons do not overlap and are large enough to touch.
-void CheckLesson(const Lesson& lesson, const View* projector, std::vector<Problem>* problems);
+/// decode, videos open and their in/out points lie inside them, meshes load, have faces and a
+/// size between 2 mm and a bench, fonts load, buttons do not overlap and are large enough to
+/// touch, the layout has a status panel. With a projector: text fits its panel and is large
+/// enough to read, and panels, buttons, models and highlights (at their parts' fixture poses) on
+/// the projector's image, warned about where they are not; with a depth sensor: buttons in its
+/// view and range.
+void CheckLesson(const Lesson& lesson, const BenchViews& views, std::vector<Problem>* problems);
 
 /// Several step previews side by side in a grid, each labelled, for one contact sheet.
 Image ContactSheet(const std::vector<Image>& previews,

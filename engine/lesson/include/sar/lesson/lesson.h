@@ -60,8 +60,8 @@ struct Button {
 /// Where a part stands when nothing tracks it; steps place content relative to it.
 struct Part {
   std::string name;
-  std::string mesh;  ///< resolved path
-  double scale = 1.0;
+  std::string mesh;    ///< resolved path
+  double scale = 1.0;  ///< mesh units -> metres; default: the lesson's units (glTF: metres, 1)
   Pose workbench_from_part;
   /// false: the part is not tracked; content relative to it stays at workbench_from_part (a
   /// fixture, a part the depth sensor cannot see well), never hidden as lost.
@@ -74,7 +74,9 @@ struct Model {
   std::string mesh;         ///< resolved path
   std::string relative_to;  ///< a part name, or "" for the workbench frame
   Pose parent_from_model;
-  double scale = 1.0;               ///< without a `scale` key: the scale of the part whose mesh this is, else 1
+  /// Without a `scale` key: the scale of the part whose mesh this is, else the lesson's units
+  /// (glTF: metres, 1).
+  double scale = 1.0;
   std::string shading = "outline";  ///< unlit | lit | wireframe | outline
   Eigen::Vector3f color = {0.1f, 1.0f, 0.2f};
   double blink_hz = 0;  ///< 0: steady
@@ -132,6 +134,9 @@ struct Lesson {
   std::string folder;  ///< its folder: every asset must be inside it
   std::string title, product, author, version, language = "en";
   std::string font, title_font;  ///< resolved; default: DejaVu Sans (regular, bold)
+  /// Metres per unit of every position in the file (`units: m`, the default, 1; `units: mm`,
+  /// 0.001). Sizes keep their `_mm` keys. Held here in metres, whatever the file says.
+  double units_m = 1.0;
   std::vector<Panel> panels;
   std::vector<Button> buttons;
   std::vector<Part> parts;
