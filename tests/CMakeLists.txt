@@ -97,8 +97,8 @@ add_test(NAME apps/sar_author_check_bad_exit_code
   COMMAND sar author check ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml --json)
 set_tests_properties(apps/sar_author_check_bad_exit_code PROPERTIES WILL_FAIL TRUE)
 add_test(NAME apps/sar_author_preview
-  COMMAND sar author preview ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/preview)
-set_tests_properties(apps/sar_author_preview PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "step_06_inspection.png.*contact_sheet.png")
+  COMMAND sar author preview ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml --rig sim --top --out ${PROJECT_BINARY_DIR}/test_output/preview)
+set_tests_properties(apps/sar_author_preview PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "step_06_inspection.png, _top.png.*contact_sheet.png")
 add_test(NAME apps/sar_author_watch
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/author_watch_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/watch)
 set_tests_properties(apps/sar_author_watch PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: only the changed step")

@@ -14,6 +14,7 @@
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
+#include "sar/lesson/top_view.h"
 #include "sar/rig/projector_view.h"
 #include "sar/rig/rig.h"
 #include "sar/scene/scene_renderer.h"
@@ -77,6 +78,13 @@ class AuthorCommand final : public Command {
     preview_->add_option("--step", only_step_, "Only this step (id)");
     preview_->add_option("--time", time_s_, "Seconds into each step (video frame, blinking)")->capture_default_str();
     preview_->add_flag("--camera", camera_, "Also render the rig camera's view of the lit bench (simulated rig)");
+    preview_->add_flag("--top",
+                       top_,
+                       "Also draw each step from above (step_NN_<id>_top.png): a mm grid, the projector's and depth "
+                       "sensor's coverage, the parts at their fixture poses, and what the rig cannot show or see");
+    preview_->add_option("--top-px-per-mm", top_px_per_mm_, "With --top: pixels per millimetre on the bench")
+        ->check(CLI::Range(0.1, 10.0))
+        ->capture_default_str();
     preview_->add_flag("--watch", watch_, "Keep running; re-render a step when the lesson or one of its files changes");
     preview_->add_option("--watch-for", watch_for_s_, "With --watch: stop after this many seconds (0: never)")
         ->capture_default_str();
@@ -132,7 +140,7 @@ class AuthorCommand final : public Command {
         if (!only_step_.empty() && l.StepIndex(only_step_) < 0) {
           throw InputError({lesson_, 0, 0, "--step"}, "no step with id '" + only_step_ + "'");
         }
-        RenderChanged(l, view, renderer, sim.get(), &signatures);
+        RenderChanged(l, {&view, &depth}, renderer, sim.get(), &signatures);
       }
       first = false;
       if (!watch_) return 0;
@@ -143,10 +151,11 @@ class AuthorCommand final : public Command {
   }
 
   void RenderChanged(const lesson::Lesson& l,
-                     const View& view,
+                     const lesson::BenchViews& views,
                      SceneRenderer& renderer,
                      sim::Simulator* sim,
                      std::map<std::string, std::string>* signatures) {
+    const View& view = *views.projector;
     lesson::LessonComposer composer(l, view);
     std::vector<Image> previews;
     std::vector<std::string> labels;
@@ -169,8 +178,16 @@ class AuthorCommand final : public Command {
         img = renderer.Render(composer.Compose(state), view);
         SavePng(name + ".png", img);
         if (sim) SavePng(name + "_camera.png", sim->RenderCamera(img, 0.0, i).frame.image);
+        if (top_) {
+          lesson::TopViewOptions options;
+          options.px_per_mm = top_px_per_mm_;
+          lesson::TopViewReport report;
+          SavePng(name + "_top.png", lesson::RenderTopView(composer, l, state, views, renderer, options, &report));
+          for (const std::string& m : report.marked) std::cout << "sar author: step '" << s.id << "': " << m << "\n";
+        }
         (*signatures)[s.id] = sig;
-        std::cout << "sar author: wrote " << name << ".png" << (sim ? " and _camera.png" : "") << "\n";
+        std::cout << "sar author: wrote " << name << ".png" << (sim ? ", _camera.png" : "")
+                  << (top_ ? ", _top.png" : "") << "\n";
         any = true;
       } else {
         img = LoadImage(name + ".png");
@@ -187,8 +204,8 @@ class AuthorCommand final : public Command {
 
   CLI::App *check_ = nullptr, *preview_ = nullptr;
   std::string lesson_, rig_, out_ = "out/preview", only_step_, platform_ = "auto";
-  double time_s_ = 0.5, watch_for_s_ = 0;
-  bool json_ = false, camera_ = false, watch_ = false;
+  double time_s_ = 0.5, watch_for_s_ = 0, top_px_per_mm_ = 1.0;
+  bool json_ = false, camera_ = false, watch_ = false, top_ = false;
 };
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <optional>
 #include <sstream>
 
+#include "bench_geometry.h"
 #include "sar/assets/image.h"
 #include "sar/assets/mesh.h"
 #include "sar/lesson/compose.h"
@@ -24,15 +25,7 @@ std::string Mm(double v) {
   return os.str();
 }
 
-// The four corners of a placement in the workbench frame.
-std::vector<Eigen::Vector3d> Corners(const Placement& p) {
-  const double hx = p.size_mm.x() / 2000, hy = p.size_mm.y() / 2000;
-  std::vector<Eigen::Vector3d> c;
-  for (auto [sx, sy] : {std::pair{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}) {
-    c.push_back(p.workbench_from_panel * Eigen::Vector3d(sx * hx, sy * hy, 0));
-  }
-  return c;
-}
+using detail::Corners;
 
 // The checks of one lesson, each adding to `problems`.
 struct Checker {
@@ -143,12 +136,6 @@ struct Checker {
     }
   }
 
-  // Where content stands when nothing tracks its part: the part's fixture pose.
-  Pose WorkbenchFrom(const std::string& relative_to) const {
-    const Part* part = relative_to.empty() ? nullptr : lesson.FindPart(relative_to);
-    return part ? part->workbench_from_part : Pose();
-  }
-
   // Warns when points of an item (workbench frame) are not all seen by `view`: "partly" when
   // some are, "not seen" when none is. Returns whether every point is seen.
   bool Sees(const View& view,
@@ -162,11 +149,9 @@ struct Checker {
     int seen = 0;
     std::optional<std::pair<Eigen::Vector3d, Eigen::Vector2d>> first_off;
     for (const Eigen::Vector3d& c : points) {
-      const Eigen::Vector3d in_cam = view.camera_from_workbench * c;
-      const Eigen::Vector2d px = in_cam.z() > 0 ? k.Project(in_cam) : Eigen::Vector2d(-1, -1);
-      const bool ok = in_cam.z() > 0 && k.InImage(px) && in_cam.z() >= min_m && in_cam.z() <= max_m;
-      seen += ok;
-      if (!ok && !first_off) first_off.emplace(c, px);
+      const detail::Sighting at = detail::Sight(view, c, min_m, max_m);
+      seen += at.seen;
+      if (!at.seen && !first_off) first_off.emplace(c, at.pixel);
     }
     if (!first_off) return true;
     std::ostringstream os;
@@ -192,25 +177,14 @@ struct Checker {
     for (const Step& s : lesson.steps) {
       for (size_t i = 0; i < s.highlights.size(); ++i) {
         const Highlight& h = s.highlights[i];
-        const Pose wb = WorkbenchFrom(h.relative_to);
-        std::vector<Eigen::Vector3d> points;
-        if (h.kind == Highlight::Kind::kArrow) {
-          points = {wb * h.from, wb * h.to};
-        } else {
-          const Eigen::Vector3d half = h.size_mm / 2000;
-          for (int c = 0; c < 8; ++c) {
-            const Eigen::Vector3d corner(
-                (c & 1 ? 1 : -1) * half.x(), (c & 2 ? 1 : -1) * half.y(), (c & 4 ? 1 : -1) * half.z());
-            points.push_back(wb * (h.parent_from_highlight * corner));
-          }
-        }
+        const std::vector<Eigen::Vector3d> points = detail::HighlightPoints(lesson, h);
         Sees(view, kImage, points, "step '" + s.id + "': highlight " + std::to_string(i + 1), h.where);
       }
       for (size_t i = 0; i < s.models.size(); ++i) {
         const Model& m = s.models[i];
         if (!mesh_bounds.count(m.mesh)) continue;
         const Eigen::AlignedBox3f& b = mesh_bounds.at(m.mesh);
-        const Pose wb = WorkbenchFrom(m.relative_to) * m.parent_from_model;
+        const Pose wb = detail::WorkbenchFrom(lesson, m.relative_to) * m.parent_from_model;
         std::vector<Eigen::Vector3d> points;
         for (int c = 0; c < 8; ++c) {
           const Eigen::Vector3f corner = b.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c));

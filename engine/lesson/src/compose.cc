@@ -458,6 +458,7 @@ LessonComposer::~LessonComposer() = default;
 
 Scene LessonComposer::Compose(const StepState& state) { return impl_->Compose(state); }
 double LessonComposer::PixelsPerMm(const Placement& p) const { return impl_->PixelsPerMm(p); }
+std::shared_ptr<const Mesh> LessonComposer::LoadedMesh(const std::string& path) { return impl_->GetMesh(path); }
 
 LessonComposer::TextReport LessonComposer::CheckText(int step) {
   const Panel* panel = impl_->lesson.FindPanel(PanelKind::kText);

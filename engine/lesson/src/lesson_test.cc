@@ -14,6 +14,7 @@
 #include "sar/core/paths.h"
 #include "sar/gfx/platform.h"
 #include "sar/lesson/compose.h"
+#include "sar/lesson/top_view.h"
 #include "sar/rig/projector_view.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
@@ -437,7 +438,7 @@ TEST(Lesson, AMillimetreLessonPreviewsLikeItsTwinInMetres) {
 // What `sar author check --rig` warns about, without refusing: content off the projector's
 // image, buttons outside the depth sensor's view, no status panel, positions in millimetres in a
 // lesson in metres.
-TEST(Lesson, TheCheckWarnsAboutContentTheRigCannotShowOrSee) {
+std::string WriteWarningsLesson() {
   const std::string dir = test::OutputDir() + "/warn_lesson";
   fs::create_directories(dir);
   std::ofstream(dir + "/lesson.yaml") << R"(version: 1
@@ -460,8 +461,12 @@ steps:
     highlights:
       - {kind: box, pose: {translation: [120, 300, 0]}, size_mm: [40, 40, 10]}
 )";
+  return dir + "/lesson.yaml";
+}
+
+TEST(Lesson, TheCheckWarnsAboutContentTheRigCannotShowOrSee) {
   std::vector<Problem> problems;
-  const Lesson l = LoadLesson(dir + "/lesson.yaml", &problems);
+  const Lesson l = LoadLesson(WriteWarningsLesson(), &problems);
   const rig::Rig rig = rig::LoadRig("sim");
   const View projector = rig::ProjectorView(rig), depth = rig::DepthView(rig);
   CheckLesson(l, {&projector, &depth}, &problems);
@@ -484,6 +489,71 @@ steps:
   EXPECT_TRUE(has("steps[0].highlights[1]", "partly outside the projector's image")) << all;
   EXPECT_TRUE(has("steps[1].highlights[0].pose.translation", "units: mm")) << all;
   EXPECT_TRUE(has("steps[1].highlights[0]", "outside the projector's image")) << all;
+}
+
+// `sar author preview --top`: the bench from above, to scale, with the devices' coverage, and
+// what the rig cannot show or see marked.
+TEST(TopView, DrawsTheBenchToScaleWithCoverageAndMarks) {
+  const rig::Rig rig = rig::LoadRig("sim");
+  const View projector = rig::ProjectorView(rig), depth = rig::DepthView(rig);
+  auto platform = gfx::CreatePlatform();
+  SceneRenderer renderer(*platform);
+  auto count = [](const Image& img, const Eigen::Vector3i& rgb) {
+    int n = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x)
+        n += (Eigen::Vector3i(img.at(x, y)[0], img.at(x, y)[1], img.at(x, y)[2]) - rgb).cwiseAbs().maxCoeff() <= 2;
+    return n;
+  };
+  {
+    const Lesson l = LoadLessonOrThrow(Demo());
+    LessonComposer composer(l, projector);
+    TopViewReport report;
+    const Image img = RenderTopView(composer, l, StepState{}, {&projector, &depth}, renderer, {}, &report);
+    SavePng(test::OutputDir() + "/top_view_demo.png", img);
+    EXPECT_TRUE(report.marked.empty());
+    EXPECT_DOUBLE_EQ(report.px_per_mm, 1.0);
+    EXPECT_NEAR(img.width, report.shown_m.sizes().x() * 1000, 1.0);
+    // A bench point's pixel, from the area shown and the scale alone.
+    auto px = [&](double x, double y) {
+      const int u = static_cast<int>(std::lround((x - report.shown_m.min().x()) * 1000 - 0.5));
+      const int v = static_cast<int>(std::lround((report.shown_m.max().y() - y) * 1000 - 0.5));
+      return img.at(u, v);
+    };
+    // The axes: red along +x, green along +y, 100 mm long from the origin.
+    EXPECT_GT(px(0.05, 0)[0], 200);
+    EXPECT_LT(px(0.05, 0)[1], 120);
+    EXPECT_GT(px(0, 0.05)[1], 200);
+    EXPECT_LT(px(0, 0.05)[0], 120);
+    // The housing at its fixture pose (0, 0.2), turned 20 degrees: lit grey, not the bench.
+    const uint8_t* housing = px(-0.03, 0.2);
+    EXPECT_GT(housing[0], 60);
+    EXPECT_NEAR(housing[0], housing[2], 30);
+    // The grid: a 100 mm line at x = -0.4 where nothing is drawn, a 10 mm line at x = -0.41; none at
+    // x = -0.405.
+    EXPECT_EQ(px(-0.4, 0.035)[0], 72);
+    EXPECT_EQ(px(-0.41, 0.035)[0], 34);
+    EXPECT_EQ(px(-0.405, 0.035)[0], 0);
+    // Both footprints are drawn.
+    EXPECT_GT(count(img, {0, 200, 255}), 2000);
+    EXPECT_GT(count(img, {255, 150, 0}), 1000);
+  }
+  {
+    const Lesson l = LoadLessonOrThrow(WriteWarningsLesson());
+    LessonComposer composer(l, projector);
+    TopViewReport report;
+    const Image img = RenderTopView(composer, l, StepState{}, {&projector, &depth}, renderer, {}, &report);
+    SavePng(test::OutputDir() + "/top_view_warnings.png", img);
+    std::string all;
+    for (const std::string& m : report.marked) all += "\n  " + m;
+    auto marked = [&](const std::string& s) { return all.find(s) != std::string::npos; };
+    EXPECT_TRUE(marked("panel 'image': off the projector's image")) << all;
+    EXPECT_TRUE(marked("button 'previous': outside the depth sensor's view")) << all;
+    EXPECT_TRUE(marked("highlight 2: off the projector's image")) << all;
+    EXPECT_FALSE(marked("button 'next'")) << all;
+    EXPECT_FALSE(marked("highlight 1:")) << all;
+    EXPECT_GT(count(img, {255, 40, 40}), 500);
+  }
 }
 
 }  // namespace

@@ -67,6 +67,9 @@ class LessonComposer {
   };
   TextReport CheckText(int step);
 
+  /// A mesh the lesson names (a part's or a model's), as loaded for drawing.
+  std::shared_ptr<const Mesh> LoadedMesh(const std::string& path);
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
