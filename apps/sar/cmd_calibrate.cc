@@ -150,11 +150,7 @@ class CalibrateCommand final : public Command {
 
   void CaptureReal(const rig::Rig& rig, const std::vector<Image>& all, calib::CaptureInfo* info) {
     auto camera = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
-    gfx::PlatformOptions po;
-    po.kind = gfx::PlatformKind::kWindow;
-    po.monitor = rig.projector.monitor;
-    po.title = "sar calibrate";
-    auto platform = gfx::CreatePlatform(po);
+    auto platform = devices::OpenProjectorWindow(rig, "sar calibrate");
     gfx::RenderTarget frame(rig.projector.intrinsics.width, rig.projector.intrinsics.height, 1);
     int fw = 0, fh = 0;
     platform->FramebufferSize(&fw, &fh);
@@ -246,10 +242,7 @@ class CalibrateCommand final : public Command {
       capture = [&](const Image& shown) { return sim->RenderCamera(shown, 0.0, frame_index++).frame.image; };
     } else {
       source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
-      gfx::PlatformOptions po;
-      po.kind = gfx::PlatformKind::kWindow;
-      po.monitor = rig.projector.monitor;
-      platform = gfx::CreatePlatform(po);
+      platform = devices::OpenProjectorWindow(rig, "sar calibrate validate");
       shown_on = std::make_unique<gfx::RenderTarget>(projector.intrinsics.width, projector.intrinsics.height, 1);
       platform->FramebufferSize(&fw, &fh);
       place = [&](size_t i) {

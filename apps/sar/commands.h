@@ -31,5 +31,6 @@ std::unique_ptr<Command> AddTrackCommand(CLI::App& app);
 std::unique_ptr<Command> AddOutlineCommand(CLI::App& app);
 std::unique_ptr<Command> AddScanCommand(CLI::App& app);
 std::unique_ptr<Command> AddReportCommand(CLI::App& app);
+std::unique_ptr<Command> AddRigCommand(CLI::App& app);
 
 }  // namespace sar::app

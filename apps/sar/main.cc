@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   commands.push_back(sar::app::AddOutlineCommand(app));
   commands.push_back(sar::app::AddScanCommand(app));
   commands.push_back(sar::app::AddReportCommand(app));
+  commands.push_back(sar::app::AddRigCommand(app));
   CLI11_PARSE(app, argc, argv);
   try {
     for (auto& c : commands) {

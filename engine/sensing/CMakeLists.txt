@@ -1,6 +1,6 @@
 pkg_check_modules(OPENNI2 REQUIRED IMPORTED_TARGET libopenni2)
 sar_add_library(NAME sensing
-  SRCS src/frames.cc src/recording.cc src/openni2_source.cc src/video_capture_source.cc
+  SRCS src/frames.cc src/recording.cc src/openni2_source.cc src/video_capture_source.cc src/v4l2_discovery.cc
   PUBLIC_LINK_LIBS sar::core sar::camera sar::assets
   PRIVATE_LINK_LIBS opencv_core opencv_imgcodecs opencv_imgproc opencv_videoio PkgConfig::OPENNI2)
 # OpenNI2's headers are not warning-clean.

@@ -150,4 +150,30 @@ std::unique_ptr<BenchCamera> OpenBenchCamera(const rig::Rig& rig,
   return std::make_unique<SimBenchCamera>(rig, platform, script);
 }
 
+std::unique_ptr<gfx::Platform> OpenProjectorWindow(const rig::Rig& rig, const std::string& title) {
+  gfx::PlatformOptions po;
+  po.kind = gfx::PlatformKind::kWindow;
+  po.monitor = rig.projector.monitor;
+  po.window_width = rig.projector.intrinsics.width;
+  po.window_height = rig.projector.intrinsics.height;
+  po.title = title;
+  std::unique_ptr<gfx::Platform> platform;
+  try {
+    platform = gfx::CreatePlatform(po);
+  } catch (const InputError& e) {
+    throw InputError({rig.source, 0, 0, "projector.monitor"}, e.message());
+  }
+  int w = 0, h = 0;
+  platform->FramebufferSize(&w, &h);
+  if (po.monitor >= 0 && (w != po.window_width || h != po.window_height)) {
+    throw InputError({rig.source, 0, 0, "projector.width"},
+                     "monitor " + std::to_string(po.monitor) + " shows " + std::to_string(w) + "x" + std::to_string(h) +
+                         ", the rig's projector is " + std::to_string(po.window_width) + "x" +
+                         std::to_string(po.window_height) +
+                         ": images would be stretched onto it. Set the projector's mode to its native resolution, or "
+                         "width and height to the monitor's (`sar rig init --list` shows the modes)");
+  }
+  return platform;
+}
+
 }  // namespace sar::devices

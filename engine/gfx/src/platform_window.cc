@@ -2,15 +2,17 @@
 #define GLFW_INCLUDE_NONE
 #include <GLFW/glfw3.h>
 
+#include <cstdlib>
 #include <string>
 
 #include "platform_impl.h"
 #include "sar/core/error.h"
 
 namespace sar::gfx::internal {
-namespace {
 
-std::string g_last_glfw_error;
+std::string g_last_glfw_error;  // GLFW reports errors through a callback without context
+
+namespace {
 
 class WindowPlatform final : public Platform {
  public:
@@ -83,3 +85,40 @@ std::unique_ptr<Platform> CreateWindowPlatform(const PlatformOptions& options) {
 }
 
 }  // namespace sar::gfx::internal
+
+namespace sar::gfx {
+
+std::vector<MonitorInfo> ListMonitors(std::string* why_none) {
+  std::vector<MonitorInfo> out;
+  auto none = [&](const std::string& why) {
+    if (why_none) *why_none = why;
+    return out;
+  };
+  if (!std::getenv("DISPLAY") && !std::getenv("WAYLAND_DISPLAY")) {
+    return none("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): run it in the bench's desktop session");
+  }
+  internal::g_last_glfw_error.clear();
+  glfwSetErrorCallback([](int, const char* msg) { internal::g_last_glfw_error = msg; });
+  if (!glfwInit()) return none("the window system did not start: " + internal::g_last_glfw_error);
+  int count = 0;
+  GLFWmonitor** monitors = glfwGetMonitors(&count);
+  GLFWmonitor* primary = glfwGetPrimaryMonitor();
+  for (int i = 0; i < count; ++i) {
+    MonitorInfo m;
+    m.index = i;
+    const char* name = glfwGetMonitorName(monitors[i]);
+    m.name = name ? name : "";
+    if (const GLFWvidmode* mode = glfwGetVideoMode(monitors[i])) {
+      m.width = mode->width, m.height = mode->height, m.refresh_hz = mode->refreshRate;
+    }
+    glfwGetMonitorPos(monitors[i], &m.x, &m.y);
+    glfwGetMonitorPhysicalSize(monitors[i], &m.width_mm, &m.height_mm);
+    m.primary = monitors[i] == primary;
+    out.push_back(m);
+  }
+  glfwTerminate();
+  if (out.empty()) return none("the window system reports no monitor");
+  return out;
+}
+
+}  // namespace sar::gfx

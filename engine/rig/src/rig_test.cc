@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "sar/core/error.h"
+#include "sar/rig/starter.h"
 #include "test_support.h"
 
 namespace sar::rig {
@@ -171,6 +172,37 @@ TEST(Rig, CalibrationAndTwinKeys) {
   EXPECT_EQ(e.where().key, "twin.mounting.translation_mm");
   e = Expect(WriteRig("c5.yaml", "version: 1\ntwin: {mounting: {focal_fraction: 0.5}}\n" + devices));
   EXPECT_EQ(e.where().key, "twin.mounting");
+}
+
+// `sar rig init`'s file loads as it is, with the devices it was given, and says what is a
+// placeholder.
+TEST(Rig, TheStarterRigLoadsWithTheDevicesFound) {
+  StarterRig s;
+  s.monitor = 2;
+  s.projector_width = 1280, s.projector_height = 800;
+  s.camera_index = 4;
+  s.camera_width = 1920, s.camera_height = 1080;
+  s.depth_uri = "1d27/0601@3/7";
+  s.depth_intrinsics.fx = s.depth_intrinsics.fy = 575.8;
+  s.depth_note = "found: PrimeSense PS1080\n(two lines)";
+  const std::string text = StarterRigYaml(s);
+  const std::string path = test::OutputDir() + "/starter_rig.yaml";
+  std::ofstream(path) << text;
+  const Rig rig = LoadRig(path);
+  EXPECT_EQ(rig.projector.driver, "window");
+  EXPECT_EQ(rig.projector.monitor, 2);
+  EXPECT_EQ(rig.projector.intrinsics.width, 1280);
+  EXPECT_EQ(rig.projector.intrinsics.height, 800);
+  EXPECT_EQ(rig.camera.driver, "opencv");
+  EXPECT_EQ(rig.camera.index, 4);
+  EXPECT_EQ(rig.camera.intrinsics.width, 1920);
+  EXPECT_EQ(rig.depth.driver, "openni2");
+  EXPECT_EQ(rig.depth.uri, "1d27/0601@3/7");
+  EXPECT_DOUBLE_EQ(rig.depth.intrinsics.fx, 575.8);
+  EXPECT_TRUE(rig.scene.has_chessboard);
+  EXPECT_TRUE(rig.calibration.empty());
+  EXPECT_NE(text.find("# found: PrimeSense PS1080\n# (two lines)\ndepth:"), std::string::npos) << text;
+  EXPECT_NE(text.find("placeholder"), std::string::npos);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "sar/core/error.h"
+#include "sar/sensing/discovery.h"
 #include "sar/sensing/frames.h"
 
 namespace sar {
@@ -88,5 +89,45 @@ class OpenNi2Source final : public FrameSource {
 }  // namespace
 
 std::unique_ptr<FrameSource> OpenOpenNi2(const std::string& uri) { return std::make_unique<OpenNi2Source>(uri); }
+
+}  // namespace sar
+
+namespace sar {
+
+std::vector<DepthSensorInfo> ListDepthSensors(std::string* why_none) {
+  std::vector<DepthSensorInfo> out;
+  if (openni::OpenNI::initialize() != openni::STATUS_OK) {
+    if (why_none) *why_none = std::string("OpenNI2 did not start: ") + openni::OpenNI::getExtendedError();
+    return out;
+  }
+  openni::Array<openni::DeviceInfo> devices;
+  openni::OpenNI::enumerateDevices(&devices);
+  for (int i = 0; i < devices.getSize(); ++i) {
+    DepthSensorInfo s;
+    s.uri = devices[i].getUri();
+    s.name = devices[i].getName();
+    s.vendor = devices[i].getVendor();
+    openni::Device device;
+    if (device.open(s.uri.c_str()) == openni::STATUS_OK) {
+      openni::VideoStream stream;
+      if (stream.create(device, openni::SENSOR_DEPTH) == openni::STATUS_OK) {
+        const openni::VideoMode mode = stream.getVideoMode();
+        s.intrinsics.width = mode.getResolutionX();
+        s.intrinsics.height = mode.getResolutionY();
+        s.intrinsics.fx = s.intrinsics.width / (2 * std::tan(stream.getHorizontalFieldOfView() / 2));
+        s.intrinsics.fy = s.intrinsics.height / (2 * std::tan(stream.getVerticalFieldOfView() / 2));
+        s.intrinsics.cx = (s.intrinsics.width - 1) / 2.0;
+        s.intrinsics.cy = (s.intrinsics.height - 1) / 2.0;
+        s.fps = mode.getFps();
+        stream.destroy();
+      }
+      device.close();
+    }
+    out.push_back(s);
+  }
+  openni::OpenNI::shutdown();
+  if (out.empty() && why_none) *why_none = "no OpenNI2 device found (plugged in, powered, seen by `lsusb`?)";
+  return out;
+}
 
 }  // namespace sar

@@ -64,6 +64,13 @@ std::unique_ptr<FrameSource> OpenDepthSource(const rig::Rig& rig, const DepthSou
 void CorrectDepth(const DepthCorrection& correction, DepthFrame* frame);
 void CorrectDepth(const rig::Rig& rig, DepthFrame* frame);
 
+/// The rig's projector output on a real bench (`projector.driver: window`): a fullscreen window
+/// on `projector.monitor` (numbered from 0, as `sar rig init` lists them; -1: a window of the
+/// projector's size). InputError naming the rig file and key when the monitor does not exist, or
+/// when its mode is not the projector's width x height: patterns drawn at another size would be
+/// stretched onto it, and every decoded pixel would be wrong.
+std::unique_ptr<gfx::Platform> OpenProjectorWindow(const rig::Rig& rig, const std::string& title);
+
 /// The rig's colour camera: `sim` (the twin with the projector dark; owns its GL context) or
 /// `opencv` (VideoCapture `index`). InputError as for OpenDepthSource.
 std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig);

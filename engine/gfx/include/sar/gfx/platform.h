@@ -7,6 +7,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace sar::gfx {
 
@@ -57,6 +58,21 @@ class Platform {
  private:
   PlatformKind kind_;
 };
+
+/// A monitor as the window system reports it: what `PlatformOptions::monitor` (and a rig's
+/// `projector.monitor`) counts, from 0 in the window system's order.
+struct MonitorInfo {
+  int index = 0;
+  std::string name;
+  int width = 0, height = 0;  ///< the current video mode, pixels
+  int refresh_hz = 0;
+  int x = 0, y = 0;                 ///< position on the virtual desktop, pixels
+  int width_mm = 0, height_mm = 0;  ///< physical size as reported (0: unknown; projectors often lie)
+  bool primary = false;
+};
+/// The connected monitors; empty, with the reason in `why_none`, when there is no display (no
+/// DISPLAY / WAYLAND_DISPLAY) or none is connected.
+std::vector<MonitorInfo> ListMonitors(std::string* why_none = nullptr);
 
 /// Creates the platform. Throws InputError with what to do when it is not available (no EGL,
 /// no OSMesa library, no display for a window, monitor index out of range).
