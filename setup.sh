@@ -24,6 +24,8 @@ packages=(
   libpcl-dev
   # sensors: OpenNI2 (Asus Xtion, Kinect v1)
   libopenni2-dev
+  # the window-projector test: a virtual monitor (Xvfb) and a screen grab of it (xwd)
+  xvfb x11-apps
   # tests and benchmarks; assimp's test models are real files written by other tools
   libgtest-dev libgmock-dev libbenchmark-dev assimp-testmodels
   # the Khronos glTF validator (an npm package, below) runs on node; Open3D is the scan benchmark's peer

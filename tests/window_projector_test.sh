@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# The window projector (issue #14), on a virtual monitor: run under `xvfb-run` with a screen of the
+# twin projector's size (1280x800). `sar rig init` lists the monitor; `sar teach` on a rig whose
+# projector is `driver: window` goes fullscreen on it; a grab of the X screen (xwd) matches the
+# step as `sar author preview` renders it headless, pixel for pixel at the monitor's size; SIGINT
+# ends the unit cleanly. A monitor of another size is refused, not stretched onto.
+# Usage: window_projector_test.sh SAR_BINARY SOURCE_DIR WORK_DIR
+set -euo pipefail
+sar=$1 src=$2 work=$3
+rm -rf "$work" && mkdir -p "$work"
+[ -n "${DISPLAY:-}" ] || { echo "FAIL: no DISPLAY (run it under xvfb-run)"; exit 1; }
+
+"$sar" rig init --list >"$work/list.txt" 2>&1 || { cat "$work/list.txt"; echo "FAIL: rig init --list"; exit 1; }
+cat "$work/list.txt"
+grep -qE "^  0  .* 1280x800 " "$work/list.txt" || { echo "FAIL: the virtual monitor is not listed"; exit 1; }
+
+# The twin, with its projector as a window on monitor 0: the demo's optics as the rig file states
+# them (no `calibration: auto`, which is for a fully simulated rig).
+sed -e '/^calibration: auto/d' -e "s#\.\./demo/#$src/content/demo/#g" \
+  -e '/^projector:/,/^camera:/ s/^  driver: sim/  driver: window\n  monitor: 0/' \
+  "$src/content/sim/rig.yaml" >"$work/rig_window.yaml"
+grep -q "driver: window" "$work/rig_window.yaml" || { echo "FAIL: the window rig was not written"; exit 1; }
+
+# The demo lesson without its video clips: a still step, so that the screen and the headless
+# render can be compared pixel for pixel whenever the grab is taken.
+cp -r "$src/content/demo" "$work/lesson"
+sed -i '/^    video: /d' "$work/lesson/lesson.yaml"
+lesson="$work/lesson/lesson.yaml"
+"$sar" author preview "$lesson" --rig "$work/rig_window.yaml" --step housing --out "$work/preview" >/dev/null
+
+log="$work/session.jsonl"
+"$sar" teach "$lesson" --rig "$work/rig_window.yaml" --no-operator --no-tracking \
+  --camera-fps 0 --log "$log" --out "$work/teach" >"$work/teach.txt" 2>&1 &
+pid=$!
+for _ in $(seq 1 300); do
+  grep -q '"event":"step_entered"' "$log" 2>/dev/null && break
+  sleep 0.1
+done
+sleep 3  # a few frames on the screen
+xwd -root -silent -out "$work/screen.xwd"
+kill -INT $pid
+rc=0; wait $pid || rc=$?
+cat "$work/teach.txt"
+[ "$rc" = 3 ] || { echo "FAIL: SIGINT ended the session with $rc, not 3"; exit 1; }
+grep '"event":"session_stopped"' "$log" | grep -q '"aborted":true' || { echo "FAIL: the log is not marked aborted"; exit 1; }
+python3 "$src/tests/compare_screen.py" "$work/screen.xwd" "$work/preview/step_01_housing.png" 0.97
+
+# A rig whose projector is not the monitor's size is refused with the reason.
+python3 - "$work/rig_window.yaml" "$work/rig_small.yaml" <<'PY'
+import sys
+text = open(sys.argv[1]).read()
+# Inline optics at half the size in place of the calibration file's.
+text = text.replace("  calibration: " , "  # calibration: ", 1)
+text = text.replace("  monitor: 0\n", "  monitor: 0\n  width: 640\n  height: 400\n  fx: 760\n  fy: 760\n  cx: 320\n  cy: 390\n"
+                    "  look_at: {eye: [0.0, -0.2, 1.1], target: [0.0, 0.3, 0.0], up: [0, 1, 0]}\n", 1)
+open(sys.argv[2], "w").write(text)
+PY
+if "$sar" teach "$lesson" --rig "$work/rig_small.yaml" --no-operator --max-s 2 \
+  --log "$work/small.jsonl" --out "$work/small" >"$work/small.txt" 2>&1; then
+  echo "FAIL: a 640x400 projector ran on a 1280x800 monitor"; exit 1
+fi
+cat "$work/small.txt"
+grep -q "images would be stretched" "$work/small.txt" || { echo "FAIL: no reason given"; exit 1; }
+echo "PASS: window projector"
