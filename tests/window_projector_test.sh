@@ -3,7 +3,8 @@
 # twin projector's size (1280x800). `sar rig init` lists the monitor; `sar teach` on a rig whose
 # projector is `driver: window` goes fullscreen on it; a grab of the X screen (xwd) matches the
 # step as `sar author preview` renders it headless, pixel for pixel at the monitor's size; SIGINT
-# ends the unit cleanly. A monitor of another size is refused, not stretched onto.
+# ends the unit cleanly. `sar calibrate capture` shows its patterns there and the twin's camera
+# sees them, and the calibration is good. A monitor of another size is refused, not stretched onto.
 # Usage: window_projector_test.sh SAR_BINARY SOURCE_DIR WORK_DIR
 set -euo pipefail
 sar=$1 src=$2 work=$3
@@ -44,6 +45,17 @@ cat "$work/teach.txt"
 [ "$rc" = 3 ] || { echo "FAIL: SIGINT ended the session with $rc, not 3"; exit 1; }
 grep '"event":"session_stopped"' "$log" | grep -q '"aborted":true' || { echo "FAIL: the log is not marked aborted"; exit 1; }
 python3 "$src/tests/compare_screen.py" "$work/screen.xwd" "$work/preview/step_01_housing.png" 0.97
+
+# Calibration through the window: the patterns go fullscreen to the monitor, the twin's camera
+# sees what the window shows (its framebuffer, read back), and the calibration is as good as the
+# headless one (docs/calibration.md: projector RMS about 0.1 px).
+"$sar" calibrate capture --rig "$work/rig_window.yaml" -o "$work/capture" --poses 5 >"$work/capture.txt" 2>&1 ||
+  { cat "$work/capture.txt"; echo "FAIL: capture through the window"; exit 1; }
+"$sar" calibrate run "$work/capture" >"$work/calibrate.txt" 2>&1 || { cat "$work/calibrate.txt"; echo "FAIL: calibrate"; exit 1; }
+cat "$work/calibrate.txt" | head -2
+rms=$(sed -n 's/.*projector RMS \([0-9.]*\) px.*/\1/p' "$work/calibrate.txt")
+python3 -c "import sys; sys.exit(0 if float('$rms') < 0.3 else 1)" ||
+  { echo "FAIL: projector RMS $rms px through the window"; exit 1; }
 
 # A rig whose projector is not the monitor's size is refused with the reason.
 python3 - "$work/rig_window.yaml" "$work/rig_small.yaml" <<'PY'

@@ -123,16 +123,29 @@ class CalibrateCommand final : public Command {
       auto platform = gfx::CreatePlatform();
       const rig::Rig clean = rig::WithOnlyTheBoard(rig);
       sim::Simulator sim(clean, *platform);
+      // A real projector output in front of the twin: the patterns go fullscreen to the monitor,
+      // and the twin's camera sees what the monitor shows, read back from the window.
+      std::unique_ptr<gfx::Platform> window;
+      std::unique_ptr<gfx::RenderTarget> frame;
+      if (rig.projector.driver == "window") {
+        window = devices::OpenProjectorWindow(rig, "sar calibrate capture");
+        frame = std::make_unique<gfx::RenderTarget>(pk.width, pk.height, 1);
+      }
       const std::vector<Pose> poses = rig::CalibrationBoardPoses(clean.scene.chessboard);
       info.workbench_from_first_board = rig::WorkbenchFromFirstBoard(clean.scene.chessboard);
       const size_t n = std::min<size_t>(poses_, poses.size());
       for (size_t i = 0; i < n; ++i) {
         sim.SetChessboardPose(poses[i]);
         const std::string name = PoseName(i);
-        calib::SavePoseCapture(folder_, name, sim.RenderCameraSequence(all, 0.0, 1000 * i));
+        std::vector<Image> shown;
+        if (window) {
+          for (const Image& pattern : all) shown.push_back(ShowOnWindow(*window, *frame, pattern));
+        }
+        calib::SavePoseCapture(folder_, name, sim.RenderCameraSequence(window ? shown : all, 0.0, 1000 * i));
         info.poses.push_back(name);
         Progress("capturing", i + 1, n);
       }
+      if (window) window->MakeCurrent(), frame.reset();  // its GL objects belong to the window's context
     } else {
       if (!first_board_.empty()) {
         // The printed face lies the paper's thickness above the bench, as on the twin.
@@ -146,6 +159,20 @@ class CalibrateCommand final : public Command {
     std::cout << "wrote " << info.poses.size() << " poses to " << folder_ << "; next: sar calibrate run " << folder_
               << "\n";
     return 0;
+  }
+
+  // Shows an image fullscreen and returns what the window shows then: its framebuffer as drawn,
+  // at the monitor's size, read just before the swap that puts it on the screen.
+  static Image ShowOnWindow(gfx::Platform& window, gfx::RenderTarget& frame, const Image& image) {
+    window.MakeCurrent();
+    int fw = 0, fh = 0;
+    window.FramebufferSize(&fw, &fh);
+    frame.Upload(image);
+    frame.BlitToWindow(fw, fh);
+    Image shown = window.ReadWindow();
+    window.SwapBuffers();
+    window.PollEvents();
+    return shown;
   }
 
   void CaptureReal(const rig::Rig& rig, const std::vector<Image>& all, calib::CaptureInfo* info) {

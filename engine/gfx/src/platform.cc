@@ -1,10 +1,12 @@
 #include "sar/gfx/platform.h"
 
+#include <algorithm>
 #include <atomic>
 #include <sstream>
 
 #include "gl_api.h"
 #include "gl_load.h"
+#include "gl_objects.h"
 #include "platform_impl.h"
 #include "sar/core/error.h"
 
@@ -79,6 +81,27 @@ void Platform::Finish() {
 }
 
 void Platform::FramebufferSize(int* width, int* height) const { *width = *height = 0; }
+
+Image Platform::ReadWindow() {
+  if (!HasWindow()) return {};
+  MakeCurrent();
+  int w = 0, h = 0;
+  FramebufferSize(&w, &h);
+  Image img(w, h);
+  if (img.empty()) return img;
+  gl::Finish();
+  gl::BindFramebuffer(GL_READ_FRAMEBUFFER, 0);
+  gl::ReadBuffer(GL_BACK);
+  gl::PixelStorei(GL_PACK_ALIGNMENT, 1);
+  std::vector<uint8_t> bottom_up(img.rgba.size());
+  gl::ReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, bottom_up.data());
+  internal::CheckGl("window read-back");
+  const size_t row = static_cast<size_t>(w) * 4;
+  for (int y = 0; y < h; ++y) {
+    std::copy_n(&bottom_up[static_cast<size_t>(h - 1 - y) * row], row, &img.rgba[y * row]);
+  }
+  return img;
+}
 
 std::unique_ptr<Platform> CreatePlatform(const PlatformOptions& options) {
   switch (options.kind) {

@@ -45,7 +45,15 @@ class WindowPlatform final : public Platform {
     glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
     glfwWindowHint(GLFW_VISIBLE, o.visible ? GLFW_TRUE : GLFW_FALSE);
     glfwWindowHint(GLFW_SAMPLES, 0);  // multisampling happens in offscreen targets
+    // Its context through EGL, as the headless platform's: a process that draws with both (the
+    // twin's camera looking at what the window shows) switches between them on one thread, which
+    // Mesa refuses between a GLX and an EGL context. The native API where EGL is not offered.
+    glfwWindowHint(GLFW_CONTEXT_CREATION_API, GLFW_EGL_CONTEXT_API);
     window_ = glfwCreateWindow(w, h, o.title.c_str(), monitor, nullptr);
+    if (!window_) {
+      glfwWindowHint(GLFW_CONTEXT_CREATION_API, GLFW_NATIVE_CONTEXT_API);
+      window_ = glfwCreateWindow(w, h, o.title.c_str(), monitor, nullptr);
+    }
     if (!window_) {
       glfwTerminate();
       throw InputError({"", 0, 0, "--platform"}, "cannot open an OpenGL 4.5 window: " + g_last_glfw_error);

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "sar/assets/image.h"
+
 namespace sar::gfx {
 
 enum class PlatformKind { kAuto, kEgl, kOsMesa, kWindow };
@@ -46,6 +48,10 @@ class Platform {
   virtual void SwapBuffers() {}
   virtual void PollEvents() {}
   virtual bool ShouldClose() const { return false; }
+  /// What the next SwapBuffers puts on the screen: the window's back buffer as drawn, at the
+  /// window's size, top row first (a simulated camera looking at the monitor sees this). Read it
+  /// before swapping: after a swap the back buffer's content is undefined. Empty when headless.
+  Image ReadWindow();
 
  protected:
   explicit Platform(PlatformKind kind) : kind_(kind) {}
