@@ -119,6 +119,9 @@ set_tests_properties(apps/sar_teach_demo PROPERTIES LABELS "gl"
 add_test(NAME apps/sar_teach_resume
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/teach_resume_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/resume)
 set_tests_properties(apps/sar_teach_resume PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: resumed")
+add_test(NAME apps/sar_calibrate_depth_replay
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/depth_replay_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/depth_replay)
+set_tests_properties(apps/sar_calibrate_depth_replay PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: depth replay")
 add_test(NAME apps/sar_rig_init
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rig_init_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/rig_init)
 set_tests_properties(apps/sar_rig_init PROPERTIES PASS_REGULAR_EXPRESSION "PASS: rig init")

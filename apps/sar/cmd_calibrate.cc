@@ -72,8 +72,20 @@ class CalibrateCommand final : public Command {
         ->check(CLI::Range(1, 6))
         ->capture_default_str();
     depth_ = cli->add_subcommand("depth", "Register the depth sensor to the workbench; add it to the calibration file");
-    depth_->add_option("calibration", calibration_, "Calibration file to add the sensor to")->required();
+    depth_->add_option("calibration", calibration_, "Calibration file to add the sensor to (made when missing)")
+        ->required();
     depth_->add_option("--rig", rig_, "Rig file, or 'sim'")->capture_default_str();
+    depth_
+        ->add_option("--first-board",
+                     first_board_,
+                     "Real rig: where the board lies, X,Y,YAW as given to `capture --first-board` for its first pose; "
+                     "default: its origin corner is the workbench origin")
+        ->expected(3)
+        ->delimiter(',');
+    depth_->add_option(
+        "--record",
+        record_,
+        "Also record the infrared and depth frames read here: a replay rig's uri (depth.driver: replay)");
     depth_->footer(
         "Leave the board flat on the bench where the first calibration pose had it (it defines the\n"
         "workbench frame). Then point the rig file's depth device at the file:\n"
@@ -364,20 +376,72 @@ class CalibrateCommand final : public Command {
   }
 
   int RegisterDepth() {
-    CalibrationFile file = LoadCalibrationFile(calibration_);
-    const rig::Rig rig = rig::LoadRig(rig_);
-    if (rig.depth.driver != "sim") {
-      throw InputError({rig.source, 0, 0, "depth.driver"},
-                       "registering a live sensor needs its IR stream, which the OpenNI2 driver does not read yet; "
-                       "calibrate on the simulated rig or give the sensor's pose in the rig file");
+    // A file that does not exist yet gets the sensor alone (the projector and camera can follow).
+    CalibrationFile file =
+        std::filesystem::exists(calibration_) ? LoadCalibrationFile(calibration_) : CalibrationFile{};
+    rig::Rig rig = rig::LoadRig(rig_);
+    const bool sim = rig.depth.driver == "sim";
+    if (sim && !first_board_.empty())
+      throw InputError({"", 0, 0, "--first-board"}, "the simulated rig states where its first board lies");
+    if (!rig.scene.has_chessboard) {
+      throw InputError({rig.source, 0, 0, "scene.chessboard"},
+                       "give the calibration board (inner corners, square size) to find it in the infrared image");
     }
-    const devices::TwinCalibration t = devices::RegisterTwinDepthSensor(rig);
+    std::unique_ptr<FrameSource> source;
+    Pose workbench_from_board;  // default: the board's origin corner is the workbench origin
+    if (sim) {
+      source = devices::OpenTwinRegistrationSource(rig);
+      workbench_from_board = rig::WorkbenchFromFirstBoard(rig.scene.chessboard);
+    } else {
+      rig.depth.correction.reset();  // the raw frames: their fixed error is what is measured here
+      source = devices::OpenDepthSource(rig);
+      if (!first_board_.empty()) {
+        workbench_from_board =
+            Pose(Eigen::Quaterniond(Eigen::AngleAxisd(first_board_[2] * M_PI / 180, Eigen::Vector3d::UnitZ())),
+                 {first_board_[0], first_board_[1], rig::Chessboard::kThicknessM});
+      }
+    }
+    if (!record_.empty()) {
+      source = std::make_unique<RecordingSource>(std::move(source), record_);
+      SaveCalibrationFile(record_ + "/calibration.yml", rig::CalibrationOf(rig));
+    }
+    const devices::TwinCalibration t =
+        devices::RegisterDepthSensor(*source, rig.scene.chessboard, workbench_from_board);
+    source.reset();  // a recording is complete before the calibration is written
+    if (!record_.empty()) std::cout << "recorded the frames read to " << record_ << " (a replay rig's uri)\n";
     std::erase_if(file.devices, [](const DeviceCalibration& d) { return d.name == "sensor"; });
     file.devices.push_back(t.file.devices.at(0));
     SaveCalibrationFile(calibration_, file);
     std::cout << t.report << "added device 'sensor' to " << calibration_ << "\n";
     return 0;
   }
+
+  // A source that records every frame it passes on (sar calibrate depth --record).
+  class RecordingSource final : public FrameSource {
+   public:
+    RecordingSource(std::unique_ptr<FrameSource> source, const std::string& folder)
+        : source_(std::move(source)), recorder_(folder) {}
+    std::string Describe() const override { return source_->Describe(); }
+    bool HasDepth() const override { return source_->HasDepth(); }
+    bool HasColor() const override { return source_->HasColor(); }
+    bool HasInfrared() const override { return source_->HasInfrared(); }
+    std::optional<DepthFrame> NextDepth() override {
+      std::optional<DepthFrame> f = source_->NextDepth();
+      if (f) f->index = depth_count_++, recorder_.Write(*f);  // recorded in the order read
+      return f;
+    }
+    std::optional<ColorFrame> NextColor() override { return source_->NextColor(); }
+    std::optional<ColorFrame> NextInfrared() override {
+      std::optional<ColorFrame> f = source_->NextInfrared();
+      if (f) f->index = ir_count_++, recorder_.WriteInfrared(*f);
+      return f;
+    }
+
+   private:
+    std::unique_ptr<FrameSource> source_;
+    Recorder recorder_;
+    uint64_t depth_count_ = 0, ir_count_ = 0;
+  };
 
   int CalibrateTwin() {
     const rig::Rig rig = rig::LoadRig(rig_);
@@ -437,6 +501,7 @@ class CalibrateCommand final : public Command {
   int poses_ = 8, settle_ms_ = 200, grid_ = 3;
   std::vector<double> heights_ = {0.0, 0.05, 0.10, 0.15};
   std::vector<double> first_board_;  ///< x, y (m), yaw (deg) of the first board on the bench
+  std::string record_;
 };
 
 }  // namespace

@@ -105,6 +105,8 @@ class CorrectedDepthSource final : public FrameSource {
     return f;
   }
   std::optional<ColorFrame> NextColor() override { return source_->NextColor(); }
+  bool HasInfrared() const override { return source_->HasInfrared(); }
+  std::optional<ColorFrame> NextInfrared() override { return source_->NextInfrared(); }
 
  private:
   std::unique_ptr<FrameSource> source_;

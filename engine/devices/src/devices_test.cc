@@ -148,5 +148,54 @@ TEST(Devices, TheRuntimeBelievesTheTwinsCalibrationNotItsTruth) {
   EXPECT_LT(RotationErrorRad(belief.depth.workbench_from_device, truth.depth.workbench_from_device) * 180 / M_PI, 0.1);
 }
 
+// The live path of `sar calibrate depth` (issue #14): the twin's infrared and depth frames,
+// recorded and replayed as a real sensor's would be, register the sensor where the twin truly
+// has it, and exactly where registering the twin directly does.
+TEST(Devices, TheDepthSensorIsRegisteredFromAReplayOfItsInfraredAndDepth) {
+  const rig::Rig rig = rig::LoadRig("sim");
+  const std::string dir = test::OutputDir() + "/depth_registration_replay";
+  std::filesystem::remove_all(dir);
+  {
+    std::unique_ptr<FrameSource> twin = OpenTwinRegistrationSource(rig);
+    Recorder recorder(dir);
+    uint64_t n = 0;
+    while (auto ir = twin->NextInfrared()) ir->index = n++, recorder.WriteInfrared(*ir);
+    n = 0;
+    while (auto d = twin->NextDepth()) d->index = n++, recorder.Write(*d);
+    EXPECT_EQ(n, 32u);
+  }
+  std::unique_ptr<FrameSource> replay = OpenReplay(dir);
+  ASSERT_TRUE(replay->HasInfrared());
+  const TwinCalibration from_replay =
+      RegisterDepthSensor(*replay, rig.scene.chessboard, rig::WorkbenchFromFirstBoard(rig.scene.chessboard));
+  const DeviceCalibration& sensor = from_replay.file.devices.at(0);
+  const rig::Rig truth = sim::TwinTruth(rig);
+  const double mm = TranslationError(sensor.workbench_from_device, truth.depth.workbench_from_device) * 1000;
+  const double deg = RotationErrorRad(sensor.workbench_from_device, truth.depth.workbench_from_device) * 180 / M_PI;
+  std::cout << "[ figures  ] depth sensor registered from a replay: " << mm << " mm, " << deg
+            << " deg from the twin's truth\n"
+            << from_replay.report;
+  EXPECT_LT(mm, 2.0);
+  EXPECT_LT(deg, 0.2);
+  // The replay is bit-exact, so the result is the twin's own.
+  const TwinCalibration direct = RegisterTwinDepthSensor(rig);
+  EXPECT_EQ(sensor.workbench_from_device.Matrix(), direct.file.devices.at(0).workbench_from_device.Matrix());
+  // A replay without infrared frames is refused with the reason.
+  const std::string no_ir = test::OutputDir() + "/depth_registration_no_ir";
+  std::filesystem::remove_all(no_ir);
+  {
+    std::unique_ptr<FrameSource> twin = OpenTwinRegistrationSource(rig);
+    Recorder recorder(no_ir);
+    while (auto d = twin->NextDepth()) recorder.Write(*d);
+  }
+  std::unique_ptr<FrameSource> depth_only = OpenReplay(no_ir);
+  try {
+    RegisterDepthSensor(*depth_only, rig.scene.chessboard, Pose());
+    ADD_FAILURE() << "registered without an infrared image";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("gives no infrared image"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace sar::devices

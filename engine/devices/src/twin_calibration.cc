@@ -111,30 +111,91 @@ TwinCalibration CalibrateTwin(const rig::Rig& rig_in) {
   return out;
 }
 
-TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig_in) {
-  if (!rig_in.scene.has_chessboard)
-    throw InputError({rig_in.source, 0, 0, "scene.chessboard"},
-                     "the simulated rig needs a chessboard to register the depth sensor with");
-  const rig::Rig rig = rig::WithOnlyTheBoard(rig_in);
-  auto platform = gfx::CreatePlatform();
-  sim::Simulator sim(rig, *platform);
-  const rig::Chessboard& b = rig.scene.chessboard;
+namespace {
+
+// The twin with nothing but the board, lying where the first calibration pose had it, seen by
+// the depth sensor: one infrared frame, then depth frames 0, 1..30 (a second at 30 Hz) and 100.
+class TwinRegistrationSource final : public FrameSource {
+ public:
+  explicit TwinRegistrationSource(const rig::Rig& rig_in)
+      : rig_(rig::WithOnlyTheBoard(rig_in)), platform_(gfx::CreatePlatform()), sim_(rig_, *platform_) {
+    if (!rig_in.scene.has_chessboard)
+      throw InputError({rig_in.source, 0, 0, "scene.chessboard"},
+                       "the simulated rig needs a chessboard to register the depth sensor with");
+    sim_.SetChessboardPose(rig::CalibrationBoardPoses(rig_.scene.chessboard)[0]);
+  }
+  std::string Describe() const override { return "the twin's depth sensor over the calibration board"; }
+  bool HasDepth() const override { return true; }
+  bool HasColor() const override { return false; }
+  bool HasInfrared() const override { return true; }
+  std::optional<ColorFrame> NextColor() override { return std::nullopt; }
+  std::optional<ColorFrame> NextInfrared() override {
+    if (ir_read_) return std::nullopt;
+    ir_read_ = true;
+    ColorFrame f;
+    f.intrinsics = rig_.depth.intrinsics;
+    f.image = sim_.RenderDepthInfrared(0.0, 0);
+    return f;
+  }
+  std::optional<DepthFrame> NextDepth() override {
+    if (depth_read_ > 31) return std::nullopt;
+    const int i = depth_read_++;
+    if (i == 0) return sim_.RenderDepth(0.0, 0);
+    if (i == 31) return sim_.RenderDepth(0.0, 100);
+    return sim_.RenderDepth((i - 1) / 30.0, static_cast<uint64_t>(i));
+  }
+
+ private:
+  rig::Rig rig_;
+  std::unique_ptr<gfx::Platform> platform_;
+  sim::Simulator sim_;
+  bool ir_read_ = false;
+  int depth_read_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> OpenTwinRegistrationSource(const rig::Rig& rig) {
+  return std::make_unique<TwinRegistrationSource>(rig);
+}
+
+TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig) {
+  TwinRegistrationSource source(rig);
+  return RegisterDepthSensor(source, rig.scene.chessboard, rig::WorkbenchFromFirstBoard(rig.scene.chessboard));
+}
+
+TwinCalibration RegisterDepthSensor(FrameSource& source,
+                                    const rig::Chessboard& b,
+                                    const Pose& workbench_from_first_board) {
+  const std::string what = source.Describe();
+  if (!source.HasInfrared()) {
+    throw InputError({"", 0, 0, "depth.driver"},
+                     what +
+                         " gives no infrared image, which registering the sensor needs (a replay recorded without "
+                         "one, or a driver that does not read it)");
+  }
   const calib::BoardSpec board{b.inner_cols, b.inner_rows, b.square_m};
-  sim.SetChessboardPose(rig::CalibrationBoardPoses(b)[0]);  // where the first pose had it
-  const Image ir = sim.RenderDepthInfrared(0.0, 0);
-  const DepthFrame first = sim.RenderDepth(0.0, 0);
+  const std::optional<ColorFrame> ir_frame = source.NextInfrared();
+  if (!ir_frame) throw InputError({"", 0, 0, "depth"}, what + " delivered no infrared frame");
+  const Image& ir = ir_frame->image;
+  auto next = [&](const char* purpose) {
+    std::optional<DepthFrame> f = source.NextDepth();
+    if (!f) throw InputError({"", 0, 0, "depth"}, what + " delivered no depth frame for " + purpose);
+    return std::move(*f);
+  };
+  const DepthFrame first = next("the plane check");
   const calib::DepthRegistration uncorrected = calib::RegisterDepthSensor(ir, first, board);
   DeviceCalibration sensor;
   sensor.name = "sensor";
   sensor.intrinsics = first.intrinsics;  // the sensor's own (factory) intrinsics
-  sensor.workbench_from_device = rig::WorkbenchFromFirstBoard(b) * uncorrected.workbench_from_sensor;
+  sensor.workbench_from_device = workbench_from_first_board * uncorrected.workbench_from_sensor;
   // A second of the bench, the board still on it (0.3 mm of paper), for the fixed depth error.
   std::vector<DepthFrame> frames;
-  for (int i = 0; i < 30; ++i) frames.push_back(sim.RenderDepth(i / 30.0, 1 + static_cast<uint64_t>(i)));
+  for (int i = 0; i < 30; ++i) frames.push_back(next("the depth correction"));
   const calib::DepthCorrectionFit fit = calib::FitDepthCorrection(frames, sensor.workbench_from_device);
   sensor.depth_correction = fit.correction;
   // The check again on a frame the fit did not see, corrected: the pose is the IR's either way.
-  DepthFrame check = sim.RenderDepth(0.0, 100);
+  DepthFrame check = next("the check");
   CorrectDepth(fit.correction, &check);
   const calib::DepthRegistration reg = calib::RegisterDepthSensor(ir, check, board);
   TwinCalibration out;

@@ -1,4 +1,5 @@
-// Recording and replay: 16-bit PNG depth, 8-bit PNG colour, and an OpenCV FileStorage index.
+// Recording and replay: 16-bit PNG depth, 8-bit PNG colour and infrared, and an OpenCV FileStorage
+// index.
 #include <cstring>
 #include <deque>
 #include <filesystem>
@@ -43,8 +44,11 @@ PinholeCamera ReadIntrinsics(const cv::FileNode& n, const std::string& file, con
   return k;
 }
 
+enum class Stream { kDepth, kColor, kInfrared };
+const char* StreamName(Stream s) { return s == Stream::kDepth ? "depth" : s == Stream::kColor ? "color" : "ir"; }
+
 struct Entry {
-  bool depth = true;
+  Stream stream = Stream::kDepth;
   uint64_t index = 0;
   double t = 0;
   std::string file;
@@ -84,14 +88,22 @@ void Recorder::Write(const DepthFrame& f) {
   SAR_CHECK_MSG(f.intrinsics.width == f.width && f.intrinsics.height == f.height,
                 "depth frame without matching intrinsics");
   impl_->depth_k = f.intrinsics;
-  impl_->entries.push_back({true, f.index, f.timestamp_s, rel});
+  impl_->entries.push_back({Stream::kDepth, f.index, f.timestamp_s, rel});
 }
 
 void Recorder::Write(const ColorFrame& f) {
   const std::string rel = "color/" + FrameName(f.index);
   SavePng(impl_->folder + "/" + rel, f.image);
   if (f.intrinsics.width > 0) impl_->color_k = f.intrinsics;  // a camera without calibration has none
-  impl_->entries.push_back({false, f.index, f.timestamp_s, rel});
+  impl_->entries.push_back({Stream::kColor, f.index, f.timestamp_s, rel});
+}
+
+void Recorder::WriteInfrared(const ColorFrame& f) {
+  std::error_code ec;
+  fs::create_directories(impl_->folder + "/ir", ec);
+  const std::string rel = "ir/" + FrameName(f.index);
+  SavePng(impl_->folder + "/" + rel, f.image);
+  impl_->entries.push_back({Stream::kInfrared, f.index, f.timestamp_s, rel});
 }
 
 void Recorder::Close() {
@@ -108,8 +120,8 @@ void Recorder::Close() {
     char t[40];
     snprintf(t, sizeof t, "%.17g", e.t);
     fs << "{"
-       << "kind" << (e.depth ? "depth" : "color") << "index" << static_cast<int>(e.index) << "t" << std::string(t)
-       << "file" << e.file << "}";
+       << "kind" << StreamName(e.stream) << "index" << static_cast<int>(e.index) << "t" << std::string(t) << "file"
+       << e.file << "}";
   }
   fs << "]";
   WriteFileAtomically(impl_->folder + "/recording.yml", fs.releaseAndGetString());
@@ -133,13 +145,15 @@ class ReplaySource final : public FrameSource {
     if (!fs["color_intrinsics"].empty()) color_k_ = ReadIntrinsics(fs["color_intrinsics"], index, "color_intrinsics");
     for (const auto& n : fs["frames"]) {
       Entry e;
-      e.depth = static_cast<std::string>(n["kind"]) == "depth";
+      const std::string kind = static_cast<std::string>(n["kind"]);
+      e.stream = kind == "depth" ? Stream::kDepth : kind == "ir" ? Stream::kInfrared : Stream::kColor;
       e.index = static_cast<uint64_t>(static_cast<int>(n["index"]));
       e.t = std::stod(static_cast<std::string>(n["t"]));
       e.file = static_cast<std::string>(n["file"]);
-      (e.depth ? depth_ : color_).push_back(e);
+      (e.stream == Stream::kDepth ? depth_ : e.stream == Stream::kColor ? color_ : ir_).push_back(e);
     }
-    if (depth_.empty() && color_.empty()) throw InputError({index, 0, 0, "frames"}, "the recording has no frames");
+    if (depth_.empty() && color_.empty() && ir_.empty())
+      throw InputError({index, 0, 0, "frames"}, "the recording has no frames");
   }
   std::string Describe() const override { return "replay of " + folder_; }
   bool HasDepth() const override { return !depth_.empty(); }
@@ -178,10 +192,27 @@ class ReplaySource final : public FrameSource {
     return f;
   }
 
+  bool HasInfrared() const override { return !ir_.empty(); }
+  std::optional<ColorFrame> NextInfrared() override {
+    if (ir_.empty()) return std::nullopt;
+    const Entry e = ir_.front();
+    ir_.pop_front();
+    ColorFrame f;
+    f.index = e.index;
+    f.timestamp_s = e.t;
+    f.image = LoadImage(folder_ + "/" + e.file);
+    if (!depth_k_ || f.image.width != depth_k_->width || f.image.height != depth_k_->height) {
+      throw InputError({folder_ + "/" + e.file, 0, 0, ""},
+                       "an infrared image must have the depth image's size and intrinsics (recorded with it)");
+    }
+    f.intrinsics = *depth_k_;
+    return f;
+  }
+
  private:
   std::string folder_;
   std::optional<PinholeCamera> depth_k_, color_k_;
-  std::deque<Entry> depth_, color_;
+  std::deque<Entry> depth_, color_, ir_;
 };
 
 }  // namespace

@@ -41,6 +41,20 @@ TwinCalibration CalibrateTwin(const rig::Rig& rig);
 /// the one device "sensor"; the report says how well depth and IR agree and what the correction
 /// removed.
 TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig);
+/// `sar calibrate depth` on any depth source with an infrared stream (a live OpenNI2 sensor, a
+/// replay of one, the twin): the board lies where the first calibration pose had it
+/// (`workbench_from_first_board`: its printed face in the workbench frame). Reads one infrared
+/// frame (the board's corners give the pose), then 32 depth frames: the first checks the pose
+/// against the board's plane, 30 give the fixed depth error, the last checks again, corrected.
+/// The source must give raw frames (no depth correction). InputError when it has no infrared
+/// stream, ends early, or the board is not found.
+TwinCalibration RegisterDepthSensor(FrameSource& source,
+                                    const rig::Chessboard& board,
+                                    const Pose& workbench_from_first_board);
+/// The twin's sensor as RegisterTwinDepthSensor reads it, as a FrameSource: what `sar calibrate
+/// depth --record` writes into a replay folder. One infrared frame, then the 32 depth frames.
+std::unique_ptr<FrameSource> OpenTwinRegistrationSource(const rig::Rig& rig);
+
 /// Where LoadCalibratedRig keeps `rig`'s twin calibration: named by everything that changes it.
 std::string TwinCalibrationPath(const rig::Rig& rig, const std::string& cache_dir = "");
 /// $SAR_CACHE_DIR, else $XDG_CACHE_HOME/sar, else ~/.cache/sar.

@@ -60,16 +60,22 @@ class FrameSource {
   virtual bool HasColor() const = 0;
   virtual std::optional<DepthFrame> NextDepth() = 0;
   virtual std::optional<ColorFrame> NextColor() = 0;
+  /// A depth sensor's infrared image (its pattern projector covered, or an IR flood light): grey,
+  /// in the depth image's pixels and intrinsics. What `sar calibrate depth` finds the board in.
+  virtual bool HasInfrared() const { return false; }
+  virtual std::optional<ColorFrame> NextInfrared() { return std::nullopt; }
 };
 
-/// Records frames to a folder: depth/NNNNNN.png (16-bit, millimetres), color/NNNNNN.png and
-/// recording.yml (intrinsics and timestamps; OpenCV FileStorage), written atomically on Close().
+/// Records frames to a folder: depth/NNNNNN.png (16-bit, millimetres), color/NNNNNN.png,
+/// ir/NNNNNN.png (the depth sensor's infrared, grey) and recording.yml (intrinsics and
+/// timestamps; OpenCV FileStorage), written atomically on Close().
 class Recorder {
  public:
   explicit Recorder(std::string folder);
   ~Recorder();  ///< closes
   void Write(const DepthFrame& frame);
   void Write(const ColorFrame& frame);
+  void WriteInfrared(const ColorFrame& frame);  ///< its intrinsics: the depth sensor's
   void Close();
 
  private:
