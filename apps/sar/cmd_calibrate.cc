@@ -173,6 +173,14 @@ class CalibrateCommand final : public Command {
     return 0;
   }
 
+  // The rig's camera through its driver, with its controls set; what the device refused is said.
+  static std::unique_ptr<FrameSource> OpenRealCamera(const rig::Rig& rig) {
+    std::vector<std::string> refused;
+    auto camera = devices::OpenCameraSource(rig, &refused);
+    for (const std::string& r : refused) std::cerr << "sar: warning: " << r << "\n";
+    return camera;
+  }
+
   // Shows an image fullscreen and returns what the window shows then: its framebuffer as drawn,
   // at the monitor's size, read just before the swap that puts it on the screen.
   static Image ShowOnWindow(gfx::Platform& window, gfx::RenderTarget& frame, const Image& image) {
@@ -188,7 +196,7 @@ class CalibrateCommand final : public Command {
   }
 
   void CaptureReal(const rig::Rig& rig, const std::vector<Image>& all, calib::CaptureInfo* info) {
-    auto camera = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
+    auto camera = OpenRealCamera(rig);
     auto platform = devices::OpenProjectorWindow(rig, "sar calibrate");
     gfx::RenderTarget frame(rig.projector.intrinsics.width, rig.projector.intrinsics.height, 1);
     int fw = 0, fh = 0;
@@ -280,7 +288,7 @@ class CalibrateCommand final : public Command {
       };
       capture = [&](const Image& shown) { return sim->RenderCamera(shown, 0.0, frame_index++).frame.image; };
     } else {
-      source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
+      source = OpenRealCamera(rig);
       platform = devices::OpenProjectorWindow(rig, "sar calibrate validate");
       shown_on = std::make_unique<gfx::RenderTarget>(projector.intrinsics.width, projector.intrinsics.height, 1);
       platform->FramebufferSize(&fw, &fh);

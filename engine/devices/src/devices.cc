@@ -138,10 +138,16 @@ std::unique_ptr<FrameSource> OpenDepthSource(const rig::Rig& rig, const DepthSou
   return std::make_unique<CorrectedDepthSource>(std::move(source), *rig.depth.correction);
 }
 
-std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig) {
+std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig, std::vector<std::string>* refused) {
   const std::string& driver = rig.camera.driver;
   if (driver == "sim") return std::make_unique<SimCameraSource>(rig);
-  if (driver == "opencv") return OpenVideoCapture(rig.camera.index, rig.camera.intrinsics);
+  if (driver == "opencv") {
+    std::vector<std::string> problems;
+    auto source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics, rig.camera.controls, &problems);
+    for (std::string& p : problems) p = rig.source + ": camera.controls." + p;
+    if (refused) refused->insert(refused->end(), problems.begin(), problems.end());
+    return source;
+  }
   throw InputError({rig.source, 0, 0, "camera.driver"}, "unknown camera driver '" + driver + "' (sim or opencv)");
 }
 

@@ -89,6 +89,12 @@ Rig AsDrawn(Rig rig) {
   return rig;
 }
 
+const std::vector<std::string>& CameraControlNames() {
+  static const std::vector<std::string> names = {
+      "auto_exposure", "exposure", "gain", "autofocus", "focus", "auto_white_balance", "white_balance"};
+  return names;
+}
+
 Pose WorkbenchFromFirstBoard(const Chessboard& board) {
   return CalibrationBoardPoses(board)[0] * Pose(Eigen::Quaterniond::Identity(), {0, 0, Chessboard::kThicknessM});
 }
@@ -209,9 +215,18 @@ void ReadProjector(const YamlNode& p, const std::string& path, ProjectorDevice* 
 void ReadCamera(const YamlNode& c, const std::string& path, CameraDevice* camera) {
   c.CheckKeys({"driver",   "index", "calibration", "device",     "width",      "height",  "fx",
                "fy",       "cx",    "cy",          "skew",       "distortion", "look_at", "workbench_from_device",
-               "exposure", "gain",  "gamma",       "shot_noise", "read_noise", "blur_px", "vignetting"});
+               "exposure", "gain",  "gamma",       "shot_noise", "read_noise", "blur_px", "vignetting",
+               "controls"});
   if (auto n = c.Find("driver")) camera->driver = n->AsChoice("camera driver", {"sim", "opencv"});
   camera->index = c.Get<int>("index", 0);
+  if (auto controls = c.Find("controls")) {
+    controls->CheckKeys(CameraControlNames());
+    for (const std::string& key : controls->Keys()) {
+      const YamlNode v = (*controls)[key];
+      const bool boolean = key.rfind("auto", 0) == 0;
+      camera->controls.emplace_back(key, boolean ? (v.AsBool() ? 1.0 : 0.0) : v.AsDouble());
+    }
+  }
   ReadOptics(c, path, "camera", &camera->intrinsics, &camera->workbench_from_device);
   camera->exposure = Positive(c, "exposure", 1.0);
   camera->gain = Positive(c, "gain", 1.0);

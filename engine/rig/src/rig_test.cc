@@ -205,5 +205,32 @@ TEST(Rig, TheStarterRigLoadsWithTheDevicesFound) {
   EXPECT_NE(text.find("placeholder"), std::string::npos);
 }
 
+// A real camera's controls are read in the order written; a misspelt one names its key.
+TEST(Rig, CameraControlsAreReadInOrderAndCheckedByName) {
+  const std::string path = test::OutputDir() + "/controls_rig.yaml";
+  StarterRig s;
+  std::string text = StarterRigYaml(s);
+  const std::string at = "  driver: opencv";
+  const auto insert = [&](const std::string& controls) {
+    std::string t = text;
+    t.insert(t.find(at) + at.size(), "\n  controls: " + controls);
+    std::ofstream(path) << t;
+  };
+  insert("{auto_exposure: false, exposure: 156, gain: 0, autofocus: false, focus: 30}");
+  const Rig rig = LoadRig(path);
+  ASSERT_EQ(rig.camera.controls.size(), 5u);
+  EXPECT_EQ(rig.camera.controls[0], (std::pair<std::string, double>{"auto_exposure", 0}));
+  EXPECT_EQ(rig.camera.controls[1], (std::pair<std::string, double>{"exposure", 156}));
+  EXPECT_EQ(rig.camera.controls[4], (std::pair<std::string, double>{"focus", 30}));
+  insert("{exposure: 156, gian: 0}");
+  try {
+    LoadRig(path);
+    ADD_FAILURE() << "a misspelt control was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("camera.controls.gian"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("gain"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace sar::rig

@@ -57,6 +57,8 @@ version: 1
   os << Comment(s.camera_note);
   os << "camera:\n  driver: opencv      # cv::VideoCapture(index, CAP_V4L2): /dev/video<index>\n";
   os << "  index: " << s.camera_index << "\n";
+  os << "  # fixed exposure, gain and focus for calibration, in the driver's units (docs/rig.md):\n";
+  os << "  # controls: {auto_exposure: false, exposure: 156, gain: 0, autofocus: false, focus: 0}\n";
   Optics(os, s.camera_width, s.camera_height, 0.8, "a 64 degree field of view");
   os << "  look_at: {eye: [0.15, -0.15, 1.0], target: [0.0, 0.3, 0.0], up: [0, 1, 0]}  # placeholder\n\n";
 

@@ -1,8 +1,12 @@
 // Live colour frames from a camera through OpenCV's VideoCapture (V4L2 on Linux).
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <sstream>
 
 #include "sar/core/error.h"
 #include "sar/sensing/frames.h"
@@ -12,7 +16,11 @@ namespace {
 
 class VideoCaptureSource final : public FrameSource {
  public:
-  VideoCaptureSource(int index, const PinholeCamera& k) : index_(index), intrinsics_(k) {
+  VideoCaptureSource(int index,
+                     const PinholeCamera& k,
+                     const std::vector<std::pair<std::string, double>>& controls,
+                     std::vector<std::string>* refused)
+      : index_(index), intrinsics_(k) {
     if (!cap_.open(index, cv::CAP_V4L2) || !cap_.isOpened()) {
       throw InputError({"", 0, 0, "camera.index"},
                        "no camera at index " + std::to_string(index) +
@@ -22,7 +30,33 @@ class VideoCaptureSource final : public FrameSource {
       cap_.set(cv::CAP_PROP_FRAME_WIDTH, k.width);
       cap_.set(cv::CAP_PROP_FRAME_HEIGHT, k.height);
     }
-    cap_.set(cv::CAP_PROP_AUTO_EXPOSURE, 1);  // manual: calibration needs a fixed exposure
+    // Manual exposure unless the rig asks otherwise: calibration needs a fixed exposure. V4L2
+    // takes 1 for manual and 3 for automatic ("aperture priority").
+    bool auto_exposure_given = false;
+    for (const auto& [name, value] : controls) auto_exposure_given |= name == "auto_exposure";
+    if (!auto_exposure_given) cap_.set(cv::CAP_PROP_AUTO_EXPOSURE, 1);
+    static const std::map<std::string, int> kProps = {{"auto_exposure", cv::CAP_PROP_AUTO_EXPOSURE},
+                                                      {"exposure", cv::CAP_PROP_EXPOSURE},
+                                                      {"gain", cv::CAP_PROP_GAIN},
+                                                      {"autofocus", cv::CAP_PROP_AUTOFOCUS},
+                                                      {"focus", cv::CAP_PROP_FOCUS},
+                                                      {"auto_white_balance", cv::CAP_PROP_AUTO_WB},
+                                                      {"white_balance", cv::CAP_PROP_WB_TEMPERATURE}};
+    for (const auto& [name, asked] : controls) {
+      const auto prop = kProps.find(name);
+      if (prop == kProps.end()) {
+        if (refused) refused->push_back(name + ": not a camera control this driver knows");
+        continue;
+      }
+      const double value = name == "auto_exposure" ? (asked != 0 ? 3 : 1) : asked;
+      std::ostringstream why;
+      if (!cap_.set(prop->second, value)) {
+        why << name << ": the device refused " << asked;
+      } else if (const double got = cap_.get(prop->second); std::abs(got - value) > 1e-6 * std::max(1.0, value)) {
+        why << name << ": asked " << asked << ", the device reports " << got;
+      }
+      if (refused && !why.str().empty()) refused->push_back(why.str());
+    }
     start_ = std::chrono::steady_clock::now();
   }
   std::string Describe() const override { return "camera " + std::to_string(index_) + " (OpenCV VideoCapture)"; }
@@ -59,8 +93,11 @@ class VideoCaptureSource final : public FrameSource {
 
 }  // namespace
 
-std::unique_ptr<FrameSource> OpenVideoCapture(int index, const PinholeCamera& k) {
-  return std::make_unique<VideoCaptureSource>(index, k);
+std::unique_ptr<FrameSource> OpenVideoCapture(int index,
+                                              const PinholeCamera& k,
+                                              const std::vector<std::pair<std::string, double>>& controls,
+                                              std::vector<std::string>* refused) {
+  return std::make_unique<VideoCaptureSource>(index, k, controls, refused);
 }
 
 }  // namespace sar

@@ -86,8 +86,9 @@ void CorrectDepth(const rig::Rig& rig, DepthFrame* frame);
 std::unique_ptr<gfx::Platform> OpenProjectorWindow(const rig::Rig& rig, const std::string& title);
 
 /// The rig's colour camera: `sim` (the twin with the projector dark; owns its GL context) or
-/// `opencv` (VideoCapture `index`). InputError as for OpenDepthSource.
-std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig);
+/// `opencv` (VideoCapture `index`, with the rig's `camera.controls` set; what the device refused
+/// is appended to `refused`, naming the rig file and control). InputError as for OpenDepthSource.
+std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig, std::vector<std::string>* refused = nullptr);
 
 /// What the bench camera sees while the projector shows an image: how a session records the
 /// bench as a person there sees it.

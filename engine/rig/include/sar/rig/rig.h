@@ -32,7 +32,10 @@ struct CameraDevice {
   int index = 0;
   PinholeCamera intrinsics;
   Pose workbench_from_device;
-  double exposure = 1.0;  ///< linear scale from irradiance x albedo to full scale
+  /// A real camera's controls, set through its driver in the order written (`controls:`; names
+  /// in CameraControlNames, values in the driver's units, e.g. V4L2's exposure in 100 us).
+  std::vector<std::pair<std::string, double>> controls;
+  double exposure = 1.0;  ///< simulated: linear scale from irradiance x albedo to full scale
   double gain = 1.0;
   double gamma = 2.2;         ///< encoding: value = linear ^ (1 / gamma)
   double shot_noise = 0.01;   ///< shot-noise standard deviation at full scale (scales with sqrt(signal))
@@ -40,6 +43,10 @@ struct CameraDevice {
   double blur_px = 0.5;       ///< Gaussian defocus blur, sigma in pixels (0: none)
   double vignetting = 0;      ///< light lost in the image corners, falling off as the radius squared
 };
+
+/// The camera controls a rig's `camera.controls` may set: auto_exposure, exposure, gain,
+/// autofocus, focus, auto_white_balance, white_balance (booleans as 0 / 1).
+const std::vector<std::string>& CameraControlNames();
 
 struct DepthDevice {
   std::string driver = "sim";  ///< sim | openni2 | replay

@@ -6,6 +6,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sar/assets/image.h"
@@ -98,7 +99,15 @@ std::unique_ptr<FrameSource> OpenReplay(const std::string& folder);
 /// InputError: "no OpenNI2 device found ...".
 std::unique_ptr<FrameSource> OpenOpenNi2(const std::string& uri);
 
-/// A live colour camera through OpenCV's VideoCapture. Without one, an InputError.
-std::unique_ptr<FrameSource> OpenVideoCapture(int index, const PinholeCamera& intrinsics);
+/// A live colour camera through OpenCV's VideoCapture. Without one, an InputError. `controls`
+/// (rig::CameraDevice::controls: auto_exposure, exposure, gain, autofocus, focus,
+/// auto_white_balance, white_balance) are set in order after the capture size; without
+/// auto_exposure the exposure is manual, as calibration needs. What the device refuses, or sets
+/// to another value than asked, is appended to `refused` ("exposure: asked 156, the device
+/// reports 150"); the camera opens all the same.
+std::unique_ptr<FrameSource> OpenVideoCapture(int index,
+                                              const PinholeCamera& intrinsics,
+                                              const std::vector<std::pair<std::string, double>>& controls = {},
+                                              std::vector<std::string>* refused = nullptr);
 
 }  // namespace sar
