@@ -413,8 +413,24 @@ class CalibrateCommand final : public Command {
       source = std::make_unique<RecordingSource>(std::move(source), record_);
       SaveCalibrationFile(record_ + "/calibration.yml", rig::CalibrationOf(rig));
     }
+    // A live sensor: its IR projector covered for the infrared image, uncovered for depth.
+    const bool live = rig.depth.driver == "openni2";
+    if (live) {
+      std::cout << "cover the depth sensor's IR projector (or light the board with an IR flood light), the board "
+                   "lying where the first pose had it; Enter: "
+                << std::flush;
+      std::string line;
+      std::getline(std::cin, line);
+    }
+    const auto uncover = [&] {
+      if (!live) return;
+      std::cout << "infrared image read; uncover the IR projector, keep the bench clear but for the board; Enter: "
+                << std::flush;
+      std::string line;
+      std::getline(std::cin, line);
+    };
     const devices::TwinCalibration t =
-        devices::RegisterDepthSensor(*source, rig.scene.chessboard, workbench_from_board);
+        devices::RegisterDepthSensor(*source, rig.scene.chessboard, workbench_from_board, uncover);
     source.reset();  // a recording is complete before the calibration is written
     if (!record_.empty()) std::cout << "recorded the frames read to " << record_ << " (a replay rig's uri)\n";
     std::erase_if(file.devices, [](const DeviceCalibration& d) { return d.name == "sensor"; });

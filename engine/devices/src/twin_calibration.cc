@@ -166,7 +166,8 @@ TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig) {
 
 TwinCalibration RegisterDepthSensor(FrameSource& source,
                                     const rig::Chessboard& b,
-                                    const Pose& workbench_from_first_board) {
+                                    const Pose& workbench_from_first_board,
+                                    const std::function<void()>& between) {
   const std::string what = source.Describe();
   if (!source.HasInfrared()) {
     throw InputError({"", 0, 0, "depth.driver"},
@@ -178,6 +179,7 @@ TwinCalibration RegisterDepthSensor(FrameSource& source,
   const std::optional<ColorFrame> ir_frame = source.NextInfrared();
   if (!ir_frame) throw InputError({"", 0, 0, "depth"}, what + " delivered no infrared frame");
   const Image& ir = ir_frame->image;
+  if (between) between();
   auto next = [&](const char* purpose) {
     std::optional<DepthFrame> f = source.NextDepth();
     if (!f) throw InputError({"", 0, 0, "depth"}, what + " delivered no depth frame for " + purpose);

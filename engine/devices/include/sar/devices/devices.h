@@ -5,6 +5,7 @@
 // callers see only sensing's FrameSource and this header.
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -48,9 +49,12 @@ TwinCalibration RegisterTwinDepthSensor(const rig::Rig& rig);
 /// against the board's plane, 30 give the fixed depth error, the last checks again, corrected.
 /// The source must give raw frames (no depth correction). InputError when it has no infrared
 /// stream, ends early, or the board is not found.
+/// `between` runs after the infrared frame and before the depth frames: a live sensor's IR
+/// projector, covered for the infrared image, must be uncovered for depth.
 TwinCalibration RegisterDepthSensor(FrameSource& source,
                                     const rig::Chessboard& board,
-                                    const Pose& workbench_from_first_board);
+                                    const Pose& workbench_from_first_board,
+                                    const std::function<void()>& between = {});
 /// The twin's sensor as RegisterTwinDepthSensor reads it, as a FrameSource: what `sar calibrate
 /// depth --record` writes into a replay folder. One infrared frame, then the 32 depth frames.
 std::unique_ptr<FrameSource> OpenTwinRegistrationSource(const rig::Rig& rig);
