@@ -37,14 +37,25 @@ for _ in $(seq 1 300); do
   grep -q '"event":"step_entered"' "$log" 2>/dev/null && break
   sleep 0.1
 done
-sleep 3  # a few frames on the screen
-xwd -root -silent -out "$work/screen.xwd"
+# The screen, grabbed until it shows the step alone: for its first 20 depth frames the session
+# learns the empty bench and says so in the status panel (longer on a loaded machine).
+matched=0
+for _ in $(seq 1 60); do
+  sleep 0.5
+  xwd -root -silent -out "$work/screen.xwd"
+  if python3 "$src/tests/compare_screen.py" "$work/screen.xwd" "$work/preview/step_01_housing.png" 0.97 \
+    >"$work/compare.txt" 2>&1; then
+    matched=1
+    break
+  fi
+done
+cat "$work/compare.txt"
 kill -INT $pid
 rc=0; wait $pid || rc=$?
 cat "$work/teach.txt"
+[ "$matched" = 1 ] || { echo "FAIL: the screen never showed the step as the headless render does"; exit 1; }
 [ "$rc" = 3 ] || { echo "FAIL: SIGINT ended the session with $rc, not 3"; exit 1; }
 grep '"event":"session_stopped"' "$log" | grep -q '"aborted":true' || { echo "FAIL: the log is not marked aborted"; exit 1; }
-python3 "$src/tests/compare_screen.py" "$work/screen.xwd" "$work/preview/step_01_housing.png" 0.97
 
 # Calibration through the window: the patterns go fullscreen to the monitor, the twin's camera
 # sees what the window shows (its framebuffer, read back), and the calibration is as good as the
