@@ -24,6 +24,13 @@
 namespace sar::app {
 namespace {
 
+// workbench_from_first_board from --first-board X,Y,YAW (m, m, degrees). The printed face lies
+// the paper's thickness above the bench, as on the twin.
+Pose FirstBoardPose(const std::vector<double>& x_y_yaw) {
+  return Pose(Eigen::Quaterniond(Eigen::AngleAxisd(x_y_yaw[2] * M_PI / 180, Eigen::Vector3d::UnitZ())),
+              {x_y_yaw[0], x_y_yaw[1], rig::Chessboard::kThicknessM});
+}
+
 void Progress(const std::string& what, size_t done, size_t total) {
   const int width = 30;
   const int filled = static_cast<int>(width * done / std::max<size_t>(1, total));
@@ -160,10 +167,7 @@ class CalibrateCommand final : public Command {
       if (window) window->MakeCurrent(), frame.reset();  // its GL objects belong to the window's context
     } else {
       if (!first_board_.empty()) {
-        // The printed face lies the paper's thickness above the bench, as on the twin.
-        info.workbench_from_first_board =
-            Pose(Eigen::Quaterniond(Eigen::AngleAxisd(first_board_[2] * M_PI / 180, Eigen::Vector3d::UnitZ())),
-                 {first_board_[0], first_board_[1], rig::Chessboard::kThicknessM});
+        info.workbench_from_first_board = FirstBoardPose(first_board_);
       }
       CaptureReal(rig, all, &info);
     }
@@ -404,9 +408,7 @@ class CalibrateCommand final : public Command {
       rig.depth.correction.reset();  // the raw frames: their fixed error is what is measured here
       source = devices::OpenDepthSource(rig);
       if (!first_board_.empty()) {
-        workbench_from_board =
-            Pose(Eigen::Quaterniond(Eigen::AngleAxisd(first_board_[2] * M_PI / 180, Eigen::Vector3d::UnitZ())),
-                 {first_board_[0], first_board_[1], rig::Chessboard::kThicknessM});
+        workbench_from_board = FirstBoardPose(first_board_);
       }
     }
     if (!record_.empty()) {

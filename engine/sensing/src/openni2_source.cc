@@ -13,6 +13,19 @@
 namespace sar {
 namespace {
 
+// OpenNI gives fields of view; a pinhole with the principal point at the centre.
+PinholeCamera IntrinsicsOf(openni::VideoStream& stream) {
+  const openni::VideoMode mode = stream.getVideoMode();
+  PinholeCamera k;
+  k.width = mode.getResolutionX();
+  k.height = mode.getResolutionY();
+  k.fx = k.width / (2 * std::tan(stream.getHorizontalFieldOfView() / 2));
+  k.fy = k.height / (2 * std::tan(stream.getVerticalFieldOfView() / 2));
+  k.cx = (k.width - 1) / 2.0;
+  k.cy = (k.height - 1) / 2.0;
+  return k;
+}
+
 [[noreturn]] void Fail(const std::string& what) { throw InputError({"", 0, 0, "depth.driver"}, what); }
 
 class OpenNi2Source final : public FrameSource {
@@ -36,14 +49,7 @@ class OpenNi2Source final : public FrameSource {
     if (stream_.create(device_, openni::SENSOR_DEPTH) != openni::STATUS_OK || stream_.start() != openni::STATUS_OK) {
       Fail(std::string("cannot start the depth stream: ") + openni::OpenNI::getExtendedError());
     }
-    const openni::VideoMode mode = stream_.getVideoMode();
-    // OpenNI gives fields of view; a pinhole with the principal point at the centre.
-    intrinsics_.width = mode.getResolutionX();
-    intrinsics_.height = mode.getResolutionY();
-    intrinsics_.fx = intrinsics_.width / (2 * std::tan(stream_.getHorizontalFieldOfView() / 2));
-    intrinsics_.fy = intrinsics_.height / (2 * std::tan(stream_.getVerticalFieldOfView() / 2));
-    intrinsics_.cx = (intrinsics_.width - 1) / 2.0;
-    intrinsics_.cy = (intrinsics_.height - 1) / 2.0;
+    intrinsics_ = IntrinsicsOf(stream_);
     description_ = std::string("OpenNI2 ") + device_.getDeviceInfo().getName();
   }
   ~OpenNi2Source() override {
@@ -184,14 +190,8 @@ std::vector<DepthSensorInfo> ListDepthSensors(std::string* why_none) {
     if (device.open(s.uri.c_str()) == openni::STATUS_OK) {
       openni::VideoStream stream;
       if (stream.create(device, openni::SENSOR_DEPTH) == openni::STATUS_OK) {
-        const openni::VideoMode mode = stream.getVideoMode();
-        s.intrinsics.width = mode.getResolutionX();
-        s.intrinsics.height = mode.getResolutionY();
-        s.intrinsics.fx = s.intrinsics.width / (2 * std::tan(stream.getHorizontalFieldOfView() / 2));
-        s.intrinsics.fy = s.intrinsics.height / (2 * std::tan(stream.getVerticalFieldOfView() / 2));
-        s.intrinsics.cx = (s.intrinsics.width - 1) / 2.0;
-        s.intrinsics.cy = (s.intrinsics.height - 1) / 2.0;
-        s.fps = mode.getFps();
+        s.intrinsics = IntrinsicsOf(stream);
+        s.fps = stream.getVideoMode().getFps();
         stream.destroy();
       }
       device.close();

@@ -181,35 +181,38 @@ class ReplaySource final : public FrameSource {
   }
 
   std::optional<ColorFrame> NextColor() override {
-    if (color_.empty()) return std::nullopt;
-    const Entry e = color_.front();
-    color_.pop_front();
-    ColorFrame f;
-    f.index = e.index;
-    f.timestamp_s = e.t;
-    f.image = LoadImage(folder_ + "/" + e.file);
-    if (color_k_) f.intrinsics = *color_k_;
+    std::optional<ColorFrame> f = PopImageFrame(color_);
+    if (f && color_k_) f->intrinsics = *color_k_;
     return f;
   }
 
   bool HasInfrared() const override { return !ir_.empty(); }
   std::optional<ColorFrame> NextInfrared() override {
-    if (ir_.empty()) return std::nullopt;
-    const Entry e = ir_.front();
-    ir_.pop_front();
-    ColorFrame f;
-    f.index = e.index;
-    f.timestamp_s = e.t;
-    f.image = LoadImage(folder_ + "/" + e.file);
-    if (!depth_k_ || f.image.width != depth_k_->width || f.image.height != depth_k_->height) {
-      throw InputError({folder_ + "/" + e.file, 0, 0, ""},
+    std::string path;
+    std::optional<ColorFrame> f = PopImageFrame(ir_, &path);
+    if (!f) return f;
+    if (!depth_k_ || f->image.width != depth_k_->width || f->image.height != depth_k_->height) {
+      throw InputError({path, 0, 0, ""},
                        "an infrared image must have the depth image's size and intrinsics (recorded with it)");
     }
-    f.intrinsics = *depth_k_;
+    f->intrinsics = *depth_k_;
     return f;
   }
 
  private:
+  // The next image of `queue`, read from its file (whose path goes to `path` when given).
+  std::optional<ColorFrame> PopImageFrame(std::deque<Entry>& queue, std::string* path = nullptr) {
+    if (queue.empty()) return std::nullopt;
+    const Entry e = queue.front();
+    queue.pop_front();
+    ColorFrame f;
+    f.index = e.index;
+    f.timestamp_s = e.t;
+    f.image = LoadImage(folder_ + "/" + e.file);
+    if (path) *path = folder_ + "/" + e.file;
+    return f;
+  }
+
   std::string folder_;
   std::optional<PinholeCamera> depth_k_, color_k_;
   std::deque<Entry> depth_, color_, ir_;
