@@ -122,6 +122,13 @@ set_tests_properties(apps/sar_teach_resume PROPERTIES LABELS "gl" PASS_REGULAR_E
 add_test(NAME apps/sar_calibrate_depth_replay
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/depth_replay_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/depth_replay)
 set_tests_properties(apps/sar_calibrate_depth_replay PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: depth replay")
+# The bench check on the twin with the demo lesson's buttons: the scripted operator presses each
+# once (the seek strip too), and each is read once (exit 3 otherwise).
+add_test(NAME apps/sar_rig_check
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/expect_exit.sh 0 "5 of 5 buttons pressed"
+          $<TARGET_FILE:sar> rig check --rig sim --lesson ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml
+          -o ${PROJECT_BINARY_DIR}/test_output/rig_check_app)
+set_tests_properties(apps/sar_rig_check PROPERTIES LABELS "gl")
 add_test(NAME apps/sar_rig_init
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rig_init_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/rig_init)
 set_tests_properties(apps/sar_rig_init PROPERTIES PASS_REGULAR_EXPRESSION "PASS: rig init")

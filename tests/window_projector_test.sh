@@ -3,7 +3,7 @@
 # twin projector's size (1280x800). `sar rig init` lists the monitor; `sar teach` on a rig whose
 # projector is `driver: window` goes fullscreen on it; a grab of the X screen (xwd) matches the
 # step as `sar author preview` renders it headless, pixel for pixel at the monitor's size; SIGINT
-# ends the unit cleanly. `sar calibrate capture` shows its patterns there and the twin's camera
+# ends the unit cleanly; so does `sar rig check`. `sar calibrate capture` shows its patterns there and the twin's camera
 # sees them, and the calibration is good. A monitor of another size is refused, not stretched onto.
 # Usage: window_projector_test.sh SAR_BINARY SOURCE_DIR WORK_DIR
 set -euo pipefail
@@ -67,6 +67,29 @@ cat "$work/calibrate.txt" | head -2
 rms=$(sed -n 's/.*projector RMS \([0-9.]*\) px.*/\1/p' "$work/calibrate.txt")
 python3 -c "import sys; sys.exit(0 if float('$rms') < 0.3 else 1)" ||
   { echo "FAIL: projector RMS $rms px through the window"; exit 1; }
+
+# The bench check through the window: fullscreen as its headless render, and SIGINT ends it.
+"$sar" rig check --rig "$work/rig_window.yaml" --headless --no-operator --max-s 2 -o "$work/check" \
+  >"$work/check_headless.txt" 2>&1 || { cat "$work/check_headless.txt"; echo "FAIL: rig check headless"; exit 1; }
+"$sar" rig check --rig "$work/rig_window.yaml" --no-operator >"$work/check.txt" 2>&1 &
+pid=$!
+matched=0
+for _ in $(seq 1 60); do
+  sleep 0.5
+  xwd -root -silent -out "$work/check.xwd"
+  if python3 "$src/tests/compare_screen.py" "$work/check.xwd" "$work/check/projector.png" 0.97 \
+    >"$work/check_compare.txt" 2>&1; then
+    matched=1
+    break
+  fi
+done
+cat "$work/check_compare.txt"
+kill -INT $pid
+rc=0; wait $pid || rc=$?
+cat "$work/check.txt"
+[ "$matched" = 1 ] || { echo "FAIL: the screen never showed the bench check as the headless render does"; exit 1; }
+[ "$rc" = 0 ] || { echo "FAIL: SIGINT ended the bench check with $rc, not 0"; exit 1; }
+grep -q "ended by interrupted (SIGINT)" "$work/check.txt" || { echo "FAIL: the check does not say SIGINT ended it"; exit 1; }
 
 # A rig whose projector is not the monitor's size is refused with the reason.
 python3 - "$work/rig_window.yaml" "$work/rig_small.yaml" <<'PY'

@@ -1,5 +1,7 @@
 // sar rig: set up a real bench's rig file. `init` lists the monitors, cameras and depth sensors
-// of this machine and writes a starter rig.yaml with the chosen ones (docs/real-bench.md).
+// of this machine and writes a starter rig.yaml with the chosen ones; `check` projects the
+// workbench frame, a grid and buttons onto the calibrated bench and shows what touch sees
+// (docs/real-bench.md).
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -7,10 +9,18 @@
 
 #include "commands.h"
 #include "sar/core/error.h"
+#include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
+#include "sar/lesson/bench_check.h"
+#include "sar/lesson/lesson.h"
+#include "sar/rig/projector_view.h"
 #include "sar/rig/rig.h"
 #include "sar/rig/starter.h"
 #include "sar/sensing/discovery.h"
+#include "sar/session/rig_check.h"
+#include "sar/session/runtime.h"
+#include "sar/session/scripted_operator.h"
+#include "stop_signals.h"
 
 namespace fs = std::filesystem;
 
@@ -31,9 +41,80 @@ class RigCommand final : public Command {
     init_->add_option("--depth", depth_uri_, "The depth sensor's OpenNI2 URI (default: the first device)");
     init_->add_flag("--list", list_only_, "Only list the devices; write nothing");
     init_->add_flag("--force", force_, "Overwrite an existing rig file");
+
+    check_ = cli->add_subcommand(
+        "check",
+        "Project the workbench origin, axes, a 10 mm grid, the depth sensor's view and rows of buttons onto the "
+        "calibrated bench, with live touch debugging (points and state per button, on the projector and here)");
+    check_->footer(
+        "Lay a ruler on the bench: the grid's lines should meet it within a millimetre. Touch each button: it\n"
+        "fills while you hold it and turns green when pressed. On the simulated rig (--rig sim) a scripted operator\n"
+        "presses every button once and the run is headless: OUT/projector.png, OUT/camera.png, OUT/touch.csv.\n"
+        "Esc or Q on the projector, or Ctrl-C, ends it.");
+    check_->add_option("--rig", check_rig_, "Rig file, or 'sim' for the simulated rig")->capture_default_str();
+    check_->add_option("--lesson", lesson_, "Check this lesson's buttons instead of the test rows");
+    check_->add_option("-o,--out", check_out_, "Folder for the headless output")->capture_default_str();
+    check_->add_option("--grid-mm", grid_mm_, "The grid's spacing")
+        ->check(CLI::Range(1.0, 1000.0))
+        ->capture_default_str();
+    check_->add_option("--max-s", max_s_, "Stop after this many seconds (default: until Esc, Q or Ctrl-C)");
+    check_->add_flag("--window",
+                     window_,
+                     "Show it fullscreen on the rig's projector monitor (default when the "
+                     "projector driver is 'window')");
+    check_->add_flag("--headless", headless_, "Write the output to OUT even on a rig with a projector window");
+    check_->add_flag("--no-operator", no_operator_, "Simulated rig: no scripted operator (runs --max-s, default 10 s)");
   }
 
-  int Run() override {
+  int Run() override { return init_->parsed() ? Init() : Check(); }
+
+ private:
+  int Check() {
+    if (window_ && headless_) throw InputError({"", 0, 0, "--headless"}, "--window and --headless contradict");
+    const rig::Rig rig = devices::LoadCalibratedRig(check_rig_);
+    const View projector = rig::ProjectorView(rig), depth = rig::DepthView(rig);
+    session::RigCheckOptions o;
+    o.buttons = lesson_.empty() ? lesson::BenchCheckButtonRows(projector, depth)
+                                : lesson::LessonButtons(lesson::LoadLessonOrThrow(lesson_));
+    if (o.buttons.empty()) {
+      std::cout << "sar rig check: "
+                << (lesson_.empty() ? "the projector and the depth sensor reach no common part "
+                                      "of the bench: no buttons to test"
+                                    : "the lesson has no buttons")
+                << "\n";
+    }
+    o.picture.grid_mm = grid_mm_;
+    const bool sim = rig.depth.driver == "sim";
+    o.window = window_ || (rig.projector.driver == "window" && !headless_);
+    o.simulated_clock = sim && !o.window;
+    o.out_dir = o.window ? "" : check_out_;
+    const bool scripted = sim && !no_operator_;
+    if (scripted) {
+      std::vector<std::pair<std::string, Eigen::Vector2d>> presses;
+      for (const lesson::CheckButton& b : o.buttons) {
+        presses.emplace_back(b.name, b.workbench_from_button.translation().head<2>());
+      }
+      o.operator_script = session::PlanPresses(presses, session::RigTouchOptions(rig)).script;
+    }
+    o.max_s = max_s_ > 0 ? max_s_ : sim && !scripted ? 10 : 0;
+    o.stop_request = [] { return StopSignals::Reason(); };
+    const StopSignals signals;
+    if (!o.out_dir.empty()) std::cout << "sar rig check: writing " << o.out_dir << "/\n";
+    const session::RigCheckReport report = session::RunRigCheck(rig, o);
+    std::cout << report.Summary();
+    if (scripted && report.stopped_by == "the end of the operator's script") {
+      for (size_t i = 0; i < o.buttons.size(); ++i) {
+        if (report.buttons[i].presses != 1) {
+          std::cout << "sar rig check: the scripted operator pressed every button once; '" << o.buttons[i].name
+                    << "' read " << report.buttons[i].presses << " presses\n";
+          return kExitIncomplete;
+        }
+      }
+    }
+    return kExitOk;
+  }
+
+  int Init() {
     if (!list_only_ && fs::exists(out_) && !force_) {
       throw InputError({out_, 0, 0, "--out"}, "exists already; give --force to overwrite it, or another --out");
     }
@@ -60,7 +141,6 @@ class RigCommand final : public Command {
     return kExitOk;
   }
 
- private:
   static void Heading(const std::string& title, const std::string& key) {
     std::cout << "\n" << title << " (" << key << "):\n";
   }
@@ -171,6 +251,10 @@ class RigCommand final : public Command {
   std::string out_ = "rig.yaml", depth_uri_;
   int monitor_ = -1, camera_ = -1;
   bool list_only_ = false, force_ = false;
+  CLI::App* check_ = nullptr;
+  std::string check_rig_ = "sim", lesson_, check_out_ = "out/rig_check";
+  double grid_mm_ = 10, max_s_ = 0;
+  bool window_ = false, headless_ = false, no_operator_ = false;
 };
 
 }  // namespace

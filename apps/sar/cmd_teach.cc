@@ -1,12 +1,9 @@
 // sar teach: run a lesson at the bench (docs/teaching.md). On the simulated rig a scripted
 // operator presses the buttons, and the projector frames and a camera view are written to files.
 #include <poll.h>
-#include <signal.h>
 #include <unistd.h>
 
-#include <atomic>
 #include <cctype>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -19,42 +16,10 @@
 #include "sar/rig/projector_view.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
+#include "stop_signals.h"
 
 namespace sar::app {
 namespace {
-
-// SIGINT (Ctrl-C) and SIGTERM while a session runs: the session ends cleanly at its next frame.
-std::atomic<int> g_signal{0};
-extern "C" void OnStopSignal(int signal) { g_signal = signal; }
-
-// Installs the handlers for as long as it lives. SA_RESTART: the session's threads' reads and
-// writes (the log, the video files) go on through a signal; WaitForLine polls for stdin.
-class StopSignals {
- public:
-  StopSignals() {
-    g_signal = 0;
-    struct sigaction a {};
-    a.sa_handler = OnStopSignal;
-    a.sa_flags = SA_RESTART;
-    sigemptyset(&a.sa_mask);
-    sigaction(SIGINT, &a, &previous_int_);
-    sigaction(SIGTERM, &a, &previous_term_);
-  }
-  ~StopSignals() {
-    sigaction(SIGINT, &previous_int_, nullptr);
-    sigaction(SIGTERM, &previous_term_, nullptr);
-  }
-  StopSignals(const StopSignals&) = delete;
-  StopSignals& operator=(const StopSignals&) = delete;
-  static std::string Reason() {
-    const int s = g_signal;
-    return s == SIGINT ? "interrupted (SIGINT)" : s == SIGTERM ? "terminated (SIGTERM)" : "";
-  }
-
- private:
-  struct sigaction previous_int_ {};
-  struct sigaction previous_term_ {};
-};
 
 // Waits until stdin has a line to read (true) or a stop signal came (false).
 bool WaitForLine() {

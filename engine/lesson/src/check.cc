@@ -137,8 +137,8 @@ struct Checker {
   }
 
   // Warns when points of an item (workbench frame) are not all seen by `view`: "partly" when
-  // some are, "not seen" when none is. Returns whether every point is seen.
-  bool Sees(const View& view,
+  // some are, "not seen" when none is.
+  void Sees(const View& view,
             const char* device,
             const std::vector<Eigen::Vector3d>& points,
             const std::string& what,
@@ -149,11 +149,11 @@ struct Checker {
     int seen = 0;
     std::optional<std::pair<Eigen::Vector3d, Eigen::Vector2d>> first_off;
     for (const Eigen::Vector3d& c : points) {
-      const detail::Sighting at = detail::Sight(view, c, min_m, max_m);
+      const Sighting at = Sight(view, c, min_m, max_m);
       seen += at.seen;
       if (!at.seen && !first_off) first_off.emplace(c, at.pixel);
     }
-    if (!first_off) return true;
+    if (!first_off) return;
     std::ostringstream os;
     os.precision(3);
     const auto& [c, px] = *first_off;
@@ -162,7 +162,6 @@ struct Checker {
        << k.width << " x " << k.height;
     if (max_m < 1e9) os << ", range " << min_m << " to " << max_m << " m";
     warn(where, os.str());
-    return false;
   }
 
   // Panels, buttons, models and highlights land on the projector's image: what is off it is

@@ -4,18 +4,21 @@
 #include <cmath>
 
 #include "bench_geometry.h"
+#include "canvas.h"
 #include "sar/camera/gl_projection.h"
 #include "sar/text/text.h"
 
 namespace sar::lesson {
 namespace {
 
-using detail::BenchFootprint;
 using detail::Corners;
-using detail::Sight;
+using detail::Label;
+using detail::Line;
+using detail::Polygon;
+using detail::Put;
+using detail::Rgb;
 
 // The picture's colours (RGB 0..255).
-using Rgb = Eigen::Vector3i;
 const Rgb kGrid10 = {34, 34, 34}, kGrid100 = {72, 72, 72};
 const Rgb kProjector = {0, 200, 255}, kDepth = {255, 150, 0}, kMark = {255, 40, 40};
 const Rgb kAxisX = {255, 70, 70}, kAxisY = {70, 255, 70}, kLabel = {235, 235, 235};
@@ -23,45 +26,6 @@ const Rgb kAxisX = {255, 70, 70}, kAxisY = {70, 255, 70}, kLabel = {235, 235, 23
 // The virtual camera far above the bench: a pinhole this high sees the bench nearly
 // orthographically (a part 0.2 m tall is drawn 1 % larger at its top).
 constexpr double kHeightM = 20.0;
-
-void Put(Image& img, int x, int y, const Rgb& c) {
-  if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
-  uint8_t* d = img.at(x, y);
-  for (int i = 0; i < 3; ++i) d[i] = static_cast<uint8_t>(c[i]);
-  d[3] = 255;
-}
-
-// A line `width` pixels wide; `dash_px` > 0 draws it dashed.
-void Line(Image& img, const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Rgb& c, int width, double dash_px = 0) {
-  const double len = (b - a).norm();
-  const int steps = std::max(1, static_cast<int>(std::ceil(len * 2)));
-  for (int i = 0; i <= steps; ++i) {
-    const double s = len * i / steps;
-    if (dash_px > 0 && std::fmod(s, 2 * dash_px) > dash_px) continue;
-    const Eigen::Vector2d p = a + (b - a) * (static_cast<double>(i) / steps);
-    for (int dy = -(width - 1) / 2; dy <= width / 2; ++dy)
-      for (int dx = -(width - 1) / 2; dx <= width / 2; ++dx)
-        Put(img, static_cast<int>(std::lround(p.x())) + dx, static_cast<int>(std::lround(p.y())) + dy, c);
-  }
-}
-
-void Polygon(Image& img, const std::vector<Eigen::Vector2d>& px, const Rgb& c, int width, double dash_px = 0) {
-  for (size_t i = 0; i < px.size(); ++i) Line(img, px[i], px[(i + 1) % px.size()], c, width, dash_px);
-}
-
-void Label(Image& img, text::Font& font, const std::string& s, const Eigen::Vector2d& at, const Rgb& c) {
-  const std::u32string u = text::DecodeUtf8(s);
-  const Eigen::Vector4f color(c.x() / 255.0f, c.y() / 255.0f, c.z() / 255.0f, 1.0f);
-  // A dark backing so labels read over content and grid alike.
-  const int w = text::TextWidth(font, u), x = static_cast<int>(at.x()), y = static_cast<int>(at.y());
-  for (int yy = y - font.ascender() - 1; yy <= y + font.descender() + 1; ++yy)
-    for (int xx = x - 2; xx <= x + w + 2; ++xx)
-      if (xx >= 0 && yy >= 0 && xx < img.width && yy < img.height) {
-        uint8_t* d = img.at(xx, yy);
-        for (int i = 0; i < 3; ++i) d[i] = static_cast<uint8_t>(d[i] / 4);
-      }
-  text::DrawText(img, font, u, x, y, color);
-}
 
 }  // namespace
 

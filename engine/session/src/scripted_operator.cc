@@ -9,6 +9,24 @@ namespace sar::session {
 
 using lesson::ButtonAction;
 
+namespace {
+
+// Where the hand rests between presses: off to the right, above the bench.
+const Eigen::Vector3d kAway(0.35, -0.25, 0.30);
+
+// From away to above `xy`, down onto the bench, held `hold` seconds, and back (time `t` goes on).
+void TouchAt(const Eigen::Vector2d& xy, double hold, const OperatorOptions& o, double* t, rig::OperatorScript* script) {
+  const Eigen::Vector3d above(xy.x(), xy.y(), 0.08), on(xy.x(), xy.y(), 0.003);
+  script->hand.push_back({* t += o.approach_s, above});
+  script->hand.push_back({* t += o.descend_s, on});
+  script->hand.push_back({* t += hold, on});
+  script->hand.push_back({* t += o.descend_s, above});
+  script->hand.push_back({* t += o.approach_s, kAway});
+  *t += 0.1;
+}
+
+}  // namespace
+
 const OptionTable<OperatorOptions>& OperatorOptions::Table() {
   using O = OperatorOptions;
   static const OptionTable<O> table = OptionTable<O>()
@@ -29,19 +47,10 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
                           const touch::TouchOptions& touch,
                           const OperatorOptions& o) {
   OperatorPlan plan;
-  const Eigen::Vector3d away(0.35, -0.25, 0.30);
   double t = o.start_s;
-  plan.script.hand.push_back({0.0, away});
-  plan.script.hand.push_back({t, away});
-  auto touch_at = [&](const Eigen::Vector2d& xy, double hold) {
-    const Eigen::Vector3d above(xy.x(), xy.y(), 0.08), on(xy.x(), xy.y(), 0.003);
-    plan.script.hand.push_back({t += o.approach_s, above});
-    plan.script.hand.push_back({t += o.descend_s, on});
-    plan.script.hand.push_back({t += hold, on});
-    plan.script.hand.push_back({t += o.descend_s, above});
-    plan.script.hand.push_back({t += o.approach_s, away});
-    t += 0.1;
-  };
+  plan.script.hand.push_back({0.0, kAway});
+  plan.script.hand.push_back({t, kAway});
+  auto touch_at = [&](const Eigen::Vector2d& xy, double hold) { TouchAt(xy, hold, o, &t, &plan.script); };
   auto dwell = [&](const lesson::Button& b) {
     return b.action == ButtonAction::kPlayPause ? touch.dwell_play_pause_s : touch.dwell_s;
   };
@@ -115,7 +124,24 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
     plan.expected.push_back("step_entered:" + lesson.steps[step].id);
   }
   plan.end_s = t;
-  plan.script.hand.push_back({t + 1.0, away});
+  plan.script.hand.push_back({t + 1.0, kAway});
+  return plan;
+}
+
+OperatorPlan PlanPresses(const std::vector<std::pair<std::string, Eigen::Vector2d>>& buttons,
+                         const touch::TouchOptions& touch,
+                         const OperatorOptions& o) {
+  OperatorPlan plan;
+  double t = o.start_s;
+  plan.script.hand.push_back({0.0, kAway});
+  plan.script.hand.push_back({t, kAway});
+  for (const auto& [name, xy] : buttons) {
+    t += o.read_s;
+    TouchAt(xy, touch.dwell_s + o.hold_extra_s, o, &t, &plan.script);
+    plan.expected.push_back("button:" + name);
+  }
+  plan.end_s = t;
+  plan.script.hand.push_back({t + 1.0, kAway});
   return plan;
 }
 

@@ -5,6 +5,7 @@
 // It acts on the twin only through the script it hands to the rig's sources (rig::OperatorScript).
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sar/lesson/lesson.h"
@@ -39,5 +40,11 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
                           int start_step,
                           const touch::TouchOptions& touch,
                           const OperatorOptions& options = {});
+
+/// An operator who presses each button (name, centre on the bench) once, in order, each held
+/// past the dwell: what `sar rig check` does on the simulated rig.
+OperatorPlan PlanPresses(const std::vector<std::pair<std::string, Eigen::Vector2d>>& buttons,
+                         const touch::TouchOptions& touch,
+                         const OperatorOptions& options = {});
 
 }  // namespace sar::session
