@@ -39,7 +39,7 @@ std::string StepSignature(const lesson::Lesson& l, const lesson::Step& s) {
        << p.color << p.background;
   for (const auto& b : l.buttons)
     os << b.name << b.placement.workbench_from_panel.Matrix() << b.placement.size_mm << b.label << b.color;
-  for (const auto& p : l.parts) os << p.name << p.workbench_from_part.Matrix(), file(p.mesh);
+  for (const auto& p : l.parts) os << p.name << p.workbench_from_part.Matrix(), file(p.mesh);  // "" for a frame
   os << l.font << l.title_font << s.id << '\n' << s.title << '\n' << s.text << '\n';
   for (const auto& i : s.images) file(i.path);
   if (s.video) os << s.video->in_s << s.video->out_s, file(s.video->file);

@@ -32,6 +32,11 @@ parts:
   - name: housing
     mesh: gearbox_housing.glb
     workbench_from_part: {translation: [0.0, 0.20, 0.0], rotation_deg: [0, 0, 20]}
+  # The fixture itself: a frame on the bench, never tracked. The placement guide of step 1 is
+  # drawn relative to it, so it shows on the empty fixture, before the housing arrives.
+  - name: fixture
+    track: false
+    workbench_from_part: {translation: [0.0, 0.20, 0.0], rotation_deg: [0, 0, 20]}
 
 steps:
   - id: housing
@@ -43,7 +48,7 @@ steps:
     images: [images/housing.png]
     video: {file: video/assembly.avi, in_s: 0.0, out_s: 2.0, loop: true}
     models:
-      - {mesh: gearbox_housing.glb, relative_to: housing, shading: outline, color: [0.1, 1.0, 0.2]}
+      - {mesh: gearbox_housing.glb, relative_to: fixture, shading: outline, color: [0.1, 1.0, 0.2]}
 
   - id: bearing
     title: 2. Press in the bearing

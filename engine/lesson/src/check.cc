@@ -70,7 +70,8 @@ struct Checker {
         warn(where, buf);
       }
     };
-    for (const Part& p : lesson.parts) check_mesh(p.mesh, p.scale, p.where);
+    for (const Part& p : lesson.parts)
+      if (!p.mesh.empty()) check_mesh(p.mesh, p.scale, p.where);
     for (const Step& s : lesson.steps) {
       for (const Model& m : s.models) check_mesh(m.mesh, m.scale, m.where);
       for (const auto& i : s.images) {

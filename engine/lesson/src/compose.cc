@@ -447,7 +447,8 @@ struct LessonComposer::Impl {
 LessonComposer::LessonComposer(const Lesson& lesson, const View& projector, ComposerOptions options)
     : impl_((options.Check(), std::make_unique<Impl>(lesson, projector, options))) {
   // Load what every step needs now, so a missing asset shows before the session starts.
-  for (const Part& p : lesson.parts) impl_->GetMesh(p.mesh);
+  for (const Part& p : lesson.parts)
+    if (!p.mesh.empty()) impl_->GetMesh(p.mesh);
   for (const Step& s : lesson.steps) {
     for (const Model& m : s.models) impl_->GetMesh(m.mesh);
     for (const auto& i : s.images) impl_->GetImage(i.path);

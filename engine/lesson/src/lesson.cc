@@ -86,7 +86,8 @@ const Part* Lesson::FindPart(const std::string& name) const {
 
 std::string ContentHash(const Lesson& lesson) {
   std::vector<std::string> files = {lesson.source, lesson.font, lesson.title_font};
-  for (const Part& p : lesson.parts) files.push_back(p.mesh);
+  for (const Part& p : lesson.parts)
+    if (!p.mesh.empty()) files.push_back(p.mesh);
   for (const Step& s : lesson.steps) {
     for (const Step::ImageRef& i : s.images) files.push_back(i.path);
     if (s.video) files.push_back(s.video->file);
@@ -378,10 +379,11 @@ struct Parser {
         p.where = n.Location();
         p.name = n["name"].AsString();
         if (lesson.FindPart(p.name)) n["name"].Fail("a second part named '" + p.name + "'");
-        p.mesh = Asset(n["mesh"]);
+        p.track = n.Get<bool>("track", true);
+        // A part that is not tracked may be only a frame on the bench (the fixture's).
+        if (p.track || n.Has("mesh")) p.mesh = Asset(n["mesh"]);
         p.scale = n.Has("scale") ? Positive(n["scale"], 100) : DefaultMeshScale(p.mesh);
         if (auto pose = n.Find("workbench_from_part")) p.workbench_from_part = PoseIn(*pose);
-        p.track = n.Get<bool>("track", true);
         lesson.parts.push_back(p);
       });
     }

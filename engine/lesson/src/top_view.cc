@@ -80,6 +80,7 @@ Image RenderTopView(LessonComposer& composer,
   // wins the depth test; then the step as the projector would show it.
   Scene scene;
   for (const Part& p : lesson.parts) {
+    if (p.mesh.empty()) continue;  // a frame: only its name below
     SceneObject o;
     o.name = "part/" + p.name;
     o.mesh = composer.LoadedMesh(p.mesh);

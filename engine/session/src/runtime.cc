@@ -261,7 +261,7 @@ Runtime::Runtime(
   if (camera_ && o.outline_check.every_s > 0 && o.track_parts) {
     outline_check_ = std::make_unique<OutlineCheck>(rig, *platform_, o.outline_check);
     for (const lesson::Part& p : lesson.parts)
-      part_meshes_[p.name] = {std::make_shared<const Mesh>(LoadMesh(p.mesh)), p.scale};
+      if (!p.mesh.empty()) part_meshes_[p.name] = {std::make_shared<const Mesh>(LoadMesh(p.mesh)), p.scale};
     next_outline_check_ = o.outline_check.every_s;
   } else if (o.outline_check.every_s > 0 && o.progress) {
     std::fprintf(stderr,

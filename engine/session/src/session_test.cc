@@ -322,7 +322,7 @@ TEST(Runtime, AnAbsentPartIsReportedAndItsContentHidden) {
 // stays at the lesson's fixture pose (issue #14: a placement guide on an empty fixture).
 TEST(Runtime, APartNotTrackedKeepsItsContentAtTheFixture) {
   lesson::Lesson l = Demo();
-  ASSERT_EQ(l.parts.size(), 1u);
+  ASSERT_EQ(l.parts[0].name, "housing");
   l.parts[0].track = false;
   SessionLog log(FreshLog("untracked.jsonl"));
   RuntimeOptions o = Quiet(1.5);
@@ -336,6 +336,47 @@ TEST(Runtime, APartNotTrackedKeepsItsContentAtTheFixture) {
   EXPECT_EQ(hidden, 0);
   for (const std::string& s : r.statuses) EXPECT_EQ(s.find("looking for"), std::string::npos) << s;
   for (const auto& e : log.CurrentSession()) EXPECT_NE(e.event, "tracking");
+}
+
+// Step 1's placement guide is drawn relative to the fixture (a frame: a part with track: false
+// and no mesh), so it shows on the empty fixture while the tracker still looks for the housing;
+// drawn relative to the housing, it would stay dark until the housing is found.
+TEST(Runtime, ThePlacementGuideShowsOnTheEmptyFixture) {
+  const auto green_per_frame = [](const lesson::Lesson& l, const std::string& name) {
+    SessionLog log(FreshLog(name));
+    RuntimeOptions o = Quiet(1.5);
+    long green = 0, frames = 0;
+    bool looking = false;
+    o.on_projector_frame = [&](const Image& img, const lesson::StepState& st, double) {
+      if (st.step != 0) return;
+      ++frames;
+      looking = looking || st.status.find("looking for the housing") != std::string::npos;
+      for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+          const uint8_t* d = img.at(x, y);
+          green += d[1] > 200 && d[0] < 90 && d[2] < 120;  // the guide's colour, (0.1, 1.0, 0.2)
+        }
+    };
+    RunSession(l, EmptyBench(), log, 0, o);
+    EXPECT_GT(frames, 0);
+    EXPECT_TRUE(looking) << "the housing is not on the bench: the status says it is looked for";
+    return frames ? static_cast<double>(green) / frames : 0.0;
+  };
+  const lesson::Lesson demo = Demo();
+  ASSERT_EQ(demo.steps[0].models[0].relative_to, "fixture");
+  const lesson::Part* fixture = demo.FindPart("fixture");
+  ASSERT_TRUE(fixture);
+  EXPECT_FALSE(fixture->track);
+  EXPECT_TRUE(fixture->mesh.empty());
+  lesson::Lesson on_housing = demo;
+  on_housing.steps[0].models[0].relative_to = "housing";
+  const double guide = green_per_frame(demo, "guide_fixture.jsonl");
+  const double hidden = green_per_frame(on_housing, "guide_housing.jsonl");
+  std::printf("guide's pixels per frame on the empty fixture: %.0f relative to the fixture, %.0f to the housing\n",
+              guide,
+              hidden);
+  EXPECT_GT(guide, 60);  // the outline's lines, one or two pixels wide
+  EXPECT_LT(hidden, guide / 10);
 }
 
 TEST(TeachingSession, ContentOfALostPartIsHidden) {

@@ -60,7 +60,7 @@ struct Button {
 /// Where a part stands when nothing tracks it; steps place content relative to it.
 struct Part {
   std::string name;
-  std::string mesh;    ///< resolved path
+  std::string mesh;    ///< resolved path; "" for a frame (a part with track: false and no mesh)
   double scale = 1.0;  ///< mesh units -> metres; default: the lesson's units (glTF: metres, 1)
   Pose workbench_from_part;
   /// false: the part is not tracked; content relative to it stays at workbench_from_part (a
