@@ -93,6 +93,11 @@ add_test(NAME apps/sar_author_check_bad
   COMMAND sar author check ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml)
 set_tests_properties(apps/sar_author_check_bad PROPERTIES
   PASS_REGULAR_EXPRESSION "24_misspelt_step_key.yaml:19:5: key 'steps\\[0\\].txt': error: unknown key \\(did you mean 'text'\\?\\).*FAILED")
+# A part's tracker options are checked by the app (the lesson module does not know their keys).
+add_test(NAME apps/sar_author_check_tracker_options
+  COMMAND sar author check ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/55_misspelt_tracker_option.yaml)
+set_tests_properties(apps/sar_author_check_tracker_options PROPERTIES
+  PASS_REGULAR_EXPRESSION "55_misspelt_tracker_option.yaml:15:[0-9]+: key 'parts\\[0\\].tracking.track.max_distanse_m': error: unknown key \\(did you mean 'max_distance_m'\\?\\).*FAILED")
 add_test(NAME apps/sar_author_check_bad_exit_code
   COMMAND sar author check ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml --json)
 set_tests_properties(apps/sar_author_check_bad_exit_code PROPERTIES WILL_FAIL TRUE)

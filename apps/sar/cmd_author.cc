@@ -19,6 +19,7 @@
 #include "sar/rig/rig.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/sim/simulator.h"
+#include "sar/tracking/tracking.h"
 
 namespace fs = std::filesystem;
 
@@ -105,6 +106,16 @@ class AuthorCommand final : public Command {
         depth = rig::DepthView(rig);
       }
       lesson::CheckLesson(l, {projector ? &*projector : nullptr, depth ? &*depth : nullptr}, &problems);
+      // The parts' tracker options, as the session will read them (the lesson module does not
+      // know the tracker's keys).
+      for (const lesson::Part& p : l.parts) {
+        if (!p.tracking) continue;
+        try {
+          tracking::LoadTrackerOptions(*p.tracking);
+        } catch (const InputError& e) {
+          problems.push_back({lesson::Problem::Severity::kError, e.where(), e.message()});
+        }
+      }
     }
     PrintProblems(problems, json_);
     const bool bad = lesson::HasErrors(problems);

@@ -374,7 +374,7 @@ struct Parser {
   void ParseParts(const YamlNode& parts) {
     for (const YamlNode& n : parts.Items()) {
       Guard([&] {
-        n.CheckKeys({"name", "mesh", "scale", "workbench_from_part", "track"});
+        n.CheckKeys({"name", "mesh", "scale", "workbench_from_part", "track", "tracking"});
         Part p;
         p.where = n.Location();
         p.name = n["name"].AsString();
@@ -384,6 +384,11 @@ struct Parser {
         if (p.track || n.Has("mesh")) p.mesh = Asset(n["mesh"]);
         p.scale = n.Has("scale") ? Positive(n["scale"], 100) : DefaultMeshScale(p.mesh);
         if (auto pose = n.Find("workbench_from_part")) p.workbench_from_part = PoseIn(*pose);
+        if (auto t = n.Find("tracking")) {
+          if (!t->IsMap()) t->Fail("a map of tracker options (docs/tracking.md, \"Options\")");
+          if (!p.track) t->Fail("tracker options on a part with track: false");
+          p.tracking = std::make_shared<const YamlNode>(*t);
+        }
         lesson.parts.push_back(p);
       });
     }

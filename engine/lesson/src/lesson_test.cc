@@ -71,6 +71,10 @@ TEST(Lesson, BrokenLessonCorpusReportsEachProblemWhereItIs) {
     std::string header, expect;
     std::getline(in, header);
     std::getline(in, expect);
+    if (expect.rfind("# expect (sar author check):", 0) == 0) {  // beyond the lesson module: tests/CMakeLists.txt
+      --files;
+      continue;
+    }
     std::smatch m;
     ASSERT_TRUE(std::regex_match(expect, m, std::regex("# expect: line=(\\d+) key=(\\S*) message=(.*)"))) << path;
     const int line = std::stoi(m[1]);

@@ -100,15 +100,26 @@ class Queue {
 class ModelTracking final : public PartTracking {
  public:
   ModelTracking(const lesson::Part& p, const rig::Rig& rig, const std::string& cache_dir) {
-    tracking::TrackerOptions to;
+    // The part's own options from the lesson (an InputError at their line and key), over the
+    // defaults; what the author leaves out of the region and the support follows where the
+    // lesson puts the part.
+    tracking::TrackerOptions to = p.tracking ? tracking::LoadTrackerOptions(*p.tracking) : tracking::TrackerOptions();
+    const auto said = [&](const char* section, const char* key) {
+      if (!p.tracking) return false;
+      if (!section) return p.tracking->Has(key);
+      const std::optional<YamlNode> s = p.tracking->Find(section);
+      return s && s->IsMap() && s->Has(key);
+    };
     // The faces a sensor above the bench sees where the lesson puts the part.
     to.model.up_in_model = registration::ModelOptions::UpFrom(p.workbench_from_part);
     const auto model = registration::Model::Prepare(LoadMesh(p.mesh), p.scale, to.model, cache_dir);
     const Eigen::Vector3d c = p.workbench_from_part.translation();
     const double reach = 0.5 * model->bounds().sizes().cast<double>().norm() + 0.08;
-    to.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - reach, c.y() - reach, c.z() + 0.008),
-                                               Eigen::Vector3d(c.x() + reach, c.y() + reach, c.z() + 0.35));
-    to.support_z_m = c.z();
+    if (!said("preprocess", "region_min") && !said("preprocess", "region_max")) {
+      to.preprocess.region = Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - reach, c.y() - reach, c.z() + 0.008),
+                                                 Eigen::Vector3d(c.x() + reach, c.y() + reach, c.z() + 0.35));
+    }
+    if (!said(nullptr, "support_z_m")) to.support_z_m = c.z();
     tracker_ =
         std::make_unique<tracking::PartTracker>(model, rig.depth.intrinsics, rig.depth.workbench_from_device, to);
   }

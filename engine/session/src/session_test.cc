@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <sstream>
 #include <thread>
 
 #include "sar/core/paths.h"
@@ -336,6 +337,53 @@ TEST(Runtime, APartNotTrackedKeepsItsContentAtTheFixture) {
   EXPECT_EQ(hidden, 0);
   for (const std::string& s : r.statuses) EXPECT_EQ(s.find("looking for"), std::string::npos) << s;
   for (const auto& e : log.CurrentSession()) EXPECT_NE(e.event, "tracking");
+}
+
+// A part's `tracking:` section in the lesson reaches its tracker: the same bench, with the search
+// asked for a confidence no fit reaches, never finds the housing; a misspelt key stops the
+// session before it starts, naming the lesson's line and key.
+TEST(Runtime, APartsTrackerOptionsComeFromTheLesson) {
+  const auto found = [](const lesson::Lesson& l, const std::string& name) {
+    SessionLog log(FreshLog(name));
+    RunSession(l, devices::LoadCalibratedRig("sim"), log, 5, Quiet(1.5));
+    int n = 0;
+    for (const auto& e : log.CurrentSession())
+      n += e.event == "tracking" && e.json.find("\"found\"") != std::string::npos;
+    return n;
+  };
+  const std::string dir = test::OutputDir() + "/tracking_options";
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy(test::SourceDir() + "/content/demo",
+                        dir,
+                        std::filesystem::copy_options::recursive | std::filesystem::copy_options::overwrite_existing);
+  const auto with_tracking = [&](const std::string& section) {
+    std::ifstream in(dir + "/lesson.yaml");
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    const std::string anchor = "    workbench_from_part: {translation: [0.0, 0.20, 0.0], rotation_deg: [0, 0, 20]}\n";
+    yaml.replace(yaml.find(anchor), anchor.size(), anchor + section);  // the housing, the first part
+    const std::string path = dir + "/lesson_" + std::to_string(yaml.size()) + ".yaml";
+    std::ofstream(path) << yaml;
+    return path;
+  };
+  const lesson::Lesson strict = lesson::LoadLessonOrThrow(
+      with_tracking("    tracking: {search_min_confidence: 1.0, search_sure_confidence: 1.0}\n"));
+  ASSERT_TRUE(strict.parts[0].tracking);
+  EXPECT_EQ(found(Demo(), "tracking_default.jsonl"), 1);
+  EXPECT_EQ(found(strict, "tracking_strict.jsonl"), 0);
+
+  const std::string misspelt = with_tracking("    tracking:\n      track: {max_distanse_m: 0.03}\n");
+  const lesson::Lesson bad = lesson::LoadLessonOrThrow(misspelt);  // the lesson does not read the options
+  SessionLog log(FreshLog("tracking_bad.jsonl"));
+  try {
+    RunSession(bad, devices::LoadCalibratedRig("sim"), log, 5, Quiet(1.5));
+    ADD_FAILURE() << "a misspelt tracker option ran";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().file, misspelt);
+    EXPECT_EQ(e.where().line, 36) << e.what();
+    EXPECT_NE(std::string(e.what()).find("max_distance_m"), std::string::npos) << e.what();
+  }
 }
 
 // Step 1's placement guide is drawn relative to the fixture (a frame: a part with track: false

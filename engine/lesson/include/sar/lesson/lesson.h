@@ -9,12 +9,17 @@
 
 #include <Eigen/Core>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "sar/core/error.h"
 #include "sar/core/pose.h"
+
+namespace sar {
+class YamlNode;
+}  // namespace sar
 
 namespace sar::lesson {
 
@@ -66,6 +71,10 @@ struct Part {
   /// false: the part is not tracked; content relative to it stays at workbench_from_part (a
   /// fixture, a part the depth sensor cannot see well), never hidden as lost.
   bool track = true;
+  /// The part's `tracking:` section as written: tracker options over the defaults
+  /// (docs/tracking.md, "Options"). The lesson keeps it unread; the session reads it with
+  /// tracking::LoadTrackerOptions, and `sar author check` checks it. nullptr: none.
+  std::shared_ptr<const YamlNode> tracking;
   SourceLocation where;
 };
 
