@@ -77,6 +77,19 @@ std::vector<Part> BenchParts() {
            Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0})}};
 }
 
+// PCL's search as tuned for these parts by `tracking_bench tune 20` on the structured-light twin
+// (on poses of its own, not the benchmark's; docs/tracking.md lists its run): the "PCL tuned"
+// row. Of 60 poses the tutorial's settings scaled found 35, these 41: a 6 mm leaf, similarity 0.8,
+// correspondences within one leaf. One pass over leaf, normals, FPFH radius, similarity and
+// correspondence distance; the inlier fraction, randomness and iterations stay the tutorial's.
+sar::bench::PclTuning TunedForTheseParts() {
+  sar::bench::PclTuning t;
+  t.leaf_m = 0.006;
+  t.similarity = 0.8f;
+  t.correspondence_leaves = 1.0;
+  return t;
+}
+
 // `tracking_bench tune [poses per part] [profile]`: what a competent user does with PCL's search
 // on these parts. On poses of its own (another random seed than the benchmark's), it starts from
 // the tutorial's settings with the radii scaled to the part, and changes one setting at a time
@@ -84,7 +97,9 @@ std::vector<Part> BenchParts() {
 // passes over all the settings. Prints each step and the settings it ends with. PCL's RANSAC
 // draws differ from run to run: on 5 poses per part the same settings found 7 and 9 of 15, so a
 // tuning worth the name needs 20 or more per part. Its result is the benchmark's "PCL tuned" row.
-int Tune(int poses, const std::string& profile) {
+// `tracking_bench tune2 [poses per part] [profile]` is the second pass: from the tuned settings,
+// over the settings the first run did not reach (inlier fraction, randomness, iterations).
+int Tune(int poses, const std::string& profile, bool second_pass) {
   auto platform = gfx::CreatePlatform();
   struct Case {
     std::shared_ptr<const Model> model;
@@ -150,15 +165,18 @@ int Tune(int poses, const std::string& profile) {
        [](PclTuning& t, double v) { t.inlier_fraction = static_cast<float>(v); }},
       {"randomness", {2, 5, 10}, [](PclTuning& t, double v) { t.randomness = static_cast<int>(v); }},
       {"iterations", {5000, 10000, 20000, 50000}, [](PclTuning& t, double v) { t.iterations = static_cast<int>(v); }}};
-  PclTuning best;
+  PclTuning best = second_pass ? TunedForTheseParts() : PclTuning();
   Score best_score = evaluate(best);
-  std::printf("tune: %zu poses (%d per part); the tutorial's settings scaled: %d found, %.0f ms median\n",
+  std::printf("tune: %zu poses (%d per part); %s: %d found, %.0f ms median\n",
               cases.size(),
               poses,
+              second_pass ? "the tuned settings" : "the tutorial's settings scaled",
               best_score.found,
               best_score.ms);
-  for (int pass = 0; pass < 2; ++pass) {
+  for (int pass = 0; pass < (second_pass ? 1 : 2); ++pass) {
     for (const Knob& knob : knobs) {
+      const std::string name = knob.name;
+      if (second_pass && name != "inlier_fraction" && name != "randomness" && name != "iterations") continue;
       for (const double v : knob.values) {
         PclTuning t = best;
         knob.set(t, v);
@@ -195,24 +213,12 @@ int Tune(int poses, const std::string& profile) {
   return 0;
 }
 
-// PCL's search as tuned for these parts by `tracking_bench tune 20` on the structured-light twin
-// (on poses of its own, not the benchmark's; docs/tracking.md lists its run): the "PCL tuned"
-// row. Of 60 poses the tutorial's settings scaled found 35, these 41: a 6 mm leaf, similarity 0.8,
-// correspondences within one leaf. One pass over leaf, normals, FPFH radius, similarity and
-// correspondence distance; the inlier fraction, randomness and iterations stay the tutorial's.
-sar::bench::PclTuning TunedForTheseParts() {
-  sar::bench::PclTuning t;
-  t.leaf_m = 0.006;
-  t.similarity = 0.8f;
-  t.correspondence_leaves = 1.0;
-  return t;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc > 1 && std::string(argv[1]) == "tune") {
-    return Tune(argc > 2 ? std::max(1, std::atoi(argv[2])) : 5, argc > 3 ? argv[3] : "");
+  if (argc > 1 && (std::string(argv[1]) == "tune" || std::string(argv[1]) == "tune2")) {
+    return Tune(
+        argc > 2 ? std::max(1, std::atoi(argv[2])) : 5, argc > 3 ? argv[3] : "", std::string(argv[1]) == "tune2");
   }
   const int poses = argc > 1 ? std::max(1, std::atoi(argv[1])) : 12;
   // The depth sensor's profile (docs/rig.md): structured_light (the default rig), basic, tof, ideal.

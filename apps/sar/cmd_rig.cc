@@ -102,6 +102,7 @@ class RigCommand final : public Command {
     if (!o.out_dir.empty()) std::cout << "sar rig check: writing " << o.out_dir << "/\n";
     const session::RigCheckReport report = session::RunRigCheck(rig, o);
     std::cout << report.Summary();
+    if (report.failed) return kExitIncomplete;
     if (scripted && report.stopped_by == "the end of the operator's script") {
       for (size_t i = 0; i < o.buttons.size(); ++i) {
         if (report.buttons[i].presses != 1) {

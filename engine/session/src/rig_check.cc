@@ -100,7 +100,14 @@ RigCheckReport RunRigCheck(const rig::Rig& rig, const RigCheckOptions& o) {
         break;
       }
     }
-    std::optional<DepthFrame> frame = source->NextDepth();
+    std::optional<DepthFrame> frame;
+    try {
+      frame = source->NextDepth();
+    } catch (const std::exception& e) {  // an unplugged sensor: the check ends with what it has
+      report.stopped_by = std::string("the depth sensor failed: ") + e.what();
+      report.failed = true;
+      break;
+    }
     if (!frame) {
       report.stopped_by = "the end of the depth sensor's frames";
       break;

@@ -40,6 +40,7 @@ struct RigCheckReport {
   int depth_frames = 0, projector_frames = 0;
   double duration_s = 0;
   std::string stopped_by;  ///< what ended it: "the end of the operator's script", "the quit key", ...
+  bool failed = false;     ///< the depth sensor failed (stopped_by says how); the summary still holds
   std::string Summary() const;
 };
 
