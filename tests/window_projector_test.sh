@@ -4,7 +4,8 @@
 # projector is `driver: window` goes fullscreen on it; a grab of the X screen (xwd) matches the
 # step as `sar author preview` renders it headless, pixel for pixel at the monitor's size; SIGINT
 # ends the unit cleanly; so does `sar rig check`. `sar calibrate capture` shows its patterns there and the twin's camera
-# sees them, and the calibration is good. A monitor of another size is refused, not stretched onto.
+# sees them, and the calibration is good; so is the same capture read through OpenCV's driver
+# from a recorded stream. A monitor of another size is refused, not stretched onto.
 # Usage: window_projector_test.sh SAR_BINARY SOURCE_DIR WORK_DIR
 set -euo pipefail
 sar=$1 src=$2 work=$3
@@ -67,6 +68,38 @@ cat "$work/calibrate.txt" | head -2
 rms=$(sed -n 's/.*projector RMS \([0-9.]*\) px.*/\1/p' "$work/calibrate.txt")
 python3 -c "import sys; sys.exit(0 if float('$rms') < 0.3 else 1)" ||
   { echo "FAIL: projector RMS $rms px through the window"; exit 1; }
+
+# The same capture with the camera read through OpenCV's own driver (camera.driver: opencv) from a
+# recorded stream: the twin's camera images of that capture as an image sequence, two frames per
+# pattern as a live camera gives them to the capture (the first, exposed while the pattern
+# changed, is dropped). The capture keeps what it reads: the same images, the same calibration.
+python3 - "$work/capture" "$work/stream" <<'PY'
+import os, shutil, sys
+src, dst = sys.argv[1], sys.argv[2]
+os.makedirs(dst)
+n = 0
+for pose in sorted(p for p in os.listdir(src) if p.startswith("pose_")):
+    for pattern in sorted(f for f in os.listdir(os.path.join(src, pose)) if f.startswith("pattern_")):
+        for _ in range(2):
+            shutil.copy(os.path.join(src, pose, pattern), os.path.join(dst, "%06d.png" % n))
+            n += 1
+print("stream: %d frames" % n)
+PY
+sed -e '/^camera:/,/^depth:/ s/^  driver: sim/  driver: opencv\n  uri: stream\/%06d.png/' \
+  "$work/rig_window.yaml" >"$work/rig_stream.yaml"
+grep -q "driver: opencv" "$work/rig_stream.yaml" || { echo "FAIL: the stream rig was not written"; exit 1; }
+printf '\n\n\n\n\n' | "$sar" calibrate capture --rig "$work/rig_stream.yaml" -o "$work/capture_stream" --poses 5 \
+  --settle-ms 0 --first-board -0.12,0.175,0 >"$work/capture_stream.txt" 2>&1 ||
+  { cat "$work/capture_stream.txt"; echo "FAIL: capture from the recorded stream"; exit 1; }
+for f in "$work"/capture/pose_*/pattern_*.png; do
+  rel=${f#"$work/capture/"}
+  cmp -s "$f" "$work/capture_stream/$rel" || { echo "FAIL: $rel differs through OpenCV's driver"; exit 1; }
+done
+"$sar" calibrate run "$work/capture_stream" >"$work/calibrate_stream.txt" 2>&1 ||
+  { cat "$work/calibrate_stream.txt"; echo "FAIL: calibrate the stream's capture"; exit 1; }
+rms_stream=$(sed -n 's/.*projector RMS \([0-9.]*\) px.*/\1/p' "$work/calibrate_stream.txt")
+[ "$rms_stream" = "$rms" ] || { echo "FAIL: projector RMS $rms_stream px from the stream, $rms px from the twin"; exit 1; }
+echo "capture through OpenCV's driver from a recorded stream: the same images, projector RMS $rms_stream px"
 
 # The bench check through the window: fullscreen as its headless render, and SIGINT ends it.
 "$sar" rig check --rig "$work/rig_window.yaml" --headless --no-operator --max-s 2 -o "$work/check" \

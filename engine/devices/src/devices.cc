@@ -143,7 +143,9 @@ std::unique_ptr<FrameSource> OpenCameraSource(const rig::Rig& rig, std::vector<s
   if (driver == "sim") return std::make_unique<SimCameraSource>(rig);
   if (driver == "opencv") {
     std::vector<std::string> problems;
-    auto source = OpenVideoCapture(rig.camera.index, rig.camera.intrinsics, rig.camera.controls, &problems);
+    auto source = rig.camera.uri.empty()
+                      ? OpenVideoCapture(rig.camera.index, rig.camera.intrinsics, rig.camera.controls, &problems)
+                      : OpenVideoCapture(rig.camera.uri, rig.camera.intrinsics, rig.camera.controls, &problems);
     for (std::string& p : problems) p = rig.source + ": camera.controls." + p;
     if (refused) refused->insert(refused->end(), problems.begin(), problems.end());
     return source;

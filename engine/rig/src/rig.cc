@@ -216,9 +216,13 @@ void ReadCamera(const YamlNode& c, const std::string& path, CameraDevice* camera
   c.CheckKeys({"driver",   "index", "calibration", "device",     "width",      "height",  "fx",
                "fy",       "cx",    "cy",          "skew",       "distortion", "look_at", "workbench_from_device",
                "exposure", "gain",  "gamma",       "shot_noise", "read_noise", "blur_px", "vignetting",
-               "controls"});
+               "controls", "uri"});
   if (auto n = c.Find("driver")) camera->driver = n->AsChoice("camera driver", {"sim", "opencv"});
   camera->index = c.Get<int>("index", 0);
+  camera->uri = c.Get<std::string>("uri", "");
+  if (!camera->uri.empty() && camera->uri.find("://") == std::string::npos) {
+    camera->uri = ResolveBeside(path, camera->uri);
+  }
   if (auto controls = c.Find("controls")) {
     controls->CheckKeys(CameraControlNames());
     for (const std::string& key : controls->Keys()) {

@@ -230,6 +230,11 @@ TEST(Rig, CameraControlsAreReadInOrderAndCheckedByName) {
     EXPECT_NE(std::string(e.what()).find("camera.controls.gian"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("gain"), std::string::npos) << e.what();
   }
+  // A recording or a stream instead of the device: a path beside the rig file, a URL as written.
+  insert("{}\n  uri: stream/%06d.png");
+  EXPECT_EQ(LoadRig(path).camera.uri, test::OutputDir() + "/stream/%06d.png");
+  insert("{}\n  uri: rtsp://10.0.0.5/live");
+  EXPECT_EQ(LoadRig(path).camera.uri, "rtsp://10.0.0.5/live");
 }
 
 }  // namespace

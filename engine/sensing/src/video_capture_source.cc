@@ -21,6 +21,36 @@ class VideoCaptureSource final : public FrameSource {
                      const std::vector<std::pair<std::string, double>>& controls,
                      std::vector<std::string>* refused)
       : index_(index), intrinsics_(k) {
+    Open(controls, refused);
+  }
+  // A file, an image sequence or a stream: FFmpeg's backend, or OpenCV's for image sequences.
+  VideoCaptureSource(const std::string& uri,
+                     const PinholeCamera& k,
+                     const std::vector<std::pair<std::string, double>>& controls,
+                     std::vector<std::string>* refused)
+      : uri_(uri), intrinsics_(k) {
+    const bool sequence = uri.find('%') != std::string::npos;
+    if (!cap_.open(uri, sequence ? cv::CAP_IMAGES : cv::CAP_FFMPEG) || !cap_.isOpened()) {
+      throw InputError({uri, 0, 0, "camera.uri"},
+                       sequence ? "no image sequence here (the first frame must exist, numbered from 0 or 1)"
+                                : "cannot open this video or stream");
+    }
+    if (refused) {
+      for (const auto& control : controls) refused->push_back(control.first + ": not set on a recording or stream");
+    }
+    start_ = std::chrono::steady_clock::now();
+  }
+  std::string Describe() const override {
+    return (uri_.empty() ? "camera " + std::to_string(index_) : uri_) + " (OpenCV VideoCapture)";
+  }
+  bool HasDepth() const override { return false; }
+  bool HasColor() const override { return true; }
+  std::optional<DepthFrame> NextDepth() override { return std::nullopt; }
+
+ private:
+  void Open(const std::vector<std::pair<std::string, double>>& controls, std::vector<std::string>* refused) {
+    const int index = index_;
+    const PinholeCamera& k = intrinsics_;
     if (!cap_.open(index, cv::CAP_V4L2) || !cap_.isOpened()) {
       throw InputError({"", 0, 0, "camera.index"},
                        "no camera at index " + std::to_string(index) +
@@ -59,11 +89,8 @@ class VideoCaptureSource final : public FrameSource {
     }
     start_ = std::chrono::steady_clock::now();
   }
-  std::string Describe() const override { return "camera " + std::to_string(index_) + " (OpenCV VideoCapture)"; }
-  bool HasDepth() const override { return false; }
-  bool HasColor() const override { return true; }
-  std::optional<DepthFrame> NextDepth() override { return std::nullopt; }
 
+ public:
   std::optional<ColorFrame> NextColor() override {
     cv::Mat bgr;
     if (!cap_.read(bgr) || bgr.empty()) return std::nullopt;
@@ -84,7 +111,8 @@ class VideoCaptureSource final : public FrameSource {
   }
 
  private:
-  int index_;
+  int index_ = -1;
+  std::string uri_;
   PinholeCamera intrinsics_;
   cv::VideoCapture cap_;
   uint64_t count_ = 0;
@@ -98,6 +126,13 @@ std::unique_ptr<FrameSource> OpenVideoCapture(int index,
                                               const std::vector<std::pair<std::string, double>>& controls,
                                               std::vector<std::string>* refused) {
   return std::make_unique<VideoCaptureSource>(index, k, controls, refused);
+}
+
+std::unique_ptr<FrameSource> OpenVideoCapture(const std::string& uri,
+                                              const PinholeCamera& k,
+                                              const std::vector<std::pair<std::string, double>>& controls,
+                                              std::vector<std::string>* refused) {
+  return std::make_unique<VideoCaptureSource>(uri, k, controls, refused);
 }
 
 }  // namespace sar

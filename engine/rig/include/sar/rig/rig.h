@@ -30,6 +30,9 @@ struct ProjectorDevice {
 struct CameraDevice {
   std::string driver = "sim";  ///< sim | opencv (a real camera: cv::VideoCapture index `index`)
   int index = 0;
+  /// opencv only, instead of `index`: a video file, an image sequence ("frames/%06d.png") or a
+  /// stream ("rtsp://..."), as cv::VideoCapture opens it; a path is resolved beside the rig file.
+  std::string uri;
   PinholeCamera intrinsics;
   Pose workbench_from_device;
   /// A real camera's controls, set through its driver in the order written (`controls:`; names

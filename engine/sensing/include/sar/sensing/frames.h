@@ -109,5 +109,11 @@ std::unique_ptr<FrameSource> OpenVideoCapture(int index,
                                               const PinholeCamera& intrinsics,
                                               const std::vector<std::pair<std::string, double>>& controls = {},
                                               std::vector<std::string>* refused = nullptr);
+/// The same from a video file, an image sequence (`%06d` in the name: OpenCV's image-sequence
+/// backend) or a stream URL (FFmpeg's). A recording has no controls: each given is refused.
+std::unique_ptr<FrameSource> OpenVideoCapture(const std::string& uri,
+                                              const PinholeCamera& intrinsics,
+                                              const std::vector<std::pair<std::string, double>>& controls = {},
+                                              std::vector<std::string>* refused = nullptr);
 
 }  // namespace sar
