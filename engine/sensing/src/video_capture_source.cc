@@ -21,7 +21,7 @@ class VideoCaptureSource final : public FrameSource {
                      const std::vector<std::pair<std::string, double>>& controls,
                      std::vector<std::string>* refused)
       : index_(index), intrinsics_(k) {
-    Open(controls, refused);
+    OpenDevice(controls, refused);
   }
   // A file, an image sequence or a stream: FFmpeg's backend, or OpenCV's for image sequences.
   VideoCaptureSource(const std::string& uri,
@@ -47,8 +47,28 @@ class VideoCaptureSource final : public FrameSource {
   bool HasColor() const override { return true; }
   std::optional<DepthFrame> NextDepth() override { return std::nullopt; }
 
+  std::optional<ColorFrame> NextColor() override {
+    cv::Mat bgr;
+    if (!cap_.read(bgr) || bgr.empty()) return std::nullopt;
+    if (intrinsics_.width > 0 && (bgr.cols != intrinsics_.width || bgr.rows != intrinsics_.height)) {
+      throw InputError({"", 0, 0, "camera.width"},
+                       "the camera delivers " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) +
+                           ", not the calibrated size");
+    }
+    cv::Mat rgba;
+    cv::cvtColor(bgr, rgba, cv::COLOR_BGR2RGBA);
+    ColorFrame f;
+    f.index = count_++;
+    f.timestamp_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    f.intrinsics = intrinsics_;
+    f.image = Image(rgba.cols, rgba.rows);
+    std::memcpy(f.image.rgba.data(), rgba.data, f.image.rgba.size());
+    return f;
+  }
+
  private:
-  void Open(const std::vector<std::pair<std::string, double>>& controls, std::vector<std::string>* refused) {
+  // The device at index_ (V4L2), its size and controls set.
+  void OpenDevice(const std::vector<std::pair<std::string, double>>& controls, std::vector<std::string>* refused) {
     const int index = index_;
     const PinholeCamera& k = intrinsics_;
     if (!cap_.open(index, cv::CAP_V4L2) || !cap_.isOpened()) {
@@ -90,27 +110,6 @@ class VideoCaptureSource final : public FrameSource {
     start_ = std::chrono::steady_clock::now();
   }
 
- public:
-  std::optional<ColorFrame> NextColor() override {
-    cv::Mat bgr;
-    if (!cap_.read(bgr) || bgr.empty()) return std::nullopt;
-    if (intrinsics_.width > 0 && (bgr.cols != intrinsics_.width || bgr.rows != intrinsics_.height)) {
-      throw InputError({"", 0, 0, "camera.width"},
-                       "the camera delivers " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) +
-                           ", not the calibrated size");
-    }
-    cv::Mat rgba;
-    cv::cvtColor(bgr, rgba, cv::COLOR_BGR2RGBA);
-    ColorFrame f;
-    f.index = count_++;
-    f.timestamp_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-    f.intrinsics = intrinsics_;
-    f.image = Image(rgba.cols, rgba.rows);
-    std::memcpy(f.image.rgba.data(), rgba.data, f.image.rgba.size());
-    return f;
-  }
-
- private:
   int index_ = -1;
   std::string uri_;
   PinholeCamera intrinsics_;
