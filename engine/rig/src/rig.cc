@@ -471,6 +471,7 @@ Rig LoadRig(const std::string& path_in) {
   Rig rig;
   rig.source = path;
   rig.seed = static_cast<uint64_t>(root.Get<int>("seed", 1));
+  if (auto t = root.Find("touch")) rig.touch = std::make_shared<const YamlNode>(*t);
   ReadProjector(root["projector"], path, &rig.projector);
   ReadCamera(root["camera"], path, &rig.camera);
   ReadDepth(root["depth"], path, &rig.depth);

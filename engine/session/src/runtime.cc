@@ -737,10 +737,7 @@ bool RuntimeOptions::IsValid(std::string* why) const { return Table().IsValid(*t
 void RuntimeOptions::Check() const { Table().Check(*this); }
 
 touch::TouchOptions RigTouchOptions(const rig::Rig& rig) {
-  if (rig.source.empty() || !std::filesystem::is_regular_file(rig.source)) return {};
-  const YamlNode root = YamlNode::LoadFile(rig.source);
-  const std::optional<YamlNode> section = root.Find("touch");
-  return section ? touch::LoadTouchOptions(*section) : touch::TouchOptions();
+  return rig.touch ? touch::LoadTouchOptions(*rig.touch) : touch::TouchOptions();
 }
 
 RuntimeReport RunSession(

@@ -4,6 +4,7 @@
 // Descriptions only: `devices` opens a rig's sources, `sim` is the twin that renders a simulated one.
 
 #include <Eigen/Core>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -11,6 +12,10 @@
 #include "sar/camera/calibration_file.h"
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
+
+namespace sar {
+class YamlNode;
+}  // namespace sar
 
 namespace sar::rig {
 
@@ -171,6 +176,9 @@ struct Rig {
   static constexpr int kVersion = 1;
   std::string source;
   uint64_t seed = 1;
+  /// The bench's `touch:` section as written (session::RigTouchOptions reads it: the rig does not
+  /// know the touch detector's keys). nullptr: none, the defaults.
+  std::shared_ptr<const YamlNode> touch;
   /// The devices as the runtime knows them: drivers, settings, and the optics from `calibration`
   /// (or, without one, from the rig file).
   ProjectorDevice projector;
