@@ -80,13 +80,16 @@ std::vector<Part> BenchParts() {
 // PCL's search as tuned for these parts by `tracking_bench tune 20` on the structured-light twin
 // (on poses of its own, not the benchmark's; docs/tracking.md lists its run): the "PCL tuned"
 // row. Of 60 poses the tutorial's settings scaled found 35, these 41: a 6 mm leaf, similarity 0.8,
-// correspondences within one leaf. One pass over leaf, normals, FPFH radius, similarity and
-// correspondence distance; the inlier fraction, randomness and iterations stay the tutorial's.
+// correspondences within one leaf (one pass over leaf, normals, FPFH radius, similarity and
+// correspondence distance). The second pass (`tracking_bench tune2 20`) over the inlier fraction,
+// the randomness and the iterations kept a randomness of 10: 46 of 60 where 5 found 34-38 (the
+// same settings found 46 and 38 in one run: the draws' noise is several poses).
 sar::bench::PclTuning TunedForTheseParts() {
   sar::bench::PclTuning t;
   t.leaf_m = 0.006;
   t.similarity = 0.8f;
   t.correspondence_leaves = 1.0;
+  t.randomness = 10;
   return t;
 }
 
