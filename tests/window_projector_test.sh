@@ -104,7 +104,7 @@ echo "capture through OpenCV's driver from a recorded stream: the same images, p
 # The bench check through the window: fullscreen as its headless render, and SIGINT ends it.
 "$sar" rig check --rig "$work/rig_window.yaml" --headless --no-operator --max-s 2 -o "$work/check" \
   >"$work/check_headless.txt" 2>&1 || { cat "$work/check_headless.txt"; echo "FAIL: rig check headless"; exit 1; }
-"$sar" rig check --rig "$work/rig_window.yaml" --no-operator >"$work/check.txt" 2>&1 &
+"$sar" rig check --rig "$work/rig_window.yaml" --no-operator --max-s 300 >"$work/check.txt" 2>&1 &  # SIGINT ends it
 pid=$!
 matched=0
 for _ in $(seq 1 60); do
