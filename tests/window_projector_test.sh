@@ -30,6 +30,22 @@ sed -i '/^    video: /d' "$work/lesson/lesson.yaml"
 lesson="$work/lesson/lesson.yaml"
 "$sar" author preview "$lesson" --rig "$work/rig_window.yaml" --step housing --out "$work/preview" >/dev/null
 
+# Grabs the X screen into $work/NAME.xwd every half second, up to 30 s, until it matches the
+# headless render REFERENCE (97 % of lit pixels); prints the last comparison. 0 on a match.
+grab_until_match() {
+  local name=$1 reference=$2 found=1
+  for _ in $(seq 1 60); do
+    sleep 0.5
+    xwd -root -silent -out "$work/$name.xwd"
+    if python3 "$src/tests/compare_screen.py" "$work/$name.xwd" "$reference" 0.97 >"$work/${name}_compare.txt" 2>&1; then
+      found=0
+      break
+    fi
+  done
+  cat "$work/${name}_compare.txt"
+  return $found
+}
+
 log="$work/session.jsonl"
 "$sar" teach "$lesson" --rig "$work/rig_window.yaml" --no-operator --no-tracking \
   --camera-fps 0 --log "$log" --out "$work/teach" >"$work/teach.txt" 2>&1 &
@@ -41,16 +57,7 @@ done
 # The screen, grabbed until it shows the step alone: for its first 20 depth frames the session
 # learns the empty bench and says so in the status panel (longer on a loaded machine).
 matched=0
-for _ in $(seq 1 60); do
-  sleep 0.5
-  xwd -root -silent -out "$work/screen.xwd"
-  if python3 "$src/tests/compare_screen.py" "$work/screen.xwd" "$work/preview/step_01_housing.png" 0.97 \
-    >"$work/compare.txt" 2>&1; then
-    matched=1
-    break
-  fi
-done
-cat "$work/compare.txt"
+grab_until_match screen "$work/preview/step_01_housing.png" && matched=1
 kill -INT $pid
 rc=0; wait $pid || rc=$?
 cat "$work/teach.txt"
@@ -107,16 +114,7 @@ echo "capture through OpenCV's driver from a recorded stream: the same images, p
 "$sar" rig check --rig "$work/rig_window.yaml" --no-operator --max-s 300 >"$work/check.txt" 2>&1 &  # SIGINT ends it
 pid=$!
 matched=0
-for _ in $(seq 1 60); do
-  sleep 0.5
-  xwd -root -silent -out "$work/check.xwd"
-  if python3 "$src/tests/compare_screen.py" "$work/check.xwd" "$work/check/projector.png" 0.97 \
-    >"$work/check_compare.txt" 2>&1; then
-    matched=1
-    break
-  fi
-done
-cat "$work/check_compare.txt"
+grab_until_match check "$work/check/projector.png" && matched=1
 kill -INT $pid
 rc=0; wait $pid || rc=$?
 cat "$work/check.txt"

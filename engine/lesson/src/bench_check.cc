@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "canvas.h"
+#include "flat_object.h"
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
 #include "sar/lesson/lesson.h"
@@ -16,6 +17,7 @@ namespace sar::lesson {
 namespace {
 
 using detail::Disc;
+using detail::Flat;
 using detail::Label;
 using detail::Line;
 using detail::Polygon;
@@ -59,16 +61,6 @@ std::shared_ptr<const Mesh> ImageQuad(const Eigen::Vector2d& size, Image image) 
   m.materials[0].texture = 0;
   m.textures.push_back(std::move(image));
   return std::make_shared<const Mesh>(std::move(m));
-}
-
-SceneObject Flat(const std::string& name, std::shared_ptr<const Mesh> mesh, const Pose& pose) {
-  SceneObject o;
-  o.name = name;
-  o.mesh = std::move(mesh);
-  o.workbench_from_object = pose;
-  o.style.shading = gfx::Shading::kUnlit;
-  o.style.use_vertex_colors = false;
-  return o;
 }
 
 // The label line below a button, and the least width of what a button draws.

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <functional>
 
+#include "flat_object.h"
 #include "sar/assets/primitives.h"
 #include "sar/core/options.h"
 #include "sar/media/video.h"
@@ -25,6 +26,8 @@ bool ComposerOptions::IsValid(std::string* why) const { return Table().IsValid(*
 void ComposerOptions::Check() const { Table().Check(*this); }
 
 namespace {
+
+using detail::Flat;
 
 void Fill(Image& img, const Eigen::Vector3f& rgb, int x0, int y0, int x1, int y1, float alpha = 1.0f) {
   x0 = std::clamp(x0, 0, img.width), x1 = std::clamp(x1, 0, img.width);
@@ -319,16 +322,6 @@ struct LessonComposer::Impl {
     auto it = s.part_poses.find(part);
     *workbench_from_parent = it != s.part_poses.end() ? it->second : lesson.FindPart(part)->workbench_from_part;
     return true;
-  }
-
-  static SceneObject Flat(const std::string& name, std::shared_ptr<const Mesh> mesh, const Pose& pose) {
-    SceneObject o;
-    o.name = name;
-    o.mesh = std::move(mesh);
-    o.workbench_from_object = pose;
-    o.style.shading = gfx::Shading::kUnlit;
-    o.style.use_vertex_colors = false;
-    return o;
   }
 
   Scene Compose(const StepState& s) {

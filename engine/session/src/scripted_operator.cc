@@ -25,6 +25,19 @@ void TouchAt(const Eigen::Vector2d& xy, double hold, const OperatorOptions& o, d
   *t += 0.1;
 }
 
+// A plan whose hand waits away until `o.start_s`; returns the time the first move starts.
+double BeginAway(const OperatorOptions& o, OperatorPlan* plan) {
+  plan->script.hand.push_back({0.0, kAway});
+  plan->script.hand.push_back({o.start_s, kAway});
+  return o.start_s;
+}
+
+// Ends the plan at `t`, the hand away for a second more.
+void EndAway(double t, OperatorPlan* plan) {
+  plan->end_s = t;
+  plan->script.hand.push_back({t + 1.0, kAway});
+}
+
 }  // namespace
 
 const OptionTable<OperatorOptions>& OperatorOptions::Table() {
@@ -47,9 +60,7 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
                           const touch::TouchOptions& touch,
                           const OperatorOptions& o) {
   OperatorPlan plan;
-  double t = o.start_s;
-  plan.script.hand.push_back({0.0, kAway});
-  plan.script.hand.push_back({t, kAway});
+  double t = BeginAway(o, &plan);
   auto touch_at = [&](const Eigen::Vector2d& xy, double hold) { TouchAt(xy, hold, o, &t, &plan.script); };
   auto dwell = [&](const lesson::Button& b) {
     return b.action == ButtonAction::kPlayPause ? touch.dwell_play_pause_s : touch.dwell_s;
@@ -123,8 +134,7 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
     step = target;
     plan.expected.push_back("step_entered:" + lesson.steps[step].id);
   }
-  plan.end_s = t;
-  plan.script.hand.push_back({t + 1.0, kAway});
+  EndAway(t, &plan);
   return plan;
 }
 
@@ -132,16 +142,13 @@ OperatorPlan PlanPresses(const std::vector<std::pair<std::string, Eigen::Vector2
                          const touch::TouchOptions& touch,
                          const OperatorOptions& o) {
   OperatorPlan plan;
-  double t = o.start_s;
-  plan.script.hand.push_back({0.0, kAway});
-  plan.script.hand.push_back({t, kAway});
+  double t = BeginAway(o, &plan);
   for (const auto& [name, xy] : buttons) {
     t += o.read_s;
     TouchAt(xy, touch.dwell_s + o.hold_extra_s, o, &t, &plan.script);
     plan.expected.push_back("button:" + name);
   }
-  plan.end_s = t;
-  plan.script.hand.push_back({t + 1.0, kAway});
+  EndAway(t, &plan);
   return plan;
 }
 
