@@ -57,7 +57,7 @@ RigCheckReport RunRigCheck(const rig::Rig& rig, const RigCheckOptions& o) {
     std::filesystem::create_directories(o.out_dir);
     csv.open(o.out_dir + "/touch.csv");
     if (!csv) throw InputError({o.out_dir + "/touch.csv", 0, 0, ""}, "cannot write the touch log");
-    csv << "t_s,button,state,points,guard_points,covered,tip_outside_mm,progress\n";
+    csv << "t_s,button,state,points,guard_points,covered,tip_outside_mm,pad_x_mm,pad_y_mm,progress\n";
     camera = devices::OpenBenchCamera(rig, *platform, o.operator_script);  // nullptr on a real bench
   }
 
@@ -142,8 +142,15 @@ RigCheckReport RunRigCheck(const rig::Rig& rig, const RigCheckOptions& o) {
               o.buttons[i].workbench_from_button.Inverse() * e.centroid;  // in the button's frame
           std::ostringstream line;
           line.precision(3);
-          line << e.region << "  PRESSED  (" << detector.reports().at(e.region).points << " points, their centre "
-               << std::lround(1000 * off.x()) << ", " << std::lround(1000 * off.y()) << " mm from the button's)";
+          const touch::RegionReport& rep = detector.reports().at(e.region);
+          line << e.region << "  PRESSED  (" << rep.points << " points, their centre " << std::lround(1000 * off.x())
+               << ", " << std::lround(1000 * off.y()) << " mm from the button's";
+          if (rep.pad) {
+            const Eigen::Vector3d pad = o.buttons[i].workbench_from_button.Inverse() * *rep.pad;
+            line << "; the fingertip's pad " << std::lround(1000 * pad.x()) << ", " << std::lround(1000 * pad.y())
+                 << " mm";
+          }
+          line << ")";
           say(t - start_t, line.str());
         }
       }
@@ -178,7 +185,14 @@ RigCheckReport RunRigCheck(const rig::Rig& rig, const RigCheckOptions& o) {
         }
         if (csv.is_open() && (r.points > 0 || r.state != touch::RegionState::kIdle || r.covered)) {
           csv << t - start_t << "," << b.name << "," << b.state << "," << r.points << "," << r.guard_points << ","
-              << (r.covered ? 1 : 0) << "," << 1000 * r.tip_outside_m << "," << r.progress << "\n";
+              << (r.covered ? 1 : 0) << "," << 1000 * r.tip_outside_m << ",";
+          if (r.pad) {  // in the button's frame; empty when too few readings tell
+            const Eigen::Vector3d pad = o.buttons[i].workbench_from_button.Inverse() * *r.pad;
+            csv << 1000 * pad.x() << "," << 1000 * pad.y();
+          } else {
+            csv << ",";
+          }
+          csv << "," << r.progress << "\n";
         }
       }
     }

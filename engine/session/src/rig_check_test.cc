@@ -167,7 +167,7 @@ TEST(RigCheck, EveryButtonPressedOnceIsReadOnceOnTheTwin) {
   std::ifstream csv(o.out_dir + "/touch.csv");
   std::string line;
   std::getline(csv, line);
-  EXPECT_EQ(line, "t_s,button,state,points,guard_points,covered,tip_outside_mm,progress");
+  EXPECT_EQ(line, "t_s,button,state,points,guard_points,covered,tip_outside_mm,pad_x_mm,pad_y_mm,progress");
   std::set<std::string> seen;
   while (std::getline(csv, line)) {
     const size_t a = line.find(','), b = line.find(',', a + 1);

@@ -3,6 +3,8 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <utility>
 
 #include "sar/core/error.h"
 #include "sar/core/options.h"
@@ -24,6 +26,7 @@ const OptionTable<TouchOptions>& TouchOptions::Table() {
           .Add("margin_m", &O::margin_m, Range{0, 0.05, false, true})
           .Add("max_speed_m_s", &O::max_speed_m_s, Range::Above(0))
           .Add("max_tip_outside_m", &O::max_tip_outside_m, Range::Above(0))
+          .Add("pad_finger_radius_m", &O::pad_finger_radius_m, Range::Between(0.003, 0.02))
           .Add("background_frames", &O::background_frames, Range::AtLeast(0))
           .Add("background_sigmas", &O::background_sigmas, Range::AtLeast(0))
           .Add("background_min_m", &O::background_min_m, Range::AtLeast(0))
@@ -260,13 +263,12 @@ bool CoveredByMoreThanAFinger(const std::vector<Eigen::Vector2d>& ring,
   return two_sided || sliver || arc_deg > o.max_cover_arc_deg || width > o.max_finger_width_m;
 }
 
-// How far outside the box (half sizes hx, hy, region frame) the fingertip lies: the blob of
-// readings in the box and its guard ring is the finger, seen from above. Its long axis runs along
-// the finger; the end where the readings are lower is the tip (the body rises towards the hand).
-// The pad's centre is the finger's half width back from that end. A finger coming straight down
-// is a disc, and then its centre. (TouchOptions::max_tip_outside_m.)
-double TipOutsideBox(const std::vector<Eigen::Vector3d>& blob, double hx, double hy) {
-  if (blob.size() < 10) return 0;  // too few to tell: no objection
+// A first guess at where the fingertip's pad rests (region frame), and the direction its body
+// goes (xy, unit): the blob of readings in the box and its guard ring is the finger, seen from
+// above. Its long axis runs along the finger; the end where the readings are lower is the tip
+// (the body rises towards the hand). The pad's centre is the finger's half width back from that
+// end. A finger coming straight down is a disc, and then its centre.
+Eigen::Vector2d RoughPad(const std::vector<Eigen::Vector3d>& blob, Eigen::Vector2d* body) {
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
   for (const Eigen::Vector3d& q : blob) mean += q.head<2>();
   mean /= static_cast<double>(blob.size());
@@ -297,8 +299,157 @@ double TipOutsideBox(const std::vector<Eigen::Vector3d>& blob, double hx, double
   const size_t n = blob.size(), k = 2;
   const double end = along[k];
   const double half_width = std::min((across[n - 1 - k] - across[k]) / 2, (along[n - 1 - k] - end) / 2);
-  const Eigen::Vector2d pad = mean + (end + half_width) * along_axis;
-  return std::max({std::abs(pad.x()) - hx, std::abs(pad.y()) - hy, 0.0});
+  *body = along_axis;
+  return mean + (end + half_width) * along_axis;
+}
+
+// The closest distance between segments [p0, p1] and [q0, q1].
+double SegmentDistance(const Eigen::Vector3d& p0,
+                       const Eigen::Vector3d& p1,
+                       const Eigen::Vector3d& q0,
+                       const Eigen::Vector3d& q1) {
+  const Eigen::Vector3d d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s = 0, t = 0;
+  if (a < 1e-18 && e < 1e-18) return r.norm();
+  if (a < 1e-18) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e < 1e-18) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2), den = a * e - b * b;
+      s = den > 1e-18 ? std::clamp((b * f - c * e) / den, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0) {
+        t = 0, s = std::clamp(-c / a, 0.0, 1.0);
+      } else if (t > 1) {
+        t = 1, s = std::clamp((b - c) / a, 0.0, 1.0);
+      }
+    }
+  }
+  return (p0 + s * d1 - (q0 + t * d2)).norm();
+}
+
+// The closest distance from p to the segment [a, b].
+double PointSegmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const Eigen::Vector3d ab = b - a;
+  const double t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-18), 0.0, 1.0);
+  return (p - a - t * ab).norm();
+}
+
+// The finger as a capsule resting on the bench: the points within its radius r of its axis, a
+// segment from the round tip's centre c (r above the bench) up along d as far as the box
+// reaches. Parameters: c's x and y, and d as tilt from vertical and azimuth.
+using CapsuleParams = Eigen::Vector4d;
+constexpr double kCapsuleLengthM = 0.06;
+
+// What the sensor tells about the finger (region frame): its readings lie on the capsule's
+// surface, on whichever side of it the sensor sees; and the rays from the sensor that reach the
+// bench near it (`clear`, each ray's end a little above the bench) do not pass through it.
+struct FingerEvidence {
+  std::vector<Eigen::Vector3d> readings;
+  std::vector<Eigen::Vector3d> clear;
+  Eigen::Vector3d sensor = Eigen::Vector3d::Zero();
+};
+
+// The capsule's axis: the tip's centre and the top, for a finger of radius r.
+std::pair<Eigen::Vector3d, Eigen::Vector3d> CapsuleSegment(const CapsuleParams& q, double r) {
+  const Eigen::Vector3d c(q[0], q[1], r);
+  const Eigen::Vector3d d(std::sin(q[2]) * std::cos(q[3]), std::sin(q[2]) * std::sin(q[3]), std::cos(q[2]));
+  return {c, c + kCapsuleLengthM * d};
+}
+
+// Levenberg-Marquardt on the capsule's parameters from `q` (numeric derivatives): a reading's
+// residual is its distance from the surface (Huber beyond 1.5 mm: the sensor's noise), a clear
+// ray's how deep the capsule reaches into it. The tilt stays within 0-80 degrees. The cost of
+// the fit in *cost.
+CapsuleParams FitCapsule(const FingerEvidence& ev, double r, CapsuleParams q, double* cost) {
+  constexpr double kDelta = 0.0015;
+  const size_t n = ev.readings.size(), m = ev.clear.size();
+  auto residuals = [&](const CapsuleParams& x, Eigen::VectorXd* res) {
+    const auto [c, top] = CapsuleSegment(x, r);
+    res->resize(static_cast<Eigen::Index>(n + m));
+    for (size_t i = 0; i < n; ++i) {
+      const double e = PointSegmentDistance(ev.readings[i], c, top) - r;
+      const double a = std::abs(e);  // Huber as a residual: beyond delta it grows as a square root
+      (*res)[static_cast<Eigen::Index>(i)] =
+          a < kDelta ? e : std::copysign(std::sqrt(2 * kDelta * a - kDelta * kDelta), e);
+    }
+    for (size_t i = 0; i < m; ++i)
+      (*res)[static_cast<Eigen::Index>(n + i)] = std::max(0.0, r - SegmentDistance(ev.sensor, ev.clear[i], c, top));
+  };
+  auto clamp = [](CapsuleParams* x) { (*x)[2] = std::clamp((*x)[2], 0.0, 80.0 * M_PI / 180); };
+  clamp(&q);
+  Eigen::VectorXd res, trial;
+  residuals(q, &res);
+  *cost = res.squaredNorm();
+  double lambda = 1e-3;
+  const CapsuleParams steps(1e-4, 1e-4, 1e-3, 1e-3);
+  Eigen::MatrixXd jac(static_cast<Eigen::Index>(n + m), 4);
+  for (int it = 0; it < 30; ++it) {
+    for (int k = 0; k < 4; ++k) {
+      CapsuleParams x = q;
+      x[k] += steps[k];
+      residuals(x, &trial);
+      jac.col(k) = (trial - res) / steps[k];
+    }
+    const Eigen::Matrix4d jtj = jac.transpose() * jac;
+    const CapsuleParams jtr = jac.transpose() * res;
+    bool improved = false;
+    for (int tries = 0; tries < 8; ++tries) {
+      Eigen::Matrix4d a = jtj;
+      a.diagonal() = a.diagonal() * (1 + lambda) + CapsuleParams::Constant(1e-12);
+      CapsuleParams x = q - a.ldlt().solve(jtr);
+      clamp(&x);
+      residuals(x, &trial);
+      const double c2 = trial.squaredNorm();
+      if (c2 < *cost) {
+        improved = *cost - c2 > 1e-12;
+        q = x, res = trial, *cost = c2;
+        lambda = std::max(lambda / 4, 1e-7);
+        break;
+      }
+      lambda *= 8;
+    }
+    if (!improved) break;
+  }
+  return q;
+}
+
+// Where the fingertip's pad rests (region frame): under the centre of the round tip of the
+// capsule of radius `radius_m`, resting on the bench, that fits what the sensor tells about the
+// finger, started from the rough guess near vertical and tilted 40 degrees towards its body; the
+// better fit. The readings are the finger's surface on the side the sensor sees, so the tip's
+// centre lies a radius behind them, and the rays past the tip that reach the bench bound where
+// it ends. (The rough guess takes the readings' outline for the finger's: off by 4.0 mm median,
+// 10.1 mm p95, on pads beside a button on the structured-light twin, against 2.9 and 7.2 mm:
+// docs/teaching.md.) None from too few readings. (TouchOptions::max_tip_outside_m.)
+std::optional<Eigen::Vector2d> EstimatePad(const FingerEvidence& ev, double radius_m) {
+  if (ev.readings.size() < 10) return std::nullopt;
+  Eigen::Vector2d body;
+  const Eigen::Vector2d rough = RoughPad(ev.readings, &body);
+  // The clear rays that matter end near the finger.
+  Eigen::Vector2d lo = ev.readings[0].head<2>(), hi = lo;
+  for (const Eigen::Vector3d& p : ev.readings) lo = lo.cwiseMin(p.head<2>()), hi = hi.cwiseMax(p.head<2>());
+  FingerEvidence near;
+  near.sensor = ev.sensor;
+  near.readings = ev.readings;
+  const double grow = 1.5 * radius_m;
+  for (const Eigen::Vector3d& p : ev.clear) {
+    if ((p.head<2>().array() >= lo.array() - grow).all() && (p.head<2>().array() <= hi.array() + grow).all())
+      near.clear.push_back(p);
+  }
+  CapsuleParams best = CapsuleParams::Zero();
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (double tilt_deg : {5.0, 40.0}) {
+    double cost = 0;
+    const CapsuleParams fit = FitCapsule(
+        near, radius_m, {rough.x(), rough.y(), tilt_deg * M_PI / 180, std::atan2(body.y(), body.x())}, &cost);
+    if (cost < best_cost) best = fit, best_cost = cost;
+  }
+  return Eigen::Vector2d(best[0], best[1]);
 }
 
 }  // namespace
@@ -314,7 +465,9 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   Reading reading;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector2d> ring;
-  std::vector<Eigen::Vector3d> finger;  // box and ring: the finger's blob, region frame
+  FingerEvidence finger;  // box and ring: the finger's readings, region frame; and clear rays
+  finger.sensor = rt;
+  const bool button = region.kind == Region::Kind::kButton;
   double lowest[3] = {1e9, 1e9, 1e9};
   for (uint32_t i : candidates_[ri].pixels) {
     const uint16_t mm = f.depth_mm[i];
@@ -322,6 +475,13 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
     const double z = mm / 1000.0;
     if (bg && near_[i] > 0 &&
         z > near_[i] - std::max(options_.background_sigmas * near_sigma_[i], options_.background_min_m)) {
+      if (button) {
+        // The background: this ray reaches the bench past whatever stands near the button. Its end
+        // a little above the bench, where a finger pressing on it would already be in the way.
+        const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;
+        const double up = options_.min_height_m;
+        if (p.z() < up && rt.z() > up) finger.clear.push_back(p + (rt - p) * (up - p.z()) / (rt.z() - p.z()));
+      }
       continue;
     }
     const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
@@ -333,7 +493,7 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
                       options_.flying_pixel_neighbours,
                       options_.flying_pixel_m))
       continue;
-    finger.push_back(p);
+    finger.readings.push_back(p);
     if (std::abs(p.x()) > hx || std::abs(p.y()) > hy) {
       ring.emplace_back(p.x(), p.y());
       continue;
@@ -355,7 +515,11 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   reading.reaches_down = region.kind != Region::Kind::kStrip || lowest[2] < options_.max_contact_height_m;
   reading.guard_count = static_cast<int>(ring.size());
   // Only buttons: a strip's box is long, and its touch must reach down instead.
-  if (region.kind == Region::Kind::kButton) reading.tip_outside_m = TipOutsideBox(finger, hx, hy);
+  if (button) {
+    reading.pad = EstimatePad(finger, options_.pad_finger_radius_m);  // too few readings to tell: no objection
+    if (reading.pad)
+      reading.tip_outside_m = std::max({std::abs(reading.pad->x()) - hx, std::abs(reading.pad->y()) - hy, 0.0});
+  }
   if (reading.count > 0 && reading.guard_count >= options_.min_points)
     reading.covered = CoveredByMoreThanAFinger(ring, (sum / reading.count).head<2>(), reading.count, options_);
   if (reading.count > 0) {
@@ -462,6 +626,8 @@ std::vector<TouchEvent> TouchDetector::Process(const DepthFrame& f) {
     rep.covered = reading.covered;
     rep.guard_points = reading.guard_count;
     rep.tip_outside_m = reading.tip_outside_m;
+    rep.pad.reset();
+    if (reading.pad) rep.pad = region.workbench_from_region * Eigen::Vector3d(reading.pad->x(), reading.pad->y(), 0);
     rep.centroid.reset();
     rep.fraction.reset();
     if (reading.count > 0) rep.centroid = reading.centroid_wb;

@@ -11,6 +11,7 @@
 #include <functional>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <random>
 
 #include "sar/assets/mesh.h"
@@ -227,7 +228,7 @@ TEST(Touch, RealisticPressesOnFifteenMillimetreButtonsAreFound) {
   int found = 0, extra = 0, late = 0;
   const int presses = 200;
   double t = 0;
-  std::vector<double> delays;
+  std::vector<double> delays, pad_errors;  // each press's median over its frames
   for (int i = 0; i < presses; ++i) {
     double x = ux(rng), y = uy(rng);
     while (std::hypot(x, y - 0.2) < 0.11) x = ux(rng), y = uy(rng);  // not on the housing
@@ -238,13 +239,19 @@ TEST(Touch, RealisticPressesOnFifteenMillimetreButtonsAreFound) {
     const Eigen::Vector2d end = EndForPad(px, py, r, a, az);
     bench.sim.SetHand(Press(end.x(), end.y(), t + 0.1, t + 0.1 + held));
     int most = 0, most_guard = 0, covered = 0;  // why a press is missed
+    std::vector<double> pad_error;              // of this press's frames (truth: where the twin's pad rests)
     bench.watch = [&](const TouchDetector& det) {
       const RegionReport& rep = det.reports().at("b");
       most = std::max(most, rep.points), most_guard = std::max(most_guard, rep.guard_points);
       covered += rep.covered;
+      if (rep.pad) pad_error.push_back((rep.pad->head<2>() - Eigen::Vector2d(px, py)).norm());
     };
     const auto events = bench.Run(d, t, t + held + 0.6);
     bench.watch = nullptr;
+    if (!pad_error.empty()) {
+      std::nth_element(pad_error.begin(), pad_error.begin() + pad_error.size() / 2, pad_error.end());
+      pad_errors.push_back(pad_error[pad_error.size() / 2]);
+    }
     found += !events.empty();
     extra += events.size() > 1;
     if (!events.empty()) delays.push_back(events[0].time_s - (t + 0.1));
@@ -260,6 +267,12 @@ TEST(Touch, RealisticPressesOnFifteenMillimetreButtonsAreFound) {
   std::cout << "[ figures  ] realistic presses on 15 mm buttons: " << found << " of " << presses << " detected, "
             << extra << " with more than one event; touch to event median " << delays[delays.size() / 2] * 1000
             << " ms\n";
+  std::sort(pad_errors.begin(), pad_errors.end());
+  ASSERT_GE(pad_errors.size(), presses * 9u / 10);
+  const double pad_median = pad_errors[pad_errors.size() / 2], pad_p95 = pad_errors[pad_errors.size() * 95 / 100];
+  std::cout << "[ figures  ] the pad's estimate (each press's median) off by median " << pad_median * 1000
+            << " mm, p95 " << pad_p95 * 1000 << " mm\n";
+  EXPECT_LT(pad_median, 0.004);  // the outline's estimate, before the fit: 4.0 mm
   EXPECT_GE(found, presses * 99 / 100);
   EXPECT_EQ(extra, 0);
   EXPECT_EQ(late, 0) << "an event after the finger left";
@@ -368,6 +381,15 @@ TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
   const sim::PixelRect only = Watched(d);
   const char* env = std::getenv("SAR_TOUCH_SOAK_MINUTES");
   const double minutes = env ? std::atof(env) : 3.0;
+  // SAR_TOUCH_SOAK_KINDS (kinds, comma-separated) plays only those episodes: for debugging.
+  const char* only_kinds = std::getenv("SAR_TOUCH_SOAK_KINDS");
+  const std::string played = only_kinds && *only_kinds ? "," + std::string(only_kinds) + "," : "";
+  const char* kinds[] = {"reach", "hover", "bench", "part", "palm", "forearm"};
+  ASSERT_TRUE(played.empty() ||
+              std::any_of(std::begin(kinds),
+                          std::end(kinds),
+                          [&](const char* k) { return played.find("," + std::string(k) + ",") != std::string::npos; }))
+      << "SAR_TOUCH_SOAK_KINDS names no episode kind: " << only_kinds;
   std::mt19937 rng(1512);
   std::uniform_real_distribution<double> u(0, 1);
   auto in = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
@@ -389,14 +411,19 @@ TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
   };
   std::map<std::string, int> events, episodes, most_points, most_guard;  // (not vacuous: what the boxes saw)
   std::map<std::string, double> seconds;
+  std::vector<double> pad_errors;                      // "bench": the pad's estimate from its truth
+  std::vector<std::pair<double, double>> tip_outside;  // "bench": (true, estimated) outside the box
   double t = 0;
   while (t < minutes * 60) {
-    const char* kinds[] = {"reach", "hover", "bench", "part", "palm", "forearm"};
-    const std::string kind = kinds[static_cast<size_t>(u(rng) * 6) % 6];
+    std::string kind = kinds[static_cast<size_t>(u(rng) * 6) % 6];
+    while (!played.empty() && played.find("," + kind + ",") == std::string::npos)
+      kind = kinds[static_cast<size_t>(u(rng) * 6) % 6];
     const Region& button = row[static_cast<size_t>(u(rng) * 5) % 5];
     const Eigen::Vector3d c = button.workbench_from_region.translation();
     std::vector<rig::HandKeyframe> hand;
     PartPath part;
+    std::optional<Eigen::Vector2d> pad_truth;  // "bench": where the pad rests, from .. to
+    double pad_from = 0, pad_to = 0;
     double t_end = t;
     auto move = [&](const Eigen::Vector3d& to, double speed) {  // the fingertip, at that speed
       const Eigen::Vector3d from = hand.empty() ? start : hand.back().fingertip;
@@ -443,7 +470,9 @@ TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
       const Eigen::Vector3d at(end.x(), end.y(), 0.002);
       move(at + Eigen::Vector3d(0, -0.02, 0.04), 0.3);
       move(at, 0.1);
+      pad_truth = pad, pad_from = t_end;
       stay(in(0.5, 3.0));
+      pad_to = t_end;
       move(at + Eigen::Vector3d(0, 0, 0.05), 0.1);
       move(start, 0.3);
     } else {
@@ -475,9 +504,18 @@ TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
       for (const TouchEvent& e : d.Process(bench.sim.RenderDepth(s, bench.frame++, &only))) {
         ++n;
         std::cout << "[ false    ] " << kind << " near " << button.name << ": an event on " << e.region << " at "
-                  << e.time_s << " s\n";
+                  << e.time_s << " s; finger radius " << f_r * 1000 << " mm, tilt " << f_tilt << " deg from " << f_az
+                  << " deg";
+        if (pad_truth)
+          std::cout << ", its pad " << (*pad_truth - c.head<2>()).transpose() * 1000 << " mm from the button's centre";
+        std::cout << "\n";
       }
       for (const auto& [name, r] : d.reports()) {
+        if (pad_truth && name == button.name && r.pad && s >= pad_from && s <= pad_to) {
+          pad_errors.push_back((r.pad->head<2>() - *pad_truth).norm());
+          const Eigen::Vector2d off = (*pad_truth - c.head<2>()).cwiseAbs();
+          tip_outside.emplace_back(std::max(off.x(), off.y()) - 0.0075 - 0.003, r.tip_outside_m);
+        }
         most_points[kind] = std::max(most_points[kind], r.points);
         most_guard[kind] = std::max(most_guard[kind], r.guard_points);
       }
@@ -496,6 +534,19 @@ TEST(Touch, OrdinaryWorkNearTheButtonsGivesNoEvents) {
     total += events[kind];
   }
   std::cout << "; " << total << " false events, " << total / (t / 3600) << " per hour\n";
+  if (!pad_errors.empty()) {
+    std::sort(pad_errors.begin(), pad_errors.end());
+    int beside = 0, read_inside = 0;  // pads more than 3 mm outside the box; read within 5 mm of it
+    for (const auto& [truth, estimate] : tip_outside) {
+      beside += truth > 0.003;
+      read_inside += truth > 0.003 && estimate <= 0.005;
+    }
+    std::cout << "[ figures  ] pads on the bench beside a button: the estimate off by median "
+              << pad_errors[pad_errors.size() / 2] * 1000 << " mm, p95 "
+              << pad_errors[pad_errors.size() * 95 / 100] * 1000 << " mm (" << pad_errors.size() << " frames); of "
+              << beside << " frames with the pad over 3 mm outside the box, " << read_inside
+              << " read within 5 mm of it\n";
+  }
   EXPECT_EQ(total, 0);
 }
 

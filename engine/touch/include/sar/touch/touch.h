@@ -14,9 +14,9 @@
 // Dropping below release_points while entering or dwelling cancels; a centroid moving faster
 // than max_speed_m_s (a hand passing over) restarts the dwell. A region whose guard ring (the
 // band around its box) shows a palm, a forearm or a part lying on it is covered: that is no
-// touch, and a touch in progress ends. On a button the fingertip must lie on it: where the
-// finger's blob ends, away from its body, is at most max_tip_outside_m outside the box, or the
-// dwell restarts (a fingertip on the bench beside it). A strip reports the fraction along
+// touch, and a touch in progress ends. On a button the fingertip must lie on it: its pad (the
+// finger fitted as a capsule resting on the bench) is at most max_tip_outside_m outside the
+// box, or the dwell restarts (a fingertip on the bench beside it). A strip reports the fraction along
 // its long side where the finger is, first when the dwell completes and then whenever it moves.
 
 #include <Eigen/Core>
@@ -53,10 +53,13 @@ struct TouchOptions {
   /// forearm lying across a strip fills the box's top 2.3-4 cm (its sides curve away below); a
   /// fingertip comes down to the bench's noise. (Buttons: their guard ring decides.)
   double max_contact_height_m = 0.02;
-  /// On a button, the fingertip lies on it: where the finger's blob (box and guard ring) ends
-  /// away from its body, less the finger's half width, is at most this far outside the box. A
-  /// fingertip down on the bench beside a button leans its body or its side into the box.
-  double max_tip_outside_m = 0.005;
+  /// On a button, the fingertip lies on it: the pad, where a finger of pad_finger_radius_m
+  /// resting on the bench fits the readings of the box and its guard ring best, is at most this
+  /// far outside the box. A fingertip down on the bench beside a button leans its body or its
+  /// side into the box. (5 mm with the outline's estimate, before the fit: docs/teaching.md.)
+  double max_tip_outside_m = 0.003;
+  /// The finger the pad's estimate fits: fingertips of 6-10 mm radius are found with it.
+  double pad_finger_radius_m = 0.008;
   double max_speed_m_s = 0.15;      ///< a centroid moving faster across the bench (smoothed) restarts the dwell
   int background_frames = 20;       ///< frames of the empty bench for the background model
   double background_sigmas = 4.0;   ///< a point counts if nearer than the background by this many sigmas
@@ -114,6 +117,9 @@ struct RegionReport {
   bool covered = false;            ///< a palm, forearm or part lies on it (no touch while so)
   int guard_points = 0;            ///< points in the guard ring
   double tip_outside_m = 0;        ///< how far the fingertip lies outside the box (see max_tip_outside_m)
+  /// Buttons: where the fingertip's pad is estimated to rest, workbench frame (z 0); none when
+  /// too few readings tell.
+  std::optional<Eigen::Vector3d> pad;
 };
 
 class TouchDetector {
@@ -164,6 +170,7 @@ class TouchDetector {
     bool covered = false;                                   ///< not a fingertip: see TouchOptions::guard_m
     bool reaches_down = false;                              ///< see TouchOptions::max_contact_height_m
     double tip_outside_m = 0;                               ///< see TouchOptions::max_tip_outside_m
+    std::optional<Eigen::Vector2d> pad;                     ///< the pad's estimate, region frame
   };
   Candidates FindCandidates(const Region& r) const;
   void BuildNearestBackground();
