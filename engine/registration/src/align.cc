@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include "internal.h"
@@ -45,7 +46,9 @@ const OptionTable<AlignOptions>& AlignOptions::Table() {
           .Add("min_inlier_fraction", &O::min_inlier_fraction, Range::AboveUpTo(0, 1))
           .Add("max_rmse_m", &O::max_rmse_m, Range::Above(0))
           .Add("score_points", &O::score_points, Range::AtLeast(10))
-          .Add("early_stop_fraction", &O::early_stop_fraction, Range::AboveUpTo(0, 1));
+          .Add("early_stop_fraction", &O::early_stop_fraction, Range::AboveUpTo(0, 1))
+          .Add("occluder_gap_m", &O::occluder_gap_m, Range::AtLeast(0))
+          .Add("score_margin_m", &O::score_margin_m, Range::AtLeast(0));
   return table;
 }
 bool AlignOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
@@ -190,24 +193,71 @@ namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-// Inlier fraction and RMSE of the scene under target_from_model.
+// Whether the model's surface lies behind q (model frame), at least `gap` further along the ray
+// from the sensor at `eye` through q: q is then something between the sensor and the part. The
+// ray is marched by the distance to the nearest model point (a lower bound on the distance to
+// the sampled surface, less `hit`: the model points' spacing), through the model's bounds.
+bool InFrontOfModel(const Model& model, const Eigen::Vector3f& q, const Eigen::Vector3f& eye, float gap, float hit) {
+  const Eigen::Vector3f u = (q - eye).normalized();
+  const Eigen::AlignedBox3f b = model.bounds();
+  const float reach = (q - b.center()).norm() + 0.5f * b.diagonal().norm();
+  for (float t = gap; t < reach;) {
+    const Eigen::Vector3f p = q + t * u;
+    const int n = model.Nearest(p);
+    if (n < 0) {  // outside the model's grid: a step of its margin's order
+      t += 0.01f;
+      continue;
+    }
+    const float d = (p - model.points()[n]).norm();
+    if (d <= hit) return true;
+    t += std::max(d - hit, 0.5f * hit);
+  }
+  return false;
+}
+
+// Inlier fraction and RMSE of the scene under target_from_model. With `occluder_gap` > 0 and the
+// scene's viewpoint, a point that is no inlier and lies that far or more in front of the model
+// (AlignOptions::occluder_gap_m) is left out of the fraction; with `margin` > 0, so is a point
+// beyond the model's bounding box grown by it (AlignOptions::score_margin_m).
 void Score(const Model& model,
            const Cloud& scene,
            const Eigen::Isometry3d& target_from_model,
            double inlier_distance,
-           AlignReport* r) {
+           AlignReport* r,
+           double occluder_gap = 0,
+           double margin = 0) {
   const Eigen::Isometry3f model_from_target = target_from_model.inverse().cast<float>();
   const float d2max = static_cast<float>(inlier_distance * inlier_distance);
-  int inliers = 0;
+  const bool occluders = occluder_gap > 0 && scene.viewpoint.allFinite();
+  const Eigen::Vector3f eye = model_from_target * scene.viewpoint;
+  // The model points' spacing, about: its samples spread over the surface the sensor can see.
+  const float hit = occluders ? std::max(static_cast<float>(inlier_distance),
+                                         0.6f * model.bounds().diagonal().norm() /
+                                             std::sqrt(static_cast<float>(std::max<size_t>(model.points().size(), 1))))
+                              : 0.0f;
+  Eigen::AlignedBox3f near = model.bounds();
+  near.min() -= Eigen::Vector3f::Constant(static_cast<float>(margin));
+  near.max() += Eigen::Vector3f::Constant(static_cast<float>(margin));
+  int inliers = 0, in_front = 0, outside = 0;
   double sum = 0;
   for (const auto& s : scene.points) {
     const Eigen::Vector3f q = model_from_target * s;
+    if (margin > 0 && !near.contains(q)) {
+      ++outside;
+      continue;
+    }
     const int n = model.Nearest(q);
-    if (n < 0) continue;
-    const float d2 = (q - model.points()[n]).squaredNorm();
-    if (d2 <= d2max) ++inliers, sum += d2;
+    const float d2 = n >= 0 ? (q - model.points()[n]).squaredNorm() : std::numeric_limits<float>::infinity();
+    if (d2 <= d2max) {
+      ++inliers, sum += d2;
+    } else if (occluders && InFrontOfModel(model, q, eye, static_cast<float>(occluder_gap), hit)) {
+      ++in_front;
+    }
   }
-  r->inlier_fraction = scene.points.empty() ? 0 : static_cast<double>(inliers) / scene.points.size();
+  const size_t counted = scene.points.size() - static_cast<size_t>(in_front + outside);
+  r->inlier_fraction = counted == 0 ? 0 : static_cast<double>(inliers) / counted;
+  r->occluder_fraction = scene.points.empty() ? 0 : static_cast<double>(in_front) / scene.points.size();
+  r->outside_fraction = scene.points.empty() ? 0 : static_cast<double>(outside) / scene.points.size();
   r->rmse_m = inliers ? std::sqrt(sum / inliers) : 0;
 }
 
@@ -518,7 +568,7 @@ AlignReport RefineIcp(
   }
   const Eigen::Isometry3d x = Icp(model, scene, ToIso(initial), icp, &r.iterations, &r.icp_stop);
   r.target_from_model = ToPose(x);
-  Score(model, scene, x, icp.inlier_distance_m, &r);
+  Score(model, scene, x, icp.inlier_distance_m, &r, accept.occluder_gap_m, accept.score_margin_m);
   if (scene.viewpoint.allFinite()) {
     // The grid over the scene points near the model only: over the whole region its cells cost
     // more than the ICP (0.7 ms a tracking update); points farther cover nothing anyway.

@@ -92,6 +92,8 @@ const OptionTable<TrackerOptions>& TrackerOptions::Table() {
           .Section("track", &O::track, IcpOptions::Table())
           .Section("recover", &O::recover, IcpOptions::Table())
           .Add("track_min_inlier_fraction", &O::track_min_inlier_fraction, Range::AboveUpTo(0, 1))
+          .Add("track_occluder_gap_m", &O::track_occluder_gap_m, Range::AtLeast(0))
+          .Add("track_score_margin_m", &O::track_score_margin_m, Range::AtLeast(0))
           .Add("search_min_confidence", &O::search_min_confidence, Range::Between(0, 1))
           .Add("search_sure_confidence", &O::search_sure_confidence, Range::Between(0, 1))
           .Add("min_points", &O::min_points, Range::AtLeast(10))
@@ -196,6 +198,7 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
     if (state != TrackState::kTracking) smoother_.Reset();
     e.workbench_from_part = smoother_.Add(r.target_from_model, frame.timestamp_s);
     e.inlier_fraction = r.inlier_fraction;
+    e.occluder_fraction = r.occluder_fraction;
     e.coverage = r.coverage;
     e.confidence = Confidence(r);
     e.rmse_m = r.rmse_m;
@@ -204,6 +207,8 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
   if (last_.valid) {
     AlignOptions accept = options_.align;
     accept.min_inlier_fraction = options_.track_min_inlier_fraction;
+    accept.occluder_gap_m = options_.track_occluder_gap_m;
+    accept.score_margin_m = options_.track_score_margin_m;
     // A fit far from the last pose is not the part moving between two frames: it is ICP pulled
     // onto something else (a hand over the part). Rejected, never published.
     const Eigen::Vector3d centre = model_->bounds().center().cast<double>();

@@ -201,12 +201,13 @@ TEST(PoseSmoother, AveragesARestingPartFollowsAMovingOneAndJumps) {
   EXPECT_LT((s.Add(moved, 12.1) * centre - moved * centre).norm(), 1e-9);
 }
 
-// The seed's scenario: tracked, occluded by the hand, moved and turned 90 degrees, found again.
+// The seed's scenario: tracked, occluded by the hand (tracked on under it, or lost), moved and
+// turned 90 degrees, found again.
 // The seed's scenario on the housing (a flat hand over it looks much like its top face: found by
 // `sar track --move`) and on the bunny.
 class Occlusion : public ::testing::TestWithParam<int> {};
 
-TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
+TEST_P(Occlusion, TracksOnUnderAHandAndFindsTheMovedPart) {
   auto platform = gfx::CreatePlatform();
   const PartCase pc = Parts()[GetParam()];
   rig::Rig rig = RigWith(pc.path);
@@ -234,16 +235,20 @@ TEST_P(Occlusion, ReportsTheLossWhenOccludedAndRecoversTheNewPose) {
   EXPECT_LT((tracker.last().workbench_from_part * centre - truth * centre).norm(), 0.002);
   // The hand covers the part; the part is moved and turned meanwhile.
   sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), {0.0, 0.2, 0.11}));
-  bool reported_loss = false;
+  int published = 0;
   for (int i = 0; i < 5; ++i) {
     const PoseEstimate e = tracker.Update(ReadDepth(sim, rig, 0.2 + i / 30.0, frame++));
-    if (!e.valid) reported_loss = true;
-    // While covered, never a confident wrong pose.
+    // While covered, never a wrong pose: one that is published is right (the hand's readings, in
+    // front of the part, count neither for nor against it), or the loss is reported.
     if (e.valid) {
+      ++published;
       EXPECT_LT((e.workbench_from_part * centre - truth * centre).norm(), 0.005);
     }
   }
-  EXPECT_TRUE(reported_loss);
+  std::cout << "[ figures  ] under the hand: " << published << " of 5 updates published\n";
+  // The hand's readings, above the part or beside it, say nothing about its pose: tracking goes
+  // on (counted against it, they made the tracker report the part lost).
+  EXPECT_GE(published, 3);
   truth = Pose::FromEulerXyz(0, 0, 0.3 + M_PI / 2, {0.08, 0.26, 0}) * pc.upright;
   sim.SetPartPose("part", truth);
   sim.SetPartPose("hand", Pose(Eigen::Quaterniond::Identity(), {1.0, 1.0, 0.5}));

@@ -27,6 +27,13 @@ struct AlignOptions {
   double max_rmse_m = 0.004;          ///< of the inliers, to accept
   int score_points = 400;             ///< cloud points used to score a hypothesis
   double early_stop_fraction = 0.85;  ///< stop when a hypothesis explains this much
+  /// > 0: a cloud point at least this far in front of the model's surface along the sensor's ray
+  /// through it (a hand over the part) counts neither for nor against the fit: it is left out of
+  /// the inlier fraction's denominator. 0: every point counts. Needs the cloud's viewpoint.
+  double occluder_gap_m = 0;
+  /// > 0: only the cloud points within the posed model's bounding box grown by this count for or
+  /// against the fit (the rest are other things on the bench); 0: all of them.
+  double score_margin_m = 0;
   uint64_t seed = 1;
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<AlignOptions>& Table();
@@ -83,8 +90,10 @@ struct AlignReport {
   AlignOutcome outcome = AlignOutcome::kNoPoints;
   IcpStop icp_stop = IcpStop::kNotRun;
   Pose target_from_model;
-  double inlier_fraction = 0;  ///< of the cloud's points
-  double rmse_m = 0;           ///< of the inliers
+  double inlier_fraction = 0;    ///< of the cloud's points (less the occluders, with occluder_gap_m)
+  double rmse_m = 0;             ///< of the inliers
+  double occluder_fraction = 0;  ///< of the cloud's points: in front of the model (AlignOptions::occluder_gap_m)
+  double outside_fraction = 0;   ///< of the cloud's points: beyond AlignOptions::score_margin_m
   /// Of the model's points facing the sensor (within IcpOptions::max_incidence_deg), the
   /// fraction with a cloud point within the inlier distance; -1 without the cloud's viewpoint.
   /// A fit that explains the cloud but leaves part of the model unseen is suspect.

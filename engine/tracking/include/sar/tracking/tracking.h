@@ -70,6 +70,13 @@ struct TrackerOptions {
   registration::IcpOptions track;          ///< frame to frame
   registration::IcpOptions recover;        ///< when tracking fails: wider
   double track_min_inlier_fraction = 0.4;  ///< tracking continues above this (occlusion allowed)
+  /// A tracking update leaves out of its inlier fraction the readings at least this far in front
+  /// of the part (a hand over it: AlignOptions::occluder_gap_m; 0: they count against it).
+  double track_occluder_gap_m = 0.01;
+  /// A tracking update counts only the readings within the part's bounding box grown by this
+  /// (AlignOptions::score_margin_m; 0: the whole region): an arm beside the part, another part on
+  /// the bench, say nothing about its pose.
+  double track_score_margin_m = 0.02;
   /// A search's pose is published when its confidence (inliers x coverage) reaches this: the
   /// lowest threshold at which tracking_reliability's six parts publish at most 0.5 % of poses
   /// more than 5 mm off (docs/tracking.md, "Confidence").
@@ -106,8 +113,11 @@ struct PoseEstimate {
   /// How sure: inlier_fraction x coverage (the inlier fraction alone when there is no coverage).
   /// Predicts the error (docs/tracking.md, "Confidence"); the inlier fraction alone does not.
   double confidence = 0;
-  double inlier_fraction = 0;  ///< of the scene points in the region, the fraction the model explains
-  double coverage = -1;        ///< of the model's surface facing the sensor, the fraction the readings cover
+  /// Of the scene points in the region (less those in front of the part, while tracking), the
+  /// fraction the model explains.
+  double inlier_fraction = 0;
+  double occluder_fraction = 0;  ///< of the scene points: in front of the part (a hand), left out
+  double coverage = -1;          ///< of the model's surface facing the sensor, the fraction the readings cover
   double rmse_m = 0;
   double timestamp_s = 0;  ///< of the frame it comes from
   double seconds = 0;      ///< time this update took
