@@ -256,6 +256,7 @@ void Score(const Model& model,
   }
   const size_t counted = scene.points.size() - static_cast<size_t>(in_front + outside);
   r->inlier_fraction = counted == 0 ? 0 : static_cast<double>(inliers) / counted;
+  r->scored_points = static_cast<int>(counted);
   r->occluder_fraction = scene.points.empty() ? 0 : static_cast<double>(in_front) / scene.points.size();
   r->outside_fraction = scene.points.empty() ? 0 : static_cast<double>(outside) / scene.points.size();
   r->rmse_m = inliers ? std::sqrt(sum / inliers) : 0;

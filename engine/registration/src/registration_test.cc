@@ -104,6 +104,55 @@ Eigen::Vector3d Moved(const Eigen::Vector3d& q, const Vector6d& delta) {
 // "Visible from above" is above in the part's pose on the bench: the same box, with the model's
 // +y up (a mesh drawn y-up), keeps its y = +3 cm face and drops the y = -3 cm one, which lies on
 // the bench, but for a rim along its edges.
+// A hand over the part and an object elsewhere on the bench: with occluder_gap_m and
+// score_margin_m they count neither for nor against the fit; without, against it.
+TEST(AlignReport, LeavesOutReadingsInFrontOfThePartAndAwayFromIt) {
+  const auto model = BoxModel();
+  const Pose truth = Pose::FromEulerXyz(0, 0, 0.3, {0.05, 0.2, 0});
+  Cloud cloud = CloudOf(*model, truth, 0.0003, 4);
+  cloud.viewpoint = Eigen::Vector3f(0.05f, 0.75f, 1.0f);  // the sensor, above and behind
+  const size_t part = cloud.points.size();
+  // A hand: a 6 x 4 cm sheet of readings 1.5 cm in front of the box's top, on the rays to it.
+  const Eigen::Vector3f top = (truth * Eigen::Vector3d(0, 0, 0.04)).cast<float>();
+  size_t hand = 0;
+  for (float x = -0.03f; x <= 0.03f; x += 0.004f) {
+    for (float y = -0.02f; y <= 0.02f; y += 0.004f, ++hand) {
+      const Eigen::Vector3f on_top = top + Eigen::Vector3f(x, y, 0);
+      cloud.points.push_back(on_top + 0.015f * (cloud.viewpoint - on_top).normalized());
+    }
+  }
+  // Something else on the bench, 20 cm away.
+  size_t other = 0;
+  for (float x = 0; x < 0.04f; x += 0.004f)
+    for (float y = 0; y < 0.04f; y += 0.004f, ++other) cloud.points.emplace_back(-0.2f + x, 0.1f + y, 0.02f);
+  IcpOptions icp;  // as a tracking update: correspondences within 1 cm
+  icp.symmetric_weight = 0;
+  icp.max_distance_m = 0.01;
+  AlignOptions accept;
+  const AlignReport all = RefineIcp(*model, cloud, truth, icp, accept);
+  EXPECT_NEAR(all.inlier_fraction, static_cast<double>(part) / cloud.points.size(), 0.03);
+  EXPECT_EQ(all.occluder_fraction, 0);
+  EXPECT_EQ(all.scored_points, static_cast<int>(cloud.points.size()));
+  accept.occluder_gap_m = 0.01;
+  accept.score_margin_m = 0.02;
+  const AlignReport aside = RefineIcp(*model, cloud, truth, icp, accept);
+  EXPECT_TRUE(aside.success) << aside.reason;
+  EXPECT_GT(aside.inlier_fraction, 0.97);
+  EXPECT_NEAR(aside.occluder_fraction, static_cast<double>(hand) / cloud.points.size(), 0.02);
+  EXPECT_NEAR(aside.outside_fraction, static_cast<double>(other) / cloud.points.size(), 0.005);
+  EXPECT_NEAR(aside.scored_points, static_cast<int>(part), 0.03 * part);
+  // Readings just over the surface (a finger resting on the part, under the 1 cm gap) still
+  // count against it.
+  Cloud touching = CloudOf(*model, truth, 0.0003, 5);
+  touching.viewpoint = cloud.viewpoint;
+  const size_t n = touching.points.size();
+  for (size_t i = 0; i < n; i += 2) touching.points[i] += 0.006f * (cloud.viewpoint - touching.points[i]).normalized();
+  IcpOptions once = icp;
+  once.max_iterations = 1;
+  const AlignReport close = RefineIcp(*model, touching, truth, once, accept);
+  EXPECT_LT(close.occluder_fraction, 0.02);
+}
+
 TEST(Model, KeepsTheFacesSeenFromItsUpDirection) {
   const Mesh box =
       MakeMesh({Transformed(MakeBox({0.1f, 0.06f, 0.04f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.02f)))});

@@ -220,14 +220,20 @@ PoseEstimate PartTracker::Update(const DepthFrame& frame) {
                           180 / M_PI;
       return jump <= options_.max_jump_m && turn <= options_.max_jump_deg;
     };
+    // The fraction is of the readings near the part, not in front of it: a handful of stray
+    // readings where a part was lifted away would explain themselves. (ICP needs 6.)
+    constexpr int kMinScoredPoints = 20;
+    auto enough = [&](const AlignReport& a) { return a.scored_points >= kMinScoredPoints; };
     const AlignReport r = RefineIcp(*model_, scene, last_.workbench_from_part, options_.track, accept);
-    if (r.success && plausible(r)) return take(r, TrackState::kTracking);
+    if (r.success && enough(r) && plausible(r)) return take(r, TrackState::kTracking);
     AlignReport rr = RefineIcp(*model_, scene, last_.workbench_from_part, options_.recover, accept);
-    if (rr.success && plausible(rr)) return take(rr, TrackState::kRecovering);
+    if (rr.success && enough(rr) && plausible(rr)) return take(rr, TrackState::kRecovering);
     // Lost: say so (no pose), and search again from the next frame on.
     e.state = TrackState::kLost;
-    e.reason = "tracking lost: " +
-               (rr.success ? std::string("the fit jumped further than a part moves in a frame") : rr.reason);
+    e.reason =
+        "tracking lost: " + (!rr.success   ? rr.reason
+                             : !enough(rr) ? "too few readings near the part (" + std::to_string(rr.scored_points) + ")"
+                                           : std::string("the fit jumped further than a part moves in a frame"));
     return finish(e);
   }
   registration::EstimateNormals(&scene, options_.preprocess.normal_radius_m, viewpoint_);

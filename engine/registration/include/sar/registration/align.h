@@ -94,6 +94,7 @@ struct AlignReport {
   double rmse_m = 0;             ///< of the inliers
   double occluder_fraction = 0;  ///< of the cloud's points: in front of the model (AlignOptions::occluder_gap_m)
   double outside_fraction = 0;   ///< of the cloud's points: beyond AlignOptions::score_margin_m
+  int scored_points = 0;         ///< the cloud points the inlier fraction is of
   /// Of the model's points facing the sensor (within IcpOptions::max_incidence_deg), the
   /// fraction with a cloud point within the inlier distance; -1 without the cloud's viewpoint.
   /// A fit that explains the cloud but leaves part of the model unseen is suspect.
