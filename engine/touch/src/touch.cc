@@ -426,27 +426,27 @@ CapsuleParams FitCapsule(const FingerEvidence& ev, double r, CapsuleParams q, do
 // it ends. (The rough guess takes the readings' outline for the finger's: off by 4.0 mm median,
 // 10.1 mm p95, on pads beside a button on the structured-light twin, against 2.9 and 7.2 mm:
 // docs/teaching.md.) None from too few readings. (TouchOptions::max_tip_outside_m.)
-std::optional<Eigen::Vector2d> EstimatePad(const FingerEvidence& ev, double radius_m) {
+std::optional<Eigen::Vector2d> EstimatePad(FingerEvidence ev, double radius_m) {
   if (ev.readings.size() < 10) return std::nullopt;
   Eigen::Vector2d body;
   const Eigen::Vector2d rough = RoughPad(ev.readings, &body);
   // The clear rays that matter end near the finger.
   Eigen::Vector2d lo = ev.readings[0].head<2>(), hi = lo;
   for (const Eigen::Vector3d& p : ev.readings) lo = lo.cwiseMin(p.head<2>()), hi = hi.cwiseMax(p.head<2>());
-  FingerEvidence near;
-  near.sensor = ev.sensor;
-  near.readings = ev.readings;
   const double grow = 1.5 * radius_m;
-  for (const Eigen::Vector3d& p : ev.clear) {
-    if ((p.head<2>().array() >= lo.array() - grow).all() && (p.head<2>().array() <= hi.array() + grow).all())
-      near.clear.push_back(p);
-  }
+  ev.clear.erase(std::remove_if(ev.clear.begin(),
+                                ev.clear.end(),
+                                [&](const Eigen::Vector3d& p) {
+                                  return (p.head<2>().array() < lo.array() - grow).any() ||
+                                         (p.head<2>().array() > hi.array() + grow).any();
+                                }),
+                 ev.clear.end());
   CapsuleParams best = CapsuleParams::Zero();
   double best_cost = std::numeric_limits<double>::infinity();
   for (double tilt_deg : {5.0, 40.0}) {
     double cost = 0;
-    const CapsuleParams fit = FitCapsule(
-        near, radius_m, {rough.x(), rough.y(), tilt_deg * M_PI / 180, std::atan2(body.y(), body.x())}, &cost);
+    const CapsuleParams fit =
+        FitCapsule(ev, radius_m, {rough.x(), rough.y(), tilt_deg * M_PI / 180, std::atan2(body.y(), body.x())}, &cost);
     if (cost < best_cost) best = fit, best_cost = cost;
   }
   return Eigen::Vector2d(best[0], best[1]);
@@ -467,6 +467,7 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   std::vector<Eigen::Vector2d> ring;
   FingerEvidence finger;  // box and ring: the finger's readings, region frame; and clear rays
   finger.sensor = rt;
+  std::vector<uint32_t> background;  // pixels whose rays reach the bench (buttons only)
   const bool button = region.kind == Region::Kind::kButton;
   double lowest[3] = {1e9, 1e9, 1e9};
   for (uint32_t i : candidates_[ri].pixels) {
@@ -475,13 +476,7 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
     const double z = mm / 1000.0;
     if (bg && near_[i] > 0 &&
         z > near_[i] - std::max(options_.background_sigmas * near_sigma_[i], options_.background_min_m)) {
-      if (button) {
-        // The background: this ray reaches the bench past whatever stands near the button. Its end
-        // a little above the bench, where a finger pressing on it would already be in the way.
-        const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;
-        const double up = options_.min_height_m;
-        if (p.z() < up && rt.z() > up) finger.clear.push_back(p + (rt - p) * (up - p.z()) / (rt.z() - p.z()));
-      }
+      if (button) background.push_back(i);  // a clear ray, back-projected only if the pad is fitted
       continue;
     }
     const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * z) + rt;  // in the region's frame
@@ -515,8 +510,16 @@ TouchDetector::Reading TouchDetector::Measure(size_t ri, const DepthFrame& f) co
   reading.reaches_down = region.kind != Region::Kind::kStrip || lowest[2] < options_.max_contact_height_m;
   reading.guard_count = static_cast<int>(ring.size());
   // Only buttons: a strip's box is long, and its touch must reach down instead.
-  if (button) {
-    reading.pad = EstimatePad(finger, options_.pad_finger_radius_m);  // too few readings to tell: no objection
+  if (button && finger.readings.size() >= 10) {
+    // The background: these rays reach the bench past whatever stands near the button. Each
+    // ends a little above the bench, where a finger pressing on it would already be in the way.
+    const double up = options_.min_height_m;
+    for (uint32_t i : background) {
+      const Eigen::Vector3d p = rr * (rays_[i].cast<double>() * (f.depth_mm[i] / 1000.0)) + rt;
+      if (p.z() < up && rt.z() > up) finger.clear.push_back(p + (rt - p) * (up - p.z()) / (rt.z() - p.z()));
+    }
+    reading.pad =
+        EstimatePad(std::move(finger), options_.pad_finger_radius_m);  // too few readings to tell: no objection
     if (reading.pad)
       reading.tip_outside_m = std::max({std::abs(reading.pad->x()) - hx, std::abs(reading.pad->y()) - hy, 0.0});
   }
