@@ -25,7 +25,7 @@ class SimDepthSource final : public FrameSource {
         start_(Clock::now()),
         first_(o.first_frame),
         index_(o.first_frame) {
-    sim_.SetHand(o.script.hand);
+    sim_.Play(o.script);
   }
   std::string Describe() const override { return "simulated depth sensor"; }
   bool HasDepth() const override { return true; }
@@ -81,7 +81,7 @@ class SimBenchCamera final : public BenchCamera {
  public:
   SimBenchCamera(const rig::Rig& rig, gfx::Platform& platform, const rig::OperatorScript& script)
       : sim_(rig, platform) {
-    sim_.SetHand(script.hand);
+    sim_.Play(script);
   }
   Image Capture(const Image& projector_image, double t_s, uint64_t frame_index) override {
     return sim_.RenderCamera(projector_image, t_s, frame_index).frame.image;

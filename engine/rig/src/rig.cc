@@ -1,5 +1,6 @@
 #include "sar/rig/rig.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 
@@ -101,6 +102,7 @@ Pose WorkbenchFromFirstBoard(const Chessboard& board) {
 
 Rig WithOnlyTheBoard(Rig rig) {
   rig.scene.parts.clear();
+  rig.scene.bins.clear();
   rig.scene.hand.clear();
   return rig;
 }
@@ -394,7 +396,7 @@ void ReadChessboard(const YamlNode& cb, Chessboard* board_out) {
 
 void ReadParts(const YamlNode& parts, const std::string& path, SimScene* scene) {
   for (const YamlNode& pn : parts.Items()) {
-    pn.CheckKeys({"name", "mesh", "scale", "albedo", "specular", "workbench_from_object"});
+    pn.CheckKeys({"name", "mesh", "scale", "albedo", "specular", "workbench_from_object", "in_bin"});
     SimPart part;
     part.name = pn.Get<std::string>("name", "part " + std::to_string(scene->parts.size()));
     part.mesh = ResolveBeside(path, pn["mesh"].AsString());
@@ -406,7 +408,38 @@ void ReadParts(const YamlNode& parts, const std::string& path, SimScene* scene) 
       if (!(part.specular >= 0 && part.specular <= 1)) sp->Fail("specular must lie between 0 and 1");
     }
     if (auto pose = pn.Find("workbench_from_object")) part.workbench_from_object = ParsePose(*pose);
+    if (auto b = pn.Find("in_bin")) {
+      part.in_bin = b->AsString();
+      const auto& bins = scene->bins;
+      if (std::none_of(bins.begin(), bins.end(), [&](const SimBin& bin) { return bin.name == part.in_bin; }))
+        b->Fail("no bin named '" + part.in_bin + "' in scene.bins");
+    }
+    for (const SimPart& other : scene->parts)
+      if (other.name == part.name) pn["name"].Fail("a second part named '" + part.name + "'");
     scene->parts.push_back(part);
+  }
+}
+
+void ReadBins(const YamlNode& bins, SimScene* scene) {
+  for (const YamlNode& bn : bins.Items()) {
+    bn.CheckKeys({"name", "workbench_from_bin", "size_mm", "wall_mm", "albedo"});
+    SimBin bin;
+    bin.name = bn["name"].AsString();
+    for (const SimBin& other : scene->bins)
+      if (other.name == bin.name) bn["name"].Fail("a second bin named '" + bin.name + "'");
+    bin.workbench_from_bin = ParsePose(bn["workbench_from_bin"]);
+    if (auto sz = bn.Find("size_mm")) {
+      const auto v = sz->AsDoubles(3);
+      bin.size_m = Eigen::Vector3d(v[0], v[1], v[2]) / 1000;
+      if (!(bin.size_m.minCoeff() > 0)) sz->Fail("sizes must be positive");
+    }
+    if (auto w = bn.Find("wall_mm")) {
+      bin.wall_m = w->AsDouble() / 1000;
+      if (!(bin.wall_m > 0 && 2 * bin.wall_m < bin.size_m.head<2>().minCoeff() && bin.wall_m < bin.size_m.z()))
+        w->Fail("the wall must be thinner than half the bin and lower than its walls");
+    }
+    if (auto a = bn.Find("albedo")) bin.albedo = Albedo(*a);
+    scene->bins.push_back(bin);
   }
 }
 
@@ -481,13 +514,14 @@ Rig LoadRig(const std::string& path_in) {
   if (auto t = root.Find("twin")) ReadTwin(*t, &rig.scene);
   if (auto c = root.Find("calibration")) ReadCalibration(*c, path, &rig);
   if (auto s = root.Find("scene")) {
-    s->CheckKeys({"ambient", "bench", "chessboard", "parts", "hand"});
+    s->CheckKeys({"ambient", "bench", "chessboard", "bins", "parts", "hand"});
     rig.scene.ambient = NonNegative(*s, "ambient", rig.scene.ambient);
     if (auto b = s->Find("bench")) ReadBench(*b, &rig.scene);
     if (auto cb = s->Find("chessboard")) {
       rig.scene.has_chessboard = true;
       ReadChessboard(*cb, &rig.scene.chessboard);
     }
+    if (auto bins = s->Find("bins")) ReadBins(*bins, &rig.scene);  // before the parts that start in them
     if (auto parts = s->Find("parts")) ReadParts(*parts, path, &rig.scene);
     if (auto h = s->Find("hand")) ReadHand(*h, &rig.scene);
   }

@@ -90,6 +90,37 @@ TEST(Rig, ErrorsNameFileLineAndKey) {
   EXPECT_EQ(e.where().key, "scene.parts[0].specular");
 }
 
+TEST(Rig, BinsAndPartsThatStartInThem) {
+  const std::string housing = test::SourceDir() + "/content/demo/gearbox_housing.glb";
+  const std::string bins =
+      "scene:\n  bins:\n    - {name: left, workbench_from_bin: {translation: [-0.3, 0.05, 0]}, size_mm: [120, 90, "
+      "35], wall_mm: 3}\n    - {name: right, workbench_from_bin: {translation: [0.3, 0.05, 0]}}\n";
+  const Rig rig = LoadRig(WriteRig("b0.yaml",
+                                   std::string("version: 1\n") + kDevices + bins +
+                                       "  parts:\n    - {name: h, mesh: " + housing + ", in_bin: left}\n"));
+  ASSERT_EQ(rig.scene.bins.size(), 2u);
+  EXPECT_EQ(rig.scene.bins[0].name, "left");
+  EXPECT_NEAR(rig.scene.bins[0].size_m.z(), 0.035, 1e-12);
+  EXPECT_NEAR(rig.scene.bins[0].wall_m, 0.003, 1e-12);
+  EXPECT_NEAR(rig.scene.bins[1].size_m.x(), 0.14, 1e-12) << "the default size";
+  EXPECT_EQ(rig.scene.parts[0].in_bin, "left");
+  EXPECT_TRUE(WithOnlyTheBoard(rig).scene.bins.empty());
+  auto e = Expect(WriteRig("b1.yaml",
+                           std::string("version: 1\n") + kDevices + bins +
+                               "  parts:\n    - {name: h, mesh: " + housing + ", in_bin: middle}\n"));
+  EXPECT_EQ(e.where().key, "scene.parts[0].in_bin");
+  EXPECT_NE(std::string(e.what()).find("no bin named 'middle'"), std::string::npos);
+  e = Expect(
+      WriteRig("b2.yaml",
+               std::string("version: 1\n") + kDevices +
+                   "scene:\n  bins:\n    - {name: a, workbench_from_bin: {translation: [0, 0, 0]}, wall_mm: 80}\n"));
+  EXPECT_EQ(e.where().key, "scene.bins[0].wall_mm");
+  e = Expect(WriteRig("b3.yaml",
+                      std::string("version: 1\n") + kDevices + bins + "  parts:\n    - {name: h, mesh: " + housing +
+                          "}\n    - {name: h, mesh: " + housing + "}\n"));
+  EXPECT_EQ(e.where().key, "scene.parts[1].name");
+}
+
 TEST(Rig, ADepthProfileSetsItsKeysAndLaterKeysOverrideIt) {
   const char* devices = R"(
 projector: {width: 1024, height: 768, fx: 1400, fy: 1400, cx: 512, cy: 760, look_at: {eye: [0, -0.4, 1], target: [0, 0, 0]}}

@@ -72,6 +72,51 @@ Mesh FingerMesh(double radius, double length) {
   return MakeMesh({tip, body});
 }
 
+// A bin: a floor and four walls, open at the top; its frame at the footprint's centre on the bench.
+Mesh BinMesh(const rig::SimBin& b) {
+  const float x = static_cast<float>(b.size_m.x()), y = static_cast<float>(b.size_m.y());
+  const float h = static_cast<float>(b.size_m.z()), w = static_cast<float>(b.wall_m);
+  auto box = [](float sx, float sy, float sz, float cx, float cy, float cz) {
+    return Transformed(MakeBox({sx, sy, sz}), Eigen::Affine3f(Eigen::Translation3f(cx, cy, cz)));
+  };
+  return MakeMesh({box(x, y, w, 0, 0, w / 2),
+                   box(x, w, h, 0, (y - w) / 2, h / 2),
+                   box(x, w, h, 0, -(y - w) / 2, h / 2),
+                   box(w, y - 2 * w, h, (x - w) / 2, 0, h / 2),
+                   box(w, y - 2 * w, h, -(x - w) / 2, 0, h / 2)});
+}
+
+// The mesh's vertices in metres (object frame), for where a hand grips a part.
+std::vector<Eigen::Vector3d> ScaledVertices(const Mesh& m, double scale) {
+  std::vector<Eigen::Vector3d> v;
+  for (const MeshPrimitive& p : m.primitives)
+    for (const Eigen::Vector3f& q : p.positions) v.push_back(q.cast<double>() * scale);
+  return v;
+}
+
+// Where a hand takes hold of a part at `pose`: the middle of its footprint, at its top.
+Eigen::Vector3d GripPoint(const std::vector<Eigen::Vector3d>& vertices, const Pose& pose) {
+  Eigen::AlignedBox3d box;
+  for (const Eigen::Vector3d& v : vertices) box.extend(pose * v);
+  return {box.center().x(), box.center().y(), box.max().z()};
+}
+
+// From a to b as u goes 0..1, easing in and out (a hand starts and stops smoothly).
+double Ease(double u) {
+  u = std::clamp(u, 0.0, 1.0);
+  return u * u * (3 - 2 * u);
+}
+Pose Between(const Pose& a, const Pose& b, double u) {
+  const double e = Ease(u);
+  return {a.rotation().slerp(e, b.rotation()), (1 - e) * a.translation() + e * b.translation()};
+}
+Eigen::Vector3d Between(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double u) {
+  const double e = Ease(u);
+  return (1 - e) * a + e * b;
+}
+// Where t lies in [t0, t0 + d] as 0..1.
+double Phase(double t, double t0, double d) { return d > 0 ? (t - t0) / d : 1.0; }
+
 void GaussianKernel(std::vector<float>& k, double sigma) {
   const int r = std::max(1, static_cast<int>(std::ceil(3 * sigma)));
   k.assign(2 * r + 1, 0);
@@ -247,7 +292,9 @@ struct Simulator::Impl {
   std::vector<float> depth_return;     ///< the light a surface returns (DepthDevice::min_return); empty: not needed
   std::vector<float> depth_multipath;  ///< time of flight: the depth error of one-bounce light, metres
   std::vector<float> warp_px;          ///< the device's fixed disparity error (structured light), pixels
-  std::vector<std::shared_ptr<const Mesh>> part_meshes;
+  std::vector<std::shared_ptr<const Mesh>> part_meshes, bin_meshes;
+  std::vector<std::vector<Eigen::Vector3d>> part_vertices;  ///< per part, metres, object frame
+  std::vector<rig::Carry> carries;                          ///< Play: in time order
   // Per view: the remap from output pixels to a distortion-free canvas, and the canvas target.
   struct ViewCache {
     DistortionRemap remap;
@@ -262,12 +309,15 @@ struct Simulator::Impl {
         MakeMesh({MakeQuad(static_cast<float>(s.bench_size_m.x()), static_cast<float>(s.bench_size_m.y()))}));
     if (s.has_chessboard) board = std::make_shared<const Mesh>(ChessboardMesh(s.chessboard));
     finger = std::make_shared<const Mesh>(FingerMesh(s.finger_radius_m, s.finger_length_m));
-    for (const rig::SimPart& part : s.parts) {
+    for (const rig::SimBin& b : s.bins) bin_meshes.push_back(std::make_shared<const Mesh>(BinMesh(b)));
+    for (rig::SimPart& part : rig.scene.parts) {
       try {
         part_meshes.push_back(std::make_shared<const Mesh>(LoadMesh(part.mesh)));
       } catch (const InputError& e) {
         throw InputError({rig.source, 0, 0, "scene.parts." + part.name + ".mesh"}, e.what());
       }
+      part_vertices.push_back(ScaledVertices(*part_meshes.back(), part.scale));
+      if (!part.in_bin.empty()) StandInBin(part, part_vertices.back());
     }
     Prepare(camera_view, rig.camera.intrinsics);
     Prepare(projector_view, rig.projector.intrinsics);
@@ -278,6 +328,77 @@ struct Simulator::Impl {
       ek.fx *= 0.8, ek.fy *= 0.8, ek.distortion = {}, ek.skew = 0;
       Prepare(emitter_view, ek);
     }
+  }
+
+  // A part that starts in a bin: turned as its pose says, its lowest point on the bin's floor,
+  // the middle of its footprint at the pose's offset from the bin's centre.
+  void StandInBin(rig::SimPart& part, const std::vector<Eigen::Vector3d>& vertices) {
+    const auto& bins = rig.scene.bins;
+    const auto bin =
+        std::find_if(bins.begin(), bins.end(), [&](const rig::SimBin& b) { return b.name == part.in_bin; });
+    SAR_CHECK_MSG(bin != bins.end(), "no bin named " << part.in_bin);
+    const Pose turned(part.workbench_from_object.rotation(), Eigen::Vector3d::Zero());
+    Eigen::AlignedBox3d box;
+    for (const Eigen::Vector3d& v : vertices) box.extend(turned * v);
+    const Eigen::Vector3d offset = part.workbench_from_object.translation();
+    const Eigen::Vector3d floor(offset.x(), offset.y(), bin->wall_m);
+    const Eigen::Vector3d footprint(box.center().x(), box.center().y(), box.min().z());
+    part.workbench_from_object = bin->workbench_from_bin * Pose(turned.rotation(), floor - footprint);
+  }
+
+  int PartIndex(const std::string& name) const {
+    for (size_t i = 0; i < rig.scene.parts.size(); ++i)
+      if (rig.scene.parts[i].name == name) return static_cast<int>(i);
+    return -1;
+  }
+
+  // Part i at time t: where it starts, moved by the carries up to t.
+  Pose PartPoseAt(size_t i, double t) const {
+    const rig::SimPart& part = rig.scene.parts[i];
+    Pose pose = part.workbench_from_object;
+    for (const rig::Carry& c : carries) {
+      if (c.part != part.name) continue;
+      if (t <= c.GripS()) return pose;
+      const Pose up(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, c.lift_m));
+      const Pose lifted = up * pose, above = up * c.to;
+      double t0 = c.GripS();
+      if (t < t0 + c.lift_s) return Between(pose, lifted, Phase(t, t0, c.lift_s));
+      t0 += c.lift_s;
+      if (t < t0 + c.move_s) return Between(lifted, above, Phase(t, t0, c.move_s));
+      t0 += c.move_s;
+      if (t < t0 + c.place_s) return Between(above, c.to, Phase(t, t0, c.place_s));
+      pose = c.to;
+    }
+    return pose;
+  }
+
+  // The fingertip at time t: a carry's while it lasts, else the hand's own path.
+  bool FingertipAt(double t, Eigen::Vector3d* tip) const {
+    for (const rig::Carry& c : carries) {
+      if (t < c.start_s || t > c.EndS()) continue;
+      const int i = PartIndex(c.part);
+      const std::vector<Eigen::Vector3d>& v = part_vertices[static_cast<size_t>(i)];
+      const Eigen::Vector3d grip = GripPoint(v, PartPoseAt(static_cast<size_t>(i), c.GripS()));
+      const Eigen::Vector3d above_grip = grip + Eigen::Vector3d(0, 0, 0.05);
+      // Where the hand comes from and goes to: its own path, or above and in front of the part.
+      Eigen::Vector3d from = grip + Eigen::Vector3d(0, -0.25, 0.25), to = from;
+      if (rig.scene.FingertipAt(c.start_s, &from)) rig.scene.FingertipAt(c.EndS(), &to);
+      const double approach = 0.7 * c.reach_s;
+      if (t < c.start_s + approach) {
+        *tip = Between(from, above_grip, Phase(t, c.start_s, approach));
+      } else if (t < c.GripS()) {
+        *tip = Between(above_grip, grip, Phase(t, c.start_s + approach, c.reach_s - approach));
+      } else if (t <= c.ReleaseS()) {
+        *tip = GripPoint(v, PartPoseAt(static_cast<size_t>(i), t));
+      } else {
+        const Eigen::Vector3d put = GripPoint(v, c.to), above_put = put + Eigen::Vector3d(0, 0, 0.05);
+        const double up = 0.4 * c.retreat_s;
+        *tip = t < c.ReleaseS() + up ? Between(put, above_put, Phase(t, c.ReleaseS(), up))
+                                     : Between(above_put, to, Phase(t, c.ReleaseS() + up, c.retreat_s - up));
+      }
+      return true;
+    }
+    return rig.scene.FingertipAt(t, tip);
   }
 
   void Prepare(ViewCache& v, const PinholeCamera& k) {
@@ -309,12 +430,16 @@ struct Simulator::Impl {
       const Pose lift({Eigen::Quaterniond::Identity()}, Eigen::Vector3d(0, 0, rig::Chessboard::kThicknessM));
       add(board, rig.scene.chessboard.workbench_from_board * lift, {1, 1, 1}, 1.0, "chessboard");
     }
+    for (size_t i = 0; i < rig.scene.bins.size(); ++i) {
+      const rig::SimBin& b = rig.scene.bins[i];
+      add(bin_meshes[i], b.workbench_from_bin, b.albedo, 1.0, "bin " + b.name);
+    }
     for (size_t i = 0; i < rig.scene.parts.size(); ++i) {
       const rig::SimPart& p = rig.scene.parts[i];
-      add(part_meshes[i], p.workbench_from_object, p.albedo, p.scale, p.name);
+      add(part_meshes[i], PartPoseAt(i, t), p.albedo, p.scale, p.name);
     }
     Eigen::Vector3d tip;
-    if (finger && rig.scene.FingertipAt(t, &tip)) {
+    if (finger && FingertipAt(t, &tip)) {
       // The finger comes down from above, tilted towards where it comes from: the operator's
       // side (-y) turned by the azimuth. A finger of another radius is the mesh scaled.
       const double tilt = rig.scene.finger_tilt_deg * M_PI / 180.0, az = finger_azimuth_deg * M_PI / 180.0;
@@ -798,6 +923,40 @@ void Simulator::SetFinger(double radius_m, double tilt_deg, double azimuth_deg) 
 }
 
 void Simulator::SetHand(std::vector<rig::HandKeyframe> keyframes) { impl_->rig.scene.hand = std::move(keyframes); }
+
+void Simulator::Play(const rig::OperatorScript& script) {
+  std::vector<rig::Carry> carries = script.carries;
+  std::stable_sort(
+      carries.begin(), carries.end(), [](const rig::Carry& a, const rig::Carry& b) { return a.start_s < b.start_s; });
+  for (size_t k = 0; k < carries.size(); ++k) {
+    const rig::Carry& c = carries[k];
+    if (impl_->PartIndex(c.part) < 0)
+      throw InputError({"operator script", 0, 0, "carries"},
+                       "the operator's script carries '" + c.part + "', which the twin does not have");
+    if (!(c.reach_s >= 0 && c.lift_s >= 0 && c.move_s >= 0 && c.place_s >= 0 && c.retreat_s >= 0 && c.lift_m >= 0))
+      throw InputError({"operator script", 0, 0, "carries"},
+                       "the operator's carry of '" + c.part + "' at " + std::to_string(c.start_s) +
+                           " s has a negative duration or lift");
+    if (k > 0 && c.start_s < carries[k - 1].EndS())
+      throw InputError({"operator script", 0, 0, "carries"},
+                       "the operator's carry of '" + c.part + "' at " + std::to_string(c.start_s) +
+                           " s starts before the one of '" + carries[k - 1].part + "' ends");
+  }
+  impl_->rig.scene.hand = script.hand;
+  impl_->carries = std::move(carries);
+}
+
+Pose Simulator::PartPoseAt(const std::string& name, double t_s) const {
+  const int i = impl_->PartIndex(name);
+  SAR_CHECK_MSG(i >= 0, "no part named " << name);
+  return impl_->PartPoseAt(static_cast<size_t>(i), t_s);
+}
+
+std::optional<Eigen::Vector3d> Simulator::FingertipAt(double t_s) const {
+  Eigen::Vector3d tip;
+  if (!impl_->FingertipAt(t_s, &tip)) return std::nullopt;
+  return tip;
+}
 
 DepthFrame Simulator::RenderDepth(double t, uint64_t frame_index, const PixelRect* only) {
   Impl& s = *impl_;

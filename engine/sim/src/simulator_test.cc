@@ -594,6 +594,119 @@ TEST_F(SimulatorTest, TimeOfFlightMultipathReadsAConcaveCornerFarther) {
   EXPECT_LT(std::abs(open), 0.1);
 }
 
+// ---- The assembling twin (issue #11): parts start in bins, the operator's hand carries them.
+
+// The height (workbench z) the depth sensor reads where it sees `p`: the median of the 5 x 5
+// pixels around p's image, back-projected with the devices as drawn. NaN without readings.
+double HeightSeenAt(const DepthFrame& f, const rig::Rig& rig, const Eigen::Vector3d& p) {
+  const PinholeCamera& k = rig.depth.intrinsics;
+  const Pose& workbench_from_depth = rig.depth.workbench_from_device;
+  const Eigen::Vector2d px = k.Project(workbench_from_depth.Inverse() * p);
+  std::vector<double> z;
+  for (int dy = -2; dy <= 2; ++dy) {
+    for (int dx = -2; dx <= 2; ++dx) {
+      const int x = static_cast<int>(std::lround(px.x())) + dx, y = static_cast<int>(std::lround(px.y())) + dy;
+      if (x < 0 || y < 0 || x >= f.width || y >= f.height) continue;
+      const uint16_t mm = f.depth_mm[static_cast<size_t>(y) * f.width + x];
+      const auto ray = k.Unproject({x, y});
+      if (mm == 0 || !ray) continue;
+      z.push_back((workbench_from_depth * (*ray / ray->z() * (mm / 1000.0))).z());
+    }
+  }
+  if (z.empty()) return std::nan("");
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  return z[z.size() / 2];
+}
+
+TEST_F(SimulatorTest, TheOperatorsHandCarriesAPartFromItsBinOntoTheAssembly) {
+  const std::string demo = test::SourceDir() + "/content/demo/";
+  rig::Rig rig = rig::AsDrawn(rig::WithOnlyTheBoard(rig::LoadRig("sim")));
+  ASSERT_TRUE(rig.depth.ApplyProfile("ideal"));
+  const Pose housing = Pose::FromEulerXyz(0, 0, 20 * M_PI / 180, {0.0, 0.20, 0.0});
+  rig::SimBin bin;
+  bin.name = "left";
+  bin.workbench_from_bin = Pose::FromEulerXyz(0, 0, 0, {-0.30, 0.05, 0.0});
+  rig.scene.bins.push_back(bin);
+  rig.scene.parts.push_back({"housing", demo + "gearbox_housing.glb", 1.0, {0.6, 0.6, 0.62}, housing});
+  // The bearing is drawn where it sits on the housing's boss (the housing's frame): in the bin
+  // it lies upside down, 2 cm right of the bin's centre.
+  rig::SimPart bearing{
+      "bearing", demo + "parts/bearing.glb", 1.0, {0.7, 0.7, 0.72}, Pose::FromEulerXyz(M_PI, 0, 0, {0.02, 0.0, 0.0})};
+  bearing.in_bin = "left";
+  rig.scene.parts.push_back(bearing);
+  Simulator sim(rig, *platform_);
+
+  // In the bin: upside down, its lowest point on the floor, its footprint's middle at the offset.
+  const Mesh mesh = LoadMesh(demo + "parts/bearing.glb");
+  const Pose start = sim.PartPose("bearing");
+  auto bounds = [&](const Pose& pose) {
+    Eigen::AlignedBox3d box;
+    for (const MeshPrimitive& p : mesh.primitives)
+      for (const Eigen::Vector3f& v : p.positions) box.extend(pose * v.cast<double>());
+    return box;
+  };
+  const Eigen::AlignedBox3d box = bounds(start);
+  EXPECT_NEAR(box.min().z(), bin.wall_m, 1e-9);
+  EXPECT_NEAR(box.center().x(), -0.28, 1e-9);
+  EXPECT_NEAR(box.center().y(), 0.05, 1e-9);
+  EXPECT_LT((start.rotation() * Eigen::Vector3d::UnitZ()).z(), -0.999) << "upside down";
+
+  rig::OperatorScript script;
+  script.hand = {{0.0, {0.35, -0.25, 0.30}}, {1.0, {0.35, -0.25, 0.30}}, {8.0, {0.35, -0.25, 0.30}}};
+  rig::Carry carry;
+  carry.part = "bearing";
+  carry.start_s = 1.0;
+  carry.to = housing;  // onto the boss
+  script.carries.push_back(carry);
+  sim.Play(script);
+
+  // Ground truth: in the bin until the grip, where it goes after the release, lifted between.
+  EXPECT_LT(TranslationError(sim.PartPoseAt("bearing", carry.GripS() - 0.01), start), 1e-12);
+  EXPECT_LT(TranslationError(sim.PartPoseAt("bearing", carry.ReleaseS() + 0.01), housing), 1e-12);
+  EXPECT_LT(RotationErrorRad(sim.PartPoseAt("bearing", carry.EndS() + 5), housing), 1e-9);
+  const double carried = carry.GripS() + carry.lift_s + 0.5 * carry.move_s;
+  EXPECT_GT(bounds(sim.PartPoseAt("bearing", carried)).min().z(), 0.09) << "lifted 10 cm";
+  EXPECT_LT(TranslationError(sim.PartPoseAt("housing", carried), housing), 1e-12) << "only the carried part moves";
+  // The fingertip: on its own path before and after, at the part's top while it carries it.
+  EXPECT_LT((*sim.FingertipAt(0.5) - Eigen::Vector3d(0.35, -0.25, 0.30)).norm(), 1e-9);
+  EXPECT_LT((*sim.FingertipAt(carry.EndS() + 0.01) - Eigen::Vector3d(0.35, -0.25, 0.30)).norm(), 1e-3);
+  const Eigen::Vector3d boss_top = housing * Eigen::Vector3d(0.02, 0.0, 0.07);  // where the bearing goes
+  const Eigen::Vector3d bearing_top = housing * Eigen::Vector3d(0.02, 0.0, 0.082);
+  EXPECT_LT((*sim.FingertipAt(carry.ReleaseS()) - bearing_top).norm(), 1e-6);
+
+  // What the depth sensor sees: the bearing in the bin (its top 12 mm above the floor) and the
+  // bare boss; then the bearing lifted with the finger on it; then the bearing on the boss and
+  // the bin's floor bare. Read 11 mm behind the part's middle: the finger comes down at 45 degrees
+  // from the operator's side, so the sensor behind the bench sees the part's far half.
+  const Eigen::Vector3d in_bin(-0.28, 0.05 + 0.011, bin.wall_m + 0.012), bin_floor(-0.28, 0.061, bin.wall_m);
+  const DepthFrame before = sim.RenderDepth(0.5, 0);
+  EXPECT_NEAR(HeightSeenAt(before, rig, in_bin), bin.wall_m + 0.012, 0.002);
+  EXPECT_NEAR(HeightSeenAt(before, rig, boss_top + Eigen::Vector3d(0, 0.011, 0)), 0.07, 0.002);
+  const double lifted = carry.GripS() + carry.lift_s;  // still upside down, the finger on its top
+  const DepthFrame during = sim.RenderDepth(lifted, 1);
+  const Eigen::AlignedBox3d up = bounds(sim.PartPoseAt("bearing", lifted));
+  const Eigen::Vector3d lifted_top(up.center().x(), up.center().y() + 0.011, up.max().z());
+  EXPECT_NEAR(HeightSeenAt(during, rig, lifted_top), lifted_top.z(), 0.002);
+  const DepthFrame after = sim.RenderDepth(carry.EndS() + 0.5, 2);
+  EXPECT_NEAR(HeightSeenAt(after, rig, bin_floor), bin.wall_m, 0.002);
+  EXPECT_NEAR(HeightSeenAt(after, rig, bearing_top + Eigen::Vector3d(0, 0.011, 0)), 0.082, 0.002);
+  std::cout << "[ figures  ] carried bearing: seen in the bin at " << HeightSeenAt(before, rig, in_bin) * 1000
+            << " mm, on the boss at " << HeightSeenAt(after, rig, bearing_top + Eigen::Vector3d(0, 0.011, 0)) * 1000
+            << " mm (true 16 and 82)\n";
+
+  // For a look: the camera's view while the bearing is carried (test output).
+  SavePng(test::OutputDir() + "/carry_camera.png", sim.RenderCamera({}, carried, 0).frame.image);
+
+  // A script the twin cannot play.
+  rig::OperatorScript bad = script;
+  bad.carries.push_back(carry);
+  bad.carries.back().start_s = carry.EndS() - 0.1;
+  EXPECT_THROW(sim.Play(bad), InputError) << "overlapping carries";
+  bad = script;
+  bad.carries[0].part = "gear";
+  EXPECT_THROW(sim.Play(bad), InputError) << "a part the twin lacks";
+}
+
 TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
   rig::Rig rig = rig::LoadRig("sim");
   Simulator sim(rig, *platform_);

@@ -110,8 +110,21 @@ struct SimPart {
   std::string mesh;  ///< path (resolved against the rig file)
   double scale = 1.0;
   Eigen::Vector3d albedo = {0.6, 0.6, 0.6};
+  /// Where it stands when the session starts. With `in_bin`, its rotation is how the part lies in
+  /// the bin and its translation an offset along the bin's floor: the twin stands the part's
+  /// lowest point on the floor, the middle of its footprint at the offset.
   Pose workbench_from_object;
   double specular = 0;  ///< share of the light reflected as by a mirror (polished metal: 0.5-0.9)
+  std::string in_bin;   ///< the bin it starts in ("" = none: workbench_from_object as it is)
+};
+
+/// A tray on the bench that parts start in: a floor and four walls, open at the top.
+struct SimBin {
+  std::string name;
+  Pose workbench_from_bin;                      ///< its footprint's centre, on the bench; z up
+  Eigen::Vector3d size_m = {0.14, 0.10, 0.04};  ///< outside: width (x), depth (y), wall height
+  double wall_m = 0.004;                        ///< the walls' and the floor's thickness
+  Eigen::Vector3d albedo = {0.15, 0.30, 0.60};  ///< blue plastic
 };
 
 /// A device's optics: intrinsics and pose in the workbench frame.
@@ -145,11 +158,32 @@ struct HandKeyframe {
   Eigen::Vector3d fingertip = {0, 0, 0.3};  ///< workbench frame, metres
 };
 
+/// The operator's hand takes a part from where it lies and sets it down at `to`. The twin plays
+/// it (sim::Simulator::Play): from where the hand is at `start_s` to the part's top, grip; the
+/// part lifted `lift_m`, carried above `to` and turned on the way, lowered onto it, let go; the
+/// hand back up and on to where its path has it at the end. The hand's own keyframes do not
+/// count while a carry lasts; carries do not overlap.
+struct Carry {
+  std::string part;  ///< the twin's part (by name)
+  double start_s = 0;
+  double reach_s = 0.9;    ///< to the part's top
+  double lift_s = 0.4;     ///< up by lift_m
+  double move_s = 1.2;     ///< above `to`
+  double place_s = 0.6;    ///< down onto it
+  double retreat_s = 0.5;  ///< the hand back to its own path
+  double lift_m = 0.10;
+  Pose to;  ///< workbench_from_object where it ends
+  double GripS() const { return start_s + reach_s; }
+  double ReleaseS() const { return GripS() + lift_s + move_s + place_s; }
+  double EndS() const { return ReleaseS() + retreat_s; }
+};
+
 /// What a scripted operator does in the twin, handed to a simulated rig's sources (devices::
 /// OpenDepthSource). The only way the runtime and the scripted operator act on the simulated
 /// bench; a real rig ignores it.
 struct OperatorScript {
   std::vector<HandKeyframe> hand;  ///< the fingertip's path (empty: no hand in view)
+  std::vector<Carry> carries;      ///< parts moved, in time order
 };
 
 /// The simulated bench: what the twin renders. Nothing outside the twin (`sim`, `devices`, the
@@ -164,6 +198,7 @@ struct SimScene {
   bool has_chessboard = false;
   Chessboard chessboard;
   std::vector<SimPart> parts;
+  std::vector<SimBin> bins;
   double finger_radius_m = 0.009, finger_length_m = 0.09;
   double finger_tilt_deg = 45;     ///< from vertical, towards the operator (-y): a pointing finger
   std::vector<HandKeyframe> hand;  ///< empty: no hand in view

@@ -82,7 +82,8 @@ class Simulator {
 
   /// The twin's truth: its true devices and scene (ground truth for tests).
   const rig::Rig& rig() const;
-  /// Moves a part (by name) or the chessboard; ground truth for tests and scripted sessions.
+  /// Moves a part (by name: where it starts, before any carry) or the chessboard; ground truth
+  /// for tests and scripted sessions. A part in a bin stands in it as the rig says (SimPart).
   void SetPartPose(const std::string& name, const Pose& workbench_from_object);
   Pose PartPose(const std::string& name) const;
   void SetChessboardPose(const Pose& workbench_from_board);
@@ -112,6 +113,14 @@ class Simulator {
   void SetFinger(double radius_m, double tilt_deg, double azimuth_deg);
   /// Replaces the scripted fingertip path (an empty list: no hand in view).
   void SetHand(std::vector<rig::HandKeyframe> keyframes);
+  /// Plays a scripted operator: the hand's path and the parts it carries (rig::Carry), from the
+  /// parts' poses as they stand now. InputError for a carry of a part the twin lacks, or carries
+  /// that overlap.
+  void Play(const rig::OperatorScript& script);
+  /// Ground truth: where a part is at time t (its pose, moved by the carries up to t).
+  Pose PartPoseAt(const std::string& name, double t_s) const;
+  /// Ground truth: the fingertip at time t (nullopt: no hand in view).
+  std::optional<Eigen::Vector3d> FingertipAt(double t_s) const;
   /// The scene as drawn at time t (bench, board, parts, hand) for overlays.
   Scene SceneAt(double t_s) const;
 
