@@ -110,6 +110,8 @@ set_tests_properties(apps/sar_author_watch PROPERTIES LABELS "gl" PASS_REGULAR_E
 # The JSON Schema editors use agrees with the demo lesson and rejects a broken one.
 add_test(NAME lesson/schema_demo COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_schema.py
   ${PROJECT_SOURCE_DIR}/docs/lesson.schema.json ${PROJECT_SOURCE_DIR}/content/demo/lesson.yaml)
+add_test(NAME lesson/schema_evidence COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_schema.py
+  ${PROJECT_SOURCE_DIR}/docs/lesson.schema.json ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/evidence_forms.yaml)
 add_test(NAME lesson/schema_rejects_bad COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_schema.py
   ${PROJECT_SOURCE_DIR}/docs/lesson.schema.json ${CMAKE_CURRENT_SOURCE_DIR}/data/lessons/bad/24_misspelt_step_key.yaml)
 set_tests_properties(lesson/schema_rejects_bad PROPERTIES PASS_REGULAR_EXPRESSION "'txt' was unexpected")

@@ -5,7 +5,7 @@ sar_add_library(NAME session
                     opencv_imgproc opencv_ximgproc opencv_videoio Threads::Threads)
 
 sar_add_test(NAME session/session_test SRCS src/session_test.cc
-  LINK_LIBS sar::session sar::devices nlohmann_json::nlohmann_json LABELS gl)
+  LINK_LIBS sar::session sar::devices sar::sim nlohmann_json::nlohmann_json LABELS gl)
 
 sar_add_test(NAME session/outline_check_test SRCS src/outline_check_test.cc
   LINK_LIBS sar::session sar::devices sar::sim sar::scene opencv_core opencv_imgproc LABELS gl)

@@ -77,6 +77,13 @@ const Button* Lesson::FindButton(const std::string& name) const {
   }
   return nullptr;
 }
+const Bin* Lesson::FindBin(const std::string& name) const {
+  for (const Bin& b : bins) {
+    if (b.name == name) return &b;
+  }
+  return nullptr;
+}
+
 const Part* Lesson::FindPart(const std::string& name) const {
   for (const Part& p : parts) {
     if (p.name == name) return &p;
@@ -302,7 +309,7 @@ struct Parser {
   }
 
   void ParseLayout(const YamlNode& layout) {
-    layout.CheckKeys({"panels", "buttons"});
+    layout.CheckKeys({"panels", "buttons", "bins"});
     std::set<std::string> names;
     if (auto panels = layout.Find("panels")) {
       for (const YamlNode& n : panels->Items()) {
@@ -337,6 +344,7 @@ struct Parser {
         });
       }
     }
+    if (auto bins = layout.Find("bins")) ParseBins(*bins);
     if (auto buttons = layout.Find("buttons")) {
       for (const YamlNode& n : buttons->Items()) {
         Guard([&] {
@@ -371,10 +379,26 @@ struct Parser {
     }
   }
 
+  void ParseBins(const YamlNode& bins) {
+    for (const YamlNode& n : bins.Items()) {
+      Guard([&] {
+        n.CheckKeys({"name", "label", "centre", "rotation_deg", "pose", "size_mm", "height_mm"});
+        Bin b;
+        b.name = n["name"].AsString();
+        if (!IsName(b.name)) n["name"].Fail("names are letters, digits, _ and -");
+        if (lesson.FindBin(b.name)) n["name"].Fail("a second bin named '" + b.name + "'");
+        b.label = n.Get<std::string>("label", "the bin " + b.name);
+        b.placement = ParsePlacement(n);
+        if (auto h = n.Find("height_mm")) b.height_mm = Positive(*h, 500);
+        lesson.bins.push_back(b);
+      });
+    }
+  }
+
   void ParseParts(const YamlNode& parts) {
     for (const YamlNode& n : parts.Items()) {
       Guard([&] {
-        n.CheckKeys({"name", "mesh", "scale", "workbench_from_part", "track", "tracking"});
+        n.CheckKeys({"name", "mesh", "scale", "workbench_from_part", "track", "tracking", "assembled", "bin"});
         Part p;
         p.where = n.Location();
         p.name = n["name"].AsString();
@@ -384,6 +408,23 @@ struct Parser {
         if (p.track || n.Has("mesh")) p.mesh = Asset(n["mesh"]);
         p.scale = n.Has("scale") ? Positive(n["scale"], 100) : DefaultMeshScale(p.mesh);
         if (auto pose = n.Find("workbench_from_part")) p.workbench_from_part = PoseIn(*pose);
+        if (auto a = n.Find("assembled")) {
+          a->CheckKeys({"relative_to", "pose"});
+          if (n.Has("workbench_from_part"))
+            a->Fail("give assembled (where it goes on another part) or workbench_from_part, not both");
+          if (p.mesh.empty()) a->Fail("a part that is assembled needs its mesh");
+          Assembled as;
+          as.relative_to = (*a)["relative_to"].AsString();
+          const Part* parent = lesson.FindPart(as.relative_to);
+          if (!parent) (*a)["relative_to"].Fail("no part named '" + as.relative_to + "' before this one in parts");
+          if (auto pose = a->Find("pose")) as.parent_from_part = PoseIn(*pose);
+          p.workbench_from_part = parent->workbench_from_part * as.parent_from_part;
+          p.assembled = as;
+        }
+        if (auto b = n.Find("bin")) {
+          p.bin = b->AsString();
+          if (!lesson.FindBin(p.bin)) b->Fail("no bin named '" + p.bin + "' in layout.bins");
+        }
         if (auto t = n.Find("tracking")) {
           if (!t->IsMap()) t->Fail("a map of tracker options (docs/tracking.md, \"Options\")");
           if (!p.track) t->Fail("tracker options on a part with track: false");
@@ -570,6 +611,85 @@ struct Parser {
     }
   }
 
+  static double NonNegativeUpTo(const YamlNode& n, double max) {
+    const double v = n.AsDouble();
+    if (!(v >= 0 && v <= max)) {
+      std::ostringstream os;
+      os << "must be >= 0 and <= " << max << ", got " << v;
+      n.Fail(os.str());
+    }
+    return v;
+  }
+
+  // One kind of evidence (docs/verification.md): {part: P, at: assembled | {relative_to, pose},
+  // within_mm, within_deg}, {pick: BIN}, {absent: P}, {all: [...]}, {any: [...]}. The outermost
+  // may also say settle_s.
+  Evidence ParseEvidence(const YamlNode& n, bool outermost) {
+    Evidence e;
+    e.where = n.Location();
+    if (!n.IsMap()) n.Fail("evidence is a map: {part: ...}, {pick: ...}, {absent: ...}, {all: [...]} or {any: [...]}");
+    int kinds = 0;
+    for (const char* k : {"part", "pick", "absent", "all", "any"}) kinds += n.Has(k);
+    if (kinds != 1) n.Fail("give exactly one of part, pick, absent, all or any");
+    auto part_at = [&](const YamlNode& name) {
+      e.part = name.AsString();
+      const Part* part = lesson.FindPart(e.part);
+      if (!part) name.Fail("no part named '" + e.part + "' in the lesson's parts");
+      auto at = n.Find("at");
+      const bool scalar = at && !at->IsMap() && !at->IsSequence();
+      if (!at || (scalar && at->AsString() == "assembled")) {
+        if (!part->assembled) {
+          (at ? *at : name)
+              .Fail("the part '" + e.part +
+                    "' has no assembled pose: give it assembled: in parts, or say at: {relative_to: ..., pose: ...}");
+        }
+        e.relative_to = part->assembled->relative_to;
+        e.parent_from_part = part->assembled->parent_from_part;
+        return;
+      }
+      if (!at->IsMap()) at->Fail("at is 'assembled' or {relative_to: PART, pose: {...}}");
+      at->CheckKeys({"relative_to", "pose"});
+      e.relative_to = (*at)["relative_to"].AsString();
+      if (!lesson.FindPart(e.relative_to))
+        (*at)["relative_to"].Fail("no part named '" + e.relative_to + "' in the lesson's parts");
+      if (e.relative_to == e.part) (*at)["relative_to"].Fail("a part's pose relative to itself");
+      if (auto pose = at->Find("pose")) e.parent_from_part = PoseIn(*pose);
+    };
+    std::vector<std::string> keys;
+    if (outermost) keys.push_back("settle_s");
+    if (auto p = n.Find("part")) {
+      e.kind = Evidence::Kind::kPart;
+      keys.insert(keys.end(), {"part", "at", "within_mm", "within_deg"});
+      n.CheckKeys(keys);
+      part_at(*p);
+      if (auto w = n.Find("within_mm")) e.within_mm = Positive(*w, 100);
+      if (auto w = n.Find("within_deg")) e.within_deg = Positive(*w, 180);
+    } else if (auto a = n.Find("absent")) {
+      e.kind = Evidence::Kind::kAbsent;
+      keys.insert(keys.end(), {"absent", "at", "within_mm", "within_deg"});
+      n.CheckKeys(keys);
+      part_at(*a);
+      if (auto w = n.Find("within_mm")) e.within_mm = Positive(*w, 100);
+      if (auto w = n.Find("within_deg")) e.within_deg = Positive(*w, 180);
+    } else if (auto b = n.Find("pick")) {
+      e.kind = Evidence::Kind::kPick;
+      keys.push_back("pick");
+      n.CheckKeys(keys);
+      e.bin = b->AsString();
+      if (!lesson.FindBin(e.bin)) b->Fail("no bin named '" + e.bin + "' in layout.bins");
+    } else {
+      const bool all = n.Has("all");
+      e.kind = all ? Evidence::Kind::kAll : Evidence::Kind::kAny;
+      keys.push_back(all ? "all" : "any");
+      n.CheckKeys(keys);
+      const YamlNode list = n[all ? "all" : "any"];
+      const auto items = list.Items();
+      if (items.empty()) list.Fail("a list of evidence, at least one");
+      for (const YamlNode& item : items) e.of.push_back(ParseEvidence(item, false));
+    }
+    return e;
+  }
+
   void ParseConfirm(const YamlNode& n, Step* s) {
     auto c = n.Find("confirm");
     if (!c) {
@@ -581,9 +701,17 @@ struct Parser {
       }
       return;
     }
-    c->CheckKeys({"button", "timer_s"});
     s->confirm.where = c->Location();
-    if (c->Has("button") == c->Has("timer_s")) c->Fail("give exactly one of button or timer_s");
+    static const std::vector<std::string> kEvidence = {"part", "pick", "absent", "all", "any"};
+    if (std::any_of(kEvidence.begin(), kEvidence.end(), [&](const std::string& k) { return c->Has(k); })) {
+      s->confirm.kind = Confirmation::Kind::kEvidence;
+      if (auto t = c->Find("settle_s")) s->confirm.settle_s = NonNegativeUpTo(*t, 60);
+      s->confirm.evidence = ParseEvidence(*c, true);
+      return;
+    }
+    c->CheckKeys({"button", "timer_s"});
+    if (c->Has("button") == c->Has("timer_s"))
+      c->Fail("give exactly one of button, timer_s, or evidence (part, pick, absent, all, any)");
     if (auto t = c->Find("timer_s")) {
       s->confirm.kind = Confirmation::Kind::kTimer;
       s->confirm.timer_s = Positive(*t, 3600);

@@ -157,6 +157,67 @@ TEST(Lesson, EveryProblemOfAStepIsReported) {
   EXPECT_TRUE(reported("next", "no step with id 'nowhere'")) << all;
 }
 
+// Verified steps (issue #11): bins, parts that are assembled, and the kinds of evidence.
+TEST(Lesson, StepsEndOnEvidenceOfPartsAtTheirPosesAndOfPicks) {
+  const std::string dir = test::SourceDir() + "/tests/data/lessons/bad";
+  const std::string text = R"(version: 1
+meta: {title: Verified, language: en}
+layout:
+  panels:
+    - {name: text, kind: text, centre: [-0.3, 0.35], size_mm: [260, 200], text_mm: 13}
+  buttons:
+    - {name: next, action: next, centre: [0.1, 0.05], size_mm: [30, 30]}
+  bins:
+    - {name: caps, label: the left bin, centre: [-0.4, 0.05], size_mm: [140, 100], height_mm: 35}
+    - {name: spares, centre: [0.4, 0.05], size_mm: [140, 100]}
+parts:
+  - {name: base, mesh: assets/part.glb, workbench_from_part: {translation: [0, 0.2, 0], rotation_deg: [0, 0, 90]}}
+  - {name: cap, mesh: assets/part.glb, assembled: {relative_to: base, pose: {translation: [0.01, 0, 0.05]}}, bin: caps}
+steps:
+  - {id: one, title: Cap on, confirm: {part: cap, within_mm: 1.5, settle_s: 0.5}}
+  - id: two
+    title: Pick and turn
+    confirm:
+      all:
+        - {pick: spares}
+        - {part: cap, at: {relative_to: base, pose: {rotation_deg: [0, 0, 90]}}, within_deg: 5}
+  - {id: three, title: Cap off, confirm: {any: [{absent: cap}, {part: cap, at: assembled}]}}
+)";
+  std::vector<Problem> problems;
+  const Lesson l = ParseLesson(text, dir + "/verified.yaml", &problems);
+  for (const Problem& p : problems) ADD_FAILURE() << p.ToString();
+  ASSERT_EQ(l.bins.size(), 2u);
+  EXPECT_EQ(l.bins[0].label, "the left bin");
+  EXPECT_EQ(l.bins[1].label, "the bin spares") << "the default label";
+  EXPECT_DOUBLE_EQ(l.bins[0].height_mm, 35);
+  const Part* cap = l.FindPart("cap");
+  ASSERT_TRUE(cap && cap->assembled);
+  EXPECT_EQ(cap->bin, "caps");
+  EXPECT_EQ(cap->assembled->relative_to, "base");
+  // Its workbench pose: where the assembly puts it while the base stands where the lesson says.
+  EXPECT_LT((cap->workbench_from_part.translation() - Eigen::Vector3d(0, 0.21, 0.05)).norm(), 1e-12);
+  ASSERT_EQ(l.steps.size(), 3u);
+  const Confirmation& c1 = l.steps[0].confirm;
+  EXPECT_EQ(c1.kind, Confirmation::Kind::kEvidence);
+  EXPECT_EQ(c1.evidence.kind, Evidence::Kind::kPart);
+  EXPECT_EQ(c1.evidence.relative_to, "base");
+  EXPECT_LT((c1.evidence.parent_from_part.translation() - Eigen::Vector3d(0.01, 0, 0.05)).norm(), 1e-12);
+  EXPECT_DOUBLE_EQ(c1.evidence.within_mm, 1.5);
+  EXPECT_DOUBLE_EQ(c1.evidence.within_deg, 3) << "the default";
+  EXPECT_DOUBLE_EQ(c1.settle_s, 0.5);
+  const Confirmation& c2 = l.steps[1].confirm;
+  ASSERT_EQ(c2.evidence.kind, Evidence::Kind::kAll);
+  ASSERT_EQ(c2.evidence.of.size(), 2u);
+  EXPECT_EQ(c2.evidence.of[0].kind, Evidence::Kind::kPick);
+  EXPECT_EQ(c2.evidence.of[0].bin, "spares");
+  EXPECT_NEAR(c2.evidence.of[1].parent_from_part.AngleRad(), M_PI / 2, 1e-12);
+  EXPECT_DOUBLE_EQ(c2.settle_s, 0.3) << "the default";
+  const Evidence& e3 = l.steps[2].confirm.evidence;
+  ASSERT_EQ(e3.kind, Evidence::Kind::kAny);
+  EXPECT_EQ(e3.of[0].kind, Evidence::Kind::kAbsent);
+  EXPECT_EQ(e3.of[0].part, "cap");
+}
+
 TEST(Lesson, LoadLessonOrThrowThrowsTheFirstError) {
   try {
     LoadLessonOrThrow(test::SourceDir() + "/tests/data/lessons/bad/31_next_unknown_step.yaml");

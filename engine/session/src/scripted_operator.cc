@@ -25,6 +25,29 @@ void TouchAt(const Eigen::Vector2d& xy, double hold, const OperatorOptions& o, d
   *t += 0.1;
 }
 
+// The parts a step's evidence asks for at a pose (all of an `all`, the first of an `any`), with
+// where the lesson says each goes on the bench.
+void PartsToPlace(const lesson::Lesson& lesson,
+                  const lesson::Evidence& e,
+                  std::vector<std::pair<std::string, Pose>>* out) {
+  switch (e.kind) {
+    case lesson::Evidence::Kind::kPart: {
+      const lesson::Part* parent = lesson.FindPart(e.relative_to);
+      SAR_CHECK_MSG(parent, "no part " << e.relative_to);
+      out->emplace_back(e.part, parent->workbench_from_part * e.parent_from_part);
+      break;
+    }
+    case lesson::Evidence::Kind::kAll:
+      for (const lesson::Evidence& x : e.of) PartsToPlace(lesson, x, out);
+      break;
+    case lesson::Evidence::Kind::kAny:
+      if (!e.of.empty()) PartsToPlace(lesson, e.of.front(), out);
+      break;
+    default:
+      break;
+  }
+}
+
 // A plan whose hand waits away until `o.start_s`; returns the time the first move starts.
 double BeginAway(const OperatorOptions& o, OperatorPlan* plan) {
   plan->script.hand.push_back({0.0, kAway});
@@ -80,7 +103,7 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
   };
 
   bool tried_video = !o.try_video;
-  std::set<std::string> jumped;
+  std::set<std::string> jumped, placed;
   int step = start_step;
   plan.expected.push_back("step_entered:" + lesson.steps[step].id);
   for (int guard = 0; guard < 4 * static_cast<int>(lesson.steps.size()) + 4; ++guard) {
@@ -121,6 +144,25 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
       target = lesson.StepIndex(s.jumps.at(jump_button));
     } else if (s.confirm.kind == lesson::Confirmation::Kind::kTimer) {
       t += s.confirm.timer_s;
+      target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
+    } else if (s.confirm.kind == lesson::Confirmation::Kind::kEvidence) {
+      // The operator takes each part the step asks for and puts it where the lesson says (the
+      // twin's part of the same name, from where it lies), then presses next: the session does
+      // not judge the evidence yet, so the press is the override that ends the step.
+      std::vector<std::pair<std::string, Pose>> places;
+      PartsToPlace(lesson, s.confirm.evidence, &places);
+      for (const auto& [part, to] : places) {
+        if (!placed.insert(part).second) continue;  // already where it goes (a step visited again)
+        rig::Carry c;
+        c.part = part;
+        c.start_s = t;
+        c.to = to;
+        plan.script.carries.push_back(c);
+        plan.script.hand.push_back({c.EndS(), kAway});  // the hand's own path resumes away
+        t = c.EndS() + 0.1;
+      }
+      t += o.read_s;
+      press(s.confirm.button);
       target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
     } else {
       press(s.confirm.button);

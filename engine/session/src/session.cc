@@ -122,11 +122,14 @@ void TeachingSession::Press(const std::string& name, double now) {
   const bool confirms = s.confirm.kind == lesson::Confirmation::Kind::kButton && s.confirm.button == name;
   if (confirms || b->action == ButtonAction::kNext) {
     const int target = !s.next.empty() ? lesson_.StepIndex(s.next) : step_ + 1;
+    // A step that ends on evidence: its next button is the operator overriding the check.
+    const bool overrides = s.confirm.kind == lesson::Confirmation::Kind::kEvidence;
+    const std::string how = confirms ? "confirm" : overrides ? "override" : "next";
     if (target > last) {
-      Leave(now, confirms ? "confirm" : "next");
+      Leave(now, how);
       Finish(now);
     } else {
-      go(target, confirms ? "confirm" : "next");
+      go(target, how);
     }
     return;
   }

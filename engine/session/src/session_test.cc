@@ -19,6 +19,7 @@
 #include "sar/session/report.h"
 #include "sar/session/runtime.h"
 #include "sar/session/scripted_operator.h"
+#include "sar/sim/simulator.h"
 #include "test_support.h"
 
 namespace fs = std::filesystem;
@@ -302,6 +303,69 @@ TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyTh
   EXPECT_EQ(found, 1);
   EXPECT_EQ(lost, 0);
   std::cout << "[ figures  ] " << r.Summary(l) << "\n";
+}
+
+// A step that ends on evidence (issue #11): the scripted operator takes the part it asks for
+// from where the twin has it and sets it down where the lesson says it goes.
+TEST(ScriptedOperator, CarriesEachPartAStepAsksForToWhereTheLessonSaysItGoes) {
+  const std::string text = R"(version: 1
+meta: {title: Verified, language: en}
+layout:
+  panels:
+    - {name: text, kind: text, centre: [-0.33, 0.38], size_mm: [290, 250], text_mm: 13}
+  buttons:
+    - {name: next, action: next, centre: [0.11, 0.05], size_mm: [36, 36]}
+  bins:
+    - {name: bearings, label: the left bin, centre: [-0.42, 0.04], size_mm: [140, 100]}
+parts:
+  - {name: housing, mesh: gearbox_housing.glb, workbench_from_part: {translation: [0, 0.2, 0], rotation_deg: [0, 0, 20]}}
+  - {name: bearing, mesh: parts/bearing.glb, assembled: {relative_to: housing}, bin: bearings}
+  - {name: shaft, mesh: parts/shaft.glb, assembled: {relative_to: housing}}
+steps:
+  - {id: bearing, title: Bearing, confirm: {part: bearing}}
+  - {id: shaft, title: Shaft, confirm: {all: [{part: shaft}, {part: bearing}]}}
+)";
+  std::vector<lesson::Problem> problems;
+  const lesson::Lesson l = lesson::ParseLesson(text, test::SourceDir() + "/content/demo/verified.yaml", &problems);
+  for (const lesson::Problem& p : problems) ADD_FAILURE() << p.ToString();
+  const OperatorPlan plan = PlanOperator(l, 0, touch::TouchOptions{});
+  ASSERT_EQ(plan.script.carries.size(), 2u) << "the bearing once, though the second step asks for it again";
+  EXPECT_EQ(plan.script.carries[0].part, "bearing");
+  EXPECT_EQ(plan.script.carries[1].part, "shaft");
+  const std::vector<std::string> expected = {"step_entered:bearing",
+                                             "button:next",
+                                             "step_left:bearing",
+                                             "step_entered:shaft",
+                                             "button:next",
+                                             "step_left:shaft",
+                                             "session_end"};
+  EXPECT_EQ(plan.expected, expected) << "the next button overrides while the session does not judge evidence";
+
+  // The twin plays it: each part from its bin onto the housing, where the lesson says it goes.
+  rig::Rig rig = rig::AsDrawn(rig::WithOnlyTheBoard(rig::LoadRig("sim")));
+  rig::SimBin bin;
+  bin.name = "left";
+  bin.workbench_from_bin = Pose::FromEulerXyz(0, 0, 0, {-0.42, 0.04, 0});
+  rig.scene.bins.push_back(bin);
+  const std::string demo = test::SourceDir() + "/content/demo/";
+  const Pose housing = l.FindPart("housing")->workbench_from_part;
+  rig.scene.parts.push_back({"housing", demo + "gearbox_housing.glb", 1.0, {0.6, 0.6, 0.62}, housing});
+  for (const auto& [name, x] : {std::pair{"bearing", -0.03}, {"shaft", 0.03}}) {
+    rig::SimPart p{
+        name, demo + "parts/" + name + ".glb", 1.0, {0.7, 0.7, 0.72}, Pose::FromEulerXyz(0, 0, 0, {x, 0, 0})};
+    p.in_bin = "left";
+    rig.scene.parts.push_back(p);
+  }
+  auto platform = gfx::CreatePlatform();
+  sim::Simulator twin(rig, *platform);
+  twin.Play(plan.script);  // throws for carries that overlap
+  for (const char* name : {"bearing", "shaft"}) {
+    EXPECT_GT(TranslationError(twin.PartPoseAt(name, 0.0), housing), 0.1) << name << " starts in the bin";
+    EXPECT_LT(TranslationError(twin.PartPoseAt(name, plan.end_s), housing), 1e-9) << name;
+    EXPECT_LT(RotationErrorRad(twin.PartPoseAt(name, plan.end_s), housing), 1e-9) << name;
+  }
+  // The press that ends each step comes after its carry.
+  EXPECT_GT(plan.end_s, plan.script.carries[1].EndS());
 }
 
 // No housing on the bench: the tracker says so, the outline relative to it is hidden, and the

@@ -62,6 +62,22 @@ struct Button {
   Eigen::Vector3f color = {0.2f, 0.6f, 1.0f};
 };
 
+/// A tray on the bench that parts are taken from (its zone: the footprint, from the bench up to
+/// 15 cm above its walls). The bin of a part is what a wrong part's message points to, and what
+/// `confirm: {pick: ...}` watches.
+struct Bin {
+  std::string name;
+  std::string label;      ///< how the operator calls it ("the left bin"); default "the bin NAME"
+  Placement placement;    ///< its footprint on the bench
+  double height_mm = 40;  ///< its walls
+};
+
+/// Where a part goes in the product: its pose relative to another part (`assembled:`).
+struct Assembled {
+  std::string relative_to;  ///< the part it is assembled onto
+  Pose parent_from_part;
+};
+
 /// Where a part stands when nothing tracks it; steps place content relative to it.
 struct Part {
   std::string name;
@@ -75,6 +91,11 @@ struct Part {
   /// (docs/tracking.md, "Options"). The lesson keeps it unread; the session reads it with
   /// tracking::LoadTrackerOptions, and `sar author check` checks it. nullptr: none.
   std::shared_ptr<const YamlNode> tracking;
+  /// A part the operator puts on during the lesson: where it goes. Its workbench_from_part is
+  /// then where that puts it while the parent stands where the lesson says. Such a part is not
+  /// tracked at that pose from the start: steps check it with `confirm: {part: ...}`.
+  std::optional<Assembled> assembled;
+  std::string bin;  ///< the layout bin it is taken from ("" = none)
   SourceLocation where;
 };
 
@@ -111,10 +132,32 @@ struct VideoClip {
   SourceLocation where;
 };
 
+/// What the sensors must see for a step to end (docs/verification.md).
+struct Evidence {
+  enum class Kind {
+    kPart,    ///< `part` at a pose: its assembled pose, or `at` relative to another part
+    kPick,    ///< the hand enters the zone of `bin`
+    kAbsent,  ///< `part` is not at its pose
+    kAll,     ///< every one of `of`
+    kAny,     ///< at least one of `of`
+  } kind = Kind::kPart;
+  std::string part;
+  std::string relative_to;  ///< kPart, kAbsent: the frame of parent_from_part (the assembly's)
+  Pose parent_from_part;
+  double within_mm = 2, within_deg = 3;  ///< kPart: how near the pose counts as there
+  std::string bin;                       ///< kPick
+  std::vector<Evidence> of;              ///< kAll, kAny
+  SourceLocation where;
+};
+
 struct Confirmation {
-  enum class Kind { kButton, kTimer } kind = Kind::kButton;
-  std::string button = "next";  ///< kButton: the button (name) that ends the step
-  double timer_s = 0;           ///< kTimer: the step ends by itself after this long
+  enum class Kind { kButton, kTimer, kEvidence } kind = Kind::kButton;
+  /// kButton: the button (name) that ends the step. kEvidence: the step's next button still ends
+  /// it, as an override the log marks as one.
+  std::string button = "next";
+  double timer_s = 0;     ///< kTimer: the step ends by itself after this long
+  Evidence evidence;      ///< kEvidence
+  double settle_s = 0.3;  ///< kEvidence: it must hold this long (the part at rest)
   SourceLocation where;
 };
 
@@ -148,6 +191,7 @@ struct Lesson {
   double units_m = 1.0;
   std::vector<Panel> panels;
   std::vector<Button> buttons;
+  std::vector<Bin> bins;
   std::vector<Part> parts;
   std::vector<Step> steps;
 
@@ -155,6 +199,7 @@ struct Lesson {
   const Panel* FindPanel(PanelKind kind) const;
   const Button* FindButton(const std::string& name) const;
   const Part* FindPart(const std::string& name) const;
+  const Bin* FindBin(const std::string& name) const;
 };
 
 /// Reads and checks the structure of a lesson (keys, types, references between its parts, asset
