@@ -1,0 +1,118 @@
+#pragma once
+// Is the part where the step puts it? (docs/verification.md, issue #11.) One depth frame, one
+// place on the assembly: the readings around where the part goes, less those the assembly so far
+// explains, are what the operator has put there. The expected part is fitted from where it goes
+// (ICP); when that fails, every candidate is searched for in those readings (FPFH + RANSAC + ICP).
+// The verdict says which part is there, where, how sure, and what is wrong:
+//   placed        the expected part, within the tolerance
+//   wrong_pose    the expected part, off by more (offset, turned, not seated: the error says)
+//   wrong_part    another candidate fits better
+//   missing       nothing new there
+//   obstructed    a hand (readings well above where the part's top would be) hides the place
+//   unknown       something is there that is none of the candidates
+// PCL stays in the registration module's sources.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sar/camera/pinhole.h"
+#include "sar/core/pose.h"
+#include "sar/registration/align.h"
+#include "sar/registration/model.h"
+#include "sar/sensing/frames.h"
+
+namespace sar::tracking {
+
+struct PlacementOptions {
+  double margin_m = 0.03;            ///< the readings looked at: the part's box where it goes, grown by this
+  double above_m = 0.25;             ///<   and up to this far above its top (a hand)
+  double floor_m = 0.003;            ///< readings lower than the part's bottom plus this belong to what it stands on
+  double explained_m = 0.004;        ///< a reading this near the assembly so far is the assembly's
+  double hand_above_m = 0.02;        ///< a reading this far above the part's top (found, or where it would be): a hand
+  int min_points = 30;               ///< fewer new readings per frame: nothing there
+  int min_hand_points = 30;          ///< this many readings of a hand per frame: the place is obstructed
+  double min_inlier_fraction = 0.6;  ///< of the new readings near the part (hand left out), to accept a fit
+  double min_coverage = 0.6;         ///< of the part's surface facing the sensor, to accept a fit
+  /// Of the new readings below a hand, the share the fitted part must explain (within 5 mm):
+  /// less, and something else is there too (an unknown object the part was fitted onto).
+  double min_explained = 0.8;
+  registration::IcpOptions icp;       ///< from where the part goes
+  registration::AlignOptions search;  ///< when that fails: for each candidate
+  registration::IcpOptions search_refine;
+  PlacementOptions();
+};
+
+/// How a part looks the same when turned about its vertical (its model's z axis through the
+/// middle of its box): not at all (1), every 360/n degrees (n), or at every angle (0: a bearing,
+/// a plain bolt). A turn it cannot show is no error, and is reported as one it cannot tell.
+struct TurnSymmetry {
+  int order = 1;
+  bool continuous() const { return order == 0; }
+};
+/// Found from the model itself: the model turned by 360/n about its vertical lies on itself
+/// (mean distance of its points to the model's surface under `tolerance_m`), for the largest n up to 36;
+/// continuous when turns of 7, 13 and 29 degrees all do.
+TurnSymmetry FindTurnSymmetry(const registration::Model& model, double tolerance_m = 0.0003);
+
+/// A part that might be at the place: the expected one first, then those it could be mistaken for.
+struct PlacementCandidate {
+  std::string name;
+  std::shared_ptr<const registration::Model> model;
+  TurnSymmetry symmetry;  ///< FindTurnSymmetry(*model), by whoever makes the candidate
+};
+
+/// Something already on the bench whose readings are not the part's: the assembly so far.
+struct KnownSurface {
+  std::shared_ptr<const registration::Model> model;
+  Pose workbench_from_model;
+};
+
+struct PlacementReading {
+  enum class Verdict { kPlaced, kWrongPose, kWrongPart, kMissing, kObstructed, kUnknown };
+  Verdict verdict = Verdict::kMissing;
+  std::string part;          ///< the candidate found (kPlaced, kWrongPose, kWrongPart)
+  Pose workbench_from_part;  ///< where it was found
+  /// The found pose against where the part goes, in the target's frame: offset (x, y, z; z > 0 is
+  /// raised) and angle.
+  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();
+  double angle_deg = 0;   ///< less the turns the part's symmetry cannot show
+  double tilt_deg = 0;    ///< of its vertical
+  double confidence = 0;  ///< inlier fraction x coverage of the fit
+  double inlier_fraction = 0, coverage = 0, rmse_m = 0;
+  double explained = 0;  ///< of the new readings below a hand, the share the found part explains
+  int frames = 0;
+  int new_points = 0;     ///< readings at the place the assembly does not explain (hand included), all frames
+  int hand_points = 0;    ///< of them, well above the found part's top (or where the expected one's would be)
+  bool searched = false;  ///< the fit from the target failed and the candidates were searched for
+  std::string reason;     ///< in words, for the log
+  double seconds = 0;
+};
+const char* ToString(PlacementReading::Verdict verdict);
+
+class PlacementCheck {
+ public:
+  PlacementCheck(const PinholeCamera& depth_intrinsics,
+                 const Pose& workbench_from_depth,
+                 PlacementOptions options = {});
+  /// Checks `candidates[0]` at `workbench_from_target` in the readings of `frames` pooled (the
+  /// last frames while nothing moved: one frame of a small part tilts it by several degrees).
+  /// `within_m` and `within_rad`: how near counts as placed. `assembly`: what already stands
+  /// there. `search`: whether to search for the candidates when the fit from the target fails
+  /// (costly; the caller may do it less often than every frame).
+  PlacementReading Check(const std::vector<const DepthFrame*>& frames,
+                         const std::vector<PlacementCandidate>& candidates,
+                         const Pose& workbench_from_target,
+                         double within_m,
+                         double within_rad,
+                         const std::vector<KnownSurface>& assembly,
+                         bool search = true) const;
+
+ private:
+  PinholeCamera k_;
+  Pose workbench_from_depth_;
+  PlacementOptions o_;
+  std::vector<Eigen::Vector3f> rays_;  ///< per pixel, depth frame, z = 1
+};
+
+}  // namespace sar::tracking

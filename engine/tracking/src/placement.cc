@@ -1,0 +1,307 @@
+#include "sar/tracking/placement.h"
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "sar/core/error.h"
+#include "sar/registration/cloud.h"
+
+namespace sar::tracking {
+
+using registration::AlignReport;
+using registration::Cloud;
+
+PlacementOptions::PlacementOptions() {
+  // From where the part goes: an offset of a centimetre or a few degrees is still within reach,
+  // so the error can be told; a part turned further is found by the search.
+  icp.max_distance_m = 0.015;
+  icp.max_iterations = 60;
+  icp.symmetric_weight = 0.5;
+  icp.symmetric_points = 500;
+  search.inlier_distance_m = 0.004;
+  search.min_inlier_fraction = 0.6;
+  search.max_rmse_m = 0.003;
+  search.max_iterations = 5000;
+  search.occluder_gap_m = 0.01;
+  search.score_margin_m = 0.01;
+  search_refine.max_distance_m = 0.01;
+  search_refine.max_iterations = 30;
+}
+
+const char* ToString(PlacementReading::Verdict v) {
+  switch (v) {
+    case PlacementReading::Verdict::kPlaced:
+      return "placed";
+    case PlacementReading::Verdict::kWrongPose:
+      return "wrong_pose";
+    case PlacementReading::Verdict::kWrongPart:
+      return "wrong_part";
+    case PlacementReading::Verdict::kMissing:
+      return "missing";
+    case PlacementReading::Verdict::kObstructed:
+      return "obstructed";
+    case PlacementReading::Verdict::kUnknown:
+      return "unknown";
+  }
+  return "?";
+}
+
+PlacementCheck::PlacementCheck(const PinholeCamera& k, const Pose& workbench_from_depth, PlacementOptions options)
+    : k_(k), workbench_from_depth_(workbench_from_depth), o_(options) {
+  rays_.resize(static_cast<size_t>(k.width) * k.height, Eigen::Vector3f::Constant(NAN));
+  for (int y = 0; y < k.height; ++y) {
+    for (int x = 0; x < k.width; ++x) {
+      const auto r = k.Unproject({x, y});
+      if (r && r->z() > 0) rays_[static_cast<size_t>(y) * k.width + x] = (*r / r->z()).cast<float>();
+    }
+  }
+}
+
+namespace {
+
+// The model's box at `pose`, in the workbench frame.
+Eigen::AlignedBox3d PosedBounds(const registration::Model& model, const Pose& pose) {
+  const Eigen::AlignedBox3f b = model.bounds();
+  Eigen::AlignedBox3d out;
+  for (int i = 0; i < 8; ++i) {
+    const Eigen::Vector3f c = b.corner(static_cast<Eigen::AlignedBox3f::CornerType>(i));
+    out.extend(pose * c.cast<double>());
+  }
+  return out;
+}
+
+bool Accepted(const AlignReport& r, double min_coverage) { return r.success && r.coverage >= min_coverage; }
+
+// The model turned by `deg` about its vertical through the middle of its box: the mean distance
+// of its points to the model's surface.
+double TurnedDistance(const registration::Model& model, double deg) {
+  const Eigen::Vector3f c = model.bounds().center();
+  const Eigen::Matrix3f r = Eigen::AngleAxisf(static_cast<float>(deg * M_PI / 180), Eigen::Vector3f::UnitZ()).matrix();
+  const std::vector<Eigen::Vector3f>& pts = model.points();
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < pts.size(); i += 3) {
+    const Eigen::Vector3f q = r * (pts[i] - c) + c;
+    const int j = model.Nearest(q);
+    // Point to plane: the samples lie a spacing apart, the surface through them does not.
+    sum += j < 0 ? 0.01 : std::abs(model.normals()[static_cast<size_t>(j)].dot(q - pts[static_cast<size_t>(j)]));
+    ++n;
+  }
+  return n ? sum / n : 1.0;
+}
+
+}  // namespace
+
+TurnSymmetry FindTurnSymmetry(const registration::Model& model, double tolerance_m) {
+  TurnSymmetry s;
+  if (TurnedDistance(model, 7) < tolerance_m && TurnedDistance(model, 13) < tolerance_m &&
+      TurnedDistance(model, 29) < tolerance_m) {
+    s.order = 0;
+    return s;
+  }
+  for (int n = 36; n >= 2; --n) {
+    if (TurnedDistance(model, 360.0 / n) < tolerance_m) {
+      s.order = n;
+      return s;
+    }
+  }
+  return s;
+}
+
+PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& frames,
+                                       const std::vector<PlacementCandidate>& candidates,
+                                       const Pose& target,
+                                       double within_m,
+                                       double within_rad,
+                                       const std::vector<KnownSurface>& assembly,
+                                       bool search) const {
+  SAR_CHECK_MSG(!candidates.empty() && candidates[0].model, "no part to check");
+  SAR_CHECK_MSG(!frames.empty(), "no frames");
+  const auto start = std::chrono::steady_clock::now();
+  using Verdict = PlacementReading::Verdict;
+  PlacementReading r;
+  r.frames = static_cast<int>(frames.size());
+  const registration::Model& expected = *candidates[0].model;
+  const Eigen::Vector3d centre = expected.bounds().center().cast<double>();  // model frame
+
+  // The place: the part's box where it goes, grown sideways, from a little above its bottom (what
+  // it stands on is below) to well above its top (a hand).
+  const Eigen::AlignedBox3d box = PosedBounds(expected, target);
+  const Eigen::Vector3d grow(o_.margin_m, o_.margin_m, 0);
+  const Eigen::AlignedBox3d region(box.min() - grow + Eigen::Vector3d(0, 0, o_.floor_m),
+                                   box.max() + grow + Eigen::Vector3d(0, 0, o_.above_m));
+  // The pixels that can see it: the region's corners in the depth image.
+  const Pose depth_from_workbench = workbench_from_depth_.Inverse();
+  double u0 = k_.width, v0 = k_.height, u1 = 0, v1 = 0;
+  for (int i = 0; i < 8; ++i) {
+    const Eigen::Vector3d c = depth_from_workbench * region.corner(static_cast<Eigen::AlignedBox3d::CornerType>(i));
+    if (c.z() <= 0) continue;
+    const Eigen::Vector2d px = k_.Project(c);
+    u0 = std::min(u0, px.x()), v0 = std::min(v0, px.y()), u1 = std::max(u1, px.x()), v1 = std::max(v1, px.y());
+  }
+  const int x0 = std::clamp(static_cast<int>(std::floor(u0)) - 2, 0, k_.width);
+  const int x1 = std::clamp(static_cast<int>(std::ceil(u1)) + 2, 0, k_.width);
+  const int y0 = std::clamp(static_cast<int>(std::floor(v0)) - 2, 0, k_.height);
+  const int y1 = std::clamp(static_cast<int>(std::ceil(v1)) + 2, 0, k_.height);
+
+  // The new readings: in the place, not the assembly's.
+  Cloud cloud;
+  cloud.timestamp_s = frames.back()->timestamp_s;
+  cloud.viewpoint = workbench_from_depth_.translation().cast<float>();
+  std::vector<Pose> model_from_workbench;
+  for (const KnownSurface& s : assembly) model_from_workbench.push_back(s.workbench_from_model.Inverse());
+  const Eigen::Matrix3f rot = workbench_from_depth_.RotationMatrix().cast<float>();
+  const Eigen::Vector3f trans = workbench_from_depth_.translation().cast<float>();
+  const float explained2 = static_cast<float>(o_.explained_m * o_.explained_m);
+  for (const DepthFrame* frame : frames) {
+    SAR_CHECK_MSG(frame->width == k_.width && frame->height == k_.height, "a depth frame of another size");
+    for (int y = y0; y < y1; ++y) {
+      for (int x = x0; x < x1; ++x) {
+        const size_t i = static_cast<size_t>(y) * k_.width + x;
+        const uint16_t mm = frame->depth_mm[i];
+        if (mm == 0 || std::isnan(rays_[i].x())) continue;
+        const Eigen::Vector3f p = rot * (rays_[i] * (mm * 0.001f)) + trans;
+        if (!region.contains(p.cast<double>())) continue;
+        bool known = false;
+        for (size_t s = 0; s < assembly.size() && !known; ++s) {
+          const Eigen::Vector3f q = (model_from_workbench[s] * p.cast<double>()).cast<float>();
+          const int n = assembly[s].model->Nearest(q);
+          known = n >= 0 && (assembly[s].model->points()[static_cast<size_t>(n)] - q).squaredNorm() < explained2;
+        }
+        if (!known) cloud.points.push_back(p);
+      }
+    }
+  }
+  cloud.valid_in_region = static_cast<int>(cloud.points.size());
+  r.new_points = cloud.valid_in_region;
+  // A hand: readings well above the top of the part (the one found, else the expected one where it goes).
+  auto count_hand = [&](double top_z) {
+    r.hand_points = 0;
+    for (const Eigen::Vector3f& p : cloud.points) r.hand_points += p.z() > top_z + o_.hand_above_m;
+    return r.hand_points >= o_.min_hand_points * r.frames;
+  };
+  auto finish = [&](Verdict v, const std::string& why) {
+    r.verdict = v;
+    r.reason = why;
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return r;
+  };
+  bool hand = count_hand(box.max().z());
+  if (r.new_points - r.hand_points < o_.min_points * r.frames) {
+    std::ostringstream os;
+    os << r.new_points - r.hand_points << " new readings in " << r.frames << " frames where the " << candidates[0].name
+       << " goes";
+    if (hand)
+      return finish(Verdict::kObstructed, os.str() + ", " + std::to_string(r.hand_points) + " of a hand above it");
+    return finish(Verdict::kMissing, os.str() + " (" + std::to_string(o_.min_points * r.frames) + " needed)");
+  }
+
+  auto take = [&](const AlignReport& fit, const PlacementCandidate& c) {
+    r.part = c.name;
+    r.workbench_from_part = fit.target_from_model;
+    // At the part's centre: a mesh drawn in the assembly's frame has its origin elsewhere, and a
+    // turn would read as an offset there.
+    const Pose target_from_found = target.Inverse() * fit.target_from_model;
+    r.offset_m = target_from_found * centre - centre;
+    // The turn about the vertical and the tilt of it; a turn the part's symmetry cannot show is
+    // taken out (to the nearest equivalent one).
+    const Eigen::Matrix3d rel = target_from_found.RotationMatrix();
+    const Eigen::Vector3d up = rel * Eigen::Vector3d::UnitZ();
+    const double tilt = std::acos(std::clamp(up.z(), -1.0, 1.0));
+    const Eigen::Matrix3d turn =
+        Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()).toRotationMatrix() * rel;
+    double spin = std::atan2(turn(1, 0), turn(0, 0));  // about z only, once untilted
+    if (c.symmetry.continuous()) {
+      spin = 0;
+    } else if (c.symmetry.order > 1) {
+      const double step = 2 * M_PI / c.symmetry.order;
+      spin -= step * std::round(spin / step);
+    }
+    r.tilt_deg = tilt * 180 / M_PI;
+    r.angle_deg = std::hypot(tilt, spin) * 180 / M_PI;
+    r.inlier_fraction = fit.inlier_fraction;
+    r.coverage = fit.coverage;
+    r.rmse_m = fit.rmse_m;
+    r.confidence = fit.inlier_fraction * std::max(0.0, fit.coverage);
+    const double top = PosedBounds(*c.model, fit.target_from_model).max().z();
+    hand = count_hand(top);
+    // What else is there: the new readings below a hand the part does not explain.
+    const Pose model_from_found = fit.target_from_model.Inverse();
+    int below = 0, near = 0;
+    for (const Eigen::Vector3f& p : cloud.points) {
+      if (p.z() > top + o_.hand_above_m) continue;
+      ++below;
+      const Eigen::Vector3f q = (model_from_found * p.cast<double>()).cast<float>();
+      const int n = c.model->Nearest(q);
+      near += n >= 0 && (c.model->points()[static_cast<size_t>(n)] - q).squaredNorm() < 0.005f * 0.005f;
+    }
+    r.explained = below ? static_cast<double>(near) / below : 0;
+  };
+  auto something_else = [&] {
+    std::ostringstream os;
+    os << "the " << r.part << " fits, but " << std::lround(100 * (1 - r.explained))
+       << " % of the readings there are something else";
+    return os.str();
+  };
+  auto within = [&] { return r.offset_m.norm() <= within_m && r.angle_deg * M_PI / 180 <= within_rad; };
+  auto describe = [&](const std::string& what) {
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os.precision(1);
+    os << what << ": off by " << r.offset_m.norm() * 1000 << " mm (" << r.offset_m.x() * 1000 << ", "
+       << r.offset_m.y() * 1000 << ", " << r.offset_m.z() * 1000 << ") and " << r.angle_deg << " deg, confidence ";
+    os.precision(2);
+    os << r.confidence;
+    return os.str();
+  };
+
+  registration::AlignOptions accept = o_.search;
+  accept.min_inlier_fraction = o_.min_inlier_fraction;
+  const AlignReport fit = registration::RefineIcp(expected, cloud, target, o_.icp, accept);
+  if (Accepted(fit, o_.min_coverage)) {
+    take(fit, candidates[0]);
+    if (hand) return finish(Verdict::kObstructed, describe("the " + r.part + " under a hand"));
+    if (r.explained >= o_.min_explained)
+      return finish(within() ? Verdict::kPlaced : Verdict::kWrongPose, describe("the " + r.part));
+    if (!search) return finish(Verdict::kUnknown, something_else() + "; not searched");
+  }
+  if (!search) {
+    return finish(hand ? Verdict::kObstructed : Verdict::kUnknown,
+                  "the " + candidates[0].name + " does not fit from where it goes (" + fit.reason + "); not searched");
+  }
+  // The fit from the target failed: which candidate is it, and where?
+  r.searched = true;
+  // The pooled frames thinned to one reading per 2.5 mm voxel (a few thousand readings of a hand
+  // and a part make a search cost seconds), with normals.
+  Cloud sparse;
+  sparse.timestamp_s = cloud.timestamp_s;
+  sparse.viewpoint = cloud.viewpoint;
+  for (int i : registration::VoxelSubsampleIndices(cloud.points, 0.0025))
+    sparse.points.push_back(cloud.points[static_cast<size_t>(i)]);
+  sparse.valid_in_region = static_cast<int>(sparse.points.size());
+  registration::EstimateNormals(&sparse, 0.01, sparse.viewpoint);
+  int best = -1;
+  AlignReport best_fit;
+  double best_confidence = 0;
+  for (size_t c = 0; c < candidates.size(); ++c) {
+    if (!candidates[c].model) continue;
+    const AlignReport a = registration::AlignGlobal(*candidates[c].model, sparse, o_.search, o_.search_refine);
+    const double confidence = a.inlier_fraction * std::max(0.0, a.coverage);
+    if (Accepted(a, o_.min_coverage) && confidence > best_confidence) {
+      best = static_cast<int>(c), best_fit = a, best_confidence = confidence;
+    }
+  }
+  if (best < 0) {
+    return finish(hand ? Verdict::kObstructed : Verdict::kUnknown,
+                  std::to_string(cloud.points.size()) + " new readings where the " + candidates[0].name +
+                      " goes, and none of the " + std::to_string(candidates.size()) + " parts fits them");
+  }
+  take(best_fit, candidates[static_cast<size_t>(best)]);
+  if (hand) return finish(Verdict::kObstructed, describe("the " + r.part + " under a hand"));
+  if (r.explained < o_.min_explained) return finish(Verdict::kUnknown, something_else());
+  if (best > 0) return finish(Verdict::kWrongPart, describe("the " + r.part + " instead of the " + candidates[0].name));
+  return finish(within() ? Verdict::kPlaced : Verdict::kWrongPose, describe("the " + r.part + " (searched)"));
+}
+
+}  // namespace sar::tracking
