@@ -1,5 +1,6 @@
 sar_add_library(NAME session
   SRCS src/session_log.cc src/session.cc src/scripted_operator.cc src/runtime.cc src/outline_check.cc src/report.cc src/rig_check.cc
+       src/verifier.cc
   PUBLIC_LINK_LIBS sar::lesson sar::touch sar::media sar::rig sar::sensing
   PRIVATE_LINK_LIBS sar::devices sar::tracking sar::scene sar::gfx nlohmann_json::nlohmann_json opencv_core
                     opencv_imgproc opencv_ximgproc opencv_videoio Threads::Threads)

@@ -26,6 +26,7 @@
 #include "sar/rig/projector_view.h"
 #include "sar/scene/scene_renderer.h"
 #include "sar/tracking/tracking.h"
+#include "verifier.h"
 
 namespace sar::session {
 namespace {
@@ -170,7 +171,8 @@ class Runtime {
   void ProcessingLoop();
   void ProcessFrame(Arrived a, double now);
   void TrackingLoop();
-  void TrackParts(const DepthFrame& f, double now);
+  void TrackParts(const DepthFrame& f, double now);  ///< the standing parts, then the step's evidence
+  void TrackStandingParts(const DepthFrame& f, double now);
   void RenderLoop();
   void RenderFrame(const Snap& snap);
   void CheckOutlines(const lesson::StepState& st, double t);
@@ -200,6 +202,8 @@ class Runtime {
   std::unique_ptr<TeachingSession> session_;  ///< made once the outputs are open (it starts the log)
   touch::TouchDetector detector_;
   std::vector<Tracked> trackers_;
+  std::unique_ptr<StepVerifier> verifier_;  ///< when a step ends on evidence
+  std::string verifier_error_;
 
   Queue<Arrived> frames_;
   Queue<Snap> snaps_;
@@ -292,12 +296,18 @@ Runtime::Runtime(
   if (o.track_parts) {
     if (!o.model_cache_dir.empty()) std::filesystem::create_directories(o.model_cache_dir);
     for (const lesson::Part& p : lesson.parts) {
-      if (!p.track) continue;  // its content stays where the lesson puts it
+      // Not tracked: its content stays where the lesson puts it. Assembled during the lesson:
+      // its steps check it (the verifier), it is not followed from the start.
+      if (!p.track || p.assembled) continue;
       trackers_.push_back(
           {p.name,
            o.make_tracker ? o.make_tracker(p) : std::make_unique<ModelTracking>(p, rig, o.model_cache_dir),
            ""});
     }
+    const bool evidence = std::any_of(lesson.steps.begin(), lesson.steps.end(), [](const lesson::Step& s) {
+      return s.confirm.kind == lesson::Confirmation::Kind::kEvidence;
+    });
+    if (evidence) verifier_ = std::make_unique<StepVerifier>(lesson, rig, o.model_cache_dir);
   }
 }
 
@@ -383,6 +393,23 @@ void Runtime::SensorLoop() {
 }
 
 void Runtime::TrackParts(const DepthFrame& f, double now) {
+  TrackStandingParts(f, now);
+  if (!verifier_) return;
+  try {
+    Verdict v;
+    if (verifier_->Add(f, session_->step(), session_->Snapshot(now).part_poses, &v)) {
+      if (session_->OnEvidence(v, now)) verifier_->Confirmed(v);
+    }
+    verifier_error_.clear();
+  } catch (...) {
+    const std::string what = Describe(std::current_exception());
+    if (what != verifier_error_)
+      Report("tracking thread", "verification: " + what, "the step waits for its next button");
+    verifier_error_ = what;
+  }
+}
+
+void Runtime::TrackStandingParts(const DepthFrame& f, double now) {
   for (Tracked& t : trackers_) {
     try {
       const PartSighting s = t.tracker->Update(f);
@@ -439,7 +466,7 @@ void Runtime::ProcessFrame(Arrived a, double now) {
   }
   const auto t1 = Clock::now();
   touch_ms_.push_back(1000.0 * Seconds(t0, t1));
-  if (trackers_.empty()) return;
+  if (trackers_.empty() && !verifier_) return;
   if (o_.simulated_clock) {
     // In step with the frames: the same result on any machine.
     TrackParts(f, now);

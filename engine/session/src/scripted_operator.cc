@@ -72,7 +72,8 @@ const OptionTable<OperatorOptions>& OperatorOptions::Table() {
                                           .Add("descend_s", &O::descend_s, Range::Above(0))
                                           .Add("hold_extra_s", &O::hold_extra_s, Range::AtLeast(0))
                                           .Add("try_video", &O::try_video)
-                                          .Add("take_jumps", &O::take_jumps);
+                                          .Add("take_jumps", &O::take_jumps)
+                                          .Add("verify_wait_s", &O::verify_wait_s, Range::AtLeast(0));
   return table;
 }
 bool OperatorOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
@@ -147,8 +148,7 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
       target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
     } else if (s.confirm.kind == lesson::Confirmation::Kind::kEvidence) {
       // The operator takes each part the step asks for and puts it where the lesson says (the
-      // twin's part of the same name, from where it lies), then presses next: the session does
-      // not judge the evidence yet, so the press is the override that ends the step.
+      // twin's part of the same name, from where it lies), and waits for the session to see it.
       std::vector<std::pair<std::string, Pose>> places;
       PartsToPlace(lesson, s.confirm.evidence, &places);
       for (const auto& [part, to] : places) {
@@ -161,8 +161,7 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
         plan.script.hand.push_back({c.EndS(), kAway});  // the hand's own path resumes away
         t = c.EndS() + 0.1;
       }
-      t += o.read_s;
-      press(s.confirm.button);
+      t += o.verify_wait_s;
       target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
     } else {
       press(s.confirm.button);

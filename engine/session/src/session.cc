@@ -73,6 +73,9 @@ void TeachingSession::Enter(int step, double now, const std::string& how) {
   step_ = step;
   ++generation_;
   entered_at_ = now;
+  satisfied_since_.reset();
+  evidence_message_.clear();
+  evidence_seen_.clear();
   progress_.clear();
   seek_finger_.clear();
   visited_.push_back(lesson_.steps[step].id);
@@ -97,6 +100,54 @@ void TeachingSession::Leave(double now, const std::string& how) {
                  now,
                  Fields({{"step", lesson_.steps[step_].id}, {"how", how}}, {{"duration_s", now - entered_at_}}));
   }
+}
+
+bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
+  std::lock_guard lock(mutex_);
+  if (finished_) return false;
+  const lesson::Step& s = lesson_.steps[step_];
+  if (s.confirm.kind != lesson::Confirmation::Kind::kEvidence) return false;
+  ++evidence_checks_;
+  auto fields = [&](nlohmann::json j) {
+    j["step"] = s.id;
+    j["kind"] = v.kind;
+    j["satisfied"] = v.satisfied;
+    j["paused"] = v.paused;
+    if (!v.message.empty()) j["message"] = v.message;
+    j["evidence"] = nlohmann::json::parse(v.json.empty() ? "{}" : v.json);
+    return j.dump();
+  };
+  // What is seen, when it changes (not every check).
+  const std::string seen = v.kind + "/" + v.seen + "/" + (v.satisfied ? "1" : "0") + "/" + (v.paused ? "1" : "0");
+  if (seen != evidence_seen_ || v.message != evidence_message_) {
+    evidence_seen_ = seen;
+    evidence_message_ = v.message;
+    if (log_) log_->Append("verification", now, fields(nlohmann::json::object()));
+  }
+  if (!v.satisfied) {
+    satisfied_since_.reset();
+    return false;
+  }
+  if (!satisfied_since_) satisfied_since_ = now;
+  if (now - *satisfied_since_ < s.confirm.settle_s) return false;
+  // Confirmed: the evidence held for the settle time.
+  if (log_) {
+    nlohmann::json j = nlohmann::json::object();
+    j["settle_s"] = s.confirm.settle_s;
+    j["held_s"] = std::round((now - *satisfied_since_) * 1000) / 1000;
+    j["error_mm"] = std::round(v.error_mm * 100) / 100;
+    j["error_deg"] = std::round(v.error_deg * 100) / 100;
+    j["confidence"] = std::round(v.confidence * 1000) / 1000;
+    log_->Append("verified", now, fields(j));
+  }
+  const int target = !s.next.empty() ? lesson_.StepIndex(s.next) : step_ + 1;
+  Leave(now, "verified");
+  if (target >= static_cast<int>(lesson_.steps.size())) {
+    Finish(now);
+  } else {
+    Enter(target, now, "verified");
+  }
+  return true;
 }
 
 void TeachingSession::Finish(double now) {
@@ -290,7 +341,8 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
   st.part_poses = tracked_;
   if (tracking_) {
     for (const lesson::Part& p : lesson_.parts) {
-      if (p.track && !tracked_.count(p.name)) st.parts_lost.insert(p.name);
+      // A part that is assembled during the lesson is checked by its steps, not tracked.
+      if (p.track && !p.assembled && !tracked_.count(p.name)) st.parts_lost.insert(p.name);
     }
   }
   if (!fault_.empty() && now - fault_at_ < kFaultShownS) {
@@ -307,6 +359,8 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
     st.status = "lesson complete";
   } else if (!st.parts_lost.empty()) {
     st.status = "looking for the " + *st.parts_lost.begin() + " - its outline is hidden until it is found";
+  } else if (!evidence_message_.empty()) {
+    st.status = evidence_message_;
   }
   return st;
 }

@@ -305,9 +305,8 @@ TEST(Runtime, TheScriptedSimSessionVisitsEveryStepTakesEveryJumpAndLogsExactlyTh
   std::cout << "[ figures  ] " << r.Summary(l) << "\n";
 }
 
-// A step that ends on evidence (issue #11): the scripted operator takes the part it asks for
-// from where the twin has it and sets it down where the lesson says it goes.
-TEST(ScriptedOperator, CarriesEachPartAStepAsksForToWhereTheLessonSaysItGoes) {
+// A lesson whose steps end on evidence (issue #11): the bearing, then the shaft, onto the housing.
+lesson::Lesson VerifiedLesson() {
   const std::string text = R"(version: 1
 meta: {title: Verified, language: en}
 layout:
@@ -326,36 +325,49 @@ steps:
   - {id: shaft, title: Shaft, confirm: {all: [{part: shaft}, {part: bearing}]}}
 )";
   std::vector<lesson::Problem> problems;
-  const lesson::Lesson l = lesson::ParseLesson(text, test::SourceDir() + "/content/demo/verified.yaml", &problems);
+  lesson::Lesson l = lesson::ParseLesson(text, test::SourceDir() + "/content/demo/verified.yaml", &problems);
   for (const lesson::Problem& p : problems) ADD_FAILURE() << p.ToString();
-  const OperatorPlan plan = PlanOperator(l, 0, touch::TouchOptions{});
-  ASSERT_EQ(plan.script.carries.size(), 2u) << "the bearing once, though the second step asks for it again";
-  EXPECT_EQ(plan.script.carries[0].part, "bearing");
-  EXPECT_EQ(plan.script.carries[1].part, "shaft");
-  const std::vector<std::string> expected = {"step_entered:bearing",
-                                             "button:next",
-                                             "step_left:bearing",
-                                             "step_entered:shaft",
-                                             "button:next",
-                                             "step_left:shaft",
-                                             "session_end"};
-  EXPECT_EQ(plan.expected, expected) << "the next button overrides while the session does not judge evidence";
+  return l;
+}
 
-  // The twin plays it: each part from its bin onto the housing, where the lesson says it goes.
-  rig::Rig rig = rig::AsDrawn(rig::WithOnlyTheBoard(rig::LoadRig("sim")));
+// The twin for it: the housing where the lesson says, the bearing and the shaft in a bin.
+rig::Rig BenchWithABin(rig::Rig rig) {
+  rig.scene.parts.clear();
+  rig.scene.hand.clear();
   rig::SimBin bin;
   bin.name = "left";
   bin.workbench_from_bin = Pose::FromEulerXyz(0, 0, 0, {-0.42, 0.04, 0});
   rig.scene.bins.push_back(bin);
   const std::string demo = test::SourceDir() + "/content/demo/";
-  const Pose housing = l.FindPart("housing")->workbench_from_part;
-  rig.scene.parts.push_back({"housing", demo + "gearbox_housing.glb", 1.0, {0.6, 0.6, 0.62}, housing});
+  rig.scene.parts.push_back({"housing",
+                             demo + "gearbox_housing.glb",
+                             1.0,
+                             {0.6, 0.6, 0.62},
+                             Pose::FromEulerXyz(0, 0, 20 * M_PI / 180, {0, 0.2, 0})});
   for (const auto& [name, x] : {std::pair{"bearing", -0.03}, {"shaft", 0.03}}) {
     rig::SimPart p{
         name, demo + "parts/" + name + ".glb", 1.0, {0.7, 0.7, 0.72}, Pose::FromEulerXyz(0, 0, 0, {x, 0, 0})};
     p.in_bin = "left";
     rig.scene.parts.push_back(p);
   }
+  return rig;
+}
+
+// A step that ends on evidence (issue #11): the scripted operator takes the part it asks for
+// from where the twin has it and sets it down where the lesson says it goes.
+TEST(ScriptedOperator, CarriesEachPartAStepAsksForToWhereTheLessonSaysItGoes) {
+  const lesson::Lesson l = VerifiedLesson();
+  const OperatorPlan plan = PlanOperator(l, 0, touch::TouchOptions{});
+  ASSERT_EQ(plan.script.carries.size(), 2u) << "the bearing once, though the second step asks for it again";
+  EXPECT_EQ(plan.script.carries[0].part, "bearing");
+  EXPECT_EQ(plan.script.carries[1].part, "shaft");
+  const std::vector<std::string> expected = {
+      "step_entered:bearing", "step_left:bearing", "step_entered:shaft", "step_left:shaft", "session_end"};
+  EXPECT_EQ(plan.expected, expected) << "the session sees each part in place: no button";
+
+  // The twin plays it: each part from its bin onto the housing, where the lesson says it goes.
+  const rig::Rig rig = BenchWithABin(rig::AsDrawn(rig::LoadRig("sim")));
+  const Pose housing = l.FindPart("housing")->workbench_from_part;
   auto platform = gfx::CreatePlatform();
   sim::Simulator twin(rig, *platform);
   twin.Play(plan.script);  // throws for carries that overlap
@@ -366,6 +378,39 @@ steps:
   }
   // The press that ends each step comes after its carry.
   EXPECT_GT(plan.end_s, plan.script.carries[1].EndS());
+}
+
+// Steps that end on evidence, end to end on the realistic twin: the operator carries each part
+// from the bin onto the housing, the session sees it in place and goes on by itself.
+TEST(Runtime, StepsEndWhenTheSessionSeesEachPartInPlace) {
+  const lesson::Lesson l = VerifiedLesson();
+  const rig::Rig rig = BenchWithABin(devices::LoadCalibratedRig("sim"));
+  SessionLog log(FreshLog("verified.jsonl"));
+  RuntimeOptions o = Quiet(0);
+  o.model_cache_dir = test::OutputDir() + "/model_cache";
+  const OperatorPlan plan = PlanOperator(l, 0, o.session.touch);
+  o.operator_script = plan.script;
+  o.max_s = plan.end_s + 5;
+  const RuntimeReport r = RunSession(l, rig, log, 0, o);
+  EXPECT_TRUE(r.finished) << r.Summary(l);
+  EXPECT_EQ(Sequence(log.CurrentSession()), plan.expected);
+  int verified = 0;
+  std::vector<double> latency;
+  for (const LogEvent& e : log.CurrentSession()) {
+    const nlohmann::json j = nlohmann::json::parse(e.json);
+    if (e.event == "verification") std::cout << "[ figures  ] " << e.t << " s " << j.dump() << "\n";
+    if (e.event == "step_left") {
+      EXPECT_EQ(j.value("how", ""), "verified") << e.json;
+    }
+    if (e.event != "verified") continue;
+    // From the part let go (the carry's release; the hand is clear of it half a second later).
+    const rig::Carry& c = plan.script.carries[static_cast<size_t>(verified)];
+    latency.push_back(e.t - c.EndS());
+    EXPECT_LT(j.value("error_mm", 99.0), 2.0) << e.json;
+    ++verified;
+  }
+  EXPECT_EQ(verified, 2);
+  for (double s : latency) std::cout << "[ figures  ] confirmed " << s << " s after the hand left the part\n";
 }
 
 // No housing on the bench: the tracker says so, the outline relative to it is hidden, and the

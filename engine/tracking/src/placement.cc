@@ -270,7 +270,13 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
     return finish(hand ? Verdict::kObstructed : Verdict::kUnknown,
                   "the " + candidates[0].name + " does not fit from where it goes (" + fit.reason + "); not searched");
   }
-  // The fit from the target failed: which candidate is it, and where?
+  // The fit from the target failed: which candidate is it, and where? Not while most of what is
+  // there is a hand (a search through an arm costs a second, and finds nothing to rely on).
+  if (hand && 2 * r.hand_points > r.new_points) {
+    return finish(Verdict::kObstructed,
+                  std::to_string(r.hand_points) + " of the " + std::to_string(r.new_points) +
+                      " new readings where the " + candidates[0].name + " goes are of a hand above it");
+  }
   r.searched = true;
   // The pooled frames thinned to one reading per 2.5 mm voxel (a few thousand readings of a hand
   // and a part make a search cost seconds), with normals.

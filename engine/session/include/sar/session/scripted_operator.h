@@ -29,6 +29,9 @@ struct OperatorOptions {
   double hold_extra_s = 0.35;  ///< held this much longer than the dwell
   bool try_video = true;       ///< pause, seek to 25 %, play at the first step with a video
   bool take_jumps = true;      ///< press each step's jump buttons once (first visit)
+  /// After putting a part in place, the time the session is given to see it before the operator
+  /// goes on (a step that ends on evidence: the part at rest, the settle time, the check's rate).
+  double verify_wait_s = 2.0;
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<OperatorOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named

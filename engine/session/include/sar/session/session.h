@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "sar/core/pose.h"
 #include "sar/lesson/compose.h"
 #include "sar/lesson/lesson.h"
 #include "sar/media/video.h"
@@ -96,6 +97,21 @@ struct UnitInfo {
   std::string operator_name;  ///< who built it ("" = not said)
 };
 
+/// What the sensors showed of the current step's evidence (docs/verification.md): one check.
+struct EvidenceVerdict {
+  bool satisfied = false;
+  bool paused = false;  ///< a hand hides the place: no verdict either way
+  /// placed | wrong_pose | wrong_part | missing | obstructed | unknown | picked | waiting
+  std::string kind;
+  std::string message;  ///< the leading problem in the operator's words ("" when satisfied)
+  std::string part;     ///< the part the evidence is about
+  std::string seen;     ///< the part found there
+  std::string bin;      ///< a bin to light (where the right part is)
+  double error_mm = 0, error_deg = 0, confidence = 0;
+  Pose workbench_from_seen;
+  std::string json;  ///< every reading, for the log
+};
+
 class TeachingSession {
  public:
   /// Starts (or resumes) at `start_step`; writes session_start and step_entered to the log.
@@ -123,6 +139,10 @@ class TeachingSession {
                   const std::string& state,
                   const std::string& reason,
                   double now);
+  /// A check of the current step's evidence. Once it has held for the step's settle time the
+  /// step is confirmed ("verified" in the log, step_left how: verified); returns true then.
+  /// Every change of what is seen is logged ("verification"); its message is on the status line.
+  bool OnEvidence(const EvidenceVerdict& verdict, double now);
   /// A depth frame arrived at `now` (the sensor is alive).
   void OnDepthFrame(double now);
   /// The background model is being learnt: the status line asks to keep hands off.
@@ -169,6 +189,10 @@ class TeachingSession {
   std::vector<std::string> visited_;
   std::string fault_;
   double fault_at_ = 0;
+  // The current step's evidence.
+  std::optional<double> satisfied_since_;
+  std::string evidence_message_, evidence_seen_;  ///< the last verdict's (logged when it changes)
+  double evidence_checks_ = 0;
 };
 
 }  // namespace sar::session

@@ -1,0 +1,243 @@
+#include "verifier.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "sar/assets/mesh.h"
+#include "sar/core/error.h"
+
+namespace sar::session {
+namespace {
+
+constexpr size_t kPooled = 15;     // frames pooled in a check: half a second at 30 fps
+constexpr int kEvery = 5;          // a check every this many frames
+constexpr double kSearchS = 1.0;   // a search for the candidates at most this often
+constexpr int kPickReadings = 30;  // readings of a hand in a bin's zone that count as a pick
+
+std::string Fixed(double v, int digits) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+}  // namespace
+
+StepVerifier::StepVerifier(const lesson::Lesson& lesson, const rig::Rig& rig, const std::string& cache_dir)
+    : lesson_(lesson), check_(rig.depth.intrinsics, rig.depth.workbench_from_device), rig_(rig) {
+  for (const lesson::Part& p : lesson.parts) {
+    if (p.mesh.empty()) continue;
+    registration::ModelOptions mo;
+    mo.up_in_model = registration::ModelOptions::UpFrom(p.workbench_from_part);
+    const auto model = registration::Model::Prepare(LoadMesh(p.mesh), p.scale, mo, cache_dir);
+    models_[p.name] = {{p.name, model, tracking::FindTurnSymmetry(*model)}};
+  }
+  const PinholeCamera& k = rig.depth.intrinsics;
+  for (int y = 0; y < k.height; y += 2) {
+    for (int x = 0; x < k.width; x += 2) {
+      const auto ray = k.Unproject({x, y});
+      if (ray && ray->z() > 0)
+        rays_.emplace_back(static_cast<size_t>(y) * k.width + x, (*ray / ray->z()).cast<float>());
+    }
+  }
+}
+
+void StepVerifier::OnStepChange() {
+  frames_.clear();
+  since_check_ = 0;
+  picked_.clear();
+}
+
+void StepVerifier::Confirmed(const Verdict& v) {
+  if (!v.part.empty() && v.kind == "placed") assembled_[v.part] = v.workbench_from_seen;
+}
+
+Pose StepVerifier::WhereItGoes(const lesson::Evidence& e, const std::map<std::string, Pose>& poses) const {
+  Pose parent = lesson_.FindPart(e.relative_to)->workbench_from_part;
+  if (auto t = poses.find(e.relative_to); t != poses.end())
+    parent = t->second;
+  else if (auto a = assembled_.find(e.relative_to); a != assembled_.end())
+    parent = a->second;
+  return parent * e.parent_from_part;
+}
+
+Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::string, Pose>& poses, bool search) {
+  Verdict v;
+  v.part = e.part;
+  switch (e.kind) {
+    case lesson::Evidence::Kind::kPick: {
+      const lesson::Bin* bin = lesson_.FindBin(e.bin);
+      v.kind = picked_[e.bin] ? "picked" : "waiting";
+      v.satisfied = picked_[e.bin];
+      if (!v.satisfied) v.message = "take it from " + (bin ? bin->label : e.bin);
+      v.json = nlohmann::json{{"evidence", "pick"}, {"bin", e.bin}, {"picked", v.satisfied}}.dump();
+      return v;
+    }
+    case lesson::Evidence::Kind::kAll:
+    case lesson::Evidence::Kind::kAny: {
+      const bool all = e.kind == lesson::Evidence::Kind::kAll;
+      std::vector<Verdict> each;
+      nlohmann::json leaves = nlohmann::json::array();
+      for (const lesson::Evidence& x : e.of) {
+        each.push_back(Judge(x, poses, search));
+        leaves.push_back(nlohmann::json::parse(each.back().json));
+      }
+      const auto ok = [](const Verdict& w) { return w.satisfied; };
+      const bool satisfied =
+          all ? std::all_of(each.begin(), each.end(), ok) : std::any_of(each.begin(), each.end(), ok);
+      const bool paused =
+          !satisfied && std::any_of(each.begin(), each.end(), [](const Verdict& w) { return w.paused; });
+      // What to tell: the first that fails (all), the first that holds (any), else the first.
+      auto lead =
+          std::find_if(each.begin(), each.end(), [&](const Verdict& w) { return all ? !w.satisfied : w.satisfied; });
+      v = lead != each.end() ? *lead : each.front();
+      v.satisfied = satisfied, v.paused = paused;
+      if (satisfied) v.message.clear();
+      v.json = nlohmann::json{{"evidence", all ? "all" : "any"}, {"of", leaves}}.dump();
+      return v;
+    }
+    default:
+      break;
+  }
+  // A part at its pose, or not there.
+  const auto m = models_.find(e.part);
+  SAR_CHECK_MSG(m != models_.end(), "no model of " << e.part);
+  std::vector<tracking::PlacementCandidate> candidates = {m->second.candidate};
+  for (const lesson::Part& p : lesson_.parts) {
+    if (p.name == e.part || !p.assembled || assembled_.count(p.name) || !models_.count(p.name)) continue;
+    candidates.push_back(models_.at(p.name).candidate);
+  }
+  std::vector<tracking::KnownSurface> assembly;
+  for (const auto& [name, pose] : poses)
+    if (name != e.part && models_.count(name)) assembly.push_back({models_.at(name).candidate.model, pose});
+  for (const auto& [name, pose] : assembled_)
+    if (name != e.part && models_.count(name)) assembly.push_back({models_.at(name).candidate.model, pose});
+  // The other parts the step puts in place, where they go: a shaft through a bearing is not the
+  // bearing's business.
+  for (const lesson::Evidence* other : step_parts_) {
+    if (other->part == e.part || assembled_.count(other->part) || !models_.count(other->part)) continue;
+    assembly.push_back({models_.at(other->part).candidate.model, WhereItGoes(*other, poses)});
+  }
+  std::vector<const DepthFrame*> pooled;
+  for (const DepthFrame& f : frames_) pooled.push_back(&f);
+  const Pose target = WhereItGoes(e, poses);
+  const tracking::PlacementReading r =
+      check_.Check(pooled, candidates, target, e.within_mm / 1000, e.within_deg * M_PI / 180, assembly, search);
+  using V = tracking::PlacementReading::Verdict;
+  v.kind = tracking::ToString(r.verdict);
+  v.seen = r.part;
+  v.error_mm = r.offset_m.norm() * 1000;
+  v.error_deg = r.angle_deg;
+  v.confidence = r.confidence;
+  v.workbench_from_seen = r.workbench_from_part;
+  const lesson::Part* part = lesson_.FindPart(e.part);
+  const lesson::Bin* bin = part && !part->bin.empty() ? lesson_.FindBin(part->bin) : nullptr;
+  const bool absent = e.kind == lesson::Evidence::Kind::kAbsent;
+  switch (r.verdict) {
+    case V::kPlaced:
+      v.satisfied = !absent;
+      if (absent) v.message = "take the " + e.part + " off";
+      break;
+    case V::kWrongPose: {
+      const double within = e.within_mm / 1000;
+      const Eigen::Vector3d& o = r.offset_m;
+      if (o.z() > within && o.head<2>().norm() <= within && r.angle_deg <= e.within_deg) {
+        v.message =
+            "the " + e.part + " is not seated: it stands " + Fixed(o.z() * 1000, 0) + " mm high - press it down";
+      } else if (r.angle_deg > e.within_deg && o.head<2>().norm() <= 2 * within) {
+        v.message = "the " + e.part + " is turned by " + Fixed(r.angle_deg, 0) + " degrees - turn it to the outline";
+      } else {
+        v.message =
+            "the " + e.part + " is " + Fixed(o.norm() * 1000, 0) + " mm off its place - move it onto the outline";
+      }
+      v.satisfied = absent;
+      break;
+    }
+    case V::kWrongPart:
+      v.message = "this is the " + r.part + ": the " + e.part + (bin ? " is in " + bin->label : " goes here");
+      if (bin) v.bin = bin->name;
+      v.satisfied = absent;
+      break;
+    case V::kMissing:
+      v.satisfied = absent;
+      if (!absent && assembled_.count(e.part)) {
+        // Seen in place at an earlier step, and hidden now by what went on since (a bearing
+        // under the shaft's gear): still there.
+        v.kind = "hidden";
+        v.satisfied = true;
+      } else if (!absent) {
+        v.kind = "waiting";
+        v.message = "put the " + e.part + " on its place" + (bin ? std::string(" (from ") + bin->label + ")" : "");
+      }
+      break;
+    case V::kObstructed:
+      v.paused = true;
+      v.message = "hand over the assembly: checking the " + e.part + " when it is clear";
+      break;
+    case V::kUnknown:
+      v.message = "something that is not the " + e.part + " is where it goes - take it away";
+      break;
+  }
+  nlohmann::json j = {{"evidence", absent ? "absent" : "part"},
+                      {"part", e.part},
+                      {"verdict", v.kind},
+                      {"seen", r.part},
+                      {"error_mm", std::round(v.error_mm * 100) / 100},
+                      {"error_deg", std::round(v.error_deg * 100) / 100},
+                      {"offset_mm",
+                       {std::round(r.offset_m.x() * 1e5) / 100,
+                        std::round(r.offset_m.y() * 1e5) / 100,
+                        std::round(r.offset_m.z() * 1e5) / 100}},
+                      {"confidence", std::round(r.confidence * 1000) / 1000},
+                      {"new_points", r.new_points},
+                      {"hand_points", r.hand_points},
+                      {"frames", r.frames},
+                      {"searched", r.searched},
+                      {"ms", std::round(r.seconds * 1e4) / 10},
+                      {"reason", r.reason}};
+  v.json = j.dump();
+  return v;
+}
+
+bool StepVerifier::Add(const DepthFrame& frame, int step, const std::map<std::string, Pose>& poses, Verdict* out) {
+  if (step != step_) {
+    step_ = step;
+    OnStepChange();
+  }
+  const lesson::Step& s = lesson_.steps[static_cast<size_t>(step)];
+  if (s.confirm.kind != lesson::Confirmation::Kind::kEvidence) return false;
+  frames_.push_back(frame);
+  while (frames_.size() > kPooled) frames_.pop_front();
+  // The hand in a bin's zone (every frame: a reach into a bin is short).
+  std::vector<const lesson::Evidence*> stack = {&s.confirm.evidence};
+  step_parts_.clear();
+  while (!stack.empty()) {
+    const lesson::Evidence* e = stack.back();
+    stack.pop_back();
+    for (const lesson::Evidence& x : e->of) stack.push_back(&x);
+    if (e->kind == lesson::Evidence::Kind::kPart) step_parts_.push_back(e);
+    if (e->kind != lesson::Evidence::Kind::kPick || picked_[e->bin]) continue;
+    const lesson::Bin* bin = lesson_.FindBin(e->bin);
+    const Pose bin_from_workbench = bin->placement.workbench_from_panel.Inverse();
+    const Eigen::Vector2d half = bin->placement.size_mm / 2000.0;
+    const double z0 = bin->height_mm / 1000 + 0.02, z1 = z0 + 0.25;
+    int readings = 0;
+    const Pose bin_from_depth = bin_from_workbench * rig_.depth.workbench_from_device;
+    for (const auto& [i, ray] : rays_) {
+      const uint16_t mm = frame.depth_mm[i];
+      if (mm == 0) continue;
+      const Eigen::Vector3d p = bin_from_depth * (ray.cast<double>() * (mm / 1000.0));
+      readings += std::abs(p.x()) < half.x() && std::abs(p.y()) < half.y() && p.z() > z0 && p.z() < z1;
+    }
+    if (readings * 4 >= kPickReadings) picked_[e->bin] = true;  // every other pixel each way: a quarter
+  }
+  if (++since_check_ < kEvery || frames_.size() < kPooled) return false;
+  since_check_ = 0;
+  const bool search = frame.timestamp_s - last_search_s_ >= kSearchS;
+  *out = Judge(s.confirm.evidence, poses, search);
+  if (search && out->json.find("\"searched\":true") != std::string::npos) last_search_s_ = frame.timestamp_s;
+  return true;
+}
+
+}  // namespace sar::session
