@@ -222,3 +222,9 @@ foreach(t IN LISTS app_tests)
     set_property(TEST ${t} APPEND PROPERTY FIXTURES_REQUIRED twin_calibration)
   endif()
 endforeach()
+
+# Issue #11: how often the placement check accepts a wrong step or rejects a right one (docs/verification.md).
+add_executable(verification_reliability verification_reliability.cc)
+target_link_libraries(verification_reliability PRIVATE sar::tracking sar::sim sar::devices)
+target_compile_options(verification_reliability PRIVATE ${SAR_WARNINGS})
+target_compile_definitions(verification_reliability PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

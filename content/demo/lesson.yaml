@@ -26,6 +26,10 @@ layout:
     - {name: play_pause, action: play_pause, centre: [0.185, 0.19], size_mm: [34, 34]}
     - {name: seek, action: seek, centre: [0.355, 0.19], size_mm: [240, 26]}
     - {name: redo_bolts, action: jump, label: "redo bolts", centre: [-0.33, 0.19], size_mm: [110, 36]}
+  # The trays the parts come from (the simulated rig has them in the same places).
+  bins:
+    - {name: left, label: the left bin, centre: [-0.45, 0.0], size_mm: [140, 100], height_mm: 40}
+    - {name: right, label: the right bin, centre: [0.45, 0.0], size_mm: [140, 100], height_mm: 40}
 
 parts:
   # Where the fixture holds the housing (the simulated rig puts it here too).
@@ -37,6 +41,12 @@ parts:
   - name: fixture
     track: false
     workbench_from_part: {translation: [0.0, 0.20, 0.0], rotation_deg: [0, 0, 20]}
+  # The parts put on the housing: each mesh is drawn where it sits on the housing, so its
+  # assembled pose is the housing's frame. Their steps end when the depth sensor sees them there
+  # (docs/verification.md); the ">" button stays as an override.
+  - {name: bearing, mesh: parts/bearing.glb, assembled: {relative_to: housing}, bin: left}
+  - {name: shaft, mesh: parts/shaft.glb, assembled: {relative_to: housing}, bin: left}
+  - {name: cover, mesh: parts/cover.glb, assembled: {relative_to: housing}, bin: right}
 
 steps:
   - id: housing
@@ -62,6 +72,7 @@ steps:
       - {mesh: parts/bearing.glb, relative_to: housing, shading: outline, color: [1.0, 0.8, 0.1], blink_hz: 1.5}
     highlights:
       - {kind: arrow, relative_to: housing, from: [0.09, -0.06, 0.0], to: [0.035, -0.015, 0.0], color: [1.0, 0.8, 0.1]}
+    confirm: {part: bearing, within_mm: 2, within_deg: 4}
 
   - id: shaft
     title: 3. Insert the shaft
@@ -73,6 +84,7 @@ steps:
     video: {file: video/assembly.avi, in_s: 4.0, out_s: 6.0}
     models:
       - {mesh: parts/shaft.glb, relative_to: housing, shading: outline, color: [1.0, 0.8, 0.1]}
+    confirm: {part: shaft, within_mm: 2, within_deg: 4}
 
   - id: cover
     title: 4. Fit the cover
@@ -82,6 +94,7 @@ steps:
     video: {file: video/assembly.avi, in_s: 6.0, out_s: 8.0}
     models:
       - {mesh: parts/cover.glb, relative_to: housing, shading: outline, color: [1.0, 0.8, 0.1]}
+    confirm: {part: cover, within_mm: 2, within_deg: 4}
 
   - id: bolts
     title: 5. Tighten the bolts

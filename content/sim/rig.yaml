@@ -67,12 +67,23 @@ scene:
     square_m: 0.03
     border_squares: 1
     workbench_from_board: {translation: [-0.42, 0.12, 0.0], rotation_deg: [0, 0, 0]}
+  # Trays at the operator's left and right (content/demo/lesson.yaml's layout.bins says the same).
+  bins:
+    - {name: left, workbench_from_bin: {translation: [-0.45, 0.0, 0.0]}, size_mm: [140, 100, 40]}
+    - {name: right, workbench_from_bin: {translation: [0.45, 0.0, 0.0]}, size_mm: [140, 100, 40]}
   parts:
     - name: housing
       mesh: ../demo/gearbox_housing.glb
       albedo: [0.62, 0.64, 0.68]
       # where content/demo/scene.yaml expects it, so the projected outline lands on it
       workbench_from_object: {translation: [0.0, 0.20, 0.0], rotation_deg: [0, 0, 20]}
+    # The parts the demo lesson puts on it, in their bins (drawn where they sit on the housing:
+    # the twin stands each on its bin's floor, at the offset given; docs/rig.md).
+    - {name: bearing, mesh: ../demo/parts/bearing.glb, albedo: [0.72, 0.73, 0.76], in_bin: left,
+       workbench_from_object: {translation: [-0.035, 0.0, 0.0]}}
+    - {name: shaft, mesh: ../demo/parts/shaft.glb, albedo: [0.70, 0.62, 0.40], in_bin: left,
+       workbench_from_object: {translation: [0.03, 0.0, 0.0]}}
+    - {name: cover, mesh: ../demo/parts/cover.glb, albedo: [0.30, 0.30, 0.32], in_bin: right}
   hand:
     finger_radius_m: 0.009
     finger_length_m: 0.09

@@ -19,7 +19,13 @@ TEST(Rig, DefaultRigLoads) {
   EXPECT_EQ(rig.depth.intrinsics.width, 640);
   EXPECT_TRUE(rig.scene.has_chessboard);
   EXPECT_EQ(rig.scene.chessboard.inner_cols, 9);
-  ASSERT_EQ(rig.scene.parts.size(), 1u);
+  // The housing on its fixture, and the parts the demo puts on it in their two bins.
+  ASSERT_EQ(rig.scene.parts.size(), 4u);
+  EXPECT_EQ(rig.scene.parts[0].name, "housing");
+  EXPECT_TRUE(rig.scene.parts[0].in_bin.empty());
+  EXPECT_EQ(rig.scene.parts[1].in_bin, "left");
+  EXPECT_EQ(rig.scene.parts[3].in_bin, "right");
+  ASSERT_EQ(rig.scene.bins.size(), 2u);
   EXPECT_NEAR(rig.depth.AxialSigma(1.0), 0.0012 + 0.0019 * 0.36, 1e-12);
   // look_at: the camera's optical axis passes through its target.
   const Eigen::Vector3d axis = rig.camera.workbench_from_device.RotationMatrix().col(2);

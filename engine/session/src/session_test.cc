@@ -490,7 +490,15 @@ TEST(Runtime, APartsTrackerOptionsComeFromTheLesson) {
     ADD_FAILURE() << "a misspelt tracker option ran";
   } catch (const InputError& e) {
     EXPECT_EQ(e.where().file, misspelt);
-    EXPECT_EQ(e.where().line, 36) << e.what();
+    // The line of the misspelt key: the housing's pose line, then "tracking:", then it.
+    std::ifstream in(misspelt);
+    std::string line;
+    int n = 0, at = 0;
+    while (std::getline(in, line) && !at) {
+      ++n;
+      if (line.find("max_distanse_m") != std::string::npos) at = n;
+    }
+    EXPECT_EQ(e.where().line, at) << e.what();
     EXPECT_NE(std::string(e.what()).find("max_distance_m"), std::string::npos) << e.what();
   }
 }

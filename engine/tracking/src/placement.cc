@@ -294,7 +294,7 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
     if (!candidates[c].model) continue;
     const AlignReport a = registration::AlignGlobal(*candidates[c].model, sparse, o_.search, o_.search_refine);
     const double confidence = a.inlier_fraction * std::max(0.0, a.coverage);
-    if (Accepted(a, o_.min_coverage) && confidence > best_confidence) {
+    if (Accepted(a, o_.min_coverage) && confidence >= o_.min_search_confidence && confidence > best_confidence) {
       best = static_cast<int>(c), best_fit = a, best_confidence = confidence;
     }
   }

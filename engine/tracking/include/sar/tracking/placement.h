@@ -37,6 +37,10 @@ struct PlacementOptions {
   /// Of the new readings below a hand, the share the fitted part must explain (within 5 mm):
   /// less, and something else is there too (an unknown object the part was fitted onto).
   double min_explained = 0.8;
+  /// A part found by the search (not from where it goes) must be this sure (inliers x coverage)
+  /// to be named: the shaft where the bearing goes scores 0.89-0.91, the shaft fitted askew onto
+  /// a block 0.60.
+  double min_search_confidence = 0.75;
   registration::IcpOptions icp;       ///< from where the part goes
   registration::AlignOptions search;  ///< when that fails: for each candidate
   registration::IcpOptions search_refine;
@@ -51,9 +55,10 @@ struct TurnSymmetry {
   bool continuous() const { return order == 0; }
 };
 /// Found from the model itself: the model turned by 360/n about its vertical lies on itself
-/// (mean distance of its points to the model's surface under `tolerance_m`), for the largest n up to 36;
-/// continuous when turns of 7, 13 and 29 degrees all do.
-TurnSymmetry FindTurnSymmetry(const registration::Model& model, double tolerance_m = 0.0003);
+/// (mean distance of its points to the model's surface under `tolerance_m`: a turn that moves the
+/// surface less than half a millimetre is one a depth sensor cannot show), for the largest n up
+/// to 36; continuous when turns of 7, 13 and 29 degrees all do.
+TurnSymmetry FindTurnSymmetry(const registration::Model& model, double tolerance_m = 0.0005);
 
 /// A part that might be at the place: the expected one first, then those it could be mistaken for.
 struct PlacementCandidate {
