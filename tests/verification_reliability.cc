@@ -28,12 +28,17 @@ using namespace sar::tracking;
 namespace {
 
 constexpr double kWithinM = 0.002, kWithinDeg = 4;  // the demo lesson's tolerances
-constexpr int kPooled = 15, kChecks = 2;
+// Checks of kPooled frames each, back to back: two in a row that say placed confirm the step (the
+// settle time). The first two are the first settle window; the session goes on checking, so a
+// step is also counted as confirmed within the 2 s of kChecks.
+constexpr int kPooled = 15, kChecks = 4;
 
 struct Execution {
   std::string step, fault;
-  bool acceptable = false, accepted = false;
-  std::string verdict;  ///< of the last check
+  bool acceptable = false;
+  bool accepted = false;     ///< the first two checks say placed
+  bool accepted_2s = false;  ///< two in a row say placed within kChecks
+  std::string verdict;       ///< of the last check
 };
 
 // What the parts truly look like, from how the demo's content makes them (apps/tools/
@@ -200,7 +205,7 @@ int main(int argc, char** argv) {
     for (int j = 0; j < si; ++j) assembly.push_back({parts[steps[j]].model, tracked});
     std::vector<PlacementCandidate> candidates = {expected};
     for (int j = si + 1; j < 3; ++j) candidates.push_back(parts[steps[j]]);
-    x.accepted = true;
+    bool last_placed = false;
     for (int c = 0; c < kChecks; ++c) {
       std::vector<DepthFrame> frames;
       std::vector<const DepthFrame*> pooled;
@@ -212,7 +217,11 @@ int main(int argc, char** argv) {
       const PlacementReading r =
           check.Check(pooled, candidates, tracked, kWithinM, kWithinDeg * M_PI / 180, assembly, c == 0);
       x.verdict = ToString(r.verdict);
-      x.accepted = x.accepted && r.verdict == PlacementReading::Verdict::kPlaced;
+      const bool placed_now = r.verdict == PlacementReading::Verdict::kPlaced;
+      if (c == 1) x.accepted = last_placed && placed_now;
+      x.accepted_2s = x.accepted_2s || (last_placed && placed_now);
+      last_placed = placed_now;
+      if (x.accepted) break;  // confirmed in the first window
     }
     runs.push_back(x);
     if ((k + 1) % 50 == 0) std::fprintf(stderr, "%d of %d\n", k + 1, n);
@@ -221,13 +230,15 @@ int main(int argc, char** argv) {
   // The figures.
   std::map<std::string, std::map<std::string, int>> verdicts;
   std::map<std::string, int> count, wrong_accept, wrong_reject, acceptable;
-  int total_wa = 0, total_wr = 0, total_acceptable = 0, total_faulty = 0;
+  int total_wa = 0, total_wr = 0, total_acceptable = 0, total_faulty = 0, total_wa_2s = 0, total_wr_2s = 0;
   for (const Execution& x : runs) {
     const std::string key = x.step + "/" + x.fault;
     ++count[key], ++verdicts[key][x.verdict];
     acceptable[key] += x.acceptable;
     if (x.accepted && !x.acceptable) ++wrong_accept[key], ++total_wa;
     if (!x.accepted && x.acceptable) ++wrong_reject[key], ++total_wr;
+    total_wa_2s += x.accepted_2s && !x.acceptable;
+    total_wr_2s += !x.accepted_2s && x.acceptable;
     total_acceptable += x.acceptable;
     total_faulty += !x.acceptable;
   }
@@ -255,5 +266,10 @@ int main(int argc, char** argv) {
       total_wr,
       total_acceptable ? 100.0 * total_wr / total_acceptable : 0.0,
       total_acceptable);
+  std::printf("within 2 s of checks: wrong accepts %d (%.2f %%), wrong rejects %d (%.2f %%)\n",
+              total_wa_2s,
+              total_faulty ? 100.0 * total_wa_2s / total_faulty : 0.0,
+              total_wr_2s,
+              total_acceptable ? 100.0 * total_wr_2s / total_acceptable : 0.0);
   return 0;
 }
