@@ -657,18 +657,12 @@ struct Parser {
     };
     std::vector<std::string> keys;
     if (outermost) keys.push_back("settle_s");
-    if (auto p = n.Find("part")) {
-      e.kind = Evidence::Kind::kPart;
-      keys.insert(keys.end(), {"part", "at", "within_mm", "within_deg"});
+    if (n.Has("part") || n.Has("absent")) {  // a part at its pose, or not there: the same keys
+      const char* key = n.Has("part") ? "part" : "absent";
+      e.kind = n.Has("part") ? Evidence::Kind::kPart : Evidence::Kind::kAbsent;
+      keys.insert(keys.end(), {key, "at", "within_mm", "within_deg"});
       n.CheckKeys(keys);
-      part_at(*p);
-      if (auto w = n.Find("within_mm")) e.within_mm = Positive(*w, 100);
-      if (auto w = n.Find("within_deg")) e.within_deg = Positive(*w, 180);
-    } else if (auto a = n.Find("absent")) {
-      e.kind = Evidence::Kind::kAbsent;
-      keys.insert(keys.end(), {"absent", "at", "within_mm", "within_deg"});
-      n.CheckKeys(keys);
-      part_at(*a);
+      part_at(n[key]);
       if (auto w = n.Find("within_mm")) e.within_mm = Positive(*w, 100);
       if (auto w = n.Find("within_deg")) e.within_deg = Positive(*w, 180);
     } else if (auto b = n.Find("pick")) {
