@@ -699,6 +699,31 @@ RuntimeReport Runtime::Run() {
   report.sensor_gaps = sensor_gaps_;
   report.simulated_clock = o_.simulated_clock;
   report.cycle_times = CycleTimes(lesson_, log_.CurrentSession());
+  // The steps that end on evidence: how each visit ended, and what was seen.
+  RuntimeReport::StepVerification current;
+  for (const LogEvent& e : log_.CurrentSession()) {
+    if (e.event != "verification" && e.event != "verified" && e.event != "step_left") continue;
+    const nlohmann::json j = nlohmann::json::parse(e.json, nullptr, false);
+    if (j.is_discarded()) continue;
+    const std::string step = j.value("step", "");
+    const int index = lesson_.StepIndex(step);
+    if (index < 0 || lesson_.steps[static_cast<size_t>(index)].confirm.kind != lesson::Confirmation::Kind::kEvidence)
+      continue;
+    current.step = step;
+    if (e.event == "verification") {
+      current.problems += !j.value("satisfied", false) && !j.value("paused", false) && j.contains("message") &&
+                          j.value("kind", "") != "waiting";
+    } else if (e.event == "verified") {
+      current.error_mm = j.value("error_mm", 0.0);
+      current.error_deg = j.value("error_deg", 0.0);
+      current.confidence = j.value("confidence", 0.0);
+    } else {
+      current.how = j.value("how", "");
+      current.step_s = j.value("duration_s", 0.0);
+      report.verifications.push_back(current);
+      current = {};
+    }
+  }
   if (o_.progress) std::printf("%s\n", report.Summary(lesson_).c_str());
   return report;
 }
@@ -740,6 +765,21 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
     if (!medians.empty()) {
       os << "; the outline lies a median " << medians[medians.size() / 2] << " mm from the part's edges (worst check "
          << medians.back() << " mm)";
+    }
+  }
+  if (!verifications.empty()) {
+    os << "\nsteps that end on what the sensors see:";
+    for (const StepVerification& v : verifications) {
+      os << "\n  " << v.step;
+      for (size_t k = v.step.size(); k < 14; ++k) os << ' ';
+      os.precision(1);
+      os << v.how << " after " << v.step_s << " s";
+      if (v.how == "verified") {
+        os << ", " << v.error_mm << " mm and " << v.error_deg << " deg from where it goes";
+        os.precision(2);
+        os << ", confidence " << v.confidence;
+      }
+      if (v.problems) os << "; " << v.problems << " problem(s) shown";
     }
   }
   if (!errors.empty()) os << "\n" << errors.size() << " error(s) caught, the first: " << errors.front();

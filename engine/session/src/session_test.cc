@@ -411,6 +411,15 @@ TEST(Runtime, StepsEndWhenTheSessionSeesEachPartInPlace) {
   }
   EXPECT_EQ(verified, 2);
   for (double s : latency) std::cout << "[ figures  ] confirmed " << s << " s after the hand left the part\n";
+  // The report's per-step summary says the same.
+  ASSERT_EQ(r.verifications.size(), 2u);
+  for (const RuntimeReport::StepVerification& v : r.verifications) {
+    EXPECT_EQ(v.how, "verified") << v.step;
+    EXPECT_LT(v.error_mm, 2.0) << v.step;
+    EXPECT_GT(v.confidence, 0.5) << v.step;
+  }
+  EXPECT_EQ(r.verifications[0].step, "bearing");
+  std::cout << "[ figures  ] " << r.Summary(l) << "\n";
 }
 
 // No housing on the bench: the tracker says so, the outline relative to it is hidden, and the

@@ -107,6 +107,16 @@ struct RuntimeReport {
     OutlineReading reading;  ///< without its pixel lists
   };
   std::vector<OutlineCheckEntry> outline_checks;
+  /// How each step that ends on evidence ended, in the order they did: from the log's
+  /// verified and step_left events (how: verified, override, ...).
+  struct StepVerification {
+    std::string step;
+    std::string how;                                     ///< verified | override | previous | jump | ...
+    double step_s = 0;                                   ///< from entering the step to leaving it
+    double error_mm = 0, error_deg = 0, confidence = 0;  ///< verified only
+    int problems = 0;  ///< what the operator was told was wrong (verification events not satisfied, not paused)
+  };
+  std::vector<StepVerification> verifications;
   /// Errors caught in the runtime's threads ("thread: message"), recovered or not.
   std::vector<std::string> errors;
   /// Why the session ended early ("" when it finished or reached max_s): the thread that failed
