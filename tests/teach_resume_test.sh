@@ -7,7 +7,8 @@ sar=$1 src=$2 work=$3
 rm -rf "$work" && mkdir -p "$work"
 log="$work/session.jsonl"
 run() { "$sar" teach "$src/content/demo/lesson.yaml" --rig sim --out "$work" --render-fps 2 --camera-fps 0 "$@"; }
-run >"$work/first.txt" 2>&1 &
+# (sar itself in the background, not a subshell running it, so that the kill reaches it)
+"$sar" teach "$src/content/demo/lesson.yaml" --rig sim --out "$work" --render-fps 2 --camera-fps 0 >"$work/first.txt" 2>&1 &
 pid=$!
 for _ in $(seq 1 600); do grep -q '"event":"step_entered".*"step":"cover"' "$log" 2>/dev/null && break; sleep 0.1; done
 kill -9 $pid; wait $pid 2>/dev/null || true

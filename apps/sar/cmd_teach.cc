@@ -205,7 +205,9 @@ class TeachCommand final : public Command {
       o.max_s = max_s;
       o.operator_script = {};
       if (sim && !no_operator_) {
-        const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch);
+        session::OperatorOptions oo;
+        oo.evidence_judged = o.track_parts;  // without the depth sensor's parts, the operator overrides
+        const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch, oo);
         o.operator_script = plan.script;
         o.max_s = std::min(max_s, plan.end_s + 5.0);
       }

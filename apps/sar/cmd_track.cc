@@ -66,8 +66,10 @@ class TrackCommand final : public Command {
         r.scene.parts.push_back(hand);
       }
       sim = std::make_unique<sim::Simulator>(r, *platform);
-      for (const rig::SimPart& p : rig.scene.parts)
+      for (const rig::SimPart& p : rig.scene.parts) {
+        if (!p.in_bin.empty()) continue;  // in storage: the parts that stand on the bench are tracked
         parts.push_back({p.name, std::make_shared<const Mesh>(LoadMesh(p.mesh)), nullptr});
+      }
     } else {
       if (mesh_.empty())
         throw InputError({"", 0, 0, "--mesh"}, "a real or replayed sensor needs --mesh: the part to track");

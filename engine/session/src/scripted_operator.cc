@@ -73,7 +73,8 @@ const OptionTable<OperatorOptions>& OperatorOptions::Table() {
                                           .Add("hold_extra_s", &O::hold_extra_s, Range::AtLeast(0))
                                           .Add("try_video", &O::try_video)
                                           .Add("take_jumps", &O::take_jumps)
-                                          .Add("verify_wait_s", &O::verify_wait_s, Range::AtLeast(0));
+                                          .Add("verify_wait_s", &O::verify_wait_s, Range::AtLeast(0))
+                                          .Add("evidence_judged", &O::evidence_judged);
   return table;
 }
 bool OperatorOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
@@ -161,7 +162,12 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
         plan.script.hand.push_back({c.EndS(), kAway});  // the hand's own path resumes away
         t = c.EndS() + 0.1;
       }
-      t += o.verify_wait_s;
+      if (o.evidence_judged) {
+        t += o.verify_wait_s;
+      } else {
+        t += o.read_s;
+        press(s.confirm.button);
+      }
       target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
     } else {
       press(s.confirm.button);

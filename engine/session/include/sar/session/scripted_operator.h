@@ -32,6 +32,9 @@ struct OperatorOptions {
   /// After putting a part in place, the time the session is given to see it before the operator
   /// goes on (a step that ends on evidence: the part at rest, the settle time, the check's rate).
   double verify_wait_s = 2.0;
+  /// Whether the session judges evidence (it tracks parts). If not, the operator presses the
+  /// step's next button after putting the part in place: the override.
+  bool evidence_judged = true;
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<OperatorOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
