@@ -28,7 +28,8 @@ case $cmd in
     # A fresh session each time (the log of the last run is kept beside it).
     mkdir -p out/teach
     [[ -f out/teach/session.jsonl ]] && mv out/teach/session.jsonl out/teach/session.previous.jsonl
-    "$build_dir/apps/sar/sar" teach content/demo/lesson.yaml --rig sim --out out/teach "$@"
+    "$build_dir/apps/sar/sar" teach content/demo/lesson.yaml --rig sim --mistakes content/demo/mistakes.yaml \
+      --out out/teach "$@"
     ;;
   test)
     ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "$@"

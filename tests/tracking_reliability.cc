@@ -85,7 +85,11 @@ int main(int argc, char** argv) {
        1.0,
        Pose(Eigen::Quaterniond::Identity(), {0, 0, -bunny_min}) * Pose::FromEulerXyz(M_PI / 2, 0, 0, {0, 0, 0}),
        false},
-      {"cover (plate on 4 posts: 90 deg symmetry)", src + "/content/demo/parts/cover.glb", 1.0, Pose(), true},
+      {"cover (plate on 4 posts, a breather: nearly 90 deg symmetric)",
+       src + "/content/demo/parts/cover.glb",
+       1.0,
+       Pose(),
+       true},
       {"shaft (turned: a symmetry)", src + "/content/demo/parts/shaft.glb", 1.0, Pose(), true},
       {"spider (thin legs)", spider, spider_scale, Pose(Eigen::Quaterniond::Identity(), {0, 0, -spider_min}), false}};
   auto platform = gfx::CreatePlatform();

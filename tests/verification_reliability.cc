@@ -44,13 +44,13 @@ struct Execution {
 // What the parts truly look like, from how the demo's content makes them (apps/tools/
 // make_demo_content.cc), not from the check's own symmetry finder: the bearing is a plain
 // cylinder (the same at every turn and either way up), the shaft turns freely in its bearing
-// (a turn about its axis is no fault), the cover is square (a quarter turn is the same cover).
+// (a turn about its axis is no fault), the cover has a breather off its middle (it goes on one way only).
 struct TrueSymmetry {
   int order = 1;       ///< 0: every turn about the vertical
   bool flips = false;  ///< the same upside down
 };
 const std::map<std::string, TrueSymmetry> kTruth = {
-    {"bearing", {0, true}}, {"shaft", {0, false}}, {"cover", {4, false}}};
+    {"bearing", {0, true}}, {"shaft", {0, false}}, {"cover", {1, false}}};
 
 // The true error of a part at `pose` against `target`, its symmetry taken out: at its centre, mm,
 // and the angle, degrees.
@@ -206,6 +206,7 @@ int main(int argc, char** argv) {
     std::vector<PlacementCandidate> candidates = {expected};
     for (int j = si + 1; j < 3; ++j) candidates.push_back(parts[steps[j]]);
     bool last_placed = false;
+    PlacementReading last;  // as the session keeps it: the last reading that found a part
     for (int c = 0; c < kChecks; ++c) {
       std::vector<DepthFrame> frames;
       std::vector<const DepthFrame*> pooled;
@@ -214,8 +215,15 @@ int main(int argc, char** argv) {
         devices::CorrectDepth(rig, &frames.back());
       }
       for (const DepthFrame& f : frames) pooled.push_back(&f);
-      const PlacementReading r =
-          check.Check(pooled, candidates, tracked, kWithinM, kWithinDeg * M_PI / 180, assembly, c == 0);
+      const PlacementReading r = check.Check(pooled,
+                                             candidates,
+                                             tracked,
+                                             kWithinM,
+                                             kWithinDeg * M_PI / 180,
+                                             assembly,
+                                             c == 0,
+                                             last.part.empty() ? nullptr : &last);
+      if (!r.part.empty()) last = r;
       x.verdict = ToString(r.verdict);
       const bool placed_now = r.verdict == PlacementReading::Verdict::kPlaced;
       if (c == 1) x.accepted = last_placed && placed_now;

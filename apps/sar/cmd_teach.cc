@@ -111,6 +111,11 @@ class TeachCommand final : public Command {
     cli->add_flag("--no-tracking", no_tracking_, "Do not track the lesson's parts: their content stays at the fixture");
     cli->add_option("--operator", operator_, "Who builds the unit, kept in the log");
     cli->add_flag("--no-operator", no_operator_, "Simulated rig: no scripted operator (nobody touches anything)");
+    cli->add_option("--mistakes",
+                    mistakes_path_,
+                    "Simulated rig: the scripted operator's planned mistakes, each put right once shown (a scenario "
+                    "file, docs/verification.md; content/demo/mistakes.yaml)")
+        ->check(CLI::ExistingFile);
     cli->add_option("--max-s",
                     max_s_,
                     "Stop after this many seconds of session time (default: none on a real rig, 900 on the "
@@ -127,6 +132,12 @@ class TeachCommand final : public Command {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson lesson = lesson::LoadLesson(lesson_path_, &problems);
     const rig::Rig rig = devices::LoadCalibratedRig(rig_);
+    std::vector<session::Mistake> mistakes;
+    if (!mistakes_path_.empty()) {
+      if (rig.depth.driver != "sim")
+        throw InputError({mistakes_path_, 0, 0, ""}, "--mistakes is for the simulated rig's scripted operator");
+      mistakes = session::LoadMistakes(mistakes_path_, lesson);
+    }
     const View projector = rig::ProjectorView(rig), depth = rig::DepthView(rig);
     if (!lesson::HasErrors(problems)) lesson::CheckLesson(lesson, {&projector, &depth}, &problems);
     for (const auto& p : problems) std::cerr << p.ToString() << "\n";
@@ -207,7 +218,7 @@ class TeachCommand final : public Command {
       if (sim && !no_operator_) {
         session::OperatorOptions oo;
         oo.evidence_judged = o.track_parts;  // without the depth sensor's parts, the operator overrides
-        const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch, oo);
+        const session::OperatorPlan plan = session::PlanOperator(lesson, start, o.session.touch, oo, mistakes);
         o.operator_script = plan.script;
         o.max_s = std::min(max_s, plan.end_s + 5.0);
       }
@@ -254,7 +265,8 @@ class TeachCommand final : public Command {
     }
   }
 
-  std::string lesson_path_, rig_ = "sim", out_ = "out/teach", log_path_, clock_ = "auto", serial_, operator_;
+  std::string lesson_path_, rig_ = "sim", out_ = "out/teach", log_path_, clock_ = "auto", serial_, operator_,
+                            mistakes_path_;
   double render_fps_ = 10, camera_fps_ = 1, max_s_ = 0, outline_check_s_ = 0;
   int units_ = 0;
   bool fresh_ = false, window_ = false, headless_ = false, no_operator_ = false, continuous_ = false,

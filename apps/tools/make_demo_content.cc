@@ -71,12 +71,16 @@ sar::Mesh ShaftWithGear() {
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "shaft and gear");
 }
 
-// Cover: a 76 x 76 x 5 mm plate over the gear, on four 20 mm posts.
+// Cover: a 76 x 76 x 5 mm plate over the gear, on four 20 mm posts, with the breather (a boss
+// 16 mm across, 8 mm high) off the middle towards +y: the cover goes on one way only.
 sar::Mesh Cover() {
   std::vector<sar::MeshPrimitive> p;
   const float top = kBoss.z() + 0.045f;
   p.push_back(sar::Colored(
       sar::Transformed(sar::MakeBox({0.076f, 0.076f, 0.005f}), At(kBoss.x(), kBoss.y(), top - 0.0025f)), kBlack));
+  p.push_back(sar::Colored(
+      sar::Transformed(sar::MakeCylinder(0.008f, 0.008f, 32), At(kBoss.x(), kBoss.y() + 0.022f, top + 0.004f)),
+      kBlack));
   for (float sx : {-1.0f, 1.0f}) {
     for (float sy : {-1.0f, 1.0f}) {
       p.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.004f, 0.040f, 16),

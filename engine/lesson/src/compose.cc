@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <sstream>
 
 #include "flat_object.h"
 #include "sar/assets/primitives.h"
@@ -113,6 +114,33 @@ MeshPrimitive MakeArrow(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
   return p;
 }
 
+// A flat curved arrow in the horizontal plane through `centre`: an arc of radius `r` from angle
+// `a0` to `a1` (radians about +z; counter-clockwise when a1 > a0), its head at a1.
+MeshPrimitive MakeTurnArrow(const Eigen::Vector3f& centre, float r, float a0, float a1) {
+  const float sweep = a1 - a0, dir = sweep >= 0 ? 1.0f : -1.0f;
+  const float w = std::max(0.004f, 0.12f * r), head = std::min(0.4f * std::abs(sweep), 0.022f / r);
+  const float neck = a1 - dir * head;
+  MeshPrimitive p;
+  auto at = [&](float a, float radius) {
+    p.positions.push_back(centre + Eigen::Vector3f(radius * std::cos(a), radius * std::sin(a), 0));
+    p.normals.push_back(Eigen::Vector3f::UnitZ());
+    return static_cast<uint32_t>(p.positions.size() - 1);
+  };
+  const int n = std::max(4, static_cast<int>(std::ceil(std::abs(neck - a0) / 0.1)));
+  for (int i = 0; i < n; ++i) {
+    const float b0 = a0 + (neck - a0) * i / n, b1 = a0 + (neck - a0) * (i + 1) / n;
+    const uint32_t q0 = at(b0, r - w / 2), q1 = at(b0, r + w / 2), q2 = at(b1, r + w / 2), q3 = at(b1, r - w / 2);
+    p.indices.insert(p.indices.end(), {q0, q1, q2, q0, q2, q3});
+  }
+  const uint32_t h0 = at(neck, r - 1.25f * w), h1 = at(neck, r + 1.25f * w), h2 = at(a1, r);
+  p.indices.insert(p.indices.end(), {h0, h1, h2});
+  // Both sides visible: the reverse winding too.
+  const size_t front = p.indices.size();
+  for (size_t i = 0; i < front; i += 3)
+    p.indices.insert(p.indices.end(), {p.indices[i + 2], p.indices[i + 1], p.indices[i]});
+  return p;
+}
+
 std::string CounterText(const std::string& language, int step, int count) {
   const std::string n = std::to_string(step + 1), of = std::to_string(count);
   const std::string lang = language.substr(0, 2);
@@ -124,6 +152,24 @@ std::string CounterText(const std::string& language, int step, int count) {
 }
 
 }  // namespace
+
+const char* ToString(BenchProblem::Kind kind) {
+  switch (kind) {
+    case BenchProblem::Kind::kWrongPart:
+      return "wrong_part";
+    case BenchProblem::Kind::kTurned:
+      return "turned";
+    case BenchProblem::Kind::kOffset:
+      return "offset";
+    case BenchProblem::Kind::kNotSeated:
+      return "not_seated";
+    case BenchProblem::Kind::kMissing:
+      return "missing";
+    case BenchProblem::Kind::kUnknown:
+      return "unknown";
+  }
+  return "unknown";
+}
 
 struct LessonComposer::Impl {
   const Lesson& lesson;
@@ -400,6 +446,12 @@ struct LessonComposer::Impl {
       const Model& m = step.models[i];
       Pose parent;
       if (!Visible(m.blink_hz, s.now_s) || !ParentPose(m.relative_to, s, &parent)) continue;
+      // A part there wrong: its outline where it goes is drawn in red (DrawProblem) instead.
+      if (std::any_of(s.problems.begin(), s.problems.end(), [&](const BenchProblem& p) {
+            const Part* part = lesson.FindPart(p.part);
+            return TargetRedrawn(p) && part && part->mesh == m.mesh;
+          }))
+        continue;
       SceneObject o = Flat("model/" + std::to_string(i), GetMesh(m.mesh), parent * m.parent_from_model);
       o.scale = m.scale;
       o.style.shading = ParseShading(m.shading, m.where);
@@ -433,7 +485,121 @@ struct LessonComposer::Impl {
       o.style.color = {h.color.x(), h.color.y(), h.color.z(), 1};
       scene.objects.push_back(std::move(o));
     }
+    for (size_t i = 0; i < s.problems.size(); ++i)
+      DrawProblem(s.problems[i], "problem/" + std::to_string(i), s, &scene);
     return scene;
+  }
+
+  // A box outline of `size` (metres) centred at `pose`.
+  SceneObject BoxOutline(const std::string& name, const Eigen::Vector3f& size, const Pose& pose) {
+    const std::string key =
+        "box/" + std::to_string(size.x()) + "/" + std::to_string(size.y()) + "/" + std::to_string(size.z());
+    SceneObject o =
+        Flat(name, Cached(key, [&] { return std::make_shared<const Mesh>(MakeMesh({MakeBox(size)})); }), pose);
+    o.style.shading = gfx::Shading::kOutline;
+    return o;
+  }
+
+  // The step's models that show where `p`'s part goes, drawn in red instead while it is there wrong.
+  static bool TargetRedrawn(const BenchProblem& p) {
+    return p.kind == BenchProblem::Kind::kTurned || p.kind == BenchProblem::Kind::kOffset;
+  }
+
+  void DrawProblem(const BenchProblem& p, const std::string& name, const StepState& s, Scene* scene) {
+    using K = BenchProblem::Kind;
+    const Part* part = lesson.FindPart(p.part);
+    if (!part || part->mesh.empty()) return;
+    const Eigen::Vector4f red(1.0f, 0.12f, 0.08f, 1.0f), lit(1.0f, 0.85f, 0.1f, 1.0f);
+    const bool on = Visible(2.0, s.now_s);  // lit things blink at 2 Hz
+    const std::shared_ptr<const Mesh> mesh = GetMesh(part->mesh);
+    const Eigen::AlignedBox3f box(mesh->Bounds().min() * static_cast<float>(part->scale),
+                                  mesh->Bounds().max() * static_cast<float>(part->scale));
+    const Pose mid(Eigen::Quaterniond::Identity(), box.center().cast<double>());
+    auto outline = [&](const std::string& which, const Pose& pose, const Eigen::Vector4f& color) {
+      const Part* q = lesson.FindPart(which);
+      if (!q || q->mesh.empty()) return;
+      SceneObject o = Flat(name + "/outline", GetMesh(q->mesh), pose);
+      o.scale = q->scale;
+      o.style.shading = gfx::Shading::kOutline;
+      o.style.color = color;
+      scene->objects.push_back(std::move(o));
+    };
+    auto place = [&](const Eigen::Vector4f& color) {  // the part's box where it goes, a little larger
+      SceneObject o =
+          BoxOutline(name + "/place", box.sizes() + Eigen::Vector3f::Constant(0.008f), p.workbench_from_target * mid);
+      o.style.color = color;
+      scene->objects.push_back(std::move(o));
+    };
+    auto bin = [&] {
+      const Bin* b = p.bin.empty() ? nullptr : lesson.FindBin(p.bin);
+      if (!b || !on) return;
+      const Eigen::Vector3f size(static_cast<float>(b->placement.size_mm.x() / 1000),
+                                 static_cast<float>(b->placement.size_mm.y() / 1000),
+                                 static_cast<float>(b->height_mm / 1000));
+      SceneObject o = BoxOutline(
+          name + "/bin",
+          size,
+          b->placement.workbench_from_panel * Pose(Eigen::Quaterniond::Identity(), {0, 0, b->height_mm / 2000}));
+      o.style.color = lit;
+      scene->objects.push_back(std::move(o));
+    };
+    // Where an arrow goes: just above the part's top where it goes.
+    const Eigen::Vector3d centre = p.workbench_from_target * box.center().cast<double>();
+    double top = -1e9;
+    for (int c = 0; c < 8; ++c)
+      top = std::max(
+          top,
+          (p.workbench_from_target * box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c)).cast<double>()).z());
+    const Eigen::Vector3f above(
+        static_cast<float>(centre.x()), static_cast<float>(centre.y()), static_cast<float>(top + 0.004));
+    const float reach = 0.5f * std::max(box.sizes().x(), box.sizes().y());
+    auto arrow = [&](MeshPrimitive prim, const std::string& key) {
+      SceneObject o = Flat(name + "/arrow",
+                           Cached(key, [&] { return std::make_shared<const Mesh>(MakeMesh({std::move(prim)})); }),
+                           Pose::Identity());
+      o.style.color = red;
+      scene->objects.push_back(std::move(o));
+    };
+    switch (p.kind) {
+      case K::kWrongPart:
+        outline(p.seen, p.workbench_from_seen, red);
+        bin();
+        break;
+      case K::kTurned: {
+        outline(p.part, p.workbench_from_target, red);
+        // The turn to make, from where it is to where it goes, drawn round the part's middle.
+        const float turn = static_cast<float>(p.turn_deg * M_PI / 180);
+        const float a0 = static_cast<float>(M_PI / 2) - turn / 2;
+        std::ostringstream key;
+        key << "turn/" << above.transpose() << "/" << reach << "/" << p.turn_deg;
+        arrow(MakeTurnArrow(above, 1.25f * reach, a0, a0 + turn), key.str());  // round the outside of it
+        break;
+      }
+      case K::kOffset: {
+        outline(p.part, p.workbench_from_target, red);
+        // From where it is towards where it goes, at least 3 cm long.
+        const Eigen::Vector3d seen = p.workbench_from_seen * box.center().cast<double>();
+        Eigen::Vector3f d = (centre - seen).cast<float>();
+        d.z() = 0;
+        if (d.norm() < 1e-4f) break;
+        const float len = std::max(d.norm(), 0.03f);
+        const Eigen::Vector3f to = above + d.normalized() * (reach + len);
+        std::ostringstream key;
+        key << "move/" << above.transpose() << "/" << to.transpose();
+        arrow(MakeArrow(above + d.normalized() * reach, to), key.str());
+        break;
+      }
+      case K::kNotSeated:
+        if (on) place(lit);
+        break;
+      case K::kMissing:
+        if (on) place(lit);
+        bin();
+        break;
+      case K::kUnknown:
+        place(red);
+        break;
+    }
   }
 };
 

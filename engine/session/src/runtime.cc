@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -13,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -218,6 +220,7 @@ class Runtime {
   Clock::time_point newest_arrival_ = Clock::now();
   // The render thread's.
   int last_step_ = -1;
+  std::set<std::string> problems_pictured_;  // step/problem kinds with pictures
   double next_camera_ = 0;
   double next_outline_check_ = 0;
   uint64_t check_frames_ = 0;
@@ -570,6 +573,19 @@ void Runtime::RenderFrame(const Snap& snap) {
   if (o_.on_projector_frame) o_.on_projector_frame(frame, st, snap.t);
   const bool new_step = st.step != last_step_;
   const std::string step_name = o_.out_dir + "/step_" + ZeroPadded(st.step + 1, 2) + "_" + lesson_.steps[st.step].id;
+  // A problem drawn on the bench for the first time at this step (and its blinking parts lit):
+  // pictures of it too, projector and camera.
+  std::string problem_name;
+  if (!st.problems.empty() && std::fmod(st.now_s * 2.0, 1.0) < 0.5) {
+    const std::string key = std::to_string(st.step) + "/" + lesson::ToString(st.problems.front().kind);
+    if (problems_pictured_.insert(key).second)
+      problem_name = step_name + "_problem_" + lesson::ToString(st.problems.front().kind);
+  }
+  if (!problem_name.empty() && !o_.out_dir.empty()) {
+    SavePng(problem_name + "_projector.png", frame);
+    if (camera_)
+      SavePng(problem_name + "_camera.png", camera_->Capture(frame, snap.t, 1000000 + report_.camera_frames));
+  }
   if (camera_ && o_.camera_fps > 0 && (snap.t >= next_camera_ || new_step)) {
     const Image shot = camera_->Capture(frame, snap.t, static_cast<uint64_t>(report_.camera_frames));
     cv::Mat half;
@@ -711,8 +727,10 @@ RuntimeReport Runtime::Run() {
       continue;
     current.step = step;
     if (e.event == "verification") {
-      current.problems += !j.value("satisfied", false) && !j.value("paused", false) && j.contains("message") &&
-                          j.value("kind", "") != "waiting";
+      const std::string problem = j.value("problem", "");
+      if (!j.value("satisfied", false) && !j.value("paused", false) && !problem.empty() && problem != "missing" &&
+          std::find(current.problems.begin(), current.problems.end(), problem) == current.problems.end())
+        current.problems.push_back(problem);
     } else if (e.event == "verified") {
       current.error_mm = j.value("error_mm", 0.0);
       current.error_deg = j.value("error_deg", 0.0);
@@ -779,7 +797,7 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
         os.precision(2);
         os << ", confidence " << v.confidence;
       }
-      if (v.problems) os << "; " << v.problems << " problem(s) shown";
+      for (size_t k = 0; k < v.problems.size(); ++k) os << (k ? ", " : "; shown: ") << v.problems[k];
     }
   }
   if (!errors.empty()) os << "\n" << errors.size() << " error(s) caught, the first: " << errors.front();

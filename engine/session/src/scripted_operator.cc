@@ -1,9 +1,13 @@
 #include "sar/session/scripted_operator.h"
 
+#include <algorithm>
+#include <cmath>
 #include <set>
 
+#include "sar/assets/mesh.h"
 #include "sar/core/error.h"
 #include "sar/core/options.h"
+#include "sar/core/yaml.h"
 
 namespace sar::session {
 
@@ -80,10 +84,61 @@ const OptionTable<OperatorOptions>& OperatorOptions::Table() {
 bool OperatorOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
 void OperatorOptions::Check() const { Table().Check(*this); }
 
+std::vector<Mistake> LoadMistakes(const std::string& path, const lesson::Lesson& lesson) {
+  const YamlNode root = YamlNode::LoadFile(path);
+  root.CheckKeys({"version", "mistakes"});
+  root.CheckVersion(1);
+  std::vector<Mistake> out;
+  using K = Mistake::Kind;
+  static const std::vector<std::pair<std::string, K>> kKinds = {{"wrong_part", K::kWrongPart},
+                                                                {"turned", K::kTurned},
+                                                                {"upside_down", K::kUpsideDown},
+                                                                {"offset", K::kOffset},
+                                                                {"not_seated", K::kNotSeated},
+                                                                {"hand_over", K::kHandOver},
+                                                                {"skip", K::kSkip}};
+  std::vector<std::string> names;
+  for (const auto& [n, k] : kKinds) names.push_back(n);
+  for (const YamlNode& m : root["mistakes"].Items()) {
+    m.CheckKeys({"step", "kind", "part", "deg", "mm", "towards_deg", "notice_s"});
+    Mistake x;
+    x.where = m.Location();
+    x.step = m["step"].AsString();
+    const std::string kind = m["kind"].AsChoice("mistake", names);
+    for (const auto& [n, k] : kKinds)
+      if (n == kind) x.kind = k;
+    const int step = lesson.StepIndex(x.step);
+    if (step < 0) m["step"].Fail("no step '" + x.step + "' in " + lesson.source);
+    const lesson::Step& s = lesson.steps[static_cast<size_t>(step)];
+    std::vector<std::pair<std::string, Pose>> places;
+    if (s.confirm.kind == lesson::Confirmation::Kind::kEvidence) PartsToPlace(lesson, s.confirm.evidence, &places);
+    if (places.empty() && x.kind != K::kSkip)
+      m["step"].Fail("step '" + x.step + "' does not end on a part at its place (confirm: {part: ...})");
+    if (auto v = m.Find("notice_s")) x.notice_s = v->AsDouble();
+    if (x.notice_s < 0 || x.notice_s > 60) m["notice_s"].Fail("notice_s must be 0 to 60 s");
+    if (auto v = m.Find("deg")) x.deg = v->AsDouble();
+    if (auto v = m.Find("mm")) x.mm = v->AsDouble();
+    if (auto v = m.Find("towards_deg")) x.towards_deg = v->AsDouble();
+    if ((x.kind == K::kOffset || x.kind == K::kNotSeated) && !(x.mm > 0 && x.mm <= 100))
+      m["mm"].Fail("mm must be above 0 and at most 100");
+    if (x.kind == K::kWrongPart) {
+      x.part = m["part"].AsString();
+      const lesson::Part* p = lesson.FindPart(x.part);
+      if (!p || p->mesh.empty()) m["part"].Fail("no part '" + x.part + "' with a mesh in " + lesson.source);
+      if (x.part == places.front().first) m["part"].Fail("the wrong part is the step's own part '" + x.part + "'");
+    }
+    if (std::any_of(out.begin(), out.end(), [&](const Mistake& o) { return o.step == x.step; }))
+      m["step"].Fail("a second mistake at step '" + x.step + "' (one per step)");
+    out.push_back(x);
+  }
+  return out;
+}
+
 OperatorPlan PlanOperator(const lesson::Lesson& lesson,
                           int start_step,
                           const touch::TouchOptions& touch,
-                          const OperatorOptions& o) {
+                          const OperatorOptions& o,
+                          const std::vector<Mistake>& mistakes) {
   OperatorPlan plan;
   double t = BeginAway(o, &plan);
   auto touch_at = [&](const Eigen::Vector2d& xy, double hold) { TouchAt(xy, hold, o, &t, &plan.script); };
@@ -105,7 +160,7 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
   };
 
   bool tried_video = !o.try_video;
-  std::set<std::string> jumped, placed;
+  std::set<std::string> jumped, placed, mistaken;
   int step = start_step;
   plan.expected.push_back("step_entered:" + lesson.steps[step].id);
   for (int guard = 0; guard < 4 * static_cast<int>(lesson.steps.size()) + 4; ++guard) {
@@ -149,20 +204,91 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
       target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
     } else if (s.confirm.kind == lesson::Confirmation::Kind::kEvidence) {
       // The operator takes each part the step asks for and puts it where the lesson says (the
-      // twin's part of the same name, from where it lies), and waits for the session to see it.
+      // twin's part of the same name, from where it lies), and waits for the session to see it;
+      // at the first visit, with the step's planned mistake first.
       std::vector<std::pair<std::string, Pose>> places;
       PartsToPlace(lesson, s.confirm.evidence, &places);
-      for (const auto& [part, to] : places) {
-        if (!placed.insert(part).second) continue;  // already where it goes (a step visited again)
+      const Mistake* mistake = nullptr;
+      for (const Mistake& m : mistakes)
+        if (m.step == s.id && !mistaken.count(s.id)) mistake = &m;
+      if (mistake) mistaken.insert(s.id);
+      auto carry = [&](const std::string& part, const Pose& to, bool back) {
         rig::Carry c;
         c.part = part;
         c.start_s = t;
         c.to = to;
+        c.back = back;
         plan.script.carries.push_back(c);
         plan.script.hand.push_back({c.EndS(), kAway});  // the hand's own path resumes away
         t = c.EndS() + 0.1;
+        return c;
+      };
+      const bool skip = mistake && mistake->kind == Mistake::Kind::kSkip;
+      for (size_t k = 0; k < places.size() && !skip; ++k) {
+        const auto& [part, to] = places[k];
+        if (!placed.insert(part).second) continue;  // already where it goes (a step visited again)
+        if (mistake && k == 0) {
+          using K = Mistake::Kind;
+          // Turns about the part's middle (its mesh's box, where it goes).
+          const lesson::Part* p = lesson.FindPart(part);
+          Eigen::Vector3d mid = Eigen::Vector3d::Zero();
+          if (p && !p->mesh.empty()) mid = (LoadMesh(p->mesh).Bounds().center() * p->scale).cast<double>();
+          const Pose to_mid(Eigen::Quaterniond::Identity(), mid), from_mid(Eigen::Quaterniond::Identity(), -mid);
+          switch (mistake->kind) {
+            case K::kWrongPart: {
+              const lesson::Part* wrong = lesson.FindPart(mistake->part);
+              carry(mistake->part, wrong->workbench_from_part, false);  // where it would go: the same place
+              t += mistake->notice_s;
+              carry(mistake->part, Pose(), true);  // back into its bin
+              carry(part, to, false);
+              break;
+            }
+            case K::kTurned:
+            case K::kUpsideDown: {
+              const Eigen::Vector3d axis =
+                  mistake->kind == K::kTurned ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitX();
+              const double a = mistake->kind == K::kTurned ? mistake->deg * M_PI / 180 : M_PI;
+              carry(part,
+                    to * to_mid * Pose(Eigen::Quaterniond(Eigen::AngleAxisd(a, axis)), Eigen::Vector3d::Zero()) *
+                        from_mid,
+                    false);
+              t += mistake->notice_s;
+              carry(part, to, false);
+              break;
+            }
+            case K::kOffset:
+            case K::kNotSeated: {
+              const double m = mistake->mm / 1000, a = mistake->towards_deg * M_PI / 180;
+              const Eigen::Vector3d off = mistake->kind == K::kOffset
+                                              ? Eigen::Vector3d(m * std::cos(a), m * std::sin(a), 0)
+                                              : Eigen::Vector3d(0, 0, m);
+              carry(part, to * Pose(Eigen::Quaterniond::Identity(), off), false);
+              t += mistake->notice_s;
+              carry(part, to, false);
+              break;
+            }
+            case K::kHandOver: {
+              const rig::Carry c = carry(part, to, false);
+              // The hand stays over the part, 4 cm above its middle, and then goes.
+              plan.script.hand.pop_back();
+              const Eigen::Vector3d over = to * mid + Eigen::Vector3d(0, 0, 0.06);
+              plan.script.hand.push_back({c.EndS(), over});
+              plan.script.hand.push_back({c.EndS() + mistake->notice_s, over});
+              plan.script.hand.push_back({c.EndS() + mistake->notice_s + o.approach_s, kAway});
+              t = c.EndS() + mistake->notice_s + o.approach_s + 0.1;
+              break;
+            }
+            case K::kSkip:
+              break;
+          }
+        } else {
+          carry(part, to, false);
+        }
       }
-      if (o.evidence_judged) {
+      if (skip) {
+        t += o.read_s;
+        press(s.confirm.button);
+      } else if (o.evidence_judged) {
         t += o.verify_wait_s;
       } else {
         t += o.read_s;

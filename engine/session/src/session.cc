@@ -76,6 +76,7 @@ void TeachingSession::Enter(int step, double now, const std::string& how) {
   satisfied_since_.reset();
   evidence_message_.clear();
   evidence_seen_.clear();
+  problems_.clear();
   progress_.clear();
   seek_finger_.clear();
   visited_.push_back(lesson_.steps[step].id);
@@ -114,6 +115,7 @@ bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
     j["satisfied"] = v.satisfied;
     j["paused"] = v.paused;
     if (!v.message.empty()) j["message"] = v.message;
+    if (!v.problem.empty()) j["problem"] = v.problem;
     j["evidence"] = nlohmann::json::parse(v.json.empty() ? "{}" : v.json);
     return j.dump();
   };
@@ -123,6 +125,28 @@ bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
     evidence_seen_ = seen;
     evidence_message_ = v.message;
     if (log_) log_->Append("verification", now, fields(nlohmann::json::object()));
+  }
+  // What to draw on the bench: not while a hand hides the place (the problem may be being put right).
+  problems_.clear();
+  if (!v.satisfied && !v.paused && !v.problem.empty()) {
+    using K = lesson::BenchProblem::Kind;
+    static const std::map<std::string, K> kKinds = {{"wrong_part", K::kWrongPart},
+                                                    {"turned", K::kTurned},
+                                                    {"offset", K::kOffset},
+                                                    {"not_seated", K::kNotSeated},
+                                                    {"missing", K::kMissing},
+                                                    {"unknown", K::kUnknown}};
+    if (auto k = kKinds.find(v.problem); k != kKinds.end()) {
+      lesson::BenchProblem p;
+      p.kind = k->second;
+      p.part = v.part;
+      p.workbench_from_target = v.workbench_from_target;
+      p.seen = v.seen;
+      p.workbench_from_seen = v.workbench_from_seen;
+      p.turn_deg = v.turn_deg;
+      p.bin = v.bin;
+      problems_.push_back(p);
+    }
   }
   if (!v.satisfied) {
     satisfied_since_.reset();
@@ -339,6 +363,7 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
     st.video_playing = video_->playing(now);
   }
   st.part_poses = tracked_;
+  st.problems = problems_;
   if (tracking_) {
     for (const lesson::Part& p : lesson_.parts) {
       // A part that is assembled during the lesson is checked by its steps, not tracked.

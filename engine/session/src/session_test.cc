@@ -9,8 +9,10 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -420,6 +422,106 @@ TEST(Runtime, StepsEndWhenTheSessionSeesEachPartInPlace) {
   }
   EXPECT_EQ(r.verifications[0].step, "bearing");
   std::cout << "[ figures  ] " << r.Summary(l) << "\n";
+}
+
+// The operator's planned mistakes (a scenario file, issue #11): the shaft taken instead of the
+// bearing, then the shaft set down 5 mm high. The session names each, draws it on the bench in
+// red, and goes on only once the operator has put it right; the twin's truth agrees.
+TEST(Runtime, MistakesAreShownOnTheBenchAndTheStepWaitsUntilTheyArePutRight) {
+  const lesson::Lesson l = VerifiedLesson();
+  rig::Rig rig = BenchWithABin(devices::LoadCalibratedRig("sim"));
+  const std::string scenario = test::OutputDir() + "/mistakes.yaml";
+  std::ofstream(scenario) << "version: 1\n"
+                             "mistakes:\n"
+                             "  - {step: bearing, kind: wrong_part, part: shaft}\n"
+                             "  - {step: shaft, kind: not_seated, mm: 5}\n";
+  const std::vector<Mistake> mistakes = LoadMistakes(scenario, l);
+  ASSERT_EQ(mistakes.size(), 2u);
+  SessionLog log(FreshLog("mistakes.jsonl"));
+  RuntimeOptions o = Quiet(0);
+  o.render_fps = 5;
+  o.model_cache_dir = test::OutputDir() + "/model_cache";
+  const OperatorPlan plan = PlanOperator(l, 0, o.session.touch, {}, mistakes);
+  // The shaft there and back, the bearing, the shaft high, the shaft again.
+  ASSERT_EQ(plan.script.carries.size(), 5u);
+  EXPECT_TRUE(plan.script.carries[1].back);
+  o.operator_script = plan.script;
+  o.max_s = plan.end_s + 5;
+  std::map<std::string, int> drawn, red;  // problem kind -> frames it was drawn in, and of those with red
+  o.on_projector_frame = [&](const Image& frame, const lesson::StepState& st, double) {
+    for (const lesson::BenchProblem& p : st.problems) {
+      ++drawn[lesson::ToString(p.kind)];
+      int n = 0;
+      for (int y = 0; y < frame.height; ++y)
+        for (int x = 0; x < frame.width; ++x) {
+          const uint8_t* px = frame.at(x, y);
+          n += px[0] > 200 && px[1] < 80 && px[2] < 80;
+        }
+      red[lesson::ToString(p.kind)] += n > 100;
+    }
+  };
+  const RuntimeReport r = RunSession(l, rig, log, 0, o);
+  EXPECT_TRUE(r.finished) << r.Summary(l);
+  EXPECT_EQ(Sequence(log.CurrentSession()), plan.expected);
+  // What the session said, step by step, before each verified.
+  std::map<std::string, std::set<std::string>> problems;
+  std::map<std::string, double> verified_at;
+  for (const LogEvent& e : log.CurrentSession()) {
+    const nlohmann::json j = nlohmann::json::parse(e.json);
+    if (e.event == "verification")
+      std::cout << "[ figures  ] " << e.t << " s " << j.value("kind", "") << " " << j.value("problem", "") << ": "
+                << j.value("message", "") << "\n";
+    if (e.event == "verification" && j.contains("problem")) {
+      problems[j["step"]].insert(j["problem"]);
+      if (j["problem"] == "wrong_part") {
+        EXPECT_EQ(j["evidence"].value("seen", ""), "shaft") << e.json;
+        EXPECT_NE(j.value("message", "").find("this is the shaft"), std::string::npos) << e.json;
+      }
+      EXPECT_LT(e.t, plan.script.carries[j["step"] == "bearing" ? 2 : 4].EndS()) << "shown before it is put right";
+    }
+    if (e.event == "verified") verified_at[j["step"]] = e.t;
+  }
+  EXPECT_TRUE(problems["bearing"].count("wrong_part"));
+  EXPECT_TRUE(problems["shaft"].count("not_seated"));
+  EXPECT_FALSE(problems["bearing"].count("offset") || problems["bearing"].count("turned"));
+  // Each step ends only after the operator's correction, and the twin's truth is right then.
+  ASSERT_TRUE(verified_at.count("bearing") && verified_at.count("shaft"));
+  EXPECT_GT(verified_at["bearing"], plan.script.carries[2].ReleaseS());
+  EXPECT_GT(verified_at["shaft"], plan.script.carries[4].ReleaseS());
+  // On the bench: the wrong part and the raised one drawn, in red where it is the wrong part.
+  for (const auto& [kind, n] : drawn)
+    std::cout << "[ figures  ] " << kind << " drawn in " << n << " frames, " << red[kind] << " with red\n";
+  EXPECT_GT(drawn["wrong_part"], 8);
+  EXPECT_GT(2 * red["wrong_part"], drawn["wrong_part"]) << "the shaft outlined in red";
+  EXPECT_GT(drawn["not_seated"], 8);
+  ASSERT_EQ(r.verifications.size(), 2u);
+  EXPECT_EQ(r.verifications[0].problems, std::vector<std::string>{"wrong_part"});
+  std::cout << "[ figures  ] " << r.Summary(l) << "\n";
+}
+
+// A scenario file with a mistake the lesson cannot have: the file, line and key named.
+TEST(ScriptedOperator, AScenarioFileThatDoesNotFitTheLessonIsAnError) {
+  const lesson::Lesson l = VerifiedLesson();
+  const auto error = [&](const std::string& body) {
+    const std::string path = test::OutputDir() + "/bad_mistakes.yaml";
+    std::ofstream(path) << "version: 1\nmistakes:\n" << body;
+    try {
+      LoadMistakes(path, l);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(error("  - {step: bearing, kind: wrong_prat, part: shaft}\n").find("did you mean 'wrong_part'"),
+            std::string::npos);
+  EXPECT_NE(error("  - {step: lid, kind: turned}\n").find("no step 'lid'"), std::string::npos);
+  EXPECT_NE(error("  - {step: bearing, kind: wrong_part, part: housing2}\n").find("no part 'housing2'"),
+            std::string::npos);
+  EXPECT_NE(error("  - {step: bearing, kind: wrong_part, part: bearing}\n").find("the step's own part"),
+            std::string::npos);
+  const std::string e = error("  - {step: bearing, kind: offset, mm: -2}\n");
+  EXPECT_NE(e.find("bad_mistakes.yaml:3"), std::string::npos) << e;
+  EXPECT_NE(e.find("mm"), std::string::npos) << e;
 }
 
 // No housing on the bench: the tracker says so, the outline relative to it is hidden, and the

@@ -45,6 +45,7 @@ StepVerifier::StepVerifier(const lesson::Lesson& lesson, const rig::Rig& rig, co
 
 void StepVerifier::OnStepChange() {
   frames_.clear();
+  last_.clear();
   since_check_ = 0;
   picked_.clear();
 }
@@ -86,13 +87,20 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
       const auto ok = [](const Verdict& w) { return w.satisfied; };
       const bool satisfied =
           all ? std::all_of(each.begin(), each.end(), ok) : std::any_of(each.begin(), each.end(), ok);
-      const bool paused =
-          !satisfied && std::any_of(each.begin(), each.end(), [](const Verdict& w) { return w.paused; });
-      // What to tell: the first that fails (all), the first that holds (any), else the first.
-      auto lead =
-          std::find_if(each.begin(), each.end(), [&](const Verdict& w) { return all ? !w.satisfied : w.satisfied; });
+      // What to tell: the first that holds (any, when one does); else the first that fails with a
+      // problem the operator can put right, else the first that fails and can be seen, else the
+      // first that fails. A hand over one part does not hide what is wrong with another (a shaft
+      // standing high over its bearing reads as a hand there).
+      auto first = [&](auto pred) { return std::find_if(each.begin(), each.end(), pred); };
+      auto lead = each.end();
+      if (!all) lead = first([](const Verdict& w) { return w.satisfied; });
+      if (lead == each.end())
+        lead = first([](const Verdict& w) { return !w.satisfied && !w.paused && !w.problem.empty(); });
+      if (lead == each.end()) lead = first([](const Verdict& w) { return !w.satisfied && !w.paused; });
+      if (lead == each.end()) lead = first([](const Verdict& w) { return !w.satisfied; });
       v = lead != each.end() ? *lead : each.front();
-      v.satisfied = satisfied, v.paused = paused;
+      v.paused = !satisfied && v.paused;
+      v.satisfied = satisfied;
       if (satisfied) v.message.clear();
       v.json = nlohmann::json{{"evidence", all ? "all" : "any"}, {"of", leaves}}.dump();
       return v;
@@ -122,8 +130,20 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
   std::vector<const DepthFrame*> pooled;
   for (const DepthFrame& f : frames_) pooled.push_back(&f);
   const Pose target = WhereItGoes(e, poses);
-  const tracking::PlacementReading r =
-      check_.Check(pooled, candidates, target, e.within_mm / 1000, e.within_deg * M_PI / 180, assembly, search);
+  auto last = last_.find(e.part);
+  const tracking::PlacementReading r = check_.Check(pooled,
+                                                    candidates,
+                                                    target,
+                                                    e.within_mm / 1000,
+                                                    e.within_deg * M_PI / 180,
+                                                    assembly,
+                                                    search,
+                                                    last != last_.end() ? &last->second : nullptr);
+  if (!r.part.empty()) {
+    last_[e.part] = r;
+  } else if (r.verdict == tracking::PlacementReading::Verdict::kMissing) {
+    last_.erase(e.part);
+  }
   using V = tracking::PlacementReading::Verdict;
   v.kind = tracking::ToString(r.verdict);
   v.seen = r.part;
@@ -131,6 +151,7 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
   v.error_deg = r.angle_deg;
   v.confidence = r.confidence;
   v.workbench_from_seen = r.workbench_from_part;
+  v.workbench_from_target = target;
   const lesson::Part* part = lesson_.FindPart(e.part);
   const lesson::Bin* bin = part && !part->bin.empty() ? lesson_.FindBin(part->bin) : nullptr;
   const bool absent = e.kind == lesson::Evidence::Kind::kAbsent;
@@ -145,9 +166,23 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
       if (o.z() > within && o.head<2>().norm() <= within && r.angle_deg <= e.within_deg) {
         v.message =
             "the " + e.part + " is not seated: it stands " + Fixed(o.z() * 1000, 0) + " mm high - press it down";
+        v.problem = "not_seated";
       } else if (r.angle_deg > e.within_deg && o.head<2>().norm() <= 2 * within) {
-        v.message = "the " + e.part + " is turned by " + Fixed(r.angle_deg, 0) + " degrees - turn it to the outline";
+        v.problem = "turned";
+        if (r.tilt_deg * r.tilt_deg > 0.5 * r.angle_deg * r.angle_deg) {
+          // Mostly askew, not turned: it sits on something.
+          v.message = "the " + e.part + " is tilted by " + Fixed(r.tilt_deg, 0) + " degrees - set it down flat";
+          v.problem = "not_seated";
+        } else {
+          // Past 10 degrees to 5: the operator turns it by eye, and the words do not flicker.
+          const double a = r.angle_deg < 10 ? std::round(r.angle_deg) : 5 * std::round(r.angle_deg / 5);
+          v.message = "the " + e.part + " is turned by " + Fixed(a, 0) + " degrees - turn it to the outline";
+        }
+        // The turn about the vertical that brings it to where it goes, the shorter way round.
+        const Eigen::Matrix3d rel = target.RotationMatrix() * r.workbench_from_part.RotationMatrix().transpose();
+        v.turn_deg = std::atan2(rel(1, 0), rel(0, 0)) * 180 / M_PI;
       } else {
+        v.problem = "offset";
         v.message =
             "the " + e.part + " is " + Fixed(o.norm() * 1000, 0) + " mm off its place - move it onto the outline";
       }
@@ -157,6 +192,7 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
     case V::kWrongPart:
       v.message = "this is the " + r.part + ": the " + e.part + (bin ? " is in " + bin->label : " goes here");
       if (bin) v.bin = bin->name;
+      v.problem = "wrong_part";
       v.satisfied = absent;
       break;
     case V::kMissing:
@@ -169,6 +205,8 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
       } else if (!absent) {
         v.kind = "waiting";
         v.message = "put the " + e.part + " on its place" + (bin ? std::string(" (from ") + bin->label + ")" : "");
+        v.problem = "missing";
+        if (bin) v.bin = bin->name;
       }
       break;
     case V::kObstructed:
@@ -177,8 +215,10 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
       break;
     case V::kUnknown:
       v.message = "something that is not the " + e.part + " is where it goes - take it away";
+      v.problem = "unknown";
       break;
   }
+  if (v.satisfied || absent) v.problem.clear();
   nlohmann::json j = {{"evidence", absent ? "absent" : "part"},
                       {"part", e.part},
                       {"verdict", v.kind},

@@ -51,9 +51,10 @@ class StepVerifier {
   int step_ = -1;
   int since_check_ = 0;
   double last_search_s_ = -1e9;
-  std::map<std::string, bool> picked_;                    ///< bins the hand entered at this step
-  std::vector<const lesson::Evidence*> step_parts_;       ///< the step's parts at a pose
-  std::vector<std::pair<size_t, Eigen::Vector3f>> rays_;  ///< every other pixel each way: index, ray (z = 1)
+  std::map<std::string, tracking::PlacementReading> last_;  ///< per part: the last reading that found one
+  std::map<std::string, bool> picked_;                      ///< bins the hand entered at this step
+  std::vector<const lesson::Evidence*> step_parts_;         ///< the step's parts at a pose
+  std::vector<std::pair<size_t, Eigen::Vector3f>> rays_;    ///< every other pixel each way: index, ray (z = 1)
 };
 
 }  // namespace sar::session

@@ -942,6 +942,20 @@ void Simulator::Play(const rig::OperatorScript& script) {
                        "the operator's carry of '" + c.part + "' at " + std::to_string(c.start_s) +
                            " s starts before the one of '" + carries[k - 1].part + "' ends");
   }
+  // Carries back: to where the part was when its last carry took it.
+  std::map<std::string, Pose> at, before;
+  for (const rig::SimPart& p : impl_->rig.scene.parts) at[p.name] = p.workbench_from_object;
+  for (rig::Carry& c : carries) {
+    if (c.back) {
+      if (!before.count(c.part))
+        throw InputError({"operator script", 0, 0, "carries"},
+                         "the operator's carry of '" + c.part + "' back at " + std::to_string(c.start_s) +
+                             " s comes before any carry of it");
+      c.to = before.at(c.part);
+    }
+    before[c.part] = at[c.part];
+    at[c.part] = c.to;
+  }
   impl_->rig.scene.hand = script.hand;
   impl_->carries = std::move(carries);
 }

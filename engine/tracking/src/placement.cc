@@ -1,7 +1,9 @@
 #include "sar/tracking/placement.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <sstream>
 
 #include "sar/core/error.h"
@@ -73,39 +75,72 @@ Eigen::AlignedBox3d PosedBounds(const registration::Model& model, const Pose& po
 
 bool Accepted(const AlignReport& r, double min_coverage) { return r.success && r.coverage >= min_coverage; }
 
-// The model turned by `deg` about its vertical through the middle of its box: the mean distance
-// of its points to the model's surface.
-double TurnedDistance(const registration::Model& model, double deg) {
+// The model turned by `deg` about its vertical through the middle of its box, against itself:
+// the mean distance of its points to the model's surface, and the share of them farther than
+// `far_m` (a feature that moves: a breather on a cover).
+struct Turned {
+  double mean_m = 1.0;
+  double far = 1.0;
+};
+Turned TurnedDistance(const registration::Model& model, double deg, double far_m) {
   const Eigen::Vector3f c = model.bounds().center();
   const Eigen::Matrix3f r = Eigen::AngleAxisf(static_cast<float>(deg * M_PI / 180), Eigen::Vector3f::UnitZ()).matrix();
   const std::vector<Eigen::Vector3f>& pts = model.points();
   double sum = 0;
-  int n = 0;
+  int n = 0, far = 0;
   for (size_t i = 0; i < pts.size(); i += 3) {
     const Eigen::Vector3f q = r * (pts[i] - c) + c;
     const int j = model.Nearest(q);
     // Point to plane: the samples lie a spacing apart, the surface through them does not.
-    sum += j < 0 ? 0.01 : std::abs(model.normals()[static_cast<size_t>(j)].dot(q - pts[static_cast<size_t>(j)]));
+    const double d =
+        j < 0 ? 0.01 : std::abs(model.normals()[static_cast<size_t>(j)].dot(q - pts[static_cast<size_t>(j)]));
+    sum += d;
+    far += d > far_m;
     ++n;
   }
-  return n ? sum / n : 1.0;
+  Turned t;
+  if (n) t.mean_m = sum / n, t.far = static_cast<double>(far) / n;
+  return t;
 }
 
 }  // namespace
 
 TurnSymmetry FindTurnSymmetry(const registration::Model& model, double tolerance_m) {
+  constexpr double kFeatureM = 0.004, kMaxMoved = 0.01;
   TurnSymmetry s;
-  if (TurnedDistance(model, 7) < tolerance_m && TurnedDistance(model, 13) < tolerance_m &&
-      TurnedDistance(model, 29) < tolerance_m) {
+  std::map<long, Turned> seen;  // by the turn in hundredths of a degree
+  auto turned = [&](double deg) -> const Turned& {
+    const long key = std::lround(deg * 100);
+    auto it = seen.find(key);
+    if (it == seen.end()) it = seen.emplace(key, TurnedDistance(model, deg, kFeatureM)).first;
+    return it->second;
+  };
+  auto same = [&](double deg) {
+    const Turned& t = turned(deg);
+    return t.mean_m < tolerance_m && t.far < kMaxMoved;
+  };
+  if (same(7) && same(13) && same(29)) {
     s.order = 0;
     return s;
   }
-  for (int n = 36; n >= 2; --n) {
-    if (TurnedDistance(model, 360.0 / n) < tolerance_m) {
-      s.order = n;
-      return s;
+  for (int n = 36; n >= 2 && s.order == 1; --n) {
+    if (same(360.0 / n)) s.order = n;
+  }
+  // Lookalikes: turns that are not the same, by multiples of 360/n, n up to 12.
+  const double period = 360.0 / s.order;
+  std::vector<double> lookalikes;
+  for (int n = 2; n <= 12; ++n) {
+    for (int k = 1; k < n; ++k) {
+      const double deg = 360.0 * k / n;
+      if (deg >= period - 1e-6) continue;  // the same as a smaller turn, by the symmetry
+      const Turned& t = turned(deg);
+      if (t.mean_m >= tolerance_m || t.far < kMaxMoved) continue;
+      if (std::none_of(lookalikes.begin(), lookalikes.end(), [&](double d) { return std::abs(d - deg) < 0.5; }))
+        lookalikes.push_back(deg);
     }
   }
+  std::sort(lookalikes.begin(), lookalikes.end());
+  s.lookalike_deg = lookalikes;
   return s;
 }
 
@@ -115,7 +150,8 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
                                        double within_m,
                                        double within_rad,
                                        const std::vector<KnownSurface>& assembly,
-                                       bool search) const {
+                                       bool search,
+                                       const PlacementReading* last) const {
   SAR_CHECK_MSG(!candidates.empty() && candidates[0].model, "no part to check");
   SAR_CHECK_MSG(!frames.empty(), "no frames");
   const auto start = std::chrono::steady_clock::now();
@@ -256,15 +292,75 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
     return os.str();
   };
 
+  // Within the tolerance: placed, unless the turn is not known (a lookalike explains nearly as much).
+  auto placed_or_not = [&](const std::string& what) {
+    if (!within()) return finish(Verdict::kWrongPose, describe(what));
+    if (r.turn_margin < o_.min_turn_margin) {
+      std::ostringstream os;
+      os.setf(std::ios::fixed);
+      os.precision(3);
+      os << describe(what) << "; which way round it is cannot be told (the next turn explains only " << r.turn_margin
+         << " less)";
+      return finish(Verdict::kUnknown, os.str());
+    }
+    return finish(Verdict::kPlaced, describe(what));
+  };
   registration::AlignOptions accept = o_.search;
   accept.min_inlier_fraction = o_.min_inlier_fraction;
+  // A part with lookalike turns: the fit settles on the turn it starts from, so each is tried
+  // from there, and the one that explains the most readings is taken. How much more it explains
+  // than the next best is the margin the turn is known by.
+  auto lookalikes = [&](const AlignReport& found, const PlacementCandidate& c) {
+    if (c.symmetry.lookalike_deg.empty()) return;
+    const Eigen::Vector3d mid = c.model->bounds().center().cast<double>();
+    const Pose to_mid(Eigen::Quaterniond::Identity(), mid), from_mid(Eigen::Quaterniond::Identity(), -mid);
+    const PlacementReading first = r;
+    const bool first_hand = hand;
+    PlacementReading best = r;
+    bool best_hand = hand;
+    double second = -1;
+    for (double deg : c.symmetry.lookalike_deg) {
+      const Pose from = found.target_from_model * to_mid *
+                        Pose(Eigen::Quaterniond(Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitZ())),
+                             Eigen::Vector3d::Zero()) *
+                        from_mid;
+      const AlignReport alt = registration::RefineIcp(*c.model, cloud, from, o_.icp, accept);
+      if (!Accepted(alt, o_.min_coverage)) continue;
+      r = first, hand = first_hand;
+      take(alt, c);
+      if (r.explained > best.explained) {
+        second = std::max(second, best.explained);
+        best = r, best_hand = hand;
+      } else {
+        second = std::max(second, r.explained);
+      }
+    }
+    r = best, hand = best_hand;
+    r.turn_margin = second < 0 ? 1.0 : r.explained - second;
+  };
   const AlignReport fit = registration::RefineIcp(expected, cloud, target, o_.icp, accept);
   if (Accepted(fit, o_.min_coverage)) {
     take(fit, candidates[0]);
+    lookalikes(fit, candidates[0]);
     if (hand) return finish(Verdict::kObstructed, describe("the " + r.part + " under a hand"));
-    if (r.explained >= o_.min_explained)
-      return finish(within() ? Verdict::kPlaced : Verdict::kWrongPose, describe("the " + r.part));
+    if (r.explained >= o_.min_explained) return placed_or_not("the " + r.part);
     if (!search) return finish(Verdict::kUnknown, something_else() + "; not searched");
+  }
+  // Another part found here before: fitted again from where it was.
+  if (last && !last->part.empty() && last->part != candidates[0].name) {
+    for (const PlacementCandidate& c : candidates) {
+      if (c.name != last->part || !c.model) continue;
+      const AlignReport again = registration::RefineIcp(*c.model, cloud, last->workbench_from_part, o_.icp, accept);
+      if (!Accepted(again, o_.min_coverage)) break;
+      r.turn_margin = 1;  // take() sets the rest
+      take(again, c);
+      lookalikes(again, c);
+      if (hand) return finish(Verdict::kObstructed, describe("the " + r.part + " under a hand"));
+      if (r.explained >= o_.min_explained)
+        return finish(Verdict::kWrongPart,
+                      describe("the " + r.part + " instead of the " + candidates[0].name + " (as found before)"));
+      break;
+    }
   }
   if (!search) {
     return finish(hand ? Verdict::kObstructed : Verdict::kUnknown,
@@ -304,10 +400,11 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
                       " goes, and none of the " + std::to_string(candidates.size()) + " parts fits them");
   }
   take(best_fit, candidates[static_cast<size_t>(best)]);
+  lookalikes(best_fit, candidates[static_cast<size_t>(best)]);
   if (hand) return finish(Verdict::kObstructed, describe("the " + r.part + " under a hand"));
   if (r.explained < o_.min_explained) return finish(Verdict::kUnknown, something_else());
   if (best > 0) return finish(Verdict::kWrongPart, describe("the " + r.part + " instead of the " + candidates[0].name));
-  return finish(within() ? Verdict::kPlaced : Verdict::kWrongPose, describe("the " + r.part + " (searched)"));
+  return placed_or_not("the " + r.part + " (searched)");
 }
 
 }  // namespace sar::tracking

@@ -21,6 +21,24 @@ class OptionTable;
 
 namespace sar::lesson {
 
+/// Something wrong with what a step puts on the bench, as the session sees it, drawn where it
+/// is (docs/verification.md, "What the operator sees"): the wrong part outlined in red where it
+/// lies and the right part's bin lit; a part turned or moved, its outline where it goes in red
+/// with an arrow for the turn or the move; a missing or unseated part, the place where it goes
+/// lit; something unknown there, the place outlined in red.
+struct BenchProblem {
+  enum class Kind { kWrongPart, kTurned, kOffset, kNotSeated, kMissing, kUnknown } kind = Kind::kMissing;
+  std::string part;            ///< the part the step asks for (a lesson part with a mesh)
+  Pose workbench_from_target;  ///< where it goes
+  std::string seen;            ///< the part found (wrong part, turned, offset)
+  Pose workbench_from_seen;    ///< where it was found
+  double turn_deg = 0;         ///< turned: the turn about the vertical from where it is to where it goes
+  std::string bin;             ///< a layout bin to light: where the right part is ("" = none)
+};
+
+/// wrong_part | turned | offset | not_seated | missing | unknown
+const char* ToString(BenchProblem::Kind kind);
+
 /// Everything that changes while a step is shown; the session fills it in each frame.
 struct StepState {
   int step = 0;
@@ -34,6 +52,7 @@ struct StepState {
   std::string status;                             ///< shown in the status panel; "" = none
   std::map<std::string, Pose> part_poses;         ///< tracked parts (workbench_from_part); others: the lesson's pose
   std::set<std::string> parts_lost;               ///< content relative to these is hidden
+  std::vector<BenchProblem> problems;             ///< drawn over the step's content
 };
 
 struct ComposerOptions {

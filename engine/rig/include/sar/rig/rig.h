@@ -173,6 +173,9 @@ struct Carry {
   double retreat_s = 0.5;  ///< the hand back to its own path
   double lift_m = 0.10;
   Pose to;  ///< workbench_from_object where it ends
+  /// true: `to` is where the part was before its last carry (back into the bin it came from);
+  /// the twin fills it in.
+  bool back = false;
   double GripS() const { return start_s + reach_s; }
   double ReleaseS() const { return GripS() + lift_s + move_s + place_s; }
   double EndS() const { return ReleaseS() + retreat_s; }

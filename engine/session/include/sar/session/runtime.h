@@ -114,7 +114,9 @@ struct RuntimeReport {
     std::string how;                                     ///< verified | override | previous | jump | ...
     double step_s = 0;                                   ///< from entering the step to leaving it
     double error_mm = 0, error_deg = 0, confidence = 0;  ///< verified only
-    int problems = 0;  ///< what the operator was told was wrong (verification events not satisfied, not paused)
+    /// What the operator was shown was wrong, each kind once, in order (wrong_part, turned, offset,
+    /// not_seated, unknown: the verification events' `problem`; a part not there yet is none).
+    std::vector<std::string> problems;
   };
   std::vector<StepVerification> verifications;
   /// Errors caught in the runtime's threads ("thread: message"), recovered or not.

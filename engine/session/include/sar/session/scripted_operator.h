@@ -8,6 +8,7 @@
 #include <utility>
 #include <vector>
 
+#include "sar/core/error.h"
 #include "sar/lesson/lesson.h"
 #include "sar/rig/rig.h"
 #include "sar/touch/touch.h"
@@ -41,11 +42,37 @@ struct OperatorOptions {
   void Check() const;
 };
 
-/// Plans the operator from `start_step` to the end of the lesson.
+/// A mistake the scripted operator makes at a step that ends on evidence, and puts right once
+/// it has been shown (a scenario file: `sar teach --mistakes FILE`, docs/verification.md,
+/// "Planned mistakes"). The operator does not watch the projector: each mistake stays for
+/// `notice_s`, then is put right the way the session asks.
+struct Mistake {
+  enum class Kind {
+    kWrongPart,   ///< takes `part` instead and puts it where it goes; then back into its bin
+    kTurned,      ///< sets the part down turned by `deg` about its vertical; then turns it
+    kUpsideDown,  ///< sets it down upside down; then turns it over
+    kOffset,      ///< `mm` off towards `towards_deg` (in the frame where it goes); then moves it
+    kNotSeated,   ///< `mm` high; then presses it down
+    kHandOver,    ///< leaves the hand over it for `notice_s` after setting it down
+    kSkip,        ///< does not do the step: presses the next button (an override)
+  } kind = Kind::kWrongPart;
+  std::string step;  ///< the step's id
+  std::string part;  ///< wrong part: the part taken instead
+  double deg = 90, mm = 5, towards_deg = 0;
+  double notice_s = 3.0;  ///< how long the mistake stays before it is put right
+  SourceLocation where;
+};
+/// Reads a scenario file (`version: 1`, `mistakes: [...]`), checked against `lesson`: each step
+/// must end on evidence about a part, a wrong part must be a lesson part with a mesh; an
+/// InputError with file, line and key otherwise.
+std::vector<Mistake> LoadMistakes(const std::string& path, const lesson::Lesson& lesson);
+
+/// Plans the operator from `start_step` to the end of the lesson, making `mistakes`.
 OperatorPlan PlanOperator(const lesson::Lesson& lesson,
                           int start_step,
                           const touch::TouchOptions& touch,
-                          const OperatorOptions& options = {});
+                          const OperatorOptions& options = {},
+                          const std::vector<Mistake>& mistakes = {});
 
 /// An operator who presses each button (name, centre on the bench) once, in order, each held
 /// past the dwell: what `sar rig check` does on the simulated rig.

@@ -107,9 +107,14 @@ struct EvidenceVerdict {
   std::string part;     ///< the part the evidence is about
   std::string seen;     ///< the part found there
   std::string bin;      ///< a bin to light (where the right part is)
+  /// What is wrong, to draw on the bench: wrong_part | turned | offset | not_seated | missing |
+  /// unknown ("" when nothing is, or the place cannot be seen).
+  std::string problem;
+  double turn_deg = 0;  ///< turned: about the vertical, from where it is to where it goes
   double error_mm = 0, error_deg = 0, confidence = 0;
   Pose workbench_from_seen;
-  std::string json;  ///< every reading, for the log
+  Pose workbench_from_target;  ///< where the part goes
+  std::string json;            ///< every reading, for the log
 };
 
 class TeachingSession {
@@ -192,6 +197,7 @@ class TeachingSession {
   // The current step's evidence.
   std::optional<double> satisfied_since_;
   std::string evidence_message_, evidence_seen_;  ///< the last verdict's (logged when it changes)
+  std::vector<lesson::BenchProblem> problems_;    ///< the last verdict's, drawn on the bench
   double evidence_checks_ = 0;
 };
 

@@ -41,6 +41,10 @@ struct PlacementOptions {
   /// to be named: the shaft where the bearing goes scores 0.89-0.91, the shaft fitted askew onto
   /// a block 0.60.
   double min_search_confidence = 0.75;
+  /// A part with lookalike turns is placed only when the turn found explains this much more of
+  /// the readings than the next best: the demo cover's right turn explains 0.98-0.99 of them,
+  /// its wrong ones 0.93-0.95, and two wrong ones differ by under 0.01.
+  double min_turn_margin = 0.015;
   registration::IcpOptions icp;       ///< from where the part goes
   registration::AlignOptions search;  ///< when that fails: for each candidate
   registration::IcpOptions search_refine;
@@ -50,14 +54,20 @@ struct PlacementOptions {
 /// How a part looks the same when turned about its vertical (its model's z axis through the
 /// middle of its box): not at all (1), every 360/n degrees (n), or at every angle (0: a bearing,
 /// a plain bolt). A turn it cannot show is no error, and is reported as one it cannot tell.
+/// `lookalike_deg`: turns that move most of its surface nowhere but move a feature (a cover
+/// whose breather is off the middle, turned a quarter): a fit from where the part goes settles
+/// on either, so the check tries each.
 struct TurnSymmetry {
   int order = 1;
+  std::vector<double> lookalike_deg;
   bool continuous() const { return order == 0; }
 };
-/// Found from the model itself: the model turned by 360/n about its vertical lies on itself
-/// (mean distance of its points to the model's surface under `tolerance_m`: a turn that moves the
-/// surface less than half a millimetre is one a depth sensor cannot show), for the largest n up
-/// to 36; continuous when turns of 7, 13 and 29 degrees all do.
+/// Found from the model itself. A turn is the same part when the model turned by it lies on
+/// itself: the mean distance of its points to the model's surface under `tolerance_m` (a depth
+/// sensor cannot show less than half a millimetre), and under 1 % of them farther than 4 mm (no
+/// feature a sensor sees moves). The largest such n up to 36; continuous when turns of 7, 13
+/// and 29 degrees are the same. A turn by k 360/n (n up to 12) that passes the first test and
+/// fails the second is a lookalike.
 TurnSymmetry FindTurnSymmetry(const registration::Model& model, double tolerance_m = 0.0005);
 
 /// A part that might be at the place: the expected one first, then those it could be mistaken for.
@@ -86,6 +96,9 @@ struct PlacementReading {
   double confidence = 0;  ///< inlier fraction x coverage of the fit
   double inlier_fraction = 0, coverage = 0, rmse_m = 0;
   double explained = 0;  ///< of the new readings below a hand, the share the found part explains
+  /// For a part with lookalike turns: how much more of them the turn found explains than the
+  /// next best (1 for other parts).
+  double turn_margin = 1;
   int frames = 0;
   int new_points = 0;     ///< readings at the place the assembly does not explain (hand included), all frames
   int hand_points = 0;    ///< of them, well above the found part's top (or where the expected one's would be)
@@ -104,14 +117,17 @@ class PlacementCheck {
   /// last frames while nothing moved: one frame of a small part tilts it by several degrees).
   /// `within_m` and `within_rad`: how near counts as placed. `assembly`: what already stands
   /// there. `search`: whether to search for the candidates when the fit from the target fails
-  /// (costly; the caller may do it less often than every frame).
+  /// (costly; the caller may do it less often than every frame). `last`: the last reading at
+  /// this place; another candidate it found is fitted again from where it was, so a wrong part
+  /// stays named between searches (and its top is not read as a hand).
   PlacementReading Check(const std::vector<const DepthFrame*>& frames,
                          const std::vector<PlacementCandidate>& candidates,
                          const Pose& workbench_from_target,
                          double within_m,
                          double within_rad,
                          const std::vector<KnownSurface>& assembly,
-                         bool search = true) const;
+                         bool search = true,
+                         const PlacementReading* last = nullptr) const;
 
  private:
   PinholeCamera k_;
