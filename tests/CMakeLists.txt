@@ -229,3 +229,9 @@ add_executable(verification_reliability verification_reliability.cc)
 target_link_libraries(verification_reliability PRIVATE sar::tracking sar::sim sar::devices)
 target_compile_options(verification_reliability PRIVATE ${SAR_WARNINGS})
 target_compile_definitions(verification_reliability PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Issue #11: how long after a part comes to rest its step is confirmed, in sessions on the twin.
+add_executable(confirmation_time confirmation_time.cc)
+target_link_libraries(confirmation_time PRIVATE sar::session sar::devices)
+target_compile_options(confirmation_time PRIVATE ${SAR_WARNINGS})
+target_compile_definitions(confirmation_time PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

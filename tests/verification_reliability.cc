@@ -7,15 +7,19 @@
 // verdict against the truth. A step is acceptable when the expected part truly stands within the
 // tolerance of where it goes (its turn symmetry taken out) and no hand is over it.
 // Prints per fault kind the executions, the verdicts, the wrong accepts and the wrong rejects.
+// Also: how many acceptable executions would have shown the operator a problem before being
+// confirmed, and how long confirming took from the part at rest.
 // Usage: verification_reliability [executions, default 500] [fault share, default 0.35] [seed, default 7]
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <map>
 #include <random>
 #include <string>
 
 #include "sar/assets/mesh.h"
+#include "sar/core/stats.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/sim/simulator.h"
@@ -28,16 +32,21 @@ using namespace sar::tracking;
 namespace {
 
 constexpr double kWithinM = 0.002, kWithinDeg = 4;  // the demo lesson's tolerances
-// Checks of kPooled frames each, back to back: two in a row that say placed confirm the step (the
-// settle time). The first two are the first settle window; the session goes on checking, so a
-// step is also counted as confirmed within the 2 s of kChecks.
-constexpr int kPooled = 15, kChecks = 4;
+// The session's rhythm (session/src/verifier.cc, session.cc): a check every kEvery frames on the
+// last kPooled frames (from kMinPooled on), the first of them searching; the step confirmed when
+// two checks in a row say placed and the first of them pooled frames from kSettleS before. The
+// first window is the first half second of frames; the session goes on checking, so a step is
+// also counted as confirmed within the 2 s of kFrames.
+constexpr int kPooled = 15, kMinPooled = 6, kEvery = 3, kFirstWindow = 15, kFrames = 60;
+constexpr double kSettleS = 0.3;
 
 struct Execution {
   std::string step, fault;
   bool acceptable = false;
-  bool accepted = false;     ///< the first two checks say placed
-  bool accepted_2s = false;  ///< two in a row say placed within kChecks
+  bool accepted = false;     ///< confirmed within the first window
+  bool accepted_2s = false;  ///< confirmed within kFrames
+  int problems_shown = 0;    ///< checks before confirming that would show the operator a problem
+  double confirm_s = -1;     ///< from the first frame of the part at rest, clear of a hand
   std::string verdict;       ///< of the last check
 };
 
@@ -205,31 +214,43 @@ int main(int argc, char** argv) {
     for (int j = 0; j < si; ++j) assembly.push_back({parts[steps[j]].model, tracked});
     std::vector<PlacementCandidate> candidates = {expected};
     for (int j = si + 1; j < 3; ++j) candidates.push_back(parts[steps[j]]);
-    bool last_placed = false;
     PlacementReading last;  // as the session keeps it: the last reading that found a part
-    for (int c = 0; c < kChecks; ++c) {
-      std::vector<DepthFrame> frames;
+    std::deque<DepthFrame> pool;
+    int in_row = 0;
+    double since = -1, last_search = -1e9;
+    for (int f = 1; f <= kFrames; ++f, ++frame, t += 1.0 / 30) {
+      pool.push_back(sim.RenderDepth(t, frame));
+      devices::CorrectDepth(rig, &pool.back());
+      while (pool.size() > kPooled) pool.pop_front();
+      if (f < kMinPooled || f % kEvery != 0) continue;
       std::vector<const DepthFrame*> pooled;
-      for (int i = 0; i < kPooled; ++i, ++frame, t += 1.0 / 30) {
-        frames.push_back(sim.RenderDepth(t, frame));
-        devices::CorrectDepth(rig, &frames.back());
-      }
-      for (const DepthFrame& f : frames) pooled.push_back(&f);
+      for (const DepthFrame& d : pool) pooled.push_back(&d);
+      const bool search = t - last_search >= 1.0;
       const PlacementReading r = check.Check(pooled,
                                              candidates,
                                              tracked,
                                              kWithinM,
                                              kWithinDeg * M_PI / 180,
                                              assembly,
-                                             c == 0,
+                                             search,
                                              last.part.empty() ? nullptr : &last);
+      if (r.searched) last_search = t;
       if (!r.part.empty()) last = r;
       x.verdict = ToString(r.verdict);
-      const bool placed_now = r.verdict == PlacementReading::Verdict::kPlaced;
-      if (c == 1) x.accepted = last_placed && placed_now;
-      x.accepted_2s = x.accepted_2s || (last_placed && placed_now);
-      last_placed = placed_now;
-      if (x.accepted) break;  // confirmed in the first window
+      if (r.verdict == PlacementReading::Verdict::kPlaced) {
+        ++in_row;
+        if (since < 0) since = r.first_frame_s;
+        if (in_row >= 2 && pool.back().timestamp_s - since >= kSettleS - 1e-9) {
+          x.accepted = f <= kFirstWindow;
+          x.accepted_2s = true;
+          x.confirm_s = f / 30.0;
+          break;
+        }
+      } else {
+        in_row = 0, since = -1;
+        x.problems_shown +=
+            r.verdict != PlacementReading::Verdict::kObstructed && r.verdict != PlacementReading::Verdict::kMissing;
+      }
     }
     runs.push_back(x);
     if ((k + 1) % 50 == 0) std::fprintf(stderr, "%d of %d\n", k + 1, n);
@@ -279,5 +300,19 @@ int main(int argc, char** argv) {
               total_faulty ? 100.0 * total_wa_2s / total_faulty : 0.0,
               total_wr_2s,
               total_acceptable ? 100.0 * total_wr_2s / total_acceptable : 0.0);
+  std::vector<double> confirm;
+  int flicker = 0;
+  for (const Execution& x : runs) {
+    if (!x.acceptable) continue;
+    flicker += x.problems_shown > 0;
+    if (x.confirm_s >= 0) confirm.push_back(x.confirm_s);
+  }
+  std::printf("acceptable executions that showed a problem before they were confirmed: %d (%.2f %%)\n",
+              flicker,
+              total_acceptable ? 100.0 * flicker / total_acceptable : 0.0);
+  std::printf("confirmed, from the part at rest and clear: median %.2f s, p95 %.2f s (%zu)\n",
+              Percentile(confirm, 0.5),
+              Percentile(confirm, 0.95),
+              confirm.size());
   return 0;
 }

@@ -400,7 +400,7 @@ void Runtime::TrackParts(const DepthFrame& f, double now) {
   if (!verifier_) return;
   try {
     Verdict v;
-    if (verifier_->Add(f, session_->step(), session_->Snapshot(now).part_poses, &v)) {
+    if (verifier_->Add(f, session_->step(), session_->TrackedPoses(), &v)) {
       if (session_->OnEvidence(v, now)) verifier_->Confirmed(v);
     }
     verifier_error_.clear();

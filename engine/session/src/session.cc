@@ -77,6 +77,8 @@ void TeachingSession::Enter(int step, double now, const std::string& how) {
   evidence_message_.clear();
   evidence_seen_.clear();
   problems_.clear();
+  satisfied_checks_ = 0;
+  evidence_last_.clear();
   progress_.clear();
   seek_finger_.clear();
   visited_.push_back(lesson_.steps[step].id);
@@ -119,16 +121,19 @@ bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
     j["evidence"] = nlohmann::json::parse(v.json.empty() ? "{}" : v.json);
     return j.dump();
   };
-  // What is seen, when it changes (not every check).
-  const std::string seen = v.kind + "/" + v.seen + "/" + (v.satisfied ? "1" : "0") + "/" + (v.paused ? "1" : "0");
-  if (seen != evidence_seen_ || v.message != evidence_message_) {
+  // What is seen. The operator is shown it (status line, bench, log) once two checks in a row
+  // agree, or at once when the evidence holds: a single noisy check (stray readings at an empty
+  // place, a pooled tilt of 4 degrees) flashes nothing.
+  const std::string seen =
+      v.kind + "/" + v.problem + "/" + v.seen + "/" + (v.satisfied ? "1" : "0") + "/" + (v.paused ? "1" : "0");
+  const bool again = seen == evidence_last_;
+  evidence_last_ = seen;
+  if ((v.satisfied || again) && (seen != evidence_seen_ || v.message != evidence_message_)) {
     evidence_seen_ = seen;
     evidence_message_ = v.message;
     if (log_) log_->Append("verification", now, fields(nlohmann::json::object()));
-  }
-  // What to draw on the bench: not while a hand hides the place (the problem may be being put right).
-  problems_.clear();
-  if (!v.satisfied && !v.paused && !v.problem.empty()) {
+    // What to draw on the bench: not while a hand hides the place (it may be being put right).
+    problems_.clear();
     using K = lesson::BenchProblem::Kind;
     static const std::map<std::string, K> kKinds = {{"wrong_part", K::kWrongPart},
                                                     {"turned", K::kTurned},
@@ -136,7 +141,8 @@ bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
                                                     {"not_seated", K::kNotSeated},
                                                     {"missing", K::kMissing},
                                                     {"unknown", K::kUnknown}};
-    if (auto k = kKinds.find(v.problem); k != kKinds.end()) {
+    auto k = kKinds.find(v.problem);
+    if (!v.satisfied && !v.paused && k != kKinds.end()) {
       lesson::BenchProblem p;
       p.kind = k->second;
       p.part = v.part;
@@ -150,10 +156,14 @@ bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
   }
   if (!v.satisfied) {
     satisfied_since_.reset();
+    satisfied_checks_ = 0;
     return false;
   }
-  if (!satisfied_since_) satisfied_since_ = now;
-  if (now - *satisfied_since_ < s.confirm.settle_s) return false;
+  // The settle time counts from the oldest reading of the first check that held: its pooled
+  // frames show the part there since then. Two checks in a row, whatever the settle time.
+  ++satisfied_checks_;
+  if (!satisfied_since_) satisfied_since_ = v.held_since_s > 0 ? std::min(now, v.held_since_s) : now;
+  if (satisfied_checks_ < 2 || now - *satisfied_since_ < s.confirm.settle_s) return false;
   // Confirmed: the evidence held for the settle time.
   if (log_) {
     nlohmann::json j = nlohmann::json::object();
@@ -393,6 +403,10 @@ lesson::StepState TeachingSession::Snapshot(double now) const {
 int TeachingSession::step() const {
   std::lock_guard lock(mutex_);
   return step_;
+}
+std::map<std::string, Pose> TeachingSession::TrackedPoses() const {
+  std::lock_guard lock(mutex_);
+  return tracked_;
 }
 bool TeachingSession::sensor_lost() const {
   std::lock_guard lock(mutex_);

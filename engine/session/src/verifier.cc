@@ -12,7 +12,8 @@ namespace sar::session {
 namespace {
 
 constexpr size_t kPooled = 15;     // frames pooled in a check: half a second at 30 fps
-constexpr int kEvery = 5;          // a check every this many frames
+constexpr size_t kMinPooled = 6;   // the first check of a step: a fifth of a second
+constexpr int kEvery = 3;          // a check every this many frames (10 a second)
 constexpr double kSearchS = 1.0;   // a search for the candidates at most this often
 constexpr int kPickReadings = 30;  // readings of a hand in a bin's zone that count as a pick
 
@@ -31,7 +32,7 @@ StepVerifier::StepVerifier(const lesson::Lesson& lesson, const rig::Rig& rig, co
     registration::ModelOptions mo;
     mo.up_in_model = registration::ModelOptions::UpFrom(p.workbench_from_part);
     const auto model = registration::Model::Prepare(LoadMesh(p.mesh), p.scale, mo, cache_dir);
-    models_[p.name] = {{p.name, model, tracking::FindTurnSymmetry(*model)}};
+    models_[p.name] = {p.name, model, tracking::FindTurnSymmetry(*model)};
   }
   const PinholeCamera& k = rig.depth.intrinsics;
   for (int y = 0; y < k.height; y += 2) {
@@ -70,6 +71,7 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
     case lesson::Evidence::Kind::kPick: {
       const lesson::Bin* bin = lesson_.FindBin(e.bin);
       v.kind = picked_[e.bin] ? "picked" : "waiting";
+      v.held_since_s = 0;  // from the check on
       v.satisfied = picked_[e.bin];
       if (!v.satisfied) v.message = "take it from " + (bin ? bin->label : e.bin);
       v.json = nlohmann::json{{"evidence", "pick"}, {"bin", e.bin}, {"picked", v.satisfied}}.dump();
@@ -101,6 +103,9 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
       v = lead != each.end() ? *lead : each.front();
       v.paused = !satisfied && v.paused;
       v.satisfied = satisfied;
+      if (all && satisfied) {  // all hold since the last of them began to
+        for (const Verdict& w : each) v.held_since_s = std::max(v.held_since_s, w.held_since_s);
+      }
       if (satisfied) v.message.clear();
       v.json = nlohmann::json{{"evidence", all ? "all" : "any"}, {"of", leaves}}.dump();
       return v;
@@ -111,21 +116,21 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
   // A part at its pose, or not there.
   const auto m = models_.find(e.part);
   SAR_CHECK_MSG(m != models_.end(), "no model of " << e.part);
-  std::vector<tracking::PlacementCandidate> candidates = {m->second.candidate};
+  std::vector<tracking::PlacementCandidate> candidates = {m->second};
   for (const lesson::Part& p : lesson_.parts) {
     if (p.name == e.part || !p.assembled || assembled_.count(p.name) || !models_.count(p.name)) continue;
-    candidates.push_back(models_.at(p.name).candidate);
+    candidates.push_back(models_.at(p.name));
   }
   std::vector<tracking::KnownSurface> assembly;
   for (const auto& [name, pose] : poses)
-    if (name != e.part && models_.count(name)) assembly.push_back({models_.at(name).candidate.model, pose});
+    if (name != e.part && models_.count(name)) assembly.push_back({models_.at(name).model, pose});
   for (const auto& [name, pose] : assembled_)
-    if (name != e.part && models_.count(name)) assembly.push_back({models_.at(name).candidate.model, pose});
+    if (name != e.part && models_.count(name)) assembly.push_back({models_.at(name).model, pose});
   // The other parts the step puts in place, where they go: a shaft through a bearing is not the
   // bearing's business.
   for (const lesson::Evidence* other : step_parts_) {
     if (other->part == e.part || assembled_.count(other->part) || !models_.count(other->part)) continue;
-    assembly.push_back({models_.at(other->part).candidate.model, WhereItGoes(*other, poses)});
+    assembly.push_back({models_.at(other->part).model, WhereItGoes(*other, poses)});
   }
   std::vector<const DepthFrame*> pooled;
   for (const DepthFrame& f : frames_) pooled.push_back(&f);
@@ -152,6 +157,7 @@ Verdict StepVerifier::Judge(const lesson::Evidence& e, const std::map<std::strin
   v.confidence = r.confidence;
   v.workbench_from_seen = r.workbench_from_part;
   v.workbench_from_target = target;
+  v.held_since_s = r.first_frame_s;
   const lesson::Part* part = lesson_.FindPart(e.part);
   const lesson::Bin* bin = part && !part->bin.empty() ? lesson_.FindBin(part->bin) : nullptr;
   const bool absent = e.kind == lesson::Evidence::Kind::kAbsent;
@@ -272,7 +278,7 @@ bool StepVerifier::Add(const DepthFrame& frame, int step, const std::map<std::st
     }
     if (readings * 4 >= kPickReadings) picked_[e->bin] = true;  // every other pixel each way: a quarter
   }
-  if (++since_check_ < kEvery || frames_.size() < kPooled) return false;
+  if (++since_check_ < kEvery || frames_.size() < kMinPooled) return false;
   since_check_ = 0;
   const bool search = frame.timestamp_s - last_search_s_ >= kSearchS;
   *out = Judge(s.confirm.evidence, poses, search);

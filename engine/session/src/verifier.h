@@ -36,16 +36,13 @@ class StepVerifier {
   void Confirmed(const Verdict& v);
 
  private:
-  struct PartModel {
-    tracking::PlacementCandidate candidate;
-  };
   Verdict Judge(const lesson::Evidence& e, const std::map<std::string, Pose>& poses, bool search);
   Pose WhereItGoes(const lesson::Evidence& e, const std::map<std::string, Pose>& poses) const;
 
   const lesson::Lesson& lesson_;
   tracking::PlacementCheck check_;
   rig::Rig rig_;
-  std::map<std::string, PartModel> models_;
+  std::map<std::string, tracking::PlacementCandidate> models_;  ///< the lesson's parts with meshes
   std::map<std::string, Pose> assembled_;  ///< parts confirmed in place, where they were found
   std::deque<DepthFrame> frames_;
   int step_ = -1;

@@ -190,8 +190,14 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
   const Eigen::Matrix3f rot = workbench_from_depth_.RotationMatrix().cast<float>();
   const Eigen::Vector3f trans = workbench_from_depth_.translation().cast<float>();
   const float explained2 = static_cast<float>(o_.explained_m * o_.explained_m);
+  // Per frame: where its readings start in the cloud, and how many are of a hand above the place.
+  std::vector<size_t> frame_start;
+  std::vector<int> frame_hand;
+  const float hand_z = static_cast<float>(box.max().z() + o_.hand_above_m);
   for (const DepthFrame* frame : frames) {
     SAR_CHECK_MSG(frame->width == k_.width && frame->height == k_.height, "a depth frame of another size");
+    frame_start.push_back(cloud.points.size());
+    frame_hand.push_back(0);
     for (int y = y0; y < y1; ++y) {
       for (int x = x0; x < x1; ++x) {
         const size_t i = static_cast<size_t>(y) * k_.width + x;
@@ -205,9 +211,30 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
           const int n = assembly[s].model->Nearest(q);
           known = n >= 0 && (assembly[s].model->points()[static_cast<size_t>(n)] - q).squaredNorm() < explained2;
         }
-        if (!known) cloud.points.push_back(p);
+        if (!known) {
+          cloud.points.push_back(p);
+          frame_hand.back() += p.z() > hand_z;
+        }
       }
     }
+  }
+  // The frames a hand was over the place in are left out while enough are clear of it: the hand
+  // that has just let go of the part does not hold the check up for the whole pool.
+  std::vector<size_t> clear;
+  for (size_t f = 0; f < frames.size(); ++f)
+    if (frame_hand[f] < o_.min_hand_points) clear.push_back(f);
+  r.first_frame_s = frames.front()->timestamp_s;
+  if (clear.size() < frames.size() && static_cast<int>(clear.size()) >= o_.min_clear_frames) {
+    std::vector<Eigen::Vector3f> kept;
+    for (size_t f : clear) {
+      const size_t end = f + 1 < frames.size() ? frame_start[f + 1] : cloud.points.size();
+      kept.insert(kept.end(),
+                  cloud.points.begin() + static_cast<long>(frame_start[f]),
+                  cloud.points.begin() + static_cast<long>(end));
+    }
+    cloud.points = std::move(kept);
+    r.frames = static_cast<int>(clear.size());
+    r.first_frame_s = frames[clear.front()]->timestamp_s;
   }
   cloud.valid_in_region = static_cast<int>(cloud.points.size());
   r.new_points = cloud.valid_in_region;
@@ -361,6 +388,14 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
                       describe("the " + r.part + " instead of the " + candidates[0].name + " (as found before)"));
       break;
     }
+  }
+  // Too few readings that no part fits for something to be there: stray ones (mixed pixels at the
+  // edges of what stands round the place, the edge of a hand coming in).
+  if (!hand && r.new_points < o_.min_unknown_points * r.frames) {
+    std::ostringstream os;
+    os << r.new_points << " new readings in " << r.frames << " frames where the " << candidates[0].name
+       << " goes, fitting nothing (" << o_.min_unknown_points * r.frames << " make something there)";
+    return finish(Verdict::kMissing, os.str());
   }
   if (!search) {
     return finish(hand ? Verdict::kObstructed : Verdict::kUnknown,

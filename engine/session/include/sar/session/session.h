@@ -111,6 +111,9 @@ struct EvidenceVerdict {
   /// unknown ("" when nothing is, or the place cannot be seen).
   std::string problem;
   double turn_deg = 0;  ///< turned: about the vertical, from where it is to where it goes
+  /// Satisfied: the time of the oldest reading that shows it (the pooled frames' first); the
+  /// settle time counts from then. 0: as of the check.
+  double held_since_s = 0;
   double error_mm = 0, error_deg = 0, confidence = 0;
   Pose workbench_from_seen;
   Pose workbench_from_target;  ///< where the part goes
@@ -161,6 +164,8 @@ class TeachingSession {
   lesson::StepState Snapshot(double now) const;
 
   int step() const;
+  /// The tracked parts' poses (what Snapshot's part_poses has), without the rest of a snapshot.
+  std::map<std::string, Pose> TrackedPoses() const;
   bool finished() const;
   bool sensor_lost() const;  ///< no depth frame for longer than sensor_timeout_s
   /// Steps entered so far, in order (ids).
@@ -196,7 +201,9 @@ class TeachingSession {
   double fault_at_ = 0;
   // The current step's evidence.
   std::optional<double> satisfied_since_;
-  std::string evidence_message_, evidence_seen_;  ///< the last verdict's (logged when it changes)
+  std::string evidence_message_, evidence_seen_;  ///< the verdict shown (logged when it changes)
+  std::string evidence_last_;                     ///< the last check's, shown or not
+  int satisfied_checks_ = 0;                      ///< satisfied verdicts in a row
   std::vector<lesson::BenchProblem> problems_;    ///< the last verdict's, drawn on the bench
   double evidence_checks_ = 0;
 };

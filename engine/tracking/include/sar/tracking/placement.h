@@ -25,13 +25,19 @@
 namespace sar::tracking {
 
 struct PlacementOptions {
-  double margin_m = 0.03;            ///< the readings looked at: the part's box where it goes, grown by this
-  double above_m = 0.25;             ///<   and up to this far above its top (a hand)
-  double floor_m = 0.003;            ///< readings lower than the part's bottom plus this belong to what it stands on
-  double explained_m = 0.004;        ///< a reading this near the assembly so far is the assembly's
-  double hand_above_m = 0.02;        ///< a reading this far above the part's top (found, or where it would be): a hand
-  int min_points = 30;               ///< fewer new readings per frame: nothing there
-  int min_hand_points = 30;          ///< this many readings of a hand per frame: the place is obstructed
+  double margin_m = 0.03;      ///< the readings looked at: the part's box where it goes, grown by this
+  double above_m = 0.25;       ///<   and up to this far above its top (a hand)
+  double floor_m = 0.003;      ///< readings lower than the part's bottom plus this belong to what it stands on
+  double explained_m = 0.004;  ///< a reading this near the assembly so far is the assembly's
+  double hand_above_m = 0.02;  ///< a reading this far above the part's top (found, or where it would be): a hand
+  int min_points = 30;         ///< fewer new readings per frame: nothing there
+  /// Fewer that no part fits: stray readings, not something unknown (a 50 x 25 mm block gives
+  /// 420 a frame, the 28 mm bearing 180, the mixed pixels round the gearbox's shaft up to 30).
+  int min_unknown_points = 60;
+  int min_hand_points = 30;  ///< this many readings of a hand per frame: the place is obstructed
+  /// Frames with a hand over the place are left out of the pool while at least this many are
+  /// clear of it (a fifth of a second at 30 fps); with fewer, the hand counts.
+  int min_clear_frames = 6;
   double min_inlier_fraction = 0.6;  ///< of the new readings near the part (hand left out), to accept a fit
   double min_coverage = 0.6;         ///< of the part's surface facing the sensor, to accept a fit
   /// Of the new readings below a hand, the share the fitted part must explain (within 5 mm):
@@ -99,11 +105,12 @@ struct PlacementReading {
   /// For a part with lookalike turns: how much more of them the turn found explains than the
   /// next best (1 for other parts).
   double turn_margin = 1;
-  int frames = 0;
-  int new_points = 0;     ///< readings at the place the assembly does not explain (hand included), all frames
-  int hand_points = 0;    ///< of them, well above the found part's top (or where the expected one's would be)
-  bool searched = false;  ///< the fit from the target failed and the candidates were searched for
-  std::string reason;     ///< in words, for the log
+  int frames = 0;            ///< pooled frames used (those clear of a hand, when enough are)
+  double first_frame_s = 0;  ///< the oldest of them: the reading holds from then on
+  int new_points = 0;        ///< readings at the place the assembly does not explain (hand included), frames used
+  int hand_points = 0;       ///< of them, well above the found part's top (or where the expected one's would be)
+  bool searched = false;     ///< the fit from the target failed and the candidates were searched for
+  std::string reason;        ///< in words, for the log
   double seconds = 0;
 };
 const char* ToString(PlacementReading::Verdict verdict);
