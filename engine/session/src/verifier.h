@@ -43,7 +43,7 @@ class StepVerifier {
   tracking::PlacementCheck check_;
   rig::Rig rig_;
   std::map<std::string, tracking::PlacementCandidate> models_;  ///< the lesson's parts with meshes
-  std::map<std::string, Pose> assembled_;  ///< parts confirmed in place, where they were found
+  std::map<std::string, Pose> assembled_;                       ///< parts confirmed in place, where they were found
   std::deque<DepthFrame> frames_;
   int step_ = -1;
   int since_check_ = 0;
