@@ -123,7 +123,7 @@ add_test(NAME apps/sar_teach_demo
           --mistakes ${PROJECT_SOURCE_DIR}/content/demo/mistakes.yaml --render-fps 4 --camera-fps 0.5 --fresh --outline-check 8)
 # The main job as ./dev.sh demo runs it: the two planned mistakes shown, put right, and each step verified.
 set_tests_properties(apps/sar_teach_demo PROPERTIES LABELS "gl"
-  PASS_REGULAR_EXPRESSION "step 6/6  inspection.*lesson complete after.*05  bolts .*\\(2 visits\\).*outline check: [1-9] readings, [1-9] with a figure; the outline lies a median 0\\.[0-6][0-9] mm.*bearing +verified after [^\n]*; shown: wrong_part\n +shaft +verified after [^\n]*\n +cover +verified after [^\n]*; shown: turned.*wrote .*projector.avi")
+  PASS_REGULAR_EXPRESSION "step 6/6  inspection.*lesson complete after.*05  bolts .*\\(2 visits\\).*outline check: [1-9] readings, [1-9] with a figure; the outline lies a median 0\\.[0-6][0-9] mm.*bearing +verified after [^\n]*; shown: wrong_part\n +pick [0-9.]+ s, place [0-9.]+ s, verify [0-9.]+ s\n +shaft +verified after.*cover +verified after [^\n]*; shown: turned.*wrote .*projector.avi")
 add_test(NAME apps/sar_teach_resume
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/teach_resume_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/resume)
 set_tests_properties(apps/sar_teach_resume PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "PASS: resumed")

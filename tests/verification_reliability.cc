@@ -45,7 +45,7 @@ struct Execution {
   bool acceptable = false;
   bool accepted = false;     ///< confirmed within the first window
   bool accepted_2s = false;  ///< confirmed within kFrames
-  int problems_shown = 0;    ///< checks before confirming that would show the operator a problem
+  int problems_shown = 0;    ///< checks before confirming that show the operator a problem (two in a row agree)
   double confirm_s = -1;     ///< from the first frame of the part at rest, clear of a hand
   std::string verdict;       ///< of the last check
 };
@@ -218,6 +218,7 @@ int main(int argc, char** argv) {
     std::deque<DepthFrame> pool;
     int in_row = 0;
     double since = -1, last_search = -1e9;
+    PlacementReading::Verdict previous = PlacementReading::Verdict::kMissing;
     for (int f = 1; f <= kFrames; ++f, ++frame, t += 1.0 / 30) {
       pool.push_back(sim.RenderDepth(t, frame));
       devices::CorrectDepth(rig, &pool.back());
@@ -248,9 +249,12 @@ int main(int argc, char** argv) {
         }
       } else {
         in_row = 0, since = -1;
-        x.problems_shown +=
+        // Shown as the session shows it: the same problem in two checks in a row.
+        const bool problem =
             r.verdict != PlacementReading::Verdict::kObstructed && r.verdict != PlacementReading::Verdict::kMissing;
+        x.problems_shown += problem && previous == r.verdict;
       }
+      previous = r.verdict;
     }
     runs.push_back(x);
     if ((k + 1) % 50 == 0) std::fprintf(stderr, "%d of %d\n", k + 1, n);

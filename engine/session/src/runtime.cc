@@ -400,9 +400,9 @@ void Runtime::TrackParts(const DepthFrame& f, double now) {
   if (!verifier_) return;
   try {
     Verdict v;
-    if (verifier_->Add(f, session_->step(), session_->TrackedPoses(), &v)) {
-      if (session_->OnEvidence(v, now)) verifier_->Confirmed(v);
-    }
+    const bool judged = verifier_->Add(f, session_->step(), session_->TrackedPoses(), &v);
+    for (const std::string& bin : verifier_->TakePicks()) session_->OnPick(bin, now);
+    if (judged && session_->OnEvidence(v, now)) verifier_->Confirmed(v);
     verifier_error_.clear();
   } catch (...) {
     const std::string what = Describe(std::current_exception());
@@ -717,8 +717,10 @@ RuntimeReport Runtime::Run() {
   report.cycle_times = CycleTimes(lesson_, log_.CurrentSession());
   // The steps that end on evidence: how each visit ended, and what was seen.
   RuntimeReport::StepVerification current;
+  double entered = -1, picked = -1, seen = -1;
   for (const LogEvent& e : log_.CurrentSession()) {
-    if (e.event != "verification" && e.event != "verified" && e.event != "step_left") continue;
+    if (e.event == "step_entered") entered = e.t, picked = -1, seen = -1;
+    if (e.event != "verification" && e.event != "verified" && e.event != "step_left" && e.event != "pick") continue;
     const nlohmann::json j = nlohmann::json::parse(e.json, nullptr, false);
     if (j.is_discarded()) continue;
     const std::string step = j.value("step", "");
@@ -726,6 +728,9 @@ RuntimeReport Runtime::Run() {
     if (index < 0 || lesson_.steps[static_cast<size_t>(index)].confirm.kind != lesson::Confirmation::Kind::kEvidence)
       continue;
     current.step = step;
+    if (e.event == "pick" && picked < 0) picked = e.t;
+    // The part first found at its place: the verdict names what is there.
+    if ((e.event == "verification" || e.event == "verified") && seen < 0 && !j.value("seen", "").empty()) seen = e.t;
     if (e.event == "verification") {
       const std::string problem = j.value("problem", "");
       if (!j.value("satisfied", false) && !j.value("paused", false) && !problem.empty() && problem != "missing" &&
@@ -735,9 +740,16 @@ RuntimeReport Runtime::Run() {
       current.error_mm = j.value("error_mm", 0.0);
       current.error_deg = j.value("error_deg", 0.0);
       current.confidence = j.value("confidence", 0.0);
-    } else {
+    } else if (e.event == "step_left") {
       current.how = j.value("how", "");
       current.step_s = j.value("duration_s", 0.0);
+      if (entered >= 0) {
+        if (picked >= 0) current.pick_s = picked - entered;
+        if (seen >= 0) {
+          current.place_s = seen - (picked >= 0 ? picked : entered);
+          current.verify_s = e.t - seen;
+        }
+      }
       report.verifications.push_back(current);
       current = {};
     }
@@ -798,6 +810,16 @@ std::string RuntimeReport::Summary(const lesson::Lesson& lesson) const {
         os << ", confidence " << v.confidence;
       }
       for (size_t k = 0; k < v.problems.size(); ++k) os << (k ? ", " : "; shown: ") << v.problems[k];
+      if (v.place_s >= 0) {
+        os.precision(1);
+        os << "\n" << std::string(16, ' ');
+        if (v.pick_s >= 0) {
+          os << "pick " << v.pick_s << " s, place ";
+        } else {
+          os << "(no pick seen) to the place ";
+        }
+        os << v.place_s << " s, verify " << v.verify_s << " s";
+      }
     }
   }
   if (!errors.empty()) os << "\n" << errors.size() << " error(s) caught, the first: " << errors.front();

@@ -118,6 +118,7 @@ bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
     j["paused"] = v.paused;
     if (!v.message.empty()) j["message"] = v.message;
     if (!v.problem.empty()) j["problem"] = v.problem;
+    if (!v.seen.empty()) j["seen"] = v.seen;  // the part found at the place
     j["evidence"] = nlohmann::json::parse(v.json.empty() ? "{}" : v.json);
     return j.dump();
   };
@@ -182,6 +183,12 @@ bool TeachingSession::OnEvidence(const EvidenceVerdict& v, double now) {
     Enter(target, now, "verified");
   }
   return true;
+}
+
+void TeachingSession::OnPick(const std::string& bin, double now) {
+  std::lock_guard lock(mutex_);
+  if (finished_ || !log_) return;
+  log_->Append("pick", now, Fields({{"step", lesson_.steps[step_].id}, {"bin", bin}}));
 }
 
 void TeachingSession::Finish(double now) {

@@ -46,9 +46,17 @@ StepVerifier::StepVerifier(const lesson::Lesson& lesson, const rig::Rig& rig, co
 
 void StepVerifier::OnStepChange() {
   frames_.clear();
+  new_picks_.clear();
+  bin_base_.clear();
   last_.clear();
   since_check_ = 0;
   picked_.clear();
+}
+
+std::vector<std::string> StepVerifier::TakePicks() {
+  std::vector<std::string> out;
+  out.swap(new_picks_);
+  return out;
 }
 
 void StepVerifier::Confirmed(const Verdict& v) {
@@ -255,28 +263,52 @@ bool StepVerifier::Add(const DepthFrame& frame, int step, const std::map<std::st
   if (s.confirm.kind != lesson::Confirmation::Kind::kEvidence) return false;
   frames_.push_back(frame);
   while (frames_.size() > kPooled) frames_.pop_front();
-  // The hand in a bin's zone (every frame: a reach into a bin is short).
+  // The hand in a bin's zone (every frame: a reach into a bin is short): the bins a pick asks
+  // for, and those the step's parts come from (the pick part of the cycle time).
   std::vector<const lesson::Evidence*> stack = {&s.confirm.evidence};
   step_parts_.clear();
+  std::vector<std::string> bins;
   while (!stack.empty()) {
     const lesson::Evidence* e = stack.back();
     stack.pop_back();
     for (const lesson::Evidence& x : e->of) stack.push_back(&x);
-    if (e->kind == lesson::Evidence::Kind::kPart) step_parts_.push_back(e);
-    if (e->kind != lesson::Evidence::Kind::kPick || picked_[e->bin]) continue;
-    const lesson::Bin* bin = lesson_.FindBin(e->bin);
+    if (e->kind == lesson::Evidence::Kind::kPart) {
+      step_parts_.push_back(e);
+      const lesson::Part* p = lesson_.FindPart(e->part);
+      if (p && !p->bin.empty()) bins.push_back(p->bin);
+    }
+    if (e->kind == lesson::Evidence::Kind::kPick) bins.push_back(e->bin);
+  }
+  for (const std::string& name : bins) {
+    if (picked_[name]) continue;
+    const lesson::Bin* bin = lesson_.FindBin(name);
+    if (!bin) continue;
     const Pose bin_from_workbench = bin->placement.workbench_from_panel.Inverse();
     const Eigen::Vector2d half = bin->placement.size_mm / 2000.0;
     const double z0 = bin->height_mm / 1000 + 0.02, z1 = z0 + 0.25;
     int readings = 0;
     const Pose bin_from_depth = bin_from_workbench * rig_.depth.workbench_from_device;
-    for (const auto& [i, ray] : rays_) {
+    // What stands in the bin at the step's first frame (a shaft upright in it rises above its
+    // walls): a hand is what rises 3 cm above that.
+    std::vector<float>& base = bin_base_[name];
+    const bool first = base.empty();
+    if (first) base.assign(rays_.size(), -1.0f);
+    for (size_t r = 0; r < rays_.size(); ++r) {
+      const auto& [i, ray] = rays_[r];
       const uint16_t mm = frame.depth_mm[i];
       if (mm == 0) continue;
       const Eigen::Vector3d p = bin_from_depth * (ray.cast<double>() * (mm / 1000.0));
-      readings += std::abs(p.x()) < half.x() && std::abs(p.y()) < half.y() && p.z() > z0 && p.z() < z1;
+      if (std::abs(p.x()) >= half.x() || std::abs(p.y()) >= half.y()) continue;
+      if (first) {
+        base[r] = static_cast<float>(p.z());
+        continue;
+      }
+      readings += p.z() > z0 && p.z() < z1 && p.z() > base[r] + 0.03;
     }
-    if (readings * 4 >= kPickReadings) picked_[e->bin] = true;  // every other pixel each way: a quarter
+    if (readings * 4 >= kPickReadings) {  // every other pixel each way: a quarter
+      picked_[name] = true;
+      new_picks_.push_back(name);
+    }
   }
   if (++since_check_ < kEvery || frames_.size() < kMinPooled) return false;
   since_check_ = 0;

@@ -34,6 +34,9 @@ class StepVerifier {
   /// it was found (it is now part of the assembly).
   void OnStepChange();
   void Confirmed(const Verdict& v);
+  /// The bins the hand has entered at this step since the last call (those a pick asks for, and
+  /// those the step's parts come from): each once a step.
+  std::vector<std::string> TakePicks();
 
  private:
   Verdict Judge(const lesson::Evidence& e, const std::map<std::string, Pose>& poses, bool search);
@@ -49,9 +52,12 @@ class StepVerifier {
   int since_check_ = 0;
   double last_search_s_ = -1e9;
   std::map<std::string, tracking::PlacementReading> last_;  ///< per part: the last reading that found one
-  std::map<std::string, bool> picked_;                      ///< bins the hand entered at this step
-  std::vector<const lesson::Evidence*> step_parts_;         ///< the step's parts at a pose
-  std::vector<std::pair<size_t, Eigen::Vector3f>> rays_;    ///< every other pixel each way: index, ray (z = 1)
+  std::map<std::string, bool> picked_;
+  std::vector<std::string> new_picks_;
+  std::map<std::string, std::vector<float>> bin_base_;  ///< per bin, per ray: the height at the step's first frame ///<
+                                                        ///< bins the hand entered at this step
+  std::vector<const lesson::Evidence*> step_parts_;       ///< the step's parts at a pose
+  std::vector<std::pair<size_t, Eigen::Vector3f>> rays_;  ///< every other pixel each way: index, ray (z = 1)
 };
 
 }  // namespace sar::session

@@ -114,6 +114,10 @@ struct RuntimeReport {
     std::string how;                                     ///< verified | override | previous | jump | ...
     double step_s = 0;                                   ///< from entering the step to leaving it
     double error_mm = 0, error_deg = 0, confidence = 0;  ///< verified only
+    /// The cycle time split (-1: not seen): pick, from entering the step to the hand in the
+    /// part's bin; place, from then (or the step's start) to the part first found at its place,
+    /// right or wrong; verify, from then to the step's end (corrections included).
+    double pick_s = -1, place_s = -1, verify_s = -1;
     /// What the operator was shown was wrong, each kind once, in order (wrong_part, turned, offset,
     /// not_seated, unknown: the verification events' `problem`; a part not there yet is none).
     std::vector<std::string> problems;

@@ -151,6 +151,9 @@ class TeachingSession {
   /// step is confirmed ("verified" in the log, step_left how: verified); returns true then.
   /// Every change of what is seen is logged ("verification"); its message is on the status line.
   bool OnEvidence(const EvidenceVerdict& verdict, double now);
+  /// The hand entered a bin's zone during a step that ends on evidence: logged (`pick`), for the
+  /// cycle time's pick part.
+  void OnPick(const std::string& bin, double now);
   /// A depth frame arrived at `now` (the sensor is alive).
   void OnDepthFrame(double now);
   /// The background model is being learnt: the status line asks to keep hands off.
