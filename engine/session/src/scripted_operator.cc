@@ -96,11 +96,12 @@ std::vector<Mistake> LoadMistakes(const std::string& path, const lesson::Lesson&
                                                                 {"offset", K::kOffset},
                                                                 {"not_seated", K::kNotSeated},
                                                                 {"hand_over", K::kHandOver},
+                                                                {"extra_part", K::kExtraPart},
                                                                 {"skip", K::kSkip}};
   std::vector<std::string> names;
   for (const auto& [n, k] : kKinds) names.push_back(n);
   for (const YamlNode& m : root["mistakes"].Items()) {
-    m.CheckKeys({"step", "kind", "part", "deg", "mm", "towards_deg", "notice_s"});
+    m.CheckKeys({"step", "kind", "part", "deg", "mm", "towards_deg", "notice_s", "at"});
     Mistake x;
     x.where = m.Location();
     x.step = m["step"].AsString();
@@ -121,11 +122,15 @@ std::vector<Mistake> LoadMistakes(const std::string& path, const lesson::Lesson&
     if (auto v = m.Find("towards_deg")) x.towards_deg = v->AsDouble();
     if ((x.kind == K::kOffset || x.kind == K::kNotSeated) && !(x.mm > 0 && x.mm <= 100))
       m["mm"].Fail("mm must be above 0 and at most 100");
-    if (x.kind == K::kWrongPart) {
+    if (x.kind == K::kWrongPart || x.kind == K::kExtraPart) {
       x.part = m["part"].AsString();
       const lesson::Part* p = lesson.FindPart(x.part);
       if (!p || p->mesh.empty()) m["part"].Fail("no part '" + x.part + "' with a mesh in " + lesson.source);
-      if (x.part == places.front().first) m["part"].Fail("the wrong part is the step's own part '" + x.part + "'");
+      if (x.part == places.front().first) m["part"].Fail("the " + kind + " is the step's own part '" + x.part + "'");
+    }
+    if (auto v = m.Find("at")) {
+      const std::vector<double> xy = v->AsDoubles(2);
+      x.at = {xy[0], xy[1]};
     }
     if (std::any_of(out.begin(), out.end(), [&](const Mistake& o) { return o.step == x.step; }))
       m["step"].Fail("a second mistake at step '" + x.step + "' (one per step)");
@@ -276,6 +281,18 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
               plan.script.hand.push_back({c.EndS() + mistake->notice_s, over});
               plan.script.hand.push_back({c.EndS() + mistake->notice_s + o.approach_s, kAway});
               t = c.EndS() + mistake->notice_s + o.approach_s + 0.1;
+              break;
+            }
+            case K::kExtraPart: {
+              // Left standing on the bench at `at`, as it is drawn (its lowest point on the bench).
+              const lesson::Part* extra = lesson.FindPart(mistake->part);
+              const Eigen::AlignedBox3f b = LoadMesh(extra->mesh).Bounds();
+              const Eigen::Vector3d c = (b.center() * extra->scale).cast<double>();
+              const double bottom = b.min().z() * extra->scale;
+              carry(mistake->part,
+                    Pose(Eigen::Quaterniond::Identity(), {mistake->at.x() - c.x(), mistake->at.y() - c.y(), -bottom}),
+                    false);
+              carry(part, to, false);
               break;
             }
             case K::kSkip:

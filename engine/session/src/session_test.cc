@@ -499,6 +499,54 @@ TEST(Runtime, MistakesAreShownOnTheBenchAndTheStepWaitsUntilTheyArePutRight) {
   std::cout << "[ figures  ] " << r.Summary(l) << "\n";
 }
 
+// The other mistakes: a part left on the bench beside the assembly does not stop the bearing's
+// step, a hand left over the shaft pauses its step until it goes, and a skipped step is an
+// override the operator presses.
+TEST(Runtime, AnExtraPartBesideDoesNotCountAndAHandOverThePartPausesTheStep) {
+  const lesson::Lesson l = VerifiedLesson();
+  const std::string scenario = test::OutputDir() + "/mistakes_other.yaml";
+  std::ofstream(scenario) << "version: 1\n"
+                             "mistakes:\n"
+                             "  - {step: bearing, kind: extra_part, part: shaft, at: [0.22, 0.02]}\n"
+                             "  - {step: shaft, kind: hand_over, notice_s: 2.0}\n";
+  const std::vector<Mistake> mistakes = LoadMistakes(scenario, l);
+  SessionLog log(FreshLog("mistakes_other.jsonl"));
+  RuntimeOptions o = Quiet(0);
+  o.model_cache_dir = test::OutputDir() + "/model_cache";
+  const OperatorPlan plan = PlanOperator(l, 0, o.session.touch, {}, mistakes);
+  ASSERT_EQ(plan.script.carries.size(), 3u) << "the shaft onto the bench, the bearing, the shaft from the bench";
+  EXPECT_EQ(plan.script.carries[0].part, "shaft");
+  EXPECT_NEAR(plan.script.carries[0].to.translation().z(), -0.07, 0.002) << "its lowest point on the bench";
+  o.operator_script = plan.script;
+  o.max_s = plan.end_s + 5;
+  const RuntimeReport r = RunSession(l, BenchWithABin(devices::LoadCalibratedRig("sim")), log, 0, o);
+  EXPECT_TRUE(r.finished) << r.Summary(l);
+  EXPECT_EQ(Sequence(log.CurrentSession()), plan.expected);
+  std::map<std::string, double> verified_at;
+  bool paused = false;
+  for (const LogEvent& e : log.CurrentSession()) {
+    const nlohmann::json j = nlohmann::json::parse(e.json);
+    if (e.event == "verification" && j["step"] == "bearing") {
+      EXPECT_FALSE(j.contains("problem") && j["problem"] != "missing") << "the shaft beside it: " << e.json;
+    }
+    if (e.event == "verification" && j["step"] == "shaft" && e.t > plan.script.carries[2].start_s)
+      paused = paused || j.value("paused", false);
+    if (e.event == "verified") verified_at[j["step"]] = e.t;
+  }
+  EXPECT_TRUE(paused) << "the hand over the shaft is shown as a pause";
+  ASSERT_TRUE(verified_at.count("bearing") && verified_at.count("shaft"));
+  EXPECT_GT(verified_at["shaft"], plan.script.carries[2].EndS() + 2.0) << "not while the hand is over it";
+  std::cout << "[ figures  ] " << r.Summary(l) << "\n";
+
+  // A skipped step: no carry, the next button pressed.
+  const std::string skip = test::OutputDir() + "/mistakes_skip.yaml";
+  std::ofstream(skip) << "version: 1\nmistakes:\n  - {step: bearing, kind: skip}\n";
+  const OperatorPlan skipped = PlanOperator(l, 0, o.session.touch, {}, LoadMistakes(skip, l));
+  ASSERT_GE(skipped.expected.size(), 3u);
+  EXPECT_EQ(skipped.expected[1], "button:next");
+  EXPECT_EQ(skipped.script.carries.front().part, "shaft") << "the bearing is not carried";
+}
+
 // A scenario file with a mistake the lesson cannot have: the file, line and key named.
 TEST(ScriptedOperator, AScenarioFileThatDoesNotFitTheLessonIsAnError) {
   const lesson::Lesson l = VerifiedLesson();

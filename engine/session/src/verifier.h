@@ -56,7 +56,7 @@ class StepVerifier {
   std::vector<std::string> new_picks_;
   std::map<std::string, std::vector<float>> bin_base_;  ///< per bin, per ray: the height at the step's first frame ///<
                                                         ///< bins the hand entered at this step
-  std::vector<const lesson::Evidence*> step_parts_;       ///< the step's parts at a pose
+  std::vector<const lesson::Evidence*> step_parts_;     ///< the step's parts at a pose
   std::vector<std::pair<size_t, Eigen::Vector3f>> rays_;  ///< every other pixel each way: index, ray (z = 1)
 };
 

@@ -55,11 +55,13 @@ struct Mistake {
     kNotSeated,   ///< `mm` high; then presses it down
     kHandOver,    ///< leaves the hand over it for `notice_s` after setting it down
     kSkip,        ///< does not do the step: presses the next button (an override)
+    kExtraPart,   ///< first takes `part` from its bin and leaves it on the bench at `at`; then the step
   } kind = Kind::kWrongPart;
   std::string step;  ///< the step's id
   std::string part;  ///< wrong part: the part taken instead
   double deg = 90, mm = 5, towards_deg = 0;
-  double notice_s = 3.0;  ///< how long the mistake stays before it is put right
+  Eigen::Vector2d at = {0.2, 0.1};  ///< extra part: where on the bench (workbench x, y; metres)
+  double notice_s = 3.0;            ///< how long the mistake stays before it is put right
   SourceLocation where;
 };
 /// Reads a scenario file (`version: 1`, `mistakes: [...]`), checked against `lesson`: each step
