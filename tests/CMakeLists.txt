@@ -158,7 +158,7 @@ add_test(NAME apps/sar_teach_bad_lesson
 set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
   PASS_REGULAR_EXPRESSION "30_jump_to_unknown_step.yaml:[0-9]+:[0-9]+: key 'steps\\[1\\].jumps.restart': error: no step with id 'zero'.*fix them first")
 
-find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters keypoints registration sample_consensus)
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters keypoints registration sample_consensus segmentation)
 # The PCL comparison pipeline lives here, beside its benchmark, not in the tracking library.
 add_executable(tracking_bench tracking_bench.cc pcl_stock.cc)
 target_link_libraries(tracking_bench PRIVATE sar::tracking sar::registration sar::sim sar::devices ${PCL_LIBRARIES})
@@ -235,3 +235,13 @@ add_executable(confirmation_time confirmation_time.cc)
 target_link_libraries(confirmation_time PRIVATE sar::session sar::devices)
 target_compile_options(confirmation_time PRIVATE ${SAR_WARNINGS})
 target_compile_definitions(confirmation_time PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Recognising every part on a cluttered bench (docs/recognition.md), ours beside PCL's stock
+# pipeline (seed 003's): a benchmark that prints the figures, not a test.
+add_executable(recognition_bench recognition_bench.cc pcl_recognition.cc)
+target_link_libraries(recognition_bench PRIVATE sar::tracking sar::registration sar::sim sar::devices ${PCL_LIBRARIES})
+target_include_directories(recognition_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(recognition_bench PRIVATE ${PCL_DEFINITIONS})
+target_compile_options(recognition_bench PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
+target_compile_options(recognition_bench PRIVATE ${SAR_WARNINGS})
+target_compile_definitions(recognition_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -105,6 +105,29 @@ sar::Mesh Bolts() {
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "bolts");
 }
 
+// Two loose parts that are not the gearbox's, for the bench the recognizer is measured on
+// (docs/recognition.md): each with its origin at the middle of its footprint, standing on z = 0.
+// An M12 x 60 hexagon bolt standing on its head: 18 mm across the flats, 7.5 mm high.
+sar::Mesh Bolt() {
+  std::vector<sar::MeshPrimitive> p;
+  p.push_back(sar::Colored(sar::Transformed(sar::MakeCylinder(0.0104f, 0.0075f, 6), At(0, 0, 0.00375f)), kSteel));
+  p.push_back(
+      sar::Colored(sar::Transformed(sar::MakeCylinder(0.006f, 0.060f, 24), At(0, 0, 0.0075f + 0.030f)), kSteel));
+  return sar::MakeMesh(std::move(p), Vector4f::Ones(), "bolt M12x60");
+}
+
+// An angle bracket of 4 mm plate, 50 mm wide, its legs 45 mm (on the bench) and 40 mm (up), with
+// a gusset 8 mm wide off the middle (it is told from its turn by it).
+sar::Mesh Bracket() {
+  std::vector<sar::MeshPrimitive> p;
+  const Vector4f zinc(0.66f, 0.68f, 0.62f, 1.0f);
+  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.050f, 0.045f, 0.004f}), At(0, 0, 0.002f)), zinc));
+  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.050f, 0.004f, 0.040f}), At(0, 0.0205f, 0.020f)), zinc));
+  p.push_back(
+      sar::Colored(sar::Transformed(sar::MakeBox({0.004f, 0.018f, 0.018f}), At(0.012f, 0.0095f, 0.013f)), zinc));
+  return sar::MakeMesh(std::move(p), Vector4f::Ones(), "angle bracket");
+}
+
 sar::Mesh Merge(const std::vector<sar::Mesh>& meshes) {
   std::vector<sar::MeshPrimitive> all;
   for (const sar::Mesh& m : meshes) {
@@ -234,6 +257,8 @@ int main(int argc, char** argv) {
     all.push_back(mesh);
   }
   sar::SaveGlb(out + "/parts/gearbox_assembled.glb", Merge(all));
+  sar::SaveGlb(out + "/parts/bolt.glb", Bolt());
+  sar::SaveGlb(out + "/parts/bracket.glb", Bracket());
   RenderLessonMedia(out, parts);
   std::cout << "wrote the part meshes, projector.yml, images/ and video/assembly.avi in " << out << "\n";
   return 0;

@@ -1,9 +1,9 @@
 # Registering a model to a cloud: models from meshes and points, sensor preprocessing, FPFH,
 # RANSAC and ICP. Shared by tracking and recon. Stock PCL from Debian (libpcl-dev); its headers
 # only in this module's sources.
-find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features registration sample_consensus)
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features registration sample_consensus segmentation)
 sar_add_library(NAME registration
-  SRCS src/model.cc src/align.cc
+  SRCS src/model.cc src/align.cc src/segment.cc
   PUBLIC_LINK_LIBS sar::core sar::camera sar::assets sar::sensing
   PRIVATE_LINK_LIBS ${PCL_LIBRARIES})
 target_include_directories(sar_registration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

@@ -62,4 +62,11 @@ class Preprocessor {
 /// Normals of a cloud, oriented towards `viewpoint` (the sensor, in the cloud's frame).
 void EstimateNormals(Cloud* cloud, double radius_m, const Eigen::Vector3f& viewpoint);
 
+/// The points split into objects: two points belong to one when a chain of points, each within
+/// `tolerance_m` of the next, joins them (PCL's EuclideanClusterExtraction). Clusters of fewer
+/// than `min_points` are dropped; indices into `points`, the largest cluster first.
+std::vector<std::vector<int>> EuclideanClusters(const std::vector<Eigen::Vector3f>& points,
+                                                double tolerance_m,
+                                                int min_points);
+
 }  // namespace sar::registration

@@ -1,0 +1,121 @@
+#pragma once
+// Which parts are on the bench, and where? (docs/recognition.md, issue #11.) One depth frame, the
+// whole bench: the readings above the bench and in front of the bench as it was set up (bins,
+// fixture: a background frame) are split into objects (Euclidean clusters); in each object the
+// known parts are searched for (FPFH + RANSAC + ICP, each part's fit scored on the readings
+// near it), the one that explains the most readings is taken and its readings removed, and the
+// search goes on in what is left: a bearing pressed onto the housing is one object of two parts.
+// What no part fits is an unknown object (a tool, a hand). A part two parts fit about as well is
+// ambiguous, named by both and by neither. PCL stays in the registration module's sources.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sar/camera/pinhole.h"
+#include "sar/core/pose.h"
+#include "sar/registration/align.h"
+#include "sar/registration/model.h"
+#include "sar/sensing/frames.h"
+#include "sar/tracking/placement.h"
+
+namespace sar::tracking {
+
+struct RecognitionOptions {
+  double bench_above_m = 0.004;  ///< readings lower than this above the bench (z = 0) are the bench's
+  double background_m = 0.006;   ///< readings less than this in front of the background's are the background's
+  double voxel_m = 0.0025;       ///< the readings thinned to one per voxel of this size
+  double cluster_m = 0.006;      ///< readings this near each other are one object
+  int min_object_points = 25;    ///< thinned readings: fewer make no object (noise, mixed pixels)
+  double normal_radius_m = 0.01;
+  /// A part is searched for in an object only when its smallest side is at most the object's
+  /// largest extent plus this (a housing is not looked for in a bolt).
+  double size_slack_m = 0.015;
+  /// A fit names a part when inlier fraction x coverage (of the part's surface facing the sensor)
+  /// reaches this.
+  double min_confidence = 0.55;
+  /// Another part whose fit explains most of the same readings with a confidence within this of
+  /// the best one's makes the object ambiguous.
+  double min_margin = 0.08;
+  double explained_m = 0.005;  ///< a reading this near a fitted part is the part's
+  /// A fit is the part only if few readings it does not explain lie beside it (within this of its
+  /// box, as high as it: not what it stands on, nor a hand over it): at most `max_beside` of the
+  /// readings it explains. More, and it is a piece of something bigger (a bolt fitted into a
+  /// screwdriver's blade, a bracket onto the rim of a mug).
+  double beside_m = 0.01;
+  double max_beside = 0.05;
+  int max_parts_per_object = 4;  ///< parts searched for in one object, one after the other
+  registration::AlignOptions search;
+  registration::IcpOptions refine;
+  RecognitionOptions();
+};
+
+/// A part the recognizer knows: its model (the whole surface: a part may lie any way up) and how
+/// it looks the same when turned (FindTurnSymmetry).
+struct KnownPart {
+  std::string name;
+  std::shared_ptr<const registration::Model> model;
+  TurnSymmetry symmetry;
+};
+
+/// One object on the bench, or one part of it.
+struct RecognizedObject {
+  enum class Kind {
+    kPart,       ///< a known part: `part`, `workbench_from_part`, `confidence`
+    kAmbiguous,  ///< two parts fit about as well: `part` and `runner_up` (neither is taken)
+    kUnknown,    ///< no known part fits: a tool, a hand, something new
+  };
+  Kind kind = Kind::kUnknown;
+  std::string part;
+  Pose workbench_from_part;
+  double confidence = 0;  ///< inlier fraction x coverage of the fit
+  double inlier_fraction = 0, coverage = 0, rmse_m = 0;
+  /// The next best part on the same readings and its confidence ("" and 0: none fits them).
+  std::string runner_up;
+  double runner_up_confidence = 0;
+  /// The turn about the part's axis cannot be told (a part of continuous or n-fold symmetry):
+  /// the pose's turn is one of those that look the same.
+  bool turn_ambiguous = false;
+  int points = 0;           ///< thinned readings it explains (a part) or has (unknown)
+  Eigen::AlignedBox3d box;  ///< of its readings, workbench frame
+  std::string reason;       ///< in words: what was found, or why nothing was
+};
+const char* ToString(RecognizedObject::Kind kind);
+
+struct BenchRecognition {
+  std::vector<RecognizedObject> objects;
+  int clusters = 0;           ///< objects found by the split, before parts were searched for
+  int foreground_points = 0;  ///< thinned readings above the bench and in front of the background
+  double segment_s = 0;       ///< the readings to objects
+  double search_s = 0;        ///< the parts searched for in them
+  double decide_s = 0;        ///< which part each is, the ambiguous and the unknown
+};
+
+class BenchRecognizer {
+ public:
+  /// `parts`: what may be on the bench. InputError when a part has no model.
+  BenchRecognizer(const PinholeCamera& depth_intrinsics,
+                  const Pose& workbench_from_depth,
+                  std::vector<KnownPart> parts,
+                  RecognitionOptions options = {});
+  /// The bench as set up, with no parts on it (bins, fixture): the per-pixel median of `frames`.
+  /// Without one, only the bench's plane is taken away.
+  void SetBackground(const std::vector<const DepthFrame*>& frames);
+  BenchRecognition Recognize(const DepthFrame& frame) const;
+  /// The readings above the bench and in front of the background, thinned to one per voxel:
+  /// what Recognize splits into objects (workbench frame).
+  std::vector<Eigen::Vector3f> Foreground(const DepthFrame& frame) const;
+  const RecognitionOptions& options() const { return o_; }
+  Eigen::Vector3f viewpoint() const { return workbench_from_depth_.translation().cast<float>(); }
+  const std::vector<KnownPart>& parts() const { return parts_; }
+
+ private:
+  PinholeCamera k_;
+  Pose workbench_from_depth_;
+  std::vector<KnownPart> parts_;
+  RecognitionOptions o_;
+  std::vector<Eigen::Vector3f> rays_;  ///< per pixel, depth frame, z = 1
+  std::vector<uint16_t> background_mm_;
+};
+
+}  // namespace sar::tracking

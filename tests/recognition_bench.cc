@@ -1,0 +1,493 @@
+// Which part is which on a cluttered bench? (docs/recognition.md; issue #11.) Scenes on the
+// realistic twin: six known parts (the gearbox's housing, bearing, shaft and cover, an M12 bolt and
+// an angle bracket) lying on the bench any way round, in the bins, or pressed onto the housing;
+// two tools from four (a screwdriver, a spanner, a mug, a carton) that are no part; a hand over a
+// part in half of them. The runtime believes its calibration and knows the bench as set up (the
+// bins, no parts) from a background frame; the truth is the twin's. For each scene, one depth
+// frame is recognised by tracking::BenchRecognizer and, with --peer, by PCL's stock pipeline
+// (seed 003's: VFH for which part, ISS keypoints + SHOT + RANSAC for the pose, then ICP; see
+// pcl_recognition.h), on the same frame and the same objects.
+// Prints: identity per part (right, confused, ambiguous, unknown, not found) as a confusion
+// matrix, the pose error of the right ones (ADD, or ADD-S for the parts that look the same
+// turned: bearing, shaft, bolt), how often a tool or the hand was taken for a part, and the time
+// per frame split into segmentation, search and decision; then the time for 1, 3 and 6 parts.
+// Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <random>
+#include <string>
+
+#include "pcl_recognition.h"
+#include "sar/assets/image.h"
+#include "sar/assets/mesh.h"
+#include "sar/assets/primitives.h"
+#include "sar/core/stats.h"
+#include "sar/devices/devices.h"
+#include "sar/gfx/platform.h"
+#include "sar/sim/simulator.h"
+#include "sar/tracking/recognition.h"
+
+using namespace sar;
+using namespace sar::tracking;
+
+namespace {
+
+const std::vector<std::string> kParts = {"housing", "bearing", "shaft", "cover", "bolt", "bracket"};
+const std::vector<std::string> kTools = {"screwdriver", "spanner", "mug", "carton"};
+// What looks the same turned (from how make_demo_content makes them, not from the recognizer's
+// own symmetry finder): their pose error is ADD-S, the others' ADD.
+const std::map<std::string, bool> kSymmetric = {
+    {"housing", false}, {"bearing", true}, {"shaft", true}, {"cover", false}, {"bolt", true}, {"bracket", false}};
+
+Eigen::Affine3f At(float x, float y, float z) { return Eigen::Affine3f(Eigen::Translation3f(x, y, z)); }
+
+// Tools that are none of the parts, each lying on z = 0.
+Mesh Tool(const std::string& name) {
+  std::vector<MeshPrimitive> p;
+  const Eigen::Vector4f red(0.7f, 0.1f, 0.1f, 1), steel(0.7f, 0.7f, 0.72f, 1), white(0.85f, 0.85f, 0.8f, 1);
+  Eigen::Affine3f along_x = Eigen::Affine3f(Eigen::AngleAxisf(static_cast<float>(M_PI / 2), Eigen::Vector3f::UnitY()));
+  if (name == "screwdriver") {
+    p.push_back(Colored(Transformed(MakeCylinder(0.014f, 0.10f, 24), At(-0.05f, 0, 0.014f) * along_x), red));
+    p.push_back(Colored(Transformed(MakeCylinder(0.003f, 0.08f, 12), At(0.04f, 0, 0.014f) * along_x), steel));
+  } else if (name == "spanner") {
+    p.push_back(Colored(Transformed(MakeBox({0.15f, 0.016f, 0.006f}), At(0, 0, 0.003f)), steel));
+    p.push_back(Colored(Transformed(MakeCylinder(0.016f, 0.006f, 24), At(0.075f, 0, 0.003f)), steel));
+  } else if (name == "mug") {
+    p.push_back(Colored(Transformed(MakeCylinder(0.04f, 0.095f, 48), At(0, 0, 0.0475f)), white));
+    p.push_back(Colored(Transformed(MakeBox({0.012f, 0.03f, 0.05f}), At(0.046f, 0, 0.05f)), white));
+  } else {
+    p.push_back(Colored(Transformed(MakeBox({0.065f, 0.065f, 0.03f}), At(0, 0, 0.015f)), white));
+  }
+  return MakeMesh(std::move(p), Eigen::Vector4f::Ones(), name);
+}
+
+// The posed model's points (workbench frame) of a pose.
+Eigen::AlignedBox3d PosedBox(const registration::Model& m, const Pose& pose) {
+  Eigen::AlignedBox3d b;
+  for (const Eigen::Vector3f& p : m.points()) b.extend(pose * p.cast<double>());
+  return b;
+}
+
+// ADD (mean distance of the model's points between the two poses) or ADD-S (to the nearest point
+// of the model at the other pose), mm.
+double PoseError(const registration::Model& m, const Pose& truth, const Pose& est, bool symmetric) {
+  const Pose rel = truth.Inverse() * est;  // model points at est, in the model frame at truth
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < m.points().size(); i += 2) {
+    const Eigen::Vector3d p = m.points()[i].cast<double>();
+    const Eigen::Vector3d q = rel * p;
+    double d = (q - p).norm();
+    if (symmetric) {
+      const int j = m.Nearest(q.cast<float>());
+      d = j < 0 ? d : (m.points()[static_cast<size_t>(j)].cast<double>() - q).norm();
+    }
+    sum += d;
+    ++n;
+  }
+  return n ? 1000 * sum / n : 0;
+}
+
+struct Placed {
+  std::string name;
+  Pose pose;
+  Eigen::AlignedBox3d box;
+  bool part = false;
+};
+
+// What one pipeline made of one scene, against the truth.
+struct Tally {
+  std::map<std::string, std::map<std::string, int>> confusion;  // truth -> said
+  std::vector<double> error_mm, frame_s, segment_s, search_s, decide_s;
+  int frames = 0, frames_all_right = 0, objects_false_part = 0, unknown_objects = 0, no_pose = 0;
+  std::map<std::string, std::vector<double>> error_by_part;
+};
+
+// Scores the objects a pipeline reported against the truth of the scene. Each object goes to the
+// thing whose box (grown by a centimetre) holds the middle of its readings: the one of its own
+// name if there is one, else the nearest. A part is right when an object there names it; its pose
+// error is that object's. What an object that names another part, or none, says of it is the
+// confusion.
+void Score(const std::vector<RecognizedObject>& objects,
+           const std::vector<Placed>& truth,
+           const std::map<std::string, std::shared_ptr<const registration::Model>>& models,
+           Tally* t) {
+  std::vector<std::vector<size_t>> at(truth.size());
+  for (size_t o = 0; o < objects.size(); ++o) {
+    const RecognizedObject& x = objects[o];
+    if (x.kind == RecognizedObject::Kind::kUnknown) ++t->unknown_objects;
+    const Eigen::Vector3d c = x.box.center();
+    int pick = -1;
+    double best = 1e9;
+    for (size_t i = 0; i < truth.size(); ++i) {
+      Eigen::AlignedBox3d g = truth[i].box;
+      g.extend(g.max() + Eigen::Vector3d::Constant(0.01)), g.extend(g.min() - Eigen::Vector3d::Constant(0.01));
+      if (!g.contains(c)) continue;
+      const double d = (truth[i].box.center() - c).head<2>().norm() - (truth[i].name == x.part ? 1.0 : 0.0);
+      if (d < best) best = d, pick = static_cast<int>(i);
+    }
+    if (pick < 0) {
+      if (x.kind == RecognizedObject::Kind::kPart) ++t->confusion["(nothing)"][x.part], ++t->objects_false_part;
+      continue;
+    }
+    at[static_cast<size_t>(pick)].push_back(o);
+  }
+  bool all = true;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    std::string said = "not found";
+    const RecognizedObject* right = nullptr;
+    for (size_t o : at[i]) {
+      const RecognizedObject& x = objects[o];
+      if (x.kind == RecognizedObject::Kind::kPart && x.part == truth[i].name && !right) {
+        right = &x;
+        continue;
+      }
+      if (x.kind == RecognizedObject::Kind::kPart) t->objects_false_part += truth[i].part ? 0 : 1;
+      if (said == "not found") said = x.kind == RecognizedObject::Kind::kPart ? x.part : ToString(x.kind);
+    }
+    if (right) {
+      said = truth[i].name;
+      if (right->rmse_m >= 0) {
+        const double e = PoseError(*models.at(said), truth[i].pose, right->workbench_from_part, kSymmetric.at(said));
+        t->error_mm.push_back(e);
+        t->error_by_part[said].push_back(e);
+      } else {
+        ++t->no_pose;
+      }
+    }
+    ++t->confusion[truth[i].name][said];
+    if (truth[i].part) all = all && said == truth[i].name;
+  }
+  ++t->frames;
+  t->frames_all_right += all;
+}
+
+void Print(const char* title, const Tally& t) {
+  std::vector<std::string> cols = kParts;
+  for (const char* c : {"ambiguous", "unknown", "not found"}) cols.emplace_back(c);
+  std::printf("\n%s: %d frames\n%-12s", title, t.frames, "truth\\said");
+  for (const std::string& c : cols) std::printf(" %9.9s", c.c_str());
+  std::printf("\n");
+  std::vector<std::string> rows = kParts;
+  for (const std::string& tool : kTools) rows.push_back(tool);
+  rows.emplace_back("hand");
+  rows.emplace_back("(nothing)");
+  int right = 0, all = 0;
+  for (const std::string& r : rows) {
+    if (!t.confusion.count(r)) continue;
+    std::printf("%-12s", r.c_str());
+    for (const std::string& c : cols) {
+      const auto it = t.confusion.at(r).find(c);
+      std::printf(" %9d", it == t.confusion.at(r).end() ? 0 : it->second);
+    }
+    std::printf("\n");
+    if (std::find(kParts.begin(), kParts.end(), r) != kParts.end()) {
+      for (const auto& [c, n] : t.confusion.at(r)) all += n, right += c == r ? n : 0;
+    }
+  }
+  int tools = 0, tools_as_part = 0;
+  for (const auto& [r, m] : t.confusion) {
+    if (std::find(kParts.begin(), kParts.end(), r) != kParts.end()) continue;
+    for (const auto& [c, n] : m) {
+      if (r != "(nothing)") tools += n;
+      tools_as_part += std::find(kParts.begin(), kParts.end(), c) != kParts.end() ? n : 0;
+    }
+  }
+  std::printf("identity right: %d of %d part instances (%.1f %%); all six right in %d of %d frames (%.1f %%)\n",
+              right,
+              all,
+              all ? 100.0 * right / all : 0.0,
+              t.frames_all_right,
+              t.frames,
+              t.frames ? 100.0 * t.frames_all_right / t.frames : 0.0);
+  std::printf("tools, hands and nothing taken for a part: %d (of %d tools and hands in view)\n", tools_as_part, tools);
+  std::printf("pose error of the right ones (ADD / ADD-S): median %.2f mm, p95 %.2f mm; %d right with no pose\n",
+              Percentile(t.error_mm, 0.5),
+              Percentile(t.error_mm, 0.95),
+              t.no_pose);
+  for (const auto& [p, e] : t.error_by_part)
+    std::printf(
+        "  %-8s median %.2f mm, p95 %.2f mm (%zu)\n", p.c_str(), Percentile(e, 0.5), Percentile(e, 0.95), e.size());
+  std::printf("time per frame: median %.0f ms (segmentation %.0f, search %.0f, decision %.1f), p95 %.0f ms\n",
+              1000 * Percentile(t.frame_s, 0.5),
+              1000 * Percentile(t.segment_s, 0.5),
+              1000 * Percentile(t.search_s, 0.5),
+              1000 * Percentile(t.decide_s, 0.5),
+              1000 * Percentile(t.frame_s, 0.95));
+}
+
+double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int scenes = 100;
+  unsigned seed = 3;
+  bool peer = false;
+  std::vector<std::string> pos;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--peer") == 0)
+      peer = true;
+    else
+      pos.emplace_back(argv[i]);
+  }
+  if (!pos.empty()) scenes = std::max(1, std::atoi(pos[0].c_str()));
+  if (pos.size() > 1) seed = static_cast<unsigned>(std::atoi(pos[1].c_str()));
+  const std::string demo = std::string(SAR_SOURCE_DIR) + "/content/demo/";
+  std::filesystem::create_directories("out/recognition");
+
+  rig::Rig rig = devices::LoadCalibratedRig("sim");
+  rig.scene.hand.clear();
+  const Pose away = Pose::FromEulerXyz(0, 0, 0, {3.0, 3.0, 0.0});  // off the bench, out of view
+  for (rig::SimPart& p : rig.scene.parts) p.in_bin.clear(), p.workbench_from_object = away;
+  auto add_part = [&](const std::string& name, const std::string& mesh, const Eigen::Vector3d& albedo) {
+    rig::SimPart p;
+    p.name = name, p.mesh = mesh, p.albedo = albedo, p.workbench_from_object = away;
+    rig.scene.parts.push_back(p);
+  };
+  add_part("bolt", demo + "parts/bolt.glb", {0.72, 0.73, 0.76});
+  add_part("bracket", demo + "parts/bracket.glb", {0.66, 0.68, 0.62});
+  for (const std::string& t : kTools) {
+    const std::string path = "out/recognition/" + t + ".glb";
+    SaveGlb(path, Tool(t));
+    add_part(t, path, t == "screwdriver" ? Eigen::Vector3d(0.7, 0.1, 0.1) : Eigen::Vector3d(0.8, 0.8, 0.78));
+  }
+  auto platform = gfx::CreatePlatform();
+  sim::Simulator sim(rig, *platform);
+
+  // The parts as the runtime knows them: whole surfaces (a part may lie any way up).
+  registration::ModelOptions mo;
+  mo.visible_only = false;
+  std::vector<KnownPart> known;
+  std::map<std::string, std::shared_ptr<const registration::Model>> models;
+  for (const std::string& name : kParts) {
+    const std::string mesh = name == "housing" ? demo + "gearbox_housing.glb" : demo + "parts/" + name + ".glb";
+    models[name] = registration::Model::Prepare(LoadMesh(mesh), 1.0, mo, "out/model_cache");
+    known.push_back({name, models[name], FindTurnSymmetry(*models[name])});
+  }
+  std::map<std::string, std::shared_ptr<const registration::Model>> tool_models;
+  for (const std::string& t : kTools) tool_models[t] = registration::Model::Prepare(Tool(t), 1.0, mo, "");
+
+  BenchRecognizer recognizer(rig.depth.intrinsics, rig.depth.workbench_from_device, known);
+  uint64_t frame = 0;
+  double t = 0;
+  auto next_frame = [&] {
+    DepthFrame f = sim.RenderDepth(t, frame++);
+    devices::CorrectDepth(rig, &f);
+    t += 1.0 / 30;
+    return f;
+  };
+  {
+    std::vector<DepthFrame> bg;
+    for (int i = 0; i < 15; ++i) bg.push_back(next_frame());
+    std::vector<const DepthFrame*> ptr;
+    for (const DepthFrame& f : bg) ptr.push_back(&f);
+    recognizer.SetBackground(ptr);
+  }
+  std::unique_ptr<bench::PclRecognition> stock;
+  if (peer) {
+    const double t0 = Now();
+    stock = std::make_unique<bench::PclRecognition>(rig.depth.intrinsics, rig.depth.workbench_from_device, known);
+    std::printf("PCL stock pipeline trained in %.1f s: %s\n", Now() - t0, stock->Describe().c_str());
+  }
+
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  const Pose housing_fixture = Pose::FromEulerXyz(0, 0, 20 * M_PI / 180, {0.0, 0.20, 0.0});
+  // A pose for `name` lying `how` (0 as modelled, 1 on its side, 2 upside down), turned by `yaw`,
+  // the middle of its footprint at (x, y), standing on z = floor.
+  auto rest = [&](const registration::Model& m, int how, double yaw, double x, double y, double floor) {
+    Pose r = Pose::FromEulerXyz(how == 1 ? M_PI / 2 : how == 2 ? M_PI : 0, 0, 0, {0, 0, 0});
+    r = Pose::FromEulerXyz(0, 0, yaw, {0, 0, 0}) * r;
+    const Eigen::AlignedBox3d b = PosedBox(m, r);
+    return Pose(Eigen::Quaterniond::Identity(), {x - b.center().x(), y - b.center().y(), floor - b.min().z()}) * r;
+  };
+  const auto& bins = rig.scene.bins;
+  std::vector<Placed> last_truth;
+  DepthFrame last_frame;
+
+  // One scene: `n` parts (all six: the figures; fewer: the timing), with tools and a hand or not.
+  auto run = [&](int n, bool clutter, Tally* ours, Tally* theirs) {
+    std::vector<Placed> truth;
+    for (const rig::SimPart& p : rig.scene.parts) sim.SetPartPose(p.name, away);
+    std::vector<std::string> names = kParts;
+    std::shuffle(names.begin(), names.end(), rng);
+    names.resize(static_cast<size_t>(n));
+    // The housing in the fixture, at a random pose on the bench, or absent (n < 6); a third of the
+    // time with the bearing (and then half the time the shaft too) pressed onto it.
+    std::vector<Placed> placed;
+    auto fits = [&](const Eigen::AlignedBox3d& b) {
+      if (b.min().x() < -0.33 || b.max().x() > 0.33 || b.min().y() < -0.04 || b.max().y() > 0.44) return false;
+      for (const rig::SimBin& bin : bins) {
+        const Eigen::Vector3d c = bin.workbench_from_bin.translation();
+        Eigen::AlignedBox3d z(c - bin.size_m / 2 - Eigen::Vector3d(0.01, 0.01, 1),
+                              c + bin.size_m / 2 + Eigen::Vector3d(0.01, 0.01, 1));
+        if (z.intersects(b)) return false;
+      }
+      for (const Placed& q : placed) {
+        Eigen::AlignedBox3d g = q.box;
+        g.extend(g.max() + Eigen::Vector3d(0.015, 0.015, 0)), g.extend(g.min() - Eigen::Vector3d(0.015, 0.015, 0));
+        if (g.intersects(b)) return false;
+      }
+      return true;
+    };
+    auto place = [&](const std::string& name, const registration::Model& m, bool is_part) {
+      // Small parts go in a bin a third of the time.
+      const bool small = name == "bearing" || name == "shaft" || name == "bolt";
+      for (int attempt = 0; attempt < 200; ++attempt) {
+        const int how = name == "housing" || name == "mug" || name == "carton" ? 0
+                        : small || name == "bracket"                           ? static_cast<int>(u(rng) * 3) % 3
+                                                                               : static_cast<int>(u(rng) * 2) * 2;
+        const double yaw = 2 * M_PI * u(rng);
+        Pose pose;
+        if (small && u(rng) < 0.33) {
+          const rig::SimBin& bin = bins[static_cast<size_t>(u(rng) * bins.size()) % bins.size()];
+          const Eigen::Vector3d c = bin.workbench_from_bin.translation();
+          const Eigen::Vector2d in = (bin.size_m.head<2>() / 2).array() - bin.wall_m - 0.005;
+          pose = rest(m, how, yaw, c.x() + (2 * u(rng) - 1) * in.x(), c.y() + (2 * u(rng) - 1) * in.y(), bin.wall_m);
+          const Eigen::AlignedBox3d b = PosedBox(m, pose);
+          if ((b.min().head<2>() - (c.head<2>() - in)).minCoeff() < -0.004 ||
+              (c.head<2>() + in - b.max().head<2>()).minCoeff() < -0.004)
+            continue;
+          bool clear = true;
+          for (const Placed& q : placed) clear = clear && !q.box.intersects(b);
+          if (!clear) continue;
+          placed.push_back({name, pose, b, is_part});
+          return true;
+        }
+        pose = rest(m, how, yaw, -0.30 + 0.60 * u(rng), -0.02 + 0.44 * u(rng), 0);
+        const Eigen::AlignedBox3d b = PosedBox(m, pose);
+        if (!fits(b)) continue;
+        placed.push_back({name, pose, b, is_part});
+        return true;
+      }
+      return false;
+    };
+    const bool has_housing = std::find(names.begin(), names.end(), "housing") != names.end();
+    bool bearing_on = false, shaft_on = false;
+    if (has_housing) {
+      Pose h = housing_fixture;
+      if (u(rng) < 0.5)
+        h = rest(*models["housing"], 0, 2 * M_PI * u(rng), -0.2 + 0.4 * u(rng), 0.08 + 0.25 * u(rng), 0);
+      placed.push_back({"housing", h, PosedBox(*models["housing"], h), true});
+      const bool has_bearing = std::find(names.begin(), names.end(), "bearing") != names.end();
+      const bool has_shaft = std::find(names.begin(), names.end(), "shaft") != names.end();
+      bearing_on = has_bearing && u(rng) < 0.33;
+      shaft_on = bearing_on && has_shaft && u(rng) < 0.5;
+      if (bearing_on) placed.push_back({"bearing", h, PosedBox(*models["bearing"], h), true});
+      if (shaft_on) placed.push_back({"shaft", h, PosedBox(*models["shaft"], h), true});
+    }
+    for (const std::string& name : names) {
+      if (name == "housing" || (name == "bearing" && bearing_on) || (name == "shaft" && shaft_on)) continue;
+      place(name, *models[name], true);
+    }
+    if (clutter) {
+      std::vector<std::string> tools = kTools;
+      std::shuffle(tools.begin(), tools.end(), rng);
+      for (int i = 0; i < 2; ++i)
+        place(tools[static_cast<size_t>(i)], *tool_models[tools[static_cast<size_t>(i)]], false);
+    }
+    for (const Placed& p : placed) sim.SetPartPose(p.name, p.pose);
+    truth = placed;
+    std::vector<rig::HandKeyframe> hand;
+    if (clutter && u(rng) < 0.5) {
+      // Over a part: 2-6 cm above its top.
+      const Placed& p = placed[static_cast<size_t>(u(rng) * placed.size()) % placed.size()];
+      const Eigen::Vector3d tip(p.box.center().x(), p.box.center().y(), p.box.max().z() + 0.02 + 0.04 * u(rng));
+      hand.push_back({0, tip});
+      Placed h;
+      h.name = "hand";
+      // The finger, up from the tip and towards the operator (-y), tilted 45 degrees.
+      h.box.extend(tip - Eigen::Vector3d(0.015, 0.08, 0.015));
+      h.box.extend(tip + Eigen::Vector3d(0.015, 0.015, 0.08));
+      truth.push_back(h);
+    }
+    sim.SetHand(hand);
+    const DepthFrame f = next_frame();
+    last_truth = truth;
+    last_frame = f;
+    double t0 = Now();
+    const BenchRecognition r = recognizer.Recognize(f);
+    const double ours_s = Now() - t0;
+    ours->frame_s.push_back(ours_s);
+    ours->segment_s.push_back(r.segment_s);
+    ours->search_s.push_back(r.search_s);
+    ours->decide_s.push_back(r.decide_s);
+    Score(r.objects, truth, models, ours);
+    if (stock && theirs) {
+      t0 = Now();
+      const BenchRecognition s = stock->Recognize(f, recognizer);
+      theirs->frame_s.push_back(Now() - t0);
+      theirs->segment_s.push_back(s.segment_s);
+      theirs->search_s.push_back(s.search_s);
+      theirs->decide_s.push_back(s.decide_s);
+      Score(s.objects, truth, models, theirs);
+    }
+    return r;
+  };
+
+  Tally ours, theirs;
+  for (int s = 0; s < scenes; ++s) {
+    const BenchRecognition r = run(6, true, &ours, &theirs);
+    if (std::getenv("SAR_RECOGNITION_VERBOSE")) {
+      for (const Placed& p : last_truth) {
+        const Eigen::Vector3d c = p.box.center() * 1000;
+        std::printf("  scene %d truth %-11s at %4.0f %4.0f %4.0f\n", s, p.name.c_str(), c.x(), c.y(), c.z());
+      }
+      for (const RecognizedObject& o : r.objects) {
+        const Eigen::Vector3d c = o.box.center() * 1000;
+        std::printf(
+            "  scene %d: at %4.0f %4.0f %4.0f %s: %s\n", s, c.x(), c.y(), c.z(), ToString(o.kind), o.reason.c_str());
+      }
+      // The foreground seen from above, 1 px a millimetre, brighter higher.
+      Image img;
+      img.width = 1100, img.height = 600;
+      img.rgba.assign(static_cast<size_t>(img.width) * img.height * 4, 0);
+      for (const Eigen::Vector3f& q : recognizer.Foreground(last_frame)) {
+        const int x = static_cast<int>((q.x() + 0.55) * 1000), y = static_cast<int>((0.5 - q.y()) * 1000);
+        if (x < 0 || y < 0 || x >= img.width || y >= img.height) continue;
+        const uint8_t v = static_cast<uint8_t>(std::clamp(60 + q.z() * 1500, 0.0f, 255.0f));
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int xx = std::clamp(x + dx, 0, img.width - 1), yy = std::clamp(y + dy, 0, img.height - 1);
+            uint8_t* px = &img.rgba[(static_cast<size_t>(yy) * img.width + xx) * 4];
+            px[0] = px[1] = px[2] = v, px[3] = 255;
+          }
+      }
+      SavePng("out/recognition/scene_" + std::to_string(s) + ".png", img);
+    }
+    if ((s + 1) % 10 == 0) std::fprintf(stderr, "%d of %d scenes\n", s + 1, scenes);
+  }
+  Print("ours (tracking::BenchRecognizer)", ours);
+  if (stock) Print(("PCL stock (" + stock->Describe() + ")").c_str(), theirs);
+
+  // How the time grows with the parts: 1, 3 and 6, no tools or hand.
+  std::printf("\ntime per frame by parts on the bench (no tools, no hand; median of 10 scenes):\n");
+  for (int n : {1, 3, 6}) {
+    Tally a, b;
+    for (int s = 0; s < 10; ++s) run(n, false, &a, &b);
+    std::printf("  %d part%s: ours %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
+                n,
+                n == 1 ? " " : "s",
+                1000 * Percentile(a.frame_s, 0.5),
+                1000 * Percentile(a.segment_s, 0.5),
+                1000 * Percentile(a.search_s, 0.5),
+                1000 * Percentile(a.decide_s, 0.5));
+    if (stock)
+      std::printf("; PCL stock %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
+                  1000 * Percentile(b.frame_s, 0.5),
+                  1000 * Percentile(b.segment_s, 0.5),
+                  1000 * Percentile(b.search_s, 0.5),
+                  1000 * Percentile(b.decide_s, 0.5));
+    std::printf("\n");
+  }
+  std::printf("sensor: a frame every %.0f ms at %d fps (the latency before a frame arrives is the device's)\n",
+              1000.0 / rig.depth.fps,
+              static_cast<int>(rig.depth.fps));
+  return 0;
+}
