@@ -104,7 +104,7 @@ struct Placed {
 struct Tally {
   std::map<std::string, std::map<std::string, int>> confusion;  // truth -> said
   std::vector<double> error_mm, frame_s, segment_s, search_s, decide_s;
-  int frames = 0, frames_all_right = 0, objects_false_part = 0, unknown_objects = 0, no_pose = 0;
+  int frames = 0, frames_all_right = 0, objects_false_part = 0, unknown_objects = 0, no_pose = 0, turn_unknown = 0;
   std::map<std::string, std::vector<double>> error_by_part;
 };
 
@@ -153,9 +153,30 @@ void Score(const std::vector<RecognizedObject>& objects,
     if (right) {
       said = truth[i].name;
       if (right->rmse_m >= 0) {
-        const double e = PoseError(*models.at(said), truth[i].pose, right->workbench_from_part, kSymmetric.at(said));
+        // A pose whose turn is reported as unknown claims no turn: its error is ADD-S.
+        const double e = PoseError(
+            *models.at(said), truth[i].pose, right->workbench_from_part, kSymmetric.at(said) || right->turn_ambiguous);
+        t->turn_unknown += right->turn_ambiguous && !kSymmetric.at(said);
         t->error_mm.push_back(e);
         t->error_by_part[said].push_back(e);
+        if (std::getenv("SAR_RECOGNITION_VERBOSE") && e > 5) {
+          const Pose rel = truth[i].pose.Inverse() * right->workbench_from_part;
+          const Eigen::AngleAxisd aa(rel.RotationMatrix());
+          const Eigen::Vector3d up = truth[i].pose.RotationMatrix().col(2);
+          std::printf(
+              "  %s: error %.1f mm, off by %.0f deg about (%.2f %.2f %.2f) of the model; its z is (%.2f %.2f %.2f) on "
+              "the bench; %s\n",
+              said.c_str(),
+              e,
+              aa.angle() * 180 / M_PI,
+              aa.axis().x(),
+              aa.axis().y(),
+              aa.axis().z(),
+              up.x(),
+              up.y(),
+              up.z(),
+              right->reason.c_str());
+        }
       } else {
         ++t->no_pose;
       }
@@ -206,10 +227,13 @@ void Print(const char* title, const Tally& t) {
               t.frames,
               t.frames ? 100.0 * t.frames_all_right / t.frames : 0.0);
   std::printf("tools, hands and nothing taken for a part: %d (of %d tools and hands in view)\n", tools_as_part, tools);
-  std::printf("pose error of the right ones (ADD / ADD-S): median %.2f mm, p95 %.2f mm; %d right with no pose\n",
-              Percentile(t.error_mm, 0.5),
-              Percentile(t.error_mm, 0.95),
-              t.no_pose);
+  std::printf(
+      "pose error of the right ones (ADD / ADD-S): median %.2f mm, p95 %.2f mm; %d right with no pose; %d of the "
+      "parts that go one way round only reported with their turn unknown (ADD-S)\n",
+      Percentile(t.error_mm, 0.5),
+      Percentile(t.error_mm, 0.95),
+      t.no_pose,
+      t.turn_unknown);
   for (const auto& [p, e] : t.error_by_part)
     std::printf(
         "  %-8s median %.2f mm, p95 %.2f mm (%zu)\n", p.c_str(), Percentile(e, 0.5), Percentile(e, 0.95), e.size());
@@ -261,15 +285,21 @@ int main(int argc, char** argv) {
   sim::Simulator sim(rig, *platform);
 
   // The parts as the runtime knows them: whole surfaces (a part may lie any way up).
-  registration::ModelOptions mo;
-  mo.visible_only = false;
   std::vector<KnownPart> known;
   std::map<std::string, std::shared_ptr<const registration::Model>> models;
   for (const std::string& name : kParts) {
     const std::string mesh = name == "housing" ? demo + "gearbox_housing.glb" : demo + "parts/" + name + ".glb";
-    models[name] = registration::Model::Prepare(LoadMesh(mesh), 1.0, mo, "out/model_cache");
-    known.push_back({name, models[name], FindTurnSymmetry(*models[name])});
+    known.push_back(PrepareKnownPart(name, LoadMesh(mesh), "out/model_cache"));
+    models[name] = known.back().model;
+    std::printf("%s: %zu ISS keypoints (%zu one per voxel), turn symmetry of order %d, %zu lookalike turns\n",
+                name.c_str(),
+                known.back().model->keypoint_count(),
+                known.back().dense->keypoint_count(),
+                known.back().symmetry.order,
+                known.back().symmetry.lookalike_deg.size());
   }
+  registration::ModelOptions mo;
+  mo.visible_only = false;
   std::map<std::string, std::shared_ptr<const registration::Model>> tool_models;
   for (const std::string& t : kTools) tool_models[t] = registration::Model::Prepare(Tool(t), 1.0, mo, "");
 

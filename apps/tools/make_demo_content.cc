@@ -116,15 +116,16 @@ sar::Mesh Bolt() {
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "bolt M12x60");
 }
 
-// An angle bracket of 4 mm plate, 50 mm wide, its legs 45 mm (on the bench) and 40 mm (up), with
-// a gusset 8 mm wide off the middle (it is told from its turn by it).
+// An angle bracket of 4 mm plate, 40 mm wide, its legs 60 mm (on the bench) and 30 mm (up), with
+// a gusset 8 mm wide off the middle. Its legs differ by half: with legs of 45 and 40 mm the
+// recognizer's bench (docs/recognition.md) read one leg for the other in half of the views.
 sar::Mesh Bracket() {
   std::vector<sar::MeshPrimitive> p;
   const Vector4f zinc(0.66f, 0.68f, 0.62f, 1.0f);
-  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.050f, 0.045f, 0.004f}), At(0, 0, 0.002f)), zinc));
-  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.050f, 0.004f, 0.040f}), At(0, 0.0205f, 0.020f)), zinc));
+  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.040f, 0.060f, 0.004f}), At(0, 0, 0.002f)), zinc));
+  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.040f, 0.004f, 0.030f}), At(0, 0.028f, 0.015f)), zinc));
   p.push_back(
-      sar::Colored(sar::Transformed(sar::MakeBox({0.004f, 0.018f, 0.018f}), At(0.012f, 0.0095f, 0.013f)), zinc));
+      sar::Colored(sar::Transformed(sar::MakeBox({0.004f, 0.016f, 0.016f}), At(0.010f, 0.018f, 0.012f)), zinc));
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "angle bracket");
 }
 

@@ -5,3 +5,4 @@ sar_add_library(NAME tracking
 
 sar_add_test(NAME tracking/tracking_test SRCS src/tracking_test.cc LINK_LIBS sar::tracking sar::sim sar::devices LABELS gl)
 sar_add_test(NAME tracking/placement_test SRCS src/placement_test.cc LINK_LIBS sar::tracking sar::sim sar::devices LABELS gl)
+sar_add_test(NAME tracking/recognition_test SRCS src/recognition_test.cc LINK_LIBS sar::tracking sar::sim sar::devices LABELS gl)

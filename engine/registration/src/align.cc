@@ -835,6 +835,11 @@ AlignReport AlignGlobal(const Model& model,
     return best;
   }
   const std::vector<int> keys = Keypoints(scene.points, model.impl().keypoint_voxel, model.impl().iss);
+  if (keys.empty()) {
+    best.outcome = AlignOutcome::kNoMatches;
+    best.reason = "no keypoints in the scene";
+    return best;
+  }
   const std::vector<Feature> features = ComputeFpfh(scene.points, scene.normals, keys, model.impl().feature_radius);
   const auto matches = Matches(model, features, keys, a.correspondences_per_point);
   if (matches.size() < 3) {

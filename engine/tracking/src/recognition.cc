@@ -40,6 +40,34 @@ const char* ToString(RecognizedObject::Kind kind) {
   return "?";
 }
 
+KnownPart PrepareKnownPart(const std::string& name,
+                           const Mesh& mesh,
+                           const std::string& cache_dir,
+                           int min_iss_keypoints) {
+  registration::ModelOptions mo;
+  mo.visible_only = false;
+  mo.iss_keypoints = true;
+  auto model = registration::Model::Prepare(mesh, 1.0, mo, cache_dir);
+  if (static_cast<int>(model->keypoint_count()) < min_iss_keypoints) {
+    mo.iss_keypoints = false;
+    model = registration::Model::Prepare(mesh, 1.0, mo, cache_dir);
+  }
+  return {name, model, FindTurnSymmetry(*model)};
+}
+
+KnownPart PrepareKnownPart(const std::string& name, const Mesh& mesh, const std::string& cache_dir) {
+  registration::ModelOptions mo;
+  mo.visible_only = false;
+  mo.iss_keypoints = true;
+  KnownPart p;
+  p.name = name;
+  p.model = registration::Model::Prepare(mesh, 1.0, mo, cache_dir);
+  mo.iss_keypoints = false;
+  p.dense = registration::Model::Prepare(mesh, 1.0, mo, cache_dir);
+  p.symmetry = FindTurnSymmetry(*p.model);
+  return p;
+}
+
 BenchRecognizer::BenchRecognizer(const PinholeCamera& k,
                                  const Pose& workbench_from_depth,
                                  std::vector<KnownPart> parts,
@@ -71,6 +99,23 @@ void BenchRecognizer::SetBackground(const std::vector<const DepthFrame*>& frames
     if (2 * v.size() < frames.size()) continue;
     std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
     background_mm_[i] = v[v.size() / 2];
+  }
+  // The nearest of it round each pixel: a reading at the edge of a bin's wall flickers between the
+  // wall and the floor behind it, and is the wall's.
+  const std::vector<uint16_t> median = background_mm_;
+  for (int y = 0; y < k_.height; ++y) {
+    for (int x = 0; x < k_.width; ++x) {
+      uint16_t nearest = 0;
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= k_.width || yy >= k_.height) continue;
+          const uint16_t b = median[static_cast<size_t>(yy) * k_.width + xx];
+          if (b && (!nearest || b < nearest)) nearest = b;
+        }
+      }
+      background_mm_[static_cast<size_t>(y) * k_.width + x] = nearest;
+    }
   }
 }
 
@@ -168,134 +213,211 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
     c.valid_in_region = static_cast<int>(c.points.size());
     return c;
   };
-  std::deque<Cloud> work;
+  std::vector<Cloud> objects;
   for (const std::vector<int>& c : registration::EuclideanClusters(thin, o_.cluster_m, o_.min_object_points))
-    work.push_back(cloud_of(thin, c));
-  out.clusters = static_cast<int>(work.size());
+    objects.push_back(cloud_of(thin, c));
+  out.clusters = static_cast<int>(objects.size());
   out.segment_s = Since(t0);
 
   // Each object: the part that explains the most of it, then the rest (split again) in turn.
-  std::deque<int> depth(work.size(), 0);  // parts found before in the object each came from
-  while (!work.empty()) {
-    Cloud cloud = std::move(work.front());
-    work.pop_front();
-    const int found_before = depth.front();
-    depth.pop_front();
-    const Eigen::AlignedBox3d box = BoxOf(cloud.points);
-    const double extent = box.sizes().maxCoeff();
-    auto t1 = std::chrono::steady_clock::now();
-    registration::EstimateNormals(&cloud, o_.normal_radius_m, viewpoint);
-    // Each part that could be this small or smaller, searched for (two at a time).
-    std::vector<std::future<Fit>> jobs;
-    for (size_t p = 0; p < parts_.size(); ++p) {
-      const Eigen::Vector3f side = parts_[p].model->bounds().sizes();
-      if (side.minCoeff() > extent + o_.size_slack_m) continue;
-      jobs.push_back(std::async(std::launch::async, [&, p] {
-        const AlignReport a = registration::AlignGlobal(*parts_[p].model, cloud, o_.search, o_.refine);
-        Fit f = a.success && a.coverage >= 0 ? Explain(parts_[p], cloud, a, o_.explained_m, o_.beside_m) : Fit{};
-        f.part = a.success && a.coverage >= 0 ? static_cast<int>(p) : -1;
-        f.report = a;
-        return f;
-      }));
-      if (jobs.size() % 2 == 0) jobs[jobs.size() - 2].wait();
-    }
-    std::vector<Fit> fits;
-    for (auto& j : jobs) fits.push_back(j.get());
-    out.search_s += Since(t1);
-    auto t2 = std::chrono::steady_clock::now();
-    // A fit with few readings beside it that it does not explain.
-    auto alone = [&](const Fit& f) {
-      return f.beside <= std::max(o_.min_object_points / 2.0, o_.max_beside * f.count);
-    };
-    // The best: the most readings explained, weighted by how sure.
-    int best = -1;
-    double best_score = 0;
-    for (size_t i = 0; i < fits.size(); ++i) {
-      const Fit& f = fits[i];
-      if (f.part < 0 || f.confidence < o_.min_confidence) continue;
-      if (!alone(f)) continue;
-      const double score = f.count * f.confidence;
-      if (score > best_score) best = static_cast<int>(i), best_score = score;
-    }
-    RecognizedObject o;
-    o.box = box;
-    o.points = static_cast<int>(cloud.points.size());
-    if (best < 0) {
-      // Nothing fits: unknown, unless it is the scatter left round a part found in this object.
-      if (found_before == 0 || o.points >= 2 * o_.min_object_points) {
-        std::ostringstream os;
-        os << Describe(box, o.points) << ", and none of the " << parts_.size() << " parts fits them";
-        double conf = 0;
-        int beside = 0;
-        for (const Fit& f : fits) {
-          if (f.part >= 0 && f.confidence > conf)
-            conf = f.confidence, o.runner_up = parts_[static_cast<size_t>(f.part)].name, beside = f.beside;
+  for (const Cloud& object : objects) {
+    const size_t first = out.objects.size();
+    std::deque<Cloud> work = {object};
+    std::deque<int> depth = {0};  // parts found before in the object each came from
+    while (!work.empty()) {
+      Cloud cloud = std::move(work.front());
+      work.pop_front();
+      const int found_before = depth.front();
+      depth.pop_front();
+      const Eigen::AlignedBox3d box = BoxOf(cloud.points);
+      const double extent = box.sizes().maxCoeff();
+      auto t1 = std::chrono::steady_clock::now();
+      registration::EstimateNormals(&cloud, o_.normal_radius_m, viewpoint);
+      // Each part that could be this small or smaller, searched for (two at a time).
+      auto search = [&](bool dense) {
+        std::vector<std::future<Fit>> jobs;
+        for (size_t p = 0; p < parts_.size(); ++p) {
+          const registration::Model* m = dense ? parts_[p].dense.get() : parts_[p].model.get();
+          if (!m) continue;
+          const Eigen::Vector3f side = m->bounds().sizes();
+          if (side.minCoeff() > extent + o_.size_slack_m) continue;
+          jobs.push_back(std::async(std::launch::async, [&, p, m] {
+            const AlignReport a = registration::AlignGlobal(*m, cloud, o_.search, o_.refine);
+            Fit f = a.success && a.coverage >= 0 ? Explain(parts_[p], cloud, a, o_.explained_m, o_.beside_m) : Fit{};
+            f.part = a.success && a.coverage >= 0 ? static_cast<int>(p) : -1;
+            f.report = a;
+            return f;
+          }));
+          if (jobs.size() % 2 == 0) jobs[jobs.size() - 2].wait();
         }
-        o.runner_up_confidence = conf;
-        if (!o.runner_up.empty())
-          os << " (the best: the " << o.runner_up << " at " << std::lround(100 * conf) << " %, " << beside
-             << " readings beside it that it does not explain)";
-        o.reason = os.str();
-        out.objects.push_back(o);
+        std::vector<Fit> found;
+        for (auto& j : jobs) found.push_back(j.get());
+        return found;
+      };
+      // A fit with few readings beside it that it does not explain.
+      auto alone = [&](const Fit& f) {
+        return f.beside <= std::max(o_.min_object_points / 2.0, o_.max_beside * f.count);
+      };
+      // The best: the most readings explained, weighted by how sure.
+      auto pick = [&](const std::vector<Fit>& found) {
+        int i_best = -1;
+        double best_score = 0;
+        for (size_t i = 0; i < found.size(); ++i) {
+          const Fit& f = found[i];
+          if (f.part < 0 || f.confidence < o_.min_confidence || !alone(f)) continue;
+          const double score = f.count * f.confidence;
+          if (score > best_score) i_best = static_cast<int>(i), best_score = score;
+        }
+        return i_best;
+      };
+      std::vector<Fit> fits = search(false);
+      int best = pick(fits);
+      if (best < 0) {
+        fits = search(true);  // no part by its salient points: by all of them
+        best = pick(fits);
+      }
+      out.search_s += Since(t1);
+      auto t2 = std::chrono::steady_clock::now();
+      RecognizedObject o;
+      o.box = box;
+      o.points = static_cast<int>(cloud.points.size());
+      if (best < 0) {
+        // Nothing fits: unknown, unless it is stray readings (too few, or spread too thin) or the
+        // scatter left round a part found in this object.
+        const double cells = std::max(1.0, box.sizes().x() * box.sizes().y() / (o_.voxel_m * o_.voxel_m));
+        const bool stray = o.points < o_.min_unknown_points || o.points < o_.min_unknown_fill * cells;
+        if (!stray && (found_before == 0 || o.points >= 2 * o_.min_object_points)) {
+          std::ostringstream os;
+          os << Describe(box, o.points) << ", and none of the " << parts_.size() << " parts fits them";
+          double conf = 0;
+          int beside = 0;
+          for (const Fit& f : fits) {
+            if (f.part >= 0 && f.confidence > conf)
+              conf = f.confidence, o.runner_up = parts_[static_cast<size_t>(f.part)].name, beside = f.beside;
+          }
+          o.runner_up_confidence = conf;
+          if (!o.runner_up.empty())
+            os << " (the best: the " << o.runner_up << " at " << std::lround(100 * conf) << " %, " << beside
+               << " readings beside it that it does not explain)";
+          o.reason = os.str();
+          out.objects.push_back(o);
+        }
+        out.decide_s += Since(t2);
+        continue;
+      }
+      Fit& b = fits[static_cast<size_t>(best)];
+      const KnownPart& part = parts_[static_cast<size_t>(b.part)];
+      // A part with lookalike turns (a cover whose breather is off its middle): the search settles
+      // on any of them, so each is fitted from there and the one that explains the most is kept;
+      // when it wins by too little, which way round it lies is not known.
+      double turn_margin = 1;
+      if (!part.symmetry.lookalike_deg.empty()) {
+        const Eigen::Vector3d mid = part.model->bounds().center().cast<double>();
+        const Pose to_mid(Eigen::Quaterniond::Identity(), mid), from_mid(Eigen::Quaterniond::Identity(), -mid);
+        int second = -1;
+        for (double deg : part.symmetry.lookalike_deg) {
+          const Pose from = b.report.target_from_model * to_mid *
+                            Pose(Eigen::Quaterniond(Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitZ())),
+                                 Eigen::Vector3d::Zero()) *
+                            from_mid;
+          const AlignReport alt = registration::RefineIcp(*part.model, cloud, from, o_.refine, o_.search);
+          if (!alt.success || alt.coverage < 0) continue;
+          Fit f = Explain(part, cloud, alt, o_.explained_m, o_.beside_m);
+          f.part = b.part;
+          if (f.count > b.count) {
+            second = std::max(second, b.count);
+            b = std::move(f);
+          } else {
+            second = std::max(second, f.count);
+          }
+        }
+        if (second >= 0) turn_margin = static_cast<double>(b.count - second) / std::max(1, b.count);
+      }
+      o.part = part.name;
+      o.workbench_from_part = b.report.target_from_model;
+      o.confidence = b.confidence;
+      o.inlier_fraction = b.report.inlier_fraction;
+      o.coverage = b.report.coverage;
+      o.rmse_m = b.report.rmse_m;
+      o.turn_ambiguous = part.symmetry.order != 1 || turn_margin < o_.min_turn_margin;
+      o.points = b.count;
+      // The runner-up: another part's fit on most of the same readings.
+      const Fit* other = nullptr;
+      for (const Fit& f : fits) {
+        if (f.part < 0 || f.part == b.part) continue;
+        int both = 0;
+        for (size_t i = 0; i < f.explained.size(); ++i) both += f.explained[i] && b.explained[i];
+        if (2 * both < b.count) continue;
+        if (!other || f.confidence * f.count > other->confidence * other->count) other = &f;
+      }
+      std::ostringstream os;
+      os.setf(std::ios::fixed);
+      os.precision(2);
+      os << "the " << part.name << ": " << b.count << " readings (" << b.beside << " beside), confidence "
+         << b.confidence << " (inliers " << b.report.inlier_fraction << ", coverage " << b.report.coverage << ", rmse "
+         << 1000 * b.report.rmse_m << " mm)";
+      if (other) {
+        o.runner_up = parts_[static_cast<size_t>(other->part)].name;
+        o.runner_up_confidence = other->confidence;
+        os << "; the " << o.runner_up << " fits at " << other->confidence;
+      }
+      const bool ambiguous = other && other->confidence >= o_.min_confidence && alone(*other) &&
+                             other->confidence > b.confidence - o_.min_margin && 5 * other->count >= 4 * b.count;
+      o.kind = ambiguous ? RecognizedObject::Kind::kAmbiguous : RecognizedObject::Kind::kPart;
+      if (ambiguous) os << ": too near to tell them apart";
+      if (turn_margin < o_.min_turn_margin) os << "; which way round it lies cannot be told";
+      o.reason = os.str();
+      // The part's readings' box.
+      o.box = Eigen::AlignedBox3d();
+      std::vector<int> rest;
+      for (size_t i = 0; i < cloud.points.size(); ++i) {
+        if (b.explained[i])
+          o.box.extend(cloud.points[i].cast<double>());
+        else
+          rest.push_back(static_cast<int>(i));
+      }
+      out.objects.push_back(o);
+      // What the part does not explain: the object's other parts, a hand holding it, scatter.
+      if (found_before + 1 < o_.max_parts_per_object && static_cast<int>(rest.size()) >= o_.min_object_points) {
+        const Cloud left = cloud_of(cloud.points, rest);
+        for (const std::vector<int>& c :
+             registration::EuclideanClusters(left.points, o_.cluster_m, o_.min_object_points)) {
+          work.push_back(cloud_of(left.points, c));
+          depth.push_back(found_before + 1);
+        }
       }
       out.decide_s += Since(t2);
-      continue;
     }
-    const Fit& b = fits[static_cast<size_t>(best)];
-    const KnownPart& part = parts_[static_cast<size_t>(b.part)];
-    o.part = part.name;
-    o.workbench_from_part = b.report.target_from_model;
-    o.confidence = b.confidence;
-    o.inlier_fraction = b.report.inlier_fraction;
-    o.coverage = b.report.coverage;
-    o.rmse_m = b.report.rmse_m;
-    o.turn_ambiguous = part.symmetry.order != 1;
-    o.points = b.count;
-    // The runner-up: another part's fit on most of the same readings.
-    const Fit* other = nullptr;
-    for (const Fit& f : fits) {
-      if (f.part < 0 || f.part == b.part) continue;
-      int both = 0;
-      for (size_t i = 0; i < f.explained.size(); ++i) both += f.explained[i] && b.explained[i];
-      if (2 * both < b.count) continue;
-      if (!other || f.confidence * f.count > other->confidence * other->count) other = &f;
+    // The parts found must explain the object, but for a hand over them: what is left, more than a
+    // quarter of it, makes them pieces of something bigger that only look like them (a bolt in a
+    // spanner's handle, a bearing in a fist).
+    auto t3 = std::chrono::steady_clock::now();
+    int explained = 0;
+    double top = -1;
+    for (size_t i = first; i < out.objects.size(); ++i) {
+      if (out.objects[i].kind == RecognizedObject::Kind::kUnknown) continue;
+      explained += out.objects[i].points;
+      top = std::max(top, out.objects[i].box.max().z());
     }
-    std::ostringstream os;
-    os.setf(std::ios::fixed);
-    os.precision(2);
-    os << "the " << part.name << ": " << b.count << " readings (" << b.beside << " beside), confidence " << b.confidence
-       << " (inliers " << b.report.inlier_fraction << ", coverage " << b.report.coverage << ", rmse "
-       << 1000 * b.report.rmse_m << " mm)";
-    if (other) {
-      o.runner_up = parts_[static_cast<size_t>(other->part)].name;
-      o.runner_up_confidence = other->confidence;
-      os << "; the " << o.runner_up << " fits at " << other->confidence;
-    }
-    const bool ambiguous = other && other->confidence >= o_.min_confidence && alone(*other) &&
-                           other->confidence > b.confidence - o_.min_margin && 5 * other->count >= 4 * b.count;
-    o.kind = ambiguous ? RecognizedObject::Kind::kAmbiguous : RecognizedObject::Kind::kPart;
-    if (ambiguous) os << ": too near to tell them apart";
-    o.reason = os.str();
-    // The part's readings' box.
-    o.box = Eigen::AlignedBox3d();
-    std::vector<int> rest;
-    for (size_t i = 0; i < cloud.points.size(); ++i) {
-      if (b.explained[i])
-        o.box.extend(cloud.points[i].cast<double>());
-      else
-        rest.push_back(static_cast<int>(i));
-    }
-    out.objects.push_back(o);
-    // What the part does not explain: the object's other parts, a hand holding it, scatter.
-    if (found_before + 1 < o_.max_parts_per_object && static_cast<int>(rest.size()) >= o_.min_object_points) {
-      const Cloud left = cloud_of(cloud.points, rest);
-      for (const std::vector<int>& c :
-           registration::EuclideanClusters(left.points, o_.cluster_m, o_.min_object_points)) {
-        work.push_back(cloud_of(left.points, c));
-        depth.push_back(found_before + 1);
+    if (explained > 0) {
+      int above = 0;
+      for (const Eigen::Vector3f& p : object.points) above += p.z() > top + o_.beside_m;
+      const int rest = static_cast<int>(object.points.size()) - explained - above;
+      if (rest > o_.max_unexplained * static_cast<double>(object.points.size())) {
+        for (size_t i = first; i < out.objects.size(); ++i) {
+          RecognizedObject& x = out.objects[i];
+          if (x.kind == RecognizedObject::Kind::kUnknown) continue;
+          std::ostringstream os;
+          os << "the " << x.part << " fits " << x.points << " of its " << object.points.size() << " readings, but "
+             << std::lround(100.0 * rest / object.points.size()) << " % of them are something else (" << x.reason
+             << ")";
+          x.runner_up = x.part, x.runner_up_confidence = x.confidence;
+          x.kind = RecognizedObject::Kind::kUnknown;
+          x.reason = os.str();
+        }
       }
     }
-    out.decide_s += Since(t2);
+    out.decide_s += Since(t3);
   }
   return out;
 }

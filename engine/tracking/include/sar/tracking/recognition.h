@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "sar/assets/mesh.h"
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
 #include "sar/registration/align.h"
@@ -25,9 +26,14 @@ struct RecognitionOptions {
   double bench_above_m = 0.004;  ///< readings lower than this above the bench (z = 0) are the bench's
   double background_m = 0.006;   ///< readings less than this in front of the background's are the background's
   double voxel_m = 0.0025;       ///< the readings thinned to one per voxel of this size
-  double cluster_m = 0.006;      ///< readings this near each other are one object
+  double cluster_m = 0.012;      ///< readings this near each other are one object
   int min_object_points = 25;    ///< thinned readings: fewer make no object (noise, mixed pixels)
   double normal_radius_m = 0.01;
+  /// An object no part fits is reported as unknown only with this many thinned readings, filling
+  /// at least `min_unknown_fill` of its box seen from above (in voxels): fewer, or spread thinner,
+  /// are stray readings (the sensor's noise over the bench reads as flat, sparse patches).
+  int min_unknown_points = 60;
+  double min_unknown_fill = 0.15;
   /// A part is searched for in an object only when its smallest side is at most the object's
   /// largest extent plus this (a housing is not looked for in a bolt).
   double size_slack_m = 0.015;
@@ -44,6 +50,12 @@ struct RecognitionOptions {
   /// screwdriver's blade, a bracket onto the rim of a mug).
   double beside_m = 0.01;
   double max_beside = 0.05;
+  /// The parts found in an object must explain all of it but this share (a hand over them left
+  /// out): else they are pieces of something bigger, and the object is unknown.
+  double max_unexplained = 0.25;
+  /// A part with lookalike turns (TurnSymmetry) is known the right way round only when the turn
+  /// kept explains this much more of its readings than the next best.
+  double min_turn_margin = 0.015;
   int max_parts_per_object = 4;  ///< parts searched for in one object, one after the other
   registration::AlignOptions search;
   registration::IcpOptions refine;
@@ -56,7 +68,16 @@ struct KnownPart {
   std::string name;
   std::shared_ptr<const registration::Model> model;
   TurnSymmetry symmetry;
+  /// Optional: the same surface with keypoints one per voxel, searched for in an object where
+  /// no part was found with `model`'s (ISS) keypoints: a few dozen readings of a small plain part
+  /// (a bearing on its side, a flat bracket) have too few salient points.
+  std::shared_ptr<const registration::Model> dense;
 };
+
+/// A part ready to be recognised: its whole surface sampled (it may lie any way up), with ISS
+/// keypoints (`model`) and one per voxel (`dense`), and its symmetry (FindTurnSymmetry).
+/// InputError when the mesh has no faces.
+KnownPart PrepareKnownPart(const std::string& name, const Mesh& mesh, const std::string& cache_dir = "");
 
 /// One object on the bench, or one part of it.
 struct RecognizedObject {
@@ -98,7 +119,8 @@ class BenchRecognizer {
                   const Pose& workbench_from_depth,
                   std::vector<KnownPart> parts,
                   RecognitionOptions options = {});
-  /// The bench as set up, with no parts on it (bins, fixture): the per-pixel median of `frames`.
+  /// The bench as set up, with no parts on it (bins, fixture): the per-pixel median of `frames`,
+  /// the nearest of it in each pixel's 3 x 3 neighbourhood.
   /// Without one, only the bench's plane is taken away.
   void SetBackground(const std::vector<const DepthFrame*>& frames);
   BenchRecognition Recognize(const DepthFrame& frame) const;
