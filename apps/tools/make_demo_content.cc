@@ -124,8 +124,7 @@ sar::Mesh Bracket() {
   const Vector4f zinc(0.66f, 0.68f, 0.62f, 1.0f);
   p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.040f, 0.060f, 0.004f}), At(0, 0, 0.002f)), zinc));
   p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.040f, 0.004f, 0.030f}), At(0, 0.028f, 0.015f)), zinc));
-  p.push_back(
-      sar::Colored(sar::Transformed(sar::MakeBox({0.004f, 0.016f, 0.016f}), At(0.010f, 0.018f, 0.012f)), zinc));
+  p.push_back(sar::Colored(sar::Transformed(sar::MakeBox({0.004f, 0.016f, 0.016f}), At(0.010f, 0.018f, 0.012f)), zinc));
   return sar::MakeMesh(std::move(p), Vector4f::Ones(), "angle bracket");
 }
 
