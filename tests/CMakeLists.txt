@@ -159,14 +159,17 @@ set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
   PASS_REGULAR_EXPRESSION "30_jump_to_unknown_step.yaml:[0-9]+:[0-9]+: key 'steps\\[1\\].jumps.restart': error: no step with id 'zero'.*fix them first")
 
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters keypoints registration sample_consensus segmentation)
-# The PCL comparison pipeline lives here, beside its benchmark, not in the tracking library.
-add_executable(tracking_bench tracking_bench.cc pcl_stock.cc)
-target_link_libraries(tracking_bench PRIVATE sar::tracking sar::registration sar::sim sar::devices ${PCL_LIBRARIES})
-target_include_directories(tracking_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_compile_definitions(tracking_bench PRIVATE ${PCL_DEFINITIONS})
-target_compile_options(tracking_bench PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
-target_compile_options(tracking_bench PRIVATE ${SAR_WARNINGS})
-target_compile_definitions(tracking_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# A benchmark with PCL's pipelines beside ours: PCL's comparison pipelines live here, beside their
+# benchmarks, not in the tracking library.
+function(sar_pcl_benchmark name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE sar::tracking sar::registration sar::sim sar::devices ${PCL_LIBRARIES})
+  target_include_directories(${name} SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_compile_definitions(${name} PRIVATE ${PCL_DEFINITIONS} SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_options(${name} PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
+  target_compile_options(${name} PRIVATE ${SAR_WARNINGS})
+endfunction()
+sar_pcl_benchmark(tracking_bench tracking_bench.cc pcl_stock.cc)
 # Does the confidence predict the error? A reliability curve over six parts (docs/tracking.md).
 add_executable(tracking_reliability tracking_reliability.cc)
 target_link_libraries(tracking_reliability PRIVATE sar::tracking sar::sim sar::devices)
@@ -238,10 +241,4 @@ target_compile_definitions(confirmation_time PRIVATE SAR_SOURCE_DIR="${PROJECT_S
 
 # Recognising every part on a cluttered bench (docs/recognition.md), ours beside PCL's stock
 # pipeline (seed 003's): a benchmark that prints the figures, not a test.
-add_executable(recognition_bench recognition_bench.cc pcl_recognition.cc)
-target_link_libraries(recognition_bench PRIVATE sar::tracking sar::registration sar::sim sar::devices ${PCL_LIBRARIES})
-target_include_directories(recognition_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_compile_definitions(recognition_bench PRIVATE ${PCL_DEFINITIONS})
-target_compile_options(recognition_bench PRIVATE -Wno-maybe-uninitialized -Wno-array-bounds)  # see engine/tracking
-target_compile_options(recognition_bench PRIVATE ${SAR_WARNINGS})
-target_compile_definitions(recognition_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+sar_pcl_benchmark(recognition_bench recognition_bench.cc pcl_recognition.cc)

@@ -6,6 +6,7 @@
 #include <map>
 #include <sstream>
 
+#include "geometry.h"
 #include "sar/core/error.h"
 #include "sar/registration/cloud.h"
 
@@ -51,27 +52,10 @@ const char* ToString(PlacementReading::Verdict v) {
 
 PlacementCheck::PlacementCheck(const PinholeCamera& k, const Pose& workbench_from_depth, PlacementOptions options)
     : k_(k), workbench_from_depth_(workbench_from_depth), o_(options) {
-  rays_.resize(static_cast<size_t>(k.width) * k.height, Eigen::Vector3f::Constant(NAN));
-  for (int y = 0; y < k.height; ++y) {
-    for (int x = 0; x < k.width; ++x) {
-      const auto r = k.Unproject({x, y});
-      if (r && r->z() > 0) rays_[static_cast<size_t>(y) * k.width + x] = (*r / r->z()).cast<float>();
-    }
-  }
+  rays_ = DepthRays(k);
 }
 
 namespace {
-
-// The model's box at `pose`, in the workbench frame.
-Eigen::AlignedBox3d PosedBounds(const registration::Model& model, const Pose& pose) {
-  const Eigen::AlignedBox3f b = model.bounds();
-  Eigen::AlignedBox3d out;
-  for (int i = 0; i < 8; ++i) {
-    const Eigen::Vector3f c = b.corner(static_cast<Eigen::AlignedBox3f::CornerType>(i));
-    out.extend(pose * c.cast<double>());
-  }
-  return out;
-}
 
 bool Accepted(const AlignReport& r, double min_coverage) { return r.success && r.coverage >= min_coverage; }
 
@@ -339,18 +323,13 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
   // than the next best is the margin the turn is known by.
   auto lookalikes = [&](const AlignReport& found, const PlacementCandidate& c) {
     if (c.symmetry.lookalike_deg.empty()) return;
-    const Eigen::Vector3d mid = c.model->bounds().center().cast<double>();
-    const Pose to_mid(Eigen::Quaterniond::Identity(), mid), from_mid(Eigen::Quaterniond::Identity(), -mid);
     const PlacementReading first = r;
     const bool first_hand = hand;
     PlacementReading best = r;
     bool best_hand = hand;
     double second = -1;
     for (double deg : c.symmetry.lookalike_deg) {
-      const Pose from = found.target_from_model * to_mid *
-                        Pose(Eigen::Quaterniond(Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitZ())),
-                             Eigen::Vector3d::Zero()) *
-                        from_mid;
+      const Pose from = TurnedAboutMiddle(found.target_from_model, *c.model, deg);
       const AlignReport alt = registration::RefineIcp(*c.model, cloud, from, o_.icp, accept);
       if (!Accepted(alt, o_.min_coverage)) continue;
       r = first, hand = first_hand;

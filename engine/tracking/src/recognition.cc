@@ -7,6 +7,7 @@
 #include <future>
 #include <sstream>
 
+#include "geometry.h"
 #include "sar/core/error.h"
 #include "sar/registration/cloud.h"
 
@@ -40,21 +41,6 @@ const char* ToString(RecognizedObject::Kind kind) {
   return "?";
 }
 
-KnownPart PrepareKnownPart(const std::string& name,
-                           const Mesh& mesh,
-                           const std::string& cache_dir,
-                           int min_iss_keypoints) {
-  registration::ModelOptions mo;
-  mo.visible_only = false;
-  mo.iss_keypoints = true;
-  auto model = registration::Model::Prepare(mesh, 1.0, mo, cache_dir);
-  if (static_cast<int>(model->keypoint_count()) < min_iss_keypoints) {
-    mo.iss_keypoints = false;
-    model = registration::Model::Prepare(mesh, 1.0, mo, cache_dir);
-  }
-  return {name, model, FindTurnSymmetry(*model)};
-}
-
 KnownPart PrepareKnownPart(const std::string& name, const Mesh& mesh, const std::string& cache_dir) {
   registration::ModelOptions mo;
   mo.visible_only = false;
@@ -76,13 +62,7 @@ BenchRecognizer::BenchRecognizer(const PinholeCamera& k,
   for (const KnownPart& p : parts_) {
     if (!p.model) throw InputError({"", 0, 0, "parts." + p.name}, "the part has no model to recognise it by");
   }
-  rays_.resize(static_cast<size_t>(k.width) * k.height, Eigen::Vector3f::Constant(NAN));
-  for (int y = 0; y < k.height; ++y) {
-    for (int x = 0; x < k.width; ++x) {
-      const auto r = k.Unproject({x, y});
-      if (r && r->z() > 0) rays_[static_cast<size_t>(y) * k.width + x] = (*r / r->z()).cast<float>();
-    }
-  }
+  rays_ = DepthRays(k);
 }
 
 void BenchRecognizer::SetBackground(const std::vector<const DepthFrame*>& frames) {
@@ -158,10 +138,7 @@ Fit Explain(const KnownPart& part, const Cloud& cloud, const AlignReport& a, dou
       ++f.count;
     }
   }
-  Eigen::AlignedBox3d box;
-  const Eigen::AlignedBox3f b = part.model->bounds();
-  for (int c = 0; c < 8; ++c)
-    box.extend(a.target_from_model * b.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c)).cast<double>());
+  const Eigen::AlignedBox3d box = PosedBounds(*part.model, a.target_from_model);
   const Eigen::Vector3d grow(beside_m, beside_m, 0);
   const Eigen::AlignedBox3d zone(box.min() - grow + Eigen::Vector3d(0, 0, 0.003), box.max() + grow);
   for (size_t i = 0; i < cloud.points.size(); ++i)
@@ -312,14 +289,9 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
       // when it wins by too little, which way round it lies is not known.
       double turn_margin = 1;
       if (!part.symmetry.lookalike_deg.empty()) {
-        const Eigen::Vector3d mid = part.model->bounds().center().cast<double>();
-        const Pose to_mid(Eigen::Quaterniond::Identity(), mid), from_mid(Eigen::Quaterniond::Identity(), -mid);
         int second = -1;
         for (double deg : part.symmetry.lookalike_deg) {
-          const Pose from = b.report.target_from_model * to_mid *
-                            Pose(Eigen::Quaterniond(Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitZ())),
-                                 Eigen::Vector3d::Zero()) *
-                            from_mid;
+          const Pose from = TurnedAboutMiddle(b.report.target_from_model, *part.model, deg);
           const AlignReport alt = registration::RefineIcp(*part.model, cloud, from, o_.refine, o_.search);
           if (!alt.success || alt.coverage < 0) continue;
           Fit f = Explain(part, cloud, alt, o_.explained_m, o_.beside_m);
