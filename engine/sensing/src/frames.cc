@@ -1,8 +1,11 @@
 #include "sar/sensing/frames.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+
+#include "sar/core/error.h"
 
 namespace sar {
 
@@ -23,6 +26,32 @@ PointCloud ToPointCloud(const DepthFrame& f) {
     }
   }
   return cloud;
+}
+
+DepthFrame StillDepth(const std::vector<const DepthFrame*>& frames, int max_spread_mm) {
+  SAR_CHECK_MSG(!frames.empty(), "no depth frames to pool");
+  const DepthFrame& newest = *frames.back();
+  for (const DepthFrame* f : frames)
+    SAR_CHECK_MSG(f->width == newest.width && f->height == newest.height, "depth frames of other sizes pooled");
+  DepthFrame out = newest;
+  const size_t n = frames.size();
+  for (size_t i = 0; i < out.depth_mm.size(); ++i) {
+    uint32_t sum = 0;
+    size_t count = 0;
+    uint16_t lo = std::numeric_limits<uint16_t>::max(), hi = 0;
+    for (const DepthFrame* f : frames) {
+      const uint16_t d = f->depth_mm[i];
+      if (d == 0) continue;
+      sum += d, ++count;
+      lo = std::min(lo, d), hi = std::max(hi, d);
+    }
+    if (2 * count < n) {
+      out.depth_mm[i] = 0;
+    } else if (hi - lo <= max_spread_mm) {
+      out.depth_mm[i] = static_cast<uint16_t>((sum + count / 2) / count);
+    }  // else: the newest frame's reading
+  }
+  return out;
 }
 
 bool IsFlyingPixel(const DepthFrame& f, int x, int y, int neighbours, double near_m_at_1m) {

@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <random>
 
 #include "sar/core/error.h"
@@ -30,6 +32,52 @@ TEST(Sensing, PointCloudUnprojectsDepth) {
   EXPECT_NEAR(p.x(), (20 - 31.5f) / 58 * 1.25f, 1e-6f);
   EXPECT_NEAR(p.y(), (10 - 23.5f) / 58 * 1.25f, 1e-6f);
   EXPECT_TRUE(std::isnan(c.points[0].x())) << "no reading -> NaN";
+}
+
+TEST(Sensing, StillFramesPoolToTheirMeanAndWhatMovedReadsAsTheNewest) {
+  // Eight frames of a plate 4 mm over a bench at 1200 mm, read in 4 mm disparity steps dithered
+  // by 2.5 mm of noise: one frame cannot tell the plate from the bench, their mean can.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 2.5);
+  std::vector<DepthFrame> frames(8);
+  for (size_t k = 0; k < frames.size(); ++k) {
+    DepthFrame& f = frames[k];
+    f.intrinsics = Kinect();
+    f.width = 64, f.height = 48, f.index = k, f.timestamp_s = k / 30.0;
+    f.depth_mm.assign(64 * 48, 0);
+    for (int i = 0; i < 64 * 48; ++i) {
+      const double z = (i % 64 < 32 ? 1196.0 : 1200.0) + noise(rng);
+      f.depth_mm[static_cast<size_t>(i)] = static_cast<uint16_t>(4 * std::lround(z / 4));
+    }
+    f.depth_mm[0] = k % 2 ? 0 : 1000;    // reads in half of them
+    f.depth_mm[1] = k < 5 ? 0 : 1000;    // in fewer than half
+    f.depth_mm[2] = k < 7 ? 1200 : 900;  // a hand came in
+  }
+  std::vector<const DepthFrame*> ptr;
+  for (const DepthFrame& f : frames) ptr.push_back(&f);
+  const DepthFrame still = StillDepth(ptr);
+  EXPECT_EQ(still.index, 7u);
+  EXPECT_EQ(still.at(0, 0), 1000);
+  EXPECT_EQ(still.at(1, 0), 0);
+  EXPECT_EQ(still.at(2, 0), 900);
+  auto plate_error = [](const DepthFrame& f) {
+    double sum = 0;
+    for (int y = 1; y < 48; ++y)
+      for (int x = 0; x < 64; ++x) {
+        const double e = f.at(x, y) - (x < 32 ? 1196.0 : 1200.0);
+        sum += e * e;
+      }
+    return std::sqrt(sum / (47 * 64));
+  };
+  const double one = plate_error(frames[0]), pooled = plate_error(still);
+  std::cout << "[ figures  ] rms error: one frame " << one << " mm, eight pooled " << pooled << " mm\n";
+  EXPECT_GT(one, 2.5);
+  EXPECT_LT(pooled, 1.2);
+  EXPECT_THROW(StillDepth({}), CheckError);
+  DepthFrame other = frames[0];
+  other.width = 32;
+  ptr.push_back(&other);
+  EXPECT_THROW(StillDepth(ptr), CheckError);
 }
 
 TEST(Sensing, RandomFramesReplayBitExact) {

@@ -51,6 +51,13 @@ PointCloud ToPointCloud(const DepthFrame& frame);
 /// with no reading is not flying.
 bool IsFlyingPixel(const DepthFrame& frame, int x, int y, int neighbours, double near_m_at_1m);
 
+/// The frames of a still scene pooled into one: each pixel the mean of its readings, a sensor's
+/// noise (and its disparity steps, dithered by that noise) cut by the root of their count. A
+/// pixel that reads in fewer than half of them reads nothing; one whose readings spread over more
+/// than `max_spread_mm` (something moved: a hand) reads as the newest frame does. The newest
+/// frame's index and time. No frames, or frames of other sizes, are a caller's error (CheckError).
+DepthFrame StillDepth(const std::vector<const DepthFrame*>& frames, int max_spread_mm = 15);
+
 /// One interface for every sensor source. Next*() returns the next frame, or nothing when the
 /// source has none now (a live device that stopped) or has ended (a replay).
 class FrameSource {
