@@ -158,7 +158,7 @@ add_test(NAME apps/sar_teach_bad_lesson
 set_tests_properties(apps/sar_teach_bad_lesson PROPERTIES
   PASS_REGULAR_EXPRESSION "30_jump_to_unknown_step.yaml:[0-9]+:[0-9]+: key 'steps\\[1\\].jumps.restart': error: no step with id 'zero'.*fix them first")
 
-find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters keypoints registration sample_consensus segmentation)
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters keypoints registration sample_consensus segmentation surface)
 # A benchmark with PCL's pipelines beside ours: PCL's comparison pipelines live here, beside their
 # benchmarks, not in the tracking library.
 function(sar_pcl_benchmark name)

@@ -192,11 +192,12 @@ std::string PclRecognition::Describe() const {
 }
 
 tracking::BenchRecognition PclRecognition::Recognize(const DepthFrame& frame,
+                                                     int pooled,
                                                      const tracking::BenchRecognizer& ours) const {
   using tracking::RecognizedObject;
   tracking::BenchRecognition out;
   auto t0 = std::chrono::steady_clock::now();
-  const std::vector<Eigen::Vector3f> fg = ours.Foreground(frame);
+  const std::vector<Eigen::Vector3f> fg = ours.Foreground(frame, pooled);
   out.foreground_points = static_cast<int>(fg.size());
   const auto clusters = registration::EuclideanClusters(fg, ours.options().cluster_m, ours.options().min_object_points);
   out.clusters = static_cast<int>(clusters.size());

@@ -33,7 +33,10 @@ class PclRecognition {
                  const std::vector<tracking::KnownPart>& parts);
   ~PclRecognition();
   /// One frame: the foreground from `ours` (the same readings), then the stock pipeline.
-  tracking::BenchRecognition Recognize(const DepthFrame& frame, const tracking::BenchRecognizer& ours) const;
+  /// `frame` pooled from `pooled` frames, as for BenchRecognizer::Recognize.
+  tracking::BenchRecognition Recognize(const DepthFrame& frame,
+                                       int pooled,
+                                       const tracking::BenchRecognizer& ours) const;
   std::string Describe() const;
 
  private:

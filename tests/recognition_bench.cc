@@ -1,17 +1,23 @@
 // Which part is which on a cluttered bench? (docs/recognition.md; issue #11.) Scenes on the
 // realistic twin: six known parts (the gearbox's housing, bearing, shaft and cover, an M12 bolt and
-// an angle bracket) lying on the bench any way round, in the bins, or pressed onto the housing;
+// an angle bracket) lying on the bench on any face they can rest on, in the bins, or pressed onto the housing;
 // two tools from four (a screwdriver, a spanner, a mug, a carton) that are no part; a hand over a
 // part in half of them. The runtime believes its calibration and knows the bench as set up (the
-// bins, no parts) from a background frame; the truth is the twin's. For each scene, one depth
-// frame is recognised by tracking::BenchRecognizer and, with --peer, by PCL's stock pipeline
+// bins, no parts) from a second of frames; the truth is the twin's. For each scene, half a second
+// of frames of the still bench pooled into one (sar::StillDepth) is recognised by
+// tracking::BenchRecognizer and, with --peer, by PCL's stock pipeline
 // (seed 003's: VFH for which part, ISS keypoints + SHOT + RANSAC for the pose, then ICP; see
-// pcl_recognition.h), on the same frame and the same objects.
+// pcl_recognition.h), on the same frame and the same objects. A part less than 30 % in view (the
+// bearing under the shaft's gear) is counted apart and not scored.
 // Prints: identity per part (right, confused, ambiguous, unknown, not found) as a confusion
 // matrix, the pose error of the right ones (ADD, or ADD-S for the parts that look the same
 // turned: bearing, shaft, bolt), how often a tool or the hand was taken for a part, and the time
 // per frame split into segmentation, search and decision; then the time for 1, 3 and 6 parts.
 // Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer]
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/surface/convex_hull.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -93,18 +99,113 @@ double PoseError(const registration::Model& m, const Pose& truth, const Pose& es
   return n ? 1000 * sum / n : 0;
 }
 
+// A way a thing can lie on a flat bench: a face of its convex hull that its centre stands over,
+// and how often a dropped part lands on it (the solid angle the face takes up seen from the
+// centre). The centre is its surface's, near enough its mass's for these parts.
+struct RestingFace {
+  Eigen::Vector3d down;  ///< the face's normal out of the part, model frame
+  double weight = 0;
+};
+
+std::vector<RestingFace> RestingFaces(const registration::Model& m) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& p : m.points()) {
+    cloud->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+    centre += p.cast<double>();
+  }
+  centre /= static_cast<double>(m.points().size());
+  pcl::ConvexHull<pcl::PointXYZ> hull;
+  hull.setInputCloud(cloud);
+  hull.setDimension(3);
+  pcl::PointCloud<pcl::PointXYZ> v;
+  std::vector<pcl::Vertices> triangles;
+  hull.reconstruct(v, triangles);
+  struct Face {
+    Eigen::Vector3d n;
+    double d = 0, omega = 0;
+    bool holds = false;
+  };
+  std::vector<Face> faces;  // the triangles of one plane together
+  for (const pcl::Vertices& t : triangles) {
+    if (t.vertices.size() < 3) continue;
+    auto at = [&](int i) {
+      const pcl::PointXYZ& q = v[t.vertices[static_cast<size_t>(i)]];
+      return Eigen::Vector3d(q.x, q.y, q.z);
+    };
+    const Eigen::Vector3d a = at(0), b = at(1), c = at(2);
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() < 1e-12) continue;
+    n.normalize();
+    if (n.dot(a - centre) < 0) n = -n;
+    // Its solid angle from the centre (van Oosterom and Strackee 1983).
+    const Eigen::Vector3d ra = a - centre, rb = b - centre, rc = c - centre;
+    const double la = ra.norm(), lb = rb.norm(), lc = rc.norm();
+    const double omega = 2 * std::atan2(std::abs(ra.dot(rb.cross(rc))),
+                                        la * lb * lc + ra.dot(rb) * lc + ra.dot(rc) * lb + rb.dot(rc) * la);
+    // Whether the centre stands over it: its foot on the plane inside the triangle.
+    const Eigen::Vector3d foot = centre - (n.dot(centre) - n.dot(a)) * n;
+    const double s0 = (b - a).cross(foot - a).dot(n), s1 = (c - b).cross(foot - b).dot(n),
+                 s2 = (a - c).cross(foot - c).dot(n);
+    const bool holds = (s0 >= 0 && s1 >= 0 && s2 >= 0) || (s0 <= 0 && s1 <= 0 && s2 <= 0);
+    Face* same = nullptr;
+    for (Face& f : faces)
+      if (f.n.dot(n) > std::cos(3 * M_PI / 180) && std::abs(f.d - n.dot(a)) < 0.001) same = &f;
+    if (!same) {
+      faces.push_back({n, n.dot(a), 0, false});
+      same = &faces.back();
+    }
+    same->omega += omega;
+    same->holds = same->holds || holds;
+  }
+  std::vector<RestingFace> out;
+  for (const Face& f : faces)
+    if (f.holds) out.push_back({f.n, f.omega});
+  return out;
+}
+
 struct Placed {
   std::string name;
   Pose pose;
   Eigen::AlignedBox3d box;
   bool part = false;
+  double visible = 1;  ///< of what an ideal sensor would see of it alone, the share the sensor sees in the scene
 };
+
+// A part less in view than this (the bearing under the shaft's gear, a part under a hand, a shiny
+// face that dazzles the sensor) is no test of recognition: it is counted apart, not scored.
+constexpr double kMinVisible = 0.3;
+constexpr int kPooled = 15;  // frames of a still bench (half a second) pooled into the one recognised
+
+// The model points of a posed thing that face the sensor and that a depth frame shows: a reading
+// within 6 mm of the point's depth at its pixel (the score's truth, not the recognizer's).
+int SeenPoints(const registration::Model& m,
+               const Pose& workbench_from_model,
+               const rig::Rig& rig,
+               const DepthFrame& f) {
+  const Pose device_from_model = rig.depth.workbench_from_device.Inverse() * workbench_from_model;
+  const Eigen::Vector3d eye = device_from_model.Inverse().translation();  // the sensor, model frame
+  int seen = 0;
+  for (size_t i = 0; i < m.points().size(); ++i) {
+    const Eigen::Vector3d p = m.points()[i].cast<double>();
+    if (m.normals()[i].cast<double>().dot(eye - p) <= 0) continue;
+    const Eigen::Vector3d q = device_from_model * p;
+    if (q.z() <= 0) continue;
+    const Eigen::Vector2d px = rig.depth.intrinsics.Project(q);
+    const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
+    if (x < 0 || y < 0 || x >= f.width || y >= f.height) continue;
+    const uint16_t mm = f.at(x, y);
+    seen += mm > 0 && std::abs(mm - q.z() * 1000) < 6;
+  }
+  return seen;
+}
 
 // What one pipeline made of one scene, against the truth.
 struct Tally {
   std::map<std::string, std::map<std::string, int>> confusion;  // truth -> said
   std::vector<double> error_mm, frame_s, segment_s, search_s, decide_s;
-  int frames = 0, frames_all_right = 0, objects_false_part = 0, unknown_objects = 0, no_pose = 0, turn_unknown = 0;
+  int frames = 0, frames_all_right = 0, hidden = 0, objects_false_part = 0, unknown_objects = 0, no_pose = 0,
+      turn_unknown = 0;
   std::map<std::string, std::vector<double>> error_by_part;
 };
 
@@ -139,6 +240,12 @@ void Score(const std::vector<RecognizedObject>& objects,
   }
   bool all = true;
   for (size_t i = 0; i < truth.size(); ++i) {
+    if (truth[i].part && truth[i].visible < kMinVisible) {
+      ++t->hidden;
+      if (std::getenv("SAR_RECOGNITION_VERBOSE"))
+        std::printf("  hidden: the %s, %.0f %% in view\n", truth[i].name.c_str(), 100 * truth[i].visible);
+      continue;
+    }
     std::string said = "not found";
     const RecognizedObject* right = nullptr;
     for (size_t o : at[i]) {
@@ -228,6 +335,10 @@ void Print(const char* title, const Tally& t) {
               t.frames ? 100.0 * t.frames_all_right / t.frames : 0.0);
   std::printf("tools, hands and nothing taken for a part: %d (of %d tools and hands in view)\n", tools_as_part, tools);
   std::printf(
+      "parts hidden (under %.0f %% in view: under the shaft's gear or a hand, a face too shiny), not scored: %d\n",
+      100 * kMinVisible,
+      t.hidden);
+  std::printf(
       "pose error of the right ones (ADD / ADD-S): median %.2f mm, p95 %.2f mm; %d right with no pose; %d of the "
       "parts that go one way round only reported with their turn unknown (ADD-S)\n",
       Percentile(t.error_mm, 0.5),
@@ -283,6 +394,13 @@ int main(int argc, char** argv) {
   }
   auto platform = gfx::CreatePlatform();
   sim::Simulator sim(rig, *platform);
+  // The same bench seen by an ideal sensor (exact depth wherever a surface faces it no more
+  // obliquely than the sensor reads, nothing lost to a dark or shiny face): what could be seen of
+  // a part, against which how much of it is in view is measured.
+  rig::Rig ideal_rig = rig;
+  ideal_rig.depth.ApplyProfile("ideal");
+  ideal_rig.depth.max_incidence_deg = rig.depth.max_incidence_deg;  // what no sensor of its kind reads
+  sim::Simulator ideal(ideal_rig, *platform);
 
   // The parts as the runtime knows them: whole surfaces (a part may lie any way up).
   std::vector<KnownPart> known;
@@ -297,6 +415,25 @@ int main(int argc, char** argv) {
                 known.back().dense->keypoint_count(),
                 known.back().symmetry.order,
                 known.back().symmetry.lookalike_deg.size());
+    // How it can lie: each face it rests on, its share, and how high it then stands.
+    std::vector<RestingFace> faces = RestingFaces(*models[name]);
+    double total = 0;
+    for (const RestingFace& f : faces) total += f.weight;
+    std::printf("  rests on %zu faces:", faces.size());
+    std::sort(
+        faces.begin(), faces.end(), [](const RestingFace& a, const RestingFace& b) { return a.weight > b.weight; });
+    for (size_t i = 0; i < std::min<size_t>(faces.size(), 6); ++i) {
+      const Pose r(Eigen::Quaterniond::FromTwoVectors(faces[i].down, -Eigen::Vector3d::UnitZ()),
+                   Eigen::Vector3d::Zero());
+      const Eigen::AlignedBox3d b = PosedBox(*models[name], r);
+      std::printf(" (%.2f %.2f %.2f) %.0f %% %.0f mm high;",
+                  faces[i].down.x(),
+                  faces[i].down.y(),
+                  faces[i].down.z(),
+                  100 * faces[i].weight / total,
+                  1000 * b.sizes().z());
+    }
+    std::printf("\n");
   }
   registration::ModelOptions mo;
   mo.visible_only = false;
@@ -314,7 +451,7 @@ int main(int argc, char** argv) {
   };
   {
     std::vector<DepthFrame> bg;
-    for (int i = 0; i < 15; ++i) bg.push_back(next_frame());
+    for (int i = 0; i < 30; ++i) bg.push_back(next_frame());
     std::vector<const DepthFrame*> ptr;
     for (const DepthFrame& f : bg) ptr.push_back(&f);
     recognizer.SetBackground(ptr);
@@ -329,10 +466,25 @@ int main(int argc, char** argv) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
   const Pose housing_fixture = Pose::FromEulerXyz(0, 0, 20 * M_PI / 180, {0.0, 0.20, 0.0});
-  // A pose for `name` lying `how` (0 as modelled, 1 on its side, 2 upside down), turned by `yaw`,
-  // the middle of its footprint at (x, y), standing on z = floor.
-  auto rest = [&](const registration::Model& m, int how, double yaw, double x, double y, double floor) {
-    Pose r = Pose::FromEulerXyz(how == 1 ? M_PI / 2 : how == 2 ? M_PI : 0, 0, 0, {0, 0, 0});
+  // A pose for a thing lying on a face its centre stands over (drawn by how often it lands on
+  // it; the housing, the mug and the carton stand as modelled), turned by `yaw`, the middle of
+  // its footprint at (x, y), standing on z = floor.
+  std::map<const registration::Model*, std::vector<RestingFace>> resting;
+  auto rest = [&](const registration::Model& m, bool upright, double yaw, double x, double y, double floor) {
+    Pose r;
+    if (!upright) {
+      std::vector<RestingFace>& faces = resting[&m];
+      if (faces.empty()) faces = RestingFaces(m);
+      double total = 0;
+      for (const RestingFace& f : faces) total += f.weight;
+      double pick = u(rng) * total;
+      Eigen::Vector3d down = -Eigen::Vector3d::UnitZ();
+      for (const RestingFace& f : faces) {
+        down = f.down;
+        if ((pick -= f.weight) <= 0) break;
+      }
+      r = Pose(Eigen::Quaterniond::FromTwoVectors(down, -Eigen::Vector3d::UnitZ()), Eigen::Vector3d::Zero());
+    }
     r = Pose::FromEulerXyz(0, 0, yaw, {0, 0, 0}) * r;
     const Eigen::AlignedBox3d b = PosedBox(m, r);
     return Pose(Eigen::Quaterniond::Identity(), {x - b.center().x(), y - b.center().y(), floor - b.min().z()}) * r;
@@ -370,16 +522,15 @@ int main(int argc, char** argv) {
       // Small parts go in a bin a third of the time.
       const bool small = name == "bearing" || name == "shaft" || name == "bolt";
       for (int attempt = 0; attempt < 200; ++attempt) {
-        const int how = name == "housing" || name == "mug" || name == "carton" ? 0
-                        : small || name == "bracket"                           ? static_cast<int>(u(rng) * 3) % 3
-                                                                               : static_cast<int>(u(rng) * 2) * 2;
+        const bool upright = name == "housing" || name == "mug" || name == "carton";
         const double yaw = 2 * M_PI * u(rng);
         Pose pose;
         if (small && u(rng) < 0.33) {
           const rig::SimBin& bin = bins[static_cast<size_t>(u(rng) * bins.size()) % bins.size()];
           const Eigen::Vector3d c = bin.workbench_from_bin.translation();
           const Eigen::Vector2d in = (bin.size_m.head<2>() / 2).array() - bin.wall_m - 0.005;
-          pose = rest(m, how, yaw, c.x() + (2 * u(rng) - 1) * in.x(), c.y() + (2 * u(rng) - 1) * in.y(), bin.wall_m);
+          pose =
+              rest(m, upright, yaw, c.x() + (2 * u(rng) - 1) * in.x(), c.y() + (2 * u(rng) - 1) * in.y(), bin.wall_m);
           const Eigen::AlignedBox3d b = PosedBox(m, pose);
           if ((b.min().head<2>() - (c.head<2>() - in)).minCoeff() < -0.004 ||
               (c.head<2>() + in - b.max().head<2>()).minCoeff() < -0.004)
@@ -390,7 +541,7 @@ int main(int argc, char** argv) {
           placed.push_back({name, pose, b, is_part});
           return true;
         }
-        pose = rest(m, how, yaw, -0.30 + 0.60 * u(rng), -0.02 + 0.44 * u(rng), 0);
+        pose = rest(m, upright, yaw, -0.30 + 0.60 * u(rng), -0.02 + 0.44 * u(rng), 0);
         const Eigen::AlignedBox3d b = PosedBox(m, pose);
         if (!fits(b)) continue;
         placed.push_back({name, pose, b, is_part});
@@ -403,7 +554,7 @@ int main(int argc, char** argv) {
     if (has_housing) {
       Pose h = housing_fixture;
       if (u(rng) < 0.5)
-        h = rest(*models["housing"], 0, 2 * M_PI * u(rng), -0.2 + 0.4 * u(rng), 0.08 + 0.25 * u(rng), 0);
+        h = rest(*models["housing"], true, 2 * M_PI * u(rng), -0.2 + 0.4 * u(rng), 0.08 + 0.25 * u(rng), 0);
       placed.push_back({"housing", h, PosedBox(*models["housing"], h), true});
       const bool has_bearing = std::find(names.begin(), names.end(), "bearing") != names.end();
       const bool has_shaft = std::find(names.begin(), names.end(), "shaft") != names.end();
@@ -438,11 +589,30 @@ int main(int argc, char** argv) {
       truth.push_back(h);
     }
     sim.SetHand(hand);
-    const DepthFrame f = next_frame();
+    // How much of each part is in view: what the sensor sees of it in the scene against what an
+    // ideal sensor would see of it alone on the bench.
+    {
+      DepthFrame in_scene = sim.RenderDepth(t, frame);
+      devices::CorrectDepth(rig, &in_scene);
+      for (Placed& p : truth) {
+        if (!p.part) continue;
+        ideal.SetPartPose(p.name, p.pose);
+        const DepthFrame alone = ideal.RenderDepth(t, frame);
+        ideal.SetPartPose(p.name, away);
+        const registration::Model& m = *models.at(p.name);
+        p.visible = SeenPoints(m, p.pose, rig, in_scene) / std::max(1.0, 1.0 * SeenPoints(m, p.pose, rig, alone));
+      }
+    }
+    // Half a second of the still bench, pooled.
+    std::vector<DepthFrame> still;
+    for (int i = 0; i < kPooled; ++i) still.push_back(next_frame());
+    std::vector<const DepthFrame*> ptr;
+    for (const DepthFrame& x : still) ptr.push_back(&x);
+    const DepthFrame f = StillDepth(ptr);
     last_truth = truth;
     last_frame = f;
     double t0 = Now();
-    const BenchRecognition r = recognizer.Recognize(f);
+    const BenchRecognition r = recognizer.Recognize(f, kPooled);
     const double ours_s = Now() - t0;
     ours->frame_s.push_back(ours_s);
     ours->segment_s.push_back(r.segment_s);
@@ -451,7 +621,7 @@ int main(int argc, char** argv) {
     Score(r.objects, truth, models, ours);
     if (stock && theirs) {
       t0 = Now();
-      const BenchRecognition s = stock->Recognize(f, recognizer);
+      const BenchRecognition s = stock->Recognize(f, kPooled, recognizer);
       theirs->frame_s.push_back(Now() - t0);
       theirs->segment_s.push_back(s.segment_s);
       theirs->search_s.push_back(s.search_s);
@@ -478,7 +648,7 @@ int main(int argc, char** argv) {
       Image img;
       img.width = 1100, img.height = 600;
       img.rgba.assign(static_cast<size_t>(img.width) * img.height * 4, 0);
-      for (const Eigen::Vector3f& q : recognizer.Foreground(last_frame)) {
+      for (const Eigen::Vector3f& q : recognizer.Foreground(last_frame, kPooled)) {
         const int x = static_cast<int>((q.x() + 0.55) * 1000), y = static_cast<int>((0.5 - q.y()) * 1000);
         if (x < 0 || y < 0 || x >= img.width || y >= img.height) continue;
         const uint8_t v = static_cast<uint8_t>(std::clamp(60 + q.z() * 1500, 0.0f, 255.0f));

@@ -39,6 +39,13 @@ std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points,
                                  const std::vector<Eigen::Vector3f>& normals,
                                  const std::vector<int>& at,
                                  double radius);
+/// The same, each keypoint's over the surface that faces its side only (normals within 120
+/// degrees of its own): as a sensor sees a whole-surface model's thin plate, one face and not
+/// both (the other face, 4 mm behind, lies well inside the support radius).
+std::vector<Feature> ComputeFpfhOneSided(const std::vector<Eigen::Vector3f>& points,
+                                         const std::vector<Eigen::Vector3f>& normals,
+                                         const std::vector<int>& at,
+                                         double radius);
 /// One index per occupied voxel (the point nearest the voxel's centre).
 std::vector<int> VoxelSubsample(const std::vector<Eigen::Vector3f>& points, double voxel);
 /// Keypoints of a cloud: one per voxel, or ISS (intrinsic shape signatures, PCL).

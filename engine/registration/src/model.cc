@@ -117,6 +117,30 @@ std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points,
   return features;
 }
 
+std::vector<Feature> ComputeFpfhOneSided(const std::vector<Eigen::Vector3f>& points,
+                                         const std::vector<Eigen::Vector3f>& normals,
+                                         const std::vector<int>& at,
+                                         double radius) {
+  // FPFH at a point reads its neighbours within the radius and theirs: twice the radius.
+  const float reach2 = static_cast<float>(4 * radius * radius);
+  std::vector<Feature> out;
+  out.reserve(at.size());
+  std::vector<Eigen::Vector3f> p, n;
+  for (int k : at) {
+    const Eigen::Vector3f& c = points[static_cast<size_t>(k)];
+    const Eigen::Vector3f& cn = normals[static_cast<size_t>(k)];
+    p.clear(), n.clear();
+    int self = -1;
+    for (size_t i = 0; i < points.size(); ++i) {
+      if ((points[i] - c).squaredNorm() > reach2 || normals[i].dot(cn) < -0.5f) continue;
+      if (static_cast<int>(i) == k) self = static_cast<int>(p.size());
+      p.push_back(points[i]), n.push_back(normals[i]);
+    }
+    out.push_back(ComputeFpfh(p, n, {self}, radius).front());
+  }
+  return out;
+}
+
 namespace {
 
 uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
@@ -137,7 +161,7 @@ uint64_t ContentKey(const Mesh& mesh, double scale, const ModelOptions& o) {
                            o.up_in_model.y(),
                            o.up_in_model.z(),
                            o.iss_keypoints ? 1.0 : 0.0,
-                           4.0 /* format */};
+                           5.0 /* format */};
   return h.Add(params, sizeof params).value();
 }
 
@@ -391,7 +415,8 @@ std::shared_ptr<const Model> Model::Prepare(const Mesh& mesh,
   if (m.points.size() < 50)
     throw InputError({mesh.source, 0, 0, ""}, "too little of the mesh is visible from above to track it");
   m.keypoints = Keypoints(m.points, o.keypoint_voxel_m, o.iss_keypoints);
-  m.features = ComputeFpfh(m.points, m.normals, m.keypoints, o.feature_radius_m);
+  m.features = o.visible_only ? ComputeFpfh(m.points, m.normals, m.keypoints, o.feature_radius_m)
+                              : ComputeFpfhOneSided(m.points, m.normals, m.keypoints, o.feature_radius_m);
   FillGrid(m, o.grid_margin_m);
   if (!cache_path.empty()) {
     std::ostringstream os;

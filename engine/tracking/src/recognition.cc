@@ -1,6 +1,7 @@
 #include "sar/tracking/recognition.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -67,8 +68,11 @@ BenchRecognizer::BenchRecognizer(const PinholeCamera& k,
 
 void BenchRecognizer::SetBackground(const std::vector<const DepthFrame*>& frames) {
   background_mm_.assign(rays_.size(), 0);
+  sigma_mm_.assign(rays_.size(), 0);
+  background_frames_ = static_cast<int>(frames.size());
   if (frames.empty()) return;
   std::vector<uint16_t> v;
+  std::vector<int> dev;
   for (size_t i = 0; i < rays_.size(); ++i) {
     v.clear();
     for (const DepthFrame* f : frames) {
@@ -78,11 +82,20 @@ void BenchRecognizer::SetBackground(const std::vector<const DepthFrame*>& frames
     // A pixel that reads in fewer than half the frames has no background: anything there is new.
     if (2 * v.size() < frames.size()) continue;
     std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-    background_mm_[i] = v[v.size() / 2];
+    const uint16_t m = v[v.size() / 2];
+    background_mm_[i] = m;
+    // Its noise: the median absolute deviation, as a standard deviation.
+    dev.clear();
+    for (uint16_t d : v) dev.push_back(std::abs(static_cast<int>(d) - m));
+    std::nth_element(dev.begin(), dev.begin() + static_cast<long>(dev.size() / 2), dev.end());
+    sigma_mm_[i] = 1.4826f * static_cast<float>(dev[dev.size() / 2]);
   }
-  // The nearest of it round each pixel: a reading at the edge of a bin's wall flickers between the
-  // wall and the floor behind it, and is the wall's.
+  // At a depth edge, the nearest of it round each pixel: a reading at the edge of a bin's wall
+  // flickers between the wall and the floor behind it, and is the wall's. Elsewhere the pixel's
+  // own (the nearest of its neighbours' medians would lie a noise's width in front of the bench,
+  // and a plate lying flat on it would read as bench).
   const std::vector<uint16_t> median = background_mm_;
+  const int edge_mm = static_cast<int>(std::lround(o_.background_edge_m * 1000));
   for (int y = 0; y < k_.height; ++y) {
     for (int x = 0; x < k_.width; ++x) {
       uint16_t nearest = 0;
@@ -94,7 +107,8 @@ void BenchRecognizer::SetBackground(const std::vector<const DepthFrame*>& frames
           if (b && (!nearest || b < nearest)) nearest = b;
         }
       }
-      background_mm_[static_cast<size_t>(y) * k_.width + x] = nearest;
+      uint16_t& b = background_mm_[static_cast<size_t>(y) * k_.width + x];
+      if (!b || b - nearest > edge_mm) b = nearest;
     }
   }
 }
@@ -118,6 +132,7 @@ struct Fit {
   double confidence = 0;
   std::vector<char> explained;
   int count = 0;
+  int searched = -1;  ///< the part searched for (`part` is -1 when it was not found)
   /// Readings it does not explain beside it, as high as it (not what it stands on, nor a hand
   /// over it): the rest of a bigger thing it was fitted into.
   int beside = 0;
@@ -156,16 +171,25 @@ std::string Describe(const Eigen::AlignedBox3d& box, int points) {
 
 }  // namespace
 
-std::vector<Eigen::Vector3f> BenchRecognizer::Foreground(const DepthFrame& frame) const {
+std::vector<Eigen::Vector3f> BenchRecognizer::Foreground(const DepthFrame& frame, int pooled) const {
+  SAR_CHECK_MSG(pooled >= 1, "a frame pooled from " << pooled << " frames");
   SAR_CHECK_MSG(frame.width == k_.width && frame.height == k_.height, "a depth frame of another size");
   std::vector<Eigen::Vector3f> fg;
   const Eigen::Matrix3f rot = workbench_from_depth_.RotationMatrix().cast<float>();
   const Eigen::Vector3f trans = workbench_from_depth_.translation().cast<float>();
-  const int bg_mm = static_cast<int>(std::lround(o_.background_m * 1000));
+  // A reading is in front of the background when it is nearer by more than background_m and by
+  // more than background_sigmas of the difference's noise: a pixel's own noise (deeper in a bin,
+  // at a wall's edge, it is more) in the mean of `pooled` frames and in the median of the
+  // background's (whose variance is pi / 2 times the mean's).
+  const float bg_mm = static_cast<float>(o_.background_m * 1000);
+  const float noise = static_cast<float>(
+      o_.background_sigmas * std::sqrt(1.0 / pooled + (background_frames_ ? M_PI / 2 / background_frames_ : 0.0)));
   for (size_t i = 0; i < rays_.size(); ++i) {
     const uint16_t mm = frame.depth_mm[i];
     if (mm == 0 || std::isnan(rays_[i].x())) continue;
-    if (!background_mm_.empty() && background_mm_[i] && static_cast<int>(mm) > background_mm_[i] - bg_mm) continue;
+    if (!background_mm_.empty() && background_mm_[i] &&
+        static_cast<float>(mm) > background_mm_[i] - std::max(bg_mm, noise * sigma_mm_[i]))
+      continue;
     const Eigen::Vector3f p = rot * (rays_[i] * (mm * 0.001f)) + trans;
     if (p.z() < o_.bench_above_m) continue;
     fg.push_back(p);
@@ -175,11 +199,11 @@ std::vector<Eigen::Vector3f> BenchRecognizer::Foreground(const DepthFrame& frame
   return thin;
 }
 
-BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
+BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled) const {
   BenchRecognition out;
   auto t0 = std::chrono::steady_clock::now();
   // The readings above the bench and in front of what stood on it when it was set up.
-  const std::vector<Eigen::Vector3f> thin = Foreground(frame);
+  const std::vector<Eigen::Vector3f> thin = Foreground(frame, pooled);
   out.foreground_points = static_cast<int>(thin.size());
   const Eigen::Vector3f viewpoint = workbench_from_depth_.translation().cast<float>();
   auto cloud_of = [&](const std::vector<Eigen::Vector3f>& from, const std::vector<int>& idx) {
@@ -197,8 +221,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
   out.segment_s = Since(t0);
 
   // Each object: the part that explains the most of it, then the rest (split again) in turn.
-  for (const Cloud& object : objects) {
-    const size_t first = out.objects.size();
+  auto recognise = [&](const Cloud& object, std::vector<RecognizedObject>* said) {
+    const size_t first = said->size();
     std::deque<Cloud> work = {object};
     std::deque<int> depth = {0};  // parts found before in the object each came from
     while (!work.empty()) {
@@ -211,9 +235,11 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
       auto t1 = std::chrono::steady_clock::now();
       registration::EstimateNormals(&cloud, o_.normal_radius_m, viewpoint);
       // Each part that could be this small or smaller, searched for (two at a time).
-      auto search = [&](bool dense) {
+      // `dense`: by all their points, those in `again` only.
+      auto search = [&](bool dense, const std::vector<char>& again) {
         std::vector<std::future<Fit>> jobs;
         for (size_t p = 0; p < parts_.size(); ++p) {
+          if (dense && !again[p]) continue;
           const registration::Model* m = dense ? parts_[p].dense.get() : parts_[p].model.get();
           if (!m) continue;
           const Eigen::Vector3f side = m->bounds().sizes();
@@ -222,6 +248,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
             const AlignReport a = registration::AlignGlobal(*m, cloud, o_.search, o_.refine);
             Fit f = a.success && a.coverage >= 0 ? Explain(parts_[p], cloud, a, o_.explained_m, o_.beside_m) : Fit{};
             f.part = a.success && a.coverage >= 0 ? static_cast<int>(p) : -1;
+            f.searched = static_cast<int>(p);
             f.report = a;
             return f;
           }));
@@ -247,10 +274,17 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
         }
         return i_best;
       };
-      std::vector<Fit> fits = search(false);
+      std::vector<Fit> fits = search(false, {});
       int best = pick(fits);
-      if (best < 0) {
-        fits = search(true);  // no part by its salient points: by all of them
+      // Unsure, or nothing: the parts not found by their salient points, or found unsure,
+      // searched for again by all their points (a flat bracket's two ISS keypoints find nothing,
+      // and a shaft fitted onto its plate would be named).
+      if (best < 0 || fits[static_cast<size_t>(best)].confidence < o_.sure_confidence) {
+        std::vector<char> again(parts_.size(), 0);
+        for (const Fit& f : fits)
+          again[static_cast<size_t>(f.searched)] = f.part < 0 || f.confidence < o_.sure_confidence;
+        std::vector<Fit> more = search(true, again);
+        for (Fit& f : more) fits.push_back(std::move(f));
         best = pick(fits);
       }
       out.search_s += Since(t1);
@@ -277,7 +311,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
             os << " (the best: the " << o.runner_up << " at " << std::lround(100 * conf) << " %, " << beside
                << " readings beside it that it does not explain)";
           o.reason = os.str();
-          out.objects.push_back(o);
+          (*said).push_back(o);
         }
         out.decide_s += Since(t2);
         continue;
@@ -348,7 +382,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
         else
           rest.push_back(static_cast<int>(i));
       }
-      out.objects.push_back(o);
+      (*said).push_back(o);
       // What the part does not explain: the object's other parts, a hand holding it, scatter.
       if (found_before + 1 < o_.max_parts_per_object && static_cast<int>(rest.size()) >= o_.min_object_points) {
         const Cloud left = cloud_of(cloud.points, rest);
@@ -366,18 +400,18 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
     auto t3 = std::chrono::steady_clock::now();
     int explained = 0;
     double top = -1;
-    for (size_t i = first; i < out.objects.size(); ++i) {
-      if (out.objects[i].kind == RecognizedObject::Kind::kUnknown) continue;
-      explained += out.objects[i].points;
-      top = std::max(top, out.objects[i].box.max().z());
+    for (size_t i = first; i < (*said).size(); ++i) {
+      if ((*said)[i].kind == RecognizedObject::Kind::kUnknown) continue;
+      explained += (*said)[i].points;
+      top = std::max(top, (*said)[i].box.max().z());
     }
     if (explained > 0) {
       int above = 0;
       for (const Eigen::Vector3f& p : object.points) above += p.z() > top + o_.beside_m;
       const int rest = static_cast<int>(object.points.size()) - explained - above;
       if (rest > o_.max_unexplained * static_cast<double>(object.points.size())) {
-        for (size_t i = first; i < out.objects.size(); ++i) {
-          RecognizedObject& x = out.objects[i];
+        for (size_t i = first; i < (*said).size(); ++i) {
+          RecognizedObject& x = (*said)[i];
           if (x.kind == RecognizedObject::Kind::kUnknown) continue;
           std::ostringstream os;
           os << "the " << x.part << " fits " << x.points << " of its " << object.points.size() << " readings, but "
@@ -390,7 +424,50 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame) const {
       }
     }
     out.decide_s += Since(t3);
+  };
+  std::vector<std::vector<RecognizedObject>> per(objects.size());
+  for (size_t i = 0; i < objects.size(); ++i) recognise(objects[i], &per[i]);
+
+  // An object the split cut in two where the sensor read nothing between (a shaft lying tilted:
+  // its gear's rim and its rod, the gear's face too oblique to read): two near each other, one
+  // of them with something unknown in it, searched again as one; kept as one when its parts
+  // explain more of it than theirs did and nothing in it is unknown.
+  auto explained = [](const std::vector<RecognizedObject>& v) {
+    int n = 0;
+    for (const RecognizedObject& o : v) n += o.kind == RecognizedObject::Kind::kUnknown ? 0 : o.points;
+    return n;
+  };
+  auto has_unknown = [](const std::vector<RecognizedObject>& v) {
+    return std::any_of(
+        v.begin(), v.end(), [](const RecognizedObject& o) { return o.kind == RecognizedObject::Kind::kUnknown; });
+  };
+  std::vector<Eigen::AlignedBox3d> boxes;
+  for (const Cloud& c : objects) boxes.push_back(BoxOf(c.points));
+  std::vector<std::pair<double, std::array<size_t, 2>>> near;
+  for (size_t i = 0; i < objects.size(); ++i) {
+    for (size_t j = i + 1; j < objects.size(); ++j) {
+      if (!has_unknown(per[i]) && !has_unknown(per[j])) continue;
+      const Eigen::Vector3d gap =
+          (boxes[i].min() - boxes[j].max()).cwiseMax(boxes[j].min() - boxes[i].max()).cwiseMax(0.0);
+      if (gap.norm() < o_.merge_m) near.push_back({gap.norm(), {i, j}});
+    }
   }
+  std::sort(near.begin(), near.end());
+  std::vector<char> merged(objects.size(), 0);
+  for (const auto& [gap, ij] : near) {
+    const auto [i, j] = ij;
+    if (merged[i] || merged[j]) continue;
+    Cloud both = objects[i];
+    both.points.insert(both.points.end(), objects[j].points.begin(), objects[j].points.end());
+    both.valid_in_region = static_cast<int>(both.points.size());
+    std::vector<RecognizedObject> one;
+    recognise(both, &one);
+    if (has_unknown(one) || explained(one) <= explained(per[i]) + explained(per[j])) continue;
+    per[i] = std::move(one), per[j].clear();
+    merged[i] = merged[j] = 1;
+  }
+  for (std::vector<RecognizedObject>& v : per)
+    for (RecognizedObject& o : v) out.objects.push_back(std::move(o));
   return out;
 }
 

@@ -73,7 +73,7 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
   // The bench as set up: the bins, no parts.
   std::vector<DepthFrame> empty;
   std::vector<const DepthFrame*> background;
-  for (int i = 0; i < 10; ++i) {
+  for (int i = 0; i < 30; ++i) {
     empty.push_back(sim.RenderDepth(i / 30.0, 100 + i));
     devices::CorrectDepth(rig, &empty.back());
   }
@@ -96,9 +96,15 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
   for (const auto& [name, pose] : truth) sim.SetPartPose(name, pose);
   const Eigen::Vector3d mug_at(-0.15, 0.34, 0);
   sim.SetPartPose("mug", Pose(Eigen::Quaterniond::Identity(), mug_at));
-  DepthFrame f = sim.RenderDepth(1.0, 200);
-  devices::CorrectDepth(rig, &f);
-  const BenchRecognition r = recognizer.Recognize(f);
+  // Half a second of the still bench, pooled.
+  std::vector<DepthFrame> still;
+  std::vector<const DepthFrame*> pooled;
+  for (int i = 0; i < 15; ++i) {
+    still.push_back(sim.RenderDepth(1.0 + i / 30.0, 200 + i));
+    devices::CorrectDepth(rig, &still.back());
+  }
+  for (const DepthFrame& x : still) pooled.push_back(&x);
+  const BenchRecognition r = recognizer.Recognize(StillDepth(pooled), 15);
   std::cout << "[ figures  ] " << r.clusters << " objects, " << r.foreground_points << " readings; segmentation "
             << r.segment_s * 1000 << " ms, search " << r.search_s * 1000 << " ms\n";
 

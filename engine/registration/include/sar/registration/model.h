@@ -29,7 +29,10 @@ struct ModelOptions {
   double grid_voxel_m = 0.002;      ///< nearest-point grid resolution
   double grid_margin_m = 0.06;      ///< the grid reaches this far beyond the model
   uint64_t seed = 1;
-  bool visible_only = true;  ///< keep only surface a sensor above the part can see
+  /// Keep only surface a sensor above the part can see. false: the whole surface (a part that may
+  /// lie any way up), its features each over the side of the surface its point faces (a sensor
+  /// sees one face of a thin plate, not both).
+  bool visible_only = true;
   /// Which way is up in the model's frame when the part stands where it will be tracked (the
   /// bench's normal, rotated into the model frame): "above" for visible_only. A mesh drawn y-up,
   /// or a shaft laid on its side, sees its other faces from above. Set from the part's expected

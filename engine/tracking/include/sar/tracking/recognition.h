@@ -23,11 +23,19 @@
 namespace sar::tracking {
 
 struct RecognitionOptions {
-  double bench_above_m = 0.004;  ///< readings lower than this above the bench (z = 0) are the bench's
-  double background_m = 0.006;   ///< readings less than this in front of the background's are the background's
-  double voxel_m = 0.0025;       ///< the readings thinned to one per voxel of this size
-  double cluster_m = 0.012;      ///< readings this near each other are one object
-  int min_object_points = 25;    ///< thinned readings: fewer make no object (noise, mixed pixels)
+  /// Readings lower than this above the bench (z = 0) are the bench's.
+  double bench_above_m = 0.002;
+  /// Readings less than this in front of the background's are the background's, and less than
+  /// `background_sigmas` of the pixel's noise in the difference (BenchRecognizer::Foreground).
+  /// A 4 mm plate lying flat (a bracket's leg) stands clear of the bench at 1.2 m only in the
+  /// mean of half a second of frames (sar::StillDepth): a single frame's noise there is 2-3 mm,
+  /// in steps of 4 mm.
+  double background_m = 0.0025;
+  double background_sigmas = 3;
+  double background_edge_m = 0.01;  ///< a jump this big to a neighbour is a depth edge of the background (a bin's wall)
+  double voxel_m = 0.0025;          ///< the readings thinned to one per voxel of this size
+  double cluster_m = 0.012;         ///< readings this near each other are one object
+  int min_object_points = 25;       ///< thinned readings: fewer make no object (noise, mixed pixels)
   double normal_radius_m = 0.01;
   /// An object no part fits is reported as unknown only with this many thinned readings, filling
   /// at least `min_unknown_fill` of its box seen from above (in voxels): fewer, or spread thinner,
@@ -40,6 +48,9 @@ struct RecognitionOptions {
   /// A fit names a part when inlier fraction x coverage (of the part's surface facing the sensor)
   /// reaches this.
   double min_confidence = 0.55;
+  /// Under this, the best fit is unsure: the parts not found by their ISS keypoints, or found
+  /// unsure, are searched for again by all their points (KnownPart::dense).
+  double sure_confidence = 0.8;
   /// Another part whose fit explains most of the same readings with a confidence within this of
   /// the best one's makes the object ambiguous.
   double min_margin = 0.08;
@@ -56,6 +67,9 @@ struct RecognitionOptions {
   /// A part with lookalike turns (TurnSymmetry) is known the right way round only when the turn
   /// kept explains this much more of its readings than the next best.
   double min_turn_margin = 0.015;
+  /// Objects nearer each other than this, one with something unknown in it, are searched for
+  /// again as one (a part the split cut in two where the sensor read nothing between).
+  double merge_m = 0.025;
   int max_parts_per_object = 4;  ///< parts searched for in one object, one after the other
   registration::AlignOptions search;
   registration::IcpOptions refine;
@@ -69,8 +83,9 @@ struct KnownPart {
   std::shared_ptr<const registration::Model> model;
   TurnSymmetry symmetry;
   /// Optional: the same surface with keypoints one per voxel, searched for in an object where
-  /// no part was found with `model`'s (ISS) keypoints: a few dozen readings of a small plain part
-  /// (a bearing on its side, a flat bracket) have too few salient points.
+  /// no part was found with `model`'s (ISS) keypoints, or none surely
+  /// (RecognitionOptions::sure_confidence): a few dozen readings of a small plain part (a bearing
+  /// on its side, a flat bracket) have too few salient points.
   std::shared_ptr<const registration::Model> dense;
 };
 
@@ -119,14 +134,16 @@ class BenchRecognizer {
                   const Pose& workbench_from_depth,
                   std::vector<KnownPart> parts,
                   RecognitionOptions options = {});
-  /// The bench as set up, with no parts on it (bins, fixture): the per-pixel median of `frames`,
-  /// the nearest of it in each pixel's 3 x 3 neighbourhood.
-  /// Without one, only the bench's plane is taken away.
+  /// The bench as set up, with no parts on it (bins, fixture): the per-pixel median of `frames`
+  /// (at a depth edge of it, the nearest in the pixel's 3 x 3 neighbourhood), and each pixel's
+  /// noise (their median absolute deviation). A second of frames (30) is plenty. Without one,
+  /// only the bench's plane is taken away.
   void SetBackground(const std::vector<const DepthFrame*>& frames);
-  BenchRecognition Recognize(const DepthFrame& frame) const;
+  /// `frame`: the mean of `pooled` frames of the still bench (sar::StillDepth), or one frame.
+  BenchRecognition Recognize(const DepthFrame& frame, int pooled = 1) const;
   /// The readings above the bench and in front of the background, thinned to one per voxel:
   /// what Recognize splits into objects (workbench frame).
-  std::vector<Eigen::Vector3f> Foreground(const DepthFrame& frame) const;
+  std::vector<Eigen::Vector3f> Foreground(const DepthFrame& frame, int pooled = 1) const;
   const RecognitionOptions& options() const { return o_; }
   Eigen::Vector3f viewpoint() const { return workbench_from_depth_.translation().cast<float>(); }
   const std::vector<KnownPart>& parts() const { return parts_; }
@@ -138,6 +155,8 @@ class BenchRecognizer {
   RecognitionOptions o_;
   std::vector<Eigen::Vector3f> rays_;  ///< per pixel, depth frame, z = 1
   std::vector<uint16_t> background_mm_;
+  std::vector<float> sigma_mm_;  ///< per pixel, the noise of one frame's reading
+  int background_frames_ = 0;
 };
 
 }  // namespace sar::tracking
