@@ -172,8 +172,8 @@ struct Placed {
   double visible = 1;  ///< of what an ideal sensor would see of it alone, the share the sensor sees in the scene
 };
 
-// A part less in view than this (the bearing under the shaft's gear, a part under a hand, a shiny
-// face that dazzles the sensor) is no test of recognition: it is counted apart, not scored.
+// A part less in view than this (the bearing under the shaft's gear, a part under a hand, a dark
+// face that returns too little light) is no test of recognition: it is counted apart, not scored.
 constexpr double kMinVisible = 0.3;
 constexpr int kPooled = 15;  // frames of a still bench (half a second) pooled into the one recognised
 
@@ -335,7 +335,7 @@ void Print(const char* title, const Tally& t) {
               t.frames ? 100.0 * t.frames_all_right / t.frames : 0.0);
   std::printf("tools, hands and nothing taken for a part: %d (of %d tools and hands in view)\n", tools_as_part, tools);
   std::printf(
-      "parts hidden (under %.0f %% in view: under the shaft's gear or a hand, a face too shiny), not scored: %d\n",
+      "parts hidden (under %.0f %% in view: under the shaft's gear or a hand, a face too dark), not scored: %d\n",
       100 * kMinVisible,
       t.hidden);
   std::printf(

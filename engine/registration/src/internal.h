@@ -40,8 +40,9 @@ std::vector<Feature> ComputeFpfh(const std::vector<Eigen::Vector3f>& points,
                                  const std::vector<int>& at,
                                  double radius);
 /// The same, each keypoint's over the surface that faces its side only (normals within 120
-/// degrees of its own): as a sensor sees a whole-surface model's thin plate, one face and not
-/// both (the other face, 4 mm behind, lies well inside the support radius).
+/// degrees of the nearest of 26 directions to its own): as a sensor sees a whole-surface model's
+/// thin plate, one face and not both (the other face, 4 mm behind, lies well inside the support
+/// radius).
 std::vector<Feature> ComputeFpfhOneSided(const std::vector<Eigen::Vector3f>& points,
                                          const std::vector<Eigen::Vector3f>& normals,
                                          const std::vector<int>& at,

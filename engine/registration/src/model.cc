@@ -121,22 +121,38 @@ std::vector<Feature> ComputeFpfhOneSided(const std::vector<Eigen::Vector3f>& poi
                                          const std::vector<Eigen::Vector3f>& normals,
                                          const std::vector<int>& at,
                                          double radius) {
-  // FPFH at a point reads its neighbours within the radius and theirs: twice the radius.
-  const float reach2 = static_cast<float>(4 * radius * radius);
-  std::vector<Feature> out;
-  out.reserve(at.size());
+  // Each keypoint goes to the nearest of 26 directions (a cube's faces, edges and corners: none
+  // is more than 35 degrees from it), and each direction's keypoints get their features over the
+  // surface facing it (normals within 120 degrees): one FPFH run a direction, not one a keypoint.
+  std::vector<Eigen::Vector3f> dirs;
+  for (int x = -1; x <= 1; ++x)
+    for (int y = -1; y <= 1; ++y)
+      for (int z = -1; z <= 1; ++z)
+        if (x || y || z) dirs.push_back(Eigen::Vector3f(x, y, z).normalized());
+  std::vector<std::vector<size_t>> of_dir(dirs.size());  // positions in `at`
+  for (size_t k = 0; k < at.size(); ++k) {
+    const Eigen::Vector3f& n = normals[static_cast<size_t>(at[k])];
+    size_t best = 0;
+    for (size_t d = 1; d < dirs.size(); ++d)
+      if (dirs[d].dot(n) > dirs[best].dot(n)) best = d;
+    of_dir[best].push_back(k);
+  }
+  std::vector<Feature> out(at.size());
   std::vector<Eigen::Vector3f> p, n;
-  for (int k : at) {
-    const Eigen::Vector3f& c = points[static_cast<size_t>(k)];
-    const Eigen::Vector3f& cn = normals[static_cast<size_t>(k)];
+  std::vector<int> index(points.size());
+  for (size_t d = 0; d < dirs.size(); ++d) {
+    if (of_dir[d].empty()) continue;
     p.clear(), n.clear();
-    int self = -1;
     for (size_t i = 0; i < points.size(); ++i) {
-      if ((points[i] - c).squaredNorm() > reach2 || normals[i].dot(cn) < -0.5f) continue;
-      if (static_cast<int>(i) == k) self = static_cast<int>(p.size());
+      index[i] = -1;
+      if (normals[i].dot(dirs[d]) < -0.5f) continue;
+      index[i] = static_cast<int>(p.size());
       p.push_back(points[i]), n.push_back(normals[i]);
     }
-    out.push_back(ComputeFpfh(p, n, {self}, radius).front());
+    std::vector<int> keys;
+    for (size_t k : of_dir[d]) keys.push_back(index[static_cast<size_t>(at[k])]);
+    const std::vector<Feature> f = ComputeFpfh(p, n, keys, radius);
+    for (size_t j = 0; j < of_dir[d].size(); ++j) out[of_dir[d][j]] = f[j];
   }
   return out;
 }

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <iostream>
 #include <random>
 
 #include "internal.h"
@@ -173,6 +175,50 @@ TEST(Model, KeepsTheFacesSeenFromItsUpDirection) {
   EXPECT_GT(on_face(*y_up, 2, 0.0f), 100);  // now a side
   o.up_in_model = Eigen::Vector3d::Zero();
   EXPECT_THROW(Model::Prepare(box, 1.0, o), std::exception);
+}
+
+TEST(Model, AWholeThinPlatesFeaturesAreThoseOfTheFaceASensorSees) {
+  // A 4 mm plate, its whole surface: a sensor above sees its top and the edges, never the face
+  // underneath, 4 mm away, well inside the features' 25 mm radius.
+  const Mesh plate = MakeMesh({MakeBox({0.06f, 0.04f, 0.004f})});
+  ModelOptions o;
+  o.visible_only = false;
+  o.iss_keypoints = false;
+  const auto m = Model::Prepare(plate, 1.0, o);
+  const Model::Impl& im = m->impl();
+  // What the sensor sees: every point but those of the face underneath.
+  std::vector<Eigen::Vector3f> seen, seen_n;
+  std::vector<int> index_in_seen(im.points.size(), -1);
+  for (size_t i = 0; i < im.points.size(); ++i) {
+    if (im.normals[i].z() < -0.5f) continue;
+    index_in_seen[i] = static_cast<int>(seen.size());
+    seen.push_back(im.points[i]), seen_n.push_back(im.normals[i]);
+  }
+  auto distance = [](const Feature& a, const Feature& b) {
+    double d = 0;
+    for (size_t i = 0; i < a.size(); ++i) d += (a[i] - b[i]) * (a[i] - b[i]);
+    return std::sqrt(d);
+  };
+  // The top's keypoints: their features in the model, over what the sensor sees, over both faces.
+  std::vector<size_t> top;
+  std::vector<int> in_seen, in_model;
+  for (size_t k = 0; k < im.keypoints.size(); ++k) {
+    const size_t i = static_cast<size_t>(im.keypoints[k]);
+    if (im.normals[i].z() < 0.9f) continue;
+    top.push_back(k), in_seen.push_back(index_in_seen[i]), in_model.push_back(static_cast<int>(i));
+  }
+  const std::vector<Feature> scene = ComputeFpfh(seen, seen_n, in_seen, im.feature_radius);
+  const std::vector<Feature> two = ComputeFpfh(im.points, im.normals, in_model, im.feature_radius);
+  double one_sided = 0, both = 0;
+  const int n = static_cast<int>(top.size());
+  for (size_t j = 0; j < top.size(); ++j) {
+    one_sided += distance(im.features[top[j]], scene[j]);
+    both += distance(two[j], scene[j]);
+  }
+  ASSERT_GT(n, 10);
+  std::cout << "[ figures  ] FPFH distance to the seen face's, mean over " << n << " keypoints: one-sided "
+            << one_sided / n << ", over both faces " << both / n << "\n";
+  EXPECT_LT(one_sided / n, 0.2 * both / n);
 }
 
 TEST(IcpJacobians, MatchCentralDifferences) {

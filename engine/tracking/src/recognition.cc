@@ -311,7 +311,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
             os << " (the best: the " << o.runner_up << " at " << std::lround(100 * conf) << " %, " << beside
                << " readings beside it that it does not explain)";
           o.reason = os.str();
-          (*said).push_back(o);
+          said->push_back(o);
         }
         out.decide_s += Since(t2);
         continue;
@@ -382,7 +382,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         else
           rest.push_back(static_cast<int>(i));
       }
-      (*said).push_back(o);
+      said->push_back(o);
       // What the part does not explain: the object's other parts, a hand holding it, scatter.
       if (found_before + 1 < o_.max_parts_per_object && static_cast<int>(rest.size()) >= o_.min_object_points) {
         const Cloud left = cloud_of(cloud.points, rest);
@@ -400,7 +400,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     auto t3 = std::chrono::steady_clock::now();
     int explained = 0;
     double top = -1;
-    for (size_t i = first; i < (*said).size(); ++i) {
+    for (size_t i = first; i < said->size(); ++i) {
       if ((*said)[i].kind == RecognizedObject::Kind::kUnknown) continue;
       explained += (*said)[i].points;
       top = std::max(top, (*said)[i].box.max().z());
@@ -410,7 +410,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
       for (const Eigen::Vector3f& p : object.points) above += p.z() > top + o_.beside_m;
       const int rest = static_cast<int>(object.points.size()) - explained - above;
       if (rest > o_.max_unexplained * static_cast<double>(object.points.size())) {
-        for (size_t i = first; i < (*said).size(); ++i) {
+        for (size_t i = first; i < said->size(); ++i) {
           RecognizedObject& x = (*said)[i];
           if (x.kind == RecognizedObject::Kind::kUnknown) continue;
           std::ostringstream os;
@@ -428,10 +428,10 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
   std::vector<std::vector<RecognizedObject>> per(objects.size());
   for (size_t i = 0; i < objects.size(); ++i) recognise(objects[i], &per[i]);
 
-  // An object the split cut in two where the sensor read nothing between (a shaft lying tilted:
-  // its gear's rim and its rod, the gear's face too oblique to read): two near each other, one
-  // of them with something unknown in it, searched again as one; kept as one when its parts
-  // explain more of it than theirs did and nothing in it is unknown.
+  // An object the split cut in two where the sensor read nothing between (a cover lying tilted
+  // upside down, a shaft on its gear's rim with the gear's face too oblique to read): two near
+  // each other, one of them with something unknown in it, searched again as one; kept as one
+  // when its parts explain more of it than theirs did and nothing in it is unknown.
   auto explained = [](const std::vector<RecognizedObject>& v) {
     int n = 0;
     for (const RecognizedObject& o : v) n += o.kind == RecognizedObject::Kind::kUnknown ? 0 : o.points;
