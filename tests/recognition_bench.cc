@@ -589,25 +589,26 @@ int main(int argc, char** argv) {
       truth.push_back(h);
     }
     sim.SetHand(hand);
+    // Half a second of the still bench, pooled.
+    const auto first_t = t;
+    const auto first_frame = frame;
+    std::vector<DepthFrame> still;
+    for (int i = 0; i < kPooled; ++i) still.push_back(next_frame());
+    std::vector<const DepthFrame*> ptr;
+    for (const DepthFrame& x : still) ptr.push_back(&x);
     // How much of each part is in view: what the sensor sees of it in the scene against what an
-    // ideal sensor would see of it alone on the bench.
+    // ideal sensor would see of it alone on the bench (in the first of the still frames).
     {
-      DepthFrame in_scene = sim.RenderDepth(t, frame);
-      devices::CorrectDepth(rig, &in_scene);
+      const DepthFrame& in_scene = still.front();
       for (Placed& p : truth) {
         if (!p.part) continue;
         ideal.SetPartPose(p.name, p.pose);
-        const DepthFrame alone = ideal.RenderDepth(t, frame);
+        const DepthFrame alone = ideal.RenderDepth(first_t, first_frame);
         ideal.SetPartPose(p.name, away);
         const registration::Model& m = *models.at(p.name);
         p.visible = SeenPoints(m, p.pose, rig, in_scene) / std::max(1.0, 1.0 * SeenPoints(m, p.pose, rig, alone));
       }
     }
-    // Half a second of the still bench, pooled.
-    std::vector<DepthFrame> still;
-    for (int i = 0; i < kPooled; ++i) still.push_back(next_frame());
-    std::vector<const DepthFrame*> ptr;
-    for (const DepthFrame& x : still) ptr.push_back(&x);
     const DepthFrame f = StillDepth(ptr);
     last_truth = truth;
     last_frame = f;

@@ -104,7 +104,7 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
     devices::CorrectDepth(rig, &still.back());
   }
   for (const DepthFrame& x : still) pooled.push_back(&x);
-  const BenchRecognition r = recognizer.Recognize(StillDepth(pooled), 15);
+  const BenchRecognition r = recognizer.Recognize(StillDepth(pooled), static_cast<int>(pooled.size()));
   std::cout << "[ figures  ] " << r.clusters << " objects, " << r.foreground_points << " readings; segmentation "
             << r.segment_s * 1000 << " ms, search " << r.search_s * 1000 << " ms\n";
 
