@@ -22,6 +22,9 @@ packages=(
   clang libclang-rt-dev
   # part tracking and scanning: stock PCL from Debian
   libpcl-dev
+  # CAD: STEP and IGES through Open CASCADE's XDE readers; occt-misc has the real sample files
+  libocct-data-exchange-dev libocct-foundation-dev libocct-modeling-algorithms-dev
+  libocct-modeling-data-dev libocct-ocaf-dev occt-misc
   # sensors: OpenNI2 (Asus Xtion, Kinect v1)
   libopenni2-dev
   # the window-projector test: a virtual monitor (Xvfb) and a screen grab of it (xwd)

@@ -8,6 +8,7 @@
 #include <unordered_map>
 
 #include "mesh_loaders.h"
+#include "sar/assets/cad.h"
 #include "sar/core/error.h"
 
 namespace sar {
@@ -112,12 +113,19 @@ std::vector<Eigen::Vector3f> FeatureEdges(const Mesh& mesh, float crease_deg) {
   return lines;
 }
 
+bool MeshFileHasUnit(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".gltf" || ext == ".glb" || IsCadFile(path);
+}
+
 Mesh LoadMesh(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw InputError({path, 0, 0, ""}, "mesh file not found");
   std::string ext = fs::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (IsCadFile(path)) return LoadCad(path).Flatten();  // metres, primitives finished there
   Mesh mesh = (ext == ".gltf" || ext == ".glb") ? internal::LoadGltf(path)
               : ext == ".ply"                   ? internal::LoadPly(path)
                                                 : internal::LoadWithAssimp(path);

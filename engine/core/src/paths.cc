@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -61,6 +62,13 @@ std::string ReadFile(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+std::string DefaultCacheDir() {
+  if (const char* d = std::getenv("SAR_CACHE_DIR"); d && *d) return d;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::string(x) + "/sar";
+  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/sar";
+  return "out/cache";
 }
 
 }  // namespace sar

@@ -64,13 +64,6 @@ uint64_t Fingerprint(const rig::Rig& rig) {
 
 }  // namespace
 
-std::string DefaultCacheDir() {
-  if (const char* d = std::getenv("SAR_CACHE_DIR"); d && *d) return d;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::string(x) + "/sar";
-  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/sar";
-  return "out/cache";
-}
-
 std::string TwinCalibrationPath(const rig::Rig& rig, const std::string& cache_dir) {
   char name[64];
   std::snprintf(name, sizeof name, "twin_calibration_%016llx.yml", static_cast<unsigned long long>(Fingerprint(rig)));

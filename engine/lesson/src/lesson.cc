@@ -9,6 +9,7 @@
 #include <set>
 #include <sstream>
 
+#include "sar/assets/mesh.h"
 #include "sar/core/hash.h"
 #include "sar/core/paths.h"
 #include "sar/core/yaml.h"
@@ -264,13 +265,9 @@ struct Parser {
     return {p.rotation(), Position(n["translation"], p.translation())};
   }
 
-  // The default scale of a mesh: the lesson's units, except for glTF, whose unit is the metre by
-  // its specification.
-  double DefaultMeshScale(const std::string& mesh) const {
-    std::string ext = fs::path(mesh).extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-    return ext == ".glb" || ext == ".gltf" ? 1.0 : lesson.units_m;
-  }
+  // The default scale of a mesh: the lesson's units, except for glTF (metres by its
+  // specification) and STEP / IGES (which say their unit; they load in metres).
+  double DefaultMeshScale(const std::string& mesh) const { return MeshFileHasUnit(mesh) ? 1.0 : lesson.units_m; }
 
   // centre: [x, y] or [x, y, z] on the bench with rotation_deg about z, or a full pose.
   Placement ParsePlacement(const YamlNode& n) {

@@ -1,8 +1,8 @@
 #pragma once
 // Triangle meshes on the CPU, as loaded from files. Node transforms are applied at load time, so
 // a Mesh is a flat list of primitives in the mesh's own frame ("object"). Units: glTF is metres
-// by its specification; OBJ, PLY, STL, DAE and FBX carry no reliable unit and are taken as they
-// are (a scene gives a scale for millimetre files).
+// by its specification, STEP and IGES say theirs and load in metres; OBJ, PLY, STL, DAE and FBX
+// carry no reliable unit and are taken as they are (a scene gives a scale for millimetre files).
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -40,10 +40,14 @@ struct Mesh {
   Eigen::AlignedBox3f Bounds() const;
 };
 
-/// Loads .gltf/.glb (tinygltf) or .obj .ply .stl .dae .fbx and the other formats assimp reads.
-/// Throws InputError naming the file for a missing, truncated or corrupt file, or one without
-/// triangles. Never crashes on bad input that the underlying parsers reject.
+/// Loads .gltf/.glb (tinygltf), .step/.stp/.iges/.igs (Open CASCADE, sar/assets/cad.h: every
+/// part in the assembly's frame, metres, tessellated at 0.1 mm) or .obj .ply .stl .dae .fbx and
+/// the other formats assimp reads. Throws InputError naming the file for a missing, truncated or
+/// corrupt file, or one without triangles. Never crashes on bad input that the parsers reject.
 Mesh LoadMesh(const std::string& path);
+/// Whether the file's format fixes its unit, so its mesh loads in metres (glTF, STEP, IGES);
+/// other formats' numbers are in whatever unit the tool that wrote them used.
+bool MeshFileHasUnit(const std::string& path);
 
 /// Writes a binary glTF 2.0 (.glb) with positions, normals, vertex colours, texture coordinates,
 /// materials and their textures (embedded PNG).

@@ -24,4 +24,8 @@ std::string ReadFile(const std::string& path);
 /// `value` in decimal with leading zeros to at least `digits` digits (file names: pose_03).
 std::string ZeroPadded(uint64_t value, int digits);
 
+/// Where results worth keeping between runs go: $SAR_CACHE_DIR, else $XDG_CACHE_HOME/sar, else
+/// ~/.cache/sar.
+std::string DefaultCacheDir();
+
 }  // namespace sar

@@ -61,8 +61,6 @@ std::unique_ptr<FrameSource> OpenTwinRegistrationSource(const rig::Rig& rig);
 
 /// Where LoadCalibratedRig keeps `rig`'s twin calibration: named by everything that changes it.
 std::string TwinCalibrationPath(const rig::Rig& rig, const std::string& cache_dir = "");
-/// $SAR_CACHE_DIR, else $XDG_CACHE_HOME/sar, else ~/.cache/sar.
-std::string DefaultCacheDir();
 
 struct DepthSourceOptions {
   rig::OperatorScript script;   ///< simulated rig: what the scripted operator does on the bench
