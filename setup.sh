@@ -25,6 +25,8 @@ packages=(
   # CAD: STEP and IGES through Open CASCADE's XDE readers; occt-misc has the real sample files
   libocct-data-exchange-dev libocct-foundation-dev libocct-modeling-algorithms-dev
   libocct-modeling-data-dev libocct-ocaf-dev occt-misc
+  # a real STEP assembly not written here (FreeCAD's E and I ferrite cores), for the CAD demo lesson
+  freecad-common
   # sensors: OpenNI2 (Asus Xtion, Kinect v1)
   libopenni2-dev
   # the window-projector test: a virtual monitor (Xvfb) and a screen grab of it (xwd)

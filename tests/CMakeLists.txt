@@ -204,7 +204,8 @@ find_program(NODE_EXECUTABLE node)
 if(NODE_EXECUTABLE)
   add_test(NAME apps/gltf_validator COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/gltf_validate.js --strict
     ${PROJECT_BINARY_DIR}/test_output/scan_cli/full/scan.glb ${PROJECT_BINARY_DIR}/test_output/scan_cli/full/outline.glb
-    ${PROJECT_BINARY_DIR}/test_output/outline/outline.glb ${PROJECT_BINARY_DIR}/test_output/outline/outline_texture.glb)
+    ${PROJECT_BINARY_DIR}/test_output/outline/outline.glb ${PROJECT_BINARY_DIR}/test_output/outline/outline_texture.glb
+    ${PROJECT_SOURCE_DIR}/content/cad_demo/parts/e_core.glb ${PROJECT_SOURCE_DIR}/content/cad_demo/outlines/i_core.glb)
   set_tests_properties(apps/gltf_validator PROPERTIES FIXTURES_REQUIRED "scan_glb;outline_glb" SKIP_RETURN_CODE 2)
 endif()
 
@@ -213,6 +214,34 @@ add_executable(scan_bench scan_bench.cc)
 target_link_libraries(scan_bench PRIVATE sar::recon sar::sim opencv_core opencv_imgcodecs)
 target_compile_options(scan_bench PRIVATE ${SAR_WARNINGS})
 target_compile_definitions(scan_bench PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# From CAD to lesson (docs/cad.md): drafts from real STEP files not written here (FreeCAD's ferrite
+# core assembly, occt-misc's screw), the CAD demo lesson checked, previewed and taught on the twin.
+set(ferrite_step /usr/share/freecad/Mod/Idf/Idflibs/I22_2_5_16withEPL22_6_16.stp)
+add_test(NAME apps/sar_author_new_assembly
+  COMMAND sar author new --from ${ferrite_step} --out ${PROJECT_BINARY_DIR}/test_output/author_new/core --force)
+set_tests_properties(apps/sar_author_new_assembly PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "2 part\\(s\\).*step 1: [^\n]*in the fixture\n  step 2: [^\n]*from the left bin.*too small or thin for the depth sensor.*wrote [^\n]*lesson.yaml \\(3 steps\\)")
+add_test(NAME apps/sar_author_new_part
+  COMMAND sar author new --from /usr/share/opencascade/data/step/screw.step --out ${PROJECT_BINARY_DIR}/test_output/author_new/screw --force)
+set_tests_properties(apps/sar_author_new_part PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "1 part\\(s\\).*step 1: screw [^\n]*in the fixture.*wrote [^\n]*lesson.yaml \\(2 steps\\)")
+add_test(NAME apps/sar_author_new_wrong_unit
+  COMMAND sar author new --from /usr/share/opencascade/data/iges/hammer.iges --deviation-mm 5 --out ${PROJECT_BINARY_DIR}/test_output/author_new/hammer --force)
+set_tests_properties(apps/sar_author_new_wrong_unit PROPERTIES
+  PASS_REGULAR_EXPRESSION "hammer.iges: .*wrong unit.*--unit")
+add_test(NAME apps/sar_author_check_cad_demo COMMAND sar author check ${PROJECT_SOURCE_DIR}/content/cad_demo/lesson.yaml --rig sim)
+set_tests_properties(apps/sar_author_check_cad_demo PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "lesson.yaml: ok \\(3 steps, 0 problem")
+add_test(NAME apps/sar_author_preview_cad_demo
+  COMMAND sar author preview ${PROJECT_SOURCE_DIR}/content/cad_demo/lesson.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/preview_cad)
+set_tests_properties(apps/sar_author_preview_cad_demo PROPERTIES LABELS "gl" PASS_REGULAR_EXPRESSION "step_03_inspection.png.*contact_sheet.png")
+add_test(NAME lesson/schema_cad_demo COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_schema.py
+  ${PROJECT_SOURCE_DIR}/docs/lesson.schema.json ${PROJECT_SOURCE_DIR}/content/cad_demo/lesson.yaml)
+add_test(NAME apps/sar_teach_cad_demo
+  COMMAND sar teach ${PROJECT_SOURCE_DIR}/content/cad_demo/lesson.yaml --rig sim --out ${PROJECT_BINARY_DIR}/test_output/teach_cad
+          --render-fps 4 --camera-fps 0.5 --fresh)
+set_tests_properties(apps/sar_teach_cad_demo PROPERTIES LABELS "gl"
+  PASS_REGULAR_EXPRESSION "laid out for the lesson: 2 parts, 2 bins.*step 3/3  inspection.*lesson complete after")
 
 # The simulated rig's calibration, made on its twin as `calibration: auto` does on first use, into
 # the build folder's cache: every test on the simulated rig then reads it (SAR_CACHE_DIR).

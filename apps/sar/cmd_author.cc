@@ -7,7 +7,9 @@
 #include <thread>
 
 #include "commands.h"
+#include "sar/assets/cad.h"
 #include "sar/assets/image.h"
+#include "sar/author/draft.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "sar/devices/devices.h"
@@ -64,8 +66,23 @@ void PrintProblems(const std::vector<lesson::Problem>& problems, bool json) {
 class AuthorCommand final : public Command {
  public:
   explicit AuthorCommand(CLI::App& app) {
-    cli = app.add_subcommand("author", "Check and preview assembly lessons (lesson.yaml)");
+    cli = app.add_subcommand("author", "Draft, check and preview assembly lessons (lesson.yaml)");
     cli->require_subcommand(1);
+    new_ = cli->add_subcommand(
+        "new", "Draft a lesson from a STEP or IGES assembly: one step per part, bottom-up (docs/cad.md)");
+    new_->add_option("--from", from_, "The CAD file (.step, .stp, .iges, .igs)")->required();
+    new_->add_option("-o,--out", out_, "The lesson's folder to write (lesson.yaml, parts/, outlines/, images/)")
+        ->required();
+    new_->add_option("--unit", unit_, "The file's true length unit when it says a wrong one (mm, cm, m, inch, ...)");
+    new_->add_option("--deviation-mm", deviation_mm_, "Largest distance of the meshes from the true surfaces")
+        ->check(CLI::Range(0.001, 50.0))
+        ->capture_default_str();
+    new_->add_flag("--subassemblies", subassemblies_, "One step per sub-assembly of the top level, not per part");
+    new_->add_option("--base", base_, "The part the fixture holds (name or path in the tree; default: the largest)");
+    new_->add_option("--up", up_, "The assembly's up axis in the CAD frame: x, y, z, -x, -y, -z")
+        ->capture_default_str();
+    new_->add_flag("--force", force_, "Write into a folder that already holds a lesson.yaml");
+    new_->add_option("--platform", platform_, "auto, egl or osmesa (the step pictures)")->capture_default_str();
     check_ =
         cli->add_subcommand("check", "Check a lesson: every problem with file:line:column and key; exit 1 on errors");
     check_->add_option("lesson", lesson_, "Lesson file")->required();
@@ -92,9 +109,60 @@ class AuthorCommand final : public Command {
     preview_->add_option("--platform", platform_, "auto, egl or osmesa")->capture_default_str();
   }
 
-  int Run() override { return check_->parsed() ? Check() : Preview(); }
+  int Run() override {
+    if (new_->parsed()) return New();
+    return check_->parsed() ? Check() : Preview();
+  }
 
  private:
+  int New() {
+    if (!force_ && fs::exists(out_ + "/lesson.yaml"))
+      throw InputError({out_ + "/lesson.yaml", 0, 0, "--out"},
+                       "a lesson is already there: give another folder, or --force to replace it");
+    CadOptions cad;
+    cad.deviation_mm = deviation_mm_;
+    if (!unit_.empty()) {
+      cad.unit_m = CadUnitMetres(unit_);
+      if (cad.unit_m <= 0)
+        throw InputError({"", 0, 0, "--unit"}, "not a length unit: '" + unit_ + "' (mm, cm, m, inch)");
+    }
+    std::cout << "sar author: reading " << from_ << "\n" << std::flush;
+    const CadAssembly a = LoadCad(from_, cad);
+    std::cout << "sar author: " << a.format << ", unit " << a.unit << ", " << a.Leaves().size() << " part(s), "
+              << a.TriangleCount() << " triangles at " << deviation_mm_ << " mm"
+              << (a.from_cache ? " (cached)"
+                               : " (read " + Fixed(a.read_s, 2) + " s, tessellated " + Fixed(a.mesh_s, 2) + " s)")
+              << "\n";
+    author::DraftOptions options;
+    options.out_dir = out_;
+    options.subassemblies = subassemblies_;
+    options.base = base_;
+    options.up = up_;
+    auto platform = gfx::CreatePlatform({gfx::ParsePlatformKind(platform_)});
+    SceneRenderer renderer(*platform);
+    const author::Draft draft = author::DraftLesson(a, options, &renderer);
+    for (size_t i = 0; i < draft.parts.size(); ++i)
+      std::cout << "  step " << i + 1 << ": " << draft.parts[i].name << " (" << draft.parts[i].path << ")"
+                << (i == 0                       ? ", in the fixture"
+                    : draft.parts[i].bin.empty() ? ""
+                                                 : ", from the " + draft.parts[i].bin + " bin")
+                << "\n";
+    for (const std::string& n : draft.notes) std::cout << "sar author: note: " << n << "\n";
+    // The draft is checked as `sar author check --rig sim` would.
+    std::vector<lesson::Problem> problems;
+    const lesson::Lesson l = lesson::LoadLesson(draft.lesson, &problems);
+    if (!lesson::HasErrors(problems)) {
+      const rig::Rig rig = devices::LoadCalibratedRig("sim");
+      const View projector = rig::ProjectorView(rig), depth = rig::DepthView(rig);
+      lesson::CheckLesson(l, {&projector, &depth}, &problems);
+    }
+    PrintProblems(problems, false);
+    std::cout << "sar author: wrote " << draft.lesson << " (" << l.steps.size() << " steps); next:\n"
+              << "  sar author preview " << draft.lesson << " --rig sim --out " << out_ << "/preview\n"
+              << "  sar teach " << draft.lesson << " --rig sim\n";
+    return lesson::HasErrors(problems) ? 1 : 0;
+  }
+
   int Check() {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson l = lesson::LoadLesson(lesson_, &problems);
@@ -213,8 +281,19 @@ class AuthorCommand final : public Command {
     std::cout.flush();
   }
 
-  CLI::App *check_ = nullptr, *preview_ = nullptr;
+  static std::string Fixed(double v, int digits) {
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os.precision(digits);
+    os << v;
+    return os.str();
+  }
+
+  CLI::App *new_ = nullptr, *check_ = nullptr, *preview_ = nullptr;
   std::string lesson_, rig_, out_ = "out/preview", only_step_, platform_ = "auto";
+  std::string from_, unit_, base_, up_ = "z";
+  double deviation_mm_ = 0.1;
+  bool subassemblies_ = false, force_ = false;
   double time_s_ = 0.5, watch_for_s_ = 0, top_px_per_mm_ = 1.0;
   bool json_ = false, camera_ = false, watch_ = false, top_ = false;
 };

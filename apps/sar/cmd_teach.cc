@@ -3,12 +3,15 @@
 #include <poll.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <map>
 
 #include "commands.h"
+#include "sar/assets/mesh.h"
 #include "sar/core/error.h"
 #include "sar/devices/devices.h"
 #include "sar/lesson/compose.h"
@@ -67,6 +70,74 @@ std::string UnitFolder(const std::string& out, int unit, const std::string& seri
   std::string folder = name;
   for (int run = 2; std::filesystem::exists(folder); ++run) folder = name + "_run" + std::to_string(run);
   return folder;
+}
+
+// A simulated bench the lesson was not made for (a lesson drafted from CAD, say) is stocked from
+// the lesson, as an engineer lays out a bench for it: its bins where the layout has them, the
+// parts that stand on the bench (the base part) where the lesson says, and the parts it puts on
+// in their bins, side by side along the bin's width, each the way up it is assembled. A part
+// without a bin lies at the front of the bench. Nothing of the twin reaches the runtime: it still
+// knows the bench only through its sensors. Returns how many parts were stocked (0: the twin's
+// own bench is kept, as for the demo lesson, whose parts it has).
+int StockTwinFromLesson(const lesson::Lesson& lesson, rig::Rig* rig) {
+  bool missing = false;
+  for (const lesson::Part& p : lesson.parts) {
+    if (p.mesh.empty()) continue;
+    const bool has = std::any_of(
+        rig->scene.parts.begin(), rig->scene.parts.end(), [&](const rig::SimPart& s) { return s.name == p.name; });
+    missing = missing || !has;
+  }
+  if (!missing) return 0;
+  rig::SimScene& scene = rig->scene;
+  scene.parts.clear();
+  scene.bins.clear();
+  for (const lesson::Bin& b : lesson.bins) {
+    rig::SimBin bin;
+    bin.name = b.name;
+    bin.workbench_from_bin = b.placement.workbench_from_panel;
+    bin.size_m = {b.placement.size_mm.x() / 1000, b.placement.size_mm.y() / 1000, b.height_mm / 1000};
+    scene.bins.push_back(bin);
+  }
+  std::map<std::string, int> in_bin, placed_in_bin;
+  for (const lesson::Part& p : lesson.parts)
+    if (!p.mesh.empty() && !p.bin.empty()) ++in_bin[p.bin];
+  int loose = 0;
+  for (const lesson::Part& p : lesson.parts) {
+    if (p.mesh.empty()) continue;
+    rig::SimPart s;
+    s.name = p.name;
+    s.mesh = p.mesh;
+    s.scale = p.scale;
+    const Mesh mesh = LoadMesh(p.mesh);
+    if (!mesh.materials.empty()) {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (const MeshMaterial& m : mesh.materials) c += m.base_color.head<3>().cast<double>();
+      s.albedo = (c / static_cast<double>(mesh.materials.size())).cwiseMax(0.15).cwiseMin(0.85);
+    }
+    // The way up it goes on: the bench's turn of the part where the lesson has it.
+    const Pose upright(p.workbench_from_part.rotation(), Eigen::Vector3d::Zero());
+    const auto bin =
+        std::find_if(lesson.bins.begin(), lesson.bins.end(), [&](const lesson::Bin& b) { return b.name == p.bin; });
+    if (!p.assembled) {
+      s.workbench_from_object = p.workbench_from_part;  // stands where the lesson has it (the fixture)
+    } else if (bin != lesson.bins.end()) {
+      const int n = in_bin[p.bin], k = placed_in_bin[p.bin]++;
+      const double width = bin->placement.size_mm.x() / 1000;
+      s.in_bin = p.bin;
+      s.workbench_from_object = Pose(upright.rotation(), {(k - (n - 1) / 2.0) * width / n, 0, 0});
+    } else {
+      // On the bench at the front, lowest point on it, side by side.
+      const Eigen::AlignedBox3f box = mesh.Bounds();
+      Eigen::AlignedBox3d turned;
+      for (int c = 0; c < 8; ++c)
+        turned.extend(upright * (box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c)).cast<double>() * p.scale));
+      const Eigen::Vector3d at(-0.25 + 0.12 * loose++, -0.12, 0);
+      s.workbench_from_object =
+          Pose(upright.rotation(), at - Eigen::Vector3d(turned.center().x(), turned.center().y(), turned.min().z()));
+    }
+    scene.parts.push_back(s);
+  }
+  return static_cast<int>(scene.parts.size());
 }
 
 class TeachCommand final : public Command {
@@ -131,7 +202,12 @@ class TeachCommand final : public Command {
   int Run() override {
     std::vector<lesson::Problem> problems;
     const lesson::Lesson lesson = lesson::LoadLesson(lesson_path_, &problems);
-    const rig::Rig rig = devices::LoadCalibratedRig(rig_);
+    rig::Rig rig = devices::LoadCalibratedRig(rig_);
+    if (rig.depth.driver == "sim" && !lesson::HasErrors(problems)) {
+      if (const int n = StockTwinFromLesson(lesson, &rig))
+        std::cout << "sar teach: the simulated bench is laid out for the lesson: " << n << " parts, "
+                  << rig.scene.bins.size() << " bins (it has none of the lesson's parts of its own)\n";
+    }
     std::vector<session::Mistake> mistakes;
     if (!mistakes_path_.empty()) {
       if (rig.depth.driver != "sim")

@@ -27,6 +27,11 @@ namespace {
 // A bin's inside (the simulated rig's and the demo lesson's: 140 x 100 mm, walls 40 mm high),
 // less a margin for the hand's fingers.
 constexpr double kBinInsideX = 0.120, kBinInsideY = 0.080;
+// The least a part must add to what the depth sensor sees for a step to end on it: its footprint
+// on the bench (as assembled) and its height there. A thinner or smaller part (a 2.5 mm ferrite
+// plate, a washer) changes the depth image by little more than the sensor's noise at a bench's
+// distance; its step ends on the button, and the draft says so.
+constexpr double kVerifiableFootprintM2 = 0.020 * 0.020, kVerifiableHeightM = 0.004;
 
 Pose ToPose(const Eigen::Isometry3d& x) { return Pose(Eigen::Matrix3d(x.linear()), x.translation()); }
 Eigen::Isometry3d ToIsometry(const Pose& p) { return Eigen::Isometry3d(p.Matrix()); }
@@ -58,6 +63,29 @@ std::string MakeName(const std::string& s) {
   return out.empty() ? "part" : out;
 }
 
+// What the author and the operator will call a unit: the instance's name, else its product's,
+// else the file's (with a number when the file has several parts). Names that only number an
+// instance (Open CASCADE's writer leaves its NAUO's id, "1") and placeholder product names ("the
+// product name", the writer's own name) say nothing.
+bool Telling(const std::string& name) {
+  if (name.empty() ||
+      std::all_of(name.begin(), name.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
+    return false;
+  std::string lower = name;
+  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+  for (const char* placeholder : {"the product name", "open cascade step translator", "unknown", "noname", "part"})
+    if (lower.rfind(placeholder, 0) == 0) return false;
+  return true;
+}
+
+std::string UnitName(const CadAssembly& cad, int unit, size_t units) {
+  const CadNode& n = cad.nodes[static_cast<size_t>(unit)];
+  if (Telling(n.name)) return n.name;
+  if (Telling(n.product)) return n.product;
+  const std::string stem = fs::path(cad.source).stem().string();
+  return units == 1 ? stem : stem + "_" + (n.name.empty() ? std::to_string(unit) : n.name);
+}
+
 std::string Label(const std::string& name) {
   std::string s = name;
   std::replace(s.begin(), s.end(), '_', ' ');
@@ -85,7 +113,7 @@ std::string Numbers(std::initializer_list<double> v, int digits) {
 }
 
 std::string PoseYaml(const Pose& p) {
-  const Eigen::Vector3d t = p.translation();
+  const Eigen::Vector3d& t = p.translation();
   const Eigen::Quaterniond q = p.rotation().w() < 0 ? Eigen::Quaterniond(-p.rotation().coeffs()) : p.rotation();
   std::string s = "{translation: " + Numbers({t.x(), t.y(), t.z()}, 6);
   if (q.angularDistance(Eigen::Quaterniond::Identity()) > 1e-9)
@@ -216,7 +244,7 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
     for (int u : units) {
       const CadNode& n = cad.nodes[static_cast<size_t>(u)];
       if (n.name == options.base || n.product == options.base || cad.Path(u) == options.base ||
-          MakeName(n.name) == options.base)
+          MakeName(UnitName(cad, u, units.size())) == options.base)
         base = u;
     }
     if (base < 0) {
@@ -258,8 +286,9 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
     const CadNode& n = cad.nodes[static_cast<size_t>(u)];
     DraftPart p;
     p.path = cad.Path(u);
-    p.name = MakeName(n.name);
-    for (int k = 2; !names.insert(p.name).second; ++k) p.name = MakeName(n.name) + "_" + std::to_string(k);
+    const std::string said = MakeName(UnitName(cad, u, order.size()));
+    p.name = said;
+    for (int k = 2; !names.insert(p.name).second; ++k) p.name = said + "_" + std::to_string(k);
     p.mesh = "parts/" + p.name + ".glb";
     p.outline = "outlines/" + p.name + ".glb";
     p.base_from_part = ToPose(base_node.assembly_from_node.inverse() * n.assembly_from_node);
@@ -267,8 +296,8 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
     mesh.source = options.out_dir + "/" + p.mesh;
     p.size_m = mesh.Bounds().sizes().cast<double>();
     SaveGlb(options.out_dir + "/" + p.mesh, mesh);
-    // The inspection outline (sar outline's): finer edges on small parts, at most ~200k
-    // triangles on large ones.
+    // The inspection outline (sar outline's): edges a 25th of the part's size or finer, and
+    // some 20k triangles at most, so that a small part's outline stays a few hundred kB.
     recon::OutlineOptions outline;
     double area = 0;
     for (const MeshPrimitive& q : mesh.primitives)
@@ -277,7 +306,7 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
                           .cross(q.positions[q.indices[t + 2]] - q.positions[q.indices[t]])
                           .norm();
     const double size = p.size_m.maxCoeff();
-    outline.max_edge_m = std::clamp(std::max(size / 60, std::sqrt(area / 1e5)), 0.0003, 0.02);
+    outline.max_edge_m = std::clamp(std::max(size / 25, std::sqrt(area / 1e4)), 0.0005, 0.02);
     outline.radius_m = std::clamp(size / 25, 0.001, 0.02);
     SaveGlb(options.out_dir + "/" + p.outline,
             recon::ToMesh(recon::ComputeOutline(mesh, outline), p.name + "_outline"));
@@ -293,6 +322,19 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
             std::to_string(static_cast<int>(p.size_m.y() * 1000)) + " mm): it has no bin; say where it lies");
       }
     }
+    // Can the depth sensor see it in place? Its box as assembled, on the bench.
+    const Eigen::AlignedBox3d on_bench =
+        BoxIn(mesh, workbench_from_assembly * cad.nodes[static_cast<size_t>(u)].assembly_from_node);
+    p.verifiable = on_bench.sizes().x() * on_bench.sizes().y() >= kVerifiableFootprintM2 &&
+                   on_bench.sizes().z() >= kVerifiableHeightM;
+    if (u == base && !p.verifiable)
+      draft.notes.push_back(p.name + " is too small for the depth sensor to find: it is not tracked (track: false)");
+    if (u != base && !p.verifiable)
+      draft.notes.push_back(p.name + " is too small or thin for the depth sensor to see it in place (" +
+                            std::to_string(static_cast<int>(std::lround(on_bench.sizes().x() * 1000))) + " x " +
+                            std::to_string(static_cast<int>(std::lround(on_bench.sizes().y() * 1000))) + " x " +
+                            std::to_string(static_cast<int>(std::lround(on_bench.sizes().z() * 1000))) +
+                            " mm on the bench): its step ends on the button");
     draft.parts.push_back(p);
     meshes.push_back(std::move(mesh));
   }
@@ -327,7 +369,8 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
 
   // The lesson.
   const DraftPart& b = draft.parts.front();
-  std::string product = cad.nodes[static_cast<size_t>(roots.front())].name;
+  const CadNode& root = cad.nodes[static_cast<size_t>(roots.front())];
+  std::string product = Telling(root.name) ? root.name : Telling(root.product) ? root.product : "";
   if (product.empty()) product = fs::path(cad.source).stem().string();
   std::ostringstream y;
   y << "# Drafted by `sar author new` from " << cad.source << " (" << cad.format << ", unit " << cad.unit
@@ -353,6 +396,9 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
   y << "\nparts:\n"
     << "  # The base part, where the fixture holds it; the fixture itself, a frame never tracked.\n"
     << "  - name: " << b.name << "\n    mesh: " << b.mesh
+    << (b.verifiable ? ""
+                     : "\n    # Too small for the depth sensor to find: what is drawn on it stays where the fixture "
+                       "holds it.\n    track: false")
     << "\n    workbench_from_part: " << PoseYaml(workbench_from_base)
     << "\n  - name: fixture\n    track: false\n    workbench_from_part: " << PoseYaml(workbench_from_base) << "\n"
     << "  # The parts, where the assembly has them on the base part.\n";
@@ -384,7 +430,8 @@ Draft DraftLesson(const CadAssembly& cad, const DraftOptions& options, SceneRend
       << "    highlights:\n      - {kind: box, relative_to: " << b.name
       << ", pose: {translation: " << Numbers({c.x(), c.y(), c.z()}, 6)
       << "}, size_mm: " << Numbers({s.x(), s.y(), s.z()}, 1) << ", color: [1.0, 0.8, 0.1]}\n"
-      << "    confirm: {part: " << p.name << ", within_mm: 2, within_deg: 4}\n";
+      << (p.verifiable ? "    confirm: {part: " + p.name + ", within_mm: 2, within_deg: 4}\n"
+                       : "    # Too small or thin for the depth sensor to see it in place: the step ends on \">\".\n");
   }
   y << "\n  - id: inspection\n    title: "
     << Quoted(std::to_string(draft.parts.size() + 1) + ". Inspect the " + product)

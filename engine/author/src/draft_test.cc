@@ -15,6 +15,7 @@
 #include <XCAFDoc_DocumentTool.hxx>
 #include <XCAFDoc_ShapeTool.hxx>
 #include <filesystem>
+#include <fstream>
 
 #include "sar/assets/image.h"
 #include "sar/assets/mesh.h"
@@ -133,6 +134,40 @@ TEST(Draft, StepsBottomUpWithPosesRelativeToTheBaseAndALessonThatChecksAndRender
   // The outlines load: edges green, faces dark.
   const Mesh outline = LoadMesh(options.out_dir + "/" + draft.parts[0].outline);
   EXPECT_GT(outline.TriangleCount(), plate.TriangleCount());
+}
+
+// A lesson may name the STEP file itself wherever it names a mesh: read in the unit it says.
+TEST(Draft, ALessonMayNameAStepFileAsAMesh) {
+  const std::string dir = Out("step_lesson");
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy_file(WriteStack(), dir + "/stack.step", std::filesystem::copy_options::overwrite_existing);
+  std::ofstream(dir + "/lesson.yaml") << R"(version: 1
+meta: {title: A STEP file as a mesh, language: en}
+layout:
+  panels:
+    - {name: text, kind: text, centre: [-0.3, 0.35], size_mm: [260, 200], text_mm: 13}
+  buttons:
+    - {name: next, action: next, centre: [0.1, 0.05], size_mm: [30, 30]}
+parts:
+  - {name: stack, mesh: stack.step, workbench_from_part: {translation: [0, 0.2, 0]}}
+steps:
+  - id: look
+    title: Look
+    models:
+      - {mesh: stack.step, relative_to: stack, shading: outline}
+)";
+  std::vector<lesson::Problem> problems;
+  const lesson::Lesson l = lesson::LoadLesson(dir + "/lesson.yaml", &problems);
+  lesson::CheckLesson(l, {}, &problems);
+  for (const auto& p : problems) std::cout << "[ problem  ] " << p.ToString() << "\n";
+  ASSERT_FALSE(lesson::HasErrors(problems));
+  // Millimetres in the file, metres here: the 80 x 60 mm plate turned, 56 mm high in all.
+  EXPECT_EQ(l.parts.at(0).scale, 1.0);
+  const Eigen::Vector3f size = LoadMesh(l.parts.at(0).mesh).Bounds().sizes();
+  EXPECT_NEAR(size.x(), 0.060f, 1e-6f);
+  EXPECT_NEAR(size.y(), 0.080f, 1e-6f);
+  EXPECT_NEAR(size.z(), 0.056f, 1e-6f);
+  EXPECT_EQ(l.steps.at(0).models.at(0).scale, 1.0);
 }
 
 TEST(Draft, ABaseThatNamesNoPartIsAnErrorListingTheParts) {

@@ -199,6 +199,17 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
         }
       }
     }
+    auto carry = [&](const std::string& part, const Pose& to, bool back) {
+      rig::Carry c;
+      c.part = part;
+      c.start_s = t;
+      c.to = to;
+      c.back = back;
+      plan.script.carries.push_back(c);
+      plan.script.hand.push_back({c.EndS(), kAway});  // the hand's own path resumes away
+      t = c.EndS() + 0.1;
+      return c;
+    };
     int target;
     std::string how;
     if (!jump_button.empty()) {
@@ -217,17 +228,6 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
       for (const Mistake& m : mistakes)
         if (m.step == s.id && !mistaken.count(s.id)) mistake = &m;
       if (mistake) mistaken.insert(s.id);
-      auto carry = [&](const std::string& part, const Pose& to, bool back) {
-        rig::Carry c;
-        c.part = part;
-        c.start_s = t;
-        c.to = to;
-        c.back = back;
-        plan.script.carries.push_back(c);
-        plan.script.hand.push_back({c.EndS(), kAway});  // the hand's own path resumes away
-        t = c.EndS() + 0.1;
-        return c;
-      };
       const bool skip = mistake && mistake->kind == Mistake::Kind::kSkip;
       for (size_t k = 0; k < places.size() && !skip; ++k) {
         const auto& [part, to] = places[k];
@@ -313,6 +313,16 @@ OperatorPlan PlanOperator(const lesson::Lesson& lesson,
       }
       target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
     } else {
+      // A step that ends on the button but draws a part's own mesh where the part goes (a part
+      // too small for the depth sensor to check, in a drafted lesson): the operator puts that
+      // part there first.
+      for (const lesson::Model& m : s.models)
+        for (const lesson::Part& p : lesson.parts)
+          if (p.assembled && !p.bin.empty() && p.mesh == m.mesh && m.relative_to == p.assembled->relative_to &&
+              TranslationError(m.parent_from_model, p.assembled->parent_from_part) < 1e-4 &&
+              RotationErrorRad(m.parent_from_model, p.assembled->parent_from_part) < 1e-3 &&
+              placed.insert(p.name).second)
+            carry(p.name, p.workbench_from_part, false);
       press(s.confirm.button);
       target = !s.next.empty() ? lesson.StepIndex(s.next) : step + 1;
     }

@@ -43,6 +43,9 @@ struct DraftPart {
   Pose base_from_part;  ///< its assembled pose relative to the base part
   Eigen::Vector3d size_m = Eigen::Vector3d::Zero();
   std::string bin;  ///< "" for the base part and parts too big for a bin
+  /// Big enough for the depth sensor to see it in place: its step ends on a part-at-pose check
+  /// (else on the button).
+  bool verifiable = true;
 };
 
 struct Draft {
