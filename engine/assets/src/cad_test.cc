@@ -7,6 +7,7 @@
 
 #include <BRepBndLib.hxx>
 #include <BRepBuilderAPI_MakeEdge.hxx>
+#include <BRepBuilderAPI_MakeFace.hxx>
 #include <BRepGProp.hxx>
 #include <BRepPrimAPI_MakeBox.hxx>
 #include <BRepPrimAPI_MakeCylinder.hxx>
@@ -34,6 +35,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <gp_Pln.hxx>
 #include <map>
 #include <set>
 
@@ -451,7 +453,20 @@ TEST(Cad, BrokenAndOddFilesGiveAClearErrorNamingTheFile) {
     std::cout << "[ message  ] an edge only: " << e << "\n";
     EXPECT_NE(e.find("no surface"), std::string::npos) << e;
   }
-  // A real IGES file far too big for its unit (a hammer 39 m long), and the same bounded in time.
+  // A part with no solid but a surface: one square face, 40 x 30 mm. A correct, open mesh.
+  {
+    const std::string path = Out("face_only.step");
+    WriteStep(BRepBuilderAPI_MakeFace(gp_Pln(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1)), 0, 40, 0, 30).Face(), path);
+    const CadAssembly a = LoadCad(path, Fresh());
+    ASSERT_EQ(a.shapes.size(), 1u);
+    EXPECT_EQ(a.shapes[0].solids, 0);
+    EXPECT_FALSE(a.shapes[0].closed);
+    const Eigen::Vector3f size = a.Flatten().Bounds().sizes();
+    EXPECT_NEAR(size.x(), 0.040f, 1e-6f);
+    EXPECT_NEAR(size.y(), 0.030f, 1e-6f);
+    EXPECT_EQ(size.z(), 0.0f);
+  }
+  // A real IGES file far too big for its unit (a hammer 38 m long), and the same bounded in time.
   const std::string hammer = kOcctData + "/iges/hammer.iges";
   if (std::filesystem::exists(hammer)) {
     const std::string e = ErrorOf(hammer, Fresh(5.0));

@@ -136,6 +136,56 @@ TEST(Draft, StepsBottomUpWithPosesRelativeToTheBaseAndALessonThatChecksAndRender
   EXPECT_GT(outline.TriangleCount(), plate.TriangleCount());
 }
 
+// --subassemblies: a plate and a sub-assembly of two posts give two steps, the pair's GLB both posts.
+TEST(Draft, OneStepPerSubAssemblyOfTheTopLevel) {
+  Message::DefaultMessenger()->ChangePrinters().Clear();
+  const std::string path = Out("plate_and_pair.step");
+  {
+    Handle(TDocStd_Document) doc;
+    XCAFApp_Application::GetApplication()->NewDocument("MDTV-XCAF", doc);
+    Handle(XCAFDoc_ShapeTool) st = XCAFDoc_DocumentTool::ShapeTool(doc->Main());
+    const TDF_Label top = st->NewShape(), pair = st->NewShape();
+    TDataStd_Name::Set(top, "bench_jig");
+    TDataStd_Name::Set(pair, "post_pair");
+    const TDF_Label plate = st->AddShape(BRepPrimAPI_MakeBox(80, 60, 10).Shape(), false);
+    const TDF_Label post = st->AddShape(BRepPrimAPI_MakeCylinder(6, 40).Shape(), false);
+    TDataStd_Name::Set(plate, "plate");
+    TDataStd_Name::Set(post, "post");
+    gp_Trsf a, b, up, shift;
+    a.SetTranslation(gp_Vec(0, 1, 0));
+    b.SetTranslation(gp_Vec(30, 0, 0));
+    up.SetTranslation(gp_Vec(20, 30, 10));
+    shift.SetTranslation(gp_Vec(1, 0, 0));
+    TDataStd_Name::Set(st->AddComponent(pair, post, TopLoc_Location(a)), "post_a");
+    TDataStd_Name::Set(st->AddComponent(pair, post, TopLoc_Location(b)), "post_b");
+    TDataStd_Name::Set(st->AddComponent(top, plate, TopLoc_Location(shift)), "plate");
+    TDataStd_Name::Set(st->AddComponent(top, pair, TopLoc_Location(up)), "posts");
+    st->UpdateAssemblies();
+    STEPCAFControl_Writer writer;
+    writer.SetNameMode(true);
+    ASSERT_TRUE(writer.Transfer(doc, STEPControl_AsIs));
+    ASSERT_EQ(writer.Write(path.c_str()), IFSelect_RetDone);
+  }
+  CadOptions cad_options;
+  cad_options.use_cache = false;
+  const CadAssembly cad = LoadCad(path, cad_options);
+  DraftOptions options;
+  options.out_dir = Out("pair");
+  EXPECT_EQ(DraftLesson(cad, options, nullptr).parts.size(), 3u);  // per part: plate, post_a, post_b
+  options.subassemblies = true;
+  const Draft draft = DraftLesson(cad, options, nullptr);
+  ASSERT_EQ(draft.parts.size(), 2u);
+  EXPECT_EQ(draft.parts[0].name, "plate");
+  EXPECT_EQ(draft.parts[1].name, "posts");
+  // Both posts in the pair's mesh, in the pair's frame: x from -6 to 36 mm, 40 mm high.
+  const Eigen::AlignedBox3f box = LoadMesh(options.out_dir + "/" + draft.parts[1].mesh).Bounds();
+  EXPECT_NEAR(box.min().x(), -0.006f, 1e-5f);
+  EXPECT_NEAR(box.max().x(), 0.036f, 1e-5f);
+  EXPECT_NEAR(box.sizes().z(), 0.040f, 1e-5f);
+  // On the plate where the file has it: the plate is moved 1 mm along x, the pair at (20, 30, 10).
+  EXPECT_LT((draft.parts[1].base_from_part.translation() - Eigen::Vector3d(0.019, 0.030, 0.010)).norm(), 1e-9);
+}
+
 // A lesson may name the STEP file itself wherever it names a mesh: read in the unit it says.
 TEST(Draft, ALessonMayNameAStepFileAsAMesh) {
   const std::string dir = Out("step_lesson");
