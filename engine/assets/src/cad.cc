@@ -912,6 +912,18 @@ CadAssembly LoadCad(const std::string& path, const CadOptions& options) {
                   a.unit.empty() ? "none given" : a.unit.c_str());
     throw InputError(where, s);
   }
+  // A part a few deviations across is all chords: it is either tiny or in a wrong unit.
+  if (size * 1000 < 10 * options.deviation_mm) {
+    char s[240];
+    std::snprintf(s,
+                  sizeof s,
+                  "the %s is only %.3g mm across, against a deviation of %.3g mm: is its unit (%s) right? (--unit)",
+                  a.Leaves().size() > 1 ? "assembly" : "part",
+                  size * 1000,
+                  options.deviation_mm,
+                  a.unit.empty() ? "none given" : a.unit.c_str());
+    a.warnings.emplace_back(s);
+  }
   if (!have && options.use_cache) {
     try {
       WriteFileAtomically(cached, Serialize(a));

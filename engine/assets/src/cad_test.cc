@@ -371,6 +371,28 @@ TEST(Cad, RealFilesFromOcctMiscAgreeWithOcctsOwnReading) {
   }
 }
 
+// occt-misc's bearing.iges: surfaces (no solid), 0.1 mm across in the millimetres it says. A mesh
+// with a warning that the unit looks wrong; in metres, a 101 x 122 x 31 mm bearing.
+TEST(Cad, AnIgesFileOfSurfacesInAUnitThatLooksWrong) {
+  const std::string path = kOcctData + "/iges/bearing.iges";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "occt-misc is not installed (./setup.sh)";
+  const CadAssembly as_said = LoadCad(path, Fresh());
+  EXPECT_EQ(as_said.format, "IGES");
+  ASSERT_FALSE(as_said.warnings.empty());
+  EXPECT_NE(as_said.warnings.back().find("is its unit"), std::string::npos) << as_said.warnings.back();
+  CadOptions metres = Fresh();
+  metres.unit_m = 1.0;
+  metres.deviation_mm = 1.0;  // a 12 cm part: at 0.1 mm it is 2.4 million triangles and 18 s
+  const CadAssembly a = LoadCad(path, metres);
+  const Eigen::Vector3f size = a.Flatten().Bounds().sizes();
+  std::cout << "[ figures  ] bearing.iges in metres: " << size.transpose() * 1000 << " mm, " << a.TriangleCount()
+            << " triangles\n";
+  EXPECT_NEAR(size.x(), 0.101f, 0.001f);
+  EXPECT_NEAR(size.y(), 0.122f, 0.001f);
+  for (const std::string& w : a.warnings) EXPECT_EQ(w.find("is its unit"), std::string::npos) << w;
+  for (const CadShape& s : a.shapes) EXPECT_EQ(s.solids, 0);
+}
+
 // The timing figure: linkrods.step at 0.1 and 0.5 mm, read fresh (no cache).
 TEST(Cad, LinkrodsImportTimeAndTrianglesAtTwoDeviations) {
   const std::string path = kOcctData + "/step/linkrods.step";
