@@ -52,6 +52,10 @@ class ScanCommand final : public Command {
     cli->add_option("--max-frames", max_frames_, "Replay or live: stop after this many frames")->capture_default_str();
     cli->add_option("--record", record_, "Also record the frames here (a replay rig's uri)");
     cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
+    cli->add_flag("--poisson",
+                  options_.poisson,
+                  "Deliver Poisson's smooth mesh (its base filled under the whole shadow of the part) instead of the "
+                  "fused surface closed by the free space the views saw");
     cli->add_option("--poisson-depth", options_.poisson_depth, "Octree depth of the Poisson mesh")
         ->capture_default_str();
     cli->add_option("--voxel", options_.fusion.voxel_m, "TSDF voxel, metres")->capture_default_str();
@@ -185,13 +189,43 @@ class ScanCommand final : public Command {
     SceneRenderer renderer(*platform);
     SaveMeshPicture(
         renderer, mesh, gfx::Shading::kLit, Eigen::Vector4f::Ones(), PictureView(mesh.Bounds()), stem + ".png");
-    std::printf(
-        "sar scan: TSDF surface %zu triangles (%zu points for Poisson); Poisson mesh %zu vertices, %zu triangles, %s\n",
-        r.tsdf_mesh.TriangleCount(),
-        r.surface.points.size(),
-        mesh.VertexCount(),
-        mesh.TriangleCount(),
-        r.watertight ? "watertight" : "NOT watertight");
+    size_t seen = 0;
+    for (uint8_t s : r.seen) seen += s;
+    if (!r.seen.empty()) {
+      // Where the mesh is a guess: the seen surface grey, the guessed magenta (unseen, or the base).
+      Mesh marked = mesh;
+      MeshPrimitive& p = marked.primitives[0];
+      p.colors.resize(p.positions.size());
+      for (size_t i = 0; i < p.colors.size(); ++i)
+        p.colors[i] = r.seen[i] ? Eigen::Vector4f(0.75f, 0.75f, 0.75f, 1) : Eigen::Vector4f(0.9f, 0.1f, 0.8f, 1);
+      const std::string seen_stem = out_ + (r.complete ? "/seen" : "/seen.partial");
+      SaveGlb(seen_stem + ".glb", marked);
+      SaveMeshPicture(renderer,
+                      marked,
+                      gfx::Shading::kLit,
+                      Eigen::Vector4f::Ones(),
+                      PictureView(marked.Bounds()),
+                      seen_stem + ".png");
+    }
+    if (options_.poisson) {
+      std::printf(
+          "sar scan: TSDF surface %zu triangles (%zu points for Poisson); Poisson mesh %zu vertices, %zu triangles, "
+          "%s\n",
+          r.tsdf_mesh.TriangleCount(),
+          r.surface.points.size(),
+          mesh.VertexCount(),
+          mesh.TriangleCount(),
+          r.watertight ? "watertight" : "NOT watertight");
+    } else {
+      std::printf(
+          "sar scan: mesh %zu vertices, %zu triangles, %s; %.1f %% of its vertices seen, the rest guessed (seen.png: "
+          "magenta); %zu voxels seen empty\n",
+          mesh.VertexCount(),
+          mesh.TriangleCount(),
+          r.watertight ? "watertight" : "NOT watertight",
+          100.0 * seen / std::max<size_t>(1, r.seen.size()),
+          r.empty_voxels);
+    }
     std::printf(
         "sar scan: %d keyframes, %d loop edges, %d feature-search fallbacks; loop residual %.2f -> %.2f mm; views "
         "cover %.0f deg\n",
@@ -205,11 +239,12 @@ class ScanCommand final : public Command {
     std::printf(
         "sar scan: times: registration %.1f ms/frame, pose graph %.2f s, TSDF integration %.1f ms/frame, marching "
         "tetrahedra %.2f s, "
-        "Poisson %.2f s, colour %.2f s\n",
+        "%s %.2f s, colour %.2f s\n",
         1000 * r.register_s / n,
         r.graph_s,
         1000 * r.integrate_s / n,
         r.surface_s,
+        options_.poisson ? "Poisson" : "free space and closing",
         r.mesh_s,
         r.color_s);
     std::ostringstream report;
@@ -221,7 +256,9 @@ class ScanCommand final : public Command {
            << "\nloop_residual_before_m: " << r.loop_residual_before_m
            << "\nloop_residual_after_m: " << r.loop_residual_after_m
            << "\nwatertight: " << (r.watertight ? "true" : "false") << "\nvertices: " << mesh.VertexCount()
-           << "\ntriangles: " << mesh.TriangleCount() << "\n";
+           << "\ntriangles: " << mesh.TriangleCount() << "\nmesher: " << (options_.poisson ? "poisson" : "carved")
+           << "\n";
+    if (!r.seen.empty()) report << "seen_vertices: " << seen << "\nempty_voxels: " << r.empty_voxels << "\n";
     if (truth && r.complete) {
       // The simulated rig knows the truth: the mesh against it, both ways (the first frame's true
       // pose puts the scan in the part's frame).
@@ -235,6 +272,19 @@ class ScanCommand final : public Command {
                   1000 * Mean(d),
                   1000 * Percentile(d, 0.95));
       report << "truth_mean_m: " << Mean(d) << "\ntruth_p95_m: " << Percentile(d, 0.95) << "\n";
+      if (seen > 0) {
+        // The surface the sensor saw (its vertices), apart from what was guessed.
+        std::vector<Eigen::Vector3f> seen_points;
+        const auto& positions = placed.primitives[0].positions;
+        for (size_t i = 0; i < positions.size(); ++i) {
+          if (r.seen[i]) seen_points.push_back(positions[i]);
+        }
+        const std::vector<double> ds = recon::DistancesToMesh(seen_points, *truth);
+        std::printf("sar scan: the surface seen (its vertices) to truth mean %.2f mm, p95 %.2f mm\n",
+                    1000 * Mean(ds),
+                    1000 * Percentile(ds, 0.95));
+        report << "seen_truth_mean_m: " << Mean(ds) << "\nseen_truth_p95_m: " << Percentile(ds, 0.95) << "\n";
+      }
     }
     WriteFileAtomically(out_ + "/report.yaml", report.str());
     if (!r.complete) {
@@ -243,7 +293,9 @@ class ScanCommand final : public Command {
                   stem.c_str());
       return kExitIncomplete;
     }
-    std::printf("sar scan: wrote %s/scan.glb, scan.ply, scan.png, tsdf.ply, outline.glb, report.yaml\n", out_.c_str());
+    std::printf("sar scan: wrote %s/scan.glb, scan.ply, scan.png, %stsdf.ply, outline.glb, report.yaml\n",
+                out_.c_str(),
+                r.seen.empty() ? "" : "seen.glb, seen.png, ");
     return 0;
   }
 

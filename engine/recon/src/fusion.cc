@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <mutex>
 #include <opencv2/core.hpp>
 #include <unordered_map>
@@ -20,11 +21,13 @@ const OptionTable<FusionOptions>& FusionOptions::Table() {
       OptionTable<O>()
           .Add("voxel_m", &O::voxel_m, Range::Above(0))
           .Add("truncation_m", &O::truncation_m, Range::Above(0))
+          .Add("behind_m", &O::behind_m, Range::Above(0))
           .Add("max_weight", &O::max_weight, Range::AtLeast(1))
           .Add("max_depth_m", &O::max_depth_m, Range::Above(0))
           .Custom("region_min", [](const YamlNode& n, O* o) { o->region.min() = n.AsVector3(); })
           .Custom("region_max", [](const YamlNode& n, O* o) { o->region.max() = n.AsVector3(); })
           .Rule([](const O& o) { return o.truncation_m > o.voxel_m ? "" : "truncation_m must be above voxel_m"; })
+          .Rule([](const O& o) { return o.behind_m <= o.truncation_m ? "" : "behind_m must be at most truncation_m"; })
           .Rule([](const O& o) {
             return o.region.isEmpty() ? "the region is empty: region_max must be above region_min on every axis" : "";
           });
@@ -32,6 +35,15 @@ const OptionTable<FusionOptions>& FusionOptions::Table() {
 }
 bool FusionOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
 void FusionOptions::Check() const { Table().Check(*this); }
+
+const OptionTable<CarveOptions>& CarveOptions::Table() {
+  using O = CarveOptions;
+  static const OptionTable<O> table = OptionTable<O>()
+                                          .Add("margin_m", &O::margin_m, Range::Above(0))
+                                          .Add("min_views", &O::min_views, Range::AtLeast(1))
+                                          .Add("support_z_m", &O::support_z_m);
+  return table;
+}
 
 namespace {
 
@@ -167,6 +179,7 @@ void TsdfFusion::Impl::Update(const std::vector<float>& depth,
   const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy), cx = static_cast<float>(k.cx),
               cy = static_cast<float>(k.cy);
   const float max_w = static_cast<float>(o.max_weight);
+  const float behind = static_cast<float>(o.behind_m);
   cv::parallel_for_(cv::Range(0, static_cast<int>(work.size())), [&](const cv::Range& range) {
     for (int bi = range.start; bi < range.end; ++bi) {
       Block& b = *work[bi];
@@ -190,7 +203,7 @@ void TsdfFusion::Impl::Update(const std::vector<float>& depth,
             const float d = depth[static_cast<size_t>(vv) * w + u];
             if (d == 0) continue;
             const float sdf = d - p.z();
-            if (sdf < -trunc) continue;  // behind the surface: unknown
+            if (sdf < -behind) continue;  // behind the surface: unknown
             const float value = std::min(1.0f, sdf / trunc);
             const int i = (z * kB + y) * kB + x;
             const float wo = b.weight[i];
@@ -233,8 +246,12 @@ class TetMesher {
  public:
   explicit TetMesher(float voxel) : voxel_(voxel) {}
 
-  // One cube: its corners' values f at global voxel indices g.
-  void Cube(const std::array<float, 8>& f, const std::array<Eigen::Vector3i, 8>& g) {
+  // One cube: its corners' values f at global voxel indices g; with `seen`, a vertex is marked seen
+  // when both corners of its edge are.
+  void Cube(const std::array<float, 8>& f,
+            const std::array<Eigen::Vector3i, 8>& g,
+            const std::array<uint8_t, 8>* seen = nullptr) {
+    seen_corner_ = seen;
     for (const auto& t : kTets) {
       std::array<int, 4> in, out;
       int ni = 0, no = 0;
@@ -271,6 +288,8 @@ class TetMesher {
     ComputeVertexNormals(mesh_);
     return std::move(mesh_);
   }
+  std::vector<uint8_t>& seen() { return seen_; }            ///< per vertex, when the cubes carried it
+  std::vector<Eigen::Vector3f>& inner() { return inner_; }  ///< per vertex then: its edge's inside corner
 
  private:
   struct EdgeHash {
@@ -289,6 +308,10 @@ class TetMesher {
     if (fresh) {
       const float s = f[a] / (f[a] - f[b]);
       mesh_.positions.push_back(Position(g[a]) + s * (Position(g[b]) - Position(g[a])));
+      if (seen_corner_) {
+        seen_.push_back((*seen_corner_)[a] && (*seen_corner_)[b]);
+        inner_.push_back(Position(f[a] < 0 ? g[a] : g[b]));
+      }
     }
     return it->second;
   }
@@ -301,6 +324,9 @@ class TetMesher {
 
   float voxel_;
   MeshPrimitive mesh_;
+  const std::array<uint8_t, 8>* seen_corner_ = nullptr;
+  std::vector<uint8_t> seen_;
+  std::vector<Eigen::Vector3f> inner_;
   std::unordered_map<std::pair<int64_t, int64_t>, uint32_t, EdgeHash> edge_vertex_;
 };
 
@@ -344,6 +370,185 @@ MeshPrimitive TsdfFusion::ExtractMesh() const {
     }
   }
   return mesher.Finish();
+}
+
+namespace {
+
+// The views as the carving reads them: each pixel the nearest reading of its 3 x 3 neighbourhood
+// (none where one of them has none: at a silhouette a ray that grazes the part reads what lies
+// behind it, and must not carve the part), and the pose into the view.
+class FreeSpace {
+ public:
+  FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views, const CarveOptions& o)
+      : k_(k), margin_(static_cast<float>(o.margin_m)), min_views_(o.min_views) {
+    const int w = k.width, h = k.height;
+    ideal_ = k.distortion.IsZero() && k.skew == 0;
+    for (const DepthView& v : views) {
+      const std::vector<uint16_t>& mm = *v.depth_mm;
+      SAR_CHECK_MSG(mm.size() == static_cast<size_t>(w) * h, "a depth view of another size than the sensor's");
+      std::vector<uint16_t> near(mm.size(), 0);
+      std::vector<uint16_t> row_min(mm.size(), 0);
+      for (int y = 0; y < h; ++y) {
+        for (int x = 1; x + 1 < w; ++x) {
+          const size_t i = static_cast<size_t>(y) * w + x;
+          row_min[i] = std::min({mm[i - 1], mm[i], mm[i + 1]});
+        }
+      }
+      for (int y = 1; y + 1 < h; ++y) {
+        for (int x = 1; x + 1 < w; ++x) {
+          const size_t i = static_cast<size_t>(y) * w + x;
+          near[i] = std::min({row_min[i - w], row_min[i], row_min[i + w]});
+        }
+      }
+      past_.push_back(std::move(near));
+      const Pose d = v.object_from_depth.Inverse();
+      rot_.push_back(d.RotationMatrix().cast<float>()), tra_.push_back(d.translation().cast<float>());
+    }
+  }
+  // Views that saw past `c` (object frame) by more than the margin, counted up to min_views.
+  int Votes(const Eigen::Vector3f& c) const {
+    int votes = 0;
+    for (size_t v = 0; v < past_.size() && votes < min_views_; ++v) {
+      const Eigen::Vector3f p = rot_[v] * c + tra_[v];
+      if (p.z() <= 0) continue;
+      double u, w;
+      if (ideal_) {
+        u = k_.fx * p.x() / p.z() + k_.cx, w = k_.fy * p.y() / p.z() + k_.cy;
+      } else {
+        const Eigen::Vector2d px = k_.Project(p.cast<double>());
+        u = px.x(), w = px.y();
+      }
+      const long pu = std::lround(u), pv = std::lround(w);
+      if (pu < 0 || pv < 0 || pu >= k_.width || pv >= k_.height) continue;
+      const uint16_t mm = past_[v][static_cast<size_t>(pv) * k_.width + pu];
+      votes += mm != 0 && mm * 0.001f - p.z() > margin_;
+    }
+    return votes;
+  }
+  bool Empty(const Eigen::Vector3f& c) const { return Votes(c) >= min_views_; }
+
+ private:
+  const PinholeCamera& k_;
+  float margin_;
+  int min_views_;
+  bool ideal_ = true;
+  std::vector<std::vector<uint16_t>> past_;  // mm
+  std::vector<Eigen::Matrix3f> rot_;
+  std::vector<Eigen::Vector3f> tra_;
+};
+
+}  // namespace
+
+CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, const CarveOptions& co) const {
+  const Impl& m = *impl_;
+  const auto t0 = std::chrono::steady_clock::now();
+  CarvedMesh out;
+  const float voxel = static_cast<float>(m.o.voxel_m);
+  // 1. The grid: every voxel the field saw, two voxels more around it (outside), and down to one
+  //    layer under the support.
+  Eigen::Vector3i lo = Eigen::Vector3i::Constant(std::numeric_limits<int>::max()), hi = -lo;
+  for (const auto& [key, block] : m.blocks) {
+    const Eigen::Vector3i o = FromBlockKey(key) * kB;
+    for (int i = 0; i < kVoxels; ++i) {
+      if (block->weight[i] == 0) continue;
+      const Eigen::Vector3i v = o + Eigen::Vector3i(i % kB, (i / kB) % kB, i / (kB * kB));
+      lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+    }
+  }
+  if (lo.x() > hi.x()) return out;
+  const int support = static_cast<int>(std::floor(co.support_z_m / voxel - 0.5));  // last layer below it
+  lo -= Eigen::Vector3i::Constant(2), hi += Eigen::Vector3i::Constant(2);
+  lo.z() = support;
+  const Eigen::Vector3i n = hi - lo + Eigen::Vector3i::Ones();
+  const size_t count = static_cast<size_t>(n.x()) * n.y() * n.z();
+  auto index = [&](int x, int y, int z) { return (static_cast<size_t>(z) * n.y() + y) * n.x() + x; };
+  auto centre = [&](int x, int y, int z) {
+    return Eigen::Vector3f(voxel * ((lo + Eigen::Vector3i(x, y, z)).cast<float>() + Eigen::Vector3f::Constant(0.5f)));
+  };
+  std::vector<float> field(count, 1.0f);
+  std::vector<uint8_t> observed(count, 0);
+  // The first layer whose centre is in the region: below it the bench was cut away.
+  const int cut = std::max(1, static_cast<int>(std::ceil(m.o.region.min().z() / voxel - 0.5)) - lo.z());
+
+  // 2. Each voxel: empty when views saw past it (+1); else the field's value where it was seen;
+  //    else solid, unseen: a little under zero, so that the surface between it and what is empty
+  //    hugs it (what no view saw is the least it can be). The outermost voxels and those under
+  //    the support are outside.
+  const FreeSpace free_space(m.k, views, co);
+  constexpr float kUnseen = -0.02f;
+  std::vector<size_t> tally(static_cast<size_t>(n.z()) * 2, 0);  // per layer: empty, unseen
+  cv::parallel_for_(cv::Range(cut, n.z() - 1), [&](const cv::Range& range) {
+    for (int z = range.start; z < range.end; ++z) {
+      for (int y = 1; y + 1 < n.y(); ++y) {
+        for (int x = 1; x + 1 < n.x(); ++x) {
+          const size_t i = index(x, y, z);
+          int local = 0;
+          const Block* b = m.BlockAt(lo + Eigen::Vector3i(x, y, z), &local);
+          const bool in_field = b && b->weight[local] > 0;
+          if (in_field && b->sdf[local] >= 0) {  // in front of a surface the field saw: empty, and seen
+            field[i] = b->sdf[local], observed[i] = 1;
+          } else if (free_space.Empty(centre(x, y, z))) {
+            field[i] = 1.0f, ++tally[2 * z];
+          } else if (in_field) {
+            field[i] = b->sdf[local], observed[i] = 1;
+          } else {
+            field[i] = kUnseen, ++tally[2 * z + 1];
+          }
+        }
+      }
+    }
+  });
+  for (int z = 0; z < n.z(); ++z) out.empty_voxels += tally[2 * z], out.unseen_voxels += tally[2 * z + 1];
+  // Under the cut, down to the support: the field as it is at the cut (the part stands on the
+  // support where its section there is solid), marked unseen.
+  for (int z = 1; z < cut; ++z) {
+    for (int y = 1; y + 1 < n.y(); ++y) {
+      for (int x = 1; x + 1 < n.x(); ++x) field[index(x, y, z)] = field[index(x, y, cut)];
+    }
+  }
+
+  // 3. Marching tetrahedra over the grid.
+  TetMesher mesher(voxel);
+  std::array<float, 8> f;
+  std::array<Eigen::Vector3i, 8> g;
+  std::array<uint8_t, 8> s;
+  for (int z = 0; z + 1 < n.z(); ++z) {
+    for (int y = 0; y + 1 < n.y(); ++y) {
+      for (int x = 0; x + 1 < n.x(); ++x) {
+        bool any_in = false, any_out = false;
+        for (int c = 0; c < 8; ++c) {
+          const size_t i = index(x + kCorner[c][0], y + kCorner[c][1], z + kCorner[c][2]);
+          f[c] = field[i], s[c] = observed[i];
+          g[c] = lo + Eigen::Vector3i(x + kCorner[c][0], y + kCorner[c][1], z + kCorner[c][2]);
+          (f[c] < 0 ? any_in : any_out) = true;
+        }
+        if (any_in && any_out) mesher.Cube(f, g, &s);
+      }
+    }
+  }
+  out.seen = std::move(mesher.seen());
+  std::vector<Eigen::Vector3f> inner = std::move(mesher.inner());
+  out.mesh = mesher.Finish();
+
+  // 4. A vertex lies between a voxel that is not known empty and one that may be; where a view
+  //    saw past the vertex itself, it moves along its edge towards the first (bisection), so no
+  //    vertex lies where the views saw empty space. Above the cut only: under it nothing was read.
+  const float cut_z = voxel * (lo.z() + cut);
+  cv::parallel_for_(cv::Range(0, static_cast<int>(out.mesh.positions.size())), [&](const cv::Range& range) {
+    for (int v = range.start; v < range.end; ++v) {
+      Eigen::Vector3f& p = out.mesh.positions[v];
+      if (p.z() < cut_z || !free_space.Empty(p)) continue;
+      Eigen::Vector3f solid = inner[v], empty = p;
+      for (int it = 0; it < 6; ++it) {
+        const Eigen::Vector3f mid = 0.5f * (solid + empty);
+        (free_space.Empty(mid) ? empty : solid) = mid;
+      }
+      p = solid;
+    }
+  });
+  ComputeVertexNormals(out.mesh);
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
 }
 
 SurfacePoints TsdfFusion::Surface() const { return SurfaceOf(ExtractMesh()); }

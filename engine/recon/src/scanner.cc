@@ -44,7 +44,9 @@ const OptionTable<ScanOptions>& ScanOptions::Table() {
                                           .Add("loop_max_deg", &O::loop_max_deg, Range::Above(0))
                                           .Add("min_coverage_deg", &O::min_coverage_deg, Range::Between(0, 360))
                                           .Add("poisson_depth", &O::poisson_depth, Range::Between(5, 12))
-                                          .Add("fill_base", &O::fill_base);
+                                          .Add("fill_base", &O::fill_base)
+                                          .Add("poisson", &O::poisson)
+                                          .Section("carve", &O::carve, CarveOptions::Table());
   return table;
 }
 bool ScanOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
@@ -83,6 +85,7 @@ struct Scanner::Impl {
   std::vector<ScanFrame> frames;
   std::vector<std::vector<uint16_t>> part_depth;             ///< per frame: the part's readings (0 elsewhere)
   std::vector<Image> colors;                                 ///< per frame (empty when none)
+  std::map<size_t, std::vector<uint16_t>> view_depth;        ///< registered frame -> its every reading, for free space
   std::map<size_t, KeyCloud> key_clouds;                     ///< frame -> its registration cloud, for keyframes
   std::vector<Eigen::Vector3f> model_points, model_normals;  ///< object frame
   struct Cell {
@@ -297,7 +300,9 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
     sf.keyframe =
         from_key.AngleRad() * 180 / M_PI >= m.o.keyframe_deg || from_key.translation().norm() >= m.o.keyframe_m;
   }
-  return m.Keep(sf, seg.depth_mm, color, std::move(kc));
+  const ScanFrame& kept = m.Keep(sf, seg.depth_mm, color, std::move(kc));
+  if (!m.o.poisson) m.view_depth[m.frames.size() - 1] = f.depth_mm;
+  return kept;
 }
 
 void Scanner::Impl::RefinePoses(ScanResult* res) {
@@ -403,9 +408,20 @@ ScanResult Scanner::Finish() {
 
   // 3. The mesh.
   t0 = std::chrono::steady_clock::now();
-  MeshPrimitive prim =
-      PoissonMesh(res.surface, m.o.poisson_depth, m.o.fill_base ? std::optional<float>(0.0f) : std::nullopt);
-  res.watertight = OpenEdges(prim) == 0;
+  MeshPrimitive prim;
+  if (m.o.poisson) {
+    prim = PoissonMesh(res.surface, m.o.poisson_depth, m.o.fill_base ? std::optional<float>(0.0f) : std::nullopt);
+  } else {
+    std::vector<DepthView> views;
+    for (const auto& [i, depth] : m.view_depth) {
+      if (m.frames[i].registered) views.push_back({m.frames[i].object_from_depth, &depth});
+    }
+    CarvedMesh carved = fusion.ExtractCarvedMesh(views, m.o.carve);
+    prim = std::move(carved.mesh);
+    res.seen = std::move(carved.seen);
+    res.empty_voxels = carved.empty_voxels, res.unseen_voxels = carved.unseen_voxels;
+  }
+  res.watertight = !prim.indices.empty() && OpenEdges(prim) == 0;
   res.mesh_s = Seconds(t0);
 
   // 4. Vertex colours.

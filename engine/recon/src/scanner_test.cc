@@ -9,6 +9,7 @@
 #include <cstdio>
 
 #include "sar/assets/mesh.h"
+#include "sar/assets/primitives.h"
 #include "sar/core/error.h"
 #include "sar/core/stats.h"
 #include "sar/devices/devices.h"
@@ -248,6 +249,158 @@ TEST(Scanner, AHandHeldScanOfTheHousingClosesWithoutKnownPoses) {
   EXPECT_LE(worst, 0.004);  // the box corners lie outside the part: a stricter measure than the surface's
   EXPECT_LE(Mean(d), 0.001);
   EXPECT_LE(Percentile(d, 0.95), 0.003);
+  EXPECT_TRUE(r.watertight);
+}
+
+// True when `p` is inside the closed mesh: a ray from it crosses the surface an odd number of times.
+bool Inside(const MeshPrimitive& m, const Eigen::Vector3f& p) {
+  const Eigen::Vector3f dir = Eigen::Vector3f(0.13f, 0.07f, 1.0f).normalized();  // off every axis
+  int crossings = 0;
+  for (size_t t = 0; t + 2 < m.indices.size(); t += 3) {
+    const Eigen::Vector3f a = m.positions[m.indices[t]], b = m.positions[m.indices[t + 1]],
+                          c = m.positions[m.indices[t + 2]];
+    const Eigen::Vector3f e1 = b - a, e2 = c - a, q = dir.cross(e2);
+    const float det = e1.dot(q);
+    if (std::abs(det) < 1e-12f) continue;
+    const Eigen::Vector3f s = p - a;
+    const float u = s.dot(q) / det;
+    if (u < 0 || u > 1) continue;
+    const Eigen::Vector3f r = s.cross(e1);
+    const float v = dir.dot(r) / det;
+    if (v < 0 || u + v > 1) continue;
+    crossings += e2.dot(r) / det > 0;
+  }
+  return crossings % 2 == 1;
+}
+
+// Issue #13: a part with an overhang (a plate on a post, off centre, with a knob on it). The
+// scanner looks down at 40 degrees and sees the bench under the plate's rim: the mesh must not
+// fill the plate's shadow (Poisson with the base closed under the whole footprint does), no vertex
+// may lie where a frame saw through (checked here on the true poses and the raw frames, with its
+// own projection), what was seen is within 0.6 mm (mean) of the truth, and the mesh is watertight.
+TEST(Scanner, AnOverhangIsNotFilledAndNothingLiesWhereTheSensorSawThrough) {
+  const std::string path = test::OutputDir() + "/overhang_part.glb";
+  {
+    auto box = [](Eigen::Vector3f size, Eigen::Vector3f at) {
+      return Transformed(MakeBox(size), Eigen::Affine3f(Eigen::Translation3f(at)));
+    };
+    SaveGlb(path,
+            MakeMesh({box({0.024f, 0.024f, 0.045f}, {0, 0, 0.0225f}),
+                      box({0.08f, 0.05f, 0.012f}, {0.015f, 0, 0.051f}),
+                      box({0.015f, 0.015f, 0.01f}, {-0.01f, 0.012f, 0.062f})}));
+  }
+  auto platform = gfx::CreatePlatform();
+  rig::Rig rig = ScanRig(false);
+  rig::SimPart part;
+  part.name = "part", part.mesh = path, part.albedo = {0.6, 0.6, 0.6};
+  rig.scene.parts.push_back(part);
+  sim::Simulator sim(rig, *platform);
+  sim::ScanPath scan_path;
+  scan_path.part = "part";
+  scan_path.frames = 60;
+  ScanOptions poisson_options;
+  poisson_options.poisson = true;
+  Scanner carved(rig.depth.intrinsics, ScanOptions()), poisson(rig.depth.intrinsics, poisson_options);
+  for (int k = 0; k < 3; ++k) {
+    const DepthFrame empty = sim::CaptureEmptyScene(sim, scan_path, k);
+    carved.AddBackground(empty), poisson.AddBackground(empty);
+  }
+  std::vector<Pose> part_from_depth;
+  std::vector<std::vector<uint16_t>> depth;
+  for (int k = 0; k <= scan_path.frames; ++k) {
+    const sim::ScanCapture c = sim::CaptureScan(sim, scan_path, k, false);
+    part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
+    depth.push_back(c.depth.depth_mm);
+    EXPECT_TRUE(carved.Add(c.depth).registered) << "frame " << k;
+    poisson.Add(c.depth);
+  }
+  const ScanResult r = carved.Finish(), rp = poisson.Finish();
+  ASSERT_FALSE(r.mesh.primitives.empty()) << r.reason;
+  ASSERT_FALSE(rp.mesh.primitives.empty()) << rp.reason;
+  const Mesh truth = LoadMesh(path);
+  auto in_part = [](const ScanResult& res, const Pose& part_from_depth0) {
+    const Pose part_from_object = part_from_depth0 * res.frames[0].object_from_depth.Inverse();
+    MeshPrimitive m = res.mesh.primitives[0];
+    for (auto& p : m.positions) p = (part_from_object * p.cast<double>()).cast<float>();
+    return m;
+  };
+  const MeshPrimitive mesh = in_part(r, part_from_depth[0]), mesh_poisson = in_part(rp, part_from_depth[0]);
+
+  // Where the sensor saw through: a vertex at least 5 mm in front of the reading at its pixel and
+  // at each of the pixel's neighbours within `half` pixels, in two frames or more. On the poses the
+  // scan found (the space its own registration knows to be empty: the carving's margin, 3 mm, and
+  // a voxel), and on the true poses with a pixel more, where the scan's own pose error (a
+  // millimetre or two) shows.
+  const PinholeCamera& dk = rig.depth.intrinsics;
+  auto seen_through =
+      [&](const std::vector<Eigen::Vector3f>& positions, const std::vector<Pose>& x_from_depth, int half) {
+        size_t count = 0;
+        for (const Eigen::Vector3f& v : positions) {
+          int votes = 0;
+          for (size_t k = 0; k < depth.size() && votes < 2; ++k) {
+            const Eigen::Vector3d q = x_from_depth[k].Inverse() * v.cast<double>();
+            if (q.z() <= 0) continue;
+            const Eigen::Vector2d px = dk.Project(q);
+            const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
+            if (x < half || y < half || x + half >= dk.width || y + half >= dk.height) continue;
+            bool through = true;
+            for (int dy = -half; dy <= half && through; ++dy) {
+              for (int dx = -half; dx <= half && through; ++dx) {
+                const uint16_t mm = depth[k][static_cast<size_t>(y + dy) * dk.width + x + dx];
+                through = mm != 0 && mm * 0.001 > q.z() + 0.005;
+              }
+            }
+            votes += through;
+          }
+          count += votes >= 2;
+        }
+        return count;
+      };
+  std::vector<Pose> object_from_depth;
+  for (const ScanFrame& f : r.frames) object_from_depth.push_back(f.object_from_depth);
+  const size_t through = seen_through(r.mesh.primitives[0].positions, object_from_depth, 1);
+  const size_t through_true = seen_through(mesh.positions, part_from_depth, 2);
+  const size_t through_poisson = seen_through(mesh_poisson.positions, part_from_depth, 2);
+  // Under the plate's rim, 1 cm above the bench, outside the post: empty, and seen so.
+  const std::vector<Eigen::Vector3f> under = {
+      {0.04f, 0, 0.01f}, {-0.02f, 0, 0.01f}, {0, 0.02f, 0.01f}, {0, -0.02f, 0.01f}, {0.04f, 0.015f, 0.01f}};
+  int filled = 0, filled_poisson = 0;
+  for (const Eigen::Vector3f& p : under) filled += Inside(mesh, p), filled_poisson += Inside(mesh_poisson, p);
+  std::vector<Eigen::Vector3f> seen_vertices;
+  for (size_t i = 0; i < mesh.positions.size(); ++i) {
+    if (r.seen[i]) seen_vertices.push_back(mesh.positions[i]);
+  }
+  const std::vector<double> d = DistancesToMesh(seen_vertices, truth);
+  std::printf(
+      "[ figures  ] overhang, carved: %zu vertices (%zu seen), seen to truth mean %.2f p95 %.2f mm, %zu where a "
+      "frame saw through (%zu on the true poses), %d of %zu points under the rim inside, watertight %d, %zu empty / "
+      "%zu unseen voxels\n",
+      mesh.positions.size(),
+      seen_vertices.size(),
+      1000 * Mean(d),
+      1000 * Percentile(d, 0.95),
+      through,
+      through_true,
+      filled,
+      under.size(),
+      r.watertight,
+      r.empty_voxels,
+      r.unseen_voxels);
+  std::printf(
+      "[ figures  ] overhang, Poisson: %zu vertices, %zu where a frame saw through (true poses), %d of %zu under the "
+      "rim\n",
+      mesh_poisson.positions.size(),
+      through_poisson,
+      filled_poisson,
+      under.size());
+  SaveGlb(test::OutputDir() + "/scan_overhang.glb", r.mesh);
+  ASSERT_EQ(r.seen.size(), r.mesh.primitives[0].positions.size());
+  EXPECT_GT(seen_vertices.size(), mesh.positions.size() / 3);
+  EXPECT_EQ(through, 0u);
+  EXPECT_LE(through_true, mesh.positions.size() / 100);
+  EXPECT_EQ(filled, 0);
+  EXPECT_LE(Mean(d), 0.0006);
+  EXPECT_LE(Percentile(d, 0.95), 0.002);
   EXPECT_TRUE(r.watertight);
 }
 

@@ -24,9 +24,12 @@ namespace sar::recon {
 
 struct FusionOptions {
   double voxel_m = 0.0015;      ///< TSDF voxel
-  double truncation_m = 0.006;  ///< TSDF truncation distance
-  int max_weight = 64;          ///< running average over at most this many frames
-  double max_depth_m = 1.5;     ///< farther readings are ignored
+  double truncation_m = 0.006;  ///< TSDF truncation distance in front of a reading
+  /// and behind it: a reading says little of what lies behind it. Behind a plate seen edge on,
+  /// the whole truncation would reach out of its far face into space no view saw.
+  double behind_m = 0.003;
+  int max_weight = 64;       ///< running average over at most this many frames
+  double max_depth_m = 1.5;  ///< farther readings are ignored
   /// The scan region in the object frame (the turntable's or the part's): readings outside are
   /// not the part. Its bottom sits above the support so the bench is cut away.
   Eigen::AlignedBox3d region{Eigen::Vector3d(-0.15, -0.15, 0.004), Eigen::Vector3d(0.15, 0.15, 0.3)};
@@ -40,6 +43,33 @@ struct SurfacePoints {
   std::vector<Eigen::Vector3f> points, normals;  ///< object frame, metres
 };
 
+/// One view of the scene as the sensor read it (every reading, not the part's alone): each reading
+/// says the space between the sensor and it is empty.
+struct DepthView {
+  Pose object_from_depth;
+  const std::vector<uint16_t>* depth_mm = nullptr;  ///< the sensor's frame, row-major, 0: no reading
+};
+
+/// Free space (docs/scanning.md, "Meshing that respects free space"): a voxel the field never saw
+/// is empty when the sensor saw past it, else solid (inside the part, or where no view reached).
+struct CarveOptions {
+  double margin_m = 0.003;  ///< a voxel this far in front of a reading along its ray is seen empty
+  int min_views = 1;        ///< by this many views (a reading is the nearest of its 3 x 3 pixels)
+  double support_z_m = 0;   ///< the support plane (object frame): below it is outside; the part stands on it
+  static const OptionTable<CarveOptions>& Table();
+};
+
+/// The closed surface between what is known empty and what is not: the fused field's zero level
+/// where it was seen, the boundary of the space no view saw into elsewhere (a guess), and the base
+/// on the support where the part stands on it. Watertight by construction.
+struct CarvedMesh {
+  MeshPrimitive mesh;         ///< object frame, normals out of the part
+  std::vector<uint8_t> seen;  ///< per vertex: 1 on the surface the sensor saw, 0 guessed (unseen, or the base)
+  size_t empty_voxels = 0;    ///< never in the field's band, and seen empty
+  size_t unseen_voxels = 0;   ///< never in the field's band, and not seen empty: solid
+  double seconds = 0;
+};
+
 class TsdfFusion {
  public:
   TsdfFusion(const PinholeCamera& depth_intrinsics, FusionOptions options);
@@ -50,6 +80,9 @@ class TsdfFusion {
   /// The zero level of the fused field as a triangle mesh (object frame; vertex normals point out
   /// of the part). Open where the surface was not seen.
   MeshPrimitive ExtractMesh() const;
+  /// The closed mesh of the field with the free space `views` saw (CarveOptions). The field is
+  /// taken down to the support as it is at the region's bottom, where the bench was cut away.
+  CarvedMesh ExtractCarvedMesh(const std::vector<DepthView>& views, const CarveOptions& options) const;
   /// The mesh's vertices with their normals, one point per voxel: oriented points for Poisson.
   SurfacePoints Surface() const;
   /// The same from a mesh ExtractMesh gave.

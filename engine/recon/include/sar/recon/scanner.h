@@ -41,7 +41,13 @@ struct ScanOptions {
   double loop_max_deg = 40;       ///< keyframes whose views differ less than this are registered to each other
   double min_coverage_deg = 300;  ///< views around the part spanning less: the scan is incomplete
   int poisson_depth = 8;          ///< octree depth of the Poisson reconstruction
-  bool fill_base = true;          ///< the part stands on the bench: close its base on the bench plane
+  bool fill_base = true;          ///< Poisson: the part stands on the bench: close its base on the bench plane
+  /// The delivered mesh: false, the fused surface closed by the free space the views saw (it
+  /// invents nothing where a view saw through, and marks what it guessed); true, Poisson's
+  /// reconstruction of the fused surface (smoother, but it fills the whole shadow of the part
+  /// from above and smooths over what no view saw).
+  bool poisson = false;
+  CarveOptions carve;  ///< the free space (not poisson)
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<ScanOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
@@ -77,8 +83,10 @@ struct ScanResult {
   std::vector<ScanFrame> frames;  ///< every frame given, with the refined poses
   SurfacePoints surface;          ///< fused surface (object frame), one point per voxel
   Mesh tsdf_mesh;                 ///< the fused field's zero level (marching tetrahedra): open where unseen
-  Mesh mesh;                      ///< Poisson mesh, vertex colours when colour was given
+  Mesh mesh;                      ///< the delivered mesh (carved, or Poisson's), vertex colours when colour was given
   bool watertight = false;        ///< every edge of the mesh shared by exactly two faces
+  std::vector<uint8_t> seen;      ///< per vertex of the carved mesh: 1 seen, 0 guessed (empty for Poisson)
+  size_t empty_voxels = 0, unseen_voxels = 0;  ///< of the carved mesh's grid, outside the field's band
   int keyframes = 0, loop_edges = 0, fallbacks = 0;
   double coverage_deg = 0;  ///< of the views around the object's vertical axis
   double loop_residual_before_m =
