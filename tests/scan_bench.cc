@@ -64,7 +64,10 @@ int main(int argc, char** argv) {
   path.part = "part";
   path.frames = frames;
   const PinholeCamera& k = rig.depth.intrinsics;
-  const recon::FusionOptions options;
+  // Open3D's TSDF reaches as far behind a reading as in front of it: ours the same here, so both
+  // do the same work (the scanner's own default reaches 3 mm behind, docs/scanning.md).
+  recon::FusionOptions options;
+  options.behind_m = options.truncation_m;
 
   // The frames, cropped to the scan region with the true poses (both sides get the same depth).
   std::vector<DepthFrame> depth;
