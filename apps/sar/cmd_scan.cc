@@ -259,6 +259,10 @@ class ScanCommand final : public Command {
            << "\ntriangles: " << mesh.TriangleCount() << "\nmesher: " << (options_.poisson ? "poisson" : "carved")
            << "\n";
     if (!r.seen.empty()) report << "seen_vertices: " << seen << "\nempty_voxels: " << r.empty_voxels << "\n";
+    if (!r.frame_ambiguous.empty()) {
+      std::printf("sar scan: the scan frame: %s\n", r.frame_ambiguous.c_str());
+      report << "frame_ambiguous: \"" << r.frame_ambiguous << "\"\n";
+    }
     if (truth && r.complete) {
       // The simulated rig knows the truth: the mesh against it, both ways (the first frame's true
       // pose puts the scan in the part's frame).
@@ -272,6 +276,25 @@ class ScanCommand final : public Command {
                   1000 * Mean(d),
                   1000 * Percentile(d, 0.95));
       report << "truth_mean_m: " << Mean(d) << "\ntruth_p95_m: " << Percentile(d, 0.95) << "\n";
+      // The frame's own error: the stated frame's rule on the true part where it stood (in the
+      // scan's frame, by the twin's truth) against the scan's frame.
+      MeshPrimitive truth_in_scan;
+      const Pose object_from_part = part_from_object.Inverse();
+      for (const MeshPrimitive& p : truth->primitives) {
+        const auto base = static_cast<uint32_t>(truth_in_scan.positions.size());
+        for (const auto& v : p.positions)
+          truth_in_scan.positions.push_back((object_from_part * v.cast<double>()).cast<float>());
+        for (uint32_t i : p.indices) truth_in_scan.indices.push_back(base + i);
+      }
+      const recon::StatedFrame true_frame = recon::FindStatedFrame(truth_in_scan);
+      const double frame_mm = 1000 * true_frame.mesh_from_stated.translation().norm();
+      const double frame_deg = true_frame.mesh_from_stated.AngleRad() * 180 / M_PI;
+      std::printf(
+          "sar scan: the scan's frame against the same rule on the true part: %.2f mm, %.2f deg (the frame's own "
+          "error; the distances above are the shape's, the truth placed by the twin's poses)\n",
+          frame_mm,
+          frame_deg);
+      report << "frame_error_m: " << frame_mm / 1000 << "\nframe_error_deg: " << frame_deg << "\n";
       if (seen > 0) {
         // The surface the sensor saw (its vertices), apart from what was guessed.
         std::vector<Eigen::Vector3f> seen_points;

@@ -438,7 +438,23 @@ ScanResult Scanner::Finish() {
   res.mesh.source = "scan";
   res.mesh.primitives.push_back(std::move(prim));
 
-  // 5. Complete?
+  // 5. The stated frame: everything moves into it.
+  const StatedFrame stated = FindStatedFrame(res.mesh.primitives[0]);
+  res.frame_ambiguous = stated.ambiguous;
+  const Pose to_stated = stated.mesh_from_stated.Inverse();
+  auto move = [&to_stated](std::vector<Eigen::Vector3f>* points, std::vector<Eigen::Vector3f>* normals) {
+    for (Eigen::Vector3f& p : *points) p = scan::Transform(to_stated, p);
+    for (Eigen::Vector3f& n : *normals) n = scan::Rotate(to_stated, n);
+  };
+  for (Mesh* mesh : {&res.mesh, &res.tsdf_mesh}) {
+    for (MeshPrimitive& p : mesh->primitives) move(&p.positions, &p.normals);
+  }
+  move(&res.surface.points, &res.surface.normals);
+  for (ScanFrame& f : m.frames) {
+    if (f.registered) f.object_from_depth = to_stated * f.object_from_depth;
+  }
+
+  // 6. Complete?
   res.outcome = m.Completeness(&res);
   res.frames = m.frames;
   res.complete = res.outcome == ScanOutcome::kComplete;

@@ -3,6 +3,9 @@
 #include "sar/recon/scanner.h"
 
 #include <gtest/gtest.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/registration/icp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -153,6 +156,53 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
       r.surface_s,
       r.mesh_s,
       r.color_s);
+  // Issue #13: the scan's stated frame, and the report's two figures. The frame's own error: the
+  // same rule on the true part where it stood (by the truth) against the scan's frame. The shape's
+  // error (to_truth, the truth placed by the twin's poses) must agree with what an independent
+  // rigid alignment leaves (PCL's ICP, point to point, of the scan's surface samples onto the true
+  // surface's), or it is frame bookkeeping, not shape.
+  MeshPrimitive truth_in_object;
+  for (const MeshPrimitive& p : truth_mesh.primitives) {
+    const auto base = static_cast<uint32_t>(truth_in_object.positions.size());
+    for (const auto& v : p.positions)
+      truth_in_object.positions.push_back((part_from_object.Inverse() * v.cast<double>()).cast<float>());
+    for (uint32_t i : p.indices) truth_in_object.indices.push_back(base + i);
+  }
+  const StatedFrame true_frame = FindStatedFrame(truth_in_object);
+  const double frame_mm = 1000 * true_frame.mesh_from_stated.translation().norm();
+  const double frame_deg = true_frame.mesh_from_stated.AngleRad() * 180 / M_PI;
+  pcl::PointCloud<pcl::PointXYZ>::Ptr source(new pcl::PointCloud<pcl::PointXYZ>),
+      target(new pcl::PointCloud<pcl::PointXYZ>);
+  for (const auto& p : rs) source->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+  for (const auto& p : ts) target->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+  pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> icp;
+  icp.setInputSource(source);
+  icp.setInputTarget(target);
+  icp.setMaxCorrespondenceDistance(0.005);
+  icp.setMaximumIterations(50);
+  icp.setTransformationEpsilon(1e-10);
+  pcl::PointCloud<pcl::PointXYZ> aligned;
+  icp.align(aligned);
+  std::vector<Eigen::Vector3f> rs_aligned;
+  for (const auto& p : aligned) rs_aligned.emplace_back(p.x, p.y, p.z);
+  const std::vector<double> after_icp = DistancesToMesh(rs_aligned, truth_mesh);
+  const Eigen::Matrix4f icp_t = icp.getFinalTransformation();
+  std::printf(
+      "[ figures  ] stated frame: its own error %.2f mm, %.2f deg%s%s; shape (truth by the twin's poses) mean %.3f mm, "
+      "after PCL's ICP %.3f mm (ICP moved it %.2f mm, %.2f deg)\n",
+      frame_mm,
+      frame_deg,
+      r.frame_ambiguous.empty() ? "" : "; ",
+      r.frame_ambiguous.c_str(),
+      1000 * Mean(to_truth),
+      1000 * Mean(after_icp),
+      1000 * icp_t.block<3, 1>(0, 3).norm(),
+      Eigen::AngleAxisf(Eigen::Matrix3f(icp_t.block<3, 3>(0, 0))).angle() * 180 / M_PI);
+  EXPECT_TRUE(r.frame_ambiguous.empty()) << r.frame_ambiguous;
+  EXPECT_LE(frame_mm, 1.5);
+  EXPECT_LE(frame_deg, 1.0);
+  EXPECT_NEAR(Mean(to_truth), Mean(after_icp), 0.0002);
+
   // Issue #8 asked a loop error <= 1 mm, on the basic twin (0.69 mm there). The structured-light
   // twin (the default since issue #10) reads 1.02 mm: its correlated noise and what is left of its
   // warp after the calibration's correction. Held to 1.5 mm until issue #13 (scans of any shape,
@@ -402,6 +452,32 @@ TEST(Scanner, AnOverhangIsNotFilledAndNothingLiesWhereTheSensorSawThrough) {
   EXPECT_LE(Mean(d), 0.0006);
   EXPECT_LE(Percentile(d, 0.95), 0.002);
   EXPECT_TRUE(r.watertight);
+}
+
+// Issue #13: the scan frame is stated, so it is reproducible: two scans of the housing that start
+// with it turned differently on the turntable (0 and 120 degrees) put their frames at the same
+// place on the part.
+TEST(Scanner, TheScanFrameIsTheSameOnThePartWhereverTheScanStarts) {
+  std::vector<Pose> part_from_stated;
+  for (int start : {0, 20}) {  // of 60 captures a turn
+    ShortScan s;
+    Pose part_from_depth0;
+    for (int k = start; k <= start + s.path.frames; ++k) {
+      const sim::ScanCapture c = s.Capture(k);
+      if (k == start) part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
+      s.scanner.Add(c.depth);
+    }
+    const ScanResult r = s.scanner.Finish();
+    ASSERT_TRUE(r.complete) << r.reason;
+    EXPECT_TRUE(r.frame_ambiguous.empty()) << r.frame_ambiguous;
+    part_from_stated.push_back(part_from_depth0 * r.frames[0].object_from_depth.Inverse());
+  }
+  const Pose between = part_from_stated[0].Inverse() * part_from_stated[1];
+  std::printf("[ figures  ] the stated frames of two scans started 120 degrees apart: %.2f mm, %.2f deg apart\n",
+              1000 * between.translation().norm(),
+              between.AngleRad() * 180 / M_PI);
+  EXPECT_LE(between.translation().norm(), 0.0015);
+  EXPECT_LE(between.AngleRad() * 180 / M_PI, 1.0);
 }
 
 TEST(Scanner, ALargeJumpIsFoundByTheFeatureSearch) {

@@ -87,6 +87,9 @@ struct ScanResult {
   bool watertight = false;        ///< every edge of the mesh shared by exactly two faces
   std::vector<uint8_t> seen;      ///< per vertex of the carved mesh: 1 seen, 0 guessed (empty for Poisson)
   size_t empty_voxels = 0, unseen_voxels = 0;  ///< of the carved mesh's grid, outside the field's band
+  /// Everything above is in the stated frame (FindStatedFrame) of the mesh; `frame_ambiguous`
+  /// says what its rule could not decide on this part, if anything.
+  std::string frame_ambiguous;
   int keyframes = 0, loop_edges = 0, fallbacks = 0;
   double coverage_deg = 0;  ///< of the views around the object's vertical axis
   double loop_residual_before_m =
@@ -125,6 +128,21 @@ class Scanner {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// The scan's stated frame (docs/scanning.md, "The scan frame") of a mesh standing on the plane
+/// z = 0 of its frame (the support): z along the support's normal, the origin on the support at
+/// the centroid of the mesh's shadow from above (cells of `cell_m`), x along the shadow's long
+/// axis (its largest second moment), pointing to where the part's bulk lies (the centroid of the
+/// volume under its top off the shadow's, by 0.02 sigma at least), else to the shadow's longer
+/// tail (its third moment, 0.05 sigma^3 at least), else the same along y = z x x; else the mesh
+/// frame's x. The same rule on a scan and on the true part placed where it stood gives the scan
+/// frame's own error.
+struct StatedFrame {
+  Pose mesh_from_stated;  ///< the stated frame in the mesh's frame (identity when nothing is there)
+  double area_m2 = 0;     ///< of the shadow
+  std::string ambiguous;  ///< empty; or what the rule could not decide, and what it took instead
+};
+StatedFrame FindStatedFrame(const MeshPrimitive& mesh, double cell_m = 0.0005);
 
 /// The surface with points on the plane z = base_z under the part's footprint (its shadow from
 /// above, 2 mm cells, gaps closed, holes filled), normals down: the base a part standing on the
