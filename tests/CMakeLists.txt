@@ -210,6 +210,10 @@ if(NODE_EXECUTABLE)
 endif()
 
 # TSDF integration and meshing against Open3D on the same frames (./dev.sh bench)
+# Scans of five shapes the scanner was not tuned on, carved and Poisson (issue #13, docs/scanning.md).
+add_executable(scan_shapes_bench scan_shapes_bench.cc)
+target_link_libraries(scan_shapes_bench PRIVATE sar::recon sar::sim sar::devices sar::scene)
+target_compile_options(scan_shapes_bench PRIVATE ${SAR_WARNINGS})
 add_executable(scan_bench scan_bench.cc)
 target_link_libraries(scan_bench PRIVATE sar::recon sar::sim opencv_core opencv_imgcodecs)
 target_compile_options(scan_bench PRIVATE ${SAR_WARNINGS})

@@ -1,0 +1,257 @@
+// Scans of shapes the scanner was not tuned on (issue #13): each shape, scaled to 12 cm, scanned
+// on the simulated turntable (121 frames, the structured-light twin, frames corrected by its
+// calibration as `sar scan` does), meshed both ways: carved by the free space the views saw (the
+// default) and PCL's Poisson with the base closed (`--poisson`, as before issue #13). Against the
+// true mesh (the twin's poses place it; no alignment):
+//   accuracy      the delivered mesh's seen vertices to the truth (carved), and the whole mesh's
+//                 surface to the truth (both);
+//   completeness  the true surface within 2 mm of the mesh (of all of it: its underside stands on
+//                 the turntable, so one pass cannot see it);
+//   seen through  vertices where two frames read 5 mm past them at their pixel and each of its
+//                 24 neighbours (true poses): surface invented in space a view saw empty.
+// Prints a table and writes each shape's GLB, the two meshes and a picture of the carved one
+// coloured by what was seen.
+// Usage: scan_shapes_bench [frames per turn, default 120] [work folder, default out/scan_shapes] [shape]
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "sar/assets/mesh.h"
+#include "sar/assets/primitives.h"
+#include "sar/core/stats.h"
+#include "sar/devices/devices.h"
+#include "sar/gfx/platform.h"
+#include "sar/recon/outline.h"
+#include "sar/recon/scanner.h"
+#include "sar/scene/picture.h"
+#include "sar/sim/scan_path.h"
+
+using namespace sar;
+
+namespace {
+
+struct Shape {
+  std::string name, kind, path;
+  float turn_x_deg = 0;  // stood on another face first
+};
+
+// One primitive, scaled so its largest side is `size`, standing on z = 0 centred over the origin.
+Mesh Prepared(const Mesh& in, float size, float turn_x_deg) {
+  MeshPrimitive m;
+  const Eigen::Matrix3f r =
+      Eigen::AngleAxisf(turn_x_deg * static_cast<float>(M_PI) / 180, Eigen::Vector3f::UnitX()).toRotationMatrix();
+  for (const MeshPrimitive& p : in.primitives) {
+    const auto base = static_cast<uint32_t>(m.positions.size());
+    for (const auto& v : p.positions) m.positions.push_back(r * v);
+    for (uint32_t i : p.indices) m.indices.push_back(base + i);
+  }
+  Eigen::AlignedBox3f box;
+  for (const auto& v : m.positions) box.extend(v);
+  const float scale = size / box.sizes().maxCoeff();
+  const Eigen::Vector3f shift(-box.center().x(), -box.center().y(), -box.min().z());
+  for (auto& v : m.positions) v = (v + shift) * scale;
+  ComputeVertexNormals(m);
+  Mesh out = MakeMesh({m}, Eigen::Vector4f(0.65f, 0.6f, 0.55f, 1));
+  return out;
+}
+
+// A tray 12 x 8 x 5 cm, its floor and walls 2.5 mm thick, open at the top.
+Mesh Tray() {
+  const float t = 0.0025f, x = 0.12f, y = 0.08f, z = 0.05f;
+  auto box = [](Eigen::Vector3f size, Eigen::Vector3f at) {
+    return Transformed(MakeBox(size), Eigen::Affine3f(Eigen::Translation3f(at)));
+  };
+  return MakeMesh({box({x, y, t}, {0, 0, t / 2}),
+                   box({x, t, z - t}, {0, (y - t) / 2, t + (z - t) / 2}),
+                   box({x, t, z - t}, {0, -(y - t) / 2, t + (z - t) / 2}),
+                   box({t, y - 2 * t, z - t}, {(x - t) / 2, 0, t + (z - t) / 2}),
+                   box({t, y - 2 * t, z - t}, {-(x - t) / 2, 0, t + (z - t) / 2})});
+}
+
+struct Figures {
+  double seen_mean = 0, seen_p95 = 0, mean = 0, p95 = 0, complete = 0, seen_share = 0;
+  size_t through = 0, vertices = 0;
+  bool watertight = false;
+  double mesh_s = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int frames = argc > 1 ? std::atoi(argv[1]) : 120;
+  const std::string work = argc > 2 ? argv[2] : "out/scan_shapes";
+  const std::string only = argc > 3 ? argv[3] : "";  // one shape by name
+  std::filesystem::create_directories(work);
+  const std::vector<Shape> shapes = {
+      {"bunny",
+       "organic, on its side as the file has it: overhangs",
+       "/usr/share/doc/opencv-doc/examples/viz/data/bunny.ply"},
+      {"sh2", "mechanical, concave pockets", "/usr/share/opencascade/data/stl/sh2.stl"},
+      {"tray", "thin-walled (2.5 mm walls, open at the top)", ""},
+      {"bearing", "a through-hole", "/usr/share/opencascade/data/stl/bearing.stl"},
+      {"motor", "an assembly of 13 solids", "/usr/share/opencascade/data/stl/motor.stl"},
+  };
+  auto platform = gfx::CreatePlatform();
+  SceneRenderer renderer(*platform);
+  std::printf(
+      "| shape | | mesh to truth, mean / p95 | seen vertices to truth, mean / p95 | true surface within 2 mm | "
+      "vertices where a view saw through | watertight | meshing |\n|---|---|---|---|---|---|---|---|\n");
+  for (const Shape& shape : shapes) {
+    if (!only.empty() && shape.name != only) continue;
+    if (!shape.path.empty() && !std::filesystem::exists(shape.path)) {
+      std::printf("| %s | missing: %s (./setup.sh) | | | | | | |\n", shape.name.c_str(), shape.path.c_str());
+      continue;
+    }
+    const Mesh truth = Prepared(shape.path.empty() ? Tray() : LoadMesh(shape.path), 0.12f, shape.turn_x_deg);
+    const std::string glb = work + "/" + shape.name + ".glb";
+    SaveGlb(glb, truth);
+    rig::Rig rig = devices::LoadCalibratedRig("sim");
+    rig.scene.hand.clear();
+    rig.scene.parts.clear();
+    rig::SimPart part;
+    part.name = "part", part.mesh = glb, part.albedo = {0.65, 0.6, 0.55};
+    rig.scene.parts.push_back(part);
+    sim::Simulator sim(rig, *platform);
+    sim::ScanPath path;
+    path.part = "part";
+    path.frames = frames;
+    recon::ScanOptions poisson_options;
+    poisson_options.poisson = true;
+    recon::Scanner carved(rig.depth.intrinsics, recon::ScanOptions()), poisson(rig.depth.intrinsics, poisson_options);
+    const auto corrected = [&](DepthFrame f) {
+      devices::CorrectDepth(rig, &f);
+      return f;
+    };
+    for (int k = 0; k < 3; ++k) {
+      const DepthFrame empty = corrected(sim::CaptureEmptyScene(sim, path, k));
+      carved.AddBackground(empty), poisson.AddBackground(empty);
+    }
+    std::vector<Pose> part_from_depth;
+    std::vector<std::vector<uint16_t>> depth;
+    for (int k = 0; k <= frames; ++k) {
+      const sim::ScanCapture c = sim::CaptureScan(sim, path, k, false);
+      const DepthFrame f = corrected(c.depth);
+      part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
+      depth.push_back(f.depth_mm);
+      if (!carved.lost()) carved.Add(f);
+      if (!poisson.lost()) poisson.Add(f);
+    }
+    std::vector<Eigen::Vector3f> ts, tn;
+    recon::SampleSurface(truth, 0.001, &ts, &tn);
+    const PinholeCamera& dk = rig.depth.intrinsics;
+    auto measure = [&](recon::Scanner& scanner, Figures* out, recon::ScanResult* kept) {
+      recon::ScanResult r = scanner.Finish();
+      out->mesh_s = r.mesh_s;
+      if (r.mesh.primitives.empty()) {
+        *kept = std::move(r);
+        return false;
+      }
+      const Pose part_from_object = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
+      Mesh placed = r.mesh;
+      for (auto& p : placed.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();
+      std::vector<Eigen::Vector3f> rs, rn;
+      recon::SampleSurface(placed, 0.001, &rs, &rn);
+      const std::vector<double> d = recon::DistancesToMesh(rs, truth);
+      out->mean = Mean(d), out->p95 = Percentile(d, 0.95);
+      const std::vector<double> back = recon::DistancesToMesh(ts, placed);
+      out->complete =
+          static_cast<double>(std::count_if(back.begin(), back.end(), [](double x) { return x <= 0.002; })) /
+          static_cast<double>(back.size());
+      const auto& positions = placed.primitives[0].positions;
+      out->vertices = positions.size();
+      std::vector<Eigen::Vector3f> seen;
+      for (size_t i = 0; i < r.seen.size(); ++i) {
+        if (r.seen[i]) seen.push_back(positions[i]);
+      }
+      if (!seen.empty()) {
+        const std::vector<double> ds = recon::DistancesToMesh(seen, truth);
+        out->seen_mean = Mean(ds), out->seen_p95 = Percentile(ds, 0.95);
+        out->seen_share = static_cast<double>(seen.size()) / static_cast<double>(positions.size());
+      }
+      for (const Eigen::Vector3f& v : positions) {
+        int votes = 0;
+        for (size_t k = 0; k < depth.size() && votes < 2; ++k) {
+          const Eigen::Vector3d q = part_from_depth[k].Inverse() * v.cast<double>();
+          if (q.z() <= 0) continue;
+          const Eigen::Vector2d px = dk.Project(q);
+          const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
+          if (x < 2 || y < 2 || x + 2 >= dk.width || y + 2 >= dk.height) continue;
+          bool through = true;
+          for (int dy = -2; dy <= 2 && through; ++dy) {
+            for (int dx = -2; dx <= 2 && through; ++dx) {
+              const uint16_t mm = depth[k][static_cast<size_t>(y + dy) * dk.width + x + dx];
+              through = mm != 0 && mm * 0.001 > q.z() + 0.005;
+            }
+          }
+          votes += through;
+        }
+        out->through += votes >= 2;
+      }
+      out->watertight = r.watertight;
+      *kept = std::move(r);
+      return true;
+    };
+    Figures fc, fp;
+    recon::ScanResult rc, rp;
+    const bool ok_c = measure(carved, &fc, &rc), ok_p = measure(poisson, &fp, &rp);
+    if (ok_c) {
+      SaveGlb(work + "/" + shape.name + "_carved.glb", rc.mesh);
+      Mesh marked = rc.mesh;
+      MeshPrimitive& p = marked.primitives[0];
+      p.colors.assign(p.positions.size(), Eigen::Vector4f(0.75f, 0.75f, 0.75f, 1));
+      for (size_t i = 0; i < p.colors.size(); ++i) {
+        if (!rc.seen[i]) p.colors[i] = Eigen::Vector4f(0.9f, 0.1f, 0.8f, 1);
+      }
+      SaveMeshPicture(renderer,
+                      marked,
+                      gfx::Shading::kLit,
+                      Eigen::Vector4f::Ones(),
+                      PictureView(marked.Bounds()),
+                      work + "/" + shape.name + "_seen.png");
+      SaveMeshPicture(renderer,
+                      truth,
+                      gfx::Shading::kLit,
+                      Eigen::Vector4f::Ones(),
+                      PictureView(truth.Bounds()),
+                      work + "/" + shape.name + "_truth.png");
+    }
+    if (ok_p) {
+      SaveGlb(work + "/" + shape.name + "_poisson.glb", rp.mesh);
+      SaveMeshPicture(renderer,
+                      rp.mesh,
+                      gfx::Shading::kLit,
+                      Eigen::Vector4f::Ones(),
+                      PictureView(rp.mesh.Bounds()),
+                      work + "/" + shape.name + "_poisson.png");
+    }
+    const std::string failed = rc.complete ? "" : " (INCOMPLETE: " + rc.reason + ")";
+    std::printf("| %s | %s%s | | | | | | |\n", shape.name.c_str(), shape.kind.c_str(), failed.c_str());
+    std::printf(
+        "| | carved | %.2f / %.2f mm | %.2f / %.2f mm (%.0f %% of its vertices) | %.1f %% | %zu of %zu | %s | %.2f s "
+        "|\n",
+        1000 * fc.mean,
+        1000 * fc.p95,
+        1000 * fc.seen_mean,
+        1000 * fc.seen_p95,
+        100 * fc.seen_share,
+        100 * fc.complete,
+        fc.through,
+        fc.vertices,
+        fc.watertight ? "yes" : "NO",
+        fc.mesh_s);
+    std::printf("| | Poisson | %.2f / %.2f mm | | %.1f %% | %zu of %zu | %s | %.2f s |\n",
+                1000 * fp.mean,
+                1000 * fp.p95,
+                100 * fp.complete,
+                fp.through,
+                fp.vertices,
+                fp.watertight ? "yes" : "NO",
+                fp.mesh_s);
+    std::fflush(stdout);
+  }
+  return 0;
+}
