@@ -276,6 +276,19 @@ class ScanCommand final : public Command {
                   1000 * Mean(d),
                   1000 * Percentile(d, 0.95));
       report << "truth_mean_m: " << Mean(d) << "\ntruth_p95_m: " << Percentile(d, 0.95) << "\n";
+      if (seen > 0) {
+        // The surface the sensor saw (its vertices), apart from what was guessed.
+        std::vector<Eigen::Vector3f> seen_points;
+        const auto& positions = placed.primitives[0].positions;
+        for (size_t i = 0; i < positions.size(); ++i) {
+          if (r.seen[i]) seen_points.push_back(positions[i]);
+        }
+        const std::vector<double> ds = recon::DistancesToMesh(seen_points, *truth);
+        std::printf("sar scan: the surface seen (its vertices) to truth mean %.2f mm, p95 %.2f mm\n",
+                    1000 * Mean(ds),
+                    1000 * Percentile(ds, 0.95));
+        report << "seen_truth_mean_m: " << Mean(ds) << "\nseen_truth_p95_m: " << Percentile(ds, 0.95) << "\n";
+      }
       // The frame's own error: the stated frame's rule on the true part where it stood (in the
       // scan's frame, by the twin's truth) against the scan's frame.
       MeshPrimitive truth_in_scan;
@@ -295,19 +308,6 @@ class ScanCommand final : public Command {
           frame_mm,
           frame_deg);
       report << "frame_error_m: " << frame_mm / 1000 << "\nframe_error_deg: " << frame_deg << "\n";
-      if (seen > 0) {
-        // The surface the sensor saw (its vertices), apart from what was guessed.
-        std::vector<Eigen::Vector3f> seen_points;
-        const auto& positions = placed.primitives[0].positions;
-        for (size_t i = 0; i < positions.size(); ++i) {
-          if (r.seen[i]) seen_points.push_back(positions[i]);
-        }
-        const std::vector<double> ds = recon::DistancesToMesh(seen_points, *truth);
-        std::printf("sar scan: the surface seen (its vertices) to truth mean %.2f mm, p95 %.2f mm\n",
-                    1000 * Mean(ds),
-                    1000 * Percentile(ds, 0.95));
-        report << "seen_truth_mean_m: " << Mean(ds) << "\nseen_truth_p95_m: " << Percentile(ds, 0.95) << "\n";
-      }
     }
     WriteFileAtomically(out_ + "/report.yaml", report.str());
     if (!r.complete) {
