@@ -75,6 +75,8 @@ Mesh Tray() {
 struct Figures {
   double seen_mean = 0, seen_p95 = 0, mean = 0, p95 = 0, complete = 0, seen_share = 0;
   size_t through = 0, vertices = 0;
+  double worst_frame_mm = 0;  // a registered frame's pose error at the part (truth by frame 0)
+  int bad_frames = 0;         // frames more than 3 mm off
   bool watertight = false;
   double mesh_s = 0;
 };
@@ -151,6 +153,14 @@ int main(int argc, char** argv) {
         return false;
       }
       const Pose part_from_object = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
+      // Each registered frame's pose against the truth (by frame 0): the sensor's offset at the part.
+      for (size_t k = 0; k < r.frames.size() && k < part_from_depth.size(); ++k) {
+        if (!r.frames[k].registered) continue;
+        const Pose error = part_from_depth[k].Inverse() * part_from_object * r.frames[k].object_from_depth;
+        const double mm = 1000 * (error * Eigen::Vector3d(0, 0, 0.55) - Eigen::Vector3d(0, 0, 0.55)).norm();
+        out->worst_frame_mm = std::max(out->worst_frame_mm, mm);
+        if (mm > 3) ++out->bad_frames;
+      }
       Mesh placed = r.mesh;
       for (auto& p : placed.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();
       std::vector<Eigen::Vector3f> rs, rn;
@@ -229,7 +239,17 @@ int main(int argc, char** argv) {
                       work + "/" + shape.name + "_poisson.png");
     }
     const std::string failed = rc.complete ? "" : " (INCOMPLETE: " + rc.reason + ")";
-    std::printf("| %s | %s%s | | | | | | |\n", shape.name.c_str(), shape.kind.c_str(), failed.c_str());
+    int registered = 0;
+    for (const auto& f : rc.frames) registered += f.registered;
+    std::printf(
+        "| %s | %s%s; %d of %zu frames registered, the worst %.1f mm off at the part, %d over 3 mm | | | | | | |\n",
+        shape.name.c_str(),
+        shape.kind.c_str(),
+        failed.c_str(),
+        registered,
+        rc.frames.size(),
+        fc.worst_frame_mm,
+        fc.bad_frames);
     std::printf(
         "| | carved | %.2f / %.2f mm | %.2f / %.2f mm (%.0f %% of its vertices) | %.1f %% | %zu of %zu | %s | %.2f s "
         "|\n",

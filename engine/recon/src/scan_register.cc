@@ -1,4 +1,5 @@
 // The scanner's frame registration and the helpers its steps share (scan_steps.h).
+#include <cstdio>
 #include <numeric>
 
 #include "scan_steps.h"
@@ -57,23 +58,39 @@ FrameFit RegisterFrame(const registration::Cloud& view_in_depth,
                        const registration::Model& model,
                        const std::function<const registration::Model&()>& model_with_features,
                        const Pose& predicted,
+                       const BenchPlane& bench,
+                       const std::vector<Eigen::Vector3f>& part_points,
                        const ScanOptions& o) {
   const registration::AlignOptions accept = ScanAccept(o);
-  const registration::IcpOptions icp = ScanIcp();
+  registration::IcpOptions coarse = ScanIcp(0.015), fine = ScanIcp();
+  coarse.planar = fine.planar = true;
+  coarse.min_eigen_ratio = fine.min_eigen_ratio = o.min_eigen_ratio;
   auto plausible = [&](const Pose& object_from_depth) {
     const Pose step = predicted.Inverse() * object_from_depth;
     return step.AngleRad() * 180 / M_PI <= o.max_step_deg && step.translation().norm() <= o.max_step_m;
   };
   // The model (object frame) registered to the view (depth frame): depth_from_object.
-  registration::AlignReport rep =
-      registration::RefineIcp(model, view_in_depth, predicted.Inverse(), ScanIcp(0.015), accept);
-  rep = registration::RefineIcp(model, view_in_depth, rep.target_from_model, icp, accept);
+  const Pose start = OntoBench(predicted, bench, part_points);
+  registration::AlignReport rep = registration::RefineIcp(model, view_in_depth, start.Inverse(), coarse, accept);
+  rep = registration::RefineIcp(model, view_in_depth, rep.target_from_model, fine, accept);
   FrameFit fit;
   fit.method = "icp";
   if (!rep.success || !plausible(rep.target_from_model.Inverse())) {
-    // Large motion (or a wrong fit): the feature-based search against the model so far.
-    const registration::AlignReport g = registration::AlignGlobal(model_with_features(), view_in_depth, accept, icp);
-    // A global search needs no prediction: its fit to the model is its test.
+    // Large motion (or a wrong fit): the feature-based search against the model so far. A global
+    // search needs no prediction: its fit to the model, and to the bench, is its test.
+    registration::AlignReport g = registration::AlignGlobal(model_with_features(), view_in_depth, accept, fine);
+    if (g.success) {
+      const double tilt = TiltFromBench(g.target_from_model.Inverse(), bench);
+      if (tilt > o.max_tilt_deg) {
+        char why[96];
+        std::snprintf(why, sizeof why, "its best fit tilts the part %.0f deg off the bench", tilt);
+        g.success = false;
+        g.reason = why;
+      } else {
+        const Pose on = OntoBench(g.target_from_model.Inverse(), bench, part_points);
+        g = registration::RefineIcp(model, view_in_depth, on.Inverse(), fine, accept);
+      }
+    }
     if (g.success) {
       rep = g;
       fit.method = "fpfh";

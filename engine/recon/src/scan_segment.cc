@@ -70,8 +70,16 @@ std::vector<int> AboveBench(const Readings& r,
   return above;
 }
 
-// 3. The part's cluster: the largest (Euclidean clustering); indices into `above`.
-std::vector<int> LargestCluster(const PclCloud& cloud, const std::vector<int>& above, const ScanOptions& o) {
+// 3. The part's clusters (Euclidean clustering). With a prediction the readings are already
+//    cropped to the scan region round the part, and every cluster is the part (a tray whose floor
+//    lies within the bench tolerance falls apart into its walls). Without one (the first view),
+//    the largest, and every cluster with a point inside the scan region placed on the bench under
+//    the largest's centre. Indices into `above`.
+std::vector<int> PartClusters(const PclCloud& cloud,
+                              const std::vector<int>& above,
+                              const BenchPlane& bench,
+                              const ScanOptions& o,
+                              bool whole_region) {
   PclCloud::Ptr part(new PclCloud);
   for (int i : above) part->push_back(cloud.points[i]);
   std::vector<pcl::PointIndices> clusters;
@@ -84,10 +92,25 @@ std::vector<int> LargestCluster(const PclCloud& cloud, const std::vector<int>& a
   ec.setInputCloud(part);
   ec.extract(clusters);
   if (clusters.empty()) return {};
-  return std::max_element(clusters.begin(),
-                          clusters.end(),
-                          [](const auto& a, const auto& b) { return a.indices.size() < b.indices.size(); })
-      ->indices;
+  std::sort(clusters.begin(), clusters.end(), [](const auto& a, const auto& b) {
+    return a.indices.size() > b.indices.size();
+  });
+  auto point = [&](int j) { return Eigen::Vector3f(part->points[j].x, part->points[j].y, part->points[j].z); };
+  std::vector<Eigen::Vector3f> largest;
+  for (int j : clusters[0].indices) largest.push_back(point(j));
+  const Pose object_from_depth = ObjectFrameOfFirstView(largest, bench).Inverse();
+  const Eigen::AlignedBox3f region = o.fusion.region.cast<float>();
+  std::vector<int> kept;
+  for (size_t c = 0; c < clusters.size(); ++c) {
+    bool inside = c == 0 || whole_region;
+    for (size_t k = 0; k < clusters[c].indices.size() && !inside; k += 4) {
+      const Eigen::Vector3f q = Transform(object_from_depth, point(clusters[c].indices[k]));
+      inside = q.x() >= region.min().x() && q.y() >= region.min().y() && q.x() <= region.max().x() &&
+               q.y() <= region.max().y();
+    }
+    if (inside) kept.insert(kept.end(), clusters[c].indices.begin(), clusters[c].indices.end());
+  }
+  return kept;
 }
 
 }  // namespace
@@ -115,7 +138,7 @@ Segment SegmentPart(const DepthFrame& f,
     s.failure = "nothing stands on the bench inside the scan region (" + std::to_string(above.size()) + " readings)";
     return s;
   }
-  const std::vector<int> best = LargestCluster(*cloud, above, o);
+  const std::vector<int> best = PartClusters(*cloud, above, s.bench, o, predicted_object_from_depth.has_value());
   if (best.empty()) {
     s.failure = "no cluster of at least " + std::to_string(o.min_cluster_points) + " readings above the bench";
     return s;
@@ -153,6 +176,27 @@ Pose ObjectFrameOfFirstView(const std::vector<Eigen::Vector3f>& pts, const Bench
   Eigen::Matrix3d rot;
   rot.col(0) = x.cast<double>(), rot.col(1) = n.cross(x).cast<double>(), rot.col(2) = n.cast<double>();
   return Pose(rot, origin.cast<double>());
+}
+
+double TiltFromBench(const Pose& object_from_depth, const BenchPlane& bench) {
+  const Eigen::Vector3d up = object_from_depth.rotation() * bench.n.cast<double>();
+  return std::acos(std::clamp(up.z(), -1.0, 1.0)) * 180 / M_PI;
+}
+
+Pose OntoBench(const Pose& object_from_depth,
+               const BenchPlane& bench,
+               const std::vector<Eigen::Vector3f>& part_points) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : part_points) c += p.cast<double>();
+  if (!part_points.empty()) c /= static_cast<double>(part_points.size());
+  const Eigen::Vector3d centre = object_from_depth * c;  // object frame
+  const Eigen::Vector3d up = object_from_depth.rotation() * bench.n.cast<double>();
+  const Eigen::Quaterniond level = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ());
+  // Levelled about the centre, then the bench's point below the sensor lowered or raised onto z = 0.
+  Pose out(level * object_from_depth.rotation(), level * (object_from_depth.translation() - centre) + centre);
+  const Eigen::Vector3d on_bench = out * (-bench.d * bench.n).cast<double>();
+  out = Pose(out.rotation(), out.translation() - Eigen::Vector3d(0, 0, on_bench.z()));
+  return out;
 }
 
 }  // namespace sar::recon::scan

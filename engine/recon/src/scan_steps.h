@@ -71,7 +71,8 @@ struct Segment {
 
 /// The part in one frame: the bench plane (RANSAC; near the predicted bench when there is a
 /// prediction), the readings above it inside the scan region around the predicted place, their
-/// largest Euclidean cluster.
+/// Euclidean clusters (all of them with a prediction; without, the largest and those reaching
+/// into the scan region placed under it).
 Segment SegmentPart(const DepthFrame& frame,
                     const Readings& readings,
                     const std::vector<Eigen::Vector3f>& rays,
@@ -81,6 +82,12 @@ Segment SegmentPart(const DepthFrame& frame,
 /// The object frame from the first view: z up from the bench, origin on the bench below the
 /// part's centre, x along the sensor's x. Returns depth_from_object.
 Pose ObjectFrameOfFirstView(const std::vector<Eigen::Vector3f>& part_points, const BenchPlane& bench);
+
+/// The angle (degrees) between the object's z axis and the frame's bench normal under the pose.
+double TiltFromBench(const Pose& object_from_depth, const BenchPlane& bench);
+/// The pose set onto the bench: turned about the part's centroid (of `part_points`, depth frame)
+/// so that the object's z is the bench normal, and moved along it so that z = 0 is the bench.
+Pose OntoBench(const Pose& object_from_depth, const BenchPlane& bench, const std::vector<Eigen::Vector3f>& part_points);
 
 // ---- Frame registration (scan_register.cc)
 
@@ -92,13 +99,18 @@ struct FrameFit {
   std::string reason;  ///< why it did not register
 };
 
-/// Registers the view (depth frame, with normals) to the model so far (object frame): ICP from
-/// the prediction, and when that fails or moves the sensor implausibly far, the feature search
-/// against `model_with_features()` (built on first use).
+/// Registers the view (depth frame, with normals) to the model so far (object frame), the part
+/// standing on the bench this frame sees (`part_points`, depth frame: its readings): ICP from the
+/// prediction set onto the bench, turning only about z and moving only along the bench; when that
+/// fails or moves the sensor implausibly far, the feature search against `model_with_features()`
+/// (built on first use), refused when it tilts the part more than max_tilt_deg off the bench,
+/// set onto it and refined the same way.
 FrameFit RegisterFrame(const registration::Cloud& view_in_depth,
                        const registration::Model& model,
                        const std::function<const registration::Model&()>& model_with_features,
                        const Pose& predicted_object_from_depth,
+                       const BenchPlane& bench,
+                       const std::vector<Eigen::Vector3f>& part_points,
                        const ScanOptions& o);
 
 // ---- Pose graph (pose_graph.cc)

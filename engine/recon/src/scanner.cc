@@ -36,6 +36,8 @@ const OptionTable<ScanOptions>& ScanOptions::Table() {
                                           .Add("max_rmse_m", &O::max_rmse_m, Range::Above(0))
                                           .Add("max_step_deg", &O::max_step_deg, Range::Above(0))
                                           .Add("max_step_m", &O::max_step_m, Range::Above(0))
+                                          .Add("max_tilt_deg", &O::max_tilt_deg, Range::AboveUpTo(0, 90))
+                                          .Add("min_eigen_ratio", &O::min_eigen_ratio, Range::Between(0, 1))
                                           .Add("max_lost_frames", &O::max_lost_frames, Range::AtLeast(1))
                                           .Add("min_frames", &O::min_frames, Range::AtLeast(2))
                                           .Add("keyframe_deg", &O::keyframe_deg, Range::Above(0))
@@ -154,25 +156,34 @@ Readings Scanner::Impl::Read(const DepthFrame& f) const {
   return r;
 }
 
-// The prediction: the last pose moved on by the last step (a turntable turns evenly, a hand
-// moves smoothly). None before the part has been seen.
+// The prediction: the last pose moved on by the mean of the last few steps between consecutive
+// registered frames (a turntable turns evenly, a hand moves smoothly; the mean holds the motion
+// through views that constrain it weakly, where ICP keeps the prediction). None before the part
+// has been seen.
 std::optional<Pose> Scanner::Impl::Predict() const {
-  const ScanFrame* last = nullptr;
-  const ScanFrame* before = nullptr;
-  for (auto it = frames.rbegin(); it != frames.rend(); ++it) {
-    if (!it->registered) continue;
-    if (!last) {
-      last = &*it;
-    } else {
-      before = &*it;
+  constexpr int kSteps = 5;
+  std::vector<const ScanFrame*> run;  // newest first, consecutive registered frames
+  for (auto it = frames.rbegin(); it != frames.rend() && static_cast<int>(run.size()) <= kSteps; ++it) {
+    if (!it->registered) {
+      if (run.empty()) continue;
       break;
     }
+    if (!run.empty() && run.back()->index != it->index + 1) break;
+    run.push_back(&*it);
   }
-  if (!last) return std::nullopt;
-  if (before && last->index - before->index == 1 && lost_run == 0) {
-    return last->object_from_depth * (before->object_from_depth.Inverse() * last->object_from_depth);
+  if (run.empty()) return std::nullopt;
+  if (run.size() < 2 || lost_run != 0) return run.front()->object_from_depth;
+  Eigen::Vector3d w = Eigen::Vector3d::Zero(), t = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i + 1 < run.size(); ++i) {
+    const Pose step = run[i + 1]->object_from_depth.Inverse() * run[i]->object_from_depth;
+    const Eigen::AngleAxisd aa(step.rotation());
+    w += aa.angle() * aa.axis(), t += step.translation();
   }
-  return last->object_from_depth;
+  const double n = static_cast<double>(run.size() - 1);
+  w /= n, t /= n;
+  const Eigen::Quaterniond r(w.norm() > 1e-12 ? Eigen::AngleAxisd(w.norm(), w.normalized())
+                                              : Eigen::AngleAxisd::Identity());
+  return run.front()->object_from_depth * Pose(r, t);
 }
 
 void Scanner::Impl::Accumulate(const KeyCloud& c, const Pose& object_from_depth) {
@@ -259,7 +270,8 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
   sf.index = f.index;
   const std::optional<Pose> predicted = m.Predict();
 
-  // 1-3. The part: the bench plane, the readings above it in the scan region, their largest cluster.
+  // 1-3. The part: the bench plane, the readings above it in the scan region, their clusters (the
+  //      largest and those near it).
   const Segment seg = scan::SegmentPart(f, m.Read(f), m.rays, m.o, predicted);
   if (!seg.failure.empty()) return m.Refuse(sf, seg.failure);
   sf.part_points = seg.part_points;
@@ -289,7 +301,8 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
       }
       return *m.model_with_features;
     };
-    const FrameFit fit = scan::RegisterFrame(view_in_depth, *m.model, with_features, *predicted, m.o);
+    const FrameFit fit =
+        scan::RegisterFrame(view_in_depth, *m.model, with_features, *predicted, seg.bench, seg.points, m.o);
     sf.method = fit.method;
     sf.inlier_fraction = fit.inlier_fraction;
     sf.rmse_m = fit.rmse_m;

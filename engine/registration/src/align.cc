@@ -66,6 +66,8 @@ const OptionTable<IcpOptions>& IcpOptions::Table() {
                                           .Add("symmetric_distance_m", &O::symmetric_distance_m, Range::Above(0))
                                           .Add("symmetric_points", &O::symmetric_points, Range::AtLeast(0))
                                           .Add("max_incidence_deg", &O::max_incidence_deg, Range::AboveUpTo(0, 90))
+                                          .Add("planar", &O::planar)
+                                          .Add("min_eigen_ratio", &O::min_eigen_ratio, Range::Between(0, 1))
                                           .Add("robust_scale_m", &O::robust_scale_m, Range::AtLeast(0));
   return table;
 }
@@ -425,8 +427,34 @@ CloudToModel CloudToModelTerm(const Model& model,
 }
 
 // The update q' = exp([w]x) q + t solving h delta = -g.
-Eigen::Isometry3d UpdateFrom(const Matrix6d& h, const Vector6d& g) {
-  const Vector6d delta = -(h + 1e-9 * Matrix6d::Identity()).ldlt().solve(g);
+// The Gauss-Newton step of the linearised system h delta = -g (delta: rotation, then translation,
+// in the model frame). Planar: only rz, tx, ty move. Directions the system constrains weakly (an
+// eigenvalue under min_eigen_ratio times the largest, rotations scaled by the part's half size
+// `extent` so that both are metres) do not move: the prediction holds them.
+Eigen::Isometry3d UpdateFrom(const Matrix6d& h, const Vector6d& g, bool planar, double min_eigen_ratio, double extent) {
+  std::vector<int> dofs = planar ? std::vector<int>{2, 3, 4} : std::vector<int>{0, 1, 2, 3, 4, 5};
+  const int n = static_cast<int>(dofs.size());
+  Eigen::MatrixXd hs(n, n);
+  Eigen::VectorXd gs(n), scale(n);
+  for (int a = 0; a < n; ++a) scale(a) = dofs[a] < 3 ? std::max(extent, 1e-3) : 1.0;
+  for (int a = 0; a < n; ++a) {
+    gs(a) = g(dofs[a]) / scale(a);
+    for (int b = 0; b < n; ++b) hs(a, b) = h(dofs[a], dofs[b]) / (scale(a) * scale(b));
+  }
+  Eigen::VectorXd step = Eigen::VectorXd::Zero(n);
+  if (min_eigen_ratio > 0) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(hs);
+    const double top = es.eigenvalues().maxCoeff();
+    for (int k = 0; k < n; ++k) {
+      const double l = es.eigenvalues()(k);
+      if (l > 1e-12 && l >= min_eigen_ratio * top)
+        step -= es.eigenvectors().col(k) * (es.eigenvectors().col(k).dot(gs) / l);
+    }
+  } else {
+    step = -(hs + 1e-9 * Eigen::MatrixXd::Identity(n, n)).ldlt().solve(gs);
+  }
+  Vector6d delta = Vector6d::Zero();
+  for (int a = 0; a < n; ++a) delta(dofs[a]) = step(a) / scale(a);
   const Eigen::Vector3d w = delta.head<3>();
   Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
   update.linear() =
@@ -487,7 +515,9 @@ Eigen::Isometry3d Icp(const Model& model,
       h += wgt * hs;
       g += wgt * gs;
     }
-    const Eigen::Isometry3d update = o.point_to_plane ? UpdateFrom(h, g) : Rigid(term.src, term.dst);
+    const Eigen::Isometry3d update =
+        o.point_to_plane ? UpdateFrom(h, g, o.planar, o.min_eigen_ratio, model.bounds().sizes().norm() / 2)
+                         : Rigid(term.src, term.dst);
     model_from_target = update * model_from_target;
     // Converged when the update moves a point at the part's size less than converged_m.
     const double extent = model.bounds().sizes().norm();

@@ -108,6 +108,48 @@ Eigen::Vector3d Moved(const Eigen::Vector3d& q, const Vector6d& delta) {
 // the bench, but for a rim along its edges.
 // A hand over the part and an object elsewhere on the bench: with occluder_gap_m and
 // score_margin_m they count neither for nor against the fit; without, against it.
+TEST(Icp, APlanarUpdateTurnsOnlyAboutTheModelsZAndMovesOnlyAlongItsFloor) {
+  const auto model = BoxModel();
+  const Pose truth = Pose::FromEulerXyz(0.4, -0.2, 0.3, {0.05, 0.2, 0.6});
+  const Cloud cloud = CloudOf(*model, truth, 0.0003, 2);
+  IcpOptions icp;
+  icp.planar = true;
+  const AlignOptions accept;
+  // Off by a turn about the model's z and a slide along its floor: found.
+  const Pose slid = truth * Pose::FromEulerXyz(0, 0, 0.05, {0.003, -0.002, 0});
+  const AlignReport found = RefineIcp(*model, cloud, slid, icp, accept);
+  EXPECT_TRUE(found.success) << found.reason;
+  EXPECT_LT((found.target_from_model.translation() - truth.translation()).norm(), 0.0003);
+  EXPECT_LT((truth.Inverse() * found.target_from_model).AngleRad(), 0.002);
+  // Tilted and raised as well: the tilt and the height stay as they started (the model's z axis
+  // and its origin's height along it), the rest is still found.
+  const Pose tilted = truth * Pose::FromEulerXyz(0.03, 0, 0.05, {0.003, -0.002, 0.002});
+  const Pose kept = RefineIcp(*model, cloud, tilted, icp, accept).target_from_model;
+  const Eigen::Vector3d up = tilted.rotation() * Eigen::Vector3d::UnitZ();
+  EXPECT_LT((kept.rotation() * Eigen::Vector3d::UnitZ() - up).norm(), 1e-9);
+  EXPECT_NEAR(up.dot(kept.translation()), up.dot(tilted.translation()), 1e-9);
+}
+
+TEST(Icp, ADirectionThePairsDoNotConstrainKeepsTheStartsValue) {
+  // A cylinder turned about its own axis looks the same: with min_eigen_ratio the turn stays
+  // where it started, and the slide, which the wall constrains, is still found.
+  const Mesh can =
+      MakeMesh({Transformed(MakeCylinder(0.03f, 0.08f, 96), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.04f)))});
+  const auto model = Model::Prepare(can, 1.0, {});
+  const Pose truth = Pose::FromEulerXyz(0.3, 0.1, 0, {0.02, 0.1, 0.5});
+  const Cloud cloud = CloudOf(*model, truth, 0.0003, 3);
+  IcpOptions icp;
+  icp.planar = true;
+  icp.symmetric_weight = 0;
+  icp.min_eigen_ratio = 0.05;
+  const Pose start = truth * Pose::FromEulerXyz(0, 0, 0.2, {0.002, 0.001, 0});
+  const Pose held = RefineIcp(*model, cloud, start, icp, AlignOptions()).target_from_model;
+  const Pose turn = start.Inverse() * held;  // in the model frame
+  EXPECT_LT(turn.AngleRad(), 1e-4);
+  const Eigen::Vector3d axis = truth * Eigen::Vector3d(0, 0, 0.04);
+  EXPECT_LT((held * Eigen::Vector3d(0, 0, 0.04) - axis).norm(), 0.0003);
+}
+
 TEST(AlignReport, LeavesOutReadingsInFrontOfThePartAndAwayFromIt) {
   const auto model = BoxModel();
   const Pose truth = Pose::FromEulerXyz(0, 0, 0.3, {0.05, 0.2, 0});

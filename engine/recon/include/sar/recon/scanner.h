@@ -34,6 +34,13 @@ struct ScanOptions {
   double min_inlier_fraction = 0.55;      ///< a frame registers when this much of it lies within 5 mm of the model
   double max_rmse_m = 0.003;              ///<   with at most this RMS error
   double max_step_deg = 25, max_step_m = 0.05;  ///< ICP may move the sensor this far from the prediction
+  /// The part stands on the bench through the scan: a fit that tilts the object's z from the
+  /// frame's bench normal by more than this is wrong; within it, the pose is set onto the bench
+  /// (z along its normal, z = 0 on it) before it is kept.
+  double max_tilt_deg = 10;
+  /// A view whose surfaces leave a motion weakly constrained (a tower of cylinders turning about
+  /// its axis): ICP keeps the prediction along it (IcpOptions::min_eigen_ratio).
+  double min_eigen_ratio = 0.05;
   int max_lost_frames = 4;  ///< this many frames in a row that do not register: tracking lost, the scan stops
   int min_frames = 8;       ///< fewer registered frames: nothing to mesh
   double keyframe_deg = 8, keyframe_m = 0.1;  ///< a new keyframe after the sensor has moved this far

@@ -59,6 +59,16 @@ struct IcpOptions {
   int symmetric_points = 0;       ///< model points in that term at most (0: all; a third measured
                                   ///<   0.55 instead of 0.34 mm median on the housing's search)
   double max_incidence_deg = 75;  ///< model points seen more obliquely than this are not "seen"
+  /// The update turns only about the model's z axis and moves only along its x and y: the model
+  /// stands on its z = 0 plane, and a pose that has the target's support there keeps it there
+  /// (a scan: the part on the bench, the tilt and height set by the bench plane the view sees).
+  /// Point-to-plane only.
+  bool planar = false;
+  /// Directions the pairs constrain weakly (a surface of revolution turning about its axis, a
+  /// plane sliding along itself) do not move: an eigenvalue of the step's system under this
+  /// times the largest (rotations scaled by the model's half size) keeps the start's value along
+  /// its direction (0: off). Point-to-plane only.
+  double min_eigen_ratio = 0;
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<IcpOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
