@@ -5,8 +5,8 @@
 // true mesh (the twin's poses place it; no alignment):
 //   accuracy      the delivered mesh's seen vertices to the truth (carved), and the whole mesh's
 //                 surface to the truth (both);
-//   completeness  the true surface within 2 mm of the mesh (of all of it: its underside stands on
-//                 the turntable, so one pass cannot see it);
+//   completeness  the true outer surface (what a view from outside sees: OuterSamples) within 2 mm
+//                 of the mesh; its underside stands on the turntable, so one pass cannot see it;
 //   seen through  vertices where two frames read 5 mm past them at their pixel and each of its
 //                 24 neighbours (true poses): surface invented in space a view saw empty.
 // Prints a table and writes each shape's GLB, the two meshes and a picture of the carved one
@@ -17,6 +17,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -26,6 +28,7 @@
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
+#include "sar/recon/scan_eval.h"
 #include "sar/recon/scanner.h"
 #include "sar/scene/picture.h"
 #include "sar/sim/scan_path.h"
@@ -96,11 +99,12 @@ int main(int argc, char** argv) {
       {"tray", "thin-walled (2.5 mm walls, open at the top)", ""},
       {"bearing", "a through-hole", "/usr/share/opencascade/data/stl/bearing.stl"},
       {"motor", "an assembly of 13 solids", "/usr/share/opencascade/data/stl/motor.stl"},
+      {"housing", "the demo housing, for reference", SAR_SOURCE_DIR "/content/demo/gearbox_housing.glb"},
   };
   auto platform = gfx::CreatePlatform();
   SceneRenderer renderer(*platform);
   std::printf(
-      "| shape | | mesh to truth, mean / p95 | seen vertices to truth, mean / p95 | true surface within 2 mm | "
+      "| shape | | mesh to truth, mean / p95 | seen vertices to truth, mean / p95 | true outer surface within 2 mm | "
       "vertices where a view saw through | watertight | meshing |\n|---|---|---|---|---|---|---|---|\n");
   for (const Shape& shape : shapes) {
     if (!only.empty() && shape.name != only) continue;
@@ -123,14 +127,15 @@ int main(int argc, char** argv) {
     path.frames = frames;
     recon::ScanOptions poisson_options;
     poisson_options.poisson = true;
-    recon::Scanner carved(rig.depth.intrinsics, recon::ScanOptions()), poisson(rig.depth.intrinsics, poisson_options);
+    recon::Scanner carved(rig.depth.intrinsics, recon::ScanOptions()), poisson(rig.depth.intrinsics, poisson_options),
+        two(rig.depth.intrinsics, recon::ScanOptions());
     const auto corrected = [&](DepthFrame f) {
       devices::CorrectDepth(rig, &f);
       return f;
     };
     for (int k = 0; k < 3; ++k) {
       const DepthFrame empty = corrected(sim::CaptureEmptyScene(sim, path, k));
-      carved.AddBackground(empty), poisson.AddBackground(empty);
+      carved.AddBackground(empty), poisson.AddBackground(empty), two.AddBackground(empty);
     }
     std::vector<Pose> part_from_depth;
     std::vector<std::vector<uint16_t>> depth;
@@ -141,17 +146,27 @@ int main(int argc, char** argv) {
       depth.push_back(f.depth_mm);
       if (!carved.lost()) carved.Add(f);
       if (!poisson.lost()) poisson.Add(f);
+      if (!two.lost()) two.Add(f);
+    }
+    // The second pass: the part turned over, once more round.
+    const size_t first_pass = depth.size();
+    std::string turn;
+    path.rest = sim::TurnedOver(truth, &turn);
+    two.NextPass();
+    for (int k = frames + 1; k <= 2 * frames + 1; ++k) {
+      const sim::ScanCapture c = sim::CaptureScan(sim, path, k, false);
+      const DepthFrame f = corrected(c.depth);
+      part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
+      depth.push_back(f.depth_mm);
+      if (!two.lost()) two.Add(f);
     }
     std::vector<Eigen::Vector3f> ts, tn;
     recon::SampleSurface(truth, 0.001, &ts, &tn);
+    const std::vector<Eigen::Vector3f> outer = recon::OuterSamples(ts, tn);
     const PinholeCamera& dk = rig.depth.intrinsics;
-    auto measure = [&](recon::Scanner& scanner, Figures* out, recon::ScanResult* kept) {
-      recon::ScanResult r = scanner.Finish();
-      out->mesh_s = r.mesh_s;
-      if (r.mesh.primitives.empty()) {
-        *kept = std::move(r);
-        return false;
-      }
+    // `views`: the frames the scan was given (the seen-through check uses theirs alone).
+    // A mesh in the scan's frame (`r`'s) against the truth.
+    auto measure_mesh = [&](const recon::ScanResult& r, const Mesh& mesh, size_t views, Figures* out) {
       const Pose part_from_object = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
       // Each registered frame's pose against the truth (by frame 0): the sensor's offset at the part.
       for (size_t k = 0; k < r.frames.size() && k < part_from_depth.size(); ++k) {
@@ -161,13 +176,13 @@ int main(int argc, char** argv) {
         out->worst_frame_mm = std::max(out->worst_frame_mm, mm);
         if (mm > 3) ++out->bad_frames;
       }
-      Mesh placed = r.mesh;
+      Mesh placed = mesh;
       for (auto& p : placed.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();
       std::vector<Eigen::Vector3f> rs, rn;
       recon::SampleSurface(placed, 0.001, &rs, &rn);
       const std::vector<double> d = recon::DistancesToMesh(rs, truth);
       out->mean = Mean(d), out->p95 = Percentile(d, 0.95);
-      const std::vector<double> back = recon::DistancesToMesh(ts, placed);
+      const std::vector<double> back = recon::DistancesToMesh(outer, placed);
       out->complete =
           static_cast<double>(std::count_if(back.begin(), back.end(), [](double x) { return x <= 0.002; })) /
           static_cast<double>(back.size());
@@ -182,53 +197,72 @@ int main(int argc, char** argv) {
         out->seen_mean = Mean(ds), out->seen_p95 = Percentile(ds, 0.95);
         out->seen_share = static_cast<double>(seen.size()) / static_cast<double>(positions.size());
       }
-      for (const Eigen::Vector3f& v : positions) {
-        int votes = 0;
-        for (size_t k = 0; k < depth.size() && votes < 2; ++k) {
-          const Eigen::Vector3d q = part_from_depth[k].Inverse() * v.cast<double>();
-          if (q.z() <= 0) continue;
-          const Eigen::Vector2d px = dk.Project(q);
-          const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
-          if (x < 2 || y < 2 || x + 2 >= dk.width || y + 2 >= dk.height) continue;
-          bool through = true;
-          for (int dy = -2; dy <= 2 && through; ++dy) {
-            for (int dx = -2; dx <= 2 && through; ++dx) {
-              const uint16_t mm = depth[k][static_cast<size_t>(y + dy) * dk.width + x + dx];
-              through = mm != 0 && mm * 0.001 > q.z() + 0.005;
-            }
-          }
-          votes += through;
-        }
-        out->through += votes >= 2;
-      }
-      out->watertight = r.watertight;
-      *kept = std::move(r);
+      const std::vector<Pose> pose_views(part_from_depth.begin(), part_from_depth.begin() + views);
+      const std::vector<std::vector<uint16_t>> depth_views(depth.begin(), depth.begin() + views);
+      out->through = recon::CountSeenThrough(positions, pose_views, depth_views, dk, 2);
+    };
+    auto measure = [&](recon::Scanner& scanner, size_t views, Figures* out, recon::ScanResult* kept) {
+      *kept = scanner.Finish();
+      out->mesh_s = kept->mesh_s;
+      if (kept->mesh.primitives.empty()) return false;
+      measure_mesh(*kept, kept->mesh, views, out);
+      out->watertight = kept->watertight;
       return true;
     };
-    Figures fc, fp;
-    recon::ScanResult rc, rp;
-    const bool ok_c = measure(carved, &fc, &rc), ok_p = measure(poisson, &fp, &rp);
+    Figures fc, fp, f2;
+    recon::ScanResult rc, rp, r2;
+    const bool ok_c = measure(carved, first_pass, &fc, &rc), ok_p = measure(poisson, first_pass, &fp, &rp);
+    const bool ok_2 = measure(two, depth.size(), &f2, &r2);
+    // The peer: Open3D's screened Poisson on the same fused points (the one-pass carved scan's
+    // surface, in its frame), trimmed where its density is low, as Open3D's documentation does.
+    Figures fo;
+    bool ok_o = false;
     if (ok_c) {
-      SaveGlb(work + "/" + shape.name + "_carved.glb", rc.mesh);
-      Mesh marked = rc.mesh;
+      Mesh points;
+      MeshPrimitive p;
+      p.positions = rc.surface.points;
+      p.normals = rc.surface.normals;
+      points.primitives.push_back(p);
+      const std::string stem = work + "/" + shape.name + "_open3d";
+      SavePly(stem + "_points.ply", points);
+      const std::string cmd = "/usr/bin/python3 " SAR_SOURCE_DIR "/tests/scan_shapes_open3d.py " + stem +
+                              "_points.ply " + stem + ".ply > " + stem + ".txt 2> " + stem + ".log";
+      if (std::system(cmd.c_str()) == 0) {
+        std::map<std::string, std::string> o3d;
+        std::ifstream in(stem + ".txt");
+        for (std::string k, v; in >> k >> v;) o3d[k] = v;
+        measure_mesh(rc, LoadMesh(stem + ".ply"), first_pass, &fo);
+        fo.mesh_s = std::atof(o3d["poisson_s"].c_str()) + std::atof(o3d["trim_s"].c_str());
+        fo.watertight = o3d["watertight"] == "1";
+        ok_o = true;
+      } else {
+        std::printf("scan_shapes_bench: Open3D failed (./setup.sh installs python3-open3d); see %s.log\n", stem.c_str());
+      }
+    }
+    // The carved meshes coloured by what was seen (guessed: magenta).
+    auto save_seen = [&](const recon::ScanResult& r, const std::string& stem) {
+      SaveGlb(work + "/" + shape.name + stem + ".glb", r.mesh);
+      Mesh marked = r.mesh;
       MeshPrimitive& p = marked.primitives[0];
       p.colors.assign(p.positions.size(), Eigen::Vector4f(0.75f, 0.75f, 0.75f, 1));
       for (size_t i = 0; i < p.colors.size(); ++i) {
-        if (!rc.seen[i]) p.colors[i] = Eigen::Vector4f(0.9f, 0.1f, 0.8f, 1);
+        if (!r.seen[i]) p.colors[i] = Eigen::Vector4f(0.9f, 0.1f, 0.8f, 1);
       }
       SaveMeshPicture(renderer,
                       marked,
                       gfx::Shading::kLit,
                       Eigen::Vector4f::Ones(),
                       PictureView(marked.Bounds()),
-                      work + "/" + shape.name + "_seen.png");
-      SaveMeshPicture(renderer,
-                      truth,
-                      gfx::Shading::kLit,
-                      Eigen::Vector4f::Ones(),
-                      PictureView(truth.Bounds()),
-                      work + "/" + shape.name + "_truth.png");
-    }
+                      work + "/" + shape.name + stem + "_seen.png");
+    };
+    SaveMeshPicture(renderer,
+                    truth,
+                    gfx::Shading::kLit,
+                    Eigen::Vector4f::Ones(),
+                    PictureView(truth.Bounds()),
+                    work + "/" + shape.name + "_truth.png");
+    if (ok_c) save_seen(rc, "_carved");
+    if (ok_2) save_seen(r2, "_two");
     if (ok_p) {
       SaveGlb(work + "/" + shape.name + "_poisson.glb", rp.mesh);
       SaveMeshPicture(renderer,
@@ -238,39 +272,56 @@ int main(int argc, char** argv) {
                       PictureView(rp.mesh.Bounds()),
                       work + "/" + shape.name + "_poisson.png");
     }
-    const std::string failed = rc.complete ? "" : " (INCOMPLETE: " + rc.reason + ")";
-    int registered = 0;
-    for (const auto& f : rc.frames) registered += f.registered;
+    auto frames_line = [](const recon::ScanResult& r, const Figures& f) {
+      int registered = 0;
+      for (const auto& fr : r.frames) registered += fr.registered;
+      char line[400];
+      std::snprintf(line,
+                    sizeof line,
+                    "%d of %zu frames registered, the worst %.1f mm off at the part, %d over 3 mm%s%s",
+                    registered,
+                    r.frames.size(),
+                    f.worst_frame_mm,
+                    f.bad_frames,
+                    r.complete ? "" : "; INCOMPLETE: ",
+                    r.complete ? "" : r.reason.c_str());
+      return std::string(line);
+    };
     std::printf(
-        "| %s | %s%s; %d of %zu frames registered, the worst %.1f mm off at the part, %d over 3 mm | | | | | | |\n",
-        shape.name.c_str(),
-        shape.kind.c_str(),
-        failed.c_str(),
-        registered,
-        rc.frames.size(),
-        fc.worst_frame_mm,
-        fc.bad_frames);
+        "| %s | %s; one pass: %s | | | | | | |\n", shape.name.c_str(), shape.kind.c_str(), frames_line(rc, fc).c_str());
+    std::string join = "not joined";
+    if (!r2.joins.empty() && r2.joins[0].joined) {
+      char buf[120];
+      std::snprintf(buf, sizeof buf, "joined, %.0f %% overlap", 100 * r2.joins[0].overlap);
+      join = buf;
+    }
     std::printf(
-        "| | carved | %.2f / %.2f mm | %.2f / %.2f mm (%.0f %% of its vertices) | %.1f %% | %zu of %zu | %s | %.2f s "
-        "|\n",
-        1000 * fc.mean,
-        1000 * fc.p95,
-        1000 * fc.seen_mean,
-        1000 * fc.seen_p95,
-        100 * fc.seen_share,
-        100 * fc.complete,
-        fc.through,
-        fc.vertices,
-        fc.watertight ? "yes" : "NO",
-        fc.mesh_s);
-    std::printf("| | Poisson | %.2f / %.2f mm | | %.1f %% | %zu of %zu | %s | %.2f s |\n",
-                1000 * fp.mean,
-                1000 * fp.p95,
-                100 * fp.complete,
-                fp.through,
-                fp.vertices,
-                fp.watertight ? "yes" : "NO",
-                fp.mesh_s);
+        "| | two passes (turned %s; %s): %s | | | | | | |\n", turn.c_str(), join.c_str(), frames_line(r2, f2).c_str());
+    auto row = [](const char* label, const Figures& f, bool seen) {
+      char seen_col[120] = "";
+      if (seen) {
+        std::snprintf(seen_col,
+                      sizeof seen_col,
+                      "%.2f / %.2f mm (%.0f %% of its vertices)",
+                      1000 * f.seen_mean,
+                      1000 * f.seen_p95,
+                      100 * f.seen_share);
+      }
+      std::printf("| | %s | %.2f / %.2f mm | %s | %.1f %% | %zu of %zu | %s | %.2f s |\n",
+                  label,
+                  1000 * f.mean,
+                  1000 * f.p95,
+                  seen_col,
+                  100 * f.complete,
+                  f.through,
+                  f.vertices,
+                  f.watertight ? "yes" : "NO",
+                  f.mesh_s);
+    };
+    row("carved, one pass", fc, true);
+    row("Poisson, one pass", fp, false);
+    if (ok_o) row("Open3D Poisson, density-trimmed, one pass", fo, false);
+    row("carved, two passes", f2, true);
     std::fflush(stdout);
   }
   return 0;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <iostream>
 #include <sstream>
 
 #include "commands.h"
@@ -35,8 +36,11 @@ class ScanCommand final : public Command {
         "hand-held sensor is moved once round it (--trajectory handheld); the result is compared with the true mesh.\n"
         "A rig whose depth driver is 'replay' scans a recording (sar scan --record DIR writes one), 'openni2' a live "
         "sensor.\n"
-        "Writes OUT/scan.glb and scan.ply (watertight Poisson mesh, vertex colours), tsdf.ply (the fused TSDF's\n"
-        "marching-tetrahedra surface, open where unseen),\n"
+        "--passes 2: after the first turn the part is turned over (the twin turns it over on its own; live, press\n"
+        "Enter) and scanned again; the passes are registered and fused, so the underside is seen, not guessed.\n"
+        "Writes OUT/scan.glb and scan.ply (watertight, vertex colours: the fused surface closed by the free space\n"
+        "the views saw; --poisson: Poisson's), seen.glb and seen.png (guessed surface magenta), tsdf.ply (the fused\n"
+        "TSDF's marching-tetrahedra surface, open where unseen),\n"
         "outline.glb (its curvature outline), scan.png and report.yaml. A scan that lost tracking or left a side\n"
         "unseen is written as scan.partial.* and exits 3.\n"
         "Example: sar scan --rig sim --part content/demo/gearbox_housing.glb --out out/scan");
@@ -45,11 +49,15 @@ class ScanCommand final : public Command {
     cli->add_option("--trajectory", trajectory_, "Simulated rig: turntable | handheld")->capture_default_str();
     cli->add_option("--frames", frames_, "Simulated rig: frames per full turn (the scan ends on the first view again)")
         ->capture_default_str();
+    cli->add_option("--passes", passes_, "Scan the part this many times, turned over between passes (1 or 2)")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 2));
     cli->add_option("--background", background_, "Turntable: frames of the empty scene taken first (0: none)")
         ->capture_default_str();
     cli->add_option(
         "--take-away", take_away_, "Simulated rig: the part is lifted away at this frame (tracking is lost)");
-    cli->add_option("--max-frames", max_frames_, "Replay or live: stop after this many frames")->capture_default_str();
+    cli->add_option("--max-frames", max_frames_, "Replay or live: stop a pass after this many frames")
+        ->capture_default_str();
     cli->add_option("--record", record_, "Also record the frames here (a replay rig's uri)");
     cli->add_option("-o,--out", out_, "Folder to write")->capture_default_str();
     cli->add_flag("--poisson",
@@ -118,58 +126,113 @@ class ScanCommand final : public Command {
                 sim ? ("simulated " + trajectory_ + " scan of " + part_).c_str() : source->Describe().c_str(),
                 sim ? (std::to_string(total) + " frames").c_str() : "until the recording ends");
     const bool tty = isatty(STDOUT_FILENO) != 0;
-    int registered = 0;
-    for (int k = 0; k < total; ++k) {
-      std::optional<DepthFrame> depth;
-      std::optional<ColorFrame> color;
-      if (sim) {
-        const bool want_color = !no_color_ && k % 4 == 0;
-        sim::ScanCapture c = sim::CaptureScan(*sim, path, k, want_color);
-        if (k == 0) truth_part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
-        if (take_away_ >= 0 && k >= take_away_) {  // lifted off: the same view without the part
-          sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
-          c.depth = sim->RenderDepth(k / 30.0, static_cast<uint64_t>(k));
-          c.depth.index = static_cast<uint64_t>(k);
-        }
-        depth = std::move(c.depth);
-        if (want_color) color = std::move(c.color);
-      } else {
-        depth = source->NextDepth();
-        if (!depth) break;
-        if (source->HasColor()) color = source->NextColor();
-      }
-      if (recorder) {
-        recorder->Write(*depth);
-        if (color) recorder->Write(*color);
-      }
-      devices::CorrectDepth(rig, &*depth);
-      const recon::ScanFrame& f = scanner.Add(*depth, color ? &*color : nullptr);
-      registered += f.registered;
-      if (verbose_ || !f.registered || k % 10 == 0 || k + 1 == total) {
-        char line[300];
-        if (f.registered) {
-          std::snprintf(line,
-                        sizeof line,
-                        "frame %d/%d: %s, %d part readings, %.0f %% within 5 mm, rms %.2f mm%s",
-                        k + 1,
-                        total,
-                        f.method.c_str(),
-                        f.part_points,
-                        100 * f.inlier_fraction,
-                        1000 * f.rmse_m,
-                        f.keyframe ? ", keyframe" : "");
-        } else {
-          std::snprintf(line, sizeof line, "frame %d/%d: NOT registered: %s", k + 1, total, f.reason.c_str());
-        }
-        std::printf("%s%s%s", tty ? "\r\033[K" : "", line, tty && f.registered && !verbose_ ? "" : "\n");
-        std::fflush(stdout);
-      }
-      if (scanner.lost()) {
-        std::printf("\nsar scan: tracking lost: the scan stops at frame %d\n", k + 1);
-        break;
+    // Where each pass starts: a replay says so in its passes.yaml; otherwise the passes asked for.
+    std::vector<uint64_t> replay_starts;
+    if (rig.depth.driver == "replay") {
+      replay_starts = LoadPassStarts(rig.depth.uri);
+      if (static_cast<int>(replay_starts.size()) < passes_) {
+        throw InputError({rig.depth.uri + "/passes.yaml", 0, 0, "pass_starts"},
+                         "--passes " + std::to_string(passes_) + " asked, but the recording holds " +
+                             std::to_string(replay_starts.size()) + " pass(es)");
       }
     }
-    if (tty) std::printf("\n");
+    std::vector<uint64_t> starts;  // recorded, when recording
+    int registered = 0;
+    uint64_t read = 0;  // depth frames read from a replay or live source
+    for (int pass = 0; pass < passes_; ++pass) {
+      if (pass > 0) {
+        if (sim) {
+          std::string how;
+          path.rest = sim::TurnedOver(*truth, &how);
+          std::printf("sar scan: pass %d: turn the part over; the twin turns it %s\n", pass + 1, how.c_str());
+        } else if (rig.depth.driver == "replay") {
+          // Frames left in the last pass (after tracking was lost) are skipped.
+          while (read < replay_starts[pass] && source->NextDepth()) {
+            ++read;
+            if (source->HasColor()) source->NextColor();
+          }
+          std::printf("sar scan: pass %d (the recording's frames from %llu)\n",
+                      pass + 1,
+                      static_cast<unsigned long long>(read));
+        } else {
+          std::printf("sar scan: pass %d: turn the part over, set it down in view, then press Enter\n", pass + 1);
+          std::fflush(stdout);
+          std::string line;
+          std::getline(std::cin, line);
+        }
+        scanner.NextPass();
+      }
+      starts.push_back(read);
+      const uint64_t pass_end = rig.depth.driver == "replay" && pass + 1 < static_cast<int>(replay_starts.size())
+                                    ? replay_starts[pass + 1]
+                                    : UINT64_MAX;
+      for (int j = 0; j < total; ++j) {
+        const int k = pass * total + j;  // the twin's capture index: a second pass turns on from the first
+        std::optional<DepthFrame> depth;
+        std::optional<ColorFrame> color;
+        if (sim) {
+          const bool want_color = !no_color_ && k % 4 == 0;
+          sim::ScanCapture c = sim::CaptureScan(*sim, path, k, want_color);
+          if (k == 0) truth_part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
+          if (take_away_ >= 0 && k >= take_away_) {  // lifted off: the same view without the part
+            sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
+            c.depth = sim->RenderDepth(k / 30.0, static_cast<uint64_t>(k));
+            c.depth.index = static_cast<uint64_t>(k);
+          }
+          depth = std::move(c.depth);
+          if (want_color) color = std::move(c.color);
+        } else {
+          if (read >= pass_end) break;
+          depth = source->NextDepth();
+          if (!depth) break;
+          ++read;
+          if (source->HasColor()) color = source->NextColor();
+        }
+        if (recorder) {
+          recorder->Write(*depth);
+          if (color) recorder->Write(*color);
+        }
+        devices::CorrectDepth(rig, &*depth);
+        const recon::ScanFrame& f = scanner.Add(*depth, color ? &*color : nullptr);
+        registered += f.registered;
+        if (verbose_ || !f.registered || j % 10 == 0 || j + 1 == total) {
+          char line[300];
+          const std::string of = sim ? std::to_string(total) : std::string("?");
+          const std::string pass_tag = passes_ > 1 ? "pass " + std::to_string(pass + 1) + ", " : "";
+          if (f.registered) {
+            std::snprintf(line,
+                          sizeof line,
+                          "%sframe %d/%s: %s, %d part readings, %.0f %% within 5 mm, rms %.2f mm%s",
+                          pass_tag.c_str(),
+                          j + 1,
+                          of.c_str(),
+                          f.method.c_str(),
+                          f.part_points,
+                          100 * f.inlier_fraction,
+                          1000 * f.rmse_m,
+                          f.keyframe ? ", keyframe" : "");
+          } else {
+            std::snprintf(line,
+                          sizeof line,
+                          "%sframe %d/%s: NOT registered: %s",
+                          pass_tag.c_str(),
+                          j + 1,
+                          of.c_str(),
+                          f.reason.c_str());
+          }
+          std::printf("%s%s%s", tty ? "\r\033[K" : "", line, tty && f.registered && !verbose_ ? "" : "\n");
+          std::fflush(stdout);
+        }
+        if (scanner.lost()) {
+          std::printf("\nsar scan: tracking lost: %s stops at frame %d\n",
+                      passes_ > 1 ? ("pass " + std::to_string(pass + 1)).c_str() : "the scan",
+                      j + 1);
+          break;
+        }
+      }
+      if (tty) std::printf("\n");
+    }
+    if (recorder && passes_ > 1) SavePassStarts(record_, starts);
     if (recorder) recorder->Close();
     std::printf("sar scan: %d of %zu frames registered; fusing and meshing...\n", registered, scanner.frames().size());
     const recon::ScanResult r = scanner.Finish();
@@ -259,6 +322,24 @@ class ScanCommand final : public Command {
            << "\ntriangles: " << mesh.TriangleCount() << "\nmesher: " << (options_.poisson ? "poisson" : "carved")
            << "\n";
     if (!r.seen.empty()) report << "seen_vertices: " << seen << "\nempty_voxels: " << r.empty_voxels << "\n";
+    report << "passes: " << r.passes << "\n";
+    for (size_t i = 0; i < r.joins.size(); ++i) {
+      const auto& j = r.joins[i];
+      if (j.joined) {
+        std::printf(
+            "sar scan: pass %zu joined the first: %.0f %% of its surface within 5 mm of the first's, rms %.2f mm; "
+            "%.2f %% of the surface seen through by the other pass (the least of %d fits that overlap as well)\n",
+            i + 2,
+            100 * j.overlap,
+            1000 * j.rmse_m,
+            100 * j.seen_through,
+            j.fits);
+      } else {
+        std::printf("sar scan: %s\n", j.reason.c_str());
+      }
+      report << "pass" << i + 2 << "_joined: " << (j.joined ? "true" : "false") << "\npass" << i + 2
+             << "_overlap: " << j.overlap << "\npass" << i + 2 << "_seen_through: " << j.seen_through << "\n";
+    }
     if (!r.frame_ambiguous.empty()) {
       std::printf("sar scan: the scan frame: %s\n", r.frame_ambiguous.c_str());
       report << "frame_ambiguous: \"" << r.frame_ambiguous << "\"\n";
@@ -325,7 +406,7 @@ class ScanCommand final : public Command {
  private:
   std::string rig_ = "sim", part_ = SAR_CONTENT_DIR "/demo/gearbox_housing.glb", trajectory_ = "turntable", record_,
               out_ = "out/scan";
-  int frames_ = 120, background_ = 3, take_away_ = -1, max_frames_ = 100000;
+  int frames_ = 120, background_ = 3, take_away_ = -1, max_frames_ = 100000, passes_ = 1;
   bool no_color_ = false, verbose_ = false;
   recon::ScanOptions options_;
 };

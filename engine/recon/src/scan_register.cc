@@ -1,4 +1,5 @@
 // The scanner's frame registration and the helpers its steps share (scan_steps.h).
+#include <algorithm>
 #include <cstdio>
 #include <numeric>
 
@@ -107,6 +108,59 @@ FrameFit RegisterFrame(const registration::Cloud& view_in_depth,
   fit.reason = rep.reason;
   if (fit.success) fit.object_from_depth = rep.target_from_model.Inverse();
   return fit;
+}
+
+std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoints& later, const ScanOptions& o) {
+  PassFit failed;
+  if (first.points.size() < 100 || later.points.size() < 100) {
+    failed.reason = "too little surface fused (" + std::to_string(first.points.size()) + " and " +
+                    std::to_string(later.points.size()) + " points)";
+    return {failed};
+  }
+  const auto model = registration::Model::FromPoints(first.points, first.normals, ScanModelOptions(o), true);
+  registration::Cloud scene;  // no viewpoint: a fused surface is seen from every side
+  for (int i : Subsample(later.points, 4 * o.registration_points)) {
+    scene.points.push_back(later.points[i]);
+    scene.normals.push_back(later.normals[i]);
+  }
+  scene.valid_in_region = static_cast<int>(scene.points.size());
+  registration::AlignOptions accept = ScanAccept(o);
+  accept.min_inlier_fraction = o.pass_min_overlap;
+  registration::IcpOptions icp = ScanIcp();
+  icp.symmetric_weight = 0;
+  // The model is the first pass (its frame), the scene the later one: target_from_model is
+  // later_from_first.
+  const registration::AlignReport g = registration::AlignGlobal(*model, scene, accept, icp);
+  if (!g.success) {
+    failed.reason = g.reason;
+    return {failed};
+  }
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // the later surface's centre, first pass's frame
+  for (const auto& p : scene.points) centre += p.cast<double>();
+  centre = g.target_from_model.Inverse() * Eigen::Vector3d(centre / static_cast<double>(scene.points.size()));
+  std::vector<PassFit> fits;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd((k % 4) * M_PI / 2, Eigen::Vector3d::UnitZ())) *
+                                 Eigen::Quaterniond(Eigen::AngleAxisd(k < 4 ? 0.0 : M_PI, Eigen::Vector3d::UnitX()));
+    const Pose turn = Pose(Eigen::Quaterniond::Identity(), centre) * Pose(q, Eigen::Vector3d::Zero()) *
+                      Pose(Eigen::Quaterniond::Identity(), -centre);
+    const Pose start = (turn * g.target_from_model.Inverse()).Inverse();
+    registration::AlignReport r = registration::RefineIcp(*model, scene, start, ScanIcp(0.015), accept);
+    r = registration::RefineIcp(*model, scene, r.target_from_model, icp, accept);
+    if (!r.success) continue;
+    PassFit fit;
+    fit.success = true;
+    fit.first_from_pass = r.target_from_model.Inverse();
+    fit.overlap = r.inlier_fraction;
+    fit.rmse_m = r.rmse_m;
+    fits.push_back(fit);
+  }
+  if (fits.empty()) {
+    failed.reason = "the feature search's fit did not hold under ICP";
+    return {failed};
+  }
+  std::sort(fits.begin(), fits.end(), [](const PassFit& a, const PassFit& b) { return a.overlap > b.overlap; });
+  return fits;
 }
 
 }  // namespace sar::recon::scan

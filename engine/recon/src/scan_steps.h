@@ -113,6 +113,23 @@ FrameFit RegisterFrame(const registration::Cloud& view_in_depth,
                        const std::vector<Eigen::Vector3f>& part_points,
                        const ScanOptions& o);
 
+/// A later pass joined to the first.
+struct PassFit {
+  bool success = false;
+  Pose first_from_pass;  ///< the later pass's object frame in the first's
+  double overlap = 0, rmse_m = 0;
+  std::string reason;  ///< why it did not join
+};
+
+/// Registers a later pass's fused surface (its object frame) to the first pass's: the feature
+/// search (FPFH + RANSAC, every hypothesis refined by ICP), then ICP on the overlap, accepted when
+/// pass_min_overlap of it lies within 5 mm of the first's. A part turned over often overlaps its
+/// first pass only on its sides, which look the same turned about the vertical or upside down:
+/// the fit turned by quarter turns about the vertical through the later surface's centre, and
+/// each of those upside down (half a turn about x), is refined too.
+/// Returns the accepted fits, best overlap first (empty: the first's reason says why).
+std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoints& later, const ScanOptions& o);
+
 // ---- Pose graph (pose_graph.cc)
 
 struct KeyframeGraph {

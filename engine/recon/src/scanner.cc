@@ -48,7 +48,8 @@ const OptionTable<ScanOptions>& ScanOptions::Table() {
                                           .Add("poisson_depth", &O::poisson_depth, Range::Between(5, 12))
                                           .Add("fill_base", &O::fill_base)
                                           .Add("poisson", &O::poisson)
-                                          .Section("carve", &O::carve, CarveOptions::Table());
+                                          .Section("carve", &O::carve, CarveOptions::Table())
+                                          .Add("pass_min_overlap", &O::pass_min_overlap, Range::AboveUpTo(0, 1));
   return table;
 }
 bool ScanOptions::IsValid(std::string* why) const { return Table().IsValid(*this, why); }
@@ -103,6 +104,13 @@ struct Scanner::Impl {
   bool lost = false;
   std::string lost_reason;
   double register_s = 0;
+  int pass = 0;                       ///< the current pass
+  std::vector<size_t> pass_begin{0};  ///< per pass: its first frame
+  struct EndedPass {
+    bool seen_part = false, lost = false;
+    std::string first_failure, lost_reason;
+  };
+  std::vector<EndedPass> ended;  ///< the passes before the current one
 
   Readings Read(const DepthFrame& f) const;
   std::optional<Pose> Predict() const;
@@ -111,8 +119,14 @@ struct Scanner::Impl {
   const ScanFrame& Refuse(ScanFrame sf, const std::string& why);
   const ScanFrame& Keep(const ScanFrame& sf, std::vector<uint16_t> depth, const ColorFrame* color, KeyCloud kc);
   /// Stage 1 of Finish: the pose graph over the keyframes refines every registered frame's pose.
-  void RefinePoses(ScanResult* res);
-  ScanOutcome Completeness(ScanResult* res) const;
+  void RefinePoses(size_t begin, size_t end, ScanResult* res);
+  /// Of the registered frames in [begin, end): the views' span around the object's vertical axis.
+  double Coverage(size_t begin, size_t end) const;
+  /// Stage 2 of Finish, for a later pass: its frames registered to the first pass's (false, and
+  /// the join says why, when they do not join).
+  bool JoinPass(int p, const SurfacePoints& first, ScanResult::PassJoin* join);
+  double SeenThrough(const std::vector<Eigen::Vector3f>& points, const Pose& b_from_a, size_t begin, size_t end) const;
+  SurfacePoints PassSurface(size_t begin, size_t end) const;
 };
 
 Scanner::Scanner(const PinholeCamera& k, ScanOptions o) : impl_(std::make_unique<Impl>()) {
@@ -124,6 +138,20 @@ Scanner::Scanner(const PinholeCamera& k, ScanOptions o) : impl_(std::make_unique
 
 Scanner::~Scanner() = default;
 bool Scanner::lost() const { return impl_->lost; }
+
+void Scanner::NextPass() {
+  Impl& m = *impl_;
+  m.ended.push_back({m.seen_part, m.lost, m.first_failure, m.lost_reason});
+  m.cells.clear();
+  m.model_points.clear(), m.model_normals.clear();
+  m.model.reset(), m.model_with_features.reset();
+  m.last_key = m.frames.size();
+  m.seen_part = m.lost = false;
+  m.first_failure.clear(), m.lost_reason.clear();
+  m.lost_run = 0;
+  ++m.pass;
+  m.pass_begin.push_back(m.frames.size());
+}
 const std::vector<ScanFrame>& Scanner::frames() const { return impl_->frames; }
 void Scanner::SetColorCamera(const ColorCamera& c) { impl_->color_camera = c; }
 
@@ -164,6 +192,7 @@ std::optional<Pose> Scanner::Impl::Predict() const {
   constexpr int kSteps = 5;
   std::vector<const ScanFrame*> run;  // newest first, consecutive registered frames
   for (auto it = frames.rbegin(); it != frames.rend() && static_cast<int>(run.size()) <= kSteps; ++it) {
+    if (it->pass != pass) break;
     if (!it->registered) {
       if (run.empty()) continue;
       break;
@@ -268,6 +297,7 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
   } timed{&m.register_s, t0};
   ScanFrame sf;
   sf.index = f.index;
+  sf.pass = m.pass;
   const std::optional<Pose> predicted = m.Predict();
 
   // 1-3. The part: the bench plane, the readings above it in the scan region, their clusters (the
@@ -318,91 +348,201 @@ const ScanFrame& Scanner::Add(const DepthFrame& f, const ColorFrame* color) {
   return kept;
 }
 
-void Scanner::Impl::RefinePoses(ScanResult* res) {
+void Scanner::Impl::RefinePoses(size_t begin, size_t end, ScanResult* res) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<size_t> keys;
-  for (size_t i = 0; i < frames.size(); ++i) {
+  for (size_t i = begin; i < end; ++i) {
     if (frames[i].keyframe) keys.push_back(i);
   }
-  res->keyframes = static_cast<int>(keys.size());
+  if (keys.empty()) return;
+  res->keyframes += static_cast<int>(keys.size());
   std::vector<Pose> nodes;
   std::vector<const KeyCloud*> clouds;
   for (size_t key : keys) nodes.push_back(frames[key].object_from_depth), clouds.push_back(&key_clouds.at(key));
   const KeyframeGraph graph = scan::BuildKeyframeGraph(nodes, clouds, o);
-  res->loop_edges = static_cast<int>(graph.loop_edges.size());
-  res->loop_residual_before_m = scan::LoopResidual(graph, nodes, clouds);
+  res->loop_edges += static_cast<int>(graph.loop_edges.size());
   const std::vector<Pose> refined = OptimizePoseGraph(nodes, graph.edges);
-  res->loop_residual_after_m = scan::LoopResidual(graph, refined, clouds);
+  if (begin == 0) {  // the first pass's figures
+    res->loop_residual_before_m = scan::LoopResidual(graph, nodes, clouds);
+    res->loop_residual_after_m = scan::LoopResidual(graph, refined, clouds);
+  }
   // Every frame moves with the keyframe before it.
   size_t key = 0;
   Pose correction;
-  for (size_t i = 0; i < frames.size(); ++i) {
+  for (size_t i = begin; i < end; ++i) {
     if (key < keys.size() && keys[key] == i) {
       correction = refined[key] * nodes[key].Inverse();
       ++key;
     }
     if (frames[i].registered) frames[i].object_from_depth = correction * frames[i].object_from_depth;
   }
-  res->graph_s = Seconds(t0);
+  res->graph_s += Seconds(t0);
 }
 
-// Complete? Coverage: the largest gap between the views' directions around the vertical axis.
-ScanOutcome Scanner::Impl::Completeness(ScanResult* res) const {
+double Scanner::Impl::Coverage(size_t begin, size_t end) const {
   std::vector<double> az;
-  for (const ScanFrame& f : frames) {
-    if (!f.registered) continue;
-    const Eigen::Vector3d c = f.object_from_depth.translation();
+  for (size_t i = begin; i < end; ++i) {
+    if (!frames[i].registered) continue;
+    const Eigen::Vector3d c = frames[i].object_from_depth.translation();
     az.push_back(std::atan2(c.y(), c.x()) * 180 / M_PI);
-    if (f.method == "fpfh") ++res->fallbacks;
   }
+  if (az.empty()) return 0;
   std::sort(az.begin(), az.end());
   double gap = 360 - (az.back() - az.front());
   for (size_t i = 1; i < az.size(); ++i) gap = std::max(gap, az[i] - az[i - 1]);
-  res->coverage_deg = 360 - gap;
-  if (lost) {
-    res->reason = lost_reason;
-    return ScanOutcome::kTrackingLost;
+  return 360 - gap;
+}
+
+// The fused surface of one pass's registered frames, in its object frame.
+SurfacePoints Scanner::Impl::PassSurface(size_t begin, size_t end) const {
+  TsdfFusion fusion(k, o.fusion);
+  for (size_t i = begin; i < end; ++i) {
+    if (!frames[i].registered) continue;
+    DepthFrame f;
+    f.index = frames[i].index;
+    f.width = k.width, f.height = k.height;
+    f.intrinsics = k;
+    f.depth_mm = part_depth[i];
+    fusion.Integrate(f, frames[i].object_from_depth);
   }
-  if (res->coverage_deg < o.min_coverage_deg) {
-    char buf[200];
-    std::snprintf(buf,
-                  sizeof buf,
-                  "the views cover %.0f degrees around the part (at least %.0f wanted): a side is unseen",
-                  res->coverage_deg,
-                  o.min_coverage_deg);
-    res->reason = buf;
-    return ScanOutcome::kPartlySeen;
+  return fusion.SurfaceOf(fusion.ExtractMesh());
+}
+
+// Of `points` (in frame A), the share that some view of the frames [begin, end) (their poses in
+// frame B) read more than 5 mm past: surface where that view saw empty space.
+double Scanner::Impl::SeenThrough(const std::vector<Eigen::Vector3f>& points,
+                                  const Pose& b_from_a,
+                                  size_t begin,
+                                  size_t end) const {
+  std::vector<Pose> depth_from_a;
+  std::vector<const std::vector<uint16_t>*> depth;
+  for (size_t i = begin; i < end; i += 3) {
+    const auto it = view_depth.find(i);
+    if (!frames[i].registered || it == view_depth.end()) continue;
+    depth_from_a.push_back(frames[i].object_from_depth.Inverse() * b_from_a);
+    depth.push_back(&it->second);
   }
-  return ScanOutcome::kComplete;
+  if (points.empty() || depth.empty()) return 0;
+  size_t through = 0, n = 0;
+  for (size_t j = 0; j < points.size(); j += 2, ++n) {
+    for (size_t v = 0; v < depth.size(); ++v) {
+      const Eigen::Vector3d q = depth_from_a[v] * points[j].cast<double>();
+      if (q.z() <= 0) continue;
+      const Eigen::Vector2d px = k.Project(q);
+      const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
+      if (x < 0 || y < 0 || x >= k.width || y >= k.height) continue;
+      const uint16_t mm = (*depth[v])[static_cast<size_t>(y) * k.width + x];
+      if (mm != 0 && mm * 0.001 > q.z() + 0.005) {
+        ++through;
+        break;
+      }
+    }
+  }
+  return static_cast<double>(through) / static_cast<double>(n);
+}
+
+bool Scanner::Impl::JoinPass(int p, const SurfacePoints& first, ScanResult::PassJoin* join) {
+  const size_t begin = pass_begin[p],
+               end = p + 1 < static_cast<int>(pass_begin.size()) ? pass_begin[p + 1] : frames.size();
+  const SurfacePoints mine = PassSurface(begin, end);
+  const std::vector<scan::PassFit> fits = scan::RegisterPass(first, mine, o);
+  // Of the fits that overlap about as well as the best, the one least at odds with the free space
+  // each pass saw.
+  const scan::PassFit* best = nullptr;
+  for (const scan::PassFit& fit : fits) {
+    if (!fit.success) continue;
+    ++join->fits;
+    const double conflict = 0.5 * (SeenThrough(first.points, fit.first_from_pass.Inverse(), begin, end) +
+                                   SeenThrough(mine.points, fit.first_from_pass, 0, pass_begin[1]));
+    // Fits are in order of overlap: a later one must be clearly less at odds to be taken.
+    if (!best || conflict < join->seen_through - 0.005) best = &fit, join->seen_through = conflict;
+  }
+  join->joined = best != nullptr;
+  join->reason = best ? "" : fits.front().reason;
+  if (best) join->overlap = best->overlap, join->rmse_m = best->rmse_m;
+  for (size_t i = begin; i < end; ++i) {
+    if (!frames[i].registered) continue;
+    if (best) {
+      frames[i].object_from_depth = best->first_from_pass * frames[i].object_from_depth;
+    } else {
+      frames[i].registered = false;
+      frames[i].reason = "pass " + std::to_string(p + 1) + " did not join the first: " + join->reason;
+    }
+  }
+  return best != nullptr;
 }
 
 ScanResult Scanner::Finish() {
   Impl& m = *impl_;
   ScanResult res;
   res.register_s = m.register_s;
-  size_t registered = 0;
-  for (const ScanFrame& f : m.frames) registered += f.registered;
-  if (!m.seen_part) {
+  // Each pass: its end, and whether it saw the part, lost tracking, registered enough.
+  std::vector<Impl::EndedPass> states = m.ended;
+  states.push_back({m.seen_part, m.lost, m.first_failure, m.lost_reason});
+  const int passes = static_cast<int>(states.size());
+  auto end_of = [&](int p) { return p + 1 < passes ? m.pass_begin[p + 1] : m.frames.size(); };
+  auto registered_in = [&](int p) {
+    int n = 0;
+    for (size_t i = m.pass_begin[p]; i < end_of(p); ++i) n += m.frames[i].registered;
+    return n;
+  };
+  if (!states[0].seen_part) {
     res.frames = m.frames;
     res.outcome = ScanOutcome::kNoPart;
-    res.reason = "no part in view in any of the " + std::to_string(m.frames.size()) + " frames" +
-                 (m.first_failure.empty() ? "" : " (" + m.first_failure + ")");
+    res.reason = "no part in view in any of the " + std::to_string(end_of(0)) + " frames" +
+                 (states[0].first_failure.empty() ? "" : " (" + states[0].first_failure + ")");
     return res;
   }
-  if (static_cast<int>(registered) < m.o.min_frames) {
+  if (registered_in(0) < m.o.min_frames) {
     res.frames = m.frames;
     res.outcome = ScanOutcome::kTooFewFrames;
-    res.reason = "too few frames: " + std::to_string(registered) + " of " + std::to_string(m.frames.size()) +
+    res.reason = "too few frames: " + std::to_string(registered_in(0)) + " of " + std::to_string(end_of(0)) +
                  " registered, at least " + std::to_string(m.o.min_frames) + " are needed to make a model" +
-                 (m.lost ? " (" + m.lost_reason + ")" : "");
+                 (states[0].lost ? " (" + states[0].lost_reason + ")" : "");
     return res;
   }
 
-  // 1. The pose graph over the keyframes.
-  m.RefinePoses(&res);
+  // 1. The pose graph over each pass's keyframes; each pass's views round the part.
+  std::string incomplete;  // why not complete, when a pass says so
+  double coverage = 360;
+  for (int p = 0; p < passes; ++p) {
+    m.RefinePoses(m.pass_begin[p], end_of(p), &res);
+    coverage = std::min(coverage, m.Coverage(m.pass_begin[p], end_of(p)));
+    if (states[p].lost && incomplete.empty())
+      incomplete = (passes > 1 ? "pass " + std::to_string(p + 1) + ": " : "") + states[p].lost_reason;
+  }
+  for (const ScanFrame& f : m.frames) res.fallbacks += f.registered && f.method == "fpfh";
+  res.coverage_deg = coverage;
 
-  // 2. Fusion of the part's readings, and the surface.
-  TsdfFusion fusion(m.k, m.o.fusion);
+  // 2. Later passes joined to the first: a pass that does not join, or saw too little, is left out.
+  FusionOptions fusion_options = m.o.fusion;
+  CarveOptions carve = m.o.carve;
+  if (passes > 1) {
+    const SurfacePoints first = m.PassSurface(0, end_of(0));
+    for (int p = 1; p < passes; ++p) {
+      ScanResult::PassJoin join;
+      if (registered_in(p) < m.o.min_frames) {
+        join.reason = "pass " + std::to_string(p + 1) + ": " + std::to_string(registered_in(p)) +
+                      " frames registered, at least " + std::to_string(m.o.min_frames) + " are needed" +
+                      (!states[p].seen_part ? " (no part in view: " + states[p].first_failure + ")" : "");
+        for (size_t i = m.pass_begin[p]; i < end_of(p); ++i) m.frames[i].registered = false;
+      } else if (!m.JoinPass(p, first, &join)) {
+        join.reason = "pass " + std::to_string(p + 1) + " did not join the first: " + join.reason;
+      }
+      if (!join.joined && incomplete.empty()) incomplete = join.reason;
+      res.passes += join.joined;
+      res.joins.push_back(join);
+    }
+    if (res.passes > 1) {
+      // The underside was seen: the field reaches below the first pass's support, and nothing is
+      // closed on it.
+      fusion_options.region.min().z() = -0.01;
+      carve.support_z_m = -0.012;
+    }
+  }
+
+  // 3. Fusion of the part's readings, and the surface.
+  TsdfFusion fusion(m.k, fusion_options);
   for (size_t i = 0; i < m.frames.size(); ++i) {
     if (!m.frames[i].registered) continue;
     DepthFrame f;
@@ -419,17 +559,18 @@ ScanResult Scanner::Finish() {
   res.surface_s = Seconds(t0);
   res.surface = fusion.SurfaceOf(res.tsdf_mesh.primitives[0]);
 
-  // 3. The mesh.
+  // 4. The mesh.
   t0 = std::chrono::steady_clock::now();
   MeshPrimitive prim;
   if (m.o.poisson) {
-    prim = PoissonMesh(res.surface, m.o.poisson_depth, m.o.fill_base ? std::optional<float>(0.0f) : std::nullopt);
+    const bool base = m.o.fill_base && res.passes == 1;
+    prim = PoissonMesh(res.surface, m.o.poisson_depth, base ? std::optional<float>(0.0f) : std::nullopt);
   } else {
     std::vector<DepthView> views;
     for (const auto& [i, depth] : m.view_depth) {
       if (m.frames[i].registered) views.push_back({m.frames[i].object_from_depth, &depth});
     }
-    CarvedMesh carved = fusion.ExtractCarvedMesh(views, m.o.carve);
+    CarvedMesh carved = fusion.ExtractCarvedMesh(views, carve);
     prim = std::move(carved.mesh);
     res.seen = std::move(carved.seen);
     res.empty_voxels = carved.empty_voxels, res.unseen_voxels = carved.unseen_voxels;
@@ -437,7 +578,7 @@ ScanResult Scanner::Finish() {
   res.watertight = !prim.indices.empty() && OpenEdges(prim) == 0;
   res.mesh_s = Seconds(t0);
 
-  // 4. Vertex colours.
+  // 5. Vertex colours.
   t0 = std::chrono::steady_clock::now();
   if (m.color_camera) {
     std::vector<ColorView> views;
@@ -451,7 +592,7 @@ ScanResult Scanner::Finish() {
   res.mesh.source = "scan";
   res.mesh.primitives.push_back(std::move(prim));
 
-  // 5. The stated frame: everything moves into it.
+  // 6. The stated frame: everything moves into it.
   const StatedFrame stated = FindStatedFrame(res.mesh.primitives[0]);
   res.frame_ambiguous = stated.ambiguous;
   const Pose to_stated = stated.mesh_from_stated.Inverse();
@@ -467,8 +608,24 @@ ScanResult Scanner::Finish() {
     if (f.registered) f.object_from_depth = to_stated * f.object_from_depth;
   }
 
-  // 6. Complete?
-  res.outcome = m.Completeness(&res);
+  // 7. Complete?
+  if (!incomplete.empty()) {
+    res.reason = incomplete;
+    res.outcome = states[0].lost ? ScanOutcome::kTrackingLost : ScanOutcome::kPartlySeen;
+    for (int p = 1; p < passes && res.outcome != ScanOutcome::kTrackingLost; ++p)
+      if (states[p].lost) res.outcome = ScanOutcome::kTrackingLost;
+  } else if (res.coverage_deg < m.o.min_coverage_deg) {
+    char buf[200];
+    std::snprintf(buf,
+                  sizeof buf,
+                  "the views cover %.0f degrees around the part (at least %.0f wanted): a side is unseen",
+                  res.coverage_deg,
+                  m.o.min_coverage_deg);
+    res.reason = buf;
+    res.outcome = ScanOutcome::kPartlySeen;
+  } else {
+    res.outcome = ScanOutcome::kComplete;
+  }
   res.frames = m.frames;
   res.complete = res.outcome == ScanOutcome::kComplete;
   return res;

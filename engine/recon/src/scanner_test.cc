@@ -18,6 +18,7 @@
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
 #include "sar/recon/outline.h"
+#include "sar/recon/scan_eval.h"
 #include "sar/sim/scan_path.h"
 #include "sar/tracking/tracking.h"
 #include "test_support.h"
@@ -382,30 +383,9 @@ TEST(Scanner, AnOverhangIsNotFilledAndNothingLiesWhereTheSensorSawThrough) {
   // a voxel), and on the true poses with a pixel more, where the scan's own pose error (a
   // millimetre or two) shows.
   const PinholeCamera& dk = rig.depth.intrinsics;
-  auto seen_through =
-      [&](const std::vector<Eigen::Vector3f>& positions, const std::vector<Pose>& x_from_depth, int half) {
-        size_t count = 0;
-        for (const Eigen::Vector3f& v : positions) {
-          int votes = 0;
-          for (size_t k = 0; k < depth.size() && votes < 2; ++k) {
-            const Eigen::Vector3d q = x_from_depth[k].Inverse() * v.cast<double>();
-            if (q.z() <= 0) continue;
-            const Eigen::Vector2d px = dk.Project(q);
-            const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
-            if (x < half || y < half || x + half >= dk.width || y + half >= dk.height) continue;
-            bool through = true;
-            for (int dy = -half; dy <= half && through; ++dy) {
-              for (int dx = -half; dx <= half && through; ++dx) {
-                const uint16_t mm = depth[k][static_cast<size_t>(y + dy) * dk.width + x + dx];
-                through = mm != 0 && mm * 0.001 > q.z() + 0.005;
-              }
-            }
-            votes += through;
-          }
-          count += votes >= 2;
-        }
-        return count;
-      };
+  auto seen_through = [&](const std::vector<Eigen::Vector3f>& positions,
+                          const std::vector<Pose>& x_from_depth,
+                          int half) { return CountSeenThrough(positions, x_from_depth, depth, dk, half); };
   std::vector<Pose> object_from_depth;
   for (const ScanFrame& f : r.frames) object_from_depth.push_back(f.object_from_depth);
   const size_t through = seen_through(r.mesh.primitives[0].positions, object_from_depth, 1);
@@ -457,6 +437,105 @@ TEST(Scanner, AnOverhangIsNotFilledAndNothingLiesWhereTheSensorSawThrough) {
 // Issue #13: the scan frame is stated, so it is reproducible: two scans of the housing that start
 // with it turned differently on the turntable (0 and 120 degrees) put their frames at the same
 // place on the part.
+// Two passes (#13): the part turned over between them (the twin rests it upside down). The second
+// pass joins the first where the free space each saw agrees, every frame of both lies where the
+// twin put it, and the underside one pass guesses is seen.
+TEST(Scanner, ASecondPassOfThePartTurnedOverIsJoinedAndSeesItsUnderside) {
+  auto platform = gfx::CreatePlatform();
+  const rig::Rig believed = ScanRig(true);
+  sim::Simulator sim(believed, *platform);
+  sim::ScanPath path;
+  path.part = "part";
+  path.frames = 120;
+  Scanner one(believed.depth.intrinsics, ScanOptions()), two(believed.depth.intrinsics, ScanOptions());
+  const auto corrected = [&](DepthFrame f) {
+    devices::CorrectDepth(believed, &f);
+    return f;
+  };
+  for (int k = 0; k < 3; ++k) {
+    const DepthFrame empty = corrected(sim::CaptureEmptyScene(sim, path, k));
+    one.AddBackground(empty), two.AddBackground(empty);
+  }
+  const Mesh truth = LoadMesh(HousingPath());
+  std::vector<Pose> part_from_depth;
+  std::vector<std::vector<uint16_t>> depth;
+  for (int pass = 0; pass < 2; ++pass) {
+    if (pass == 1) {
+      std::string how;
+      path.rest = sim::TurnedOver(truth, &how);
+      EXPECT_NE(how.find("upside down"), std::string::npos) << how;
+      two.NextPass();
+    }
+    for (int j = 0; j <= path.frames; ++j) {
+      const sim::ScanCapture c = sim::CaptureScan(sim, path, pass * (path.frames + 1) + j, false);
+      part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
+      const DepthFrame f = corrected(c.depth);
+      depth.push_back(f.depth_mm);
+      if (pass == 0) one.Add(f);
+      EXPECT_TRUE(two.Add(f).registered) << "pass " << pass + 1 << ", frame " << j;
+    }
+  }
+  const ScanResult r1 = one.Finish(), r2 = two.Finish();
+  ASSERT_TRUE(r2.complete) << r2.reason;
+  EXPECT_EQ(r2.passes, 2);
+  ASSERT_EQ(r2.joins.size(), 1u);
+  EXPECT_TRUE(r2.joins[0].joined) << r2.joins[0].reason;
+  // Every frame of both passes where the twin put it (by the first frame's truth).
+  const Eigen::AlignedBox3f box = truth.Bounds();
+  const Pose part_from_object = part_from_depth[0] * r2.frames[0].object_from_depth.Inverse();
+  double worst = 0;
+  for (size_t k = 0; k < r2.frames.size(); ++k)
+    worst = std::max(worst, CornerError(part_from_depth[k], part_from_object * r2.frames[k].object_from_depth, box));
+  EXPECT_LT(worst, 0.005) << "a frame's pose, worst over both passes";
+  // The true outer surface within 2 mm: one pass leaves the underside to a guess, two see it.
+  std::vector<Eigen::Vector3f> ts, tn;
+  SampleSurface(truth, 0.001, &ts, &tn);
+  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
+  auto complete = [&](const ScanResult& r, double* mean) {
+    const Pose to_part = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
+    Mesh placed = r.mesh;
+    for (auto& p : placed.primitives[0].positions) p = (to_part * p.cast<double>()).cast<float>();
+    std::vector<Eigen::Vector3f> rs, rn;
+    SampleSurface(placed, 0.001, &rs, &rn);
+    *mean = Mean(DistancesToMesh(rs, truth));
+    const std::vector<double> back = DistancesToMesh(outer, placed);
+    return static_cast<double>(std::count_if(back.begin(), back.end(), [](double d) { return d <= 0.002; })) /
+           static_cast<double>(back.size());
+  };
+  double mean1 = 0, mean2 = 0;
+  const double c1 = complete(r1, &mean1), c2 = complete(r2, &mean2);
+  size_t seen = 0;
+  for (uint8_t v : r2.seen) seen += v;
+  const double seen_share = static_cast<double>(seen) / static_cast<double>(r2.seen.size());
+  std::vector<Pose> object_from_depth;
+  for (const ScanFrame& f : r2.frames) object_from_depth.push_back(f.object_from_depth);
+  const size_t through =
+      CountSeenThrough(r2.mesh.primitives[0].positions, object_from_depth, depth, believed.depth.intrinsics, 1);
+  std::printf(
+      "[ figures  ] two passes: joined, %.0f %% overlap, %.2f %% seen through by the other pass (of %d fits); worst "
+      "frame %.2f mm; outer surface within 2 mm %.1f %% (one pass %.1f %%); mesh to truth mean %.2f mm (one pass "
+      "%.2f); %.0f %% of its vertices seen; %zu where a frame saw through; watertight %d\n",
+      100 * r2.joins[0].overlap,
+      100 * r2.joins[0].seen_through,
+      r2.joins[0].fits,
+      1000 * worst,
+      100 * c2,
+      100 * c1,
+      1000 * mean2,
+      1000 * mean1,
+      100 * seen_share,
+      through,
+      r2.watertight);
+  // The housing's underside is flat, so one pass's guess of it is near the truth already: the
+  // second pass makes it seen (one pass: 69 % of the vertices) and the whole mesh closer.
+  EXPECT_GE(c2, c1 - 0.005) << "two passes cover the outer surface no worse";
+  EXPECT_LT(mean2, mean1) << "the seen underside is closer than the guessed";
+  EXPECT_LT(mean2, 0.0005);
+  EXPECT_GT(seen_share, 0.95);
+  EXPECT_EQ(through, 0u);
+  EXPECT_TRUE(r2.watertight);
+}
+
 TEST(Scanner, TheScanFrameIsTheSameOnThePartWhereverTheScanStarts) {
   std::vector<Pose> part_from_stated;
   for (int start : {0, 20}) {  // of 60 captures a turn

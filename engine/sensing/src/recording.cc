@@ -242,4 +242,28 @@ std::optional<Pose> LoadColorOffset(const std::string& folder) {
   return Pose(Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized(), {t[0], t[1], t[2]});
 }
 
+void SavePassStarts(const std::string& folder, const std::vector<uint64_t>& starts) {
+  std::ostringstream os;
+  os << "# sar scan: where each pass starts (depth frames before it)\npass_starts: [";
+  for (size_t i = 0; i < starts.size(); ++i) os << (i ? ", " : "") << starts[i];
+  os << "]\n";
+  WriteFileAtomically(folder + "/passes.yaml", os.str());
+}
+
+std::vector<uint64_t> LoadPassStarts(const std::string& folder) {
+  const std::string path = folder + "/passes.yaml";
+  if (!std::filesystem::exists(path)) return {0};
+  const YamlNode root = YamlNode::LoadFile(path);
+  std::vector<uint64_t> starts;
+  for (const YamlNode& item : root["pass_starts"].Items()) {
+    const int d = item.AsInt();
+    if ((starts.empty() && d != 0) || (!starts.empty() && d <= static_cast<int>(starts.back()))) {
+      throw InputError({path, 0, 0, "pass_starts"}, "pass_starts must be frame counts rising from 0, e.g. [0, 121]");
+    }
+    starts.push_back(static_cast<uint64_t>(d));
+  }
+  if (starts.empty()) throw InputError({path, 0, 0, "pass_starts"}, "pass_starts is empty");
+  return starts;
+}
+
 }  // namespace sar

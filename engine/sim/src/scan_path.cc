@@ -1,6 +1,9 @@
 #include "sar/sim/scan_path.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 #include "sar/camera/gl_projection.h"
 #include "sar/core/error.h"
@@ -21,7 +24,28 @@ void ScanPath::Check() const {
 namespace {
 
 // Where the part stands at the start, on the turntable.
-Pose PartAtStart(const ScanPath& p) { return Pose(Eigen::Quaterniond::Identity(), p.centre); }
+Pose PartAtStart(const ScanPath& p) { return Pose(Eigen::Quaterniond::Identity(), p.centre) * p.rest; }
+
+// 2-D convex hull (Andrew's monotone chain), counter-clockwise.
+std::vector<Eigen::Vector2d> Hull(std::vector<Eigen::Vector2d> pts) {
+  std::sort(pts.begin(), pts.end(), [](const auto& a, const auto& b) {
+    return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
+  });
+  if (pts.size() < 3) return pts;
+  auto cross = [](const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return (a - o).x() * (b - o).y() - (a - o).y() * (b - o).x();
+  };
+  std::vector<Eigen::Vector2d> h(2 * pts.size());
+  size_t k = 0;
+  for (size_t i = 0; i < pts.size(); h[k++] = pts[i++]) {
+    while (k >= 2 && cross(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
+  }
+  for (size_t i = pts.size() - 1, t = k + 1; i > 0; h[k++] = pts[--i]) {
+    while (k >= t && cross(h[k - 2], h[k - 1], pts[i - 1]) <= 0) --k;
+  }
+  h.resize(k - 1);
+  return h;
+}
 
 Pose SensorPose(const ScanPath& p, int k) {
   const double a = 2 * M_PI * k / p.frames;
@@ -67,6 +91,65 @@ ScanCapture CaptureScan(Simulator& sim, const ScanPath& p, int k, bool color) {
     c.color.timestamp_s = t;
   }
   return c;
+}
+
+Pose TurnedOver(const Mesh& part, std::string* why) {
+  // The centroid of the volume (signed tetrahedra from the origin).
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double volume = 0;
+  std::vector<Eigen::Vector3d> vertices;
+  for (const MeshPrimitive& p : part.primitives) {
+    for (const auto& v : p.positions) vertices.push_back(v.cast<double>());
+    for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
+      const Eigen::Vector3d a = p.positions[p.indices[t]].cast<double>(),
+                            b = p.positions[p.indices[t + 1]].cast<double>(),
+                            c = p.positions[p.indices[t + 2]].cast<double>();
+      const double v = a.dot(b.cross(c)) / 6;
+      volume += v, centroid += v * (a + b + c) / 4;
+    }
+  }
+  SAR_CHECK_MSG(!vertices.empty() && std::abs(volume) > 0, "TurnedOver: a part without volume");
+  centroid /= volume;
+  struct Turn {
+    const char* name;
+    Eigen::AngleAxisd r;
+  };
+  const Turn turns[] = {
+      {"upside down (half a turn about x)", Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())},
+      {"upside down (half a turn about y)", Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY())},
+      {"on its side (a quarter turn about x)", Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX())},
+      {"on its side (a quarter turn about -x)", Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX())},
+      {"on its side (a quarter turn about y)", Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY())},
+      {"on its side (a quarter turn about -y)", Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitY())}};
+  auto placed = [&](const Eigen::Matrix3d& r) {
+    double low = std::numeric_limits<double>::max();
+    for (const auto& v : vertices) low = std::min(low, (r * v).z());
+    const Eigen::Vector3d c = r * centroid;
+    return Pose(Eigen::Quaterniond(r), Eigen::Vector3d(-c.x(), -c.y(), -low));
+  };
+  for (const Turn& t : turns) {
+    const Eigen::Matrix3d r = t.r.toRotationMatrix();
+    double low = std::numeric_limits<double>::max();
+    for (const auto& v : vertices) low = std::min(low, (r * v).z());
+    std::vector<Eigen::Vector2d> foot;
+    for (const auto& v : vertices) {
+      const Eigen::Vector3d q = r * v;
+      if (q.z() < low + 0.0005) foot.push_back(q.head<2>());
+    }
+    const std::vector<Eigen::Vector2d> hull = Hull(foot);
+    const Eigen::Vector2d c = (r * centroid).head<2>();
+    double inside = hull.size() >= 3 ? std::numeric_limits<double>::max() : -1;
+    for (size_t i = 0; i < hull.size() && hull.size() >= 3; ++i) {
+      const Eigen::Vector2d e = hull[(i + 1) % hull.size()] - hull[i];
+      inside = std::min(inside, (e.x() * (c - hull[i]).y() - e.y() * (c - hull[i]).x()) / e.norm());
+    }
+    if (inside >= 0.002) {
+      if (why) *why = t.name;
+      return placed(r);
+    }
+  }
+  if (why) *why = "upside down (half a turn about x), though it does not rest stably so";
+  return placed(turns[0].r.toRotationMatrix());
 }
 
 DepthFrame CaptureEmptyScene(Simulator& sim, const ScanPath& p, int k) {

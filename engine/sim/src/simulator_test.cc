@@ -9,6 +9,7 @@
 #include "sar/assets/primitives.h"
 #include "sar/camera/gl_projection.h"
 #include "sar/core/stats.h"
+#include "sar/sim/scan_path.h"
 #include "test_support.h"
 
 namespace sar::sim {
@@ -744,6 +745,41 @@ TEST_F(SimulatorTest, DeterministicForASeedAndRecordedSequencesReplayBitExact) {
   EXPECT_EQ(rc->image.rgba, color[0].image.rgba);
   // The scripted finger moves: frames at other times differ where it is.
   EXPECT_NE(depth[0].depth_mm, sim.RenderDepth(1.5, 0).depth_mm);
+}
+
+}  // namespace
+}  // namespace sar::sim
+
+namespace sar::sim {
+namespace {
+
+// Turned over between two scan passes: a box turns upside down and rests on its old top; a house
+// cannot rest on its ridge, so it is laid on its side.
+TEST(TurnedOver, RestsOnTheBenchWithItsCentroidOverItsFoot) {
+  auto lowest = [](const Mesh& m, const Pose& p) {
+    double low = 1e9;
+    for (const MeshPrimitive& prim : m.primitives) {
+      for (const auto& v : prim.positions) low = std::min(low, (p * v.cast<double>()).z());
+    }
+    return low;
+  };
+  const Mesh box =
+      MakeMesh({Transformed(MakeBox({0.1f, 0.06f, 0.04f}), Eigen::Affine3f(Eigen::Translation3f(0, 0, 0.02f)))});
+  std::string how;
+  const Pose over = TurnedOver(box, &how);
+  EXPECT_NE(how.find("upside down"), std::string::npos) << how;
+  EXPECT_NEAR(lowest(box, over), 0, 1e-6);
+  EXPECT_LT((over.rotation() * Eigen::Vector3d::UnitZ() - Eigen::Vector3d(0, 0, -1)).norm(), 1e-9);
+  EXPECT_LT((over * Eigen::Vector3d(0, 0, 0.02)).head<2>().norm(), 1e-6) << "the centroid over the centre";
+
+  // A house: the box with a roof whose ridge runs along x. Upside down it would stand on the
+  // ridge, so it is laid on a side wall.
+  const Eigen::Affine3f roof_at = Eigen::Translation3f(0, 0, 0.04f + 0.0175f) *
+                                  Eigen::AngleAxisf(-static_cast<float>(M_PI) / 2, Eigen::Vector3f::UnitY());
+  const Mesh c = MakeMesh({box.primitives[0], Transformed(MakeCylinder(0.035f, 0.1f, 3), roof_at)});
+  const Pose laid = TurnedOver(c, &how);
+  EXPECT_NE(how.find("on its side"), std::string::npos) << how;
+  EXPECT_NEAR(lowest(c, laid), 0, 1e-6);
 }
 
 }  // namespace

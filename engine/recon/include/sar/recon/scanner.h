@@ -55,6 +55,9 @@ struct ScanOptions {
   /// from above and smooths over what no view saw).
   bool poisson = false;
   CarveOptions carve;  ///< the free space (not poisson)
+  /// A later pass (the part turned over) is joined to the first when this much of its fused
+  /// surface lies within 5 mm of the first's (they overlap where both passes saw the sides).
+  double pass_min_overlap = 0.3;
   /// Every field once: its key, its range, the rules between fields (sar/core/options.h).
   static const OptionTable<ScanOptions>& Table();
   bool IsValid(std::string* why) const;  ///< false with the first field out of range, named
@@ -66,6 +69,7 @@ struct ScanFrame {
   uint64_t index = 0;
   bool registered = false;
   bool keyframe = false;
+  int pass = 0;        ///< 0 for the first pass, 1 after the part was turned over (Scanner::NextPass)
   std::string method;  ///< "first", "icp", "fpfh" (the fallback), or empty
   double inlier_fraction = 0, rmse_m = 0;
   int part_points = 0;     ///< readings kept as the part
@@ -97,6 +101,20 @@ struct ScanResult {
   /// Everything above is in the stated frame (FindStatedFrame) of the mesh; `frame_ambiguous`
   /// says what its rule could not decide on this part, if anything.
   std::string frame_ambiguous;
+  /// How each later pass joined the first (one entry per pass after the first).
+  struct PassJoin {
+    bool joined = false;
+    std::string reason;  ///< why not
+    double overlap = 0;  ///< of its fused surface, the share within 5 mm of the first pass's
+    double rmse_m = 0;
+    /// Of both passes' fused surface points, the share a view of the other pass read more than
+    /// 5 mm past: the fit, of those that overlap as well (within 0.1), that is least at odds with
+    /// what the other pass saw empty is taken. `fits`: how many overlapped as well.
+    double seen_through = 0;
+    int fits = 0;
+  };
+  std::vector<PassJoin> joins;
+  int passes = 1;  ///< passes meshed together
   int keyframes = 0, loop_edges = 0, fallbacks = 0;
   double coverage_deg = 0;  ///< of the views around the object's vertical axis
   double loop_residual_before_m =
@@ -124,6 +142,13 @@ class Scanner {
   /// (origin on the bench below the part, z up); frames before it are kept unregistered with the
   /// reason "no part in view: ...". After tracking is lost (lost() true) frames are refused.
   const ScanFrame& Add(const DepthFrame& depth, const ColorFrame* color = nullptr);
+  /// Ends the pass: the part has been turned over (or moved to rest on another face), and the
+  /// frames that follow are a new pass with its own object frame and model, fixed by its first
+  /// view of the part. Finish registers each later pass to the first (a global search over the
+  /// fused surfaces, then ICP) and fuses them into one model, so the underside is seen, not
+  /// guessed.
+  void NextPass();
+  /// Tracking was lost in the current pass: its frames are refused until NextPass.
   bool lost() const;
   const std::vector<ScanFrame>& frames() const;
   /// Pose graph, fusion, meshing, colours. The outcome says how it ended: with no part seen or

@@ -98,6 +98,12 @@ void SaveColorOffset(const std::string& folder, const Pose& depth_from_camera);
 /// nullopt when the folder has no color_offset.yaml; InputError naming the file when it is bad.
 std::optional<Pose> LoadColorOffset(const std::string& folder);
 
+/// Where each pass of a scan starts in a recording (the count of depth frames before it; the first
+/// is 0), kept beside it as passes.yaml. `sar scan --passes N --record` writes it; a replay reads it.
+void SavePassStarts(const std::string& folder, const std::vector<uint64_t>& starts);
+/// {0} when the folder has no passes.yaml; InputError naming the file when it is bad.
+std::vector<uint64_t> LoadPassStarts(const std::string& folder);
+
 /// Replays a recording bit-exact, in recorded order. InputError naming the file on anything
 /// missing or inconsistent.
 std::unique_ptr<FrameSource> OpenReplay(const std::string& folder);

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "sar/assets/mesh.h"
 #include "sar/core/pose.h"
 #include "sar/sensing/frames.h"
 #include "sar/sim/simulator.h"
@@ -24,6 +25,9 @@ struct ScanPath {
   Eigen::Vector3d centre{0.0, 0.25, 0.0};  ///< the turntable's centre on the bench (workbench frame)
   double aim_height_m = 0.03;              ///< the sensor looks at the centre raised by this
   Pose depth_from_camera{Eigen::Quaterniond::Identity(), {0.025, 0, 0}};  ///< the colour camera beside the depth camera
+  /// How the part rests on the turntable at the start, about its centre: the part's frame
+  /// relative to standing on its own z = 0 over the centre (a second pass: TurnedOver).
+  Pose rest;
   void Check() const;
 };
 
@@ -38,6 +42,14 @@ struct ScanCapture {
 /// renders the frames. The turntable turns the part about the vertical through `centre`; the hand
 /// moves the sensor round it, bobbing in height and distance and aiming a little off centre.
 ScanCapture CaptureScan(Simulator& sim, const ScanPath& path, int k, bool color);
+
+/// The part turned over as an operator would turn it between two passes: upside down (half a
+/// turn about x, else about y), else on a side (a quarter turn), whichever first rests stably on
+/// the bench (the centroid of its volume over the hull of the vertices within half a millimetre of
+/// its lowest, 2 mm inside it), lowered onto the bench with that centroid over the centre. The
+/// pose is the part's frame relative to standing on its z = 0 over the centre (ScanPath::rest).
+/// `why`, when given, says which turn it took.
+Pose TurnedOver(const Mesh& part, std::string* why = nullptr);
 
 /// Moves the part out of view and renders the empty scene from the turntable sensor.
 DepthFrame CaptureEmptyScene(Simulator& sim, const ScanPath& path, int k);

@@ -1,0 +1,32 @@
+#pragma once
+// Checks of a scanned mesh against what the sensor saw and against the true part, shared by the
+// scanner's tests and scan_shapes_bench (docs/scanning.md). None of the scanner's code is used:
+// the frames' raw readings and the poses given (the twin's true ones, or the scan's) decide.
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "sar/camera/pinhole.h"
+#include "sar/core/pose.h"
+
+namespace sar::recon {
+
+/// Vertices (frame X) surface invented where a view saw empty space: at least `margin_m` in front
+/// of the reading at its pixel and at each of the pixel's neighbours within `half` pixels, in
+/// `votes` of the views or more. View k: its pose x_from_depth[k] and its every reading depth[k].
+size_t CountSeenThrough(const std::vector<Eigen::Vector3f>& vertices,
+                        const std::vector<Pose>& x_from_depth,
+                        const std::vector<std::vector<uint16_t>>& depth,
+                        const PinholeCamera& intrinsics,
+                        int half,
+                        double margin_m = 0.005,
+                        int votes = 2);
+
+/// Of a true surface's samples (with outward normals), those a view from outside sees: from 200
+/// directions spread over the sphere, a sample facing the direction is seen when no other lies
+/// more than 1.5 mm in front of it within its 1.5 mm cell across the direction. Its inner faces
+/// (a cavity's walls no opening shows) are left out.
+std::vector<Eigen::Vector3f> OuterSamples(const std::vector<Eigen::Vector3f>& points,
+                                          const std::vector<Eigen::Vector3f>& normals);
+
+}  // namespace sar::recon
