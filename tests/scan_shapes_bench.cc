@@ -236,7 +236,8 @@ int main(int argc, char** argv) {
         fo.watertight = o3d["watertight"] == "1";
         ok_o = true;
       } else {
-        std::printf("scan_shapes_bench: Open3D failed (./setup.sh installs python3-open3d); see %s.log\n", stem.c_str());
+        std::printf("scan_shapes_bench: Open3D failed (./setup.sh installs python3-open3d); see %s.log\n",
+                    stem.c_str());
       }
     }
     // The carved meshes coloured by what was seen (guessed: magenta).

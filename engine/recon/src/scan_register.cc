@@ -139,12 +139,23 @@ std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoint
   for (const auto& p : scene.points) centre += p.cast<double>();
   centre = g.target_from_model.Inverse() * Eigen::Vector3d(centre / static_cast<double>(scene.points.size()));
   std::vector<PassFit> fits;
-  for (int k = 0; k < 8; ++k) {
-    const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd((k % 4) * M_PI / 2, Eigen::Vector3d::UnitZ())) *
-                                 Eigen::Quaterniond(Eigen::AngleAxisd(k < 4 ? 0.0 : M_PI, Eigen::Vector3d::UnitX()));
+  // The centres of the two surfaces' boxes: a start that lays one box over the other, for when
+  // the feature search's fit slid along a wall.
+  Eigen::AlignedBox3d first_box, later_box;
+  for (const auto& p : first.points) first_box.extend(p.cast<double>());
+  for (const auto& p : later.points) later_box.extend(p.cast<double>());
+  for (int k = 0; k < 16; ++k) {
+    const Eigen::Quaterniond q =
+        Eigen::Quaterniond(Eigen::AngleAxisd((k % 4) * M_PI / 2, Eigen::Vector3d::UnitZ())) *
+        Eigen::Quaterniond(Eigen::AngleAxisd(k % 8 < 4 ? 0.0 : M_PI, Eigen::Vector3d::UnitX()));
     const Pose turn = Pose(Eigen::Quaterniond::Identity(), centre) * Pose(q, Eigen::Vector3d::Zero()) *
                       Pose(Eigen::Quaterniond::Identity(), -centre);
-    const Pose start = (turn * g.target_from_model.Inverse()).Inverse();
+    Pose first_from_later = turn * g.target_from_model.Inverse();
+    if (k >= 8) {
+      first_from_later =
+          Pose(first_from_later.rotation(), first_box.center() - first_from_later.rotation() * later_box.center());
+    }
+    const Pose start = first_from_later.Inverse();
     registration::AlignReport r = registration::RefineIcp(*model, scene, start, ScanIcp(0.015), accept);
     r = registration::RefineIcp(*model, scene, r.target_from_model, icp, accept);
     if (!r.success) continue;

@@ -126,7 +126,8 @@ struct PassFit {
 /// pass_min_overlap of it lies within 5 mm of the first's. A part turned over often overlaps its
 /// first pass only on its sides, which look the same turned about the vertical or upside down:
 /// the fit turned by quarter turns about the vertical through the later surface's centre, and
-/// each of those upside down (half a turn about x), is refined too.
+/// each of those upside down (half a turn about x), is refined too, and each again from the later
+/// surface's box laid centre on centre over the first's.
 /// Returns the accepted fits, best overlap first (empty: the first's reason says why).
 std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoints& later, const ScanOptions& o);
 

@@ -408,8 +408,9 @@ SurfacePoints Scanner::Impl::PassSurface(size_t begin, size_t end) const {
   return fusion.SurfaceOf(fusion.ExtractMesh());
 }
 
-// Of `points` (in frame A), the share that some view of the frames [begin, end) (their poses in
-// frame B) read more than 5 mm past: surface where that view saw empty space.
+// Of `points` (in frame A), the share that some view of the frames [begin, end) (every third;
+// their poses in frame B) read more than 5 mm past, at each pixel of a 3 x 3 patch: surface where
+// that view saw empty space.
 double Scanner::Impl::SeenThrough(const std::vector<Eigen::Vector3f>& points,
                                   const Pose& b_from_a,
                                   size_t begin,
@@ -430,8 +431,16 @@ double Scanner::Impl::SeenThrough(const std::vector<Eigen::Vector3f>& points,
       if (q.z() <= 0) continue;
       const Eigen::Vector2d px = k.Project(q);
       const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
-      if (x < 0 || y < 0 || x >= k.width || y >= k.height) continue;
-      const uint16_t mm = (*depth[v])[static_cast<size_t>(y) * k.width + x];
+      if (x < 1 || y < 1 || x + 1 >= k.width || y + 1 >= k.height) continue;
+      // The nearest reading of the 3 x 3 pixels round it (as the carving reads them): a silhouette
+      // a pixel off is not seen through.
+      uint16_t mm = 0;
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const uint16_t r = (*depth[v])[static_cast<size_t>(y + dy) * k.width + x + dx];
+          if (r != 0 && (mm == 0 || r < mm)) mm = r;
+        }
+      }
       if (mm != 0 && mm * 0.001 > q.z() + 0.005) {
         ++through;
         break;
