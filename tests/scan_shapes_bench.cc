@@ -189,8 +189,10 @@ int main(int argc, char** argv) {
       const auto& positions = placed.primitives[0].positions;
       out->vertices = positions.size();
       std::vector<Eigen::Vector3f> seen;
-      for (size_t i = 0; i < r.seen.size(); ++i) {
-        if (r.seen[i]) seen.push_back(positions[i]);
+      if (&mesh == &r.mesh) {  // the seen flags are the scan's mesh's
+        for (size_t i = 0; i < r.seen.size(); ++i) {
+          if (r.seen[i]) seen.push_back(positions[i]);
+        }
       }
       if (!seen.empty()) {
         const std::vector<double> ds = recon::DistancesToMesh(seen, truth);

@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <random>
@@ -175,17 +176,23 @@ std::vector<double> DistancesToMesh(const std::vector<Eigen::Vector3f>& points, 
   std::vector<Eigen::Vector3f> sp, sn;
   SampleSurface(mesh, spacing, &sp, &sn);
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-  for (const auto& p : sp) cloud->push_back({p.x(), p.y(), p.z()});
+  std::vector<size_t> kept;  // samples of finite faces (a NaN vertex is the mesh's defect, not a place)
+  for (size_t i = 0; i < sp.size(); ++i) {
+    if (sp[i].allFinite() && sn[i].allFinite()) cloud->push_back({sp[i].x(), sp[i].y(), sp[i].z()}), kept.push_back(i);
+  }
+  std::vector<double> out(points.size(), std::numeric_limits<double>::infinity());
+  if (kept.empty()) return out;
   pcl::KdTreeFLANN<pcl::PointXYZ> tree;
   tree.setInputCloud(cloud);
-  std::vector<double> out(points.size());
   std::vector<int> idx(1);
   std::vector<float> d2(1);
   for (size_t i = 0; i < points.size(); ++i) {
     const Eigen::Vector3f& p = points[i];
+    if (!p.allFinite()) continue;  // infinitely far: it counts against the mesh
     tree.nearestKSearch(pcl::PointXYZ(p.x(), p.y(), p.z()), 1, idx, d2);
     const double d = std::sqrt(d2[0]);
-    out[i] = d <= spacing ? std::abs(sn[idx[0]].dot(p - sp[idx[0]])) : d;
+    const size_t j = kept[static_cast<size_t>(idx[0])];
+    out[i] = d <= spacing ? std::abs(sn[j].dot(p - sp[j])) : d;
   }
   return out;
 }

@@ -55,7 +55,8 @@ Mesh ToTexturedMesh(const CurvatureMesh& outline, const OutlineOptions& options,
 
 /// Distance from each point to a mesh's surface: to the nearest of dense area-weighted samples
 /// of it (`spacing` apart), along that sample's normal when it is within `spacing` (so the
-/// sampling does not add to the distance). For reconstruction accuracy against a true mesh.
+/// sampling does not add to the distance). For reconstruction accuracy against a true mesh. A
+/// point that is not finite is infinitely far; faces with a vertex that is not finite are left out.
 std::vector<double> DistancesToMesh(const std::vector<Eigen::Vector3f>& points,
                                     const Mesh& mesh,
                                     double spacing = 0.0005);
