@@ -10,6 +10,7 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "free_space.h"
 #include "sar/core/error.h"
 #include "sar/core/options.h"
 
@@ -372,73 +373,6 @@ MeshPrimitive TsdfFusion::ExtractMesh() const {
   return mesher.Finish();
 }
 
-namespace {
-
-// The views as the carving reads them: each pixel the nearest reading of its 3 x 3 neighbourhood
-// (none where one of them has none: at a silhouette a ray that grazes the part reads what lies
-// behind it, and must not carve the part), and the pose into the view.
-class FreeSpace {
- public:
-  FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views, const CarveOptions& o)
-      : k_(k), margin_(static_cast<float>(o.margin_m)), min_views_(o.min_views) {
-    const int w = k.width, h = k.height;
-    ideal_ = k.distortion.IsZero() && k.skew == 0;
-    for (const DepthView& v : views) {
-      const std::vector<uint16_t>& mm = *v.depth_mm;
-      SAR_CHECK_MSG(mm.size() == static_cast<size_t>(w) * h, "a depth view of another size than the sensor's");
-      std::vector<uint16_t> near(mm.size(), 0);
-      std::vector<uint16_t> row_min(mm.size(), 0);
-      for (int y = 0; y < h; ++y) {
-        for (int x = 1; x + 1 < w; ++x) {
-          const size_t i = static_cast<size_t>(y) * w + x;
-          row_min[i] = std::min({mm[i - 1], mm[i], mm[i + 1]});
-        }
-      }
-      for (int y = 1; y + 1 < h; ++y) {
-        for (int x = 1; x + 1 < w; ++x) {
-          const size_t i = static_cast<size_t>(y) * w + x;
-          near[i] = std::min({row_min[i - w], row_min[i], row_min[i + w]});
-        }
-      }
-      past_.push_back(std::move(near));
-      const Pose d = v.object_from_depth.Inverse();
-      rot_.push_back(d.RotationMatrix().cast<float>()), tra_.push_back(d.translation().cast<float>());
-    }
-  }
-  // Views that saw past `c` (object frame) by more than the margin, counted up to min_views.
-  int Votes(const Eigen::Vector3f& c) const {
-    int votes = 0;
-    for (size_t v = 0; v < past_.size() && votes < min_views_; ++v) {
-      const Eigen::Vector3f p = rot_[v] * c + tra_[v];
-      if (p.z() <= 0) continue;
-      double u, w;
-      if (ideal_) {
-        u = k_.fx * p.x() / p.z() + k_.cx, w = k_.fy * p.y() / p.z() + k_.cy;
-      } else {
-        const Eigen::Vector2d px = k_.Project(p.cast<double>());
-        u = px.x(), w = px.y();
-      }
-      const long pu = std::lround(u), pv = std::lround(w);
-      if (pu < 0 || pv < 0 || pu >= k_.width || pv >= k_.height) continue;
-      const uint16_t mm = past_[v][static_cast<size_t>(pv) * k_.width + pu];
-      votes += mm != 0 && mm * 0.001f - p.z() > margin_;
-    }
-    return votes;
-  }
-  bool Empty(const Eigen::Vector3f& c) const { return Votes(c) >= min_views_; }
-
- private:
-  const PinholeCamera& k_;
-  float margin_;
-  int min_views_;
-  bool ideal_ = true;
-  std::vector<std::vector<uint16_t>> past_;  // mm
-  std::vector<Eigen::Matrix3f> rot_;
-  std::vector<Eigen::Vector3f> tra_;
-};
-
-}  // namespace
-
 CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, const CarveOptions& co) const {
   const Impl& m = *impl_;
   const auto t0 = std::chrono::steady_clock::now();
@@ -474,8 +408,14 @@ CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, co
   //    else solid, unseen: a little under zero, so that the surface between it and what is empty
   //    hugs it (what no view saw is the least it can be). The outermost voxels and those under
   //    the support are outside.
-  const FreeSpace free_space(m.k, views, co);
+  const FreeSpace free_space(m.k, views, co.margin_m, co.min_views);
   constexpr float kUnseen = -0.02f;
+  auto under_bench = [&co](const Eigen::Vector3f& c) {
+    for (const Eigen::Vector4d& b : co.benches) {
+      if (b.head<3>().dot(c.cast<double>()) + b.w() < -0.002) return true;
+    }
+    return false;
+  };
   std::vector<size_t> tally(static_cast<size_t>(n.z()) * 2, 0);  // per layer: empty, unseen
   cv::parallel_for_(cv::Range(cut, n.z() - 1), [&](const cv::Range& range) {
     for (int z = range.start; z < range.end; ++z) {
@@ -487,7 +427,7 @@ CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, co
           const bool in_field = b && b->weight[local] > 0;
           if (in_field && b->sdf[local] >= 0) {  // in front of a surface the field saw: empty, and seen
             field[i] = b->sdf[local], observed[i] = 1;
-          } else if (free_space.Empty(centre(x, y, z))) {
+          } else if (free_space.Empty(centre(x, y, z)) || under_bench(centre(x, y, z))) {
             field[i] = 1.0f, ++tally[2 * z];
           } else if (in_field) {
             field[i] = b->sdf[local], observed[i] = 1;

@@ -110,6 +110,21 @@ FrameFit RegisterFrame(const registration::Cloud& view_in_depth,
   return fit;
 }
 
+namespace {
+
+// The height of the lowest points of `points` (frame B) in frame A (z up from A's bench): the
+// 0.5 % quantile, so that a few stray readings do not decide it.
+double LowHeight(const std::vector<Eigen::Vector3f>& points, const Pose& a_from_b) {
+  std::vector<double> z;
+  z.reserve(points.size());
+  for (const auto& p : points) z.push_back((a_from_b * p.cast<double>()).z());
+  const auto at = z.begin() + static_cast<std::ptrdiff_t>(z.size() / 200);
+  std::nth_element(z.begin(), at, z.end());
+  return *at;
+}
+
+}  // namespace
+
 std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoints& later, const ScanOptions& o) {
   PassFit failed;
   if (first.points.size() < 100 || later.points.size() < 100) {
@@ -144,6 +159,20 @@ std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoint
   Eigen::AlignedBox3d first_box, later_box;
   for (const auto& p : first.points) first_box.extend(p.cast<double>());
   for (const auto& p : later.points) later_box.extend(p.cast<double>());
+  // A fit is kept unless one already kept is within a millimetre and half a degree of it.
+  auto add = [&](const registration::AlignReport& r) {
+    const Pose f = r.target_from_model.Inverse();
+    for (const PassFit& kept : fits) {
+      const Pose d = kept.first_from_pass.Inverse() * f;
+      if (d.translation().norm() < 0.001 && Eigen::AngleAxisd(d.rotation()).angle() < 0.0087) return;
+    }
+    PassFit fit;
+    fit.success = true;
+    fit.first_from_pass = f;
+    fit.overlap = r.inlier_fraction;
+    fit.rmse_m = r.rmse_m;
+    fits.push_back(fit);
+  };
   for (int k = 0; k < 16; ++k) {
     const Eigen::Quaterniond q =
         Eigen::Quaterniond(Eigen::AngleAxisd((k % 4) * M_PI / 2, Eigen::Vector3d::UnitZ())) *
@@ -155,16 +184,26 @@ std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoint
       first_from_later =
           Pose(first_from_later.rotation(), first_box.center() - first_from_later.rotation() * later_box.center());
     }
-    const Pose start = first_from_later.Inverse();
-    registration::AlignReport r = registration::RefineIcp(*model, scene, start, ScanIcp(0.015), accept);
+    registration::AlignReport r =
+        registration::RefineIcp(*model, scene, first_from_later.Inverse(), ScanIcp(0.015), accept);
     r = registration::RefineIcp(*model, scene, r.target_from_model, icp, accept);
     if (!r.success) continue;
-    PassFit fit;
-    fit.success = true;
-    fit.first_from_pass = r.target_from_model.Inverse();
-    fit.overlap = r.inlier_fraction;
-    fit.rmse_m = r.rmse_m;
-    fits.push_back(fit);
+    add(r);
+    // The part stood on the bench in each pass: where the overlap leaves the fit free to slide
+    // (a tray's walls say nothing of its height), it rests the later surface on the first's bench,
+    // and the first's on the later's; ICP then keeps the height and tilt (planar).
+    const Pose fit = r.target_from_model.Inverse();
+    for (const bool on_first : {true, false}) {
+      const double low = on_first ? LowHeight(later.points, fit) : LowHeight(first.points, fit.Inverse());
+      const Eigen::Vector3d up =
+          on_first ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d(fit.rotation() * Eigen::Vector3d::UnitZ());
+      if (std::abs(low) < 0.001) continue;
+      const Pose rested = Pose(Eigen::Quaterniond::Identity(), (on_first ? -low : low) * up) * fit;
+      registration::IcpOptions keep = icp;
+      keep.planar = true;
+      const registration::AlignReport k2 = registration::RefineIcp(*model, scene, rested.Inverse(), keep, accept);
+      if (k2.success) add(k2);
+    }
   }
   if (fits.empty()) {
     failed.reason = "the feature search's fit did not hold under ICP";

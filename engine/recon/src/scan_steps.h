@@ -127,8 +127,11 @@ struct PassFit {
 /// first pass only on its sides, which look the same turned about the vertical or upside down:
 /// the fit turned by quarter turns about the vertical through the later surface's centre, and
 /// each of those upside down (half a turn about x), is refined too, and each again from the later
-/// surface's box laid centre on centre over the first's.
-/// Returns the accepted fits, best overlap first (empty: the first's reason says why).
+/// surface's box laid centre on centre over the first's. Each fit is tried again rested on the
+/// benches (the later surface's lowest points on the first's bench, and the first's on the
+/// later's), ICP then keeping the height and tilt (planar).
+/// Returns the accepted fits (none within 1 mm and half a degree of another), best overlap first
+/// (empty: the first's reason says why).
 std::vector<PassFit> RegisterPass(const SurfacePoints& first, const SurfacePoints& later, const ScanOptions& o);
 
 // ---- Pose graph (pose_graph.cc)

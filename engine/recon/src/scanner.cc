@@ -8,6 +8,7 @@
 #include <map>
 #include <unordered_map>
 
+#include "free_space.h"
 #include "sar/core/error.h"
 #include "sar/core/options.h"
 #include "scan_steps.h"
@@ -125,7 +126,9 @@ struct Scanner::Impl {
   /// Stage 2 of Finish, for a later pass: its frames registered to the first pass's (false, and
   /// the join says why, when they do not join).
   bool JoinPass(int p, const SurfacePoints& first, ScanResult::PassJoin* join);
-  double SeenThrough(const std::vector<Eigen::Vector3f>& points, const Pose& b_from_a, size_t begin, size_t end) const;
+  static constexpr float kJoinMargin = 0.003f;
+  FreeSpace SpaceSeenBy(size_t begin, size_t end) const;
+  static double SeenThrough(const FreeSpace& space, const SurfacePoints& s, const Pose& b_from_a);
   SurfacePoints PassSurface(size_t begin, size_t end) const;
 };
 
@@ -408,44 +411,25 @@ SurfacePoints Scanner::Impl::PassSurface(size_t begin, size_t end) const {
   return fusion.SurfaceOf(fusion.ExtractMesh());
 }
 
-// Of `points` (in frame A), the share that some view of the frames [begin, end) (every third;
-// their poses in frame B) read more than 5 mm past, at each pixel of a 3 x 3 patch: surface where
-// that view saw empty space.
-double Scanner::Impl::SeenThrough(const std::vector<Eigen::Vector3f>& points,
-                                  const Pose& b_from_a,
-                                  size_t begin,
-                                  size_t end) const {
-  std::vector<Pose> depth_from_a;
-  std::vector<const std::vector<uint16_t>*> depth;
+// The free space the views of frames [begin, end) saw (every third; their poses in frame B).
+FreeSpace Scanner::Impl::SpaceSeenBy(size_t begin, size_t end) const {
+  std::vector<DepthView> views;
   for (size_t i = begin; i < end; i += 3) {
     const auto it = view_depth.find(i);
-    if (!frames[i].registered || it == view_depth.end()) continue;
-    depth_from_a.push_back(frames[i].object_from_depth.Inverse() * b_from_a);
-    depth.push_back(&it->second);
+    if (frames[i].registered && it != view_depth.end()) views.push_back({frames[i].object_from_depth, &it->second});
   }
-  if (points.empty() || depth.empty()) return 0;
+  return FreeSpace(k, views, kJoinMargin, 1);
+}
+
+// Of the surface `s` (every second point; in frame A), the share at odds with what was seen in
+// frame B: where a view of `space` read past it (looking at it within 70 degrees of its normal),
+// or under B's bench.
+double Scanner::Impl::SeenThrough(const FreeSpace& space, const SurfacePoints& s, const Pose& b_from_a) {
+  if (s.points.empty() || space.views() == 0) return 0;
   size_t through = 0, n = 0;
-  for (size_t j = 0; j < points.size(); j += 2, ++n) {
-    for (size_t v = 0; v < depth.size(); ++v) {
-      const Eigen::Vector3d q = depth_from_a[v] * points[j].cast<double>();
-      if (q.z() <= 0) continue;
-      const Eigen::Vector2d px = k.Project(q);
-      const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
-      if (x < 1 || y < 1 || x + 1 >= k.width || y + 1 >= k.height) continue;
-      // The nearest reading of the 3 x 3 pixels round it (as the carving reads them): a silhouette
-      // a pixel off is not seen through.
-      uint16_t mm = 0;
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const uint16_t r = (*depth[v])[static_cast<size_t>(y + dy) * k.width + x + dx];
-          if (r != 0 && (mm == 0 || r < mm)) mm = r;
-        }
-      }
-      if (mm != 0 && mm * 0.001 > q.z() + 0.005) {
-        ++through;
-        break;
-      }
-    }
+  for (size_t j = 0; j < s.points.size(); j += 2, ++n) {
+    const Eigen::Vector3f p = scan::Transform(b_from_a, s.points[j]), normal = scan::Rotate(b_from_a, s.normals[j]);
+    through += p.z() < -kJoinMargin || space.Votes(p, &normal, 0.34f) > 0;
   }
   return static_cast<double>(through) / static_cast<double>(n);
 }
@@ -455,20 +439,24 @@ bool Scanner::Impl::JoinPass(int p, const SurfacePoints& first, ScanResult::Pass
                end = p + 1 < static_cast<int>(pass_begin.size()) ? pass_begin[p + 1] : frames.size();
   const SurfacePoints mine = PassSurface(begin, end);
   const std::vector<scan::PassFit> fits = scan::RegisterPass(first, mine, o);
+  const FreeSpace first_space = SpaceSeenBy(0, pass_begin[1]), my_space = SpaceSeenBy(begin, end);
+  auto conflict_of = [&](const Pose& first_from_pass) {
+    return 0.5 *
+           (SeenThrough(my_space, first, first_from_pass.Inverse()) + SeenThrough(first_space, mine, first_from_pass));
+  };
   // Of the fits that overlap about as well as the best, the one least at odds with the free space
   // each pass saw.
   const scan::PassFit* best = nullptr;
   for (const scan::PassFit& fit : fits) {
     if (!fit.success) continue;
     ++join->fits;
-    const double conflict = 0.5 * (SeenThrough(first.points, fit.first_from_pass.Inverse(), begin, end) +
-                                   SeenThrough(mine.points, fit.first_from_pass, 0, pass_begin[1]));
+    const double conflict = conflict_of(fit.first_from_pass);
     // Fits are in order of overlap: a later one must be clearly less at odds to be taken.
     if (!best || conflict < join->seen_through - 0.005) best = &fit, join->seen_through = conflict;
   }
   join->joined = best != nullptr;
   join->reason = best ? "" : fits.front().reason;
-  if (best) join->overlap = best->overlap, join->rmse_m = best->rmse_m;
+  if (best) join->overlap = best->overlap, join->rmse_m = best->rmse_m, join->first_from_pass = best->first_from_pass;
   for (size_t i = begin; i < end; ++i) {
     if (!frames[i].registered) continue;
     if (best) {
@@ -547,6 +535,12 @@ ScanResult Scanner::Finish() {
       // closed on it.
       fusion_options.region.min().z() = -0.01;
       carve.support_z_m = -0.012;
+      carve.benches.emplace_back(0, 0, 1, 0);
+      for (const ScanResult::PassJoin& j : res.joins) {
+        if (!j.joined) continue;
+        const Eigen::Vector3d n = j.first_from_pass.rotation() * Eigen::Vector3d::UnitZ();
+        carve.benches.emplace_back(n.x(), n.y(), n.z(), -n.dot(j.first_from_pass.translation()));
+      }
     }
   }
 

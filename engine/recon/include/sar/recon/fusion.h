@@ -56,6 +56,10 @@ struct CarveOptions {
   double margin_m = 0.003;  ///< a voxel this far in front of a reading along its ray is seen empty
   int min_views = 1;        ///< by this many views (a reading is the nearest of its 3 x 3 pixels)
   double support_z_m = 0;   ///< the support plane (object frame): below it is outside; the part stands on it
+  /// Benches the part stood on in other passes (object frame; n . x + d: the height above one).
+  /// What no view saw more than 2 mm under one of them is outside, not solid: no view of either
+  /// pass reached the space under both benches, and the part was not there.
+  std::vector<Eigen::Vector4d> benches;
   static const OptionTable<CarveOptions>& Table();
 };
 

@@ -108,10 +108,12 @@ struct ScanResult {
     double overlap = 0;  ///< of its fused surface, the share within 5 mm of the first pass's
     double rmse_m = 0;
     /// Of both passes' fused surface points, the share a view of the other pass read more than
-    /// 5 mm past: the fit, of those that overlap as well (within 0.1), that is least at odds with
-    /// what the other pass saw empty is taken. `fits`: how many overlapped as well.
+    /// 3 mm past (looking at it within 70 degrees of its normal), or that lies under the other
+    /// pass's bench: of the fits that hold, the one least at odds with what the other pass saw
+    /// empty is taken. `fits`: how many fits held.
     double seen_through = 0;
     int fits = 0;
+    Pose first_from_pass;  ///< the fit taken: this pass's object frame in the first's (before the stated frame)
   };
   std::vector<PassJoin> joins;
   int passes = 1;  ///< passes meshed together

@@ -1,0 +1,58 @@
+#include "free_space.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "sar/core/error.h"
+
+namespace sar::recon {
+
+FreeSpace::FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views, double margin_m, int min_views)
+    : k_(k), margin_(static_cast<float>(margin_m)), min_views_(min_views) {
+  const int w = k.width, h = k.height;
+  ideal_ = k.distortion.IsZero() && k.skew == 0;
+  for (const DepthView& v : views) {
+    const std::vector<uint16_t>& mm = *v.depth_mm;
+    SAR_CHECK_MSG(mm.size() == static_cast<size_t>(w) * h, "a depth view of another size than the sensor's");
+    std::vector<uint16_t> near(mm.size(), 0);
+    std::vector<uint16_t> row_min(mm.size(), 0);
+    for (int y = 0; y < h; ++y) {
+      for (int x = 1; x + 1 < w; ++x) {
+        const size_t i = static_cast<size_t>(y) * w + x;
+        row_min[i] = std::min({mm[i - 1], mm[i], mm[i + 1]});
+      }
+    }
+    for (int y = 1; y + 1 < h; ++y) {
+      for (int x = 1; x + 1 < w; ++x) {
+        const size_t i = static_cast<size_t>(y) * w + x;
+        near[i] = std::min({row_min[i - w], row_min[i], row_min[i + w]});
+      }
+    }
+    past_.push_back(std::move(near));
+    const Pose d = v.object_from_depth.Inverse();
+    rot_.push_back(d.RotationMatrix().cast<float>()), tra_.push_back(d.translation().cast<float>());
+  }
+}
+
+int FreeSpace::Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal, float min_cos) const {
+  int votes = 0;
+  for (size_t v = 0; v < past_.size() && votes < min_views_; ++v) {
+    const Eigen::Vector3f p = rot_[v] * c + tra_[v];
+    if (p.z() <= 0) continue;
+    if (normal && std::abs((rot_[v] * *normal).dot(p)) < min_cos * p.norm()) continue;
+    double u, w;
+    if (ideal_) {
+      u = k_.fx * p.x() / p.z() + k_.cx, w = k_.fy * p.y() / p.z() + k_.cy;
+    } else {
+      const Eigen::Vector2d px = k_.Project(p.cast<double>());
+      u = px.x(), w = px.y();
+    }
+    const long pu = std::lround(u), pv = std::lround(w);
+    if (pu < 0 || pv < 0 || pu >= k_.width || pv >= k_.height) continue;
+    const uint16_t mm = past_[v][static_cast<size_t>(pv) * k_.width + pu];
+    votes += mm != 0 && mm * 0.001f - p.z() > margin_;
+  }
+  return votes;
+}
+
+}  // namespace sar::recon

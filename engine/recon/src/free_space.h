@@ -1,0 +1,38 @@
+#pragma once
+// Free space: what the depth views read past. One rule for the carving (fusion.cc) and for
+// joining passes (scanner.cc): a point is seen empty by a view when the view's reading at its
+// pixel lies more than a margin beyond it along the ray. A reading is the nearest of the 3 x 3
+// pixels round it, and none where one of them has none: at a silhouette a ray that grazes the
+// part reads what lies behind it, and must not count.
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "sar/camera/pinhole.h"
+#include "sar/recon/fusion.h"
+
+namespace sar::recon {
+
+class FreeSpace {
+ public:
+  /// `margin_m`: how far past a point a reading must lie; votes are counted up to `min_views`.
+  FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views, double margin_m, int min_views);
+  /// Views that saw past `c` (object frame) by more than the margin, counted up to min_views.
+  /// With a `normal`, only views that look at the surface there within acos(min_cos) of it
+  /// count: a surface seen edge on moves off its silhouette by a pixel's pose error, and a view
+  /// then reads what lies behind it.
+  int Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal = nullptr, float min_cos = 0) const;
+  bool Empty(const Eigen::Vector3f& c) const { return Votes(c) >= min_views_; }
+  size_t views() const { return past_.size(); }
+
+ private:
+  const PinholeCamera& k_;
+  float margin_;
+  int min_views_;
+  bool ideal_ = true;
+  std::vector<std::vector<uint16_t>> past_;  // mm
+  std::vector<Eigen::Matrix3f> rot_;
+  std::vector<Eigen::Vector3f> tra_;
+};
+
+}  // namespace sar::recon
