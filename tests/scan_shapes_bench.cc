@@ -63,17 +63,7 @@ Mesh Prepared(const Mesh& in, float size, float turn_x_deg) {
 }
 
 // A tray 12 x 8 x 5 cm, its floor and walls 2.5 mm thick, open at the top.
-Mesh Tray() {
-  const float t = 0.0025f, x = 0.12f, y = 0.08f, z = 0.05f;
-  auto box = [](Eigen::Vector3f size, Eigen::Vector3f at) {
-    return Transformed(MakeBox(size), Eigen::Affine3f(Eigen::Translation3f(at)));
-  };
-  return MakeMesh({box({x, y, t}, {0, 0, t / 2}),
-                   box({x, t, z - t}, {0, (y - t) / 2, t + (z - t) / 2}),
-                   box({x, t, z - t}, {0, -(y - t) / 2, t + (z - t) / 2}),
-                   box({t, y - 2 * t, z - t}, {(x - t) / 2, 0, t + (z - t) / 2}),
-                   box({t, y - 2 * t, z - t}, {-(x - t) / 2, 0, t + (z - t) / 2})});
-}
+Mesh Tray() { return MakeTray({0.12f, 0.08f, 0.05f}, 0.0025f); }
 
 struct Figures {
   double seen_mean = 0, seen_p95 = 0, mean = 0, p95 = 0, complete = 0, seen_share = 0;

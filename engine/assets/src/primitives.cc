@@ -117,4 +117,17 @@ Mesh MakeMesh(std::vector<MeshPrimitive> primitives, const Eigen::Vector4f& base
   return m;
 }
 
+Mesh MakeTray(const Eigen::Vector3f& size, float wall, const Eigen::Vector4f& base_color) {
+  const float t = wall, x = size.x(), y = size.y(), z = size.z();
+  auto box = [](const Eigen::Vector3f& extent, const Eigen::Vector3f& at) {
+    return Transformed(MakeBox(extent), Eigen::Affine3f(Eigen::Translation3f(at)));
+  };
+  return MakeMesh({box({x, y, t}, {0, 0, t / 2}),
+                   box({x, t, z - t}, {0, (y - t) / 2, t + (z - t) / 2}),
+                   box({x, t, z - t}, {0, -(y - t) / 2, t + (z - t) / 2}),
+                   box({t, y - 2 * t, z - t}, {(x - t) / 2, 0, t + (z - t) / 2}),
+                   box({t, y - 2 * t, z - t}, {-(x - t) / 2, 0, t + (z - t) / 2})},
+                  base_color);
+}
+
 }  // namespace sar

@@ -29,14 +29,14 @@ namespace {
 std::string HousingPath() { return test::SourceDir() + "/content/demo/gearbox_housing.glb"; }
 
 // The default twin, believed through its calibration (made on first use, cached).
-rig::Rig ScanRig(bool with_part) {
+rig::Rig ScanRig(bool with_part, const std::string& mesh = HousingPath()) {
   rig::Rig rig = devices::LoadCalibratedRig("sim");
   rig.scene.hand.clear();
   rig.scene.parts.clear();
   if (with_part) {
     rig::SimPart part;
     part.name = "part";
-    part.mesh = HousingPath();
+    part.mesh = mesh;
     part.albedo = {0.7, 0.45, 0.2};
     rig.scene.parts.push_back(part);
   }
@@ -440,67 +440,100 @@ TEST(Scanner, AnOverhangIsNotFilledAndNothingLiesWhereTheSensorSawThrough) {
 // Two passes (#13): the part turned over between them (the twin rests it upside down). The second
 // pass joins the first where the free space each saw agrees, every frame of both lies where the
 // twin put it, and the underside one pass guesses is seen.
-TEST(Scanner, ASecondPassOfThePartTurnedOverIsJoinedAndSeesItsUnderside) {
+// Two passes of `truth` (the twin's part, at `mesh`), the second with it turned over by
+// sim::TurnedOver (`how`); `r1` is the first pass scanned alone. Every frame must register.
+struct TwoPasses {
+  ScanResult r1, r2;
+  std::vector<Pose> part_from_depth;  ///< per capture, the truth
+  std::vector<std::vector<uint16_t>> depth;
+  std::string how;
+  rig::Rig believed;
+};
+TwoPasses ScanTwice(const std::string& mesh, const Mesh& truth, int frames) {
+  TwoPasses out;
   auto platform = gfx::CreatePlatform();
-  const rig::Rig believed = ScanRig(true);
-  sim::Simulator sim(believed, *platform);
+  out.believed = ScanRig(true, mesh);
+  sim::Simulator sim(out.believed, *platform);
   sim::ScanPath path;
   path.part = "part";
-  path.frames = 120;
-  Scanner one(believed.depth.intrinsics, ScanOptions()), two(believed.depth.intrinsics, ScanOptions());
+  path.frames = frames;
+  Scanner one(out.believed.depth.intrinsics, ScanOptions()), two(out.believed.depth.intrinsics, ScanOptions());
   const auto corrected = [&](DepthFrame f) {
-    devices::CorrectDepth(believed, &f);
+    devices::CorrectDepth(out.believed, &f);
     return f;
   };
   for (int k = 0; k < 3; ++k) {
     const DepthFrame empty = corrected(sim::CaptureEmptyScene(sim, path, k));
     one.AddBackground(empty), two.AddBackground(empty);
   }
-  const Mesh truth = LoadMesh(HousingPath());
-  std::vector<Pose> part_from_depth;
-  std::vector<std::vector<uint16_t>> depth;
   for (int pass = 0; pass < 2; ++pass) {
     if (pass == 1) {
-      std::string how;
-      path.rest = sim::TurnedOver(truth, &how);
-      EXPECT_NE(how.find("upside down"), std::string::npos) << how;
+      path.rest = sim::TurnedOver(truth, &out.how);
       two.NextPass();
     }
     for (int j = 0; j <= path.frames; ++j) {
       const sim::ScanCapture c = sim::CaptureScan(sim, path, pass * (path.frames + 1) + j, false);
-      part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
+      out.part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
       const DepthFrame f = corrected(c.depth);
-      depth.push_back(f.depth_mm);
+      out.depth.push_back(f.depth_mm);
       if (pass == 0) one.Add(f);
       EXPECT_TRUE(two.Add(f).registered) << "pass " << pass + 1 << ", frame " << j;
     }
   }
-  const ScanResult r1 = one.Finish(), r2 = two.Finish();
+  out.r1 = one.Finish(), out.r2 = two.Finish();
+  return out;
+}
+
+// The share of the true outer surface within 2 mm of the scan's mesh, placed by the first frame's
+// truth; `mean`: the mesh's mean distance to the truth.
+double OuterWithin2mm(const ScanResult& r,
+                      const Pose& part_from_depth0,
+                      const Mesh& truth,
+                      const std::vector<Eigen::Vector3f>& outer,
+                      double* mean) {
+  const Pose to_part = part_from_depth0 * r.frames[0].object_from_depth.Inverse();
+  Mesh placed = r.mesh;
+  for (auto& p : placed.primitives[0].positions) p = (to_part * p.cast<double>()).cast<float>();
+  std::vector<Eigen::Vector3f> rs, rn;
+  SampleSurface(placed, 0.001, &rs, &rn);
+  *mean = Mean(DistancesToMesh(rs, truth));
+  const std::vector<double> back = DistancesToMesh(outer, placed);
+  return static_cast<double>(std::count_if(back.begin(), back.end(), [](double d) { return d <= 0.002; })) /
+         static_cast<double>(back.size());
+}
+
+// The worst pose error of a scan's frames (by the first frame's truth), at the part's box corners.
+double WorstFrame(const ScanResult& r, const std::vector<Pose>& part_from_depth, const Eigen::AlignedBox3f& box) {
+  const Pose part_from_object = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
+  double worst = 0;
+  for (size_t k = 0; k < r.frames.size(); ++k) {
+    if (r.frames[k].registered)
+      worst = std::max(worst, CornerError(part_from_depth[k], part_from_object * r.frames[k].object_from_depth, box));
+  }
+  return worst;
+}
+
+TEST(Scanner, ASecondPassOfThePartTurnedOverIsJoinedAndSeesItsUnderside) {
+  const Mesh truth = LoadMesh(HousingPath());
+  const TwoPasses t = ScanTwice(HousingPath(), truth, 120);
+  EXPECT_NE(t.how.find("upside down"), std::string::npos) << t.how;
+  const ScanResult &r1 = t.r1, &r2 = t.r2;
+  const std::vector<Pose>& part_from_depth = t.part_from_depth;
+  const std::vector<std::vector<uint16_t>>& depth = t.depth;
+  const rig::Rig& believed = t.believed;
   ASSERT_TRUE(r2.complete) << r2.reason;
   EXPECT_EQ(r2.passes, 2);
   ASSERT_EQ(r2.joins.size(), 1u);
   EXPECT_TRUE(r2.joins[0].joined) << r2.joins[0].reason;
   // Every frame of both passes where the twin put it (by the first frame's truth).
-  const Eigen::AlignedBox3f box = truth.Bounds();
-  const Pose part_from_object = part_from_depth[0] * r2.frames[0].object_from_depth.Inverse();
-  double worst = 0;
-  for (size_t k = 0; k < r2.frames.size(); ++k)
-    worst = std::max(worst, CornerError(part_from_depth[k], part_from_object * r2.frames[k].object_from_depth, box));
+  const double worst = WorstFrame(r2, part_from_depth, truth.Bounds());
   EXPECT_LT(worst, 0.005) << "a frame's pose, worst over both passes";
   // The true outer surface within 2 mm: one pass leaves the underside to a guess, two see it.
   std::vector<Eigen::Vector3f> ts, tn;
   SampleSurface(truth, 0.001, &ts, &tn);
   const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
   auto complete = [&](const ScanResult& r, double* mean) {
-    const Pose to_part = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
-    Mesh placed = r.mesh;
-    for (auto& p : placed.primitives[0].positions) p = (to_part * p.cast<double>()).cast<float>();
-    std::vector<Eigen::Vector3f> rs, rn;
-    SampleSurface(placed, 0.001, &rs, &rn);
-    *mean = Mean(DistancesToMesh(rs, truth));
-    const std::vector<double> back = DistancesToMesh(outer, placed);
-    return static_cast<double>(std::count_if(back.begin(), back.end(), [](double d) { return d <= 0.002; })) /
-           static_cast<double>(back.size());
+    return OuterWithin2mm(r, part_from_depth[0], truth, outer, mean);
   };
   double mean1 = 0, mean2 = 0;
   const double c1 = complete(r1, &mean1), c2 = complete(r2, &mean2);
@@ -534,6 +567,51 @@ TEST(Scanner, ASecondPassOfThePartTurnedOverIsJoinedAndSeesItsUnderside) {
   EXPECT_GT(seen_share, 0.95);
   EXPECT_EQ(through, 0u);
   EXPECT_TRUE(r2.watertight);
+}
+
+// A thin-walled tray turned upside down overlaps its first pass only on its walls, which say
+// nothing of its height: ICP alone slid it 7 mm up them, and the sides of a 2.5 mm wall seen edge
+// on read as seen through. The join rests it on the benches and reads free space as the carving
+// does, so it lands where the twin put it and the floor's underside is seen.
+TEST(Scanner, ATrayTurnedUpsideDownJoinsAtItsHeight) {
+  const Mesh truth = MakeTray({0.12f, 0.08f, 0.05f}, 0.0025f);
+  const std::string path = test::OutputDir() + "/tray_part.glb";
+  SaveGlb(path, truth);
+  const TwoPasses t = ScanTwice(path, truth, 120);
+  EXPECT_NE(t.how.find("upside down"), std::string::npos) << t.how;
+  ASSERT_EQ(t.r2.joins.size(), 1u);
+  ASSERT_TRUE(t.r2.joins[0].joined) << t.r2.joins[0].reason;
+  // The tray is the same turned half about z, so the second pass may join either way: the shape
+  // is checked, not the poses. A join 7 mm up the walls leaves the floor's underside unseen.
+  std::vector<Eigen::Vector3f> ts, tn;
+  SampleSurface(truth, 0.001, &ts, &tn);
+  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
+  double mean1 = 0, mean2 = 0;
+  const double c1 = OuterWithin2mm(t.r1, t.part_from_depth[0], truth, outer, &mean1),
+               c2 = OuterWithin2mm(t.r2, t.part_from_depth[0], truth, outer, &mean2);
+  std::vector<Pose> object_from_depth;
+  for (const ScanFrame& f : t.r2.frames) object_from_depth.push_back(f.object_from_depth);
+  const size_t through =
+      CountSeenThrough(t.r2.mesh.primitives[0].positions, object_from_depth, t.depth, t.believed.depth.intrinsics, 1);
+  std::printf(
+      "[ figures  ] tray, two passes: %.2f %% seen through by the other pass (of %d fits), %.0f %% overlap; "
+      "outer surface within 2 mm %.1f %% (one pass %.1f %%); mesh to truth mean %.2f mm (one pass %.2f); %zu "
+      "where a frame saw through; watertight %d\n",
+      100 * t.r2.joins[0].seen_through,
+      t.r2.joins[0].fits,
+      100 * t.r2.joins[0].overlap,
+      100 * c2,
+      100 * c1,
+      1000 * mean2,
+      1000 * mean1,
+      through,
+      t.r2.watertight);
+  EXPECT_GE(c2, 0.95);
+  EXPECT_GT(c2, c1 + 0.05);
+  EXPECT_LT(mean2, 0.001);
+  EXPECT_LE(through, t.r2.mesh.primitives[0].positions.size() / 1000);
+  EXPECT_LT(t.r2.joins[0].seen_through, 0.03);
+  EXPECT_TRUE(t.r2.watertight);
 }
 
 TEST(Scanner, TheScanFrameIsTheSameOnThePartWhereverTheScanStarts) {

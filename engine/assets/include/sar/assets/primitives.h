@@ -27,4 +27,8 @@ Mesh MakeMesh(std::vector<MeshPrimitive> primitives,
               const Eigen::Vector4f& base_color = Eigen::Vector4f::Ones(),
               const std::string& material_name = "default");
 
+/// A tray open at the top: a floor and four walls `wall` thick, `size` outside, centred on x and
+/// y and standing on z = 0 (five boxes, a thin-walled test shape).
+Mesh MakeTray(const Eigen::Vector3f& size, float wall, const Eigen::Vector4f& base_color = Eigen::Vector4f::Ones());
+
 }  // namespace sar
