@@ -72,6 +72,7 @@ struct Figures {
   int bad_frames = 0;         // frames more than 3 mm off
   bool watertight = false;
   double mesh_s = 0;
+  std::vector<Eigen::Vector3f> missed;  // the true outer surface more than 2 mm from the mesh (part frame)
 };
 
 }  // namespace
@@ -173,6 +174,10 @@ int main(int argc, char** argv) {
       const std::vector<double> d = recon::DistancesToMesh(rs, truth);
       out->mean = Mean(d), out->p95 = Percentile(d, 0.95);
       const std::vector<double> back = recon::DistancesToMesh(outer, placed);
+      out->missed.clear();
+      for (size_t i = 0; i < back.size(); ++i) {
+        if (back[i] > 0.002) out->missed.push_back(outer[i]);
+      }
       out->complete =
           static_cast<double>(std::count_if(back.begin(), back.end(), [](double x) { return x <= 0.002; })) /
           static_cast<double>(back.size());
@@ -205,6 +210,11 @@ int main(int argc, char** argv) {
     recon::ScanResult rc, rp, r2;
     const bool ok_c = measure(carved, first_pass, &fc, &rc), ok_p = measure(poisson, first_pass, &fp, &rp);
     const bool ok_2 = measure(two, depth.size(), &f2, &r2);
+    if (ok_2) {  // what two passes leave unseen, for a look (part frame, as <shape>.glb)
+      Mesh missed;
+      missed.primitives.emplace_back().positions = f2.missed;
+      SavePly(work + "/" + shape.name + "_two_missed.ply", missed);
+    }
     // The peer: Open3D's screened Poisson on the same fused points (the one-pass carved scan's
     // surface, in its frame), trimmed where its density is low, as Open3D's documentation does.
     Figures fo;

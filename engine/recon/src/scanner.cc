@@ -611,12 +611,11 @@ ScanResult Scanner::Finish() {
     if (f.registered) f.object_from_depth = to_stated * f.object_from_depth;
   }
 
-  // 7. Complete?
+  // 7. Complete? Not when a pass lost tracking (the scan stopped there) or did not join.
   if (!incomplete.empty()) {
     res.reason = incomplete;
-    res.outcome = states[0].lost ? ScanOutcome::kTrackingLost : ScanOutcome::kPartlySeen;
-    for (int p = 1; p < passes && res.outcome != ScanOutcome::kTrackingLost; ++p)
-      if (states[p].lost) res.outcome = ScanOutcome::kTrackingLost;
+    const bool lost = std::any_of(states.begin(), states.end(), [](const Impl::EndedPass& e) { return e.lost; });
+    res.outcome = lost ? ScanOutcome::kTrackingLost : ScanOutcome::kPartlySeen;
   } else if (res.coverage_deg < m.o.min_coverage_deg) {
     char buf[200];
     std::snprintf(buf,
