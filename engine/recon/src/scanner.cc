@@ -444,8 +444,7 @@ bool Scanner::Impl::JoinPass(int p, const SurfacePoints& first, ScanResult::Pass
     return 0.5 *
            (SeenThrough(my_space, first, first_from_pass.Inverse()) + SeenThrough(first_space, mine, first_from_pass));
   };
-  // Of the fits that overlap about as well as the best, the one least at odds with the free space
-  // each pass saw.
+  // Of the fits that hold, the one least at odds with the free space each pass saw.
   const scan::PassFit* best = nullptr;
   for (const scan::PassFit& fit : fits) {
     if (!fit.success) continue;
