@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   std::filesystem::create_directories(out);
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
-  std::vector<double> from_rest, from_clear, check_ms;
+  std::vector<double> from_rest, from_clear, check_ms, with_check;
   std::printf("%-4s %-8s %10s %10s %9s\n", "run", "step", "rest->ok", "clear->ok", "check ms");
   for (int run = 0; run < runs; ++run) {
     const std::string path = out + "/run_" + std::to_string(run) + ".jsonl";
@@ -97,6 +97,8 @@ int main(int argc, char** argv) {
       from_rest.push_back(e.t - carry->ReleaseS());
       from_clear.push_back(e.t - carry->EndS());
       check_ms.push_back(j["evidence"].value("ms", last_check_ms));
+      // The log's times are the frames': on a bench the confirming check's own time comes on top.
+      with_check.push_back(from_rest.back() + check_ms.back() / 1000);
       std::printf(
           "%-4d %-8s %9.2fs %9.2fs %9.1f\n", run, step.c_str(), from_rest.back(), from_clear.back(), check_ms.back());
     }
@@ -112,6 +114,7 @@ int main(int argc, char** argv) {
   };
   std::printf("\n");
   line("from the part at rest (the hand lets go)", from_rest, "s");
+  line("from the part at rest, with the check's time", with_check, "s");
   line("from the hand clear of the place", from_clear, "s");
   line("the confirming check's own time", check_ms, "ms");
   return 0;

@@ -33,8 +33,9 @@ namespace {
 
 constexpr double kWithinM = 0.002, kWithinDeg = 4;  // the demo lesson's tolerances
 // The session's rhythm (session/src/verifier.cc, session.cc): a check every kEvery frames on the
-// last kPooled frames (from kMinPooled on), the first of them searching; the step confirmed when
-// two checks in a row say placed and the first of them pooled frames from kSettleS before. The
+// last kPooled frames (from kMinPooled on), the first of them searching, and after the first check
+// that says placed the next one at the next frame; the step confirmed when two checks in a row
+// say placed and the first of them pooled frames from kSettleS before. The
 // first window is the first half second of frames; the session goes on checking, so a step is
 // also counted as confirmed within the 2 s of kFrames.
 constexpr int kPooled = 15, kMinPooled = 6, kEvery = 3, kFirstWindow = 15, kFrames = 60;
@@ -218,12 +219,13 @@ int main(int argc, char** argv) {
     std::deque<DepthFrame> pool;
     int in_row = 0;
     double since = -1, last_search = -1e9;
+    int next_check = kMinPooled;
     PlacementReading::Verdict previous = PlacementReading::Verdict::kMissing;
     for (int f = 1; f <= kFrames; ++f, ++frame, t += 1.0 / 30) {
       pool.push_back(sim.RenderDepth(t, frame));
       devices::CorrectDepth(rig, &pool.back());
       while (pool.size() > kPooled) pool.pop_front();
-      if (f < kMinPooled || f % kEvery != 0) continue;
+      if (f < next_check) continue;
       std::vector<const DepthFrame*> pooled;
       for (const DepthFrame& d : pool) pooled.push_back(&d);
       const bool search = t - last_search >= 1.0;
@@ -238,8 +240,10 @@ int main(int argc, char** argv) {
       if (r.searched) last_search = t;
       if (!r.part.empty()) last = r;
       x.verdict = ToString(r.verdict);
+      next_check = f + kEvery;
       if (r.verdict == PlacementReading::Verdict::kPlaced) {
         ++in_row;
+        if (in_row == 1) next_check = f + 1;  // the second check at the next frame
         if (since < 0) since = r.first_frame_s;
         if (in_row >= 2 && pool.back().timestamp_s - since >= kSettleS - 1e-9) {
           x.accepted = f <= kFirstWindow;

@@ -50,6 +50,7 @@ void StepVerifier::OnStepChange() {
   bin_base_.clear();
   last_.clear();
   since_check_ = 0;
+  held_ = 0;
   picked_.clear();
 }
 
@@ -310,10 +311,13 @@ bool StepVerifier::Add(const DepthFrame& frame, int step, const std::map<std::st
       new_picks_.push_back(name);
     }
   }
-  if (++since_check_ < kEvery || frames_.size() < kMinPooled) return false;
+  // After the first check that holds, the next one comes at the next frame: a step confirmed by
+  // two in a row waits a frame for its second, not a third of a second.
+  if (++since_check_ < (held_ == 1 ? 1 : kEvery) || frames_.size() < kMinPooled) return false;
   since_check_ = 0;
   const bool search = frame.timestamp_s - last_search_s_ >= kSearchS;
   *out = Judge(s.confirm.evidence, poses, search);
+  held_ = out->satisfied ? held_ + 1 : 0;
   if (search && out->json.find("\"searched\":true") != std::string::npos) last_search_s_ = frame.timestamp_s;
   return true;
 }

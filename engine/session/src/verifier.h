@@ -50,6 +50,7 @@ class StepVerifier {
   std::deque<DepthFrame> frames_;
   int step_ = -1;
   int since_check_ = 0;
+  int held_ = 0;  ///< checks in a row whose evidence held
   double last_search_s_ = -1e9;
   std::map<std::string, tracking::PlacementReading> last_;  ///< per part: the last reading that found one
   std::map<std::string, bool> picked_;

@@ -164,6 +164,13 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
   const int x1 = std::clamp(static_cast<int>(std::ceil(u1)) + 2, 0, k_.width);
   const int y0 = std::clamp(static_cast<int>(std::floor(v0)) - 2, 0, k_.height);
   const int y1 = std::clamp(static_cast<int>(std::ceil(v1)) + 2, 0, k_.height);
+  // A hand is over the part when it is above the part's footprint where it goes (grown a little):
+  // it may still be holding it there. A hand elsewhere in the place (leaving it after letting
+  // go, towards the operator) is not, and its readings are left out.
+  auto over_part = [&](const Eigen::Vector3f& p) {
+    return p.x() >= box.min().x() - o_.hand_margin_m && p.x() <= box.max().x() + o_.hand_margin_m &&
+           p.y() >= box.min().y() - o_.hand_margin_m && p.y() <= box.max().y() + o_.hand_margin_m;
+  };
 
   // The new readings: in the place, not the assembly's.
   Cloud cloud;
@@ -189,6 +196,7 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
         if (mm == 0 || std::isnan(rays_[i].x())) continue;
         const Eigen::Vector3f p = rot * (rays_[i] * (mm * 0.001f)) + trans;
         if (!region.contains(p.cast<double>())) continue;
+        if (p.z() > hand_z && !over_part(p)) continue;
         bool known = false;
         for (size_t s = 0; s < assembly.size() && !known; ++s) {
           const Eigen::Vector3f q = (model_from_workbench[s] * p.cast<double>()).cast<float>();
@@ -208,7 +216,14 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
   for (size_t f = 0; f < frames.size(); ++f)
     if (frame_hand[f] < o_.min_hand_points) clear.push_back(f);
   r.first_frame_s = frames.front()->timestamp_s;
+  // The frames left out, kept to tell afterwards since when the part has been there.
+  std::vector<Eigen::Vector3f> all_points;
+  std::vector<size_t> all_start;
+  std::vector<bool> is_clear(frames.size(), false);
+  for (size_t f : clear) is_clear[f] = true;
   if (clear.size() < frames.size() && static_cast<int>(clear.size()) >= o_.min_clear_frames) {
+    all_points = cloud.points;
+    all_start = frame_start;
     std::vector<Eigen::Vector3f> kept;
     for (size_t f : clear) {
       const size_t end = f + 1 < frames.size() ? frame_start[f + 1] : cloud.points.size();
@@ -303,6 +318,44 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
     return os.str();
   };
 
+  // Since when the part found has been there. The frames left out for a hand over the part (the
+  // hand letting go of it, then rising from it) show it there too when their readings below the
+  // hand lie on it as closely as the pooled frames' do: the reading holds from the oldest of the
+  // newest frames that all show it (a part still coming down in the hand lies millimetres off).
+  auto held_since = [&] {
+    if (all_start.empty()) return;
+    const PlacementCandidate* c = nullptr;
+    for (const PlacementCandidate& x : candidates)
+      if (x.name == r.part && x.model) c = &x;
+    if (!c) return;
+    const Pose model_from_found = r.workbench_from_part.Inverse();
+    const double top = PosedBounds(*c->model, r.workbench_from_part).max().z() + o_.held_above_m;
+    const float near2 = static_cast<float>(o_.held_near_m * o_.held_near_m);
+    auto share = [&](const Eigen::Vector3f* begin, const Eigen::Vector3f* end, int* n) {
+      int near = 0;
+      *n = 0;
+      for (const Eigen::Vector3f* p = begin; p != end; ++p) {
+        if (p->z() > top) continue;
+        ++*n;
+        const Eigen::Vector3f q = (model_from_found * p->cast<double>()).cast<float>();
+        const int i = c->model->Nearest(q);
+        near += i >= 0 && (c->model->points()[static_cast<size_t>(i)] - q).squaredNorm() < near2;
+      }
+      return *n ? static_cast<double>(near) / *n : 0.0;
+    };
+    int n = 0;
+    const double pooled = share(cloud.points.data(), cloud.points.data() + cloud.points.size(), &n);
+    r.first_frame_s = frames.back()->timestamp_s;
+    for (size_t f = frames.size(); f-- > 0;) {
+      if (!is_clear[f]) {
+        const size_t end = f + 1 < frames.size() ? all_start[f + 1] : all_points.size();
+        const double here = share(all_points.data() + all_start[f], all_points.data() + end, &n);
+        if (n < o_.min_points || here < pooled - o_.held_slack) break;
+      }
+      r.first_frame_s = frames[f]->timestamp_s;
+    }
+  };
+
   // Within the tolerance: placed, unless the turn is not known (a lookalike explains nearly as much).
   auto placed_or_not = [&](const std::string& what) {
     if (!within()) return finish(Verdict::kWrongPose, describe(what));
@@ -314,6 +367,7 @@ PlacementReading PlacementCheck::Check(const std::vector<const DepthFrame*>& fra
          << " less)";
       return finish(Verdict::kUnknown, os.str());
     }
+    held_since();
     return finish(Verdict::kPlaced, describe(what));
   };
   registration::AlignOptions accept = o_.search;

@@ -175,6 +175,54 @@ TEST_F(PlacementTest, AHandOverTheBearingObstructsTheCheck) {
   for (const PlacementReading& r : CheckBearing(rig)) EXPECT_EQ(r.verdict, Verdict::kObstructed) << r.reason;
 }
 
+// The hand that has just let go of the bearing rises from it. The frames with the hand over it
+// are left out of the pool, yet they show the bearing there, and the reading holds from the first
+// of them, not from the first frame clear of the hand (the settle time counts from it). Before
+// that the bearing was still coming down in the hand, 5 mm up: those frames do not count.
+TEST_F(PlacementTest, TheBearingHoldsFromWhenTheHandLetGoOfIt) {
+  rig::Rig rig = Bench();
+  AddPart(&rig, "bearing", HousingTruth());
+  sim::Simulator sim(rig, *platform_);
+  sim.SetPartPose("bearing", Pose::FromEulerXyz(0, 0, 0, {3.0, 3.0, 0.0}));
+  const Pose housing = TrackHousing(sim, rig);
+  const Eigen::Vector3d top = HousingTruth() * Eigen::Vector3d(0.02, 0, 0.082);
+  std::vector<DepthFrame> frames;
+  for (int k = 0; k < kPooled; ++k) {
+    const double t = 2.0 + k / 30.0;
+    if (k < 5) {  // held, coming down
+      sim.SetPartPose("bearing", HousingTruth() * Pose(Eigen::Quaterniond::Identity(), {0, 0, 0.005}));
+      sim.SetHand({{0.0, top + Eigen::Vector3d(0, 0, 0.005)}});
+    } else if (k < 10) {  // let go, the hand rising from it
+      sim.SetPartPose("bearing", HousingTruth());
+      sim.SetHand({{0.0, top + Eigen::Vector3d(0, 0, 0.03 + 0.005 * (k - 5))}});
+    } else {
+      sim.SetHand({});
+    }
+    frames.push_back(sim.RenderDepth(t, 3000 + k));
+    devices::CorrectDepth(rig, &frames.back());
+  }
+  std::vector<const DepthFrame*> pooled;
+  for (const DepthFrame& f : frames) pooled.push_back(&f);
+  const PlacementCheck check(rig.depth.intrinsics, rig.depth.workbench_from_device);
+  const PlacementReading r =
+      check.Check(pooled, *candidates_, housing, 0.002, 3 * M_PI / 180, {{*housing_model_, housing}});
+  std::cout << "[ figures  ] " << ToString(r.verdict) << ": " << r.reason << ", " << r.frames
+            << " frames pooled, holds from frame " << std::lround((r.first_frame_s - 2.0) * 30) << "\n";
+  EXPECT_EQ(r.verdict, Verdict::kPlaced) << r.reason;
+  EXPECT_EQ(r.frames, 5) << "the frames with a hand over the bearing are left out";
+  EXPECT_NEAR(r.first_frame_s, frames[5].timestamp_s, 1e-6) << "from when the hand let go";
+}
+
+// A hand beside the bearing, in the place looked at but not over the bearing, hides nothing of
+// it: the bearing is placed, not obstructed.
+TEST_F(PlacementTest, AHandBesideTheBearingDoesNotObstructIt) {
+  rig::Rig rig = Bench();
+  AddPart(&rig, "bearing", HousingTruth());
+  const Eigen::Vector3d top = HousingTruth() * Eigen::Vector3d(0.02, 0, 0.082);
+  rig.scene.hand = {{0.0, top + Eigen::Vector3d(0.04, 0, 0.04)}};
+  for (const PlacementReading& r : CheckBearing(rig, 2)) EXPECT_EQ(r.verdict, Verdict::kPlaced) << r.reason;
+}
+
 TEST_F(PlacementTest, AnUnknownBlockThereIsNoneOfTheParts) {
   const std::string block = test::OutputDir() + "/placement_block.glb";
   SaveGlb(block,

@@ -34,10 +34,18 @@ struct PlacementOptions {
   /// Fewer that no part fits: stray readings, not something unknown (a 50 x 25 mm block gives
   /// 420 a frame, the 28 mm bearing 180, the mixed pixels round the gearbox's shaft up to 30).
   int min_unknown_points = 60;
-  int min_hand_points = 30;  ///< this many readings of a hand per frame: the place is obstructed
+  int min_hand_points = 30;  ///< this many readings of a hand per frame over the part: the place is obstructed
+  /// Over the part: above its footprint where it goes, grown this much. A hand elsewhere in the
+  /// place is not (it is leaving), and its readings are left out.
+  double hand_margin_m = 0.01;
   /// Frames with a hand over the place are left out of the pool while at least this many are
-  /// clear of it (a fifth of a second at 30 fps); with fewer, the hand counts.
-  int min_clear_frames = 6;
+  /// clear of it (0.13 s at 30 fps); with fewer, the hand counts.
+  int min_clear_frames = 4;
+  /// Since when a part placed has been there: a frame left out for a hand over the part shows it
+  /// there when the share of its readings (those below the part's top plus `held_above_m`)
+  /// within `held_near_m` of the part found is no more than `held_slack` under the pooled
+  /// frames' share.
+  double held_above_m = 0.005, held_near_m = 0.0025, held_slack = 0.1;
   double min_inlier_fraction = 0.6;  ///< of the new readings near the part (hand left out), to accept a fit
   double min_coverage = 0.6;         ///< of the part's surface facing the sensor, to accept a fit
   /// Of the new readings below a hand, the share the fitted part must explain (within 5 mm):
@@ -105,12 +113,14 @@ struct PlacementReading {
   /// For a part with lookalike turns: how much more of them the turn found explains than the
   /// next best (1 for other parts).
   double turn_margin = 1;
-  int frames = 0;            ///< pooled frames used (those clear of a hand, when enough are)
-  double first_frame_s = 0;  ///< the oldest of them: the reading holds from then on
-  int new_points = 0;        ///< readings at the place the assembly does not explain (hand included), frames used
-  int hand_points = 0;       ///< of them, well above the found part's top (or where the expected one's would be)
-  bool searched = false;     ///< the fit from the target failed and the candidates were searched for
-  std::string reason;        ///< in words, for the log
+  int frames = 0;  ///< pooled frames used (those clear of a hand, when enough are)
+  /// The reading holds from then on: the oldest frame used, or for a part placed, the oldest of
+  /// the newest frames that all show it there (those with a hand over it included).
+  double first_frame_s = 0;
+  int new_points = 0;     ///< readings at the place the assembly does not explain (hand included), frames used
+  int hand_points = 0;    ///< of them, well above the found part's top (or where the expected one's would be)
+  bool searched = false;  ///< the fit from the target failed and the candidates were searched for
+  std::string reason;     ///< in words, for the log
   double seconds = 0;
 };
 const char* ToString(PlacementReading::Verdict verdict);
