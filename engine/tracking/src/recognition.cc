@@ -1,11 +1,13 @@
 #include "sar/tracking/recognition.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <deque>
 #include <future>
+#include <limits>
 #include <sstream>
 
 #include "geometry.h"
@@ -111,6 +113,31 @@ void BenchRecognizer::SetBackground(const std::vector<const DepthFrame*>& frames
       if (!b || b - nearest > edge_mm) b = nearest;
     }
   }
+  // What a part can stand on: the background's heights per cell of the bench.
+  const Eigen::Matrix3f rot = workbench_from_depth_.RotationMatrix().cast<float>();
+  const Eigen::Vector3f trans = workbench_from_depth_.translation().cast<float>();
+  std::vector<Eigen::Vector3f> points;
+  Eigen::AlignedBox2d area;
+  for (size_t i = 0; i < rays_.size(); ++i) {
+    if (!background_mm_[i] || std::isnan(rays_[i].x())) continue;
+    points.push_back(rot * (rays_[i] * (background_mm_[i] * 0.001f)) + trans);
+    area.extend(points.back().head<2>().cast<double>());
+  }
+  support_lo_.clear(), support_hi_.clear(), support_w_ = support_h_ = 0;
+  if (points.empty()) return;
+  const double cell = o_.support_cell_m;
+  support_origin_ = area.min();
+  support_w_ = static_cast<int>(std::ceil(area.sizes().x() / cell)) + 1;
+  support_h_ = static_cast<int>(std::ceil(area.sizes().y() / cell)) + 1;
+  support_lo_.assign(static_cast<size_t>(support_w_) * support_h_, std::numeric_limits<float>::infinity());
+  support_hi_.assign(support_lo_.size(), -std::numeric_limits<float>::infinity());
+  for (const Eigen::Vector3f& p : points) {
+    const int cx = static_cast<int>((p.x() - support_origin_.x()) / cell);
+    const int cy = static_cast<int>((p.y() - support_origin_.y()) / cell);
+    const size_t c = static_cast<size_t>(cy) * support_w_ + cx;
+    support_lo_[c] = std::min(support_lo_[c], p.z());
+    support_hi_[c] = std::max(support_hi_[c], p.z());
+  }
 }
 
 namespace {
@@ -159,6 +186,53 @@ Fit Explain(const KnownPart& part, const Cloud& cloud, const AlignReport& a, dou
   for (size_t i = 0; i < cloud.points.size(); ++i)
     f.beside += !f.explained[i] && zone.contains(cloud.points[i].cast<double>());
   return f;
+}
+
+// How good a fit is for the choice between a part's fits: one that could be taken (sure enough,
+// little beside it) before one that could not, then the most readings explained, weighted by how
+// sure.
+double Score(const Fit& f, const RecognitionOptions& o) {
+  if (f.part < 0) return -1;
+  const bool takeable =
+      f.confidence >= o.min_confidence && f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count);
+  return (takeable ? 1e6 : 0) + f.count * f.confidence;
+}
+
+// A part the same at every turn about its axis (a bolt, a shaft, a bearing) fitted with its axis
+// along each of the object's principal directions, either way, from the readings' middle: its
+// turn about the axis is no unknown, and a bolt standing on its end, seen from the side, gives
+// a few dozen readings along a line in which the feature search finds no consistent triple.
+// The best of the six fits (coarse ICP, then the recognizer's).
+Fit AxisFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions& o) {
+  Fit best;
+  if (cloud.points.size() < 10) return best;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& p : cloud.points) mean += p.cast<double>();
+  mean /= static_cast<double>(cloud.points.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const Eigen::Vector3f& p : cloud.points) {
+    const Eigen::Vector3d d = p.cast<double>() - mean;
+    cov += d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  const Eigen::Vector3d middle = part.model->bounds().center().cast<double>();
+  registration::IcpOptions coarse = o.refine;
+  coarse.max_distance_m = 0.03;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (double sign : {1.0, -1.0}) {
+      const Eigen::Vector3d e = sign * eig.eigenvectors().col(axis);
+      const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), e);
+      const Pose from(q, mean - q * middle);
+      const AlignReport c = registration::RefineIcp(*part.model, cloud, from, coarse, o.search);
+      if (c.coverage < 0) continue;
+      const AlignReport a = registration::RefineIcp(*part.model, cloud, c.target_from_model, o.refine, o.search);
+      if (!a.success || a.coverage < 0) continue;
+      Fit f = Explain(part, cloud, a, o.explained_m, o.beside_m);
+      f.part = 0;
+      if (Score(f, o) > Score(best, o)) best = std::move(f);
+    }
+  }
+  return best;
 }
 
 std::string Describe(const Eigen::AlignedBox3d& box, int points) {
@@ -244,12 +318,20 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
           if (!m) continue;
           const Eigen::Vector3f side = m->bounds().sizes();
           if (side.minCoeff() > extent + o_.size_slack_m) continue;
-          jobs.push_back(std::async(std::launch::async, [&, p, m] {
+          jobs.push_back(std::async(std::launch::async, [&, p, m, dense] {
             const AlignReport a = registration::AlignGlobal(*m, cloud, o_.search, o_.refine);
             Fit f = a.success && a.coverage >= 0 ? Explain(parts_[p], cloud, a, o_.explained_m, o_.beside_m) : Fit{};
             f.part = a.success && a.coverage >= 0 ? static_cast<int>(p) : -1;
             f.searched = static_cast<int>(p);
             f.report = a;
+            if (!dense && parts_[p].symmetry.continuous()) {
+              Fit g = AxisFit(parts_[p], cloud, o_);
+              if (g.part >= 0 && Score(g, o_) > Score(f, o_)) {
+                g.part = static_cast<int>(p);
+                g.searched = static_cast<int>(p);
+                f = std::move(g);
+              }
+            }
             return f;
           }));
           if (jobs.size() % 2 == 0) jobs[jobs.size() - 2].wait();
@@ -257,6 +339,34 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         std::vector<Fit> found;
         for (auto& j : jobs) found.push_back(j.get());
         return found;
+      };
+      // A fit that stands on something: the bench, the background (a bin's floor, the fixture),
+      // or a part found before in the same object (a bearing on the housing's boss, a shaft in
+      // it). Not floating: the first part found in an object rests on the bench or the
+      // background. (Readings of the object itself under it are no proof: a finger is longer
+      // and thicker than a bolt fitted into it, and its own readings lie under the bolt's end.)
+      auto supported = [&](const Fit& f) {
+        if (found_before > 0) return true;
+        const KnownPart& part = parts_[static_cast<size_t>(f.part)];
+        const Eigen::AlignedBox3d b = PosedBounds(*part.model, f.report.target_from_model);
+        const double low = b.min().z();
+        if (low <= o_.support_above_m) return true;  // on the bench
+        if (support_w_ == 0) return false;
+        const double lo = low - o_.support_above_m, hi = low + o_.support_below_m;
+        const Eigen::Vector2d b0 = b.min().head<2>() - Eigen::Vector2d::Constant(o_.beside_m);
+        const Eigen::Vector2d b1 = b.max().head<2>() + Eigen::Vector2d::Constant(o_.beside_m);
+        const double cell = o_.support_cell_m;
+        const int x0 = std::max(0, static_cast<int>((b0.x() - support_origin_.x()) / cell));
+        const int y0 = std::max(0, static_cast<int>((b0.y() - support_origin_.y()) / cell));
+        const int x1 = std::min(support_w_ - 1, static_cast<int>((b1.x() - support_origin_.x()) / cell));
+        const int y1 = std::min(support_h_ - 1, static_cast<int>((b1.y() - support_origin_.y()) / cell));
+        for (int y = y0; y <= y1; ++y) {
+          for (int x = x0; x <= x1; ++x) {
+            const size_t c = static_cast<size_t>(y) * support_w_ + x;
+            if (support_lo_[c] <= hi && support_hi_[c] >= lo) return true;
+          }
+        }
+        return false;
       };
       // A fit with few readings beside it that it does not explain.
       auto alone = [&](const Fit& f) {
@@ -268,7 +378,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         double best_score = 0;
         for (size_t i = 0; i < found.size(); ++i) {
           const Fit& f = found[i];
-          if (f.part < 0 || f.confidence < o_.min_confidence || !alone(f)) continue;
+          if (f.part < 0 || f.confidence < o_.min_confidence || !alone(f) || !supported(f)) continue;
           const double score = f.count * f.confidence;
           if (score > best_score) i_best = static_cast<int>(i), best_score = score;
         }

@@ -46,7 +46,7 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
   const std::string cache = test::OutputDir() + "/recognition_models";
   std::map<std::string, std::shared_ptr<const registration::Model>> models;
   std::vector<KnownPart> parts;
-  for (const char* name : {"housing", "bearing", "shaft", "cover"}) {
+  for (const char* name : {"housing", "bearing", "shaft", "cover", "bolt"}) {
     const std::string mesh =
         std::string(name) == "housing" ? demo + "gearbox_housing.glb" : demo + "parts/" + name + ".glb";
     parts.push_back(PrepareKnownPart(name, LoadMesh(mesh), cache));
@@ -96,6 +96,15 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
   for (const auto& [name, pose] : truth) sim.SetPartPose(name, pose);
   const Eigen::Vector3d mug_at(-0.15, 0.34, 0);
   sim.SetPartPose("mug", Pose(Eigen::Quaterniond::Identity(), mug_at));
+  // A finger 4 cm over the cover: a bolt-sized cylinder, but floating.
+  double cover_top = -1;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d v =
+        models["cover"]->bounds().corner(static_cast<Eigen::AlignedBox3f::CornerType>(c)).cast<double>();
+    cover_top = std::max(cover_top, (truth.at("cover") * v).z());
+  }
+  const Eigen::Vector3d fingertip(0.20, 0.32, cover_top + 0.04);
+  sim.SetHand({{0.0, fingertip}});
   // Half a second of the still bench, pooled.
   std::vector<DepthFrame> still;
   std::vector<const DepthFrame*> pooled;
@@ -116,6 +125,8 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
       EXPECT_GT((o.box.center() - mug_at).head<2>().norm(), 0.06) << "the mug was taken for the " << o.part;
     }
     if (o.kind != Kind::kPart) continue;
+    EXPECT_FALSE((o.box.center() - fingertip).head<2>().norm() < 0.05 && o.box.max().z() > cover_top + 0.015)
+        << "the finger was taken for the " << o.part;
     ++named[o.part];
     ASSERT_TRUE(truth.count(o.part)) << o.part;
     const double e = AddS(*models[o.part], truth.at(o.part), o.workbench_from_part);

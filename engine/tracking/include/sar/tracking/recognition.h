@@ -71,6 +71,13 @@ struct RecognitionOptions {
   /// again as one (a part the split cut in two where the sensor read nothing between).
   double merge_m = 0.025;
   int max_parts_per_object = 4;  ///< parts searched for in one object, one after the other
+  /// A part stands on something: its lowest point at most `support_above_m` above the bench or
+  /// the background within its footprint (grown by `beside_m`: a bin's floor, the fixture), and
+  /// at most `support_below_m` under it, or on a part found before in its object. A fit
+  /// floating higher is not taken: a finger over a part is a bolt-sized cylinder, and no bolt
+  /// floats.
+  double support_above_m = 0.015, support_below_m = 0.01;
+  double support_cell_m = 0.005;  ///< the background's heights, kept per cell of this size
   registration::AlignOptions search;
   registration::IcpOptions refine;
   RecognitionOptions();
@@ -157,6 +164,11 @@ class BenchRecognizer {
   std::vector<uint16_t> background_mm_;
   std::vector<float> sigma_mm_;  ///< per pixel, the noise of one frame's reading
   int background_frames_ = 0;
+  /// The background's lowest and highest reading per cell of the bench (workbench x, y), from
+  /// `support_origin_` (what a part can stand on; empty without a background).
+  std::vector<float> support_lo_, support_hi_;
+  Eigen::Vector2d support_origin_ = Eigen::Vector2d::Zero();
+  int support_w_ = 0, support_h_ = 0;
 };
 
 }  // namespace sar::tracking
