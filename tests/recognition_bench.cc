@@ -290,6 +290,22 @@ void Score(const std::vector<RecognizedObject>& objects,
     }
     ++t->confusion[truth[i].name][said];
     if (truth[i].part) all = all && said == truth[i].name;
+    if (std::getenv("SAR_RECOGNITION_VERBOSE") && truth[i].part && said != truth[i].name) {
+      const Eigen::Vector3d up = truth[i].pose.RotationMatrix().col(2);
+      const Eigen::Vector3d c = truth[i].box.center() * 1000;
+      std::printf("  miss: the %s at %4.0f %4.0f %4.0f, its z (%.2f %.2f %.2f), %.0f %% in view, said %s",
+                  truth[i].name.c_str(),
+                  c.x(),
+                  c.y(),
+                  c.z(),
+                  up.x(),
+                  up.y(),
+                  up.z(),
+                  100 * truth[i].visible,
+                  said.c_str());
+      for (size_t o : at[i]) std::printf(" | %s", objects[o].reason.c_str());
+      std::printf("\n");
+    }
   }
   ++t->frames;
   t->frames_all_right += all;
@@ -415,6 +431,9 @@ int main(int argc, char** argv) {
                 known.back().dense->keypoint_count(),
                 known.back().symmetry.order,
                 known.back().symmetry.lookalike_deg.size());
+    std::printf("  the recognizer's rests (down, model frame):");
+    for (const Eigen::Vector3d& d : known.back().rests) std::printf(" (%.2f %.2f %.2f)", d.x(), d.y(), d.z());
+    std::printf("\n");
     // How it can lie: each face it rests on, its share, and how high it then stands.
     std::vector<RestingFace> faces = RestingFaces(*models[name]);
     double total = 0;

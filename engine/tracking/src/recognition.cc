@@ -6,8 +6,11 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <functional>
 #include <future>
 #include <limits>
+#include <map>
+#include <set>
 #include <sstream>
 
 #include "geometry.h"
@@ -54,7 +57,53 @@ KnownPart PrepareKnownPart(const std::string& name, const Mesh& mesh, const std:
   mo.iss_keypoints = false;
   p.dense = registration::Model::Prepare(mesh, 1.0, mo, cache_dir);
   p.symmetry = FindTurnSymmetry(*p.model);
+  p.rests = FindRests(*p.model);
   return p;
+}
+
+std::vector<Eigen::Vector3d> FindRests(const registration::Model& model, double min_share) {
+  const std::vector<Eigen::Vector3f>& pts = model.points();
+  if (pts.empty()) return {};
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& p : pts) centre += p.cast<double>();
+  centre /= static_cast<double>(pts.size());
+  // Directions spread evenly over the sphere (a Fibonacci lattice), and the centre's height over
+  // a bench the part lies on with each of them down: the farthest point along it.
+  constexpr int kDirections = 3000;
+  std::vector<Eigen::Vector3d> dirs(kDirections);
+  std::vector<double> height(kDirections, -1e9);
+  for (int i = 0; i < kDirections; ++i) {
+    const double z = 1 - (2.0 * i + 1) / kDirections, r = std::sqrt(1 - z * z);
+    const double a = i * M_PI * (3 - std::sqrt(5.0));
+    dirs[static_cast<size_t>(i)] = {r * std::cos(a), r * std::sin(a), z};
+  }
+  for (const Eigen::Vector3f& p : pts) {
+    const Eigen::Vector3d d = p.cast<double>() - centre;
+    for (int i = 0; i < kDirections; ++i) height[i] = std::max(height[i], d.dot(dirs[static_cast<size_t>(i)]));
+  }
+  // Each direction rolls to its lowest neighbour (within 8 degrees) until none is lower: the
+  // rest it ends in.
+  const double near = std::cos(8 * M_PI / 180);
+  std::vector<int> next(kDirections);
+  for (int i = 0; i < kDirections; ++i) {
+    next[i] = i;
+    for (int j = 0; j < kDirections; ++j)
+      if (dirs[static_cast<size_t>(i)].dot(dirs[static_cast<size_t>(j)]) > near && height[j] < height[next[i]])
+        next[i] = j;
+  }
+  std::map<int, int> share;
+  for (int i = 0; i < kDirections; ++i) {
+    int j = i;
+    while (next[j] != j) j = next[j];
+    ++share[j];
+  }
+  std::vector<std::pair<int, int>> by;
+  for (const auto& [d, n] : share)
+    if (n >= min_share * kDirections) by.push_back({n, d});
+  std::sort(by.rbegin(), by.rend());
+  std::vector<Eigen::Vector3d> out;
+  for (const auto& [n, d] : by) out.push_back(dirs[static_cast<size_t>(d)]);
+  return out;
 }
 
 BenchRecognizer::BenchRecognizer(const PinholeCamera& k,
@@ -163,6 +212,7 @@ struct Fit {
   /// Readings it does not explain beside it, as high as it (not what it stands on, nor a hand
   /// over it): the rest of a bigger thing it was fitted into.
   int beside = 0;
+  double through = 0;  ///< of its points facing the sensor, the share the sensor reads past
 };
 
 Fit Explain(const KnownPart& part, const Cloud& cloud, const AlignReport& a, double explained_m, double beside_m) {
@@ -188,13 +238,17 @@ Fit Explain(const KnownPart& part, const Cloud& cloud, const AlignReport& a, dou
   return f;
 }
 
+// Sets what a fit at a pose says of free space (Fit::through).
+using Judge = std::function<void(const Pose& target_from_model, Fit* f)>;
+
 // How good a fit is for the choice between a part's fits: one that could be taken (sure enough,
 // little beside it) before one that could not, then the most readings explained, weighted by how
 // sure.
 double Score(const Fit& f, const RecognitionOptions& o) {
   if (f.part < 0) return -1;
-  const bool takeable =
-      f.confidence >= o.min_confidence && f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count);
+  const bool takeable = f.confidence >= o.min_confidence &&
+                        f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count) &&
+                        f.through <= o.max_seen_through;
   return (takeable ? 1e6 : 0) + f.count * f.confidence;
 }
 
@@ -203,7 +257,7 @@ double Score(const Fit& f, const RecognitionOptions& o) {
 // turn about the axis is no unknown, and a bolt standing on its end, seen from the side, gives
 // a few dozen readings along a line in which the feature search finds no consistent triple.
 // The best of the six fits (coarse ICP, then the recognizer's).
-Fit AxisFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions& o) {
+Fit AxisFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions& o, const Judge& judge) {
   Fit best;
   if (cloud.points.size() < 10) return best;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -229,6 +283,68 @@ Fit AxisFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions&
       if (!a.success || a.coverage < 0) continue;
       Fit f = Explain(part, cloud, a, o.explained_m, o.beside_m);
       f.part = 0;
+      judge(a.target_from_model, &f);
+      if (Score(f, o) > Score(best, o)) best = std::move(f);
+    }
+  }
+  return best;
+}
+
+// A part lying on the bench or a bin's floor as it can rest (KnownPart::rests): for each rest,
+// its long side along the object's readings' long side seen from above (at each of four
+// quarter turns), its top at their top, its middle over theirs; then coarse ICP and the
+// recognizer's. The best of these fits. A flat bracket gives the feature search a few dozen
+// readings with no salient point; how it lies leaves only its turn about the vertical unknown.
+Fit RestFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions& o, const Judge& judge) {
+  Fit best;
+  if (cloud.points.size() < 10 || part.rests.empty()) return best;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  double top = -1e9;
+  for (const Eigen::Vector3f& p : cloud.points) mean += p.head<2>().cast<double>(), top = std::max(top, 1.0 * p.z());
+  mean /= static_cast<double>(cloud.points.size());
+  auto long_side = [](const std::vector<Eigen::Vector2d>& xy, const Eigen::Vector2d& m) {
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    for (const Eigen::Vector2d& q : xy) cov += (q - m) * (q - m).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+    const Eigen::Vector2d e = eig.eigenvectors().col(1);
+    return std::atan2(e.y(), e.x());
+  };
+  std::vector<Eigen::Vector2d> seen;
+  for (const Eigen::Vector3f& p : cloud.points) seen.push_back(p.head<2>().cast<double>());
+  const double seen_angle = long_side(seen, mean);
+  // The model's points the sensor could see from above when it lies so: per 5 mm cell of its
+  // footprint, the highest.
+  registration::IcpOptions coarse = o.refine;
+  coarse.max_distance_m = 0.03;
+  for (const Eigen::Vector3d& down : part.rests) {
+    const Eigen::Quaterniond lay = Eigen::Quaterniond::FromTwoVectors(down, -Eigen::Vector3d::UnitZ());
+    std::map<std::pair<int, int>, Eigen::Vector3d> upper;
+    for (const Eigen::Vector3f& p : part.model->points()) {
+      const Eigen::Vector3d q = lay * p.cast<double>();
+      const std::pair<int, int> c{static_cast<int>(std::floor(q.x() / 0.005)),
+                                  static_cast<int>(std::floor(q.y() / 0.005))};
+      auto it = upper.find(c);
+      if (it == upper.end() || it->second.z() < q.z()) upper[c] = q;
+    }
+    std::vector<Eigen::Vector2d> xy;
+    Eigen::Vector2d m = Eigen::Vector2d::Zero();
+    double model_top = -1e9;
+    for (const auto& [c, q] : upper)
+      xy.push_back(q.head<2>()), m += q.head<2>(), model_top = std::max(model_top, q.z());
+    m /= static_cast<double>(xy.size());
+    const double model_angle = long_side(xy, m);
+    for (int quarter = 0; quarter < 4; ++quarter) {
+      const double yaw = seen_angle - model_angle + quarter * M_PI / 2;
+      const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())) * lay;
+      const Eigen::Vector2d mid = Eigen::Rotation2Dd(yaw) * m;
+      const Pose from(q, Eigen::Vector3d(mean.x() - mid.x(), mean.y() - mid.y(), top - model_top));
+      const AlignReport c = registration::RefineIcp(*part.model, cloud, from, coarse, o.search);
+      if (c.coverage < 0) continue;
+      const AlignReport a = registration::RefineIcp(*part.model, cloud, c.target_from_model, o.refine, o.search);
+      if (!a.success || a.coverage < 0) continue;
+      Fit f = Explain(part, cloud, a, o.explained_m, o.beside_m);
+      f.part = 0;
+      judge(a.target_from_model, &f);
       if (Score(f, o) > Score(best, o)) best = std::move(f);
     }
   }
@@ -308,6 +424,34 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
       const double extent = box.sizes().maxCoeff();
       auto t1 = std::chrono::steady_clock::now();
       registration::EstimateNormals(&cloud, o_.normal_radius_m, viewpoint);
+      // Of a fit's points facing the sensor, the share it reads past (RecognitionOptions::
+      // seen_through_m).
+      const Pose depth_from_workbench = workbench_from_depth_.Inverse();
+      auto through_at = [&](const registration::Model& m, const Pose& workbench_from_model) {
+        const Pose depth_from_model = depth_from_workbench * workbench_from_model;
+        const Eigen::Matrix3d rot = depth_from_model.RotationMatrix();
+        const size_t n = m.points().size(), step = std::max<size_t>(1, n / 1500);
+        int facing = 0, through = 0;
+        for (size_t i = 0; i < n; i += step) {
+          const Eigen::Vector3d p = depth_from_model * m.points()[i].cast<double>();
+          // Facing it squarely enough to be read (not a face seen edge on: near its outline a
+          // reading beside it is the bench behind).
+          if (p.z() <= 0 || (rot * m.normals()[i].cast<double>()).dot(p) > -0.35 * p.norm()) continue;
+          const Eigen::Vector2d px = k_.Project(p);
+          const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
+          if (u < 1 || v < 1 || u >= k_.width - 1 || v >= k_.height - 1) continue;
+          ++facing;
+          const uint16_t behind = static_cast<uint16_t>(std::min(65535.0, (p.z() + o_.seen_through_m) * 1000));
+          bool past = true;
+          for (int dv = -1; dv <= 1 && past; ++dv)
+            for (int du = -1; du <= 1 && past; ++du) {
+              const uint16_t r = frame.depth_mm[static_cast<size_t>(v + dv) * k_.width + (u + du)];
+              past = r != 0 && r > behind;
+            }
+          through += past;
+        }
+        return facing ? static_cast<double>(through) / facing : 0.0;
+      };
       // Each part that could be this small or smaller, searched for (two at a time).
       // `dense`: by all their points, those in `again` only.
       auto search = [&](bool dense, const std::vector<char>& again) {
@@ -321,11 +465,25 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
           jobs.push_back(std::async(std::launch::async, [&, p, m, dense] {
             const AlignReport a = registration::AlignGlobal(*m, cloud, o_.search, o_.refine);
             Fit f = a.success && a.coverage >= 0 ? Explain(parts_[p], cloud, a, o_.explained_m, o_.beside_m) : Fit{};
+            if (a.success && a.coverage >= 0) f.through = through_at(*parts_[p].model, a.target_from_model);
+            const Judge judge = [&, p](const Pose& pose, Fit* g) { g->through = through_at(*parts_[p].model, pose); };
             f.part = a.success && a.coverage >= 0 ? static_cast<int>(p) : -1;
             f.searched = static_cast<int>(p);
             f.report = a;
+            // A part that lies on the bench or a bin's floor, as it can rest there: the first in
+            // an object, no larger than the part, and not found surely by its features.
+            const bool sure = Score(f, o_) >= 1e6 && f.confidence >= o_.sure_confidence;
+            if (!dense && !sure && !parts_[p].symmetry.continuous() && found_before == 0 &&
+                extent <= m->bounds().sizes().norm() + o_.size_slack_m) {
+              Fit g = RestFit(parts_[p], cloud, o_, judge);
+              if (g.part >= 0 && Score(g, o_) > Score(f, o_)) {
+                g.part = static_cast<int>(p);
+                g.searched = static_cast<int>(p);
+                f = std::move(g);
+              }
+            }
             if (!dense && parts_[p].symmetry.continuous()) {
-              Fit g = AxisFit(parts_[p], cloud, o_);
+              Fit g = AxisFit(parts_[p], cloud, o_, judge);
               if (g.part >= 0 && Score(g, o_) > Score(f, o_)) {
                 g.part = static_cast<int>(p);
                 g.searched = static_cast<int>(p);
@@ -378,7 +536,9 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         double best_score = 0;
         for (size_t i = 0; i < found.size(); ++i) {
           const Fit& f = found[i];
-          if (f.part < 0 || f.confidence < o_.min_confidence || !alone(f) || !supported(f)) continue;
+          if (f.part < 0 || f.confidence < o_.min_confidence || !alone(f) || !supported(f) ||
+              f.through > o_.max_seen_through)
+            continue;
           const double score = f.count * f.confidence;
           if (score > best_score) i_best = static_cast<int>(i), best_score = score;
         }
@@ -412,14 +572,17 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
           os << Describe(box, o.points) << ", and none of the " << parts_.size() << " parts fits them";
           double conf = 0;
           int beside = 0;
+          double through = 0;
           for (const Fit& f : fits) {
             if (f.part >= 0 && f.confidence > conf)
-              conf = f.confidence, o.runner_up = parts_[static_cast<size_t>(f.part)].name, beside = f.beside;
+              conf = f.confidence, o.runner_up = parts_[static_cast<size_t>(f.part)].name, beside = f.beside,
+              through = f.through;
           }
           o.runner_up_confidence = conf;
           if (!o.runner_up.empty())
             os << " (the best: the " << o.runner_up << " at " << std::lround(100 * conf) << " %, " << beside
-               << " readings beside it that it does not explain)";
+               << " readings beside it that it does not explain, " << std::lround(100 * through)
+               << " % of it seen through)";
           o.reason = os.str();
           said->push_back(o);
         }
@@ -440,6 +603,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
           if (!alt.success || alt.coverage < 0) continue;
           Fit f = Explain(part, cloud, alt, o_.explained_m, o_.beside_m);
           f.part = b.part;
+          f.through = through_at(*part.model, alt.target_from_model);
+          if (f.through > o_.max_seen_through) continue;
           if (f.count > b.count) {
             second = std::max(second, b.count);
             b = std::move(f);
@@ -471,13 +636,14 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
       os.precision(2);
       os << "the " << part.name << ": " << b.count << " readings (" << b.beside << " beside), confidence "
          << b.confidence << " (inliers " << b.report.inlier_fraction << ", coverage " << b.report.coverage << ", rmse "
-         << 1000 * b.report.rmse_m << " mm)";
+         << 1000 * b.report.rmse_m << " mm, seen through " << b.through << ")";
       if (other) {
         o.runner_up = parts_[static_cast<size_t>(other->part)].name;
         o.runner_up_confidence = other->confidence;
         os << "; the " << o.runner_up << " fits at " << other->confidence;
       }
       const bool ambiguous = other && other->confidence >= o_.min_confidence && alone(*other) &&
+                             other->through <= o_.max_seen_through &&
                              other->confidence > b.confidence - o_.min_margin && 5 * other->count >= 4 * b.count;
       o.kind = ambiguous ? RecognizedObject::Kind::kAmbiguous : RecognizedObject::Kind::kPart;
       if (ambiguous) os << ": too near to tell them apart";
@@ -539,9 +705,13 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
   for (size_t i = 0; i < objects.size(); ++i) recognise(objects[i], &per[i]);
 
   // An object the split cut in two where the sensor read nothing between (a cover lying tilted
-  // upside down, a shaft on its gear's rim with the gear's face too oblique to read): two near
-  // each other, one of them with something unknown in it, searched again as one; kept as one
-  // when its parts explain more of it than theirs did and nothing in it is unknown.
+  // upside down or on its edge, a shaft on its gear's rim with the gear's face too oblique to
+  // read: its rod named a bolt, its gear a bearing): two near each other, searched again as one.
+  // The pair is tried when one of them has something unknown in it, or when the two together are
+  // no bigger than a part. The union is kept when nothing in it is unknown and its parts explain
+  // more of it than theirs did apart, or as much (nine tenths) with fewer parts: one shaft rather
+  // than a bolt and a bearing end to end. A union kept is tried again with its neighbours (a gear
+  // read in two pieces, then the rod).
   auto explained = [](const std::vector<RecognizedObject>& v) {
     int n = 0;
     for (const RecognizedObject& o : v) n += o.kind == RecognizedObject::Kind::kUnknown ? 0 : o.points;
@@ -551,30 +721,78 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     return std::any_of(
         v.begin(), v.end(), [](const RecognizedObject& o) { return o.kind == RecognizedObject::Kind::kUnknown; });
   };
+  double largest = 0;
+  for (const KnownPart& p : parts_) largest = std::max(largest, static_cast<double>(p.model->bounds().sizes().norm()));
   std::vector<Eigen::AlignedBox3d> boxes;
   for (const Cloud& c : objects) boxes.push_back(BoxOf(c.points));
-  std::vector<std::pair<double, std::array<size_t, 2>>> near;
-  for (size_t i = 0; i < objects.size(); ++i) {
-    for (size_t j = i + 1; j < objects.size(); ++j) {
-      if (!has_unknown(per[i]) && !has_unknown(per[j])) continue;
-      const Eigen::Vector3d gap =
-          (boxes[i].min() - boxes[j].max()).cwiseMax(boxes[j].min() - boxes[i].max()).cwiseMax(0.0);
-      if (gap.norm() < o_.merge_m) near.push_back({gap.norm(), {i, j}});
+  std::vector<char> gone(objects.size(), 0);
+  auto gap_between = [&](size_t i, size_t j) {
+    return (boxes[i].min() - boxes[j].max()).cwiseMax(boxes[j].min() - boxes[i].max()).cwiseMax(0.0).norm();
+  };
+  // Searched again as one: kept when nothing in it is unknown and its parts explain more of it
+  // than the pieces' did apart, or as much (nine tenths) with fewer parts.
+  auto try_union = [&](const std::vector<size_t>& pieces) {
+    Cloud all = objects[pieces[0]];
+    int apart = 0;
+    size_t said_apart = 0;
+    for (size_t k = 0; k < pieces.size(); ++k) {
+      if (k > 0)
+        all.points.insert(all.points.end(), objects[pieces[k]].points.begin(), objects[pieces[k]].points.end());
+      apart += explained(per[pieces[k]]);
+      said_apart += per[pieces[k]].size();
+    }
+    all.valid_in_region = static_cast<int>(all.points.size());
+    std::vector<RecognizedObject> one;
+    recognise(all, &one);
+    const bool fewer = one.size() < said_apart && 10 * explained(one) >= 9 * apart;
+    if (has_unknown(one) || (explained(one) <= apart && !fewer)) return false;
+    per[pieces[0]] = std::move(one);
+    objects[pieces[0]] = std::move(all);
+    boxes[pieces[0]] = BoxOf(objects[pieces[0]].points);
+    for (size_t k = 1; k < pieces.size(); ++k) per[pieces[k]].clear(), gone[pieces[k]] = 1;
+    return true;
+  };
+  // Three pieces or more near each other, no bigger together than a part (a gear read in two
+  // pieces beside its rod): first as one.
+  {
+    std::vector<size_t> root(objects.size());
+    for (size_t i = 0; i < root.size(); ++i) root[i] = i;
+    std::function<size_t(size_t)> find = [&](size_t i) { return root[i] == i ? i : root[i] = find(root[i]); };
+    for (size_t i = 0; i < objects.size(); ++i)
+      for (size_t j = i + 1; j < objects.size(); ++j)
+        if (gap_between(i, j) < o_.merge_m) root[find(j)] = find(i);
+    std::map<size_t, std::vector<size_t>> groups;
+    for (size_t i = 0; i < objects.size(); ++i) groups[find(i)].push_back(i);
+    for (const auto& [r, g] : groups) {
+      if (g.size() < 3) continue;
+      Eigen::AlignedBox3d b;
+      for (size_t i : g) b.extend(boxes[i]);
+      if (b.sizes().norm() <= largest) try_union(g);
     }
   }
-  std::sort(near.begin(), near.end());
-  std::vector<char> merged(objects.size(), 0);
-  for (const auto& [gap, ij] : near) {
-    const auto [i, j] = ij;
-    if (merged[i] || merged[j]) continue;
-    Cloud both = objects[i];
-    both.points.insert(both.points.end(), objects[j].points.begin(), objects[j].points.end());
-    both.valid_in_region = static_cast<int>(both.points.size());
-    std::vector<RecognizedObject> one;
-    recognise(both, &one);
-    if (has_unknown(one) || explained(one) <= explained(per[i]) + explained(per[j])) continue;
-    per[i] = std::move(one), per[j].clear();
-    merged[i] = merged[j] = 1;
+  std::set<std::array<size_t, 2>> tried;
+  for (bool again = true; again;) {
+    again = false;
+    std::vector<std::pair<double, std::array<size_t, 2>>> near;
+    for (size_t i = 0; i < objects.size(); ++i) {
+      for (size_t j = i + 1; j < objects.size(); ++j) {
+        if (gone[i] || gone[j] || (per[i].empty() && per[j].empty()) || tried.count({i, j})) continue;
+        const double gap = gap_between(i, j);
+        if (gap >= o_.merge_m) continue;
+        const bool unknown = has_unknown(per[i]) || has_unknown(per[j]);
+        if (!unknown && boxes[i].merged(boxes[j]).sizes().norm() > largest) continue;
+        near.push_back({gap, {i, j}});
+      }
+    }
+    std::sort(near.begin(), near.end());
+    for (const auto& [gap, ij] : near) {
+      const auto [i, j] = ij;
+      tried.insert(ij);
+      if (!try_union({i, j})) continue;
+      for (auto t = tried.begin(); t != tried.end();) t = (*t)[0] == i || (*t)[1] == i ? tried.erase(t) : std::next(t);
+      again = true;
+      break;
+    }
   }
   for (std::vector<RecognizedObject>& v : per)
     for (RecognizedObject& o : v) out.objects.push_back(std::move(o));

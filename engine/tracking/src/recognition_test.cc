@@ -142,6 +142,27 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
   EXPECT_TRUE(mug);
 }
 
+// How a part can lie on the bench: a cube on any of its six faces, about as often each; a plate
+// (60 x 40 x 4 mm) on its faces most often, then on its edges. The truth is the boxes' faces.
+TEST(RecognitionTest, APartRestsOnTheFacesItCanStandOn) {
+  registration::ModelOptions mo;
+  mo.visible_only = false;
+  const auto cube = registration::Model::Prepare(
+      MakeMesh({MakeBox({0.04f, 0.04f, 0.04f})}, Eigen::Vector4f::Ones(), "cube"), 1.0, mo, "");
+  const std::vector<Eigen::Vector3d> on_cube = FindRests(*cube);
+  ASSERT_EQ(on_cube.size(), 6u);
+  for (const Eigen::Vector3d& d : on_cube)
+    EXPECT_GT(d.cwiseAbs().maxCoeff(), std::cos(4 * M_PI / 180)) << d.transpose();
+  const auto plate = registration::Model::Prepare(
+      MakeMesh({MakeBox({0.06f, 0.04f, 0.004f})}, Eigen::Vector4f::Ones(), "plate"), 1.0, mo, "");
+  const std::vector<Eigen::Vector3d> on_plate = FindRests(*plate);
+  ASSERT_GE(on_plate.size(), 2u);
+  EXPECT_GT(std::abs(on_plate[0].z()), std::cos(4 * M_PI / 180)) << on_plate[0].transpose();
+  EXPECT_GT(std::abs(on_plate[1].z()), std::cos(4 * M_PI / 180)) << on_plate[1].transpose();
+  EXPECT_LT(on_plate[0].dot(on_plate[1]), -0.99);
+  for (size_t i = 2; i < on_plate.size(); ++i) EXPECT_LT(std::abs(on_plate[i].z()), 0.1) << on_plate[i].transpose();
+}
+
 TEST(RecognitionTest, APartWithoutAModelIsAnError) {
   PinholeCamera k;
   k.width = 4, k.height = 4, k.fx = k.fy = 4, k.cx = k.cy = 1.5;

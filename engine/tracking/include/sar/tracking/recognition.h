@@ -67,8 +67,9 @@ struct RecognitionOptions {
   /// A part with lookalike turns (TurnSymmetry) is known the right way round only when the turn
   /// kept explains this much more of its readings than the next best.
   double min_turn_margin = 0.015;
-  /// Objects nearer each other than this, one with something unknown in it, are searched for
-  /// again as one (a part the split cut in two where the sensor read nothing between).
+  /// Objects nearer each other than this are searched for again as one (a part the split cut in
+  /// two where the sensor read nothing between: a shaft's rod and its gear), and kept as one
+  /// when that explains more of them, or as much with fewer parts.
   double merge_m = 0.025;
   int max_parts_per_object = 4;  ///< parts searched for in one object, one after the other
   /// A part stands on something: its lowest point at most `support_above_m` above the bench or
@@ -78,6 +79,13 @@ struct RecognitionOptions {
   /// floats.
   double support_above_m = 0.015, support_below_m = 0.01;
   double support_cell_m = 0.005;  ///< the background's heights, kept per cell of this size
+  /// Free space: where a fitted part faces the sensor, the sensor must not read past it. A
+  /// point of it is seen through when every reading of the 3 x 3 pixels round it lies more than
+  /// `seen_through_m` behind it; a fit with more than `max_seen_through` of its points facing the
+  /// sensor seen through is not the part (a cover fitted onto a smaller carton: the bench is
+  /// read where its rim would be).
+  double seen_through_m = 0.008;
+  double max_seen_through = 0.05;
   registration::AlignOptions search;
   registration::IcpOptions refine;
   RecognitionOptions();
@@ -94,7 +102,17 @@ struct KnownPart {
   /// (RecognitionOptions::sure_confidence): a few dozen readings of a small plain part (a bearing
   /// on its side, a flat bracket) have too few salient points.
   std::shared_ptr<const registration::Model> dense;
+  /// The ways it can lie on a flat bench, most likely first: each the direction in the model's
+  /// frame that points down (FindRests).
+  std::vector<Eigen::Vector3d> rests;
 };
+
+/// The ways a part can lie on a flat bench: the down directions (model frame) in which the
+/// height of its centre over the bench is least, each against all directions within 8 degrees,
+/// with the share of all directions that roll down into it (how often a dropped part lands so)
+/// at least `min_share`, most likely first. The centre is the surface's, near enough the mass's
+/// for a part of one material.
+std::vector<Eigen::Vector3d> FindRests(const registration::Model& model, double min_share = 0.03);
 
 /// A part ready to be recognised: its whole surface sampled (it may lie any way up), with ISS
 /// keypoints (`model`) and one per voxel (`dense`), and its symmetry (FindTurnSymmetry).
