@@ -252,6 +252,26 @@ double Score(const Fit& f, const RecognitionOptions& o) {
   return (takeable ? 1e6 : 0) + f.count * f.confidence;
 }
 
+// The part fitted from `from` (ICP out to 3 cm, then the recognizer's), kept in `best` when it
+// scores higher.
+void FitFrom(const KnownPart& part,
+             const Cloud& cloud,
+             const Pose& from,
+             const RecognitionOptions& o,
+             const Judge& judge,
+             Fit* best) {
+  registration::IcpOptions coarse = o.refine;
+  coarse.max_distance_m = 0.03;
+  const AlignReport c = registration::RefineIcp(*part.model, cloud, from, coarse, o.search);
+  if (c.coverage < 0) return;
+  const AlignReport a = registration::RefineIcp(*part.model, cloud, c.target_from_model, o.refine, o.search);
+  if (!a.success || a.coverage < 0) return;
+  Fit f = Explain(part, cloud, a, o.explained_m, o.beside_m);
+  f.part = 0;
+  judge(a.target_from_model, &f);
+  if (Score(f, o) > Score(*best, o)) *best = std::move(f);
+}
+
 // A part the same at every turn about its axis (a bolt, a shaft, a bearing) fitted with its axis
 // along each of the object's principal directions, either way, from the readings' middle: its
 // turn about the axis is no unknown, and a bolt standing on its end, seen from the side, gives
@@ -270,21 +290,12 @@ Fit AxisFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions&
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   const Eigen::Vector3d middle = part.model->bounds().center().cast<double>();
-  registration::IcpOptions coarse = o.refine;
-  coarse.max_distance_m = 0.03;
   for (int axis = 0; axis < 3; ++axis) {
     for (double sign : {1.0, -1.0}) {
       const Eigen::Vector3d e = sign * eig.eigenvectors().col(axis);
       const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), e);
       const Pose from(q, mean - q * middle);
-      const AlignReport c = registration::RefineIcp(*part.model, cloud, from, coarse, o.search);
-      if (c.coverage < 0) continue;
-      const AlignReport a = registration::RefineIcp(*part.model, cloud, c.target_from_model, o.refine, o.search);
-      if (!a.success || a.coverage < 0) continue;
-      Fit f = Explain(part, cloud, a, o.explained_m, o.beside_m);
-      f.part = 0;
-      judge(a.target_from_model, &f);
-      if (Score(f, o) > Score(best, o)) best = std::move(f);
+      FitFrom(part, cloud, from, o, judge, &best);
     }
   }
   return best;
@@ -312,12 +323,10 @@ Fit RestFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions&
   std::vector<Eigen::Vector2d> seen;
   for (const Eigen::Vector3f& p : cloud.points) seen.push_back(p.head<2>().cast<double>());
   const double seen_angle = long_side(seen, mean);
-  // The model's points the sensor could see from above when it lies so: per 5 mm cell of its
-  // footprint, the highest.
-  registration::IcpOptions coarse = o.refine;
-  coarse.max_distance_m = 0.03;
   for (const Eigen::Vector3d& down : part.rests) {
     const Eigen::Quaterniond lay = Eigen::Quaterniond::FromTwoVectors(down, -Eigen::Vector3d::UnitZ());
+    // The model's points the sensor could see from above when it lies so: per 5 mm cell of its
+    // footprint, the highest.
     std::map<std::pair<int, int>, Eigen::Vector3d> upper;
     for (const Eigen::Vector3f& p : part.model->points()) {
       const Eigen::Vector3d q = lay * p.cast<double>();
@@ -338,14 +347,7 @@ Fit RestFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions&
       const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())) * lay;
       const Eigen::Vector2d mid = Eigen::Rotation2Dd(yaw) * m;
       const Pose from(q, Eigen::Vector3d(mean.x() - mid.x(), mean.y() - mid.y(), top - model_top));
-      const AlignReport c = registration::RefineIcp(*part.model, cloud, from, coarse, o.search);
-      if (c.coverage < 0) continue;
-      const AlignReport a = registration::RefineIcp(*part.model, cloud, c.target_from_model, o.refine, o.search);
-      if (!a.success || a.coverage < 0) continue;
-      Fit f = Explain(part, cloud, a, o.explained_m, o.beside_m);
-      f.part = 0;
-      judge(a.target_from_model, &f);
-      if (Score(f, o) > Score(best, o)) best = std::move(f);
+      FitFrom(part, cloud, from, o, judge, &best);
     }
   }
   return best;
