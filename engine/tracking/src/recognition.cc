@@ -241,15 +241,18 @@ Fit Explain(const KnownPart& part, const Cloud& cloud, const AlignReport& a, dou
 // Sets what a fit at a pose says of free space (Fit::through).
 using Judge = std::function<void(const Pose& target_from_model, Fit* f)>;
 
-// How good a fit is for the choice between a part's fits: one that could be taken (sure enough,
-// little beside it) before one that could not, then the most readings explained, weighted by how
-// sure.
+// Whether a fit could be the part: sure enough, few readings beside it that it does not explain,
+// and not seen through. (Whether it stands on something is the recognizer's to say.)
+bool Takeable(const Fit& f, const RecognitionOptions& o) {
+  return f.part >= 0 && f.confidence >= o.min_confidence &&
+         f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count) && f.through <= o.max_seen_through;
+}
+
+// How good a fit is for the choice between a part's fits: one that could be taken before one that
+// could not, then the most readings explained, weighted by how sure.
 double Score(const Fit& f, const RecognitionOptions& o) {
   if (f.part < 0) return -1;
-  const bool takeable = f.confidence >= o.min_confidence &&
-                        f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count) &&
-                        f.through <= o.max_seen_through;
-  return (takeable ? 1e6 : 0) + f.count * f.confidence;
+  return (Takeable(f, o) ? 1e6 : 0) + f.count * f.confidence;
 }
 
 // The part fitted from `from` (ICP out to 3 cm, then the recognizer's), kept in `best` when it
@@ -412,6 +415,34 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
   out.clusters = static_cast<int>(objects.size());
   out.segment_s = Since(t0);
 
+  // Of a fit's points facing the sensor, the share it reads past (RecognitionOptions::
+  // seen_through_m).
+  const Pose depth_from_workbench = workbench_from_depth_.Inverse();
+  auto through_at = [&](const registration::Model& m, const Pose& workbench_from_model) {
+    const Pose depth_from_model = depth_from_workbench * workbench_from_model;
+    const Eigen::Matrix3d rot = depth_from_model.RotationMatrix();
+    const size_t n = m.points().size(), step = std::max<size_t>(1, n / 1500);
+    int facing = 0, through = 0;
+    for (size_t i = 0; i < n; i += step) {
+      const Eigen::Vector3d p = depth_from_model * m.points()[i].cast<double>();
+      // Facing it squarely enough to be read (not a face seen edge on: near its outline a
+      // reading beside it is the bench behind).
+      if (p.z() <= 0 || (rot * m.normals()[i].cast<double>()).dot(p) > -0.35 * p.norm()) continue;
+      const Eigen::Vector2d px = k_.Project(p);
+      const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
+      if (u < 1 || v < 1 || u >= k_.width - 1 || v >= k_.height - 1) continue;
+      ++facing;
+      const uint16_t behind = static_cast<uint16_t>(std::min(65535.0, (p.z() + o_.seen_through_m) * 1000));
+      bool past = true;
+      for (int dv = -1; dv <= 1 && past; ++dv)
+        for (int du = -1; du <= 1 && past; ++du) {
+          const uint16_t r = frame.depth_mm[static_cast<size_t>(v + dv) * k_.width + (u + du)];
+          past = r != 0 && r > behind;
+        }
+      through += past;
+    }
+    return facing ? static_cast<double>(through) / facing : 0.0;
+  };
   // Each object: the part that explains the most of it, then the rest (split again) in turn.
   auto recognise = [&](const Cloud& object, std::vector<RecognizedObject>* said) {
     const size_t first = said->size();
@@ -426,34 +457,6 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
       const double extent = box.sizes().maxCoeff();
       auto t1 = std::chrono::steady_clock::now();
       registration::EstimateNormals(&cloud, o_.normal_radius_m, viewpoint);
-      // Of a fit's points facing the sensor, the share it reads past (RecognitionOptions::
-      // seen_through_m).
-      const Pose depth_from_workbench = workbench_from_depth_.Inverse();
-      auto through_at = [&](const registration::Model& m, const Pose& workbench_from_model) {
-        const Pose depth_from_model = depth_from_workbench * workbench_from_model;
-        const Eigen::Matrix3d rot = depth_from_model.RotationMatrix();
-        const size_t n = m.points().size(), step = std::max<size_t>(1, n / 1500);
-        int facing = 0, through = 0;
-        for (size_t i = 0; i < n; i += step) {
-          const Eigen::Vector3d p = depth_from_model * m.points()[i].cast<double>();
-          // Facing it squarely enough to be read (not a face seen edge on: near its outline a
-          // reading beside it is the bench behind).
-          if (p.z() <= 0 || (rot * m.normals()[i].cast<double>()).dot(p) > -0.35 * p.norm()) continue;
-          const Eigen::Vector2d px = k_.Project(p);
-          const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
-          if (u < 1 || v < 1 || u >= k_.width - 1 || v >= k_.height - 1) continue;
-          ++facing;
-          const uint16_t behind = static_cast<uint16_t>(std::min(65535.0, (p.z() + o_.seen_through_m) * 1000));
-          bool past = true;
-          for (int dv = -1; dv <= 1 && past; ++dv)
-            for (int du = -1; du <= 1 && past; ++du) {
-              const uint16_t r = frame.depth_mm[static_cast<size_t>(v + dv) * k_.width + (u + du)];
-              past = r != 0 && r > behind;
-            }
-          through += past;
-        }
-        return facing ? static_cast<double>(through) / facing : 0.0;
-      };
       // Each part that could be this small or smaller, searched for (two at a time).
       // `dense`: by all their points, those in `again` only.
       auto search = [&](bool dense, const std::vector<char>& again) {
@@ -466,32 +469,25 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
           if (side.minCoeff() > extent + o_.size_slack_m) continue;
           jobs.push_back(std::async(std::launch::async, [&, p, m, dense] {
             const AlignReport a = registration::AlignGlobal(*m, cloud, o_.search, o_.refine);
-            Fit f = a.success && a.coverage >= 0 ? Explain(parts_[p], cloud, a, o_.explained_m, o_.beside_m) : Fit{};
-            if (a.success && a.coverage >= 0) f.through = through_at(*parts_[p].model, a.target_from_model);
             const Judge judge = [&, p](const Pose& pose, Fit* g) { g->through = through_at(*parts_[p].model, pose); };
+            Fit f = a.success && a.coverage >= 0 ? Explain(parts_[p], cloud, a, o_.explained_m, o_.beside_m) : Fit{};
+            if (a.success && a.coverage >= 0) judge(a.target_from_model, &f);
             f.part = a.success && a.coverage >= 0 ? static_cast<int>(p) : -1;
             f.searched = static_cast<int>(p);
             f.report = a;
+            auto consider = [&](Fit g) {
+              if (g.part < 0 || Score(g, o_) <= Score(f, o_)) return;
+              g.part = static_cast<int>(p);
+              g.searched = static_cast<int>(p);
+              f = std::move(g);
+            };
             // A part that lies on the bench or a bin's floor, as it can rest there: the first in
             // an object, no larger than the part, and not found surely by its features.
             const bool sure = Score(f, o_) >= 1e6 && f.confidence >= o_.sure_confidence;
             if (!dense && !sure && !parts_[p].symmetry.continuous() && found_before == 0 &&
-                extent <= m->bounds().sizes().norm() + o_.size_slack_m) {
-              Fit g = RestFit(parts_[p], cloud, o_, judge);
-              if (g.part >= 0 && Score(g, o_) > Score(f, o_)) {
-                g.part = static_cast<int>(p);
-                g.searched = static_cast<int>(p);
-                f = std::move(g);
-              }
-            }
-            if (!dense && parts_[p].symmetry.continuous()) {
-              Fit g = AxisFit(parts_[p], cloud, o_, judge);
-              if (g.part >= 0 && Score(g, o_) > Score(f, o_)) {
-                g.part = static_cast<int>(p);
-                g.searched = static_cast<int>(p);
-                f = std::move(g);
-              }
-            }
+                extent <= m->bounds().sizes().norm() + o_.size_slack_m)
+              consider(RestFit(parts_[p], cloud, o_, judge));
+            if (!dense && parts_[p].symmetry.continuous()) consider(AxisFit(parts_[p], cloud, o_, judge));
             return f;
           }));
           if (jobs.size() % 2 == 0) jobs[jobs.size() - 2].wait();
@@ -528,19 +524,13 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         }
         return false;
       };
-      // A fit with few readings beside it that it does not explain.
-      auto alone = [&](const Fit& f) {
-        return f.beside <= std::max(o_.min_object_points / 2.0, o_.max_beside * f.count);
-      };
       // The best: the most readings explained, weighted by how sure.
       auto pick = [&](const std::vector<Fit>& found) {
         int i_best = -1;
         double best_score = 0;
         for (size_t i = 0; i < found.size(); ++i) {
           const Fit& f = found[i];
-          if (f.part < 0 || f.confidence < o_.min_confidence || !alone(f) || !supported(f) ||
-              f.through > o_.max_seen_through)
-            continue;
+          if (!Takeable(f, o_) || !supported(f)) continue;
           const double score = f.count * f.confidence;
           if (score > best_score) i_best = static_cast<int>(i), best_score = score;
         }
@@ -644,9 +634,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         o.runner_up_confidence = other->confidence;
         os << "; the " << o.runner_up << " fits at " << other->confidence;
       }
-      const bool ambiguous = other && other->confidence >= o_.min_confidence && alone(*other) &&
-                             other->through <= o_.max_seen_through &&
-                             other->confidence > b.confidence - o_.min_margin && 5 * other->count >= 4 * b.count;
+      const bool ambiguous = other && Takeable(*other, o_) && other->confidence > b.confidence - o_.min_margin &&
+                             5 * other->count >= 4 * b.count;
       o.kind = ambiguous ? RecognizedObject::Kind::kAmbiguous : RecognizedObject::Kind::kPart;
       if (ambiguous) os << ": too near to tell them apart";
       if (turn_margin < o_.min_turn_margin) os << "; which way round it lies cannot be told";
