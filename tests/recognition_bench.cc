@@ -217,7 +217,8 @@ struct Tally {
 void Score(const std::vector<RecognizedObject>& objects,
            const std::vector<Placed>& truth,
            const std::map<std::string, std::shared_ptr<const registration::Model>>& models,
-           Tally* t) {
+           Tally* t,
+           const std::vector<Eigen::Vector3f>* foreground = nullptr) {
   std::vector<std::vector<size_t>> at(truth.size());
   for (size_t o = 0; o < objects.size(); ++o) {
     const RecognizedObject& x = objects[o];
@@ -303,6 +304,21 @@ void Score(const std::vector<RecognizedObject>& objects,
                   up.z(),
                   100 * truth[i].visible,
                   said.c_str());
+      if (foreground) {
+        // What the recognizer had of it: its foreground readings, and the sizes of the clusters
+        // (12 mm) they fall in.
+        Eigen::AlignedBox3d g = truth[i].box;
+        g.extend(g.max() + Eigen::Vector3d::Constant(0.003)), g.extend(g.min() - Eigen::Vector3d::Constant(0.003));
+        int in = 0;
+        for (const Eigen::Vector3f& q : *foreground) in += g.contains(q.cast<double>());
+        std::printf(" [%d readings in its box; clusters", in);
+        for (const std::vector<int>& c : registration::EuclideanClusters(*foreground, 0.012, 1)) {
+          int mine = 0;
+          for (int k : c) mine += g.contains((*foreground)[static_cast<size_t>(k)].cast<double>());
+          if (mine) std::printf(" %d/%zu", mine, c.size());
+        }
+        std::printf("]");
+      }
       for (size_t o : at[i]) std::printf(" | %s", objects[o].reason.c_str());
       std::printf("\n");
     }
@@ -638,7 +654,9 @@ int main(int argc, char** argv) {
     ours->segment_s.push_back(r.segment_s);
     ours->search_s.push_back(r.search_s);
     ours->decide_s.push_back(r.decide_s);
-    Score(r.objects, truth, models, ours);
+    std::vector<Eigen::Vector3f> fg;
+    if (std::getenv("SAR_RECOGNITION_VERBOSE")) fg = recognizer.Foreground(f, kPooled);
+    Score(r.objects, truth, models, ours, fg.empty() ? nullptr : &fg);
     if (stock && theirs) {
       t0 = Now();
       const BenchRecognition s = stock->Recognize(f, kPooled, recognizer);

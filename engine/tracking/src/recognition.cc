@@ -280,7 +280,11 @@ void FitFrom(const KnownPart& part,
 // turn about the axis is no unknown, and a bolt standing on its end, seen from the side, gives
 // a few dozen readings along a line in which the feature search finds no consistent triple.
 // The best of the six fits (coarse ICP, then the recognizer's).
-Fit AxisFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions& o, const Judge& judge) {
+Fit AxisFit(const KnownPart& part,
+            const Cloud& cloud,
+            const RecognitionOptions& o,
+            const Judge& judge,
+            const std::vector<Eigen::Vector3d>& hints) {
   Fit best;
   if (cloud.points.size() < 10) return best;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -293,9 +297,13 @@ Fit AxisFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions&
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   const Eigen::Vector3d middle = part.model->bounds().center().cast<double>();
-  for (int axis = 0; axis < 3; ++axis) {
+  std::vector<Eigen::Vector3d> axes = {eig.eigenvectors().col(0), eig.eigenvectors().col(1), eig.eigenvectors().col(2)};
+  for (const Eigen::Vector3d& h : hints)
+    if (std::all_of(axes.begin(), axes.end(), [&](const Eigen::Vector3d& a) { return std::abs(a.dot(h)) < 0.97; }))
+      axes.push_back(h);
+  for (const Eigen::Vector3d& axis : axes) {
     for (double sign : {1.0, -1.0}) {
-      const Eigen::Vector3d e = sign * eig.eigenvectors().col(axis);
+      const Eigen::Vector3d e = sign * axis;
       const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), e);
       const Pose from(q, mean - q * middle);
       FitFrom(part, cloud, from, o, judge, &best);
@@ -409,10 +417,15 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     c.valid_in_region = static_cast<int>(c.points.size());
     return c;
   };
+  // Objects, and crumbs: clusters too small to be one, kept to join the pieces of one between
+  // which the sensor read little (a cover on its edge, its face seen almost edge on).
   std::vector<Cloud> objects;
-  for (const std::vector<int>& c : registration::EuclideanClusters(thin, o_.cluster_m, o_.min_object_points))
+  std::vector<char> crumb;
+  for (const std::vector<int>& c : registration::EuclideanClusters(thin, o_.cluster_m, o_.min_crumb_points)) {
     objects.push_back(cloud_of(thin, c));
-  out.clusters = static_cast<int>(objects.size());
+    crumb.push_back(static_cast<int>(c.size()) < o_.min_object_points);
+  }
+  out.clusters = static_cast<int>(std::count(crumb.begin(), crumb.end(), 0));
   out.segment_s = Since(t0);
 
   // Of a fit's points facing the sensor, the share it reads past (RecognitionOptions::
@@ -444,7 +457,11 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     return facing ? static_cast<double>(through) / facing : 0.0;
   };
   // Each object: the part that explains the most of it, then the rest (split again) in turn.
-  auto recognise = [&](const Cloud& object, std::vector<RecognizedObject>* said) {
+  // `axes`: directions a part the same at every turn may lie along (the long side of each piece
+  // of a union: a shaft's rod), tried beside the object's own principal directions.
+  auto recognise = [&](const Cloud& object,
+                       std::vector<RecognizedObject>* said,
+                       const std::vector<Eigen::Vector3d>& axes) {
     const size_t first = said->size();
     std::deque<Cloud> work = {object};
     std::deque<int> depth = {0};  // parts found before in the object each came from
@@ -487,7 +504,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
             if (!dense && !sure && !parts_[p].symmetry.continuous() && found_before == 0 &&
                 extent <= m->bounds().sizes().norm() + o_.size_slack_m)
               consider(RestFit(parts_[p], cloud, o_, judge));
-            if (!dense && parts_[p].symmetry.continuous()) consider(AxisFit(parts_[p], cloud, o_, judge));
+            if (!dense && parts_[p].symmetry.continuous())
+              consider(AxisFit(parts_[p], cloud, o_, judge, found_before == 0 ? axes : std::vector<Eigen::Vector3d>{}));
             return f;
           }));
           if (jobs.size() % 2 == 0) jobs[jobs.size() - 2].wait();
@@ -693,7 +711,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     out.decide_s += Since(t3);
   };
   std::vector<std::vector<RecognizedObject>> per(objects.size());
-  for (size_t i = 0; i < objects.size(); ++i) recognise(objects[i], &per[i]);
+  for (size_t i = 0; i < objects.size(); ++i)
+    if (!crumb[i]) recognise(objects[i], &per[i], {});
 
   // An object the split cut in two where the sensor read nothing between (a cover lying tilted
   // upside down or on its edge, a shaft on its gear's rim with the gear's face too oblique to
@@ -726,20 +745,32 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     Cloud all = objects[pieces[0]];
     int apart = 0;
     size_t said_apart = 0;
+    std::vector<Eigen::Vector3d> axes;
     for (size_t k = 0; k < pieces.size(); ++k) {
-      if (k > 0)
-        all.points.insert(all.points.end(), objects[pieces[k]].points.begin(), objects[pieces[k]].points.end());
+      const Cloud& piece = objects[pieces[k]];
+      if (k > 0) all.points.insert(all.points.end(), piece.points.begin(), piece.points.end());
       apart += explained(per[pieces[k]]);
       said_apart += per[pieces[k]].size();
+      if (crumb[pieces[k]]) continue;
+      // The piece's long side, where it has one.
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (const Eigen::Vector3f& p : piece.points) mean += p.cast<double>();
+      mean /= static_cast<double>(piece.points.size());
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      for (const Eigen::Vector3f& p : piece.points)
+        cov += (p.cast<double>() - mean) * (p.cast<double>() - mean).transpose();
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      if (eig.eigenvalues()(2) > 4 * eig.eigenvalues()(1)) axes.push_back(eig.eigenvectors().col(2));
     }
     all.valid_in_region = static_cast<int>(all.points.size());
     std::vector<RecognizedObject> one;
-    recognise(all, &one);
+    recognise(all, &one, axes);
     const bool fewer = one.size() < said_apart && 10 * explained(one) >= 9 * apart;
     if (has_unknown(one) || (explained(one) <= apart && !fewer)) return false;
     per[pieces[0]] = std::move(one);
     objects[pieces[0]] = std::move(all);
     boxes[pieces[0]] = BoxOf(objects[pieces[0]].points);
+    crumb[pieces[0]] = 0;
     for (size_t k = 1; k < pieces.size(); ++k) per[pieces[k]].clear(), gone[pieces[k]] = 1;
     return true;
   };
@@ -755,7 +786,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     std::map<size_t, std::vector<size_t>> groups;
     for (size_t i = 0; i < objects.size(); ++i) groups[find(i)].push_back(i);
     for (const auto& [r, g] : groups) {
-      if (g.size() < 3) continue;
+      const size_t whole = static_cast<size_t>(std::count_if(g.begin(), g.end(), [&](size_t i) { return !crumb[i]; }));
+      if (g.size() < 3 || whole < 2) continue;
       Eigen::AlignedBox3d b;
       for (size_t i : g) b.extend(boxes[i]);
       if (b.sizes().norm() <= largest) try_union(g);
@@ -767,7 +799,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     std::vector<std::pair<double, std::array<size_t, 2>>> near;
     for (size_t i = 0; i < objects.size(); ++i) {
       for (size_t j = i + 1; j < objects.size(); ++j) {
-        if (gone[i] || gone[j] || (per[i].empty() && per[j].empty()) || tried.count({i, j})) continue;
+        if (gone[i] || gone[j] || crumb[i] || crumb[j] || (per[i].empty() && per[j].empty()) || tried.count({i, j}))
+          continue;
         const double gap = gap_between(i, j);
         if (gap >= o_.merge_m) continue;
         const bool unknown = has_unknown(per[i]) || has_unknown(per[j]);

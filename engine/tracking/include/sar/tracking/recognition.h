@@ -36,6 +36,10 @@ struct RecognitionOptions {
   double voxel_m = 0.0025;          ///< the readings thinned to one per voxel of this size
   double cluster_m = 0.012;         ///< readings this near each other are one object
   int min_object_points = 25;       ///< thinned readings: fewer make no object (noise, mixed pixels)
+  /// A cluster of fewer than an object's readings but at least this many is a crumb: searched
+  /// for no part by itself, but joined to the objects near it when they are searched again as
+  /// one (`merge_m`), so the pieces of a part the sensor reads little between come together.
+  int min_crumb_points = 6;
   double normal_radius_m = 0.01;
   /// An object no part fits is reported as unknown only with this many thinned readings, filling
   /// at least `min_unknown_fill` of its box seen from above (in voxels): fewer, or spread thinner,
