@@ -774,17 +774,18 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
     for (size_t k = 1; k < pieces.size(); ++k) per[pieces[k]].clear(), gone[pieces[k]] = 1;
     return true;
   };
-  // Three pieces or more near each other, no bigger together than a part (a gear read in two
-  // pieces beside its rod): first as one.
-  {
+  // Three pieces or more, each within `reach` of the next, no bigger together than a part (a gear
+  // read in two pieces beside its rod), of those `member` admits: searched again as one.
+  auto try_groups = [&](double reach, const std::function<bool(size_t)>& member) {
     std::vector<size_t> root(objects.size());
     for (size_t i = 0; i < root.size(); ++i) root[i] = i;
     std::function<size_t(size_t)> find = [&](size_t i) { return root[i] == i ? i : root[i] = find(root[i]); };
     for (size_t i = 0; i < objects.size(); ++i)
       for (size_t j = i + 1; j < objects.size(); ++j)
-        if (gap_between(i, j) < o_.merge_m) root[find(j)] = find(i);
+        if (member(i) && member(j) && gap_between(i, j) < reach) root[find(j)] = find(i);
     std::map<size_t, std::vector<size_t>> groups;
-    for (size_t i = 0; i < objects.size(); ++i) groups[find(i)].push_back(i);
+    for (size_t i = 0; i < objects.size(); ++i)
+      if (member(i)) groups[find(i)].push_back(i);
     for (const auto& [r, g] : groups) {
       const size_t whole = static_cast<size_t>(std::count_if(g.begin(), g.end(), [&](size_t i) { return !crumb[i]; }));
       if (g.size() < 3 || whole < 2) continue;
@@ -792,7 +793,16 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
       for (size_t i : g) b.extend(boxes[i]);
       if (b.sizes().norm() <= largest) try_union(g);
     }
-  }
+  };
+  try_groups(o_.merge_m, [&](size_t i) { return !gone[i]; });
+  // Then pieces of which nothing was found surely (crumbs, stray readings, parts under
+  // `sure_confidence`), farther apart: a cover on its edge, its face seen almost edge on, reads as
+  // strips of its rim named a bolt and a bearing.
+  try_groups(o_.weak_merge_m, [&](size_t i) {
+    return !gone[i] && std::all_of(per[i].begin(), per[i].end(), [&](const RecognizedObject& x) {
+      return x.kind == RecognizedObject::Kind::kPart && x.confidence < o_.sure_confidence;
+    });
+  });
   std::set<std::array<size_t, 2>> tried;
   for (bool again = true; again;) {
     again = false;

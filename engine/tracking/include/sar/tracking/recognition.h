@@ -75,6 +75,9 @@ struct RecognitionOptions {
   /// two where the sensor read nothing between: a shaft's rod and its gear), and kept as one
   /// when that explains more of them, or as much with fewer parts.
   double merge_m = 0.025;
+  /// Pieces of which nothing was found surely (crumbs, stray readings, parts under
+  /// `sure_confidence`) are grouped from this far apart, three or more no bigger than a part.
+  double weak_merge_m = 0.05;
   int max_parts_per_object = 4;  ///< parts searched for in one object, one after the other
   /// A part stands on something: its lowest point at most `support_above_m` above the bench or
   /// the background within its footprint (grown by `beside_m`: a bin's floor, the fixture), and
