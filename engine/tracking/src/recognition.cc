@@ -241,10 +241,19 @@ Fit Explain(const KnownPart& part, const Cloud& cloud, const AlignReport& a, dou
 // Sets what a fit at a pose says of free space (Fit::through).
 using Judge = std::function<void(const Pose& target_from_model, Fit* f)>;
 
+// Whether a fit explains all of its object (but a twentieth), with nothing beside it and nothing
+// seen through.
+bool Whole(const Fit& f) {
+  return !f.explained.empty() && f.count >= 0.95 * static_cast<double>(f.explained.size()) && f.beside == 0 &&
+         f.through <= 0.01;
+}
+
 // Whether a fit could be the part: sure enough, few readings beside it that it does not explain,
 // and not seen through. (Whether it stands on something is the recognizer's to say.)
 bool Takeable(const Fit& f, const RecognitionOptions& o) {
-  return f.part >= 0 && f.confidence >= o.min_confidence &&
+  // A whole fit may be less sure: a thin part (a bracket on its side) gives few readings of its
+  // plates' edges.
+  return f.part >= 0 && f.confidence >= (Whole(f) ? o.min_whole_confidence : o.min_confidence) &&
          f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count) && f.through <= o.max_seen_through;
 }
 
@@ -652,8 +661,10 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         o.runner_up_confidence = other->confidence;
         os << "; the " << o.runner_up << " fits at " << other->confidence;
       }
+      // Not when the best explains all of the object and the other does not (a bracket on its
+      // side, the bearing fitted to its gusset and a leg's edge).
       const bool ambiguous = other && Takeable(*other, o_) && other->confidence > b.confidence - o_.min_margin &&
-                             5 * other->count >= 4 * b.count;
+                             5 * other->count >= 4 * b.count && !(Whole(b) && !Whole(*other));
       o.kind = ambiguous ? RecognizedObject::Kind::kAmbiguous : RecognizedObject::Kind::kPart;
       if (ambiguous) os << ": too near to tell them apart";
       if (turn_margin < o_.min_turn_margin) os << "; which way round it lies cannot be told";

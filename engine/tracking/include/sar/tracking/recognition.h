@@ -52,6 +52,9 @@ struct RecognitionOptions {
   /// A fit names a part when inlier fraction x coverage (of the part's surface facing the sensor)
   /// reaches this.
   double min_confidence = 0.55;
+  /// A fit that explains all of its object but 5 %, with no reading beside it and none of it
+  /// seen through, names the part from this confidence.
+  double min_whole_confidence = 0.45;
   /// Under this, the best fit is unsure: the parts not found by their ISS keypoints, or found
   /// unsure, are searched for again by all their points (KnownPart::dense).
   double sure_confidence = 0.8;
