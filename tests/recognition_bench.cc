@@ -312,10 +312,10 @@ void Score(const std::vector<RecognizedObject>& objects,
         int in = 0;
         for (const Eigen::Vector3f& q : *foreground) in += g.contains(q.cast<double>());
         std::printf(" [%d readings in its box; clusters", in);
-        for (const std::vector<int>& c : registration::EuclideanClusters(*foreground, 0.012, 1)) {
+        for (const std::vector<int>& cluster : registration::EuclideanClusters(*foreground, 0.012, 1)) {
           int mine = 0;
-          for (int k : c) mine += g.contains((*foreground)[static_cast<size_t>(k)].cast<double>());
-          if (mine) std::printf(" %d/%zu", mine, c.size());
+          for (int k : cluster) mine += g.contains((*foreground)[static_cast<size_t>(k)].cast<double>());
+          if (mine) std::printf(" %d/%zu", mine, cluster.size());
         }
         std::printf("]");
       }

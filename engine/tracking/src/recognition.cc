@@ -787,6 +787,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
   };
   // Three pieces or more, each within `reach` of the next, no bigger together than a part (a gear
   // read in two pieces beside its rod), of those `member` admits: searched again as one.
+  std::set<std::vector<size_t>> groups_tried;  // each once: the second reach may make the same group
   auto try_groups = [&](double reach, const std::function<bool(size_t)>& member) {
     std::vector<size_t> root(objects.size());
     for (size_t i = 0; i < root.size(); ++i) root[i] = i;
@@ -802,7 +803,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
       if (g.size() < 3 || whole < 2) continue;
       Eigen::AlignedBox3d b;
       for (size_t i : g) b.extend(boxes[i]);
-      if (b.sizes().norm() <= largest) try_union(g);
+      if (b.sizes().norm() <= largest && groups_tried.insert(g).second) try_union(g);
     }
   };
   try_groups(o_.merge_m, [&](size_t i) { return !gone[i]; });
