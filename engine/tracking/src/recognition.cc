@@ -289,6 +289,21 @@ void FitFrom(const KnownPart& part,
 // turn about the axis is no unknown, and a bolt standing on its end, seen from the side, gives
 // a few dozen readings along a line in which the feature search finds no consistent triple.
 // The best of the six fits (coarse ICP, then the recognizer's).
+// How points spread: their mean, and the eigen-decomposition of their scatter about it (the
+// principal directions, the longest last).
+Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> Spread(const std::vector<Eigen::Vector3f>& points,
+                                                      Eigen::Vector3d* mean) {
+  *mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& p : points) *mean += p.cast<double>();
+  *mean /= static_cast<double>(points.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const Eigen::Vector3f& p : points) {
+    const Eigen::Vector3d d = p.cast<double>() - *mean;
+    cov += d * d.transpose();
+  }
+  return Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov);
+}
+
 Fit AxisFit(const KnownPart& part,
             const Cloud& cloud,
             const RecognitionOptions& o,
@@ -296,15 +311,8 @@ Fit AxisFit(const KnownPart& part,
             const std::vector<Eigen::Vector3d>& hints) {
   Fit best;
   if (cloud.points.size() < 10) return best;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3f& p : cloud.points) mean += p.cast<double>();
-  mean /= static_cast<double>(cloud.points.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const Eigen::Vector3f& p : cloud.points) {
-    const Eigen::Vector3d d = p.cast<double>() - mean;
-    cov += d * d.transpose();
-  }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  Eigen::Vector3d mean;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig = Spread(cloud.points, &mean);
   const Eigen::Vector3d middle = part.model->bounds().center().cast<double>();
   std::vector<Eigen::Vector3d> axes = {eig.eigenvectors().col(0), eig.eigenvectors().col(1), eig.eigenvectors().col(2)};
   for (const Eigen::Vector3d& h : hints)
@@ -764,13 +772,8 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
       said_apart += per[pieces[k]].size();
       if (crumb[pieces[k]]) continue;
       // The piece's long side, where it has one.
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (const Eigen::Vector3f& p : piece.points) mean += p.cast<double>();
-      mean /= static_cast<double>(piece.points.size());
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      for (const Eigen::Vector3f& p : piece.points)
-        cov += (p.cast<double>() - mean) * (p.cast<double>() - mean).transpose();
-      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      Eigen::Vector3d mean;
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig = Spread(piece.points, &mean);
       if (eig.eigenvalues()(2) > 4 * eig.eigenvalues()(1)) axes.push_back(eig.eigenvectors().col(2));
     }
     all.valid_in_region = static_cast<int>(all.points.size());
