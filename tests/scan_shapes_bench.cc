@@ -72,7 +72,9 @@ struct Figures {
   int bad_frames = 0;         // frames more than 3 mm off
   bool watertight = false;
   double mesh_s = 0;
-  std::vector<Eigen::Vector3f> missed;  // the true outer surface more than 2 mm from the mesh (part frame)
+  std::vector<Eigen::Vector3f> missed;     // the true outer surface more than 2 mm from the mesh (part frame)
+  Mesh placed;                             // the mesh in the part's frame
+  std::vector<size_t> missed_by_distance;  // of `missed`: 2-3 mm from the mesh, 3-5, 5-10, further
 };
 
 }  // namespace
@@ -142,7 +144,35 @@ int main(int argc, char** argv) {
     // The second pass: the part turned over, once more round.
     const size_t first_pass = depth.size();
     std::string turn;
-    path.rest = sim::TurnedOver(truth, &turn);
+    // The scanner says how to lay the part for the second pass (what pass 1 guessed, most of it in
+    // view); the twin's operator lays the true part so (the rest of its own nearest the asked).
+    const recon::RestSuggestion asked = two.SuggestRest();
+    if (asked.ok) {
+      size_t first_seen = 0;
+      while (first_seen < two.frames().size() && !two.frames()[first_seen].registered) ++first_seen;
+      const Pose part_from_object = part_from_depth[first_seen] * two.frames()[first_seen].object_from_depth.Inverse();
+      path.rest = sim::LaidAsAsked(truth, part_from_object.rotation() * asked.down, &turn);
+      turn = asked.words + "; the twin laid it " + turn;
+      std::printf("%s: rests weighed (down in pass 1's frame, share of drops, of its guess in view):",
+                  shape.name.c_str());
+      for (const auto& c : asked.candidates)
+        std::printf(" (%.2f %.2f %.2f) %.0f %% %.0f %%;",
+                    c.down.x(),
+                    c.down.y(),
+                    c.down.z(),
+                    100 * c.share,
+                    100 * c.guessed_shown);
+      std::printf("\n");
+      SaveMeshPicture(renderer,
+                      asked.laid,
+                      gfx::Shading::kLit,
+                      Eigen::Vector4f::Ones(),
+                      PictureView(asked.laid.Bounds()),
+                      work + "/" + shape.name + "_next_rest.png");
+    } else {
+      path.rest = sim::TurnedOver(truth, &turn);
+      std::printf("%s: no rest suggested (%s); the twin turns it over\n", shape.name.c_str(), asked.reason.c_str());
+    }
     two.NextPass();
     for (int k = frames + 1; k <= 2 * frames + 1; ++k) {
       const sim::ScanCapture c = sim::CaptureScan(sim, path, k, false);
@@ -175,8 +205,12 @@ int main(int argc, char** argv) {
       out->mean = Mean(d), out->p95 = Percentile(d, 0.95);
       const std::vector<double> back = recon::DistancesToMesh(outer, placed);
       out->missed.clear();
+      out->placed = placed;
+      out->missed_by_distance.assign(4, 0);
       for (size_t i = 0; i < back.size(); ++i) {
-        if (back[i] > 0.002) out->missed.push_back(outer[i]);
+        if (back[i] <= 0.002) continue;
+        out->missed.push_back(outer[i]);
+        ++out->missed_by_distance[back[i] < 0.003 ? 0 : back[i] < 0.005 ? 1 : back[i] < 0.01 ? 2 : 3];
       }
       out->complete =
           static_cast<double>(std::count_if(back.begin(), back.end(), [](double x) { return x <= 0.002; })) /
@@ -214,6 +248,7 @@ int main(int argc, char** argv) {
       Mesh missed;
       missed.primitives.emplace_back().positions = f2.missed;
       SavePly(work + "/" + shape.name + "_two_missed.ply", missed);
+      SavePly(work + "/" + shape.name + "_two_placed.ply", f2.placed);
     }
     // The peer: Open3D's screened Poisson on the same fused points (the one-pass carved scan's
     // surface, in its frame), trimmed where its density is low, as Open3D's documentation does.
@@ -325,6 +360,19 @@ int main(int argc, char** argv) {
     row("Poisson, one pass", fp, false);
     if (ok_o) row("Open3D Poisson, density-trimmed, one pass", fo, false);
     row("carved, two passes", f2, true);
+    if (ok_2) {
+      const std::vector<size_t>& m = f2.missed_by_distance;
+      std::printf(
+          "%s: two passes miss %zu of %zu outer samples: %zu 2-3 mm from the mesh, %zu 3-5 mm, %zu 5-10 mm, %zu "
+          "further\n",
+          shape.name.c_str(),
+          f2.missed.size(),
+          outer.size(),
+          m[0],
+          m[1],
+          m[2],
+          m[3]);
+    }
     std::fflush(stdout);
   }
   return 0;

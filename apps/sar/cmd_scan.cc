@@ -86,6 +86,8 @@ class ScanCommand final : public Command {
     sim::ScanPath path;
     std::optional<Mesh> truth;
     Pose truth_part_from_depth0;
+    std::vector<Pose> truth_part_from_depth;  // per frame given to the scanner (the twin)
+    size_t pass_first_frame = 0;
     int total = 0;
     Pose depth_from_camera = rig.depth.workbench_from_device.Inverse() * rig.camera.workbench_from_device;
     if (rig.depth.driver == "sim") {
@@ -141,10 +143,43 @@ class ScanCommand final : public Command {
     uint64_t read = 0;  // depth frames read from a replay or live source
     for (int pass = 0; pass < passes_; ++pass) {
       if (pass > 0) {
+        // How to lay it: the rest in which the views would see most of what this pass guessed,
+        // with a picture of it (the pass's mesh laid so, guessed magenta).
+        const recon::RestSuggestion asked = scanner.SuggestRest();
+        if (asked.ok) {
+          MakeFolder(out_, "--out");
+          SceneRenderer renderer(*platform);
+          SaveMeshPicture(renderer,
+                          asked.laid,
+                          gfx::Shading::kLit,
+                          Eigen::Vector4f::Ones(),
+                          PictureView(asked.laid.Bounds()),
+                          out_ + "/next_rest.png");
+          std::printf(
+              "sar scan: pass %d: turn the part over, %s (of what pass %d guessed, %.0f %% then faces the "
+              "sensor; the picture: %s/next_rest.png)\n",
+              pass + 1,
+              asked.words.c_str(),
+              pass,
+              100 * asked.guessed_shown,
+              out_.c_str());
+        } else {
+          std::printf(
+              "sar scan: pass %d: turn the part over (no rest to suggest: %s)\n", pass + 1, asked.reason.c_str());
+        }
         if (sim) {
           std::string how;
-          path.rest = sim::TurnedOver(*truth, &how);
-          std::printf("sar scan: pass %d: turn the part over; the twin turns it %s\n", pass + 1, how.c_str());
+          const auto& fr = scanner.frames();
+          size_t first = pass_first_frame;
+          while (first < fr.size() && !fr[first].registered) ++first;
+          if (asked.ok && first < fr.size()) {
+            // The twin's operator lays the true part as the picture shows (its own rest nearest it).
+            const Pose part_from_object = truth_part_from_depth[first] * fr[first].object_from_depth.Inverse();
+            path.rest = sim::LaidAsAsked(*truth, part_from_object.rotation() * asked.down, &how);
+          } else {
+            path.rest = sim::TurnedOver(*truth, &how);
+          }
+          std::printf("sar scan: pass %d: the twin lays it %s\n", pass + 1, how.c_str());
         } else if (rig.depth.driver == "replay") {
           // Frames left in the last pass (after tracking was lost) are skipped.
           while (read < replay_starts[pass] && source->NextDepth()) {
@@ -162,6 +197,7 @@ class ScanCommand final : public Command {
         }
         scanner.NextPass();
       }
+      pass_first_frame = scanner.frames().size();
       starts.push_back(read);
       const uint64_t pass_end = rig.depth.driver == "replay" && pass + 1 < static_cast<int>(replay_starts.size())
                                     ? replay_starts[pass + 1]
@@ -174,6 +210,7 @@ class ScanCommand final : public Command {
           const bool want_color = !no_color_ && k % 4 == 0;
           sim::ScanCapture c = sim::CaptureScan(*sim, path, k, want_color);
           if (k == 0) truth_part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
+          truth_part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
           if (take_away_ >= 0 && k >= take_away_) {  // lifted off: the same view without the part
             sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
             c.depth = sim->RenderDepth(k / 30.0, static_cast<uint64_t>(k));

@@ -1,5 +1,5 @@
 sar_add_library(NAME assets
-  SRCS src/image.cc src/mesh.cc src/mesh_gltf.cc src/mesh_assimp.cc src/mesh_ply.cc src/primitives.cc src/cad.cc
+  SRCS src/image.cc src/mesh.cc src/mesh_gltf.cc src/mesh_assimp.cc src/mesh_ply.cc src/primitives.cc src/rests.cc src/cad.cc
   PUBLIC_LINK_LIBS sar::core
   PRIVATE_LINK_LIBS TinyGLTF::TinyGLTF assimp::assimp PkgConfig::STB sar_occt)
 

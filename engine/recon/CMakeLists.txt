@@ -10,7 +10,7 @@ target_compile_options(sar_recon PRIVATE -Wno-maybe-uninitialized -Wno-array-bou
 
 sar_add_test(NAME recon/outline_test SRCS src/outline_test.cc LINK_LIBS sar::recon)
 target_sources(sar_recon PRIVATE src/fusion.cc src/scanner.cc src/scan_frame.cc src/scan_segment.cc src/scan_register.cc src/pose_graph.cc
-                                 src/mesh_repair.cc src/scan_color.cc src/scan_eval.cc src/free_space.cc)
+                                 src/mesh_repair.cc src/scan_color.cc src/scan_eval.cc src/free_space.cc src/next_rest.cc)
 target_link_libraries(sar_recon PUBLIC sar::camera sar::sensing PRIVATE sar::registration opencv_core)
 sar_add_test(NAME recon/scan_frame_test SRCS src/scan_frame_test.cc LINK_LIBS sar::recon)
 sar_add_test(NAME recon/scan_test SRCS src/scan_test.cc LINK_LIBS sar::recon sar::sim LABELS gl)

@@ -2,10 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "sar/assets/primitives.h"
+#include "sar/assets/rests.h"
 #include "sar/core/error.h"
 #include "sar/core/paths.h"
 #include "test_support.h"
@@ -128,6 +130,37 @@ TEST(Mesh, GlbRoundTripAndFeatureEdges) {
   EXPECT_EQ(back.primitives[0].indices, cube.primitives[0].indices);
   EXPECT_EQ(back.primitives[0].colors.size(), 24u);
   EXPECT_NEAR(back.materials.at(0).base_color.y(), 0.9f, 1e-6f);
+}
+
+// The ways a box can lie on a bench: on each of its six faces, the largest most often; each
+// rest settles onto its face, and a box off the origin has its volume's centroid at its middle.
+TEST(BenchRests, ABoxLiesOnItsSixFacesTheLargestMostOften) {
+  MeshPrimitive box =
+      Transformed(MakeBox({0.10f, 0.06f, 0.04f}), Eigen::Affine3f(Eigen::Translation3f(0.01f, 0.02f, 0.03f)));
+  const Eigen::Vector3d centroid = VolumeCentroid(box);
+  EXPECT_LT((centroid - Eigen::Vector3d(0.01, 0.02, 0.03)).norm(), 1e-6);
+  const std::vector<BenchRest> rests = BenchRests(box.positions, centroid);
+  ASSERT_EQ(rests.size(), 6u);
+  double total = 0;
+  for (const BenchRest& r : rests) total += r.share;
+  // Of all directions, a few end in lattice-sized dips along the edges, under min_share.
+  EXPECT_GT(total, 0.9);
+  EXPECT_LE(total, 1.0 + 1e-9);
+  // The two largest faces first, then the middle ones, then the ends.
+  for (size_t i = 0; i < rests.size(); ++i) {
+    const Eigen::Vector3d settled = SettledDown(box.positions, rests[i].down);
+    const int axis = i < 2 ? 2 : i < 4 ? 1 : 0;
+    EXPECT_GT(std::abs(settled(axis)), std::cos(0.1 * M_PI / 180)) << "rest " << i << ": " << settled.transpose();
+    EXPECT_GT(std::abs(rests[i].down(axis)), std::cos(5 * M_PI / 180)) << "rest " << i;
+    // Laid so, that face is down.
+    const Eigen::Vector3d laid = LaidWithDown(settled) * settled;
+    EXPECT_LT((laid - Eigen::Vector3d(0, 0, -1)).norm(), 1e-9);
+  }
+  EXPECT_GT(rests[1].share, rests[2].share);
+  EXPECT_GT(rests[3].share, rests[4].share);
+  // An edge is no face: a direction between two faces stays as it is.
+  const Eigen::Vector3d edge = Eigen::Vector3d(0, 1, 1).normalized();
+  EXPECT_LT((SettledDown({{0, 0, 0}, {0.1f, 0, 0}}, edge) - edge).norm(), 1e-12);
 }
 
 }  // namespace

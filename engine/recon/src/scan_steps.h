@@ -5,6 +5,7 @@
 //   pose_graph.cc     the keyframes' pose graph (loop closures) and its solver
 //   mesh_repair.cc    Poisson meshing with the base closed, small holes, open edges
 //   scan_color.cc     vertex colours from the colour frames
+//   next_rest.cc      how to lay the part for the next pass
 // Frames are named: "depth" is the depth sensor's frame of one view, "object" the scan's frame
 // (z up from the bench, fixed by the first view that sees the part).
 #include <Eigen/Core>
@@ -165,5 +166,16 @@ void ColorVertices(MeshPrimitive* mesh,
                    const std::vector<ColorView>& views,
                    const PinholeCamera& depth_intrinsics,
                    const ColorCamera& camera);
+
+// The rest for the next pass (Scanner::SuggestRest): `mesh` the pass's carved mesh (object
+// frame, normals out) and `seen` its flags; `views` the pass's sensor poses (object frame) and
+// `view_frames` their frame numbers in the pass (from 1, for the words); readings less than
+// `bench_cut_m` above the bench are the bench's (the segmentation's cut).
+RestSuggestion ChooseRest(const MeshPrimitive& mesh,
+                          const std::vector<uint8_t>& seen,
+                          const std::vector<Pose>& views,
+                          const std::vector<int>& view_frames,
+                          const PinholeCamera& k,
+                          double bench_cut_m);
 
 }  // namespace sar::recon::scan

@@ -155,6 +155,43 @@ void Scanner::NextPass() {
   ++m.pass;
   m.pass_begin.push_back(m.frames.size());
 }
+RestSuggestion Scanner::SuggestRest() const {
+  const Impl& m = *impl_;
+  RestSuggestion none;
+  if (m.o.poisson) {
+    none.reason = "the scan keeps no free space to weigh the rests by (--poisson)";
+    return none;
+  }
+  const size_t begin = m.pass_begin.back(), end = m.frames.size();
+  TsdfFusion fusion(m.k, m.o.fusion);
+  std::vector<DepthView> carve_views;
+  std::vector<Pose> views;
+  std::vector<int> view_frames;
+  for (size_t i = begin; i < end; ++i) {
+    if (!m.frames[i].registered) continue;
+    DepthFrame f;
+    f.index = m.frames[i].index;
+    f.width = m.k.width, f.height = m.k.height;
+    f.intrinsics = m.k;
+    f.depth_mm = m.part_depth[i];
+    fusion.Integrate(f, m.frames[i].object_from_depth);
+    const auto it = m.view_depth.find(i);
+    if (it != m.view_depth.end()) carve_views.push_back({m.frames[i].object_from_depth, &it->second});
+    // A view every 5 degrees or so is enough to weigh a rest by.
+    if (views.empty() || (i - begin) % 4 == 0) {
+      views.push_back(m.frames[i].object_from_depth);
+      view_frames.push_back(static_cast<int>(i - begin) + 1);
+    }
+  }
+  if (static_cast<int>(carve_views.size()) < m.o.min_frames) {
+    none.reason = "the pass registered " + std::to_string(carve_views.size()) + " frames, at least " +
+                  std::to_string(m.o.min_frames) + " are needed";
+    return none;
+  }
+  const CarvedMesh carved = fusion.ExtractCarvedMesh(carve_views, m.o.carve);
+  return scan::ChooseRest(carved.mesh, carved.seen, views, view_frames, m.k, m.o.plane_distance_m);
+}
+
 const std::vector<ScanFrame>& Scanner::frames() const { return impl_->frames; }
 void Scanner::SetColorCamera(const ColorCamera& c) { impl_->color_camera = c; }
 

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 #include "sar/assets/mesh.h"
 #include "sar/assets/primitives.h"
@@ -448,8 +449,11 @@ struct TwoPasses {
   std::vector<std::vector<uint16_t>> depth;
   std::string how;
   rig::Rig believed;
+  RestSuggestion asked;  ///< with `as_asked`: how the scanner asked to lay it
 };
-TwoPasses ScanTwice(const std::string& mesh, const Mesh& truth, int frames) {
+// With `as_asked` the second pass lays the part as the scanner asks (Scanner::SuggestRest), as
+// the twin's operator does (sim::LaidAsAsked), instead of turning it over.
+TwoPasses ScanTwice(const std::string& mesh, const Mesh& truth, int frames, bool as_asked = false) {
   TwoPasses out;
   auto platform = gfx::CreatePlatform();
   out.believed = ScanRig(true, mesh);
@@ -468,7 +472,14 @@ TwoPasses ScanTwice(const std::string& mesh, const Mesh& truth, int frames) {
   }
   for (int pass = 0; pass < 2; ++pass) {
     if (pass == 1) {
-      path.rest = sim::TurnedOver(truth, &out.how);
+      if (as_asked) {
+        out.asked = two.SuggestRest();
+        EXPECT_TRUE(out.asked.ok) << out.asked.reason;
+        const Pose part_from_object = out.part_from_depth[0] * two.frames()[0].object_from_depth.Inverse();
+        path.rest = sim::LaidAsAsked(truth, part_from_object.rotation() * out.asked.down, &out.how);
+      } else {
+        path.rest = sim::TurnedOver(truth, &out.how);
+      }
       two.NextPass();
     }
     for (int j = 0; j <= path.frames; ++j) {
@@ -567,6 +578,70 @@ TEST(Scanner, ASecondPassOfThePartTurnedOverIsJoinedAndSeesItsUnderside) {
   EXPECT_GT(seen_share, 0.95);
   EXPECT_EQ(through, 0u);
   EXPECT_TRUE(r2.watertight);
+}
+
+// Issue #13: the scanner says how to lay the part for the second pass: of the ways the part as
+// scanned can lie, the one in which its views see most of what the first pass guessed. OCCT's
+// sh2 (scaled to 12 cm) hides the inside of its half-shell from the ring in both of the rests a
+// fixed turn gives (upside down it does not rest; on its side: 89.6 % of its outer surface within
+// 2 mm); laid as asked, upside down on the rest it has, it is seen.
+TEST(Scanner, TheSecondPassLaidAsTheScannerAsksSeesWhatTheFirstGuessed) {
+  const std::string stl = "/usr/share/opencascade/data/stl/sh2.stl";
+  ASSERT_TRUE(std::filesystem::exists(stl)) << stl << " (./setup.sh installs opencascade-doc's data)";
+  MeshPrimitive p;
+  for (const MeshPrimitive& q : LoadMesh(stl).primitives) {
+    const auto base = static_cast<uint32_t>(p.positions.size());
+    p.positions.insert(p.positions.end(), q.positions.begin(), q.positions.end());
+    for (uint32_t i : q.indices) p.indices.push_back(base + i);
+  }
+  Eigen::AlignedBox3f box;
+  for (const auto& v : p.positions) box.extend(v);
+  const float scale = 0.12f / box.sizes().maxCoeff();
+  for (auto& v : p.positions) v = (v - Eigen::Vector3f(box.center().x(), box.center().y(), box.min().z())) * scale;
+  ComputeVertexNormals(p);
+  const Mesh truth = MakeMesh({p}, Eigen::Vector4f(0.65f, 0.6f, 0.55f, 1));
+  const std::string path = test::OutputDir() + "/sh2_part.glb";
+  SaveGlb(path, truth);
+  const TwoPasses t = ScanTwice(path, truth, 120, true);
+  ASSERT_TRUE(t.asked.ok) << t.asked.reason;
+  std::printf("[ figures  ] sh2: asked to lay it %s; %.0f %% of the guess then in view; the twin laid it %s\n",
+              t.asked.words.c_str(),
+              100 * t.asked.guessed_shown,
+              t.how.c_str());
+  for (const auto& c : t.asked.candidates)
+    std::printf("[ figures  ]   rest down (%.2f %.2f %.2f): %.0f %% of drops, %.0f %% of the guess in view\n",
+                c.down.x(),
+                c.down.y(),
+                c.down.z(),
+                100 * c.share,
+                100 * c.guessed_shown);
+  EXPECT_NE(t.asked.words.find("upside down"), std::string::npos) << t.asked.words;
+  EXPECT_GT(t.asked.guessed_shown, 0.85);
+  EXPECT_FALSE(t.asked.laid.primitives.empty());
+  ASSERT_TRUE(t.r2.joins.size() == 1 && t.r2.joins[0].joined) << (t.r2.joins.empty() ? "" : t.r2.joins[0].reason);
+  std::vector<Eigen::Vector3f> ts, tn;
+  SampleSurface(truth, 0.001, &ts, &tn);
+  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
+  double mean1 = 0, mean2 = 0;
+  const double c1 = OuterWithin2mm(t.r1, t.part_from_depth[0], truth, outer, &mean1),
+               c2 = OuterWithin2mm(t.r2, t.part_from_depth[0], truth, outer, &mean2);
+  std::vector<Pose> object_from_depth;
+  for (const ScanFrame& f : t.r2.frames) object_from_depth.push_back(f.object_from_depth);
+  const size_t through =
+      CountSeenThrough(t.r2.mesh.primitives[0].positions, object_from_depth, t.depth, t.believed.depth.intrinsics, 1);
+  std::printf(
+      "[ figures  ] sh2: outer surface within 2 mm %.1f %% (one pass %.1f %%), mesh to truth mean %.2f mm (one "
+      "pass %.2f); %zu vertices where a frame saw through\n",
+      100 * c2,
+      100 * c1,
+      1000 * mean2,
+      1000 * mean1,
+      through);
+  EXPECT_GE(c2, 0.95);
+  EXPECT_GT(c2, c1 + 0.1);
+  EXPECT_LT(mean2, 0.0008);
+  EXPECT_EQ(through, 0u);
+  EXPECT_TRUE(t.r2.watertight);
 }
 
 // A thin-walled tray turned upside down overlaps its first pass only on its walls, which say

@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <vector>
 
+#include "sar/assets/rests.h"
 #include "sar/camera/gl_projection.h"
 #include "sar/core/error.h"
 #include "sar/core/yaml.h"
@@ -93,23 +95,55 @@ ScanCapture CaptureScan(Simulator& sim, const ScanPath& p, int k, bool color) {
   return c;
 }
 
-Pose TurnedOver(const Mesh& part, std::string* why) {
-  // The centroid of the volume (signed tetrahedra from the origin).
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  double volume = 0;
-  std::vector<Eigen::Vector3d> vertices;
-  for (const MeshPrimitive& p : part.primitives) {
-    for (const auto& v : p.positions) vertices.push_back(v.cast<double>());
-    for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
-      const Eigen::Vector3d a = p.positions[p.indices[t]].cast<double>(),
-                            b = p.positions[p.indices[t + 1]].cast<double>(),
-                            c = p.positions[p.indices[t + 2]].cast<double>();
-      const double v = a.dot(b.cross(c)) / 6;
-      volume += v, centroid += v * (a + b + c) / 4;
-    }
+namespace {
+
+// How far inside the hull of its foot (the vertices within half a millimetre of its lowest, laid
+// by `r`) the centroid lies: at least 2 mm inside, the part rests so when set down with care.
+double InsideFoot(const std::vector<Eigen::Vector3f>& vertices,
+                  const Eigen::Vector3d& centroid,
+                  const Eigen::Matrix3d& r) {
+  double low = std::numeric_limits<double>::max();
+  for (const auto& v : vertices) low = std::min(low, (r * v.cast<double>()).z());
+  std::vector<Eigen::Vector2d> foot;
+  for (const auto& v : vertices) {
+    const Eigen::Vector3d q = r * v.cast<double>();
+    if (q.z() < low + 0.0005) foot.push_back(q.head<2>());
   }
-  SAR_CHECK_MSG(!vertices.empty() && std::abs(volume) > 0, "TurnedOver: a part without volume");
-  centroid /= volume;
+  const std::vector<Eigen::Vector2d> hull = Hull(foot);
+  if (hull.size() < 3) return -1;
+  const Eigen::Vector2d c = (r * centroid).head<2>();
+  double inside = std::numeric_limits<double>::max();
+  for (size_t i = 0; i < hull.size(); ++i) {
+    const Eigen::Vector2d e = hull[(i + 1) % hull.size()] - hull[i];
+    inside = std::min(inside, (e.x() * (c - hull[i]).y() - e.y() * (c - hull[i]).x()) / e.norm());
+  }
+  return inside;
+}
+
+// The part laid by `r`, lowered onto the bench with its centroid over the centre.
+Pose Placed(const std::vector<Eigen::Vector3f>& vertices, const Eigen::Vector3d& centroid, const Eigen::Matrix3d& r) {
+  double low = std::numeric_limits<double>::max();
+  for (const auto& v : vertices) low = std::min(low, (r * v.cast<double>()).z());
+  const Eigen::Vector3d c = r * centroid;
+  return Pose(Eigen::Quaterniond(r), Eigen::Vector3d(-c.x(), -c.y(), -low));
+}
+
+MeshPrimitive AllOf(const Mesh& part) {
+  MeshPrimitive all;
+  for (const MeshPrimitive& p : part.primitives) {
+    const auto base = static_cast<uint32_t>(all.positions.size());
+    all.positions.insert(all.positions.end(), p.positions.begin(), p.positions.end());
+    for (uint32_t i : p.indices) all.indices.push_back(base + i);
+  }
+  return all;
+}
+
+}  // namespace
+
+Pose TurnedOver(const Mesh& part, std::string* why) {
+  const MeshPrimitive all = AllOf(part);
+  SAR_CHECK_MSG(!all.positions.empty() && !all.indices.empty(), "TurnedOver: a part without faces");
+  const Eigen::Vector3d centroid = VolumeCentroid(all);
   struct Turn {
     const char* name;
     Eigen::AngleAxisd r;
@@ -121,35 +155,63 @@ Pose TurnedOver(const Mesh& part, std::string* why) {
       {"on its side (a quarter turn about -x)", Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX())},
       {"on its side (a quarter turn about y)", Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY())},
       {"on its side (a quarter turn about -y)", Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitY())}};
-  auto placed = [&](const Eigen::Matrix3d& r) {
-    double low = std::numeric_limits<double>::max();
-    for (const auto& v : vertices) low = std::min(low, (r * v).z());
-    const Eigen::Vector3d c = r * centroid;
-    return Pose(Eigen::Quaterniond(r), Eigen::Vector3d(-c.x(), -c.y(), -low));
-  };
   for (const Turn& t : turns) {
     const Eigen::Matrix3d r = t.r.toRotationMatrix();
-    double low = std::numeric_limits<double>::max();
-    for (const auto& v : vertices) low = std::min(low, (r * v).z());
-    std::vector<Eigen::Vector2d> foot;
-    for (const auto& v : vertices) {
-      const Eigen::Vector3d q = r * v;
-      if (q.z() < low + 0.0005) foot.push_back(q.head<2>());
-    }
-    const std::vector<Eigen::Vector2d> hull = Hull(foot);
-    const Eigen::Vector2d c = (r * centroid).head<2>();
-    double inside = hull.size() >= 3 ? std::numeric_limits<double>::max() : -1;
-    for (size_t i = 0; i < hull.size() && hull.size() >= 3; ++i) {
-      const Eigen::Vector2d e = hull[(i + 1) % hull.size()] - hull[i];
-      inside = std::min(inside, (e.x() * (c - hull[i]).y() - e.y() * (c - hull[i]).x()) / e.norm());
-    }
-    if (inside >= 0.002) {
+    if (InsideFoot(all.positions, centroid, r) >= 0.002) {
       if (why) *why = t.name;
-      return placed(r);
+      return Placed(all.positions, centroid, r);
     }
   }
   if (why) *why = "upside down (half a turn about x), though it does not rest stably so";
-  return placed(turns[0].r.toRotationMatrix());
+  return Placed(all.positions, centroid, turns[0].r.toRotationMatrix());
+}
+
+Pose LaidAsAsked(const Mesh& part, const Eigen::Vector3d& wanted_down, std::string* why) {
+  const MeshPrimitive all = AllOf(part);
+  SAR_CHECK_MSG(!all.positions.empty(), "LaidAsAsked: a part without vertices");
+  const Eigen::Vector3d centroid = VolumeCentroid(all);
+  const Eigen::Vector3d wanted = wanted_down.normalized();
+  // The operator turns it by half or quarter turns about the part's own axes where the turn
+  // asked for is one (within 20 degrees); else sets it down with the side asked for down, which
+  // settles onto the face it meets. It stays when its centroid is over its foot there; else it
+  // rolls to the nearest of its rests (set down with care: a rest few drops land on counts).
+  Eigen::Vector3d down = SettledDown(all.positions, wanted);
+  std::string how = "as asked";
+  for (int axis = 0; axis < 3; ++axis) {
+    Eigen::Vector3d a = Eigen::Vector3d::Unit(axis);
+    if (a.dot(wanted) < 0) a = -a;
+    if (a.dot(wanted) > std::cos(20 * M_PI / 180) &&
+        InsideFoot(all.positions, centroid, LaidWithDown(a).toRotationMatrix()) >= 0.002) {
+      down = a;
+      how = "as asked, turned about its own axes";
+    }
+  }
+  if (InsideFoot(all.positions, centroid, LaidWithDown(down).toRotationMatrix()) < 0.002) {
+    const std::vector<BenchRest> rests = BenchRests(all.positions, centroid, 0.002);
+    SAR_CHECK_MSG(!rests.empty(), "LaidAsAsked: a part with no rest");
+    const BenchRest* best = &rests[0];
+    for (const BenchRest& r : rests) {
+      if (r.down.dot(wanted) > best->down.dot(wanted)) best = &r;
+    }
+    down = SettledDown(all.positions, best->down);
+    char line[160];
+    std::snprintf(line,
+                  sizeof line,
+                  "it does not rest so, and rolls to its rest nearest it (of %zu; %.0f %% of drops land so)",
+                  rests.size(),
+                  100 * best->share);
+    how = line;
+  }
+  if (why) {
+    char line[300];
+    std::snprintf(line,
+                  sizeof line,
+                  "%s, %.0f degrees from the turn asked for",
+                  how.c_str(),
+                  std::acos(std::clamp(down.dot(wanted), -1.0, 1.0)) * 180 / M_PI);
+    *why = line;
+  }
+  return Placed(all.positions, centroid, LaidWithDown(down).toRotationMatrix());
 }
 
 DepthFrame CaptureEmptyScene(Simulator& sim, const ScanPath& p, int k) {

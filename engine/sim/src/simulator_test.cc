@@ -782,5 +782,28 @@ TEST(TurnedOver, RestsOnTheBenchWithItsCentroidOverItsFoot) {
   EXPECT_NEAR(lowest(c, laid), 0, 1e-6);
 }
 
+// Laid as the scanner asked: a box asked to lie 6 degrees off its +x end is given a quarter
+// turn about its own y, flat on that end, the centroid over the centre; a box turned 30 degrees
+// in its frame has no axis near the turn asked for, and settles onto the face it meets.
+TEST(LaidAsAsked, SetsThePartOnItsRestNearestTheOneAsked) {
+  const Eigen::Vector3d off = Eigen::AngleAxisd(6 * M_PI / 180, Eigen::Vector3d::UnitY()) * Eigen::Vector3d::UnitX();
+  for (const float yaw_deg : {0.0f, 30.0f}) {
+    const Eigen::AngleAxisf yaw(yaw_deg * static_cast<float>(M_PI) / 180, Eigen::Vector3f::UnitZ());
+    const Mesh box = MakeMesh({Transformed(MakeBox({0.1f, 0.06f, 0.04f}), yaw * Eigen::Translation3f(0, 0, 0.02f))});
+    const Eigen::Vector3d end = yaw.cast<double>() * Eigen::Vector3d::UnitX(), asked = yaw.cast<double>() * off;
+    std::string how;
+    const Pose laid = LaidAsAsked(box, asked, &how);
+    EXPECT_NE(how.find(yaw_deg == 0 ? "as asked, turned about its own axes, 6 degrees" : "as asked, 6 degrees"),
+              std::string::npos)
+        << how;
+    // The end points down, flat on the bench: its four corners at z = 0.
+    EXPECT_LT((laid.rotation() * end - Eigen::Vector3d(0, 0, -1)).norm(), 1e-6) << yaw_deg;
+    int on_bench = 0;
+    for (const auto& v : box.primitives[0].positions) on_bench += std::abs((laid * v.cast<double>()).z()) < 1e-6;
+    EXPECT_EQ(on_bench, 12) << "the end's 4 corners, each on three faces of the box";
+    EXPECT_LT((laid * Eigen::Vector3d(0, 0, 0.02)).head<2>().norm(), 1e-6) << "the centroid over the centre";
+  }
+}
+
 }  // namespace
 }  // namespace sar::sim

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "geometry.h"
+#include "sar/assets/rests.h"
 #include "sar/core/error.h"
 #include "sar/registration/cloud.h"
 
@@ -67,42 +68,8 @@ std::vector<Eigen::Vector3d> FindRests(const registration::Model& model, double 
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   for (const Eigen::Vector3f& p : pts) centre += p.cast<double>();
   centre /= static_cast<double>(pts.size());
-  // Directions spread evenly over the sphere (a Fibonacci lattice), and the centre's height over
-  // a bench the part lies on with each of them down: the farthest point along it.
-  constexpr int kDirections = 3000;
-  std::vector<Eigen::Vector3d> dirs(kDirections);
-  std::vector<double> height(kDirections, -1e9);
-  for (int i = 0; i < kDirections; ++i) {
-    const double z = 1 - (2.0 * i + 1) / kDirections, r = std::sqrt(1 - z * z);
-    const double a = i * M_PI * (3 - std::sqrt(5.0));
-    dirs[static_cast<size_t>(i)] = {r * std::cos(a), r * std::sin(a), z};
-  }
-  for (const Eigen::Vector3f& p : pts) {
-    const Eigen::Vector3d d = p.cast<double>() - centre;
-    for (int i = 0; i < kDirections; ++i) height[i] = std::max(height[i], d.dot(dirs[static_cast<size_t>(i)]));
-  }
-  // Each direction rolls to its lowest neighbour (within 8 degrees) until none is lower: the
-  // rest it ends in.
-  const double near = std::cos(8 * M_PI / 180);
-  std::vector<int> next(kDirections);
-  for (int i = 0; i < kDirections; ++i) {
-    next[i] = i;
-    for (int j = 0; j < kDirections; ++j)
-      if (dirs[static_cast<size_t>(i)].dot(dirs[static_cast<size_t>(j)]) > near && height[j] < height[next[i]])
-        next[i] = j;
-  }
-  std::map<int, int> share;
-  for (int i = 0; i < kDirections; ++i) {
-    int j = i;
-    while (next[j] != j) j = next[j];
-    ++share[j];
-  }
-  std::vector<std::pair<int, int>> by;
-  for (const auto& [d, n] : share)
-    if (n >= min_share * kDirections) by.push_back({n, d});
-  std::sort(by.rbegin(), by.rend());
   std::vector<Eigen::Vector3d> out;
-  for (const auto& [n, d] : by) out.push_back(dirs[static_cast<size_t>(d)]);
+  for (const BenchRest& r : BenchRests(pts, centre, min_share)) out.push_back(r.down);
   return out;
 }
 

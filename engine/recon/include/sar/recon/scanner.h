@@ -132,6 +132,29 @@ struct ColorCamera {
   Pose depth_from_camera;
 };
 
+/// How to set the part down for the next pass (Scanner::SuggestRest): of the turns an operator
+/// is asked for (upside down, or onto one of the four sides of its shadow from above, each
+/// settled onto the nearest rest of the part as scanned: BenchRests of the pass's carved mesh),
+/// the one in which the pass's own views (the turntable's ring, or the hand's) would see most of
+/// what the pass guessed; within 3 points of it, upside down first, then the side more drops
+/// land on (docs/scanning.md, "Two passes").
+struct RestSuggestion {
+  bool ok = false;
+  std::string reason;  ///< why there is none
+  /// The direction of the pass's object frame that goes down, onto the bench (settled onto the
+  /// face it stands on).
+  Eigen::Vector3d down = -Eigen::Vector3d::UnitZ();
+  double share = 0;          ///< of drops, the share that land on the rest it settles on (0: none near)
+  double guessed_shown = 0;  ///< of the pass's guessed surface (by area), the share its views would see laid so
+  std::string words;         ///< how to lay it, in words for the operator
+  Mesh laid;                 ///< the pass's mesh laid so: seen grey, guessed magenta (a picture for the operator)
+  struct Candidate {
+    Eigen::Vector3d down;
+    double share = 0, guessed_shown = 0;
+  };
+  std::vector<Candidate> candidates;  ///< every turn weighed: upside down, then the four sides
+};
+
 class Scanner {
  public:
   Scanner(const PinholeCamera& depth_intrinsics, ScanOptions options);
@@ -150,6 +173,10 @@ class Scanner {
   /// fused surfaces, then ICP) and fuses them into one model, so the underside is seen, not
   /// guessed.
   void NextPass();
+  /// How to lay the part for the next pass (call before NextPass): the current pass is fused and
+  /// carved on its own (its chained poses; about a second) and its rests weighed. Not ok with
+  /// the reason when the pass registered too few frames or the scan keeps no free space (poisson).
+  RestSuggestion SuggestRest() const;
   /// Tracking was lost in the current pass: its frames are refused until NextPass.
   bool lost() const;
   const std::vector<ScanFrame>& frames() const;

@@ -51,6 +51,14 @@ ScanCapture CaptureScan(Simulator& sim, const ScanPath& path, int k, bool color)
 /// `why`, when given, says which turn it took.
 Pose TurnedOver(const Mesh& part, std::string* why = nullptr);
 
+/// The part set down as the scanner asked (recon::RestSuggestion), as an operator looking at its
+/// picture would: with `wanted_down` (the part's frame) settled onto the face it meets
+/// (SettledDown) pointing down, where it rests so (the centroid of its volume 2 mm inside the
+/// hull of its foot, as TurnedOver asks); else on the part's own rest (BenchRests) nearest it.
+/// Lowered onto the bench with the centroid over the centre; the pose is as TurnedOver's. `why`,
+/// when given, says which it took and how far it is from the turn asked for.
+Pose LaidAsAsked(const Mesh& part, const Eigen::Vector3d& wanted_down, std::string* why = nullptr);
+
 /// Moves the part out of view and renders the empty scene from the turntable sensor.
 DepthFrame CaptureEmptyScene(Simulator& sim, const ScanPath& path, int k);
 
