@@ -72,9 +72,11 @@ struct Figures {
   int bad_frames = 0;         // frames more than 3 mm off
   bool watertight = false;
   double mesh_s = 0;
-  std::vector<Eigen::Vector3f> missed;     // the true outer surface more than 2 mm from the mesh (part frame)
-  Mesh placed;                             // the mesh in the part's frame
-  std::vector<size_t> missed_by_distance;  // of `missed`: 2-3 mm from the mesh, 3-5, 5-10, further
+  std::vector<Eigen::Vector3f> missed;          // the true outer surface more than 2 mm from the mesh (part frame)
+  Mesh placed;                                  // the mesh in the part's frame
+  std::vector<Eigen::Vector3f> through_points;  // the vertices where a view saw through (part frame)
+  size_t through_seen = 0;                      //   of them, flagged seen
+  std::vector<size_t> missed_by_distance;       // of `missed`: 2-3 mm from the mesh, 3-5, 5-10, further
 };
 
 }  // namespace
@@ -230,7 +232,15 @@ int main(int argc, char** argv) {
       }
       const std::vector<Pose> pose_views(part_from_depth.begin(), part_from_depth.begin() + views);
       const std::vector<std::vector<uint16_t>> depth_views(depth.begin(), depth.begin() + views);
-      out->through = recon::CountSeenThrough(positions, pose_views, depth_views, dk, 2);
+      std::vector<uint8_t> through_flags;
+      out->through = recon::CountSeenThrough(positions, pose_views, depth_views, dk, 2, 0.005, 2, &through_flags);
+      out->through_points.clear();
+      out->through_seen = 0;
+      for (size_t i = 0; i < through_flags.size(); ++i) {
+        if (!through_flags[i]) continue;
+        out->through_points.push_back(positions[i]);
+        if (&mesh == &r.mesh && i < r.seen.size()) out->through_seen += r.seen[i];
+      }
     };
     auto measure = [&](recon::Scanner& scanner, size_t views, Figures* out, recon::ScanResult* kept) {
       *kept = scanner.Finish();
@@ -360,6 +370,23 @@ int main(int argc, char** argv) {
     row("Poisson, one pass", fp, false);
     if (ok_o) row("Open3D Poisson, density-trimmed, one pass", fo, false);
     row("carved, two passes", f2, true);
+    for (const auto& [label, f] : {std::pair<const char*, const Figures*>{"one", &fc}, {"two", &f2}}) {
+      if (f->through_points.empty()) continue;
+      double low = 1, high = -1;
+      for (const auto& q : f->through_points) low = std::min<double>(low, q.z()), high = std::max<double>(high, q.z());
+      std::printf(
+          "%s: %s pass(es): %zu vertices where two views saw through, %zu of them flagged seen, %.1f-%.1f mm "
+          "above the bench\n",
+          shape.name.c_str(),
+          label,
+          f->through_points.size(),
+          f->through_seen,
+          1000 * low,
+          1000 * high);
+      Mesh marked;
+      marked.primitives.emplace_back().positions = f->through_points;
+      SavePly(work + "/" + shape.name + "_" + label + "_through.ply", marked);
+    }
     if (ok_2) {
       const std::vector<size_t>& m = f2.missed_by_distance;
       std::printf(

@@ -12,12 +12,15 @@ size_t CountSeenThrough(const std::vector<Eigen::Vector3f>& vertices,
                         const PinholeCamera& k,
                         int half,
                         double margin_m,
-                        int votes_needed) {
+                        int votes_needed,
+                        std::vector<uint8_t>* which) {
+  if (which) which->assign(vertices.size(), 0);
   std::vector<Pose> depth_from_x;
   for (const Pose& p : x_from_depth) depth_from_x.push_back(p.Inverse());
   const size_t views = std::min(depth_from_x.size(), depth.size());
   size_t count = 0;
-  for (const Eigen::Vector3f& v : vertices) {
+  for (size_t vi = 0; vi < vertices.size(); ++vi) {
+    const Eigen::Vector3f& v = vertices[vi];
     int votes = 0;
     for (size_t i = 0; i < views && votes < votes_needed; ++i) {
       const Eigen::Vector3d q = depth_from_x[i] * v.cast<double>();
@@ -35,6 +38,7 @@ size_t CountSeenThrough(const std::vector<Eigen::Vector3f>& vertices,
       votes += through;
     }
     count += votes >= votes_needed;
+    if (which && votes >= votes_needed) (*which)[vi] = 1;
   }
   return count;
 }

@@ -14,13 +14,15 @@ namespace sar::recon {
 /// Vertices (frame X) surface invented where a view saw empty space: at least `margin_m` in front
 /// of the reading at its pixel and at each of the pixel's neighbours within `half` pixels, in
 /// `votes` of the views or more. View k: its pose x_from_depth[k] and its every reading depth[k].
+/// `which`, when given, flags those vertices (1).
 size_t CountSeenThrough(const std::vector<Eigen::Vector3f>& vertices,
                         const std::vector<Pose>& x_from_depth,
                         const std::vector<std::vector<uint16_t>>& depth,
                         const PinholeCamera& intrinsics,
                         int half,
                         double margin_m = 0.005,
-                        int votes = 2);
+                        int votes = 2,
+                        std::vector<uint8_t>* which = nullptr);
 
 /// Of a true surface's samples (with outward normals), those a view from outside sees: from 200
 /// directions spread over the sphere, a sample facing the direction is seen when no other lies
