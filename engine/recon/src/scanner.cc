@@ -130,6 +130,8 @@ struct Scanner::Impl {
   FreeSpace SpaceSeenBy(size_t begin, size_t end) const;
   static double SeenThrough(const FreeSpace& space, const SurfacePoints& s, const Pose& b_from_a);
   SurfacePoints PassSurface(size_t begin, size_t end) const;
+  /// Fuses frame i's part readings at its pose.
+  void IntegrateFrame(size_t i, TsdfFusion* fusion) const;
 };
 
 Scanner::Scanner(const PinholeCamera& k, ScanOptions o) : impl_(std::make_unique<Impl>()) {
@@ -169,12 +171,7 @@ RestSuggestion Scanner::SuggestRest() const {
   std::vector<int> view_frames;
   for (size_t i = begin; i < end; ++i) {
     if (!m.frames[i].registered) continue;
-    DepthFrame f;
-    f.index = m.frames[i].index;
-    f.width = m.k.width, f.height = m.k.height;
-    f.intrinsics = m.k;
-    f.depth_mm = m.part_depth[i];
-    fusion.Integrate(f, m.frames[i].object_from_depth);
+    m.IntegrateFrame(i, &fusion);
     const auto it = m.view_depth.find(i);
     if (it != m.view_depth.end()) carve_views.push_back({m.frames[i].object_from_depth, &it->second});
     // A view every 5 degrees or so is enough to weigh a rest by.
@@ -434,16 +431,20 @@ double Scanner::Impl::Coverage(size_t begin, size_t end) const {
 }
 
 // The fused surface of one pass's registered frames, in its object frame.
+void Scanner::Impl::IntegrateFrame(size_t i, TsdfFusion* fusion) const {
+  DepthFrame f;
+  f.index = frames[i].index;
+  f.width = k.width, f.height = k.height;
+  f.intrinsics = k;
+  f.depth_mm = part_depth[i];
+  fusion->Integrate(f, frames[i].object_from_depth);
+}
+
 SurfacePoints Scanner::Impl::PassSurface(size_t begin, size_t end) const {
   TsdfFusion fusion(k, o.fusion);
   for (size_t i = begin; i < end; ++i) {
     if (!frames[i].registered) continue;
-    DepthFrame f;
-    f.index = frames[i].index;
-    f.width = k.width, f.height = k.height;
-    f.intrinsics = k;
-    f.depth_mm = part_depth[i];
-    fusion.Integrate(f, frames[i].object_from_depth);
+    IntegrateFrame(i, &fusion);
   }
   return fusion.SurfaceOf(fusion.ExtractMesh());
 }
@@ -584,12 +585,7 @@ ScanResult Scanner::Finish() {
   TsdfFusion fusion(m.k, fusion_options);
   for (size_t i = 0; i < m.frames.size(); ++i) {
     if (!m.frames[i].registered) continue;
-    DepthFrame f;
-    f.index = m.frames[i].index;
-    f.width = m.k.width, f.height = m.k.height;
-    f.intrinsics = m.k;
-    f.depth_mm = m.part_depth[i];
-    fusion.Integrate(f, m.frames[i].object_from_depth);
+    m.IntegrateFrame(i, &fusion);
   }
   res.integrate_s = fusion.integrate_seconds();
   auto t0 = std::chrono::steady_clock::now();

@@ -524,6 +524,27 @@ double WorstFrame(const ScanResult& r, const std::vector<Pose>& part_from_depth,
   return worst;
 }
 
+// Of two passes against the truth: the true outer surface within 2 mm of one pass's mesh and of
+// both passes' (c1, c2), each mesh's mean distance to the truth, and the vertices of the
+// two-pass mesh where a frame saw through (3 x 3 pixels, true poses).
+struct TwoPassFigures {
+  double c1 = 0, c2 = 0, mean1 = 0, mean2 = 0;
+  size_t through = 0;
+};
+TwoPassFigures Measure(const TwoPasses& t, const Mesh& truth) {
+  TwoPassFigures m;
+  std::vector<Eigen::Vector3f> ts, tn;
+  SampleSurface(truth, 0.001, &ts, &tn);
+  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
+  m.c1 = OuterWithin2mm(t.r1, t.part_from_depth[0], truth, outer, &m.mean1);
+  m.c2 = OuterWithin2mm(t.r2, t.part_from_depth[0], truth, outer, &m.mean2);
+  std::vector<Pose> object_from_depth;
+  for (const ScanFrame& f : t.r2.frames) object_from_depth.push_back(f.object_from_depth);
+  m.through =
+      CountSeenThrough(t.r2.mesh.primitives[0].positions, object_from_depth, t.depth, t.believed.depth.intrinsics, 1);
+  return m;
+}
+
 TEST(Scanner, ASecondPassOfThePartTurnedOverIsJoinedAndSeesItsUnderside) {
   const Mesh truth = LoadMesh(HousingPath());
   const TwoPasses t = ScanTwice(HousingPath(), truth, 120);
@@ -619,16 +640,9 @@ TEST(Scanner, TheSecondPassLaidAsTheScannerAsksSeesWhatTheFirstGuessed) {
   EXPECT_GT(t.asked.guessed_shown, 0.85);
   EXPECT_FALSE(t.asked.laid.primitives.empty());
   ASSERT_TRUE(t.r2.joins.size() == 1 && t.r2.joins[0].joined) << (t.r2.joins.empty() ? "" : t.r2.joins[0].reason);
-  std::vector<Eigen::Vector3f> ts, tn;
-  SampleSurface(truth, 0.001, &ts, &tn);
-  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
-  double mean1 = 0, mean2 = 0;
-  const double c1 = OuterWithin2mm(t.r1, t.part_from_depth[0], truth, outer, &mean1),
-               c2 = OuterWithin2mm(t.r2, t.part_from_depth[0], truth, outer, &mean2);
-  std::vector<Pose> object_from_depth;
-  for (const ScanFrame& f : t.r2.frames) object_from_depth.push_back(f.object_from_depth);
-  const size_t through =
-      CountSeenThrough(t.r2.mesh.primitives[0].positions, object_from_depth, t.depth, t.believed.depth.intrinsics, 1);
+  const TwoPassFigures m = Measure(t, truth);
+  const double c1 = m.c1, c2 = m.c2, mean1 = m.mean1, mean2 = m.mean2;
+  const size_t through = m.through;
   std::printf(
       "[ figures  ] sh2: outer surface within 2 mm %.1f %% (one pass %.1f %%), mesh to truth mean %.2f mm (one "
       "pass %.2f); %zu vertices where a frame saw through\n",
@@ -658,16 +672,9 @@ TEST(Scanner, ATrayTurnedUpsideDownJoinsAtItsHeight) {
   ASSERT_TRUE(t.r2.joins[0].joined) << t.r2.joins[0].reason;
   // The tray is the same turned half about z, so the second pass may join either way: the shape
   // is checked, not the poses. A join 7 mm up the walls leaves the floor's underside unseen.
-  std::vector<Eigen::Vector3f> ts, tn;
-  SampleSurface(truth, 0.001, &ts, &tn);
-  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
-  double mean1 = 0, mean2 = 0;
-  const double c1 = OuterWithin2mm(t.r1, t.part_from_depth[0], truth, outer, &mean1),
-               c2 = OuterWithin2mm(t.r2, t.part_from_depth[0], truth, outer, &mean2);
-  std::vector<Pose> object_from_depth;
-  for (const ScanFrame& f : t.r2.frames) object_from_depth.push_back(f.object_from_depth);
-  const size_t through =
-      CountSeenThrough(t.r2.mesh.primitives[0].positions, object_from_depth, t.depth, t.believed.depth.intrinsics, 1);
+  const TwoPassFigures m = Measure(t, truth);
+  const double c1 = m.c1, c2 = m.c2, mean1 = m.mean1, mean2 = m.mean2;
+  const size_t through = m.through;
   std::printf(
       "[ figures  ] tray, two passes: %.2f %% seen through by the other pass (of %d fits), %.0f %% overlap; "
       "outer surface within 2 mm %.1f %% (one pass %.1f %%); mesh to truth mean %.2f mm (one pass %.2f); %zu "

@@ -684,6 +684,7 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
         for (size_t i = first; i < said->size(); ++i) {
           RecognizedObject& x = (*said)[i];
           if (x.kind == RecognizedObject::Kind::kUnknown) continue;
+          if (x.coverage >= o_.complete_fit && x.inlier_fraction >= o_.complete_fit) continue;
           std::ostringstream os;
           os << "the " << x.part << " fits " << x.points << " of its " << object.points.size() << " readings, but "
              << std::lround(100.0 * rest / object.points.size()) << " % of them are something else (" << x.reason

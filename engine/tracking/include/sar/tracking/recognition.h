@@ -71,6 +71,10 @@ struct RecognitionOptions {
   /// The parts found in an object must explain all of it but this share (a hand over them left
   /// out): else they are pieces of something bigger, and the object is unknown.
   double max_unexplained = 0.25;
+  /// ... unless the part's fit is complete in itself: this much of the part's visible surface
+  /// there is read (coverage) and as much of its readings lie on it (inliers). What else the
+  /// object holds is then something the part lies against (a bin's wall, a part under it).
+  double complete_fit = 0.95;
   /// A part with lookalike turns (TurnSymmetry) is known the right way round only when the turn
   /// kept explains this much more of its readings than the next best.
   double min_turn_margin = 0.015;
