@@ -430,7 +430,6 @@ double Scanner::Impl::Coverage(size_t begin, size_t end) const {
   return 360 - gap;
 }
 
-// The fused surface of one pass's registered frames, in its object frame.
 void Scanner::Impl::IntegrateFrame(size_t i, TsdfFusion* fusion) const {
   DepthFrame f;
   f.index = frames[i].index;
@@ -440,6 +439,7 @@ void Scanner::Impl::IntegrateFrame(size_t i, TsdfFusion* fusion) const {
   fusion->Integrate(f, frames[i].object_from_depth);
 }
 
+// The fused surface of one pass's registered frames, in its object frame.
 SurfacePoints Scanner::Impl::PassSurface(size_t begin, size_t end) const {
   TsdfFusion fusion(k, o.fusion);
   for (size_t i = begin; i < end; ++i) {
