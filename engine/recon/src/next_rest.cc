@@ -1,7 +1,8 @@
-// How to lay the part for the next pass (docs/scanning.md, "Two passes"): each way the part as
-// scanned so far can lie on the bench is tried, the pass's carved mesh laid so on the turntable's
-// axis, and seen from the pass's own views (a z-buffer of the mesh's vertices at a quarter of
-// the sensor's resolution): the rest whose views see most of what the pass guessed is asked for.
+// How to lay the part for the next pass (docs/scanning.md, "Two passes"): the turns an operator
+// is asked for (upside down, or onto a side) are tried, the pass's carved mesh laid each way on
+// the turntable's axis and seen from the pass's own views (a z-buffer of the mesh's vertices at
+// a quarter of the sensor's resolution): the turn whose views see most of what the pass guessed
+// is asked for.
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
