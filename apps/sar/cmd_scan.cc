@@ -86,7 +86,6 @@ class ScanCommand final : public Command {
     std::unique_ptr<FrameSource> source;
     sim::ScanPath path;
     std::optional<Mesh> truth;
-    Pose truth_part_from_depth0;
     std::vector<Pose> truth_part_from_depth;  // per frame given to the scanner (the twin)
     size_t pass_first_frame = 0;
     int total = 0;
@@ -210,7 +209,6 @@ class ScanCommand final : public Command {
         if (sim) {
           const bool want_color = !no_color_ && k % 4 == 0;
           sim::ScanCapture c = sim::CaptureScan(*sim, path, k, want_color);
-          if (k == 0) truth_part_from_depth0 = c.workbench_from_part.Inverse() * c.workbench_from_depth;
           truth_part_from_depth.push_back(c.workbench_from_part.Inverse() * c.workbench_from_depth);
           if (take_away_ >= 0 && k >= take_away_) {  // lifted off: the same view without the part
             sim->SetPartPose(path.part, Pose(Eigen::Quaterniond::Identity(), {0, 0, -10}));
@@ -385,7 +383,7 @@ class ScanCommand final : public Command {
     if (truth && r.complete) {
       // The simulated rig knows the truth: the mesh against it, both ways (the first frame's true
       // pose puts the scan in the part's frame).
-      const Pose part_from_object = truth_part_from_depth0 * r.frames.front().object_from_depth.Inverse();
+      const Pose part_from_object = truth_part_from_depth.front() * r.frames.front().object_from_depth.Inverse();
       Mesh placed = mesh;
       for (auto& p : placed.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();
       std::vector<Eigen::Vector3f> rs, rn;

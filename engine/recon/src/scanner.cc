@@ -174,7 +174,7 @@ RestSuggestion Scanner::SuggestRest() const {
     m.IntegrateFrame(i, &fusion);
     const auto it = m.view_depth.find(i);
     if (it != m.view_depth.end()) carve_views.push_back({m.frames[i].object_from_depth, &it->second});
-    // A view every 5 degrees or so is enough to weigh a rest by.
+    // Every fourth view (12 degrees apart on a turn of 120 frames) is enough to weigh a rest by.
     if (views.empty() || (i - begin) % 4 == 0) {
       views.push_back(m.frames[i].object_from_depth);
       view_frames.push_back(static_cast<int>(i - begin) + 1);
