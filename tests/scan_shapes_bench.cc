@@ -185,7 +185,21 @@ int main(int argc, char** argv) {
     }
     std::vector<Eigen::Vector3f> ts, tn;
     recon::SampleSurface(truth, 0.001, &ts, &tn);
-    const std::vector<Eigen::Vector3f> outer = recon::OuterSamples(ts, tn);
+    const std::vector<Eigen::Vector3f> outer = recon::OuterSamples(truth, ts, tn);
+    {  // which of the truth's samples count as its outer surface, and which not (part frame)
+      Mesh kept, left;
+      kept.primitives.emplace_back().positions = outer;
+      std::vector<Eigen::Vector3f> sorted = outer;
+      const auto less = [](const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+        return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+      };
+      std::sort(sorted.begin(), sorted.end(), less);
+      auto& rest = left.primitives.emplace_back().positions;
+      for (const Eigen::Vector3f& p : ts)
+        if (!std::binary_search(sorted.begin(), sorted.end(), p, less)) rest.push_back(p);
+      SavePly(work + "/" + shape.name + "_outer.ply", kept);
+      SavePly(work + "/" + shape.name + "_inner.ply", left);
+    }
     const PinholeCamera& dk = rig.depth.intrinsics;
     // `views`: the frames the scan was given (the seen-through check uses theirs alone).
     // A mesh in the scan's frame (`r`'s) against the truth.

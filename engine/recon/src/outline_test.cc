@@ -10,6 +10,7 @@
 
 #include "sar/assets/primitives.h"
 #include "sar/core/error.h"
+#include "sar/recon/scan_eval.h"
 
 namespace sar::recon {
 namespace {
@@ -153,6 +154,48 @@ TEST(Outline, AMeshWithoutFacesIsAnInputError) {
   empty.source = "empty.glb";
   empty.primitives.emplace_back();
   EXPECT_THROW(ComputeOutline(empty, OutlineOptions()), InputError);
+}
+
+// The checks' own measure of completeness (scan_eval.h): what a view from outside sees of a true
+// surface, on shapes whose answer is known.
+TEST(ScanEval, OuterSamplesAreWhatAViewFromOutsideSees) {
+  // A 40 mm cube with a 37 mm one inside it: its faces 1.5 mm under the outer ones, as where the
+  // solids of an assembly lie one in another.
+  const Mesh nested = MakeMesh({MakeBox(Eigen::Vector3f::Constant(0.04f)), MakeBox(Eigen::Vector3f::Constant(0.037f))});
+  std::vector<Eigen::Vector3f> ps, ns;
+  SampleSurface(nested, 0.001, &ps, &ns);
+  const std::vector<Eigen::Vector3f> outer = OuterSamples(nested, ps, ns);
+  const auto on_outside = [](const Eigen::Vector3f& p) { return p.cwiseAbs().maxCoeff() > 0.0195f; };
+  const auto outside = static_cast<size_t>(std::count_if(ps.begin(), ps.end(), on_outside));
+  EXPECT_EQ(std::count_if(outer.begin(), outer.end(), on_outside), static_cast<long>(outer.size()))
+      << "an inner cube's face taken for outer";
+  EXPECT_GE(outer.size(), outside * 99 / 100) << "of " << outside << " samples on the outer cube";
+
+  // A tray (five boxes: the walls stand on the floor): its inside shows through its open top,
+  // the floor's top under the walls shows nowhere (but within 1 mm of the outside, where a view
+  // at a grazing angle is within the buffer's slack of it).
+  const float wall = 0.0025f;
+  const Mesh tray = MakeTray({0.06f, 0.04f, 0.03f}, wall);
+  SampleSurface(tray, 0.001, &ps, &ns);
+  const std::vector<Eigen::Vector3f> seen = OuterSamples(tray, ps, ns);
+  const auto at_floor = [&](const Eigen::Vector3f& p) { return std::abs(p.z() - wall) < 1e-5f; };
+  const auto inside = [&](const Eigen::Vector3f& p) {
+    return std::abs(p.x()) < 0.03f - wall && std::abs(p.y()) < 0.02f - wall;
+  };
+  size_t floor_inside = 0, floor_under_walls = 0, seen_inside = 0, seen_under_walls = 0;
+  // Not within 1 mm of either face of a wall.
+  const auto deep = [&](const Eigen::Vector3f& p) {
+    const float dx = 0.03f - std::abs(p.x()), dy = 0.02f - std::abs(p.y());
+    const float from_face = std::min({dx, dy, std::abs(dx - wall), std::abs(dy - wall)});
+    return from_face > 0.001f || inside(p);
+  };
+  for (const Eigen::Vector3f& p : ps)
+    if (at_floor(p) && deep(p)) ++(inside(p) ? floor_inside : floor_under_walls);
+  for (const Eigen::Vector3f& p : seen)
+    if (at_floor(p) && deep(p)) ++(inside(p) ? seen_inside : seen_under_walls);
+  EXPECT_GT(floor_under_walls, 100u);
+  EXPECT_EQ(seen_under_walls, 0u) << "of " << floor_under_walls << " samples between the walls and the floor";
+  EXPECT_GE(seen_inside, floor_inside * 99 / 100) << "of " << floor_inside << " on the floor inside";
 }
 
 }  // namespace

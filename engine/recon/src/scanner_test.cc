@@ -535,7 +535,7 @@ TwoPassFigures Measure(const TwoPasses& t, const Mesh& truth) {
   TwoPassFigures m;
   std::vector<Eigen::Vector3f> ts, tn;
   SampleSurface(truth, 0.001, &ts, &tn);
-  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
+  const std::vector<Eigen::Vector3f> outer = OuterSamples(truth, ts, tn);
   m.c1 = OuterWithin2mm(t.r1, t.part_from_depth[0], truth, outer, &m.mean1);
   m.c2 = OuterWithin2mm(t.r2, t.part_from_depth[0], truth, outer, &m.mean2);
   std::vector<Pose> object_from_depth;
@@ -563,7 +563,7 @@ TEST(Scanner, ASecondPassOfThePartTurnedOverIsJoinedAndSeesItsUnderside) {
   // The true outer surface within 2 mm: one pass leaves the underside to a guess, two see it.
   std::vector<Eigen::Vector3f> ts, tn;
   SampleSurface(truth, 0.001, &ts, &tn);
-  const std::vector<Eigen::Vector3f> outer = OuterSamples(ts, tn);
+  const std::vector<Eigen::Vector3f> outer = OuterSamples(truth, ts, tn);
   auto complete = [&](const ScanResult& r, double* mean) {
     return OuterWithin2mm(r, part_from_depth[0], truth, outer, mean);
   };

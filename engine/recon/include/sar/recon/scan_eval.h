@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "sar/assets/mesh.h"
 #include "sar/camera/pinhole.h"
 #include "sar/core/pose.h"
 
@@ -24,11 +25,14 @@ size_t CountSeenThrough(const std::vector<Eigen::Vector3f>& vertices,
                         int votes = 2,
                         std::vector<uint8_t>* which = nullptr);
 
-/// Of a true surface's samples (with outward normals), those a view from outside sees: from 200
-/// directions spread over the sphere, a sample facing the direction is seen when no other lies
-/// more than 1.5 mm in front of it within its 1.5 mm cell across the direction. Its inner faces
-/// (a cavity's walls no opening shows) are left out.
-std::vector<Eigen::Vector3f> OuterSamples(const std::vector<Eigen::Vector3f>& points,
+/// Of a true surface's samples (`points`, with outward normals, on `mesh`), those a view from
+/// outside sees: from 200 directions spread over the sphere, the mesh's triangles drawn into a
+/// 0.2 mm height buffer across the direction, a sample facing it (within 75.5 degrees) is seen
+/// when no face lies in front of it at its pixel (but for 0.15 mm, and its own face's slope over
+/// the pixel). Its inner faces (a cavity's walls no opening shows, the faces where solids of an
+/// assembly meet or lie one inside another) are left out.
+std::vector<Eigen::Vector3f> OuterSamples(const Mesh& mesh,
+                                          const std::vector<Eigen::Vector3f>& points,
                                           const std::vector<Eigen::Vector3f>& normals);
 
 }  // namespace sar::recon
