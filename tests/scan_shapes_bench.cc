@@ -76,7 +76,8 @@ struct Figures {
   Mesh placed;                                  // the mesh in the part's frame
   std::vector<Eigen::Vector3f> through_points;  // the vertices where a view saw through (part frame)
   size_t through_seen = 0;                      //   of them, flagged seen
-  std::vector<size_t> missed_by_distance;       // of `missed`: 2-3 mm from the mesh, 3-5, 5-10, further
+  size_t through_own = 0;  // the same count at the scan's own poses (the poses its free space was carved by)
+  std::vector<size_t> missed_by_distance;  // of `missed`: 2-3 mm from the mesh, 3-5, 5-10, further
 };
 
 }  // namespace
@@ -255,6 +256,15 @@ int main(int argc, char** argv) {
         out->through_points.push_back(positions[i]);
         if (&mesh == &r.mesh && i < r.seen.size()) out->through_seen += r.seen[i];
       }
+      std::vector<Pose> own_poses;
+      std::vector<std::vector<uint16_t>> own_depth;
+      for (size_t k = 0; k < views && k < r.frames.size(); ++k) {
+        if (!r.frames[k].registered) continue;
+        own_poses.push_back(r.frames[k].object_from_depth);
+        own_depth.push_back(depth[k]);
+      }
+      out->through_own =
+          recon::CountSeenThrough(mesh.primitives[0].positions, own_poses, own_depth, dk, 2, 0.005, 2, nullptr);
     };
     auto measure = [&](recon::Scanner& scanner, size_t views, Figures* out, recon::ScanResult* kept) {
       *kept = scanner.Finish();
@@ -390,13 +400,14 @@ int main(int argc, char** argv) {
       for (const auto& q : f->through_points) low = std::min<double>(low, q.z()), high = std::max<double>(high, q.z());
       std::printf(
           "%s: %s pass(es): %zu vertices where two views saw through, %zu of them flagged seen, %.1f-%.1f mm "
-          "above the bench\n",
+          "above the bench; at the scan's own poses %zu\n",
           shape.name.c_str(),
           label,
           f->through_points.size(),
           f->through_seen,
           1000 * low,
-          1000 * high);
+          1000 * high,
+          f->through_own);
       Mesh marked;
       marked.primitives.emplace_back().positions = f->through_points;
       SavePly(work + "/" + shape.name + "_" + label + "_through.ply", marked);
