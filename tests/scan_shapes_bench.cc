@@ -186,18 +186,14 @@ int main(int argc, char** argv) {
     }
     std::vector<Eigen::Vector3f> ts, tn;
     recon::SampleSurface(truth, 0.001, &ts, &tn);
-    const std::vector<Eigen::Vector3f> outer = recon::OuterSamples(truth, ts, tn);
+    std::vector<uint8_t> is_outer;
+    const std::vector<Eigen::Vector3f> outer = recon::OuterSamples(truth, ts, tn, &is_outer);
     {  // which of the truth's samples count as its outer surface, and which not (part frame)
       Mesh kept, left;
       kept.primitives.emplace_back().positions = outer;
-      std::vector<Eigen::Vector3f> sorted = outer;
-      const auto less = [](const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
-        return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-      };
-      std::sort(sorted.begin(), sorted.end(), less);
       auto& rest = left.primitives.emplace_back().positions;
-      for (const Eigen::Vector3f& p : ts)
-        if (!std::binary_search(sorted.begin(), sorted.end(), p, less)) rest.push_back(p);
+      for (size_t i = 0; i < ts.size(); ++i)
+        if (!is_outer[i]) rest.push_back(ts[i]);
       SavePly(work + "/" + shape.name + "_outer.ply", kept);
       SavePly(work + "/" + shape.name + "_inner.ply", left);
     }

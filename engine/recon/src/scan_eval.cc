@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace sar::recon {
 
@@ -44,7 +45,8 @@ size_t CountSeenThrough(const std::vector<Eigen::Vector3f>& vertices,
 
 std::vector<Eigen::Vector3f> OuterSamples(const Mesh& mesh,
                                           const std::vector<Eigen::Vector3f>& points,
-                                          const std::vector<Eigen::Vector3f>& normals) {
+                                          const std::vector<Eigen::Vector3f>& normals,
+                                          std::vector<uint8_t>* which) {
   std::vector<uint8_t> outer(points.size(), 0);
   constexpr int kDirections = 200;
   constexpr float kPixel = 0.0002f, kSlack = 0.00015f;
@@ -111,6 +113,7 @@ std::vector<Eigen::Vector3f> OuterSamples(const Mesh& mesh,
   for (size_t i = 0; i < points.size(); ++i) {
     if (outer[i]) out.push_back(points[i]);
   }
+  if (which) *which = std::move(outer);
   return out;
 }
 

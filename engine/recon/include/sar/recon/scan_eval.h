@@ -30,9 +30,11 @@ size_t CountSeenThrough(const std::vector<Eigen::Vector3f>& vertices,
 /// 0.2 mm height buffer across the direction, a sample facing it (within 75.5 degrees) is seen
 /// when no face lies in front of it at its pixel (but for 0.15 mm, and its own face's slope over
 /// the pixel). Its inner faces (a cavity's walls no opening shows, the faces where solids of an
-/// assembly meet or lie one inside another) are left out.
+/// assembly meet or lie one inside another) are left out. `which`, when given, flags the outer
+/// samples (1).
 std::vector<Eigen::Vector3f> OuterSamples(const Mesh& mesh,
                                           const std::vector<Eigen::Vector3f>& points,
-                                          const std::vector<Eigen::Vector3f>& normals);
+                                          const std::vector<Eigen::Vector3f>& normals,
+                                          std::vector<uint8_t>* which = nullptr);
 
 }  // namespace sar::recon
