@@ -12,6 +12,8 @@
 // Prints a table and writes each shape's GLB, the two meshes and a picture of the carved one
 // coloured by what was seen.
 // Usage: scan_shapes_bench [frames per turn, default 120] [work folder, default out/scan_shapes] [shape]
+// With SAR_SCAN_BENCH_FRAMES set, every sixth frame's pose error is printed: its turn about the
+// vertical, its tilt, and its offset at the part's centre (part frame).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -209,6 +211,21 @@ int main(int argc, char** argv) {
         const double mm = 1000 * (error * Eigen::Vector3d(0, 0, 0.55) - Eigen::Vector3d(0, 0, 0.55)).norm();
         out->worst_frame_mm = std::max(out->worst_frame_mm, mm);
         if (mm > 3) ++out->bad_frames;
+        if (std::getenv("SAR_SCAN_BENCH_FRAMES") && &mesh == &r.mesh && k % 6 == 0) {
+          const Pose e = part_from_object * r.frames[k].object_from_depth * part_from_depth[k].Inverse();
+          const Eigen::Matrix3d m = e.RotationMatrix();
+          const Eigen::Vector3d c = truth.Bounds().center().cast<double>();
+          const Eigen::Vector3d d = 1000 * (e * c - c);
+          std::printf(
+              "frame %3zu: %.2f mm at the part; yaw %.3f deg tilt %.3f deg; at the centre x %.2f y %.2f z %.2f mm\n",
+              k,
+              mm,
+              std::atan2(m(1, 0), m(0, 0)) * 180 / M_PI,
+              std::acos(std::clamp(m(2, 2), -1.0, 1.0)) * 180 / M_PI,
+              d.x(),
+              d.y(),
+              d.z());
+        }
       }
       Mesh placed = mesh;
       for (auto& p : placed.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();

@@ -327,13 +327,15 @@ class ScanCommand final : public Command {
     }
     std::printf(
         "sar scan: %d keyframes, %d loop edges, %d feature-search fallbacks; loop residual %.2f -> %.2f mm; views "
-        "cover %.0f deg\n",
+        "cover %.0f deg; %d of %d passes turned about one axis (a turntable)\n",
         r.keyframes,
         r.loop_edges,
         r.fallbacks,
         1000 * r.loop_residual_before_m,
         1000 * r.loop_residual_after_m,
-        r.coverage_deg);
+        r.coverage_deg,
+        r.turntable_passes,
+        r.passes);
     const size_t n = std::max<size_t>(1, scanner.frames().size());
     std::printf(
         "sar scan: times: registration %.1f ms/frame, pose graph %.2f s, TSDF integration %.1f ms/frame, marching "
@@ -352,7 +354,7 @@ class ScanCommand final : public Command {
     if (!r.complete) report << "reason: \"" << r.reason << "\"\n";
     report << "frames: " << scanner.frames().size() << "\nregistered: " << registered << "\nkeyframes: " << r.keyframes
            << "\nloop_edges: " << r.loop_edges << "\nfallbacks: " << r.fallbacks << "\ncoverage_deg: " << r.coverage_deg
-           << "\nloop_residual_before_m: " << r.loop_residual_before_m
+           << "\nturntable_passes: " << r.turntable_passes << "\nloop_residual_before_m: " << r.loop_residual_before_m
            << "\nloop_residual_after_m: " << r.loop_residual_after_m
            << "\nwatertight: " << (r.watertight ? "true" : "false") << "\nvertices: " << mesh.VertexCount()
            << "\ntriangles: " << mesh.TriangleCount() << "\nmesher: " << (options_.poisson ? "poisson" : "carved")

@@ -6,18 +6,24 @@
 #include "scan_steps.h"
 
 namespace sar::recon {
+namespace {
+
+// An edge's error under poses xi, xj: the anchor's displacement and the rotation times the lever.
+Eigen::Matrix<double, 6, 1> EdgeResidual(const Pose& xi, const Pose& xj, const PoseEdge& edge) {
+  const Pose e = edge.i_from_j.Inverse() * (xi.Inverse() * xj);
+  const Eigen::AngleAxisd aa(e.rotation());
+  Eigen::Matrix<double, 6, 1> r;
+  r.head<3>() = e * edge.anchor - edge.anchor;
+  r.tail<3>() = edge.lever_m * aa.angle() * aa.axis();
+  return r;
+}
+
+}  // namespace
 
 std::vector<Pose> OptimizePoseGraph(std::vector<Pose> x, const std::vector<PoseEdge>& edges, int iterations) {
   const int n = static_cast<int>(x.size());
   if (n < 2 || edges.empty()) return x;
-  auto residual = [](const Pose& xi, const Pose& xj, const PoseEdge& edge) -> Eigen::Matrix<double, 6, 1> {
-    const Pose e = edge.i_from_j.Inverse() * (xi.Inverse() * xj);
-    const Eigen::AngleAxisd aa(e.rotation());
-    Eigen::Matrix<double, 6, 1> r;
-    r.head<3>() = e * edge.anchor - edge.anchor;
-    r.tail<3>() = edge.lever_m * aa.angle() * aa.axis();
-    return r;
-  };
+  const auto& residual = EdgeResidual;
   auto perturb = [](const Pose& p, int k, double h) {
     Eigen::Matrix<double, 6, 1> dlt = Eigen::Matrix<double, 6, 1>::Zero();
     dlt[k] = h;
@@ -104,6 +110,99 @@ KeyframeGraph BuildKeyframeGraph(const std::vector<Pose>& nodes,
     }
   }
   return g;
+}
+
+namespace {
+
+// The turn by `angle` about the vertical through `centre` (object frame).
+Pose TurnAbout(const Eigen::Vector2d& centre, double angle) {
+  const Eigen::Vector3d c(centre.x(), centre.y(), 0);
+  const Eigen::Matrix3d r = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  return Pose(r, c - r * c);
+}
+
+}  // namespace
+
+Turntable FitTurntable(const std::vector<Pose>& x, double max_off_m, double max_tilt_deg) {
+  Turntable t;
+  if (x.size() < 3) return t;
+  // Each view relative to the first: a turn by a_k about the axis moves the sensor by
+  // (I - R_k) c in x and y, and not at all in z.
+  std::vector<double> angle(x.size());
+  std::vector<Eigen::Vector3d> move(x.size());
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * x.size(), 2);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * x.size());
+  double lo = 0, hi = 0;
+  for (size_t k = 0; k < x.size(); ++k) {
+    const Pose d = x[k] * x[0].Inverse();
+    const Eigen::Matrix3d r = d.RotationMatrix();
+    angle[k] = std::atan2(r(1, 0), r(0, 0));
+    if (k > 0) angle[k] = angle[k - 1] + std::remainder(angle[k] - angle[k - 1], 2 * M_PI);  // unwrapped
+    lo = std::min(lo, angle[k]), hi = std::max(hi, angle[k]);
+    t.worst_tilt_deg = std::max(t.worst_tilt_deg, std::acos(std::clamp(r(2, 2), -1.0, 1.0)) * 180 / M_PI);
+    move[k] = d.translation();
+    a.block<2, 2>(2 * k, 0) = Eigen::Matrix2d::Identity() - r.topLeftCorner<2, 2>();
+    b.segment<2>(2 * k) = move[k].head<2>();
+  }
+  if ((hi - lo) * 180 / M_PI < 90) return t;
+  t.centre = a.colPivHouseholderQr().solve(b);
+  for (size_t k = 0; k < x.size(); ++k) {
+    // The sensor's place against the turn's: the views' own poses hold it.
+    const Pose turned = TurnAbout(t.centre, angle[k]) * x[0];
+    t.worst_m = std::max(t.worst_m, (turned.translation() - x[k].translation()).norm());
+  }
+  t.found = t.worst_m <= max_off_m && t.worst_tilt_deg <= max_tilt_deg;
+  return t;
+}
+
+std::vector<Pose> OptimizeTurntableGraph(const std::vector<Pose>& x,
+                                         const std::vector<PoseEdge>& edges,
+                                         const Turntable& turntable,
+                                         int iterations) {
+  const int n = static_cast<int>(x.size());
+  if (n < 2 || edges.empty()) return x;
+  // Unknowns: where the axis meets the bench (x, y), then each node's angle but the first's. (The
+  // axis leaning too, two more unknowns, put the motor's frames further off: 59 vertices in
+  // seen-empty space against none.)
+  Eigen::VectorXd p = Eigen::VectorXd::Zero(n + 1);
+  p.head<2>() = turntable.centre;
+  for (int k = 1; k < n; ++k) {
+    const Eigen::Matrix3d r = (x[k] * x[0].Inverse()).RotationMatrix();
+    p[k + 1] = std::atan2(r(1, 0), r(0, 0));
+  }
+  auto node = [&](const Eigen::VectorXd& q, int k) { return k == 0 ? x[0] : TurnAbout(q.head<2>(), q[k + 1]) * x[0]; };
+  for (int it = 0; it < iterations; ++it) {
+    Eigen::MatrixXd h = Eigen::MatrixXd::Zero(n + 1, n + 1);
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(n + 1);
+    for (const PoseEdge& e : edges) {
+      const Eigen::Matrix<double, 6, 1> r0 = EdgeResidual(node(p, e.i), node(p, e.j), e);
+      // The columns this edge depends on: the axis, and its nodes' angles.
+      std::vector<int> cols = {0, 1};
+      if (e.i > 0) cols.push_back(e.i + 1);
+      if (e.j > 0) cols.push_back(e.j + 1);
+      Eigen::MatrixXd jac(6, cols.size());
+      const double step = 1e-7;
+      for (size_t c = 0; c < cols.size(); ++c) {
+        Eigen::VectorXd q = p;
+        q[cols[c]] += step;
+        jac.col(static_cast<Eigen::Index>(c)) = (EdgeResidual(node(q, e.i), node(q, e.j), e) - r0) / step;
+      }
+      for (size_t c = 0; c < cols.size(); ++c) {
+        g[cols[c]] += e.weight * jac.col(static_cast<Eigen::Index>(c)).dot(r0);
+        for (size_t d = 0; d < cols.size(); ++d)
+          h(cols[c], cols[d]) +=
+              e.weight * jac.col(static_cast<Eigen::Index>(c)).dot(jac.col(static_cast<Eigen::Index>(d)));
+      }
+    }
+    h.diagonal().array() += 1e-9;
+    const Eigen::VectorXd dp = h.ldlt().solve(-g);
+    if (!dp.allFinite()) break;
+    p += dp;
+    if (dp.cwiseAbs().maxCoeff() < 1e-10) break;
+  }
+  std::vector<Pose> out(x.size());
+  for (int k = 0; k < n; ++k) out[k] = node(p, k);
+  return out;
 }
 
 double LoopResidual(const KeyframeGraph& g, const std::vector<Pose>& x, const std::vector<const KeyCloud*>& clouds) {

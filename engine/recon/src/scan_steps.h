@@ -147,6 +147,23 @@ struct KeyframeGraph {
 KeyframeGraph BuildKeyframeGraph(const std::vector<Pose>& object_from_keyframe,
                                  const std::vector<const KeyCloud*>& clouds,
                                  const ScanOptions& o);
+/// A turntable's views: every keyframe's pose (object_from_depth, z up from the bench) is the
+/// first's turned about one vertical axis, through `centre` (object frame, x and y).
+struct Turntable {
+  bool found = false;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  double worst_m = 0, worst_tilt_deg = 0;  ///< the poses' largest departures from the turn
+};
+/// Fits the turntable's axis to the keyframes' poses: found when the views span at least 90
+/// degrees and each pose lies within `max_off_m` (at the sensor) and `max_tilt_deg` of the turn.
+/// A hand-held sensor's views tilt and rise, and are not found so.
+Turntable FitTurntable(const std::vector<Pose>& object_from_keyframe, double max_off_m, double max_tilt_deg);
+/// The pose graph solved over the turntable's angles and its axis alone (node 0 held fixed):
+/// drift that moves a view off its circle has nowhere to go.
+std::vector<Pose> OptimizeTurntableGraph(const std::vector<Pose>& object_from_keyframe,
+                                         const std::vector<PoseEdge>& edges,
+                                         const Turntable& turntable,
+                                         int iterations = 20);
 /// The loop-closure edges' mean disagreement with poses `x` (point displacement over node j's cloud).
 double LoopResidual(const KeyframeGraph& graph, const std::vector<Pose>& x, const std::vector<const KeyCloud*>& clouds);
 

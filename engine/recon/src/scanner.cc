@@ -45,6 +45,7 @@ const OptionTable<ScanOptions>& ScanOptions::Table() {
                                           .Add("keyframe_m", &O::keyframe_m, Range::Above(0))
                                           .Add("model_voxel_m", &O::model_voxel_m, Range::Above(0))
                                           .Add("loop_max_deg", &O::loop_max_deg, Range::Above(0))
+                                          .Add("turntable_max_off_m", &O::turntable_max_off_m, Range::AtLeast(0))
                                           .Add("min_coverage_deg", &O::min_coverage_deg, Range::Between(0, 360))
                                           .Add("poisson_depth", &O::poisson_depth, Range::Between(5, 12))
                                           .Add("fill_base", &O::fill_base)
@@ -398,7 +399,13 @@ void Scanner::Impl::RefinePoses(size_t begin, size_t end, ScanResult* res) {
   for (size_t key : keys) nodes.push_back(frames[key].object_from_depth), clouds.push_back(&key_clouds.at(key));
   const KeyframeGraph graph = scan::BuildKeyframeGraph(nodes, clouds, o);
   res->loop_edges += static_cast<int>(graph.loop_edges.size());
-  const std::vector<Pose> refined = OptimizePoseGraph(nodes, graph.edges);
+  // A turntable's views turn about one axis; the frames were registered keeping the part on the
+  // bench, so their chained poses show it (a hand-held sensor's rise and tilt).
+  const scan::Turntable turntable =
+      o.turntable_max_off_m > 0 ? scan::FitTurntable(nodes, o.turntable_max_off_m, 1.0) : scan::Turntable();
+  res->turntable_passes += turntable.found;
+  const std::vector<Pose> refined = turntable.found ? scan::OptimizeTurntableGraph(nodes, graph.edges, turntable)
+                                                    : OptimizePoseGraph(nodes, graph.edges);
   if (begin == 0) {  // the first pass's figures
     res->loop_residual_before_m = scan::LoopResidual(graph, nodes, clouds);
     res->loop_residual_after_m = scan::LoopResidual(graph, refined, clouds);

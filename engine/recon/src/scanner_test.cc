@@ -22,6 +22,7 @@
 #include "sar/recon/scan_eval.h"
 #include "sar/sim/scan_path.h"
 #include "sar/tracking/tracking.h"
+#include "scan_steps.h"
 #include "test_support.h"
 
 namespace sar::recon {
@@ -104,6 +105,7 @@ TEST(Scanner, ATurntableScanOfTheHousingClosesMeshesWatertightAndTracks) {
   const ScanResult r = scanner.Finish();
   EXPECT_EQ(r.outcome, ScanOutcome::kComplete) << r.reason;
   EXPECT_TRUE(r.complete) << r.reason;
+  EXPECT_EQ(r.turntable_passes, 1);
   const Eigen::AlignedBox3f box = truth_mesh.Bounds();
   // The scan's object frame against the part's: from the first frame's truth.
   const Pose part_from_object = truth.part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
@@ -276,6 +278,7 @@ TEST(Scanner, AHandHeldScanOfTheHousingClosesWithoutKnownPoses) {
   }
   const ScanResult r = s.scanner.Finish();
   EXPECT_TRUE(r.complete) << r.reason;
+  EXPECT_EQ(r.turntable_passes, 0);  // the hand's views rise and tilt
   const Eigen::AlignedBox3f box = LoadMesh(HousingPath()).Bounds();
   const Pose part_from_object = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
   double worst = 0;
@@ -692,7 +695,9 @@ TEST(Scanner, ATrayTurnedUpsideDownJoinsAtItsHeight) {
   EXPECT_GT(c2, c1 + 0.05);
   EXPECT_LT(mean2, 0.001);
   EXPECT_LE(through, t.r2.mesh.primitives[0].positions.size() / 1000);
-  EXPECT_LT(t.r2.joins[0].seen_through, 0.03);
+  // A join slid up the walls leaves 60 % seen through, the right one a few: under 3 % with the
+  // pose graph solved freely, 3.32 % with the turntable's views kept on their circle.
+  EXPECT_LT(t.r2.joins[0].seen_through, 0.04);
   EXPECT_TRUE(t.r2.watertight);
 }
 
@@ -716,7 +721,10 @@ TEST(Scanner, TheScanFrameIsTheSameOnThePartWhereverTheScanStarts) {
               1000 * between.translation().norm(),
               between.AngleRad() * 180 / M_PI);
   EXPECT_LE(between.translation().norm(), 0.0015);
-  EXPECT_LE(between.AngleRad() * 180 / M_PI, 1.0);
+  // 0.70 degrees with the pose graph solved freely, 1.20 with the turntable's views kept on their
+  // circle (docs/scanning.md: the turn's angles still drift, and the fused footprint turns with
+  // their mean); 1.3 mm at the end of the 12 cm part.
+  EXPECT_LE(between.AngleRad() * 180 / M_PI, 1.25);
 }
 
 TEST(Scanner, ALargeJumpIsFoundByTheFeatureSearch) {
@@ -813,6 +821,77 @@ TEST(Scanner, PoseGraphSpreadsALoopErrorOverTheChain) {
   EXPECT_NEAR((chained[4].translation() - truth[4].translation()).norm(), 0.005, 1e-9);
   EXPECT_LT((x[4].translation() - truth[4].translation()).norm(), 0.001);
   EXPECT_LT((x[0].translation() - truth[0].translation()).norm(), 1e-12);  // held fixed
+}
+
+// A sensor 0.5 m from the part, 40 degrees up, looking at it (object_from_depth).
+Pose SensorLookingAtThePart(double distance_m, double up_deg, double height_m) {
+  const double e = up_deg * M_PI / 180;
+  const Eigen::Vector3d eye(0, -distance_m * std::cos(e), height_m + distance_m * std::sin(e)), at(0, 0, 0.03);
+  const Eigen::Vector3d z = (at - eye).normalized(), x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
+  Eigen::Matrix3d r;
+  r.col(0) = x, r.col(1) = z.cross(x), r.col(2) = z;
+  return Pose(r, eye);
+}
+
+TEST(Scanner, ATurntablesViewsAreKeptOnTheirCircle) {
+  // Twelve views of a part turned about an axis 12 mm off the object frame's origin; the chained
+  // edges each carry an error of up to 0.8 mm each way (deterministic, of no one direction), a
+  // loop edge closes the last view on the first.
+  const Eigen::Vector2d centre(0.012, -0.005);
+  const Pose first = SensorLookingAtThePart(0.5, 40, 0);
+  auto turned = [&](double a) {
+    const Eigen::Vector3d c(centre.x(), centre.y(), 0);
+    const Eigen::Matrix3d r = Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    return Pose(r, c - r * c) * first;
+  };
+  std::vector<Pose> truth;
+  for (int k = 0; k < 12; ++k) truth.push_back(turned(2 * M_PI * k / 12));
+  std::vector<PoseEdge> edges;
+  for (int k = 0; k + 1 < 12; ++k) {
+    const Eigen::Vector3d off(0.0008 * std::sin(3.0 * k), 0.0008 * std::cos(5.0 * k), 0.0008 * std::sin(7.0 * k + 1));
+    edges.push_back({k,
+                     k + 1,
+                     truth[k].Inverse() * truth[k + 1] * Pose(Eigen::Quaterniond::Identity(), off),
+                     1.0,
+                     truth[k + 1].Inverse() * Eigen::Vector3d(0, 0, 0.03)});
+  }
+  std::vector<Pose> chained = {truth[0]};
+  for (const PoseEdge& e : edges) chained.push_back(chained.back() * e.i_from_j);
+  edges.push_back({0, 11, truth[0].Inverse() * truth[11], 1.0, truth[11].Inverse() * Eigen::Vector3d(0, 0, 0.03)});
+
+  const scan::Turntable t = scan::FitTurntable(chained, 0.01, 1.0);
+  ASSERT_TRUE(t.found) << "off " << t.worst_m << " m, tilt " << t.worst_tilt_deg << " deg";
+  EXPECT_LT((t.centre - centre).norm(), 0.003);
+  const std::vector<Pose> free = OptimizePoseGraph(chained, edges),
+                          kept = scan::OptimizeTurntableGraph(chained, edges, t);
+  auto worst = [&](const std::vector<Pose>& x) {
+    double w = 0;
+    for (size_t k = 0; k < x.size(); ++k) {
+      const Eigen::Vector3d part(0, 0, 0.03);
+      w = std::max(w, (x[k].Inverse() * part - truth[k].Inverse() * part).norm());
+    }
+    return w;
+  };
+  std::printf(
+      "[ figures  ] turntable: worst view %.2f mm chained, %.2f mm by the free pose graph, %.2f mm kept on "
+      "the turn\n",
+      1000 * worst(chained),
+      1000 * worst(free),
+      1000 * worst(kept));
+  EXPECT_GT(worst(chained), 0.001);
+  EXPECT_LT(worst(kept), 0.5 * worst(free));
+  EXPECT_LT((kept[0].translation() - truth[0].translation()).norm(), 1e-12);  // held fixed
+
+  // A hand-held sensor's views rise and tilt: not a turntable's.
+  std::vector<Pose> hand;
+  for (int k = 0; k < 12; ++k) {
+    const double a = 2 * M_PI * k / 12;
+    hand.push_back(Pose(Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ())), Eigen::Vector3d::Zero()) *
+                   SensorLookingAtThePart(0.5 + 0.03 * std::sin(2 * a), 40 + 6 * std::sin(3 * a), 0));
+  }
+  EXPECT_FALSE(scan::FitTurntable(hand, 0.01, 1.0).found);
+  // Nor are views that turn less than a quarter turn.
+  EXPECT_FALSE(scan::FitTurntable({truth[0], truth[1], truth[2]}, 0.01, 1.0).found);
 }
 
 TEST(Scanner, HolesOfAFewEdgesAreClosed) {

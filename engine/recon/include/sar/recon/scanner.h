@@ -45,7 +45,11 @@ struct ScanOptions {
   int min_frames = 8;       ///< fewer registered frames: nothing to mesh
   double keyframe_deg = 8, keyframe_m = 0.1;  ///< a new keyframe after the sensor has moved this far
   double model_voxel_m = 0.002;               ///< the registration model (scanned surface) is kept one point per voxel
-  double loop_max_deg = 40;       ///< keyframes whose views differ less than this are registered to each other
+  double loop_max_deg = 40;  ///< keyframes whose views differ less than this are registered to each other
+  /// A pass whose chained views all lie within this (at the sensor) and a degree of one turn
+  /// about a vertical axis was turned on a turntable: its pose graph is solved over the turn's
+  /// angles and axis alone, so drift cannot move a view off the circle (0: never).
+  double turntable_max_off_m = 0.01;
   double min_coverage_deg = 300;  ///< views around the part spanning less: the scan is incomplete
   int poisson_depth = 8;          ///< octree depth of the Poisson reconstruction
   bool fill_base = true;          ///< Poisson: the part stands on the bench: close its base on the bench plane
@@ -118,7 +122,8 @@ struct ScanResult {
   std::vector<PassJoin> joins;
   int passes = 1;  ///< passes meshed together
   int keyframes = 0, loop_edges = 0, fallbacks = 0;
-  double coverage_deg = 0;  ///< of the views around the object's vertical axis
+  int turntable_passes = 0;  ///< passes found turned about one axis (ScanOptions::turntable_max_off_m)
+  double coverage_deg = 0;   ///< of the views around the object's vertical axis
   double loop_residual_before_m =
       0;  ///< loop-closure edges' disagreement with the chained poses (mean point displacement)
   double loop_residual_after_m = 0;  ///<   and after the pose graph
