@@ -129,7 +129,6 @@ Turntable FitTurntable(const std::vector<Pose>& x, double max_off_m, double max_
   // Each view relative to the first: a turn by a_k about the axis moves the sensor by
   // (I - R_k) c in x and y, and not at all in z.
   std::vector<double> angle(x.size());
-  std::vector<Eigen::Vector3d> move(x.size());
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * x.size(), 2);
   Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * x.size());
   double lo = 0, hi = 0;
@@ -140,9 +139,8 @@ Turntable FitTurntable(const std::vector<Pose>& x, double max_off_m, double max_
     if (k > 0) angle[k] = angle[k - 1] + std::remainder(angle[k] - angle[k - 1], 2 * M_PI);  // unwrapped
     lo = std::min(lo, angle[k]), hi = std::max(hi, angle[k]);
     t.worst_tilt_deg = std::max(t.worst_tilt_deg, std::acos(std::clamp(r(2, 2), -1.0, 1.0)) * 180 / M_PI);
-    move[k] = d.translation();
     a.block<2, 2>(2 * k, 0) = Eigen::Matrix2d::Identity() - r.topLeftCorner<2, 2>();
-    b.segment<2>(2 * k) = move[k].head<2>();
+    b.segment<2>(2 * k) = d.translation().head<2>();
   }
   if ((hi - lo) * 180 / M_PI < 90) return t;
   t.centre = a.colPivHouseholderQr().solve(b);
@@ -162,8 +160,7 @@ std::vector<Pose> OptimizeTurntableGraph(const std::vector<Pose>& x,
   const int n = static_cast<int>(x.size());
   if (n < 2 || edges.empty()) return x;
   // Unknowns: where the axis meets the bench (x, y), then each node's angle but the first's. (The
-  // axis leaning too, two more unknowns, put the motor's frames further off: 59 vertices in
-  // seen-empty space against none.)
+  // axis leaning too, two more unknowns, did worse on the shapes bench: docs/scanning.md.)
   Eigen::VectorXd p = Eigen::VectorXd::Zero(n + 1);
   p.head<2>() = turntable.centre;
   for (int k = 1; k < n; ++k) {
