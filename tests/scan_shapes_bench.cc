@@ -296,6 +296,11 @@ int main(int argc, char** argv) {
       missed.primitives.emplace_back().positions = f2.missed;
       SavePly(work + "/" + shape.name + "_two_missed.ply", missed);
       SavePly(work + "/" + shape.name + "_two_placed.ply", f2.placed);
+      Mesh seen_placed;
+      auto& sp = seen_placed.primitives.emplace_back().positions;
+      for (size_t i = 0; i < r2.seen.size() && i < f2.placed.primitives[0].positions.size(); ++i)
+        if (r2.seen[i]) sp.push_back(f2.placed.primitives[0].positions[i]);
+      SavePly(work + "/" + shape.name + "_two_placed_seen.ply", seen_placed);
     }
     // The peer: Open3D's screened Poisson on the same fused points (the one-pass carved scan's
     // surface, in its frame), trimmed where its density is low, as Open3D's documentation does.
@@ -426,6 +431,52 @@ int main(int argc, char** argv) {
       SavePly(work + "/" + shape.name + "_" + label + "_through.ply", marked);
     }
     if (ok_2) {
+      // Whether the sensor read a sample at all: some frame's corrected reading at its pixel or one
+      // of the 8 round it lies within 2 mm of it along the ray (the twin's poses). What no frame
+      // read, a mesh can only cover by its guess.
+      const auto frames_reading = [&](const Eigen::Vector3f& p) {
+        int n = 0;
+        for (size_t k = 0; k < depth.size(); ++k) {
+          const Eigen::Vector3d q = part_from_depth[k].Inverse() * p.cast<double>();
+          if (q.z() <= 0) continue;
+          const Eigen::Vector2d px = dk.Project(q);
+          const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
+          bool hit = false;
+          for (int dv = -1; dv <= 1; ++dv)
+            for (int du = -1; du <= 1; ++du) {
+              if (u + du < 0 || v + dv < 0 || u + du >= dk.width || v + dv >= dk.height) continue;
+              const uint16_t mm = depth[k][static_cast<size_t>(v + dv) * dk.width + u + du];
+              hit = hit || (mm > 0 && std::abs(mm * 0.001 - q.z()) < 0.002);
+            }
+          n += hit;
+        }
+        return n;
+      };
+      size_t missed_read = 0, missed_read_3 = 0, outer_read = 0;
+      Mesh read_missed;
+      auto& read_points = read_missed.primitives.emplace_back().positions;
+      for (const auto& p : f2.missed) {
+        const int n = frames_reading(p);
+        missed_read += n > 0, missed_read_3 += n >= 3;
+        if (n > 0) read_points.push_back(p);
+      }
+      SavePly(work + "/" + shape.name + "_two_missed_read.ply", read_missed);
+      Mesh unread;
+      auto& unread_points = unread.primitives.emplace_back().positions;
+      for (const auto& p : outer) {
+        const bool r = frames_reading(p) > 0;
+        outer_read += r;
+        if (!r) unread_points.push_back(p);
+      }
+      SavePly(work + "/" + shape.name + "_two_unread.ply", unread);
+      std::printf(
+          "%s: of the outer samples the sensor read %zu (%.1f %%) in some frame within 2 mm; of the missed %zu "
+          "(%zu in 3 frames or more)\n",
+          shape.name.c_str(),
+          outer_read,
+          100.0 * outer_read / outer.size(),
+          missed_read,
+          missed_read_3);
       const std::vector<size_t>& m = f2.missed_by_distance;
       std::printf(
           "%s: two passes miss %zu of %zu outer samples: %zu 2-3 mm from the mesh, %zu 3-5 mm, %zu 5-10 mm, %zu "
