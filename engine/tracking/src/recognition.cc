@@ -216,12 +216,13 @@ bool Whole(const Fit& f) {
 }
 
 // Whether a fit could be the part: sure enough, few readings beside it that it does not explain,
-// and not seen through. (Whether it stands on something is the recognizer's to say.)
+// not seen through, and its readings close to it. (Whether it stands on something is the recognizer's to say.)
 bool Takeable(const Fit& f, const RecognitionOptions& o) {
   // A whole fit may be less sure: a thin part (a bracket on its side) gives few readings of its
   // plates' edges.
   return f.part >= 0 && f.confidence >= (Whole(f) ? o.min_whole_confidence : o.min_confidence) &&
-         f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count) && f.through <= o.max_seen_through;
+         f.beside <= std::max(o.min_object_points / 2.0, o.max_beside * f.count) && f.through <= o.max_seen_through &&
+         f.report.rmse_m <= o.max_rmse_m;
 }
 
 // How good a fit is for the choice between a part's fits: one that could be taken before one that

@@ -100,6 +100,10 @@ struct RecognitionOptions {
   /// read where its rim would be).
   double seen_through_m = 0.008;
   double max_seen_through = 0.05;
+  /// A fit whose readings lie further from it than this (the RMSE of its inliers) is not the part:
+  /// right fits on the twin have 1.2-2.4 mm (the bearing 1.2-1.5, the housing 2.3), the bearing
+  /// fitted into a bolt's head or a bracket's gusset 2.7.
+  double max_rmse_m = 0.0025;
   registration::AlignOptions search;
   registration::IcpOptions refine;
   RecognitionOptions();
