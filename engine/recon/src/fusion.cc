@@ -440,10 +440,59 @@ CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, co
   });
   for (int z = 0; z < n.z(); ++z) out.empty_voxels += tally[2 * z], out.unseen_voxels += tally[2 * z + 1];
   // Under the cut, down to the support: the field as it is at the cut (the part stands on the
-  // support where its section there is solid), marked unseen.
-  for (int z = 1; z < cut; ++z) {
-    for (int y = 1; y + 1 < n.y(); ++y) {
-      for (int x = 1; x + 1 < n.x(); ++x) field[index(x, y, z)] = field[index(x, y, cut)];
+  // support where its section there is solid), marked unseen. Where the cut's section is empty
+  // but the views read a surface above the support and under the cut (a tray's floor thinner
+  // than the cut: the median of the readings in the column, by the views from above the
+  // support, lies more than kFloor above it), the part is solid up to that surface, and that
+  // surface is seen.
+  const float support_m = static_cast<float>(co.support_z_m), cut_m = voxel * static_cast<float>(lo.z() + cut);
+  constexpr float kBin = 0.0005f, kFloor = 0.0015f;
+  const int bins = static_cast<int>(std::ceil((cut_m - support_m) / kBin)) + 4;  // 2 mm under the support too
+  std::vector<uint16_t> heights(static_cast<size_t>(n.x()) * n.y() * bins, 0);
+  for (const DepthView& view : views) {
+    const Eigen::Matrix3f r = view.object_from_depth.RotationMatrix().cast<float>();
+    const Eigen::Vector3f t = view.object_from_depth.translation().cast<float>();
+    if (t.z() <= support_m) continue;  // a view of another pass, from under this support
+    for (size_t i = 0; i < view.depth_mm->size() && i < m.rays.size(); i += 2) {
+      const uint16_t mm = (*view.depth_mm)[i];
+      if (mm == 0 || m.rays[i].z() == 0) continue;
+      const Eigen::Vector3f p = r * (m.rays[i] * (mm * 0.001f)) + t;
+      const int bin = static_cast<int>(std::floor((p.z() - support_m) / kBin)) + 4;
+      if (bin < 0 || bin >= bins) continue;
+      const int x = static_cast<int>(std::floor(p.x() / voxel)) - lo.x(),
+                y = static_cast<int>(std::floor(p.y() / voxel)) - lo.y();
+      if (x < 1 || y < 1 || x + 1 >= n.x() || y + 1 >= n.y()) continue;
+      uint16_t& c = heights[(static_cast<size_t>(y) * n.x() + x) * bins + bin];
+      c = static_cast<uint16_t>(std::min(65535, c + 1));
+    }
+  }
+  const float trunc = static_cast<float>(m.o.truncation_m);
+  for (int y = 1; y + 1 < n.y(); ++y) {
+    for (int x = 1; x + 1 < n.x(); ++x) {
+      float floor_m = -1;
+      if (field[index(x, y, cut)] >= 0) {
+        const uint16_t* h = &heights[(static_cast<size_t>(y) * n.x() + x) * bins];
+        int total = 0;
+        for (int b = 0; b < bins; ++b) total += h[b];
+        for (int b = 0, below = 0; b < bins && total > 0; ++b) {
+          below += h[b];
+          if (2 * below >= total) {
+            const float median = support_m + (static_cast<float>(b - 4) + 0.5f) * kBin;
+            if (median > support_m + kFloor) floor_m = median;
+            break;
+          }
+        }
+      }
+      for (int z = 1; z < cut; ++z) {
+        if (floor_m < 0) {
+          field[index(x, y, z)] = field[index(x, y, cut)];
+          continue;
+        }
+        // The floor's top was read: the voxels round it are seen (what lies under it is not).
+        const float zc = centre(x, y, z).z();
+        field[index(x, y, z)] = std::clamp((zc - floor_m) / trunc, -1.0f, 1.0f);
+        observed[index(x, y, z)] = zc > floor_m - voxel;
+      }
     }
   }
 

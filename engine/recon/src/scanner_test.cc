@@ -532,8 +532,24 @@ double WorstFrame(const ScanResult& r, const std::vector<Pose>& part_from_depth,
 // two-pass mesh where a frame saw through (3 x 3 pixels, true poses).
 struct TwoPassFigures {
   double c1 = 0, c2 = 0, mean1 = 0, mean2 = 0;
+  double under1 = 0, under2 = 0;  ///< of each mesh's vertices on the part's underside (1.5 mm), the share seen
   size_t through = 0;
 };
+
+// Of a scan's mesh vertices that lie on the part's underside as it stood in the first pass
+// (within 1.5 mm of the truth's lowest point, placed by the first frame's truth), the share seen.
+double UndersideSeen(const ScanResult& r, const Pose& part_from_depth0, const Mesh& truth) {
+  const Pose to_part = part_from_depth0 * r.frames[0].object_from_depth.Inverse();
+  const float low = truth.Bounds().min().z();
+  size_t under = 0, seen = 0;
+  const auto& positions = r.mesh.primitives[0].positions;
+  for (size_t i = 0; i < positions.size() && i < r.seen.size(); ++i) {
+    if ((to_part * positions[i].cast<double>()).z() > low + 0.0015) continue;
+    ++under;
+    seen += r.seen[i];
+  }
+  return under ? static_cast<double>(seen) / static_cast<double>(under) : 0;
+}
 TwoPassFigures Measure(const TwoPasses& t, const Mesh& truth) {
   TwoPassFigures m;
   std::vector<Eigen::Vector3f> ts, tn;
@@ -541,6 +557,8 @@ TwoPassFigures Measure(const TwoPasses& t, const Mesh& truth) {
   const std::vector<Eigen::Vector3f> outer = OuterSamples(truth, ts, tn);
   m.c1 = OuterWithin2mm(t.r1, t.part_from_depth[0], truth, outer, &m.mean1);
   m.c2 = OuterWithin2mm(t.r2, t.part_from_depth[0], truth, outer, &m.mean2);
+  m.under1 = UndersideSeen(t.r1, t.part_from_depth[0], truth);
+  m.under2 = UndersideSeen(t.r2, t.part_from_depth[0], truth);
   std::vector<Pose> object_from_depth;
   for (const ScanFrame& f : t.r2.frames) object_from_depth.push_back(f.object_from_depth);
   m.through =
@@ -680,19 +698,23 @@ TEST(Scanner, ATrayTurnedUpsideDownJoinsAtItsHeight) {
   const size_t through = m.through;
   std::printf(
       "[ figures  ] tray, two passes: %.2f %% seen through by the other pass (of %d fits), %.0f %% overlap; "
-      "outer surface within 2 mm %.1f %% (one pass %.1f %%); mesh to truth mean %.2f mm (one pass %.2f); %zu "
-      "where a frame saw through; watertight %d\n",
+      "outer surface within 2 mm %.1f %% (one pass %.1f %%); its underside seen %.0f %% (one pass %.0f %%); mesh to "
+      "truth mean %.2f mm (one pass %.2f); %zu where a frame saw through; watertight %d\n",
       100 * t.r2.joins[0].seen_through,
       t.r2.joins[0].fits,
       100 * t.r2.joins[0].overlap,
       100 * c2,
       100 * c1,
+      100 * m.under2,
+      100 * m.under1,
       1000 * mean2,
       1000 * mean1,
       through,
       t.r2.watertight);
   EXPECT_GE(c2, 0.95);
-  EXPECT_GT(c2, c1 + 0.05);
+  // One pass closes the floor's underside by its rule (a guess, but where the truth is: it covers
+  // 99.6 % within 2 mm), so the second pass shows in what is seen: the underside.
+  EXPECT_GT(m.under2, m.under1 + 0.5);
   EXPECT_LT(mean2, 0.001);
   EXPECT_LE(through, t.r2.mesh.primitives[0].positions.size() / 1000);
   // A join slid up the walls leaves 60 % seen through, the right one a few: under 3 % with the
