@@ -80,6 +80,7 @@ struct Figures {
   size_t through_seen = 0;                      //   of them, flagged seen
   size_t through_own = 0;  // the same count at the scan's own poses (the poses its free space was carved by)
   std::vector<size_t> missed_by_distance;  // of `missed`: 2-3 mm from the mesh, 3-5, 5-10, further
+  std::vector<size_t> missed_index;        // of `missed`: each one's index in the outer samples
 };
 
 }  // namespace
@@ -235,11 +236,13 @@ int main(int argc, char** argv) {
       out->mean = Mean(d), out->p95 = Percentile(d, 0.95);
       const std::vector<double> back = recon::DistancesToMesh(outer, placed);
       out->missed.clear();
+      out->missed_index.clear();
       out->placed = placed;
       out->missed_by_distance.assign(4, 0);
       for (size_t i = 0; i < back.size(); ++i) {
         if (back[i] <= 0.002) continue;
         out->missed.push_back(outer[i]);
+        out->missed_index.push_back(i);
         ++out->missed_by_distance[back[i] < 0.003 ? 0 : back[i] < 0.005 ? 1 : back[i] < 0.01 ? 2 : 3];
       }
       out->complete =
@@ -434,10 +437,12 @@ int main(int argc, char** argv) {
       // Whether the sensor read a sample at all: some frame's corrected reading at its pixel or one
       // of the 8 round it lies within 2 mm of it along the ray (the twin's poses). What no frame
       // read, a mesh can only cover by its guess.
+      std::vector<Pose> depth_from_part(part_from_depth.size());
+      for (size_t k = 0; k < part_from_depth.size(); ++k) depth_from_part[k] = part_from_depth[k].Inverse();
       const auto frames_reading = [&](const Eigen::Vector3f& p) {
         int n = 0;
         for (size_t k = 0; k < depth.size(); ++k) {
-          const Eigen::Vector3d q = part_from_depth[k].Inverse() * p.cast<double>();
+          const Eigen::Vector3d q = depth_from_part[k] * p.cast<double>();
           if (q.z() <= 0) continue;
           const Eigen::Vector2d px = dk.Project(q);
           const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
@@ -452,23 +457,25 @@ int main(int argc, char** argv) {
         }
         return n;
       };
-      size_t missed_read = 0, missed_read_3 = 0, outer_read = 0;
-      Mesh read_missed;
-      auto& read_points = read_missed.primitives.emplace_back().positions;
-      for (const auto& p : f2.missed) {
-        const int n = frames_reading(p);
-        missed_read += n > 0, missed_read_3 += n >= 3;
-        if (n > 0) read_points.push_back(p);
-      }
-      SavePly(work + "/" + shape.name + "_two_missed_read.ply", read_missed);
+      // One pass over the outer samples; the missed ones are a subset of them.
+      std::vector<int> reading(outer.size());
+      size_t outer_read = 0;
       Mesh unread;
       auto& unread_points = unread.primitives.emplace_back().positions;
-      for (const auto& p : outer) {
-        const bool r = frames_reading(p) > 0;
-        outer_read += r;
-        if (!r) unread_points.push_back(p);
+      for (size_t i = 0; i < outer.size(); ++i) {
+        reading[i] = frames_reading(outer[i]);
+        outer_read += reading[i] > 0;
+        if (reading[i] == 0) unread_points.push_back(outer[i]);
       }
       SavePly(work + "/" + shape.name + "_two_unread.ply", unread);
+      size_t missed_read = 0, missed_read_3 = 0;
+      Mesh read_missed;
+      auto& read_points = read_missed.primitives.emplace_back().positions;
+      for (const size_t i : f2.missed_index) {
+        missed_read += reading[i] > 0, missed_read_3 += reading[i] >= 3;
+        if (reading[i] > 0) read_points.push_back(outer[i]);
+      }
+      SavePly(work + "/" + shape.name + "_two_missed_read.ply", read_missed);
       std::printf(
           "%s: of the outer samples the sensor read %zu (%.1f %%) in some frame within 2 mm; of the missed %zu "
           "(%zu in 3 frames or more)\n",

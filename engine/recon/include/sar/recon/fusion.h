@@ -85,7 +85,10 @@ class TsdfFusion {
   /// of the part). Open where the surface was not seen.
   MeshPrimitive ExtractMesh() const;
   /// The closed mesh of the field with the free space `views` saw (CarveOptions). The field is
-  /// taken down to the support as it is at the region's bottom, where the bench was cut away.
+  /// taken down to the support as it is at the region's bottom, where the bench was cut away;
+  /// where that section is empty, a column whose readings from the views above the support have
+  /// their median more than 1.5 mm up is solid to that height (a floor thinner than the cut) and
+  /// flagged seen there.
   CarvedMesh ExtractCarvedMesh(const std::vector<DepthView>& views, const CarveOptions& options) const;
   /// The mesh's vertices with their normals, one point per voxel: oriented points for Poisson.
   SurfacePoints Surface() const;
