@@ -13,7 +13,9 @@
 // matrix, the pose error of the right ones (ADD, or ADD-S for the parts that look the same
 // turned: bearing, shaft, bolt), how often a tool or the hand was taken for a part, and the time
 // per frame split into segmentation, search and decision; then the time for 1, 3 and 6 parts.
-// Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer]
+// Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer] [--only K]
+// --only K recognises scene K alone (the scenes before it are drawn, not recognised, so that it is
+// the same scene) and skips the timing; with SAR_RECOGNITION_VERBOSE=1, to look at one miss.
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/surface/convex_hull.h>
@@ -396,15 +398,19 @@ int main(int argc, char** argv) {
   int scenes = 100;
   unsigned seed = 3;
   bool peer = false;
+  int only_scene = -1;  // --only K: the scenes before K drawn but not recognised, then K alone
   std::vector<std::string> pos;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--peer") == 0)
       peer = true;
+    else if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc)
+      only_scene = std::atoi(argv[++i]);
     else
       pos.emplace_back(argv[i]);
   }
   if (!pos.empty()) scenes = std::max(1, std::atoi(pos[0].c_str()));
   if (pos.size() > 1) seed = static_cast<unsigned>(std::atoi(pos[1].c_str()));
+  if (only_scene >= 0) scenes = only_scene + 1;
   const std::string demo = std::string(SAR_SOURCE_DIR) + "/content/demo/";
   std::filesystem::create_directories("out/recognition");
 
@@ -529,6 +535,7 @@ int main(int argc, char** argv) {
   DepthFrame last_frame;
 
   // One scene: `n` parts (all six: the figures; fewer: the timing), with tools and a hand or not.
+  int scene_index = -1;
   auto run = [&](int n, bool clutter, Tally* ours, Tally* theirs) {
     std::vector<Placed> truth;
     for (const rig::SimPart& p : rig.scene.parts) sim.SetPartPose(p.name, away);
@@ -647,6 +654,7 @@ int main(int argc, char** argv) {
     const DepthFrame f = StillDepth(ptr);
     last_truth = truth;
     last_frame = f;
+    if (only_scene >= 0 && scene_index != only_scene) return BenchRecognition{};
     double t0 = Now();
     const BenchRecognition r = recognizer.Recognize(f, kPooled);
     const double ours_s = Now() - t0;
@@ -671,6 +679,7 @@ int main(int argc, char** argv) {
 
   Tally ours, theirs;
   for (int s = 0; s < scenes; ++s) {
+    scene_index = s;
     const BenchRecognition r = run(6, true, &ours, &theirs);
     if (std::getenv("SAR_RECOGNITION_VERBOSE")) {
       for (const Placed& p : last_truth) {
@@ -703,6 +712,7 @@ int main(int argc, char** argv) {
   }
   Print("ours (tracking::BenchRecognizer)", ours);
   if (stock) Print(("PCL stock (" + stock->Describe() + ")").c_str(), theirs);
+  if (only_scene >= 0) return 0;
 
   // How the time grows with the parts: 1, 3 and 6, no tools or hand.
   std::printf("\ntime per frame by parts on the bench (no tools, no hand; median of 10 scenes):\n");

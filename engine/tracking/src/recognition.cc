@@ -319,6 +319,12 @@ Fit RestFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions&
   std::vector<Eigen::Vector2d> seen;
   for (const Eigen::Vector3f& p : cloud.points) seen.push_back(p.head<2>().cast<double>());
   const double seen_angle = long_side(seen, mean);
+  // The readings' extent along their long side.
+  const Eigen::Vector2d along(std::cos(seen_angle), std::sin(seen_angle));
+  double seen_lo = 1e9, seen_hi = -1e9;
+  for (const Eigen::Vector2d& p : seen)
+    seen_lo = std::min(seen_lo, p.dot(along)), seen_hi = std::max(seen_hi, p.dot(along));
+  std::vector<Pose> shifted;  // starts with its ends at the readings' ends, tried after the others
   for (const Eigen::Vector3d& down : part.rests) {
     const Eigen::Quaterniond lay = Eigen::Quaterniond::FromTwoVectors(down, -Eigen::Vector3d::UnitZ());
     // The model's points the sensor could see from above when it lies so: per 5 mm cell of its
@@ -341,11 +347,28 @@ Fit RestFit(const KnownPart& part, const Cloud& cloud, const RecognitionOptions&
     for (int quarter = 0; quarter < 4; ++quarter) {
       const double yaw = seen_angle - model_angle + quarter * M_PI / 2;
       const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())) * lay;
-      const Eigen::Vector2d mid = Eigen::Rotation2Dd(yaw) * m;
-      const Pose from(q, Eigen::Vector3d(mean.x() - mid.x(), mean.y() - mid.y(), top - model_top));
-      FitFrom(part, cloud, from, o, judge, &best);
+      const Eigen::Rotation2Dd turn(yaw);
+      const Eigen::Vector2d mid = turn * m;
+      const Eigen::Vector2d at = mean - mid;
+      FitFrom(part, cloud, Pose(q, Eigen::Vector3d(at.x(), at.y(), top - model_top)), o, judge, &best);
+      // Part of it hidden (by a bin's wall, another part): the readings are shorter than the
+      // part along their long side, and its middle is not over theirs. Its ends at their ends
+      // instead, tried when no fit from the middle could be taken.
+      double lo = 1e9, hi = -1e9;
+      for (const Eigen::Vector2d& p : xy) {
+        const double c = (turn * p + at).dot(along);
+        lo = std::min(lo, c), hi = std::max(hi, c);
+      }
+      if ((hi - lo) - (seen_hi - seen_lo) > o.rest_shift_m) {
+        for (const double a : {seen_lo - lo, seen_hi - hi}) {
+          const Eigen::Vector2d t = at + a * along;
+          shifted.emplace_back(q, Eigen::Vector3d(t.x(), t.y(), top - model_top));
+        }
+      }
     }
   }
+  if (!Takeable(best, o))
+    for (const Pose& from : shifted) FitFrom(part, cloud, from, o, judge, &best);
   return best;
 }
 
@@ -536,6 +559,23 @@ BenchRecognition BenchRecognizer::Recognize(const DepthFrame& frame, int pooled)
           if (!Takeable(f, o_) || !supported(f)) continue;
           const double score = f.count * f.confidence;
           if (score > best_score) i_best = static_cast<int>(i), best_score = score;
+        }
+        // A fit that explains all of the object, with nothing beside it and nothing seen
+        // through, before one that does not and is as sure (within `min_margin`): a bracket on
+        // its side before a bolt fitted along its leg's edge.
+        if (i_best >= 0 && !Whole(found[static_cast<size_t>(i_best)])) {
+          const Fit& b = found[static_cast<size_t>(i_best)];
+          int i_whole = -1;
+          for (size_t i = 0; i < found.size(); ++i) {
+            const Fit& f = found[i];
+            if (!Whole(f) || !Takeable(f, o_) || !supported(f) || f.confidence <= b.confidence - o_.min_margin ||
+                5 * f.count < 4 * b.count)
+              continue;
+            if (i_whole < 0 || f.count * f.confidence > found[static_cast<size_t>(i_whole)].count *
+                                                            found[static_cast<size_t>(i_whole)].confidence)
+              i_whole = static_cast<int>(i);
+          }
+          if (i_whole >= 0) i_best = i_whole;
         }
         return i_best;
       };

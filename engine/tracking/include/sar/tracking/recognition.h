@@ -46,6 +46,10 @@ struct RecognitionOptions {
   /// are stray readings (the sensor's noise over the bench reads as flat, sparse patches).
   int min_unknown_points = 60;
   double min_unknown_fill = 0.15;
+  /// A part searched for as it rests (a bracket lying on its side) and found by no start from the
+  /// readings' middle is also placed with either end at theirs, where it is longer than they are
+  /// by this much along their long side: part of it is hidden, and its middle is not over theirs.
+  double rest_shift_m = 0.008;
   /// A part is searched for in an object only when its smallest side is at most the object's
   /// largest extent plus this (a housing is not looked for in a bolt).
   double size_slack_m = 0.015;
