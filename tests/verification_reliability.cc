@@ -2,22 +2,25 @@
 // the demo's bearing, shaft and cover steps on the simulated rig (the runtime believing its
 // calibration; the twin's true poses as ground truth), a share of them with a fault: the wrong
 // part, turned, upside down, offset, not seated, missing (a skipped step), an extra part left
-// beside the assembly, a hand still over the part. Each execution: the twin's bench set, two
+// beside the assembly, an unknown object (a tool, a mug, a carton) on the bench away from the
+// place, a hand still over the part. Each execution: the twin's bench set, two
 // checks of half a second of pooled frames each (the settle time: both must say placed), the
 // verdict against the truth. A step is acceptable when the expected part truly stands within the
 // tolerance of where it goes (its turn symmetry taken out) and no hand is over it.
 // Prints per fault kind the executions, the verdicts, the wrong accepts and the wrong rejects.
 // Also: how many acceptable executions would have shown the operator a problem before being
 // confirmed, and how long confirming took from the part at rest.
-// Usage: verification_reliability [executions, default 500] [fault share, default 0.35] [seed, default 7]
+// Usage: verification_reliability [executions, default 500] [fault share, default 0.45] [seed, default 7]
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <filesystem>
 #include <map>
 #include <random>
 #include <string>
 
+#include "bench_tools.h"
 #include "sar/assets/mesh.h"
 #include "sar/core/stats.h"
 #include "sar/devices/devices.h"
@@ -92,7 +95,7 @@ void TrueError(const Pose& pose,
 
 int main(int argc, char** argv) {
   const int n = argc > 1 ? std::max(1, std::atoi(argv[1])) : 500;
-  const double share = argc > 2 ? std::atof(argv[2]) : 0.35;
+  const double share = argc > 2 ? std::atof(argv[2]) : 0.45;
   const unsigned seed = argc > 3 ? static_cast<unsigned>(std::atoi(argv[3])) : 7;
   const std::string demo = std::string(SAR_SOURCE_DIR) + "/content/demo/";
   const std::vector<std::string> steps = {"bearing", "shaft", "cover"};
@@ -105,6 +108,15 @@ int main(int argc, char** argv) {
   for (rig::SimPart& p : rig.scene.parts) {
     p.in_bin.clear();
     p.workbench_from_object = p.name == "housing" ? housing : away;
+  }
+  // The unknown objects: the tools of recognition_bench, off the bench until a fault puts one on.
+  std::filesystem::create_directories("out/verification");
+  for (const std::string& tool : bench::kTools) {
+    rig::SimPart p;
+    p.name = tool, p.mesh = "out/verification/" + tool + ".glb", p.albedo = bench::ToolAlbedo(tool);
+    p.workbench_from_object = away;
+    SaveGlb(p.mesh, bench::Tool(tool));
+    rig.scene.parts.push_back(p);
   }
   auto platform = gfx::CreatePlatform();
   sim::Simulator sim(rig, *platform);
@@ -142,8 +154,15 @@ int main(int argc, char** argv) {
   const PlacementCheck check(rig.depth.intrinsics, rig.depth.workbench_from_device);
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
-  const std::vector<std::string> faults = {
-      "wrong_part", "turned", "upside_down", "offset", "not_seated", "missing", "extra_part", "hand_over"};
+  const std::vector<std::string> faults = {"wrong_part",
+                                           "turned",
+                                           "upside_down",
+                                           "offset",
+                                           "not_seated",
+                                           "missing",
+                                           "extra_part",
+                                           "unknown_object",
+                                           "hand_over"};
   std::vector<Execution> runs;
   for (int k = 0; k < n; ++k) {
     Execution x;
@@ -158,6 +177,7 @@ int main(int argc, char** argv) {
         si < 2 ? steps[static_cast<size_t>(si + 1 + static_cast<int>(u(rng) * (2 - si)) % (2 - si))] : "";
     // The assembly so far: the parts of the earlier steps where they go.
     for (const std::string& p : steps) sim.SetPartPose(p, away);
+    for (const std::string& tool : bench::kTools) sim.SetPartPose(tool, away);
     for (int j = 0; j < si; ++j) sim.SetPartPose(steps[j], housing);
     const PlacementCandidate& expected = parts[x.step];
     const Eigen::Vector3d centre = expected.model->bounds().center().cast<double>();
@@ -194,6 +214,21 @@ int main(int argc, char** argv) {
     if (x.fault == "extra_part") {
       // A later part left on the bench 18 cm beside the housing (its mesh's bottom is 7 cm up).
       sim.SetPartPose(later, Pose::FromEulerXyz(0, 0, 0, {0.18, 0.20, -0.07}));
+    }
+    if (x.fault == "unknown_object") {
+      // A tool lying 13-24 cm from the housing's middle, any way round, where the depth sensor
+      // sees it (the housing's footprint reaches about 8 cm out).
+      const std::string& tool =
+          bench::kTools[static_cast<size_t>(u(rng) * bench::kTools.size()) % bench::kTools.size()];
+      const Pose device_from_workbench = rig.depth.workbench_from_device.Inverse();
+      Eigen::Vector3d at;
+      do {
+        const double r = 0.13 + 0.11 * u(rng), a = 2 * M_PI * u(rng);
+        at = housing.translation() + Eigen::Vector3d(r * std::cos(a), r * std::sin(a), 0);
+        at.z() = 0;
+      } while (!rig.depth.intrinsics.InImage(rig.depth.intrinsics.Project(device_from_workbench * at)));
+      x.fault += "/" + tool;
+      sim.SetPartPose(tool, Pose::FromEulerXyz(0, 0, 2 * M_PI * u(rng), at));
     }
     if (with_hand) {
       Eigen::AlignedBox3d box;
