@@ -286,14 +286,34 @@ Fit AxisFit(const KnownPart& part,
   for (const Eigen::Vector3d& h : hints)
     if (std::all_of(axes.begin(), axes.end(), [&](const Eigen::Vector3d& a) { return std::abs(a.dot(h)) < 0.97; }))
       axes.push_back(h);
+  // Part of it hidden (by a bin's wall, another part): along a principal direction of the
+  // readings they are shorter than the part, and its middle is not theirs. Its ends at their
+  // ends instead, tried when no fit from the middle could be taken.
+  std::vector<Pose> shifted;
+  const Eigen::Vector3f size = part.model->bounds().sizes();
+  const double across = std::max(size.x(), size.y()), length = size.z();
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = -lo;  // the readings along each direction
+  for (const Eigen::Vector3f& p : cloud.points) {
+    const Eigen::Vector3d c = eig.eigenvectors().transpose() * (p.cast<double>() - mean);
+    lo = lo.cwiseMin(c), hi = hi.cwiseMax(c);
+  }
   for (const Eigen::Vector3d& axis : axes) {
     for (double sign : {1.0, -1.0}) {
       const Eigen::Vector3d e = sign * axis;
       const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), e);
       const Pose from(q, mean - q * middle);
       FitFrom(part, cloud, from, o, judge, &best);
+      for (int k = 0; k < 3; ++k) {
+        const Eigen::Vector3d d = eig.eigenvectors().col(k);
+        const double extent = std::abs(d.dot(e)) > 0.9 ? length : across;  // the part's along d
+        if (extent - (hi(k) - lo(k)) <= o.rest_shift_m) continue;
+        for (const double c : {lo(k) + extent / 2, hi(k) - extent / 2})
+          shifted.emplace_back(q, mean + c * d - q * middle);
+      }
     }
   }
+  if (!Takeable(best, o))
+    for (const Pose& from : shifted) FitFrom(part, cloud, from, o, judge, &best);
   return best;
 }
 
@@ -382,6 +402,21 @@ std::string Describe(const Eigen::AlignedBox3d& box, int points) {
 
 }  // namespace
 
+bool BenchRecognizer::OnGround(const Eigen::Vector3f& p) const {
+  if (support_w_ == 0) return false;
+  const int cx = static_cast<int>(std::floor((p.x() - support_origin_.x()) / o_.support_cell_m));
+  const int cy = static_cast<int>(std::floor((p.y() - support_origin_.y()) / o_.support_cell_m));
+  if (cx < 0 || cy < 0 || cx >= support_w_ || cy >= support_h_) return false;
+  const size_t c = static_cast<size_t>(cy) * support_w_ + cx;
+  const float g = static_cast<float>(o_.ground_m);
+  if (support_lo_[c] > support_hi_[c]) return false;  // the background read nothing there
+  // On the bench itself `bench_above_m` says what is the bench's: a bracket's leg lying flat is
+  // a 4 mm plate.
+  const float bench = static_cast<float>(o_.bench_above_m);
+  return (support_lo_[c] > bench && p.z() <= support_lo_[c] + g) ||
+         (support_hi_[c] > bench && std::abs(p.z() - support_hi_[c]) <= g);
+}
+
 std::vector<Eigen::Vector3f> BenchRecognizer::Foreground(const DepthFrame& frame, int pooled) const {
   SAR_CHECK_MSG(pooled >= 1, "a frame pooled from " << pooled << " frames");
   SAR_CHECK_MSG(frame.width == k_.width && frame.height == k_.height, "a depth frame of another size");
@@ -402,7 +437,7 @@ std::vector<Eigen::Vector3f> BenchRecognizer::Foreground(const DepthFrame& frame
         static_cast<float>(mm) > background_mm_[i] - std::max(bg_mm, noise * sigma_mm_[i]))
       continue;
     const Eigen::Vector3f p = rot * (rays_[i] * (mm * 0.001f)) + trans;
-    if (p.z() < o_.bench_above_m) continue;
+    if (p.z() < o_.bench_above_m || OnGround(p)) continue;
     fg.push_back(p);
   }
   std::vector<Eigen::Vector3f> thin;

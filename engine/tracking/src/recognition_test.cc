@@ -135,6 +135,26 @@ TEST(RecognitionTest, EveryPartOnTheBenchIsNamedWhereItIsAndAMugIsNot) {
     EXPECT_GE(o.confidence, RecognitionOptions().min_confidence);
   }
   for (const auto& [name, pose] : truth) EXPECT_EQ(named[name], 1) << "the " << name;
+  // The empty right bin's floor is ground: none of its readings is kept. (Where a part shades
+  // it, it reads a little high here and there, and those readings made objects named bolts and
+  // bearings before RecognitionOptions::ground_m.) Its walls' faces seen edge on may leave a few.
+  const rig::SimBin& right = rig.scene.bins[1];
+  const Eigen::Vector3d middle = right.workbench_from_bin.translation();
+  const Eigen::Vector2d half = right.size_m.head<2>() / 2 - Eigen::Vector2d::Constant(2 * right.wall_m);
+  auto on_floor = [&](const BenchRecognizer& b) {
+    int n = 0;
+    for (const Eigen::Vector3f& p : b.Foreground(StillDepth(pooled), static_cast<int>(pooled.size())))
+      n += ((p.head<2>().cast<double>() - middle.head<2>()).cwiseAbs() - half).maxCoeff() < 0;
+    return n;
+  };
+  RecognitionOptions no_ground;
+  no_ground.ground_m = 0;
+  BenchRecognizer without(rig.depth.intrinsics, rig.depth.workbench_from_device, parts, no_ground);
+  without.SetBackground(background);
+  const int kept = on_floor(recognizer), kept_without = on_floor(without);
+  std::cout << "[ figures  ] readings kept on the empty right bin's floor: " << kept << " (without the ground rule "
+            << kept_without << ")\n";
+  EXPECT_EQ(kept, 0);
   // Something unknown stands where the mug is.
   bool mug = false;
   for (const RecognizedObject& o : r.objects)

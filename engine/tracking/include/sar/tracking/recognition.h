@@ -72,6 +72,10 @@ struct RecognitionOptions {
   /// screwdriver's blade, a bracket onto the rim of a mug).
   double beside_m = 0.01;
   double max_beside = 0.05;
+  /// Where the background stands above the bench (a bin), a reading at most this above its
+  /// lowest in its cell (`support_cell_m`), or this near its highest, is the ground, no part's:
+  /// a bin's floor read a little high where a part shades it, a wall's top. It makes no object.
+  double ground_m = 0.003;
   /// The parts found in an object must explain all of it but this share (a hand over them left
   /// out): else they are pieces of something bigger, and the object is unknown.
   double max_unexplained = 0.25;
@@ -188,8 +192,9 @@ class BenchRecognizer {
   void SetBackground(const std::vector<const DepthFrame*>& frames);
   /// `frame`: the mean of `pooled` frames of the still bench (sar::StillDepth), or one frame.
   BenchRecognition Recognize(const DepthFrame& frame, int pooled = 1) const;
-  /// The readings above the bench and in front of the background, thinned to one per voxel:
-  /// what Recognize splits into objects (workbench frame).
+  /// The readings above the bench and in front of the background, not the ground
+  /// (RecognitionOptions::ground_m), thinned to one per voxel: what Recognize splits into
+  /// objects (workbench frame).
   std::vector<Eigen::Vector3f> Foreground(const DepthFrame& frame, int pooled = 1) const;
   const RecognitionOptions& options() const { return o_; }
   Eigen::Vector3f viewpoint() const { return workbench_from_depth_.translation().cast<float>(); }
@@ -209,6 +214,8 @@ class BenchRecognizer {
   std::vector<float> support_lo_, support_hi_;
   Eigen::Vector2d support_origin_ = Eigen::Vector2d::Zero();
   int support_w_ = 0, support_h_ = 0;
+  /// Whether a reading (workbench frame) is the ground (RecognitionOptions::ground_m).
+  bool OnGround(const Eigen::Vector3f& p) const;
 };
 
 }  // namespace sar::tracking
