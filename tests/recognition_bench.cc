@@ -13,7 +13,9 @@
 // matrix, the pose error of the right ones (ADD, or ADD-S for the parts that look the same
 // turned: bearing, shaft, bolt), how often a tool or the hand was taken for a part, and the time
 // per frame split into segmentation, search and decision; then the time for 1, 3 and 6 parts.
-// Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer] [--only K]
+// Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer] [--peer-only] [--only K]
+// --peer-only runs PCL's stock pipeline alone (its column again after a change to the foreground
+// both share, in minutes).
 // --only K recognises scene K alone (the scenes before it are drawn, not recognised, so that it is
 // the same scene) and skips the timing; with SAR_RECOGNITION_VERBOSE=1, to look at one miss.
 #include <pcl/point_cloud.h>
@@ -377,12 +379,14 @@ double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::n
 int main(int argc, char** argv) {
   int scenes = 100;
   unsigned seed = 3;
-  bool peer = false;
+  bool peer = false, peer_only = false;
   int only_scene = -1;  // --only K: the scenes before K drawn but not recognised, then K alone
   std::vector<std::string> pos;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--peer") == 0)
       peer = true;
+    else if (std::strcmp(argv[i], "--peer-only") == 0)
+      peer = peer_only = true;
     else if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc)
       only_scene = std::atoi(argv[++i]);
     else
@@ -636,15 +640,17 @@ int main(int argc, char** argv) {
     last_frame = f;
     if (only_scene >= 0 && scene_index != only_scene) return BenchRecognition{};
     double t0 = Now();
-    const BenchRecognition r = recognizer.Recognize(f, kPooled);
-    const double ours_s = Now() - t0;
-    ours->frame_s.push_back(ours_s);
-    ours->segment_s.push_back(r.segment_s);
-    ours->search_s.push_back(r.search_s);
-    ours->decide_s.push_back(r.decide_s);
-    std::vector<Eigen::Vector3f> fg;
-    if (std::getenv("SAR_RECOGNITION_VERBOSE")) fg = recognizer.Foreground(f, kPooled);
-    Score(r.objects, truth, models, ours, fg.empty() ? nullptr : &fg);
+    BenchRecognition r;
+    if (!peer_only) {
+      r = recognizer.Recognize(f, kPooled);
+      ours->frame_s.push_back(Now() - t0);
+      ours->segment_s.push_back(r.segment_s);
+      ours->search_s.push_back(r.search_s);
+      ours->decide_s.push_back(r.decide_s);
+      std::vector<Eigen::Vector3f> fg;
+      if (std::getenv("SAR_RECOGNITION_VERBOSE")) fg = recognizer.Foreground(f, kPooled);
+      Score(r.objects, truth, models, ours, fg.empty() ? nullptr : &fg);
+    }
     if (stock && theirs) {
       t0 = Now();
       const BenchRecognition s = stock->Recognize(f, kPooled, recognizer);
@@ -690,7 +696,7 @@ int main(int argc, char** argv) {
     }
     if ((s + 1) % 10 == 0) std::fprintf(stderr, "%d of %d scenes\n", s + 1, scenes);
   }
-  Print("ours (tracking::BenchRecognizer)", ours);
+  if (!peer_only) Print("ours (tracking::BenchRecognizer)", ours);
   if (stock) Print(("PCL stock (" + stock->Describe() + ")").c_str(), theirs);
   if (only_scene >= 0) return 0;
 
@@ -699,15 +705,16 @@ int main(int argc, char** argv) {
   for (int n : {1, 3, 6}) {
     Tally a, b;
     for (int s = 0; s < 10; ++s) run(n, false, &a, &b);
-    std::printf("  %d part%s: ours %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
-                n,
-                n == 1 ? " " : "s",
-                1000 * Percentile(a.frame_s, 0.5),
-                1000 * Percentile(a.segment_s, 0.5),
-                1000 * Percentile(a.search_s, 0.5),
-                1000 * Percentile(a.decide_s, 0.5));
+    std::printf("  %d part%s:", n, n == 1 ? " " : "s");
+    if (!peer_only)
+      std::printf(" ours %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
+                  1000 * Percentile(a.frame_s, 0.5),
+                  1000 * Percentile(a.segment_s, 0.5),
+                  1000 * Percentile(a.search_s, 0.5),
+                  1000 * Percentile(a.decide_s, 0.5));
     if (stock)
-      std::printf("; PCL stock %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
+      std::printf("%s PCL stock %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
+                  peer_only ? "" : ";",
                   1000 * Percentile(b.frame_s, 0.5),
                   1000 * Percentile(b.segment_s, 0.5),
                   1000 * Percentile(b.search_s, 0.5),
