@@ -274,5 +274,6 @@ target_compile_options(confirmation_time PRIVATE ${SAR_WARNINGS})
 target_compile_definitions(confirmation_time PRIVATE SAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Recognising every part on a cluttered bench (docs/recognition.md), ours beside PCL's stock
-# pipeline (seed 003's): a benchmark that prints the figures, not a test.
-sar_pcl_benchmark(recognition_bench recognition_bench.cc pcl_recognition.cc)
+# pipeline (seed 003's) and PCL's point-pair features: a benchmark that prints the figures, not a
+# test.
+sar_pcl_benchmark(recognition_bench recognition_bench.cc pcl_recognition.cc ppf_recognition.cc)

@@ -13,9 +13,14 @@
 // matrix, the pose error of the right ones (ADD, or ADD-S for the parts that look the same
 // turned: bearing, shaft, bolt), how often a tool or the hand was taken for a part, and the time
 // per frame split into segmentation, search and decision; then the time for 1, 3 and 6 parts.
-// Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer] [--peer-only] [--only K]
+// With --ppf, also by point-pair features as PCL implements them (Drost et al. 2010:
+// pcl::PPFRegistration, see ppf_recognition.h), on the same frame and clusters.
+// Usage: recognition_bench [scenes, default 100] [seed, default 3] [--peer] [--peer-only] [--ppf]
+//                          [--ppf-only] [--ppf-score S] [--ppf-step N] [--no-timing] [--only K]
 // --peer-only runs PCL's stock pipeline alone (its column again after a change to the foreground
-// both share, in minutes).
+// both share, in minutes), --ppf-only PCL's point-pair features alone; --ppf-score and
+// --ppf-step set the score that names a part and every how many scene points is a reference
+// (PpfSettings; chosen on seed 1, reported on seed 3). --no-timing leaves out the time by parts.
 // --only K recognises scene K alone (the scenes before it are drawn, not recognised, so that it is
 // the same scene) and skips the timing; with SAR_RECOGNITION_VERBOSE=1, to look at one miss.
 #include <pcl/point_cloud.h>
@@ -34,6 +39,7 @@
 
 #include "bench_tools.h"
 #include "pcl_recognition.h"
+#include "ppf_recognition.h"
 #include "sar/assets/image.h"
 #include "sar/assets/mesh.h"
 #include "sar/assets/primitives.h"
@@ -379,19 +385,33 @@ double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::n
 int main(int argc, char** argv) {
   int scenes = 100;
   unsigned seed = 3;
-  bool peer = false, peer_only = false;
+  bool peer = false, peer_only = false, use_ppf = false, ppf_only = false;
+  bench::PpfSettings ppf_settings;
   int only_scene = -1;  // --only K: the scenes before K drawn but not recognised, then K alone
+  bool timing = true;
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // a line at a time: the log of a long run can be read as it goes
   std::vector<std::string> pos;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--peer") == 0)
       peer = true;
     else if (std::strcmp(argv[i], "--peer-only") == 0)
       peer = peer_only = true;
+    else if (std::strcmp(argv[i], "--ppf") == 0)
+      use_ppf = true;
+    else if (std::strcmp(argv[i], "--ppf-only") == 0)
+      use_ppf = ppf_only = true;
+    else if (std::strcmp(argv[i], "--ppf-score") == 0 && i + 1 < argc)
+      ppf_settings.min_score = std::atof(argv[++i]);
+    else if (std::strcmp(argv[i], "--ppf-step") == 0 && i + 1 < argc)
+      ppf_settings.scene_step = std::atof(argv[++i]);
+    else if (std::strcmp(argv[i], "--no-timing") == 0)
+      timing = false;
     else if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc)
       only_scene = std::atoi(argv[++i]);
     else
       pos.emplace_back(argv[i]);
   }
+  const bool run_ours = !peer_only && !ppf_only;
   if (!pos.empty()) scenes = std::max(1, std::atoi(pos[0].c_str()));
   if (pos.size() > 1) seed = static_cast<unsigned>(std::atoi(pos[1].c_str()));
   if (only_scene >= 0) scenes = only_scene + 1;
@@ -487,6 +507,12 @@ int main(int argc, char** argv) {
     stock = std::make_unique<bench::PclRecognition>(rig.depth.intrinsics, rig.depth.workbench_from_device, known);
     std::printf("PCL stock pipeline trained in %.1f s: %s\n", Now() - t0, stock->Describe().c_str());
   }
+  std::unique_ptr<bench::PpfRecognition> point_pairs;
+  if (use_ppf) {
+    point_pairs = std::make_unique<bench::PpfRecognition>(rig.depth.workbench_from_device, known, ppf_settings);
+    std::printf(
+        "PCL point-pair features trained in %.1f s: %s\n", point_pairs->train_s(), point_pairs->Describe().c_str());
+  }
 
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
@@ -520,7 +546,7 @@ int main(int argc, char** argv) {
 
   // One scene: `n` parts (all six: the figures; fewer: the timing), with tools and a hand or not.
   int scene_index = -1;
-  auto run = [&](int n, bool clutter, Tally* ours, Tally* theirs) {
+  auto run = [&](int n, bool clutter, Tally* ours, Tally* theirs, Tally* pairs) {
     std::vector<Placed> truth;
     for (const rig::SimPart& p : rig.scene.parts) sim.SetPartPose(p.name, away);
     std::vector<std::string> names = kParts;
@@ -641,7 +667,7 @@ int main(int argc, char** argv) {
     if (only_scene >= 0 && scene_index != only_scene) return BenchRecognition{};
     double t0 = Now();
     BenchRecognition r;
-    if (!peer_only) {
+    if (run_ours) {
       r = recognizer.Recognize(f, kPooled);
       ours->frame_s.push_back(Now() - t0);
       ours->segment_s.push_back(r.segment_s);
@@ -660,13 +686,23 @@ int main(int argc, char** argv) {
       theirs->decide_s.push_back(s.decide_s);
       Score(s.objects, truth, models, theirs);
     }
+    if (point_pairs && pairs) {
+      t0 = Now();
+      const BenchRecognition s = point_pairs->Recognize(f, kPooled, recognizer);
+      pairs->frame_s.push_back(Now() - t0);
+      pairs->segment_s.push_back(s.segment_s);
+      pairs->search_s.push_back(s.search_s);
+      pairs->decide_s.push_back(s.decide_s);
+      Score(s.objects, truth, models, pairs);
+      if (ppf_only && std::getenv("SAR_RECOGNITION_VERBOSE")) r = s;
+    }
     return r;
   };
 
-  Tally ours, theirs;
+  Tally ours, theirs, pairs;
   for (int s = 0; s < scenes; ++s) {
     scene_index = s;
-    const BenchRecognition r = run(6, true, &ours, &theirs);
+    const BenchRecognition r = run(6, true, &ours, &theirs, &pairs);
     if (std::getenv("SAR_RECOGNITION_VERBOSE")) {
       for (const Placed& p : last_truth) {
         const Eigen::Vector3d c = p.box.center() * 1000;
@@ -696,17 +732,18 @@ int main(int argc, char** argv) {
     }
     if ((s + 1) % 10 == 0) std::fprintf(stderr, "%d of %d scenes\n", s + 1, scenes);
   }
-  if (!peer_only) Print("ours (tracking::BenchRecognizer)", ours);
+  if (run_ours) Print("ours (tracking::BenchRecognizer)", ours);
   if (stock) Print(("PCL stock (" + stock->Describe() + ")").c_str(), theirs);
-  if (only_scene >= 0) return 0;
+  if (point_pairs) Print(("PCL PPF (" + point_pairs->Describe() + ")").c_str(), pairs);
+  if (only_scene >= 0 || !timing) return 0;
 
   // How the time grows with the parts: 1, 3 and 6, no tools or hand.
   std::printf("\ntime per frame by parts on the bench (no tools, no hand; median of 10 scenes):\n");
   for (int n : {1, 3, 6}) {
-    Tally a, b;
-    for (int s = 0; s < 10; ++s) run(n, false, &a, &b);
+    Tally a, b, c;
+    for (int s = 0; s < 10; ++s) run(n, false, &a, &b, &c);
     std::printf("  %d part%s:", n, n == 1 ? " " : "s");
-    if (!peer_only)
+    if (run_ours)
       std::printf(" ours %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
                   1000 * Percentile(a.frame_s, 0.5),
                   1000 * Percentile(a.segment_s, 0.5),
@@ -714,11 +751,17 @@ int main(int argc, char** argv) {
                   1000 * Percentile(a.decide_s, 0.5));
     if (stock)
       std::printf("%s PCL stock %.0f ms (segmentation %.0f, search %.0f, decision %.1f)",
-                  peer_only ? "" : ";",
+                  run_ours ? ";" : "",
                   1000 * Percentile(b.frame_s, 0.5),
                   1000 * Percentile(b.segment_s, 0.5),
                   1000 * Percentile(b.search_s, 0.5),
                   1000 * Percentile(b.decide_s, 0.5));
+    if (point_pairs)
+      std::printf("%s PCL PPF %.0f ms (segmentation %.0f, search %.0f)",
+                  run_ours || stock ? ";" : "",
+                  1000 * Percentile(c.frame_s, 0.5),
+                  1000 * Percentile(c.segment_s, 0.5),
+                  1000 * Percentile(c.search_s, 0.5));
     std::printf("\n");
   }
   std::printf("sensor: a frame every %.0f ms at %d fps (the latency before a frame arrives is the device's)\n",
