@@ -113,7 +113,8 @@ PpfRecognition::PpfRecognition(const Pose& workbench_from_depth,
     : impl_(std::make_unique<Impl>()) {
   impl_->settings = settings;
   impl_->viewpoint = workbench_from_depth.translation().cast<float>();
-  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // PPFRegistration reports its accumulator's size
+  pcl::console::setVerbosityLevel(
+      pcl::console::L_ALWAYS);  // its registrations and ICP that fail are counted, not printed
   const auto t0 = std::chrono::steady_clock::now();
   for (const tracking::KnownPart& kp : parts) {
     auto d = std::make_unique<Impl::PartData>();
