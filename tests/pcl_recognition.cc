@@ -111,6 +111,21 @@ struct PclRecognition::Impl {
   double threshold = 0;
 };
 
+PeerSegments SegmentForPeer(const DepthFrame& frame,
+                            int pooled,
+                            const tracking::BenchRecognizer& ours,
+                            tracking::BenchRecognition* out) {
+  const auto t0 = std::chrono::steady_clock::now();
+  PeerSegments seg;
+  seg.foreground = ours.Foreground(frame, pooled);
+  out->foreground_points = static_cast<int>(seg.foreground.size());
+  seg.clusters =
+      registration::EuclideanClusters(seg.foreground, ours.options().cluster_m, ours.options().min_object_points);
+  out->clusters = static_cast<int>(seg.clusters.size());
+  out->segment_s = Since(t0);
+  return seg;
+}
+
 PclRecognition::PclRecognition(const PinholeCamera& /*k*/,
                                const Pose& workbench_from_depth,
                                const std::vector<tracking::KnownPart>& parts)
@@ -196,12 +211,9 @@ tracking::BenchRecognition PclRecognition::Recognize(const DepthFrame& frame,
                                                      const tracking::BenchRecognizer& ours) const {
   using tracking::RecognizedObject;
   tracking::BenchRecognition out;
-  auto t0 = std::chrono::steady_clock::now();
-  const std::vector<Eigen::Vector3f> fg = ours.Foreground(frame, pooled);
-  out.foreground_points = static_cast<int>(fg.size());
-  const auto clusters = registration::EuclideanClusters(fg, ours.options().cluster_m, ours.options().min_object_points);
-  out.clusters = static_cast<int>(clusters.size());
-  out.segment_s = Since(t0);
+  const PeerSegments seg = SegmentForPeer(frame, pooled, ours, &out);
+  const std::vector<Eigen::Vector3f>& fg = seg.foreground;
+  const std::vector<std::vector<int>>& clusters = seg.clusters;
   for (const std::vector<int>& idx : clusters) {
     auto t1 = std::chrono::steady_clock::now();
     registration::Cloud c;

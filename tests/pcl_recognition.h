@@ -26,6 +26,17 @@
 
 namespace sar::bench {
 
+/// What both peers start from: ours' foreground of `frame` (pooled from `pooled` frames) and its
+/// Euclidean clusters at ours' tolerance; sets `out`'s counts and segmentation time.
+struct PeerSegments {
+  std::vector<Eigen::Vector3f> foreground;
+  std::vector<std::vector<int>> clusters;
+};
+PeerSegments SegmentForPeer(const DepthFrame& frame,
+                            int pooled,
+                            const tracking::BenchRecognizer& ours,
+                            tracking::BenchRecognition* out);
+
 class PclRecognition {
  public:
   PclRecognition(const PinholeCamera& depth_intrinsics,

@@ -16,6 +16,7 @@
 #include <map>
 #include <sstream>
 
+#include "pcl_recognition.h"
 #include "sar/registration/cloud.h"
 
 namespace sar::bench {
@@ -167,12 +168,9 @@ tracking::BenchRecognition PpfRecognition::Recognize(const DepthFrame& frame,
   using tracking::RecognizedObject;
   const PpfSettings& s = impl_->settings;
   tracking::BenchRecognition out;
-  auto t0 = std::chrono::steady_clock::now();
-  const std::vector<Eigen::Vector3f> fg = ours.Foreground(frame, pooled);
-  out.foreground_points = static_cast<int>(fg.size());
-  const auto clusters = registration::EuclideanClusters(fg, ours.options().cluster_m, ours.options().min_object_points);
-  out.clusters = static_cast<int>(clusters.size());
-  out.segment_s = Since(t0);
+  const PeerSegments seg = SegmentForPeer(frame, pooled, ours, &out);
+  const std::vector<Eigen::Vector3f>& fg = seg.foreground;
+  const std::vector<std::vector<int>>& clusters = seg.clusters;
   for (const std::vector<int>& idx : clusters) {
     auto t1 = std::chrono::steady_clock::now();
     // What is left of a cluster once a part is taken is split again; each piece is searched in

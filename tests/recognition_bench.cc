@@ -677,24 +677,21 @@ int main(int argc, char** argv) {
       if (std::getenv("SAR_RECOGNITION_VERBOSE")) fg = recognizer.Foreground(f, kPooled);
       Score(r.objects, truth, models, ours, fg.empty() ? nullptr : &fg);
     }
-    if (stock && theirs) {
-      t0 = Now();
-      const BenchRecognition s = stock->Recognize(f, kPooled, recognizer);
-      theirs->frame_s.push_back(Now() - t0);
-      theirs->segment_s.push_back(s.segment_s);
-      theirs->search_s.push_back(s.search_s);
-      theirs->decide_s.push_back(s.decide_s);
-      Score(s.objects, truth, models, theirs);
-    }
+    // A peer on the same frame, timed and scored as ours.
+    auto peer_frame = [&](const auto& other, Tally* tally) {
+      const double p0 = Now();
+      BenchRecognition s = other.Recognize(f, kPooled, recognizer);
+      tally->frame_s.push_back(Now() - p0);
+      tally->segment_s.push_back(s.segment_s);
+      tally->search_s.push_back(s.search_s);
+      tally->decide_s.push_back(s.decide_s);
+      Score(s.objects, truth, models, tally);
+      return s;
+    };
+    if (stock && theirs) peer_frame(*stock, theirs);
     if (point_pairs && pairs) {
-      t0 = Now();
-      const BenchRecognition s = point_pairs->Recognize(f, kPooled, recognizer);
-      pairs->frame_s.push_back(Now() - t0);
-      pairs->segment_s.push_back(s.segment_s);
-      pairs->search_s.push_back(s.search_s);
-      pairs->decide_s.push_back(s.decide_s);
-      Score(s.objects, truth, models, pairs);
-      if (ppf_only && std::getenv("SAR_RECOGNITION_VERBOSE")) r = s;
+      BenchRecognition s = peer_frame(*point_pairs, pairs);
+      if (ppf_only && std::getenv("SAR_RECOGNITION_VERBOSE")) r = std::move(s);
     }
     return r;
   };
