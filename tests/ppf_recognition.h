@@ -18,10 +18,11 @@
 //             5 mm of a reading. The best score names the part if it reaches the threshold; its
 //             readings are taken away and what is left split again (Euclidean clusters) and
 //             searched (two parts pressed together are one cluster), up to 4 parts a cluster.
-// OpenCV contrib's cv::ppf_match_3d was tried first and left: its training hash table walks a
-// bucket's whole chain on every insert and overwrites a colliding key's entry, so on the
-// housing's flat faces (2463 sampled points) training had not finished after 5 minutes.
-// Scored by the benchmark exactly as ours is. OpenCV stays in the .cc.
+// OpenCV contrib's cv::ppf_match_3d was tried first and left: training the six parts had not
+// finished after 9 minutes (the housing, first, with 2463 sampled points, not after 2). Its
+// training hash table walks a bucket's whole chain on every insert, and overwrites the entry of
+// another key in the same bucket (docs/recognition.md).
+// Scored by the benchmark exactly as ours is. PCL stays in the .cc.
 
 #include <memory>
 #include <string>

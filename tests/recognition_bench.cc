@@ -403,7 +403,7 @@ int main(int argc, char** argv) {
     else if (std::strcmp(argv[i], "--ppf-score") == 0 && i + 1 < argc)
       ppf_settings.min_score = std::atof(argv[++i]);
     else if (std::strcmp(argv[i], "--ppf-step") == 0 && i + 1 < argc)
-      ppf_settings.scene_step = std::atof(argv[++i]);
+      ppf_settings.scene_step = std::max(1, std::atoi(argv[++i]));
     else if (std::strcmp(argv[i], "--no-timing") == 0)
       timing = false;
     else if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc)
