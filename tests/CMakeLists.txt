@@ -141,10 +141,13 @@ add_test(NAME apps/sar_rig_init
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rig_init_test.sh $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/rig_init)
 set_tests_properties(apps/sar_rig_init PROPERTIES PASS_REGULAR_EXPRESSION "PASS: rig init")
 # The window projector on a virtual monitor of the twin projector's size (xvfb from ./setup.sh).
+# -noreset: Xvfb resets whenever its last client leaves. On a loaded CI machine (2026-12-25) a
+# window opened after one such leave found no display ("Failed to open display :99"), most
+# likely mid-reset; without resets the server stays as it is between clients.
 find_program(SAR_XVFB_RUN xvfb-run)
 if(SAR_XVFB_RUN)
   add_test(NAME apps/sar_window_projector
-    COMMAND ${SAR_XVFB_RUN} -a -s "-screen 0 1280x800x24" ${CMAKE_CURRENT_SOURCE_DIR}/window_projector_test.sh
+    COMMAND ${SAR_XVFB_RUN} -a -s "-screen 0 1280x800x24 -noreset" ${CMAKE_CURRENT_SOURCE_DIR}/window_projector_test.sh
             $<TARGET_FILE:sar> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_output/window_projector)
 else()
   add_test(NAME apps/sar_window_projector COMMAND sh -c "echo 'xvfb-run is missing: run ./setup.sh'; exit 1")
