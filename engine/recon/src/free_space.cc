@@ -15,17 +15,20 @@ FreeSpace::FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views
     const std::vector<uint16_t>& mm = *v.depth_mm;
     SAR_CHECK_MSG(mm.size() == static_cast<size_t>(w) * h, "a depth view of another size than the sensor's");
     std::vector<uint16_t> near(mm.size(), 0);
-    std::vector<uint16_t> row_min(mm.size(), 0);
-    for (int y = 0; y < h; ++y) {
-      for (int x = 1; x + 1 < w; ++x) {
-        const size_t i = static_cast<size_t>(y) * w + x;
-        row_min[i] = std::min({mm[i - 1], mm[i], mm[i + 1]});
-      }
-    }
     for (int y = 1; y + 1 < h; ++y) {
       for (int x = 1; x + 1 < w; ++x) {
         const size_t i = static_cast<size_t>(y) * w + x;
-        near[i] = std::min({row_min[i - w], row_min[i], row_min[i + w]});
+        if (mm[i] == 0) continue;
+        uint16_t nearest = mm[i];
+        int read = 0;
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            const uint16_t r = mm[static_cast<size_t>(static_cast<long>(i) + dy * w + dx)];
+            if (r != 0) nearest = std::min(nearest, r), ++read;
+          }
+        }
+        if (read < 5) continue;
+        near[i] = static_cast<uint16_t>(std::min<int>(nearest, kGap - 1) | (read < 9 ? kGap : 0));
       }
     }
     past_.push_back(std::move(near));
@@ -34,7 +37,8 @@ FreeSpace::FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views
   }
 }
 
-int FreeSpace::Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal, float min_cos) const {
+int FreeSpace::Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal, float min_cos, Space space) const {
+  const bool loose = space == Space::kUnseen;
   int votes = 0;
   for (size_t v = 0; v < past_.size() && votes < min_views_; ++v) {
     const Eigen::Vector3f p = rot_[v] * c + tra_[v];
@@ -49,8 +53,9 @@ int FreeSpace::Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal, fl
     }
     const long pu = std::lround(u), pv = std::lround(w);
     if (pu < 0 || pv < 0 || pu >= k_.width || pv >= k_.height) continue;
-    const uint16_t mm = past_[v][static_cast<size_t>(pv) * k_.width + pu];
-    votes += mm != 0 && mm * 0.001f - p.z() > margin_;
+    const uint16_t near = past_[v][static_cast<size_t>(pv) * k_.width + pu];
+    if (near == 0 || (!loose && (near & kGap))) continue;
+    votes += static_cast<float>(near & (kGap - 1)) * 0.001f - p.z() > margin_;
   }
   return votes;
 }

@@ -4,6 +4,11 @@
 // pixel lies more than a margin beyond it along the ray. A reading is the nearest of the 3 x 3
 // pixels round it, and none where one of them has none: at a silhouette a ray that grazes the
 // part reads what lies behind it, and must not count.
+// Space no view's field reached (far from any reading of the part) may take a looser reading
+// (`Space::kUnseen`): the nearest of those of the 3 x 3 that read something, where the pixel
+// itself and at least 5 of the 9 did. A structured-light sensor leaves a band without readings
+// beside a part's edges (the projector's shadow); with every pixel required, a view a pixel or
+// two off left such space beside the part unseen, and the carving kept it as solid.
 #include <Eigen/Core>
 #include <cstdint>
 #include <vector>
@@ -21,8 +26,15 @@ class FreeSpace {
   /// With a `normal`, only views that look at the surface there within acos(min_cos) of it
   /// count: a surface seen edge on moves off its silhouette by a pixel's pose error, and a view
   /// then reads what lies behind it.
-  int Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal = nullptr, float min_cos = 0) const;
-  bool Empty(const Eigen::Vector3f& c) const { return Votes(c) >= min_views_; }
+  /// kSeen: the strict reading (every pixel of the 3 x 3 read something); kUnseen: the looser one.
+  enum class Space { kSeen, kUnseen };
+  int Votes(const Eigen::Vector3f& c,
+            const Eigen::Vector3f* normal = nullptr,
+            float min_cos = 0,
+            Space space = Space::kSeen) const;
+  bool Empty(const Eigen::Vector3f& c, Space space = Space::kSeen) const {
+    return Votes(c, nullptr, 0, space) >= min_views_;
+  }
   size_t views() const { return past_.size(); }
 
  private:
@@ -30,7 +42,10 @@ class FreeSpace {
   float margin_;
   int min_views_;
   bool ideal_ = true;
-  std::vector<std::vector<uint16_t>> past_;  // mm
+  // Per pixel, mm: the nearest reading of the 3 x 3 that read something (0: the pixel itself or
+  // more than 4 of them did not), kGap set where one of them did not.
+  std::vector<std::vector<uint16_t>> past_;
+  static constexpr uint16_t kGap = 0x8000;
   std::vector<Eigen::Matrix3f> rot_;
   std::vector<Eigen::Vector3f> tra_;
 };

@@ -427,7 +427,9 @@ CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, co
           const bool in_field = b && b->weight[local] > 0;
           if (in_field && b->sdf[local] >= 0) {  // in front of a surface the field saw: empty, and seen
             field[i] = b->sdf[local], observed[i] = 1;
-          } else if (free_space.Empty(centre(x, y, z)) || under_bench(centre(x, y, z))) {
+          } else if (free_space.Empty(centre(x, y, z),
+                                      in_field ? FreeSpace::Space::kSeen : FreeSpace::Space::kUnseen) ||
+                     under_bench(centre(x, y, z))) {
             field[i] = 1.0f, ++tally[2 * z];
           } else if (in_field) {
             field[i] = b->sdf[local], observed[i] = 1;
@@ -522,15 +524,17 @@ CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, co
   // 4. A vertex lies between a voxel that is not known empty and one that may be; where a view
   //    saw past the vertex itself, it moves along its edge towards the first (bisection), so no
   //    vertex lies where the views saw empty space. Above the cut only: under it nothing was read.
+  //    A guessed vertex borders space the field did not reach, and takes its looser reading.
   const float cut_z = voxel * (lo.z() + cut);
   cv::parallel_for_(cv::Range(0, static_cast<int>(out.mesh.positions.size())), [&](const cv::Range& range) {
     for (int v = range.start; v < range.end; ++v) {
       Eigen::Vector3f& p = out.mesh.positions[v];
-      if (p.z() < cut_z || !free_space.Empty(p)) continue;
+      const FreeSpace::Space space = out.seen[v] ? FreeSpace::Space::kSeen : FreeSpace::Space::kUnseen;
+      if (p.z() < cut_z || !free_space.Empty(p, space)) continue;
       Eigen::Vector3f solid = inner[v], empty = p;
       for (int it = 0; it < 6; ++it) {
         const Eigen::Vector3f mid = 0.5f * (solid + empty);
-        (free_space.Empty(mid) ? empty : solid) = mid;
+        (free_space.Empty(mid, space) ? empty : solid) = mid;
       }
       p = solid;
     }
