@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "free_space.h"
 #include "sar/assets/mesh.h"
 #include "sar/camera/gl_projection.h"
 #include "sar/core/stats.h"
@@ -64,6 +65,42 @@ TEST(Scan, AFusedHandHeldScanOfTheHousingLiesOnTheTrueSurface) {
   EXPECT_LE(Percentile(d, 0.95), 0.0015);
   // The bench is cut away: nothing below the part's base.
   for (const auto& p : s.points) ASSERT_GT(p.z(), -0.002f);
+}
+
+// The free-space rule's two readings (free_space.h): one view 0.5 m above a bench, with a band
+// of pixels without readings (a projector's shadow) beside a part's edge.
+TEST(Scan, SpaceTheFieldDidNotReachTakesTheLooserReading) {
+  PinholeCamera k;
+  k.width = 64, k.height = 48, k.fx = k.fy = 60, k.cx = 32, k.cy = 24;
+  std::vector<uint16_t> depth(static_cast<size_t>(k.width) * k.height, 500);  // the bench, 0.5 m
+  for (int y = 0; y < k.height; ++y) {
+    for (int x = 0; x < 20; ++x) depth[static_cast<size_t>(y) * k.width + x] = 450;  // the part's top
+    for (int x = 20; x < 22; ++x) depth[static_cast<size_t>(y) * k.width + x] = 0;   // the shadow
+  }
+  depth[static_cast<size_t>(10) * k.width + 40] = 0;  // one pixel without a reading, out on the bench
+  const std::vector<DepthView> views = {{Pose(), &depth}};
+  const FreeSpace space(k, views, 0.003, 1);
+  const auto at = [&](double u, double v, double z) {  // the point at pixel (u, v), z along the axis
+    return Eigen::Vector3f(
+        static_cast<float>((u - k.cx) / k.fx * z), static_cast<float>((v - k.cy) / k.fy * z), static_cast<float>(z));
+  };
+  using S = FreeSpace::Space;
+  // Beside the shadow, on the bench's side: one of the 3 x 3 has no reading.
+  EXPECT_FALSE(space.Empty(at(22, 24, 0.47), S::kSeen));
+  EXPECT_TRUE(space.Empty(at(22, 24, 0.47), S::kUnseen));
+  // In the shadow: the pixel itself has no reading, nor do 6 of its 9.
+  EXPECT_FALSE(space.Empty(at(21, 24, 0.47), S::kUnseen));
+  EXPECT_FALSE(space.Empty(at(20, 24, 0.47), S::kUnseen));
+  // Beside the part's top: its reading is the nearest, and the point lies behind it.
+  EXPECT_FALSE(space.Empty(at(19, 24, 0.47), S::kUnseen));
+  EXPECT_TRUE(space.Empty(at(10, 24, 0.44), S::kSeen));
+  // Out on the bench: a point 3 mm or less in front of the reading is not seen past.
+  EXPECT_TRUE(space.Empty(at(50, 30, 0.49), S::kSeen));
+  EXPECT_FALSE(space.Empty(at(50, 30, 0.498), S::kSeen));
+  // Next to the one pixel without a reading: only the looser reading sees past it.
+  EXPECT_FALSE(space.Empty(at(41, 10, 0.49), S::kSeen));
+  EXPECT_TRUE(space.Empty(at(41, 10, 0.49), S::kUnseen));
+  EXPECT_FALSE(space.Empty(at(40, 10, 0.49), S::kUnseen));
 }
 
 }  // namespace
