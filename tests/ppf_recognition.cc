@@ -57,7 +57,7 @@ struct PpfRecognition::Impl {
   double Score(const PartData& part,
                const Pose& workbench_from_part,
                const std::vector<Eigen::Vector3f>& scene,
-               const pcl::KdTreeFLANN<pcl::PointXYZ>& tree,
+               const pcl::KdTreeFLANN<pcl::PointNormal>& tree,
                std::vector<char>* explained) const {
     const float tau = static_cast<float>(settings.explained_m);
     const Eigen::Matrix4f part_from_workbench = workbench_from_part.Inverse().Matrix().cast<float>();
@@ -98,7 +98,7 @@ struct PpfRecognition::Impl {
       if ((rot * part.sparse_n[i]).dot(viewpoint - p[i]) <= 0) continue;
       if (-d.dot(p[i] - centre) < nearest[cell(p[i])] - 0.003f) continue;
       ++seen;
-      pcl::PointXYZ x;
+      pcl::PointNormal x;
       x.getVector3fMap() = p[i];
       if (tree.nearestKSearch(x, 1, k, d2) == 1 && d2[0] <= tau * tau) ++seen_hit;
     }
@@ -189,12 +189,9 @@ tracking::BenchRecognition PpfRecognition::Recognize(const DepthFrame& frame,
       c.viewpoint = impl_->viewpoint;
       c.points = rest;
       registration::EstimateNormals(&c, ours.options().normal_radius_m, c.viewpoint);
-      pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-      cloud->resize(c.points.size());
-      for (size_t i = 0; i < c.points.size(); ++i) (*cloud)[i].getVector3fMap() = c.points[i];
-      pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-      tree.setInputCloud(cloud);
-      const Cloud::Ptr whole = ToCloud(c.points, c.normals);
+      const Cloud::Ptr whole = ToCloud(c.points, c.normals);  // ICP's target, and the score's tree
+      pcl::KdTreeFLANN<pcl::PointNormal> tree;
+      tree.setInputCloud(whole);
       Eigen::AlignedBox3f box;
       for (const Eigen::Vector3f& p : c.points) box.extend(p);
       const float extent = box.sizes().maxCoeff();
