@@ -45,7 +45,10 @@ struct ScanOptions {
   int min_frames = 8;       ///< fewer registered frames: nothing to mesh
   double keyframe_deg = 8, keyframe_m = 0.1;  ///< a new keyframe after the sensor has moved this far
   double model_voxel_m = 0.002;               ///< the registration model (scanned surface) is kept one point per voxel
-  double loop_max_deg = 40;  ///< keyframes whose views differ less than this are registered to each other
+  /// Keyframes whose views differ less than this are registered to each other. Farther pairs share
+  /// less surface and their fits slide (docs/scanning.md, step 4): 40 degrees left the motor's
+  /// frames up to 4 mm off at its corners.
+  double loop_max_deg = 20;
   /// A pass whose chained views all lie within this (at the sensor) and a degree of one turn
   /// about a vertical axis was turned on a turntable: its pose graph is solved over the turn's
   /// angles and axis alone, so drift cannot move a view off the circle (0: never).
