@@ -9,8 +9,8 @@
 //                 of the mesh; its underside stands on the turntable, so one pass cannot see it;
 //   seen through  vertices where two frames read 5 mm past them at their pixel and each of its
 //                 24 neighbours (true poses): surface invented in space a view saw empty.
-// Prints a table and writes each shape's GLB, the two meshes and a picture of the carved one
-// coloured by what was seen.
+// Prints a table and writes each shape's GLB, the two meshes and pictures of the carved ones
+// (one pass, two passes) coloured by what was seen, from above and from below (`_below`).
 // Usage: scan_shapes_bench [frames per turn, default 120] [work folder, default out/scan_shapes] [shape]
 // With SAR_SCAN_BENCH_FRAMES set, every sixth frame's pose error is printed: its turn about the
 // vertical, its tilt, and its offset at the part's centre (part frame).
@@ -26,6 +26,7 @@
 
 #include "sar/assets/mesh.h"
 #include "sar/assets/primitives.h"
+#include "sar/camera/gl_projection.h"
 #include "sar/core/stats.h"
 #include "sar/devices/devices.h"
 #include "sar/gfx/platform.h"
@@ -62,6 +63,16 @@ Mesh Prepared(const Mesh& in, float size, float turn_x_deg) {
   ComputeVertexNormals(m);
   Mesh out = MakeMesh({m}, Eigen::Vector4f(0.65f, 0.6f, 0.55f, 1));
   return out;
+}
+
+// PictureView's, from the other side and below: the underside, which one pass guesses.
+View ViewFromBelow(const Eigen::AlignedBox3f& b) {
+  View view = PictureView(b);
+  const Eigen::Vector3d centre = b.center().cast<double>();
+  const double distance = 1.1 * b.sizes().norm() * 1.6 + 0.05;
+  const Eigen::Vector3d eye = centre + distance * Eigen::Vector3d(-0.55, 0.75, -0.62).normalized();
+  view.camera_from_workbench = LookAt(eye, centre, {0, 0, 1}).Inverse();
+  return view;
 }
 
 // A tray 12 x 8 x 5 cm, its floor and walls 2.5 mm thick, open at the top.
@@ -347,6 +358,12 @@ int main(int argc, char** argv) {
                       Eigen::Vector4f::Ones(),
                       PictureView(marked.Bounds()),
                       work + "/" + shape.name + stem + "_seen.png");
+      SaveMeshPicture(renderer,
+                      marked,
+                      gfx::Shading::kLit,
+                      Eigen::Vector4f::Ones(),
+                      ViewFromBelow(marked.Bounds()),
+                      work + "/" + shape.name + stem + "_seen_below.png");
     };
     SaveMeshPicture(renderer,
                     truth,
@@ -354,6 +371,12 @@ int main(int argc, char** argv) {
                     Eigen::Vector4f::Ones(),
                     PictureView(truth.Bounds()),
                     work + "/" + shape.name + "_truth.png");
+    SaveMeshPicture(renderer,
+                    truth,
+                    gfx::Shading::kLit,
+                    Eigen::Vector4f::Ones(),
+                    ViewFromBelow(truth.Bounds()),
+                    work + "/" + shape.name + "_truth_below.png");
     if (ok_c) save_seen(rc, "_carved");
     if (ok_2) save_seen(r2, "_two");
     if (ok_p) {

@@ -7,8 +7,12 @@
 
 namespace sar::recon {
 
-FreeSpace::FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views, double margin_m, int min_views)
-    : k_(k), margin_(static_cast<float>(margin_m)), min_views_(min_views) {
+FreeSpace::FreeSpace(
+    const PinholeCamera& k, const std::vector<DepthView>& views, double margin_m, int min_views, double unseen_margin_m)
+    : k_(k),
+      margin_(static_cast<float>(margin_m)),
+      unseen_margin_(static_cast<float>(unseen_margin_m > 0 ? unseen_margin_m : margin_m)),
+      min_views_(min_views) {
   const int w = k.width, h = k.height;
   ideal_ = k.distortion.IsZero() && k.skew == 0;
   for (const DepthView& v : views) {
@@ -39,6 +43,7 @@ FreeSpace::FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views
 
 int FreeSpace::Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal, float min_cos, Space space) const {
   const bool loose = space == Space::kUnseen;
+  const float margin = loose ? unseen_margin_ : margin_;
   int votes = 0;
   for (size_t v = 0; v < past_.size() && votes < min_views_; ++v) {
     const Eigen::Vector3f p = rot_[v] * c + tra_[v];
@@ -55,7 +60,7 @@ int FreeSpace::Votes(const Eigen::Vector3f& c, const Eigen::Vector3f* normal, fl
     if (pu < 0 || pv < 0 || pu >= k_.width || pv >= k_.height) continue;
     const uint16_t near = past_[v][static_cast<size_t>(pv) * k_.width + pu];
     if (near == 0 || (!loose && (near & kGap))) continue;
-    votes += static_cast<float>(near & (kGap - 1)) * 0.001f - p.z() > margin_;
+    votes += static_cast<float>(near & (kGap - 1)) * 0.001f - p.z() > margin;
   }
   return votes;
 }

@@ -8,7 +8,8 @@
 // (`Space::kUnseen`): the nearest of those of the 3 x 3 that read something, where the pixel
 // itself and at least 5 of the 9 did. A structured-light sensor leaves a band without readings
 // beside a part's edges (the projector's shadow); with every pixel required, a view a pixel or
-// two off left such space beside the part unseen, and the carving kept it as solid.
+// two off left such space beside the part unseen, and the carving kept it as solid. There the
+// margin may be narrower too (CarveOptions::unseen_margin_m): no surface was read near it.
 #include <Eigen/Core>
 #include <cstdint>
 #include <vector>
@@ -21,7 +22,12 @@ namespace sar::recon {
 class FreeSpace {
  public:
   /// `margin_m`: how far past a point a reading must lie; votes are counted up to `min_views`.
-  FreeSpace(const PinholeCamera& k, const std::vector<DepthView>& views, double margin_m, int min_views);
+  /// `unseen_margin_m` (when above 0): the same for space no view's field reached (kUnseen).
+  FreeSpace(const PinholeCamera& k,
+            const std::vector<DepthView>& views,
+            double margin_m,
+            int min_views,
+            double unseen_margin_m = 0);
   /// Views that saw past `c` (object frame) by more than the margin, counted up to min_views.
   /// With a `normal`, only views that look at the surface there within acos(min_cos) of it
   /// count: a surface seen edge on moves off its silhouette by a pixel's pose error, and a view
@@ -39,7 +45,7 @@ class FreeSpace {
 
  private:
   const PinholeCamera& k_;
-  float margin_;
+  float margin_, unseen_margin_;
   int min_views_;
   bool ideal_ = true;
   // Per pixel, mm: the nearest reading of the 3 x 3 that read something (0: the pixel itself or

@@ -41,6 +41,7 @@ const OptionTable<CarveOptions>& CarveOptions::Table() {
   using O = CarveOptions;
   static const OptionTable<O> table = OptionTable<O>()
                                           .Add("margin_m", &O::margin_m, Range::Above(0))
+                                          .Add("unseen_margin_m", &O::unseen_margin_m, Range::Above(0))
                                           .Add("min_views", &O::min_views, Range::AtLeast(1))
                                           .Add("support_z_m", &O::support_z_m);
   return table;
@@ -408,7 +409,7 @@ CarvedMesh TsdfFusion::ExtractCarvedMesh(const std::vector<DepthView>& views, co
   //    else solid, unseen: a little under zero, so that the surface between it and what is empty
   //    hugs it (what no view saw is the least it can be). The outermost voxels and those under
   //    the support are outside.
-  const FreeSpace free_space(m.k, views, co.margin_m, co.min_views);
+  const FreeSpace free_space(m.k, views, co.margin_m, co.min_views, co.unseen_margin_m);
   constexpr float kUnseen = -0.02f;
   auto under_bench = [&co](const Eigen::Vector3f& c) {
     for (const Eigen::Vector4d& b : co.benches) {

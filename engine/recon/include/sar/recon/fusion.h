@@ -54,8 +54,13 @@ struct DepthView {
 /// is empty when the sensor saw past it, else solid (inside the part, or where no view reached).
 struct CarveOptions {
   double margin_m = 0.003;  ///< a voxel this far in front of a reading along its ray is seen empty
-  int min_views = 1;        ///< by this many views (a reading is the nearest of its 3 x 3 pixels)
-  double support_z_m = 0;   ///< the support plane (object frame): below it is outside; the part stands on it
+  /// The same for a voxel no view's field reached (FusionOptions::behind_m behind every reading,
+  /// or where none was): no surface was read within it, so the margin is for the reading's noise
+  /// alone, not a surface's. Within the field a thin wall seen from one side, a flange seen edge
+  /// on, keeps the wider margin.
+  double unseen_margin_m = 0.0015;
+  int min_views = 1;       ///< by this many views (a reading is the nearest of its 3 x 3 pixels)
+  double support_z_m = 0;  ///< the support plane (object frame): below it is outside; the part stands on it
   /// Benches the part stood on in other passes (object frame; n . x + d: the height above one).
   /// What no view saw more than 2 mm under one of them is outside, not solid: no view of either
   /// pass reached the space under both benches, and the part was not there.
