@@ -8,12 +8,18 @@
 //   completeness  the true outer surface (what a view from outside sees: OuterSamples) within 2 mm
 //                 of the mesh; its underside stands on the turntable, so one pass cannot see it;
 //   seen through  vertices where two frames read 5 mm past them at their pixel and each of its
-//                 24 neighbours (true poses): surface invented in space a view saw empty.
+//                 24 neighbours (true poses): surface invented in space a view saw empty;
+//   the report    the stated frame's own error, and the shape's by the twin's poses against what
+//                 an independent alignment (PCL's ICP) leaves (lines `<shape>: the report, ...`).
 // Prints a table and writes each shape's GLB, the two meshes and pictures of the carved ones
 // (one pass, two passes) coloured by what was seen, from above and from below (`_below`).
 // Usage: scan_shapes_bench [frames per turn, default 120] [work folder, default out/scan_shapes] [shape]
 // With SAR_SCAN_BENCH_FRAMES set, every sixth frame's pose error is printed: its turn about the
 // vertical, its tilt, and its offset at the part's centre (part frame).
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/registration/icp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -519,6 +525,68 @@ int main(int argc, char** argv) {
           m[2],
           m[3]);
     }
+    // The report's two figures (issue #13): the stated frame's own error (the same rule run on the
+    // true part, placed in the scan's frame by the twin's poses), and the shape's error (the truth
+    // so placed), which must agree with what an independent rigid alignment leaves: PCL's ICP,
+    // point to point, 5 mm, 50 iterations, of the mesh's seen vertices onto the truth's samples
+    // (what the sensor read; the guess has no true surface under it to align to).
+    auto report = [&](const recon::ScanResult& r, const char* label) {
+      const Pose part_from_object = part_from_depth[0] * r.frames[0].object_from_depth.Inverse();
+      MeshPrimitive truth_in_object;
+      for (const MeshPrimitive& p : truth.primitives) {
+        const auto base = static_cast<uint32_t>(truth_in_object.positions.size());
+        for (const auto& v : p.positions)
+          truth_in_object.positions.push_back((part_from_object.Inverse() * v.cast<double>()).cast<float>());
+        for (uint32_t i : p.indices) truth_in_object.indices.push_back(base + i);
+      }
+      const recon::StatedFrame true_frame = recon::FindStatedFrame(truth_in_object);
+      Mesh placed = r.mesh;
+      for (auto& p : placed.primitives[0].positions) p = (part_from_object * p.cast<double>()).cast<float>();
+      std::vector<Eigen::Vector3f> rs, rn, seen;
+      recon::SampleSurface(placed, 0.001, &rs, &rn);
+      for (size_t i = 0; i < r.seen.size(); ++i)
+        if (r.seen[i]) seen.push_back(placed.primitives[0].positions[i]);
+      pcl::PointCloud<pcl::PointXYZ>::Ptr source(new pcl::PointCloud<pcl::PointXYZ>),
+          target(new pcl::PointCloud<pcl::PointXYZ>);
+      for (const auto& p : seen.empty() ? rs : seen) source->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+      for (const auto& p : ts) target->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+      pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> icp;
+      icp.setInputSource(source);
+      icp.setInputTarget(target);
+      icp.setMaxCorrespondenceDistance(0.005);
+      icp.setMaximumIterations(50);
+      icp.setTransformationEpsilon(1e-10);
+      pcl::PointCloud<pcl::PointXYZ> aligned;
+      icp.align(aligned);
+      const Eigen::Matrix4f t = icp.getFinalTransformation();
+      const Eigen::Matrix3f rot = t.block<3, 3>(0, 0);
+      const Eigen::Vector3f shift = t.block<3, 1>(0, 3);
+      std::vector<Eigen::Vector3f> rs_aligned, seen_aligned;
+      for (const auto& p : rs) rs_aligned.push_back(rot * p + shift);
+      for (const auto& p : seen) seen_aligned.push_back(rot * p + shift);
+      const double whole = Mean(recon::DistancesToMesh(rs, truth)),
+                   whole_icp = Mean(recon::DistancesToMesh(rs_aligned, truth));
+      const double seen_mm = seen.empty() ? 0 : Mean(recon::DistancesToMesh(seen, truth)),
+                   seen_icp = seen.empty() ? 0 : Mean(recon::DistancesToMesh(seen_aligned, truth));
+      std::printf(
+          "%s: the report, %s: the stated frame's own error %.2f mm, %.2f deg%s%s; the shape (truth by the twin's "
+          "poses) against PCL's ICP: whole mesh mean %.3f against %.3f mm, seen vertices %.3f against %.3f mm "
+          "(ICP moved it %.2f mm, %.2f deg)\n",
+          shape.name.c_str(),
+          label,
+          1000 * true_frame.mesh_from_stated.translation().norm(),
+          true_frame.mesh_from_stated.AngleRad() * 180 / M_PI,
+          r.frame_ambiguous.empty() ? "" : "; ",
+          r.frame_ambiguous.c_str(),
+          1000 * whole,
+          1000 * whole_icp,
+          1000 * seen_mm,
+          1000 * seen_icp,
+          1000 * shift.norm(),
+          Eigen::AngleAxisf(rot).angle() * 180 / M_PI);
+    };
+    if (ok_c) report(rc, "one pass");
+    if (ok_2) report(r2, "two passes");
     std::fflush(stdout);
   }
   return 0;
