@@ -10,7 +10,9 @@ run() { "$sar" teach "$src/content/demo/lesson.yaml" --rig sim --out "$work" --r
 # (sar itself in the background, not a subshell running it, so that the kill reaches it)
 "$sar" teach "$src/content/demo/lesson.yaml" --rig sim --out "$work" --render-fps 2 --camera-fps 0 >"$work/first.txt" 2>&1 &
 pid=$!
-for _ in $(seq 1 600); do grep -q '"event":"step_entered".*"step":"cover"' "$log" 2>/dev/null && break; sleep 0.1; done
+# Up to 5 minutes: a deadline, not a speed test (under the CI's parallel tests, with software GL,
+# the session ran about 4 times slower than its simulated clock and took over a minute to step 3).
+for _ in $(seq 1 3000); do grep -q '"event":"step_entered".*"step":"cover"' "$log" 2>/dev/null && break; sleep 0.1; done
 kill -9 $pid; wait $pid 2>/dev/null || true
 grep -q '"step":"cover"' "$log" || { echo "FAIL: the first run never reached the cover step"; cat "$work/first.txt"; exit 1; }
 printf '{"event":"button","t":1' >>"$log"   # torn: no newline, not valid JSON
